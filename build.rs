@@ -1,0 +1,16 @@
+//! Embeds an rpath to the project's MuJoCo folder (see scripts/fetch-mujoco), so that the
+//! built binary, the tests and the benches run without LD_LIBRARY_PATH.
+use std::path::PathBuf;
+
+fn main() {
+    println!("cargo::rerun-if-env-changed=MUJOCO_DYNAMIC_LINK_DIR");
+    println!("cargo::rerun-if-changed=build.rs");
+    let dir = std::env::var_os("MUJOCO_DYNAMIC_LINK_DIR").map(PathBuf::from).unwrap_or_else(|| {
+        PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").unwrap_or_default()).join(".mujoco/lib")
+    });
+    if !dir.join("libmujoco.so").exists() {
+        println!("cargo::error=MuJoCo 3.17.0 not found in {}: run scripts/fetch-mujoco", dir.display());
+        return;
+    }
+    println!("cargo::rustc-link-arg=-Wl,-rpath,{}", dir.display());
+}

@@ -4,6 +4,7 @@ pub mod arm;
 pub mod check;
 pub mod cli;
 pub mod error;
+pub mod estimator;
 pub mod math;
 pub mod plant;
 

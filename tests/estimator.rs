@@ -1,0 +1,1 @@
+//! Estimator tests (SPEC §5).

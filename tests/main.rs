@@ -1,0 +1,5 @@
+//! One integration-test binary with a module tree (faster to build than many test files).
+//! Each test is named after the physics or interface fact it checks.
+
+mod estimator;
+mod plant;

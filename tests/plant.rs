@@ -1,0 +1,1 @@
+//! Plant tests: MuJoCo vs the analytic model (SPEC §1).

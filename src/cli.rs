@@ -1,20 +1,24 @@
 //! Command-line definitions (clap derive). The interface is SPEC §8's and kept stable.
 
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
 /// MuJoCo-in-the-loop benchmark harness for robot-arm state estimators.
 #[derive(Debug, Parser)]
 #[command(name = "arekf-bench", version, about)]
 pub struct Cli {
-    /// What to do.
+    /// What to do (default: `run`, the paper benchmark).
     #[command(subcommand)]
-    pub command: Command,
+    pub command: Option<Command>,
 }
 
 /// The subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Run a scenario for some estimators over some seeds and print the comparison table.
+    Run(RunArgs),
+    /// Run every cell of a parameter grid (Monte Carlo robustness map).
+    Sweep(SweepArgs),
     /// Plant-vs-model consistency report: MuJoCo's mass matrix, bias force and acceleration vs
     /// the analytic model (Table I). Exits 1 beyond tolerance.
     Check {
@@ -25,4 +29,94 @@ pub enum Command {
         #[arg(long, default_value_t = 10_000)]
         states: usize,
     },
+    /// Cost per control period: the bare MuJoCo calls the loop makes vs the full loop.
+    Bench(BenchArgs),
+    /// Draw the paper's Figs. 2–7 from the traces of a results folder.
+    Plot {
+        /// Results folder written by `run --traces`.
+        dir: PathBuf,
+    },
+    /// Join the outputs of `sweep --shard` runs into one folder, identical to an unsharded run.
+    Merge {
+        /// Output folder of the merged result.
+        #[arg(long)]
+        out: PathBuf,
+        /// Shard folders, in any order.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+    },
+}
+
+/// Options shared by `run` and `sweep`.
+#[derive(Debug, Clone, Args)]
+pub struct CommonArgs {
+    /// Preset name (paper, nominal, matched) or a scenario TOML file; a file path wins.
+    #[arg(long, default_value = "paper")]
+    pub scenario: String,
+    /// Estimator to run (repeatable): ekf, arekf, raw, truth.
+    #[arg(long = "estimator", value_name = "E")]
+    pub estimators: Vec<String>,
+    /// Number of seeds.
+    #[arg(long, default_value_t = 10)]
+    pub seeds: u64,
+    /// First seed; the seeds are S, S+1, …, S+N−1.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Override a scenario value (repeatable): KEY=VALUE, KEY a dotted path such as plant.m2.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long, default_value_t = 0)]
+    pub jobs: usize,
+}
+
+/// `run` options.
+#[derive(Debug, Clone, Args)]
+pub struct RunArgs {
+    /// Scenario, estimators, seeds, overrides, threads.
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// Also write one trace CSV per run and the figures.
+    #[arg(long)]
+    pub traces: bool,
+    /// Output folder (default: results/<scenario name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// `sweep` options.
+#[derive(Debug, Clone, Args)]
+pub struct SweepArgs {
+    /// Scenario, estimators, seeds, overrides, threads.
+    #[command(flatten)]
+    pub common: CommonArgs,
+    /// A grid axis (repeatable): KEY=V1,V2,… ; cells are the product of the axes.
+    #[arg(long = "grid", value_name = "KEY=V1,V2,…", required = true)]
+    pub grids: Vec<String>,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Run only slice I of N (0-based) of the jobs, for a batch scheduler; join with `merge`.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// Metric drawn in the report's figures.
+    #[arg(long, default_value = "est_rmse_q1")]
+    pub metric: String,
+}
+
+/// `bench` options.
+#[derive(Debug, Clone, Args)]
+pub struct BenchArgs {
+    /// Scenario to time (its integrator, timestep and Ts).
+    #[arg(long, default_value = "paper")]
+    pub scenario: String,
+    /// Override a scenario value (repeatable), e.g. plant.integrator=euler.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Control periods per measurement.
+    #[arg(long, default_value_t = 2000)]
+    pub steps: usize,
+    /// Measurements (the median is reported).
+    #[arg(long, default_value_t = 15)]
+    pub repeats: usize,
 }

@@ -1,11 +1,20 @@
 #![doc = include_str!("../README.md")]
 
+pub mod aggregate;
+pub mod app;
 pub mod arm;
 pub mod check;
 pub mod cli;
+pub mod control;
+pub mod episode;
 pub mod error;
 pub mod estimator;
 pub mod math;
+pub mod metrics;
+pub mod output;
 pub mod plant;
+pub mod runner;
+pub mod scenario;
+pub mod sensor;
 
 pub use error::{Error, Result};

@@ -1,0 +1,203 @@
+//! The subcommands, as library functions the binary calls (so tests can call them too).
+
+use crate::aggregate::{AggregateRow, PairedRow, RunRecord, aggregate};
+use crate::cli::{CommonArgs, RunArgs};
+use crate::output::{self, PendingFile};
+use crate::runner::Plan;
+use crate::scenario::{Grid, ScenarioSource};
+use crate::{Error, Result};
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Estimators run when none is given.
+pub const DEFAULT_ESTIMATORS: [&str; 2] = ["ekf", "arekf"];
+
+/// Builds the plan of `run`/`sweep` from the common options and a grid.
+///
+/// # Errors
+/// Any bad input, named.
+pub fn plan(common: &CommonArgs, grid: Grid) -> Result<Plan> {
+    let source = ScenarioSource::load(&common.scenario)?;
+    let estimators = if common.estimators.is_empty() {
+        DEFAULT_ESTIMATORS.iter().map(|s| s.to_string()).collect()
+    } else {
+        common.estimators.clone()
+    };
+    let end = common
+        .seed
+        .checked_add(common.seeds)
+        .ok_or_else(|| Error::Usage("--seed + --seeds overflows".into()))?;
+    Plan::new(&source, &common.sets, grid, estimators, (common.seed..end).collect())
+}
+
+/// `run`: runs the plan, writes the outputs, returns the comparison table text.
+///
+/// # Errors
+/// Bad input or an output folder that cannot be written.
+pub fn run(args: &RunArgs) -> Result<(String, std::path::PathBuf)> {
+    let plan = plan(&args.common, Grid::default())?;
+    let out = args.out.clone().unwrap_or_else(|| Path::new("results").join(&plan.scenario_name));
+    output::prepare_dir(&out)?;
+    let traces = if args.traces {
+        let dir = out.join("traces");
+        std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+        Some(out.as_path())
+    } else {
+        None
+    };
+    let records = plan.run_jobs(&plan.jobs(), args.common.jobs, traces)?;
+    let (rows, paired) = aggregate(&records, plan.cells.len(), &plan.estimators);
+    write_results(&out, &plan, &records, &rows, &paired, None)?;
+    if args.traces {
+        output::figures::plot_traces(&out)?;
+    }
+    Ok((table(&plan, &rows, &paired, 0), out))
+}
+
+/// The JSON manifest: resolved scenario, grid, seeds, versions, git revision.
+pub fn manifest(plan: &Plan, shard: Option<(usize, usize)>) -> String {
+    let mut m = serde_json::json!({
+        "tool": "arekf-bench",
+        "version": env!("CARGO_PKG_VERSION"),
+        "mujoco": mujoco_rs::mujoco_version(),
+        "mujoco_rs": "7.0.0",
+        "git_revision": env!("AREKF_GIT_REVISION"),
+        "scenario": plan.base,
+        "grid": plan.grid.axes.iter().map(|a| serde_json::json!({"key": a.key, "values": a.values})).collect::<Vec<_>>(),
+        "cells": plan.labels(),
+        "estimators": plan.estimators,
+        "seeds": plan.seeds,
+    });
+    if let Some((i, n)) = shard {
+        m["shard"] = serde_json::json!({"index": i, "count": n});
+    }
+    let mut s = serde_json::to_string_pretty(&m).unwrap_or_default();
+    s.push('\n');
+    s
+}
+
+/// Writes summary, aggregate, paired, timing and manifest; all or nothing.
+///
+/// # Errors
+/// [`Error::Io`] naming the file.
+pub fn write_results(
+    out: &Path,
+    plan: &Plan,
+    records: &[RunRecord],
+    rows: &[AggregateRow],
+    paired: &[PairedRow],
+    shard: Option<(usize, usize)>,
+) -> Result<()> {
+    let labels = plan.labels();
+    let name = &plan.scenario_name;
+    let mut summary = output::summary_header();
+    for r in records {
+        summary.push_str(&output::summary_row(name, &labels[r.cell], r));
+    }
+    let files = [
+        ("summary.csv", summary),
+        ("aggregate.csv", output::aggregate_csv(name, &labels, rows)),
+        ("paired.csv", output::paired_csv(name, &labels, paired)),
+        ("timing.csv", output::timing_csv(name, &labels, records)),
+        ("manifest.json", manifest(plan, shard)),
+    ];
+    let mut pending = Vec::with_capacity(files.len());
+    for (file, text) in &files {
+        pending.push(PendingFile::write(&out.join(file), text.as_bytes())?);
+    }
+    for p in pending {
+        p.commit()?;
+    }
+    Ok(())
+}
+
+/// Units of the metrics, for the table.
+fn unit(metric: &str) -> &'static str {
+    match metric {
+        "est_rmse_q1" | "est_rmse_q2" | "track_rmse_q1" | "track_rmse_q2" => "rad",
+        "est_rmse_dq1" | "est_rmse_dq2" => "rad/s",
+        "u_rms" | "max_abs_u" => "N m",
+        _ => "",
+    }
+}
+
+/// The readable comparison table of one cell: mean ± 95% CI per estimator, then the paired
+/// ratio of each estimator to the first one (mean ratio and win rate over common seeds).
+pub fn table(plan: &Plan, rows: &[AggregateRow], paired: &[PairedRow], cell: usize) -> String {
+    let c = &plan.cells[cell];
+    let sc = &c.scenario;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "scenario {} ({} seeds, T = {} s, Ts = {} ms, plant {:?}, {} plant steps per period){}",
+        plan.scenario_name,
+        plan.seeds.len(),
+        sc.duration,
+        sc.ts * 1e3,
+        sc.plant.engine,
+        c.timing.substeps,
+        if c.label.is_empty() { String::new() } else { format!(", cell {}", c.label) }
+    );
+    let _ = writeln!(
+        s,
+        "mean ± 95% CI over seeds; ratio = paired mean of per-seed ratios to {}, win = share of seeds where lower",
+        plan.estimators[0]
+    );
+    let mut header = format!("{:<22}", "metric");
+    for e in &plan.estimators {
+        let _ = write!(header, " {:>22}", e);
+    }
+    for e in plan.estimators.iter().skip(1) {
+        let _ = write!(header, " {:>20}", format!("{e}/{} (win)", plan.estimators[0]));
+    }
+    let _ = writeln!(s, "{header}");
+    let metrics = crate::aggregate::AGGREGATED.iter().chain(&["diverged"]);
+    for m in metrics {
+        let label = if unit(m).is_empty() { m.to_string() } else { format!("{m} [{}]", unit(m)) };
+        let mut line = format!("{label:<22}");
+        let mut any = false;
+        for e in &plan.estimators {
+            let r = rows.iter().find(|r| r.cell == cell && r.estimator == *e && r.metric == *m);
+            let cellv = match r {
+                Some(r) if r.stats.n > 0 => {
+                    any = true;
+                    if r.stats.ci95.is_finite() {
+                        format!("{} ± {}", sig(r.stats.mean), sig(r.stats.ci95))
+                    } else {
+                        sig(r.stats.mean)
+                    }
+                }
+                _ => "-".into(),
+            };
+            let _ = write!(line, " {cellv:>22}");
+        }
+        for e in plan.estimators.iter().skip(1) {
+            let p = paired.iter().find(|p| {
+                p.cell == cell && p.estimator == *e && p.baseline == plan.estimators[0] && p.metric == *m
+            });
+            let v = match p {
+                Some(p) if p.ratio.n > 0 => format!("{:.3} ({:.0}%)", p.ratio.mean, 100.0 * p.win_rate),
+                _ => "-".into(),
+            };
+            let _ = write!(line, " {v:>20}");
+        }
+        if any {
+            let _ = writeln!(s, "{line}");
+        }
+    }
+    s
+}
+
+/// Four significant digits, compact.
+fn sig(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let mag = v.abs().log10().floor();
+    if (-3.0..4.0).contains(&mag) {
+        let decimals = (3.0 - mag).max(0.0) as usize;
+        format!("{v:.decimals$}")
+    } else {
+        format!("{v:.3e}")
+    }
+}

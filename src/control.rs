@@ -1,0 +1,202 @@
+//! Reference trajectories and the Lyapunov-based sliding controller of eq. (26).
+
+use crate::arm::ArmParams;
+use crate::math::{State, Vec2, positions, velocities};
+use serde::{Deserialize, Serialize};
+
+/// The reference q_d(t) with its analytic derivatives.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReferenceConfig {
+    /// `sincos` (q_d,i = a_i sin(ω_i t + φ_i); the paper's (sin t, cos t) by default) or
+    /// `constant` (a set-point).
+    pub kind: ReferenceKind,
+    /// Amplitudes a_i, rad.
+    pub amplitude: [f64; 2],
+    /// Angular frequencies ω_i, rad/s.
+    pub frequency: [f64; 2],
+    /// Phases φ_i, rad (φ2 = π/2 turns sin into the paper's cos).
+    pub phase: [f64; 2],
+    /// Set-point for `constant`, rad.
+    pub setpoint: [f64; 2],
+}
+
+/// Shape of the reference.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ReferenceKind {
+    /// Sinusoids per joint.
+    #[default]
+    Sincos,
+    /// A constant set-point.
+    Constant,
+}
+
+impl Default for ReferenceConfig {
+    fn default() -> Self {
+        Self {
+            kind: ReferenceKind::Sincos,
+            amplitude: [1.0, 1.0],
+            frequency: [1.0, 1.0],
+            phase: [0.0, std::f64::consts::FRAC_PI_2],
+            setpoint: [0.0, 0.0],
+        }
+    }
+}
+
+/// The reference and its first two derivatives at one instant.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RefSample {
+    /// q_d, rad.
+    pub q: Vec2,
+    /// q̇_d, rad/s.
+    pub dq: Vec2,
+    /// q̈_d, rad/s².
+    pub ddq: Vec2,
+}
+
+impl ReferenceConfig {
+    /// q_d(t), q̇_d(t), q̈_d(t) at time `t` (s).
+    #[inline]
+    pub fn sample(&self, t: f64) -> RefSample {
+        match self.kind {
+            ReferenceKind::Constant => RefSample { q: Vec2::from(self.setpoint), ..RefSample::default() },
+            ReferenceKind::Sincos => {
+                let mut r = RefSample::default();
+                for i in 0..2 {
+                    let (a, w) = (self.amplitude[i], self.frequency[i]);
+                    let (s, c) = (w * t + self.phase[i]).sin_cos();
+                    r.q[i] = a * s;
+                    r.dq[i] = a * w * c;
+                    r.ddq[i] = -a * w * w * s;
+                }
+                r
+            }
+        }
+    }
+}
+
+/// Switching function s(σ) of the controller.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Switching {
+    /// σ / max(‖σ‖₂, φ): the boundary-layer saturation the paper uses against chattering.
+    #[default]
+    Sat,
+    /// σ / ‖σ‖₂ (0 at σ = 0): the discontinuous law of eq. (17).
+    Sign,
+}
+
+/// Which state the controller feeds back.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Feedback {
+    /// The estimator under test (the paper's setup).
+    #[default]
+    Estimator,
+    /// The true state (an oracle; isolates estimation from control).
+    Truth,
+    /// The raw measurement (no filter).
+    Raw,
+}
+
+/// Gains and options of the controller, eq. (26).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerConfig {
+    /// Switching gain k_d (K_D = k_d I₂), N·m; must exceed the disturbance bound δ (Theorem 1).
+    pub kd: f64,
+    /// Sliding-surface slope λ (Λ = λ I₂), 1/s.
+    pub lambda: f64,
+    /// Switching function.
+    pub switching: Switching,
+    /// Boundary-layer width φ of `sat`, rad/s; typically 0.01–0.1.
+    pub boundary: f64,
+    /// Symmetric torque limit per joint, N·m (none: unlimited).
+    pub torque_limit: Option<f64>,
+    /// State fed back.
+    pub feedback: Feedback,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        Self {
+            kd: 9.0,
+            lambda: 3.0,
+            switching: Switching::Sat,
+            boundary: 0.05,
+            torque_limit: None,
+            feedback: Feedback::Estimator,
+        }
+    }
+}
+
+/// Output of one controller evaluation.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ControlOutput {
+    /// Joint torque u, N·m (after any torque limit).
+    pub u: Vec2,
+    /// Sliding variable σ = (q̂̇ − q̇_d) + Λ (q̂ − q_d), rad/s.
+    pub sigma: Vec2,
+}
+
+impl ControllerConfig {
+    /// Eq. (26) on the fed-back state `x` with the nominal model `model`:
+    ///
+    /// ```text
+    /// q̃ = q̂ − q_d;  σ = (q̂̇ − q̇_d) + Λ q̃;  ζ̇ = q̇_d − Λ q̃;  ζ̈ = q̈_d − Λ (q̂̇ − q̇_d)
+    /// u = D(q̂) ζ̈ + C(q̂, q̂̇) ζ̇ + G(q̂) − K_D s(σ)
+    /// ```
+    #[inline]
+    pub fn control(&self, model: &ArmParams, x: &State, r: &RefSample) -> ControlOutput {
+        let (q, dq) = (positions(x), velocities(x));
+        let e = q - r.q;
+        let de = dq - r.dq;
+        let sigma = de + e * self.lambda;
+        let dzeta = r.dq - e * self.lambda;
+        let ddzeta = r.ddq - de * self.lambda;
+        let norm = sigma.norm();
+        let s = match self.switching {
+            Switching::Sign if norm > 0.0 => sigma / norm,
+            Switching::Sign => Vec2::zeros(),
+            Switching::Sat => sigma / norm.max(self.boundary),
+        };
+        let mut u = model.mass_matrix(&q) * ddzeta
+            + model.coriolis_matrix(&q, &dq) * dzeta
+            + model.gravity_torque(&q)
+            - model.passive_torque(&dq)
+            - s * self.kd;
+        if let Some(lim) = self.torque_limit {
+            u = u.map(|v| v.clamp(-lim, lim));
+        }
+        ControlOutput { u, sigma }
+    }
+
+    /// Range checks, naming the key.
+    ///
+    /// # Errors
+    /// [`crate::Error::Scenario`] for a value out of range.
+    pub fn validate(&self) -> crate::Result<()> {
+        let bad = |k: &str, v: f64, what: &str| {
+            Err(crate::Error::scenario(
+                format!("controller.{k}"),
+                format!("{v} is not allowed: must be {what}"),
+            ))
+        };
+        if !(self.kd.is_finite() && self.kd >= 0.0) {
+            return bad("kd", self.kd, "a finite number >= 0");
+        }
+        if !(self.lambda.is_finite() && self.lambda > 0.0) {
+            return bad("lambda", self.lambda, "a finite number > 0");
+        }
+        if !(self.boundary.is_finite() && self.boundary > 0.0) {
+            return bad("boundary", self.boundary, "a finite number > 0");
+        }
+        if let Some(l) = self.torque_limit
+            && !(l.is_finite() && l > 0.0)
+        {
+            return bad("torque_limit", l, "a finite number > 0");
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,158 @@
+//! Per-run metrics (SPEC §7), accumulated step by step without allocation, and their
+//! aggregation over seeds.
+
+use crate::estimator::Branch;
+use crate::math::{Mat4, State, Vec2};
+use serde::Serialize;
+
+/// Column names of the per-run metrics, in `summary.csv` order (SPEC §7).
+pub const METRIC_NAMES: [&str; 14] = [
+    "est_rmse_q1",
+    "est_rmse_q2",
+    "est_rmse_dq1",
+    "est_rmse_dq2",
+    "track_rmse_q1",
+    "track_rmse_q2",
+    "anees",
+    "anis",
+    "robust_fraction",
+    "u_rms",
+    "max_abs_u",
+    "diverged",
+    "diverged_step",
+    "steps",
+];
+
+/// The metrics of one run. NaN marks a metric that does not apply (e.g. ANEES of `raw`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RunMetrics {
+    /// √mean (x̂ − x)² per state component over k = 1…N: rad, rad, rad/s, rad/s.
+    pub est_rmse: [f64; 4],
+    /// √mean (q − q_d)² per joint over t_k ≥ t_settle, rad.
+    pub track_rmse: [f64; 2],
+    /// Mean eᵀP⁻¹e / 4 (≈ 1 for a consistent filter).
+    pub anees: f64,
+    /// Mean ν̃ᵀ P_y⁻¹ ν̃ / m over the updates.
+    pub anis: f64,
+    /// Fraction of updates where the AREKF's robust branch ran.
+    pub robust_fraction: f64,
+    /// √mean of u_i² over steps and both joints, N·m.
+    pub u_rms: f64,
+    /// max |u_i| over steps and joints, N·m.
+    pub max_abs_u: f64,
+    /// Whether the run diverged (non-finite value, P not positive definite, or ‖x̂ − x‖∞ too large).
+    pub diverged: bool,
+    /// The step at which it diverged.
+    pub diverged_step: Option<usize>,
+    /// Steps the metrics cover.
+    pub steps: usize,
+}
+
+impl RunMetrics {
+    /// Value of metric `name` (one of [`METRIC_NAMES`]) as f64; `diverged` as 0/1,
+    /// a missing `diverged_step` as NaN.
+    pub fn get(&self, name: &str) -> f64 {
+        match name {
+            "est_rmse_q1" => self.est_rmse[0],
+            "est_rmse_q2" => self.est_rmse[1],
+            "est_rmse_dq1" => self.est_rmse[2],
+            "est_rmse_dq2" => self.est_rmse[3],
+            "track_rmse_q1" => self.track_rmse[0],
+            "track_rmse_q2" => self.track_rmse[1],
+            "anees" => self.anees,
+            "anis" => self.anis,
+            "robust_fraction" => self.robust_fraction,
+            "u_rms" => self.u_rms,
+            "max_abs_u" => self.max_abs_u,
+            "diverged" => f64::from(u8::from(self.diverged)),
+            "diverged_step" => self.diverged_step.map_or(f64::NAN, |s| s as f64),
+            "steps" => self.steps as f64,
+            _ => f64::NAN,
+        }
+    }
+}
+
+/// Running sums behind [`RunMetrics`]; `Copy`, no heap.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct MetricsAccumulator {
+    sse: State,
+    n: usize,
+    track_sse: Vec2,
+    track_n: usize,
+    nees_sum: f64,
+    nees_n: usize,
+    nis_sum: f64,
+    nis_n: usize,
+    robust_n: usize,
+    branch_n: usize,
+    u_sq: f64,
+    u_n: usize,
+    max_abs_u: f64,
+}
+
+impl MetricsAccumulator {
+    /// Adds step k: truth `x`, estimate `xhat`, covariance `p` (if the estimator has one),
+    /// the NIS of this step's update divided by m (if any), the branch, the tracking error
+    /// `e_track` = q − q_d (counted if `settled`), and the torque `u` applied over the step.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub fn add(
+        &mut self,
+        x: &State,
+        xhat: &State,
+        p: Option<&Mat4>,
+        nis_per_dim: Option<f64>,
+        branch: Branch,
+        e_track: &Vec2,
+        settled: bool,
+        u: &Vec2,
+    ) {
+        let e = xhat - x;
+        self.sse += e.component_mul(&e);
+        self.n += 1;
+        if settled {
+            self.track_sse += e_track.component_mul(e_track);
+            self.track_n += 1;
+        }
+        if let Some(p) = p
+            && let Some(ch) = p.cholesky()
+        {
+            self.nees_sum += e.dot(&ch.solve(&e)) / 4.0;
+            self.nees_n += 1;
+        }
+        if let Some(nis) = nis_per_dim
+            && nis.is_finite()
+        {
+            self.nis_sum += nis;
+            self.nis_n += 1;
+        }
+        match branch {
+            Branch::None => {}
+            Branch::Ekf => self.branch_n += 1,
+            Branch::Robust => {
+                self.branch_n += 1;
+                self.robust_n += 1;
+            }
+        }
+        self.u_sq += u.norm_squared();
+        self.u_n += 2;
+        self.max_abs_u = self.max_abs_u.max(u.amax());
+    }
+
+    /// The metrics so far; `diverged_step` is the step at which the run stopped, if it did.
+    pub fn finish(&self, diverged_step: Option<usize>) -> RunMetrics {
+        let ratio = |s: f64, n: usize| if n == 0 { f64::NAN } else { s / n as f64 };
+        RunMetrics {
+            est_rmse: std::array::from_fn(|i| ratio(self.sse[i], self.n).sqrt()),
+            track_rmse: std::array::from_fn(|i| ratio(self.track_sse[i], self.track_n).sqrt()),
+            anees: ratio(self.nees_sum, self.nees_n),
+            anis: ratio(self.nis_sum, self.nis_n),
+            robust_fraction: ratio(self.robust_n as f64, self.branch_n),
+            u_rms: ratio(self.u_sq, self.u_n).sqrt(),
+            max_abs_u: if self.u_n == 0 { f64::NAN } else { self.max_abs_u },
+            diverged: diverged_step.is_some(),
+            diverged_step,
+            steps: self.n,
+        }
+    }
+}

@@ -1,0 +1,241 @@
+//! Plans and executes runs: grid cells × seeds × estimators, in parallel on a rayon pool,
+//! results in a fixed order whatever the thread count.
+
+use crate::aggregate::RunRecord;
+use crate::episode::{NoRecord, run_episode};
+use crate::estimator::{self, Estimator};
+use crate::output::TraceWriter;
+use crate::plant::{AnalyticPlant, MujocoPlant, Plant};
+use crate::scenario::{Engine, Grid, Scenario, ScenarioSource, Timing, parse_value};
+use crate::{Error, Result};
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Plant timestep of the analytic engine when the scenario gives none, s.
+pub const DEFAULT_TIMESTEP: f64 = 0.001;
+
+/// One grid cell: its label and resolved, validated scenario.
+#[derive(Debug, Clone)]
+pub struct Cell {
+    /// `key=value;…` (empty for a plain run).
+    pub label: String,
+    /// The scenario of this cell.
+    pub scenario: Scenario,
+    /// Its steps and substeps.
+    pub timing: Timing,
+}
+
+/// Everything a run or sweep will do, checked before anything runs.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// Scenario name (summary's `scenario` column).
+    pub scenario_name: String,
+    /// The base scenario (after `--set`, before the grid).
+    pub base: Scenario,
+    /// The grid.
+    pub grid: Grid,
+    /// Cells, in grid order.
+    pub cells: Vec<Cell>,
+    /// Estimators, in command-line order.
+    pub estimators: Vec<String>,
+    /// Seeds.
+    pub seeds: Vec<u64>,
+}
+
+/// One run of the plan.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Job {
+    /// Cell index.
+    pub cell: usize,
+    /// Estimator index.
+    pub estimator: usize,
+    /// Seed index.
+    pub seed: usize,
+}
+
+impl Plan {
+    /// Resolves `source` with `sets` and every grid cell, validates everything (scenario
+    /// values, timing, model file, estimator names), so that bad input fails before any work.
+    ///
+    /// # Errors
+    /// The first problem found, naming it.
+    pub fn new(
+        source: &ScenarioSource,
+        sets: &[String],
+        grid: Grid,
+        estimators: Vec<String>,
+        seeds: Vec<u64>,
+    ) -> Result<Self> {
+        let mut src = source.clone();
+        for s in sets {
+            src.set(s)?;
+        }
+        let base = src.resolve()?;
+        for e in &estimators {
+            if !estimator::ESTIMATOR_NAMES.contains(&e.as_str()) {
+                return Err(Error::Usage(format!(
+                    "unknown estimator `{e}`: expected one of {}",
+                    estimator::ESTIMATOR_NAMES.join(", ")
+                )));
+            }
+        }
+        if estimators.is_empty() {
+            return Err(Error::Usage("no estimator given".into()));
+        }
+        if seeds.is_empty() {
+            return Err(Error::Usage("--seeds must be at least 1".into()));
+        }
+        let mut cells = Vec::with_capacity(grid.len());
+        for i in 0..grid.len() {
+            let mut cs = src.clone();
+            for (k, v) in grid.cell(i) {
+                cs.set_value(&k, parse_value(&v))?;
+            }
+            let scenario = cs.resolve()?;
+            let timestep = plant_timestep(&scenario)?;
+            let timing = scenario.timing(timestep)?;
+            cells.push(Cell { label: grid.label(i), scenario, timing });
+        }
+        Ok(Self { scenario_name: base.name.clone(), base, grid, cells, estimators, seeds })
+    }
+
+    /// All jobs in output order: cell, then seed, then estimator.
+    pub fn jobs(&self) -> Vec<Job> {
+        let mut v = Vec::with_capacity(self.cells.len() * self.seeds.len() * self.estimators.len());
+        for cell in 0..self.cells.len() {
+            for seed in 0..self.seeds.len() {
+                for estimator in 0..self.estimators.len() {
+                    v.push(Job { cell, estimator, seed });
+                }
+            }
+        }
+        v
+    }
+
+    /// Cell labels in order.
+    pub fn labels(&self) -> Vec<String> {
+        self.cells.iter().map(|c| c.label.clone()).collect()
+    }
+
+    /// The trace file of a job: `traces/{cell{N}_}{estimator}_seed{seed}.csv`.
+    pub fn trace_path(&self, dir: &Path, job: &Job) -> PathBuf {
+        let prefix = if self.grid.axes.is_empty() { String::new() } else { format!("cell{}_", job.cell) };
+        dir.join("traces")
+            .join(format!("{prefix}{}_seed{}.csv", self.estimators[job.estimator], self.seeds[job.seed]))
+    }
+
+    /// Runs one job; with `trace` the trace CSV is written to that path.
+    ///
+    /// # Errors
+    /// Only for I/O on the trace file or a model that fails to load (validated earlier).
+    pub fn run_job(&self, job: &Job, trace: Option<&Path>) -> Result<RunRecord> {
+        let cell = &self.cells[job.cell];
+        let sc = &cell.scenario;
+        let name = &self.estimators[job.estimator];
+        let seed = self.seeds[job.seed];
+        let cfg = sc.estimator_config();
+        let mut est = build(name, &cfg)?;
+        let mut raw = match sc.controller.feedback {
+            crate::control::Feedback::Raw => Some(build("raw", &cfg)?),
+            _ => None,
+        };
+        let mut plant = make_plant(sc, &cell.timing)?;
+        let start = Instant::now();
+        let metrics = match trace {
+            Some(path) => {
+                let mut w = TraceWriter::create(path, sc.sensor.measure)?;
+                let m = run_episode(
+                    sc,
+                    &cell.timing,
+                    plant.as_mut(),
+                    est.as_mut(),
+                    raw.as_mut().map(|r| r.as_mut() as &mut dyn Estimator),
+                    seed,
+                    &mut w,
+                );
+                w.finish()?;
+                m
+            }
+            None => run_episode(
+                sc,
+                &cell.timing,
+                plant.as_mut(),
+                est.as_mut(),
+                raw.as_mut().map(|r| r.as_mut() as &mut dyn Estimator),
+                seed,
+                &mut NoRecord,
+            ),
+        };
+        let wall_s = start.elapsed().as_secs_f64();
+        Ok(RunRecord { cell: job.cell, estimator: name.clone(), seed, metrics, wall_s })
+    }
+
+    /// Runs `jobs` on a pool of `threads` threads; results in the order of `jobs`.
+    ///
+    /// # Errors
+    /// The first job error (in job order).
+    pub fn run_jobs(&self, jobs: &[Job], threads: usize, traces: Option<&Path>) -> Result<Vec<RunRecord>> {
+        let pool = pool(threads)?;
+        pool.install(|| {
+            jobs.par_iter()
+                .map(|j| {
+                    let path = traces.map(|d| self.trace_path(d, j));
+                    self.run_job(j, path.as_deref())
+                })
+                .collect()
+        })
+    }
+}
+
+/// A rayon pool of `threads` threads (0: all cores).
+///
+/// # Errors
+/// When the pool cannot be built.
+pub fn pool(threads: usize) -> Result<rayon::ThreadPool> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| Error::Usage(format!("cannot start {threads} worker threads: {e}")))
+}
+
+fn build(name: &str, cfg: &estimator::EstimatorConfig) -> Result<Box<dyn Estimator>> {
+    estimator::build(name, cfg).ok_or_else(|| Error::Usage(format!("unknown estimator `{name}`")))
+}
+
+/// The plant timestep of a scenario: `plant.timestep`, else the model's (MuJoCo), else 1 ms.
+///
+/// # Errors
+/// A model file that fails to load.
+pub fn plant_timestep(sc: &Scenario) -> Result<f64> {
+    if let Some(dt) = sc.plant.timestep {
+        return Ok(dt);
+    }
+    match sc.plant.engine {
+        Engine::Analytic => Ok(DEFAULT_TIMESTEP),
+        Engine::Mujoco => Ok(MujocoPlant::load_model(sc.plant.model.as_deref())?.opt().timestep),
+    }
+}
+
+/// Builds the true plant of a scenario.
+///
+/// # Errors
+/// A model that fails to load or an override out of range.
+pub fn make_plant(sc: &Scenario, tm: &Timing) -> Result<Box<dyn Plant + Send>> {
+    Ok(match sc.plant.engine {
+        Engine::Mujoco => {
+            let model = MujocoPlant::load_model(sc.plant.model.as_deref())?;
+            Box::new(MujocoPlant::new(
+                model,
+                &sc.plant.overrides(),
+                Some(tm.timestep),
+                sc.plant.integrator,
+                tm.substeps,
+            )?)
+        }
+        Engine::Analytic => {
+            let params = sc.plant.overrides().apply_to(&crate::arm::ArmParams::table_i());
+            Box::new(AnalyticPlant::new(params, tm.timestep, tm.substeps))
+        }
+    })
+}

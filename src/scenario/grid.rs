@@ -1,0 +1,79 @@
+//! `--grid KEY=V1,V2,…`: the cartesian product of axes, in a fixed order (first axis slowest).
+
+use crate::{Error, Result};
+
+/// One grid axis: a dotted key and its values.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GridAxis {
+    /// Dotted scenario key.
+    pub key: String,
+    /// Values as typed on the command line (each a TOML value or a bare word).
+    pub values: Vec<String>,
+}
+
+impl GridAxis {
+    /// Parses `KEY=V1,V2,…`; commas inside `[…]` do not split (`torque=[1,0.5],[2,1]`).
+    ///
+    /// # Errors
+    /// A missing `=` or an empty value list.
+    pub fn parse(text: &str) -> Result<Self> {
+        let (key, rest) = text
+            .split_once('=')
+            .ok_or_else(|| Error::Usage(format!("--grid `{text}`: expected KEY=V1,V2,…")))?;
+        let mut values = Vec::new();
+        let (mut depth, mut cur) = (0_i32, String::new());
+        for ch in rest.chars() {
+            match ch {
+                '[' => depth += 1,
+                ']' => depth -= 1,
+                _ => {}
+            }
+            if ch == ',' && depth == 0 {
+                values.push(std::mem::take(&mut cur).trim().to_string());
+            } else {
+                cur.push(ch);
+            }
+        }
+        values.push(cur.trim().to_string());
+        if values.iter().any(String::is_empty) {
+            return Err(Error::Usage(format!("--grid `{text}`: empty value")));
+        }
+        Ok(Self { key: key.trim().to_string(), values })
+    }
+}
+
+/// The product of axes.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Grid {
+    /// Axes in command-line order.
+    pub axes: Vec<GridAxis>,
+}
+
+impl Grid {
+    /// Number of cells (1 for no axes).
+    pub fn len(&self) -> usize {
+        self.axes.iter().map(|a| a.values.len()).product()
+    }
+
+    /// True when there are no cells (never: an empty grid has one cell).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The (key, value) assignments of cell `index` (first axis slowest).
+    pub fn cell(&self, index: usize) -> Vec<(String, String)> {
+        let mut rem = index;
+        let mut out = vec![(String::new(), String::new()); self.axes.len()];
+        for (slot, axis) in out.iter_mut().zip(&self.axes).rev() {
+            let n = axis.values.len();
+            *slot = (axis.key.clone(), axis.values[rem % n].clone());
+            rem /= n;
+        }
+        out
+    }
+
+    /// A readable label of cell `index`: `plant.m2=1.5;controller.kd=9` (empty for no axes).
+    pub fn label(&self, index: usize) -> String {
+        self.cell(index).iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(";")
+    }
+}

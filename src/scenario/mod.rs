@@ -1,0 +1,568 @@
+//! Scenarios: the TOML schema, the built-in presets, `--set KEY=VALUE` overrides, `--grid`
+//! expansion and validation (SPEC §4, §8, §9). Every default is the paper's setup (§3), so
+//! `scenarios/paper.toml` only restates what an empty file means.
+
+mod grid;
+
+pub use grid::{Grid, GridAxis};
+
+use crate::arm::ArmParams;
+use crate::control::{ControllerConfig, ReferenceConfig};
+use crate::estimator::{ArekfConfig, Discretization, EstimatorConfig, ProcessModel};
+use crate::math::State;
+use crate::plant::{Integrator, PlantOverrides};
+use crate::sensor::{Disturbance, DisturbanceConfig, SensorConfig};
+use crate::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The built-in presets, name and TOML text (also in `scenarios/`).
+pub const PRESETS: &[(&str, &str)] = &[
+    ("paper", include_str!("../../scenarios/paper.toml")),
+    ("nominal", include_str!("../../scenarios/nominal.toml")),
+    ("matched", include_str!("../../scenarios/matched.toml")),
+];
+
+/// A variance given as a scalar (× I4) or a diagonal of 4.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Variance {
+    /// σ² × I4.
+    Scalar(f64),
+    /// diag(σ1², σ2², σ3², σ4²).
+    Diagonal([f64; 4]),
+}
+
+impl Variance {
+    /// The diagonal as a state-shaped vector.
+    pub fn diag(&self) -> State {
+        match *self {
+            Self::Scalar(v) => State::repeat(v),
+            Self::Diagonal(d) => State::from(d),
+        }
+    }
+
+    fn validate(&self, key: &str) -> Result<()> {
+        let d = self.diag();
+        if d.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
+            return Err(Error::scenario(
+                key,
+                format!("{self:?} is not allowed: variances must be finite and >= 0"),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Which engine is the true plant.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Engine {
+    /// MuJoCo, an independent physics engine (the point of the harness).
+    #[default]
+    Mujoco,
+    /// The analytic model itself, RK4 at the plant timestep.
+    Analytic,
+}
+
+/// `[plant]`: the true plant.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlantConfig {
+    /// `mujoco` or `analytic`.
+    pub engine: Engine,
+    /// MJCF file (default: the built-in model). A relative path is relative to the scenario file.
+    pub model: Option<PathBuf>,
+    /// Plant timestep, s (default: the model's; 0.001 for the built-in and analytic plants).
+    pub timestep: Option<f64>,
+    /// MuJoCo integrator (default: the model's; RK4 for the built-in model).
+    pub integrator: Option<Integrator>,
+    /// Initial true state x(0) = (q1, q2, q̇1, q̇2).
+    pub initial_state: [f64; 4],
+    /// True link-1 mass, kg.
+    pub m1: Option<f64>,
+    /// True link-2 mass, kg (the paper preset: 1.5, a payload).
+    pub m2: Option<f64>,
+    /// True link-1 inertia, kg·m².
+    #[serde(rename = "I1")]
+    pub i1: Option<f64>,
+    /// True link-2 inertia, kg·m².
+    #[serde(rename = "I2")]
+    pub i2: Option<f64>,
+    /// True link-1 COM distance, m.
+    pub lc1: Option<f64>,
+    /// True link-2 COM distance, m.
+    pub lc2: Option<f64>,
+    /// Joint damping, N·m·s/rad.
+    pub damping: Option<f64>,
+    /// Joint dry friction, N·m (MuJoCo only).
+    pub frictionloss: Option<f64>,
+    /// Joint armature, kg·m².
+    pub armature: Option<f64>,
+}
+
+impl Default for PlantConfig {
+    fn default() -> Self {
+        Self {
+            engine: Engine::Mujoco,
+            model: None,
+            timestep: None,
+            integrator: None,
+            initial_state: [0.0; 4],
+            m1: None,
+            m2: Some(1.5),
+            i1: None,
+            i2: None,
+            lc1: None,
+            lc2: None,
+            damping: None,
+            frictionloss: None,
+            armature: None,
+        }
+    }
+}
+
+impl PlantConfig {
+    /// The true-plant overrides of this section.
+    pub fn overrides(&self) -> PlantOverrides {
+        PlantOverrides {
+            m1: self.m1,
+            m2: self.m2,
+            i1: self.i1,
+            i2: self.i2,
+            lc1: self.lc1,
+            lc2: self.lc2,
+            damping: self.damping,
+            frictionloss: self.frictionloss,
+            armature: self.armature,
+        }
+    }
+}
+
+/// `[nominal]`: the parameters the estimators and the controller believe (Table I by default).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NominalConfig {
+    /// Link-1 mass, kg.
+    pub m1: f64,
+    /// Link-2 mass, kg.
+    pub m2: f64,
+    /// Link-1 inertia, kg·m².
+    #[serde(rename = "I1")]
+    pub i1: f64,
+    /// Link-2 inertia, kg·m².
+    #[serde(rename = "I2")]
+    pub i2: f64,
+    /// Link-1 length, m.
+    pub l1: f64,
+    /// Link-1 COM distance, m.
+    pub lc1: f64,
+    /// Link-2 COM distance, m.
+    pub lc2: f64,
+    /// Modelled viscous damping, N·m·s/rad.
+    pub damping: f64,
+    /// Modelled dry friction: must be 0 (the analytic model has none).
+    pub frictionloss: f64,
+    /// Modelled armature, kg·m².
+    pub armature: f64,
+}
+
+impl Default for NominalConfig {
+    fn default() -> Self {
+        let p = ArmParams::table_i();
+        Self {
+            m1: p.m1,
+            m2: p.m2,
+            i1: p.i1,
+            i2: p.i2,
+            l1: p.l1,
+            lc1: p.lc1,
+            lc2: p.lc2,
+            damping: 0.0,
+            frictionloss: 0.0,
+            armature: 0.0,
+        }
+    }
+}
+
+impl NominalConfig {
+    /// As analytic-model parameters.
+    pub fn params(&self) -> ArmParams {
+        ArmParams {
+            m1: self.m1,
+            m2: self.m2,
+            i1: self.i1,
+            i2: self.i2,
+            l1: self.l1,
+            lc1: self.lc1,
+            lc2: self.lc2,
+            damping: [self.damping; 2],
+            armature: [self.armature; 2],
+            ..ArmParams::table_i()
+        }
+    }
+
+    fn validate(&self) -> Result<()> {
+        let positive = [("m1", self.m1), ("m2", self.m2), ("I1", self.i1), ("I2", self.i2), ("l1", self.l1)];
+        for (k, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::scenario(
+                    format!("nominal.{k}"),
+                    format!("{v} is not allowed: must be > 0"),
+                ));
+            }
+        }
+        for (k, v) in
+            [("lc1", self.lc1), ("lc2", self.lc2), ("damping", self.damping), ("armature", self.armature)]
+        {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::scenario(
+                    format!("nominal.{k}"),
+                    format!("{v} is not allowed: must be >= 0"),
+                ));
+            }
+        }
+        if self.frictionloss != 0.0 {
+            return Err(Error::scenario(
+                "nominal.frictionloss",
+                format!(
+                    "{} is not allowed: the analytic model has no dry friction, only 0",
+                    self.frictionloss
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// `[noise]`: true and assumed noise levels, per control period.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NoiseConfig {
+    /// Q_true: process noise added to (qpos, qvel) each period.
+    pub process_true: Variance,
+    /// R_true: measurement noise (first m entries used).
+    pub measurement_true: Variance,
+    /// Q the filters assume.
+    pub process_filter: Variance,
+    /// R the filters assume.
+    pub measurement_filter: Variance,
+}
+
+impl Default for NoiseConfig {
+    fn default() -> Self {
+        Self {
+            process_true: Variance::Scalar(1e-5),
+            measurement_true: Variance::Scalar(1e-3),
+            process_filter: Variance::Scalar(1e-9),
+            measurement_filter: Variance::Scalar(1e-1),
+        }
+    }
+}
+
+/// `[estimator]`: settings shared by all estimators.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EstimatorSection {
+    /// Discretization of the process model: `euler` (default) or `rk4`.
+    pub discretization: Discretization,
+    /// Initial estimate error: x̂_0 = x(0) + x0_error.
+    pub x0_error: [f64; 4],
+    /// Initial covariance P_0.
+    pub p0: Variance,
+    /// AREKF tuning (Table II).
+    pub arekf: ArekfConfig,
+}
+
+impl Default for EstimatorSection {
+    fn default() -> Self {
+        Self {
+            discretization: Discretization::default(),
+            x0_error: [0.0; 4],
+            p0: Variance::Scalar(1e-2),
+            arekf: ArekfConfig::default(),
+        }
+    }
+}
+
+/// `[metrics]`: metric settings (SPEC §7).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MetricsConfig {
+    /// Tracking RMSE counts steps with t ≥ t_settle, s.
+    pub t_settle: f64,
+    /// A run diverged when ‖x̂ − x‖∞ exceeds this, rad or rad/s.
+    pub divergence_threshold: f64,
+}
+
+impl Default for MetricsConfig {
+    fn default() -> Self {
+        Self { t_settle: 2.0, divergence_threshold: std::f64::consts::PI }
+    }
+}
+
+/// A whole scenario. Every field has the paper's default.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scenario {
+    /// Name, used in the summary's `scenario` column.
+    pub name: String,
+    /// One line saying what the scenario is for.
+    pub description: String,
+    /// Duration T, s.
+    pub duration: f64,
+    /// Control period Ts, s (an integer multiple of the plant timestep).
+    pub ts: f64,
+    /// True plant.
+    pub plant: PlantConfig,
+    /// Nominal model.
+    pub nominal: NominalConfig,
+    /// Noise levels.
+    pub noise: NoiseConfig,
+    /// Sensor and faults.
+    pub sensor: SensorConfig,
+    /// Disturbance profile.
+    pub disturbance: DisturbanceConfig,
+    /// Reference trajectory.
+    pub reference: ReferenceConfig,
+    /// Controller.
+    pub controller: ControllerConfig,
+    /// Estimator settings.
+    pub estimator: EstimatorSection,
+    /// Metric settings.
+    pub metrics: MetricsConfig,
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        Self {
+            name: "paper".into(),
+            description: String::new(),
+            duration: 10.0,
+            ts: 0.005,
+            plant: PlantConfig::default(),
+            nominal: NominalConfig::default(),
+            noise: NoiseConfig::default(),
+            sensor: SensorConfig::default(),
+            disturbance: DisturbanceConfig::default(),
+            reference: ReferenceConfig::default(),
+            controller: ControllerConfig::default(),
+            estimator: EstimatorSection::default(),
+            metrics: MetricsConfig::default(),
+        }
+    }
+}
+
+/// The unparsed source of a scenario: TOML text plus where it came from.
+#[derive(Debug, Clone)]
+pub struct ScenarioSource {
+    /// The TOML table, with any `--set` already applied.
+    pub table: toml::Table,
+    /// The file it came from (None for a preset), to resolve a relative `plant.model`.
+    pub file: Option<PathBuf>,
+}
+
+impl ScenarioSource {
+    /// A preset name or a file path; a path to an existing file wins over a preset name.
+    ///
+    /// # Errors
+    /// An unreadable file, malformed TOML, or an unknown name.
+    pub fn load(name_or_file: &str) -> Result<Self> {
+        let path = Path::new(name_or_file);
+        if path.is_file() {
+            let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+            let table = parse_toml(&text, name_or_file)?;
+            return Ok(Self { table, file: Some(path.to_path_buf()) });
+        }
+        match PRESETS.iter().find(|(n, _)| *n == name_or_file) {
+            Some((n, text)) => Ok(Self { table: parse_toml(text, n)?, file: None }),
+            None => {
+                let names: Vec<&str> = PRESETS.iter().map(|(n, _)| *n).collect();
+                Err(Error::Usage(format!(
+                    "unknown scenario `{name_or_file}`: not a file and not a preset ({})",
+                    names.join(", ")
+                )))
+            }
+        }
+    }
+
+    /// Applies `KEY=VALUE`, KEY a dotted path; VALUE is a TOML value (`1.5`, `[1, 0.5]`,
+    /// `"sign"`), or a bare word taken as a string (`sign`).
+    ///
+    /// # Errors
+    /// A malformed assignment.
+    pub fn set(&mut self, assignment: &str) -> Result<()> {
+        let (key, value) = assignment
+            .split_once('=')
+            .ok_or_else(|| Error::Usage(format!("--set `{assignment}`: expected KEY=VALUE")))?;
+        self.set_value(key.trim(), parse_value(value.trim()))
+    }
+
+    /// Sets one dotted key to a TOML value, creating tables on the way.
+    ///
+    /// # Errors
+    /// When a path component is not a table.
+    pub fn set_value(&mut self, key: &str, value: toml::Value) -> Result<()> {
+        let parts: Vec<&str> = key.split('.').collect();
+        if parts.iter().any(|p| p.is_empty()) {
+            return Err(Error::scenario(key, "is not a valid dotted key"));
+        }
+        let mut table = &mut self.table;
+        for p in &parts[..parts.len() - 1] {
+            let entry = table.entry(p.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            table =
+                entry.as_table_mut().ok_or_else(|| Error::scenario(key, format!("`{p}` is not a table")))?;
+        }
+        table.insert(parts[parts.len() - 1].to_string(), value);
+        Ok(())
+    }
+
+    /// Deserializes and validates.
+    ///
+    /// # Errors
+    /// [`Error::Scenario`] naming the first unknown key, wrong type or out-of-range value.
+    pub fn resolve(&self) -> Result<Scenario> {
+        let value = toml::Value::Table(self.table.clone());
+        let mut sc: Scenario = serde_path_to_error::deserialize(value).map_err(|e| {
+            let path = e.path().to_string();
+            Error::scenario(
+                if path == "." { "(top level)".into() } else { path },
+                one_line(&e.inner().to_string()),
+            )
+        })?;
+        if let (Some(file), Some(model)) = (&self.file, &sc.plant.model)
+            && model.is_relative()
+        {
+            sc.plant.model = Some(file.parent().unwrap_or(Path::new(".")).join(model));
+        }
+        sc.validate()?;
+        Ok(sc)
+    }
+}
+
+fn parse_toml(text: &str, name: &str) -> Result<toml::Table> {
+    text.parse::<toml::Table>()
+        .map_err(|e| Error::scenario(name, format!("malformed TOML: {}", one_line(e.message()))))
+}
+
+/// A `--set`/`--grid` value: TOML if it parses, else a bare string.
+pub fn parse_value(text: &str) -> toml::Value {
+    match format!("v = {text}").parse::<toml::Table>() {
+        Ok(mut t) => t.remove("v").unwrap_or(toml::Value::String(text.into())),
+        Err(_) => toml::Value::String(text.into()),
+    }
+}
+
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// Numbers derived from a validated scenario.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Timing {
+    /// Control periods N = T / Ts.
+    pub steps: usize,
+    /// Plant steps per control period, Ts / timestep.
+    pub substeps: usize,
+    /// Plant timestep, s.
+    pub timestep: f64,
+}
+
+impl Scenario {
+    /// Range checks of every section (SPEC §9), naming the key.
+    ///
+    /// # Errors
+    /// [`Error::Scenario`] for the first value out of range.
+    pub fn validate(&self) -> Result<()> {
+        let pos = |k: &str, v: f64| -> Result<()> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(Error::scenario(k, format!("{v} is not allowed: must be a finite number > 0")))
+            }
+        };
+        pos("duration", self.duration)?;
+        pos("ts", self.ts)?;
+        if let Some(dt) = self.plant.timestep {
+            pos("plant.timestep", dt)?;
+        }
+        if self.plant.initial_state.iter().any(|v| !v.is_finite()) {
+            return Err(Error::scenario("plant.initial_state", "must be 4 finite numbers"));
+        }
+        self.plant.overrides().validate("plant")?;
+        if self.plant.engine == Engine::Analytic && self.plant.frictionloss.is_some_and(|f| f != 0.0) {
+            return Err(Error::scenario(
+                "plant.frictionloss",
+                "the analytic plant has no dry friction: only 0",
+            ));
+        }
+        self.nominal.validate()?;
+        self.noise.process_true.validate("noise.process_true")?;
+        self.noise.measurement_true.validate("noise.measurement_true")?;
+        self.noise.process_filter.validate("noise.process_filter")?;
+        self.noise.measurement_filter.validate("noise.measurement_filter")?;
+        let r = self.noise.measurement_filter.diag();
+        if r.iter().take(self.sensor.measure.dim()).any(|v| *v <= 0.0) {
+            return Err(Error::scenario("noise.measurement_filter", "must be > 0 (the filters invert R)"));
+        }
+        let p0 = self.estimator.p0.diag();
+        if p0.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+            return Err(Error::scenario("estimator.p0", "must be > 0 (P_0 is positive definite)"));
+        }
+        if self.estimator.x0_error.iter().any(|v| !v.is_finite()) {
+            return Err(Error::scenario("estimator.x0_error", "must be 4 finite numbers"));
+        }
+        self.sensor.validate()?;
+        Disturbance::validate(&self.disturbance)?;
+        let r = &self.reference;
+        if r.amplitude.iter().chain(&r.frequency).chain(&r.phase).chain(&r.setpoint).any(|v| !v.is_finite()) {
+            return Err(Error::scenario("reference", "values must be finite numbers"));
+        }
+        self.controller.validate()?;
+        self.estimator.arekf.validate()?;
+        if !(self.metrics.t_settle.is_finite() && self.metrics.t_settle >= 0.0) {
+            return Err(Error::scenario("metrics.t_settle", "must be a finite number >= 0"));
+        }
+        pos("metrics.divergence_threshold", self.metrics.divergence_threshold)?;
+        Ok(())
+    }
+
+    /// Steps and substeps for a plant timestep `timestep` (s).
+    ///
+    /// # Errors
+    /// When Ts is not an integer multiple of the timestep, or T is not one of Ts.
+    pub fn timing(&self, timestep: f64) -> Result<Timing> {
+        let ratio = self.ts / timestep;
+        let substeps = ratio.round();
+        if substeps < 1.0 || (ratio - substeps).abs() > 1e-9 * ratio.max(1.0) {
+            return Err(Error::scenario(
+                "ts",
+                format!("{} s is not an integer multiple of the plant timestep {timestep} s", self.ts),
+            ));
+        }
+        let n = self.duration / self.ts;
+        let steps = n.round();
+        if steps < 1.0 || (n - steps).abs() > 1e-6 * n.max(1.0) {
+            return Err(Error::scenario(
+                "duration",
+                format!("{} s is not an integer multiple of ts = {} s", self.duration, self.ts),
+            ));
+        }
+        Ok(Timing { steps: steps as usize, substeps: substeps as usize, timestep })
+    }
+
+    /// The estimators' configuration: nominal model, Ts, the assumed Q and R.
+    pub fn estimator_config(&self) -> EstimatorConfig {
+        EstimatorConfig {
+            process: ProcessModel {
+                params: self.nominal.params(),
+                ts: self.ts,
+                discretization: self.estimator.discretization,
+            },
+            q: self.noise.process_filter.diag(),
+            r: self.noise.measurement_filter.diag(),
+            mode: self.sensor.measure,
+            arekf: self.estimator.arekf,
+        }
+    }
+}

@@ -1,0 +1,260 @@
+//! Seeded random streams, the sensor (noise and faults) and the disturbance profiles.
+//!
+//! Every random source is its own ChaCha8 stream, keyed by (seed, stream name): the output of
+//! `rand_chacha` is fixed by its version, so a seed means the same numbers on any machine, and
+//! every estimator in one seed sees the same noise (common random numbers).
+
+use crate::estimator::{MeasureMode, Measurement};
+use crate::math::{State, Vec2};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+use serde::{Deserialize, Serialize};
+
+/// A ChaCha8 stream for `(seed, name)`: the seed picks the key, the name's FNV-1a hash the
+/// stream number.
+pub fn stream(seed: u64, name: &str) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in name.bytes() {
+        h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+    }
+    rng.set_stream(h);
+    rng
+}
+
+/// A zero-mean Gaussian vector with diagonal covariance `var` (entries ≥ 0).
+#[inline]
+pub fn gaussian(rng: &mut ChaCha8Rng, var: &State) -> State {
+    State::from_fn(|i, _| {
+        let z: f64 = rng.sample(StandardNormal);
+        var[i].sqrt() * z
+    })
+}
+
+/// Sensor model and faults (SPEC §2 step 3, §4).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorConfig {
+    /// What is measured: `full` (q and q̇) or `position` (q only).
+    pub measure: MeasureMode,
+    /// Probability per reading component of an outlier.
+    pub outlier_probability: f64,
+    /// Size of an outlier: ± this much (random sign) is added, rad or rad/s.
+    pub outlier_size: f64,
+    /// Probability that a whole reading is missed (the estimator only predicts that period).
+    pub dropout_probability: f64,
+    /// Quantization step of the position readings (encoder resolution), rad; 0 = none.
+    pub quantization: f64,
+}
+
+impl Default for SensorConfig {
+    fn default() -> Self {
+        Self {
+            measure: MeasureMode::Full,
+            outlier_probability: 0.0,
+            outlier_size: 0.0,
+            dropout_probability: 0.0,
+            quantization: 0.0,
+        }
+    }
+}
+
+impl SensorConfig {
+    /// Range checks, naming the key.
+    ///
+    /// # Errors
+    /// [`crate::Error::Scenario`] for a value out of range.
+    pub fn validate(&self) -> crate::Result<()> {
+        for (k, v) in [
+            ("outlier_probability", self.outlier_probability),
+            ("dropout_probability", self.dropout_probability),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(crate::Error::scenario(
+                    format!("sensor.{k}"),
+                    format!("{v} is not allowed: must be in [0, 1]"),
+                ));
+            }
+        }
+        for (k, v) in [("outlier_size", self.outlier_size), ("quantization", self.quantization)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(crate::Error::scenario(
+                    format!("sensor.{k}"),
+                    format!("{v} is not allowed: must be a finite number >= 0"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The sensor: measurement noise and fault streams of one run.
+#[derive(Debug, Clone)]
+pub struct Sensor {
+    cfg: SensorConfig,
+    r_true: State,
+    noise: ChaCha8Rng,
+    faults: ChaCha8Rng,
+}
+
+impl Sensor {
+    /// A sensor with true measurement-noise variances `r_true` (diagonal, first m used), seeded
+    /// from `seed` (streams `measurement` and `sensor_faults`).
+    pub fn new(cfg: SensorConfig, r_true: State, seed: u64) -> Self {
+        Self { cfg, r_true, noise: stream(seed, "measurement"), faults: stream(seed, "sensor_faults") }
+    }
+
+    /// Reads the state `x`: y = h(x) + v, then outliers and quantization; `None` on a dropout.
+    /// The same number of draws is made every call, so fault settings never shift the noise.
+    #[inline]
+    pub fn read(&mut self, x: &State) -> Option<Measurement> {
+        let m = self.cfg.measure.dim();
+        let v = gaussian(&mut self.noise, &self.r_true);
+        let mut y = State::zeros();
+        for i in 0..m {
+            y[i] = x[i] + v[i];
+        }
+        for yi in y.iter_mut().take(m) {
+            let u: f64 = self.faults.random();
+            let sign = if self.faults.random::<bool>() { 1.0 } else { -1.0 };
+            if u < self.cfg.outlier_probability {
+                *yi += sign * self.cfg.outlier_size;
+            }
+        }
+        let q = self.cfg.quantization;
+        if q > 0.0 {
+            for yi in y.iter_mut().take(2) {
+                *yi = (*yi / q).round() * q;
+            }
+        }
+        let drop: f64 = self.faults.random();
+        if drop < self.cfg.dropout_probability {
+            return None;
+        }
+        Some(Measurement { y, mode: self.cfg.measure })
+    }
+}
+
+/// Load-torque disturbance d(t) added to the joints (`qfrc_applied`), SPEC §3–§4.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DisturbanceConfig {
+    /// Profile: `none`, `constant`, `step`, `sinusoid` or `random`.
+    pub kind: DisturbanceKind,
+    /// Torque of `constant` and `step`, N·m.
+    pub torque: [f64; 2],
+    /// Onset time of `step`, s.
+    pub t0: f64,
+    /// Amplitude of `sinusoid`, N·m.
+    pub amplitude: [f64; 2],
+    /// Frequency of `sinusoid`, Hz.
+    pub frequency: f64,
+    /// Bound |d_i| ≤ bound_i of `random`, N·m.
+    pub bound: [f64; 2],
+    /// Highest frequency in `random`, Hz.
+    pub bandwidth: f64,
+}
+
+/// Shape of the disturbance.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DisturbanceKind {
+    /// d = 0.
+    None,
+    /// d = torque (the paper's constant load torque).
+    #[default]
+    Constant,
+    /// d = torque for t ≥ t0, 0 before.
+    Step,
+    /// d_i = amplitude_i sin(2π f t).
+    Sinusoid,
+    /// Band-limited bounded random: a sum of 8 sinusoids with random frequencies in
+    /// (0, bandwidth] Hz and random phases, weights summing to 1, times the bound — so
+    /// |d_i(t)| ≤ bound_i holds by construction (stream `disturbance`).
+    Random,
+}
+
+impl Default for DisturbanceConfig {
+    fn default() -> Self {
+        Self {
+            kind: DisturbanceKind::Constant,
+            torque: [1.0, 0.5],
+            t0: 0.0,
+            amplitude: [1.0, 0.5],
+            frequency: 0.5,
+            bound: [1.0, 0.5],
+            bandwidth: 2.0,
+        }
+    }
+}
+
+const RANDOM_COMPONENTS: usize = 8;
+
+/// A disturbance profile ready to evaluate at any time, allocation-free.
+#[derive(Debug, Clone)]
+pub struct Disturbance {
+    cfg: DisturbanceConfig,
+    /// Per joint and component: (weight, angular frequency rad/s, phase rad).
+    components: [[(f64, f64, f64); RANDOM_COMPONENTS]; 2],
+}
+
+impl Disturbance {
+    /// Builds the profile; `random` draws its frequencies and phases from `(seed, "disturbance")`.
+    pub fn new(cfg: DisturbanceConfig, seed: u64) -> Self {
+        let mut components = [[(0.0, 0.0, 0.0); RANDOM_COMPONENTS]; 2];
+        if cfg.kind == DisturbanceKind::Random {
+            let mut rng = stream(seed, "disturbance");
+            for joint in &mut components {
+                let mut total = 0.0;
+                for c in joint.iter_mut() {
+                    let w: f64 = rng.random_range(0.1..1.0);
+                    let f: f64 = rng.random_range(0.0..1.0);
+                    let p: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+                    *c = (w, std::f64::consts::TAU * cfg.bandwidth * (1.0 - f), p);
+                    total += w;
+                }
+                for c in joint.iter_mut() {
+                    c.0 /= total;
+                }
+            }
+        }
+        Self { cfg, components }
+    }
+
+    /// d(t), N·m.
+    #[inline]
+    pub fn at(&self, t: f64) -> Vec2 {
+        let c = &self.cfg;
+        match c.kind {
+            DisturbanceKind::None => Vec2::zeros(),
+            DisturbanceKind::Constant => Vec2::from(c.torque),
+            DisturbanceKind::Step if t >= c.t0 => Vec2::from(c.torque),
+            DisturbanceKind::Step => Vec2::zeros(),
+            DisturbanceKind::Sinusoid => {
+                Vec2::from(c.amplitude) * (std::f64::consts::TAU * c.frequency * t).sin()
+            }
+            DisturbanceKind::Random => Vec2::from_fn(|i, _| {
+                c.bound[i] * self.components[i].iter().map(|(w, om, ph)| w * (om * t + ph).sin()).sum::<f64>()
+            }),
+        }
+    }
+
+    /// Range checks, naming the key.
+    ///
+    /// # Errors
+    /// [`crate::Error::Scenario`] for a non-finite value or a negative bound/bandwidth.
+    pub fn validate(cfg: &DisturbanceConfig) -> crate::Result<()> {
+        let all = cfg.torque.iter().chain(&cfg.amplitude).chain(&cfg.bound).chain([&cfg.t0, &cfg.frequency]);
+        if all.clone().any(|v| !v.is_finite()) {
+            return Err(crate::Error::scenario("disturbance", "values must be finite numbers"));
+        }
+        if cfg.bound.iter().any(|b| *b < 0.0) {
+            return Err(crate::Error::scenario("disturbance.bound", "must be >= 0"));
+        }
+        if !(cfg.bandwidth.is_finite() && cfg.bandwidth > 0.0) {
+            return Err(crate::Error::scenario("disturbance.bandwidth", "must be a finite number > 0 (Hz)"));
+        }
+        Ok(())
+    }
+}

@@ -101,8 +101,16 @@ pub fn write_results(
         ("timing.csv", output::timing_csv(name, &labels, records)),
         ("manifest.json", manifest(plan, shard)),
     ];
+    write_all(out, &files)
+}
+
+/// Writes every (file name, text) into `out` under temporary names, then renames them all.
+///
+/// # Errors
+/// [`Error::Io`] naming the file; nothing is renamed into place then.
+pub fn write_all(out: &Path, files: &[(&str, String)]) -> Result<()> {
     let mut pending = Vec::with_capacity(files.len());
-    for (file, text) in &files {
+    for (file, text) in files {
         pending.push(PendingFile::write(&out.join(file), text.as_bytes())?);
     }
     for p in pending {

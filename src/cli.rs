@@ -44,6 +44,9 @@ pub enum Command {
         /// Shard folders, in any order.
         #[arg(required = true)]
         dirs: Vec<PathBuf>,
+        /// Metric drawn in the report's figures.
+        #[arg(long, default_value = "est_rmse_q1")]
+        metric: String,
     },
 }
 
@@ -113,6 +116,9 @@ pub struct BenchArgs {
     /// Override a scenario value (repeatable), e.g. plant.integrator=euler.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
+    /// Estimator to time in the full loop (repeatable; default ekf and arekf).
+    #[arg(long = "estimator", value_name = "E")]
+    pub estimators: Vec<String>,
     /// Control periods per measurement.
     #[arg(long, default_value_t = 2000)]
     pub steps: usize,

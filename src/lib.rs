@@ -3,6 +3,7 @@
 pub mod aggregate;
 pub mod app;
 pub mod arm;
+pub mod bench;
 pub mod check;
 pub mod cli;
 pub mod control;
@@ -16,5 +17,6 @@ pub mod plant;
 pub mod runner;
 pub mod scenario;
 pub mod sensor;
+pub mod sweep;
 
 pub use error::{Error, Result};

@@ -5,7 +5,8 @@ use arekf_bench::arm::ArmParams;
 use arekf_bench::check::{Tolerances, check_model};
 use arekf_bench::cli::{Cli, Command, CommonArgs, RunArgs};
 use arekf_bench::plant::MujocoPlant;
-use arekf_bench::{app, output};
+use arekf_bench::scenario::{Grid, GridAxis};
+use arekf_bench::{app, bench, output, sweep};
 use clap::Parser;
 use std::process::ExitCode;
 
@@ -52,8 +53,35 @@ fn dispatch(cli: Cli) -> arekf_bench::Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Sweep(_) | Command::Bench(_) | Command::Merge { .. } => {
-            Err(arekf_bench::Error::Usage("this subcommand is not built yet".into()))
+        Command::Sweep(args) => {
+            let mut grid = Grid::default();
+            for g in &args.grids {
+                grid.axes.push(GridAxis::parse(g)?);
+            }
+            let shard = args.shard.as_deref().map(sweep::parse_shard).transpose()?;
+            let plan = app::plan(&args.common, grid)?;
+            print!("{}", sweep::sweep(&plan, &args.out, args.common.jobs, shard, &args.metric)?);
+            println!("results in {}", args.out.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Merge { out, dirs, metric } => {
+            print!("{}", sweep::merge(&dirs, &out, &metric)?);
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Bench(args) => {
+            let common = CommonArgs {
+                scenario: args.scenario.clone(),
+                estimators: vec!["ekf".into()],
+                seeds: 1,
+                seed: 0,
+                sets: args.sets.clone(),
+                jobs: 1,
+            };
+            let plan = app::plan(&common, Grid::default())?;
+            let names: Vec<&str> = args.estimators.iter().map(String::as_str).collect();
+            let names = if names.is_empty() { vec!["ekf", "arekf"] } else { names };
+            println!("{}", bench::bench(&plan.cells[0], &names, args.steps, args.repeats)?);
+            Ok(ExitCode::SUCCESS)
         }
     }
 }

@@ -100,6 +100,28 @@ impl Plan {
         Ok(Self { scenario_name: base.name.clone(), base, grid, cells, estimators, seeds })
     }
 
+    /// Rebuilds a plan from a `manifest.json` (for `merge`).
+    ///
+    /// # Errors
+    /// A manifest that does not describe a valid plan.
+    pub fn from_manifest(m: &serde_json::Value) -> Result<Self> {
+        let bad = |e: String| Error::Usage(format!("manifest.json: {e}"));
+        let base: Scenario = serde_json::from_value(m["scenario"].clone()).map_err(|e| bad(e.to_string()))?;
+        let table = match toml::Value::try_from(&base).map_err(|e| bad(e.to_string()))? {
+            toml::Value::Table(t) => t,
+            _ => return Err(bad("scenario is not a table".into())),
+        };
+        let mut grid = Grid::default();
+        for a in m["grid"].as_array().cloned().unwrap_or_default() {
+            let key = a["key"].as_str().unwrap_or_default().to_string();
+            let values = serde_json::from_value(a["values"].clone()).map_err(|e| bad(e.to_string()))?;
+            grid.axes.push(crate::scenario::GridAxis { key, values });
+        }
+        let estimators = serde_json::from_value(m["estimators"].clone()).map_err(|e| bad(e.to_string()))?;
+        let seeds = serde_json::from_value(m["seeds"].clone()).map_err(|e| bad(e.to_string()))?;
+        Self::new(&ScenarioSource { table, file: None }, &[], grid, estimators, seeds)
+    }
+
     /// All jobs in output order: cell, then seed, then estimator.
     pub fn jobs(&self) -> Vec<Job> {
         let mut v = Vec::with_capacity(self.cells.len() * self.seeds.len() * self.estimators.len());

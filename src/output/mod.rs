@@ -164,21 +164,29 @@ pub fn paired_csv(scenario: &str, labels: &[String], rows: &[PairedRow]) -> Stri
     s
 }
 
-/// `timing.csv` text: wall time per run and per control step.
+/// Header of `timing.csv`.
+pub const TIMING_HEADER: &str = "scenario,cell,estimator,seed,steps,wall_s,us_per_step\n";
+
+/// One `timing.csv` row: wall time of the run and per control step.
+pub fn timing_row(scenario: &str, cell_label: &str, r: &RunRecord) -> String {
+    let per = if r.metrics.steps > 0 { r.wall_s * 1e6 / r.metrics.steps as f64 } else { f64::NAN };
+    format!(
+        "{},{},{},{},{},{:.6},{:.3}\n",
+        csv_field(scenario),
+        csv_field(cell_label),
+        r.estimator,
+        r.seed,
+        r.metrics.steps,
+        r.wall_s,
+        per
+    )
+}
+
+/// `timing.csv` text.
 pub fn timing_csv(scenario: &str, labels: &[String], records: &[RunRecord]) -> String {
-    let mut s = String::from("scenario,cell,estimator,seed,steps,wall_s,us_per_step\n");
+    let mut s = String::from(TIMING_HEADER);
     for r in records {
-        let per = if r.metrics.steps > 0 { r.wall_s * 1e6 / r.metrics.steps as f64 } else { f64::NAN };
-        s.push_str(&format!(
-            "{},{},{},{},{},{:.6},{:.3}\n",
-            csv_field(scenario),
-            csv_field(&labels[r.cell]),
-            r.estimator,
-            r.seed,
-            r.metrics.steps,
-            r.wall_s,
-            per
-        ));
+        s.push_str(&timing_row(scenario, &labels[r.cell], r));
     }
     s
 }

@@ -1,0 +1,104 @@
+//! `arekf-bench bench`: CPU cost per control period of the bare MuJoCo calls the loop must
+//! make (ctrl, qfrc_applied, the plant steps, a state write and `mj_forward`) against the
+//! full closed loop (those calls plus noise, sensor, estimator, controller and metrics, no
+//! traces), single-threaded, median of repeated measurements.
+
+use crate::episode::{NoRecord, run_episode};
+use crate::estimator;
+use crate::math::{State, Vec2};
+use crate::plant::{MujocoPlant, Plant};
+use crate::runner::Cell;
+use crate::{Error, Result};
+use std::fmt::Write as _;
+use std::hint::black_box;
+use std::time::Instant;
+
+/// Median of measured per-period costs, µs.
+#[derive(Debug, Clone)]
+pub struct BenchReport {
+    /// Plant integrator and steps per period, for the header.
+    pub header: String,
+    /// Bare MuJoCo calls per control period, µs.
+    pub bare_us: f64,
+    /// (estimator, full loop µs per period).
+    pub full_us: Vec<(String, f64)>,
+}
+
+impl std::fmt::Display for BenchReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let mut s = String::new();
+        let _ = writeln!(s, "{}", self.header);
+        let _ = writeln!(s, "{:<34} {:>12} {:>10}", "per control period", "us", "ratio");
+        let _ = writeln!(s, "{:<34} {:>12.3} {:>10.3}", "bare MuJoCo calls", self.bare_us, 1.0);
+        for (e, us) in &self.full_us {
+            let _ = writeln!(s, "{:<34} {:>12.3} {:>10.3}", format!("full loop, {e}"), us, us / self.bare_us);
+        }
+        write!(f, "{}", s.trim_end())
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Measures cell `cell` (MuJoCo engine only) over `steps` periods, `repeats` times.
+///
+/// # Errors
+/// A scenario that is not on the MuJoCo engine, or a model that fails to load.
+pub fn bench(cell: &Cell, estimators: &[&str], steps: usize, repeats: usize) -> Result<BenchReport> {
+    let sc = &cell.scenario;
+    if sc.plant.engine != crate::scenario::Engine::Mujoco {
+        return Err(Error::Usage("bench measures the MuJoCo plant: set plant.engine=mujoco".into()));
+    }
+    let (steps, repeats) = (steps.max(10), repeats.max(1));
+    let mut timing = cell.timing;
+    timing.steps = steps;
+    let model = || MujocoPlant::load_model(sc.plant.model.as_deref());
+    let mut plant = MujocoPlant::new(
+        model()?,
+        &sc.plant.overrides(),
+        Some(timing.timestep),
+        sc.plant.integrator,
+        timing.substeps,
+    )?;
+    let integrator = sc.plant.integrator.map_or("model default".to_string(), |i| format!("{i:?}"));
+    let header = format!(
+        "scenario {}: MuJoCo {}, integrator {}, timestep {} ms, {} steps per period; {} periods x {} repeats, median",
+        sc.name,
+        mujoco_rs::mujoco_version(),
+        integrator,
+        timing.timestep * 1e3,
+        timing.substeps,
+        steps,
+        repeats
+    );
+    let (u, d) = (Vec2::new(1.0, 0.5), Vec2::new(1.0, 0.5));
+    let w = State::repeat(1e-9);
+    let mut bare = Vec::with_capacity(repeats);
+    for _ in 0..repeats {
+        plant.set_state(&State::zeros());
+        let start = Instant::now();
+        for _ in 0..steps {
+            plant.step_period(black_box(&u), black_box(&d));
+            plant.perturb(black_box(&w));
+        }
+        bare.push(start.elapsed().as_secs_f64() * 1e6 / steps as f64);
+        black_box(plant.state());
+    }
+    let cfg = sc.estimator_config();
+    let mut full_us = Vec::new();
+    for name in estimators {
+        let mut est = estimator::build(name, &cfg)
+            .ok_or_else(|| Error::Usage(format!("unknown estimator `{name}`")))?;
+        let mut times = Vec::with_capacity(repeats);
+        for r in 0..repeats {
+            let start = Instant::now();
+            let m = run_episode(sc, &timing, &mut plant, est.as_mut(), None, r as u64, &mut NoRecord);
+            times.push(start.elapsed().as_secs_f64() * 1e6 / m.steps.max(1) as f64);
+            black_box(m);
+        }
+        full_us.push((name.to_string(), median(times)));
+    }
+    Ok(BenchReport { header, bare_us: median(bare), full_us })
+}

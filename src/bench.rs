@@ -75,8 +75,16 @@ pub fn bench(cell: &Cell, estimators: &[&str], steps: usize, repeats: usize) -> 
     );
     let (u, d) = (Vec2::new(1.0, 0.5), Vec2::new(1.0, 0.5));
     let w = State::repeat(1e-9);
+    let cfg = sc.estimator_config();
+    let mut ests = Vec::with_capacity(estimators.len());
+    for name in estimators {
+        ests.push(estimator::build(name, &cfg).ok_or_else(|| Error::Usage(format!("unknown estimator `{name}`")))?);
+    }
+    // Measurements are interleaved (bare, then each estimator, repeat), so drifts in machine
+    // load hit every series alike; the median of each series is reported.
     let mut bare = Vec::with_capacity(repeats);
-    for _ in 0..repeats {
+    let mut full: Vec<Vec<f64>> = vec![Vec::with_capacity(repeats); ests.len()];
+    for r in 0..repeats {
         plant.set_state(&State::zeros());
         let start = Instant::now();
         for _ in 0..steps {
@@ -85,20 +93,13 @@ pub fn bench(cell: &Cell, estimators: &[&str], steps: usize, repeats: usize) -> 
         }
         bare.push(start.elapsed().as_secs_f64() * 1e6 / steps as f64);
         black_box(plant.state());
-    }
-    let cfg = sc.estimator_config();
-    let mut full_us = Vec::new();
-    for name in estimators {
-        let mut est = estimator::build(name, &cfg)
-            .ok_or_else(|| Error::Usage(format!("unknown estimator `{name}`")))?;
-        let mut times = Vec::with_capacity(repeats);
-        for r in 0..repeats {
+        for (est, times) in ests.iter_mut().zip(&mut full) {
             let start = Instant::now();
             let m = run_episode(sc, &timing, &mut plant, est.as_mut(), None, r as u64, &mut NoRecord);
             times.push(start.elapsed().as_secs_f64() * 1e6 / m.steps.max(1) as f64);
             black_box(m);
         }
-        full_us.push((name.to_string(), median(times)));
     }
+    let full_us = estimators.iter().zip(full).map(|(n, t)| (n.to_string(), median(t))).collect();
     Ok(BenchReport { header, bare_us: median(bare), full_us })
 }

@@ -4,6 +4,16 @@
 //! All filters share one process model, [`ProcessModel`]: the nominal analytic dynamics
 //! discretized over Ts, with its Jacobian F = ∂f/∂x.
 
+mod arekf;
+mod baseline;
+mod ekf;
+mod process;
+
+pub use arekf::{Arekf, ArekfConfig, ArekfVariant, HINF_GAMMA_RAISE, SwitchTest};
+pub use baseline::{Raw, Truth};
+pub use ekf::Ekf;
+pub use process::{Discretization, ProcessModel};
+
 use crate::math::{Mat4, State, Vec2};
 use serde::{Deserialize, Serialize};
 
@@ -110,4 +120,78 @@ pub trait Estimator: Send + std::fmt::Debug {
     }
     /// Diagnostics of the last update.
     fn diagnostics(&self) -> &Diagnostics;
+}
+
+/// Everything the factory [`build`] needs to make an estimator.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EstimatorConfig {
+    /// The shared process model (nominal parameters, Ts, discretization).
+    pub process: ProcessModel,
+    /// Diagonal of the filter's process-noise covariance Q (eq. 9), per period: rad², rad²,
+    /// (rad/s)², (rad/s)².
+    pub q: State,
+    /// Diagonal of the filter's measurement-noise covariance R (eq. 10): rad², rad², (rad/s)²,
+    /// (rad/s)²; only the first m entries are used.
+    pub r: State,
+    /// The measurement mode the sensor is configured with. Each update follows the mode of the
+    /// [`Measurement`] it is given (a reading says what it measures); this is the mode the
+    /// loop is expected to feed.
+    pub mode: MeasureMode,
+    /// AREKF tuning (ignored by the other estimators).
+    pub arekf: ArekfConfig,
+}
+
+impl Default for EstimatorConfig {
+    /// The paper's filter setup (SPEC §3): Table I model, Ts = 5 ms, Euler, Q = 1e-9 I4,
+    /// R = 1e-1 I4, full measurements, Table II AREKF tuning.
+    fn default() -> Self {
+        Self {
+            process: ProcessModel::default(),
+            q: State::repeat(1e-9),
+            r: State::repeat(1e-1),
+            mode: MeasureMode::Full,
+            arekf: ArekfConfig::default(),
+        }
+    }
+}
+
+impl EstimatorConfig {
+    /// Checks Ts > 0, every Q and R entry finite and > 0, and the AREKF tuning.
+    ///
+    /// # Errors
+    /// A [`crate::Error::Scenario`] naming the key (`ts`, `noise.process_filter`,
+    /// `noise.measurement_filter`, `estimator.arekf.*`) and the allowed range.
+    pub fn validate(&self) -> crate::Result<()> {
+        let ts = self.process.ts;
+        if !(ts > 0.0 && ts.is_finite()) {
+            return Err(crate::Error::scenario(
+                "ts",
+                format!("{ts} is not allowed: must be a finite number > 0"),
+            ));
+        }
+        for (key, d) in [("noise.process_filter", &self.q), ("noise.measurement_filter", &self.r)] {
+            if let Some(v) = d.iter().find(|v| !(**v > 0.0 && v.is_finite())) {
+                return Err(crate::Error::scenario(
+                    key,
+                    format!("{v} is not allowed: every variance must be a finite number > 0"),
+                ));
+            }
+        }
+        self.arekf.validate()
+    }
+}
+
+/// Names [`build`] knows, in the order the command line lists them.
+pub const ESTIMATOR_NAMES: &[&str] = &["ekf", "arekf", "raw", "truth"];
+
+/// Makes the estimator called `name` (one of [`ESTIMATOR_NAMES`]) from `cfg`; `None` for an
+/// unknown name. The loop calls [`Estimator::reset`] before a run.
+pub fn build(name: &str, cfg: &EstimatorConfig) -> Option<Box<dyn Estimator>> {
+    match name {
+        "ekf" => Some(Box::new(Ekf::new(cfg))),
+        "arekf" => Some(Box::new(Arekf::new(cfg))),
+        "raw" => Some(Box::new(Raw::new(cfg.process.ts))),
+        "truth" => Some(Box::new(Truth::new())),
+        _ => None,
+    }
 }

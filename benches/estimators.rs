@@ -1,0 +1,64 @@
+//! One predict + update (one control period) of each estimator, from the same state,
+//! covariance and reading each iteration (the filter is copied in, so the state never
+//! drifts): `cargo bench --bench estimators`.
+
+use arekf_bench::estimator::{
+    Arekf, ArekfConfig, ArekfVariant, Ekf, Estimator, EstimatorConfig, MeasureMode, Measurement, Raw,
+    SwitchTest,
+};
+use arekf_bench::math::{Mat4, State, Vec2};
+use criterion::{Criterion, criterion_group, criterion_main};
+use std::hint::black_box;
+
+fn step<E: Estimator + Copy>(c: &mut Criterion, label: &str, mut filter: E, mode: MeasureMode) {
+    filter.reset(&State::new(0.3, -0.4, 0.5, -0.2), &(Mat4::identity() * 1e-2));
+    let u = Vec2::new(6.0, 1.5);
+    let mut y = State::new(0.31, -0.39, 0.45, -0.1);
+    if mode == MeasureMode::Position {
+        y[2] = 0.0;
+        y[3] = 0.0;
+    }
+    let z = Measurement { y, mode };
+    let truth = y;
+    c.bench_function(label, |b| {
+        b.iter(|| {
+            let mut f = filter;
+            f.predict(black_box(&u)).unwrap();
+            f.update(black_box(&z), &truth).unwrap();
+            black_box(*f.estimate())
+        });
+    });
+}
+
+fn bench(c: &mut Criterion) {
+    let full = EstimatorConfig::default();
+    let pos = EstimatorConfig { mode: MeasureMode::Position, ..full };
+    let with = |arekf: ArekfConfig| EstimatorConfig { arekf, ..full };
+    // α = 1e12 forces the robust branch, so its cost is what is measured.
+    let robust = |variant, test| ArekfConfig { variant, test, alpha: 1e12, ..ArekfConfig::default() };
+    step(c, "ekf/full", Ekf::new(&full), MeasureMode::Full);
+    step(c, "ekf/position", Ekf::new(&pos), MeasureMode::Position);
+    step(c, "arekf-fading-trace/full (Table II)", Arekf::new(&full), MeasureMode::Full);
+    step(
+        c,
+        "arekf-fading-trace/full (robust branch)",
+        Arekf::new(&with(robust(ArekfVariant::Fading, SwitchTest::Trace))),
+        MeasureMode::Full,
+    );
+    step(
+        c,
+        "arekf-hinf-trace/full (robust branch)",
+        Arekf::new(&with(robust(ArekfVariant::Hinf, SwitchTest::Trace))),
+        MeasureMode::Full,
+    );
+    step(
+        c,
+        "arekf-fading-eig/full (Table II α)",
+        Arekf::new(&with(ArekfConfig { test: SwitchTest::Eig, ..ArekfConfig::default() })),
+        MeasureMode::Full,
+    );
+    step(c, "raw/full", Raw::new(full.process.ts), MeasureMode::Full);
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -1,0 +1,305 @@
+//! The adaptive robust EKF, the paper's eqs. (13)–(16), read exactly as SPEC §5 decides
+//! (the printed eq. 15 is garbled):
+//!
+//! ```text
+//! predict:     x⁻ = f(x̂, u);  P⁻ = F P Fᵀ + Q
+//! innovation:  ỹ = y − G x⁻;  P̄_0 = ỹỹᵀ;  P̄_t = (ρ P̄_{t−1} + ỹỹᵀ)/(ρ + 1)
+//! test:        P_y⁻ = G P⁻ Gᵀ + R
+//!              trace: EKF branch (Ξ = P⁻) if tr(P_y⁻) > α·tr(P̄_t), else the robust branch
+//!              eig:   EKF branch while λ_max(P_y⁻^{-1/2} P̄_t P_y⁻^{-1/2}) ≤ 1/α
+//! update:      P_y = G Ξ Gᵀ + R;  K = Ξ Gᵀ P_y⁻¹;  x̂ = x⁻ + K ỹ;  P = (Ξ⁻¹ + Gᵀ R⁻¹ G)⁻¹
+//! ```
+//!
+//! with the robust prior Ξ by [`ArekfVariant`]. The posterior is computed in Joseph form with
+//! prior Ξ and the optimal gain, which equals (Ξ⁻¹ + Gᵀ R⁻¹ G)⁻¹ algebraically; the update
+//! code is the EKF's own, so a run in which the robust branch never fires equals the EKF bit
+//! for bit.
+
+use super::ekf::{
+    diagnostics_of, gain_update, initial_diagnostics, innovation, innovation_cov, predict_step, symmetrize,
+};
+use super::process::ProcessModel;
+use super::{Branch, Diagnostics, Estimator, EstimatorConfig, FilterError, MeasureMode, Measurement};
+use crate::math::{Mat4, State, Vec2};
+use nalgebra::{Cholesky, SMatrix};
+use serde::{Deserialize, Serialize};
+
+/// The robust branch's prior Ξ (SPEC §5).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ArekfVariant {
+    /// ΓᵀΓ = γ²(1 − λ) P⁻⁻¹, so Ξ = P⁻/λ: the prior is inflated (fading memory) each step the
+    /// innovations exceed their prediction; γ cancels. The default, and the reading under
+    /// which Table II makes sense.
+    #[default]
+    Fading,
+    /// ΓᵀΓ = γ²(1 − 1/λ) P⁻⁻¹, so Ξ = λ P⁻: the text taken at its word (shrinks the prior for
+    /// λ < 1; kept to show why `fading` is the right reading).
+    Literal,
+    /// Γ = I, Ξ = (P⁻⁻¹ − γ⁻² I)⁻¹, which exists only while γ² > λ_max(P⁻); otherwise γ is
+    /// raised to 1.1·√λ_max(P⁻) for that step (the paper's "searching over γ").
+    Hinf,
+}
+
+/// The switch test between the EKF and the robust branch (SPEC §5).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SwitchTest {
+    /// EKF branch if tr(P_y⁻) > α·tr(P̄_t) (the default).
+    #[default]
+    Trace,
+    /// EKF branch while λ_max(P_y⁻^{-1/2} P̄_t P_y⁻^{-1/2}) ≤ 1/α.
+    Eig,
+}
+
+/// AREKF tuning (scenario keys `estimator.arekf.*`). Defaults are the paper's Table II.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ArekfConfig {
+    /// Forgetting factor ρ ∈ (0, 1] of the innovation-covariance estimate P̄ (eq. 14).
+    pub rho: f64,
+    /// Switch threshold α > 0 (eq. 15's test).
+    pub alpha: f64,
+    /// Fading factor λ: ∈ (0, 1] for `fading` and `literal`; unused by `hinf` (> 0).
+    pub lambda: f64,
+    /// H∞ attenuation level γ > 0 (used by `hinf`; cancels in `fading` and `literal`).
+    pub gamma: f64,
+    /// How the robust branch forms its prior Ξ.
+    pub variant: ArekfVariant,
+    /// Which switch test decides the branch.
+    pub test: SwitchTest,
+}
+
+impl Default for ArekfConfig {
+    /// Table II: ρ = 0.97, α = 0.9, λ = 0.7, γ = 0.001; `fading`, `trace`.
+    fn default() -> Self {
+        Self {
+            rho: 0.97,
+            alpha: 0.9,
+            lambda: 0.7,
+            gamma: 0.001,
+            variant: ArekfVariant::Fading,
+            test: SwitchTest::Trace,
+        }
+    }
+}
+
+impl ArekfConfig {
+    /// Checks the ranges: ρ ∈ (0, 1], α > 0 finite, λ ∈ (0, 1] for `fading` and `literal`
+    /// (λ > 0 finite for `hinf`), γ > 0 finite.
+    ///
+    /// # Errors
+    /// A [`crate::Error::Scenario`] naming the key `estimator.arekf.<name>` and the range.
+    pub fn validate(&self) -> crate::Result<()> {
+        let bad = |key: &str, v: f64, range: &str| {
+            crate::Error::scenario(
+                format!("estimator.arekf.{key}"),
+                format!("{v} is not allowed: {key} must be {range}"),
+            )
+        };
+        if !(self.rho > 0.0 && self.rho <= 1.0) {
+            return Err(bad("rho", self.rho, "in (0, 1]"));
+        }
+        if !(self.alpha > 0.0 && self.alpha.is_finite()) {
+            return Err(bad("alpha", self.alpha, "a finite number > 0"));
+        }
+        match self.variant {
+            ArekfVariant::Fading | ArekfVariant::Literal => {
+                if !(self.lambda > 0.0 && self.lambda <= 1.0) {
+                    return Err(bad("lambda", self.lambda, "in (0, 1] for the fading and literal variants"));
+                }
+            }
+            ArekfVariant::Hinf => {
+                if !(self.lambda > 0.0 && self.lambda.is_finite()) {
+                    return Err(bad("lambda", self.lambda, "a finite number > 0"));
+                }
+            }
+        }
+        if !(self.gamma > 0.0 && self.gamma.is_finite()) {
+            return Err(bad("gamma", self.gamma, "a finite number > 0"));
+        }
+        Ok(())
+    }
+}
+
+/// Largest eigenvalue of a symmetric 4×4 matrix (stack-only symmetric eigen-solver).
+#[inline]
+fn lambda_max(a: &Mat4) -> f64 {
+    a.symmetric_eigenvalues().max()
+}
+
+/// The H∞ factor raise: γ ← c·√λ_max(P⁻) with c = 1.1 when γ² ≤ λ_max(P⁻) (SPEC §5).
+pub const HINF_GAMMA_RAISE: f64 = 1.1;
+
+/// The adaptive robust EKF (eqs. 13–16 as read by SPEC §5).
+#[derive(Debug, Clone, Copy)]
+pub struct Arekf {
+    model: ProcessModel,
+    q: Mat4,
+    r: State,
+    cfg: ArekfConfig,
+    x: State,
+    p: Mat4,
+    /// P̄_t, top-left `pbar_m`×`pbar_m` block meaningful.
+    pbar: Mat4,
+    /// Dimension of P̄ (0 before the first update: the next update starts P̄_0 = ỹỹᵀ).
+    pbar_m: usize,
+    diag: Diagnostics,
+}
+
+impl Arekf {
+    /// A filter with the configuration's process model, Q = diag(`cfg.q`), R = diag(first m
+    /// entries of `cfg.r`) and tuning `cfg.arekf`, started at x̂ = 0, P = 1e-2 I4 until
+    /// [`Estimator::reset`] is called. The tuning is assumed validated
+    /// ([`ArekfConfig::validate`]).
+    pub fn new(cfg: &EstimatorConfig) -> Self {
+        Self {
+            model: cfg.process,
+            q: Mat4::from_diagonal(&cfg.q),
+            r: cfg.r,
+            cfg: cfg.arekf,
+            x: State::zeros(),
+            p: Mat4::identity() * 1e-2,
+            pbar: Mat4::zeros(),
+            pbar_m: 0,
+            diag: initial_diagnostics(),
+        }
+    }
+
+    /// The tuning in force.
+    pub fn config(&self) -> &ArekfConfig {
+        &self.cfg
+    }
+
+    /// The current innovation-covariance estimate P̄_t (top-left m×m block meaningful; zeros
+    /// before the first update).
+    pub fn innovation_estimate(&self) -> &Mat4 {
+        &self.pbar
+    }
+
+    /// γ reported in the diagnostics: the configured one for `hinf`, NaN otherwise.
+    fn configured_gamma(&self) -> f64 {
+        match self.cfg.variant {
+            ArekfVariant::Hinf => self.cfg.gamma,
+            ArekfVariant::Fading | ArekfVariant::Literal => f64::NAN,
+        }
+    }
+
+    /// The robust prior Ξ from P⁻ and the γ in force (NaN unless `hinf`).
+    fn robust_prior(&self, p: &Mat4) -> Result<(Mat4, f64), FilterError> {
+        match self.cfg.variant {
+            ArekfVariant::Fading => Ok((p / self.cfg.lambda, f64::NAN)),
+            ArekfVariant::Literal => Ok((p * self.cfg.lambda, f64::NAN)),
+            ArekfVariant::Hinf => {
+                // Ξ = (P⁻⁻¹ − γ⁻² I)⁻¹ = (I − γ⁻² P⁻)⁻¹ P⁻ (the two factors commute): one
+                // Cholesky solve with A = I − γ⁻² P⁻, positive definite iff γ² > λ_max(P⁻).
+                let lmax = lambda_max(p);
+                if !lmax.is_finite() {
+                    return Err(FilterError::NonFinite);
+                }
+                let try_gamma = |gamma: f64| {
+                    let a = Mat4::identity() - p / (gamma * gamma);
+                    Cholesky::new(a).map(|c| symmetrize(&c.solve(p)))
+                };
+                let gamma = self.cfg.gamma;
+                if gamma * gamma > lmax
+                    && let Some(xi) = try_gamma(gamma)
+                {
+                    return Ok((xi, gamma));
+                }
+                let raised = HINF_GAMMA_RAISE * lmax.sqrt();
+                let xi = try_gamma(raised).ok_or(FilterError::CovarianceNotPositiveDefinite)?;
+                Ok((xi, raised))
+            }
+        }
+    }
+
+    fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
+        let inn = innovation::<M>(&self.x, &self.p, &self.r, y)?;
+        let yy: SMatrix<f64, M, M> = inn.nu * inn.nu.transpose();
+        let pbar: SMatrix<f64, M, M> = if self.pbar_m == M {
+            let rho = self.cfg.rho;
+            (self.pbar.fixed_view::<M, M>(0, 0) * rho + yy) / (rho + 1.0)
+        } else {
+            yy
+        };
+        let ekf_branch = match self.cfg.test {
+            SwitchTest::Trace => inn.py.trace() > self.cfg.alpha * pbar.trace(),
+            SwitchTest::Eig => {
+                // λ_max(P_y⁻^{-1/2} P̄ P_y⁻^{-1/2}) = λ_max(L⁻¹ P̄ L⁻ᵀ) with P_y⁻ = L Lᵀ (similar
+                // matrices); two triangular solves, then a padded 4×4 symmetric eigen-solve
+                // (the padding adds zero eigenvalues, and L⁻¹ P̄ L⁻ᵀ is positive semidefinite).
+                let l = inn.chol.l();
+                let left =
+                    l.solve_lower_triangular(&pbar).ok_or(FilterError::InnovationNotPositiveDefinite)?;
+                let b = l
+                    .solve_lower_triangular(&left.transpose())
+                    .ok_or(FilterError::InnovationNotPositiveDefinite)?;
+                let mut padded = Mat4::zeros();
+                padded.fixed_view_mut::<M, M>(0, 0).copy_from(&symmetrize(&b));
+                let lmax = lambda_max(&padded);
+                if !lmax.is_finite() {
+                    return Err(FilterError::NonFinite);
+                }
+                lmax <= 1.0 / self.cfg.alpha
+            }
+        };
+        let (x, p, branch, gamma) = if ekf_branch {
+            let (x, p) = gain_update::<M>(&self.x, &self.p, &self.r, &inn.nu, &inn.chol)?;
+            (x, p, Branch::Ekf, self.configured_gamma())
+        } else {
+            let (xi, gamma) = self.robust_prior(&self.p)?;
+            let chol = Cholesky::new(innovation_cov::<M>(&xi, &self.r))
+                .ok_or(FilterError::InnovationNotPositiveDefinite)?;
+            let (x, p) = gain_update::<M>(&self.x, &xi, &self.r, &inn.nu, &chol)?;
+            (x, p, Branch::Robust, gamma)
+        };
+        self.x = x;
+        self.p = p;
+        self.pbar = Mat4::zeros();
+        self.pbar.fixed_view_mut::<M, M>(0, 0).copy_from(&pbar);
+        self.pbar_m = M;
+        self.diag = diagnostics_of(&inn, branch, gamma);
+        Ok(())
+    }
+}
+
+impl Estimator for Arekf {
+    fn name(&self) -> &'static str {
+        "arekf"
+    }
+
+    fn reset(&mut self, x0: &State, p0: &Mat4) {
+        self.x = *x0;
+        self.p = symmetrize(p0);
+        self.pbar = Mat4::zeros();
+        self.pbar_m = 0;
+        self.diag = initial_diagnostics();
+    }
+
+    fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
+        let (x, p) = predict_step(&self.model, &self.x, &self.p, &self.q, u)?;
+        self.x = x;
+        self.p = p;
+        Ok(())
+    }
+
+    fn update(&mut self, z: &Measurement, _truth: &State) -> Result<(), FilterError> {
+        match z.mode {
+            MeasureMode::Full => self.update_m::<4>(&z.y),
+            MeasureMode::Position => self.update_m::<2>(&z.y),
+        }
+    }
+
+    fn estimate(&self) -> &State {
+        &self.x
+    }
+
+    fn covariance(&self) -> &Mat4 {
+        &self.p
+    }
+
+    fn diagnostics(&self) -> &Diagnostics {
+        &self.diag
+    }
+}

@@ -1,0 +1,171 @@
+//! Baselines that keep the comparison honest (SPEC §5): `raw` (the sensor reading itself, no
+//! filter) and `truth` (an oracle handing over the true state). Neither has a covariance:
+//! [`Estimator::has_covariance`] is false, [`Estimator::covariance`] is zeros and
+//! [`Diagnostics::nis`] is NaN.
+
+use super::{Diagnostics, Estimator, FilterError, MeasureMode, Measurement};
+use crate::math::{Mat4, State, Vec2};
+
+/// Diagnostics of a covariance-free baseline after an update of dimension `m`.
+fn baseline_diagnostics(m: usize) -> Diagnostics {
+    Diagnostics { nis: f64::NAN, gamma: f64::NAN, m, ..Diagnostics::default() }
+}
+
+/// The `raw` baseline: the estimate is the measurement where the sensor measures it.
+///
+/// - [`MeasureMode::Full`]: x̂ = y.
+/// - [`MeasureMode::Position`]: q̂ = y, and q̂̇ is the backward difference of the two most
+///   recent position readings, (y_k − y_j) / ((k − j)·Ts), rad/s, where k − j is the number of
+///   control periods (calls to [`Estimator::predict`]) since the previous reading, so a
+///   dropped reading does not halve the velocity. Before the first reading the previous
+///   positions are those of the `x0` given to [`Estimator::reset`].
+///
+/// [`Estimator::predict`] holds the estimate (no model).
+#[derive(Debug, Clone, Copy)]
+pub struct Raw {
+    ts: f64,
+    x: State,
+    /// Positions of the previous reading (or of x0), rad.
+    prev_q: Vec2,
+    /// Control periods since the previous reading.
+    periods: u32,
+    zeros: Mat4,
+    diag: Diagnostics,
+}
+
+impl Raw {
+    /// A `raw` baseline for control period `ts` (s), used by the velocity backward difference.
+    pub fn new(ts: f64) -> Self {
+        Self {
+            ts,
+            x: State::zeros(),
+            prev_q: Vec2::zeros(),
+            periods: 0,
+            zeros: Mat4::zeros(),
+            diag: baseline_diagnostics(0),
+        }
+    }
+}
+
+impl Estimator for Raw {
+    fn name(&self) -> &'static str {
+        "raw"
+    }
+
+    fn reset(&mut self, x0: &State, _p0: &Mat4) {
+        self.x = *x0;
+        self.prev_q = Vec2::new(x0[0], x0[1]);
+        self.periods = 0;
+        self.diag = baseline_diagnostics(0);
+    }
+
+    fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
+        if !u.iter().all(|v| v.is_finite()) {
+            return Err(FilterError::NonFinite);
+        }
+        self.periods = self.periods.saturating_add(1);
+        Ok(())
+    }
+
+    fn update(&mut self, z: &Measurement, _truth: &State) -> Result<(), FilterError> {
+        let m = z.mode.dim();
+        if !z.y.iter().take(m).all(|v| v.is_finite()) {
+            return Err(FilterError::NonFinite);
+        }
+        let q = Vec2::new(z.y[0], z.y[1]);
+        let x = match z.mode {
+            MeasureMode::Full => z.y,
+            MeasureMode::Position => {
+                let dt = f64::from(self.periods.max(1)) * self.ts;
+                let dq = (q - self.prev_q) / dt;
+                State::new(q[0], q[1], dq[0], dq[1])
+            }
+        };
+        if !x.iter().all(|v| v.is_finite()) {
+            return Err(FilterError::NonFinite);
+        }
+        self.x = x;
+        self.prev_q = q;
+        self.periods = 0;
+        self.diag = baseline_diagnostics(m);
+        Ok(())
+    }
+
+    fn estimate(&self) -> &State {
+        &self.x
+    }
+
+    fn covariance(&self) -> &Mat4 {
+        &self.zeros
+    }
+
+    fn has_covariance(&self) -> bool {
+        false
+    }
+
+    fn diagnostics(&self) -> &Diagnostics {
+        &self.diag
+    }
+}
+
+/// The `truth` oracle: the estimate is the true state passed to [`Estimator::update`]
+/// (between updates it holds the last one). The upper bound of what feedback could achieve.
+#[derive(Debug, Clone, Copy)]
+pub struct Truth {
+    x: State,
+    zeros: Mat4,
+    diag: Diagnostics,
+}
+
+impl Truth {
+    /// A `truth` oracle.
+    pub fn new() -> Self {
+        Self { x: State::zeros(), zeros: Mat4::zeros(), diag: baseline_diagnostics(0) }
+    }
+}
+
+impl Default for Truth {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Estimator for Truth {
+    fn name(&self) -> &'static str {
+        "truth"
+    }
+
+    fn reset(&mut self, x0: &State, _p0: &Mat4) {
+        self.x = *x0;
+        self.diag = baseline_diagnostics(0);
+    }
+
+    fn predict(&mut self, _u: &Vec2) -> Result<(), FilterError> {
+        Ok(())
+    }
+
+    fn update(&mut self, z: &Measurement, truth: &State) -> Result<(), FilterError> {
+        if !truth.iter().all(|v| v.is_finite()) {
+            return Err(FilterError::NonFinite);
+        }
+        self.x = *truth;
+        self.diag = baseline_diagnostics(z.mode.dim());
+        Ok(())
+    }
+
+    fn estimate(&self) -> &State {
+        &self.x
+    }
+
+    fn covariance(&self) -> &Mat4 {
+        &self.zeros
+    }
+
+    fn has_covariance(&self) -> bool {
+        false
+    }
+
+    fn diagnostics(&self) -> &Diagnostics {
+        &self.diag
+    }
+}

@@ -1,0 +1,233 @@
+//! The extended Kalman filter, the paper's eqs. (8)–(12), with the numerics SPEC §5 asks for:
+//! a symmetric covariance, a Joseph-form update, Cholesky solves instead of explicit inverses,
+//! and a typed [`FilterError`] instead of a panic or a NaN carried on.
+//!
+//! The measurement model is linear, g(x) = G x with G = [I_m 0]: G = I4 (m = 4) for
+//! [`MeasureMode::Full`] and G = [I2 0] (m = 2) for [`MeasureMode::Position`]. The update is
+//! generic over the const measurement dimension `M`, so every matrix lives on the stack and
+//! neither predict nor update touches the heap. The same building blocks ([`predict_step`],
+//! [`innovation`], [`gain_update`]) are used by the AREKF, so an AREKF whose robust branch
+//! never fires equals this filter bit for bit.
+
+use super::process::ProcessModel;
+use super::{Branch, Diagnostics, Estimator, EstimatorConfig, FilterError, MeasureMode, Measurement};
+use crate::math::{Mat4, State, Vec2};
+use nalgebra::{Cholesky, Const, SMatrix, SVector};
+
+/// The innovation of one reading and its predicted statistics, for measurement dimension `M`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Innovation<const M: usize> {
+    /// ỹ = y − G x⁻ (rad, rad/s).
+    pub(crate) nu: SVector<f64, M>,
+    /// P_y = G Ξ Gᵀ + R (for the EKF and the test: Ξ = P⁻).
+    pub(crate) py: SMatrix<f64, M, M>,
+    /// Cholesky factor of `py`.
+    pub(crate) chol: Cholesky<f64, Const<M>>,
+    /// ỹᵀ P_y⁻¹ ỹ.
+    pub(crate) nis: f64,
+}
+
+/// The symmetric part (A + Aᵀ)/2.
+#[inline]
+pub(crate) fn symmetrize<const N: usize>(a: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
+    (a + a.transpose()) * 0.5
+}
+
+/// The diagonal matrix of the first `M` entries of `d`.
+#[inline]
+pub(crate) fn diag_m<const M: usize>(d: &State) -> SMatrix<f64, M, M> {
+    SMatrix::<f64, M, M>::from_diagonal(&d.fixed_rows::<M>(0).into_owned())
+}
+
+/// Time update, the paper's eq. (9): x⁻ = f(x̂, u), P⁻ = F P Fᵀ + Q, symmetrized.
+///
+/// # Errors
+/// [`FilterError::NonFinite`] on a non-finite input or result,
+/// [`FilterError::CovarianceNotPositiveDefinite`] when P⁻ is not positive definite.
+#[inline]
+pub(crate) fn predict_step(
+    model: &ProcessModel,
+    x: &State,
+    p: &Mat4,
+    q: &Mat4,
+    u: &Vec2,
+) -> Result<(State, Mat4), FilterError> {
+    if !u.iter().all(|v| v.is_finite()) {
+        return Err(FilterError::NonFinite);
+    }
+    let (xp, f) = model.propagate(x, u);
+    if !xp.iter().chain(f.iter()).all(|v| v.is_finite()) {
+        return Err(FilterError::NonFinite);
+    }
+    let pp = symmetrize(&(f * p * f.transpose() + q));
+    if !pp.iter().all(|v| v.is_finite()) {
+        return Err(FilterError::NonFinite);
+    }
+    if Cholesky::new(pp).is_none() {
+        return Err(FilterError::CovarianceNotPositiveDefinite);
+    }
+    Ok((xp, pp))
+}
+
+/// The innovation covariance G Ξ Gᵀ + R for G = [I_M 0] and R = diag(r₁ … r_M).
+#[inline]
+pub(crate) fn innovation_cov<const M: usize>(xi: &Mat4, r: &State) -> SMatrix<f64, M, M> {
+    xi.fixed_view::<M, M>(0, 0).into_owned() + diag_m::<M>(r)
+}
+
+/// Innovation ỹ = y − G x⁻ and its predicted covariance P_y⁻ = G P⁻ Gᵀ + R (eq. 10's
+/// denominator), factorized, with the normalized innovation squared ỹᵀ (P_y⁻)⁻¹ ỹ.
+///
+/// # Errors
+/// [`FilterError::NonFinite`] for a non-finite reading,
+/// [`FilterError::InnovationNotPositiveDefinite`] when P_y⁻ has no Cholesky factor.
+#[inline]
+pub(crate) fn innovation<const M: usize>(
+    x_prior: &State,
+    p_prior: &Mat4,
+    r: &State,
+    y: &State,
+) -> Result<Innovation<M>, FilterError> {
+    let nu = y.fixed_rows::<M>(0) - x_prior.fixed_rows::<M>(0);
+    if !nu.iter().all(|v| v.is_finite()) {
+        return Err(FilterError::NonFinite);
+    }
+    let py = innovation_cov::<M>(p_prior, r);
+    let chol = Cholesky::new(py).ok_or(FilterError::InnovationNotPositiveDefinite)?;
+    let nis = nu.dot(&chol.solve(&nu));
+    if !nis.is_finite() {
+        return Err(FilterError::NonFinite);
+    }
+    Ok(Innovation { nu, py, chol, nis })
+}
+
+/// Measurement update with prior covariance Ξ (Ξ = P⁻ for the EKF), eqs. (10)–(12):
+/// K = Ξ Gᵀ P_y⁻¹ (by a Cholesky solve with the factor `chol_py` of P_y = G Ξ Gᵀ + R),
+/// x̂ = x⁻ + K ỹ, and the Joseph form P = (I − K G) Ξ (I − K G)ᵀ + K R Kᵀ, symmetrized. With
+/// the optimal gain this equals (Ξ⁻¹ + Gᵀ R⁻¹ G)⁻¹ algebraically and stays positive definite
+/// numerically.
+///
+/// # Errors
+/// [`FilterError::NonFinite`] on a non-finite result,
+/// [`FilterError::CovarianceNotPositiveDefinite`] when the posterior P is not positive definite.
+#[inline]
+pub(crate) fn gain_update<const M: usize>(
+    x_prior: &State,
+    xi: &Mat4,
+    r: &State,
+    nu: &SVector<f64, M>,
+    chol_py: &Cholesky<f64, Const<M>>,
+) -> Result<(State, Mat4), FilterError> {
+    // Kᵀ = P_y⁻¹ G Ξ (Ξ and P_y symmetric); G Ξ = the first M rows of Ξ.
+    let kt: SMatrix<f64, M, 4> = chol_py.solve(&xi.fixed_view::<M, 4>(0, 0).into_owned());
+    let k: SMatrix<f64, 4, M> = kt.transpose();
+    let x = x_prior + k * nu;
+    let mut ikg = Mat4::identity();
+    {
+        let mut block = ikg.fixed_view_mut::<4, M>(0, 0);
+        block -= k;
+    }
+    let p = symmetrize(&(ikg * xi * ikg.transpose() + k * diag_m::<M>(r) * kt));
+    if !x.iter().chain(p.iter()).all(|v| v.is_finite()) {
+        return Err(FilterError::NonFinite);
+    }
+    if Cholesky::new(p).is_none() {
+        return Err(FilterError::CovarianceNotPositiveDefinite);
+    }
+    Ok((x, p))
+}
+
+/// Diagnostics of an update with measurement dimension `M`: the innovation and its
+/// predicted covariance padded to 4 entries.
+#[inline]
+pub(crate) fn diagnostics_of<const M: usize>(inn: &Innovation<M>, branch: Branch, gamma: f64) -> Diagnostics {
+    let mut innovation = State::zeros();
+    innovation.fixed_rows_mut::<M>(0).copy_from(&inn.nu);
+    let mut innovation_cov = Mat4::zeros();
+    innovation_cov.fixed_view_mut::<M, M>(0, 0).copy_from(&inn.py);
+    Diagnostics { innovation, innovation_cov, nis: inn.nis, m: M, branch, gamma }
+}
+
+/// Diagnostics before any update: m = 0, NIS and γ NaN.
+pub(crate) fn initial_diagnostics() -> Diagnostics {
+    Diagnostics { nis: f64::NAN, gamma: f64::NAN, ..Diagnostics::default() }
+}
+
+/// The extended Kalman filter, eqs. (8)–(12), on the shared [`ProcessModel`].
+#[derive(Debug, Clone, Copy)]
+pub struct Ekf {
+    model: ProcessModel,
+    q: Mat4,
+    r: State,
+    x: State,
+    p: Mat4,
+    diag: Diagnostics,
+}
+
+impl Ekf {
+    /// A filter with the configuration's process model, Q = diag(`cfg.q`) and
+    /// R = diag(first m entries of `cfg.r`), started at x̂ = 0, P = 1e-2 I4 (SPEC §2) until
+    /// [`Estimator::reset`] is called.
+    pub fn new(cfg: &EstimatorConfig) -> Self {
+        Self {
+            model: cfg.process,
+            q: Mat4::from_diagonal(&cfg.q),
+            r: cfg.r,
+            x: State::zeros(),
+            p: Mat4::identity() * 1e-2,
+            diag: initial_diagnostics(),
+        }
+    }
+
+    /// The process model the filter propagates with.
+    pub fn model(&self) -> &ProcessModel {
+        &self.model
+    }
+
+    fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
+        let inn = innovation::<M>(&self.x, &self.p, &self.r, y)?;
+        let (x, p) = gain_update::<M>(&self.x, &self.p, &self.r, &inn.nu, &inn.chol)?;
+        self.x = x;
+        self.p = p;
+        self.diag = diagnostics_of(&inn, Branch::None, f64::NAN);
+        Ok(())
+    }
+}
+
+impl Estimator for Ekf {
+    fn name(&self) -> &'static str {
+        "ekf"
+    }
+
+    fn reset(&mut self, x0: &State, p0: &Mat4) {
+        self.x = *x0;
+        self.p = symmetrize(p0);
+        self.diag = initial_diagnostics();
+    }
+
+    fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
+        let (x, p) = predict_step(&self.model, &self.x, &self.p, &self.q, u)?;
+        self.x = x;
+        self.p = p;
+        Ok(())
+    }
+
+    fn update(&mut self, z: &Measurement, _truth: &State) -> Result<(), FilterError> {
+        match z.mode {
+            MeasureMode::Full => self.update_m::<4>(&z.y),
+            MeasureMode::Position => self.update_m::<2>(&z.y),
+        }
+    }
+
+    fn estimate(&self) -> &State {
+        &self.x
+    }
+
+    fn covariance(&self) -> &Mat4 {
+        &self.p
+    }
+
+    fn diagnostics(&self) -> &Diagnostics {
+        &self.diag
+    }
+}

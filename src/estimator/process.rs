@@ -1,0 +1,81 @@
+//! The shared process model of every filter (SPEC §5): the nominal analytic arm dynamics of
+//! SPEC §1 (the paper's eqs. 1 and 4, with the disturbance d unknown and therefore absent)
+//! discretized over one control period Ts, together with its Jacobian F = ∂f/∂x used in the
+//! covariance prediction P⁻ = F P Fᵀ + Q (the paper's eq. 9).
+
+use crate::arm::ArmParams;
+use crate::math::{Mat4, State, Vec2};
+use serde::{Deserialize, Serialize};
+
+/// How the continuous dynamics ẋ = a(x, u) are discretized over Ts.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Discretization {
+    /// Explicit Euler, x⁺ = x + Ts·a(x, u), F = I + Ts·A(x) (the default, SPEC §5).
+    #[default]
+    Euler,
+    /// One classical RK4 step of length Ts; F by the chain rule through the four stages.
+    Rk4,
+}
+
+/// The filters' discrete-time process model x⁺ = f(x, u) (the paper's eq. 8 without noise).
+///
+/// The model knows the *nominal* parameters only and ignores the load disturbance d: the
+/// filter does not know it (it is what the AREKF's robust branch is for).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ProcessModel {
+    /// Nominal arm parameters the filter believes (SPEC §1, Table I by default).
+    pub params: ArmParams,
+    /// Control period Ts, s (SPEC §2: 0.005 s).
+    pub ts: f64,
+    /// Discretization of the continuous dynamics over Ts.
+    pub discretization: Discretization,
+}
+
+impl Default for ProcessModel {
+    /// Table I parameters, Ts = 5 ms, explicit Euler.
+    fn default() -> Self {
+        Self { params: ArmParams::table_i(), ts: 0.005, discretization: Discretization::Euler }
+    }
+}
+
+impl ProcessModel {
+    /// Propagates state `x` (rad, rad/s) over one period Ts with control torque `u` (N·m)
+    /// held, returning x⁺ = f(x, u) and the analytic Jacobian F = ∂f/∂x (dimensionless in
+    /// the q–q and q̇–q̇ blocks, s in the q–q̇ block, 1/s in the q̇–q block).
+    ///
+    /// The Jacobian is the hand-derived [`ArmParams::state_jacobian`] A(x) = ∂a/∂x, pushed
+    /// through the discretization: Euler `F = I + Ts·A(x)`; RK4 by the chain rule through the
+    /// stages, `Kᵢ = A(xᵢ) (I + cᵢ Ts Kᵢ₋₁)`, `F = I + Ts/6 (K₁ + 2K₂ + 2K₃ + K₄)`. No heap
+    /// allocation. The RK4 state is computed exactly as [`ArmParams::rk4_step`] does, so it
+    /// equals that function bit for bit.
+    #[inline]
+    pub fn propagate(&self, x: &State, u: &Vec2) -> (State, Mat4) {
+        let p = &self.params;
+        let h = self.ts;
+        match self.discretization {
+            Discretization::Euler => {
+                let xdot = p.state_derivative(x, u);
+                let a = p.state_jacobian(x, u);
+                (x + xdot * h, Mat4::identity() + a * h)
+            }
+            Discretization::Rk4 => {
+                let eye = Mat4::identity();
+                let k1 = p.state_derivative(x, u);
+                let j1 = p.state_jacobian(x, u);
+                let x2 = x + k1 * (0.5 * h);
+                let k2 = p.state_derivative(&x2, u);
+                let j2 = p.state_jacobian(&x2, u) * (eye + j1 * (0.5 * h));
+                let x3 = x + k2 * (0.5 * h);
+                let k3 = p.state_derivative(&x3, u);
+                let j3 = p.state_jacobian(&x3, u) * (eye + j2 * (0.5 * h));
+                let x4 = x + k3 * h;
+                let k4 = p.state_derivative(&x4, u);
+                let j4 = p.state_jacobian(&x4, u) * (eye + j3 * h);
+                let xn = x + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+                let f = eye + (j1 + (j2 + j3) * 2.0 + j4) * (h / 6.0);
+                (xn, f)
+            }
+        }
+    }
+}

@@ -1,0 +1,363 @@
+use super::common::{config, is_spd, normal_state, reading, tuning};
+use arekf_bench::arm::ArmParams;
+use arekf_bench::estimator::{
+    Arekf, ArekfConfig, ArekfVariant, Branch, Ekf, Estimator, EstimatorConfig, HINF_GAMMA_RAISE, MeasureMode,
+    SwitchTest, build,
+};
+use arekf_bench::math::{Mat4, State, Vec2};
+use arekf_bench::plant::{AnalyticPlant, Plant};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+/// α so small that tr(P_y⁻) > α·tr(P̄) (trace test) and λ_max(…) ≤ 1/α (eig test) always
+/// hold: the EKF branch every step.
+const ALPHA_NEVER_ROBUST: f64 = 1e-12;
+/// α so large that the robust branch runs every step.
+const ALPHA_ALWAYS_ROBUST: f64 = 1e12;
+
+/// The paper's filter noise (Q = 1e-9 I4, R = 1e-1 I4) with a 1.5 kg true m2 and a constant
+/// load d = (1, 0.5) N·m, on the analytic plant with RK4 at 1 ms: a run with real innovation
+/// mismatch. Calls `step` with (u, reading, truth) for `n` periods.
+fn paper_like_run(
+    mode: MeasureMode,
+    n: usize,
+    seed: u64,
+    mut step: impl FnMut(&Vec2, &State, &arekf_bench::estimator::Measurement),
+) {
+    let truth_params = ArmParams { m2: 1.5, ..ArmParams::table_i() };
+    let nominal = ArmParams::table_i();
+    let mut plant = AnalyticPlant::new(truth_params, 0.001, 5);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let d = Vec2::new(1.0, 0.5);
+    for k in 0..n {
+        let x = plant.state();
+        let t = k as f64 * 0.005;
+        let q = Vec2::new(x[0], x[1]);
+        let u = nominal.gravity_torque(&q) + Vec2::new(0.5 * t.sin(), 0.3 * (2.0 * t).cos())
+            - Vec2::new(2.0 * x[2], 2.0 * x[3]);
+        plant.step_period(&u, &d);
+        plant.perturb(&normal_state(&mut rng, &State::repeat(1e-5_f64.sqrt())));
+        let truth = plant.state();
+        let z = reading(&truth, &normal_state(&mut rng, &State::repeat(1e-3_f64.sqrt())), mode);
+        step(&u, &truth, &z);
+    }
+}
+
+fn paper_cfg(mode: MeasureMode, arekf: ArekfConfig) -> EstimatorConfig {
+    config(1e-9, 1e-1, mode, arekf)
+}
+
+/// An AREKF whose switch always picks the EKF branch (α = 1e-12, trace and eig tests, every
+/// variant, both measurement modes) equals the EKF bit for bit over 2000 steps of a run with
+/// model mismatch and a load disturbance.
+#[test]
+#[allow(clippy::float_cmp)] // bit-for-bit equality of the two filters is the fact under test
+fn arekf_that_never_switches_equals_ekf_bit_for_bit() {
+    for mode in [MeasureMode::Full, MeasureMode::Position] {
+        for test in [SwitchTest::Trace, SwitchTest::Eig] {
+            for variant in [ArekfVariant::Fading, ArekfVariant::Literal, ArekfVariant::Hinf] {
+                let cfg = paper_cfg(mode, tuning(variant, test, ALPHA_NEVER_ROBUST));
+                let mut ekf = Ekf::new(&cfg);
+                let mut arekf = Arekf::new(&cfg);
+                let p0 = Mat4::identity() * 1e-2;
+                ekf.reset(&State::zeros(), &p0);
+                arekf.reset(&State::zeros(), &p0);
+                paper_like_run(mode, 2000, 31, |u, truth, z| {
+                    ekf.predict(u).unwrap();
+                    arekf.predict(u).unwrap();
+                    ekf.update(z, truth).unwrap();
+                    arekf.update(z, truth).unwrap();
+                    assert_eq!(arekf.diagnostics().branch, Branch::Ekf);
+                    assert_eq!(ekf.estimate(), arekf.estimate());
+                    assert_eq!(ekf.covariance(), arekf.covariance());
+                    assert_eq!(ekf.diagnostics().nis, arekf.diagnostics().nis);
+                });
+            }
+        }
+    }
+}
+
+/// With the paper's tuning (Table II) on a run with model mismatch, the robust branch does
+/// fire on some steps and not on others (so the never-switching test above is not vacuous),
+/// and the AREKF then differs from the EKF.
+#[test]
+fn table_ii_arekf_uses_both_branches_on_a_mismatched_run() {
+    for test in [SwitchTest::Trace, SwitchTest::Eig] {
+        let cfg = paper_cfg(MeasureMode::Full, tuning(ArekfVariant::Fading, test, 0.9));
+        let mut ekf = Ekf::new(&cfg);
+        let mut arekf = Arekf::new(&cfg);
+        ekf.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
+        arekf.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
+        let (mut robust, mut steps) = (0, 0);
+        paper_like_run(MeasureMode::Full, 2000, 32, |u, truth, z| {
+            ekf.predict(u).unwrap();
+            arekf.predict(u).unwrap();
+            ekf.update(z, truth).unwrap();
+            arekf.update(z, truth).unwrap();
+            steps += 1;
+            robust += usize::from(arekf.diagnostics().branch == Branch::Robust);
+        });
+        assert!(robust > 0 && robust < steps, "{test:?}: robust on {robust} of {steps} steps");
+        assert!((ekf.estimate() - arekf.estimate()).abs().max() > 0.0);
+    }
+}
+
+/// `fading` with λ = 1 (Ξ = P⁻/1 = P⁻) equals the EKF bit for bit, even with the robust
+/// branch forced on every step (α = 1e12): division by 1 is exact in IEEE arithmetic and the
+/// robust branch shares the EKF's update code. The same holds for `literal` (Ξ = 1·P⁻).
+#[test]
+#[allow(clippy::float_cmp)] // bit-for-bit equality of the two filters is the fact under test
+fn fading_and_literal_with_lambda_one_equal_ekf_bit_for_bit() {
+    for mode in [MeasureMode::Full, MeasureMode::Position] {
+        for variant in [ArekfVariant::Fading, ArekfVariant::Literal] {
+            let arekf_cfg =
+                ArekfConfig { lambda: 1.0, ..tuning(variant, SwitchTest::Trace, ALPHA_ALWAYS_ROBUST) };
+            let cfg = paper_cfg(mode, arekf_cfg);
+            let mut ekf = Ekf::new(&cfg);
+            let mut arekf = Arekf::new(&cfg);
+            ekf.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
+            arekf.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
+            paper_like_run(mode, 1000, 33, |u, truth, z| {
+                ekf.predict(u).unwrap();
+                arekf.predict(u).unwrap();
+                ekf.update(z, truth).unwrap();
+                arekf.update(z, truth).unwrap();
+                assert_eq!(arekf.diagnostics().branch, Branch::Robust);
+                assert_eq!(ekf.estimate(), arekf.estimate());
+                assert_eq!(ekf.covariance(), arekf.covariance());
+            });
+        }
+    }
+}
+
+/// A robust `fading` step is exactly an EKF update with prior covariance P⁻/λ, and a robust
+/// `literal` step one with prior λP⁻ (SPEC §5), bit for bit, in both modes.
+#[test]
+#[allow(clippy::float_cmp)] // bit-for-bit equality is the fact under test
+fn robust_step_is_an_ekf_update_with_the_variants_prior() {
+    for mode in [MeasureMode::Full, MeasureMode::Position] {
+        for variant in [ArekfVariant::Fading, ArekfVariant::Literal] {
+            let cfg = paper_cfg(mode, tuning(variant, SwitchTest::Trace, ALPHA_ALWAYS_ROBUST));
+            let lambda = cfg.arekf.lambda;
+            let mut arekf = Arekf::new(&cfg);
+            arekf.reset(&State::new(0.1, 0.2, 0.0, 0.0), &(Mat4::identity() * 1e-2));
+            paper_like_run(mode, 300, 34, |u, truth, z| {
+                arekf.predict(u).unwrap();
+                let (x_prior, p_prior) = (*arekf.estimate(), *arekf.covariance());
+                let xi = match variant {
+                    ArekfVariant::Fading => p_prior / lambda,
+                    _ => p_prior * lambda,
+                };
+                let mut ekf = Ekf::new(&cfg);
+                ekf.reset(&x_prior, &xi);
+                ekf.update(z, truth).unwrap();
+                arekf.update(z, truth).unwrap();
+                assert_eq!(arekf.diagnostics().branch, Branch::Robust);
+                assert_eq!(ekf.estimate(), arekf.estimate());
+                assert_eq!(ekf.covariance(), arekf.covariance());
+            });
+        }
+    }
+}
+
+/// `hinf` with Table II's γ = 0.001 is infeasible for P ~ 1e-2 (γ² = 1e-6 ≤ λ_max(P⁻)), so
+/// every robust step raises γ to 1.1·√λ_max(P⁻) and records it; the posterior equals
+/// the information form ((P⁻⁻¹ − γ⁻² I) + Gᵀ R⁻¹ G)⁻¹ to round-off, and P stays symmetric
+/// positive definite over 2000 steps in both modes.
+#[test]
+fn hinf_raises_infeasible_gamma_and_keeps_p_positive_definite() {
+    for mode in [MeasureMode::Full, MeasureMode::Position] {
+        let cfg = paper_cfg(mode, tuning(ArekfVariant::Hinf, SwitchTest::Trace, ALPHA_ALWAYS_ROBUST));
+        assert_eq!(cfg.arekf.gamma.to_bits(), 0.001_f64.to_bits());
+        let r = cfg.r;
+        let mut arekf = Arekf::new(&cfg);
+        arekf.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
+        let m = mode.dim();
+        paper_like_run(mode, 2000, 35, |u, truth, z| {
+            arekf.predict(u).unwrap();
+            let p_prior = *arekf.covariance();
+            let lmax = p_prior.symmetric_eigenvalues().max();
+            arekf.update(z, truth).unwrap();
+            let d = arekf.diagnostics();
+            assert_eq!(d.branch, Branch::Robust);
+            assert!(0.001_f64.powi(2) <= lmax);
+            let want = HINF_GAMMA_RAISE * lmax.sqrt();
+            assert!((d.gamma - want).abs() <= 1e-12 * want, "γ = {} vs {want}", d.gamma);
+            let p = arekf.covariance();
+            assert!(is_spd(p), "P = {p}");
+            // Information form with explicit inverses, as an independent reference.
+            let info = p_prior.try_inverse().unwrap() - Mat4::identity() / (d.gamma * d.gamma)
+                + Mat4::from_fn(|i, j| if i == j && i < m { 1.0 / r[i] } else { 0.0 });
+            let p_ref = info.try_inverse().unwrap();
+            let rel = (p - p_ref).abs().max() / p_ref.abs().max();
+            assert!(rel < 1e-8, "relative |P − P_info| = {rel:e}");
+        });
+    }
+}
+
+/// `hinf` with a feasible γ (γ² > λ_max(P⁻)) keeps that γ and uses Ξ = (P⁻⁻¹ − γ⁻² I)⁻¹.
+#[test]
+fn hinf_keeps_feasible_gamma() {
+    let cfg = paper_cfg(
+        MeasureMode::Full,
+        ArekfConfig { gamma: 1.0, ..tuning(ArekfVariant::Hinf, SwitchTest::Trace, ALPHA_ALWAYS_ROBUST) },
+    );
+    let mut arekf = Arekf::new(&cfg);
+    arekf.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
+    paper_like_run(MeasureMode::Full, 200, 36, |u, truth, z| {
+        arekf.predict(u).unwrap();
+        let p_prior = *arekf.covariance();
+        let x_prior = *arekf.estimate();
+        arekf.update(z, truth).unwrap();
+        assert_eq!(arekf.diagnostics().gamma.to_bits(), 1.0_f64.to_bits());
+        let xi = (p_prior.try_inverse().unwrap() - Mat4::identity()).try_inverse().unwrap();
+        let mut ekf = Ekf::new(&cfg);
+        ekf.reset(&x_prior, &xi);
+        ekf.update(z, truth).unwrap();
+        let rel = (ekf.covariance() - arekf.covariance()).abs().max() / ekf.covariance().abs().max();
+        assert!(rel < 1e-10, "relative |ΔP| = {rel:e}");
+    });
+}
+
+/// P̄ follows SPEC §5: P̄_0 = ỹỹᵀ on the first update, then P̄_t = (ρ P̄_{t−1} + ỹỹᵀ)/(ρ + 1),
+/// and `reset` starts it over.
+#[test]
+fn innovation_estimate_follows_the_spec_recursion() {
+    let cfg = paper_cfg(MeasureMode::Full, ArekfConfig::default());
+    let rho = cfg.arekf.rho;
+    let mut arekf = Arekf::new(&cfg);
+    for _ in 0..2 {
+        arekf.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
+        let mut want = Mat4::zeros();
+        let mut first = true;
+        paper_like_run(MeasureMode::Full, 50, 37, |u, truth, z| {
+            arekf.predict(u).unwrap();
+            arekf.update(z, truth).unwrap();
+            let nu = arekf.diagnostics().innovation;
+            let yy = nu * nu.transpose();
+            want = if first { yy } else { (want * rho + yy) / (rho + 1.0) };
+            first = false;
+            let got = arekf.innovation_estimate();
+            assert!((got - want).abs().max() <= 1e-15 * want.abs().max());
+        });
+    }
+}
+
+/// The trace test picks the EKF branch exactly when tr(P_y⁻) > α·tr(P̄_t): a reading far off
+/// the prediction turns the robust branch on.
+#[test]
+fn trace_test_switches_on_a_large_innovation() {
+    let cfg = paper_cfg(MeasureMode::Full, ArekfConfig::default());
+    let mut arekf = Arekf::new(&cfg);
+    arekf.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
+    arekf.predict(&Vec2::new(0.0, 0.0)).unwrap();
+    let x = *arekf.estimate();
+    let near = reading(&x, &State::repeat(1e-3), MeasureMode::Full);
+    arekf.update(&near, &x).unwrap();
+    assert_eq!(arekf.diagnostics().branch, Branch::Ekf);
+    arekf.predict(&Vec2::new(0.0, 0.0)).unwrap();
+    let x = *arekf.estimate();
+    let far = reading(&x, &State::repeat(2.0), MeasureMode::Full);
+    arekf.update(&far, &x).unwrap();
+    assert_eq!(arekf.diagnostics().branch, Branch::Robust);
+}
+
+/// Out-of-range AREKF tuning is rejected with the scenario key named; Table II passes.
+#[test]
+fn arekf_config_validation_names_the_key() {
+    assert!(ArekfConfig::default().validate().is_ok());
+    let cases = [
+        (ArekfConfig { rho: 0.0, ..ArekfConfig::default() }, "estimator.arekf.rho"),
+        (ArekfConfig { rho: 1.5, ..ArekfConfig::default() }, "estimator.arekf.rho"),
+        (ArekfConfig { alpha: -1.0, ..ArekfConfig::default() }, "estimator.arekf.alpha"),
+        (ArekfConfig { lambda: 1.2, ..ArekfConfig::default() }, "estimator.arekf.lambda"),
+        (ArekfConfig { gamma: f64::NAN, ..ArekfConfig::default() }, "estimator.arekf.gamma"),
+        (ArekfConfig { rho: f64::NAN, ..ArekfConfig::default() }, "estimator.arekf.rho"),
+    ];
+    for (cfg, key) in cases {
+        match cfg.validate() {
+            Err(arekf_bench::Error::Scenario { key: k, .. }) => assert_eq!(k, key),
+            other => panic!("{cfg:?}: {other:?}"),
+        }
+    }
+    let hinf = ArekfConfig { lambda: 1.2, variant: ArekfVariant::Hinf, ..ArekfConfig::default() };
+    assert!(hinf.validate().is_ok(), "λ > 1 is allowed for hinf, which does not use it");
+}
+
+/// The AREKF tuning reads from TOML with lowercase enum names, fills missing keys from
+/// Table II, and rejects unknown keys.
+#[test]
+fn arekf_config_deserializes_with_defaults_and_rejects_unknown_keys() {
+    let cfg: ArekfConfig = toml::from_str("variant = \"hinf\"\ntest = \"eig\"\nrho = 0.5").unwrap();
+    assert_eq!(
+        cfg,
+        ArekfConfig {
+            variant: ArekfVariant::Hinf,
+            test: SwitchTest::Eig,
+            rho: 0.5,
+            ..ArekfConfig::default()
+        }
+    );
+    assert!(toml::from_str::<ArekfConfig>("rh0 = 0.5").is_err());
+    assert!(toml::from_str::<ArekfConfig>("variant = \"Fading\"").is_err());
+}
+
+/// A non-finite reading is a typed error that leaves the filter's state untouched (no NaN
+/// carried on), for every estimator the factory builds; an unknown name builds nothing.
+#[test]
+fn nonfinite_reading_is_an_error_and_changes_nothing() {
+    let cfg = EstimatorConfig::default();
+    for name in arekf_bench::estimator::ESTIMATOR_NAMES {
+        let mut e = build(name, &cfg).unwrap();
+        assert_eq!(e.name(), *name);
+        e.reset(&State::new(0.1, 0.2, 0.3, 0.4), &(Mat4::identity() * 1e-2));
+        e.predict(&Vec2::new(1.0, 0.0)).unwrap();
+        let (x, p) = (*e.estimate(), *e.covariance());
+        let mut y = State::repeat(0.1);
+        y[1] = f64::NAN;
+        let z = arekf_bench::estimator::Measurement { y, mode: MeasureMode::Full };
+        let truth = if *name == "truth" { y } else { State::zeros() };
+        assert!(e.update(&z, &truth).is_err(), "{name}");
+        assert_eq!(e.estimate(), &x, "{name}");
+        assert_eq!(e.covariance(), &p, "{name}");
+        assert!(e.predict(&Vec2::new(f64::INFINITY, 0.0)).is_err() || !e.has_covariance(), "{name}");
+    }
+    assert!(build("ukf", &cfg).is_none());
+}
+
+/// The baselines: `raw` returns the reading (full mode) or the reading with backward-difference
+/// velocities over the periods since the last reading (position mode); `truth` returns the true
+/// state; neither has a covariance and both report NaN NIS.
+#[test]
+fn baselines_return_reading_or_truth() {
+    let cfg = EstimatorConfig::default();
+    let ts = cfg.process.ts;
+    let mut raw = build("raw", &cfg).unwrap();
+    let x0 = State::new(0.1, 0.2, 0.0, 0.0);
+    raw.reset(&x0, &Mat4::identity());
+    raw.predict(&Vec2::zeros()).unwrap();
+    let y = State::new(0.11, 0.18, 0.0, 0.0);
+    raw.update(&arekf_bench::estimator::Measurement { y, mode: MeasureMode::Position }, &State::zeros())
+        .unwrap();
+    let want = State::new(0.11, 0.18, (0.11 - 0.1) / ts, (0.18 - 0.2) / ts);
+    assert!((raw.estimate() - want).abs().max() < 1e-12);
+    raw.predict(&Vec2::zeros()).unwrap();
+    raw.predict(&Vec2::zeros()).unwrap(); // a dropped reading in between
+    let y2 = State::new(0.13, 0.18, 0.0, 0.0);
+    raw.update(&arekf_bench::estimator::Measurement { y: y2, mode: MeasureMode::Position }, &State::zeros())
+        .unwrap();
+    assert!((raw.estimate()[2] - 0.02 / (2.0 * ts)).abs() < 1e-9);
+    let full = State::new(1.0, 2.0, 3.0, 4.0);
+    raw.update(&arekf_bench::estimator::Measurement { y: full, mode: MeasureMode::Full }, &State::zeros())
+        .unwrap();
+    assert_eq!(raw.estimate(), &full);
+    assert!(!raw.has_covariance() && raw.diagnostics().nis.is_nan());
+
+    let mut truth = build("truth", &cfg).unwrap();
+    truth.reset(&x0, &Mat4::identity());
+    truth.predict(&Vec2::zeros()).unwrap();
+    let x = State::new(-1.0, 0.5, 0.25, 2.0);
+    truth.update(&arekf_bench::estimator::Measurement { y: full, mode: MeasureMode::Full }, &x).unwrap();
+    assert_eq!(truth.estimate(), &x);
+    assert!(!truth.has_covariance() && truth.diagnostics().nis.is_nan());
+}

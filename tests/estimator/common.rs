@@ -1,0 +1,52 @@
+use arekf_bench::estimator::{
+    ArekfConfig, ArekfVariant, EstimatorConfig, MeasureMode, Measurement, SwitchTest,
+};
+use arekf_bench::math::{Mat4, State};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+
+/// A state with angles uniform in [−π, π] rad and velocities uniform in [−5, 5] rad/s.
+pub(crate) fn random_state(rng: &mut ChaCha8Rng) -> State {
+    let pi = std::f64::consts::PI;
+    State::new(
+        rng.random_range(-pi..pi),
+        rng.random_range(-pi..pi),
+        rng.random_range(-5.0..5.0),
+        rng.random_range(-5.0..5.0),
+    )
+}
+
+/// A vector of independent standard normal draws scaled entrywise by `sd`.
+pub(crate) fn normal_state(rng: &mut ChaCha8Rng, sd: &State) -> State {
+    State::from_fn(|i, _| sd[i] * rng.sample::<f64, _>(StandardNormal))
+}
+
+/// The paper's filter setup with the given noise diagonals, mode and AREKF tuning.
+pub(crate) fn config(q: f64, r: f64, mode: MeasureMode, arekf: ArekfConfig) -> EstimatorConfig {
+    EstimatorConfig { q: State::repeat(q), r: State::repeat(r), mode, arekf, ..EstimatorConfig::default() }
+}
+
+/// Table II tuning with another variant, switch test and α.
+pub(crate) fn tuning(variant: ArekfVariant, test: SwitchTest, alpha: f64) -> ArekfConfig {
+    ArekfConfig { variant, test, alpha, ..ArekfConfig::default() }
+}
+
+/// A reading of `x + v` in `mode` (zero-padded in position mode).
+pub(crate) fn reading(x: &State, v: &State, mode: MeasureMode) -> Measurement {
+    let mut y = x + v;
+    if mode == MeasureMode::Position {
+        y[2] = 0.0;
+        y[3] = 0.0;
+    }
+    Measurement { y, mode }
+}
+
+/// Whether `p` is exactly symmetric and has a Cholesky factor with a positive smallest
+/// eigenvalue.
+pub(crate) fn is_spd(p: &Mat4) -> bool {
+    p.iter().all(|v| v.is_finite())
+        && *p == p.transpose()
+        && p.cholesky().is_some()
+        && p.symmetric_eigenvalues().min() > 0.0
+}

@@ -1,0 +1,378 @@
+//! Command-line tests (SPEC §8, §9): the built `arekf-bench` binary run as a user would, its
+//! output files, reproducibility across `--jobs` and shards, and bad input.
+//!
+//! Every test works in its own folder under the system temp dir, removed when the test ends
+//! (also when it fails). Runs are kept short (0.5–1 s of simulated time).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// The SPEC §7 metric names, in `summary.csv` order.
+const METRICS: [&str; 14] = [
+    "est_rmse_q1",
+    "est_rmse_q2",
+    "est_rmse_dq1",
+    "est_rmse_dq2",
+    "track_rmse_q1",
+    "track_rmse_q2",
+    "anees",
+    "anis",
+    "robust_fraction",
+    "u_rms",
+    "max_abs_u",
+    "diverged",
+    "diverged_step",
+    "steps",
+];
+
+/// A fresh folder for one test, removed on drop.
+#[derive(Debug)]
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(name: &str) -> Self {
+        static COUNT: AtomicUsize = AtomicUsize::new(0);
+        let n = COUNT.fetch_add(1, Ordering::Relaxed);
+        let dir = std::env::temp_dir().join(format!("arekf-bench-cli-{}-{n}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("create temp dir");
+        Self(dir)
+    }
+    fn path(&self, rel: &str) -> PathBuf {
+        self.0.join(rel)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Runs the binary with `args`; asserts it did not panic.
+fn bench(args: &[&str]) -> Output {
+    let out = Command::new(env!("CARGO_BIN_EXE_arekf-bench")).args(args).output().expect("binary runs");
+    for text in [&out.stdout, &out.stderr] {
+        let text = String::from_utf8_lossy(text);
+        assert!(!text.contains("panicked"), "{args:?} panicked:\n{text}");
+    }
+    out
+}
+
+/// Runs the binary and asserts exit status 0.
+fn ok(args: &[&str]) -> String {
+    let out = bench(args);
+    assert!(out.status.success(), "{args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+/// Every file (hidden ones included) below `dir`, relative paths, sorted.
+fn files_below(dir: &Path) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        let Ok(rd) = std::fs::read_dir(&d) else { continue };
+        for e in rd.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.push(p.strip_prefix(dir).unwrap_or(&p).display().to_string());
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+/// `run --set duration=1 --seeds 2 --out DIR` prints the comparison table and writes
+/// summary.csv (header = scenario, cell, estimator, seed + the SPEC §7 metric names),
+/// aggregate.csv, paired.csv, timing.csv and a manifest.json naming MuJoCo 3.17.0 and the seeds.
+#[test]
+fn run_prints_table_and_writes_summary_aggregate_paired_timing_and_manifest() {
+    let tmp = TempDir::new("run");
+    let out = tmp.path("out");
+    let stdout = ok(&["run", "--set", "duration=1", "--seeds", "2", "--out", s(&out)]);
+    assert!(stdout.contains("est_rmse_q1"), "{stdout}");
+    assert!(stdout.contains("arekf/ekf"), "{stdout}");
+
+    let summary = read(&out.join("summary.csv"));
+    let mut lines = summary.lines();
+    let header: Vec<&str> = ["scenario", "cell", "estimator", "seed"].into_iter().chain(METRICS).collect();
+    assert_eq!(lines.next(), Some(header.join(",").as_str()));
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 4, "2 seeds × 2 estimators:\n{summary}");
+    let mut runs: Vec<(&str, &str)> = rows.iter().map(|r| (r[2], r[3])).collect();
+    runs.sort();
+    assert_eq!(runs, vec![("arekf", "0"), ("arekf", "1"), ("ekf", "0"), ("ekf", "1")]);
+    for r in &rows {
+        assert_eq!(r.len(), header.len());
+        assert_eq!(r[0], "paper");
+        assert_eq!(r[header.len() - 1], "200", "1 s / 5 ms steps");
+    }
+
+    for (file, head) in [
+        ("aggregate.csv", "scenario,cell,estimator,metric"),
+        ("paired.csv", "scenario,cell,estimator,baseline,metric"),
+        ("timing.csv", "scenario,cell,estimator,seed"),
+    ] {
+        let text = read(&out.join(file));
+        assert!(text.starts_with(head), "{file}: {text}");
+        assert!(text.lines().count() > 1, "{file} has no rows");
+    }
+    let manifest: serde_json::Value =
+        serde_json::from_str(&read(&out.join("manifest.json"))).expect("valid JSON");
+    assert_eq!(manifest["mujoco"], "3.17.0");
+    assert_eq!(manifest["seeds"], serde_json::json!([0, 1]));
+    assert_eq!(manifest["scenario"]["duration"], 1.0);
+    assert!(files_below(&out).iter().all(|f| !f.contains("partial")), "{:?}", files_below(&out));
+}
+
+/// `--traces` writes one CSV per run with the SPEC §8 columns (plus σ1, σ2) and one row per
+/// control period, and the paper's figures as SVG.
+#[test]
+fn traces_have_spec_columns_and_figures_are_drawn() {
+    let tmp = TempDir::new("traces");
+    let out = tmp.path("out");
+    ok(&["run", "--set", "duration=0.5", "--seeds", "1", "--traces", "--out", s(&out)]);
+    let header = "t,q1,q2,dq1,dq2,y1,y2,y3,y4,q1_hat,q2_hat,dq1_hat,dq2_hat,p11,p22,p33,p44,\
+                  q1_d,q2_d,u1,u2,d1,d2,robust,sigma1,sigma2";
+    for e in ["ekf", "arekf"] {
+        let text = read(&out.join(format!("traces/{e}_seed0.csv")));
+        let mut lines = text.lines();
+        assert_eq!(lines.next(), Some(header), "{e}");
+        let rows: Vec<&str> = lines.collect();
+        assert_eq!(rows.len(), 100, "{e}: 0.5 s / 5 ms");
+        assert!(rows.iter().all(|r| r.split(',').count() == 26));
+        assert!(rows[0].starts_with("0.005,"), "{e}: first row at t_1 = Ts: {}", rows[0]);
+    }
+    let svgs: Vec<String> =
+        files_below(&out.join("figures")).into_iter().filter(|f| f.ends_with(".svg")).collect();
+    assert!(!svgs.is_empty(), "no figures: {:?}", files_below(&out));
+    for f in &svgs {
+        assert!(read(&out.join("figures").join(f)).contains("<svg"), "{f} is not an SVG");
+    }
+}
+
+/// Results do not depend on the thread count: `run` with `--jobs 1` and `--jobs 2` writes
+/// byte-identical summary, aggregate and paired files, and so does `sweep`.
+#[test]
+fn outputs_are_byte_identical_for_one_and_two_jobs() {
+    let tmp = TempDir::new("jobs");
+    let (a, b) = (tmp.path("run1"), tmp.path("run2"));
+    for (dir, jobs) in [(&a, "1"), (&b, "2")] {
+        ok(&["run", "--set", "duration=0.5", "--seeds", "3", "--jobs", jobs, "--out", s(dir)]);
+    }
+    for f in ["summary.csv", "aggregate.csv", "paired.csv"] {
+        assert_eq!(read(&a.join(f)), read(&b.join(f)), "run {f} depends on --jobs");
+    }
+    let (a, b) = (tmp.path("sweep1"), tmp.path("sweep2"));
+    for (dir, jobs) in [(&a, "1"), (&b, "2")] {
+        let args =
+            ["sweep", "--set", "duration=0.5", "--grid", "plant.m2=1,1.5", "--seeds", "2", "--jobs", jobs];
+        let mut args = args.to_vec();
+        args.extend(["--out", s(dir)]);
+        ok(&args);
+    }
+    for f in ["summary.csv", "aggregate.csv", "paired.csv", "report.md"] {
+        assert_eq!(read(&a.join(f)), read(&b.join(f)), "sweep {f} depends on --jobs");
+    }
+}
+
+/// `sweep --shard 0/2` and `--shard 1/2` joined by `merge` give the unsharded sweep's
+/// summary, aggregate, paired, manifest and report, byte for byte.
+#[test]
+fn merged_shards_equal_the_unsharded_sweep() {
+    let tmp = TempDir::new("shards");
+    let sweep = |dir: &Path, shard: Option<&str>| {
+        let mut args = vec![
+            "sweep",
+            "--set",
+            "duration=0.5",
+            "--grid",
+            "plant.m2=1,1.5",
+            "--grid",
+            "disturbance.torque=[1,0.5],[2,1]",
+            "--seeds",
+            "2",
+            "--out",
+            s(dir),
+        ];
+        if let Some(sh) = shard {
+            args.extend(["--shard", sh]);
+        }
+        ok(&args);
+    };
+    let (full, s0, s1, merged) = (tmp.path("full"), tmp.path("s0"), tmp.path("s1"), tmp.path("merged"));
+    sweep(&full, None);
+    sweep(&s1, Some("1/2"));
+    sweep(&s0, Some("0/2"));
+    // Shards given out of order on purpose.
+    ok(&["merge", "--out", s(&merged), s(&s1), s(&s0)]);
+    for f in ["summary.csv", "aggregate.csv", "paired.csv", "manifest.json", "report.md"] {
+        assert_eq!(read(&full.join(f)), read(&merged.join(f)), "merged {f} differs from the unsharded sweep");
+    }
+    // 4 cells × 2 seeds × 2 estimators, split between the shards.
+    let rows = |d: &Path| read(&d.join("summary.csv")).lines().count() - 1;
+    assert_eq!(rows(&full), 16);
+    assert_eq!(rows(&s0) + rows(&s1), 16);
+    assert!(rows(&s0) > 0 && rows(&s1) > 0);
+}
+
+/// A broken MJCF file.
+const MALFORMED_MJCF: &str = "<mujoco model=\"broken\"><worldbody><body name=\"a\"></worldbody>";
+
+/// A valid MJCF with a single hinge joint and a single motor.
+const ONE_HINGE_MJCF: &str = r#"<mujoco model="one_link">
+  <option timestep="0.001"/>
+  <worldbody>
+    <body name="link1">
+      <joint name="q1" type="hinge" axis="0 -1 0"/>
+      <inertial pos="0.25 0 0" mass="1.0" diaginertia="0.25 0.25 0.25"/>
+    </body>
+  </worldbody>
+  <actuator><motor name="u1" joint="q1" gear="1"/></actuator>
+</mujoco>
+"#;
+
+/// Every SPEC §9 bad input exits 2 with exactly one line on stderr, starting `error:`, no
+/// panic, and leaves no file at all (not even a hidden `.partial`) in the output folder.
+#[test]
+fn bad_input_exits_2_with_one_line_and_leaves_no_output_file() {
+    let tmp = TempDir::new("bad");
+    let inputs = tmp.path("inputs");
+    std::fs::create_dir_all(&inputs).expect("inputs dir");
+    let write = |name: &str, text: &str| {
+        let p = inputs.join(name);
+        std::fs::write(&p, text).expect("write input");
+        p.to_str().expect("utf-8").to_string()
+    };
+    let broken_xml = write("broken.xml", MALFORMED_MJCF);
+    let one_hinge = write("one_hinge.xml", ONE_HINGE_MJCF);
+    let broken_toml = write("broken.toml", "duration = [1.0,\n[plant\nm2 = ");
+    let regular_file = write("regular_file", "not a folder");
+    let under_file = format!("{regular_file}/out");
+
+    let owned = |v: &[&str]| v.iter().map(|a| a.to_string()).collect::<Vec<String>>();
+    let set = |kv: &str| owned(&["run", "--set", "duration=0.1", "--seeds", "1", "--set", kv]);
+    let cases: Vec<(&str, &str, Vec<String>)> = vec![
+        ("missing model file", "/nonexistent.xml", set("plant.model=/nonexistent.xml")),
+        ("malformed MJCF", "broken.xml", set(&format!("plant.model=\"{broken_xml}\""))),
+        ("model without two hinge joints", "one_hinge.xml", set(&format!("plant.model=\"{one_hinge}\""))),
+        ("unknown key", "`plant.m3`", set("plant.m3=1")),
+        ("wrong type", "`plant.m2`", set("plant.m2=heavy")),
+        ("ts = 0", "`ts`", set("ts=0")),
+        ("ts < 0", "`ts`", set("ts=-0.005")),
+        ("ts not a multiple of the timestep", "`ts`", set("ts=0.0025")),
+        ("rho > 1", "`estimator.arekf.rho`", set("estimator.arekf.rho=1.5")),
+        ("rho = 0", "`estimator.arekf.rho`", set("estimator.arekf.rho=0")),
+        ("fading lambda > 1", "`estimator.arekf.lambda`", set("estimator.arekf.lambda=1.5")),
+        ("fading lambda = 0", "`estimator.arekf.lambda`", set("estimator.arekf.lambda=0")),
+        ("negative covariance", "`noise.process_true`", set("noise.process_true=-1")),
+        (
+            "negative covariance entry",
+            "`noise.measurement_true`",
+            set("noise.measurement_true=[1e-3, -1e-3, 1e-3, 1e-3]"),
+        ),
+        ("NaN", "`plant.m2`", set("plant.m2=nan")),
+        (
+            "unknown estimator",
+            "kalman",
+            owned(&["run", "--set", "duration=0.1", "--seeds", "1", "--estimator", "kalman"]),
+        ),
+        (
+            "unknown scenario name",
+            "no_such_preset",
+            owned(&["run", "--scenario", "no_such_preset", "--seeds", "1"]),
+        ),
+        (
+            "malformed scenario TOML",
+            "broken.toml",
+            owned(&["run", "--scenario", &broken_toml, "--seeds", "1"]),
+        ),
+        (
+            "sweep with a bad grid value",
+            "`plant.m2`",
+            owned(&["sweep", "--set", "duration=0.1", "--grid", "plant.m2=1,nan", "--seeds", "1"]),
+        ),
+    ];
+    for (i, (what, names, args)) in cases.iter().enumerate() {
+        let out = tmp.path(&format!("out{i}"));
+        let mut args: Vec<&str> = args.iter().map(String::as_str).collect();
+        args.extend(["--out", s(&out)]);
+        expect_bad_input(what, names, &args);
+        assert!(files_below(&out).is_empty(), "{what}: left files {:?}", files_below(&out));
+    }
+
+    // Unwritable output folders: under /proc, and a path below a regular file.
+    for (what, out) in
+        [("out under /proc", "/proc/forbidden"), ("out below a regular file", under_file.as_str())]
+    {
+        expect_bad_input(what, out, &["run", "--set", "duration=0.1", "--seeds", "1", "--out", out]);
+        assert!(!Path::new(out).exists(), "{what}: {out} was created");
+    }
+    assert_eq!(read(Path::new(&regular_file)), "not a folder");
+    let left: Vec<String> = files_below(&inputs);
+    assert_eq!(
+        left,
+        vec!["broken.toml", "broken.xml", "one_hinge.xml", "regular_file"],
+        "stray files in inputs"
+    );
+}
+
+/// Asserts exit status 2 and exactly one stderr line, starting `error:` and naming `names`
+/// (the key, file or value at fault).
+fn expect_bad_input(what: &str, names: &str, args: &[&str]) {
+    let out = bench(args);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{what}: {args:?} exit status {:?}; stderr: {stderr}", out.status);
+    let lines: Vec<&str> = stderr.lines().collect();
+    assert_eq!(lines.len(), 1, "{what}: expected one stderr line, got {lines:?}");
+    assert!(lines[0].starts_with("error:"), "{what}: {}", lines[0]);
+    assert!(lines[0].contains(names), "{what}: the error does not name {names}: {}", lines[0]);
+}
+
+/// `check --model` on a model whose link-2 mass was edited fails the consistency check (exit
+/// 1); on a missing file it is bad input (exit 2, one line); on the built-in model it passes.
+#[test]
+fn check_exits_1_on_an_edited_model_and_2_on_a_missing_file() {
+    let tmp = TempDir::new("check");
+    let model = arekf_bench::plant::BUILTIN_MODEL;
+    let link2 = model.find("<body name=\"link2\"").expect("link2 in the built-in model");
+    let (head, tail) = model.split_at(link2);
+    let edited = format!("{head}{}", tail.replacen("mass=\"1.0\"", "mass=\"1.2\"", 1));
+    assert_ne!(edited, model);
+    let path = tmp.path("edited.xml");
+    std::fs::write(&path, edited).expect("write model");
+
+    let out = bench(&["check", "--model", s(&path), "--states", "200"]);
+    assert_eq!(out.status.code(), Some(1), "edited model: {}", String::from_utf8_lossy(&out.stdout));
+
+    expect_bad_input(
+        "missing model",
+        "missing.xml",
+        &["check", "--model", s(&tmp.path("missing.xml")), "--states", "200"],
+    );
+    ok(&["check", "--states", "200"]);
+}
+
+/// `bench --steps 50 --repeats 1` runs and prints the per-period ratio lines (timings
+/// themselves are machine-dependent and not checked).
+#[test]
+fn bench_prints_bare_and_full_loop_ratio_lines() {
+    let stdout = ok(&["bench", "--steps", "50", "--repeats", "1"]);
+    assert!(stdout.contains("ratio"), "{stdout}");
+    assert!(stdout.contains("bare MuJoCo"), "{stdout}");
+    for e in ["ekf", "arekf"] {
+        assert!(stdout.lines().any(|l| l.contains("full loop") && l.contains(e)), "{e}: {stdout}");
+    }
+}

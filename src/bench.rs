@@ -73,19 +73,25 @@ pub fn bench(cell: &Cell, estimators: &[&str], steps: usize, repeats: usize) -> 
         steps,
         repeats
     );
-    let (u, d) = (Vec2::new(1.0, 0.5), Vec2::new(1.0, 0.5));
+    // A passive swing (zero torque) stays bounded, so the bare loop sees ordinary states; the
+    // torque values do not change MuJoCo's work per step.
+    let (u, d) = (Vec2::zeros(), Vec2::zeros());
+    let x0 = State::new(0.3, -0.5, 0.0, 0.0);
     let w = State::repeat(1e-9);
     let cfg = sc.estimator_config();
     let mut ests = Vec::with_capacity(estimators.len());
     for name in estimators {
-        ests.push(estimator::build(name, &cfg).ok_or_else(|| Error::Usage(format!("unknown estimator `{name}`")))?);
+        ests.push(
+            estimator::build(name, &cfg)
+                .ok_or_else(|| Error::Usage(format!("unknown estimator `{name}`")))?,
+        );
     }
     // Measurements are interleaved (bare, then each estimator, repeat), so drifts in machine
     // load hit every series alike; the median of each series is reported.
     let mut bare = Vec::with_capacity(repeats);
     let mut full: Vec<Vec<f64>> = vec![Vec::with_capacity(repeats); ests.len()];
     for r in 0..repeats {
-        plant.set_state(&State::zeros());
+        plant.set_state(&x0);
         let start = Instant::now();
         for _ in 0..steps {
             plant.step_period(black_box(&u), black_box(&d));

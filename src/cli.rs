@@ -82,7 +82,7 @@ pub struct RunArgs {
     /// Also write one trace CSV per run and the figures.
     #[arg(long)]
     pub traces: bool,
-    /// Output folder (default: results/<scenario name>).
+    /// Output folder (default: `results/<scenario name>`).
     #[arg(long)]
     pub out: Option<PathBuf>,
 }

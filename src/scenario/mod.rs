@@ -442,7 +442,7 @@ impl ScenarioSource {
 
 fn parse_toml(text: &str, name: &str) -> Result<toml::Table> {
     text.parse::<toml::Table>()
-        .map_err(|e| Error::scenario(name, format!("malformed TOML: {}", one_line(e.message()))))
+        .map_err(|e| Error::Usage(format!("scenario {name}: malformed TOML: {}", one_line(e.message()))))
 }
 
 /// A `--set`/`--grid` value: TOML if it parses, else a bare string.

@@ -1,0 +1,152 @@
+//! Proof that the filters' per-step path does not touch the heap: a counting global allocator
+//! (its own test binary, because a `#[global_allocator]` affects every test in a binary)
+//! counts allocations made on the measuring thread while predict and update run.
+#![allow(unsafe_code)] // a GlobalAlloc impl is `unsafe impl`; it only forwards to System
+
+use arekf_bench::estimator::{
+    Arekf, ArekfConfig, ArekfVariant, Ekf, Estimator, EstimatorConfig, MeasureMode, Measurement, SwitchTest,
+    build,
+};
+use arekf_bench::math::{Mat4, State, Vec2};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+/// Forwards to the system allocator and counts allocations on threads that asked for it.
+struct Counting;
+
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+    static COUNT: Cell<usize> = const { Cell::new(0) };
+}
+
+fn note() {
+    // `try_with`: the allocator can be called while thread-locals are being torn down.
+    let _ = COUNTING.try_with(|on| {
+        if on.get() {
+            let _ = COUNT.try_with(|c| c.set(c.get() + 1));
+        }
+    });
+}
+
+// SAFETY: every method forwards to `System` with the caller's arguments unchanged.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        note();
+        // SAFETY: forwarded contract.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        note();
+        // SAFETY: forwarded contract.
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        note();
+        // SAFETY: forwarded contract.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: forwarded contract.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: Counting = Counting;
+
+/// Heap allocations made on this thread while `f` runs.
+fn allocations_in(f: impl FnOnce()) -> usize {
+    COUNT.with(|c| c.set(0));
+    COUNTING.with(|on| on.set(true));
+    f();
+    COUNTING.with(|on| on.set(false));
+    COUNT.with(Cell::get)
+}
+
+/// The counter works: a `Vec` allocation is seen.
+#[test]
+fn counting_allocator_sees_a_heap_allocation() {
+    let n = allocations_in(|| {
+        let v = std::hint::black_box(vec![1.0_f64; 16]);
+        drop(v);
+    });
+    assert_eq!(n, 1);
+}
+
+/// 200 predict + update steps allocate nothing on the heap, for the EKF and the AREKF (every
+/// variant, both switch tests, α forcing either branch), in both measurement modes.
+#[test]
+fn predict_and_update_do_not_allocate() {
+    for mode in [MeasureMode::Full, MeasureMode::Position] {
+        let base = EstimatorConfig { mode, ..EstimatorConfig::default() };
+        let mut filters: Vec<Box<dyn Estimator>> = vec![Box::new(Ekf::new(&base))];
+        for variant in [ArekfVariant::Fading, ArekfVariant::Literal, ArekfVariant::Hinf] {
+            for test in [SwitchTest::Trace, SwitchTest::Eig] {
+                for alpha in [1e-12, 0.9, 1e12] {
+                    let cfg = EstimatorConfig {
+                        arekf: ArekfConfig { variant, test, alpha, ..ArekfConfig::default() },
+                        ..base
+                    };
+                    filters.push(Box::new(Arekf::new(&cfg)));
+                }
+            }
+        }
+        for name in ["raw", "truth"] {
+            filters.push(build(name, &base).unwrap());
+        }
+        for f in &mut filters {
+            f.reset(&State::new(0.1, -0.2, 0.3, 0.0), &(Mat4::identity() * 1e-2));
+            let n = allocations_in(|| {
+                for k in 0..200 {
+                    let t = k as f64 * 0.005;
+                    let u = Vec2::new(5.0 + t.sin(), 1.0);
+                    f.predict(&u).unwrap();
+                    let mut y = *f.estimate() + State::new(0.01 * t.cos(), -0.02, 0.05 * t.sin(), 0.1);
+                    if mode == MeasureMode::Position {
+                        y[2] = 0.0;
+                        y[3] = 0.0;
+                    }
+                    f.update(&Measurement { y, mode }, &y).unwrap();
+                }
+            });
+            assert_eq!(n, 0, "{} {mode:?}: {n} heap allocations in 200 steps ({f:?})", f.name());
+        }
+    }
+}
+
+/// The whole per-step path of the closed loop — noise streams, sensor, estimator, controller
+/// and metrics inside `run_episode`, on a MuJoCo plant built beforehand, without traces —
+/// makes no Rust heap allocation, for every estimator, in the paper and nominal scenarios.
+/// (MuJoCo's own stepping works in its preallocated arena.)
+#[test]
+fn closed_loop_steps_do_not_allocate() {
+    use arekf_bench::episode::{NoRecord, run_episode};
+    use arekf_bench::runner::{Plan, make_plant};
+    use arekf_bench::scenario::{Grid, ScenarioSource};
+    for scenario in ["paper", "nominal"] {
+        let src = ScenarioSource::load(scenario).unwrap();
+        let names: Vec<String> = ["ekf", "arekf", "raw", "truth"].iter().map(|s| s.to_string()).collect();
+        let plan = Plan::new(&src, &["duration=2".into()], Grid::default(), names.clone(), vec![0]).unwrap();
+        let cell = &plan.cells[0];
+        let cfg = cell.scenario.estimator_config();
+        for name in &names {
+            let mut plant = make_plant(&cell.scenario, &cell.timing).unwrap();
+            let mut est = build(name, &cfg).unwrap();
+            let mut metrics = None;
+            let n = allocations_in(|| {
+                metrics = Some(run_episode(
+                    &cell.scenario,
+                    &cell.timing,
+                    plant.as_mut(),
+                    est.as_mut(),
+                    None,
+                    7,
+                    &mut NoRecord,
+                ));
+            });
+            let m = metrics.unwrap();
+            assert!(m.steps > 100, "{scenario}/{name}: only {} steps ran", m.steps);
+            assert_eq!(n, 0, "{scenario}/{name}: {n} heap allocations in {} closed-loop steps", m.steps);
+        }
+    }
+}

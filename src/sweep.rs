@@ -164,7 +164,7 @@ fn finish(
             ("report.md", report_markdown(plan, rows, paired, metric)),
         ],
     )?;
-    // output::figures::plot_grid(out, plan, rows, metric)?;
+    output::figures::plot_grid(out, plan, rows, metric)?;
     Ok(())
 }
 

@@ -33,7 +33,7 @@ fn bench(c: &mut Criterion) {
             acc.add(
                 black_box(&x),
                 black_box(&xhat),
-                Some(&p),
+                Some(p.cholesky().map_or(f64::NAN, |f| (xhat - x).dot(&f.solve(&(xhat - x))))),
                 Some(1.0),
                 Branch::Ekf,
                 &Vec2::new(0.01, -0.02),

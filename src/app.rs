@@ -65,6 +65,11 @@ pub fn manifest(plan: &Plan, shard: Option<(usize, usize)>) -> String {
         "scenario": plan.base,
         "grid": plan.grid.axes.iter().map(|a| serde_json::json!({"key": a.key, "values": a.values})).collect::<Vec<_>>(),
         "cells": plan.labels(),
+        "cell_timing": plan.cells.iter().map(|c| serde_json::json!({
+            "steps": c.timing.steps,
+            "substeps": c.timing.substeps,
+            "plant_timestep": c.timing.timestep,
+        })).collect::<Vec<_>>(),
         "estimators": plan.estimators,
         "seeds": plan.seeds,
     });

@@ -66,12 +66,6 @@ impl ArmParams {
         }
     }
 
-    /// `h = −m2 l1 lc2 sin q2`, the Coriolis coefficient, kg·m².
-    #[inline]
-    fn coriolis_coefficient(&self, q2: f64) -> f64 {
-        -self.m2 * self.l1 * self.lc2 * q2.sin()
-    }
-
     /// Mass (inertia) matrix D(q), kg·m² (eq. 1):
     ///
     /// ```text
@@ -81,7 +75,13 @@ impl ArmParams {
     /// ```
     #[inline]
     pub fn mass_matrix(&self, q: &Vec2) -> Mat2 {
-        let c2 = q[1].cos();
+        self.mass_matrix_at(&Trig::new(q))
+    }
+
+    /// [`ArmParams::mass_matrix`] from precomputed sines and cosines.
+    #[inline]
+    pub fn mass_matrix_at(&self, t: &Trig) -> Mat2 {
+        let c2 = t.c2;
         let d11 = self.m1 * self.lc1 * self.lc1
             + self.m2 * (self.l1 * self.l1 + self.lc2 * self.lc2 + 2.0 * self.l1 * self.lc2 * c2)
             + self.i1
@@ -92,11 +92,23 @@ impl ArmParams {
         Mat2::new(d11, d12, d12, d22)
     }
 
+    /// `h = −m2 l1 lc2 sin q2`, the Coriolis coefficient, kg·m².
+    #[inline]
+    fn coriolis_coefficient(&self, t: &Trig) -> f64 {
+        -self.m2 * self.l1 * self.lc2 * t.s2
+    }
+
     /// Coriolis/centripetal matrix C(q, q̇), kg·m²/s, in the Christoffel form that makes
     /// Ḋ − 2C skew-symmetric: `[[h q̇2, h (q̇1 + q̇2)], [−h q̇1, 0]]`, `h = −m2 l1 lc2 sin q2`.
     #[inline]
     pub fn coriolis_matrix(&self, q: &Vec2, dq: &Vec2) -> Mat2 {
-        let h = self.coriolis_coefficient(q[1]);
+        self.coriolis_matrix_at(&Trig::new(q), dq)
+    }
+
+    /// [`ArmParams::coriolis_matrix`] from precomputed sines and cosines.
+    #[inline]
+    pub fn coriolis_matrix_at(&self, t: &Trig, dq: &Vec2) -> Mat2 {
+        let h = self.coriolis_coefficient(t);
         Mat2::new(h * dq[1], h * (dq[0] + dq[1]), -h * dq[0], 0.0)
     }
 
@@ -104,15 +116,21 @@ impl ArmParams {
     /// `[(m1 lc1 + m2 l1) g cos q1 + m2 lc2 g cos(q1 + q2), m2 lc2 g cos(q1 + q2)]`.
     #[inline]
     pub fn gravity_torque(&self, q: &Vec2) -> Vec2 {
-        let c12 = (q[0] + q[1]).cos();
-        let g2 = self.m2 * self.lc2 * self.g * c12;
-        Vec2::new((self.m1 * self.lc1 + self.m2 * self.l1) * self.g * q[0].cos() + g2, g2)
+        self.gravity_torque_at(&Trig::new(q))
+    }
+
+    /// [`ArmParams::gravity_torque`] from precomputed sines and cosines.
+    #[inline]
+    pub fn gravity_torque_at(&self, t: &Trig) -> Vec2 {
+        let g2 = self.m2 * self.lc2 * self.g * t.c12;
+        Vec2::new((self.m1 * self.lc1 + self.m2 * self.l1) * self.g * t.c1 + g2, g2)
     }
 
     /// Bias force C(q, q̇) q̇ + G(q), N·m: what MuJoCo calls `qfrc_bias`.
     #[inline]
     pub fn bias_force(&self, q: &Vec2, dq: &Vec2) -> Vec2 {
-        self.coriolis_matrix(q, dq) * dq + self.gravity_torque(q)
+        let t = Trig::new(q);
+        self.coriolis_matrix_at(&t, dq) * dq + self.gravity_torque_at(&t)
     }
 
     /// Passive joint torque −damping ⊙ q̇, N·m (MuJoCo's `qfrc_passive` for viscous damping).
@@ -124,7 +142,7 @@ impl ArmParams {
     /// Time derivative of the mass matrix along the motion, Ḋ(q, q̇), kg·m²/s.
     #[inline]
     pub fn mass_matrix_rate(&self, q: &Vec2, dq: &Vec2) -> Mat2 {
-        let h = self.coriolis_coefficient(q[1]);
+        let h = self.coriolis_coefficient(&Trig::new(q));
         Mat2::new(2.0 * h * dq[1], h * dq[1], h * dq[1], 0.0)
     }
 
@@ -133,8 +151,15 @@ impl ArmParams {
     /// (Property 1), so the closed-form solve is exact and cheap.
     #[inline]
     pub fn forward_dynamics(&self, q: &Vec2, dq: &Vec2, tau: &Vec2) -> Vec2 {
-        let d = self.mass_matrix(q);
-        let rhs = tau - self.bias_force(q, dq) + self.passive_torque(dq);
+        self.forward_dynamics_at(&Trig::new(q), dq, tau)
+    }
+
+    /// [`ArmParams::forward_dynamics`] from precomputed sines and cosines.
+    #[inline]
+    pub fn forward_dynamics_at(&self, t: &Trig, dq: &Vec2, tau: &Vec2) -> Vec2 {
+        let d = self.mass_matrix_at(t);
+        let bias = self.coriolis_matrix_at(t, dq) * dq + self.gravity_torque_at(t);
+        let rhs = tau - bias + self.passive_torque(dq);
         solve2(&d, &rhs)
     }
 
@@ -142,25 +167,31 @@ impl ArmParams {
     #[inline]
     pub fn state_derivative(&self, x: &State, tau: &Vec2) -> State {
         let (q, dq) = (positions(x), velocities(x));
-        let ddq = self.forward_dynamics(&q, &dq, tau);
+        let ddq = self.forward_dynamics_at(&Trig::new(&q), &dq, tau);
         State::new(dq[0], dq[1], ddq[0], ddq[1])
     }
 
-    /// Jacobian A(x) = ∂ẋ/∂x of [`ArmParams::state_derivative`] at constant τ, derived by hand:
+    /// Jacobian A(x) = ∂ẋ/∂x of [`ArmParams::state_derivative`] at constant τ; see
+    /// [`ArmParams::derivative_and_jacobian`].
+    pub fn state_jacobian(&self, x: &State, tau: &Vec2) -> Mat4 {
+        self.derivative_and_jacobian(x, tau).1
+    }
+
+    /// ẋ (bit-identical to [`ArmParams::state_derivative`]) and its Jacobian A(x) = ∂ẋ/∂x at
+    /// constant τ, sharing one evaluation of the sines, cosines, D and q̈. Derived by hand:
     /// `∂q̈/∂q = D⁻¹ (∂b/∂q − ∂D/∂q q̈)`, `∂q̈/∂q̇ = D⁻¹ ∂b/∂q̇`, with `b = τ − C q̇ − G − B q̇`.
     /// Checked against central finite differences in the tests.
-    pub fn state_jacobian(&self, x: &State, tau: &Vec2) -> Mat4 {
+    pub fn derivative_and_jacobian(&self, x: &State, tau: &Vec2) -> (State, Mat4) {
         let (q, dq) = (positions(x), velocities(x));
-        let d = self.mass_matrix(&q);
-        let ddq = self.forward_dynamics(&q, &dq, tau);
-        let (s2, c2) = q[1].sin_cos();
-        let s12 = (q[0] + q[1]).sin();
-        let h = -self.m2 * self.l1 * self.lc2 * s2;
-        let dh = -self.m2 * self.l1 * self.lc2 * c2; // ∂h/∂q2
+        let t = Trig::new(&q);
+        let d = self.mass_matrix_at(&t);
+        let ddq = self.forward_dynamics_at(&t, &dq, tau);
+        let h = -self.m2 * self.l1 * self.lc2 * t.s2;
+        let dh = -self.m2 * self.l1 * self.lc2 * t.c2; // ∂h/∂q2
         let (w1, w2) = (dq[0], dq[1]);
         // ∂b/∂q1 = −∂G/∂q1
-        let gs = self.m2 * self.lc2 * self.g * s12;
-        let db_dq1 = Vec2::new((self.m1 * self.lc1 + self.m2 * self.l1) * self.g * q[0].sin() + gs, gs);
+        let gs = self.m2 * self.lc2 * self.g * t.s12;
+        let db_dq1 = Vec2::new((self.m1 * self.lc1 + self.m2 * self.l1) * self.g * t.s1 + gs, gs);
         // ∂b/∂q2 = −∂(C q̇)/∂q2 − ∂G/∂q2 − ∂D/∂q2 q̈
         let dd_dq2 = Mat2::new(2.0 * h, h, h, 0.0);
         let db_dq2 = Vec2::new(-dh * (2.0 * w1 * w2 + w2 * w2) + gs, dh * w1 * w1 + gs) - dd_dq2 * ddq;
@@ -178,7 +209,7 @@ impl ArmParams {
             c1[0], c2v[0], c3[0], c4[0],
             c1[1], c2v[1], c3[1], c4[1],
         );
-        a
+        (State::new(dq[0], dq[1], ddq[0], ddq[1]), a)
     }
 
     /// Total mechanical energy ½ q̇ᵀ D q̇ + m1 g lc1 sin q1 + m2 g (l1 sin q1 + lc2 sin(q1 + q2)), J.
@@ -199,6 +230,35 @@ impl ArmParams {
         let k3 = self.state_derivative(&(x + k2 * (0.5 * dt)), tau);
         let k4 = self.state_derivative(&(x + k3 * dt), tau);
         x + (k1 + (k2 + k3) * 2.0 + k4) * (dt / 6.0)
+    }
+}
+
+/// sin and cos of q1, q2 and q1 + q2, computed once per configuration and shared by D, C, G
+/// and the Jacobian (the trigonometry is most of the analytic model's cost).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Trig {
+    /// sin q1.
+    pub s1: f64,
+    /// cos q1.
+    pub c1: f64,
+    /// sin q2.
+    pub s2: f64,
+    /// cos q2.
+    pub c2: f64,
+    /// sin(q1 + q2).
+    pub s12: f64,
+    /// cos(q1 + q2).
+    pub c12: f64,
+}
+
+impl Trig {
+    /// The sines and cosines at configuration `q`, rad.
+    #[inline]
+    pub fn new(q: &Vec2) -> Self {
+        let (s1, c1) = q[0].sin_cos();
+        let (s2, c2) = q[1].sin_cos();
+        let (s12, c12) = (q[0] + q[1]).sin_cos();
+        Self { s1, c1, s2, c2, s12, c12 }
     }
 }
 

@@ -1,6 +1,6 @@
 //! Reference trajectories and the Lyapunov-based sliding controller of eq. (26).
 
-use crate::arm::ArmParams;
+use crate::arm::{ArmParams, Trig};
 use crate::math::{State, Vec2, positions, velocities};
 use serde::{Deserialize, Serialize};
 
@@ -161,9 +161,10 @@ impl ControllerConfig {
             Switching::Sign => Vec2::zeros(),
             Switching::Sat => sigma / norm.max(self.boundary),
         };
-        let mut u = model.mass_matrix(&q) * ddzeta
-            + model.coriolis_matrix(&q, &dq) * dzeta
-            + model.gravity_torque(&q)
+        let trig = Trig::new(&q);
+        let mut u = model.mass_matrix_at(&trig) * ddzeta
+            + model.coriolis_matrix_at(&trig, &dq) * dzeta
+            + model.gravity_torque_at(&trig)
             - model.passive_torque(&dq)
             - s * self.kd;
         if let Some(lim) = self.torque_limit {

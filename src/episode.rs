@@ -125,7 +125,8 @@ pub fn run_episode<P: Plant + ?Sized, R: Recorder>(
         let p = est.has_covariance().then(|| est.covariance());
         let nis = (y.is_some() && diag.m > 0).then(|| diag.nis / diag.m as f64);
         let settled = t_next >= sc.metrics.t_settle - 1e-12;
-        acc.add(&x, &xhat, p, nis, branch, &(positions(&x) - reference.q), settled, &u);
+        let nees = est.nees(&(xhat - x));
+        acc.add(&x, &xhat, nees, nis, branch, &(positions(&x) - reference.q), settled, &u);
         rec.record(&StepRecord {
             step: k + 1,
             t: t_next,

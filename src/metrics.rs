@@ -2,7 +2,7 @@
 //! aggregation over seeds.
 
 use crate::estimator::Branch;
-use crate::math::{Mat4, State, Vec2};
+use crate::math::{State, Vec2};
 use serde::Serialize;
 
 /// Column names of the per-run metrics, in `summary.csv` order (SPEC §7).
@@ -91,7 +91,7 @@ pub struct MetricsAccumulator {
 }
 
 impl MetricsAccumulator {
-    /// Adds step k: truth `x`, estimate `xhat`, covariance `p` (if the estimator has one),
+    /// Adds step k: truth `x`, estimate `xhat`, NEES eᵀP⁻¹e (if the estimator has a covariance),
     /// the NIS of this step's update divided by m (if any), the branch, the tracking error
     /// `e_track` = q − q_d (counted if `settled`), and the torque `u` applied over the step.
     #[allow(clippy::too_many_arguments)]
@@ -100,7 +100,7 @@ impl MetricsAccumulator {
         &mut self,
         x: &State,
         xhat: &State,
-        p: Option<&Mat4>,
+        nees: Option<f64>,
         nis_per_dim: Option<f64>,
         branch: Branch,
         e_track: &Vec2,
@@ -114,10 +114,10 @@ impl MetricsAccumulator {
             self.track_sse += e_track.component_mul(e_track);
             self.track_n += 1;
         }
-        if let Some(p) = p
-            && let Some(ch) = p.cholesky()
+        if let Some(nees) = nees
+            && nees.is_finite()
         {
-            self.nees_sum += e.dot(&ch.solve(&e)) / 4.0;
+            self.nees_sum += nees / 4.0;
             self.nees_n += 1;
         }
         if let Some(nis) = nis_per_dim

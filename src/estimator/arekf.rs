@@ -16,7 +16,8 @@
 //! for bit.
 
 use super::ekf::{
-    diagnostics_of, gain_update, initial_diagnostics, innovation, innovation_cov, predict_step, symmetrize,
+    Factor, diagnostics_of, gain_update, initial_diagnostics, innovation, innovation_cov, nees_with,
+    predict_step, symmetrize,
 };
 use super::process::ProcessModel;
 use super::{Branch, Diagnostics, Estimator, EstimatorConfig, FilterError, MeasureMode, Measurement};
@@ -140,6 +141,8 @@ pub struct Arekf {
     cfg: ArekfConfig,
     x: State,
     p: Mat4,
+    /// Cholesky factor of `p` (from its positive-definiteness check).
+    factor: Option<Factor>,
     /// P̄_t, top-left `pbar_m`×`pbar_m` block meaningful.
     pbar: Mat4,
     /// Dimension of P̄ (0 before the first update: the next update starts P̄_0 = ỹỹᵀ).
@@ -160,6 +163,7 @@ impl Arekf {
             cfg: cfg.arekf,
             x: State::zeros(),
             p: Mat4::identity() * 1e-2,
+            factor: None,
             pbar: Mat4::zeros(),
             pbar_m: 0,
             diag: initial_diagnostics(),
@@ -244,18 +248,19 @@ impl Arekf {
                 lmax <= 1.0 / self.cfg.alpha
             }
         };
-        let (x, p, branch, gamma) = if ekf_branch {
-            let (x, p) = gain_update::<M>(&self.x, &self.p, &self.r, &inn.nu, &inn.chol)?;
-            (x, p, Branch::Ekf, self.configured_gamma())
+        let (x, p, factor, branch, gamma) = if ekf_branch {
+            let (x, p, factor) = gain_update::<M>(&self.x, &self.p, &self.r, &inn.nu, &inn.chol)?;
+            (x, p, factor, Branch::Ekf, self.configured_gamma())
         } else {
             let (xi, gamma) = self.robust_prior(&self.p)?;
             let chol = Cholesky::new(innovation_cov::<M>(&xi, &self.r))
                 .ok_or(FilterError::InnovationNotPositiveDefinite)?;
-            let (x, p) = gain_update::<M>(&self.x, &xi, &self.r, &inn.nu, &chol)?;
-            (x, p, Branch::Robust, gamma)
+            let (x, p, factor) = gain_update::<M>(&self.x, &xi, &self.r, &inn.nu, &chol)?;
+            (x, p, factor, Branch::Robust, gamma)
         };
         self.x = x;
         self.p = p;
+        self.factor = Some(factor);
         self.pbar = Mat4::zeros();
         self.pbar.fixed_view_mut::<M, M>(0, 0).copy_from(&pbar);
         self.pbar_m = M;
@@ -272,15 +277,17 @@ impl Estimator for Arekf {
     fn reset(&mut self, x0: &State, p0: &Mat4) {
         self.x = *x0;
         self.p = symmetrize(p0);
+        self.factor = None;
         self.pbar = Mat4::zeros();
         self.pbar_m = 0;
         self.diag = initial_diagnostics();
     }
 
     fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
-        let (x, p) = predict_step(&self.model, &self.x, &self.p, &self.q, u)?;
+        let (x, p, factor) = predict_step(&self.model, &self.x, &self.p, &self.q, u)?;
         self.x = x;
         self.p = p;
+        self.factor = Some(factor);
         Ok(())
     }
 
@@ -301,5 +308,9 @@ impl Estimator for Arekf {
 
     fn diagnostics(&self) -> &Diagnostics {
         &self.diag
+    }
+
+    fn nees(&self, e: &State) -> Option<f64> {
+        nees_with(self.factor.as_ref(), &self.p, e)
     }
 }

@@ -27,6 +27,100 @@ pub(crate) struct Innovation<const M: usize> {
     pub(crate) nis: f64,
 }
 
+/// Cholesky factor of a 4×4 covariance: the positive-definiteness check's by-product, kept
+/// so that the NEES of the same P needs no second factorization.
+pub(crate) type Factor = Cholesky<f64, Const<4>>;
+
+/// eᵀ P⁻¹ e from a stored factor of P, or from a fresh one when none is stored.
+#[inline]
+pub(crate) fn nees_with(factor: Option<&Factor>, p: &Mat4, e: &State) -> Option<f64> {
+    match factor {
+        Some(f) => Some(quadratic_form(f.l_dirty(), e)),
+        None => Cholesky::new(*p).map(|f| quadratic_form(f.l_dirty(), e)),
+    }
+}
+
+/// Forward substitution: z = L⁻¹ B for a lower-triangular `l` (only its lower triangle is
+/// read, so nalgebra's `l_dirty()` factor can be passed as is). Const sizes let the compiler
+/// unroll it; this is the hot inner loop of every update.
+#[inline]
+fn forward_substitute<const M: usize, const C: usize>(
+    l: &SMatrix<f64, M, M>,
+    b: &SMatrix<f64, M, C>,
+) -> SMatrix<f64, M, C> {
+    let mut z = *b;
+    for c in 0..C {
+        for i in 0..M {
+            let mut v = z[(i, c)];
+            for k in 0..i {
+                v -= l[(i, k)] * z[(k, c)];
+            }
+            z[(i, c)] = v / l[(i, i)];
+        }
+    }
+    z
+}
+
+/// Back substitution: x = L⁻ᵀ Z for a lower-triangular `l` (lower triangle read only).
+#[inline]
+fn back_substitute<const M: usize, const C: usize>(
+    l: &SMatrix<f64, M, M>,
+    z: &SMatrix<f64, M, C>,
+) -> SMatrix<f64, M, C> {
+    let mut x = *z;
+    for c in 0..C {
+        for i in (0..M).rev() {
+            let mut v = x[(i, c)];
+            for k in i + 1..M {
+                v -= l[(k, i)] * x[(k, c)];
+            }
+            x[(i, c)] = v / l[(i, i)];
+        }
+    }
+    x
+}
+
+/// A⁻¹ B for A = L Lᵀ (two triangular solves, no inverse formed).
+#[inline]
+pub(crate) fn cholesky_solve<const M: usize, const C: usize>(
+    l: &SMatrix<f64, M, M>,
+    b: &SMatrix<f64, M, C>,
+) -> SMatrix<f64, M, C> {
+    back_substitute(l, &forward_substitute(l, b))
+}
+
+/// vᵀ A⁻¹ v = ‖L⁻¹ v‖² for A = L Lᵀ: one triangular solve.
+#[inline]
+pub(crate) fn quadratic_form<const M: usize>(l: &SMatrix<f64, M, M>, v: &SVector<f64, M>) -> f64 {
+    forward_substitute(l, v).norm_squared()
+}
+
+/// A B for small static matrices, as plain const-bound loops that the compiler unrolls and
+/// vectorizes (nalgebra's generic product is not unrolled for 4×4 and showed up as the
+/// filters' largest cost in profiles).
+#[inline]
+pub(crate) fn mat_mul<const R: usize, const K: usize, const C: usize>(
+    a: &SMatrix<f64, R, K>,
+    b: &SMatrix<f64, K, C>,
+) -> SMatrix<f64, R, C> {
+    let mut out = SMatrix::<f64, R, C>::zeros();
+    for c in 0..C {
+        for k in 0..K {
+            let bkc = b[(k, c)];
+            for r in 0..R {
+                out[(r, c)] += a[(r, k)] * bkc;
+            }
+        }
+    }
+    out
+}
+
+/// A B Aᵀ for a 4×4 `a` and a symmetric 4×4 `b`.
+#[inline]
+pub(crate) fn sandwich(a: &Mat4, b: &Mat4) -> Mat4 {
+    mat_mul(&mat_mul(a, b), &a.transpose())
+}
+
 /// The symmetric part (A + Aᵀ)/2.
 #[inline]
 pub(crate) fn symmetrize<const N: usize>(a: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
@@ -51,7 +145,7 @@ pub(crate) fn predict_step(
     p: &Mat4,
     q: &Mat4,
     u: &Vec2,
-) -> Result<(State, Mat4), FilterError> {
+) -> Result<(State, Mat4, Factor), FilterError> {
     if !u.iter().all(|v| v.is_finite()) {
         return Err(FilterError::NonFinite);
     }
@@ -59,14 +153,12 @@ pub(crate) fn predict_step(
     if !xp.iter().chain(f.iter()).all(|v| v.is_finite()) {
         return Err(FilterError::NonFinite);
     }
-    let pp = symmetrize(&(f * p * f.transpose() + q));
+    let pp = symmetrize(&(sandwich(&f, p) + q));
     if !pp.iter().all(|v| v.is_finite()) {
         return Err(FilterError::NonFinite);
     }
-    if Cholesky::new(pp).is_none() {
-        return Err(FilterError::CovarianceNotPositiveDefinite);
-    }
-    Ok((xp, pp))
+    let factor = Cholesky::new(pp).ok_or(FilterError::CovarianceNotPositiveDefinite)?;
+    Ok((xp, pp, factor))
 }
 
 /// The innovation covariance G Ξ Gᵀ + R for G = [I_M 0] and R = diag(r₁ … r_M).
@@ -94,7 +186,7 @@ pub(crate) fn innovation<const M: usize>(
     }
     let py = innovation_cov::<M>(p_prior, r);
     let chol = Cholesky::new(py).ok_or(FilterError::InnovationNotPositiveDefinite)?;
-    let nis = nu.dot(&chol.solve(&nu));
+    let nis = quadratic_form(chol.l_dirty(), &nu);
     if !nis.is_finite() {
         return Err(FilterError::NonFinite);
     }
@@ -117,9 +209,9 @@ pub(crate) fn gain_update<const M: usize>(
     r: &State,
     nu: &SVector<f64, M>,
     chol_py: &Cholesky<f64, Const<M>>,
-) -> Result<(State, Mat4), FilterError> {
+) -> Result<(State, Mat4, Factor), FilterError> {
     // Kᵀ = P_y⁻¹ G Ξ (Ξ and P_y symmetric); G Ξ = the first M rows of Ξ.
-    let kt: SMatrix<f64, M, 4> = chol_py.solve(&xi.fixed_view::<M, 4>(0, 0).into_owned());
+    let kt: SMatrix<f64, M, 4> = cholesky_solve(chol_py.l_dirty(), &xi.fixed_view::<M, 4>(0, 0).into_owned());
     let k: SMatrix<f64, 4, M> = kt.transpose();
     let x = x_prior + k * nu;
     let mut ikg = Mat4::identity();
@@ -127,14 +219,17 @@ pub(crate) fn gain_update<const M: usize>(
         let mut block = ikg.fixed_view_mut::<4, M>(0, 0);
         block -= k;
     }
-    let p = symmetrize(&(ikg * xi * ikg.transpose() + k * diag_m::<M>(r) * kt));
+    // K R Kᵀ with R diagonal: scale K's columns by r instead of multiplying by diag(r).
+    let mut kr = k;
+    for (j, mut col) in kr.column_iter_mut().enumerate() {
+        col *= r[j];
+    }
+    let p = symmetrize(&(sandwich(&ikg, xi) + mat_mul(&kr, &kt)));
     if !x.iter().chain(p.iter()).all(|v| v.is_finite()) {
         return Err(FilterError::NonFinite);
     }
-    if Cholesky::new(p).is_none() {
-        return Err(FilterError::CovarianceNotPositiveDefinite);
-    }
-    Ok((x, p))
+    let factor = Cholesky::new(p).ok_or(FilterError::CovarianceNotPositiveDefinite)?;
+    Ok((x, p, factor))
 }
 
 /// Diagnostics of an update with measurement dimension `M`: the innovation and its
@@ -161,6 +256,7 @@ pub struct Ekf {
     r: State,
     x: State,
     p: Mat4,
+    factor: Option<Factor>,
     diag: Diagnostics,
 }
 
@@ -175,6 +271,7 @@ impl Ekf {
             r: cfg.r,
             x: State::zeros(),
             p: Mat4::identity() * 1e-2,
+            factor: None,
             diag: initial_diagnostics(),
         }
     }
@@ -186,9 +283,10 @@ impl Ekf {
 
     fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
         let inn = innovation::<M>(&self.x, &self.p, &self.r, y)?;
-        let (x, p) = gain_update::<M>(&self.x, &self.p, &self.r, &inn.nu, &inn.chol)?;
+        let (x, p, factor) = gain_update::<M>(&self.x, &self.p, &self.r, &inn.nu, &inn.chol)?;
         self.x = x;
         self.p = p;
+        self.factor = Some(factor);
         self.diag = diagnostics_of(&inn, Branch::None, f64::NAN);
         Ok(())
     }
@@ -202,13 +300,15 @@ impl Estimator for Ekf {
     fn reset(&mut self, x0: &State, p0: &Mat4) {
         self.x = *x0;
         self.p = symmetrize(p0);
+        self.factor = None;
         self.diag = initial_diagnostics();
     }
 
     fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
-        let (x, p) = predict_step(&self.model, &self.x, &self.p, &self.q, u)?;
+        let (x, p, factor) = predict_step(&self.model, &self.x, &self.p, &self.q, u)?;
         self.x = x;
         self.p = p;
+        self.factor = Some(factor);
         Ok(())
     }
 
@@ -229,5 +329,9 @@ impl Estimator for Ekf {
 
     fn diagnostics(&self) -> &Diagnostics {
         &self.diag
+    }
+
+    fn nees(&self, e: &State) -> Option<f64> {
+        nees_with(self.factor.as_ref(), &self.p, e)
     }
 }

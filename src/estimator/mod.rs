@@ -120,6 +120,15 @@ pub trait Estimator: Send + std::fmt::Debug {
     }
     /// Diagnostics of the last update.
     fn diagnostics(&self) -> &Diagnostics;
+    /// Normalized estimation error squared eᵀ P⁻¹ e of an estimation error `e` = x̂ − x
+    /// (None without a covariance, or when P has no Cholesky factor). Filters override it to
+    /// reuse the factor of their positive-definiteness check.
+    fn nees(&self, e: &State) -> Option<f64> {
+        if !self.has_covariance() {
+            return None;
+        }
+        self.covariance().cholesky().map(|f| e.dot(&f.solve(e)))
+    }
 }
 
 /// Everything the factory [`build`] needs to make an estimator.

@@ -55,23 +55,21 @@ impl ProcessModel {
         let h = self.ts;
         match self.discretization {
             Discretization::Euler => {
-                let xdot = p.state_derivative(x, u);
-                let a = p.state_jacobian(x, u);
+                let (xdot, a) = p.derivative_and_jacobian(x, u);
                 (x + xdot * h, Mat4::identity() + a * h)
             }
             Discretization::Rk4 => {
                 let eye = Mat4::identity();
-                let k1 = p.state_derivative(x, u);
-                let j1 = p.state_jacobian(x, u);
+                let (k1, j1) = p.derivative_and_jacobian(x, u);
                 let x2 = x + k1 * (0.5 * h);
-                let k2 = p.state_derivative(&x2, u);
-                let j2 = p.state_jacobian(&x2, u) * (eye + j1 * (0.5 * h));
+                let (k2, a2) = p.derivative_and_jacobian(&x2, u);
+                let j2 = a2 * (eye + j1 * (0.5 * h));
                 let x3 = x + k2 * (0.5 * h);
-                let k3 = p.state_derivative(&x3, u);
-                let j3 = p.state_jacobian(&x3, u) * (eye + j2 * (0.5 * h));
+                let (k3, a3) = p.derivative_and_jacobian(&x3, u);
+                let j3 = a3 * (eye + j2 * (0.5 * h));
                 let x4 = x + k3 * h;
-                let k4 = p.state_derivative(&x4, u);
-                let j4 = p.state_jacobian(&x4, u) * (eye + j3 * h);
+                let (k4, a4) = p.derivative_and_jacobian(&x4, u);
+                let j4 = a4 * (eye + j3 * h);
                 let xn = x + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
                 let f = eye + (j1 + (j2 + j3) * 2.0 + j4) * (h / 6.0);
                 (xn, f)

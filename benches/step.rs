@@ -27,13 +27,15 @@ fn bench(c: &mut Criterion) {
     });
     let xhat = x + State::repeat(0.01);
     let p = Mat4::identity() * 1e-3;
+    // The loop hands the accumulator the NEES the filter computed from its own factor.
+    let nees = p.cholesky().map_or(f64::NAN, |f| (xhat - x).dot(&f.solve(&(xhat - x))));
     c.bench_function("metrics/accumulate_step", |b| {
         let mut acc = MetricsAccumulator::default();
         b.iter(|| {
             acc.add(
                 black_box(&x),
                 black_box(&xhat),
-                Some(p.cholesky().map_or(f64::NAN, |f| (xhat - x).dot(&f.solve(&(xhat - x))))),
+                Some(black_box(nees)),
                 Some(1.0),
                 Branch::Ekf,
                 &Vec2::new(0.01, -0.02),

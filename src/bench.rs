@@ -62,7 +62,7 @@ pub fn bench(cell: &Cell, estimators: &[&str], steps: usize, repeats: usize) -> 
         sc.plant.integrator,
         timing.substeps,
     )?;
-    let integrator = sc.plant.integrator.map_or("model default".to_string(), |i| format!("{i:?}"));
+    let integrator = plant.integrator().map_or("other".to_string(), |i| format!("{i:?}"));
     let header = format!(
         "scenario {}: MuJoCo {}, integrator {}, timestep {} ms, {} steps per period; {} periods x {} repeats, median",
         sc.name,

@@ -137,6 +137,13 @@ impl MujocoPlant {
         self.data.model().opt().timestep
     }
 
+    /// The integrator the model steps with (None for one this harness does not name).
+    pub fn integrator(&self) -> Option<Integrator> {
+        [Integrator::Euler, Integrator::Rk4, Integrator::Implicit, Integrator::Implicitfast]
+            .into_iter()
+            .find(|i| i.to_mujoco() as i32 == self.data.model().opt().integrator)
+    }
+
     /// Runs `mj_forward` (positions, velocities, forces, accelerations) at the current state.
     pub fn forward(&mut self) {
         self.data.forward();

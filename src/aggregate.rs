@@ -2,23 +2,12 @@
 //! (cell, estimator, metric), the divergence rate, and paired comparisons between estimators
 //! on the same seeds.
 
-use crate::metrics::RunMetrics;
+use crate::metrics::{METRIC_NAMES, RunMetrics};
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
-/// Metrics aggregated and compared (all but the bookkeeping ones).
-pub const AGGREGATED: [&str; 11] = [
-    "est_rmse_q1",
-    "est_rmse_q2",
-    "est_rmse_dq1",
-    "est_rmse_dq2",
-    "track_rmse_q1",
-    "track_rmse_q2",
-    "anees",
-    "anis",
-    "robust_fraction",
-    "u_rms",
-    "max_abs_u",
-];
+/// Metrics aggregated and compared: all of SPEC §7's but the bookkeeping ones (`diverged`,
+/// `diverged_step`, `steps`), which close [`METRIC_NAMES`].
+pub const AGGREGATED: &[&str] = METRIC_NAMES.split_at(METRIC_NAMES.len() - 3).0;
 
 /// Metrics where lower is better, used for paired ratios and win rates.
 pub const PAIRED: [&str; 8] = [

@@ -19,6 +19,9 @@ fn main() {
     let dir = std::env::var_os("MUJOCO_DYNAMIC_LINK_DIR").map(PathBuf::from).unwrap_or_else(|| {
         PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").unwrap_or_default()).join(".mujoco/lib")
     });
+    // Re-run when the library appears or disappears, so a removed install is reported here
+    // in one line rather than as a linker error.
+    println!("cargo::rerun-if-changed={}", dir.join("libmujoco.so").display());
     if !dir.join("libmujoco.so").exists() {
         println!("cargo::error=MuJoCo 3.17.0 not found in {}: run scripts/fetch-mujoco", dir.display());
         return;

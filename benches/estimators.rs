@@ -3,17 +3,29 @@
 //! drifts): `cargo bench --bench estimators`.
 
 use arekf_bench::estimator::{
-    Arekf, ArekfConfig, ArekfVariant, Ekf, Estimator, EstimatorConfig, MeasureMode, Measurement, Raw,
-    SwitchTest,
+    Arekf, ArekfConfig, ArekfVariant, Ekf, Estimator, EstimatorConfig, Huber, MeasureMode, Measurement, Raw,
+    SageHusa, SwitchTest, Ukf,
 };
 use arekf_bench::math::{Mat4, State, Vec2};
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 
-fn step<E: Estimator + Copy>(c: &mut Criterion, label: &str, mut filter: E, mode: MeasureMode) {
-    filter.reset(&State::new(0.3, -0.4, 0.5, -0.2), &(Mat4::identity() * 1e-2));
+fn step<E: Estimator + Copy>(c: &mut Criterion, label: &str, filter: E, mode: MeasureMode) {
+    let y = State::new(0.31, -0.39, 0.45, -0.1);
+    step_from(c, label, filter, mode, &(Mat4::identity() * 1e-2), y);
+}
+
+/// `step` from covariance `p0` with reading `y` (its velocities dropped in position mode).
+fn step_from<E: Estimator + Copy>(
+    c: &mut Criterion,
+    label: &str,
+    mut filter: E,
+    mode: MeasureMode,
+    p0: &Mat4,
+    mut y: State,
+) {
+    filter.reset(&State::new(0.3, -0.4, 0.5, -0.2), p0);
     let u = Vec2::new(6.0, 1.5);
-    let mut y = State::new(0.31, -0.39, 0.45, -0.1);
     if mode == MeasureMode::Position {
         y[2] = 0.0;
         y[3] = 0.0;
@@ -57,6 +69,24 @@ fn bench(c: &mut Criterion) {
         Arekf::new(&with(ArekfConfig { test: SwitchTest::Eig, ..ArekfConfig::default() })),
         MeasureMode::Full,
     );
+    step(c, "ukf/full", Ukf::new(&full), MeasureMode::Full);
+    step(c, "ukf/position", Ukf::new(&pos), MeasureMode::Position);
+    // The bench reading is within c = 1.345 whitened σ of the prediction (and of the EKF
+    // posterior) for R = 1e-1: one IRLS update, the EKF's cost plus the weights.
+    step(c, "huber/full", Huber::new(&full), MeasureMode::Full);
+    step(c, "huber/position", Huber::new(&pos), MeasureMode::Position);
+    // A 1 rad outlier on q1 against P = R = 1e-3 I4: IRLS reweights and iterates.
+    let tight = EstimatorConfig { r: State::repeat(1e-3), ..full };
+    step_from(
+        c,
+        "huber/full (1 rad outlier, IRLS iterating)",
+        Huber::new(&tight),
+        MeasureMode::Full,
+        &(Mat4::identity() * 1e-3),
+        State::new(1.31, -0.39, 0.45, -0.1),
+    );
+    step(c, "sagehusa/full", SageHusa::new(&full), MeasureMode::Full);
+    step(c, "sagehusa/position", SageHusa::new(&pos), MeasureMode::Position);
     step(c, "raw/full", Raw::new(full.process.ts), MeasureMode::Full);
 }
 

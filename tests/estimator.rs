@@ -45,6 +45,11 @@ mod consistency {
     include!("estimator/consistency.rs");
 }
 
+/// The UKF, the Huber-robust EKF and the Sage–Husa adaptive EKF against the EKF and their formulas.
+mod extra {
+    include!("estimator/extra.rs");
+}
+
 /// The process model's Jacobian F = ∂f/∂x against central finite differences.
 mod jacobian {
     include!("estimator/jacobian.rs");

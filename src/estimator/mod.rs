@@ -1,5 +1,7 @@
 //! State estimators behind one trait (SPEC §5): the EKF (eqs. 8–12), the adaptive robust EKF
-//! (eqs. 13–16, read as SPEC §5 decides), and the baselines `raw` and `truth`.
+//! (eqs. 13–16, read as SPEC §5 decides), the further filters users expect — the unscented
+//! Kalman filter, the Huber-robust EKF and the Sage–Husa adaptive EKF — and the baselines
+//! `raw` and `truth`.
 //!
 //! All filters share one process model, [`ProcessModel`]: the nominal analytic dynamics
 //! discretized over Ts, with its Jacobian F = ∂f/∂x.
@@ -7,12 +9,18 @@
 mod arekf;
 mod baseline;
 mod ekf;
+mod huber;
 mod process;
+mod sagehusa;
+mod ukf;
 
 pub use arekf::{Arekf, ArekfConfig, ArekfVariant, HINF_GAMMA_RAISE, SwitchTest};
 pub use baseline::{Raw, Truth};
 pub use ekf::Ekf;
+pub use huber::{HUBER_WEIGHT_TOL, Huber, HuberConfig};
 pub use process::{Discretization, ProcessModel};
+pub use sagehusa::{SageHusa, SageHusaConfig};
+pub use ukf::{Ukf, UkfConfig};
 
 use crate::math::{Mat4, State, Vec2};
 use serde::{Deserialize, Serialize};
@@ -95,7 +103,7 @@ pub enum FilterError {
 /// A state estimator driven by the closed loop: predict with the torque applied over the
 /// period, then (unless the reading dropped out) update with the new reading.
 pub trait Estimator: Send + std::fmt::Debug {
-    /// Short name (`ekf`, `arekf`, `raw`, `truth`, …), as used on the command line.
+    /// Short name (`ekf`, `arekf`, `ukf`, `raw`, `truth`, …), as used on the command line.
     fn name(&self) -> &'static str;
     /// Restarts from estimate `x0` with covariance `p0`.
     fn reset(&mut self, x0: &State, p0: &Mat4);
@@ -148,11 +156,18 @@ pub struct EstimatorConfig {
     pub mode: MeasureMode,
     /// AREKF tuning (ignored by the other estimators).
     pub arekf: ArekfConfig,
+    /// UKF sigma-point parameters (ignored by the other estimators).
+    pub ukf: UkfConfig,
+    /// Huber-EKF tuning (ignored by the other estimators).
+    pub huber: HuberConfig,
+    /// Sage–Husa tuning (ignored by the other estimators).
+    pub sagehusa: SageHusaConfig,
 }
 
 impl Default for EstimatorConfig {
     /// The paper's filter setup (SPEC §3): Table I model, Ts = 5 ms, Euler, Q = 1e-9 I4,
-    /// R = 1e-1 I4, full measurements, Table II AREKF tuning.
+    /// R = 1e-1 I4, full measurements, Table II AREKF tuning, and the default UKF, Huber and
+    /// Sage–Husa tuning.
     fn default() -> Self {
         Self {
             process: ProcessModel::default(),
@@ -160,16 +175,21 @@ impl Default for EstimatorConfig {
             r: State::repeat(1e-1),
             mode: MeasureMode::Full,
             arekf: ArekfConfig::default(),
+            ukf: UkfConfig::default(),
+            huber: HuberConfig::default(),
+            sagehusa: SageHusaConfig::default(),
         }
     }
 }
 
 impl EstimatorConfig {
-    /// Checks Ts > 0, every Q and R entry finite and > 0, and the AREKF tuning.
+    /// Checks Ts > 0, every Q and R entry finite and > 0, and the AREKF, UKF, Huber and
+    /// Sage–Husa tuning.
     ///
     /// # Errors
     /// A [`crate::Error::Scenario`] naming the key (`ts`, `noise.process_filter`,
-    /// `noise.measurement_filter`, `estimator.arekf.*`) and the allowed range.
+    /// `noise.measurement_filter`, `estimator.arekf.*`, `estimator.ukf.*`, `estimator.huber.*`,
+    /// `estimator.sagehusa.*`) and the allowed range.
     pub fn validate(&self) -> crate::Result<()> {
         let ts = self.process.ts;
         if !(ts > 0.0 && ts.is_finite()) {
@@ -186,12 +206,15 @@ impl EstimatorConfig {
                 ));
             }
         }
-        self.arekf.validate()
+        self.arekf.validate()?;
+        self.ukf.validate()?;
+        self.huber.validate()?;
+        self.sagehusa.validate()
     }
 }
 
 /// Names [`build`] knows, in the order the command line lists them.
-pub const ESTIMATOR_NAMES: &[&str] = &["ekf", "arekf", "raw", "truth"];
+pub const ESTIMATOR_NAMES: &[&str] = &["ekf", "arekf", "ukf", "huber", "sagehusa", "raw", "truth"];
 
 /// Makes the estimator called `name` (one of [`ESTIMATOR_NAMES`]) from `cfg`; `None` for an
 /// unknown name. The loop calls [`Estimator::reset`] before a run.
@@ -199,6 +222,9 @@ pub fn build(name: &str, cfg: &EstimatorConfig) -> Option<Box<dyn Estimator>> {
     match name {
         "ekf" => Some(Box::new(Ekf::new(cfg))),
         "arekf" => Some(Box::new(Arekf::new(cfg))),
+        "ukf" => Some(Box::new(Ukf::new(cfg))),
+        "huber" => Some(Box::new(Huber::new(cfg))),
+        "sagehusa" => Some(Box::new(SageHusa::new(cfg))),
         "raw" => Some(Box::new(Raw::new(cfg.process.ts))),
         "truth" => Some(Box::new(Truth::new())),
         _ => None,

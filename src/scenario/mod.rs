@@ -8,7 +8,9 @@ pub use grid::{Grid, GridAxis};
 
 use crate::arm::ArmParams;
 use crate::control::{ControllerConfig, ReferenceConfig};
-use crate::estimator::{ArekfConfig, Discretization, EstimatorConfig, ProcessModel};
+use crate::estimator::{
+    ArekfConfig, Discretization, EstimatorConfig, HuberConfig, ProcessModel, SageHusaConfig, UkfConfig,
+};
 use crate::math::State;
 use crate::plant::{Integrator, PlantOverrides};
 use crate::sensor::{Disturbance, DisturbanceConfig, SensorConfig};
@@ -272,6 +274,12 @@ pub struct EstimatorSection {
     pub p0: Variance,
     /// AREKF tuning (Table II).
     pub arekf: ArekfConfig,
+    /// UKF sigma-point parameters.
+    pub ukf: UkfConfig,
+    /// Huber-EKF tuning.
+    pub huber: HuberConfig,
+    /// Sage–Husa tuning.
+    pub sagehusa: SageHusaConfig,
 }
 
 impl Default for EstimatorSection {
@@ -281,6 +289,9 @@ impl Default for EstimatorSection {
             x0_error: [0.0; 4],
             p0: Variance::Scalar(1e-2),
             arekf: ArekfConfig::default(),
+            ukf: UkfConfig::default(),
+            huber: HuberConfig::default(),
+            sagehusa: SageHusaConfig::default(),
         }
     }
 }
@@ -520,6 +531,9 @@ impl Scenario {
         }
         self.controller.validate()?;
         self.estimator.arekf.validate()?;
+        self.estimator.ukf.validate()?;
+        self.estimator.huber.validate()?;
+        self.estimator.sagehusa.validate()?;
         if !(self.metrics.t_settle.is_finite() && self.metrics.t_settle >= 0.0) {
             return Err(Error::scenario("metrics.t_settle", "must be a finite number >= 0"));
         }
@@ -563,6 +577,9 @@ impl Scenario {
             r: self.noise.measurement_filter.diag(),
             mode: self.sensor.measure,
             arekf: self.estimator.arekf,
+            ukf: self.estimator.ukf,
+            huber: self.estimator.huber,
+            sagehusa: self.estimator.sagehusa,
         }
     }
 }

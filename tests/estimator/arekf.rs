@@ -322,7 +322,7 @@ fn nonfinite_reading_is_an_error_and_changes_nothing() {
         assert_eq!(e.covariance(), &p, "{name}");
         assert!(e.predict(&Vec2::new(f64::INFINITY, 0.0)).is_err() || !e.has_covariance(), "{name}");
     }
-    assert!(build("ukf", &cfg).is_none());
+    assert!(build("no-such-estimator", &cfg).is_none());
 }
 
 /// The baselines: `raw` returns the reading (full mode) or the reading with backward-difference

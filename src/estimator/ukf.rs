@@ -1,0 +1,255 @@
+//! The unscented Kalman filter with Wan & van der Merwe's scaled sigma points, on the shared
+//! [`ProcessModel`] state map f(x, u) (its Jacobian is not used) with additive Q and R.
+//!
+//! ```text
+//! sigma points (n = 4):  s² = n + λ = α²(n + κ);  L Lᵀ = P (Cholesky);
+//!                        χ₀ = x̂,  χ_j± = x̂ ± s·L_j  (L_j the j-th column of L)
+//! weights:               W₀ᵐ = λ/(n + λ),  W₀ᶜ = W₀ᵐ + 1 − α² + β,  W_i = 1/(2(n + λ))
+//! predict:               Y_i = f(χ_i, u);  x⁻ = Σ Wᵢᵐ Y_i;  P⁻ = Σ Wᵢᶜ (Y_i − x⁻)(Y_i − x⁻)ᵀ + Q
+//! update (g(x) = G x):   ỹ = y − G x⁻;  P_y = G P⁻ Gᵀ + R;  P_xy = P⁻ Gᵀ;
+//!                        K = P_xy P_y⁻¹;  x̂ = x⁻ + K ỹ;  P = P⁻ − K P_y Kᵀ
+//!                        (computed in Joseph form, (I − K G) P⁻ (I − K G)ᵀ + K R Kᵀ)
+//! ```
+//!
+//! **Defaults** α = 1e-3, β = 2 (optimal for a Gaussian prior), κ = 0: Wan & van der Merwe's
+//! recommended values. For n = 4 they give s² = 4e-6 (sigma points 2e-3 standard deviations
+//! from the mean), W_i = 1.25e5 and W₀ᵐ = −999 999: the filter samples f very locally (an EKF
+//! with a derivative-free linearization plus the second-order mean correction), which suits
+//! a 5 ms map that is close to linear over one standard deviation.
+//!
+//! **Numerics.** Summed as printed, those weights cancel catastrophically. The sums are
+//! therefore taken about the central image Y₀: with d_i = Y_i − Y₀ (d₀ = 0), the same
+//! formulas read exactly (using Σ Wᵢᵐ = 1 and Σ_{i≥1} W_i = 1 − W₀ᵐ)
+//!
+//! ```text
+//! δ = Σ_{i≥1} W_i d_i;  x⁻ = Y₀ + δ;  P⁻ = Σ_{i≥1} W_i d_i d_iᵀ + (β − α²) δ δᵀ + Q
+//! ```
+//!
+//! in which every weight is positive when β ≥ α² (the defaults), so P⁻ − Q is positive
+//! semidefinite by construction. What remains is intrinsic to a small α: δ is a second
+//! difference of f with step s·σ, so round-off in f (≈ ε_mach·|f|) reaches the mean amplified
+//! by 1/(2s²) = 1.25e5 — about 1e-10 rad per step for |x| ≈ 1 rad (4e-10 relative at worst
+//! over 200 steps on the linear arm, in the tests), far below any sensor noise here.
+//!
+//! **Update.** g is linear, so the unscented transform of g through sigma points redrawn from
+//! (x⁻, P⁻) is exact: ŷ = G x⁻, P_yy = G P⁻ Gᵀ + R and P_xy = P⁻ Gᵀ (in exact arithmetic the
+//! redrawn points reproduce x⁻ and P⁻, and G maps them linearly). The update is therefore the
+//! standard linear one on the sigma-point statistics (x⁻, P⁻), computed with the EKF's
+//! building blocks (Cholesky solves, Joseph form, symmetrized), so on a linear process model
+//! — where the unscented transform is exact too — the UKF is the Kalman filter.
+//!
+//! A P without a Cholesky factor (no sigma points) is [`FilterError::CovarianceNotPositiveDefinite`].
+//! Everything is statically sized: predict and update touch no heap.
+//!
+//! ## Reference
+//! E. A. Wan and R. van der Merwe, "The unscented Kalman filter for nonlinear estimation",
+//! Proc. IEEE Adaptive Systems for Signal Processing, Communications, and Control Symposium
+//! (AS-SPCC), 2000, pp. 153–158. S. J. Julier, "The scaled unscented transformation",
+//! Proc. American Control Conference, 2002, pp. 4555–4559.
+
+use super::ekf::{
+    Factor, diagnostics_of, gain_update, initial_diagnostics, innovation, nees_with, symmetrize,
+};
+use super::process::ProcessModel;
+use super::{Branch, Diagnostics, Estimator, EstimatorConfig, FilterError, MeasureMode, Measurement};
+use crate::math::{Mat4, State, Vec2};
+use nalgebra::Cholesky;
+use serde::{Deserialize, Serialize};
+
+/// State dimension n.
+const N: f64 = 4.0;
+
+/// UKF tuning (scenario keys `estimator.ukf.*`). Defaults: Wan & van der Merwe's α = 1e-3,
+/// β = 2, κ = 0.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct UkfConfig {
+    /// Spread α ∈ (0, 1] of the sigma points (s² = α²(n + κ)).
+    pub alpha: f64,
+    /// Prior-distribution parameter β ≥ 0 (2 is optimal for a Gaussian): the weight of the
+    /// mean shift in P⁻ is β − α².
+    pub beta: f64,
+    /// Secondary scaling κ > −4 (so that n + κ > 0).
+    pub kappa: f64,
+}
+
+impl Default for UkfConfig {
+    /// α = 1e-3, β = 2, κ = 0.
+    fn default() -> Self {
+        Self { alpha: 1e-3, beta: 2.0, kappa: 0.0 }
+    }
+}
+
+impl UkfConfig {
+    /// Checks α ∈ (0, 1], β ≥ 0 finite, κ > −4 finite.
+    ///
+    /// # Errors
+    /// A [`crate::Error::Scenario`] naming the key `estimator.ukf.<name>` and the range.
+    pub fn validate(&self) -> crate::Result<()> {
+        let bad = |key: &str, v: f64, range: &str| {
+            crate::Error::scenario(
+                format!("estimator.ukf.{key}"),
+                format!("{v} is not allowed: {key} must be {range}"),
+            )
+        };
+        if !(self.alpha > 0.0 && self.alpha <= 1.0) {
+            return Err(bad("alpha", self.alpha, "in (0, 1]"));
+        }
+        if !(self.beta >= 0.0 && self.beta.is_finite()) {
+            return Err(bad("beta", self.beta, "a finite number >= 0"));
+        }
+        if !(self.kappa > -N && self.kappa.is_finite()) {
+            return Err(bad("kappa", self.kappa, "a finite number > -4 (n + kappa > 0)"));
+        }
+        Ok(())
+    }
+
+    /// s² = n + λ = α²(n + κ).
+    fn spread_sq(&self) -> f64 {
+        self.alpha * self.alpha * (N + self.kappa)
+    }
+}
+
+/// Unscented time update about the central image (see the module docs):
+/// x⁻ = Y₀ + δ, P⁻ = Σ_{i≥1} W_i d_i d_iᵀ + (β − α²) δδᵀ + Q, symmetrized, with its factor.
+///
+/// # Errors
+/// [`FilterError::NonFinite`] on a non-finite input or result,
+/// [`FilterError::CovarianceNotPositiveDefinite`] when P⁻ is not positive definite.
+#[inline]
+fn unscented_predict(
+    model: &ProcessModel,
+    cfg: &UkfConfig,
+    x: &State,
+    factor: &Factor,
+    q: &Mat4,
+    u: &Vec2,
+) -> Result<(State, Mat4, Factor), FilterError> {
+    if !u.iter().all(|v| v.is_finite()) {
+        return Err(FilterError::NonFinite);
+    }
+    let s2 = cfg.spread_sq();
+    let s = s2.sqrt();
+    let l = factor.l();
+    let y0 = model.propagate(x, u).0;
+    let mut sum_d = State::zeros();
+    let mut sum_dd = Mat4::zeros();
+    for j in 0..4 {
+        let step = l.column(j) * s;
+        for chi in [x + step, x - step] {
+            let d = model.propagate(&chi, u).0 - y0;
+            sum_d += d;
+            sum_dd += d * d.transpose();
+        }
+    }
+    let w = 1.0 / (2.0 * s2);
+    let delta = sum_d * w;
+    let xp = y0 + delta;
+    let pp = symmetrize(&(sum_dd * w + delta * delta.transpose() * (cfg.beta - cfg.alpha * cfg.alpha) + q));
+    if !xp.iter().chain(pp.iter()).all(|v| v.is_finite()) {
+        return Err(FilterError::NonFinite);
+    }
+    let factor = Cholesky::new(pp).ok_or(FilterError::CovarianceNotPositiveDefinite)?;
+    Ok((xp, pp, factor))
+}
+
+/// The unscented Kalman filter (scaled sigma points, additive noise, linear measurement).
+#[derive(Debug, Clone, Copy)]
+pub struct Ukf {
+    model: ProcessModel,
+    q: Mat4,
+    r: State,
+    cfg: UkfConfig,
+    x: State,
+    p: Mat4,
+    /// Cholesky factor of `p` (from its positive-definiteness check); the next predict draws
+    /// its sigma points from it.
+    factor: Option<Factor>,
+    diag: Diagnostics,
+}
+
+impl Ukf {
+    /// A filter with the configuration's process model, Q = diag(`cfg.q`), R = diag(first m
+    /// entries of `cfg.r`) and tuning `cfg.ukf` (assumed validated), started at x̂ = 0,
+    /// P = 1e-2 I4 until [`Estimator::reset`] is called.
+    pub fn new(cfg: &EstimatorConfig) -> Self {
+        Self {
+            model: cfg.process,
+            q: Mat4::from_diagonal(&cfg.q),
+            r: cfg.r,
+            cfg: cfg.ukf,
+            x: State::zeros(),
+            p: Mat4::identity() * 1e-2,
+            factor: None,
+            diag: initial_diagnostics(),
+        }
+    }
+
+    /// The tuning in force.
+    pub fn config(&self) -> &UkfConfig {
+        &self.cfg
+    }
+
+    fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
+        let inn = innovation::<M>(&self.x, &self.p, &self.r, y)?;
+        let (x, p, factor) = gain_update::<M>(&self.x, &self.p, &self.r, &inn.nu, &inn.chol)?;
+        self.x = x;
+        self.p = p;
+        self.factor = Some(factor);
+        self.diag = diagnostics_of(&inn, Branch::None, f64::NAN);
+        Ok(())
+    }
+}
+
+impl Estimator for Ukf {
+    fn name(&self) -> &'static str {
+        "ukf"
+    }
+
+    fn reset(&mut self, x0: &State, p0: &Mat4) {
+        self.x = *x0;
+        self.p = symmetrize(p0);
+        self.factor = None;
+        self.diag = initial_diagnostics();
+    }
+
+    fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
+        let factor = match self.factor {
+            Some(f) => f,
+            None => {
+                if !self.x.iter().chain(self.p.iter()).all(|v| v.is_finite()) {
+                    return Err(FilterError::NonFinite);
+                }
+                Cholesky::new(self.p).ok_or(FilterError::CovarianceNotPositiveDefinite)?
+            }
+        };
+        let (x, p, factor) = unscented_predict(&self.model, &self.cfg, &self.x, &factor, &self.q, u)?;
+        self.x = x;
+        self.p = p;
+        self.factor = Some(factor);
+        Ok(())
+    }
+
+    fn update(&mut self, z: &Measurement, _truth: &State) -> Result<(), FilterError> {
+        match z.mode {
+            MeasureMode::Full => self.update_m::<4>(&z.y),
+            MeasureMode::Position => self.update_m::<2>(&z.y),
+        }
+    }
+
+    fn estimate(&self) -> &State {
+        &self.x
+    }
+
+    fn covariance(&self) -> &Mat4 {
+        &self.p
+    }
+
+    fn diagnostics(&self) -> &Diagnostics {
+        &self.diag
+    }
+
+    fn nees(&self, e: &State) -> Option<f64> {
+        nees_with(self.factor.as_ref(), &self.p, e)
+    }
+}

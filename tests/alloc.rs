@@ -73,7 +73,7 @@ fn counting_allocator_sees_a_heap_allocation() {
     assert_eq!(n, 1);
 }
 
-/// 200 predict + update steps allocate nothing on the heap, for the EKF and the AREKF (every
+/// 200 predict + update steps allocate nothing on the heap, for every estimator (the AREKF in every
 /// variant, both switch tests, α forcing either branch), in both measurement modes.
 #[test]
 fn predict_and_update_do_not_allocate() {

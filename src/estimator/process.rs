@@ -40,6 +40,15 @@ impl Default for ProcessModel {
 }
 
 impl ProcessModel {
+    /// The discretized state map f(x, u) alone (no Jacobian): bit-identical to
+    /// `propagate(x, u).0`, for filters that never use F (the UKF's sigma points).
+    pub fn step(&self, x: &State, u: &Vec2) -> State {
+        match self.discretization {
+            Discretization::Euler => x + self.params.state_derivative(x, u) * self.ts,
+            Discretization::Rk4 => self.params.rk4_step(x, u, self.ts),
+        }
+    }
+
     /// Propagates state `x` (rad, rad/s) over one period Ts with control torque `u` (N·m)
     /// held, returning x⁺ = f(x, u) and the analytic Jacobian F = ∂f/∂x (dimensionless in
     /// the q–q and q̇–q̇ blocks, s in the q–q̇ block, 1/s in the q̇–q block).

@@ -131,13 +131,13 @@ fn unscented_predict(
     let s2 = cfg.spread_sq();
     let s = s2.sqrt();
     let l = factor.l();
-    let y0 = model.propagate(x, u).0;
+    let y0 = model.step(x, u);
     let mut sum_d = State::zeros();
     let mut sum_dd = Mat4::zeros();
     for j in 0..4 {
         let step = l.column(j) * s;
         for chi in [x + step, x - step] {
-            let d = model.propagate(&chi, u).0 - y0;
+            let d = model.step(&chi, u) - y0;
             sum_d += d;
             sum_dd += d * d.transpose();
         }

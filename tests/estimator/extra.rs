@@ -452,3 +452,25 @@ proptest! {
         }
     }
 }
+
+/// The Jacobian-free state map `ProcessModel::step` (used by the UKF's sigma points) is
+/// bit-identical to the state half of `propagate`, for both discretizations.
+#[test]
+#[allow(clippy::float_cmp)] // bit-for-bit equality is the claim
+fn process_step_equals_propagate_state_bit_for_bit() {
+    use arekf_bench::estimator::{Discretization, ProcessModel};
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    for discretization in [Discretization::Euler, Discretization::Rk4] {
+        let model = ProcessModel { discretization, ..ProcessModel::default() };
+        for _ in 0..200 {
+            let x = State::new(
+                rng.random_range(-3.0..3.0),
+                rng.random_range(-3.0..3.0),
+                rng.random_range(-5.0..5.0),
+                rng.random_range(-5.0..5.0),
+            );
+            let u = Vec2::new(rng.random_range(-20.0..20.0), rng.random_range(-20.0..20.0));
+            assert_eq!(model.step(&x, &u), model.propagate(&x, &u).0, "{discretization:?} at {x:?}");
+        }
+    }
+}

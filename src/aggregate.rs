@@ -92,9 +92,11 @@ pub struct PairedRow {
     pub baseline: String,
     /// Metric name.
     pub metric: &'static str,
-    /// Statistics of the per-seed ratio estimator/baseline.
+    /// Statistics of the per-seed ratio estimator/baseline, over the seeds where neither run
+    /// diverged (`ratio.n` says how many).
     pub ratio: Stats,
-    /// Fraction of seeds where the estimator's value is lower (better).
+    /// Share of common seeds where the estimator did better: lower value, or it completed
+    /// while the baseline diverged; ties (and both diverged) count one half.
     pub win_rate: f64,
 }
 
@@ -122,19 +124,33 @@ pub fn aggregate(
             for b in &estimators[..i] {
                 let (ra, rb) = (of(a), of(b));
                 for m in PAIRED {
+                    // Ratios only over seeds where both runs completed (a diverged run's
+                    // metrics cover a shorter window and are not comparable). The win rate
+                    // counts every common seed: a run that diverged loses to one that did not,
+                    // and a tie (equal values, or both diverged) counts one half.
                     let mut ratios = Vec::new();
-                    let mut wins = 0usize;
+                    let (mut wins, mut seeds) = (0.0_f64, 0usize);
                     for x in &ra {
                         if let Some(y) = rb.iter().find(|y| y.seed == x.seed) {
                             let (va, vb) = (x.metrics.get(m), y.metrics.get(m));
-                            if va.is_finite() && vb.is_finite() && vb != 0.0 {
+                            let (da, db) = (x.metrics.diverged, y.metrics.diverged);
+                            let win = match (da, db) {
+                                (false, true) => 1.0,
+                                (true, false) => 0.0,
+                                (true, true) => 0.5,
+                                (false, false) if !(va.is_finite() && vb.is_finite()) => continue,
+                                (false, false) if va < vb => 1.0,
+                                (false, false) if va > vb => 0.0,
+                                (false, false) => 0.5,
+                            };
+                            wins += win;
+                            seeds += 1;
+                            if !da && !db && vb != 0.0 {
                                 ratios.push(va / vb);
-                                wins += usize::from(va < vb);
                             }
                         }
                     }
-                    let win_rate =
-                        if ratios.is_empty() { f64::NAN } else { wins as f64 / ratios.len() as f64 };
+                    let win_rate = if seeds == 0 { f64::NAN } else { wins / seeds as f64 };
                     paired.push(PairedRow {
                         cell,
                         estimator: a.clone(),

@@ -9,6 +9,9 @@ use crate::{Error, Result};
 use std::fmt::Write as _;
 use std::path::Path;
 
+/// Most seeds one command may ask for.
+pub const MAX_SEEDS: u64 = 10_000_000;
+
 /// Estimators run when none is given.
 pub const DEFAULT_ESTIMATORS: [&str; 2] = ["ekf", "arekf"];
 
@@ -23,11 +26,24 @@ pub fn plan(common: &CommonArgs, grid: Grid) -> Result<Plan> {
     } else {
         common.estimators.clone()
     };
-    let end = common
+    if common.jobs > crate::runner::MAX_THREADS {
+        return Err(Error::Usage(format!(
+            "--jobs {} is more than {}",
+            common.jobs,
+            crate::runner::MAX_THREADS
+        )));
+    }
+    if common.seeds == 0 {
+        return Err(Error::Usage("--seeds must be at least 1".into()));
+    }
+    let last = common
         .seed
-        .checked_add(common.seeds)
-        .ok_or_else(|| Error::Usage("--seed + --seeds overflows".into()))?;
-    Plan::new(&source, &common.sets, grid, estimators, (common.seed..end).collect())
+        .checked_add(common.seeds - 1)
+        .ok_or_else(|| Error::Usage("--seed + --seeds − 1 exceeds the largest seed".into()))?;
+    if common.seeds > MAX_SEEDS {
+        return Err(Error::Usage(format!("--seeds {} is more than {MAX_SEEDS}", common.seeds)));
+    }
+    Plan::new(&source, &common.sets, grid, estimators, (common.seed..=last).collect())
 }
 
 /// `run`: runs the plan, writes the outputs, returns the comparison table text.
@@ -39,6 +55,19 @@ pub fn run(args: &RunArgs) -> Result<(String, std::path::PathBuf)> {
     let out = args.out.clone().unwrap_or_else(|| Path::new("results").join(&plan.scenario_name));
     output::prepare_dir(&out)?;
     let traces = if args.traces {
+        // Traces and figures of an earlier run in the same folder would be mixed into this
+        // run's figures: remove the files this tool writes there (and nothing else).
+        for (sub, ext) in [("traces", "csv"), ("figures", "svg")] {
+            let dir = out.join(sub);
+            if let Ok(entries) = std::fs::read_dir(&dir) {
+                for e in entries.flatten() {
+                    let p = e.path();
+                    if p.extension().is_some_and(|x| x == ext) {
+                        std::fs::remove_file(&p).map_err(|err| Error::io(&p, err))?;
+                    }
+                }
+            }
+        }
         let dir = out.join("traces");
         std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
         Some(out.as_path())
@@ -153,7 +182,8 @@ pub fn table(plan: &Plan, rows: &[AggregateRow], paired: &[PairedRow], cell: usi
     );
     let _ = writeln!(
         s,
-        "mean ± 95% CI over seeds; ratio = paired mean of per-seed ratios to {}, win = share of seeds where lower",
+        "mean ± 95% CI over seeds (a diverged run counts the steps before it); ratio = mean of per-seed ratios to {}\n\
+         over the [n] seeds where neither diverged; win = share of seeds better (lower, or not diverged), ties half",
         plan.estimators[0]
     );
     let mut header = format!("{:<22}", "metric");
@@ -161,7 +191,7 @@ pub fn table(plan: &Plan, rows: &[AggregateRow], paired: &[PairedRow], cell: usi
         let _ = write!(header, " {:>22}", e);
     }
     for e in plan.estimators.iter().skip(1) {
-        let _ = write!(header, " {:>20}", format!("{e}/{} (win)", plan.estimators[0]));
+        let _ = write!(header, " {:>24}", format!("{e}/{} [n] win", plan.estimators[0]));
     }
     let _ = writeln!(s, "{header}");
     let metrics = crate::aggregate::AGGREGATED.iter().chain(&["diverged"]);
@@ -189,16 +219,23 @@ pub fn table(plan: &Plan, rows: &[AggregateRow], paired: &[PairedRow], cell: usi
                 p.cell == cell && p.estimator == *e && p.baseline == plan.estimators[0] && p.metric == *m
             });
             let v = match p {
-                Some(p) if p.ratio.n > 0 => format!("{:.3} ({:.0}%)", p.ratio.mean, 100.0 * p.win_rate),
+                Some(p) => paired_cell(p),
                 _ => "-".into(),
             };
-            let _ = write!(line, " {v:>20}");
+            let _ = write!(line, " {v:>24}");
         }
         if any {
             let _ = writeln!(s, "{line}");
         }
     }
     s
+}
+
+/// `ratio [n] win%` of a paired comparison (`-` for the ratio when no seed completed in both).
+pub fn paired_cell(p: &PairedRow) -> String {
+    let ratio = if p.ratio.n > 0 { format!("{:.3}", p.ratio.mean) } else { "-".into() };
+    let win = if p.win_rate.is_finite() { format!("{:.0}%", 100.0 * p.win_rate) } else { "-".into() };
+    format!("{ratio} [{}] {win}", p.ratio.n)
 }
 
 /// Four significant digits, compact.

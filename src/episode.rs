@@ -106,8 +106,12 @@ pub fn run_episode<P: Plant + ?Sized, R: Recorder>(
             }
         }
         let xhat = *est.estimate();
+        // A filter has lost track when ‖x̂ − x‖∞ > threshold (SPEC §7). Baselines without a
+        // covariance (`raw`, `truth`) carry no state that could run away — a noisy reading
+        // is not a divergence — so for them only non-finite values count.
         let err = (xhat - x).amax();
-        if !ok || !x.iter().all(|v| v.is_finite()) || err.is_nan() || err > threshold {
+        let lost = est.has_covariance() && (err.is_nan() || err > threshold);
+        if !ok || plant.unstable() || !x.iter().chain(xhat.iter()).all(|v| v.is_finite()) || lost {
             diverged = Some(k + 1);
             break;
         }
@@ -126,7 +130,7 @@ pub fn run_episode<P: Plant + ?Sized, R: Recorder>(
         let nis = (y.is_some() && diag.m > 0).then(|| diag.nis / diag.m as f64);
         let settled = t_next >= sc.metrics.t_settle - 1e-12;
         let nees = est.nees(&(xhat - x));
-        acc.add(&x, &xhat, nees, nis, branch, &(positions(&x) - reference.q), settled, &u);
+        acc.add(&x, &xhat, nees, nis, branch, &(positions(&x) - reference.q), settled, &out.u);
         rec.record(&StepRecord {
             step: k + 1,
             t: t_next,

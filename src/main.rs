@@ -21,6 +21,13 @@ fn main() -> ExitCode {
     }
 }
 
+/// Writes to stdout; a closed pipe (`| head`) is not an error — the results are on disk.
+fn say(text: &str) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    let _ = out.write_all(text.as_bytes()).and_then(|()| out.flush());
+}
+
 fn dispatch(cli: Cli) -> arekf_bench::Result<ExitCode> {
     let command = cli.command.unwrap_or(Command::Run(RunArgs {
         common: CommonArgs {
@@ -37,19 +44,21 @@ fn dispatch(cli: Cli) -> arekf_bench::Result<ExitCode> {
     match command {
         Command::Run(args) => {
             let (table, out) = app::run(&args)?;
-            print!("{table}");
-            println!("results in {}", out.display());
+            say(&format!("{table}results in {}\n", out.display()));
             Ok(ExitCode::SUCCESS)
         }
         Command::Check { model, states } => {
+            if states == 0 {
+                return Err(arekf_bench::Error::Usage("--states must be at least 1".into()));
+            }
             let m = MujocoPlant::load_model(model.as_deref())?;
             let report = check_model(m, &ArmParams::table_i(), states, Tolerances::default())?;
-            println!("{report}");
+            say(&format!("{report}\n"));
             Ok(if report.ok() { ExitCode::SUCCESS } else { ExitCode::from(1) })
         }
         Command::Plot { dir } => {
             for p in output::figures::plot_traces(&dir)? {
-                println!("{}", p.display());
+                say(&format!("{}\n", p.display()));
             }
             Ok(ExitCode::SUCCESS)
         }
@@ -60,12 +69,12 @@ fn dispatch(cli: Cli) -> arekf_bench::Result<ExitCode> {
             }
             let shard = args.shard.as_deref().map(sweep::parse_shard).transpose()?;
             let plan = app::plan(&args.common, grid)?;
-            print!("{}", sweep::sweep(&plan, &args.out, args.common.jobs, shard, &args.metric)?);
-            println!("results in {}", args.out.display());
+            let report = sweep::sweep(&plan, &args.out, args.common.jobs, shard, &args.metric)?;
+            say(&format!("{report}results in {}\n", args.out.display()));
             Ok(ExitCode::SUCCESS)
         }
         Command::Merge { out, dirs, metric } => {
-            print!("{}", sweep::merge(&dirs, &out, &metric)?);
+            say(&sweep::merge(&dirs, &out, &metric)?);
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench(args) => {
@@ -80,7 +89,7 @@ fn dispatch(cli: Cli) -> arekf_bench::Result<ExitCode> {
             let plan = app::plan(&common, Grid::default())?;
             let names: Vec<&str> = args.estimators.iter().map(String::as_str).collect();
             let names = if names.is_empty() { vec!["ekf", "arekf"] } else { names };
-            println!("{}", bench::bench(&plan.cells[0], &names, args.steps, args.repeats)?);
+            say(&format!("{}\n", bench::bench(&plan.cells[0], &names, args.steps, args.repeats)?));
             Ok(ExitCode::SUCCESS)
         }
     }

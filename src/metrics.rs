@@ -36,9 +36,10 @@ pub struct RunMetrics {
     pub anis: f64,
     /// Fraction of updates where the AREKF's robust branch ran.
     pub robust_fraction: f64,
-    /// √mean of u_i² over steps and both joints, N·m.
+    /// √mean of u_i² over steps k = 1…N and both joints, N·m (the torques the controller
+    /// computed from the estimates; u_0 from x̂_0 = x(0) is the same for every estimator).
     pub u_rms: f64,
-    /// max |u_i| over steps and joints, N·m.
+    /// max |u_i| over steps k = 1…N and both joints, N·m.
     pub max_abs_u: f64,
     /// Whether the run diverged (non-finite value, P not positive definite, or ‖x̂ − x‖∞ too large).
     pub diverged: bool,
@@ -93,7 +94,8 @@ pub struct MetricsAccumulator {
 impl MetricsAccumulator {
     /// Adds step k: truth `x`, estimate `xhat`, NEES eᵀP⁻¹e (if the estimator has a covariance),
     /// the NIS of this step's update divided by m (if any), the branch, the tracking error
-    /// `e_track` = q − q_d (counted if `settled`), and the torque `u` applied over the step.
+    /// `e_track` = q − q_d (counted if `settled`), and the torque `u` the controller computed
+    /// at this step.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     pub fn add(

@@ -198,6 +198,7 @@ impl Plan {
     /// # Errors
     /// The first job error (in job order).
     pub fn run_jobs(&self, jobs: &[Job], threads: usize, traces: Option<&Path>) -> Result<Vec<RunRecord>> {
+        let threads = if threads == 0 { 0 } else { threads.min(jobs.len().max(1)) };
         let pool = pool(threads)?;
         pool.install(|| {
             jobs.par_iter()
@@ -210,11 +211,17 @@ impl Plan {
     }
 }
 
+/// Most worker threads `--jobs` may ask for.
+pub const MAX_THREADS: usize = 1024;
+
 /// A rayon pool of `threads` threads (0: all cores).
 ///
 /// # Errors
 /// When the pool cannot be built.
 pub fn pool(threads: usize) -> Result<rayon::ThreadPool> {
+    if threads > MAX_THREADS {
+        return Err(Error::Usage(format!("--jobs {threads} is more than {MAX_THREADS}")));
+    }
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()

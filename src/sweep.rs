@@ -185,7 +185,7 @@ pub fn report_markdown(plan: &Plan, rows: &[AggregateRow], paired: &[PairedRow],
     let _ = writeln!(s, "# Sweep report: scenario `{}`\n", plan.scenario_name);
     let _ = writeln!(
         s,
-        "{} cells × {} estimators × {} seeds (seeds {}–{}). Mean ± 95% CI over seeds; ratio = paired mean of per-seed ratios to `{}`; win = share of seeds where lower.\n",
+        "{} cells × {} estimators × {} seeds (seeds {}–{}). Mean ± 95% CI over seeds (a diverged run counts the steps before it); ratio = mean of per-seed ratios to `{}` over the [n] seeds where neither diverged; win = share of seeds better (lower, or not diverged), ties half.\n",
         plan.cells.len(),
         plan.estimators.len(),
         plan.seeds.len(),
@@ -201,7 +201,7 @@ pub fn report_markdown(plan: &Plan, rows: &[AggregateRow], paired: &[PairedRow],
         sep.push_str("---|---|");
     }
     for e in plan.estimators.iter().skip(1) {
-        let _ = write!(h, " {e}/{} (win) |", plan.estimators[0]);
+        let _ = write!(h, " {e}/{} [n] win |", plan.estimators[0]);
         sep.push_str("---|");
     }
     let _ = writeln!(s, "{h}\n{sep}");
@@ -217,9 +217,7 @@ pub fn report_markdown(plan: &Plan, rows: &[AggregateRow], paired: &[PairedRow],
             let p = paired.iter().find(|p| {
                 p.cell == c && p.estimator == *e && p.baseline == plan.estimators[0] && p.metric == metric
             });
-            let v = p
-                .filter(|p| p.ratio.n > 0)
-                .map_or("-".into(), |p| format!("{:.3} ({:.0}%)", p.ratio.mean, 100.0 * p.win_rate));
+            let v = p.map_or("-".into(), crate::app::paired_cell);
             let _ = write!(line, " {v} |");
         }
         let _ = writeln!(s, "{line}");

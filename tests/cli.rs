@@ -376,3 +376,145 @@ fn bench_prints_bare_and_full_loop_ratio_lines() {
         assert!(stdout.lines().any(|l| l.contains("full loop") && l.contains(e)), "{e}: {stdout}");
     }
 }
+
+/// Runaway sizes are bad input, not a hang: a plant timestep giving more than a million steps
+/// per period, a duration of more than 10⁸ periods, `--jobs` beyond 1024, `--seeds 0` and
+/// `check --states 0` exit 2 with one line; the largest seed itself is a valid single seed.
+#[test]
+fn runaway_sizes_exit_2_and_the_largest_seed_is_valid() {
+    let tmp = TempDir::new("sizes");
+    let out = tmp.path("out");
+    for args in [
+        vec!["run", "--set", "plant.timestep=1e-300", "--out", s(&out)],
+        vec!["run", "--set", "duration=1e300", "--out", s(&out)],
+        vec!["run", "--jobs", "5000", "--out", s(&out)],
+        vec!["run", "--seeds", "0", "--out", s(&out)],
+        vec!["check", "--states", "0"],
+    ] {
+        let r = bench(&args);
+        assert_eq!(r.status.code(), Some(2), "{args:?}");
+        assert_eq!(String::from_utf8_lossy(&r.stderr).lines().count(), 1, "{args:?}");
+    }
+    assert!(files_below(&out).is_empty(), "{:?}", files_below(&out));
+    let stdout = ok(&[
+        "run",
+        "--seed",
+        "18446744073709551615",
+        "--seeds",
+        "1",
+        "--estimator",
+        "ekf",
+        "--set",
+        "duration=0.1",
+        "--out",
+        s(&out),
+    ]);
+    assert!(stdout.contains("est_rmse_q1"));
+}
+
+/// A relative `plant.model` inside a scenario file is relative to that file; one given by
+/// `--set` is relative to the current folder; the manifest stores it absolute.
+#[test]
+fn relative_model_paths_resolve_against_the_file_or_the_current_folder() {
+    let tmp = TempDir::new("relmodel");
+    std::fs::create_dir_all(tmp.path("sc/m")).unwrap();
+    std::fs::write(tmp.path("sc/m/arm.xml"), include_str!("../models/two_link.xml")).unwrap();
+    std::fs::write(tmp.path("sc/rel.toml"), "[plant]\nmodel = \"m/arm.xml\"\n").unwrap();
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_arekf-bench")).current_dir(&tmp.0).args(args).output().unwrap()
+    };
+    let a =
+        run(&["run", "--scenario", "sc/rel.toml", "--set", "duration=0.1", "--seeds", "1", "--out", "o1"]);
+    assert!(a.status.success(), "{}", String::from_utf8_lossy(&a.stderr));
+    let b = run(&[
+        "run",
+        "--scenario",
+        "sc/rel.toml",
+        "--set",
+        "plant.model=sc/m/arm.xml",
+        "--set",
+        "duration=0.1",
+        "--seeds",
+        "1",
+        "--out",
+        "o2",
+    ]);
+    assert!(b.status.success(), "{}", String::from_utf8_lossy(&b.stderr));
+    let manifest: serde_json::Value = serde_json::from_str(&read(&tmp.path("o2/manifest.json"))).unwrap();
+    let model = manifest["scenario"]["plant"]["model"].as_str().unwrap().to_string();
+    assert!(Path::new(&model).is_absolute() && Path::new(&model).is_file(), "{model}");
+    // The scenario is named after its file when it has no `name`.
+    assert!(read(&tmp.path("o1/summary.csv")).lines().nth(1).unwrap().starts_with("rel,"));
+}
+
+/// A closed stdout (`arekf-bench run | head -1`) is not a crash: exit 0, results on disk.
+#[test]
+fn closed_stdout_is_not_a_crash() {
+    use std::process::Stdio;
+    let tmp = TempDir::new("pipe");
+    let out = tmp.path("out");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_arekf-bench"))
+        .args(["run", "--set", "duration=0.2", "--seeds", "1", "--out", s(&out)])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take()); // the reader goes away before anything is written
+    let status = child.wait().unwrap();
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+    assert!(status.success(), "{status:?}: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(out.join("summary.csv").is_file());
+}
+
+/// A model whose actuators are not plain joint torques (gear 2, or control limits) is
+/// rejected with one line, since ctrl would no longer be the torque the controller computed.
+#[test]
+fn model_with_geared_or_limited_actuators_is_rejected() {
+    let tmp = TempDir::new("gear");
+    let base = include_str!("../models/two_link.xml");
+    for (name, edited) in [
+        ("gear.xml", base.replace("joint=\"q2\" gear=\"1\"", "joint=\"q2\" gear=\"2\"")),
+        (
+            "limited.xml",
+            base.replace("joint=\"q1\" gear=\"1\"", "joint=\"q1\" gear=\"1\" ctrlrange=\"-5 5\""),
+        ),
+    ] {
+        assert_ne!(edited, base, "{name}: the edit must apply");
+        let path = tmp.path(name);
+        std::fs::write(&path, edited).unwrap();
+        let r = bench(&["check", "--model", s(&path)]);
+        assert_eq!(r.status.code(), Some(2), "{name}");
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(err.contains("actuator"), "{err}");
+    }
+}
+
+/// `run --traces` twice into one folder: the second run's figures and traces are its own
+/// (stale traces of the first run are removed, not plotted).
+#[test]
+fn second_traced_run_does_not_plot_stale_traces() {
+    let tmp = TempDir::new("stale");
+    let out = tmp.path("out");
+    ok(&["run", "--traces", "--set", "duration=0.2", "--seeds", "1", "--out", s(&out)]);
+    assert!(out.join("traces/arekf_seed0.csv").is_file());
+    ok(&[
+        "run",
+        "--traces",
+        "--estimator",
+        "ekf",
+        "--seed",
+        "3",
+        "--seeds",
+        "1",
+        "--set",
+        "duration=0.2",
+        "--out",
+        s(&out),
+    ]);
+    let traces = files_below(&out.join("traces"));
+    assert_eq!(traces, vec!["ekf_seed3.csv".to_string()]);
+    assert!(files_below(&out.join("figures")).iter().all(|f| f.starts_with("seed3_")));
+}

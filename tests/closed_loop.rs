@@ -309,3 +309,58 @@ fn huge_initial_estimate_error_diverges_at_step_one_without_panicking() {
         assert!(m.est_rmse.iter().all(|v| v.is_nan()), "{e}: no steps, no RMSE: {m:?}");
     }
 }
+
+/// The `raw` baseline has no state that could run away: in positions-only sensing its
+/// backward-difference velocity is noisy (√(2·1e-3)/0.005 ≈ 9 rad/s) but never "diverged".
+#[test]
+fn raw_baseline_with_position_sensing_is_not_flagged_diverged() {
+    use arekf_bench::runner::Plan;
+    use arekf_bench::scenario::{Grid, ScenarioSource};
+    let src = ScenarioSource::load("paper").unwrap();
+    let sets = ["duration=2".to_string(), "sensor.measure=position".to_string()];
+    let plan = Plan::new(&src, &sets, Grid::default(), vec!["raw".into()], vec![0, 1]).unwrap();
+    for r in plan.run_jobs(&plan.jobs(), 1, None).unwrap() {
+        assert!(!r.metrics.diverged, "seed {}: {:?}", r.seed, r.metrics);
+        assert_eq!(r.metrics.steps, 400);
+        assert!(r.metrics.est_rmse[2] > 1.0, "velocity noise really is large: {:?}", r.metrics.est_rmse);
+    }
+}
+
+/// Paired comparisons never compare a truncated (diverged) run with a full one: ratios use
+/// only seeds where both completed, and a run that diverged loses to one that did not.
+#[test]
+fn paired_ratios_skip_diverged_seeds_and_count_them_as_losses() {
+    use arekf_bench::aggregate::{RunRecord, aggregate};
+    use arekf_bench::metrics::RunMetrics;
+    let run = |estimator: &str, seed: u64, rmse: f64, diverged: bool| RunRecord {
+        cell: 0,
+        estimator: estimator.into(),
+        seed,
+        metrics: RunMetrics {
+            est_rmse: [rmse; 4],
+            track_rmse: [rmse; 2],
+            anees: 1.0,
+            anis: 1.0,
+            robust_fraction: f64::NAN,
+            u_rms: 1.0,
+            max_abs_u: 1.0,
+            diverged,
+            diverged_step: diverged.then_some(10),
+            steps: if diverged { 9 } else { 100 },
+        },
+        wall_s: 0.0,
+    };
+    // Seed 0: both complete, b better. Seed 1: a diverged early with a small (truncated) RMSE.
+    let records = vec![
+        run("a", 0, 2.0, false),
+        run("b", 0, 1.0, false),
+        run("a", 1, 0.1, true),
+        run("b", 1, 1.0, false),
+    ];
+    let (_, paired) = aggregate(&records, 1, &["a".to_string(), "b".to_string()]);
+    let p =
+        paired.iter().find(|p| p.estimator == "b" && p.baseline == "a" && p.metric == "est_rmse_q1").unwrap();
+    assert_eq!(p.ratio.n, 1, "only seed 0 is comparable");
+    assert!((p.ratio.mean - 0.5).abs() < 1e-15);
+    assert!((p.win_rate - 1.0).abs() < 1e-15, "b wins seed 0 on value and seed 1 by not diverging");
+}

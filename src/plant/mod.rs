@@ -28,6 +28,11 @@ pub trait Plant {
     }
     /// Simulation time, s.
     fn time(&self) -> f64;
+    /// True once the engine has met a state it could not integrate (MuJoCo's bad
+    /// qpos/qvel/qacc/ctrl warnings, after which it resets): the run is then flagged diverged.
+    fn unstable(&self) -> bool {
+        false
+    }
 }
 
 /// True-plant parameter overrides (SPEC §4). `None` keeps the loaded model's value.

@@ -3,7 +3,7 @@
 use super::{Plant, PlantOverrides};
 use crate::math::{Mat2, State, Vec2};
 use crate::{Error, Result};
-use mujoco_rs::mujoco_c::{mjtIntegrator, mjtJoint, mjtTrn};
+use mujoco_rs::mujoco_c::{mjtIntegrator, mjtJoint, mjtTrn, mjtWarning};
 use mujoco_rs::prelude::{MjData, MjModel};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -206,6 +206,20 @@ impl Plant for MujocoPlant {
     fn time(&self) -> f64 {
         self.data.time()
     }
+
+    fn unstable(&self) -> bool {
+        // MuJoCo resets the data (bad qpos/qvel/qacc) or zeroes ctrl (bad ctrl) and counts a
+        // warning instead of failing; any of those means the plant state is no longer real.
+        let w = self.data.warning();
+        [
+            mjtWarning::mjWARN_BADQPOS,
+            mjtWarning::mjWARN_BADQVEL,
+            mjtWarning::mjWARN_BADQACC,
+            mjtWarning::mjWARN_BADCTRL,
+        ]
+        .iter()
+        .any(|k| w[*k as usize].number > 0)
+    }
 }
 
 fn validate_shape(model: &MjModel) -> std::result::Result<(), String> {
@@ -226,6 +240,16 @@ fn validate_shape(model: &MjModel) -> std::result::Result<(), String> {
     let ids: Vec<i32> = model.actuator_trnid().iter().map(|t| t[0]).collect();
     if !on_joints || ids != [0, 1] {
         return Err("expected actuator 0 on joint 0 and actuator 1 on joint 1".into());
+    }
+    // ctrl is the joint torque in N·m: gear 1 and no control limits (limits are the
+    // controller's `torque_limit`, so the harness knows about them).
+    #[allow(clippy::float_cmp)] // the gear must be exactly 1, as written in the MJCF
+    let unit_gear = model.actuator_gear().iter().all(|g| g[0] == 1.0 && g[1..].iter().all(|v| *v == 0.0));
+    if !unit_gear {
+        return Err("expected both actuators to have gear 1 (ctrl = joint torque in N m)".into());
+    }
+    if model.actuator_ctrllimited().iter().any(|l| *l) {
+        return Err("expected unlimited actuators (use controller.torque_limit for torque limits)".into());
     }
     Ok(())
 }

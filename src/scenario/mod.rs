@@ -382,7 +382,22 @@ impl ScenarioSource {
         let path = Path::new(name_or_file);
         if path.is_file() {
             let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-            let table = parse_toml(&text, name_or_file)?;
+            let mut table = parse_toml(&text, name_or_file)?;
+            // A relative `plant.model` in a file is relative to that file; one given later by
+            // `--set` or `--grid` is relative to the current folder (resolved in `resolve`).
+            if let Some(toml::Value::Table(plant)) = table.get_mut("plant")
+                && let Some(toml::Value::String(model)) = plant.get_mut("model")
+                && Path::new(model.as_str()).is_relative()
+            {
+                let joined = path.parent().unwrap_or(Path::new(".")).join(model.as_str());
+                *model = joined.to_string_lossy().into_owned();
+            }
+            // A file without a `name` is named after itself, not after the default (`paper`).
+            if !table.contains_key("name")
+                && let Some(stem) = path.file_stem()
+            {
+                table.insert("name".into(), toml::Value::String(stem.to_string_lossy().into_owned()));
+            }
             return Ok(Self { table, file: Some(path.to_path_buf()) });
         }
         match PRESETS.iter().find(|(n, _)| *n == name_or_file) {
@@ -441,10 +456,12 @@ impl ScenarioSource {
                 one_line(&e.inner().to_string()),
             )
         })?;
-        if let (Some(file), Some(model)) = (&self.file, &sc.plant.model)
+        // Store the model path absolute, so the manifest (and `merge`) work from any folder.
+        if let Some(model) = &sc.plant.model
             && model.is_relative()
+            && let Ok(abs) = std::path::absolute(model)
         {
-            sc.plant.model = Some(file.parent().unwrap_or(Path::new(".")).join(model));
+            sc.plant.model = Some(abs);
         }
         sc.validate()?;
         Ok(sc)
@@ -467,6 +484,11 @@ pub fn parse_value(text: &str) -> toml::Value {
 fn one_line(s: &str) -> String {
     s.split_whitespace().collect::<Vec<_>>().join(" ")
 }
+
+/// Most plant steps per control period a scenario may ask for.
+pub const MAX_SUBSTEPS: usize = 1_000_000;
+/// Most control periods one run may have (10⁸ periods of 5 ms is almost six days).
+pub const MAX_STEPS: usize = 100_000_000;
 
 /// Numbers derived from a validated scenario.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -534,6 +556,8 @@ impl Scenario {
         self.estimator.ukf.validate()?;
         self.estimator.huber.validate()?;
         self.estimator.sagehusa.validate()?;
+        // t_settle beyond the duration is allowed (short smoke runs keep the default 2 s);
+        // track_rmse is then empty (NaN), as no step is settled.
         if !(self.metrics.t_settle.is_finite() && self.metrics.t_settle >= 0.0) {
             return Err(Error::scenario("metrics.t_settle", "must be a finite number >= 0"));
         }
@@ -547,6 +571,12 @@ impl Scenario {
     /// When Ts is not an integer multiple of the timestep, or T is not one of Ts.
     pub fn timing(&self, timestep: f64) -> Result<Timing> {
         let ratio = self.ts / timestep;
+        if ratio.is_nan() || ratio > MAX_SUBSTEPS as f64 {
+            return Err(Error::scenario(
+                "plant.timestep",
+                format!("{timestep} s gives more than {MAX_SUBSTEPS} plant steps per control period"),
+            ));
+        }
         let substeps = ratio.round();
         if substeps < 1.0 || (ratio - substeps).abs() > 1e-9 * ratio.max(1.0) {
             return Err(Error::scenario(
@@ -555,6 +585,12 @@ impl Scenario {
             ));
         }
         let n = self.duration / self.ts;
+        if n.is_nan() || n > MAX_STEPS as f64 {
+            return Err(Error::scenario(
+                "duration",
+                format!("{} s is more than {MAX_STEPS} control periods of {} s", self.duration, self.ts),
+            ));
+        }
         let steps = n.round();
         if steps < 1.0 || (n - steps).abs() > 1e-6 * n.max(1.0) {
             return Err(Error::scenario(

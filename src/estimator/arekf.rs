@@ -16,8 +16,8 @@
 //! for bit.
 
 use super::ekf::{
-    Factor, diagnostics_of, gain_update, initial_diagnostics, innovation, innovation_cov, nees_with,
-    predict_step, symmetrize,
+    Factor, cholesky, diagnostics_of, gain_update, initial_diagnostics, innovation, innovation_cov,
+    nees_with, predict_step, symmetrize,
 };
 use super::process::ProcessModel;
 use super::{Branch, Diagnostics, Estimator, EstimatorConfig, FilterError, MeasureMode, Measurement};
@@ -253,7 +253,7 @@ impl Arekf {
             (x, p, factor, Branch::Ekf, self.configured_gamma())
         } else {
             let (xi, gamma) = self.robust_prior(&self.p)?;
-            let chol = Cholesky::new(innovation_cov::<M>(&xi, &self.r))
+            let chol = cholesky(innovation_cov::<M>(&xi, &self.r))
                 .ok_or(FilterError::InnovationNotPositiveDefinite)?;
             let (x, p, factor) = gain_update::<M>(&self.x, &xi, &self.r, &inn.nu, &chol)?;
             (x, p, factor, Branch::Robust, gamma)

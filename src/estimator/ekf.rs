@@ -31,12 +31,41 @@ pub(crate) struct Innovation<const M: usize> {
 /// so that the NEES of the same P needs no second factorization.
 pub(crate) type Factor = Cholesky<f64, Const<4>>;
 
+/// The Cholesky factor of a symmetric `a` (only its lower triangle is read), or None when `a`
+/// is not positive definite (a pivot ≤ 0 or NaN). The same algorithm as nalgebra's
+/// `Cholesky::new`, written as const-size loops the compiler unrolls: three factorizations
+/// per filter step made it the filters' largest cost. The strictly upper triangle is left as
+/// it was (nalgebra's "dirty" layout; every solve reads the lower triangle only).
+#[inline]
+pub(crate) fn cholesky<const N: usize>(a: SMatrix<f64, N, N>) -> Option<Cholesky<f64, Const<N>>> {
+    let mut l = a;
+    for j in 0..N {
+        let mut d = l[(j, j)];
+        for k in 0..j {
+            d -= l[(j, k)] * l[(j, k)];
+        }
+        if d.is_nan() || d <= 0.0 {
+            return None;
+        }
+        let djj = d.sqrt();
+        l[(j, j)] = djj;
+        for i in j + 1..N {
+            let mut v = l[(i, j)];
+            for k in 0..j {
+                v -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = v / djj;
+        }
+    }
+    Some(Cholesky::pack_dirty(l))
+}
+
 /// eᵀ P⁻¹ e from a stored factor of P, or from a fresh one when none is stored.
 #[inline]
 pub(crate) fn nees_with(factor: Option<&Factor>, p: &Mat4, e: &State) -> Option<f64> {
     match factor {
         Some(f) => Some(quadratic_form(f.l_dirty(), e)),
-        None => Cholesky::new(*p).map(|f| quadratic_form(f.l_dirty(), e)),
+        None => cholesky(*p).map(|f| quadratic_form(f.l_dirty(), e)),
     }
 }
 
@@ -157,7 +186,7 @@ pub(crate) fn predict_step(
     if !pp.iter().all(|v| v.is_finite()) {
         return Err(FilterError::NonFinite);
     }
-    let factor = Cholesky::new(pp).ok_or(FilterError::CovarianceNotPositiveDefinite)?;
+    let factor = cholesky(pp).ok_or(FilterError::CovarianceNotPositiveDefinite)?;
     Ok((xp, pp, factor))
 }
 
@@ -185,7 +214,7 @@ pub(crate) fn innovation<const M: usize>(
         return Err(FilterError::NonFinite);
     }
     let py = innovation_cov::<M>(p_prior, r);
-    let chol = Cholesky::new(py).ok_or(FilterError::InnovationNotPositiveDefinite)?;
+    let chol = cholesky(py).ok_or(FilterError::InnovationNotPositiveDefinite)?;
     let nis = quadratic_form(chol.l_dirty(), &nu);
     if !nis.is_finite() {
         return Err(FilterError::NonFinite);
@@ -228,7 +257,7 @@ pub(crate) fn gain_update<const M: usize>(
     if !x.iter().chain(p.iter()).all(|v| v.is_finite()) {
         return Err(FilterError::NonFinite);
     }
-    let factor = Cholesky::new(p).ok_or(FilterError::CovarianceNotPositiveDefinite)?;
+    let factor = cholesky(p).ok_or(FilterError::CovarianceNotPositiveDefinite)?;
     Ok((x, p, factor))
 }
 
@@ -333,5 +362,37 @@ impl Estimator for Ekf {
 
     fn nees(&self, e: &State) -> Option<f64> {
         nees_with(self.factor.as_ref(), &self.p, e)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// The unrolled factorization agrees with nalgebra's `Cholesky::new` to round-off on random
+    /// positive-definite matrices, its factor reproduces the matrix, and it refuses matrices
+    /// that are not positive definite (indefinite, singular, or NaN).
+    #[test]
+    fn unrolled_cholesky_matches_nalgebra_and_rejects_non_positive_definite() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for _ in 0..500 {
+            let b = Mat4::from_fn(|_, _| rng.random_range(-1.0..1.0));
+            let a = b * b.transpose() + Mat4::identity() * 1e-3;
+            let ours = cholesky(a).expect("positive definite").unpack();
+            let theirs = Cholesky::new(a).expect("positive definite").unpack();
+            assert!((ours - theirs).amax() <= 1e-12 * theirs.amax(), "{ours} vs {theirs}");
+            assert!((ours * ours.transpose() - a).amax() <= 1e-12 * a.amax());
+            let v = State::from_fn(|_, _| rng.random_range(-1.0..1.0));
+            let direct = v.dot(&Cholesky::new(a).unwrap().solve(&v));
+            let ours_q = quadratic_form(cholesky(a).unwrap().l_dirty(), &v);
+            assert!((ours_q - direct).abs() <= 1e-9 * direct.abs().max(1.0));
+        }
+        let indefinite = Mat4::from_diagonal(&State::new(1.0, -1.0, 1.0, 1.0));
+        assert!(cholesky(indefinite).is_none());
+        assert!(cholesky(Mat4::zeros()).is_none());
+        let mut nan = Mat4::identity();
+        nan[(2, 2)] = f64::NAN;
+        assert!(cholesky(nan).is_none());
     }
 }

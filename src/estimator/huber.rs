@@ -47,13 +47,12 @@
 //! pp. 885–891.
 
 use super::ekf::{
-    Factor, diagnostics_of, gain_update, initial_diagnostics, innovation, innovation_cov, nees_with,
-    predict_step, symmetrize,
+    Factor, cholesky, diagnostics_of, gain_update, initial_diagnostics, innovation, innovation_cov,
+    nees_with, predict_step, symmetrize,
 };
 use super::process::ProcessModel;
 use super::{Branch, Diagnostics, Estimator, EstimatorConfig, FilterError, MeasureMode, Measurement};
 use crate::math::{Mat4, State, Vec2};
-use nalgebra::Cholesky;
 use serde::{Deserialize, Serialize};
 
 /// IRLS stops once no weight changes by more than this between two updates.
@@ -175,7 +174,7 @@ impl Huber {
                 gain_update::<M>(&self.x, &self.p, &self.r, &inn.nu, &inn.chol)?
             } else {
                 let r = self.r.component_div(&w);
-                let chol = Cholesky::new(innovation_cov::<M>(&self.p, &r))
+                let chol = cholesky(innovation_cov::<M>(&self.p, &r))
                     .ok_or(FilterError::InnovationNotPositiveDefinite)?;
                 gain_update::<M>(&self.x, &self.p, &r, &inn.nu, &chol)?
             };

@@ -33,13 +33,12 @@
 //! Automatic Control Conference*, 1969, pp. 760–769.
 
 use super::ekf::{
-    Factor, diagnostics_of, gain_update, initial_diagnostics, innovation, innovation_cov, nees_with,
-    predict_step, symmetrize,
+    Factor, cholesky, diagnostics_of, gain_update, initial_diagnostics, innovation, innovation_cov,
+    nees_with, predict_step, symmetrize,
 };
 use super::process::ProcessModel;
 use super::{Branch, Diagnostics, Estimator, EstimatorConfig, FilterError, MeasureMode, Measurement};
 use crate::math::{Mat4, State, Vec2};
-use nalgebra::Cholesky;
 use serde::{Deserialize, Serialize};
 
 /// Sage–Husa tuning (scenario keys `estimator.sagehusa.*`).
@@ -141,8 +140,8 @@ impl SageHusa {
                 r[i] = candidate;
             }
         }
-        let chol = Cholesky::new(innovation_cov::<M>(&self.p, &r))
-            .ok_or(FilterError::InnovationNotPositiveDefinite)?;
+        let chol =
+            cholesky(innovation_cov::<M>(&self.p, &r)).ok_or(FilterError::InnovationNotPositiveDefinite)?;
         let (x, p, factor) = gain_update::<M>(&self.x, &self.p, &r, &inn.nu, &chol)?;
         self.x = x;
         self.p = p;

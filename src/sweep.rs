@@ -10,8 +10,11 @@ use crate::output::{self, PendingFile, tmp_name};
 use crate::runner::{Job, Plan};
 use crate::{Error, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::mpsc;
 
 /// Parses `I/N` (0 ≤ I < N).
 ///
@@ -93,8 +96,11 @@ pub fn sweep(
         ProgressStyle::with_template("{bar:40} {pos}/{len} runs, {elapsed} elapsed, eta {eta}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let pool = crate::runner::pool(threads)?;
-    let chunk = (pool.current_num_threads() * 8).max(8);
+    let workers = match threads {
+        0 => std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get),
+        n => n,
+    }
+    .min(jobs.len().max(1));
     // Per-cell buffers are dropped as soon as the cell is complete (jobs are cell-major).
     let (mut rows, mut paired): (Vec<AggregateRow>, Vec<PairedRow>) = (Vec::new(), Vec::new());
     let mut cell_buf: Vec<RunRecord> = Vec::new();
@@ -107,21 +113,50 @@ pub fn sweep(
         }
         buf.clear();
     };
-    for part in jobs.chunks(chunk) {
-        let records = pool.install(|| {
-            use rayon::prelude::*;
-            part.par_iter().map(|j| plan.run_job(j, None)).collect::<Result<Vec<_>>>()
-        })?;
-        for r in records {
-            summary.push(&output::summary_row(name, &labels[r.cell], &r))?;
-            timing.push(&output::timing_row(name, &labels[r.cell], &r))?;
-            if cell_buf.first().is_some_and(|f| f.cell != r.cell) {
-                flush_cell(&mut cell_buf, &mut rows, &mut paired);
-            }
-            cell_buf.push(r);
-            bar.inc(1);
+    // Workers take jobs in order from a shared counter and send results back; this thread
+    // writes them in job order. No barrier between batches (runs differ in length: a
+    // diverging filter stops early), and since jobs are handed out in order, the reorder
+    // buffer holds at most about one result per worker: memory does not grow with the sweep.
+    let next = AtomicUsize::new(0);
+    let stop = AtomicBool::new(false);
+    std::thread::scope(|scope| -> Result<()> {
+        let (tx, rx) = mpsc::sync_channel::<(usize, Result<RunRecord>)>(workers * 2);
+        for _ in 0..workers {
+            let tx = tx.clone();
+            let (next, stop) = (&next, &stop);
+            scope.spawn(move || {
+                while !stop.load(Ordering::Relaxed) {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    if i >= jobs.len() || tx.send((i, plan.run_job(&jobs[i], None))).is_err() {
+                        break;
+                    }
+                }
+            });
         }
-    }
+        drop(tx);
+        let mut pending = BTreeMap::new();
+        let mut want = 0;
+        let result = (|| -> Result<()> {
+            for (i, r) in rx.iter() {
+                pending.insert(i, r);
+                while let Some(r) = pending.remove(&want) {
+                    let r = r?;
+                    summary.push(&output::summary_row(name, &labels[r.cell], &r))?;
+                    timing.push(&output::timing_row(name, &labels[r.cell], &r))?;
+                    if cell_buf.first().is_some_and(|f| f.cell != r.cell) {
+                        flush_cell(&mut cell_buf, &mut rows, &mut paired);
+                    }
+                    cell_buf.push(r);
+                    bar.inc(1);
+                    want += 1;
+                }
+            }
+            Ok(())
+        })();
+        stop.store(true, Ordering::Relaxed);
+        drop(rx);
+        result
+    })?;
     flush_cell(&mut cell_buf, &mut rows, &mut paired);
     bar.finish_and_clear();
     let summary = summary.finish()?;

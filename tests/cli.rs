@@ -518,3 +518,25 @@ fn second_traced_run_does_not_plot_stale_traces() {
     assert_eq!(traces, vec!["ekf_seed3.csv".to_string()]);
     assert!(files_below(&out.join("figures")).iter().all(|f| f.starts_with("seed3_")));
 }
+
+/// A scenario that makes MuJoCo's integration blow up (a huge initial state) is a flagged,
+/// diverged run: exit 0, no MuJoCo WARNING text on the terminal, no MUJOCO_LOG.TXT left in
+/// the current folder.
+#[test]
+fn unstable_plant_is_a_flagged_run_without_mujoco_log_files() {
+    let tmp = TempDir::new("unstable");
+    let out = Command::new(env!("CARGO_BIN_EXE_arekf-bench"))
+        .current_dir(&tmp.0)
+        .args(["run", "--set", "plant.initial_state=[1e10,0,0,0]", "--seeds", "1", "--out", "o"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(!text.contains("WARNING"), "{text}");
+    assert!(!tmp.path("MUJOCO_LOG.TXT").exists());
+    let summary = read(&tmp.path("o/summary.csv"));
+    for row in summary.lines().skip(1) {
+        let f: Vec<&str> = row.split(',').collect();
+        assert_eq!(f[f.len() - 3], "1", "diverged: {row}");
+    }
+}

@@ -52,6 +52,7 @@ impl MujocoPlant {
     /// # Errors
     /// [`Error::Model`] naming the file and the problem.
     pub fn load_model(path: Option<&Path>) -> Result<MjModel> {
+        silence_mujoco_warnings();
         let name = path.map_or_else(|| "built-in".to_string(), |p| p.display().to_string());
         let err = |message: String| Error::Model { source_name: name.clone(), message };
         let model = match path {
@@ -220,6 +221,24 @@ impl Plant for MujocoPlant {
         .iter()
         .any(|k| w[*k as usize].number > 0)
     }
+}
+
+/// MuJoCo's default warning handler prints to stdout and appends to `MUJOCO_LOG.TXT` in the
+/// current folder. The harness reads MuJoCo's warning counters instead (see
+/// [`Plant::unstable`]): an unstable plant is a flagged run, not a log file left in the
+/// user's folder. So the handler is replaced, once per process, by one that drops the text.
+fn silence_mujoco_warnings() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    extern "C" fn drop_warning(_message: *const std::os::raw::c_char) {}
+    ONCE.call_once(|| {
+        // SAFETY: `mju_user_warning` is MuJoCo's documented hook for a warning callback. It is
+        // written once, under `Once`, before any model is loaded by this process, and the
+        // callback reads nothing.
+        #[allow(unsafe_code)]
+        unsafe {
+            mujoco_rs::mujoco_c::mju_user_warning = Some(drop_warning);
+        }
+    });
 }
 
 fn validate_shape(model: &MjModel) -> std::result::Result<(), String> {

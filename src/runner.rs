@@ -6,9 +6,10 @@ use crate::episode::{NoRecord, run_episode};
 use crate::estimator::{self, Estimator};
 use crate::output::TraceWriter;
 use crate::plant::{AnalyticPlant, MujocoPlant, Plant};
-use crate::scenario::{Engine, Grid, Scenario, ScenarioSource, Timing, parse_value};
+use crate::scenario::{Engine, Grid, PlantConfig, Scenario, ScenarioSource, Timing, parse_value};
 use crate::{Error, Result};
 use rayon::prelude::*;
+use std::cell::RefCell;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -162,34 +163,20 @@ impl Plan {
             crate::control::Feedback::Raw => Some(build("raw", &cfg)?),
             _ => None,
         };
-        let mut plant = make_plant(sc, &cell.timing)?;
-        let start = Instant::now();
-        let metrics = match trace {
-            Some(path) => {
-                let mut w = TraceWriter::create(path, sc.sensor.measure)?;
-                let m = run_episode(
-                    sc,
-                    &cell.timing,
-                    plant.as_mut(),
-                    est.as_mut(),
-                    raw.as_mut().map(|r| r.as_mut() as &mut dyn Estimator),
-                    seed,
-                    &mut w,
-                );
-                w.finish()?;
-                m
-            }
-            None => run_episode(
-                sc,
-                &cell.timing,
-                plant.as_mut(),
-                est.as_mut(),
-                raw.as_mut().map(|r| r.as_mut() as &mut dyn Estimator),
-                seed,
-                &mut NoRecord,
-            ),
-        };
-        let wall_s = start.elapsed().as_secs_f64();
+        let (metrics, wall_s) = with_plant(sc, &cell.timing, |plant| {
+            let start = Instant::now();
+            let raw = raw.as_mut().map(|r| r.as_mut() as &mut dyn Estimator);
+            let metrics = match trace {
+                Some(path) => {
+                    let mut w = TraceWriter::create(path, sc.sensor.measure)?;
+                    let m = run_episode(sc, &cell.timing, plant, est.as_mut(), raw, seed, &mut w);
+                    w.finish()?;
+                    m
+                }
+                None => run_episode(sc, &cell.timing, plant, est.as_mut(), raw, seed, &mut NoRecord),
+            };
+            Ok((metrics, start.elapsed().as_secs_f64()))
+        })?;
         Ok(RunRecord { cell: job.cell, estimator: name.clone(), seed, metrics, wall_s })
     }
 
@@ -244,6 +231,46 @@ pub fn plant_timestep(sc: &Scenario) -> Result<f64> {
         Engine::Analytic => Ok(DEFAULT_TIMESTEP),
         Engine::Mujoco => Ok(MujocoPlant::load_model(sc.plant.model.as_deref())?.opt().timestep),
     }
+}
+
+thread_local! {
+    /// This worker's MuJoCo plant and the plant settings it was built for: one model and data
+    /// per worker, reused (after `mj_resetData`) by every run of a cell with the same plant.
+    static WORKER_PLANT: RefCell<Option<(PlantConfig, Timing, MujocoPlant)>> = const { RefCell::new(None) };
+}
+
+/// Runs `f` on the true plant of a scenario. A MuJoCo plant is the worker's own, rebuilt only
+/// when the plant settings change and reset to MuJoCo's initial data before every run (which
+/// leaves the run bit-identical to one on a freshly built plant); an analytic plant is cheap
+/// and built anew.
+///
+/// # Errors
+/// A model that fails to load, an override out of range, or an error of `f`.
+pub fn with_plant<T>(sc: &Scenario, tm: &Timing, f: impl FnOnce(&mut dyn Plant) -> Result<T>) -> Result<T> {
+    if sc.plant.engine != Engine::Mujoco {
+        return f(make_plant(sc, tm)?.as_mut());
+    }
+    WORKER_PLANT.with(|cache| {
+        let mut cache = cache.borrow_mut();
+        let hit = matches!(&*cache, Some((pc, t, _)) if pc == &sc.plant && t == tm);
+        if !hit {
+            *cache = None;
+            let model = MujocoPlant::load_model(sc.plant.model.as_deref())?;
+            let plant = MujocoPlant::new(
+                model,
+                &sc.plant.overrides(),
+                Some(tm.timestep),
+                sc.plant.integrator,
+                tm.substeps,
+            )?;
+            *cache = Some((sc.plant.clone(), *tm, plant));
+        }
+        let Some((_, _, plant)) = cache.as_mut() else {
+            return Err(Error::Usage("internal: worker plant missing".into()));
+        };
+        plant.reset();
+        f(plant)
+    })
 }
 
 /// Builds the true plant of a scenario.

@@ -133,6 +133,13 @@ impl MujocoPlant {
         Self::new(Self::load_model(None)?, &PlantOverrides::default(), None, None, substeps)
     }
 
+    /// Resets the data to MuJoCo's initial state (`mj_resetData`: qpos0, zero velocities,
+    /// controls, applied forces, time and warning counters) and runs `mj_forward`.
+    pub fn reset(&mut self) {
+        self.data.reset();
+        self.data.forward();
+    }
+
     /// The plant timestep, s.
     pub fn timestep(&self) -> f64 {
         self.data.model().opt().timestep

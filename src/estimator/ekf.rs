@@ -150,6 +150,38 @@ pub(crate) fn sandwich(a: &Mat4, b: &Mat4) -> Mat4 {
     mat_mul(&mat_mul(a, b), &a.transpose())
 }
 
+/// The `Estimator` methods that every Kalman-type filter here implements alike, from its
+/// fields `x` (estimate), `p` (covariance), `factor` (Cholesky factor of `p`, if known) and
+/// `diag` (last diagnostics), and its `update_m::<M>` for measurement dimension M:
+/// `update` (dispatch on the measurement mode), `estimate`, `covariance`, `diagnostics`, `nees`.
+macro_rules! kalman_state_methods {
+    () => {
+        fn update(&mut self, z: &Measurement, _truth: &State) -> Result<(), FilterError> {
+            match z.mode {
+                MeasureMode::Full => self.update_m::<4>(&z.y),
+                MeasureMode::Position => self.update_m::<2>(&z.y),
+            }
+        }
+
+        fn estimate(&self) -> &State {
+            &self.x
+        }
+
+        fn covariance(&self) -> &Mat4 {
+            &self.p
+        }
+
+        fn diagnostics(&self) -> &Diagnostics {
+            &self.diag
+        }
+
+        fn nees(&self, e: &State) -> Option<f64> {
+            $crate::estimator::ekf::nees_with(self.factor.as_ref(), &self.p, e)
+        }
+    };
+}
+pub(crate) use kalman_state_methods;
+
 /// The symmetric part (A + Aᵀ)/2.
 #[inline]
 pub(crate) fn symmetrize<const N: usize>(a: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
@@ -261,6 +293,25 @@ pub(crate) fn gain_update<const M: usize>(
     Ok((x, p, factor))
 }
 
+/// The plain EKF measurement update, eqs. (10)–(12), of (x⁻, P⁻) with reading `y`: the
+/// innovation, the Joseph-form update with the optimal gain, and the diagnostics (no switch).
+/// Shared by every filter whose update is the EKF's (the EKF itself and the UKF, whose
+/// linear measurement makes the unscented update this one).
+///
+/// # Errors
+/// As [`innovation`] and [`gain_update`].
+#[inline]
+pub(crate) fn kalman_update<const M: usize>(
+    x: &State,
+    p: &Mat4,
+    r: &State,
+    y: &State,
+) -> Result<(State, Mat4, Factor, Diagnostics), FilterError> {
+    let inn = innovation::<M>(x, p, r, y)?;
+    let (x, p, factor) = gain_update::<M>(x, p, r, &inn.nu, &inn.chol)?;
+    Ok((x, p, factor, diagnostics_of(&inn, Branch::None, f64::NAN)))
+}
+
 /// Diagnostics of an update with measurement dimension `M`: the innovation and its
 /// predicted covariance padded to 4 entries.
 #[inline]
@@ -311,12 +362,8 @@ impl Ekf {
     }
 
     fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
-        let inn = innovation::<M>(&self.x, &self.p, &self.r, y)?;
-        let (x, p, factor) = gain_update::<M>(&self.x, &self.p, &self.r, &inn.nu, &inn.chol)?;
-        self.x = x;
-        self.p = p;
-        self.factor = Some(factor);
-        self.diag = diagnostics_of(&inn, Branch::None, f64::NAN);
+        let (x, p, factor, diag) = kalman_update::<M>(&self.x, &self.p, &self.r, y)?;
+        (self.x, self.p, self.factor, self.diag) = (x, p, Some(factor), diag);
         Ok(())
     }
 }
@@ -341,28 +388,7 @@ impl Estimator for Ekf {
         Ok(())
     }
 
-    fn update(&mut self, z: &Measurement, _truth: &State) -> Result<(), FilterError> {
-        match z.mode {
-            MeasureMode::Full => self.update_m::<4>(&z.y),
-            MeasureMode::Position => self.update_m::<2>(&z.y),
-        }
-    }
-
-    fn estimate(&self) -> &State {
-        &self.x
-    }
-
-    fn covariance(&self) -> &Mat4 {
-        &self.p
-    }
-
-    fn diagnostics(&self) -> &Diagnostics {
-        &self.diag
-    }
-
-    fn nees(&self, e: &State) -> Option<f64> {
-        nees_with(self.factor.as_ref(), &self.p, e)
-    }
+    kalman_state_methods!();
 }
 
 #[cfg(test)]

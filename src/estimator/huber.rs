@@ -48,7 +48,7 @@
 
 use super::ekf::{
     Factor, cholesky, diagnostics_of, gain_update, initial_diagnostics, innovation, innovation_cov,
-    nees_with, predict_step, symmetrize,
+    kalman_state_methods, predict_step, symmetrize,
 };
 use super::process::ProcessModel;
 use super::{Branch, Diagnostics, Estimator, EstimatorConfig, FilterError, MeasureMode, Measurement};
@@ -217,26 +217,5 @@ impl Estimator for Huber {
         Ok(())
     }
 
-    fn update(&mut self, z: &Measurement, _truth: &State) -> Result<(), FilterError> {
-        match z.mode {
-            MeasureMode::Full => self.update_m::<4>(&z.y),
-            MeasureMode::Position => self.update_m::<2>(&z.y),
-        }
-    }
-
-    fn estimate(&self) -> &State {
-        &self.x
-    }
-
-    fn covariance(&self) -> &Mat4 {
-        &self.p
-    }
-
-    fn diagnostics(&self) -> &Diagnostics {
-        &self.diag
-    }
-
-    fn nees(&self, e: &State) -> Option<f64> {
-        nees_with(self.factor.as_ref(), &self.p, e)
-    }
+    kalman_state_methods!();
 }

@@ -47,11 +47,9 @@
 //! (AS-SPCC), 2000, pp. 153–158. S. J. Julier, "The scaled unscented transformation",
 //! Proc. American Control Conference, 2002, pp. 4555–4559.
 
-use super::ekf::{
-    Factor, diagnostics_of, gain_update, initial_diagnostics, innovation, nees_with, symmetrize,
-};
+use super::ekf::{Factor, initial_diagnostics, kalman_state_methods, kalman_update, symmetrize};
 use super::process::ProcessModel;
-use super::{Branch, Diagnostics, Estimator, EstimatorConfig, FilterError, MeasureMode, Measurement};
+use super::{Diagnostics, Estimator, EstimatorConfig, FilterError, MeasureMode, Measurement};
 use crate::math::{Mat4, State, Vec2};
 use nalgebra::Cholesky;
 use serde::{Deserialize, Serialize};
@@ -191,12 +189,8 @@ impl Ukf {
     }
 
     fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
-        let inn = innovation::<M>(&self.x, &self.p, &self.r, y)?;
-        let (x, p, factor) = gain_update::<M>(&self.x, &self.p, &self.r, &inn.nu, &inn.chol)?;
-        self.x = x;
-        self.p = p;
-        self.factor = Some(factor);
-        self.diag = diagnostics_of(&inn, Branch::None, f64::NAN);
+        let (x, p, factor, diag) = kalman_update::<M>(&self.x, &self.p, &self.r, y)?;
+        (self.x, self.p, self.factor, self.diag) = (x, p, Some(factor), diag);
         Ok(())
     }
 }
@@ -230,26 +224,5 @@ impl Estimator for Ukf {
         Ok(())
     }
 
-    fn update(&mut self, z: &Measurement, _truth: &State) -> Result<(), FilterError> {
-        match z.mode {
-            MeasureMode::Full => self.update_m::<4>(&z.y),
-            MeasureMode::Position => self.update_m::<2>(&z.y),
-        }
-    }
-
-    fn estimate(&self) -> &State {
-        &self.x
-    }
-
-    fn covariance(&self) -> &Mat4 {
-        &self.p
-    }
-
-    fn diagnostics(&self) -> &Diagnostics {
-        &self.diag
-    }
-
-    fn nees(&self, e: &State) -> Option<f64> {
-        nees_with(self.factor.as_ref(), &self.p, e)
-    }
+    kalman_state_methods!();
 }

@@ -1,0 +1,659 @@
+//! The paper's Figs. 2–7, drawn from the per-run trace CSVs that `run --traces` writes.
+//!
+//! Traces are grouped by (cell prefix, seed): every estimator of one seed sees the same
+//! noise, so one figure compares all estimators of that seed. Under feedback the true
+//! trajectories of the estimators differ, so the state figures draw the truth of each
+//! estimator (thin line) next to its estimate (bold, translucent band), one colour per
+//! estimator.
+
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::error::Error as StdError;
+use std::fs;
+use std::io;
+use std::path::{Path, PathBuf};
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::style::{MARGIN, PALETTE, X_LABEL_AREA, widen};
+use super::write_atomically;
+use crate::{Error, Result};
+
+/// Columns the figures read from a trace CSV (located by header name; other columns,
+/// such as `y1…y4`, `p11…p44`, `d1`, `d2` and `robust`, are ignored).
+const REQUIRED_COLUMNS: [&str; 15] = [
+    "t", "q1", "q2", "dq1", "dq2", "q1_hat", "q2_hat", "dq1_hat", "dq2_hat", "q1_d", "q2_d", "u1", "u2",
+    "sigma1", "sigma2",
+];
+
+/// Colour of the reference trajectory.
+const REFERENCE_GREY: RGBColor = RGBColor(120, 120, 120);
+
+/// Size of a single-panel figure (Figs. 2–5), in SVG pixels.
+const SINGLE_SIZE: (u32, u32) = (900, 560);
+/// Size of a two-panel figure (Figs. 6–7), in SVG pixels.
+const DOUBLE_SIZE: (u32, u32) = (900, 820);
+
+/// Reads every `DIR/traces/*.csv`, groups the traces by (cell prefix, seed) from the
+/// file name `{prefix}{estimator}_seed{seed}.csv` (the prefix is empty or `cell{N}_`),
+/// and writes six SVGs per group into `DIR/figures/`:
+/// `{prefix}seed{seed}_fig2_q1.svg`, `_fig3_dq1.svg`, `_fig4_q2.svg`, `_fig5_dq2.svg`,
+/// `_fig6_sigma.svg` and `_fig7_u.svg`. Returns the paths written, group by group.
+///
+/// Columns are found by header name, so position-only traces (without `y3`, `y4`) work
+/// too. Non-finite values (`NaN`, `inf`, or an empty field) are left out of the lines.
+///
+/// All CSVs are read and checked before any figure is written. Each SVG is written to
+/// a temporary name in `DIR/figures/` and renamed into place, so a failure never leaves
+/// a half-written figure behind.
+///
+/// # Errors
+/// [`Error::Io`] if `DIR/traces/` or a trace cannot be read or a figure cannot be
+/// written; [`Error::Usage`] naming the file if there are no traces, a file name does
+/// not follow the pattern, or a CSV is malformed (missing column, bad number, ragged
+/// row).
+pub fn plot_traces(dir: &Path) -> Result<Vec<PathBuf>> {
+    let traces_dir = dir.join("traces");
+    let mut files = Vec::new();
+    for entry in fs::read_dir(&traces_dir).map_err(|e| Error::io(&traces_dir, e))? {
+        let path = entry.map_err(|e| Error::io(&traces_dir, e))?.path();
+        if path.extension().is_some_and(|ext| ext == "csv") && path.is_file() {
+            files.push(path);
+        }
+    }
+    files.sort();
+    if files.is_empty() {
+        return Err(Error::Usage(format!("{}: no trace CSVs (*.csv) found", traces_dir.display())));
+    }
+
+    let mut groups: BTreeMap<GroupKey, Vec<Trace>> = BTreeMap::new();
+    for path in &files {
+        let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or_default();
+        let name = parse_trace_name(stem).ok_or_else(|| {
+            Error::Usage(format!(
+                "{}: file name does not match {{prefix}}{{estimator}}_seed{{seed}}.csv",
+                path.display()
+            ))
+        })?;
+        let columns = read_trace(path)?;
+        groups.entry(name.key).or_default().push(Trace { estimator: name.estimator, columns });
+    }
+
+    let estimators: BTreeSet<&str> =
+        groups.values().flatten().map(|trace| trace.estimator.as_str()).collect();
+    let colour_of = |estimator: &str| {
+        let index = estimators.iter().position(|e| *e == estimator).unwrap_or(0);
+        PALETTE[index % PALETTE.len()]
+    };
+
+    let figures_dir = dir.join("figures");
+    fs::create_dir_all(&figures_dir).map_err(|e| Error::io(&figures_dir, e))?;
+
+    let mut written = Vec::new();
+    for (key, traces) in &groups {
+        let mut traces: Vec<&Trace> = traces.iter().collect();
+        traces.sort_by(|a, b| a.estimator.cmp(&b.estimator));
+        for figure in FIGURES {
+            let file_name = format!("{}seed{}_{}.svg", key.prefix, key.seed, figure.suffix);
+            let path = figures_dir.join(file_name);
+            let title = format!("{} ({})", figure.title, key.describe());
+            let panels = figure.panels(&traces, &colour_of);
+            let size = if panels.len() == 1 { SINGLE_SIZE } else { DOUBLE_SIZE };
+            let svg = render_svg(&title, &panels, size)
+                .map_err(|e| Error::io(&path, io::Error::other(format!("drawing failed: {e}"))))?;
+            write_atomically(&path, svg.as_bytes())?;
+            written.push(path);
+        }
+    }
+    Ok(written)
+}
+
+/// Sort and identity key of a group of traces: cell number (none first), the prefix
+/// exactly as spelled in the file names, and the seed.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
+struct GroupKey {
+    cell: Option<u64>,
+    prefix: String,
+    seed_number: u64,
+    seed: String,
+}
+
+impl GroupKey {
+    /// Human-readable group description for figure titles, e.g. `cell 2, seed 7`.
+    fn describe(&self) -> String {
+        match self.cell {
+            Some(_) => format!("{}, seed {}", self.prefix.trim_end_matches('_'), self.seed),
+            None => format!("seed {}", self.seed),
+        }
+    }
+}
+
+/// A parsed trace file name.
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct TraceName {
+    key: GroupKey,
+    estimator: String,
+}
+
+/// Splits `{prefix}{estimator}_seed{seed}` (without `.csv`); `None` if it does not fit.
+fn parse_trace_name(stem: &str) -> Option<TraceName> {
+    let at = stem.rfind("_seed")?;
+    let seed = &stem[at + "_seed".len()..];
+    if seed.is_empty() || !seed.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    let seed_number = seed.parse().ok()?;
+    let head = &stem[..at];
+    let (cell, prefix, estimator) = match split_cell_prefix(head) {
+        Some((cell, prefix, estimator)) => (Some(cell), prefix, estimator),
+        None => (None, "", head),
+    };
+    if estimator.is_empty() {
+        return None;
+    }
+    Some(TraceName {
+        key: GroupKey { cell, prefix: prefix.to_owned(), seed_number, seed: seed.to_owned() },
+        estimator: estimator.to_owned(),
+    })
+}
+
+/// `cell{N}_{rest}` → `(N, "cell{N}_", rest)`.
+fn split_cell_prefix(head: &str) -> Option<(u64, &str, &str)> {
+    let digits_and_rest = head.strip_prefix("cell")?;
+    let digits = digits_and_rest.bytes().take_while(u8::is_ascii_digit).count();
+    if digits == 0 || digits_and_rest.as_bytes().get(digits) != Some(&b'_') {
+        return None;
+    }
+    let cell = digits_and_rest[..digits].parse().ok()?;
+    let prefix_len = "cell".len() + digits + 1;
+    Some((cell, &head[..prefix_len], &head[prefix_len..]))
+}
+
+/// One run's trace: the estimator's name and the required columns.
+#[derive(Debug)]
+struct Trace {
+    estimator: String,
+    columns: HashMap<&'static str, Vec<f64>>,
+}
+
+impl Trace {
+    /// The finite `(t, column)` points.
+    fn points(&self, column: &str) -> Vec<(f64, f64)> {
+        let t = &self.columns["t"];
+        let v = &self.columns[column];
+        t.iter().zip(v).filter(|(t, v)| t.is_finite() && v.is_finite()).map(|(t, v)| (*t, *v)).collect()
+    }
+}
+
+/// Reads the [`REQUIRED_COLUMNS`] of one trace CSV, by header name.
+fn read_trace(path: &Path) -> Result<HashMap<&'static str, Vec<f64>>> {
+    let malformed = |message: String| Error::Usage(format!("{}: {message}", path.display()));
+    let file = fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut reader = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(file);
+    let headers = reader.headers().map_err(|e| malformed(format!("bad CSV header: {e}")))?.clone();
+    let mut indices = Vec::with_capacity(REQUIRED_COLUMNS.len());
+    for name in REQUIRED_COLUMNS {
+        let index = headers
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| malformed(format!("missing column `{name}`")))?;
+        indices.push((name, index));
+    }
+    let mut columns: HashMap<&'static str, Vec<f64>> =
+        REQUIRED_COLUMNS.iter().map(|name| (*name, Vec::new())).collect();
+    for record in reader.records() {
+        let record = record.map_err(|e| malformed(format!("bad CSV row: {e}")))?;
+        let line = record.position().map_or(0, csv::Position::line);
+        for &(name, index) in &indices {
+            let field = record.get(index).unwrap_or_default();
+            // An empty field is a missing value (the trace writer's spelling of NaN).
+            let value: f64 = if field.is_empty() {
+                f64::NAN
+            } else {
+                field
+                    .parse()
+                    .map_err(|_| malformed(format!("line {line}, column `{name}`: bad number `{field}`")))?
+            };
+            columns.get_mut(name).expect("column map holds every required column").push(value);
+        }
+    }
+    Ok(columns)
+}
+
+/// One figure of the set written per group.
+#[derive(Debug, Clone, Copy)]
+struct Figure {
+    /// File name suffix, e.g. `fig2_q1`.
+    suffix: &'static str,
+    /// Title, as the paper names the figure.
+    title: &'static str,
+    kind: FigureKind,
+}
+
+/// What a figure shows.
+#[derive(Debug, Clone, Copy)]
+enum FigureKind {
+    /// One state: truth and estimate per estimator, plus the reference if there is one.
+    State {
+        truth: &'static str,
+        estimate: &'static str,
+        reference: Option<&'static str>,
+        y_desc: &'static str,
+    },
+    /// Two stacked panels, one column each, one line per estimator.
+    Pair { columns: [&'static str; 2], y_descs: [&'static str; 2] },
+}
+
+/// The six figures, in the paper's order.
+const FIGURES: [Figure; 6] = [
+    Figure {
+        suffix: "fig2_q1",
+        title: "Fig. 2 – position of the first joint",
+        kind: FigureKind::State {
+            truth: "q1",
+            estimate: "q1_hat",
+            reference: Some("q1_d"),
+            y_desc: "q1 [rad]",
+        },
+    },
+    Figure {
+        suffix: "fig3_dq1",
+        title: "Fig. 3 – velocity of the first joint",
+        kind: FigureKind::State { truth: "dq1", estimate: "dq1_hat", reference: None, y_desc: "dq1 [rad/s]" },
+    },
+    Figure {
+        suffix: "fig4_q2",
+        title: "Fig. 4 – position of the second joint",
+        kind: FigureKind::State {
+            truth: "q2",
+            estimate: "q2_hat",
+            reference: Some("q2_d"),
+            y_desc: "q2 [rad]",
+        },
+    },
+    Figure {
+        suffix: "fig5_dq2",
+        title: "Fig. 5 – velocity of the second joint",
+        kind: FigureKind::State { truth: "dq2", estimate: "dq2_hat", reference: None, y_desc: "dq2 [rad/s]" },
+    },
+    Figure {
+        suffix: "fig6_sigma",
+        title: "Fig. 6 – evaluation of σ with respect to time",
+        kind: FigureKind::Pair { columns: ["sigma1", "sigma2"], y_descs: ["σ1 [rad/s]", "σ2 [rad/s]"] },
+    },
+    Figure {
+        suffix: "fig7_u",
+        title: "Fig. 7 – control input signals",
+        kind: FigureKind::Pair { columns: ["u1", "u2"], y_descs: ["u1 [N·m]", "u2 [N·m]"] },
+    },
+];
+
+impl Figure {
+    /// The panels of this figure for one group of traces (sorted by estimator).
+    fn panels(&self, traces: &[&Trace], colour_of: &dyn Fn(&str) -> RGBColor) -> Vec<Panel> {
+        match self.kind {
+            FigureKind::State { truth, estimate, reference, y_desc } => {
+                let mut lines = Vec::new();
+                // Bold translucent estimates first, thin truths on top, so both stay visible.
+                for trace in traces {
+                    lines.push(Line {
+                        label: format!("{} estimate {estimate}", trace.estimator),
+                        colour: colour_of(&trace.estimator).mix(0.55),
+                        width: 3,
+                        dashed: false,
+                        points: trace.points(estimate),
+                    });
+                }
+                for trace in traces {
+                    lines.push(Line {
+                        label: format!("{} true {truth}", trace.estimator),
+                        colour: colour_of(&trace.estimator).to_rgba(),
+                        width: 1,
+                        dashed: false,
+                        points: trace.points(truth),
+                    });
+                }
+                if let (Some(reference), Some(first)) = (reference, traces.first()) {
+                    lines.push(Line {
+                        label: format!("reference {reference}"),
+                        colour: REFERENCE_GREY.to_rgba(),
+                        width: 2,
+                        dashed: true,
+                        points: first.points(reference),
+                    });
+                }
+                vec![Panel { y_desc: y_desc.to_owned(), lines }]
+            }
+            FigureKind::Pair { columns, y_descs } => columns
+                .iter()
+                .zip(y_descs)
+                .map(|(column, y_desc)| Panel {
+                    y_desc: y_desc.to_owned(),
+                    lines: traces
+                        .iter()
+                        .map(|trace| Line {
+                            label: trace.estimator.clone(),
+                            colour: colour_of(&trace.estimator).to_rgba(),
+                            width: 2,
+                            dashed: false,
+                            points: trace.points(column),
+                        })
+                        .collect(),
+                })
+                .collect(),
+        }
+    }
+}
+
+/// One chart of a figure.
+#[derive(Debug)]
+struct Panel {
+    y_desc: String,
+    lines: Vec<Line>,
+}
+
+/// One labelled line of a chart.
+#[derive(Debug)]
+struct Line {
+    label: String,
+    colour: RGBAColor,
+    width: u32,
+    dashed: bool,
+    points: Vec<(f64, f64)>,
+}
+
+/// Draws `panels` stacked under `title` into an SVG string.
+fn render_svg(
+    title: &str,
+    panels: &[Panel],
+    size: (u32, u32),
+) -> std::result::Result<String, Box<dyn StdError>> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE)?;
+        let body = root.titled(title, ("sans-serif", 24))?;
+        let areas = body.split_evenly((panels.len().max(1), 1));
+        for (panel, area) in panels.iter().zip(&areas) {
+            draw_panel(area, panel)?;
+        }
+        root.present()?;
+    }
+    Ok(svg)
+}
+
+/// Draws one panel: axes with labels, the lines, and a legend.
+fn draw_panel(
+    area: &DrawingArea<SVGBackend<'_>, Shift>,
+    panel: &Panel,
+) -> std::result::Result<(), Box<dyn StdError>> {
+    // Leave room above the data for the legend (about 19 px per entry).
+    let plot_height = f64::from(area.dim_in_pixel().1.saturating_sub(2 * MARGIN + X_LABEL_AREA));
+    let legend_height = 14.0 + 19.0 * panel.lines.len() as f64;
+    let legend_fraction = (legend_height / plot_height.max(1.0)).min(0.6);
+    let (x_range, y_range) = ranges(panel, legend_fraction);
+    let mut chart = ChartBuilder::on(area)
+        .margin(MARGIN)
+        .x_label_area_size(X_LABEL_AREA)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x_range, y_range)?;
+    chart
+        .configure_mesh()
+        .x_desc("t [s]")
+        .y_desc(panel.y_desc.as_str())
+        .axis_desc_style(("sans-serif", 18))
+        .label_style(("sans-serif", 14))
+        .light_line_style(RGBColor(235, 235, 235))
+        .bold_line_style(RGBColor(210, 210, 210))
+        .draw()?;
+    for line in &panel.lines {
+        let style = ShapeStyle { color: line.colour, filled: false, stroke_width: line.width };
+        let legend_style = style;
+        if line.dashed {
+            chart
+                .draw_series(DashedLineSeries::new(line.points.iter().copied(), 8, 5, style))?
+                .label(line.label.as_str())
+                .legend(move |(x, y)| {
+                    EmptyElement::at((x, y))
+                        + PathElement::new(vec![(0, 0), (7, 0)], legend_style)
+                        + PathElement::new(vec![(12, 0), (20, 0)], legend_style)
+                });
+        } else {
+            chart
+                .draw_series(LineSeries::new(line.points.iter().copied(), style))?
+                .label(line.label.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], legend_style));
+        }
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(160, 160, 160))
+        .label_font(("sans-serif", 14))
+        .draw()?;
+    Ok(())
+}
+
+/// Axis ranges covering every finite point of the panel, with the top
+/// `legend_fraction` of the vertical range left free for the legend. Degenerate or
+/// empty data get a unit range.
+fn ranges(panel: &Panel, legend_fraction: f64) -> (std::ops::Range<f64>, std::ops::Range<f64>) {
+    let points = panel.lines.iter().flat_map(|line| &line.points);
+    let (mut x0, mut x1, mut y0, mut y1) =
+        (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    for &(x, y) in points {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    let (x0, x1) = widen(x0, x1);
+    let (y0, y1) = widen(y0, y1);
+    let span = y1 - y0;
+    let (bottom, top) = (y0 - 0.05 * span, y1 + 0.05 * span);
+    let headroom = (top - bottom) * legend_fraction / (1.0 - legend_fraction);
+    (x0..x1, bottom..(top + headroom))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::test_support::{svg_names, temp_dir};
+    use super::*;
+    use std::fmt::Write as _;
+
+    /// A synthetic trace: `offset` shifts the estimator's trajectory; `position_only`
+    /// leaves out `y3`, `y4`; `drop` removes one column; the covariance is NaN.
+    fn trace_csv(offset: f64, position_only: bool, drop: Option<&str>) -> String {
+        let mut header: Vec<&str> = vec![
+            "t", "q1", "q2", "dq1", "dq2", "y1", "y2", "y3", "y4", "q1_hat", "q2_hat", "dq1_hat", "dq2_hat",
+            "p11", "p22", "p33", "p44", "q1_d", "q2_d", "u1", "u2", "d1", "d2", "robust", "sigma1", "sigma2",
+        ];
+        if position_only {
+            header.retain(|h| *h != "y3" && *h != "y4");
+        }
+        header.retain(|h| Some(*h) != drop);
+        let mut out = header.join(",");
+        out.push('\n');
+        for k in 0..200 {
+            let t = k as f64 * 0.005;
+            let value = |name: &str| -> String {
+                let v = match name {
+                    "t" => t,
+                    "q1" | "y1" => (t + offset).sin(),
+                    "q2" | "y2" => (2.0 * t).cos() + offset,
+                    "dq1" | "y3" => (t + offset).cos(),
+                    "dq2" | "y4" => -2.0 * (2.0 * t).sin(),
+                    "q1_hat" => (t + offset).sin() + 0.05 * (40.0 * t).sin(),
+                    "q2_hat" => (2.0 * t).cos() + offset + 0.05,
+                    "dq1_hat" => (t + offset).cos() - 0.1,
+                    "dq2_hat" => -2.0 * (2.0 * t).sin() + 0.1,
+                    "p11" | "p22" | "p33" | "p44" => f64::NAN,
+                    "q1_d" => t.sin(),
+                    "q2_d" => (2.0 * t).cos(),
+                    "u1" => 3.0 * (5.0 * t).sin() + offset,
+                    "u2" => -(3.0 * t).cos(),
+                    "d1" | "d2" => 0.5,
+                    "robust" => f64::from(u8::from(k % 7 == 0)),
+                    "sigma1" => (-3.0 * t).exp() * (1.0 + offset),
+                    "sigma2" => -(-2.0 * t).exp(),
+                    other => panic!("unknown column {other}"),
+                };
+                format!("{v}")
+            };
+            let row: Vec<String> = header.iter().map(|h| value(h)).collect();
+            writeln!(out, "{}", row.join(",")).unwrap();
+        }
+        out
+    }
+
+    fn write_trace(dir: &Path, name: &str, csv: &str) {
+        fs::write(dir.join("traces").join(name), csv).unwrap();
+    }
+
+    #[test]
+    fn six_svgs_per_cell_and_seed() {
+        let dir = temp_dir("six");
+        write_trace(&dir, "ekf_seed1.csv", &trace_csv(0.0, false, None));
+        write_trace(&dir, "arekf_seed1.csv", &trace_csv(0.1, false, None));
+        write_trace(&dir, "cell2_ekf_seed1.csv", &trace_csv(0.0, true, None));
+        write_trace(&dir, "cell2_arekf_seed1.csv", &trace_csv(0.2, true, None));
+        write_trace(&dir, "ekf_seed12.csv", &trace_csv(0.3, false, None));
+        fs::write(dir.join("traces").join("notes.txt"), "not a trace").unwrap();
+
+        let written = plot_traces(&dir).unwrap();
+        assert_eq!(written.len(), 18);
+        let suffixes = ["fig2_q1", "fig3_dq1", "fig4_q2", "fig5_dq2", "fig6_sigma", "fig7_u"];
+        for prefix in ["seed1", "seed12", "cell2_seed1"] {
+            for suffix in suffixes {
+                let path = dir.join("figures").join(format!("{prefix}_{suffix}.svg"));
+                assert!(written.contains(&path), "{} not returned", path.display());
+                let svg = fs::read_to_string(&path).unwrap();
+                assert!(svg.starts_with("<svg") || svg.starts_with("<?xml"), "{prefix}_{suffix}");
+                assert!(svg.contains("<polyline") || svg.contains("<path"), "{prefix}_{suffix}");
+                assert!(svg.contains("<text"), "{prefix}_{suffix} has no text");
+                assert!(svg.contains("ekf"), "{prefix}_{suffix} legend lacks ekf");
+                if prefix != "seed12" {
+                    assert!(svg.contains("arekf"), "{prefix}_{suffix} legend lacks arekf");
+                }
+                assert!(svg.contains("t [s]"));
+                assert!(!svg.contains("NaN"));
+            }
+        }
+        let fig2 = fs::read_to_string(dir.join("figures/cell2_seed1_fig2_q1.svg")).unwrap();
+        assert!(fig2.contains("Fig. 2 – position of the first joint"));
+        assert!(fig2.contains("cell2, seed 1"));
+        assert!(fig2.contains("reference q1_d"));
+        assert!(fig2.contains("arekf estimate q1_hat"));
+        assert!(fig2.contains("ekf true q1"));
+        assert!(fig2.contains("q1 [rad]"));
+        let fig7 = fs::read_to_string(dir.join("figures/seed1_fig7_u.svg")).unwrap();
+        assert!(fig7.contains("u1 [N·m]") && fig7.contains("u2 [N·m]"));
+        let fig6 = fs::read_to_string(dir.join("figures/seed1_fig6_sigma.svg")).unwrap();
+        assert!(fig6.contains("σ1 [rad/s]") && fig6.contains("σ2 [rad/s]"));
+        // No temporary files are left behind.
+        assert_eq!(svg_names(&dir).len(), 18);
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn non_finite_values_are_skipped() {
+        let dir = temp_dir("nan");
+        let csv = trace_csv(0.0, false, None);
+        let mut lines: Vec<String> = csv.lines().map(str::to_owned).collect();
+        // Replace q1_hat (column 9) in a few rows with NaN, ±inf and an empty field.
+        for (row, bad) in [(5, "NaN"), (6, "inf"), (7, "-inf"), (8, "")] {
+            let mut fields: Vec<&str> = lines[row].split(',').collect();
+            fields[9] = bad;
+            lines[row] = fields.join(",");
+        }
+        write_trace(&dir, "ekf_seed3.csv", &(lines.join("\n") + "\n"));
+        let written = plot_traces(&dir).unwrap();
+        assert_eq!(written.len(), 6);
+        for path in written {
+            let svg = fs::read_to_string(&path).unwrap();
+            assert!(!svg.contains("NaN") && !svg.contains("inf"), "{}", path.display());
+        }
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn missing_column_is_an_error_naming_it() {
+        let dir = temp_dir("missing");
+        write_trace(&dir, "ekf_seed1.csv", &trace_csv(0.0, false, None));
+        write_trace(&dir, "arekf_seed1.csv", &trace_csv(0.0, false, Some("sigma2")));
+        let err = plot_traces(&dir).unwrap_err();
+        let message = err.to_string();
+        assert!(matches!(err, Error::Usage(_)), "{message}");
+        assert!(message.contains("`sigma2`"), "{message}");
+        assert!(message.contains("arekf_seed1.csv"), "{message}");
+        assert!(!message.contains('\n'));
+        // Everything is checked before anything is drawn: no figure at all.
+        assert!(svg_names(&dir).is_empty(), "{:?}", svg_names(&dir));
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn bad_number_is_an_error_naming_file_and_column() {
+        let dir = temp_dir("badnum");
+        let csv = trace_csv(0.0, true, None).replacen("\n0.005,", "\n0.005x,", 1);
+        write_trace(&dir, "cell1_ekf_seed4.csv", &csv);
+        let message = plot_traces(&dir).unwrap_err().to_string();
+        assert!(message.contains("cell1_ekf_seed4.csv"), "{message}");
+        assert!(message.contains("`t`") && message.contains("0.005x"), "{message}");
+        assert!(message.contains("line 3"), "{message}");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn ragged_row_is_an_error() {
+        let dir = temp_dir("ragged");
+        let csv = trace_csv(0.0, false, None) + "1.0,2.0\n";
+        write_trace(&dir, "ekf_seed1.csv", &csv);
+        let message = plot_traces(&dir).unwrap_err().to_string();
+        assert!(message.contains("ekf_seed1.csv"), "{message}");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn no_traces_or_no_folder_is_an_error() {
+        let dir = temp_dir("empty");
+        let err = plot_traces(&dir).unwrap_err();
+        assert!(matches!(err, Error::Usage(_)));
+        assert!(err.to_string().contains("no trace CSVs"), "{err}");
+
+        fs::remove_dir_all(dir.join("traces")).unwrap();
+        let err = plot_traces(&dir).unwrap_err();
+        assert!(matches!(err, Error::Io { .. }), "{err}");
+        assert!(err.to_string().contains("traces"), "{err}");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn badly_named_trace_is_an_error() {
+        let dir = temp_dir("badname");
+        write_trace(&dir, "ekf.csv", &trace_csv(0.0, false, None));
+        let message = plot_traces(&dir).unwrap_err().to_string();
+        assert!(message.contains("ekf.csv") && message.contains("_seed"), "{message}");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn trace_names_parse() {
+        let name = parse_trace_name("ekf_seed7").unwrap();
+        assert_eq!(name.estimator, "ekf");
+        assert_eq!((name.key.cell, name.key.prefix.as_str(), name.key.seed_number), (None, "", 7));
+        let name = parse_trace_name("cell12_arekf_seed0").unwrap();
+        assert_eq!(name.estimator, "arekf");
+        assert_eq!(name.key.cell, Some(12));
+        assert_eq!(name.key.prefix, "cell12_");
+        assert_eq!(name.key.seed, "0");
+        let name = parse_trace_name("cell3_ekf_joseph_seed42").unwrap();
+        assert_eq!(name.estimator, "ekf_joseph");
+        // Not a cell prefix: the whole head is the estimator name.
+        assert_eq!(parse_trace_name("cellular_seed1").unwrap().estimator, "cellular");
+        for bad in ["ekf", "ekf_seed", "ekf_seedx", "_seed1", "cell2__seed1"] {
+            assert!(parse_trace_name(bad).is_none(), "{bad}");
+        }
+    }
+}

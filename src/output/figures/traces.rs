@@ -14,8 +14,9 @@ use std::path::{Path, PathBuf};
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::style::{MARGIN, PALETTE, X_LABEL_AREA, widen};
+use super::style::{MARGIN, PALETTE, X_LABEL_AREA, format_tick, widen};
 use super::write_atomically;
 use crate::{Error, Result};
 
@@ -76,9 +77,12 @@ pub fn plot_traces(dir: &Path) -> Result<Vec<PathBuf>> {
             ))
         })?;
         let columns = read_trace(path)?;
-        groups.entry(name.key).or_default().push(Trace { estimator: name.estimator, columns });
+        groups.entry(name.key).or_default().push(Trace { estimator: name.estimator, columns, stop: None });
     }
 
+    for traces in groups.values_mut() {
+        mark_stops(traces);
+    }
     let estimators: BTreeSet<&str> =
         groups.values().flatten().map(|trace| trace.estimator.as_str()).collect();
     let colour_of = |estimator: &str| {
@@ -169,11 +173,35 @@ fn split_cell_prefix(head: &str) -> Option<(u64, &str, &str)> {
     Some((cell, &head[..prefix_len], &head[prefix_len..]))
 }
 
-/// One run's trace: the estimator's name and the required columns.
+/// One run's trace: the estimator's name, the required columns, and whether the run
+/// stopped at divergence (set once the whole group is read).
 #[derive(Debug)]
 struct Trace {
     estimator: String,
     columns: HashMap<&'static str, Vec<f64>>,
+    stop: Option<Stop>,
+}
+
+/// Where a run stopped at divergence. A diverged run's trace ends with the last step
+/// before the divergence, so a trace with no row diverged at step 1, and one that ends
+/// before the longest trace of its group (every run of a group has the same duration)
+/// stopped early.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Stop {
+    /// The step at which the run diverged (1 = the first).
+    step: usize,
+    /// Time of the last recorded step, s (`None` if no step was recorded).
+    last_t: Option<f64>,
+}
+
+impl Stop {
+    /// `diverged at t = 6.23 s` / `diverged at step 1, nothing to draw`.
+    fn describe(&self) -> String {
+        match self.last_t {
+            Some(t) => format!("diverged after t = {} s", format_tick(t)),
+            None => format!("diverged at step {}, nothing to draw", self.step),
+        }
+    }
 }
 
 impl Trace {
@@ -182,6 +210,26 @@ impl Trace {
         let t = &self.columns["t"];
         let v = &self.columns[column];
         t.iter().zip(v).filter(|(t, v)| t.is_finite() && v.is_finite()).map(|(t, v)| (*t, *v)).collect()
+    }
+
+    /// Time of the last row with a finite `t`.
+    fn last_t(&self) -> Option<f64> {
+        self.columns["t"].iter().rev().copied().find(|t| t.is_finite())
+    }
+}
+
+/// Marks the traces of one group that stopped at divergence (see [`Stop`]).
+fn mark_stops(traces: &mut [Trace]) {
+    let end = traces.iter().filter_map(Trace::last_t).fold(f64::NEG_INFINITY, f64::max);
+    for trace in traces {
+        let rows = trace.columns["t"].len();
+        let last_t = trace.last_t();
+        let stopped = match last_t {
+            None => true,
+            // Times are written in shortest round-trip form: equal ends compare equal.
+            Some(t) => t < end - 1e-9 * end.abs().max(1.0),
+        };
+        trace.stop = stopped.then_some(Stop { step: rows + 1, last_t });
     }
 }
 
@@ -290,55 +338,97 @@ const FIGURES: [Figure; 6] = [
 
 impl Figure {
     /// The panels of this figure for one group of traces (sorted by estimator).
+    ///
+    /// Drawing order keeps every series visible: in the state figures the bold translucent
+    /// estimates go first and the thin truths on top; in the two-panel figures every line
+    /// is thin and translucent, and the roughest (largest mean change per step) is drawn first,
+    /// so a smooth line is not buried under a chattering one. The legend keeps name order.
+    /// A trace that stopped at divergence ends in a cross, and its legend entry says when.
     fn panels(&self, traces: &[&Trace], colour_of: &dyn Fn(&str) -> RGBColor) -> Vec<Panel> {
+        let legend_label = |trace: &Trace| match trace.stop {
+            Some(stop) => format!("{} – {}", trace.estimator, stop.describe()),
+            None => trace.estimator.clone(),
+        };
         match self.kind {
             FigureKind::State { truth, estimate, reference, y_desc } => {
                 let mut lines = Vec::new();
-                // Bold translucent estimates first, thin truths on top, so both stay visible.
+                let mut legend = Vec::new();
                 for trace in traces {
+                    let colour = colour_of(&trace.estimator);
+                    legend.push(LegendEntry { label: legend_label(trace), glyph: Glyph::Pair(colour) });
                     lines.push(Line {
-                        label: format!("{} estimate {estimate}", trace.estimator),
-                        colour: colour_of(&trace.estimator).mix(0.55),
+                        colour: colour.mix(0.55),
                         width: 3,
                         dashed: false,
                         points: trace.points(estimate),
+                        stopped: trace.stop.is_some(),
                     });
                 }
                 for trace in traces {
                     lines.push(Line {
-                        label: format!("{} true {truth}", trace.estimator),
-                        colour: colour_of(&trace.estimator).to_rgba(),
+                        colour: colour_of(&trace.estimator).mix(0.9),
                         width: 1,
                         dashed: false,
                         points: trace.points(truth),
+                        stopped: trace.stop.is_some(),
                     });
                 }
+                legend.push(LegendEntry {
+                    label: format!("bold: estimate {estimate}, thin: true {truth}"),
+                    glyph: Glyph::None,
+                });
                 if let (Some(reference), Some(first)) = (reference, traces.first()) {
+                    // The reference of a run that completed (it is the same in every run).
+                    let source = traces.iter().find(|t| t.stop.is_none()).unwrap_or(first);
+                    legend
+                        .push(LegendEntry { label: format!("reference {reference}"), glyph: Glyph::Dashed });
                     lines.push(Line {
-                        label: format!("reference {reference}"),
                         colour: REFERENCE_GREY.to_rgba(),
                         width: 2,
                         dashed: true,
-                        points: first.points(reference),
+                        points: source.points(reference),
+                        stopped: false,
                     });
                 }
-                vec![Panel { y_desc: y_desc.to_owned(), lines }]
+                vec![Panel { y_desc: y_desc.to_owned(), lines, legend }]
             }
             FigureKind::Pair { columns, y_descs } => columns
                 .iter()
                 .zip(y_descs)
-                .map(|(column, y_desc)| Panel {
-                    y_desc: y_desc.to_owned(),
-                    lines: traces
+                .map(|(column, y_desc)| {
+                    let legend = traces
                         .iter()
-                        .map(|trace| Line {
-                            label: trace.estimator.clone(),
-                            colour: colour_of(&trace.estimator).to_rgba(),
-                            width: 2,
-                            dashed: false,
-                            points: trace.points(column),
+                        .map(|trace| LegendEntry {
+                            label: legend_label(trace),
+                            glyph: Glyph::Line(colour_of(&trace.estimator)),
                         })
-                        .collect(),
+                        .collect();
+                    let mut lines: Vec<(f64, Line)> = traces
+                        .iter()
+                        .map(|trace| {
+                            let points = trace.points(column);
+                            // Mean change per step (not the total: a run cut short by
+                            // divergence is not smoother for being shorter).
+                            let steps = points.len().saturating_sub(1).max(1) as f64;
+                            let variation: f64 =
+                                points.windows(2).map(|w| (w[1].1 - w[0].1).abs()).sum::<f64>() / steps;
+                            let line = Line {
+                                colour: colour_of(&trace.estimator).mix(0.6),
+                                width: 1,
+                                dashed: false,
+                                points,
+                                stopped: trace.stop.is_some(),
+                            };
+                            (variation, line)
+                        })
+                        .collect();
+                    // Roughest first; a stable sort keeps name order among equals.
+                    lines.sort_by(|a, b| b.0.total_cmp(&a.0));
+                    Panel {
+                        y_desc: y_desc.to_owned(),
+                        lines: lines.into_iter().map(|(_, line)| line).collect(),
+                        legend,
+                    }
                 })
                 .collect(),
         }
@@ -349,17 +439,41 @@ impl Figure {
 #[derive(Debug)]
 struct Panel {
     y_desc: String,
+    /// The lines, in drawing order.
     lines: Vec<Line>,
+    /// The legend, in display order.
+    legend: Vec<LegendEntry>,
 }
 
-/// One labelled line of a chart.
+/// One line of a chart.
 #[derive(Debug)]
 struct Line {
-    label: String,
     colour: RGBAColor,
     width: u32,
     dashed: bool,
     points: Vec<(f64, f64)>,
+    /// The run stopped at divergence: a cross marks the line's last point.
+    stopped: bool,
+}
+
+/// One legend entry.
+#[derive(Debug)]
+struct LegendEntry {
+    label: String,
+    glyph: Glyph,
+}
+
+/// The sample drawn beside a legend label.
+#[derive(Debug, Clone, Copy)]
+enum Glyph {
+    /// A line in the colour.
+    Line(RGBColor),
+    /// A bold translucent line with a thin one on it (estimate and truth).
+    Pair(RGBColor),
+    /// The grey dashed reference.
+    Dashed,
+    /// Text only.
+    None,
 }
 
 /// Draws `panels` stacked under `title` into an SVG string.
@@ -382,21 +496,22 @@ fn render_svg(
     Ok(svg)
 }
 
-/// Draws one panel: axes with labels, the lines, and a legend.
+/// Draws one panel: axes with labels, the lines, divergence crosses, and a legend; a
+/// panel with nothing to draw says so in its middle.
 fn draw_panel(
     area: &DrawingArea<SVGBackend<'_>, Shift>,
     panel: &Panel,
 ) -> std::result::Result<(), Box<dyn StdError>> {
     // Leave room above the data for the legend (about 19 px per entry).
     let plot_height = f64::from(area.dim_in_pixel().1.saturating_sub(2 * MARGIN + X_LABEL_AREA));
-    let legend_height = 14.0 + 19.0 * panel.lines.len() as f64;
+    let legend_height = 14.0 + 19.0 * panel.legend.len() as f64;
     let legend_fraction = (legend_height / plot_height.max(1.0)).min(0.6);
     let (x_range, y_range) = ranges(panel, legend_fraction);
     let mut chart = ChartBuilder::on(area)
         .margin(MARGIN)
         .x_label_area_size(X_LABEL_AREA)
         .y_label_area_size(70)
-        .build_cartesian_2d(x_range, y_range)?;
+        .build_cartesian_2d(x_range.clone(), y_range.clone())?;
     chart
         .configure_mesh()
         .x_desc("t [s]")
@@ -406,24 +521,62 @@ fn draw_panel(
         .light_line_style(RGBColor(235, 235, 235))
         .bold_line_style(RGBColor(210, 210, 210))
         .draw()?;
+    // Legend entries first (as empty series), so their order is the legend's.
+    for entry in &panel.legend {
+        let anno =
+            chart.draw_series(std::iter::empty::<PathElement<(f64, f64)>>())?.label(entry.label.as_str());
+        match entry.glyph {
+            Glyph::Line(colour) => {
+                let style = ShapeStyle { color: colour.to_rgba(), filled: false, stroke_width: 2 };
+                anno.legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+            }
+            Glyph::Pair(colour) => {
+                let bold = ShapeStyle { color: colour.mix(0.55), filled: false, stroke_width: 5 };
+                let thin = ShapeStyle { color: colour.to_rgba(), filled: false, stroke_width: 1 };
+                anno.legend(move |(x, y)| {
+                    EmptyElement::at((x, y))
+                        + PathElement::new(vec![(0, 0), (20, 0)], bold)
+                        + PathElement::new(vec![(0, 0), (20, 0)], thin)
+                });
+            }
+            Glyph::Dashed => {
+                let style = ShapeStyle { color: REFERENCE_GREY.to_rgba(), filled: false, stroke_width: 2 };
+                anno.legend(move |(x, y)| {
+                    EmptyElement::at((x, y))
+                        + PathElement::new(vec![(0, 0), (7, 0)], style)
+                        + PathElement::new(vec![(12, 0), (20, 0)], style)
+                });
+            }
+            Glyph::None => {
+                anno.legend(|(x, y)| EmptyElement::at((x, y)));
+            }
+        }
+    }
     for line in &panel.lines {
         let style = ShapeStyle { color: line.colour, filled: false, stroke_width: line.width };
-        let legend_style = style;
         if line.dashed {
-            chart
-                .draw_series(DashedLineSeries::new(line.points.iter().copied(), 8, 5, style))?
-                .label(line.label.as_str())
-                .legend(move |(x, y)| {
-                    EmptyElement::at((x, y))
-                        + PathElement::new(vec![(0, 0), (7, 0)], legend_style)
-                        + PathElement::new(vec![(12, 0), (20, 0)], legend_style)
-                });
+            chart.draw_series(DashedLineSeries::new(line.points.iter().copied(), 8, 5, style))?;
         } else {
-            chart
-                .draw_series(LineSeries::new(line.points.iter().copied(), style))?
-                .label(line.label.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], legend_style));
+            chart.draw_series(LineSeries::new(line.points.iter().copied(), style))?;
         }
+    }
+    // Crosses where runs stopped at divergence, on top of every line.
+    for line in panel.lines.iter().filter(|line| line.stopped) {
+        if let Some(&end) = line.points.last() {
+            let opaque = RGBAColor(line.colour.0, line.colour.1, line.colour.2, 1.0);
+            let style = ShapeStyle { color: opaque, filled: false, stroke_width: 2 };
+            chart.draw_series(std::iter::once(Cross::new(end, 6, style)))?;
+        }
+    }
+    if panel.lines.iter().all(|line| line.points.is_empty()) {
+        let centre = ((x_range.start + x_range.end) / 2.0, (y_range.start + y_range.end) / 2.0);
+        let style = TextStyle::from(("sans-serif", 18).into_font()).pos(Pos::new(HPos::Center, VPos::Center));
+        let text = if panel.legend.iter().any(|e| e.label.contains("diverged at step")) {
+            "no step to draw: the runs diverged at their first step"
+        } else {
+            "no finite value to draw"
+        };
+        chart.draw_series(std::iter::once(Text::new(text, centre, style)))?;
     }
     chart
         .configure_series_labels()
@@ -544,8 +697,9 @@ mod tests {
         assert!(fig2.contains("Fig. 2 – position of the first joint"));
         assert!(fig2.contains("cell2, seed 1"));
         assert!(fig2.contains("reference q1_d"));
-        assert!(fig2.contains("arekf estimate q1_hat"));
-        assert!(fig2.contains("ekf true q1"));
+        assert!(fig2.contains("bold: estimate q1_hat, thin: true q1"));
+        // Runs of equal length: none is marked as diverged.
+        assert!(!fig2.contains("diverged"));
         assert!(fig2.contains("q1 [rad]"));
         let fig7 = fs::read_to_string(dir.join("figures/seed1_fig7_u.svg")).unwrap();
         assert!(fig7.contains("u1 [N·m]") && fig7.contains("u2 [N·m]"));
@@ -553,6 +707,50 @@ mod tests {
         assert!(fig6.contains("σ1 [rad/s]") && fig6.contains("σ2 [rad/s]"));
         // No temporary files are left behind.
         assert_eq!(svg_names(&dir).len(), 18);
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// `csv` cut to its header and the first `rows` rows.
+    fn truncated(csv: &str, rows: usize) -> String {
+        csv.lines().take(rows + 1).map(|l| format!("{l}\n")).collect()
+    }
+
+    #[test]
+    fn a_trace_that_stops_early_is_marked_diverged() {
+        let dir = temp_dir("stopped");
+        write_trace(&dir, "ekf_seed1.csv", &truncated(&trace_csv(0.0, false, None), 120));
+        write_trace(&dir, "arekf_seed1.csv", &trace_csv(0.1, false, None));
+        plot_traces(&dir).unwrap();
+        for suffix in ["fig2_q1", "fig5_dq2", "fig7_u"] {
+            let svg = fs::read_to_string(dir.join(format!("figures/seed1_{suffix}.svg"))).unwrap();
+            // Row 120 is at t = 119 × 0.005 s.
+            assert!(svg.contains("ekf – diverged after t = 0.595 s"), "{suffix}");
+            assert!(!svg.contains("arekf – diverged"), "{suffix}");
+            // The cross at the last point: two strokes in ekf's colour (palette index 1).
+            // Elsewhere that style is only the legend sample of the two-panel figures.
+            let cross = svg.matches(r##"stroke="#D62728" stroke-width="2""##).count();
+            let expected = if suffix == "fig7_u" { 2 * (2 + 1) } else { 2 * 2 };
+            assert_eq!(cross, expected, "{suffix}: cross markers");
+        }
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn runs_that_diverged_at_step_one_say_so() {
+        let dir = temp_dir("step1");
+        let header_only = truncated(&trace_csv(0.0, false, None), 0);
+        write_trace(&dir, "ekf_seed2.csv", &header_only);
+        write_trace(&dir, "arekf_seed2.csv", &header_only);
+        write_trace(&dir, "ekf_seed3.csv", &header_only);
+        write_trace(&dir, "arekf_seed3.csv", &trace_csv(0.0, false, None));
+        plot_traces(&dir).unwrap();
+        let all = fs::read_to_string(dir.join("figures/seed2_fig2_q1.svg")).unwrap();
+        assert!(all.contains("no step to draw: the runs diverged at their first step"));
+        assert!(all.contains("ekf – diverged at step 1, nothing to draw"));
+        assert!(all.contains("arekf – diverged at step 1, nothing to draw"));
+        let one = fs::read_to_string(dir.join("figures/seed3_fig6_sigma.svg")).unwrap();
+        assert!(one.contains("ekf – diverged at step 1, nothing to draw"));
+        assert!(!one.contains("no step to draw") && !one.contains("arekf – diverged"));
         fs::remove_dir_all(&dir).unwrap();
     }
 

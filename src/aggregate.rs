@@ -21,6 +21,16 @@ pub const PAIRED: [&str; 8] = [
     "max_abs_u",
 ];
 
+/// Unit of a metric (`rad`, `rad/s`, `N·m`), empty for a metric without one.
+pub fn unit(metric: &str) -> &'static str {
+    match metric {
+        "est_rmse_q1" | "est_rmse_q2" | "track_rmse_q1" | "track_rmse_q2" => "rad",
+        "est_rmse_dq1" | "est_rmse_dq2" => "rad/s",
+        "u_rms" | "max_abs_u" => "N·m",
+        _ => "",
+    }
+}
+
 /// Mean, standard deviation and 95% CI of a sample (non-finite values skipped).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Stats {

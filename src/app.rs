@@ -1,6 +1,6 @@
 //! The subcommands, as library functions the binary calls (so tests can call them too).
 
-use crate::aggregate::{AggregateRow, PairedRow, RunRecord, aggregate};
+use crate::aggregate::{AggregateRow, PairedRow, RunRecord, aggregate, unit};
 use crate::cli::{CommonArgs, RunArgs};
 use crate::output::{self, PendingFile};
 use crate::runner::Plan;
@@ -151,16 +151,6 @@ pub fn write_all(out: &Path, files: &[(&str, String)]) -> Result<()> {
         p.commit()?;
     }
     Ok(())
-}
-
-/// Units of the metrics, for the table.
-fn unit(metric: &str) -> &'static str {
-    match metric {
-        "est_rmse_q1" | "est_rmse_q2" | "track_rmse_q1" | "track_rmse_q2" => "rad",
-        "est_rmse_dq1" | "est_rmse_dq2" => "rad/s",
-        "u_rms" | "max_abs_u" => "N m",
-        _ => "",
-    }
 }
 
 /// The readable comparison table of one cell: mean ± 95% CI per estimator, then the paired

@@ -103,7 +103,7 @@ pub fn plot_grid(dir: &Path, plan: &Plan, rows: &[AggregateRow], metric: &str) -
                     plural(seeds),
                     plan.scenario_name
                 ),
-                metric: metric.to_owned(),
+                metric: metric_label(metric),
                 x_desc: columns_axis.key.clone(),
                 y_desc: rows_axis.key.clone(),
                 x_labels: columns_axis.values.clone(),
@@ -158,7 +158,7 @@ pub fn plot_grid(dir: &Path, plan: &Plan, rows: &[AggregateRow], metric: &str) -
                     plan.scenario_name
                 ),
                 x_desc: axis.key.clone(),
-                y_desc: metric.to_owned(),
+                y_desc: metric_label(metric),
                 ticks: ticks.clone(),
                 numeric,
                 series,
@@ -175,6 +175,14 @@ pub fn plot_grid(dir: &Path, plan: &Plan, rows: &[AggregateRow], metric: &str) -
         written.push(path);
     }
     Ok(written)
+}
+
+/// The name of `metric` with its unit, for an axis: `est_rmse_q1 [rad]`, `anees (no unit)`.
+fn metric_label(metric: &str) -> String {
+    match crate::aggregate::unit(metric) {
+        "" => format!("{metric} (no unit)"),
+        unit => format!("{metric} [{unit}]"),
+    }
 }
 
 /// The axis values as numbers, if every one parses as a finite `f64`.
@@ -309,7 +317,8 @@ fn render_grid_lines(fig: &GridLines) -> std::result::Result<String, Box<dyn Std
         let (y0, y1) = widen(y0, y1);
         // Room above the data for the legend (about 19 px per entry) and the
         // divergence notes, below it for `n/a` notes.
-        let legend_fraction = ((14.0 + 19.0 * count as f64 + 18.0) / plot_height).min(0.6);
+        let legend_fraction =
+            ((14.0 + 19.0 * count as f64 + 18.0 + 13.0 * count as f64) / plot_height).min(0.6);
         let span = y1 - y0;
         let (bottom, top) = (y0 - 0.08 * span, y1 + 0.05 * span);
         let headroom = (top - bottom) * legend_fraction / (1.0 - legend_fraction);
@@ -336,9 +345,12 @@ fn render_grid_lines(fig: &GridLines) -> std::result::Result<String, Box<dyn Std
         for (k, series) in fig.series.iter().enumerate() {
             let dx = offset(k);
             let colour = series.colour;
-            let line_style = ShapeStyle { color: colour.to_rgba(), filled: false, stroke_width: 2 };
+            // Translucent lines and one marker shape per estimator (circle, triangle,
+            // square, in turn), so where estimators coincide none hides the others.
+            let line_style = ShapeStyle { color: colour.mix(0.75), filled: false, stroke_width: 2 };
             let bar_style = ShapeStyle { color: colour.mix(0.8), filled: false, stroke_width: 2 };
             let marker_style = colour.filled();
+            let shape = k % 3;
             let at = |p: &GridPoint| (p.x + dx, p.mean);
 
             // Error bars with caps.
@@ -367,20 +379,28 @@ fn render_grid_lines(fig: &GridLines) -> std::result::Result<String, Box<dyn Std
             for (i, piece) in pieces.into_iter().enumerate() {
                 let drawn = chart.draw_series(LineSeries::new(piece, line_style))?;
                 if i == 0 {
-                    drawn.label(series.label.as_str()).legend(move |(x, y)| {
-                        EmptyElement::at((x, y))
-                            + PathElement::new(vec![(0, 0), (20, 0)], line_style)
-                            + Circle::new((10, 0), 4, marker_style)
-                    });
+                    let drawn = drawn.label(series.label.as_str());
+                    let line = move |(x, y): (i32, i32)| {
+                        EmptyElement::at((x, y)) + PathElement::new(vec![(0, 0), (20, 0)], line_style)
+                    };
+                    match shape {
+                        0 => drawn.legend(move |c| line(c) + Circle::new((10, 0), 4, marker_style)),
+                        1 => drawn.legend(move |c| line(c) + TriangleMarker::new((10, 0), 5, marker_style)),
+                        _ => {
+                            drawn.legend(move |c| line(c) + Rectangle::new([(6, -4), (14, 4)], marker_style))
+                        }
+                    };
                 }
             }
-            chart.draw_series(
-                series
-                    .points
-                    .iter()
-                    .filter(|p| p.mean.is_finite())
-                    .map(|p| Circle::new(at(p), 4, marker_style)),
-            )?;
+            let finite = series.points.iter().filter(|p| p.mean.is_finite());
+            match shape {
+                0 => chart.draw_series(finite.map(|p| Circle::new(at(p), 4, marker_style)))?,
+                1 => chart.draw_series(finite.map(|p| TriangleMarker::new(at(p), 5, marker_style)))?,
+                _ => chart
+                    .draw_series(finite.map(|p| {
+                        EmptyElement::at(at(p)) + Rectangle::new([(-4, -4), (4, 4)], marker_style)
+                    }))?,
+            };
 
             // Divergence notes above the error bar; `n/a` at the bottom for a point
             // without a finite mean.
@@ -399,7 +419,8 @@ fn render_grid_lines(fig: &GridLines) -> std::result::Result<String, Box<dyn Std
                     };
                     (p.x + dx, y_range.start, text)
                 };
-                let lift = if p.mean.is_finite() { -6 } else { -4 - 14 * k as i32 };
+                // One text row per estimator, so notes of neighbouring points do not overlap.
+                let lift = if p.mean.is_finite() { -6 - 13 * k as i32 } else { -4 - 14 * k as i32 };
                 Some(EmptyElement::at((x, y)) + Text::new(text, (0, lift), note_style.clone()))
             }))?;
         }
@@ -413,6 +434,18 @@ fn render_grid_lines(fig: &GridLines) -> std::result::Result<String, Box<dyn Std
         root.present()?;
     }
     Ok(svg)
+}
+
+/// The text of one heatmap cell: the mean, `± CI` (if `with_ci`) and `div N%`.
+fn cell_lines(point: &GridPoint, with_ci: bool) -> Vec<String> {
+    let mut lines = vec![format_value(point.mean)];
+    if let Some(ci) = point.ci().filter(|_| with_ci) {
+        lines.push(format!("± {}", format_significant(ci, 2)));
+    }
+    if let Some(rate) = point.diverged() {
+        lines.push(format!("div {:.0}%", 100.0 * rate));
+    }
+    lines
 }
 
 /// Draws a heatmap with its colour bar into an SVG string.
@@ -457,9 +490,33 @@ fn render_heatmap(map: &Heatmap) -> std::result::Result<String, Box<dyn StdError
             .label_style(("sans-serif", 14))
             .draw()?;
 
-        let cell_pixels = f64::from(main.dim_in_pixel().0.saturating_sub(2 * MARGIN + Y_LABEL_AREA))
-            / columns.max(1) as f64;
-        let font = (cell_pixels / 9.0).clamp(10.0, 16.0);
+        // In-cell text: the mean, the CI half-width and the divergence rate, in the largest
+        // font up to 16 px that fits every cell; the CI line goes first when space is
+        // short, and below 9 px the numbers are left out (they would run into each other;
+        // aggregate.csv has them) and a cell whose runs diverged is outlined in black.
+        let (main_w, main_h) = main.dim_in_pixel();
+        let cell_w = f64::from(main_w.saturating_sub(2 * MARGIN + Y_LABEL_AREA)) / columns.max(1) as f64;
+        let cell_h = f64::from(main_h.saturating_sub(2 * MARGIN + X_LABEL_AREA)) / rows.max(1) as f64;
+        let texts = |with_ci: bool| -> Vec<Vec<Vec<String>>> {
+            map.cells.iter().map(|row| row.iter().map(|point| cell_lines(point, with_ci)).collect()).collect()
+        };
+        let fitting_font = |texts: &[Vec<Vec<String>>]| {
+            let lines = texts.iter().flatten();
+            let chars = lines.clone().flatten().map(|l| l.chars().count()).max().unwrap_or(1).max(1);
+            let count = lines.map(Vec::len).max().unwrap_or(1).max(1);
+            ((cell_w - 6.0) / (0.6 * chars as f64)).min((cell_h - 4.0) / (1.25 * count as f64)).min(16.0)
+        };
+        let full = texts(true);
+        let (cell_texts, font) = match fitting_font(&full) {
+            font if font >= 9.0 => (Some(full), font),
+            _ => {
+                let short = texts(false);
+                match fitting_font(&short) {
+                    font if font >= 9.0 => (Some(short), font),
+                    font => (None, font),
+                }
+            }
+        };
         let line_height = (font * 1.25).round() as i32;
         for (r, row) in map.cells.iter().enumerate() {
             for (c, point) in row.iter().enumerate() {
@@ -473,13 +530,25 @@ fn render_heatmap(map: &Heatmap) -> std::result::Result<String, Box<dyn StdError
                     [(x - 0.5, y - 0.5), (x + 0.5, y + 0.5)],
                     ShapeStyle { color: WHITE.to_rgba(), filled: false, stroke_width: 2 },
                 )))?;
-                let mut lines = vec![format_value(point.mean)];
-                if let Some(ci) = point.ci() {
-                    lines.push(format!("± {}", format_significant(ci, 2)));
-                }
-                if let Some(rate) = point.diverged() {
-                    lines.push(format!("div {:.0}%", 100.0 * rate));
-                }
+                let Some(cell_texts) = &cell_texts else {
+                    if point.diverged().is_some() {
+                        // A path, not a rectangle: plotters' SVG rectangles ignore the width.
+                        let (a, b) = (0.42, -0.42);
+                        let corners = vec![
+                            (x + b, y + b),
+                            (x + a, y + b),
+                            (x + a, y + a),
+                            (x + b, y + a),
+                            (x + b, y + b),
+                        ];
+                        chart.draw_series(std::iter::once(PathElement::new(
+                            corners,
+                            ShapeStyle { color: BLACK.to_rgba(), filled: false, stroke_width: 2 },
+                        )))?;
+                    }
+                    continue;
+                };
+                let lines = cell_texts[r][c].clone();
                 let ink = text_colour_on(fill);
                 let style = TextStyle::from(("sans-serif", font).into_font())
                     .color(&ink)
@@ -585,13 +654,15 @@ mod tests {
         assert_eq!(written, vec![path.clone()]);
         let svg = fs::read_to_string(&path).unwrap();
         assert_svg(&svg, "grid_est_rmse_q1.svg");
-        for text in ["plant.m2", "est_rmse_q1", "ekf", "arekf", "1.0", "1.5", "2.0", "div 25%"] {
+        for text in ["plant.m2", "est_rmse_q1 [rad]", "ekf", "arekf", "1.0", "1.5", "2.0", "div 25%"] {
             assert!(has_text(&svg, text), "line figure lacks {text}: {:?}", texts(&svg));
         }
         assert!(has_text(&svg, "est_rmse_q1 over plant.m2 – mean ± 95% CI, 4 seeds (paper)"));
         // One line and one set of markers per estimator, in its trace-figure colour.
         assert!(svg.contains("<polyline"));
         assert!(svg.contains("#1F77B4") && svg.contains("#D62728"));
+        // ekf draws circles, arekf (the second series) triangles: coinciding points stay apart.
+        assert!(svg.contains("<circle") && svg.contains("<polygon"));
         assert_eq!(svg_names(&dir), ["grid_est_rmse_q1.svg"]);
         fs::remove_dir_all(&dir).unwrap();
     }
@@ -614,7 +685,7 @@ mod tests {
         assert_eq!(written.len(), 1);
         let svg = fs::read_to_string(&written[0]).unwrap();
         assert_svg(&svg, "grid_anees.svg");
-        for text in ["sat", "sign", "controller.switching", "anees", "n/a, div 100%", "n/a"] {
+        for text in ["sat", "sign", "controller.switching", "anees (no unit)", "n/a, div 100%", "n/a"] {
             assert!(has_text(&svg, text), "categorical figure lacks {text}: {:?}", texts(&svg));
         }
         fs::remove_dir_all(&dir).unwrap();
@@ -642,7 +713,7 @@ mod tests {
         let arekf = fs::read_to_string(&expected[0]).unwrap();
         for (svg, name) in [(&ekf, "ekf"), (&arekf, "arekf")] {
             assert_svg(svg, name);
-            for text in ["plant.m2", "controller.kd", "est_rmse_dq1", "1.5", "9"] {
+            for text in ["plant.m2", "controller.kd", "est_rmse_dq1 [rad/s]", "1.5", "9"] {
                 assert!(has_text(svg, text), "{name} heatmap lacks {text}: {:?}", texts(svg));
             }
             assert!(svg.contains("<rect"), "{name} heatmap has no cells");
@@ -654,6 +725,36 @@ mod tests {
         assert!(!arekf.contains("div "));
         assert!(arekf.contains("#C8C8C8") && has_text(&arekf, "n/a"));
         assert!(!ekf.contains("#C8C8C8"));
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn dense_heatmap_drops_in_cell_numbers() {
+        let dir = temp_dir("griddense");
+        let many = |n: usize| (0..n).map(|i| format!("{}", 1 + i)).collect::<Vec<_>>().join(",");
+        let plan = grid_plan(&[&format!("plant.m2={}", many(6)), &format!("controller.kd={}", many(30))]);
+        let rows =
+            grid_rows(&plan, "u_rms", |c, _| 1.0 + c as f64 / 7.0, |c, _| if c == 3 { 0.5 } else { 0.0 });
+        let written = plot_grid(&dir, &plan, &rows, "u_rms").unwrap();
+        let svg = fs::read_to_string(&written[0]).unwrap();
+        assert_svg(&svg, "dense heatmap");
+        // 30 columns of ~18 px: no number in the cells, the axis labels and colour bar remain.
+        assert!(
+            !texts(&svg).iter().any(|t| t.starts_with("± ") || t.starts_with("div ")),
+            "{:?}",
+            texts(&svg)
+        );
+        assert!(!has_text(&svg, "1.429"), "cell values are left out");
+        assert!(has_text(&svg, "u_rms [N·m]") && has_text(&svg, "30"));
+        // The cell whose runs diverged is outlined in black instead.
+        assert!(svg.contains(r##"stroke="#000000" stroke-width="2""##));
+
+        // A moderate grid keeps the means but drops the CI line first.
+        let plan = grid_plan(&[&format!("plant.m2={}", many(6)), &format!("controller.kd={}", many(18))]);
+        let rows = grid_rows(&plan, "u_rms", |c, _| 1.0 + c as f64 / 7.0, |_, _| 0.0);
+        let svg = fs::read_to_string(&plot_grid(&dir, &plan, &rows, "u_rms").unwrap()[0]).unwrap();
+        assert!(has_text(&svg, "1.143"), "{:?}", texts(&svg));
+        assert!(!texts(&svg).iter().any(|t| t.starts_with("± ")));
         fs::remove_dir_all(&dir).unwrap();
     }
 

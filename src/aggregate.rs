@@ -1,11 +1,17 @@
-//! Aggregation over seeds (SPEC §7): mean, standard deviation and 95% confidence interval per
-//! (cell, estimator, metric), the divergence rate, and paired comparisons between estimators
-//! on the same seeds.
+//! Aggregation over seeds: mean, standard deviation and 95% confidence interval per
+//! (cell, estimator, metric), the divergence rate with a binomial (Wilson score) interval,
+//! and paired comparisons between estimators on the same seeds.
+//!
+//! Aggregation is linear in the number of records: records are grouped by (cell,
+//! estimator) in one pass, each group is sorted by seed once, and two estimators are
+//! paired by merging their sorted groups.
+
+use std::collections::HashMap;
 
 use crate::metrics::{METRIC_NAMES, RunMetrics};
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
-/// Metrics aggregated and compared: all of SPEC §7's but the bookkeeping ones (`diverged`,
+/// Metrics aggregated and compared: every metric but the bookkeeping ones (`diverged`,
 /// `diverged_step`, `steps`), which close [`METRIC_NAMES`].
 pub const AGGREGATED: &[&str] = METRIC_NAMES.split_at(METRIC_NAMES.len() - 3).0;
 
@@ -21,6 +27,9 @@ pub const PAIRED: [&str; 8] = [
     "max_abs_u",
 ];
 
+/// The 0.975 quantile of the standard normal distribution (two-sided 95%).
+const Z_975: f64 = 1.959_963_984_540_054;
+
 /// Unit of a metric (`rad`, `rad/s`, `N·m`), empty for a metric without one.
 pub fn unit(metric: &str) -> &'static str {
     match metric {
@@ -31,7 +40,8 @@ pub fn unit(metric: &str) -> &'static str {
     }
 }
 
-/// Mean, standard deviation and 95% CI of a sample (non-finite values skipped).
+/// Mean, standard deviation and a 95% confidence interval of a sample (non-finite values
+/// skipped).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Stats {
     /// Number of finite values.
@@ -40,26 +50,58 @@ pub struct Stats {
     pub mean: f64,
     /// Sample standard deviation (n − 1); NaN for n < 2.
     pub std: f64,
-    /// Half-width of the Student-t 95% confidence interval of the mean; NaN for n < 2.
+    /// Half-width of the Student-t 95% confidence interval of the mean; NaN for n < 2, and
+    /// NaN for a proportion ([`Stats::proportion`]), whose interval is not symmetric.
     pub ci95: f64,
+    /// Lower end of the 95% confidence interval (NaN where `ci95` is NaN for a mean).
+    pub low: f64,
+    /// Upper end of the 95% confidence interval.
+    pub high: f64,
 }
 
 impl Stats {
-    /// Statistics of the finite values of `xs`.
+    /// Statistics of the finite values of `xs`, with the Student-t interval of the mean
+    /// (the 0.975 quantile of t with n − 1 degrees of freedom).
     pub fn of(xs: impl IntoIterator<Item = f64>) -> Self {
         let v: Vec<f64> = xs.into_iter().filter(|x| x.is_finite()).collect();
         let n = v.len();
         if n == 0 {
-            return Self { n, mean: f64::NAN, std: f64::NAN, ci95: f64::NAN };
+            return Self { n, mean: f64::NAN, std: f64::NAN, ci95: f64::NAN, low: f64::NAN, high: f64::NAN };
         }
         let mean = v.iter().sum::<f64>() / n as f64;
         if n < 2 {
-            return Self { n, mean, std: f64::NAN, ci95: f64::NAN };
+            return Self { n, mean, std: f64::NAN, ci95: f64::NAN, low: f64::NAN, high: f64::NAN };
         }
         let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
         let std = var.sqrt();
         let t = StudentsT::new(0.0, 1.0, (n - 1) as f64).map_or(f64::NAN, |d| d.inverse_cdf(0.975));
-        Self { n, mean, std, ci95: t * std / (n as f64).sqrt() }
+        let ci95 = t * std / (n as f64).sqrt();
+        Self { n, mean, std, ci95, low: mean - ci95, high: mean + ci95 }
+    }
+
+    /// The share of `successes` in `n` trials with its 95% Wilson score interval, which
+    /// stays inside 0–1 and is not empty at 0 or n successes (0 of 10: 0 to 0.278).
+    /// `std` is the sample standard deviation of the 0/1 values; `ci95` is NaN (the
+    /// interval is not symmetric about the share). `n = 0` gives NaN everywhere.
+    pub fn proportion(successes: usize, n: usize) -> Self {
+        if n == 0 {
+            return Self { n, mean: f64::NAN, std: f64::NAN, ci95: f64::NAN, low: f64::NAN, high: f64::NAN };
+        }
+        let (k, nf) = (successes.min(n) as f64, n as f64);
+        let p = k / nf;
+        let std = if n < 2 {
+            f64::NAN
+        } else {
+            (k * (1.0 - p) * (1.0 - p) + (nf - k) * p * p).sqrt() / (nf - 1.0).sqrt()
+        };
+        let z2 = Z_975 * Z_975;
+        let centre = (p + z2 / (2.0 * nf)) / (1.0 + z2 / nf);
+        let half = Z_975 / (1.0 + z2 / nf) * (p * (1.0 - p) / nf + z2 / (4.0 * nf * nf)).sqrt();
+        let (low, high) = ((centre - half).max(0.0), (centre + half).min(1.0));
+        // At 0 or n successes the ends are exactly 0 or 1 (rounding aside).
+        let low = if successes == 0 { 0.0 } else { low };
+        let high = if successes >= n { 1.0 } else { high };
+        Self { n, mean: p, std, ci95: f64::NAN, low, high }
     }
 }
 
@@ -85,13 +127,18 @@ pub struct AggregateRow {
     pub cell: usize,
     /// Estimator.
     pub estimator: String,
-    /// Metric name (`diverged` gives the divergence rate).
+    /// Metric name (`diverged` gives the divergence rate, with its Wilson interval).
     pub metric: &'static str,
     /// The statistics.
     pub stats: Stats,
 }
 
 /// A paired comparison of `estimator` against `baseline` on one metric over common seeds.
+///
+/// Divergence and accuracy are reported apart: `estimator_only_diverged` and
+/// `baseline_only_diverged` count the common seeds where just one of the two diverged,
+/// and the ratio and the win rate are taken over the seeds where both completed (a
+/// diverged run's metrics cover a shorter window and are not comparable).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PairedRow {
     /// Grid cell.
@@ -102,76 +149,140 @@ pub struct PairedRow {
     pub baseline: String,
     /// Metric name.
     pub metric: &'static str,
-    /// Statistics of the per-seed ratio estimator/baseline, over the seeds where neither run
-    /// diverged (`ratio.n` says how many).
+    /// Statistics of the per-seed ratio estimator/baseline, over the seeds where both
+    /// completed with finite values and a non-zero baseline (`ratio.n` says how many).
     pub ratio: Stats,
-    /// Share of common seeds where the estimator did better: lower value, or it completed
-    /// while the baseline diverged; ties (and both diverged) count one half.
+    /// Share of the `completed` seeds where the estimator had the lower value; ties count
+    /// one half. NaN if no seed completed in both.
     pub win_rate: f64,
+    /// Seeds both estimators ran.
+    pub seeds: usize,
+    /// Common seeds where both completed with finite values of the metric.
+    pub completed: usize,
+    /// Common seeds where the estimator diverged and the baseline did not.
+    pub estimator_only_diverged: usize,
+    /// Common seeds where the baseline diverged and the estimator did not.
+    pub baseline_only_diverged: usize,
 }
 
-/// Aggregates records of one cell: rows per estimator (in `estimators` order) and metric,
-/// then paired rows for each later estimator against each earlier one.
+/// Aggregates `records` of cells `0..cells`: rows per cell, estimator (in `estimators`
+/// order) and metric, then paired rows for each later estimator against each earlier one.
+/// Records of other cells or estimators are ignored. Linear in the number of records
+/// (plus sorting each group by seed).
 pub fn aggregate(
     records: &[RunRecord],
     cells: usize,
     estimators: &[String],
 ) -> (Vec<AggregateRow>, Vec<PairedRow>) {
-    let mut rows = Vec::new();
-    let mut paired = Vec::new();
-    for cell in 0..cells {
-        let of = |e: &str| -> Vec<&RunRecord> {
-            records.iter().filter(|r| r.cell == cell && r.estimator == e).collect()
-        };
-        for e in estimators {
-            let runs = of(e);
-            for m in AGGREGATED.iter().chain(&["diverged"]) {
-                let stats = Stats::of(runs.iter().map(|r| r.metrics.get(m)));
-                rows.push(AggregateRow { cell, estimator: e.clone(), metric: m, stats });
-            }
+    let mut by_cell: Vec<Vec<&RunRecord>> = vec![Vec::new(); cells];
+    for r in records {
+        if let Some(group) = by_cell.get_mut(r.cell) {
+            group.push(r);
         }
-        for (i, a) in estimators.iter().enumerate() {
-            for b in &estimators[..i] {
-                let (ra, rb) = (of(a), of(b));
-                for m in PAIRED {
-                    // Ratios only over seeds where both runs completed (a diverged run's
-                    // metrics cover a shorter window and are not comparable). The win rate
-                    // counts every common seed: a run that diverged loses to one that did not,
-                    // and a tie (equal values, or both diverged) counts one half.
-                    let mut ratios = Vec::new();
-                    let (mut wins, mut seeds) = (0.0_f64, 0usize);
-                    for x in &ra {
-                        if let Some(y) = rb.iter().find(|y| y.seed == x.seed) {
-                            let (va, vb) = (x.metrics.get(m), y.metrics.get(m));
-                            let (da, db) = (x.metrics.diverged, y.metrics.diverged);
-                            let win = match (da, db) {
-                                (false, true) => 1.0,
-                                (true, false) => 0.0,
-                                (true, true) => 0.5,
-                                (false, false) if !(va.is_finite() && vb.is_finite()) => continue,
-                                (false, false) if va < vb => 1.0,
-                                (false, false) if va > vb => 0.0,
-                                (false, false) => 0.5,
-                            };
-                            wins += win;
-                            seeds += 1;
-                            if !da && !db && vb != 0.0 {
-                                ratios.push(va / vb);
-                            }
-                        }
+    }
+    let (mut rows, mut paired) = (Vec::new(), Vec::new());
+    for (cell, group) in by_cell.iter().enumerate() {
+        let (r, p) = aggregate_cell(group.iter().copied(), cell, estimators);
+        rows.extend(r);
+        paired.extend(p);
+    }
+    (rows, paired)
+}
+
+/// Aggregates the records of one `cell` (records of other cells are ignored), as
+/// [`aggregate`] does for each cell: a sweep calls this as each cell completes.
+pub fn aggregate_cell<'a>(
+    records: impl IntoIterator<Item = &'a RunRecord>,
+    cell: usize,
+    estimators: &[String],
+) -> (Vec<AggregateRow>, Vec<PairedRow>) {
+    let index: HashMap<&str, usize> = estimators.iter().enumerate().map(|(i, e)| (e.as_str(), i)).collect();
+    let mut groups: Vec<Vec<&RunRecord>> = vec![Vec::new(); estimators.len()];
+    for r in records {
+        if r.cell == cell
+            && let Some(&i) = index.get(r.estimator.as_str())
+        {
+            groups[i].push(r);
+        }
+    }
+    for group in &mut groups {
+        // Stable: among equal seeds (which a valid plan never has) job order is kept.
+        group.sort_by_key(|r| r.seed);
+    }
+    let mut rows = Vec::with_capacity(estimators.len() * (AGGREGATED.len() + 1));
+    for (e, runs) in estimators.iter().zip(&groups) {
+        for m in AGGREGATED {
+            let stats = Stats::of(runs.iter().map(|r| r.metrics.get(m)));
+            rows.push(AggregateRow { cell, estimator: e.clone(), metric: m, stats });
+        }
+        let diverged = runs.iter().filter(|r| r.metrics.diverged).count();
+        let stats = Stats::proportion(diverged, runs.len());
+        rows.push(AggregateRow { cell, estimator: e.clone(), metric: "diverged", stats });
+    }
+    let mut paired = Vec::new();
+    for (i, a) in estimators.iter().enumerate() {
+        for (j, b) in estimators[..i].iter().enumerate() {
+            let pairs = common_seeds(&groups[i], &groups[j]);
+            let estimator_only_diverged =
+                pairs.iter().filter(|(x, y)| x.metrics.diverged && !y.metrics.diverged).count();
+            let baseline_only_diverged =
+                pairs.iter().filter(|(x, y)| !x.metrics.diverged && y.metrics.diverged).count();
+            for m in PAIRED {
+                let mut ratios = Vec::new();
+                let (mut wins, mut completed) = (0.0_f64, 0usize);
+                for (x, y) in &pairs {
+                    if x.metrics.diverged || y.metrics.diverged {
+                        continue;
                     }
-                    let win_rate = if seeds == 0 { f64::NAN } else { wins / seeds as f64 };
-                    paired.push(PairedRow {
-                        cell,
-                        estimator: a.clone(),
-                        baseline: b.clone(),
-                        metric: m,
-                        ratio: Stats::of(ratios),
-                        win_rate,
-                    });
+                    let (va, vb) = (x.metrics.get(m), y.metrics.get(m));
+                    if !(va.is_finite() && vb.is_finite()) {
+                        continue;
+                    }
+                    completed += 1;
+                    wins += if va < vb {
+                        1.0
+                    } else if va > vb {
+                        0.0
+                    } else {
+                        0.5
+                    };
+                    if vb != 0.0 {
+                        ratios.push(va / vb);
+                    }
                 }
+                let win_rate = if completed == 0 { f64::NAN } else { wins / completed as f64 };
+                paired.push(PairedRow {
+                    cell,
+                    estimator: a.clone(),
+                    baseline: b.clone(),
+                    metric: m,
+                    ratio: Stats::of(ratios),
+                    win_rate,
+                    seeds: pairs.len(),
+                    completed,
+                    estimator_only_diverged,
+                    baseline_only_diverged,
+                });
             }
         }
     }
     (rows, paired)
+}
+
+/// The (a, b) pairs of runs on the same seed, from two lists sorted by seed (a merge).
+fn common_seeds<'a>(a: &[&'a RunRecord], b: &[&'a RunRecord]) -> Vec<(&'a RunRecord, &'a RunRecord)> {
+    let (mut i, mut j) = (0, 0);
+    let mut out = Vec::with_capacity(a.len().min(b.len()));
+    while i < a.len() && j < b.len() {
+        match a[i].seed.cmp(&b[j].seed) {
+            std::cmp::Ordering::Less => i += 1,
+            std::cmp::Ordering::Greater => j += 1,
+            std::cmp::Ordering::Equal => {
+                out.push((a[i], b[j]));
+                i += 1;
+                j += 1;
+            }
+        }
+    }
+    out
 }

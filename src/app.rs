@@ -1,12 +1,11 @@
 //! The subcommands, as library functions the binary calls (so tests can call them too).
 
-use crate::aggregate::{AggregateRow, PairedRow, RunRecord, aggregate, unit};
+use crate::aggregate::{AggregateRow, PairedRow, RunRecord, aggregate};
 use crate::cli::{CommonArgs, RunArgs};
 use crate::output::{self, PendingFile};
 use crate::runner::Plan;
 use crate::scenario::{Grid, ScenarioSource};
 use crate::{Error, Result};
-use std::fmt::Write as _;
 use std::path::Path;
 
 /// Most seeds one command may ask for.
@@ -153,91 +152,9 @@ pub fn write_all(out: &Path, files: &[(&str, String)]) -> Result<()> {
     Ok(())
 }
 
-/// The readable comparison table of one cell: mean ± 95% CI per estimator, then the paired
-/// ratio of each estimator to the first one (mean ratio and win rate over common seeds).
+/// The readable comparison table of one cell (see [`crate::table`]): statistics per
+/// estimator, the paired comparison with the first estimator on the seeds where both
+/// completed, and the seeds where only one of a pair diverged; at most 100 columns wide.
 pub fn table(plan: &Plan, rows: &[AggregateRow], paired: &[PairedRow], cell: usize) -> String {
-    let c = &plan.cells[cell];
-    let sc = &c.scenario;
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "scenario {} ({} seeds, T = {} s, Ts = {} ms, plant {:?}, {} plant steps per period){}",
-        plan.scenario_name,
-        plan.seeds.len(),
-        sc.duration,
-        sc.ts * 1e3,
-        sc.plant.engine,
-        c.timing.substeps,
-        if c.label.is_empty() { String::new() } else { format!(", cell {}", c.label) }
-    );
-    let _ = writeln!(
-        s,
-        "mean ± 95% CI over seeds (a diverged run counts the steps before it); ratio = mean of per-seed ratios to {}\n\
-         over the [n] seeds where neither diverged; win = share of seeds better (lower, or not diverged), ties half",
-        plan.estimators[0]
-    );
-    let mut header = format!("{:<22}", "metric");
-    for e in &plan.estimators {
-        let _ = write!(header, " {:>22}", e);
-    }
-    for e in plan.estimators.iter().skip(1) {
-        let _ = write!(header, " {:>24}", format!("{e}/{} [n] win", plan.estimators[0]));
-    }
-    let _ = writeln!(s, "{header}");
-    let metrics = crate::aggregate::AGGREGATED.iter().chain(&["diverged"]);
-    for m in metrics {
-        let label = if unit(m).is_empty() { m.to_string() } else { format!("{m} [{}]", unit(m)) };
-        let mut line = format!("{label:<22}");
-        let mut any = false;
-        for e in &plan.estimators {
-            let r = rows.iter().find(|r| r.cell == cell && r.estimator == *e && r.metric == *m);
-            let cellv = match r {
-                Some(r) if r.stats.n > 0 => {
-                    any = true;
-                    if r.stats.ci95.is_finite() {
-                        format!("{} ± {}", sig(r.stats.mean), sig(r.stats.ci95))
-                    } else {
-                        sig(r.stats.mean)
-                    }
-                }
-                _ => "-".into(),
-            };
-            let _ = write!(line, " {cellv:>22}");
-        }
-        for e in plan.estimators.iter().skip(1) {
-            let p = paired.iter().find(|p| {
-                p.cell == cell && p.estimator == *e && p.baseline == plan.estimators[0] && p.metric == *m
-            });
-            let v = match p {
-                Some(p) => paired_cell(p),
-                _ => "-".into(),
-            };
-            let _ = write!(line, " {v:>24}");
-        }
-        if any {
-            let _ = writeln!(s, "{line}");
-        }
-    }
-    s
-}
-
-/// `ratio [n] win%` of a paired comparison (`-` for the ratio when no seed completed in both).
-pub fn paired_cell(p: &PairedRow) -> String {
-    let ratio = if p.ratio.n > 0 { format!("{:.3}", p.ratio.mean) } else { "-".into() };
-    let win = if p.win_rate.is_finite() { format!("{:.0}%", 100.0 * p.win_rate) } else { "-".into() };
-    format!("{ratio} [{}] {win}", p.ratio.n)
-}
-
-/// Four significant digits, compact.
-fn sig(v: f64) -> String {
-    if v == 0.0 || !v.is_finite() {
-        return format!("{v}");
-    }
-    let mag = v.abs().log10().floor();
-    if (-3.0..4.0).contains(&mag) {
-        let decimals = (3.0 - mag).max(0.0) as usize;
-        format!("{v:.decimals$}")
-    } else {
-        format!("{v:.3e}")
-    }
+    crate::table::cell_text(plan, &crate::table::Lookup::new(rows, paired), cell)
 }

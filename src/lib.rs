@@ -18,5 +18,6 @@ pub mod runner;
 pub mod scenario;
 pub mod sensor;
 pub mod sweep;
+pub mod table;
 
 pub use error::{Error, Result};

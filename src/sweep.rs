@@ -3,8 +3,8 @@
 //! `--shard I/N` runs a contiguous slice of the jobs and `merge` joins shard folders into a
 //! folder identical to the unsharded run.
 
-use crate::aggregate::{AggregateRow, PairedRow, RunRecord, aggregate};
-use crate::app::{manifest, table, write_all};
+use crate::aggregate::{AggregateRow, PairedRow, RunRecord, aggregate, aggregate_cell};
+use crate::app::{manifest, write_all};
 use crate::metrics::{METRIC_NAMES, RunMetrics};
 use crate::output::{self, PendingFile, tmp_name};
 use crate::runner::{Job, Plan};
@@ -106,10 +106,10 @@ pub fn sweep(
     let mut cell_buf: Vec<RunRecord> = Vec::new();
     let flush_cell = |buf: &mut Vec<RunRecord>, rows: &mut Vec<AggregateRow>, paired: &mut Vec<PairedRow>| {
         if let Some(first) = buf.first() {
-            let cell = first.cell;
-            let (r, p) = aggregate(buf, cell + 1, &plan.estimators);
-            rows.extend(r.into_iter().filter(|r| r.cell == cell));
-            paired.extend(p.into_iter().filter(|p| p.cell == cell));
+            // This cell only: the cost per cell does not grow with the cells before it.
+            let (r, p) = aggregate_cell(buf.iter(), first.cell, &plan.estimators);
+            rows.extend(r);
+            paired.extend(p);
         }
         buf.clear();
     };
@@ -204,23 +204,26 @@ fn finish(
 }
 
 fn report_text(plan: &Plan, rows: &[AggregateRow], paired: &[PairedRow]) -> String {
+    let lookup = crate::table::Lookup::new(rows, paired);
     let mut s = String::new();
     for c in 0..plan.cells.len() {
-        s.push_str(&table(plan, rows, paired, c));
+        s.push_str(&crate::table::cell_text(plan, &lookup, c));
         s.push('\n');
     }
     s
 }
 
-/// The markdown report: one table of the chosen metric over the grid (mean ± CI per
-/// estimator, divergence rate, paired ratio to the first estimator), then each cell's table.
+/// The markdown report: one table of the chosen metric over the grid (mean ± CI and
+/// divergence rate per estimator, paired ratio to the first estimator), then each cell's
+/// tables — the same tables `sweep` prints, formatted by [`crate::table`].
 pub fn report_markdown(plan: &Plan, rows: &[AggregateRow], paired: &[PairedRow], metric: &str) -> String {
     use std::fmt::Write as _;
+    let lookup = crate::table::Lookup::new(rows, paired);
     let mut s = String::new();
     let _ = writeln!(s, "# Sweep report: scenario `{}`\n", plan.scenario_name);
     let _ = writeln!(
         s,
-        "{} cells × {} estimators × {} seeds (seeds {}–{}). Mean ± 95% CI over seeds (a diverged run counts the steps before it); ratio = mean of per-seed ratios to `{}` over the [n] seeds where neither diverged; win = share of seeds better (lower, or not diverged), ties half.\n",
+        "{} cells × {} estimators × {} seeds (seeds {}–{}). Mean ± 95% CI over seeds (a diverged run counts the steps before it); diverged = share of seeds with its 95% Wilson interval; ratio = mean of per-seed ratios to `{}` over the [n] seeds where both completed; win = share of those seeds with the lower value, ties half.\n",
         plan.cells.len(),
         plan.estimators.len(),
         plan.seeds.len(),
@@ -229,45 +232,13 @@ pub fn report_markdown(plan: &Plan, rows: &[AggregateRow], paired: &[PairedRow],
         plan.estimators[0]
     );
     let _ = writeln!(s, "## `{metric}` over the grid\n");
-    let mut h = String::from("| cell |");
-    let mut sep = String::from("|---|");
-    for e in &plan.estimators {
-        let _ = write!(h, " {e} | {e} diverged |");
-        sep.push_str("---|---|");
-    }
-    for e in plan.estimators.iter().skip(1) {
-        let _ = write!(h, " {e}/{} [n] win |", plan.estimators[0]);
-        sep.push_str("---|");
-    }
-    let _ = writeln!(s, "{h}\n{sep}");
-    for (c, cell) in plan.cells.iter().enumerate() {
-        let mut line = format!("| `{}` |", cell.label);
-        for e in &plan.estimators {
-            let get = |m: &str| rows.iter().find(|r| r.cell == c && r.estimator == *e && r.metric == m);
-            let v = get(metric).map_or("-".into(), |r| fmt_stat(r.stats.mean, r.stats.ci95));
-            let d = get("diverged").map_or("-".into(), |r| format!("{:.0}%", 100.0 * r.stats.mean));
-            let _ = write!(line, " {v} | {d} |");
-        }
-        for e in plan.estimators.iter().skip(1) {
-            let p = paired.iter().find(|p| {
-                p.cell == c && p.estimator == *e && p.baseline == plan.estimators[0] && p.metric == metric
-            });
-            let v = p.map_or("-".into(), crate::app::paired_cell);
-            let _ = write!(line, " {v} |");
-        }
-        let _ = writeln!(s, "{line}");
+    s.push_str(&crate::table::grid_table(plan, &lookup, metric).markdown());
+    let _ = writeln!(s, "\n## Each cell\n");
+    for c in 0..plan.cells.len() {
+        s.push_str(&crate::table::cell_markdown(plan, &lookup, c));
+        s.push('\n');
     }
     s
-}
-
-fn fmt_stat(mean: f64, ci: f64) -> String {
-    if !mean.is_finite() {
-        "-".into()
-    } else if ci.is_finite() {
-        format!("{mean:.4} ± {ci:.4}")
-    } else {
-        format!("{mean:.4}")
-    }
 }
 
 /// Parses a `summary.csv` back into records (cell indices from `labels`). Floats were

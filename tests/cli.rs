@@ -94,6 +94,27 @@ fn files_below(dir: &Path) -> Vec<String> {
     out
 }
 
+/// The run table of all seven built-in estimators fits a 100-column terminal: rows are
+/// estimators, and the metric columns wrap into blocks.
+#[test]
+fn run_table_of_seven_estimators_fits_100_columns() {
+    let tmp = TempDir::new("seven");
+    let out = tmp.path("out");
+    let mut args = vec!["run", "--set", "duration=0.2", "--seeds", "2", "--out", s(&out)];
+    for e in ["ekf", "arekf", "ukf", "huber", "sagehusa", "raw", "truth"] {
+        args.extend(["--estimator", e]);
+    }
+    let stdout = ok(&args);
+    let widest = stdout.lines().map(|l| l.chars().count()).max().unwrap_or(0);
+    assert!(widest <= 100, "{widest} columns:\n{stdout}");
+    for e in ["ekf", "arekf", "ukf", "huber", "sagehusa", "raw", "truth"] {
+        assert!(stdout.lines().any(|l| l.starts_with(e)), "no row for {e}:\n{stdout}");
+    }
+    for m in ["est_rmse_q1 [rad]", "u_rms [N·m]", "anees", "diverged [95% CI]", "only ekf diverged"] {
+        assert!(stdout.contains(m), "no column {m}:\n{stdout}");
+    }
+}
+
 /// `run --set duration=1 --seeds 2 --out DIR` prints the comparison table and writes
 /// summary.csv (header = scenario, cell, estimator, seed + the SPEC §7 metric names),
 /// aggregate.csv, paired.csv, timing.csv and a manifest.json naming MuJoCo 3.17.0 and the seeds.
@@ -102,8 +123,8 @@ fn run_prints_table_and_writes_summary_aggregate_paired_timing_and_manifest() {
     let tmp = TempDir::new("run");
     let out = tmp.path("out");
     let stdout = ok(&["run", "--set", "duration=1", "--seeds", "2", "--out", s(&out)]);
-    assert!(stdout.contains("est_rmse_q1"), "{stdout}");
-    assert!(stdout.contains("arekf/ekf"), "{stdout}");
+    assert!(stdout.contains("est_rmse_q1 [rad]"), "{stdout}");
+    assert!(stdout.contains("vs ekf") && stdout.contains("diverged [95% CI]"), "{stdout}");
 
     let summary = read(&out.join("summary.csv"));
     let mut lines = summary.lines();

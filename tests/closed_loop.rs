@@ -326,10 +326,10 @@ fn raw_baseline_with_position_sensing_is_not_flagged_diverged() {
     }
 }
 
-/// Paired comparisons never compare a truncated (diverged) run with a full one: ratios use
-/// only seeds where both completed, and a run that diverged loses to one that did not.
+/// Paired comparisons never compare a truncated (diverged) run with a full one: ratio and
+/// win rate use only seeds where both completed; divergence of one side is counted apart.
 #[test]
-fn paired_ratios_skip_diverged_seeds_and_count_them_as_losses() {
+fn paired_ratios_skip_diverged_seeds_and_count_them_apart() {
     use arekf_bench::aggregate::{RunRecord, aggregate};
     use arekf_bench::metrics::RunMetrics;
     let run = |estimator: &str, seed: u64, rmse: f64, diverged: bool| RunRecord {
@@ -362,5 +362,7 @@ fn paired_ratios_skip_diverged_seeds_and_count_them_as_losses() {
         paired.iter().find(|p| p.estimator == "b" && p.baseline == "a" && p.metric == "est_rmse_q1").unwrap();
     assert_eq!(p.ratio.n, 1, "only seed 0 is comparable");
     assert!((p.ratio.mean - 0.5).abs() < 1e-15);
-    assert!((p.win_rate - 1.0).abs() < 1e-15, "b wins seed 0 on value and seed 1 by not diverging");
+    assert!((p.win_rate - 1.0).abs() < 1e-15, "b wins seed 0, the one seed both completed");
+    assert_eq!((p.seeds, p.completed), (2, 1));
+    assert_eq!((p.estimator_only_diverged, p.baseline_only_diverged), (0, 1), "a alone diverged on seed 1");
 }

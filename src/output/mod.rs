@@ -134,8 +134,8 @@ pub fn aggregate_csv(scenario: &str, labels: &[String], rows: &[AggregateRow]) -
             st.n,
             num(st.mean),
             num(st.std),
-            num(st.mean - st.ci95),
-            num(st.mean + st.ci95)
+            num(st.low),
+            num(st.high)
         ));
     }
     s
@@ -143,12 +143,13 @@ pub fn aggregate_csv(scenario: &str, labels: &[String], rows: &[AggregateRow]) -
 
 /// `paired.csv` text.
 pub fn paired_csv(scenario: &str, labels: &[String], rows: &[PairedRow]) -> String {
-    let mut s =
-        String::from("scenario,cell,estimator,baseline,metric,n,mean_ratio,ci95_low,ci95_high,win_rate\n");
+    let mut s = String::from(
+        "scenario,cell,estimator,baseline,metric,n,mean_ratio,ci95_low,ci95_high,win_rate,seeds,completed,estimator_only_diverged,baseline_only_diverged\n",
+    );
     for r in rows {
         let st = &r.ratio;
         s.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             csv_field(scenario),
             csv_field(&labels[r.cell]),
             r.estimator,
@@ -156,9 +157,13 @@ pub fn paired_csv(scenario: &str, labels: &[String], rows: &[PairedRow]) -> Stri
             r.metric,
             st.n,
             num(st.mean),
-            num(st.mean - st.ci95),
-            num(st.mean + st.ci95),
-            num(r.win_rate)
+            num(st.low),
+            num(st.high),
+            num(r.win_rate),
+            r.seeds,
+            r.completed,
+            r.estimator_only_diverged,
+            r.baseline_only_diverged
         ));
     }
     s

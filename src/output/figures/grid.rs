@@ -627,10 +627,11 @@ mod tests {
         for cell in 0..plan.cells.len() {
             for (k, estimator) in plan.estimators.iter().enumerate() {
                 let mean = value(cell, k);
-                let stats = Stats { n: 4, mean, std: 0.1, ci95: 0.05 * mean.abs() };
+                let ci95 = 0.05 * mean.abs();
+                let stats = Stats { n: 4, mean, std: 0.1, ci95, low: mean - ci95, high: mean + ci95 };
                 rows.push(AggregateRow { cell, estimator: estimator.clone(), metric, stats });
                 let rate = diverged(cell, k);
-                let stats = Stats { n: 4, mean: rate, std: 0.0, ci95: 0.0 };
+                let stats = Stats::proportion((4.0 * rate).round() as usize, 4);
                 rows.push(AggregateRow { cell, estimator: estimator.clone(), metric: "diverged", stats });
             }
         }

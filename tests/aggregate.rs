@@ -1,0 +1,173 @@
+//! Aggregation over seeds: statistics against known values, the divergence interval, the
+//! pairing of seeds, and (ignored, for timing) aggregation of very many seeds and cells.
+
+use arekf_bench::aggregate::{RunRecord, aggregate};
+use arekf_bench::metrics::RunMetrics;
+use std::time::Instant;
+
+/// A run of `estimator` on `seed` in `cell` with every error metric `rmse`.
+fn run(cell: usize, estimator: &str, seed: u64, rmse: f64, diverged: bool) -> RunRecord {
+    RunRecord {
+        cell,
+        estimator: estimator.into(),
+        seed,
+        metrics: RunMetrics {
+            est_rmse: [rmse; 4],
+            track_rmse: [rmse; 2],
+            anees: 4.0 * rmse,
+            anis: 1.0,
+            robust_fraction: f64::NAN,
+            u_rms: 1.0 + rmse,
+            max_abs_u: 2.0,
+            diverged,
+            diverged_step: diverged.then_some(10),
+            steps: if diverged { 9 } else { 100 },
+        },
+        wall_s: 0.0,
+    }
+}
+
+/// Synthetic records: `seeds` seeds × two estimators in one cell, in job order.
+fn many_seeds(seeds: u64) -> Vec<RunRecord> {
+    let mut records = Vec::with_capacity(2 * seeds as usize);
+    for seed in 0..seeds {
+        let x = (seed % 97) as f64 / 97.0;
+        records.push(run(0, "ekf", seed, 0.3 + x, seed % 13 == 0));
+        records.push(run(0, "arekf", seed, 0.1 + 0.5 * x, seed % 29 == 0));
+    }
+    records
+}
+
+/// Timing of aggregation: `cargo test --release --test main aggregation_timing -- --ignored --nocapture`.
+#[test]
+#[ignore = "timing, prints seconds"]
+fn aggregation_timing() {
+    let estimators = ["ekf".to_string(), "arekf".to_string()];
+    for seeds in [80_000, 200_000] {
+        let records = many_seeds(seeds);
+        let start = Instant::now();
+        let (rows, paired) = aggregate(&records, 1, &estimators);
+        println!(
+            "aggregate(): {seeds} seeds × 2 estimators: {:.3} s ({} rows, {} paired)",
+            start.elapsed().as_secs_f64(),
+            rows.len(),
+            paired.len()
+        );
+    }
+    // A sweep of 4 000 cells × 2 estimators × 10 seeds, aggregated cell by cell as it runs.
+    let (cells, seeds) = (4_000usize, 10u64);
+    let start = Instant::now();
+    let mut total = 0;
+    for cell in 0..cells {
+        let buf: Vec<RunRecord> = (0..seeds)
+            .flat_map(|s| estimators.iter().map(move |e| run(cell, e, s, 0.2 + s as f64 * 0.01, false)))
+            .collect();
+        total += sweep_cell(&buf, cell, &estimators);
+    }
+    println!(
+        "sweep: {cells} cells × 2 estimators × {seeds} seeds, per cell: {:.3} s ({total} rows)",
+        start.elapsed().as_secs_f64()
+    );
+}
+
+/// What `sweep` does when a cell is complete: aggregate that cell alone (it used to run
+/// `aggregate(buf, cell + 1, …)`, which walked every earlier cell again).
+fn sweep_cell(buf: &[RunRecord], cell: usize, estimators: &[String]) -> usize {
+    let (r, p) = arekf_bench::aggregate::aggregate_cell(buf, cell, estimators);
+    r.len() + p.len()
+}
+
+fn close(a: f64, b: f64, tol: f64) -> bool {
+    (a - b).abs() <= tol
+}
+
+/// Mean, sample standard deviation (n − 1) and the Student-t 95% interval with the 0.975
+/// quantile of t(n − 1): for 2, 4, 4, 4, 5, 5, 7, 9 the mean is 5, s = √(32/7) and
+/// t(7; 0.975) = 2.364624, so the half-width is 1.78750 (the 0.95 quantile would give 1.4322).
+#[test]
+fn stats_of_match_known_mean_sd_and_t_interval() {
+    use arekf_bench::aggregate::Stats;
+    let s = Stats::of([2.0, 4.0, 4.0, 4.0, 5.0, 5.0, 7.0, 9.0, f64::NAN, f64::INFINITY]);
+    assert_eq!(s.n, 8, "non-finite values are skipped");
+    assert!(close(s.mean, 5.0, 1e-15), "{s:?}");
+    assert!(close(s.std, (32.0f64 / 7.0).sqrt(), 1e-12), "{s:?}");
+    assert!(close(s.ci95, 2.364_624_251_6 * (32.0f64 / 7.0).sqrt() / 8f64.sqrt(), 1e-8), "{s:?}");
+    assert!(close(s.ci95, 1.787_488, 1e-6), "{s:?}");
+    assert!(close(s.low, 5.0 - s.ci95, 1e-15) && close(s.high, 5.0 + s.ci95, 1e-15));
+    // Two values: t(1; 0.975) = 12.7062, s = √2 for 1 and 3, half-width 12.7062.
+    let s = Stats::of([1.0, 3.0]);
+    assert!(close(s.ci95, 12.706_204_736, 1e-6), "{s:?}");
+    // One value: a mean, no spread; none: nothing.
+    let s = Stats::of([4.0]);
+    assert_eq!(s.n, 1);
+    assert!(close(s.mean, 4.0, 0.0) && s.std.is_nan() && s.ci95.is_nan() && s.low.is_nan());
+    let s = Stats::of([f64::NAN]);
+    assert_eq!(s.n, 0);
+    assert!(s.mean.is_nan());
+}
+
+/// The divergence rate's interval is the Wilson score interval: inside 0–1, and not empty
+/// at 0 or n of n (the Student-t interval gave `0 ± 0` for 0 of 10 and `0.5 ± 6.353` for
+/// 1 of 2).
+#[test]
+fn divergence_rate_has_a_wilson_interval() {
+    use arekf_bench::aggregate::Stats;
+    let cases = [
+        (1, 2, 0.5, 0.094_531, 0.905_469),
+        (0, 10, 0.0, 0.0, 0.277_533),
+        (10, 10, 1.0, 0.722_467, 1.0),
+        (5, 20, 0.25, 0.111_862, 0.468_701),
+    ];
+    for (k, n, p, low, high) in cases {
+        let s = Stats::proportion(k, n);
+        assert_eq!(s.n, n);
+        assert!(close(s.mean, p, 1e-15), "{k}/{n}: {s:?}");
+        assert!(close(s.low, low, 1e-5) && close(s.high, high, 1e-5), "{k}/{n}: {s:?}");
+        assert!(s.ci95.is_nan(), "no symmetric half-width for a proportion");
+    }
+    assert!(Stats::proportion(0, 0).mean.is_nan());
+    // aggregate() uses it for `diverged`: 1 of 2 seeds.
+    let records = vec![run(0, "ekf", 0, 0.1, true), run(0, "ekf", 1, 0.2, false)];
+    let (rows, _) = aggregate(&records, 1, &["ekf".to_string()]);
+    let d = rows.iter().find(|r| r.metric == "diverged").unwrap();
+    assert!(close(d.stats.low, 0.094_531, 1e-5) && close(d.stats.high, 0.905_469, 1e-5), "{d:?}");
+}
+
+/// Seeds are paired by value, whatever the order of the records and with seeds missing on
+/// either side; divergence is counted apart from the comparison on completed seeds.
+#[test]
+fn pairing_is_by_seed_and_divergence_is_reported_apart() {
+    let estimators = ["a".to_string(), "b".to_string()];
+    // Seeds 0–5 for a, 1–6 for b (common: 1–5), in scrambled order, two cells.
+    let mut records = Vec::new();
+    for cell in [1, 0] {
+        for seed in [5u64, 0, 3, 1, 4, 2] {
+            records.push(run(cell, "a", seed, 1.0 + seed as f64, seed == 2));
+        }
+        for seed in [6u64, 2, 4, 1, 5, 3] {
+            // b is better on odd seeds, worse on even ones; it diverges on seed 3.
+            let rmse = if seed % 2 == 1 { 0.5 * (1.0 + seed as f64) } else { 2.0 * (1.0 + seed as f64) };
+            records.push(run(cell, "b", seed, rmse, seed == 3));
+        }
+    }
+    let (rows, paired) = aggregate(&records, 2, &estimators);
+    assert_eq!(rows.len(), 2 * 2 * (arekf_bench::aggregate::AGGREGATED.len() + 1));
+    for cell in 0..2 {
+        let p = paired.iter().find(|p| p.cell == cell && p.metric == "est_rmse_q1").unwrap();
+        assert_eq!((p.estimator.as_str(), p.baseline.as_str()), ("b", "a"));
+        assert_eq!(p.seeds, 5, "common seeds 1–5");
+        assert_eq!(p.estimator_only_diverged, 1, "seed 3");
+        assert_eq!(p.baseline_only_diverged, 1, "seed 2");
+        // Completed in both: seeds 1, 4, 5. b better on 1 and 5 (ratio 0.5), worse on 4 (2).
+        assert_eq!(p.completed, 3);
+        assert_eq!(p.ratio.n, 3);
+        assert!(close(p.ratio.mean, 1.0, 1e-15), "{p:?}");
+        assert!(close(p.win_rate, 2.0 / 3.0, 1e-15), "{p:?}");
+    }
+    // One cell at a time (as a sweep does) gives the same rows.
+    let (rows1, paired1) = arekf_bench::aggregate::aggregate_cell(&records, 1, &estimators);
+    // (Compared as text: NaN, the mean of `robust_fraction` here, is not equal to itself.)
+    let text = |x: &dyn std::fmt::Debug| format!("{x:?}");
+    assert_eq!(text(&rows1), text(&rows.iter().filter(|r| r.cell == 1).collect::<Vec<_>>()));
+    assert_eq!(text(&paired1), text(&paired.iter().filter(|p| p.cell == 1).collect::<Vec<_>>()));
+}

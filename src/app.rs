@@ -1,8 +1,9 @@
 //! The subcommands, as library functions the binary calls (so tests can call them too).
 
-use crate::aggregate::{AggregateRow, PairedRow, RunRecord, aggregate};
+use crate::aggregate::{AggregateRow, PairedRow, aggregate};
 use crate::cli::{CommonArgs, RunArgs};
-use crate::output::{self, PendingFile};
+use crate::longrun::OutputLock;
+use crate::output::{self, Publisher};
 use crate::runner::Plan;
 use crate::scenario::{Grid, ScenarioSource};
 use crate::{Error, Result};
@@ -46,45 +47,49 @@ pub fn plan(common: &CommonArgs, grid: Grid) -> Result<Plan> {
     Plan::new(&source, &common.sets, grid, estimators, (common.seed..=last).collect())
 }
 
-/// `run`: runs the plan, writes the outputs, returns the comparison table text.
+/// `run`: runs the plan, publishes the outputs (under the folder's lock, all files at once),
+/// returns the comparison table text and the folder.
 ///
 /// # Errors
-/// Bad input or an output folder that cannot be written.
+/// Bad input, a folder in use, or an output folder that cannot be written.
 pub fn run(args: &RunArgs) -> Result<(String, std::path::PathBuf)> {
     let plan = plan(&args.common, Grid::default())?;
     let out = args.out.clone().unwrap_or_else(|| Path::new("results").join(&plan.scenario_name));
     output::prepare_dir(&out)?;
+    let lock = OutputLock::acquire(&out, args.force_lock)?;
+    let publisher = Publisher::new(&out)?;
+    // Traces and figures are written into the staging folder and published with the rest;
+    // those of an earlier command are removed only if its manifest lists them.
     let traces = if args.traces {
-        // Traces and figures of an earlier run in the same folder would be mixed into this
-        // run's figures: remove the files this tool writes there (and nothing else).
-        for (sub, ext) in [("traces", "csv"), ("figures", "svg")] {
-            let dir = out.join(sub);
-            if let Ok(entries) = std::fs::read_dir(&dir) {
-                for e in entries.flatten() {
-                    let p = e.path();
-                    if p.extension().is_some_and(|x| x == ext) {
-                        std::fs::remove_file(&p).map_err(|err| Error::io(&p, err))?;
-                    }
-                }
-            }
-        }
-        let dir = out.join("traces");
+        let dir = publisher.dir().join("traces");
         std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
-        Some(out.as_path())
+        Some(publisher.dir())
     } else {
         None
     };
     let records = plan.run_jobs(&plan.jobs(), args.common.jobs, traces)?;
     let (rows, paired) = aggregate(&records, plan.cells.len(), &plan.estimators);
-    write_results(&out, &plan, &records, &rows, &paired, None)?;
-    if args.traces {
-        output::figures::plot_traces(&out)?;
+    let labels = plan.labels();
+    let name = &plan.scenario_name;
+    let mut summary = output::summary_header();
+    for r in &records {
+        summary.push_str(&output::summary_row(name, &labels[r.cell], r));
     }
+    publisher.add("summary.csv", summary.as_bytes())?;
+    publisher.add("aggregate.csv", output::aggregate_csv(name, &labels, &rows).as_bytes())?;
+    publisher.add("paired.csv", output::paired_csv(name, &labels, &paired).as_bytes())?;
+    publisher.add("timing.csv", output::timing_csv(name, &labels, &records).as_bytes())?;
+    if args.traces {
+        output::figures::plot_traces(publisher.dir())?;
+    }
+    publisher.publish(manifest_value(&plan, None))?;
+    drop(lock);
     Ok((table(&plan, &rows, &paired, 0), out))
 }
 
-/// The JSON manifest: resolved scenario, grid, seeds, versions, git revision.
-pub fn manifest(plan: &Plan, shard: Option<(usize, usize)>) -> String {
+/// The manifest: resolved scenario, grid, cells, seeds, versions, git revision (and the
+/// shard); the publish adds the list of files.
+pub fn manifest_value(plan: &Plan, shard: Option<(usize, usize)>) -> serde_json::Value {
     let mut m = serde_json::json!({
         "tool": "arekf-bench",
         "version": env!("CARGO_PKG_VERSION"),
@@ -105,52 +110,7 @@ pub fn manifest(plan: &Plan, shard: Option<(usize, usize)>) -> String {
     if let Some((i, n)) = shard {
         m["shard"] = serde_json::json!({"index": i, "count": n});
     }
-    let mut s = serde_json::to_string_pretty(&m).unwrap_or_default();
-    s.push('\n');
-    s
-}
-
-/// Writes summary, aggregate, paired, timing and manifest; all or nothing.
-///
-/// # Errors
-/// [`Error::Io`] naming the file.
-pub fn write_results(
-    out: &Path,
-    plan: &Plan,
-    records: &[RunRecord],
-    rows: &[AggregateRow],
-    paired: &[PairedRow],
-    shard: Option<(usize, usize)>,
-) -> Result<()> {
-    let labels = plan.labels();
-    let name = &plan.scenario_name;
-    let mut summary = output::summary_header();
-    for r in records {
-        summary.push_str(&output::summary_row(name, &labels[r.cell], r));
-    }
-    let files = [
-        ("summary.csv", summary),
-        ("aggregate.csv", output::aggregate_csv(name, &labels, rows)),
-        ("paired.csv", output::paired_csv(name, &labels, paired)),
-        ("timing.csv", output::timing_csv(name, &labels, records)),
-        ("manifest.json", manifest(plan, shard)),
-    ];
-    write_all(out, &files)
-}
-
-/// Writes every (file name, text) into `out` under temporary names, then renames them all.
-///
-/// # Errors
-/// [`Error::Io`] naming the file; nothing is renamed into place then.
-pub fn write_all(out: &Path, files: &[(&str, String)]) -> Result<()> {
-    let mut pending = Vec::with_capacity(files.len());
-    for (file, text) in files {
-        pending.push(PendingFile::write(&out.join(file), text.as_bytes())?);
-    }
-    for p in pending {
-        p.commit()?;
-    }
-    Ok(())
+    m
 }
 
 /// Units of the metrics, for the table.

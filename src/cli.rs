@@ -1,4 +1,5 @@
-//! Command-line definitions (clap derive). The interface is SPEC §8's and kept stable.
+//! Command-line definitions (clap derive). The interface is kept stable (scripts and tests
+//! depend on it); `docs/outputs.md` and the README describe it.
 
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
@@ -25,7 +26,7 @@ pub enum Command {
         /// MJCF model file (default: the built-in models/two_link.xml).
         #[arg(long)]
         model: Option<PathBuf>,
-        /// Number of random states to compare at.
+        /// Number of random states to compare at (1 to 1000000).
         #[arg(long, default_value_t = 10_000)]
         states: usize,
     },
@@ -47,6 +48,9 @@ pub enum Command {
         /// Metric drawn in the report's figures.
         #[arg(long, default_value = "est_rmse_q1")]
         metric: String,
+        /// Take over the output folder's lock even if it names another host.
+        #[arg(long)]
+        force_lock: bool,
     },
 }
 
@@ -59,7 +63,7 @@ pub struct CommonArgs {
     /// Estimator to run (repeatable): ekf, arekf, ukf, huber, sagehusa, raw, truth.
     #[arg(long = "estimator", value_name = "E")]
     pub estimators: Vec<String>,
-    /// Number of seeds.
+    /// Number of seeds (1 to 10000000).
     #[arg(long, default_value_t = 10)]
     pub seeds: u64,
     /// First seed; the seeds are S, S+1, …, S+N−1.
@@ -68,7 +72,7 @@ pub struct CommonArgs {
     /// Override a scenario value (repeatable): KEY=VALUE, KEY a dotted path such as plant.m2.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
-    /// Worker threads (default: all cores). Results do not depend on it.
+    /// Worker threads (0, the default: all cores; at most 1024). Results do not depend on it.
     #[arg(long, default_value_t = 0)]
     pub jobs: usize,
 }
@@ -85,6 +89,9 @@ pub struct RunArgs {
     /// Output folder (default: `results/<scenario name>`).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Take over the output folder's lock even if it names another host.
+    #[arg(long)]
+    pub force_lock: bool,
 }
 
 /// `sweep` options.
@@ -105,6 +112,13 @@ pub struct SweepArgs {
     /// Metric drawn in the report's figures.
     #[arg(long, default_value = "est_rmse_q1")]
     pub metric: String,
+    /// Continue an interrupted sweep in --out (the command must be the same); without an
+    /// unfinished sweep there, start one.
+    #[arg(long)]
+    pub resume: bool,
+    /// Take over the output folder's lock even if it names another host.
+    #[arg(long)]
+    pub force_lock: bool,
 }
 
 /// `bench` options.
@@ -119,10 +133,10 @@ pub struct BenchArgs {
     /// Estimator to time in the full loop (repeatable; default ekf and arekf).
     #[arg(long = "estimator", value_name = "E")]
     pub estimators: Vec<String>,
-    /// Control periods per measurement.
+    /// Control periods per measurement (10 to 10000000).
     #[arg(long, default_value_t = 2000)]
     pub steps: usize,
-    /// Measurements (the median is reported).
+    /// Measurements, the median is reported (1 to 1000).
     #[arg(long, default_value_t = 15)]
     pub repeats: usize,
 }

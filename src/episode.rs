@@ -3,9 +3,9 @@
 //! methods default to no-ops, so the maths never tangles with output.
 
 use crate::control::{ControlOutput, Feedback, RefSample};
-use crate::estimator::{Branch, Estimator, Measurement};
+use crate::estimator::{Branch, Estimator, FilterError, Measurement};
 use crate::math::{Mat4, State, Vec2, positions};
-use crate::metrics::{MetricsAccumulator, RunMetrics};
+use crate::metrics::{DivergedReason, MetricsAccumulator, RunMetrics};
 use crate::plant::Plant;
 use crate::scenario::{Scenario, Timing};
 use crate::sensor::{Disturbance, Sensor, gaussian, stream};
@@ -95,9 +95,11 @@ pub fn run_episode<P: Plant + ?Sized, R: Recorder>(
         // 3. Sensor.
         let y = sensor.read(&x);
         // 4. Estimator: predict with u_k, update with y_{k+1}.
-        let mut ok = est.predict(&u).is_ok();
-        if ok && let Some(z) = &y {
-            ok = est.update(z, &x).is_ok();
+        let mut filter = est.predict(&u);
+        if filter.is_ok()
+            && let Some(z) = &y
+        {
+            filter = est.update(z, &x);
         }
         if let Some(r) = raw.as_deref_mut() {
             let _ = r.predict(&u);
@@ -111,8 +113,22 @@ pub fn run_episode<P: Plant + ?Sized, R: Recorder>(
         // is not a divergence — so for them only non-finite values count.
         let err = (xhat - x).amax();
         let lost = est.has_covariance() && (err.is_nan() || err > threshold);
-        if !ok || plant.unstable() || !x.iter().chain(xhat.iter()).all(|v| v.is_finite()) || lost {
-            diverged = Some(k + 1);
+        let reason = if plant.unstable() {
+            Some(DivergedReason::MujocoWarning)
+        } else if let Err(e) = filter {
+            Some(match e {
+                FilterError::NonFinite => DivergedReason::NonFinite,
+                _ => DivergedReason::Covariance,
+            })
+        } else if !x.iter().chain(xhat.iter()).all(|v| v.is_finite()) {
+            Some(DivergedReason::NonFinite)
+        } else if lost {
+            Some(DivergedReason::Threshold)
+        } else {
+            None
+        };
+        if let Some(reason) = reason {
+            diverged = Some((k + 1, reason));
             break;
         }
         // 5. Controller on the fed-back state, nominal parameters, reference at t_{k+1}.

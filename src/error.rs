@@ -47,5 +47,10 @@ impl Error {
     }
 }
 
+/// `s` on one line: every run of whitespace (newlines included) becomes one space.
+pub fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
 /// The crate's result type.
 pub type Result<T, E = Error> = std::result::Result<T, E>;

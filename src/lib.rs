@@ -10,6 +10,7 @@ pub mod control;
 pub mod episode;
 pub mod error;
 pub mod estimator;
+pub mod longrun;
 pub mod math;
 pub mod metrics;
 pub mod output;

@@ -6,12 +6,26 @@ use arekf_bench::check::{Tolerances, check_model};
 use arekf_bench::cli::{Cli, Command, CommonArgs, RunArgs};
 use arekf_bench::plant::MujocoPlant;
 use arekf_bench::scenario::{Grid, GridAxis};
-use arekf_bench::{app, bench, output, sweep};
+use arekf_bench::{app, bench, longrun, output, sweep};
 use clap::Parser;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) if !e.use_stderr() => {
+            // --help and --version.
+            say(&e.render().to_string());
+            return ExitCode::SUCCESS;
+        }
+        Err(e) => {
+            // One line: clap's first line (`error: …`) and where to look.
+            let text = e.render().to_string();
+            let first = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("error: bad arguments");
+            eprintln!("{} (see --help)", first.trim_end());
+            return ExitCode::from(2);
+        }
+    };
     match dispatch(cli) {
         Ok(code) => code,
         Err(e) => {
@@ -40,6 +54,7 @@ fn dispatch(cli: Cli) -> arekf_bench::Result<ExitCode> {
         },
         traces: false,
         out: None,
+        force_lock: false,
     }));
     match command {
         Command::Run(args) => {
@@ -48,8 +63,8 @@ fn dispatch(cli: Cli) -> arekf_bench::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Check { model, states } => {
-            if states == 0 {
-                return Err(arekf_bench::Error::Usage("--states must be at least 1".into()));
+            if !(1..=1_000_000).contains(&states) {
+                return Err(arekf_bench::Error::Usage(format!("--states {states}: allowed 1 to 1000000")));
             }
             let m = MujocoPlant::load_model(model.as_deref())?;
             let report = check_model(m, &ArmParams::table_i(), states, Tolerances::default())?;
@@ -69,12 +84,30 @@ fn dispatch(cli: Cli) -> arekf_bench::Result<ExitCode> {
             }
             let shard = args.shard.as_deref().map(sweep::parse_shard).transpose()?;
             let plan = app::plan(&args.common, grid)?;
-            let report = sweep::sweep(&plan, &args.out, args.common.jobs, shard, &args.metric)?;
-            say(&format!("{report}results in {}\n", args.out.display()));
-            Ok(ExitCode::SUCCESS)
+            let opts = sweep::SweepOptions {
+                threads: args.common.jobs,
+                shard,
+                metric: args.metric.clone(),
+                resume: args.resume,
+                force_lock: args.force_lock,
+            };
+            match sweep::sweep(&plan, &args.out, &opts)? {
+                sweep::SweepOutcome::Done(report) => {
+                    say(&format!("{report}results in {}\n", args.out.display()));
+                    Ok(ExitCode::SUCCESS)
+                }
+                sweep::SweepOutcome::Stopped { done, total } => {
+                    eprintln!(
+                        "stopped: {done} of {total} runs are kept in {}; resume with: {}",
+                        args.out.join(longrun::JOURNAL_FILE).display(),
+                        longrun::resume_hint()
+                    );
+                    Ok(ExitCode::from(longrun::STOPPED_EXIT))
+                }
+            }
         }
-        Command::Merge { out, dirs, metric } => {
-            say(&sweep::merge(&dirs, &out, &metric)?);
+        Command::Merge { out, dirs, metric, force_lock } => {
+            say(&sweep::merge(&dirs, &out, &metric, force_lock)?);
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench(args) => {
@@ -86,6 +119,18 @@ fn dispatch(cli: Cli) -> arekf_bench::Result<ExitCode> {
                 sets: args.sets.clone(),
                 jobs: 1,
             };
+            if !(10..=10_000_000).contains(&args.steps) {
+                return Err(arekf_bench::Error::Usage(format!(
+                    "--steps {}: allowed 10 to 10000000",
+                    args.steps
+                )));
+            }
+            if !(1..=1000).contains(&args.repeats) {
+                return Err(arekf_bench::Error::Usage(format!(
+                    "--repeats {}: allowed 1 to 1000",
+                    args.repeats
+                )));
+            }
             let plan = app::plan(&common, Grid::default())?;
             let names: Vec<&str> = args.estimators.iter().map(String::as_str).collect();
             let names = if names.is_empty() { vec!["ekf", "arekf"] } else { names };

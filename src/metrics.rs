@@ -23,6 +23,41 @@ pub const METRIC_NAMES: [&str; 14] = [
     "steps",
 ];
 
+/// Why a run was flagged diverged (`summary.csv` column `diverged_reason`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DivergedReason {
+    /// ‖x̂ − x‖∞ exceeded `metrics.divergence_threshold`.
+    Threshold,
+    /// The filter's covariance (P or the innovation covariance) stopped being positive
+    /// definite.
+    Covariance,
+    /// A state, estimate or filter quantity became NaN or infinite.
+    NonFinite,
+    /// MuJoCo raised an instability warning (its state was reset).
+    MujocoWarning,
+}
+
+impl DivergedReason {
+    /// Every reason, in the order of the variants.
+    pub const ALL: [Self; 4] = [Self::Threshold, Self::Covariance, Self::NonFinite, Self::MujocoWarning];
+
+    /// The `summary.csv` spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Threshold => "threshold",
+            Self::Covariance => "covariance",
+            Self::NonFinite => "non-finite",
+            Self::MujocoWarning => "mujoco-warning",
+        }
+    }
+
+    /// Parses the `summary.csv` spelling.
+    pub fn parse(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|r| r.as_str() == s)
+    }
+}
+
 /// The metrics of one run. NaN marks a metric that does not apply (e.g. ANEES of `raw`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct RunMetrics {
@@ -45,6 +80,8 @@ pub struct RunMetrics {
     pub diverged: bool,
     /// The step at which it diverged.
     pub diverged_step: Option<usize>,
+    /// Why it diverged.
+    pub diverged_reason: Option<DivergedReason>,
     /// Steps the metrics cover.
     pub steps: usize,
 }
@@ -141,8 +178,8 @@ impl MetricsAccumulator {
         self.max_abs_u = self.max_abs_u.max(u.amax());
     }
 
-    /// The metrics so far; `diverged_step` is the step at which the run stopped, if it did.
-    pub fn finish(&self, diverged_step: Option<usize>) -> RunMetrics {
+    /// The metrics so far; `diverged` is the step at which the run stopped and why, if it did.
+    pub fn finish(&self, diverged: Option<(usize, DivergedReason)>) -> RunMetrics {
         let ratio = |s: f64, n: usize| if n == 0 { f64::NAN } else { s / n as f64 };
         RunMetrics {
             est_rmse: std::array::from_fn(|i| ratio(self.sse[i], self.n).sqrt()),
@@ -152,8 +189,9 @@ impl MetricsAccumulator {
             robust_fraction: ratio(self.robust_n as f64, self.branch_n),
             u_rms: ratio(self.u_sq, self.u_n).sqrt(),
             max_abs_u: if self.u_n == 0 { f64::NAN } else { self.max_abs_u },
-            diverged: diverged_step.is_some(),
-            diverged_step,
+            diverged: diverged.is_some(),
+            diverged_step: diverged.map(|d| d.0),
+            diverged_reason: diverged.map(|d| d.1),
             steps: self.n,
         }
     }

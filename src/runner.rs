@@ -68,17 +68,32 @@ impl Plan {
         estimators: Vec<String>,
         seeds: Vec<u64>,
     ) -> Result<Self> {
+        Self::build(source, sets, grid, estimators, seeds, None)
+    }
+
+    /// [`Plan::new`], with the cells' timing given (from a manifest: no model file needed).
+    fn build(
+        source: &ScenarioSource,
+        sets: &[String],
+        grid: Grid,
+        estimators: Vec<String>,
+        seeds: Vec<u64>,
+        timings: Option<&[Timing]>,
+    ) -> Result<Self> {
         let mut src = source.clone();
         for s in sets {
             src.set(s)?;
         }
         let base = src.resolve()?;
-        for e in &estimators {
+        for (k, e) in estimators.iter().enumerate() {
             if !estimator::ESTIMATOR_NAMES.contains(&e.as_str()) {
                 return Err(Error::Usage(format!(
                     "unknown estimator `{e}`: expected one of {}",
                     estimator::ESTIMATOR_NAMES.join(", ")
                 )));
+            }
+            if estimators[..k].contains(e) {
+                return Err(Error::Usage(format!("--estimator {e} is given twice")));
             }
         }
         if estimators.is_empty() {
@@ -87,15 +102,33 @@ impl Plan {
         if seeds.is_empty() {
             return Err(Error::Usage("--seeds must be at least 1".into()));
         }
-        let mut cells = Vec::with_capacity(grid.len());
-        for i in 0..grid.len() {
+        grid.validate()?;
+        let n_cells = grid.len();
+        let n_jobs = n_cells.checked_mul(seeds.len()).and_then(|n| n.checked_mul(estimators.len()));
+        if n_jobs.is_none_or(|n| n > MAX_JOBS) {
+            return Err(Error::Usage(format!(
+                "{n_cells} cells × {} seeds × {} estimators is more than {MAX_JOBS} runs",
+                seeds.len(),
+                estimators.len()
+            )));
+        }
+        if timings.is_some_and(|t| t.len() != n_cells) {
+            return Err(Error::Usage("manifest.json: cell_timing does not match the grid".into()));
+        }
+        let mut cells = Vec::with_capacity(n_cells);
+        for i in 0..n_cells {
             let mut cs = src.clone();
             for (k, v) in grid.cell(i) {
                 cs.set_value(&k, parse_value(&v))?;
             }
-            let scenario = cs.resolve()?;
-            let timestep = plant_timestep(&scenario)?;
-            let timing = scenario.timing(timestep)?;
+            let scenario = cs.resolve().map_err(|e| in_cell(e, &grid, i))?;
+            let timing = match timings {
+                Some(t) => t[i],
+                None => {
+                    let timestep = plant_timestep(&scenario).map_err(|e| in_cell(e, &grid, i))?;
+                    scenario.timing(timestep).map_err(|e| in_cell(e, &grid, i))?
+                }
+            };
             cells.push(Cell { label: grid.label(i), scenario, timing });
         }
         Ok(Self { scenario_name: base.name.clone(), base, grid, cells, estimators, seeds })
@@ -120,7 +153,27 @@ impl Plan {
         }
         let estimators = serde_json::from_value(m["estimators"].clone()).map_err(|e| bad(e.to_string()))?;
         let seeds = serde_json::from_value(m["seeds"].clone()).map_err(|e| bad(e.to_string()))?;
-        Self::new(&ScenarioSource { table, file: None }, &[], grid, estimators, seeds)
+        let mut timings = Vec::new();
+        for t in m["cell_timing"].as_array().cloned().unwrap_or_default() {
+            let (steps, substeps, timestep) =
+                (t["steps"].as_u64(), t["substeps"].as_u64(), t["plant_timestep"].as_f64());
+            let (Some(steps), Some(substeps), Some(timestep)) = (steps, substeps, timestep) else {
+                return Err(bad("cell_timing entries need steps, substeps and plant_timestep".into()));
+            };
+            timings.push(Timing { steps: steps as usize, substeps: substeps as usize, timestep });
+        }
+        Self::build(&ScenarioSource { table, file: None }, &[], grid, estimators, seeds, Some(&timings))
+    }
+
+    /// Number of jobs (cells × seeds × estimators; bounded by [`MAX_JOBS`] in [`Plan::new`]).
+    pub fn job_count(&self) -> usize {
+        self.cells.len() * self.seeds.len() * self.estimators.len()
+    }
+
+    /// Job `i` of [`Plan::jobs`] without building the list.
+    pub fn job(&self, i: usize) -> Job {
+        let (ne, ns) = (self.estimators.len(), self.seeds.len());
+        Job { cell: i / (ne * ns), seed: i / ne % ns, estimator: i % ne }
     }
 
     /// All jobs in output order: cell, then seed, then estimator.
@@ -198,6 +251,41 @@ impl Plan {
     }
 }
 
+/// Most runs (cells × seeds × estimators) one plan may have.
+pub const MAX_JOBS: usize = 100_000_000;
+
+/// Names the grid cell of an error in a sweep.
+fn in_cell(e: Error, grid: &Grid, i: usize) -> Error {
+    if grid.axes.is_empty() {
+        return e;
+    }
+    match e {
+        Error::Scenario { key, message } => {
+            Error::Scenario { key, message: format!("{message} (in grid cell {})", grid.label(i)) }
+        }
+        e => e,
+    }
+}
+
+impl crate::longrun::Jobs for Plan {
+    fn len(&self) -> usize {
+        self.job_count()
+    }
+    fn key(&self, i: usize) -> crate::longrun::JobKey {
+        let j = self.job(i);
+        crate::longrun::JobKey {
+            scenario: self.scenario_name.clone(),
+            cell: self.cells[j.cell].label.clone(),
+            cell_index: j.cell,
+            estimator: self.estimators[j.estimator].clone(),
+            seed: self.seeds[j.seed],
+        }
+    }
+    fn run(&self, i: usize) -> Result<RunRecord> {
+        self.run_job(&self.job(i), None)
+    }
+}
+
 /// Most worker threads `--jobs` may ask for.
 pub const MAX_THREADS: usize = 1024;
 
@@ -250,20 +338,13 @@ pub fn with_plant<T>(sc: &Scenario, tm: &Timing, f: impl FnOnce(&mut dyn Plant) 
     if sc.plant.engine != Engine::Mujoco {
         return f(make_plant(sc, tm)?.as_mut());
     }
+    // One construction of a MuJoCo plant: `mujoco_plant`, shared with `make_plant`.
     WORKER_PLANT.with(|cache| {
         let mut cache = cache.borrow_mut();
         let hit = matches!(&*cache, Some((pc, t, _)) if pc == &sc.plant && t == tm);
         if !hit {
             *cache = None;
-            let model = MujocoPlant::load_model(sc.plant.model.as_deref())?;
-            let plant = MujocoPlant::new(
-                model,
-                &sc.plant.overrides(),
-                Some(tm.timestep),
-                sc.plant.integrator,
-                tm.substeps,
-            )?;
-            *cache = Some((sc.plant.clone(), *tm, plant));
+            *cache = Some((sc.plant.clone(), *tm, mujoco_plant(sc, tm)?));
         }
         let Some((_, _, plant)) = cache.as_mut() else {
             return Err(Error::Usage("internal: worker plant missing".into()));
@@ -279,19 +360,17 @@ pub fn with_plant<T>(sc: &Scenario, tm: &Timing, f: impl FnOnce(&mut dyn Plant) 
 /// A model that fails to load or an override out of range.
 pub fn make_plant(sc: &Scenario, tm: &Timing) -> Result<Box<dyn Plant + Send>> {
     Ok(match sc.plant.engine {
-        Engine::Mujoco => {
-            let model = MujocoPlant::load_model(sc.plant.model.as_deref())?;
-            Box::new(MujocoPlant::new(
-                model,
-                &sc.plant.overrides(),
-                Some(tm.timestep),
-                sc.plant.integrator,
-                tm.substeps,
-            )?)
-        }
+        Engine::Mujoco => Box::new(mujoco_plant(sc, tm)?),
         Engine::Analytic => {
             let params = sc.plant.overrides().apply_to(&crate::arm::ArmParams::table_i());
             Box::new(AnalyticPlant::new(params, tm.timestep, tm.substeps))
         }
     })
+}
+
+/// The MuJoCo true plant of a scenario: its model with the overrides, timestep, integrator
+/// and substeps.
+fn mujoco_plant(sc: &Scenario, tm: &Timing) -> Result<MujocoPlant> {
+    let model = MujocoPlant::load_model(sc.plant.model.as_deref())?;
+    MujocoPlant::new(model, &sc.plant.overrides(), Some(tm.timestep), sc.plant.integrator, tm.substeps)
 }

@@ -148,8 +148,8 @@ pub struct DisturbanceConfig {
     pub t0: f64,
     /// Amplitude of `sinusoid`, N·m.
     pub amplitude: [f64; 2],
-    /// Frequency of `sinusoid`, Hz.
-    pub frequency: f64,
+    /// Frequency of `sinusoid`, Hz (`frequency_hz`; the reference's `frequency` is rad/s).
+    pub frequency_hz: f64,
     /// Bound |d_i| ≤ bound_i of `random`, N·m.
     pub bound: [f64; 2],
     /// Highest frequency in `random`, Hz.
@@ -182,7 +182,7 @@ impl Default for DisturbanceConfig {
             torque: [1.0, 0.5],
             t0: 0.0,
             amplitude: [1.0, 0.5],
-            frequency: 0.5,
+            frequency_hz: 0.5,
             bound: [1.0, 0.5],
             bandwidth: 2.0,
         }
@@ -232,7 +232,7 @@ impl Disturbance {
             DisturbanceKind::Step if t >= c.t0 => Vec2::from(c.torque),
             DisturbanceKind::Step => Vec2::zeros(),
             DisturbanceKind::Sinusoid => {
-                Vec2::from(c.amplitude) * (std::f64::consts::TAU * c.frequency * t).sin()
+                Vec2::from(c.amplitude) * (std::f64::consts::TAU * c.frequency_hz * t).sin()
             }
             DisturbanceKind::Random => Vec2::from_fn(|i, _| {
                 c.bound[i] * self.components[i].iter().map(|(w, om, ph)| w * (om * t + ph).sin()).sum::<f64>()
@@ -245,7 +245,8 @@ impl Disturbance {
     /// # Errors
     /// [`crate::Error::Scenario`] for a non-finite value or a negative bound/bandwidth.
     pub fn validate(cfg: &DisturbanceConfig) -> crate::Result<()> {
-        let all = cfg.torque.iter().chain(&cfg.amplitude).chain(&cfg.bound).chain([&cfg.t0, &cfg.frequency]);
+        let all =
+            cfg.torque.iter().chain(&cfg.amplitude).chain(&cfg.bound).chain([&cfg.t0, &cfg.frequency_hz]);
         if all.clone().any(|v| !v.is_finite()) {
             return Err(crate::Error::scenario("disturbance", "values must be finite numbers"));
         }

@@ -1,205 +1,130 @@
-//! `sweep`: every cell of a grid × estimators × seeds, in parallel, rows streamed to disk in
-//! a fixed order (so memory stays flat and the output does not depend on `--jobs`);
-//! `--shard I/N` runs a contiguous slice of the jobs and `merge` joins shard folders into a
-//! folder identical to the unsharded run.
+//! `sweep`: every cell of a grid × estimators × seeds, in parallel, on the long-run engine
+//! ([`crate::longrun`]): a lock on the output folder, a journal of finished runs, stop and
+//! `--resume`, `--shard I/N`, and one publish of every result file at the end (the output
+//! does not depend on `--jobs`, on stops and resumes, or on sharding + `merge`).
 
 use crate::aggregate::{AggregateRow, PairedRow, RunRecord, aggregate};
-use crate::app::{manifest, table, write_all};
-use crate::metrics::{METRIC_NAMES, RunMetrics};
-use crate::output::{self, PendingFile, tmp_name};
-use crate::runner::{Job, Plan};
+use crate::app::{manifest_value, table};
+use crate::longrun::{self, Jobs, Options, Outcome, OutputLock};
+use crate::output::{self, Publisher};
+use crate::runner::Plan;
 use crate::{Error, Result};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use std::collections::BTreeMap;
-use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::mpsc;
 
-/// Parses `I/N` (0 ≤ I < N).
-///
-/// # Errors
-/// [`Error::Usage`] for anything else.
-pub fn parse_shard(s: &str) -> Result<(usize, usize)> {
-    let bad = || Error::Usage(format!("--shard `{s}`: expected I/N with 0 <= I < N"));
-    let (i, n) = s.split_once('/').ok_or_else(bad)?;
-    let (i, n): (usize, usize) = (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
-    if n == 0 || i >= n {
-        return Err(bad());
-    }
-    Ok((i, n))
+pub use crate::longrun::parse_shard;
+
+/// How to run a sweep.
+#[derive(Debug, Clone, Default)]
+pub struct SweepOptions {
+    /// Worker threads (0: all cores).
+    pub threads: usize,
+    /// Run only shard `(i, n)` of the jobs.
+    pub shard: Option<(usize, usize)>,
+    /// Metric of the report and figures.
+    pub metric: String,
+    /// Continue the journal in the folder.
+    pub resume: bool,
+    /// Take over a lock that names another host.
+    pub force_lock: bool,
 }
 
-/// The jobs of shard `(i, n)`: a contiguous slice, so shards concatenated in order are the
-/// unsharded job list.
-pub fn shard_jobs(jobs: &[Job], shard: Option<(usize, usize)>) -> &[Job] {
-    match shard {
-        None => jobs,
-        Some((i, n)) => {
-            let len = jobs.len();
-            &jobs[i * len / n..(i + 1) * len / n]
-        }
-    }
+/// How a sweep ended.
+#[derive(Debug)]
+pub enum SweepOutcome {
+    /// Published; the text for the terminal.
+    Done(String),
+    /// Stopped by a signal; `done` of `total` runs are in the journal.
+    Stopped {
+        /// Runs in the journal.
+        done: usize,
+        /// Runs of the sweep (or shard).
+        total: usize,
+    },
 }
 
-/// A streaming CSV: header at creation, rows appended, renamed into place on commit.
-struct Stream {
-    file: std::io::BufWriter<std::fs::File>,
-    pending: PendingFile,
-    path: PathBuf,
-}
-
-impl Stream {
-    fn create(path: PathBuf, header: &str) -> Result<Self> {
-        let tmp = tmp_name(&path);
-        let f = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
-        let mut s =
-            Self { file: std::io::BufWriter::new(f), pending: PendingFile::adopt(tmp, path.clone()), path };
-        s.push(header)?;
-        Ok(s)
-    }
-    fn push(&mut self, text: &str) -> Result<()> {
-        self.file.write_all(text.as_bytes()).map_err(|e| Error::io(&self.path, e))
-    }
-    fn finish(mut self) -> Result<PendingFile> {
-        self.file.flush().map_err(|e| Error::io(&self.path, e))?;
-        Ok(self.pending)
-    }
-}
-
-/// Runs a sweep (or one shard of it) into `out`. Returns a short report for the terminal.
-///
-/// # Errors
-/// Bad input or I/O, named; a diverging run is a flagged row, not an error.
-pub fn sweep(
-    plan: &Plan,
-    out: &Path,
-    threads: usize,
-    shard: Option<(usize, usize)>,
-    metric: &str,
-) -> Result<String> {
+fn check_metric(metric: &str) -> Result<()> {
     if !crate::aggregate::AGGREGATED.contains(&metric) {
         return Err(Error::Usage(format!(
             "--metric `{metric}`: expected one of {}",
             crate::aggregate::AGGREGATED.join(", ")
         )));
     }
-    output::prepare_dir(out)?;
-    let all = plan.jobs();
-    let jobs = shard_jobs(&all, shard);
-    let labels = plan.labels();
-    let name = &plan.scenario_name;
-    let mut summary = Stream::create(out.join("summary.csv"), &output::summary_header())?;
-    let mut timing = Stream::create(out.join("timing.csv"), output::TIMING_HEADER)?;
-    let bar = ProgressBar::with_draw_target(Some(jobs.len() as u64), ProgressDrawTarget::stderr());
-    bar.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} runs, {elapsed} elapsed, eta {eta}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    let workers = match threads {
-        0 => std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get),
-        n => n,
-    }
-    .min(jobs.len().max(1));
-    // Per-cell buffers are dropped as soon as the cell is complete (jobs are cell-major).
-    let (mut rows, mut paired): (Vec<AggregateRow>, Vec<PairedRow>) = (Vec::new(), Vec::new());
-    let mut cell_buf: Vec<RunRecord> = Vec::new();
-    let flush_cell = |buf: &mut Vec<RunRecord>, rows: &mut Vec<AggregateRow>, paired: &mut Vec<PairedRow>| {
-        if let Some(first) = buf.first() {
-            let cell = first.cell;
-            let (r, p) = aggregate(buf, cell + 1, &plan.estimators);
-            rows.extend(r.into_iter().filter(|r| r.cell == cell));
-            paired.extend(p.into_iter().filter(|p| p.cell == cell));
-        }
-        buf.clear();
-    };
-    // Workers take jobs in order from a shared counter and send results back; this thread
-    // writes them in job order. No barrier between batches (runs differ in length: a
-    // diverging filter stops early), and since jobs are handed out in order, the reorder
-    // buffer holds at most about one result per worker: memory does not grow with the sweep.
-    let next = AtomicUsize::new(0);
-    let stop = AtomicBool::new(false);
-    std::thread::scope(|scope| -> Result<()> {
-        let (tx, rx) = mpsc::sync_channel::<(usize, Result<RunRecord>)>(workers * 2);
-        for _ in 0..workers {
-            let tx = tx.clone();
-            let (next, stop) = (&next, &stop);
-            scope.spawn(move || {
-                while !stop.load(Ordering::Relaxed) {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    if i >= jobs.len() || tx.send((i, plan.run_job(&jobs[i], None))).is_err() {
-                        break;
-                    }
-                }
-            });
-        }
-        drop(tx);
-        let mut pending = BTreeMap::new();
-        let mut want = 0;
-        let result = (|| -> Result<()> {
-            for (i, r) in rx.iter() {
-                pending.insert(i, r);
-                while let Some(r) = pending.remove(&want) {
-                    let r = r?;
-                    summary.push(&output::summary_row(name, &labels[r.cell], &r))?;
-                    timing.push(&output::timing_row(name, &labels[r.cell], &r))?;
-                    if cell_buf.first().is_some_and(|f| f.cell != r.cell) {
-                        flush_cell(&mut cell_buf, &mut rows, &mut paired);
-                    }
-                    cell_buf.push(r);
-                    bar.inc(1);
-                    want += 1;
-                }
-            }
-            Ok(())
-        })();
-        stop.store(true, Ordering::Relaxed);
-        drop(rx);
-        result
-    })?;
-    flush_cell(&mut cell_buf, &mut rows, &mut paired);
-    bar.finish_and_clear();
-    let summary = summary.finish()?;
-    let timing = timing.finish()?;
-    if shard.is_some() {
-        write_all(out, &[("manifest.json", manifest(plan, shard))])?;
-        summary.commit()?;
-        timing.commit()?;
-        return Ok(format!(
-            "shard {}/{}: {} runs written to {}\n",
-            shard.map_or(0, |s| s.0),
-            shard.map_or(1, |s| s.1),
-            jobs.len(),
-            out.display()
-        ));
-    }
-    finish(plan, out, &rows, &paired, metric, &manifest(plan, None))?;
-    summary.commit()?;
-    timing.commit()?;
-    Ok(report_text(plan, &rows, &paired))
+    Ok(())
 }
 
-/// Writes aggregate, paired, manifest, report.md and the grid figures.
-fn finish(
+/// Runs a sweep (or one shard of it) into `out`.
+///
+/// # Errors
+/// Bad input, a folder in use, a plan that differs when resuming, or I/O, named; a diverging
+/// run is a flagged row, not an error.
+pub fn sweep(plan: &Plan, out: &Path, opts: &SweepOptions) -> Result<SweepOutcome> {
+    check_metric(&opts.metric)?;
+    output::prepare_dir(out)?;
+    let lock = OutputLock::acquire(out, opts.force_lock)?;
+    let mut plan_json = manifest_value(plan, opts.shard);
+    plan_json["command"] = serde_json::json!("sweep");
+    let run = Options { out, threads: opts.threads, shard: opts.shard, resume: opts.resume, what: "sweep" };
+    let records = match longrun::execute(plan, &plan_json, &lock, &run)? {
+        Outcome::Done(records) => records,
+        Outcome::Stopped { done, total } => return Ok(SweepOutcome::Stopped { done, total }),
+    };
+    let publisher = Publisher::new(out)?;
+    stage_runs(&publisher, plan, &records)?;
+    let text = if let Some((i, n)) = opts.shard {
+        format!("shard {i}/{n}: {} runs written to {}\n", records.len(), out.display())
+    } else {
+        let (rows, paired) = aggregate_in_order(plan, &records);
+        stage_reports(&publisher, plan, &rows, &paired, &opts.metric)?;
+        report_text(plan, &rows, &paired)
+    };
+    publisher.publish(manifest_value(plan, opts.shard))?;
+    longrun::clear(out);
+    drop(lock);
+    Ok(SweepOutcome::Done(text))
+}
+
+/// Aggregates records in job order (cell-major), one cell at a time.
+fn aggregate_in_order(plan: &Plan, records: &[RunRecord]) -> (Vec<AggregateRow>, Vec<PairedRow>) {
+    let (mut rows, mut paired) = (Vec::new(), Vec::new());
+    let mut start = 0;
+    while start < records.len() {
+        let cell = records[start].cell;
+        let end = start + records[start..].iter().take_while(|r| r.cell == cell).count();
+        let (r, p) = aggregate(&records[start..end], cell + 1, &plan.estimators);
+        rows.extend(r.into_iter().filter(|r| r.cell == cell));
+        paired.extend(p.into_iter().filter(|p| p.cell == cell));
+        start = end;
+    }
+    (rows, paired)
+}
+
+/// Stages `summary.csv` and `timing.csv` of `records` (in job order).
+fn stage_runs(publisher: &Publisher, plan: &Plan, records: &[RunRecord]) -> Result<()> {
+    let labels = plan.labels();
+    let name = &plan.scenario_name;
+    let (mut summary, mut timing) = (output::summary_header(), String::from(output::TIMING_HEADER));
+    for r in records {
+        summary.push_str(&output::summary_row(name, &labels[r.cell], r));
+        timing.push_str(&output::timing_row(name, &labels[r.cell], r));
+    }
+    publisher.add("summary.csv", summary.as_bytes())?;
+    publisher.add("timing.csv", timing.as_bytes())
+}
+
+/// Stages aggregate, paired, report.md and the grid figures.
+fn stage_reports(
+    publisher: &Publisher,
     plan: &Plan,
-    out: &Path,
     rows: &[AggregateRow],
     paired: &[PairedRow],
     metric: &str,
-    manifest_text: &str,
 ) -> Result<()> {
     let labels = plan.labels();
     let name = &plan.scenario_name;
-    write_all(
-        out,
-        &[
-            ("aggregate.csv", output::aggregate_csv(name, &labels, rows)),
-            ("paired.csv", output::paired_csv(name, &labels, paired)),
-            ("manifest.json", manifest_text.to_string()),
-            ("report.md", report_markdown(plan, rows, paired, metric)),
-        ],
-    )?;
-    output::figures::plot_grid(out, plan, rows, metric)?;
+    publisher.add("aggregate.csv", output::aggregate_csv(name, &labels, rows).as_bytes())?;
+    publisher.add("paired.csv", output::paired_csv(name, &labels, paired).as_bytes())?;
+    publisher.add("report.md", report_markdown(plan, rows, paired, metric).as_bytes())?;
+    output::figures::plot_grid(publisher.dir(), plan, rows, metric)?;
     Ok(())
 }
 
@@ -270,65 +195,79 @@ fn fmt_stat(mean: f64, ci: f64) -> String {
     }
 }
 
-/// Parses a `summary.csv` back into records (cell indices from `labels`). Floats were
-/// written in shortest round-trip form, so the values are bit-identical to the originals.
+/// Parses a `summary.csv` back into records; `key(i)` is the identity of the i-th row the
+/// file must hold (`n` rows). Floats were written in shortest round-trip form, so the values
+/// are bit-identical to the originals.
 ///
 /// # Errors
-/// A malformed file, named.
-pub fn read_summary(path: &Path, labels: &[String]) -> Result<Vec<RunRecord>> {
+/// A malformed file, or rows that are not exactly the expected ones, named.
+pub fn read_summary(path: &Path, keys: &[longrun::JobKey]) -> Result<Vec<RunRecord>> {
     let bad = |m: String| Error::Usage(format!("{}: {m}", path.display()));
-    let mut rdr = csv::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
-    let headers = rdr.headers().map_err(|e| bad(e.to_string()))?.clone();
-    let expected: Vec<&str> =
-        ["scenario", "cell", "estimator", "seed"].into_iter().chain(METRIC_NAMES).collect();
-    if headers.iter().collect::<Vec<_>>() != expected {
+    let mut rdr = csv::Reader::from_path(path).map_err(|e| bad(crate::error::one_line(&e.to_string())))?;
+    let headers = rdr.headers().map_err(|e| bad(crate::error::one_line(&e.to_string())))?.clone();
+    if headers.iter().collect::<Vec<_>>() != output::summary_columns() {
         return Err(bad("not a summary.csv of this version (header differs)".into()));
     }
-    let mut out = Vec::new();
-    for (line, rec) in rdr.records().enumerate() {
-        let rec = rec.map_err(|e| bad(e.to_string()))?;
-        let f = |i: usize| -> Result<f64> {
-            let v = &rec[i];
-            if v.is_empty() {
-                Ok(f64::NAN)
-            } else {
-                v.parse().map_err(|_| bad(format!("row {}: bad number `{v}`", line + 2)))
-            }
+    let mut out = Vec::with_capacity(keys.len());
+    for (k, rec) in rdr.records().enumerate() {
+        let line = k + 2;
+        let rec = rec.map_err(|e| bad(crate::error::one_line(&e.to_string())))?;
+        let Some(key) = keys.get(k) else {
+            return Err(bad(format!("row {line}: an extra row (this shard holds {} runs)", keys.len())));
         };
-        let cell = labels
-            .iter()
-            .position(|l| l == &rec[1])
-            .ok_or_else(|| bad(format!("row {}: unknown cell `{}`", line + 2, &rec[1])))?;
-        let seed: u64 = rec[3].parse().map_err(|_| bad(format!("row {}: bad seed", line + 2)))?;
-        let metrics = RunMetrics {
-            est_rmse: [f(4)?, f(5)?, f(6)?, f(7)?],
-            track_rmse: [f(8)?, f(9)?],
-            anees: f(10)?,
-            anis: f(11)?,
-            robust_fraction: f(12)?,
-            u_rms: f(13)?,
-            max_abs_u: f(14)?,
-            diverged: &rec[15] == "1",
-            diverged_step: if rec[16].is_empty() { None } else { rec[16].parse().ok() },
-            steps: rec[17].parse().map_err(|_| bad(format!("row {}: bad steps", line + 2)))?,
-        };
-        out.push(RunRecord { cell, estimator: rec[2].to_string(), seed, metrics, wall_s: 0.0 });
+        let ident = [&key.scenario, &key.cell, &key.estimator, &key.seed.to_string()];
+        if (0..4).any(|i| rec.get(i) != Some(ident[i].as_str())) {
+            return Err(bad(format!(
+                "row {line}: expected the run of cell `{}`, estimator {}, seed {} (a row is missing, extra or out of order)",
+                key.cell, key.estimator, key.seed
+            )));
+        }
+        let fields: Vec<&str> = rec.iter().skip(4).collect();
+        let metrics = output::parse_metrics(&fields).map_err(|m| bad(format!("row {line}: {m}")))?;
+        out.push(RunRecord {
+            cell: key.cell_index,
+            estimator: key.estimator.clone(),
+            seed: key.seed,
+            metrics,
+            wall_s: 0.0,
+        });
+    }
+    if out.len() < keys.len() {
+        let key = &keys[out.len()];
+        return Err(bad(format!(
+            "{} of {} rows: the run of cell `{}`, estimator {}, seed {} and later are missing",
+            out.len(),
+            keys.len(),
+            key.cell,
+            key.estimator,
+            key.seed
+        )));
     }
     Ok(out)
 }
 
+/// Reads a shard folder's `timing.csv` rows (without the header).
+fn read_timing(dir: &Path) -> Result<String> {
+    let path = dir.join("timing.csv");
+    let t = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+    Ok(t.lines().skip(1).flat_map(|l| [l, "\n"]).collect())
+}
+
 /// `merge`: joins shard folders (any order) into `out`, identical to the unsharded sweep
-/// (summary, aggregate, paired, manifest, report; timing.csv concatenated).
+/// (summary, aggregate, paired, report, figures, manifest; timing.csv concatenated). Each
+/// shard must hold exactly its slice of the job list. The model file is not needed.
 ///
 /// # Errors
-/// Missing or inconsistent shards, named.
-pub fn merge(dirs: &[PathBuf], out: &Path, metric: &str) -> Result<String> {
+/// Missing, incomplete or inconsistent shards, named.
+pub fn merge(dirs: &[PathBuf], out: &Path, metric: &str, force_lock: bool) -> Result<String> {
+    check_metric(metric)?;
     let mut shards = Vec::new();
     for d in dirs {
-        let path = d.join("manifest.json");
+        let path = d.join(output::MANIFEST);
         let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-        let mut m: serde_json::Value =
-            serde_json::from_str(&text).map_err(|e| Error::Usage(format!("{}: {e}", path.display())))?;
+        let mut m: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
+            Error::Usage(format!("{}: {}", path.display(), crate::error::one_line(&e.to_string())))
+        })?;
         let shard = m
             .get("shard")
             .cloned()
@@ -336,47 +275,49 @@ pub fn merge(dirs: &[PathBuf], out: &Path, metric: &str) -> Result<String> {
         let (i, n) = (shard["index"].as_u64().unwrap_or(u64::MAX), shard["count"].as_u64().unwrap_or(0));
         if let Some(obj) = m.as_object_mut() {
             obj.remove("shard");
+            obj.remove("files");
         }
         shards.push((i, n, m, d.clone()));
     }
     shards.sort_by_key(|s| s.0);
     let n = shards[0].1;
-    let complete =
-        shards.len() as u64 == n && shards.iter().enumerate().all(|(k, s)| s.0 == k as u64 && s.1 == n);
-    if !complete {
-        return Err(Error::Usage(format!("merge needs shards 0..{n} of one sweep, each once")));
+    for (k, s) in shards.iter().enumerate() {
+        if s.1 != n || s.0 != k as u64 {
+            return Err(Error::Usage(format!(
+                "merge needs shards 0..{n} of one sweep, each once: {} is shard {}/{}",
+                s.3.display(),
+                s.0,
+                s.1
+            )));
+        }
     }
-    if shards.iter().any(|s| s.2 != shards[0].2) {
-        return Err(Error::Usage("shards come from different sweeps (manifests differ)".into()));
+    if shards.len() as u64 != n {
+        return Err(Error::Usage(format!("merge needs all {n} shards, got {}", shards.len())));
     }
-    let base = &shards[0].2;
-    let labels: Vec<String> = serde_json::from_value(base["cells"].clone())
-        .map_err(|e| Error::Usage(format!("manifest cells: {e}")))?;
-    let estimators: Vec<String> = serde_json::from_value(base["estimators"].clone())
-        .map_err(|e| Error::Usage(format!("manifest estimators: {e}")))?;
-    let plan = Plan::from_manifest(base)?;
+    if let Some(s) = shards.iter().find(|s| s.2 != shards[0].2) {
+        return Err(Error::Usage(format!(
+            "{} comes from a different sweep than {} (manifests differ)",
+            s.3.display(),
+            shards[0].3.display()
+        )));
+    }
+    let plan = Plan::from_manifest(&shards[0].2)?;
     output::prepare_dir(out)?;
-    let mut records = Vec::new();
-    let mut summary = output::summary_header();
+    let lock = OutputLock::acquire(out, force_lock)?;
+    let mut records = Vec::with_capacity(plan.job_count());
     let mut timing = String::from(output::TIMING_HEADER);
     for s in &shards {
-        let recs = read_summary(&s.3.join("summary.csv"), &labels)?;
-        let name = &plan.scenario_name;
-        for r in &recs {
-            summary.push_str(&output::summary_row(name, &labels[r.cell], r));
-        }
-        records.extend(recs);
-        let tpath = s.3.join("timing.csv");
-        let t = std::fs::read_to_string(&tpath).map_err(|e| Error::io(&tpath, e))?;
-        for line in t.lines().skip(1) {
-            timing.push_str(line);
-            timing.push('\n');
-        }
+        let range = longrun::shard_range(plan.job_count(), Some((s.0 as usize, n as usize)));
+        let keys: Vec<longrun::JobKey> = range.map(|i| plan.key(i)).collect();
+        records.extend(read_summary(&s.3.join("summary.csv"), &keys)?);
+        timing.push_str(&read_timing(&s.3)?);
     }
-    let (rows, paired) = aggregate(&records, labels.len(), &estimators);
-    write_all(out, &[("summary.csv", summary), ("timing.csv", timing)])?;
-    let mut manifest_text = serde_json::to_string_pretty(base).unwrap_or_default();
-    manifest_text.push('\n');
-    finish(&plan, out, &rows, &paired, metric, &manifest_text)?;
+    let (rows, paired) = aggregate_in_order(&plan, &records);
+    let publisher = Publisher::new(out)?;
+    stage_runs(&publisher, &plan, &records)?;
+    publisher.add("timing.csv", timing.as_bytes())?;
+    stage_reports(&publisher, &plan, &rows, &paired, metric)?;
+    publisher.publish(manifest_value(&plan, None))?;
+    drop(lock);
     Ok(format!("merged {} shards ({} runs) into {}\n", shards.len(), records.len(), out.display()))
 }

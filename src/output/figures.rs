@@ -249,16 +249,9 @@ fn read_trace(path: &Path) -> Result<HashMap<&'static str, Vec<f64>>> {
     Ok(columns)
 }
 
-/// Writes `bytes` to a temporary file next to `path`, then renames it into place.
+/// Writes `bytes` to `path` with the crate's one atomic writer.
 fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
-    let file_name = path.file_name().and_then(|n| n.to_str()).unwrap_or("figure.svg");
-    let temporary = path.with_file_name(format!(".{file_name}.partial"));
-    let result = fs::write(&temporary, bytes).and_then(|()| fs::rename(&temporary, path));
-    if let Err(e) = result {
-        let _ = fs::remove_file(&temporary);
-        return Err(Error::io(path, e));
-    }
-    Ok(())
+    super::write_atomically(path, bytes)
 }
 
 /// One figure of the set written per group.

@@ -1,14 +1,18 @@
-//! Output files (SPEC §8): `summary.csv`, `aggregate.csv`, `paired.csv`, `timing.csv`,
-//! `manifest.json`, traces and figures. Every file is written to a temporary name in the
-//! output folder and renamed into place, so a failure never leaves a half-written file.
+//! Output files (described in `docs/outputs.md`): `summary.csv`, `aggregate.csv`,
+//! `paired.csv`, `timing.csv`, `manifest.json`, traces and figures. Every file is written to
+//! a unique temporary name and renamed into place ([`PendingFile`], the crate's one atomic
+//! writer), so a failure never leaves a half-written file; the files of one command are
+//! staged and published together ([`Publisher`]).
 
 pub mod figures;
+mod publish;
 mod trace;
 
+pub use publish::{MANIFEST, Publisher};
 pub use trace::TraceWriter;
 
 use crate::aggregate::{AggregateRow, PairedRow, RunRecord};
-use crate::metrics::METRIC_NAMES;
+use crate::metrics::{DivergedReason, METRIC_NAMES, RunMetrics};
 use crate::{Error, Result};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -65,10 +69,35 @@ impl Drop for PendingFile {
     }
 }
 
-/// `dir/.name.partial`: hidden, so a crash never leaves something that looks like a result.
+/// `dir/.name.PID-N.partial`: hidden, so a crash never leaves something that looks like a
+/// result, and unique (process id and a per-process counter), so two writers never share one.
 pub fn tmp_name(dest: &Path) -> PathBuf {
+    static COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let name = dest.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    dest.with_file_name(format!(".{name}.partial"))
+    dest.with_file_name(format!(".{name}.{}-{n}.partial", std::process::id()))
+}
+
+/// Writes `bytes` to `dest` atomically: a unique temporary sibling, fsync, rename.
+///
+/// # Errors
+/// [`Error::Io`] naming the file; `dest` is then untouched.
+pub fn write_atomically(dest: &Path, bytes: &[u8]) -> Result<()> {
+    PendingFile::write(dest, bytes)?.commit()
+}
+
+/// One CSV record (RFC 4180 quoting where needed, `\n` terminated), written with the `csv`
+/// crate.
+pub fn csv_line<I, T>(fields: I) -> String
+where
+    I: IntoIterator<Item = T>,
+    T: AsRef<[u8]>,
+{
+    let mut w = csv::WriterBuilder::new().terminator(csv::Terminator::Any(b'\n')).from_writer(Vec::new());
+    // Writing into a Vec cannot fail.
+    let _ = w.write_record(fields);
+    let bytes = w.into_inner().unwrap_or_default();
+    String::from_utf8(bytes).unwrap_or_default()
 }
 
 /// Creates `dir` (and parents) and proves it is writable, before any work is done.
@@ -83,83 +112,146 @@ pub fn prepare_dir(dir: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Columns of `summary.csv` after the metrics.
+pub const SUMMARY_EXTRA: [&str; 1] = ["diverged_reason"];
+
+/// The columns of `summary.csv`: scenario, cell, estimator, seed, the metrics, then
+/// [`SUMMARY_EXTRA`].
+pub fn summary_columns() -> Vec<&'static str> {
+    ["scenario", "cell", "estimator", "seed"].into_iter().chain(METRIC_NAMES).chain(SUMMARY_EXTRA).collect()
+}
+
 /// The header of `summary.csv`.
 pub fn summary_header() -> String {
-    let mut h = String::from("scenario,cell,estimator,seed");
-    for m in METRIC_NAMES {
-        h.push(',');
-        h.push_str(m);
+    csv_line(summary_columns())
+}
+
+/// The fields of one `summary.csv` row.
+pub fn summary_fields(scenario: &str, cell_label: &str, r: &RunRecord) -> Vec<String> {
+    let m = &r.metrics;
+    let mut f = vec![scenario.to_string(), cell_label.to_string(), r.estimator.clone(), r.seed.to_string()];
+    for name in METRIC_NAMES {
+        f.push(match name {
+            "diverged" => (if m.diverged { "1" } else { "0" }).to_string(),
+            "diverged_step" => m.diverged_step.map(|k| k.to_string()).unwrap_or_default(),
+            "steps" => m.steps.to_string(),
+            _ => num(m.get(name)),
+        });
     }
-    h.push('\n');
-    h
+    f.push(m.diverged_reason.map(|r| r.as_str().to_string()).unwrap_or_default());
+    f
 }
 
 /// One `summary.csv` row.
 pub fn summary_row(scenario: &str, cell_label: &str, r: &RunRecord) -> String {
-    let m = &r.metrics;
-    let mut s = format!("{},{},{},{}", csv_field(scenario), csv_field(cell_label), r.estimator, r.seed);
-    for name in METRIC_NAMES {
-        s.push(',');
-        match name {
-            "diverged" => s.push_str(if m.diverged { "1" } else { "0" }),
-            "diverged_step" => {
-                if let Some(k) = m.diverged_step {
-                    s.push_str(&k.to_string());
-                }
-            }
-            "steps" => s.push_str(&m.steps.to_string()),
-            _ => s.push_str(&num(m.get(name))),
-        }
-    }
-    s.push('\n');
-    s
+    csv_line(summary_fields(scenario, cell_label, r))
 }
 
-/// Quotes a CSV field when it needs it.
-pub fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s.to_string() }
+/// Parses the metric fields of a summary row (the fields after scenario, cell, estimator,
+/// seed: the metrics, then [`SUMMARY_EXTRA`]). Floats were written in shortest round-trip
+/// form, so the values are bit-identical to the originals.
+///
+/// # Errors
+/// A message naming the bad field.
+pub fn parse_metrics(fields: &[&str]) -> std::result::Result<RunMetrics, String> {
+    if fields.len() != METRIC_NAMES.len() + SUMMARY_EXTRA.len() {
+        return Err(format!(
+            "{} metric fields, expected {}",
+            fields.len(),
+            METRIC_NAMES.len() + SUMMARY_EXTRA.len()
+        ));
+    }
+    let get = |name: &str| -> &str {
+        let i = METRIC_NAMES.iter().position(|m| *m == name).unwrap_or(0);
+        fields[i]
+    };
+    let f = |name: &str| -> std::result::Result<f64, String> {
+        let v = get(name);
+        if v.is_empty() {
+            Ok(f64::NAN)
+        } else {
+            v.parse().map_err(|_| format!("bad number `{v}` for {name}"))
+        }
+    };
+    let int = |name: &str| -> std::result::Result<Option<usize>, String> {
+        let v = get(name);
+        if v.is_empty() { Ok(None) } else { v.parse().map(Some).map_err(|_| format!("bad {name} `{v}`")) }
+    };
+    let diverged = match get("diverged") {
+        "0" => false,
+        "1" => true,
+        v => return Err(format!("bad diverged `{v}`")),
+    };
+    let reason = fields[METRIC_NAMES.len()];
+    let diverged_reason = if reason.is_empty() {
+        None
+    } else {
+        Some(DivergedReason::parse(reason).ok_or_else(|| format!("bad diverged_reason `{reason}`"))?)
+    };
+    Ok(RunMetrics {
+        est_rmse: [f("est_rmse_q1")?, f("est_rmse_q2")?, f("est_rmse_dq1")?, f("est_rmse_dq2")?],
+        track_rmse: [f("track_rmse_q1")?, f("track_rmse_q2")?],
+        anees: f("anees")?,
+        anis: f("anis")?,
+        robust_fraction: f("robust_fraction")?,
+        u_rms: f("u_rms")?,
+        max_abs_u: f("max_abs_u")?,
+        diverged,
+        diverged_step: int("diverged_step")?,
+        diverged_reason,
+        steps: int("steps")?.ok_or("missing steps")?,
+    })
 }
 
 /// `aggregate.csv` text.
 pub fn aggregate_csv(scenario: &str, labels: &[String], rows: &[AggregateRow]) -> String {
-    let mut s = String::from("scenario,cell,estimator,metric,n,mean,std,ci95_low,ci95_high\n");
+    let mut s =
+        csv_line(["scenario", "cell", "estimator", "metric", "n", "mean", "std", "ci95_low", "ci95_high"]);
     for r in rows {
         let st = &r.stats;
-        s.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{}\n",
-            csv_field(scenario),
-            csv_field(&labels[r.cell]),
-            r.estimator,
-            r.metric,
-            st.n,
+        s.push_str(&csv_line([
+            scenario.to_string(),
+            labels[r.cell].clone(),
+            r.estimator.clone(),
+            r.metric.to_string(),
+            st.n.to_string(),
             num(st.mean),
             num(st.std),
             num(st.mean - st.ci95),
-            num(st.mean + st.ci95)
-        ));
+            num(st.mean + st.ci95),
+        ]));
     }
     s
 }
 
 /// `paired.csv` text.
 pub fn paired_csv(scenario: &str, labels: &[String], rows: &[PairedRow]) -> String {
-    let mut s =
-        String::from("scenario,cell,estimator,baseline,metric,n,mean_ratio,ci95_low,ci95_high,win_rate\n");
+    let mut s = csv_line([
+        "scenario",
+        "cell",
+        "estimator",
+        "baseline",
+        "metric",
+        "n",
+        "mean_ratio",
+        "ci95_low",
+        "ci95_high",
+        "win_rate",
+    ]);
     for r in rows {
         let st = &r.ratio;
-        s.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{}\n",
-            csv_field(scenario),
-            csv_field(&labels[r.cell]),
-            r.estimator,
-            r.baseline,
-            r.metric,
-            st.n,
+        s.push_str(&csv_line([
+            scenario.to_string(),
+            labels[r.cell].clone(),
+            r.estimator.clone(),
+            r.baseline.clone(),
+            r.metric.to_string(),
+            st.n.to_string(),
             num(st.mean),
             num(st.mean - st.ci95),
             num(st.mean + st.ci95),
-            num(r.win_rate)
-        ));
+            num(r.win_rate),
+        ]));
     }
     s
 }
@@ -170,16 +262,15 @@ pub const TIMING_HEADER: &str = "scenario,cell,estimator,seed,steps,wall_s,us_pe
 /// One `timing.csv` row: wall time of the run and per control step.
 pub fn timing_row(scenario: &str, cell_label: &str, r: &RunRecord) -> String {
     let per = if r.metrics.steps > 0 { r.wall_s * 1e6 / r.metrics.steps as f64 } else { f64::NAN };
-    format!(
-        "{},{},{},{},{},{:.6},{:.3}\n",
-        csv_field(scenario),
-        csv_field(cell_label),
-        r.estimator,
-        r.seed,
-        r.metrics.steps,
-        r.wall_s,
-        per
-    )
+    csv_line([
+        scenario.to_string(),
+        cell_label.to_string(),
+        r.estimator.clone(),
+        r.seed.to_string(),
+        r.metrics.steps.to_string(),
+        format!("{:.6}", r.wall_s),
+        format!("{per:.3}"),
+    ])
 }
 
 /// `timing.csv` text.

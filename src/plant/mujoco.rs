@@ -64,7 +64,7 @@ impl MujocoPlant {
                 MjModel::from_xml(p)
             }
         }
-        .map_err(|e| err(one_line(&e.to_string())))?;
+        .map_err(|e| err(crate::error::one_line(&e.to_string())))?;
         validate_shape(&model).map_err(err)?;
         Ok(model)
     }
@@ -278,8 +278,4 @@ fn validate_shape(model: &MjModel) -> std::result::Result<(), String> {
         return Err("expected unlimited actuators (use controller.torque_limit for torque limits)".into());
     }
     Ok(())
-}
-
-fn one_line(s: &str) -> String {
-    s.split_whitespace().collect::<Vec<_>>().join(" ")
 }

@@ -42,6 +42,21 @@ impl GridAxis {
     }
 }
 
+/// Most cells a grid may have.
+pub const MAX_CELLS: usize = 1_000_000;
+
+/// Two grid values are one value when equal as TOML values, integers and floats compared as
+/// numbers (`1` and `1.0`).
+fn same_value(a: &toml::Value, b: &toml::Value) -> bool {
+    use toml::Value::{Array, Float, Integer};
+    match (a, b) {
+        (Integer(x), Float(y)) | (Float(y), Integer(x)) => (*x as f64) == *y,
+        (Float(x), Float(y)) => x == y,
+        (Array(x), Array(y)) => x.len() == y.len() && x.iter().zip(y).all(|(p, q)| same_value(p, q)),
+        _ => a == b,
+    }
+}
+
 /// The product of axes.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Grid {
@@ -50,9 +65,42 @@ pub struct Grid {
 }
 
 impl Grid {
-    /// Number of cells (1 for no axes).
+    /// Number of cells (1 for no axes; `usize::MAX` when the product overflows, which
+    /// [`Grid::validate`] rejects).
     pub fn len(&self) -> usize {
-        self.axes.iter().map(|a| a.values.len()).product()
+        self.axes.iter().try_fold(1_usize, |n, a| n.checked_mul(a.values.len())).unwrap_or(usize::MAX)
+    }
+
+    /// Rejects a key given twice, a value given twice on one axis (as TOML values: `1.0` and
+    /// `1.00` are one value), and more than [`MAX_CELLS`] cells.
+    ///
+    /// # Errors
+    /// [`Error::Usage`] naming the key or value.
+    pub fn validate(&self) -> Result<()> {
+        for (k, a) in self.axes.iter().enumerate() {
+            if self.axes[..k].iter().any(|b| b.key == a.key) {
+                return Err(Error::Usage(format!(
+                    "--grid {} is given twice: give all its values in one --grid",
+                    a.key
+                )));
+            }
+            let parsed: Vec<toml::Value> = a.values.iter().map(|v| crate::scenario::parse_value(v)).collect();
+            for (i, v) in parsed.iter().enumerate() {
+                if let Some(j) = parsed[..i].iter().position(|w| same_value(v, w)) {
+                    return Err(Error::Usage(format!(
+                        "--grid {}: value `{}` is given twice (as `{}` too); each cell must be distinct",
+                        a.key, a.values[i], a.values[j]
+                    )));
+                }
+            }
+        }
+        if self.len() > MAX_CELLS {
+            return Err(Error::Usage(format!(
+                "--grid: {} axes give more than {MAX_CELLS} cells",
+                self.axes.len()
+            )));
+        }
+        Ok(())
     }
 
     /// True when there are no cells (never: an empty grid has one cell).

@@ -1,13 +1,15 @@
 //! Scenarios: the TOML schema, the built-in presets, `--set KEY=VALUE` overrides, `--grid`
-//! expansion and validation (SPEC §4, §8, §9). Every default is the paper's setup (§3), so
-//! `scenarios/paper.toml` only restates what an empty file means.
+//! expansion and validation (every key, its unit and allowed range: `docs/scenarios.md`).
+//! Every default is the paper's setup, so `scenarios/paper.toml` only restates what an empty
+//! file means.
 
 mod grid;
 
-pub use grid::{Grid, GridAxis};
+pub use grid::{Grid, GridAxis, MAX_CELLS};
 
 use crate::arm::ArmParams;
 use crate::control::{ControllerConfig, ReferenceConfig};
+use crate::error::one_line;
 use crate::estimator::{
     ArekfConfig, Discretization, EstimatorConfig, HuberConfig, ProcessModel, SageHusaConfig, UkfConfig,
 };
@@ -46,15 +48,18 @@ impl Variance {
 
     fn validate(&self, key: &str) -> Result<()> {
         let d = self.diag();
-        if d.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
+        if let Some(v) = d.iter().find(|v| !(v.is_finite() && (0.0..=MAX_VARIANCE).contains(*v))) {
             return Err(Error::scenario(
                 key,
-                format!("{self:?} is not allowed: variances must be finite and >= 0"),
+                format!("{v} is not allowed: variances must be between 0 and {MAX_VARIANCE:e}"),
             ));
         }
         Ok(())
     }
 }
+
+/// Largest variance a scenario may give (any noise, P_0).
+pub const MAX_VARIANCE: f64 = 1e6;
 
 /// Which engine is the true plant.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -448,6 +453,14 @@ impl ScenarioSource {
     /// # Errors
     /// [`Error::Scenario`] naming the first unknown key, wrong type or out-of-range value.
     pub fn resolve(&self) -> Result<Scenario> {
+        for (section, old, new) in RENAMED {
+            if self.table.get(*section).and_then(|t| t.as_table()).is_some_and(|t| t.contains_key(*old)) {
+                return Err(Error::scenario(
+                    format!("{section}.{old}"),
+                    format!("was renamed: use `{section}.{new}`"),
+                ));
+            }
+        }
         let value = toml::Value::Table(self.table.clone());
         let mut sc: Scenario = serde_path_to_error::deserialize(value).map_err(|e| {
             let path = e.path().to_string();
@@ -469,9 +482,19 @@ impl ScenarioSource {
 }
 
 fn parse_toml(text: &str, name: &str) -> Result<toml::Table> {
-    text.parse::<toml::Table>()
-        .map_err(|e| Error::Usage(format!("scenario {name}: malformed TOML: {}", one_line(e.message()))))
+    text.parse::<toml::Table>().map_err(|e| {
+        let at = e.span().map_or(String::new(), |span| {
+            let before = &text[..span.start.min(text.len())];
+            let line = before.matches('\n').count() + 1;
+            let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+            format!(" at line {line}, column {column}")
+        });
+        Error::Usage(format!("scenario {name}: malformed TOML{at}: {}", one_line(e.message())))
+    })
 }
+
+/// Keys renamed since earlier versions: (section, old name, new name).
+const RENAMED: &[(&str, &str, &str)] = &[("disturbance", "frequency", "frequency_hz")];
 
 /// A `--set`/`--grid` value: TOML if it parses, else a bare string.
 pub fn parse_value(text: &str) -> toml::Value {
@@ -481,9 +504,22 @@ pub fn parse_value(text: &str) -> toml::Value {
     }
 }
 
-fn one_line(s: &str) -> String {
-    s.split_whitespace().collect::<Vec<_>>().join(" ")
-}
+/// Largest mass a scenario may give, kg.
+pub const MAX_MASS: f64 = 1e4;
+/// Largest inertia or armature, kg·m².
+pub const MAX_INERTIA: f64 = 1e4;
+/// Largest length or centre-of-mass distance, m.
+pub const MAX_LENGTH: f64 = 100.0;
+/// Largest viscous damping, N·m·s/rad.
+pub const MAX_DAMPING: f64 = 1e6;
+/// Largest torque (disturbances, friction, torque limit), N·m.
+pub const MAX_TORQUE: f64 = 1e6;
+/// Largest magnitude of an angle, angular velocity or reference value, rad or rad/s.
+pub const MAX_ANGLE: f64 = 1e6;
+/// Largest frequency, Hz or rad/s.
+pub const MAX_FREQUENCY: f64 = 1e6;
+/// Largest controller gain.
+pub const MAX_GAIN: f64 = 1e9;
 
 /// Most plant steps per control period a scenario may ask for.
 pub const MAX_SUBSTEPS: usize = 1_000_000;
@@ -514,6 +550,16 @@ impl Scenario {
                 Err(Error::scenario(k, format!("{v} is not allowed: must be a finite number > 0")))
             }
         };
+        let plain = |c: char| c.is_ascii_alphanumeric() || matches!(c, '.' | '-' | '_');
+        if self.name.is_empty() || self.name == "." || self.name == ".." || !self.name.chars().all(plain) {
+            return Err(Error::scenario(
+                "name",
+                format!(
+                    "`{}` is not allowed: a scenario name is a plain file name (letters, digits, `.`, `-`, `_`; not empty, not `.` or `..`)",
+                    self.name.escape_debug()
+                ),
+            ));
+        }
         pos("duration", self.duration)?;
         pos("ts", self.ts)?;
         if let Some(dt) = self.plant.timestep {
@@ -530,16 +576,14 @@ impl Scenario {
             ));
         }
         self.nominal.validate()?;
+        self.check_ranges()?;
         self.noise.process_true.validate("noise.process_true")?;
         self.noise.measurement_true.validate("noise.measurement_true")?;
         self.noise.process_filter.validate("noise.process_filter")?;
         self.noise.measurement_filter.validate("noise.measurement_filter")?;
-        let r = self.noise.measurement_filter.diag();
-        if r.iter().take(self.sensor.measure.dim()).any(|v| *v <= 0.0) {
-            return Err(Error::scenario("noise.measurement_filter", "must be > 0 (the filters invert R)"));
-        }
+        self.estimator.p0.validate("estimator.p0")?;
         let p0 = self.estimator.p0.diag();
-        if p0.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+        if p0.iter().any(|v| *v <= 0.0) {
             return Err(Error::scenario("estimator.p0", "must be > 0 (P_0 is positive definite)"));
         }
         if self.estimator.x0_error.iter().any(|v| !v.is_finite()) {
@@ -552,16 +596,104 @@ impl Scenario {
             return Err(Error::scenario("reference", "values must be finite numbers"));
         }
         self.controller.validate()?;
-        self.estimator.arekf.validate()?;
-        self.estimator.ukf.validate()?;
-        self.estimator.huber.validate()?;
-        self.estimator.sagehusa.validate()?;
+        // The filters' own checks (Ts, the assumed Q and R > 0, every filter's tuning): one
+        // validator, shared with anyone who builds an estimator configuration directly.
+        self.estimator_config().validate()?;
         // t_settle beyond the duration is allowed (short smoke runs keep the default 2 s);
         // track_rmse is then empty (NaN), as no step is settled.
         if !(self.metrics.t_settle.is_finite() && self.metrics.t_settle >= 0.0) {
             return Err(Error::scenario("metrics.t_settle", "must be a finite number >= 0"));
         }
         pos("metrics.divergence_threshold", self.metrics.divergence_threshold)?;
+        Ok(())
+    }
+
+    /// Bounds on physical values, so that an absurd value (a mass of 1e300 kg, a torque of
+    /// 1e308 N·m) is an error naming the allowed range rather than a run of overflows.
+    fn check_ranges(&self) -> Result<()> {
+        let within = |key: &str, v: f64, lo: f64, hi: f64, unit: &str| -> Result<()> {
+            if v.is_finite() && (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(Error::scenario(
+                    key,
+                    format!("{v} is not allowed: must be between {lo} and {hi:e} {unit}"),
+                ))
+            }
+        };
+        let p = &self.plant;
+        let n = &self.nominal;
+        for (section, m1, m2, i1, i2, lc1, lc2, damping, frictionloss, armature) in [
+            ("plant", p.m1, p.m2, p.i1, p.i2, p.lc1, p.lc2, p.damping, p.frictionloss, p.armature),
+            (
+                "nominal",
+                Some(n.m1),
+                Some(n.m2),
+                Some(n.i1),
+                Some(n.i2),
+                Some(n.lc1),
+                Some(n.lc2),
+                Some(n.damping),
+                Some(n.frictionloss),
+                Some(n.armature),
+            ),
+        ] {
+            let values = [
+                ("m1", m1, MAX_MASS, "kg"),
+                ("m2", m2, MAX_MASS, "kg"),
+                ("I1", i1, MAX_INERTIA, "kg m^2"),
+                ("I2", i2, MAX_INERTIA, "kg m^2"),
+                ("lc1", lc1, MAX_LENGTH, "m"),
+                ("lc2", lc2, MAX_LENGTH, "m"),
+                ("damping", damping, MAX_DAMPING, "N m s/rad"),
+                ("frictionloss", frictionloss, MAX_TORQUE, "N m"),
+                ("armature", armature, MAX_INERTIA, "kg m^2"),
+            ];
+            for (k, v, hi, unit) in values {
+                if let Some(v) = v {
+                    within(&format!("{section}.{k}"), v, 0.0, hi, unit)?;
+                }
+            }
+        }
+        within("nominal.l1", n.l1, 0.0, MAX_LENGTH, "m")?;
+        for (k, v) in self.plant.initial_state.iter().enumerate() {
+            within(&format!("plant.initial_state[{k}]"), *v, -MAX_ANGLE, MAX_ANGLE, "rad or rad/s")?;
+        }
+        for (k, v) in self.estimator.x0_error.iter().enumerate() {
+            within(&format!("estimator.x0_error[{k}]"), *v, -MAX_ANGLE, MAX_ANGLE, "rad or rad/s")?;
+        }
+        let d = &self.disturbance;
+        for (key, vals) in [("torque", d.torque), ("amplitude", d.amplitude), ("bound", d.bound)] {
+            for (k, v) in vals.iter().enumerate() {
+                within(&format!("disturbance.{key}[{k}]"), *v, -MAX_TORQUE, MAX_TORQUE, "N m")?;
+            }
+        }
+        within("disturbance.frequency_hz", d.frequency_hz, -MAX_FREQUENCY, MAX_FREQUENCY, "Hz")?;
+        within("disturbance.bandwidth", d.bandwidth, 0.0, MAX_FREQUENCY, "Hz")?;
+        let r = &self.reference;
+        for (key, vals, hi) in [
+            ("amplitude", r.amplitude, MAX_ANGLE),
+            ("frequency", r.frequency, MAX_FREQUENCY),
+            ("phase", r.phase, MAX_ANGLE),
+            ("setpoint", r.setpoint, MAX_ANGLE),
+        ] {
+            for (k, v) in vals.iter().enumerate() {
+                within(&format!("reference.{key}[{k}]"), *v, -hi, hi, "")?;
+            }
+        }
+        let c = &self.controller;
+        within("controller.kd", c.kd, 0.0, MAX_GAIN, "")?;
+        within("controller.lambda", c.lambda, 0.0, MAX_GAIN, "")?;
+        if let Some(l) = c.torque_limit {
+            within("controller.torque_limit", l, 0.0, MAX_TORQUE, "N m")?;
+        }
+        within(
+            "metrics.divergence_threshold",
+            self.metrics.divergence_threshold,
+            0.0,
+            MAX_ANGLE,
+            "rad or rad/s",
+        )?;
         Ok(())
     }
 

@@ -1,0 +1,378 @@
+//! The long-run engine shared by `sweep` (and the benchmark suite): one plan of jobs, a lock,
+//! a journal, stop and resume, shards, and one atomic publish. See `docs/long-runs.md`.
+//!
+//! # How a command uses it
+//!
+//! 1. Describe the jobs with [`Jobs`]: how many, the identity of job `i` ([`JobKey`]: the
+//!    scenario, cell, estimator and seed that open its `summary.csv` row), and how to run it.
+//!    The order of `0..len()` is the order of the published rows; it must be stable.
+//! 2. Describe the plan as JSON (`plan`): everything the results depend on (resolved
+//!    scenarios, grid, estimators, seeds, versions, shard). `--resume` refuses a folder whose
+//!    `plan.json` differs, naming the first difference.
+//! 3. Take the folder's [`OutputLock`] and call [`execute`]. It runs the jobs of the shard
+//!    (in parallel, appending each finished run to `journal.csv`), skipping those already
+//!    journaled when resuming, and returns [`Outcome::Done`] with every record of the shard
+//!    in job order, or [`Outcome::Stopped`] after SIGINT/SIGTERM (the caller prints
+//!    [`resume_hint`] and exits 130).
+//! 4. Publish: stage the result files with [`crate::output::Publisher`] (from the records:
+//!    summary, aggregates, reports, figures), [`crate::output::Publisher::publish`] them with
+//!    the manifest, then [`clear`] the plan and journal. Drop the lock.
+
+mod journal;
+mod lock;
+
+pub use journal::{JOURNAL_FILE, JobKey, Journal};
+pub use lock::{LOCK_FILE, OutputLock, host_name};
+
+use crate::aggregate::RunRecord;
+use crate::{Error, Result};
+use std::io::IsTerminal;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{OnceLock, mpsc};
+use std::time::{Duration, Instant};
+
+/// The plan's file name in the output folder.
+pub const PLAN_FILE: &str = "plan.json";
+
+/// Exit status after a stop by SIGINT/SIGTERM.
+pub const STOPPED_EXIT: u8 = 130;
+
+/// Seconds between fsyncs of the journal while running.
+const SYNC_EVERY: Duration = Duration::from_secs(2);
+
+/// Seconds between progress lines on stderr when it is not a terminal.
+const PROGRESS_EVERY: Duration = Duration::from_secs(5);
+
+/// A plan's jobs, as the engine sees them.
+pub trait Jobs: Sync {
+    /// Number of jobs of the whole plan (every shard).
+    fn len(&self) -> usize;
+    /// Whether the plan has no job.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// The identity of job `i` (`i < len()`).
+    fn key(&self, i: usize) -> JobKey;
+    /// Runs job `i`. A diverging filter is a record, not an error.
+    ///
+    /// # Errors
+    /// Only what stops the whole command (I/O, a model that fails to load).
+    fn run(&self, i: usize) -> Result<RunRecord>;
+}
+
+/// How to execute.
+#[derive(Debug, Clone, Copy)]
+pub struct Options<'a> {
+    /// The output folder (locked by the caller).
+    pub out: &'a Path,
+    /// Worker threads (0: all cores).
+    pub threads: usize,
+    /// Run only shard `(i, n)`: jobs `i·len/n .. (i+1)·len/n`.
+    pub shard: Option<(usize, usize)>,
+    /// Continue the journal in `out` (else start afresh; an unfinished journal is refused).
+    pub resume: bool,
+    /// Name of the command in progress lines (`sweep`).
+    pub what: &'a str,
+}
+
+/// How [`execute`] ended.
+#[derive(Debug)]
+pub enum Outcome {
+    /// Every job of the shard has a record; in job order.
+    Done(Vec<RunRecord>),
+    /// Stopped by a signal; the journal holds `done` of `total` runs.
+    Stopped {
+        /// Runs in the journal.
+        done: usize,
+        /// Runs of the shard.
+        total: usize,
+    },
+}
+
+/// The job indices of shard `(i, n)` of `len` jobs: a contiguous slice, so shards in order
+/// are the whole plan.
+pub fn shard_range(len: usize, shard: Option<(usize, usize)>) -> std::ops::Range<usize> {
+    match shard {
+        None => 0..len,
+        // u128: len · (i + 1) cannot overflow.
+        Some((i, n)) => {
+            let at = |k: usize| (len as u128 * k as u128 / n as u128) as usize;
+            at(i)..at(i + 1)
+        }
+    }
+}
+
+/// Parses `I/N` (0 ≤ I < N ≤ 1 000 000).
+///
+/// # Errors
+/// [`Error::Usage`] for anything else.
+pub fn parse_shard(s: &str) -> Result<(usize, usize)> {
+    let bad = || Error::Usage(format!("--shard `{s}`: expected I/N with 0 <= I < N <= 1000000"));
+    let (i, n) = s.split_once('/').ok_or_else(bad)?;
+    let (i, n): (usize, usize) = (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+    if n == 0 || i >= n || n > 1_000_000 {
+        return Err(bad());
+    }
+    Ok((i, n))
+}
+
+/// The process-wide stop flag, set by SIGINT or SIGTERM (handlers installed on first call).
+/// A second signal while stopping ends the process at once with status 130.
+pub fn stop_flag() -> &'static AtomicBool {
+    static FLAG: OnceLock<std::sync::Arc<AtomicBool>> = OnceLock::new();
+    FLAG.get_or_init(|| {
+        let flag = std::sync::Arc::new(AtomicBool::new(false));
+        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            // Order matters: the conditional shutdown sees the flag before it is set.
+            let _ =
+                signal_hook::flag::register_conditional_shutdown(sig, i32::from(STOPPED_EXIT), flag.clone());
+            let _ = signal_hook::flag::register(sig, flag.clone());
+        }
+        flag
+    })
+}
+
+/// The command line that resumes this process's command: its arguments plus `--resume`.
+pub fn resume_hint() -> String {
+    let mut args: Vec<String> = std::env::args().collect();
+    if let Some(first) = args.first_mut() {
+        *first = "arekf-bench".into();
+    }
+    if !args.iter().any(|a| a == "--resume") {
+        args.push("--resume".into());
+    }
+    args.iter().map(|a| shell_quote(a)).collect::<Vec<_>>().join(" ")
+}
+
+fn shell_quote(s: &str) -> String {
+    let plain = !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || "-_./=,:@+".contains(c));
+    if plain { s.to_string() } else { format!("'{}'", s.replace('\'', "'\\''")) }
+}
+
+/// Writes `plan.json` for a fresh run, or checks it against the folder's when resuming.
+fn check_plan(out: &Path, plan: &serde_json::Value, resume: bool) -> Result<bool> {
+    let path = out.join(PLAN_FILE);
+    let journal = out.join(JOURNAL_FILE);
+    let existing = match std::fs::read_to_string(&path) {
+        Ok(t) => Some(t),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+        Err(e) => return Err(Error::io(&path, e)),
+    };
+    match existing {
+        Some(text) if journal.exists() => {
+            if !resume {
+                return Err(Error::Usage(format!(
+                    "{} holds an unfinished run (plan.json, journal.csv): add --resume to continue it, \
+                     or delete those two files to start over",
+                    out.display()
+                )));
+            }
+            let old: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
+                Error::Usage(format!("{}: {}", path.display(), crate::error::one_line(&e.to_string())))
+            })?;
+            if let Some(d) = first_difference(&old, plan, "") {
+                return Err(Error::Usage(format!(
+                    "--resume: {} was started with a different plan: {d}",
+                    out.display()
+                )));
+            }
+            Ok(true)
+        }
+        _ => {
+            let mut text = serde_json::to_string_pretty(plan).unwrap_or_default();
+            text.push('\n');
+            crate::output::write_atomically(&path, text.as_bytes())?;
+            Ok(false)
+        }
+    }
+}
+
+/// The first difference between two JSON values, as `key: A in the folder, B now`.
+fn first_difference(old: &serde_json::Value, new: &serde_json::Value, at: &str) -> Option<String> {
+    use serde_json::Value;
+    let short = |v: &Value| {
+        let s = v.to_string();
+        if s.chars().count() > 60 { format!("{}…", s.chars().take(60).collect::<String>()) } else { s }
+    };
+    match (old, new) {
+        (Value::Object(a), Value::Object(b)) => {
+            for (k, va) in a {
+                let key = if at.is_empty() { k.clone() } else { format!("{at}.{k}") };
+                match b.get(k) {
+                    Some(vb) => {
+                        if let Some(d) = first_difference(va, vb, &key) {
+                            return Some(d);
+                        }
+                    }
+                    None => return Some(format!("`{key}` is {} in the folder, absent now", short(va))),
+                }
+            }
+            b.keys().find(|k| !a.contains_key(*k)).map(|k| {
+                format!(
+                    "`{}` is absent in the folder, {} now",
+                    if at.is_empty() { k.clone() } else { format!("{at}.{k}") },
+                    short(&b[k])
+                )
+            })
+        }
+        (a, b) if a == b => None,
+        (a, b) => Some(format!(
+            "`{}` is {} in the folder, {} now",
+            if at.is_empty() { "plan" } else { at },
+            short(a),
+            short(b)
+        )),
+    }
+}
+
+/// Removes the plan and journal after a publish.
+pub fn clear(out: &Path) {
+    let _ = std::fs::remove_file(out.join(JOURNAL_FILE));
+    let _ = std::fs::remove_file(out.join(PLAN_FILE));
+}
+
+/// Runs the jobs of `opts.shard` (all without a shard) of `jobs`, journaling each finished run
+/// in `opts.out`; see the module documentation. `_lock` proves the caller holds the folder.
+///
+/// # Errors
+/// A plan that differs from the folder's when resuming, a damaged journal, I/O, or the
+/// first error of a job.
+pub fn execute(
+    jobs: &dyn Jobs,
+    plan: &serde_json::Value,
+    _lock: &OutputLock,
+    opts: &Options<'_>,
+) -> Result<Outcome> {
+    let stop = stop_flag();
+    let range = shard_range(jobs.len(), opts.shard);
+    let total = range.len();
+    let resuming = check_plan(opts.out, plan, opts.resume)?;
+    let mut slots: Vec<Option<RunRecord>> = Vec::new();
+    slots.try_reserve_exact(total).map_err(|_| Error::Usage(format!("{total} runs do not fit in memory")))?;
+    slots.resize_with(total, || None);
+    let mut journal = if resuming {
+        let key = |i: usize| range.contains(&i).then(|| jobs.key(i));
+        let loaded = Journal::load(opts.out, &key)?;
+        if loaded.dropped_torn {
+            eprintln!("note: dropped a torn last row of {}", opts.out.join(JOURNAL_FILE).display());
+        }
+        for (i, r) in loaded.rows {
+            slots[i - range.start] = Some(r);
+        }
+        Journal::reopen(opts.out, loaded.good_len)?
+    } else {
+        Journal::create(opts.out)?
+    };
+    let todo: Vec<usize> = range.clone().filter(|i| slots[i - range.start].is_none()).collect();
+    let already = total - todo.len();
+    if resuming {
+        eprintln!("resuming: {already} of {total} runs already in the journal");
+    }
+    let workers = match opts.threads {
+        0 => std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get),
+        n => n,
+    }
+    .min(todo.len().max(1));
+    let progress = Progress::new(opts.what, total, already);
+    let next = AtomicUsize::new(0);
+    let failed = AtomicBool::new(false);
+    let mut done = already;
+    let result = std::thread::scope(|scope| -> Result<()> {
+        let (tx, rx) = mpsc::channel::<(usize, Result<RunRecord>)>();
+        for _ in 0..workers {
+            let tx = tx.clone();
+            let (next, todo, failed) = (&next, &todo, &failed);
+            scope.spawn(move || {
+                while !stop.load(Ordering::Relaxed) && !failed.load(Ordering::Relaxed) {
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(&i) = todo.get(k) else { break };
+                    if tx.send((i, jobs.run(i))).is_err() {
+                        break;
+                    }
+                }
+            });
+        }
+        drop(tx);
+        let mut last_sync = Instant::now();
+        let mut first_error = None;
+        for (i, r) in rx.iter() {
+            match r {
+                Ok(r) => {
+                    journal.append(&journal::row(i, &jobs.key(i), &r))?;
+                    slots[i - range.start] = Some(r);
+                    done += 1;
+                    progress.tick(done);
+                    if last_sync.elapsed() >= SYNC_EVERY {
+                        journal.sync()?;
+                        last_sync = Instant::now();
+                    }
+                }
+                Err(e) => {
+                    failed.store(true, Ordering::Relaxed);
+                    first_error.get_or_insert(e);
+                }
+            }
+        }
+        journal.sync()?;
+        first_error.map_or(Ok(()), Err)
+    });
+    progress.finish();
+    result?;
+    if done < total {
+        return Ok(Outcome::Stopped { done, total });
+    }
+    Ok(Outcome::Done(slots.into_iter().flatten().collect()))
+}
+
+/// A progress bar on a terminal; otherwise a line on stderr at most every few seconds.
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    what: String,
+    total: usize,
+    start: Instant,
+    last: std::sync::Mutex<Instant>,
+}
+
+impl Progress {
+    fn new(what: &str, total: usize, done: usize) -> Self {
+        let start = Instant::now();
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let bar = indicatif::ProgressBar::with_draw_target(
+                Some(total as u64),
+                indicatif::ProgressDrawTarget::stderr(),
+            );
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{bar:40} {pos}/{len} runs, {elapsed} elapsed, eta {eta}",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            bar.set_position(done as u64);
+            bar
+        });
+        Self { bar, what: what.into(), total, start, last: std::sync::Mutex::new(start) }
+    }
+    fn tick(&self, done: usize) {
+        if let Some(bar) = &self.bar {
+            bar.set_position(done as u64);
+            return;
+        }
+        let mut last = self.last.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        if last.elapsed() >= PROGRESS_EVERY {
+            *last = Instant::now();
+            eprintln!(
+                "{}: {done}/{} runs ({:.0}%), {:.0} s elapsed",
+                self.what,
+                self.total,
+                100.0 * done as f64 / self.total.max(1) as f64,
+                self.start.elapsed().as_secs_f64()
+            );
+        }
+    }
+    fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+    }
+}

@@ -107,7 +107,8 @@ fn run_prints_table_and_writes_summary_aggregate_paired_timing_and_manifest() {
 
     let summary = read(&out.join("summary.csv"));
     let mut lines = summary.lines();
-    let header: Vec<&str> = ["scenario", "cell", "estimator", "seed"].into_iter().chain(METRICS).collect();
+    let header: Vec<&str> =
+        ["scenario", "cell", "estimator", "seed"].into_iter().chain(METRICS).chain(["diverged_reason"]).collect();
     assert_eq!(lines.next(), Some(header.join(",").as_str()));
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), 4, "2 seeds × 2 estimators:\n{summary}");
@@ -331,7 +332,7 @@ fn bad_input_exits_2_with_one_line_and_leaves_no_output_file() {
 
 /// Asserts exit status 2 and exactly one stderr line, starting `error:` and naming `names`
 /// (the key, file or value at fault).
-fn expect_bad_input(what: &str, names: &str, args: &[&str]) {
+pub(crate) fn expect_bad_input(what: &str, names: &str, args: &[&str]) {
     let out = bench(args);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{what}: {args:?} exit status {:?}; stderr: {stderr}", out.status);
@@ -519,15 +520,15 @@ fn second_traced_run_does_not_plot_stale_traces() {
     assert!(files_below(&out.join("figures")).iter().all(|f| f.starts_with("seed3_")));
 }
 
-/// A scenario that makes MuJoCo's integration blow up (a huge initial state) is a flagged,
-/// diverged run: exit 0, no MuJoCo WARNING text on the terminal, no MUJOCO_LOG.TXT left in
-/// the current folder.
+/// A scenario that makes MuJoCo's integration blow up (a huge initial velocity) is a flagged,
+/// diverged run (reason `mujoco-warning`): exit 0, no MuJoCo WARNING text on the terminal, no
+/// MUJOCO_LOG.TXT left in the current folder.
 #[test]
 fn unstable_plant_is_a_flagged_run_without_mujoco_log_files() {
     let tmp = TempDir::new("unstable");
     let out = Command::new(env!("CARGO_BIN_EXE_arekf-bench"))
         .current_dir(&tmp.0)
-        .args(["run", "--set", "plant.initial_state=[1e10,0,0,0]", "--seeds", "1", "--out", "o"])
+        .args(["run", "--set", "plant.initial_state=[0,0,1e6,1e6]", "--seeds", "1", "--out", "o"])
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -537,6 +538,7 @@ fn unstable_plant_is_a_flagged_run_without_mujoco_log_files() {
     let summary = read(&tmp.path("o/summary.csv"));
     for row in summary.lines().skip(1) {
         let f: Vec<&str> = row.split(',').collect();
-        assert_eq!(f[f.len() - 3], "1", "diverged: {row}");
+        assert_eq!(f[f.len() - 4], "1", "diverged: {row}");
+        assert_eq!(f[f.len() - 1], "mujoco-warning", "reason: {row}");
     }
 }

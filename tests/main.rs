@@ -3,6 +3,8 @@
 
 mod cli;
 mod closed_loop;
+mod badinput;
 mod estimator;
+mod longrun;
 mod plant;
 mod scenario;

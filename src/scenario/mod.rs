@@ -417,6 +417,15 @@ impl ScenarioSource {
         }
     }
 
+    /// A scenario from TOML text (`name` names it in errors); a missing `name` key defaults to
+    /// the paper preset's, as for presets.
+    ///
+    /// # Errors
+    /// Malformed TOML, with line and column.
+    pub fn from_toml(text: &str, name: &str) -> Result<Self> {
+        Ok(Self { table: parse_toml(text, name)?, file: None })
+    }
+
     /// Applies `KEY=VALUE`, KEY a dotted path; VALUE is a TOML value (`1.5`, `[1, 0.5]`,
     /// `"sign"`), or a bare word taken as a string (`sign`).
     ///

@@ -197,7 +197,13 @@ fn first_difference(old: &serde_json::Value, new: &serde_json::Value, at: &str) 
     };
     match (old, new) {
         (Value::Object(a), Value::Object(b)) => {
-            for (k, va) in a {
+            // The keys a user changes come first, so the line names the cause (a different
+            // grid), not a consequence (different cell labels).
+            const FIRST: [&str; 6] = ["command", "scenario", "grid", "estimators", "seeds", "shard"];
+            let mut keys: Vec<&String> = a.keys().collect();
+            keys.sort_by_key(|k| FIRST.iter().position(|f| f == k).unwrap_or(FIRST.len()));
+            for k in keys {
+                let va = &a[k];
                 let key = if at.is_empty() { k.clone() } else { format!("{at}.{k}") };
                 match b.get(k) {
                     Some(vb) => {

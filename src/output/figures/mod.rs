@@ -19,22 +19,14 @@ pub use grid::plot_grid;
 pub use traces::plot_traces;
 
 use std::error::Error as StdError;
-use std::fs;
 use std::io;
 use std::path::Path;
 
 use crate::{Error, Result};
 
-/// Writes `bytes` to a temporary file next to `path`, then renames it into place.
+/// Writes `bytes` to `path` with the crate's one atomic writer.
 pub(super) fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
-    let file_name = path.file_name().and_then(|n| n.to_str()).unwrap_or("figure.svg");
-    let temporary = path.with_file_name(format!(".{file_name}.partial"));
-    let result = fs::write(&temporary, bytes).and_then(|()| fs::rename(&temporary, path));
-    if let Err(e) = result {
-        let _ = fs::remove_file(&temporary);
-        return Err(Error::io(path, e));
-    }
-    Ok(())
+    crate::output::write_atomically(path, bytes)
 }
 
 /// `s` with every character other than ASCII letters, digits, `-`, `_` and `.` replaced

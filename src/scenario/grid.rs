@@ -46,7 +46,8 @@ impl GridAxis {
 pub const MAX_CELLS: usize = 1_000_000;
 
 /// Two grid values are one value when equal as TOML values, integers and floats compared as
-/// numbers (`1` and `1.0`).
+/// numbers (`1` and `1.0`). Exact equality is meant: a duplicate is the same number twice.
+#[allow(clippy::float_cmp)]
 fn same_value(a: &toml::Value, b: &toml::Value) -> bool {
     use toml::Value::{Array, Float, Integer};
     match (a, b) {

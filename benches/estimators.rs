@@ -31,12 +31,11 @@ fn step_from<E: Estimator + Copy>(
         y[3] = 0.0;
     }
     let z = Measurement { y, mode };
-    let truth = y;
     c.bench_function(label, |b| {
         b.iter(|| {
             let mut f = filter;
             f.predict(black_box(&u)).unwrap();
-            f.update(black_box(&z), &truth).unwrap();
+            f.update(black_box(&z)).unwrap();
             black_box(*f.estimate())
         });
     });

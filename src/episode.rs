@@ -95,14 +95,18 @@ pub fn run_episode<P: Plant + ?Sized, R: Recorder>(
         // 3. Sensor.
         let y = sensor.read(&x);
         // 4. Estimator: predict with u_k, update with y_{k+1}.
+        //    Only an oracle baseline is handed the true state, on its own path.
         let mut ok = est.predict(&u).is_ok();
+        if let Some(o) = est.oracle() {
+            o.observe_truth(&x);
+        }
         if ok && let Some(z) = &y {
-            ok = est.update(z, &x).is_ok();
+            ok = est.update(z).is_ok();
         }
         if let Some(r) = raw.as_deref_mut() {
             let _ = r.predict(&u);
             if let Some(z) = &y {
-                let _ = r.update(z, &x);
+                let _ = r.update(z);
             }
         }
         let xhat = *est.estimate();

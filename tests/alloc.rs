@@ -106,7 +106,10 @@ fn predict_and_update_do_not_allocate() {
                         y[2] = 0.0;
                         y[3] = 0.0;
                     }
-                    f.update(&Measurement { y, mode }, &y).unwrap();
+                    if let Some(o) = f.oracle() {
+                        o.observe_truth(&y);
+                    }
+                    f.update(&Measurement { y, mode }).unwrap();
                 }
             });
             assert_eq!(n, 0, "{} {mode:?}: {n} heap allocations in 200 steps ({f:?})", f.name());

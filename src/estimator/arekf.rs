@@ -270,7 +270,7 @@ impl Arekf {
 }
 
 impl Estimator for Arekf {
-    fn name(&self) -> &'static str {
+    fn name(&self) -> &str {
         "arekf"
     }
 

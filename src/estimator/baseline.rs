@@ -3,7 +3,7 @@
 //! [`Estimator::has_covariance`] is false, [`Estimator::covariance`] is zeros and
 //! [`Diagnostics::nis`] is NaN.
 
-use super::{Diagnostics, Estimator, FilterError, MeasureMode, Measurement};
+use super::{Diagnostics, Estimator, FilterError, MeasureMode, Measurement, TruthOracle};
 use crate::math::{Mat4, State, Vec2};
 
 /// Diagnostics of a covariance-free baseline after an update of dimension `m`.
@@ -48,7 +48,7 @@ impl Raw {
 }
 
 impl Estimator for Raw {
-    fn name(&self) -> &'static str {
+    fn name(&self) -> &str {
         "raw"
     }
 
@@ -67,7 +67,7 @@ impl Estimator for Raw {
         Ok(())
     }
 
-    fn update(&mut self, z: &Measurement, _truth: &State) -> Result<(), FilterError> {
+    fn update(&mut self, z: &Measurement) -> Result<(), FilterError> {
         let m = z.mode.dim();
         if !z.y.iter().take(m).all(|v| v.is_finite()) {
             return Err(FilterError::NonFinite);
@@ -108,11 +108,15 @@ impl Estimator for Raw {
     }
 }
 
-/// The `truth` oracle: the estimate is the true state passed to [`Estimator::update`]
-/// (between updates it holds the last one). The upper bound of what feedback could achieve.
+/// The `truth` oracle: the estimate is the true state the loop handed over through
+/// [`Estimator::oracle`] ([`TruthOracle::observe_truth`]), taken over at each
+/// [`Estimator::update`] (so between readings it holds the last one, like a filter that only
+/// learns at a reading). The upper bound of what feedback could achieve.
 #[derive(Debug, Clone, Copy)]
 pub struct Truth {
     x: State,
+    /// The true state last observed (NaN before any).
+    seen: State,
     zeros: Mat4,
     diag: Diagnostics,
 }
@@ -120,7 +124,12 @@ pub struct Truth {
 impl Truth {
     /// A `truth` oracle.
     pub fn new() -> Self {
-        Self { x: State::zeros(), zeros: Mat4::zeros(), diag: baseline_diagnostics(0) }
+        Self {
+            x: State::zeros(),
+            seen: State::repeat(f64::NAN),
+            zeros: Mat4::zeros(),
+            diag: baseline_diagnostics(0),
+        }
     }
 }
 
@@ -130,13 +139,20 @@ impl Default for Truth {
     }
 }
 
+impl TruthOracle for Truth {
+    fn observe_truth(&mut self, x: &State) {
+        self.seen = *x;
+    }
+}
+
 impl Estimator for Truth {
-    fn name(&self) -> &'static str {
+    fn name(&self) -> &str {
         "truth"
     }
 
     fn reset(&mut self, x0: &State, _p0: &Mat4) {
         self.x = *x0;
+        self.seen = State::repeat(f64::NAN);
         self.diag = baseline_diagnostics(0);
     }
 
@@ -144,11 +160,13 @@ impl Estimator for Truth {
         Ok(())
     }
 
-    fn update(&mut self, z: &Measurement, truth: &State) -> Result<(), FilterError> {
-        if !truth.iter().all(|v| v.is_finite()) {
+    /// Takes over the true state observed for this period; [`FilterError::NonFinite`] when
+    /// it is not finite (or none was handed over since the reset).
+    fn update(&mut self, z: &Measurement) -> Result<(), FilterError> {
+        if !self.seen.iter().all(|v| v.is_finite()) {
             return Err(FilterError::NonFinite);
         }
-        self.x = *truth;
+        self.x = self.seen;
         self.diag = baseline_diagnostics(z.mode.dim());
         Ok(())
     }
@@ -167,5 +185,9 @@ impl Estimator for Truth {
 
     fn diagnostics(&self) -> &Diagnostics {
         &self.diag
+    }
+
+    fn oracle(&mut self) -> Option<&mut dyn TruthOracle> {
+        Some(self)
     }
 }

@@ -156,7 +156,7 @@ pub(crate) fn sandwich(a: &Mat4, b: &Mat4) -> Mat4 {
 /// `update` (dispatch on the measurement mode), `estimate`, `covariance`, `diagnostics`, `nees`.
 macro_rules! kalman_state_methods {
     () => {
-        fn update(&mut self, z: &Measurement, _truth: &State) -> Result<(), FilterError> {
+        fn update(&mut self, z: &Measurement) -> Result<(), FilterError> {
             match z.mode {
                 MeasureMode::Full => self.update_m::<4>(&z.y),
                 MeasureMode::Position => self.update_m::<2>(&z.y),
@@ -369,7 +369,7 @@ impl Ekf {
 }
 
 impl Estimator for Ekf {
-    fn name(&self) -> &'static str {
+    fn name(&self) -> &str {
         "ekf"
     }
 

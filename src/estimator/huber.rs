@@ -196,7 +196,7 @@ impl Huber {
 }
 
 impl Estimator for Huber {
-    fn name(&self) -> &'static str {
+    fn name(&self) -> &str {
         "huber"
     }
 

@@ -100,11 +100,81 @@ pub enum FilterError {
     NonFinite,
 }
 
-/// A state estimator driven by the closed loop: predict with the torque applied over the
-/// period, then (unless the reading dropped out) update with the new reading.
+/// Most mode probabilities an [`Extras`] carries (an IMM bank larger than this is refused).
+pub const MAX_MODES: usize = 8;
+
+/// What a filter learns besides the arm's state, reported for traces and summaries: the
+/// disturbance-torque estimate d̂, the payload estimate m̂2, and the mode probabilities μ of a
+/// multiple-model bank. Each field is `None` (or `n_modes` = 0) for a filter that does not
+/// estimate it.
+///
+/// Which fields are present must not change over an estimator's life (the loop reads the
+/// layout once, after construction, to fix the trace columns).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Extras {
+    /// Disturbance torque estimate d̂ = (d̂1, d̂2), N·m.
+    pub d_hat: Option<Vec2>,
+    /// Payload (link-2 mass) estimate m̂2, kg.
+    pub m2_hat: Option<f64>,
+    /// Mode probabilities μ1…μM (the first `n_modes` entries; they sum to 1).
+    pub mu: [f64; MAX_MODES],
+    /// Number of modes M (0: not a multiple-model filter).
+    pub n_modes: usize,
+}
+
+impl Extras {
+    /// The mode probabilities μ1…μM as a slice (empty for a single-model filter).
+    pub fn modes(&self) -> &[f64] {
+        &self.mu[..self.n_modes.min(MAX_MODES)]
+    }
+}
+
+/// The path by which an oracle baseline is handed the true state. Only oracles (the `truth`
+/// baseline) implement it; an estimator proper never sees the truth, and the loop calls
+/// [`TruthOracle::observe_truth`] only on what [`Estimator::oracle`] returns.
+pub trait TruthOracle {
+    /// The true state x_{k+1} (rad, rad/s) of the period that just ended, handed over after
+    /// [`Estimator::predict`] and before [`Estimator::update`] (also on a period whose reading
+    /// dropped out).
+    fn observe_truth(&mut self, x: &State);
+}
+
+/// A state estimator driven by the closed loop.
+///
+/// # Contract
+///
+/// **Units.** The state is x = (q1, q2, q̇1, q̇2) in rad, rad, rad/s, rad/s (q1 from the
+/// horizontal, q2 relative to link 1, positive lifting against gravity); torques are N·m;
+/// covariances are in the squares of those units; time is in s (one control period Ts is the
+/// one in the [`EstimatorConfig`] the estimator was built from).
+///
+/// **Call order.** For every run the loop calls
+///
+/// ```text
+/// reset(x̂0, P0)  ( predict(u_k)  [oracle().observe_truth(x_{k+1})]  [update(z_{k+1})] )*
+/// ```
+///
+/// `predict` once per control period with the torque held over it; `update` after it with
+/// the reading taken at the end of that period, skipped when the reading dropped out (so two
+/// `predict`s may follow each other, never two `update`s). The accessors (`estimate`,
+/// `covariance`, `has_covariance`, `diagnostics`, `nees`, `extras`) may be called at any time
+/// after `reset` and describe the state after the last call. An estimator is reused for many
+/// runs: `reset` must forget everything of the previous run (adaptive statistics included).
+///
+/// **Failure.** A numerical failure is returned as a [`FilterError`] (never a panic, never a
+/// NaN carried on); the loop then ends the run and flags it diverged, and calls nothing but
+/// the accessors (or `reset`) afterwards.
+///
+/// **Truth.** `update` is given the reading only. The one oracle baseline that needs the true
+/// state gets it through [`Estimator::oracle`], which every estimator proper leaves `None`.
+///
+/// **Speed.** The loop calls `predict` and `update` once per period: they should not allocate
+/// (the built-in filters allocate nothing; `tests/alloc.rs` checks).
 pub trait Estimator: Send + std::fmt::Debug {
-    /// Short name (`ekf`, `arekf`, `ukf`, `raw`, `truth`, …), as used on the command line.
-    fn name(&self) -> &'static str;
+    /// Short name (`ekf`, `arekf`, `ukf`, `raw`, `truth`, …), as used on the command line and
+    /// in the outputs. Borrowed from the estimator, so a plug-in or a user's type can carry a
+    /// name chosen at run time.
+    fn name(&self) -> &str;
     /// Restarts from estimate `x0` with covariance `p0`.
     fn reset(&mut self, x0: &State, p0: &Mat4);
     /// Time update over one control period with the control torque `u` (N·m) held.
@@ -112,12 +182,11 @@ pub trait Estimator: Send + std::fmt::Debug {
     /// # Errors
     /// A [`FilterError`] when the result is not finite or P is not positive definite.
     fn predict(&mut self, u: &Vec2) -> Result<(), FilterError>;
-    /// Measurement update with reading `z`. `truth` is the true state, used only by the
-    /// `truth` oracle baseline; filters must ignore it.
+    /// Measurement update with reading `z` (taken at the end of the period just predicted).
     ///
     /// # Errors
     /// A [`FilterError`] when the innovation covariance or P is not positive definite.
-    fn update(&mut self, z: &Measurement, truth: &State) -> Result<(), FilterError>;
+    fn update(&mut self, z: &Measurement) -> Result<(), FilterError>;
     /// The current estimate x̂ = (q̂1, q̂2, q̂̇1, q̂̇2).
     fn estimate(&self) -> &State;
     /// The current covariance P (zeros for baselines without one).
@@ -136,6 +205,16 @@ pub trait Estimator: Send + std::fmt::Debug {
             return None;
         }
         self.covariance().cholesky().map(|f| e.dot(&f.solve(e)))
+    }
+    /// What the filter learns besides the state (d̂, m̂2, mode probabilities); nothing by
+    /// default. The layout (which fields are present) is fixed for the estimator's life.
+    fn extras(&self) -> Extras {
+        Extras::default()
+    }
+    /// The oracle path: `Some` only for a baseline that is handed the true state (`truth`).
+    /// Estimators proper keep the default `None`.
+    fn oracle(&mut self) -> Option<&mut dyn TruthOracle> {
+        None
     }
 }
 

@@ -155,7 +155,7 @@ impl SageHusa {
 }
 
 impl Estimator for SageHusa {
-    fn name(&self) -> &'static str {
+    fn name(&self) -> &str {
         "sagehusa"
     }
 

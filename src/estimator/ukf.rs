@@ -196,7 +196,7 @@ impl Ukf {
 }
 
 impl Estimator for Ukf {
-    fn name(&self) -> &'static str {
+    fn name(&self) -> &str {
         "ukf"
     }
 

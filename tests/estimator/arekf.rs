@@ -62,11 +62,11 @@ fn arekf_that_never_switches_equals_ekf_bit_for_bit() {
                 let p0 = Mat4::identity() * 1e-2;
                 ekf.reset(&State::zeros(), &p0);
                 arekf.reset(&State::zeros(), &p0);
-                paper_like_run(mode, 2000, 31, |u, truth, z| {
+                paper_like_run(mode, 2000, 31, |u, _truth, z| {
                     ekf.predict(u).unwrap();
                     arekf.predict(u).unwrap();
-                    ekf.update(z, truth).unwrap();
-                    arekf.update(z, truth).unwrap();
+                    ekf.update(z).unwrap();
+                    arekf.update(z).unwrap();
                     assert_eq!(arekf.diagnostics().branch, Branch::Ekf);
                     assert_eq!(ekf.estimate(), arekf.estimate());
                     assert_eq!(ekf.covariance(), arekf.covariance());
@@ -89,11 +89,11 @@ fn table_ii_arekf_uses_both_branches_on_a_mismatched_run() {
         ekf.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
         arekf.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
         let (mut robust, mut steps) = (0, 0);
-        paper_like_run(MeasureMode::Full, 2000, 32, |u, truth, z| {
+        paper_like_run(MeasureMode::Full, 2000, 32, |u, _truth, z| {
             ekf.predict(u).unwrap();
             arekf.predict(u).unwrap();
-            ekf.update(z, truth).unwrap();
-            arekf.update(z, truth).unwrap();
+            ekf.update(z).unwrap();
+            arekf.update(z).unwrap();
             steps += 1;
             robust += usize::from(arekf.diagnostics().branch == Branch::Robust);
         });
@@ -117,11 +117,11 @@ fn fading_and_literal_with_lambda_one_equal_ekf_bit_for_bit() {
             let mut arekf = Arekf::new(&cfg);
             ekf.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
             arekf.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
-            paper_like_run(mode, 1000, 33, |u, truth, z| {
+            paper_like_run(mode, 1000, 33, |u, _truth, z| {
                 ekf.predict(u).unwrap();
                 arekf.predict(u).unwrap();
-                ekf.update(z, truth).unwrap();
-                arekf.update(z, truth).unwrap();
+                ekf.update(z).unwrap();
+                arekf.update(z).unwrap();
                 assert_eq!(arekf.diagnostics().branch, Branch::Robust);
                 assert_eq!(ekf.estimate(), arekf.estimate());
                 assert_eq!(ekf.covariance(), arekf.covariance());
@@ -141,7 +141,7 @@ fn robust_step_is_an_ekf_update_with_the_variants_prior() {
             let lambda = cfg.arekf.lambda;
             let mut arekf = Arekf::new(&cfg);
             arekf.reset(&State::new(0.1, 0.2, 0.0, 0.0), &(Mat4::identity() * 1e-2));
-            paper_like_run(mode, 300, 34, |u, truth, z| {
+            paper_like_run(mode, 300, 34, |u, _truth, z| {
                 arekf.predict(u).unwrap();
                 let (x_prior, p_prior) = (*arekf.estimate(), *arekf.covariance());
                 let xi = match variant {
@@ -150,8 +150,8 @@ fn robust_step_is_an_ekf_update_with_the_variants_prior() {
                 };
                 let mut ekf = Ekf::new(&cfg);
                 ekf.reset(&x_prior, &xi);
-                ekf.update(z, truth).unwrap();
-                arekf.update(z, truth).unwrap();
+                ekf.update(z).unwrap();
+                arekf.update(z).unwrap();
                 assert_eq!(arekf.diagnostics().branch, Branch::Robust);
                 assert_eq!(ekf.estimate(), arekf.estimate());
                 assert_eq!(ekf.covariance(), arekf.covariance());
@@ -173,11 +173,11 @@ fn hinf_raises_infeasible_gamma_and_keeps_p_positive_definite() {
         let mut arekf = Arekf::new(&cfg);
         arekf.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
         let m = mode.dim();
-        paper_like_run(mode, 2000, 35, |u, truth, z| {
+        paper_like_run(mode, 2000, 35, |u, _truth, z| {
             arekf.predict(u).unwrap();
             let p_prior = *arekf.covariance();
             let lmax = p_prior.symmetric_eigenvalues().max();
-            arekf.update(z, truth).unwrap();
+            arekf.update(z).unwrap();
             let d = arekf.diagnostics();
             assert_eq!(d.branch, Branch::Robust);
             assert!(0.001_f64.powi(2) <= lmax);
@@ -204,16 +204,16 @@ fn hinf_keeps_feasible_gamma() {
     );
     let mut arekf = Arekf::new(&cfg);
     arekf.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
-    paper_like_run(MeasureMode::Full, 200, 36, |u, truth, z| {
+    paper_like_run(MeasureMode::Full, 200, 36, |u, _truth, z| {
         arekf.predict(u).unwrap();
         let p_prior = *arekf.covariance();
         let x_prior = *arekf.estimate();
-        arekf.update(z, truth).unwrap();
+        arekf.update(z).unwrap();
         assert_eq!(arekf.diagnostics().gamma.to_bits(), 1.0_f64.to_bits());
         let xi = (p_prior.try_inverse().unwrap() - Mat4::identity()).try_inverse().unwrap();
         let mut ekf = Ekf::new(&cfg);
         ekf.reset(&x_prior, &xi);
-        ekf.update(z, truth).unwrap();
+        ekf.update(z).unwrap();
         let rel = (ekf.covariance() - arekf.covariance()).abs().max() / ekf.covariance().abs().max();
         assert!(rel < 1e-10, "relative |ΔP| = {rel:e}");
     });
@@ -230,9 +230,9 @@ fn innovation_estimate_follows_the_spec_recursion() {
         arekf.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
         let mut want = Mat4::zeros();
         let mut first = true;
-        paper_like_run(MeasureMode::Full, 50, 37, |u, truth, z| {
+        paper_like_run(MeasureMode::Full, 50, 37, |u, _truth, z| {
             arekf.predict(u).unwrap();
-            arekf.update(z, truth).unwrap();
+            arekf.update(z).unwrap();
             let nu = arekf.diagnostics().innovation;
             let yy = nu * nu.transpose();
             want = if first { yy } else { (want * rho + yy) / (rho + 1.0) };
@@ -253,12 +253,12 @@ fn trace_test_switches_on_a_large_innovation() {
     arekf.predict(&Vec2::new(0.0, 0.0)).unwrap();
     let x = *arekf.estimate();
     let near = reading(&x, &State::repeat(1e-3), MeasureMode::Full);
-    arekf.update(&near, &x).unwrap();
+    arekf.update(&near).unwrap();
     assert_eq!(arekf.diagnostics().branch, Branch::Ekf);
     arekf.predict(&Vec2::new(0.0, 0.0)).unwrap();
     let x = *arekf.estimate();
     let far = reading(&x, &State::repeat(2.0), MeasureMode::Full);
-    arekf.update(&far, &x).unwrap();
+    arekf.update(&far).unwrap();
     assert_eq!(arekf.diagnostics().branch, Branch::Robust);
 }
 
@@ -316,8 +316,10 @@ fn nonfinite_reading_is_an_error_and_changes_nothing() {
         let mut y = State::repeat(0.1);
         y[1] = f64::NAN;
         let z = arekf_bench::estimator::Measurement { y, mode: MeasureMode::Full };
-        let truth = if *name == "truth" { y } else { State::zeros() };
-        assert!(e.update(&z, &truth).is_err(), "{name}");
+        if let Some(o) = e.oracle() {
+            o.observe_truth(&y);
+        }
+        assert!(e.update(&z).is_err(), "{name}");
         assert_eq!(e.estimate(), &x, "{name}");
         assert_eq!(e.covariance(), &p, "{name}");
         assert!(e.predict(&Vec2::new(f64::INFINITY, 0.0)).is_err() || !e.has_covariance(), "{name}");
@@ -337,18 +339,18 @@ fn baselines_return_reading_or_truth() {
     raw.reset(&x0, &Mat4::identity());
     raw.predict(&Vec2::zeros()).unwrap();
     let y = State::new(0.11, 0.18, 0.0, 0.0);
-    raw.update(&arekf_bench::estimator::Measurement { y, mode: MeasureMode::Position }, &State::zeros())
+    raw.update(&arekf_bench::estimator::Measurement { y, mode: MeasureMode::Position })
         .unwrap();
     let want = State::new(0.11, 0.18, (0.11 - 0.1) / ts, (0.18 - 0.2) / ts);
     assert!((raw.estimate() - want).abs().max() < 1e-12);
     raw.predict(&Vec2::zeros()).unwrap();
     raw.predict(&Vec2::zeros()).unwrap(); // a dropped reading in between
     let y2 = State::new(0.13, 0.18, 0.0, 0.0);
-    raw.update(&arekf_bench::estimator::Measurement { y: y2, mode: MeasureMode::Position }, &State::zeros())
+    raw.update(&arekf_bench::estimator::Measurement { y: y2, mode: MeasureMode::Position })
         .unwrap();
     assert!((raw.estimate()[2] - 0.02 / (2.0 * ts)).abs() < 1e-9);
     let full = State::new(1.0, 2.0, 3.0, 4.0);
-    raw.update(&arekf_bench::estimator::Measurement { y: full, mode: MeasureMode::Full }, &State::zeros())
+    raw.update(&arekf_bench::estimator::Measurement { y: full, mode: MeasureMode::Full })
         .unwrap();
     assert_eq!(raw.estimate(), &full);
     assert!(!raw.has_covariance() && raw.diagnostics().nis.is_nan());
@@ -357,7 +359,14 @@ fn baselines_return_reading_or_truth() {
     truth.reset(&x0, &Mat4::identity());
     truth.predict(&Vec2::zeros()).unwrap();
     let x = State::new(-1.0, 0.5, 0.25, 2.0);
-    truth.update(&arekf_bench::estimator::Measurement { y: full, mode: MeasureMode::Full }, &x).unwrap();
+    truth.oracle().expect("truth is an oracle").observe_truth(&x);
+    truth.update(&arekf_bench::estimator::Measurement { y: full, mode: MeasureMode::Full }).unwrap();
     assert_eq!(truth.estimate(), &x);
+    // Between readings the oracle holds the state of the last one.
+    truth.predict(&Vec2::zeros()).unwrap();
+    truth.oracle().expect("truth is an oracle").observe_truth(&full);
+    assert_eq!(truth.estimate(), &x);
+    // Only the oracle has the truth path.
+    assert!(raw.oracle().is_none() && build("ekf", &cfg).unwrap().oracle().is_none());
     assert!(!truth.has_covariance() && truth.diagnostics().nis.is_nan());
 }

@@ -74,7 +74,7 @@ fn monte_carlo(
                 y[3] = 0.0;
             }
             ekf.predict(&u).unwrap();
-            ekf.update(&Measurement { y, mode }, &truth).unwrap();
+            ekf.update(&Measurement { y, mode }).unwrap();
             let e = ekf.estimate() - truth;
             let nees = e.dot(&ekf.covariance().cholesky().unwrap().solve(&e));
             *sum += nees;

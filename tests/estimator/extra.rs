@@ -87,8 +87,8 @@ fn ukf_equals_kalman_filter_on_linear_arm() {
                 ukf.predict(&u).unwrap();
                 let dp = (ukf.covariance() - ekf.covariance()).abs().max() / ekf.covariance().abs().max();
                 worst_p = worst_p.max(dp);
-                ekf.update(&z, &truth).unwrap();
-                ukf.update(&z, &truth).unwrap();
+                ekf.update(&z).unwrap();
+                ukf.update(&z).unwrap();
                 let dx = (ukf.estimate() - ekf.estimate()).abs().max() / ekf.estimate().abs().max();
                 let dp = (ukf.covariance() - ekf.covariance()).abs().max() / ekf.covariance().abs().max();
                 worst_x = worst_x.max(dx);
@@ -121,8 +121,8 @@ fn ukf_differs_from_ekf_on_nonlinear_arm_but_is_as_accurate() {
         plant_run(ArmParams::table_i(), Vec2::zeros(), 1e-3, mode, 4000, 52, |u, truth, z| {
             ekf.predict(u).unwrap();
             ukf.predict(u).unwrap();
-            ekf.update(z, truth).unwrap();
-            ukf.update(z, truth).unwrap();
+            ekf.update(z).unwrap();
+            ukf.update(z).unwrap();
             assert!(is_spd(ukf.covariance()));
             worst = worst.max((ukf.estimate() - ekf.estimate()).abs().max());
             se_ekf += (ekf.estimate() - truth).map(|e| e * e);
@@ -165,7 +165,7 @@ fn huber_equals_ekf_bit_for_bit_on_small_innovations() {
         ekf.reset(&State::zeros(), &p0);
         huber.reset(&State::zeros(), &p0);
         let mut largest = 0.0_f64;
-        plant_run(ArmParams::table_i(), Vec2::zeros(), 1e-3, mode, 2000, 53, |u, truth, z| {
+        plant_run(ArmParams::table_i(), Vec2::zeros(), 1e-3, mode, 2000, 53, |u, _truth, z| {
             ekf.predict(u).unwrap();
             huber.predict(u).unwrap();
             let prior = *huber.estimate();
@@ -174,8 +174,8 @@ fn huber_equals_ekf_bit_for_bit_on_small_innovations() {
                 assert!(e < c, "whitened innovation {e} ≥ c: the premise of the test fails");
                 largest = largest.max(e);
             }
-            ekf.update(z, truth).unwrap();
-            huber.update(z, truth).unwrap();
+            ekf.update(z).unwrap();
+            huber.update(z).unwrap();
             assert_eq!(huber.weights(), &State::repeat(1.0));
             assert_eq!(huber.iterations(), 1);
             assert_eq!(ekf.estimate(), huber.estimate());
@@ -208,8 +208,8 @@ fn huber_moves_much_less_than_ekf_on_an_outlier() {
     let mut y = x_prior + State::new(0.0, 0.01, -0.02, 0.01);
     y[0] += 1.0;
     let z = Measurement { y, mode: MeasureMode::Full };
-    ekf.update(&z, &y).unwrap();
-    huber.update(&z, &y).unwrap();
+    ekf.update(&z).unwrap();
+    huber.update(&z).unwrap();
     let ekf_move = (ekf.estimate() - x_prior).abs();
     let huber_move = (huber.estimate() - x_prior).abs();
     eprintln!(
@@ -256,9 +256,9 @@ fn sagehusa_r_estimate_converges_to_true_r() {
             let mut sh = SageHusa::new(&cfg);
             sh.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
             let (mut sum, mut sum_sq, mut n, mut k) = (State::zeros(), State::zeros(), 0.0, 0);
-            plant_run(ArmParams::table_i(), Vec2::zeros(), r_true, mode, 6000, 54 + seed, |u, truth, z| {
+            plant_run(ArmParams::table_i(), Vec2::zeros(), r_true, mode, 6000, 54 + seed, |u, _truth, z| {
                 sh.predict(u).unwrap();
-                sh.update(z, truth).unwrap();
+                sh.update(z).unwrap();
                 assert!(sh.r_estimate().iter().all(|r| *r > 0.0));
                 if k >= 2000 {
                     sum += sh.r_estimate();
@@ -303,14 +303,14 @@ fn sagehusa_follows_its_recursion_and_falls_back_on_nonpositive_r() {
         sh.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
         sh.predict(&Vec2::zeros()).unwrap();
         let prior = *sh.estimate();
-        sh.update(&Measurement { y: prior, mode: MeasureMode::Full }, &prior).unwrap();
+        sh.update(&Measurement { y: prior, mode: MeasureMode::Full }).unwrap();
         assert_eq!(sh.r_estimate(), &cfg.r, "the first update's fallback");
         let mut want = cfg.r;
         let mut k = 1;
-        plant_run(ArmParams::table_i(), Vec2::zeros(), 1e-3, MeasureMode::Full, 200, 55, |u, truth, z| {
+        plant_run(ArmParams::table_i(), Vec2::zeros(), 1e-3, MeasureMode::Full, 200, 55, |u, _truth, z| {
             sh.predict(u).unwrap();
             let (x_prior, p_prior) = (*sh.estimate(), *sh.covariance());
-            sh.update(z, truth).unwrap();
+            sh.update(z).unwrap();
             let d = (1.0 - b) / (1.0 - b.powi(k + 1));
             for i in 0..4 {
                 let nu = z.y[i] - x_prior[i];
@@ -443,7 +443,7 @@ proptest! {
                         y[3] = 0.0;
                     }
                     let z = Measurement { y, mode };
-                    f.update(&z, &State::zeros())
+                    f.update(&z)
                         .map_err(|e| TestCaseError::fail(format!("{} update: {e}", f.name())))?;
                     prop_assert!(is_spd(f.covariance()), "{mode:?} {f:?}");
                     prop_assert!(f.estimate().iter().all(|x| x.is_finite()));

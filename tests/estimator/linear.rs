@@ -81,7 +81,7 @@ fn ekf_equals_textbook_kalman_filter_on_linear_arm() {
             truth = phi * truth + b * u + normal_state(&mut rng, &State::repeat(q.sqrt()));
             let z = reading(&truth, &normal_state(&mut rng, &State::repeat(r.sqrt())), mode);
             ekf.predict(&u).unwrap();
-            ekf.update(&z, &truth).unwrap();
+            ekf.update(&z).unwrap();
             (x_ref, p_ref) = textbook_step(&x_ref, &p_ref, &u, &z.y, q, r, mode.dim());
             let dx = (ekf.estimate() - x_ref).abs().max() / x_ref.abs().max();
             let dp = (ekf.covariance() - p_ref).abs().max() / p_ref.abs().max();

@@ -67,7 +67,7 @@ proptest! {
                         y[3] = 0.0;
                     }
                     let z = Measurement { y, mode };
-                    f.update(&z, &State::zeros())
+                    f.update(&z)
                         .map_err(|e| TestCaseError::fail(format!("{:?} update: {e}", f.diagnostics().branch)))?;
                     prop_assert!(is_spd(f.covariance()), "{mode:?} {f:?}");
                     prop_assert!(f.estimate().iter().all(|x| x.is_finite()));

@@ -95,16 +95,20 @@ pub fn run_episode<P: Plant + ?Sized, R: Recorder>(
         // 3. Sensor.
         let y = sensor.read(&x);
         // 4. Estimator: predict with u_k, update with y_{k+1}.
+        //    Only an oracle baseline is handed the true state, on its own path.
         let mut filter = est.predict(&u);
+        if let Some(o) = est.oracle() {
+            o.observe_truth(&x);
+        }
         if filter.is_ok()
             && let Some(z) = &y
         {
-            filter = est.update(z, &x);
+            filter = est.update(z);
         }
         if let Some(r) = raw.as_deref_mut() {
             let _ = r.predict(&u);
             if let Some(z) = &y {
-                let _ = r.update(z, &x);
+                let _ = r.update(z);
             }
         }
         let xhat = *est.estimate();

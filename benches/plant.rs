@@ -1,4 +1,4 @@
-//! Cost of one control period of the true plant (SPEC §2 steps 1–2, Ts = 5 ms, 1 ms timestep):
+//! Cost of one control period of the true plant (docs/loop.md steps 1–2, Ts = 5 ms, 1 ms timestep):
 //! write u to `ctrl` and d to `qfrc_applied`, take 5 plant steps, then add process noise to
 //! (qpos, qvel) and recompute (`mj_forward` for MuJoCo). u comes from a cheap PD law so the
 //! arm stays bounded; `control_law_alone` measures that law by itself. MuJoCo with RK4 (the shipped model's

@@ -1,11 +1,11 @@
-//! Aggregation over seeds (SPEC §7): mean, standard deviation and 95% confidence interval per
+//! Aggregation over seeds (docs/metrics.md): mean, standard deviation and 95% confidence interval per
 //! (cell, estimator, metric), the divergence rate, and paired comparisons between estimators
 //! on the same seeds.
 
 use crate::metrics::{METRIC_NAMES, RunMetrics};
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
-/// Metrics aggregated and compared: all of SPEC §7's but the bookkeeping ones (`diverged`,
+/// Metrics aggregated and compared: all metrics of docs/metrics.md but the bookkeeping ones (`diverged`,
 /// `diverged_step`, `steps`), which close [`METRIC_NAMES`].
 pub const AGGREGATED: &[&str] = METRIC_NAMES.split_at(METRIC_NAMES.len() - 3).0;
 

@@ -1,4 +1,4 @@
-//! The analytic model of the planar elbow arm (Spong), SPEC §1, the paper's eqs. (1) and (4):
+//! The analytic model of the planar elbow arm (Spong), docs/conventions.md, the paper's eqs. (1) and (4):
 //!
 //! ```text
 //! D(q) q̈ + C(q, q̇) q̇ + G(q) = u + d

@@ -1,5 +1,5 @@
 //! Plant-vs-model consistency: how far MuJoCo's dynamics of a model file are from the
-//! analytic model of SPEC §1 with given (by default Table I) parameters. The identities
+//! analytic model of docs/conventions.md with given (by default Table I) parameters. The identities
 //! hold to round-off for the shipped model; an edited model (say, a different link-2 mass)
 //! fails them.
 

@@ -1,4 +1,4 @@
-//! The closed loop of SPEC §2, written once: plant → process noise → sensor → estimator →
+//! The closed loop of docs/loop.md, written once: plant → process noise → sensor → estimator →
 //! controller → record, generic over the plant; recording goes through a [`Recorder`] whose
 //! methods default to no-ops, so the maths never tangles with output.
 
@@ -112,7 +112,7 @@ pub fn run_episode<P: Plant + ?Sized, R: Recorder>(
             }
         }
         let xhat = *est.estimate();
-        // A filter has lost track when ‖x̂ − x‖∞ > threshold (SPEC §7). Baselines without a
+        // A filter has lost track when ‖x̂ − x‖∞ > threshold (docs/metrics.md). Baselines without a
         // covariance (`raw`, `truth`) carry no state that could run away — a noisy reading
         // is not a divergence — so for them only non-finite values count.
         let err = (xhat - x).amax();

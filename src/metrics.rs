@@ -1,11 +1,11 @@
-//! Per-run metrics (SPEC §7), accumulated step by step without allocation, and their
+//! Per-run metrics (docs/metrics.md), accumulated step by step without allocation, and their
 //! aggregation over seeds.
 
 use crate::estimator::Branch;
 use crate::math::{State, Vec2};
 use serde::Serialize;
 
-/// Column names of the per-run metrics, in `summary.csv` order (SPEC §7).
+/// Column names of the per-run metrics, in `summary.csv` order (docs/metrics.md).
 pub const METRIC_NAMES: [&str; 14] = [
     "est_rmse_q1",
     "est_rmse_q2",

@@ -32,7 +32,7 @@ pub fn gaussian(rng: &mut ChaCha8Rng, var: &State) -> State {
     })
 }
 
-/// Sensor model and faults (SPEC §2 step 3, §4).
+/// Sensor model and faults (docs/loop.md step 3, docs/scenarios.md).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SensorConfig {
@@ -136,7 +136,7 @@ impl Sensor {
     }
 }
 
-/// Load-torque disturbance d(t) added to the joints (`qfrc_applied`), SPEC §3–§4.
+/// Load-torque disturbance d(t) added to the joints (`qfrc_applied`), docs/scenarios.md.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DisturbanceConfig {

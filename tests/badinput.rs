@@ -31,7 +31,11 @@ fn duplicates_in_grid_and_estimators_are_errors() {
         ("duplicate grid value", "1.0", sweep(&["--grid", "plant.m2=1.0,2.0,1.0"])),
         ("duplicate grid value, other spelling", "plant.m2", sweep(&["--grid", "plant.m2=1,2.0,1.0"])),
         ("grid key twice", "plant.m2", sweep(&["--grid", "plant.m2=1.0", "--grid", "plant.m2=2.0"])),
-        ("estimator twice", "ekf", sweep(&["--grid", "plant.m2=1.0", "--estimator", "ekf", "--estimator", "ekf"])),
+        (
+            "estimator twice",
+            "ekf",
+            sweep(&["--grid", "plant.m2=1.0", "--estimator", "ekf", "--estimator", "ekf"]),
+        ),
         (
             "estimator twice in run",
             "ekf",
@@ -68,7 +72,11 @@ fn scenario_names_that_are_not_plain_file_names_are_errors() {
         assert!(!dir.join("results").exists() && !dir.parent().unwrap().join("x").exists());
         // And through --set.
         let set = format!("name={name:?}");
-        expect_bad_input("name by --set", "`name`", &["run", "--set", "duration=0.1", "--set", &set, "--out", "/nonexistent/x"]);
+        expect_bad_input(
+            "name by --set",
+            "`name`",
+            &["run", "--set", "duration=0.1", "--set", &set, "--out", "/nonexistent/x"],
+        );
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -79,10 +87,11 @@ fn scenario_names_that_are_not_plain_file_names_are_errors() {
 fn numeric_arguments_are_bounded_and_zeros_are_errors() {
     let huge = "18446744073709551615";
     let grid40: Vec<String> = (0..40).map(|i| format!("--grid=axis{i}=[{i},0],[{i},1]")).collect();
-    let many_axes: Vec<String> = ["plant.m1", "plant.m2", "plant.I1", "plant.I2", "plant.lc1", "plant.lc2", "controller.kd"]
-        .iter()
-        .map(|k| format!("--grid={k}=1,2,3,4,5,6,7,8,9"))
-        .collect();
+    let many_axes: Vec<String> =
+        ["plant.m1", "plant.m2", "plant.I1", "plant.I2", "plant.lc1", "plant.lc2", "controller.kd"]
+            .iter()
+            .map(|k| format!("--grid={k}=1,2,3,4,5,6,7,8,9"))
+            .collect();
     let mut cases: Vec<(&str, &str, Vec<String>)> = vec![
         ("bench --repeats u64::MAX", "--repeats", vec!["bench".into(), "--repeats".into(), huge.into()]),
         ("bench --repeats 4e9", "--repeats", vec!["bench".into(), "--repeats".into(), "4000000000".into()]),
@@ -92,12 +101,26 @@ fn numeric_arguments_are_bounded_and_zeros_are_errors() {
         ("check --states huge", "--states", vec!["check".into(), "--states".into(), huge.into()]),
         ("check --states 1e9", "--states", vec!["check".into(), "--states".into(), "1000000000".into()]),
         ("--seeds huge", "--seeds", vec!["run".into(), "--seeds".into(), huge.into()]),
-        ("--shard 0/0", "--shard", vec!["sweep".into(), "--grid".into(), "plant.m2=1".into(), "--shard".into(), "0/0".into(), "--out".into(), "/nonexistent/x".into()]),
+        (
+            "--shard 0/0",
+            "--shard",
+            vec![
+                "sweep".into(),
+                "--grid".into(),
+                "plant.m2=1".into(),
+                "--shard".into(),
+                "0/0".into(),
+                "--out".into(),
+                "/nonexistent/x".into(),
+            ],
+        ),
     ];
-    let mut g40 = vec!["sweep".to_string(), "--seeds".into(), "1".into(), "--out".into(), "/nonexistent/x".into()];
+    let mut g40 =
+        vec!["sweep".to_string(), "--seeds".into(), "1".into(), "--out".into(), "/nonexistent/x".into()];
     g40.extend(grid40);
     cases.push(("40 grid axes", "cells", g40));
-    let mut g7 = vec!["sweep".to_string(), "--seeds".into(), "1".into(), "--out".into(), "/nonexistent/x".into()];
+    let mut g7 =
+        vec!["sweep".to_string(), "--seeds".into(), "1".into(), "--out".into(), "/nonexistent/x".into()];
     g7.extend(many_axes);
     cases.push(("9^7 cells", "cells", g7));
     for (what, names, args) in &cases {
@@ -164,7 +187,9 @@ fn toml_errors_give_line_and_column_and_clap_errors_are_one_line() {
             assert!(!err.contains(debug), "{kv}: Debug syntax `{debug}` in {err}");
         }
     }
-    for args in [vec!["run", "--seeds", "x"], vec!["sweep"], vec!["frobnicate"], vec!["run", "--no-such-flag"]] {
+    for args in
+        [vec!["run", "--seeds", "x"], vec!["sweep"], vec!["frobnicate"], vec!["run", "--no-such-flag"]]
+    {
         expect_bad_input("clap error", "error:", &args);
     }
     let _ = std::fs::remove_dir_all(&dir);
@@ -186,16 +211,63 @@ fn scripts_run_keeps_the_callers_folder() {
 fn scenario_set_and_grid_parsing_never_panic_on_random_input() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
     let keys = [
-        "duration", "ts", "name", "plant.m2", "plant.timestep", "plant.initial_state", "plant.engine", "plant.integrator",
-        "nominal.m1", "nominal.frictionloss", "noise.process_true", "noise.measurement_filter", "sensor.measure",
-        "sensor.quantization", "disturbance.kind", "disturbance.torque", "disturbance.frequency_hz", "controller.kd",
-        "controller.switching", "controller.torque_limit", "estimator.arekf.rho", "estimator.arekf.variant",
-        "estimator.p0", "estimator.ukf.alpha", "metrics.t_settle", "reference.kind", "x", "plant", "plant.m2.x", "",
-        ".", "a..b",
+        "duration",
+        "ts",
+        "name",
+        "plant.m2",
+        "plant.timestep",
+        "plant.initial_state",
+        "plant.engine",
+        "plant.integrator",
+        "nominal.m1",
+        "nominal.frictionloss",
+        "noise.process_true",
+        "noise.measurement_filter",
+        "sensor.measure",
+        "sensor.quantization",
+        "disturbance.kind",
+        "disturbance.torque",
+        "disturbance.frequency_hz",
+        "controller.kd",
+        "controller.switching",
+        "controller.torque_limit",
+        "estimator.arekf.rho",
+        "estimator.arekf.variant",
+        "estimator.p0",
+        "estimator.ukf.alpha",
+        "metrics.t_settle",
+        "reference.kind",
+        "x",
+        "plant",
+        "plant.m2.x",
+        "",
+        ".",
+        "a..b",
     ];
     let values = [
-        "1", "0", "-1", "1e308", "-1e308", "nan", "inf", "1.5", "[1,2]", "[1,2,3,4]", "[[1]]", "\"s\"", "sign", "",
-        "[", "]", "{a=1}", "true", "18446744073709551616", "0.005", "[1e-3,-1,0,nan]", "'x'", "=",
+        "1",
+        "0",
+        "-1",
+        "1e308",
+        "-1e308",
+        "nan",
+        "inf",
+        "1.5",
+        "[1,2]",
+        "[1,2,3,4]",
+        "[[1]]",
+        "\"s\"",
+        "sign",
+        "",
+        "[",
+        "]",
+        "{a=1}",
+        "true",
+        "18446744073709551616",
+        "0.005",
+        "[1e-3,-1,0,nan]",
+        "'x'",
+        "=",
     ];
     let chars: Vec<char> = "[]{}=,.\"'#\n 0123456789e-+abcxyz_\u{e9}\u{1F600}".chars().collect();
     let mutate = |rng: &mut rand_chacha::ChaCha8Rng, text: &str| -> String {
@@ -225,8 +297,11 @@ fn scenario_set_and_grid_parsing_never_panic_on_random_input() {
                 (0, ok, text)
             }
             1 => {
-                let kv =
-                    format!("{}={}", keys[rng.random_range(0..keys.len())], values[rng.random_range(0..values.len())]);
+                let kv = format!(
+                    "{}={}",
+                    keys[rng.random_range(0..keys.len())],
+                    values[rng.random_range(0..values.len())]
+                );
                 let kv = if rng.random_bool(0.7) { kv } else { mutate(&mut rng, &kv) };
                 let mut src = ScenarioSource::load("paper").unwrap();
                 let ok = src.set(&kv).and_then(|()| src.resolve()).is_ok();
@@ -234,7 +309,8 @@ fn scenario_set_and_grid_parsing_never_panic_on_random_input() {
             }
             _ => {
                 let k = keys[rng.random_range(0..keys.len())];
-                let vs: Vec<&str> = (0..rng.random_range(1..5)).map(|_| values[rng.random_range(0..values.len())]).collect();
+                let vs: Vec<&str> =
+                    (0..rng.random_range(1..5)).map(|_| values[rng.random_range(0..values.len())]).collect();
                 let mut text = format!("{k}={}", vs.join(","));
                 if rng.random_bool(0.5) {
                     text = mutate(&mut rng, &text);

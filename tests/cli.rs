@@ -1,4 +1,4 @@
-//! Command-line tests (SPEC §8, §9): the built `arekf-bench` binary run as a user would, its
+//! Command-line tests (docs/outputs.md, docs/scenarios.md): the built `arekf-bench` binary run as a user would, its
 //! output files, reproducibility across `--jobs` and shards, and bad input.
 //!
 //! Every test works in its own folder under the system temp dir, removed when the test ends
@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// The SPEC §7 metric names, in `summary.csv` order.
+/// The docs/metrics.md metric names, in `summary.csv` order.
 const METRICS: [&str; 14] = [
     "est_rmse_q1",
     "est_rmse_q2",
@@ -95,7 +95,7 @@ fn files_below(dir: &Path) -> Vec<String> {
 }
 
 /// `run --set duration=1 --seeds 2 --out DIR` prints the comparison table and writes
-/// summary.csv (header = scenario, cell, estimator, seed + the SPEC §7 metric names),
+/// summary.csv (header = scenario, cell, estimator, seed + the docs/metrics.md metric names),
 /// aggregate.csv, paired.csv, timing.csv and a manifest.json naming MuJoCo 3.17.0 and the seeds.
 #[test]
 fn run_prints_table_and_writes_summary_aggregate_paired_timing_and_manifest() {
@@ -107,8 +107,11 @@ fn run_prints_table_and_writes_summary_aggregate_paired_timing_and_manifest() {
 
     let summary = read(&out.join("summary.csv"));
     let mut lines = summary.lines();
-    let header: Vec<&str> =
-        ["scenario", "cell", "estimator", "seed"].into_iter().chain(METRICS).chain(["diverged_reason"]).collect();
+    let header: Vec<&str> = ["scenario", "cell", "estimator", "seed"]
+        .into_iter()
+        .chain(METRICS)
+        .chain(["diverged_reason"])
+        .collect();
     assert_eq!(lines.next(), Some(header.join(",").as_str()));
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), 4, "2 seeds × 2 estimators:\n{summary}");
@@ -138,7 +141,7 @@ fn run_prints_table_and_writes_summary_aggregate_paired_timing_and_manifest() {
     assert!(files_below(&out).iter().all(|f| !f.contains("partial")), "{:?}", files_below(&out));
 }
 
-/// `--traces` writes one CSV per run with the SPEC §8 columns (plus σ1, σ2) and one row per
+/// `--traces` writes one CSV per run with the docs/outputs.md columns (plus σ1, σ2) and one row per
 /// control period, and the paper's figures as SVG.
 #[test]
 fn traces_have_spec_columns_and_figures_are_drawn() {
@@ -245,7 +248,7 @@ const ONE_HINGE_MJCF: &str = r#"<mujoco model="one_link">
 </mujoco>
 "#;
 
-/// Every SPEC §9 bad input exits 2 with exactly one line on stderr, starting `error:`, no
+/// Every docs/scenarios.md bad input exits 2 with exactly one line on stderr, starting `error:`, no
 /// panic, and leaves no file at all (not even a hidden `.partial`) in the output folder.
 #[test]
 fn bad_input_exits_2_with_one_line_and_leaves_no_output_file() {

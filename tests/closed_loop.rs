@@ -1,4 +1,4 @@
-//! Closed-loop tests (SPEC §2, §6, §7): the sliding controller's Lyapunov function along the
+//! Closed-loop tests (docs/loop.md, docs/metrics.md): the sliding controller's Lyapunov function along the
 //! MuJoCo loop, χ² consistency of the EKF in the loop, common random numbers, the analytic
 //! engine against MuJoCo, and divergence as a result rather than a crash.
 //!
@@ -208,7 +208,7 @@ fn ekf_is_chi_square_consistent_in_the_nominal_mujoco_loop() {
     }
 }
 
-/// Common random numbers (SPEC §2): two estimators in one seed see the same noise. With truth
+/// Common random numbers (docs/loop.md): two estimators in one seed see the same noise. With truth
 /// feedback the plant does not depend on the estimator, so the true trajectory and every
 /// reading y are bit-identical between the EKF and the AREKF runs; another seed differs.
 #[test]
@@ -258,7 +258,7 @@ fn analytic_engine_gives_the_same_ekf_rmse_as_mujoco_on_the_nominal_scenario() {
     }
 }
 
-/// A diverging filter is a result (SPEC §7, §9): in the paper scenario the EKF (Q = 1e-9,
+/// A diverging filter is a result (docs/metrics.md, docs/scenarios.md): in the paper scenario the EKF (Q = 1e-9,
 /// unmodelled payload and load) loses track on some seeds — measured: seeds 0, 2, 3, 4, 5, 7 of
 /// 0…7, at steps 1176…1309 — which is flagged with the step, while the metrics cover exactly
 /// the steps before it and are finite; the other jobs of the same batch complete.

@@ -1,4 +1,4 @@
-//! Estimator tests (SPEC §5): the process model's Jacobian, the EKF against a hand-computed
+//! Estimator tests (docs/estimators.md): the process model's Jacobian, the EKF against a hand-computed
 //! Kalman step, the AREKF's branches against the EKF, covariance health under random inputs,
 //! and χ² consistency of the EKF on its own model. The zero-allocation test belongs in its own
 //! binary (`tests/alloc.rs`), because a global allocator affects every test in a binary.
@@ -8,7 +8,7 @@
 //! differently in the two roles; `include!` resolves relative to this file in both, so the
 //! submodules live in `tests/estimator/` and are included here.
 
-/// The AREKF's branches against the EKF and the SPEC §5 formulas.
+/// The AREKF's branches against the EKF and the docs/estimators.md formulas.
 mod arekf {
     include!("estimator/arekf.rs");
 }
@@ -21,7 +21,7 @@ mod common {
 /// χ² consistency of the EKF when it is told the truth: the analytic plant with the nominal
 /// parameters (its own model), the true noise levels, no disturbance.
 ///
-/// Setup (SPEC §2): plant = `AnalyticPlant` with Table I, RK4 at 1 ms, 5 substeps per
+/// Setup (docs/loop.md): plant = `AnalyticPlant` with Table I, RK4 at 1 ms, 5 substeps per
 /// Ts = 5 ms; process noise w ~ N(0, 1e-5 I4) added to the state once per period; readings
 /// y = x + v, v ~ N(0, 1e-3 I4); the filter is told Q = 1e-5 I4 and R = 1e-3 I4. The initial
 /// estimate is drawn from N(x(0), P₀) with P₀ = 1e-2 I4, so the filter is consistent from

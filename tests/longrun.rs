@@ -270,8 +270,10 @@ fn lock_takes_over_a_dead_local_process_and_respects_another_host() {
     let out = tmp.path("o");
     std::fs::create_dir_all(&out).unwrap();
     std::fs::write(out.join(LOCK_FILE), "host=some-other-host\npid=1\nstarted=1\n").unwrap();
-    let base: Vec<String> =
-        ["run", "--set", "duration=0.1", "--seeds", "1", "--out", s(&out)].iter().map(|a| a.to_string()).collect();
+    let base: Vec<String> = ["run", "--set", "duration=0.1", "--seeds", "1", "--out", s(&out)]
+        .iter()
+        .map(|a| a.to_string())
+        .collect();
     let r = run(&base);
     assert_eq!(r.status.code(), Some(2));
     let err = String::from_utf8_lossy(&r.stderr);
@@ -298,8 +300,17 @@ fn failed_sweep_leaves_previous_results_and_publish_removes_only_listed_files() 
     let tmp = TempDir::new("publish");
     let out = tmp.path("out");
     let first: Vec<String> = [
-        "sweep", "--set", "duration=0.2", "--grid", "plant.m2=1.0,2.0", "--grid", "controller.kd=5,9", "--seeds",
-        "2", "--out", s(&out),
+        "sweep",
+        "--set",
+        "duration=0.2",
+        "--grid",
+        "plant.m2=1.0,2.0",
+        "--grid",
+        "controller.kd=5,9",
+        "--seeds",
+        "2",
+        "--out",
+        s(&out),
     ]
     .iter()
     .map(|a| a.to_string())
@@ -348,18 +359,28 @@ fn gnu_parallel_shards_merge_to_the_unsharded_sweep_and_merge_checks_each_slice(
     let tmp = TempDir::new("parallel");
     let model = tmp.path("arm.xml");
     std::fs::write(&model, include_str!("../models/two_link.xml")).unwrap();
-    std::fs::write(
-        tmp.path("sc.toml"),
-        "name = \"sc\"\nduration = 0.5\n[plant]\nmodel = \"arm.xml\"\n",
-    )
-    .unwrap();
+    std::fs::write(tmp.path("sc.toml"), "name = \"sc\"\nduration = 0.5\n[plant]\nmodel = \"arm.xml\"\n")
+        .unwrap();
     let common = |out: &str| {
-        format!("sweep --scenario {} --grid plant.m2=1.0,1.5,2.0 --seeds 3 --jobs 1 --out {}", s(&tmp.path("sc.toml")), s(&tmp.path(out)))
+        format!(
+            "sweep --scenario {} --grid plant.m2=1.0,1.5,2.0 --seeds 3 --jobs 1 --out {}",
+            s(&tmp.path("sc.toml")),
+            s(&tmp.path(out))
+        )
     };
     let one = Command::new(BIN).args(common("one").split(' ')).output().unwrap();
     assert!(one.status.success(), "{}", String::from_utf8_lossy(&one.stderr));
     let parallel = Command::new("parallel")
-        .args(["--will-cite", "--halt", "now,fail=1", &format!("{BIN} {} --shard {{}}/3", common("shard{}")), ":::", "0", "1", "2"])
+        .args([
+            "--will-cite",
+            "--halt",
+            "now,fail=1",
+            &format!("{BIN} {} --shard {{}}/3", common("shard{}")),
+            ":::",
+            "0",
+            "1",
+            "2",
+        ])
         .output()
         .expect("GNU parallel is installed (scripts/test-deps installs it once per machine)");
     assert!(parallel.status.success(), "{}", String::from_utf8_lossy(&parallel.stderr));

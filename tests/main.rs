@@ -1,9 +1,9 @@
 //! One integration-test binary with a module tree (faster to build than many test files).
 //! Each test is named after the physics or interface fact it checks.
 
+mod badinput;
 mod cli;
 mod closed_loop;
-mod badinput;
 mod estimator;
 mod longrun;
 mod plant;

@@ -1,5 +1,5 @@
-//! Plant tests: MuJoCo vs the analytic model (SPEC §1), parameter overrides (SPEC §4), the
-//! consistency check and bad models (SPEC §9).
+//! Plant tests: MuJoCo vs the analytic model (docs/conventions.md), parameter overrides (docs/scenarios.md), the
+//! consistency check and bad models (docs/scenarios.md).
 //!
 //! Every test is named after the physics or interface fact it checks. Random states come from
 //! [`random_state`] (angles uniform in [−π, π], velocities uniform in [−5, 5] rad/s) driven by a

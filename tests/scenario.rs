@@ -1,4 +1,4 @@
-//! Scenario tests (SPEC §3, §8): the presets say what they claim, every documented `--set` key
+//! Scenario tests (docs/scenarios.md, docs/outputs.md): the presets say what they claim, every documented `--set` key
 //! is accepted and lands where it should, unknown keys are named, and `--grid` splits on the
 //! right commas.
 
@@ -27,7 +27,7 @@ fn resolve(name: &str, sets: &[&str]) -> arekf_bench::Result<Scenario> {
 }
 
 /// `scenarios/paper.toml` only restates the built-in defaults: resolved from the file or from
-/// the embedded preset, it is exactly `Scenario::default()` (SPEC §3), description aside — the
+/// the embedded preset, it is exactly `Scenario::default()` (docs/scenarios.md), description aside — the
 /// file describes itself, the default has no description.
 #[test]
 fn paper_preset_resolves_to_the_default_scenario() {
@@ -48,7 +48,7 @@ fn paper_preset_resolves_to_the_default_scenario() {
     assert_eq!((d.duration, d.ts), (10.0, 0.005));
 }
 
-/// The `nominal` preset is the consistency case of SPEC §8: true m2 = 1.0 (Table I plant, so
+/// The `nominal` preset is the consistency case of docs/scenarios.md: true m2 = 1.0 (Table I plant, so
 /// plant = nominal model), no disturbance, and filters told the true noise
 /// (Q = Q_true = 1e-5 I4, R = R_true = 1e-3 I4).
 #[test]
@@ -64,7 +64,7 @@ fn nominal_preset_has_table_i_plant_no_disturbance_and_true_filter_noise() {
     assert_eq!(sc.noise.measurement_true, Variance::Scalar(1e-3));
 }
 
-/// Every key SPEC §8 lists is accepted by `--set`, validates, and changes the field it names.
+/// Every key docs/scenarios.md lists is accepted by `--set`, validates, and changes the field it names.
 #[test]
 fn every_documented_key_is_accepted_by_set_and_lands_in_its_field() {
     type Check = fn(&Scenario) -> bool;

@@ -1,4 +1,4 @@
-//! The adaptive robust EKF, the paper's eqs. (13)–(16), read exactly as SPEC §5 decides
+//! The adaptive robust EKF, the paper's eqs. (13)–(16), read exactly as docs/estimators.md decides
 //! (the printed eq. 15 is garbled):
 //!
 //! ```text
@@ -25,7 +25,7 @@ use crate::math::{Mat4, State, Vec2};
 use nalgebra::{Cholesky, SMatrix};
 use serde::{Deserialize, Serialize};
 
-/// The robust branch's prior Ξ (SPEC §5).
+/// The robust branch's prior Ξ (docs/estimators.md).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ArekfVariant {
@@ -42,7 +42,7 @@ pub enum ArekfVariant {
     Hinf,
 }
 
-/// The switch test between the EKF and the robust branch (SPEC §5).
+/// The switch test between the EKF and the robust branch (docs/estimators.md).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum SwitchTest {
@@ -129,10 +129,10 @@ fn lambda_max(a: &Mat4) -> f64 {
     a.symmetric_eigenvalues().max()
 }
 
-/// The H∞ factor raise: γ ← c·√λ_max(P⁻) with c = 1.1 when γ² ≤ λ_max(P⁻) (SPEC §5).
+/// The H∞ factor raise: γ ← c·√λ_max(P⁻) with c = 1.1 when γ² ≤ λ_max(P⁻) (docs/estimators.md).
 pub const HINF_GAMMA_RAISE: f64 = 1.1;
 
-/// The adaptive robust EKF (eqs. 13–16 as read by SPEC §5).
+/// The adaptive robust EKF (eqs. 13–16 as read by docs/estimators.md).
 #[derive(Debug, Clone, Copy)]
 pub struct Arekf {
     model: ProcessModel,

@@ -1,4 +1,4 @@
-//! Baselines that keep the comparison honest (SPEC §5): `raw` (the sensor reading itself, no
+//! Baselines that keep the comparison honest (docs/estimators.md): `raw` (the sensor reading itself, no
 //! filter) and `truth` (an oracle handing over the true state). Neither has a covariance:
 //! [`Estimator::has_covariance`] is false, [`Estimator::covariance`] is zeros and
 //! [`Diagnostics::nis`] is NaN.

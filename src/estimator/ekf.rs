@@ -1,4 +1,4 @@
-//! The extended Kalman filter, the paper's eqs. (8)–(12), with the numerics SPEC §5 asks for:
+//! The extended Kalman filter, the paper's eqs. (8)–(12), with the numerics docs/estimators.md asks for:
 //! a symmetric covariance, a Joseph-form update, Cholesky solves instead of explicit inverses,
 //! and a typed [`FilterError`] instead of a panic or a NaN carried on.
 //!
@@ -342,7 +342,7 @@ pub struct Ekf {
 
 impl Ekf {
     /// A filter with the configuration's process model, Q = diag(`cfg.q`) and
-    /// R = diag(first m entries of `cfg.r`), started at x̂ = 0, P = 1e-2 I4 (SPEC §2) until
+    /// R = diag(first m entries of `cfg.r`), started at x̂ = 0, P = 1e-2 I4 (docs/loop.md) until
     /// [`Estimator::reset`] is called.
     pub fn new(cfg: &EstimatorConfig) -> Self {
         Self {

@@ -1,5 +1,5 @@
-//! State estimators behind one trait (SPEC §5): the EKF (eqs. 8–12), the adaptive robust EKF
-//! (eqs. 13–16, read as SPEC §5 decides), the further filters users expect — the unscented
+//! State estimators behind one trait (docs/estimators.md): the EKF (eqs. 8–12), the adaptive robust EKF
+//! (eqs. 13–16, read as docs/estimators.md decides), the further filters users expect — the unscented
 //! Kalman filter, the Huber-robust EKF and the Sage–Husa adaptive EKF — and the baselines
 //! `raw` and `truth`.
 //!
@@ -25,7 +25,7 @@ pub use ukf::{Ukf, UkfConfig};
 use crate::math::{Mat4, State, Vec2};
 use serde::{Deserialize, Serialize};
 
-/// What the sensor measures (SPEC §2 step 3).
+/// What the sensor measures (docs/loop.md step 3).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum MeasureMode {
@@ -56,7 +56,7 @@ pub struct Measurement {
     pub mode: MeasureMode,
 }
 
-/// Which branch of the AREKF's switch ran at a step (SPEC §5).
+/// Which branch of the AREKF's switch ran at a step (docs/estimators.md).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub enum Branch {
     /// No switch (an estimator without one, or a step without an update).
@@ -244,7 +244,7 @@ pub struct EstimatorConfig {
 }
 
 impl Default for EstimatorConfig {
-    /// The paper's filter setup (SPEC §3): Table I model, Ts = 5 ms, Euler, Q = 1e-9 I4,
+    /// The paper's filter setup (docs/scenarios.md): Table I model, Ts = 5 ms, Euler, Q = 1e-9 I4,
     /// R = 1e-1 I4, full measurements, Table II AREKF tuning, and the default UKF, Huber and
     /// Sage–Husa tuning.
     fn default() -> Self {

@@ -1,5 +1,5 @@
-//! The shared process model of every filter (SPEC §5): the nominal analytic arm dynamics of
-//! SPEC §1 (the paper's eqs. 1 and 4, with the disturbance d unknown and therefore absent)
+//! The shared process model of every filter (docs/estimators.md): the nominal analytic arm dynamics of
+//! docs/conventions.md (the paper's eqs. 1 and 4, with the disturbance d unknown and therefore absent)
 //! discretized over one control period Ts, together with its Jacobian F = ∂f/∂x used in the
 //! covariance prediction P⁻ = F P Fᵀ + Q (the paper's eq. 9).
 
@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Discretization {
-    /// Explicit Euler, x⁺ = x + Ts·a(x, u), F = I + Ts·A(x) (the default, SPEC §5).
+    /// Explicit Euler, x⁺ = x + Ts·a(x, u), F = I + Ts·A(x) (the default, docs/estimators.md).
     #[default]
     Euler,
     /// One classical RK4 step of length Ts; F by the chain rule through the four stages.
@@ -24,9 +24,9 @@ pub enum Discretization {
 /// filter does not know it (it is what the AREKF's robust branch is for).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ProcessModel {
-    /// Nominal arm parameters the filter believes (SPEC §1, Table I by default).
+    /// Nominal arm parameters the filter believes (docs/conventions.md, Table I by default).
     pub params: ArmParams,
-    /// Control period Ts, s (SPEC §2: 0.005 s).
+    /// Control period Ts, s (docs/loop.md: 0.005 s).
     pub ts: f64,
     /// Discretization of the continuous dynamics over Ts.
     pub discretization: Discretization,

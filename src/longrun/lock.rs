@@ -59,11 +59,27 @@ impl Holder {
         h
     }
     fn describe(&self) -> String {
-        format!(
-            "process {} on host {} (started {} s after the Unix epoch)",
-            self.pid, self.host, self.started
-        )
+        match self.started.parse::<u64>() {
+            Ok(t) => format!("process {} on host {} (started {})", self.pid, self.host, utc(t)),
+            Err(_) => format!("process {} on host {}", self.pid, self.host),
+        }
     }
+}
+
+/// Unix time `t` as `YYYY-MM-DD HH:MM:SS UTC` (proleptic Gregorian calendar).
+fn utc(t: u64) -> String {
+    let (days, secs) = (t / 86_400, t % 86_400);
+    // Howard Hinnant's days-to-civil algorithm.
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}-{m:02}-{d:02} {:02}:{:02}:{:02} UTC", secs / 3600, secs / 60 % 60, secs % 60)
 }
 
 impl OutputLock {
@@ -143,5 +159,15 @@ impl Drop for OutputLock {
         // Remove while still holding the flock, so nobody reads a half-released lock.
         let _ = std::fs::remove_file(&self.path);
         let _ = self.file.unlock();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn utc_formats_known_instants() {
+        assert_eq!(super::utc(0), "1970-01-01 00:00:00 UTC");
+        assert_eq!(super::utc(951_782_400), "2000-02-29 00:00:00 UTC");
+        assert_eq!(super::utc(1_765_684_800 + 3_723), "2025-12-14 05:02:03 UTC");
     }
 }

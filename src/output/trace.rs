@@ -1,4 +1,4 @@
-//! Per-run trace CSV (SPEC §8 columns, plus σ1, σ2 for Fig. 6). Missing values (no
+//! Per-run trace CSV (docs/outputs.md columns, plus σ1, σ2 for Fig. 6). Missing values (no
 //! covariance, a dropped reading) are written `NaN`.
 
 use super::{PendingFile, tmp_name};

@@ -12,7 +12,7 @@ pub use mujoco::{BUILTIN_MODEL, Integrator, MujocoPlant};
 use crate::math::{State, Vec2};
 use serde::{Deserialize, Serialize};
 
-/// One control period of the true plant, SPEC §2 steps 1–2.
+/// One control period of the true plant, docs/loop.md steps 1–2.
 pub trait Plant {
     /// Sets the state (q1, q2, q̇1, q̇2) and recomputes everything derived from it.
     fn set_state(&mut self, x: &State);
@@ -35,7 +35,7 @@ pub trait Plant {
     }
 }
 
-/// True-plant parameter overrides (SPEC §4). `None` keeps the loaded model's value.
+/// True-plant parameter overrides (docs/scenarios.md). `None` keeps the loaded model's value.
 /// Scalars apply to both joints/links where the name has no index.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

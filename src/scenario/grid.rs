@@ -88,9 +88,14 @@ impl Grid {
             let parsed: Vec<toml::Value> = a.values.iter().map(|v| crate::scenario::parse_value(v)).collect();
             for (i, v) in parsed.iter().enumerate() {
                 if let Some(j) = parsed[..i].iter().position(|w| same_value(v, w)) {
+                    let also = if a.values[i] == a.values[j] {
+                        String::new()
+                    } else {
+                        format!(" (as `{}` too)", a.values[j])
+                    };
                     return Err(Error::Usage(format!(
-                        "--grid {}: value `{}` is given twice (as `{}` too); each cell must be distinct",
-                        a.key, a.values[i], a.values[j]
+                        "--grid {}: value `{}` is given twice{also}; each cell must be distinct",
+                        a.key, a.values[i]
                     )));
                 }
             }

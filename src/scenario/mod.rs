@@ -301,7 +301,7 @@ impl Default for EstimatorSection {
     }
 }
 
-/// `[metrics]`: metric settings (SPEC §7).
+/// `[metrics]`: metric settings (docs/metrics.md).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MetricsConfig {
@@ -547,7 +547,7 @@ pub struct Timing {
 }
 
 impl Scenario {
-    /// Range checks of every section (SPEC §9), naming the key.
+    /// Range checks of every section (docs/scenarios.md), naming the key.
     ///
     /// # Errors
     /// [`Error::Scenario`] for the first value out of range.
@@ -624,10 +624,11 @@ impl Scenario {
             if v.is_finite() && (lo..=hi).contains(&v) {
                 Ok(())
             } else {
-                Err(Error::scenario(
-                    key,
-                    format!("{v} is not allowed: must be between {lo} and {hi:e} {unit}"),
-                ))
+                let v = if v.abs() >= 1e6 { format!("{v:e}") } else { format!("{v}") };
+                let (lo, hi) =
+                    (if lo.abs() >= 1e6 { format!("{lo:e}") } else { format!("{lo}") }, format!("{hi:e}"));
+                let range = format!("between {lo} and {hi} {unit}");
+                Err(Error::scenario(key, format!("{v} is not allowed: must be {}", range.trim_end())))
             }
         };
         let p = &self.plant;

@@ -131,7 +131,7 @@ fn fading_and_literal_with_lambda_one_equal_ekf_bit_for_bit() {
 }
 
 /// A robust `fading` step is exactly an EKF update with prior covariance P⁻/λ, and a robust
-/// `literal` step one with prior λP⁻ (SPEC §5), bit for bit, in both modes.
+/// `literal` step one with prior λP⁻ (docs/estimators.md), bit for bit, in both modes.
 #[test]
 #[allow(clippy::float_cmp)] // bit-for-bit equality is the fact under test
 fn robust_step_is_an_ekf_update_with_the_variants_prior() {
@@ -219,7 +219,7 @@ fn hinf_keeps_feasible_gamma() {
     });
 }
 
-/// P̄ follows SPEC §5: P̄_0 = ỹỹᵀ on the first update, then P̄_t = (ρ P̄_{t−1} + ỹỹᵀ)/(ρ + 1),
+/// P̄ follows docs/estimators.md: P̄_0 = ỹỹᵀ on the first update, then P̄_t = (ρ P̄_{t−1} + ỹỹᵀ)/(ρ + 1),
 /// and `reset` starts it over.
 #[test]
 fn innovation_estimate_follows_the_spec_recursion() {

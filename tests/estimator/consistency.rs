@@ -108,7 +108,7 @@ fn wilson_hilferty_matches_chi2_tables() {
     assert!((chi2_quantile(200.0, Z975) / 241.058 - 1.0).abs() < 1e-4);
 }
 
-/// M = 100 runs of N = 2000 steps (T = 10 s, SPEC §3).
+/// M = 100 runs of N = 2000 steps (T = 10 s, docs/scenarios.md).
 const RUNS: usize = 100;
 const STEPS: usize = 2000;
 /// Required fraction of steps inside the per-step 95 % band. It is 0.95 in expectation; the

@@ -17,6 +17,7 @@ pub mod plant;
 pub mod runner;
 pub mod scenario;
 pub mod sensor;
+pub mod suite;
 pub mod sweep;
 
 pub use error::{Error, Result};

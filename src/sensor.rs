@@ -149,6 +149,7 @@ pub struct DisturbanceConfig {
     /// Amplitude of `sinusoid`, N·m.
     pub amplitude: [f64; 2],
     /// Frequency of `sinusoid`, Hz.
+    #[serde(alias = "frequency_hz")]
     pub frequency: f64,
     /// Bound |d_i| ≤ bound_i of `random`, N·m.
     pub bound: [f64; 2],

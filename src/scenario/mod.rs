@@ -378,7 +378,38 @@ impl ScenarioSource {
     ///
     /// # Errors
     /// An unreadable file, malformed TOML, or an unknown name.
+    ///
+    /// A top-level `base = "NAME"` key (a preset name, or a file path relative to the file that
+    /// names it) starts the scenario from that one: its tables are merged key by key, this
+    /// file's values winning (arrays and scalars are replaced whole). Bases may chain.
     pub fn load(name_or_file: &str) -> Result<Self> {
+        let mut src = Self::load_one(name_or_file)?;
+        let mut seen = vec![name_or_file.to_string()];
+        while let Some(base) = src.table.remove("base") {
+            let toml::Value::String(base) = base else {
+                return Err(Error::scenario("base", "must be a string: a preset name or a file path"));
+            };
+            let near = src.file.as_deref().and_then(Path::parent).map(|dir| dir.join(&base));
+            let parent_name = match near {
+                Some(p) if p.is_file() => p.to_string_lossy().into_owned(),
+                _ => base.clone(),
+            };
+            if seen.contains(&parent_name) || seen.len() > 16 {
+                return Err(Error::scenario(
+                    "base",
+                    format!("`{base}` makes a cycle ({} -> {base})", seen.join(" -> ")),
+                ));
+            }
+            seen.push(parent_name.clone());
+            let mut parent = Self::load_one(&parent_name)
+                .map_err(|e| Error::scenario("base", format!("`{base}`: {e}")))?;
+            merge_tables(&mut parent.table, std::mem::take(&mut src.table));
+            src.table = parent.table;
+        }
+        Ok(src)
+    }
+
+    fn load_one(name_or_file: &str) -> Result<Self> {
         let path = Path::new(name_or_file);
         if path.is_file() {
             let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
@@ -400,10 +431,11 @@ impl ScenarioSource {
             }
             return Ok(Self { table, file: Some(path.to_path_buf()) });
         }
-        match PRESETS.iter().find(|(n, _)| *n == name_or_file) {
+        match PRESETS.iter().chain(crate::suite::SUITE_PRESETS).find(|(n, _)| *n == name_or_file) {
             Some((n, text)) => Ok(Self { table: parse_toml(text, n)?, file: None }),
             None => {
-                let names: Vec<&str> = PRESETS.iter().map(|(n, _)| *n).collect();
+                let names: Vec<&str> =
+                    PRESETS.iter().chain(crate::suite::SUITE_PRESETS).map(|(n, _)| *n).collect();
                 Err(Error::Usage(format!(
                     "unknown scenario `{name_or_file}`: not a file and not a preset ({})",
                     names.join(", ")
@@ -465,6 +497,18 @@ impl ScenarioSource {
         }
         sc.validate()?;
         Ok(sc)
+    }
+}
+
+/// Merges `over` into `base`: tables key by key (recursively), anything else replaced.
+fn merge_tables(base: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge_tables(b, o),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
     }
 }
 

@@ -1,0 +1,398 @@
+//! `leaderboard.md` and `report.html` from a scored suite.
+
+use super::score::{Leaderboard, Score};
+use super::svg::{self, AneesPoint, Cell, CiItem, esc, sig};
+use std::fmt::Write as _;
+
+/// What the report says about how it was made.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ReportMeta {
+    /// Battery version ([`super::SUITE_VERSION`]).
+    pub suite_version: u32,
+    /// Whether this was a `--quick` suite (few seeds, short runs: not for comparison).
+    pub quick: bool,
+    /// Who made it, e.g. `arekf-bench 0.1.0, git 1a2b3c4`.
+    pub generator: String,
+}
+
+impl ReportMeta {
+    /// This crate's battery version and name, with `quick` as given.
+    pub fn new(quick: bool) -> Self {
+        Self {
+            suite_version: super::SUITE_VERSION,
+            quick,
+            generator: format!("arekf-bench {}", env!("CARGO_PKG_VERSION")),
+        }
+    }
+}
+
+/// Text padded to `w` characters (left- or right-aligned), for tables a terminal shows aligned.
+fn pad(s: &str, w: usize, right: bool) -> String {
+    let n = s.chars().count();
+    let fill = " ".repeat(w.saturating_sub(n));
+    if right { format!("{fill}{s}") } else { format!("{s}{fill}") }
+}
+
+/// A Markdown table whose columns are also aligned as plain text. `right[j]`: right-align
+/// column j.
+fn md_table(head: &[String], rows: &[Vec<String>], right: &[bool]) -> String {
+    let w: Vec<usize> = (0..head.len())
+        .map(|j| {
+            rows.iter().map(|r| r[j].chars().count()).chain([head[j].chars().count(), 3]).max().unwrap_or(3)
+        })
+        .collect();
+    let line = |cells: &[String]| {
+        let parts: Vec<String> = cells.iter().enumerate().map(|(j, c)| pad(c, w[j], right[j])).collect();
+        format!("| {} |\n", parts.join(" | "))
+    };
+    let mut s = line(head);
+    let rule: Vec<String> = (0..head.len())
+        .map(|j| if right[j] { format!("{}:", "-".repeat(w[j] - 1)) } else { "-".repeat(w[j]) })
+        .collect();
+    s.push_str(&format!("| {} |\n", rule.join(" | ")));
+    for r in rows {
+        s.push_str(&line(r));
+    }
+    s
+}
+
+fn ratio_text(lb: &Leaderboard, r: &super::score::LeaderboardRow) -> (String, String) {
+    match r.geo_ratio {
+        Some(g) => (sig(g, 3), format!("{}/{}", r.finite_scenarios, lb.scenarios.len())),
+        None => ("—".into(), "—".into()),
+    }
+}
+
+fn seeds_text(lb: &Leaderboard) -> String {
+    let mut seeds: Vec<usize> = lb.scenarios.iter().map(|s| s.seeds).collect();
+    seeds.sort_unstable();
+    seeds.dedup();
+    match seeds.as_slice() {
+        [n] => format!("{n} seeds"),
+        _ => format!("{}–{} seeds", seeds[0], seeds[seeds.len() - 1]),
+    }
+}
+
+fn leaderboard_rows(lb: &Leaderboard) -> (Vec<String>, Vec<Vec<String>>, Vec<bool>) {
+    let head =
+        ["#", "estimator", "mean rank", "err_q / raw (geo. mean)", "finite in", "diverged > half", "µs/step"]
+            .map(String::from)
+            .to_vec();
+    let rows = lb
+        .rows
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let (g, n) = ratio_text(lb, r);
+            vec![
+                (i + 1).to_string(),
+                r.estimator.clone(),
+                format!("{:.2}", r.mean_rank),
+                g,
+                n,
+                r.majority_diverged.to_string(),
+                sig(r.us_per_step, 3),
+            ]
+        })
+        .collect();
+    (head, rows, vec![true, false, true, true, true, true, true])
+}
+
+/// `leaderboard.md`: the leaderboard, then the headline err_q of every (scenario,
+/// estimator), as Markdown tables that also line up in a terminal.
+pub fn leaderboard_md(lb: &Leaderboard, meta: &ReportMeta) -> String {
+    let mut s = format!("# arekf-bench suite v{} — leaderboard\n\n", meta.suite_version);
+    if meta.quick {
+        s.push_str("**Quick suite** (few seeds, short runs): a smoke test, not numbers to compare.\n\n");
+    }
+    let _ = writeln!(
+        s,
+        "{} scenarios, {}, {} estimators. Per scenario the estimators are ranked by the median over \
+         seeds of err_q = √((est_rmse_q1² + est_rmse_q2²)/2), a diverged seed counting as ∞; \
+         ties share the mean rank. `err_q / raw` is the geometric mean over the scenarios where it \
+         is finite (`finite in` of them) of err_q over the raw encoder's err_q.\n",
+        lb.scenarios.len(),
+        seeds_text(lb),
+        lb.estimators.len()
+    );
+    let (head, rows, right) = leaderboard_rows(lb);
+    s.push_str(&md_table(&head, &rows, &right));
+    let _ = writeln!(
+        s,
+        "\n## Headline err_q per scenario (rad; ∞ = diverged in half of the seeds or more; * = rank 1)\n"
+    );
+    let order: Vec<&str> = lb.rows.iter().map(|r| r.estimator.as_str()).collect();
+    let mut head = vec!["scenario".to_string()];
+    head.extend(order.iter().map(|e| e.to_string()));
+    let rows: Vec<Vec<String>> = lb
+        .scenarios
+        .iter()
+        .enumerate()
+        .map(|(i, sc)| {
+            let mut r = vec![sc.scenario.clone()];
+            for e in &order {
+                let Some(x) = lb.score(i, e) else {
+                    r.push("—".into());
+                    continue;
+                };
+                let mut t = sig(x.headline, 3);
+                if x.rank <= 1.0 {
+                    t.push('*');
+                }
+                r.push(t);
+            }
+            r
+        })
+        .collect();
+    let mut right = vec![false];
+    right.extend(order.iter().map(|_| true));
+    s.push_str(&md_table(&head, &rows, &right));
+    s
+}
+
+const CSS: &str = r#"
+:root { --ink: #1d1d1f; --mute: #6b6b70; --line: #e2e2e6; --warn: #a4161a; }
+* { box-sizing: border-box; }
+body { margin: 0; font: 15px/1.45 system-ui, -apple-system, "Segoe UI", Roboto, "DejaVu Sans", sans-serif; color: var(--ink); background: #fbfbfc; }
+main { max-width: 1180px; margin: 0 auto; padding: 24px 28px 48px; }
+h1 { font-size: 26px; margin: 0 0 4px; }
+h2 { font-size: 19px; margin: 34px 0 8px; padding-top: 8px; border-top: 1px solid var(--line); }
+h3 { font-size: 15px; margin: 0 0 2px; }
+p { margin: 6px 0; max-width: 80ch; }
+.meta, .desc, .note { color: var(--mute); }
+.desc { font-size: 13px; margin: 0 0 6px; min-height: 2.6em; }
+.note { font-size: 13px; }
+.banner { background: #fff4ce; border: 1px solid #e8d48b; padding: 8px 12px; border-radius: 6px; }
+table { border-collapse: collapse; font-variant-numeric: tabular-nums; }
+th, td { padding: 5px 10px; border-bottom: 1px solid var(--line); text-align: right; white-space: nowrap; }
+th { font-weight: 600; font-size: 13px; color: var(--mute); border-bottom: 2px solid #cfcfd4; vertical-align: bottom; white-space: normal; }
+td.name, th.name { text-align: left; }
+table.board td { font-size: 15px; }
+table.board tr:first-child td { font-weight: 600; }
+.swatch { display: inline-block; width: 10px; height: 10px; border-radius: 50%; margin-right: 7px; }
+.scroll { overflow-x: auto; }
+.chart { display: block; max-width: 100%; height: auto; }
+.chart text { font-family: inherit; }
+.chart .lab { font-size: 12px; fill: var(--ink); }
+.chart .tick { font-size: 10.5px; fill: var(--mute); }
+.chart .cell { font-size: 11px; }
+.chart .warn { fill: var(--warn); }
+.grid { display: grid; grid-template-columns: repeat(auto-fill, minmax(340px, 1fr)); gap: 14px; }
+.card { background: #fff; border: 1px solid var(--line); border-radius: 8px; padding: 10px 12px; }
+details { margin-top: 4px; font-size: 13px; }
+details table td, details table th { padding: 2px 6px; font-size: 12px; }
+summary { cursor: pointer; color: var(--mute); }
+.inf { color: var(--warn); font-weight: 600; }
+"#;
+
+fn swatch(c: &str) -> String {
+    format!(r#"<span class="swatch" style="background:{c}"></span>"#)
+}
+
+fn cell_num(v: f64, digits: usize) -> String {
+    if v.is_infinite() { r#"<span class="inf">∞</span>"#.into() } else { esc(&sig(v, digits)) }
+}
+
+fn description(name: &str) -> Option<String> {
+    super::load(name).ok().map(|b| b.description)
+}
+
+/// `report.html`: one self-contained page (inline CSS and SVG; no scripts, fonts or images to
+/// fetch) with the leaderboard, the heatmap of err_q / err_q(raw), one chart per scenario
+/// with 95% intervals, and the consistency (ANEES) panel.
+pub fn report_html(lb: &Leaderboard, meta: &ReportMeta) -> String {
+    let mut s = String::new();
+    let title = format!("arekf-bench suite v{}", meta.suite_version);
+    let _ = write!(
+        s,
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<meta name=\"viewport\" \
+         content=\"width=device-width, initial-scale=1\">\n<title>{}</title>\n<style>{CSS}</style>\n</head>\n<body>\n<main>\n",
+        esc(&title)
+    );
+    let _ = writeln!(s, "<h1>{}</h1>", esc(&title));
+    let _ = writeln!(
+        s,
+        r#"<p class="meta">{} scenarios × {} × {} estimators · {}</p>"#,
+        lb.scenarios.len(),
+        seeds_text(lb),
+        lb.estimators.len(),
+        esc(&meta.generator)
+    );
+    if meta.quick {
+        s.push_str(r#"<p class="banner">Quick suite (few seeds, short runs): a smoke test, not numbers to compare.</p>"#);
+    }
+    let colours = &lb.estimators;
+
+    // Leaderboard.
+    s.push_str("<h2>Leaderboard</h2>\n");
+    s.push_str(
+        "<p>Each scenario ranks the estimators by the median over seeds of the position error \
+         err_q (a diverged seed counts as ∞); the board orders them by their mean rank. \
+         <em>err_q / raw</em> is the geometric mean, over the scenarios where it is finite, of the \
+         error relative to the raw encoder reading: below 1 the filter beats the sensor it \
+         filters.</p>\n",
+    );
+    let (head, rows, right) = leaderboard_rows(lb);
+    s.push_str(r#"<div class="scroll"><table class="board"><thead><tr>"#);
+    for (j, h) in head.iter().enumerate() {
+        let _ = write!(s, r#"<th{}>{}</th>"#, if right[j] { "" } else { r#" class="name""# }, esc(h));
+    }
+    s.push_str("</tr></thead><tbody>\n");
+    for r in &rows {
+        s.push_str("<tr>");
+        for (j, c) in r.iter().enumerate() {
+            if j == 1 {
+                let _ = write!(s, r#"<td class="name">{}{}</td>"#, swatch(svg::colour(colours, c)), esc(c));
+            } else {
+                let _ = write!(s, "<td>{}</td>", esc(c));
+            }
+        }
+        s.push_str("</tr>\n");
+    }
+    s.push_str("</tbody></table></div>\n");
+    s.push_str(
+        r#"<p class="note">mean rank: 1 is first in every scenario. finite in: scenarios entering the geometric mean (the others are ∞, the filter or raw diverged there). diverged &gt; half: scenarios in which the estimator diverged in more than half of the seeds. µs/step: mean wall time of one control period, plant included.</p>"#,
+    );
+
+    // Heatmap.
+    let order: Vec<String> = lb.rows.iter().map(|r| r.estimator.clone()).collect();
+    let cols: Vec<String> = lb.scenarios.iter().map(|s| s.scenario.clone()).collect();
+    if lb.has_raw() {
+        s.push_str("<h2>Error relative to the raw encoder</h2>\n");
+        s.push_str(
+            "<p>err_q / err_q(raw) per estimator and scenario, colour on a log scale: blue is better \
+             than the raw reading, red worse.</p>\n",
+        );
+        let cells: Vec<Vec<Cell>> = order
+            .iter()
+            .map(|e| {
+                (0..cols.len())
+                    .map(|j| {
+                        let sc = lb.score(j, e);
+                        Cell {
+                            ratio: sc.and_then(|x| x.ratio_to_raw).unwrap_or(f64::NAN),
+                            diverged: sc.map_or(0.0, |x| x.divergence_rate),
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let _ = writeln!(s, r#"<div class="scroll">{}</div>"#, svg::heatmap(&order, &cols, &cells));
+    }
+
+    // Per scenario.
+    s.push_str("<h2>Per scenario</h2>\n");
+    let any_small = lb.scenarios.iter().any(|sc| sc.seeds < 6);
+    let _ = writeln!(
+        s,
+        "<p>Median err_q over seeds (dot) and its 95% confidence interval (whisker: the order \
+         statistics whose binomial coverage is at least 95%{}); an interval reaching a diverged \
+         seed ends in an arrow.</p>",
+        if any_small {
+            "; with fewer than 6 seeds no interval reaches 95%, and the whisker is the full range"
+        } else {
+            ""
+        }
+    );
+    s.push_str(r#"<div class="grid">"#);
+    for (j, sc) in lb.scenarios.iter().enumerate() {
+        let items: Vec<CiItem> = order
+            .iter()
+            .filter_map(|e| lb.score(j, e))
+            .map(|x| CiItem {
+                name: x.estimator.clone(),
+                colour: svg::colour(colours, &x.estimator),
+                median: x.headline,
+                lo: x.headline_ci.0,
+                hi: x.headline_ci.1,
+                diverged: (x.diverged, x.err_q.len()),
+            })
+            .collect();
+        let _ = write!(
+            s,
+            r#"<div class="card"><h3>{}</h3><p class="desc">{}</p>{}"#,
+            esc(&sc.scenario),
+            esc(&description(&sc.scenario).unwrap_or_default()),
+            svg::ci_chart(&items, "err_q, rad (log scale)")
+        );
+        s.push_str(
+            "<details><summary>numbers</summary><table><thead><tr><th class=\"name\">estimator</th><th>rank</th>\
+             <th>err_q</th><th>95% CI</th><th>err_dq</th><th>div.</th><th>ANEES</th><th>µs/step</th></tr></thead><tbody>",
+        );
+        let mut scores: Vec<&Score> = sc.scores.iter().collect();
+        scores.sort_by(|a, b| a.rank.total_cmp(&b.rank).then_with(|| a.estimator.cmp(&b.estimator)));
+        for x in scores {
+            let _ = write!(
+                s,
+                "<tr><td class=\"name\">{}</td><td>{}</td><td>{}</td><td>{}–{}</td><td>{}</td><td>{}/{}</td><td>{}</td><td>{}</td></tr>",
+                esc(&x.estimator),
+                sig(x.rank, 2),
+                cell_num(x.headline, 3),
+                cell_num(x.headline_ci.0, 2),
+                cell_num(x.headline_ci.1, 2),
+                cell_num(x.err_dq, 3),
+                x.diverged,
+                x.err_q.len(),
+                cell_num(x.anees, 3),
+                cell_num(x.us_per_step, 3)
+            );
+        }
+        s.push_str("</tbody></table></details></div>\n");
+    }
+    s.push_str("</div>\n");
+
+    // Consistency.
+    let filters: Vec<String> = order
+        .iter()
+        .filter(|e| {
+            lb.scenarios.iter().enumerate().any(|(j, _)| lb.score(j, e).is_some_and(|x| x.anees.is_finite()))
+        })
+        .cloned()
+        .collect();
+    if !filters.is_empty() {
+        s.push_str("<h2>Consistency</h2>\n");
+        s.push_str(
+            "<p>ANEES (mean over the run of eᵀP⁻¹e / 4, averaged over the completed seeds) per filter \
+             and scenario. A filter whose covariance tells the truth scores near 1; the shaded band \
+             is where the average of M seeds of a consistent filter falls with 95% probability, \
+             χ²(4M)/(4M). Far above: overconfident (P too small); below: too cautious.</p>\n",
+        );
+        let bands: Vec<(f64, f64)> = lb.scenarios.iter().map(|sc| chi2_band(sc.seeds)).collect();
+        let series: Vec<(String, &'static str)> =
+            filters.iter().map(|e| (e.clone(), svg::colour(colours, e))).collect();
+        let mut points = Vec::new();
+        for (row, _) in lb.scenarios.iter().enumerate() {
+            for (k, e) in filters.iter().enumerate() {
+                if let Some(x) = lb.score(row, e) {
+                    points.push(AneesPoint { row, series: k, anees: x.anees });
+                }
+            }
+        }
+        let _ =
+            writeln!(s, r#"<div class="scroll">{}</div>"#, svg::anees_chart(&cols, &bands, &series, &points));
+    }
+
+    s.push_str("<h2>How the score is computed</h2>\n<ul class=\"note\">");
+    for li in [
+        "Per run: err_q = √((est_rmse_q1² + est_rmse_q2²)/2), err_dq likewise from the velocities; a run that diverged scores +∞.",
+        "Per scenario and estimator: the headline is the median of err_q over the seeds (for an even count the mean of the two middle values, ∞ if either is), so an estimator that diverges in half of the seeds or more scores ∞.",
+        "Per scenario the estimators are ranked by headline, 1 = best; equal headlines (two ∞ included) share the mean of their ranks. The leaderboard orders by the mean rank over the scenarios.",
+        "err_q / raw: per scenario the headline over raw's; the geometric mean is over the scenarios where that ratio is finite, their count beside it.",
+        "All estimators run the same seeds (paired); truth, an oracle that reads the true state, is left out.",
+    ] {
+        let _ = write!(s, "<li>{}</li>", esc(li));
+    }
+    s.push_str("</ul>\n</main>\n</body>\n</html>\n");
+    s
+}
+
+/// The 95% band of the average NEES/4 of `m` seeds of a consistent filter: χ²(4m) quantiles
+/// 2.5% and 97.5%, divided by 4m.
+fn chi2_band(m: usize) -> (f64, f64) {
+    use statrs::distribution::{ChiSquared, ContinuousCDF};
+    let k = 4.0 * m as f64;
+    match ChiSquared::new(k) {
+        Ok(c) => (c.inverse_cdf(0.025) / k, c.inverse_cdf(0.975) / k),
+        Err(_) => (f64::NAN, f64::NAN),
+    }
+}

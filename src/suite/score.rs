@@ -1,0 +1,462 @@
+//! The suite's scoring rule: per (scenario, estimator) a headline error over seeds that counts
+//! divergence as a loss, ranks per scenario, and a leaderboard over the battery.
+
+use crate::aggregate::RunRecord;
+use crate::metrics::RunMetrics;
+use crate::{Error, Result};
+use statrs::distribution::{Binomial, DiscreteCDF};
+use std::collections::{BTreeMap, BTreeSet};
+
+/// The estimator that is an oracle (it reads the true state) and is left out of the scoring.
+pub const ORACLE: &str = "truth";
+/// The estimator every other one is measured against: the encoder reading itself.
+pub const RAW: &str = "raw";
+
+/// One finished run as the scoring sees it: a `summary.csv` row plus its cost.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SuiteRun {
+    /// Battery scenario name.
+    pub scenario: String,
+    /// Estimator name.
+    pub estimator: String,
+    /// Seed (paired: every estimator of a scenario runs the same seeds).
+    pub seed: u64,
+    /// The run's metrics.
+    pub metrics: RunMetrics,
+    /// Wall time per control step, µs (from `timing.csv`; NaN when unknown).
+    pub us_per_step: f64,
+}
+
+impl SuiteRun {
+    /// A run of the harness in scenario `scenario`.
+    pub fn from_record(scenario: &str, r: &RunRecord) -> Self {
+        let per = if r.metrics.steps > 0 { r.wall_s * 1e6 / r.metrics.steps as f64 } else { f64::NAN };
+        Self {
+            scenario: scenario.to_string(),
+            estimator: r.estimator.clone(),
+            seed: r.seed,
+            metrics: r.metrics,
+            us_per_step: per,
+        }
+    }
+
+    /// err_q = √((est_rmse_q1² + est_rmse_q2²)/2) of a completed run; +∞ for a diverged run
+    /// (and for a completed one whose error is not a finite number).
+    pub fn err_q(&self) -> f64 {
+        self.err(0)
+    }
+
+    /// err_dq, likewise from est_rmse_dq1 and est_rmse_dq2.
+    pub fn err_dq(&self) -> f64 {
+        self.err(2)
+    }
+
+    fn err(&self, i: usize) -> f64 {
+        let e = &self.metrics.est_rmse;
+        let v = ((e[i] * e[i] + e[i + 1] * e[i + 1]) / 2.0).sqrt();
+        if self.metrics.diverged || !v.is_finite() { f64::INFINITY } else { v }
+    }
+}
+
+/// The median of `xs` (any order; +∞ allowed, NaN not expected): the middle value, or for an
+/// even count the mean of the two middle values (+∞ if either is). NaN for no values.
+pub fn median(xs: &[f64]) -> f64 {
+    let mut v = xs.to_vec();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    match n {
+        0 => f64::NAN,
+        _ if n % 2 == 1 => v[n / 2],
+        _ => {
+            let (a, b) = (v[n / 2 - 1], v[n / 2]);
+            if a.is_infinite() || b.is_infinite() { f64::INFINITY } else { (a + b) / 2.0 }
+        }
+    }
+}
+
+/// A distribution-free confidence interval of the median of `xs`: the order statistics
+/// (x₍ₖ₎, x₍ₙ₊₁₋ₖ₎) with the largest k whose coverage 1 − 2·P(B < k), B ~ Binomial(n, ½),
+/// is at least 95%. Below 6 values no such k exists and the interval is (min, max), whose
+/// coverage is then less than 95%. Returns (low, high, coverage); NaNs for no values.
+pub fn median_ci95(xs: &[f64]) -> (f64, f64, f64) {
+    let mut v = xs.to_vec();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        return (f64::NAN, f64::NAN, f64::NAN);
+    }
+    let Ok(b) = Binomial::new(0.5, n as u64) else {
+        return (v[0], v[n - 1], f64::NAN);
+    };
+    // P(B < k) = cdf(k − 1); k runs up while the tail stays within 2.5%.
+    let mut k = 1;
+    while k < n.div_ceil(2) && b.cdf(k as u64) <= 0.025 {
+        k += 1;
+    }
+    let coverage = 1.0 - 2.0 * b.cdf(k as u64 - 1);
+    (v[k - 1], v[n - k], coverage)
+}
+
+/// The score of one estimator in one scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Score {
+    /// Estimator name.
+    pub estimator: String,
+    /// err_q of each seed, in seed order (+∞ for a diverged seed).
+    pub err_q: Vec<f64>,
+    /// The headline: median of `err_q`.
+    pub headline: f64,
+    /// 95% interval of the median ([`median_ci95`]): low, high, and its exact coverage.
+    pub headline_ci: (f64, f64, f64),
+    /// Median err_dq over seeds (diverged seeds +∞).
+    pub err_dq: f64,
+    /// Seeds that diverged.
+    pub diverged: usize,
+    /// Diverged seeds / seeds.
+    pub divergence_rate: f64,
+    /// Mean ANEES over the completed seeds (NaN without a covariance, e.g. `raw`).
+    pub anees: f64,
+    /// Completed seeds with a finite ANEES.
+    pub anees_n: usize,
+    /// Mean wall time per control step over the seeds, µs (NaN when unknown).
+    pub us_per_step: f64,
+    /// headline / headline of `raw` (None when `raw` did not run; not finite when either
+    /// diverged, or raw's headline is 0).
+    pub ratio_to_raw: Option<f64>,
+    /// Rank in the scenario by headline, 1 = best; ties share the mean of their ranks.
+    pub rank: f64,
+}
+
+/// All scores of one scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScenarioScores {
+    /// Scenario name.
+    pub scenario: String,
+    /// Seeds per estimator.
+    pub seeds: usize,
+    /// One score per estimator, in [`Leaderboard::estimators`] order.
+    pub scores: Vec<Score>,
+}
+
+/// One line of the leaderboard.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LeaderboardRow {
+    /// Estimator name.
+    pub estimator: String,
+    /// Mean over the scenarios of its rank there.
+    pub mean_rank: f64,
+    /// Geometric mean of err_q / err_q(raw) over the scenarios where that ratio is finite
+    /// (None without `raw`; NaN when no scenario has a finite ratio).
+    pub geo_ratio: Option<f64>,
+    /// Scenarios where the ratio is finite (the geometric mean's count).
+    pub finite_scenarios: usize,
+    /// Scenarios where it is not (the estimator's headline, or raw's, is +∞).
+    pub infinite_scenarios: usize,
+    /// Scenarios in which it diverged in more than half of the seeds.
+    pub majority_diverged: usize,
+    /// Mean wall time per control step over every run, µs (NaN when unknown).
+    pub us_per_step: f64,
+}
+
+/// The scored suite.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Leaderboard {
+    /// Estimators scored, in order of first appearance in the runs (`truth` left out).
+    pub estimators: Vec<String>,
+    /// Per scenario, in order of first appearance in the runs.
+    pub scenarios: Vec<ScenarioScores>,
+    /// The leaderboard: by mean rank, then geometric-mean ratio, then name.
+    pub rows: Vec<LeaderboardRow>,
+}
+
+impl Leaderboard {
+    /// Whether `raw` took part (and so the ratios exist).
+    pub fn has_raw(&self) -> bool {
+        self.estimators.iter().any(|e| e == RAW)
+    }
+
+    /// The score of `estimator` in scenario number `scenario`.
+    pub fn score(&self, scenario: usize, estimator: &str) -> Option<&Score> {
+        self.scenarios.get(scenario)?.scores.iter().find(|s| s.estimator == estimator)
+    }
+}
+
+/// Scores the runs of a suite. Every estimator must have run every scenario on the same seeds
+/// as the others (paired seeds), each (scenario, estimator, seed) once; runs of `truth` are
+/// skipped.
+///
+/// # Errors
+/// [`Error::Usage`] for no runs, a repeated run, an estimator missing from a scenario, or
+/// seeds that differ between estimators of a scenario.
+pub fn score(runs: &[SuiteRun]) -> Result<Leaderboard> {
+    let mut scenario_names: Vec<&str> = Vec::new();
+    let mut estimators: Vec<&str> = Vec::new();
+    // (scenario, estimator) -> seed -> run
+    let mut by: BTreeMap<(&str, &str), BTreeMap<u64, &SuiteRun>> = BTreeMap::new();
+    for r in runs.iter().filter(|r| r.estimator != ORACLE) {
+        if !scenario_names.contains(&r.scenario.as_str()) {
+            scenario_names.push(&r.scenario);
+        }
+        if !estimators.contains(&r.estimator.as_str()) {
+            estimators.push(&r.estimator);
+        }
+        let seeds = by.entry((&r.scenario, &r.estimator)).or_default();
+        if seeds.insert(r.seed, r).is_some() {
+            return Err(Error::Usage(format!(
+                "suite results: scenario `{}`, estimator `{}`, seed {} appears twice",
+                r.scenario, r.estimator, r.seed
+            )));
+        }
+    }
+    if scenario_names.is_empty() {
+        return Err(Error::Usage("suite results: no runs to score".into()));
+    }
+    let has_raw = estimators.contains(&RAW);
+
+    let mut scenarios = Vec::new();
+    for sc in &scenario_names {
+        let mut seed_set: Option<(&str, BTreeSet<u64>)> = None;
+        let mut scores = Vec::new();
+        for e in &estimators {
+            let Some(runs) = by.get(&(*sc, *e)) else {
+                return Err(Error::Usage(format!(
+                    "suite results: estimator `{e}` has no runs in scenario `{sc}`"
+                )));
+            };
+            let seeds: BTreeSet<u64> = runs.keys().copied().collect();
+            match &seed_set {
+                None => seed_set = Some((e, seeds)),
+                Some((first, s)) if *s != seeds => {
+                    return Err(Error::Usage(format!(
+                        "suite results: in scenario `{sc}`, `{e}` ran {} seeds and `{first}` {} that are not \
+                         the same (the scores compare estimators on paired seeds)",
+                        seeds.len(),
+                        s.len()
+                    )));
+                }
+                Some(_) => {}
+            }
+            scores.push(score_one(e, runs.values().copied()));
+        }
+        if has_raw {
+            let raw = scores.iter().find(|s| s.estimator == RAW).map_or(f64::NAN, |s| s.headline);
+            for s in &mut scores {
+                s.ratio_to_raw = Some(s.headline / raw);
+            }
+        }
+        let heads: Vec<f64> = scores.iter().map(|s| s.headline).collect();
+        for (s, r) in scores.iter_mut().zip(mean_ranks(&heads)) {
+            s.rank = r;
+        }
+        let seeds = seed_set.map_or(0, |(_, s)| s.len());
+        scenarios.push(ScenarioScores { scenario: sc.to_string(), seeds, scores });
+    }
+
+    let mut rows: Vec<LeaderboardRow> = estimators
+        .iter()
+        .enumerate()
+        .map(|(i, e)| {
+            let mine: Vec<&Score> = scenarios.iter().map(|s| &s.scores[i]).collect();
+            let mean_rank = mine.iter().map(|s| s.rank).sum::<f64>() / mine.len() as f64;
+            let ratios: Vec<f64> = mine.iter().filter_map(|s| s.ratio_to_raw).collect();
+            let finite: Vec<f64> = ratios.iter().copied().filter(|r| r.is_finite() && *r > 0.0).collect();
+            let geo_ratio = has_raw.then(|| {
+                if finite.is_empty() {
+                    f64::NAN
+                } else {
+                    (finite.iter().map(|r| r.ln()).sum::<f64>() / finite.len() as f64).exp()
+                }
+            });
+            let times: Vec<f64> = runs
+                .iter()
+                .filter(|r| r.estimator == *e && r.us_per_step.is_finite())
+                .map(|r| r.us_per_step)
+                .collect();
+            LeaderboardRow {
+                estimator: e.to_string(),
+                mean_rank,
+                geo_ratio,
+                finite_scenarios: finite.len(),
+                infinite_scenarios: if has_raw { mine.len() - finite.len() } else { 0 },
+                majority_diverged: mine.iter().filter(|s| s.divergence_rate > 0.5).count(),
+                us_per_step: mean_or_nan(&times),
+            }
+        })
+        .collect();
+    rows.sort_by(|a, b| {
+        a.mean_rank
+            .total_cmp(&b.mean_rank)
+            .then_with(|| nan_last(a.geo_ratio).total_cmp(&nan_last(b.geo_ratio)))
+            .then_with(|| a.estimator.cmp(&b.estimator))
+    });
+    Ok(Leaderboard { estimators: estimators.iter().map(|e| e.to_string()).collect(), scenarios, rows })
+}
+
+fn nan_last(x: Option<f64>) -> f64 {
+    x.filter(|v| !v.is_nan()).unwrap_or(f64::INFINITY)
+}
+
+fn mean_or_nan(xs: &[f64]) -> f64 {
+    if xs.is_empty() { f64::NAN } else { xs.iter().sum::<f64>() / xs.len() as f64 }
+}
+
+fn score_one<'a>(estimator: &str, runs: impl Iterator<Item = &'a SuiteRun>) -> Score {
+    let runs: Vec<&SuiteRun> = runs.collect();
+    let err_q: Vec<f64> = runs.iter().map(|r| r.err_q()).collect();
+    let err_dq: Vec<f64> = runs.iter().map(|r| r.err_dq()).collect();
+    let diverged = runs.iter().filter(|r| r.metrics.diverged).count();
+    let anees: Vec<f64> = runs
+        .iter()
+        .filter(|r| !r.metrics.diverged && r.metrics.anees.is_finite())
+        .map(|r| r.metrics.anees)
+        .collect();
+    let times: Vec<f64> = runs.iter().map(|r| r.us_per_step).filter(|t| t.is_finite()).collect();
+    Score {
+        estimator: estimator.to_string(),
+        headline: median(&err_q),
+        headline_ci: median_ci95(&err_q),
+        err_dq: median(&err_dq),
+        diverged,
+        divergence_rate: diverged as f64 / runs.len() as f64,
+        anees: mean_or_nan(&anees),
+        anees_n: anees.len(),
+        us_per_step: mean_or_nan(&times),
+        ratio_to_raw: None,
+        rank: f64::NAN,
+        err_q,
+    }
+}
+
+/// Ranks of `xs` (lower is better, 1 = best); equal values share the mean of their ranks.
+fn mean_ranks(xs: &[f64]) -> Vec<f64> {
+    let mut order: Vec<usize> = (0..xs.len()).collect();
+    order.sort_by(|&a, &b| xs[a].total_cmp(&xs[b]));
+    let mut ranks = vec![0.0; xs.len()];
+    let mut i = 0;
+    while i < order.len() {
+        let mut j = i;
+        while j + 1 < order.len() && same(xs[order[j + 1]], xs[order[i]]) {
+            j += 1;
+        }
+        // positions i..=j (0-based) share rank mean(i+1 ..= j+1)
+        let r = (i + j) as f64 / 2.0 + 1.0;
+        for &k in &order[i..=j] {
+            ranks[k] = r;
+        }
+        i = j + 1;
+    }
+    ranks
+}
+
+#[allow(clippy::float_cmp)] // a tie is exact equality of two headlines (+∞ included)
+fn same(a: f64, b: f64) -> bool {
+    a == b || (a.is_nan() && b.is_nan())
+}
+
+/// Reads `summary.csv` text (columns found by header name; extra columns ignored).
+///
+/// # Errors
+/// [`Error::Usage`] naming a missing column, or the line of a malformed value.
+pub fn parse_summary(text: &str) -> Result<Vec<SuiteRun>> {
+    let mut rd = csv::ReaderBuilder::new().from_reader(text.as_bytes());
+    let headers = rd.headers().map_err(|e| Error::Usage(format!("summary.csv: {e}")))?.clone();
+    let col = |name: &str| {
+        headers
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| Error::Usage(format!("summary.csv: no `{name}` column")))
+    };
+    let names = [
+        "scenario",
+        "estimator",
+        "seed",
+        "est_rmse_q1",
+        "est_rmse_q2",
+        "est_rmse_dq1",
+        "est_rmse_dq2",
+        "track_rmse_q1",
+        "track_rmse_q2",
+        "anees",
+        "anis",
+        "robust_fraction",
+        "u_rms",
+        "max_abs_u",
+        "diverged",
+        "diverged_step",
+        "steps",
+    ];
+    let idx: Vec<usize> = names.iter().map(|n| col(n)).collect::<Result<_>>()?;
+    let mut out = Vec::new();
+    for (line, rec) in rd.records().enumerate() {
+        let line = line + 2;
+        let rec = rec.map_err(|e| Error::Usage(format!("summary.csv line {line}: {e}")))?;
+        let field = |k: usize| rec.get(idx[k]).unwrap_or("");
+        let bad = |k: usize| {
+            Error::Usage(format!("summary.csv line {line}: `{}` is not a valid {}", field(k), names[k]))
+        };
+        let f = |k: usize| -> Result<f64> {
+            let s = field(k);
+            if s.is_empty() { Ok(f64::NAN) } else { s.parse().map_err(|_| bad(k)) }
+        };
+        let diverged = match field(14) {
+            "0" => false,
+            "1" => true,
+            _ => return Err(bad(14)),
+        };
+        let diverged_step =
+            if field(15).is_empty() { None } else { Some(field(15).parse().map_err(|_| bad(15))?) };
+        let metrics = RunMetrics {
+            est_rmse: [f(3)?, f(4)?, f(5)?, f(6)?],
+            track_rmse: [f(7)?, f(8)?],
+            anees: f(9)?,
+            anis: f(10)?,
+            robust_fraction: f(11)?,
+            u_rms: f(12)?,
+            max_abs_u: f(13)?,
+            diverged,
+            diverged_step,
+            steps: field(16).parse().map_err(|_| bad(16))?,
+        };
+        out.push(SuiteRun {
+            scenario: field(0).to_string(),
+            estimator: field(1).to_string(),
+            seed: field(2).parse().map_err(|_| bad(2))?,
+            metrics,
+            us_per_step: f64::NAN,
+        });
+    }
+    Ok(out)
+}
+
+/// Fills [`SuiteRun::us_per_step`] from `timing.csv` text (matched by scenario, estimator and
+/// seed; runs without a timing row keep NaN).
+///
+/// # Errors
+/// [`Error::Usage`] naming a missing column or a malformed line.
+pub fn attach_timing(runs: &mut [SuiteRun], timing_csv: &str) -> Result<()> {
+    let mut rd = csv::ReaderBuilder::new().from_reader(timing_csv.as_bytes());
+    let headers = rd.headers().map_err(|e| Error::Usage(format!("timing.csv: {e}")))?.clone();
+    let col = |name: &str| {
+        headers
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| Error::Usage(format!("timing.csv: no `{name}` column")))
+    };
+    let (cs, ce, cseed, cus) = (col("scenario")?, col("estimator")?, col("seed")?, col("us_per_step")?);
+    let mut map: BTreeMap<(String, String, u64), f64> = BTreeMap::new();
+    for (line, rec) in rd.records().enumerate() {
+        let line = line + 2;
+        let rec = rec.map_err(|e| Error::Usage(format!("timing.csv line {line}: {e}")))?;
+        let get = |c: usize| rec.get(c).unwrap_or("");
+        let bad = || Error::Usage(format!("timing.csv line {line}: malformed seed or us_per_step"));
+        let seed: u64 = get(cseed).parse().map_err(|_| bad())?;
+        let us: f64 = if get(cus).is_empty() { f64::NAN } else { get(cus).parse().map_err(|_| bad())? };
+        map.insert((get(cs).to_string(), get(ce).to_string(), seed), us);
+    }
+    for r in runs {
+        if let Some(us) = map.get(&(r.scenario.clone(), r.estimator.clone(), r.seed)) {
+            r.us_per_step = *us;
+        }
+    }
+    Ok(())
+}

@@ -6,3 +6,4 @@ mod closed_loop;
 mod estimator;
 mod plant;
 mod scenario;
+mod suite;

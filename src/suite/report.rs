@@ -36,6 +36,9 @@ fn pad(s: &str, w: usize, right: bool) -> String {
 /// A Markdown table whose columns are also aligned as plain text. `right[j]`: right-align
 /// column j.
 fn md_table(head: &[String], rows: &[Vec<String>], right: &[bool]) -> String {
+    let cell = |c: &String| c.replace('|', "\\|");
+    let head: Vec<String> = head.iter().map(cell).collect();
+    let rows: Vec<Vec<String>> = rows.iter().map(|r| r.iter().map(cell).collect()).collect();
     let w: Vec<usize> = (0..head.len())
         .map(|j| {
             rows.iter().map(|r| r[j].chars().count()).chain([head[j].chars().count(), 3]).max().unwrap_or(3)
@@ -45,12 +48,12 @@ fn md_table(head: &[String], rows: &[Vec<String>], right: &[bool]) -> String {
         let parts: Vec<String> = cells.iter().enumerate().map(|(j, c)| pad(c, w[j], right[j])).collect();
         format!("| {} |\n", parts.join(" | "))
     };
-    let mut s = line(head);
+    let mut s = line(&head);
     let rule: Vec<String> = (0..head.len())
         .map(|j| if right[j] { format!("{}:", "-".repeat(w[j] - 1)) } else { "-".repeat(w[j]) })
         .collect();
     s.push_str(&format!("| {} |\n", rule.join(" | ")));
-    for r in rows {
+    for r in &rows {
         s.push_str(&line(r));
     }
     s

@@ -7,7 +7,7 @@
 
 use approx::assert_relative_eq;
 use arekf_bench::aggregate::RunRecord;
-use arekf_bench::metrics::RunMetrics;
+use arekf_bench::metrics::{DivergedReason, RunMetrics};
 use arekf_bench::scenario::{PRESETS, ScenarioSource};
 use arekf_bench::suite::{
     self, BATTERY, Leaderboard, ReportMeta, SUITE_PRESETS, SUITE_VERSION, SuiteRun, median, median_ci95,
@@ -218,6 +218,7 @@ fn run(scenario: &str, estimator: &str, seed: u64, q: Option<f64>, anees: f64) -
             max_abs_u: 1.0,
             diverged: q.is_none(),
             diverged_step: q.map_or(Some(10), |_| None),
+            diverged_reason: q.map_or(Some(DivergedReason::Threshold), |_| None),
             steps: 100,
         },
         us_per_step: seed as f64,
@@ -404,13 +405,14 @@ fn report_is_valid_self_contained_html_and_the_markdown_lines_up() {
     let html = suite::report_html(&lb, &meta);
     let doc = scraper::Html::parse_document(&html);
     assert!(doc.errors.is_empty(), "HTML5 parse errors: {:?}", doc.errors);
-    let lower = html.to_lowercase();
+    // The SVG namespace name is an identifier, not something fetched: the only URL allowed.
+    let html_wo_ns = html.replace(r#" xmlns="http://www.w3.org/2000/svg""#, "");
+    let lower = html_wo_ns.to_lowercase();
     for bad in ["http:", "https:", "//", "<script", "<link", "<img", "<iframe", "@import", "src="] {
         let hits: Vec<&str> = lower
             .match_indices(bad)
-            .map(|(i, _)| &html[i.saturating_sub(30)..(i + 30).min(html.len())])
+            .map(|(i, _)| &lower[i.saturating_sub(30)..(i + 30).min(lower.len())])
             .collect();
-        // `//` only appears inside text as part of nothing we emit; any hit is an external reference.
         assert!(hits.is_empty(), "`{bad}` in report: {hits:?}");
     }
     for u in lower.match_indices("url(") {

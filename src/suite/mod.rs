@@ -19,7 +19,6 @@
 
 mod report;
 mod score;
-mod svg;
 
 pub use report::{ReportMeta, leaderboard_md, report_html};
 pub use score::{

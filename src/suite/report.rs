@@ -1,8 +1,54 @@
 //! `leaderboard.md` and `report.html` from a scored suite.
 
 use super::score::{Leaderboard, Score};
-use super::svg::{self, AneesPoint, Cell, CiItem, esc, sig};
+use crate::output::figures::suite::{
+    ConsistencyChart, ConsistencySeries, HeatCell, IntervalChart, IntervalPoint, ScoreHeatmap, anees_band,
+    consistency_svg, interval_chart_svg, palette_hex, score_heatmap_svg,
+};
 use std::fmt::Write as _;
+
+/// Palette index of estimator `name` among `all`: its position in sorted name order, so that
+/// an estimator keeps its colour whatever the order of the runs.
+fn colour_index(all: &[String], name: &str) -> usize {
+    let mut sorted: Vec<&String> = all.iter().collect();
+    sorted.sort();
+    sorted.iter().position(|e| *e == name).unwrap_or(0)
+}
+
+/// Escapes text for HTML content and attribute values.
+fn esc(s: &str) -> String {
+    let mut o = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => o.push_str("&amp;"),
+            '<' => o.push_str("&lt;"),
+            '>' => o.push_str("&gt;"),
+            '"' => o.push_str("&quot;"),
+            '\'' => o.push_str("&#39;"),
+            _ => o.push(c),
+        }
+    }
+    o
+}
+
+/// `v` with `digits` significant digits, without exponent for 1e-4 ≤ |v| < 1e5; `∞`, `—` (NaN).
+fn sig(v: f64, digits: usize) -> String {
+    if v.is_nan() {
+        return "—".into();
+    }
+    if v.is_infinite() {
+        return if v > 0.0 { "∞".into() } else { "−∞".into() };
+    }
+    if v == 0.0 {
+        return "0".into();
+    }
+    let mag = v.abs().log10().floor() as i32;
+    if !(-4..5).contains(&mag) {
+        return format!("{:.*e}", digits.saturating_sub(1), v);
+    }
+    let decimals = (digits as i32 - 1 - mag).max(0) as usize;
+    format!("{v:.decimals$}")
+}
 
 /// What the report says about how it was made.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -245,7 +291,12 @@ pub fn report_html(lb: &Leaderboard, meta: &ReportMeta) -> String {
         s.push_str("<tr>");
         for (j, c) in r.iter().enumerate() {
             if j == 1 {
-                let _ = write!(s, r#"<td class="name">{}{}</td>"#, swatch(svg::colour(colours, c)), esc(c));
+                let _ = write!(
+                    s,
+                    r#"<td class="name">{}{}</td>"#,
+                    swatch(&palette_hex(colour_index(colours, c))),
+                    esc(c)
+                );
             } else {
                 let _ = write!(s, "<td>{}</td>", esc(c));
             }
@@ -266,21 +317,36 @@ pub fn report_html(lb: &Leaderboard, meta: &ReportMeta) -> String {
             "<p>err_q / err_q(raw) per estimator and scenario, colour on a log scale: blue is better \
              than the raw reading, red worse.</p>\n",
         );
-        let cells: Vec<Vec<Cell>> = order
+        let cells: Vec<Vec<HeatCell>> = order
             .iter()
             .map(|e| {
                 (0..cols.len())
                     .map(|j| {
                         let sc = lb.score(j, e);
-                        Cell {
-                            ratio: sc.and_then(|x| x.ratio_to_raw).unwrap_or(f64::NAN),
+                        HeatCell {
+                            value: sc.and_then(|x| x.ratio_to_raw).unwrap_or(f64::NAN),
                             diverged: sc.map_or(0.0, |x| x.divergence_rate),
                         }
                     })
                     .collect()
             })
             .collect();
-        let _ = writeln!(s, r#"<div class="scroll">{}</div>"#, svg::heatmap(&order, &cols, &cells));
+        let map = ScoreHeatmap {
+            title: "err_q / err_q(raw), median over seeds".into(),
+            value_label: "ratio to raw".into(),
+            rows: order.clone(),
+            columns: cols.clone(),
+            cells,
+            centre: 1.0,
+        };
+        match score_heatmap_svg(&map) {
+            Ok(svg) => {
+                let _ = writeln!(s, r#"<div class="fig">{svg}</div>"#);
+            }
+            Err(e) => {
+                let _ = writeln!(s, "<p>(no heatmap: {})</p>", esc(&e.to_string()));
+            }
+        }
     }
 
     // Per scenario.
@@ -299,24 +365,31 @@ pub fn report_html(lb: &Leaderboard, meta: &ReportMeta) -> String {
     );
     s.push_str(r#"<div class="grid">"#);
     for (j, sc) in lb.scenarios.iter().enumerate() {
-        let items: Vec<CiItem> = order
-            .iter()
-            .filter_map(|e| lb.score(j, e))
-            .map(|x| CiItem {
-                name: x.estimator.clone(),
-                colour: svg::colour(colours, &x.estimator),
-                median: x.headline,
-                lo: x.headline_ci.0,
-                hi: x.headline_ci.1,
-                diverged: (x.diverged, x.err_q.len()),
-            })
-            .collect();
+        let raw = lb.score(j, super::score::RAW).map(|x| x.headline).filter(|v| v.is_finite());
+        let chart = IntervalChart {
+            title: sc.scenario.clone(),
+            y_label: "err_q [rad]".into(),
+            points: order
+                .iter()
+                .filter_map(|e| lb.score(j, e))
+                .map(|x| IntervalPoint {
+                    label: x.estimator.clone(),
+                    colour: colour_index(colours, &x.estimator),
+                    value: x.headline,
+                    low: x.headline_ci.0,
+                    high: x.headline_ci.1,
+                    diverged: x.divergence_rate,
+                })
+                .collect(),
+            reference: raw.map(|v| ("raw".to_string(), v)),
+        };
+        let svg = interval_chart_svg(&chart)
+            .unwrap_or_else(|e| format!("<p>(no chart: {})</p>", esc(&e.to_string())));
         let _ = write!(
             s,
-            r#"<div class="card"><h3>{}</h3><p class="desc">{}</p>{}"#,
+            r#"<div class="card"><p class="desc"><b>{}</b>: {}</p><div class="fig">{svg}</div>"#,
             esc(&sc.scenario),
             esc(&description(&sc.scenario).unwrap_or_default()),
-            svg::ci_chart(&items, "err_q, rad (log scale)")
         );
         s.push_str(
             "<details><summary>numbers</summary><table><thead><tr><th class=\"name\">estimator</th><th>rank</th>\
@@ -360,19 +433,29 @@ pub fn report_html(lb: &Leaderboard, meta: &ReportMeta) -> String {
              is where the average of M seeds of a consistent filter falls with 95% probability, \
              χ²(4M)/(4M). Far above: overconfident (P too small); below: too cautious.</p>\n",
         );
-        let bands: Vec<(f64, f64)> = lb.scenarios.iter().map(|sc| chi2_band(sc.seeds)).collect();
-        let series: Vec<(String, &'static str)> =
-            filters.iter().map(|e| (e.clone(), svg::colour(colours, e))).collect();
-        let mut points = Vec::new();
-        for (row, _) in lb.scenarios.iter().enumerate() {
-            for (k, e) in filters.iter().enumerate() {
-                if let Some(x) = lb.score(row, e) {
-                    points.push(AneesPoint { row, series: k, anees: x.anees });
-                }
+        let seeds = lb.scenarios.iter().map(|sc| sc.seeds).max().unwrap_or(1) as u64;
+        let chart = ConsistencyChart {
+            title: format!("ANEES per filter and scenario (band: a consistent filter, {seeds} seeds)"),
+            scenarios: cols.clone(),
+            series: filters
+                .iter()
+                .map(|e| ConsistencySeries {
+                    label: e.clone(),
+                    colour: colour_index(colours, e),
+                    values: (0..cols.len()).map(|j| lb.score(j, e).map_or(f64::NAN, |x| x.anees)).collect(),
+                })
+                .collect(),
+            band: anees_band(4, seeds).map_or((f64::NAN, f64::NAN), |(lo, hi)| (lo / 4.0, hi / 4.0)),
+            expected: 1.0,
+        };
+        match consistency_svg(&chart) {
+            Ok(svg) => {
+                let _ = writeln!(s, r#"<div class="fig">{svg}</div>"#);
+            }
+            Err(e) => {
+                let _ = writeln!(s, "<p>(no consistency chart: {})</p>", esc(&e.to_string()));
             }
         }
-        let _ =
-            writeln!(s, r#"<div class="scroll">{}</div>"#, svg::anees_chart(&cols, &bands, &series, &points));
     }
 
     s.push_str("<h2>How the score is computed</h2>\n<ul class=\"note\">");
@@ -387,15 +470,4 @@ pub fn report_html(lb: &Leaderboard, meta: &ReportMeta) -> String {
     }
     s.push_str("</ul>\n</main>\n</body>\n</html>\n");
     s
-}
-
-/// The 95% band of the average NEES/4 of `m` seeds of a consistent filter: χ²(4m) quantiles
-/// 2.5% and 97.5%, divided by 4m.
-fn chi2_band(m: usize) -> (f64, f64) {
-    use statrs::distribution::{ChiSquared, ContinuousCDF};
-    let k = 4.0 * m as f64;
-    match ChiSquared::new(k) {
-        Ok(c) => (c.inverse_cdf(0.025) / k, c.inverse_cdf(0.975) / k),
-        Err(_) => (f64::NAN, f64::NAN),
-    }
 }

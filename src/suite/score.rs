@@ -2,7 +2,8 @@
 //! divergence as a loss, ranks per scenario, and a leaderboard over the battery.
 
 use crate::aggregate::RunRecord;
-use crate::metrics::RunMetrics;
+use crate::metrics::{METRIC_NAMES, RunMetrics};
+use crate::output::{SUMMARY_EXTRA, parse_metrics};
 use crate::{Error, Result};
 use statrs::distribution::{Binomial, DiscreteCDF};
 use std::collections::{BTreeMap, BTreeSet};
@@ -366,61 +367,24 @@ pub fn parse_summary(text: &str) -> Result<Vec<SuiteRun>> {
             .position(|h| h == name)
             .ok_or_else(|| Error::Usage(format!("summary.csv: no `{name}` column")))
     };
-    let names = [
-        "scenario",
-        "estimator",
-        "seed",
-        "est_rmse_q1",
-        "est_rmse_q2",
-        "est_rmse_dq1",
-        "est_rmse_dq2",
-        "track_rmse_q1",
-        "track_rmse_q2",
-        "anees",
-        "anis",
-        "robust_fraction",
-        "u_rms",
-        "max_abs_u",
-        "diverged",
-        "diverged_step",
-        "steps",
-    ];
-    let idx: Vec<usize> = names.iter().map(|n| col(n)).collect::<Result<_>>()?;
+    let (cs, ce, cseed) = (col("scenario")?, col("estimator")?, col("seed")?);
+    let metric_cols: Vec<usize> =
+        METRIC_NAMES.iter().chain(&SUMMARY_EXTRA).map(|n| col(n)).collect::<Result<_>>()?;
     let mut out = Vec::new();
     for (line, rec) in rd.records().enumerate() {
         let line = line + 2;
         let rec = rec.map_err(|e| Error::Usage(format!("summary.csv line {line}: {e}")))?;
-        let field = |k: usize| rec.get(idx[k]).unwrap_or("");
-        let bad = |k: usize| {
-            Error::Usage(format!("summary.csv line {line}: `{}` is not a valid {}", field(k), names[k]))
-        };
-        let f = |k: usize| -> Result<f64> {
-            let s = field(k);
-            if s.is_empty() { Ok(f64::NAN) } else { s.parse().map_err(|_| bad(k)) }
-        };
-        let diverged = match field(14) {
-            "0" => false,
-            "1" => true,
-            _ => return Err(bad(14)),
-        };
-        let diverged_step =
-            if field(15).is_empty() { None } else { Some(field(15).parse().map_err(|_| bad(15))?) };
-        let metrics = RunMetrics {
-            est_rmse: [f(3)?, f(4)?, f(5)?, f(6)?],
-            track_rmse: [f(7)?, f(8)?],
-            anees: f(9)?,
-            anis: f(10)?,
-            robust_fraction: f(11)?,
-            u_rms: f(12)?,
-            max_abs_u: f(13)?,
-            diverged,
-            diverged_step,
-            steps: field(16).parse().map_err(|_| bad(16))?,
-        };
+        let get = |c: usize| rec.get(c).unwrap_or("");
+        let fields: Vec<&str> = metric_cols.iter().map(|&c| get(c)).collect();
+        let metrics =
+            parse_metrics(&fields).map_err(|e| Error::Usage(format!("summary.csv line {line}: {e}")))?;
+        let seed = get(cseed)
+            .parse()
+            .map_err(|_| Error::Usage(format!("summary.csv line {line}: `{}` is not a seed", get(cseed))))?;
         out.push(SuiteRun {
-            scenario: field(0).to_string(),
-            estimator: field(1).to_string(),
-            seed: field(2).parse().map_err(|_| bad(2))?,
+            scenario: get(cs).to_string(),
+            estimator: get(ce).to_string(),
+            seed,
             metrics,
             us_per_step: f64::NAN,
         });

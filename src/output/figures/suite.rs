@@ -615,6 +615,126 @@ pub fn ci_chart_svg(chart: &CiChart) -> Result<String> {
     Ok(svg.finish())
 }
 
+/// One estimator's value with an interval that need not be symmetric and may reach +∞ (a
+/// median over seeds that counts diverged seeds as +∞, with its order-statistic interval),
+/// in an [`IntervalChart`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct IntervalPoint {
+    /// Category label (an estimator).
+    pub label: String,
+    /// Palette index of the colour.
+    pub colour: usize,
+    /// The value; +∞ is drawn as `∞` at the top of the chart.
+    pub value: f64,
+    /// Low end of the interval (not finite: no interval).
+    pub low: f64,
+    /// High end; +∞ runs the bar to the top of the chart and ends it in an arrow.
+    pub high: f64,
+    /// Share of runs that diverged, 0–1; above zero it is written under the label.
+    pub diverged: f64,
+}
+
+/// One scenario's values with (possibly one-sided infinite) intervals, one per estimator.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IntervalChart {
+    /// Title above the chart.
+    pub title: String,
+    /// Name of the y axis, with its unit.
+    pub y_label: String,
+    /// The points, left to right.
+    pub points: Vec<IntervalPoint>,
+    /// A horizontal dashed reference line: its label and value.
+    pub reference: Option<(String, f64)>,
+}
+
+/// Draws [`IntervalChart`] on a log y axis: a point per estimator in its palette colour with
+/// its interval as an error bar; an interval reaching +∞ runs to the top and ends in an
+/// arrow, an infinite value is an `∞` at the top; `div N%` under a name whose runs partly
+/// diverged, as in [`ci_chart_svg`].
+///
+/// # Errors
+/// [`Error::Usage`] if there is no point.
+pub fn interval_chart_svg(chart: &IntervalChart) -> Result<String> {
+    if chart.points.is_empty() {
+        return Err(Error::Usage("interval chart: no points".into()));
+    }
+    const WIDTH: f64 = 560.0;
+    const HEIGHT: f64 = 320.0;
+    let (x0, x1) = (78.0, WIDTH - 16.0);
+    let label_font = 12.0;
+    let slot = (x1 - x0) / chart.points.len() as f64;
+    let longest = chart.points.iter().map(|p| text_width(&p.label, label_font)).fold(0.0, f64::max);
+    let slanted = longest + 4.0 > slot;
+    let bottom_area = if slanted { longest * 0.72 + 30.0 } else { 40.0 };
+    let mut values: Vec<f64> = chart.points.iter().flat_map(|p| [p.value, p.low, p.high]).collect();
+    if let Some((_, v)) = &chart.reference {
+        values.push(*v);
+    }
+    let height = HEIGHT + bottom_area - 40.0;
+    // Room at the top for the arrows and `∞` marks.
+    let axis = YAxis::covering(values.into_iter(), true, 52.0, height - bottom_area);
+    let mut svg = Svg::new(WIDTH, height);
+    title(&mut svg, WIDTH, &chart.title);
+    axis.draw(&mut svg, x0, x1, &chart.y_label);
+    let top = axis.top - 16.0;
+    if let Some((label, v)) = &chart.reference
+        && axis.contains(*v)
+    {
+        let y = axis.px(*v);
+        svg.line((x0, y), (x1, y), "#787878", 1.5, r#" stroke-dasharray="6 4""#);
+        let text = format!("{label} {}", format_significant(*v, 3));
+        svg.text(x1 - 2.0, y - 8.0, &text, 11.0, "end", "#555555", 0.0);
+    }
+    for (i, p) in chart.points.iter().enumerate() {
+        let x = x0 + (i as f64 + 0.5) * slot;
+        let colour = palette_hex(p.colour);
+        let label_y = axis.bottom + 14.0;
+        if slanted {
+            svg.text(x, label_y, &p.label, label_font, "end", "#000000", -45.0);
+        } else {
+            svg.text(x, label_y, &p.label, label_font, "middle", "#000000", 0.0);
+        }
+        if p.diverged > 0.0 {
+            let y = if slanted { axis.bottom - 10.0 } else { label_y + 15.0 };
+            svg.text(x, y, &format!("div {:.0}%", 100.0 * p.diverged), 11.0, "middle", "#B2182B", 0.0);
+        }
+        if axis.contains(p.low) {
+            let y_lo = axis.px(p.low).min(axis.bottom);
+            let y_hi = if p.high == f64::INFINITY { top + 6.0 } else { axis.px(p.high).max(axis.top) };
+            svg.line((x, y_lo), (x, y_hi), &colour, 2.0, "");
+            svg.line((x - 6.0, y_lo), (x + 6.0, y_lo), &colour, 2.0, "");
+            if p.high == f64::INFINITY {
+                let _ = writeln!(svg.out, r#"<path d="M{:.1},{:.1}l5,8h-10z" fill="{colour}"/>"#, x, top);
+            } else {
+                svg.line((x - 6.0, y_hi), (x + 6.0, y_hi), &colour, 2.0, "");
+            }
+        }
+        let interval = if axis.contains(p.low) {
+            format!(", interval {} to {}", format_significant(p.low, 3), bound(p.high))
+        } else {
+            String::new()
+        };
+        let tip = format!("{}: {}{interval}", p.label, bound(p.value));
+        if p.value == f64::INFINITY {
+            let _ = writeln!(
+                svg.out,
+                r##"<text x="{x:.1}" y="{:.1}" font-size="17" text-anchor="middle" dominant-baseline="middle" fill="#B2182B"><title>{}</title>∞</text>"##,
+                top - 6.0,
+                esc(&tip)
+            );
+        } else if axis.contains(p.value) {
+            svg.circle(x, axis.px(p.value), 5.0, &colour, &tip);
+        } else {
+            svg.text(x, axis.bottom - 24.0, "n/a", 12.0, "middle", "#555555", 0.0);
+        }
+    }
+    Ok(svg.finish())
+}
+
+fn bound(v: f64) -> String {
+    if v == f64::INFINITY { "∞".into() } else { format_significant(v, 4) }
+}
+
 /// Draws ANEES per filter and scenario on a log axis: the consistent band shaded green,
 /// the expected value dashed, one marker per (filter, scenario) in the filter's colour,
 /// offset sideways per filter so none hides another, a legend at the top. Values outside

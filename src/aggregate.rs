@@ -1,4 +1,4 @@
-//! Aggregation over seeds: mean, standard deviation and 95% confidence interval per
+//! Aggregation over seeds (docs/metrics.md): mean, standard deviation and 95% confidence interval per
 //! (cell, estimator, metric), the divergence rate with a binomial (Wilson score) interval,
 //! and paired comparisons between estimators on the same seeds.
 //!

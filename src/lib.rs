@@ -10,6 +10,7 @@ pub mod control;
 pub mod episode;
 pub mod error;
 pub mod estimator;
+pub mod longrun;
 pub mod math;
 pub mod metrics;
 pub mod output;
@@ -17,6 +18,7 @@ pub mod plant;
 pub mod runner;
 pub mod scenario;
 pub mod sensor;
+pub mod suite;
 pub mod sweep;
 pub mod table;
 

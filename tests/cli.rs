@@ -1,4 +1,4 @@
-//! Command-line tests (SPEC §8, §9): the built `arekf-bench` binary run as a user would, its
+//! Command-line tests (docs/outputs.md, docs/scenarios.md): the built `arekf-bench` binary run as a user would, its
 //! output files, reproducibility across `--jobs` and shards, and bad input.
 //!
 //! Every test works in its own folder under the system temp dir, removed when the test ends
@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// The SPEC §7 metric names, in `summary.csv` order.
+/// The docs/metrics.md metric names, in `summary.csv` order.
 const METRICS: [&str; 14] = [
     "est_rmse_q1",
     "est_rmse_q2",
@@ -116,7 +116,7 @@ fn run_table_of_seven_estimators_fits_100_columns() {
 }
 
 /// `run --set duration=1 --seeds 2 --out DIR` prints the comparison table and writes
-/// summary.csv (header = scenario, cell, estimator, seed + the SPEC §7 metric names),
+/// summary.csv (header = scenario, cell, estimator, seed + the docs/metrics.md metric names),
 /// aggregate.csv, paired.csv, timing.csv and a manifest.json naming MuJoCo 3.17.0 and the seeds.
 #[test]
 fn run_prints_table_and_writes_summary_aggregate_paired_timing_and_manifest() {
@@ -128,7 +128,11 @@ fn run_prints_table_and_writes_summary_aggregate_paired_timing_and_manifest() {
 
     let summary = read(&out.join("summary.csv"));
     let mut lines = summary.lines();
-    let header: Vec<&str> = ["scenario", "cell", "estimator", "seed"].into_iter().chain(METRICS).collect();
+    let header: Vec<&str> = ["scenario", "cell", "estimator", "seed"]
+        .into_iter()
+        .chain(METRICS)
+        .chain(["diverged_reason"])
+        .collect();
     assert_eq!(lines.next(), Some(header.join(",").as_str()));
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), 4, "2 seeds × 2 estimators:\n{summary}");
@@ -158,7 +162,7 @@ fn run_prints_table_and_writes_summary_aggregate_paired_timing_and_manifest() {
     assert!(files_below(&out).iter().all(|f| !f.contains("partial")), "{:?}", files_below(&out));
 }
 
-/// `--traces` writes one CSV per run with the SPEC §8 columns (plus σ1, σ2) and one row per
+/// `--traces` writes one CSV per run with the docs/outputs.md columns (plus σ1, σ2) and one row per
 /// control period, and the paper's figures as SVG.
 #[test]
 fn traces_have_spec_columns_and_figures_are_drawn() {
@@ -265,7 +269,7 @@ const ONE_HINGE_MJCF: &str = r#"<mujoco model="one_link">
 </mujoco>
 "#;
 
-/// Every SPEC §9 bad input exits 2 with exactly one line on stderr, starting `error:`, no
+/// Every docs/scenarios.md bad input exits 2 with exactly one line on stderr, starting `error:`, no
 /// panic, and leaves no file at all (not even a hidden `.partial`) in the output folder.
 #[test]
 fn bad_input_exits_2_with_one_line_and_leaves_no_output_file() {
@@ -352,7 +356,7 @@ fn bad_input_exits_2_with_one_line_and_leaves_no_output_file() {
 
 /// Asserts exit status 2 and exactly one stderr line, starting `error:` and naming `names`
 /// (the key, file or value at fault).
-fn expect_bad_input(what: &str, names: &str, args: &[&str]) {
+pub(crate) fn expect_bad_input(what: &str, names: &str, args: &[&str]) {
     let out = bench(args);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{what}: {args:?} exit status {:?}; stderr: {stderr}", out.status);
@@ -540,15 +544,15 @@ fn second_traced_run_does_not_plot_stale_traces() {
     assert!(files_below(&out.join("figures")).iter().all(|f| f.starts_with("seed3_")));
 }
 
-/// A scenario that makes MuJoCo's integration blow up (a huge initial state) is a flagged,
-/// diverged run: exit 0, no MuJoCo WARNING text on the terminal, no MUJOCO_LOG.TXT left in
-/// the current folder.
+/// A scenario that makes MuJoCo's integration blow up (a huge initial velocity) is a flagged,
+/// diverged run (reason `mujoco-warning`): exit 0, no MuJoCo WARNING text on the terminal, no
+/// MUJOCO_LOG.TXT left in the current folder.
 #[test]
 fn unstable_plant_is_a_flagged_run_without_mujoco_log_files() {
     let tmp = TempDir::new("unstable");
     let out = Command::new(env!("CARGO_BIN_EXE_arekf-bench"))
         .current_dir(&tmp.0)
-        .args(["run", "--set", "plant.initial_state=[1e10,0,0,0]", "--seeds", "1", "--out", "o"])
+        .args(["run", "--set", "plant.initial_state=[0,0,1e6,1e6]", "--seeds", "1", "--out", "o"])
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -558,6 +562,7 @@ fn unstable_plant_is_a_flagged_run_without_mujoco_log_files() {
     let summary = read(&tmp.path("o/summary.csv"));
     for row in summary.lines().skip(1) {
         let f: Vec<&str> = row.split(',').collect();
-        assert_eq!(f[f.len() - 3], "1", "diverged: {row}");
+        assert_eq!(f[f.len() - 4], "1", "diverged: {row}");
+        assert_eq!(f[f.len() - 1], "mujoco-warning", "reason: {row}");
     }
 }

@@ -2,8 +2,11 @@
 //! Each test is named after the physics or interface fact it checks.
 
 mod aggregate;
+mod badinput;
 mod cli;
 mod closed_loop;
 mod estimator;
+mod longrun;
 mod plant;
 mod scenario;
+mod suite;

@@ -1,4 +1,4 @@
-//! The extended Kalman filter, the paper's eqs. (8)–(12), with the numerics SPEC §5 asks for:
+//! The extended Kalman filter, the paper's eqs. (8)–(12), with the numerics docs/estimators.md asks for:
 //! a symmetric covariance, a Joseph-form update, Cholesky solves instead of explicit inverses,
 //! and a typed [`FilterError`] instead of a panic or a NaN carried on.
 //!
@@ -156,7 +156,7 @@ pub(crate) fn sandwich(a: &Mat4, b: &Mat4) -> Mat4 {
 /// `update` (dispatch on the measurement mode), `estimate`, `covariance`, `diagnostics`, `nees`.
 macro_rules! kalman_state_methods {
     () => {
-        fn update(&mut self, z: &Measurement, _truth: &State) -> Result<(), FilterError> {
+        fn update(&mut self, z: &Measurement) -> Result<(), FilterError> {
             match z.mode {
                 MeasureMode::Full => self.update_m::<4>(&z.y),
                 MeasureMode::Position => self.update_m::<2>(&z.y),
@@ -342,7 +342,7 @@ pub struct Ekf {
 
 impl Ekf {
     /// A filter with the configuration's process model, Q = diag(`cfg.q`) and
-    /// R = diag(first m entries of `cfg.r`), started at x̂ = 0, P = 1e-2 I4 (SPEC §2) until
+    /// R = diag(first m entries of `cfg.r`), started at x̂ = 0, P = 1e-2 I4 (docs/loop.md) until
     /// [`Estimator::reset`] is called.
     pub fn new(cfg: &EstimatorConfig) -> Self {
         Self {
@@ -369,7 +369,7 @@ impl Ekf {
 }
 
 impl Estimator for Ekf {
-    fn name(&self) -> &'static str {
+    fn name(&self) -> &str {
         "ekf"
     }
 

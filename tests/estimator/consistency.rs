@@ -74,7 +74,7 @@ fn monte_carlo(
                 y[3] = 0.0;
             }
             ekf.predict(&u).unwrap();
-            ekf.update(&Measurement { y, mode }, &truth).unwrap();
+            ekf.update(&Measurement { y, mode }).unwrap();
             let e = ekf.estimate() - truth;
             let nees = e.dot(&ekf.covariance().cholesky().unwrap().solve(&e));
             *sum += nees;
@@ -108,7 +108,7 @@ fn wilson_hilferty_matches_chi2_tables() {
     assert!((chi2_quantile(200.0, Z975) / 241.058 - 1.0).abs() < 1e-4);
 }
 
-/// M = 100 runs of N = 2000 steps (T = 10 s, SPEC §3).
+/// M = 100 runs of N = 2000 steps (T = 10 s, docs/scenarios.md).
 const RUNS: usize = 100;
 const STEPS: usize = 2000;
 /// Required fraction of steps inside the per-step 95 % band. It is 0.95 in expectation; the

@@ -170,7 +170,13 @@ fn sweep_killed_and_interrupted_then_resumed_is_byte_identical_to_an_uninterrupt
     let line = err.lines().find(|l| l.starts_with("stopped:")).expect("a stop line");
     assert!(line.contains("--resume") && line.contains("of 24 runs"), "{line}");
     assert!(journal_rows(&out) >= kept + 3);
-    assert!(!out.join("arekf-bench.lock").exists(), "lock released on stop");
+    // Nothing torn or hidden is left behind: the plan and the journal, nothing else.
+    let mut left: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    left.sort();
+    assert_eq!(left, ["journal.csv", "plan.json"], "after SIGINT");
 
     let r = run(&args);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
@@ -414,4 +420,44 @@ fn gnu_parallel_shards_merge_to_the_unsharded_sweep_and_merge_checks_each_slice(
     let r = merge("bad", &shards[..2]);
     assert_eq!(r.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&r.stderr).contains("all 3 shards"));
+}
+
+/// A publish that does not happen (an error while drawing figures, say, drops the publisher)
+/// leaves the folder byte for byte as it was; `run --traces` replaces the traces and figures
+/// its previous manifest listed and leaves a user's own files there alone.
+#[test]
+fn unpublished_files_never_reach_the_folder_and_traces_keep_user_files() {
+    use arekf_bench::output::Publisher;
+    let tmp = TempDir::new("unpublished");
+    let out = tmp.path("out");
+    let args: Vec<String> = ["run", "--set", "duration=0.2", "--seeds", "2", "--traces", "--out", s(&out)]
+        .iter()
+        .map(|a| a.to_string())
+        .collect();
+    assert!(run(&args).status.success());
+    std::fs::write(out.join("traces/mine.csv"), "mine\n").unwrap();
+    std::fs::write(out.join("figures/mine.svg"), "mine\n").unwrap();
+    let before = files(&out);
+    {
+        let p = Publisher::new(&out).unwrap();
+        p.add("summary.csv", b"half of a new result\n").unwrap();
+        p.add("figures/new.svg", b"<svg/>").unwrap();
+        // Dropped without publish, as on any error before the end.
+    }
+    assert_eq!(files(&out), before, "nothing of an unpublished command is visible");
+    let hidden: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with('.'))
+        .collect();
+    assert!(hidden.is_empty(), "{hidden:?}");
+
+    // One seed now: seed 1's traces and figures (listed by the manifest) go, the user's stay.
+    let mut one = args.clone();
+    one[4] = "1".into();
+    assert!(run(&one).status.success());
+    let after = files(&out);
+    assert!(after.contains_key("traces/mine.csv") && after.contains_key("figures/mine.svg"));
+    assert!(after.keys().any(|k| k.starts_with("traces/ekf_seed0")));
+    assert!(!after.keys().any(|k| k.contains("seed1")), "stale seed-1 files removed: {:?}", after.keys());
 }

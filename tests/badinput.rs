@@ -202,7 +202,9 @@ fn scripts_run_keeps_the_callers_folder() {
     let script = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/run")).unwrap();
     let code: Vec<&str> = script.lines().filter(|l| !l.trim_start().starts_with('#')).collect();
     assert!(!code.iter().any(|l| l.trim_start().starts_with("cd ")), "scripts/run changes folder:\n{script}");
-    assert!(code.iter().any(|l| l.contains("--manifest-path")), "builds the clone from any folder");
+    // The build runs inside the clone in a subshell; the binary runs where the caller is.
+    assert!(code.iter().any(|l| l.trim_start().starts_with("(cd \"$root\" && cargo build")), "{script}");
+    assert!(code.iter().any(|l| l.trim_start().starts_with("exec \"$root/target/release/arekf-bench\"")), "{script}");
 }
 
 /// 10⁵ random and mutated inputs to the scenario loader, `--set` and `--grid` parsing (no

@@ -8,3 +8,4 @@ mod estimator;
 mod longrun;
 mod plant;
 mod scenario;
+mod suite;

@@ -204,7 +204,10 @@ fn scripts_run_keeps_the_callers_folder() {
     assert!(!code.iter().any(|l| l.trim_start().starts_with("cd ")), "scripts/run changes folder:\n{script}");
     // The build runs inside the clone in a subshell; the binary runs where the caller is.
     assert!(code.iter().any(|l| l.trim_start().starts_with("(cd \"$root\" && cargo build")), "{script}");
-    assert!(code.iter().any(|l| l.trim_start().starts_with("exec \"$root/target/release/arekf-bench\"")), "{script}");
+    assert!(
+        code.iter().any(|l| l.trim_start().starts_with("exec \"$root/target/release/arekf-bench\"")),
+        "{script}"
+    );
 }
 
 /// 10⁵ random and mutated inputs to the scenario loader, `--set` and `--grid` parsing (no

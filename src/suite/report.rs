@@ -209,7 +209,7 @@ h2 { font-size: 19px; margin: 34px 0 8px; padding-top: 8px; border-top: 1px soli
 h3 { font-size: 15px; margin: 0 0 2px; }
 p { margin: 6px 0; max-width: 80ch; }
 .meta, .desc, .note { color: var(--mute); }
-.desc { font-size: 13px; margin: 0 0 6px; min-height: 2.6em; }
+.desc { font-size: 13px; margin: 2px 0 4px; }
 .note { font-size: 13px; }
 .banner { background: #fff4ce; border: 1px solid #e8d48b; padding: 8px 12px; border-radius: 6px; }
 table { border-collapse: collapse; font-variant-numeric: tabular-nums; }
@@ -220,13 +220,9 @@ table.board td { font-size: 15px; }
 table.board tr:first-child td { font-weight: 600; }
 .swatch { display: inline-block; width: 10px; height: 10px; border-radius: 50%; margin-right: 7px; }
 .scroll { overflow-x: auto; }
-.chart { display: block; max-width: 100%; height: auto; }
-.chart text { font-family: inherit; }
-.chart .lab { font-size: 12px; fill: var(--ink); }
-.chart .tick { font-size: 10.5px; fill: var(--mute); }
-.chart .cell { font-size: 11px; }
-.chart .warn { fill: var(--warn); }
-.grid { display: grid; grid-template-columns: repeat(auto-fill, minmax(340px, 1fr)); gap: 14px; }
+.fig { max-width: 960px; }
+.fig svg { display: block; width: 100%; height: auto; }
+.grid { display: grid; grid-template-columns: repeat(auto-fill, minmax(440px, 1fr)); gap: 14px; }
 .card { background: #fff; border: 1px solid var(--line); border-radius: 8px; padding: 10px 12px; }
 details { margin-top: 4px; font-size: 13px; }
 details table td, details table th { padding: 2px 6px; font-size: 12px; }
@@ -355,8 +351,9 @@ pub fn report_html(lb: &Leaderboard, meta: &ReportMeta) -> String {
     let _ = writeln!(
         s,
         "<p>Median err_q over seeds (dot) and its 95% confidence interval (whisker: the order \
-         statistics whose binomial coverage is at least 95%{}); an interval reaching a diverged \
-         seed ends in an arrow.</p>",
+         statistics whose binomial coverage is at least 95%{}), on a log axis; the dashed line is \
+         raw's median. An interval reaching a diverged seed ends in an arrow, and ∞ at the top \
+         is a median that diverged.</p>",
         if any_small {
             "; with fewer than 6 seeds no interval reaches 95%, and the whisker is the full range"
         } else {
@@ -381,14 +378,13 @@ pub fn report_html(lb: &Leaderboard, meta: &ReportMeta) -> String {
                     diverged: x.divergence_rate,
                 })
                 .collect(),
-            reference: raw.map(|v| ("raw".to_string(), v)),
+            reference: raw.map(|v| (String::new(), v)),
         };
         let svg = interval_chart_svg(&chart)
             .unwrap_or_else(|e| format!("<p>(no chart: {})</p>", esc(&e.to_string())));
         let _ = write!(
             s,
-            r#"<div class="card"><p class="desc"><b>{}</b>: {}</p><div class="fig">{svg}</div>"#,
-            esc(&sc.scenario),
+            r#"<div class="card"><div class="fig">{svg}</div><p class="desc">{}</p>"#,
             esc(&description(&sc.scenario).unwrap_or_default()),
         );
         s.push_str(

@@ -89,10 +89,13 @@ pub(super) fn format_significant(v: f64, digits: i32) -> String {
 /// A tick label: like [`format_value`], without trailing zeros (`0.15`, not `0.1500`).
 pub(super) fn format_tick(v: f64) -> String {
     let text = format_value(v);
-    if text.contains('.') && !text.contains('e') {
-        text.trim_end_matches('0').trim_end_matches('.').to_owned()
-    } else {
-        text
+    let trim = |m: &str| {
+        if m.contains('.') { m.trim_end_matches('0').trim_end_matches('.').to_owned() } else { m.to_owned() }
+    };
+    match text.split_once('e') {
+        // `1.000e6` reads `1e6`.
+        Some((mantissa, exp)) => format!("{}e{exp}", trim(mantissa)),
+        None => trim(&text),
     }
 }
 
@@ -172,6 +175,8 @@ mod tests {
         assert_eq!(format_significant(0.008968, 2), "0.0090");
         assert_eq!(format_tick(0.15), "0.15");
         assert_eq!(format_tick(2.0), "2");
+        assert_eq!(format_tick(1e6), "1e6");
+        assert_eq!(format_tick(2.5e-5), "2.5e-5");
         assert_eq!(viridis(0.0), VIRIDIS[0]);
         assert_eq!(viridis(1.0), VIRIDIS[4]);
         assert_eq!(viridis(f64::NAN), VIRIDIS[0]);

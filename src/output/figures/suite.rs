@@ -643,7 +643,7 @@ pub struct IntervalChart {
     pub y_label: String,
     /// The points, left to right.
     pub points: Vec<IntervalPoint>,
-    /// A horizontal dashed reference line: its label and value.
+    /// A horizontal dashed reference line: its label (empty: none written) and value.
     pub reference: Option<(String, f64)>,
 }
 
@@ -672,18 +672,21 @@ pub fn interval_chart_svg(chart: &IntervalChart) -> Result<String> {
     }
     let height = HEIGHT + bottom_area - 40.0;
     // Room at the top for the arrows and `∞` marks.
-    let axis = YAxis::covering(values.into_iter(), true, 52.0, height - bottom_area);
+    let axis = YAxis::covering(values.into_iter(), true, 64.0, height - bottom_area);
     let mut svg = Svg::new(WIDTH, height);
     title(&mut svg, WIDTH, &chart.title);
     axis.draw(&mut svg, x0, x1, &chart.y_label);
-    let top = axis.top - 16.0;
+    // Arrowheads of intervals reaching +∞ point at `top`; an infinite value is written above.
+    let top = axis.top - 12.0;
     if let Some((label, v)) = &chart.reference
         && axis.contains(*v)
     {
         let y = axis.px(*v);
         svg.line((x0, y), (x1, y), "#787878", 1.5, r#" stroke-dasharray="6 4""#);
-        let text = format!("{label} {}", format_significant(*v, 3));
-        svg.text(x1 - 2.0, y - 8.0, &text, 11.0, "end", "#555555", 0.0);
+        if !label.is_empty() {
+            let text = format!("{label} {}", format_significant(*v, 3));
+            svg.text(x1 - 2.0, y - 8.0, &text, 11.0, "end", "#555555", 0.0);
+        }
     }
     for (i, p) in chart.points.iter().enumerate() {
         let x = x0 + (i as f64 + 0.5) * slot;
@@ -719,7 +722,7 @@ pub fn interval_chart_svg(chart: &IntervalChart) -> Result<String> {
             let _ = writeln!(
                 svg.out,
                 r##"<text x="{x:.1}" y="{:.1}" font-size="17" text-anchor="middle" dominant-baseline="middle" fill="#B2182B"><title>{}</title>∞</text>"##,
-                top - 6.0,
+                top - 10.0,
                 esc(&tip)
             );
         } else if axis.contains(p.value) {

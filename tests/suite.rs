@@ -403,6 +403,8 @@ fn report_is_valid_self_contained_html_and_the_markdown_lines_up() {
     let lb = suite::score(&runs).expect("scores");
     let meta = ReportMeta::new(false);
     let html = suite::report_html(&lb, &meta);
+    let broken = scraper::Html::parse_document("<!DOCTYPE html><html><body><p></div><td>x</body></html>");
+    assert!(!broken.errors.is_empty(), "the parser reports errors (so its silence below means something)");
     let doc = scraper::Html::parse_document(&html);
     assert!(doc.errors.is_empty(), "HTML5 parse errors: {:?}", doc.errors);
     // The SVG namespace name is an identifier, not something fetched: the only URL allowed.
@@ -446,4 +448,36 @@ fn report_is_valid_self_contained_html_and_the_markdown_lines_up() {
     assert!(table.iter().all(|l| l.chars().count() == width), "aligned:\n{}", table.join("\n"));
     let names: Vec<&str> = table[2..].iter().map(|l| l.split('|').nth(2).expect("name").trim()).collect();
     assert_eq!(names[..3], ["a", "raw", "exec:./my<filter>&\"x\""]);
+}
+
+/// The per-scenario chart draws a median of +∞ as `∞` at the top, an interval reaching +∞ as a
+/// bar ending in an arrow, and the divergence share under the name; no non-finite number
+/// reaches the SVG.
+#[test]
+fn interval_chart_marks_infinite_medians_and_open_intervals() {
+    use arekf_bench::output::figures::suite::{IntervalChart, IntervalPoint, interval_chart_svg};
+    let p = |label: &str, value, low, high, diverged| IntervalPoint {
+        label: label.into(),
+        colour: 0,
+        value,
+        low,
+        high,
+        diverged,
+    };
+    let inf = f64::INFINITY;
+    let chart = IntervalChart {
+        title: "s".into(),
+        y_label: "err_q [rad]".into(),
+        points: vec![p("a", 0.1, 0.05, 0.2, 0.0), p("b", inf, 0.3, inf, 0.75), p("c", 0.2, 0.1, inf, 0.25)],
+        reference: Some((String::new(), 0.15)),
+    };
+    let svg = interval_chart_svg(&chart).expect("draws");
+    assert_eq!(svg.matches("∞</text>").count(), 1, "b's median");
+    assert_eq!(svg.matches("<path d=\"M").count(), 2, "arrows of b and c");
+    assert!(svg.contains("div 75%") && svg.contains("div 25%"));
+    assert!(svg.contains("<title>b: ∞, interval 0.300 to ∞</title>"), "{svg}");
+    assert!(svg.contains("stroke-dasharray"), "the reference line");
+    assert!(!svg.contains("NaN") && !svg.contains("inf"), "{svg}");
+    let empty = IntervalChart { points: vec![], ..chart };
+    assert!(interval_chart_svg(&empty).is_err());
 }

@@ -37,7 +37,11 @@ pub enum Command {
         /// Results folder written by `run --traces`.
         dir: PathBuf,
     },
-    /// Join the outputs of `sweep --shard` runs into one folder, identical to an unsharded run.
+    /// The benchmark suite: every battery scenario × estimator × seed, scored into a
+    /// leaderboard (leaderboard.md, report.html).
+    Suite(SuiteArgs),
+    /// Join the outputs of `sweep --shard` or `suite --shard` runs into one folder, identical
+    /// to an unsharded run.
     Merge {
         /// Output folder of the merged result.
         #[arg(long)]
@@ -116,6 +120,41 @@ pub struct SweepArgs {
     /// unfinished sweep there, start one.
     #[arg(long)]
     pub resume: bool,
+    /// Take over the output folder's lock even if it names another host.
+    #[arg(long)]
+    pub force_lock: bool,
+}
+
+/// `suite` options.
+#[derive(Debug, Clone, Args)]
+pub struct SuiteArgs {
+    /// Estimator to run (repeatable; default: every built-in filter and raw, not truth).
+    #[arg(long = "estimator", value_name = "E")]
+    pub estimators: Vec<String>,
+    /// Seeds per (scenario, estimator), 0 to N−1 (default 20; 3 with --quick).
+    #[arg(long)]
+    pub seeds: Option<u64>,
+    /// Worker threads (0, the default: all cores). Results do not depend on it.
+    #[arg(long, default_value_t = 0)]
+    pub jobs: usize,
+    /// Output folder.
+    #[arg(long, default_value = "results/suite")]
+    pub out: PathBuf,
+    /// A smoke test: 3 seeds and 4 s runs (not numbers to compare).
+    #[arg(long)]
+    pub quick: bool,
+    /// Run only this battery scenario (repeatable).
+    #[arg(long, value_name = "NAME")]
+    pub only: Vec<String>,
+    /// Print the battery and exit.
+    #[arg(long)]
+    pub list: bool,
+    /// Continue an interrupted suite in --out (the command must be the same).
+    #[arg(long)]
+    pub resume: bool,
+    /// Run only slice I of N (0-based) of the jobs; join with `merge`.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
     /// Take over the output folder's lock even if it names another host.
     #[arg(long)]
     pub force_lock: bool,

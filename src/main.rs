@@ -6,7 +6,7 @@ use arekf_bench::check::{Tolerances, check_model};
 use arekf_bench::cli::{Cli, Command, CommonArgs, RunArgs};
 use arekf_bench::plant::MujocoPlant;
 use arekf_bench::scenario::{Grid, GridAxis};
-use arekf_bench::{app, bench, longrun, output, sweep};
+use arekf_bench::{app, bench, longrun, output, suite, sweep};
 use clap::Parser;
 use std::process::ExitCode;
 
@@ -106,8 +106,13 @@ fn dispatch(cli: Cli) -> arekf_bench::Result<ExitCode> {
                 }
             }
         }
+        Command::Suite(args) => suite::command(&args, &say),
         Command::Merge { out, dirs, metric, force_lock } => {
-            say(&sweep::merge(&dirs, &out, &metric, force_lock)?);
+            let text = match suite::merge(&dirs, &out, force_lock)? {
+                Some(text) => text,
+                None => sweep::merge(&dirs, &out, &metric, force_lock)?,
+            };
+            say(&text);
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench(args) => {

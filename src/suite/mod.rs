@@ -18,9 +18,11 @@
 //! 3. [`score`] them into a [`Leaderboard`], and write [`leaderboard_md`] and [`report_html`].
 
 mod report;
+mod run;
 mod score;
 
 pub use report::{ReportMeta, leaderboard_md, report_html};
+pub use run::{SuiteOutcome, command, default_estimators, merge, run};
 pub use score::{
     Leaderboard, LeaderboardRow, ORACLE, RAW, ScenarioScores, Score, SuiteRun, attach_timing, median,
     median_ci95, parse_summary, score,

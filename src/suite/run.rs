@@ -1,0 +1,447 @@
+//! `suite`: the battery × estimators × seeds as one plan of jobs on the long-run engine
+//! ([`crate::longrun`]: lock, journal, stop and `--resume`, `--shard I/N`), then one publish of
+//! `summary.csv`, `aggregate.csv`, `timing.csv`, `leaderboard.md`, `report.html` and
+//! `manifest.json`; and the `merge` of suite shards.
+//!
+//! Each battery scenario becomes a one-cell [`Plan`] built exactly as `run` builds one (the
+//! same estimator-name resolution and validation), so the suite accepts every estimator that
+//! `run` and `sweep` accept. Job `i` of the suite is job `i mod J` of scenario `i div J`'s plan
+//! (`J` = seeds × estimators): scenario-major, then seed, then estimator. That order is the
+//! order of `summary.csv`, whatever `--jobs`, stops, resumes or shards.
+//!
+//! The result files are made from the text of `summary.csv` and `timing.csv` (parsed back:
+//! floats are written in shortest round-trip form), by the one function that `merge` uses
+//! too, so a merged suite is the same as one made by a single process.
+
+use super::{
+    DEFAULT_SEEDS, ORACLE, QUICK_DURATION, QUICK_SEEDS, ReportMeta, SUITE_VERSION, SuiteRun, attach_timing,
+    leaderboard_md, parse_summary, report_html, score,
+};
+use crate::aggregate::{RunRecord, aggregate};
+use crate::cli::SuiteArgs;
+use crate::longrun::{self, JobKey, Jobs, Options, Outcome, OutputLock};
+use crate::output::{self, Publisher};
+use crate::runner::{MAX_JOBS, MAX_THREADS, Plan};
+use crate::scenario::Grid;
+use crate::{Error, Result};
+use serde_json::{Value, json};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// The estimators of a suite without `--estimator`: every built-in filter and `raw` — every
+/// name the estimator factory knows but the oracle `truth`.
+pub fn default_estimators() -> Vec<String> {
+    crate::estimator::ESTIMATOR_NAMES.iter().filter(|n| **n != ORACLE).map(|n| (*n).to_string()).collect()
+}
+
+/// How a suite ended.
+#[derive(Debug)]
+pub enum SuiteOutcome {
+    /// Published; the text for the terminal (the leaderboard, or a shard's line).
+    Done(String),
+    /// Stopped by a signal; `done` of `total` runs are in the journal.
+    Stopped {
+        /// Runs in the journal.
+        done: usize,
+        /// Runs of the suite (or shard).
+        total: usize,
+    },
+}
+
+/// The suite's plan: one single-cell plan per battery scenario, same estimators and seeds.
+struct SuitePlan {
+    names: Vec<&'static str>,
+    plans: Vec<Plan>,
+    estimators: Vec<String>,
+    seeds: Vec<u64>,
+    quick: bool,
+}
+
+/// The battery scenarios to run: `only` (checked: known, each once), or the whole battery.
+fn battery(only: &[String]) -> Result<Vec<super::BatteryScenario>> {
+    for (k, o) in only.iter().enumerate() {
+        if only[..k].contains(o) {
+            return Err(Error::Usage(format!("--only {o} is given twice")));
+        }
+    }
+    if !only.is_empty() {
+        return super::select(only);
+    }
+    let mut out = Vec::with_capacity(super::BATTERY.len());
+    for name in super::BATTERY {
+        // `realistic` is the one battery scenario whose preset comes from another branch; until
+        // it is built in, the whole battery is the other fifteen (said on stderr).
+        if name == "realistic" && !crate::scenario::PRESETS.iter().any(|(n, _)| *n == name) {
+            eprintln!(
+                "note: battery scenario `realistic` is not in this build; running the other {}",
+                out.len()
+            );
+            continue;
+        }
+        out.push(super::load(name)?);
+    }
+    Ok(out)
+}
+
+impl SuitePlan {
+    fn build(args: &SuiteArgs) -> Result<Self> {
+        let n = args.seeds.unwrap_or(if args.quick { QUICK_SEEDS } else { DEFAULT_SEEDS } as u64);
+        if n == 0 {
+            return Err(Error::Usage("--seeds must be at least 1".into()));
+        }
+        if n > crate::app::MAX_SEEDS {
+            return Err(Error::Usage(format!("--seeds {n} is more than {}", crate::app::MAX_SEEDS)));
+        }
+        if args.jobs > MAX_THREADS {
+            return Err(Error::Usage(format!("--jobs {} is more than {MAX_THREADS}", args.jobs)));
+        }
+        let estimators =
+            if args.estimators.is_empty() { default_estimators() } else { args.estimators.clone() };
+        if estimators.iter().all(|e| e == ORACLE) {
+            return Err(Error::Usage(format!(
+                "--estimator {ORACLE} alone: `{ORACLE}` is an oracle and is not scored; add an estimator"
+            )));
+        }
+        let battery = battery(&args.only)?;
+        let seeds: Vec<u64> = (0..n).collect();
+        let per = (seeds.len() as u128) * (estimators.len() as u128);
+        if per * battery.len() as u128 > MAX_JOBS as u128 {
+            return Err(Error::Usage(format!(
+                "{} scenarios × {n} seeds × {} estimators is more than {MAX_JOBS} runs",
+                battery.len(),
+                estimators.len()
+            )));
+        }
+        let sets = if args.quick { vec![format!("duration={QUICK_DURATION:?}")] } else { vec![] };
+        let mut plans = Vec::with_capacity(battery.len());
+        for b in &battery {
+            plans.push(Plan::new(&b.source, &sets, Grid::default(), estimators.clone(), seeds.clone())?);
+        }
+        // A plug-in's name comes from the plan (its hello), the same in every scenario.
+        let estimators = plans.first().map_or(estimators, |p| p.estimators.clone());
+        Ok(Self {
+            names: battery.iter().map(|b| b.name).collect(),
+            plans,
+            estimators,
+            seeds,
+            quick: args.quick,
+        })
+    }
+
+    fn per(&self) -> usize {
+        self.estimators.len() * self.seeds.len()
+    }
+
+    /// The manifest (and, with the shard and `command`, the plan that `--resume` compares):
+    /// versions, battery version, every resolved scenario with its timing, estimators, seeds.
+    fn manifest(&self, shard: Option<(usize, usize)>) -> Value {
+        let base = crate::app::manifest_value(&self.plans[0], None);
+        let scenarios: Vec<Value> = self
+            .names
+            .iter()
+            .zip(&self.plans)
+            .map(|(name, p)| {
+                let t = &p.cells[0].timing;
+                json!({
+                    "name": name,
+                    "scenario": p.cells[0].scenario,
+                    "steps": t.steps,
+                    "substeps": t.substeps,
+                    "plant_timestep": t.timestep,
+                })
+            })
+            .collect();
+        let mut m = json!({
+            "tool": base["tool"],
+            "version": base["version"],
+            "mujoco": base["mujoco"],
+            "mujoco_rs": base["mujoco_rs"],
+            "git_revision": base["git_revision"],
+            "command": "suite",
+            "suite_version": SUITE_VERSION,
+            "quick": self.quick,
+            "scenarios": scenarios,
+            "estimators": self.estimators,
+            "seeds": self.seeds,
+        });
+        if let Some(spec) = base.get("estimator_specs") {
+            m["estimator_specs"] = spec.clone();
+        }
+        if let Some((i, n)) = shard {
+            m["shard"] = json!({"index": i, "count": n});
+        }
+        m
+    }
+}
+
+impl Jobs for SuitePlan {
+    fn len(&self) -> usize {
+        self.plans.len() * self.per()
+    }
+    fn key(&self, i: usize) -> JobKey {
+        let (s, j) = (i / self.per(), i % self.per());
+        let k = Jobs::key(&self.plans[s], j);
+        JobKey { scenario: self.names[s].to_string(), cell: String::new(), cell_index: s, ..k }
+    }
+    fn run(&self, i: usize) -> Result<RunRecord> {
+        let (s, j) = (i / self.per(), i % self.per());
+        let mut r = Jobs::run(&self.plans[s], j)?;
+        r.cell = s;
+        Ok(r)
+    }
+}
+
+/// `summary.csv` and `timing.csv` text of `records` (in job order; `cell` = scenario index).
+fn runs_text(names: &[&str], records: &[RunRecord]) -> (String, String) {
+    let (mut summary, mut timing) = (output::summary_header(), String::from(output::TIMING_HEADER));
+    for r in records {
+        summary.push_str(&output::summary_row(names[r.cell], "", r));
+        timing.push_str(&output::timing_row(names[r.cell], "", r));
+    }
+    (summary, timing)
+}
+
+/// Stages every result file of a whole suite from its `summary.csv` and `timing.csv` text;
+/// returns `leaderboard.md`. The one path of both a suite and `merge`.
+fn stage_results(
+    publisher: &Publisher,
+    summary: &str,
+    timing: &str,
+    estimators: &[String],
+    quick: bool,
+) -> Result<String> {
+    publisher.add("summary.csv", summary.as_bytes())?;
+    publisher.add("timing.csv", timing.as_bytes())?;
+    let mut runs = parse_summary(summary)?;
+    attach_timing(&mut runs, timing)?;
+    publisher.add("aggregate.csv", aggregate_text(&runs, estimators).as_bytes())?;
+    let lb = score(&runs)?;
+    let meta = ReportMeta::new(quick);
+    let md = leaderboard_md(&lb, &meta);
+    publisher.add("leaderboard.md", md.as_bytes())?;
+    publisher.add("report.html", report_html(&lb, &meta).as_bytes())?;
+    Ok(md)
+}
+
+/// `aggregate.csv`: per scenario (in run order), mean ± 95% CI of every metric per estimator.
+fn aggregate_text(runs: &[SuiteRun], estimators: &[String]) -> String {
+    let mut text = String::new();
+    let mut start = 0;
+    while start < runs.len() {
+        let name = &runs[start].scenario;
+        let end = start + runs[start..].iter().take_while(|r| &r.scenario == name).count();
+        let records: Vec<RunRecord> = runs[start..end]
+            .iter()
+            .map(|r| RunRecord {
+                cell: 0,
+                estimator: r.estimator.clone(),
+                seed: r.seed,
+                metrics: r.metrics,
+                wall_s: f64::NAN,
+            })
+            .collect();
+        let (rows, _) = aggregate(&records, 1, estimators);
+        let csv = output::aggregate_csv(name, &[String::new()], &rows);
+        if text.is_empty() {
+            text = csv;
+        } else {
+            text.push_str(csv.split_once('\n').map_or("", |(_, rest)| rest));
+        }
+        start = end;
+    }
+    text
+}
+
+/// Runs the suite (or one shard of it) into `args.out`.
+///
+/// # Errors
+/// Bad input, a folder in use, a plan that differs when resuming, or I/O, named; a diverging
+/// run is a result, not an error.
+pub fn run(args: &SuiteArgs) -> Result<SuiteOutcome> {
+    let shard = args.shard.as_deref().map(longrun::parse_shard).transpose()?;
+    let plan = SuitePlan::build(args)?;
+    let out = args.out.as_path();
+    output::prepare_dir(out)?;
+    let lock = OutputLock::acquire(out, args.force_lock)?;
+    let opts = Options { out, threads: args.jobs, shard, resume: args.resume, what: "suite" };
+    let records = match longrun::execute(&plan, &plan.manifest(shard), &lock, &opts)? {
+        Outcome::Done(records) => records,
+        Outcome::Stopped { done, total } => return Ok(SuiteOutcome::Stopped { done, total }),
+    };
+    let publisher = Publisher::new(out)?;
+    let (summary, timing) = runs_text(&plan.names, &records);
+    let text = if let Some((i, n)) = shard {
+        publisher.add("summary.csv", summary.as_bytes())?;
+        publisher.add("timing.csv", timing.as_bytes())?;
+        format!("suite shard {i}/{n}: {} runs written to {}\n", records.len(), out.display())
+    } else {
+        let md = stage_results(&publisher, &summary, &timing, &plan.estimators, plan.quick)?;
+        format!("{md}\nresults in {} (report.html, leaderboard.md, summary.csv)\n", out.display())
+    };
+    publisher.publish(plan.manifest(shard))?;
+    longrun::clear(out);
+    drop(lock);
+    Ok(SuiteOutcome::Done(text))
+}
+
+/// The `suite` subcommand: `--list`, or [`run`] with its terminal output (`say` prints to
+/// stdout); the exit status.
+///
+/// # Errors
+/// What [`run`] returns.
+pub fn command(args: &SuiteArgs, say: &dyn Fn(&str)) -> Result<ExitCode> {
+    if args.list {
+        say(&super::list_text()?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    match run(args)? {
+        SuiteOutcome::Done(text) => {
+            say(&text);
+            Ok(ExitCode::SUCCESS)
+        }
+        SuiteOutcome::Stopped { done, total } => {
+            eprintln!(
+                "stopped: {done} of {total} runs are kept in {}; resume with: {}",
+                args.out.join(longrun::JOURNAL_FILE).display(),
+                longrun::resume_hint()
+            );
+            Ok(ExitCode::from(longrun::STOPPED_EXIT))
+        }
+    }
+}
+
+fn read(path: &Path) -> Result<String> {
+    std::fs::read_to_string(path).map_err(|e| Error::io(path, e))
+}
+
+fn read_manifest(dir: &Path) -> Result<Value> {
+    let path = dir.join(output::MANIFEST);
+    serde_json::from_str(&read(&path)?)
+        .map_err(|e| Error::Usage(format!("{}: {}", path.display(), crate::error::one_line(&e.to_string()))))
+}
+
+/// The rows of a CSV text after its header line, checking the header.
+fn body<'a>(text: &'a str, header: &str, path: &Path) -> Result<&'a str> {
+    match text.split_once('\n') {
+        Some((h, rest)) if format!("{h}\n") == header => Ok(rest),
+        _ => Err(Error::Usage(format!("{}: not the header of a suite's file", path.display()))),
+    }
+}
+
+/// `merge` of suite shards: `None` when `dirs[0]` is not a suite shard (a sweep's then).
+/// Joins the shards (any order) into `out` with the same files as one process would have
+/// written; each shard must hold exactly its slice of the jobs.
+///
+/// # Errors
+/// Missing, incomplete or inconsistent shards, named; I/O.
+pub fn merge(dirs: &[PathBuf], out: &Path, force_lock: bool) -> Result<Option<String>> {
+    let Some(first) = dirs.first() else { return Ok(None) };
+    if read_manifest(first)?.get("command").and_then(Value::as_str) != Some("suite") {
+        return Ok(None);
+    }
+    let mut shards = Vec::with_capacity(dirs.len());
+    for d in dirs {
+        let mut m = read_manifest(d)?;
+        let path = d.join(output::MANIFEST);
+        if m.get("command").and_then(Value::as_str) != Some("suite") {
+            return Err(Error::Usage(format!(
+                "{}: not a suite shard (merge joins one suite)",
+                path.display()
+            )));
+        }
+        let shard = m
+            .get("shard")
+            .cloned()
+            .ok_or_else(|| Error::Usage(format!("{}: not a shard (no `shard` entry)", path.display())))?;
+        let (i, n) = (shard["index"].as_u64().unwrap_or(u64::MAX), shard["count"].as_u64().unwrap_or(0));
+        if let Some(obj) = m.as_object_mut() {
+            obj.remove("shard");
+            obj.remove("files");
+        }
+        shards.push((i, n, m, d.clone()));
+    }
+    shards.sort_by_key(|s| s.0);
+    let n = shards[0].1;
+    for (k, s) in shards.iter().enumerate() {
+        if s.1 != n || s.0 != k as u64 {
+            return Err(Error::Usage(format!(
+                "merge needs shards 0..{n} of one suite, each once: {} is shard {}/{}",
+                s.3.display(),
+                s.0,
+                s.1
+            )));
+        }
+    }
+    if shards.len() as u64 != n {
+        return Err(Error::Usage(format!("merge needs all {n} shards, got {}", shards.len())));
+    }
+    if let Some(s) = shards.iter().find(|s| s.2 != shards[0].2) {
+        return Err(Error::Usage(format!(
+            "{} comes from a different suite than {} (manifests differ)",
+            s.3.display(),
+            shards[0].3.display()
+        )));
+    }
+    let m = shards[0].2.clone();
+    let bad = |what: &str| Error::Usage(format!("{}: {what}", shards[0].3.join(output::MANIFEST).display()));
+    let strings = |v: &Value| -> Option<Vec<String>> {
+        v.as_array()?.iter().map(|x| x.as_str().map(str::to_string)).collect()
+    };
+    let names: Vec<String> = m["scenarios"]
+        .as_array()
+        .and_then(|a| a.iter().map(|s| s["name"].as_str().map(str::to_string)).collect())
+        .ok_or_else(|| bad("no scenario names"))?;
+    let estimators = strings(&m["estimators"]).ok_or_else(|| bad("no estimators"))?;
+    let seeds: Vec<u64> = m["seeds"]
+        .as_array()
+        .and_then(|a| a.iter().map(Value::as_u64).collect())
+        .ok_or_else(|| bad("no seeds"))?;
+    let quick = m["quick"].as_bool().ok_or_else(|| bad("no `quick` entry"))?;
+    let (ne, per) = (estimators.len(), estimators.len() * seeds.len());
+    let total = names.len() * per;
+    if total == 0 {
+        return Err(bad("a suite without runs"));
+    }
+    let key = |i: usize| (names[i / per].as_str(), estimators[i % ne].as_str(), seeds[i % per / ne]);
+    output::prepare_dir(out)?;
+    let lock = OutputLock::acquire(out, force_lock)?;
+    let (mut summary, mut timing) = (output::summary_header(), String::from(output::TIMING_HEADER));
+    for s in &shards {
+        let range = longrun::shard_range(total, Some((s.0 as usize, n as usize)));
+        let path = s.3.join("summary.csv");
+        let text = read(&path)?;
+        let rows = body(&text, &output::summary_header(), &path)?;
+        let runs = parse_summary(&text)?;
+        if runs.len() != range.len() {
+            return Err(Error::Usage(format!(
+                "{}: {} runs, shard {}/{n} of this suite has {}",
+                path.display(),
+                runs.len(),
+                s.0,
+                range.len()
+            )));
+        }
+        for (r, i) in runs.iter().zip(range) {
+            let (sc, e, seed) = key(i);
+            if (r.scenario.as_str(), r.estimator.as_str(), r.seed) != (sc, e, seed) {
+                return Err(Error::Usage(format!(
+                    "{}: run {} is ({}, {}, seed {}), expected ({sc}, {e}, seed {seed})",
+                    path.display(),
+                    i,
+                    r.scenario,
+                    r.estimator,
+                    r.seed
+                )));
+            }
+        }
+        summary.push_str(rows);
+        let tpath = s.3.join("timing.csv");
+        let ttext = read(&tpath)?;
+        timing.push_str(body(&ttext, output::TIMING_HEADER, &tpath)?);
+    }
+    let publisher = Publisher::new(out)?;
+    stage_results(&publisher, &summary, &timing, &estimators, quick)?;
+    publisher.publish(m)?;
+    drop(lock);
+    Ok(Some(format!("merged {} suite shards ({total} runs) into {}\n", shards.len(), out.display())))
+}

@@ -13,10 +13,10 @@ use std::time::{Duration, Instant};
 const BIN: &str = env!("CARGO_BIN_EXE_arekf-bench");
 
 /// A fresh folder, removed on drop.
-struct TempDir(PathBuf);
+pub(crate) struct TempDir(PathBuf);
 
 impl TempDir {
-    fn new(name: &str) -> Self {
+    pub(crate) fn new(name: &str) -> Self {
         static COUNT: AtomicUsize = AtomicUsize::new(0);
         let n = COUNT.fetch_add(1, Ordering::Relaxed);
         let dir = std::env::temp_dir().join(format!("arekf-bench-long-{}-{n}-{name}", std::process::id()));
@@ -24,7 +24,7 @@ impl TempDir {
         std::fs::create_dir_all(&dir).unwrap();
         Self(dir)
     }
-    fn path(&self, rel: &str) -> PathBuf {
+    pub(crate) fn path(&self, rel: &str) -> PathBuf {
         self.0.join(rel)
     }
 }
@@ -35,7 +35,7 @@ impl Drop for TempDir {
     }
 }
 
-fn s(p: &Path) -> &str {
+pub(crate) fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
@@ -60,24 +60,24 @@ fn sweep_args(out: &Path) -> Vec<String> {
     .collect()
 }
 
-fn run(args: &[String]) -> Output {
+pub(crate) fn run(args: &[String]) -> Output {
     let out = Command::new(BIN).args(args).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!err.contains("panicked"), "{args:?} panicked:\n{err}");
     out
 }
 
-fn spawn(args: &[String]) -> Child {
+pub(crate) fn spawn(args: &[String]) -> Child {
     Command::new(BIN).args(args).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap()
 }
 
 /// Complete rows in the journal (0 while it does not exist).
-fn journal_rows(out: &Path) -> usize {
+pub(crate) fn journal_rows(out: &Path) -> usize {
     std::fs::read_to_string(out.join("journal.csv")).map_or(0, |t| t.matches('\n').count().saturating_sub(1))
 }
 
 /// Waits until the journal holds at least `k` rows (or the child ended); true if it does.
-fn wait_rows(child: &mut Child, out: &Path, k: usize) -> bool {
+pub(crate) fn wait_rows(child: &mut Child, out: &Path, k: usize) -> bool {
     let deadline = Instant::now() + Duration::from_secs(120);
     while Instant::now() < deadline {
         if journal_rows(out) >= k {
@@ -91,7 +91,7 @@ fn wait_rows(child: &mut Child, out: &Path, k: usize) -> bool {
     false
 }
 
-fn signal(child: &Child, sig: &str) {
+pub(crate) fn signal(child: &Child, sig: &str) {
     let st = Command::new("kill").args([sig, &child.id().to_string()]).status().unwrap();
     assert!(st.success());
 }

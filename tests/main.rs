@@ -9,3 +9,4 @@ mod longrun;
 mod plant;
 mod scenario;
 mod suite;
+mod suite_cli;

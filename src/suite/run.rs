@@ -57,17 +57,19 @@ struct SuitePlan {
     quick: bool,
 }
 
-/// The battery scenarios to run: `only` (checked: known, each once), or the whole battery.
-fn battery(only: &[String]) -> Result<Vec<super::BatteryScenario>> {
+/// The battery scenarios to run: `only` (checked: known, each once), or the whole battery;
+/// and a note for stderr when a battery scenario is not built in.
+fn battery(only: &[String]) -> Result<(Vec<super::BatteryScenario>, Option<String>)> {
     for (k, o) in only.iter().enumerate() {
         if only[..k].contains(o) {
             return Err(Error::Usage(format!("--only {o} is given twice")));
         }
     }
     if !only.is_empty() {
-        return super::select(only);
+        return Ok((super::select(only)?, None));
     }
     let mut out = Vec::with_capacity(super::BATTERY.len());
+    let mut note = None;
     for name in super::BATTERY {
         // `realistic` is the one battery scenario whose preset comes from another branch; until
         // it is built in, the whole battery is the other fifteen (said on stderr).
@@ -102,7 +104,7 @@ impl SuitePlan {
                 "--estimator {ORACLE} alone: `{ORACLE}` is an oracle and is not scored; add an estimator"
             )));
         }
-        let battery = battery(&args.only)?;
+        let (battery, note) = battery(&args.only)?;
         let seeds: Vec<u64> = (0..n).collect();
         let per = (seeds.len() as u128) * (estimators.len() as u128);
         if per * battery.len() as u128 > MAX_JOBS as u128 {
@@ -116,6 +118,9 @@ impl SuitePlan {
         let mut plans = Vec::with_capacity(battery.len());
         for b in &battery {
             plans.push(Plan::new(&b.source, &sets, Grid::default(), estimators.clone(), seeds.clone())?);
+        }
+        if let Some(note) = note {
+            eprintln!("{note}");
         }
         // A plug-in's name comes from the plan (its hello), the same in every scenario.
         let estimators = plans.first().map_or(estimators, |p| p.estimators.clone());

@@ -1,0 +1,247 @@
+//! The `suite` command end to end through the binary: a quick suite's files, columns and
+//! coverage; `summary.csv` identical for any `--jobs`, after `--shard` + `merge`, and after a
+//! SIGINT and `--resume`; bad input refused with one line and nothing written. The whole quick
+//! battery is `#[ignore]`d (about a minute in a debug build): `cargo test --test main
+//! suite_cli -- --ignored`.
+
+use super::longrun::{TempDir, journal_rows, run, s, signal, spawn, wait_rows};
+use std::path::Path;
+
+fn args(list: &[&str], out: &Path) -> Vec<String> {
+    let mut v: Vec<String> = ["suite", "--quick"].iter().chain(list).map(|a| a.to_string()).collect();
+    v.extend(["--out".to_string(), s(out).to_string()]);
+    v
+}
+
+fn read(dir: &Path, file: &str) -> String {
+    std::fs::read_to_string(dir.join(file)).unwrap_or_else(|e| panic!("{}/{file}: {e}", dir.display()))
+}
+
+fn ok(a: &[String]) -> String {
+    let r = run(a);
+    assert!(r.status.success(), "{a:?}: {}", String::from_utf8_lossy(&r.stderr));
+    String::from_utf8(r.stdout).unwrap()
+}
+
+/// The leaderboard without its wall-time column (µs/step, the one number that differs
+/// between processes): the text before the board, the board's other columns, and the
+/// per-scenario table after it.
+fn without_timing(md: &str) -> String {
+    md.lines()
+        .map(|l| {
+            if l.starts_with('|') && md.contains("µs/step") && l.matches('|').count() == 8 {
+                l.rsplitn(3, '|').nth(2).unwrap_or(l).to_string()
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// The published files, timing.csv aside, that one process and another agree on byte for byte.
+fn assert_same_results(a: &Path, b: &Path) {
+    for f in ["summary.csv", "aggregate.csv", "manifest.json"] {
+        assert!(read(a, f) == read(b, f), "{f} differs between {} and {}", a.display(), b.display());
+    }
+    assert_eq!(without_timing(&read(a, "leaderboard.md")), without_timing(&read(b, "leaderboard.md")));
+}
+
+/// Checks a finished suite folder: the six files, summary.csv's columns with the scenario
+/// first, every (scenario, estimator, seed) once in job order, the manifest, a report that
+/// parses as HTML5 without errors or external references. Returns the printed leaderboard.
+fn check_suite(dir: &Path, stdout: &str, scenarios: &[&str], estimators: &[&str], seeds: u64) {
+    let mut files: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    files.sort();
+    assert_eq!(
+        files,
+        ["aggregate.csv", "leaderboard.md", "manifest.json", "report.html", "summary.csv", "timing.csv"]
+    );
+    let summary = read(dir, "summary.csv");
+    let mut lines = summary.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header[..4], ["scenario", "cell", "estimator", "seed"]);
+    assert!(header.contains(&"est_rmse_q1") && header.contains(&"diverged"));
+    let mut expected = Vec::new();
+    for sc in scenarios {
+        for seed in 0..seeds {
+            for e in estimators {
+                expected.push(format!("{sc},,{e},{seed}"));
+            }
+        }
+    }
+    let got: Vec<String> = lines.map(|l| l.split(',').take(4).collect::<Vec<_>>().join(",")).collect();
+    assert_eq!(got, expected, "every run once, in job order");
+    assert_eq!(read(dir, "timing.csv").lines().count(), expected.len() + 1);
+    let agg = read(dir, "aggregate.csv");
+    assert!(agg.starts_with("scenario,cell,estimator,metric,n,mean,std,ci95_low,ci95_high\n"));
+    for sc in scenarios {
+        for e in estimators {
+            assert!(agg.contains(&format!("\n{sc},,{e},est_rmse_q1,{seeds},")), "aggregate of {sc}/{e}");
+        }
+    }
+    let m: serde_json::Value = serde_json::from_str(&read(dir, "manifest.json")).unwrap();
+    assert_eq!(m["command"], "suite");
+    assert_eq!(m["suite_version"], 1);
+    assert_eq!(m["quick"], true);
+    assert_eq!(m["estimators"], serde_json::json!(estimators));
+    let names: Vec<&str> =
+        m["scenarios"].as_array().unwrap().iter().map(|s| s["name"].as_str().unwrap()).collect();
+    assert_eq!(names, scenarios);
+    assert!(m["scenarios"].as_array().unwrap().iter().all(|s| s["steps"] == 800), "4 s of 5 ms periods");
+    let md = read(dir, "leaderboard.md");
+    assert!(stdout.starts_with(&md), "the leaderboard is printed");
+    for e in estimators.iter().filter(|e| **e != "truth") {
+        assert!(md.contains(&format!("| {e} ")), "{e} on the leaderboard");
+    }
+    for sc in scenarios {
+        assert!(md.contains(&format!("\n| {sc} ")), "{sc} in the per-scenario table");
+    }
+    let html = read(dir, "report.html");
+    let doc = scraper::Html::parse_document(&html);
+    assert!(doc.errors.is_empty(), "HTML5 parse errors: {:?}", doc.errors);
+    let lower = html.replace(r#" xmlns="http://www.w3.org/2000/svg""#, "").to_lowercase();
+    for bad in ["http:", "https:", "<script", "<link", "<img", "@import", "src="] {
+        assert!(!lower.contains(bad), "`{bad}` in report.html");
+    }
+    for sc in scenarios {
+        assert!(html.contains(sc), "{sc} in report.html");
+    }
+}
+
+/// A quick suite of three battery scenarios with the default estimators (every built-in
+/// filter and raw, not truth), end to end.
+#[test]
+fn suite_quick_subset_writes_every_file_scenario_and_estimator() {
+    let tmp = TempDir::new("suite-quick");
+    let out = tmp.path("q");
+    let scenarios = ["nominal", "outliers", "positions-only"];
+    let mut a = vec!["--seeds", "2"];
+    for sc in scenarios {
+        a.extend(["--only", sc]);
+    }
+    let stdout = ok(&args(&a, &out));
+    let defaults = arekf_bench::suite::default_estimators();
+    assert!(!defaults.iter().any(|e| e == "truth") && defaults.iter().any(|e| e == "raw"));
+    assert!(defaults.len() >= 6, "every built-in filter: {defaults:?}");
+    let est: Vec<&str> = defaults.iter().map(String::as_str).collect();
+    check_suite(&out, &stdout, &scenarios, &est, 2);
+}
+
+/// The whole quick battery (every scenario, default estimators, 3 seeds); slow in a debug
+/// build, so run on request.
+#[test]
+#[ignore = "the whole quick battery: about a minute in a debug build"]
+fn suite_quick_full_battery_end_to_end() {
+    let tmp = TempDir::new("suite-full");
+    let out = tmp.path("q");
+    let stdout = ok(&args(&[], &out));
+    let defaults = arekf_bench::suite::default_estimators();
+    let est: Vec<&str> = defaults.iter().map(String::as_str).collect();
+    let built_in = arekf_bench::scenario::PRESETS.iter().any(|(n, _)| *n == "realistic");
+    let battery: Vec<&str> =
+        arekf_bench::suite::BATTERY.iter().copied().filter(|n| built_in || *n != "realistic").collect();
+    check_suite(&out, &stdout, &battery, &est, 3);
+}
+
+fn small(extra: &[&str], out: &Path) -> Vec<String> {
+    let mut a = vec!["--only", "nominal", "--only", "dropouts", "--estimator", "ekf", "--estimator", "raw"];
+    a.extend(["--estimator", "truth", "--seeds", "2"]);
+    a.extend(extra);
+    args(&a, out)
+}
+
+/// `--jobs 1` and `--jobs 2`, and three shards joined by `merge` (given out of order), give
+/// the same summary, aggregate, manifest and leaderboard (wall times aside).
+#[test]
+fn suite_is_identical_for_any_jobs_and_after_shard_and_merge() {
+    let tmp = TempDir::new("suite-shard");
+    let (one, two, merged) = (tmp.path("one"), tmp.path("two"), tmp.path("merged"));
+    ok(&small(&["--jobs", "1"], &one));
+    ok(&small(&["--jobs", "2"], &two));
+    assert_same_results(&one, &two);
+    let mut shards = Vec::new();
+    for i in [2, 0, 1] {
+        let dir = tmp.path(&format!("shard{i}"));
+        let shard = format!("{i}/3");
+        let text = ok(&small(&["--shard", &shard], &dir));
+        assert!(text.starts_with(&format!("suite shard {i}/3: 4 runs")), "{text}");
+        shards.push(s(&dir).to_string());
+    }
+    let mut m = vec!["merge".to_string(), "--out".into(), s(&merged).into()];
+    m.extend(shards.iter().cloned());
+    let text = ok(&m);
+    assert!(text.starts_with("merged 3 suite shards (12 runs)"), "{text}");
+    assert_same_results(&one, &merged);
+    assert_eq!(read(&merged, "timing.csv").lines().count(), 13);
+    // A missing shard is refused.
+    let r = run(&[
+        "merge".into(),
+        "--out".into(),
+        s(&tmp.path("bad")).into(),
+        shards[0].clone(),
+        shards[1].clone(),
+    ]);
+    assert_eq!(r.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(err.contains("merge needs") && err.lines().count() == 1, "{err}");
+}
+
+/// SIGINT stops a suite (exit 130, one line how to resume); `--resume` finishes it with the
+/// same results as an uninterrupted suite.
+#[test]
+fn suite_interrupted_by_sigint_resumes_to_identical_results() {
+    let tmp = TempDir::new("suite-int");
+    let (reference, out) = (tmp.path("ref"), tmp.path("out"));
+    let base = ["--only", "nominal", "--only", "friction", "--estimator", "ekf", "--estimator", "arekf"];
+    let mut a = base.to_vec();
+    a.extend(["--seeds", "4", "--jobs", "1"]);
+    ok(&args(&a, &reference));
+    let total = 16;
+    let argv = args(&a, &out);
+    let mut child = spawn(&argv);
+    assert!(wait_rows(&mut child, &out, 3), "journal reached 3 rows");
+    signal(&child, "-INT");
+    let outp = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&outp.stderr);
+    assert_eq!(outp.status.code(), Some(130), "{err}");
+    let line = err.lines().find(|l| l.starts_with("stopped:")).expect("a stop line");
+    assert!(line.contains("--resume") && line.contains(&format!("of {total} runs")), "{line}");
+    let kept = journal_rows(&out);
+    assert!((3..total).contains(&kept), "{kept} rows kept");
+    assert!(!out.join("summary.csv").exists(), "nothing published before the end");
+    let mut resume = argv.clone();
+    resume.push("--resume".into());
+    let r = run(&resume);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(err.contains(&format!("resuming: {kept} of {total} runs")), "{err}");
+    assert!(!out.join("journal.csv").exists() && !out.join("plan.json").exists());
+    assert_same_results(&reference, &out);
+}
+
+/// Bad suite input: one line naming the problem, exit 2, no output folder.
+#[test]
+fn bad_suite_input_is_one_line_exit_2_and_writes_nothing() {
+    let tmp = TempDir::new("suite-bad");
+    let out = tmp.path("never");
+    let cases: [(&[&str], &str); 6] = [
+        (&["--only", "nosuch"], "`nosuch` is not a battery scenario"),
+        (&["--seeds", "0"], "--seeds must be at least 1"),
+        (&["--only", "nominal", "--only", "nominal"], "--only nominal is given twice"),
+        (&["--estimator", "kalmanx"], "unknown estimator `kalmanx`"),
+        (&["--estimator", "truth"], "`truth` is an oracle"),
+        (&["--shard", "3/3"], "--shard `3/3`"),
+    ];
+    for (a, msg) in cases {
+        let r = run(&args(a, &out));
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{a:?}: {err}");
+        assert_eq!(err.lines().count(), 1, "{a:?}: one line: {err}");
+        assert!(err.contains(msg), "{a:?}: {err}");
+        assert!(!out.exists(), "{a:?}: nothing written");
+    }
+}

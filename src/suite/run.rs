@@ -74,15 +74,15 @@ fn battery(only: &[String]) -> Result<(Vec<super::BatteryScenario>, Option<Strin
         // `realistic` is the one battery scenario whose preset comes from another branch; until
         // it is built in, the whole battery is the other fifteen (said on stderr).
         if name == "realistic" && !crate::scenario::PRESETS.iter().any(|(n, _)| *n == name) {
-            eprintln!(
+            note = Some(format!(
                 "note: battery scenario `realistic` is not in this build; running the other {}",
-                out.len()
-            );
+                super::BATTERY.len() - 1
+            ));
             continue;
         }
         out.push(super::load(name)?);
     }
-    Ok(out)
+    Ok((out, note))
 }
 
 impl SuitePlan {

@@ -229,7 +229,9 @@ impl Disturbance {
         match c.kind {
             DisturbanceKind::None => Vec2::zeros(),
             DisturbanceKind::Constant => Vec2::from(c.torque),
-            DisturbanceKind::Step if t >= c.t0 => Vec2::from(c.torque),
+            // The loop's t_k = k·Ts carries rounding (3 × 0.009 < 0.027): the same 1e-12 s
+            // tolerance as `metrics.t_settle`, so a step at t0 = k·Ts starts at step k.
+            DisturbanceKind::Step if t >= c.t0 - 1e-12 => Vec2::from(c.torque),
             DisturbanceKind::Step => Vec2::zeros(),
             DisturbanceKind::Sinusoid => {
                 Vec2::from(c.amplitude) * (std::f64::consts::TAU * c.frequency_hz * t).sin()

@@ -5,6 +5,7 @@ mod badinput;
 mod cli;
 mod closed_loop;
 mod estimator;
+mod knobs;
 mod longrun;
 mod plant;
 mod scenario;

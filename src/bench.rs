@@ -54,7 +54,7 @@ pub fn bench(cell: &Cell, estimators: &[&str], steps: usize, repeats: usize) -> 
     let (steps, repeats) = (steps.max(10), repeats.max(1));
     let mut timing = cell.timing;
     timing.steps = steps;
-    let model = || MujocoPlant::load_model(sc.plant.model.as_deref());
+    let model = || MujocoPlant::load_model_with(sc.plant.model.as_deref(), sc.plant.actuators);
     let mut plant = MujocoPlant::new(
         model()?,
         &sc.plant.overrides(),

@@ -31,6 +31,10 @@ pub struct StepRecord<'a> {
     pub u: &'a Vec2,
     /// Disturbance d(t_k) held over the same period, N·m.
     pub d: &'a Vec2,
+    /// The joint torque the actuators applied at t_{k+1} for the command u_k, N·m (MuJoCo's
+    /// `qfrc_actuator`): equal to `u` for plain torque sources, lagged or saturated when the
+    /// scenario takes the model's actuators as modelled.
+    pub u_applied: &'a Vec2,
     /// Which AREKF branch ran in this update.
     pub branch: Branch,
     /// Controller output at t_{k+1} (σ, and the next torque u_{k+1}).
@@ -92,6 +96,7 @@ pub fn run_episode<P: Plant + ?Sized, R: Recorder>(
         // 2. Process noise, then mj_forward.
         plant.perturb(&gaussian(&mut process, &q_true));
         let x = plant.state();
+        let u_applied = plant.applied_torque(&u);
         // 3. Sensor.
         let y = sensor.read(&x);
         // 4. Estimator: predict with u_k, update with y_{k+1}.
@@ -141,6 +146,7 @@ pub fn run_episode<P: Plant + ?Sized, R: Recorder>(
             reference: &reference,
             u: &u,
             d: &d,
+            u_applied: &u_applied,
             branch,
             control: &out,
         });

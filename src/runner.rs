@@ -229,7 +229,9 @@ pub fn plant_timestep(sc: &Scenario) -> Result<f64> {
     }
     match sc.plant.engine {
         Engine::Analytic => Ok(DEFAULT_TIMESTEP),
-        Engine::Mujoco => Ok(MujocoPlant::load_model(sc.plant.model.as_deref())?.opt().timestep),
+        Engine::Mujoco => {
+            Ok(MujocoPlant::load_model_with(sc.plant.model.as_deref(), sc.plant.actuators)?.opt().timestep)
+        }
     }
 }
 
@@ -255,7 +257,7 @@ pub fn with_plant<T>(sc: &Scenario, tm: &Timing, f: impl FnOnce(&mut dyn Plant) 
         let hit = matches!(&*cache, Some((pc, t, _)) if pc == &sc.plant && t == tm);
         if !hit {
             *cache = None;
-            let model = MujocoPlant::load_model(sc.plant.model.as_deref())?;
+            let model = MujocoPlant::load_model_with(sc.plant.model.as_deref(), sc.plant.actuators)?;
             let plant = MujocoPlant::new(
                 model,
                 &sc.plant.overrides(),
@@ -280,7 +282,7 @@ pub fn with_plant<T>(sc: &Scenario, tm: &Timing, f: impl FnOnce(&mut dyn Plant) 
 pub fn make_plant(sc: &Scenario, tm: &Timing) -> Result<Box<dyn Plant + Send>> {
     Ok(match sc.plant.engine {
         Engine::Mujoco => {
-            let model = MujocoPlant::load_model(sc.plant.model.as_deref())?;
+            let model = MujocoPlant::load_model_with(sc.plant.model.as_deref(), sc.plant.actuators)?;
             Box::new(MujocoPlant::new(
                 model,
                 &sc.plant.overrides(),

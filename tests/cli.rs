@@ -145,14 +145,19 @@ fn traces_have_spec_columns_and_figures_are_drawn() {
     let out = tmp.path("out");
     ok(&["run", "--set", "duration=0.5", "--seeds", "1", "--traces", "--out", s(&out)]);
     let header = "t,q1,q2,dq1,dq2,y1,y2,y3,y4,q1_hat,q2_hat,dq1_hat,dq2_hat,p11,p22,p33,p44,\
-                  q1_d,q2_d,u1,u2,d1,d2,robust,sigma1,sigma2";
+                  q1_d,q2_d,u1,u2,d1,d2,robust,sigma1,sigma2,u1_applied,u2_applied";
     for e in ["ekf", "arekf"] {
         let text = read(&out.join(format!("traces/{e}_seed0.csv")));
         let mut lines = text.lines();
         assert_eq!(lines.next(), Some(header), "{e}");
         let rows: Vec<&str> = lines.collect();
         assert_eq!(rows.len(), 100, "{e}: 0.5 s / 5 ms");
-        assert!(rows.iter().all(|r| r.split(',').count() == 26));
+        assert!(rows.iter().all(|r| r.split(',').count() == 28));
+        // Plain torque sources: the applied torque is the commanded one, bit for bit.
+        for r in &rows {
+            let f: Vec<&str> = r.split(',').collect();
+            assert_eq!((f[19], f[20]), (f[26], f[27]), "{e}: applied torque differs from u: {r}");
+        }
         assert!(rows[0].starts_with("0.005,"), "{e}: first row at t_1 = Ts: {}", rows[0]);
     }
     let svgs: Vec<String> =

@@ -35,7 +35,7 @@ impl TraceWriter {
             let _ = write!(header, ",y{i}");
         }
         header.push_str(
-            ",q1_hat,q2_hat,dq1_hat,dq2_hat,p11,p22,p33,p44,q1_d,q2_d,u1,u2,d1,d2,robust,sigma1,sigma2\n",
+            ",q1_hat,q2_hat,dq1_hat,dq2_hat,p11,p22,p33,p44,q1_d,q2_d,u1,u2,d1,d2,robust,sigma1,sigma2,u1_applied,u2_applied\n",
         );
         let error = out.write_all(header.as_bytes()).err();
         Ok(Self { out: Some(out), tmp, dest: dest.to_path_buf(), m, line: String::new(), error })
@@ -84,7 +84,11 @@ impl Recorder for TraceWriter {
             let _ = write!(l, ",{}", v);
         }
         let robust = u8::from(r.branch == Branch::Robust);
-        let _ = writeln!(l, ",{robust},{},{}", r.control.sigma[0], r.control.sigma[1]);
+        let _ = writeln!(
+            l,
+            ",{robust},{},{},{},{}",
+            r.control.sigma[0], r.control.sigma[1], r.u_applied[0], r.u_applied[1]
+        );
         if let Some(out) = self.out.as_mut()
             && let Err(e) = out.write_all(l.as_bytes())
         {

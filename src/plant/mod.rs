@@ -7,7 +7,7 @@ mod analytic;
 mod mujoco;
 
 pub use analytic::AnalyticPlant;
-pub use mujoco::{BUILTIN_MODEL, Integrator, MujocoPlant};
+pub use mujoco::{BUILTIN_MODEL, BUILTIN_MODELS, Integrator, MujocoPlant, REALISTIC_MODEL, builtin_model};
 
 use crate::math::{State, Vec2};
 use serde::{Deserialize, Serialize};
@@ -33,6 +33,29 @@ pub trait Plant {
     fn unstable(&self) -> bool {
         false
     }
+    /// The joint torque the actuators applied at the end of the last period, N·m (MuJoCo's
+    /// `actuator_force` after the state update). Equal to the commanded `u` for a plain torque
+    /// source; differs when the scenario accepts actuator dynamics and limits as part of the
+    /// true plant (`plant.actuators = "as-modelled"`).
+    fn applied_torque(&self, commanded: &Vec2) -> Vec2 {
+        *commanded
+    }
+}
+
+/// How strictly the MJCF model's actuators are held to "ctrl is the joint torque the
+/// controller computed".
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ActuatorPolicy {
+    /// Plain torque sources only (the default): gear 1, gain 1, no bias, no activation
+    /// dynamics, no delay, no force, control or activation limits. Anything else is refused.
+    #[default]
+    #[serde(rename = "torque")]
+    Torque,
+    /// Actuator dynamics and limits are part of the true plant: the model's actuators are taken
+    /// as written (the controller's torque is written to `ctrl`; what reaches the joint is
+    /// MuJoCo's `actuator_force`). The actuators must still act on joints 1 and 2.
+    #[serde(rename = "as-modelled")]
+    AsModelled,
 }
 
 /// True-plant parameter overrides (SPEC §4). `None` keeps the loaded model's value.

@@ -1,16 +1,34 @@
 //! The MuJoCo plant: the shipped MJCF model (or a user's file) stepped by MuJoCo 3.17.0.
 
-use super::{Plant, PlantOverrides};
+use super::{ActuatorPolicy, Plant, PlantOverrides};
 use crate::math::{Mat2, State, Vec2};
 use crate::{Error, Result};
-use mujoco_rs::mujoco_c::{mjtIntegrator, mjtJoint, mjtTrn, mjtWarning};
+use mujoco_rs::mujoco_c::{
+    _mjtObjBase as mjtObj, mjtBias, mjtDyn, mjtGain, mjtIntegrator, mjtJoint, mjtTrn, mjtWarning,
+};
 use mujoco_rs::prelude::{MjData, MjModel};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// The shipped model `models/two_link.xml`, built into the binary so `run` and `check` work
 /// from any folder.
 pub const BUILTIN_MODEL: &str = include_str!("../../models/two_link.xml");
+
+/// The shipped model `models/two_link_realistic.xml`: Table I inertials plus what a real arm
+/// has and the textbook model does not (rotor inertia, viscous and dry joint friction, motors
+/// with a first-order lag and torque saturation, soft joint limits). Built into the binary.
+pub const REALISTIC_MODEL: &str = include_str!("../../models/two_link_realistic.xml");
+
+/// The built-in models by name, as `plant.model` and `check --model` accept them from any
+/// folder: `two_link` (Table I, the default) and `two_link_realistic`.
+pub const BUILTIN_MODELS: &[(&str, &str)] =
+    &[("two_link", BUILTIN_MODEL), ("two_link_realistic", REALISTIC_MODEL)];
+
+/// The MJCF text of a built-in model name (`two_link`, `two_link_realistic`), if it is one.
+pub fn builtin_model(name: &std::ffi::OsStr) -> Option<&'static str> {
+    BUILTIN_MODELS.iter().find(|(n, _)| std::ffi::OsStr::new(n) == name).map(|(_, text)| *text)
+}
 
 /// MuJoCo's numerical integrator (`<option integrator=…>`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -46,18 +64,32 @@ pub struct MujocoPlant {
 }
 
 impl MujocoPlant {
-    /// Loads an MJCF model: `None` is the built-in `models/two_link.xml`. Checks it is the arm
-    /// this harness drives: two hinge joints (nq = nv = 2) and two actuators on them.
+    /// Loads an MJCF model with plain torque-source actuators (the default policy): `None` is
+    /// the built-in `models/two_link.xml`. See [`Self::load_model_with`].
     ///
     /// # Errors
     /// [`Error::Model`] naming the file and the problem.
     pub fn load_model(path: Option<&Path>) -> Result<MjModel> {
+        Self::load_model_with(path, ActuatorPolicy::Torque)
+    }
+
+    /// Loads an MJCF model: `None` is the built-in `models/two_link.xml`; a built-in model
+    /// name (`two_link`, `two_link_realistic`) is the embedded model, from any folder; anything
+    /// else is a file. Checks it is the arm this harness drives: a serial chain of two hinge
+    /// joints about parallel axes (nq = nv = 2), actuator i on joint i, and — under
+    /// [`ActuatorPolicy::Torque`] — actuators that are plain torque sources.
+    ///
+    /// # Errors
+    /// [`Error::Model`] naming the file and, in one line, the joint or actuator and the problem.
+    pub fn load_model_with(path: Option<&Path>, policy: ActuatorPolicy) -> Result<MjModel> {
         silence_mujoco_warnings();
         let name = path.map_or_else(|| "built-in".to_string(), |p| p.display().to_string());
         let err = |message: String| Error::Model { source_name: name.clone(), message };
-        let model = match path {
-            None => MjModel::from_xml_string(BUILTIN_MODEL),
-            Some(p) => {
+        let builtin = path.and_then(|p| builtin_model(p.as_os_str()));
+        let model = match (path, builtin) {
+            (None, _) => MjModel::from_xml_string(BUILTIN_MODEL),
+            (Some(_), Some(text)) => MjModel::from_xml_string(text),
+            (Some(p), None) => {
                 if !p.is_file() {
                     return Err(err("no such file".into()));
                 }
@@ -66,6 +98,9 @@ impl MujocoPlant {
         }
         .map_err(|e| err(one_line(&e.to_string())))?;
         validate_shape(&model).map_err(err)?;
+        if policy == ActuatorPolicy::Torque {
+            validate_torque_sources(&model).map_err(err)?;
+        }
         Ok(model)
     }
 
@@ -228,6 +263,12 @@ impl Plant for MujocoPlant {
         .iter()
         .any(|k| w[*k as usize].number > 0)
     }
+
+    fn applied_torque(&self, _commanded: &Vec2) -> Vec2 {
+        // qfrc_actuator: the actuator forces mapped to the joints (after gear, gain, bias,
+        // activation and any force limit), from the last `mj_forward` at the current state.
+        Vec2::from_column_slice(self.data.qfrc_actuator())
+    }
 }
 
 /// MuJoCo's default warning handler prints to stdout and appends to `MUJOCO_LOG.TXT` in the
@@ -248,6 +289,32 @@ fn silence_mujoco_warnings() {
     });
 }
 
+/// The name of object `id` of kind `kind`, or `#id` when it has none.
+pub(crate) fn object_name(model: &MjModel, kind: mjtObj, id: usize) -> String {
+    match model.id_to_name(kind, id) {
+        Some(n) if !n.is_empty() => format!("`{n}`"),
+        _ => format!("#{id}"),
+    }
+}
+
+/// A body's orientation in the world at q = 0 (the product of the body quaternions).
+pub(crate) fn body_rotation(model: &MjModel, body: usize) -> UnitQuaternion<f64> {
+    let mut r = UnitQuaternion::identity();
+    let mut b = body;
+    while b != 0 {
+        let [w, x, y, z] = model.body_quat()[b];
+        r = UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z)) * r;
+        b = model.body_parentid()[b] as usize;
+    }
+    r
+}
+
+/// A joint's axis in world coordinates at q = 0.
+pub(crate) fn joint_axis_world(model: &MjModel, joint: usize) -> Vector3<f64> {
+    let [x, y, z] = model.jnt_axis()[joint];
+    body_rotation(model, model.jnt_bodyid()[joint] as usize) * Vector3::new(x, y, z)
+}
+
 fn validate_shape(model: &MjModel) -> std::result::Result<(), String> {
     let m = model.ffi();
     if m.njnt != 2 || m.nq != 2 || m.nv != 2 {
@@ -256,8 +323,34 @@ fn validate_shape(model: &MjModel) -> std::result::Result<(), String> {
             m.njnt, m.nq, m.nv
         ));
     }
-    if model.jnt_type().iter().any(|t| *t != mjtJoint::mjJNT_HINGE) {
-        return Err("expected both joints to be hinges".into());
+    for (j, t) in model.jnt_type().iter().enumerate() {
+        if *t != mjtJoint::mjJNT_HINGE {
+            return Err(format!(
+                "joint {}: expected both joints to be hinges, found a {t:?}",
+                object_name(model, mjtObj::mjOBJ_JOINT, j)
+            ));
+        }
+    }
+    let (b1, b2) = (model.jnt_bodyid()[0] as usize, model.jnt_bodyid()[1] as usize);
+    if model.body_parentid()[b1] != 0 || b2 == b1 || model.body_parentid()[b2] as usize != b1 {
+        return Err(format!(
+            "joint {}: expected a serial chain, joint 1 on a body of the world and joint 2 on a child body of it",
+            object_name(model, mjtObj::mjOBJ_JOINT, 1)
+        ));
+    }
+    let (a1, a2) = (joint_axis_world(model, 0), joint_axis_world(model, 1));
+    if a1.cross(&a2).norm() > 1e-9 || a1.dot(&a2) < 0.0 {
+        return Err(format!(
+            "joint {}: axis ({:.4}, {:.4}, {:.4}) in the world is not parallel to joint {}'s ({:.4}, {:.4}, {:.4}); a planar arm needs parallel hinge axes of the same sense",
+            object_name(model, mjtObj::mjOBJ_JOINT, 1),
+            a2[0],
+            a2[1],
+            a2[2],
+            object_name(model, mjtObj::mjOBJ_JOINT, 0),
+            a1[0],
+            a1[1],
+            a1[2]
+        ));
     }
     if m.nu != 2 {
         return Err(format!("expected two actuators, found {}", m.nu));
@@ -267,15 +360,59 @@ fn validate_shape(model: &MjModel) -> std::result::Result<(), String> {
     if !on_joints || ids != [0, 1] {
         return Err("expected actuator 0 on joint 0 and actuator 1 on joint 1".into());
     }
-    // ctrl is the joint torque in N·m: gear 1 and no control limits (limits are the
-    // controller's `torque_limit`, so the harness knows about them).
-    #[allow(clippy::float_cmp)] // the gear must be exactly 1, as written in the MJCF
-    let unit_gear = model.actuator_gear().iter().all(|g| g[0] == 1.0 && g[1..].iter().all(|v| *v == 0.0));
-    if !unit_gear {
-        return Err("expected both actuators to have gear 1 (ctrl = joint torque in N m)".into());
-    }
-    if model.actuator_ctrllimited().iter().any(|l| *l) {
-        return Err("expected unlimited actuators (use controller.torque_limit for torque limits)".into());
+    Ok(())
+}
+
+/// The default actuator policy: ctrl is the joint torque in N·m, exactly. Anything that makes
+/// the applied torque differ from ctrl is named, with the way to accept it.
+#[allow(clippy::float_cmp)] // gains and gears must be exactly 1 and biases exactly 0, as written
+fn validate_torque_sources(model: &MjModel) -> std::result::Result<(), String> {
+    for i in 0..2 {
+        let problem = if model.actuator_dyntype()[i] != mjtDyn::mjDYN_NONE || model.actuator_actnum()[i] != 0
+        {
+            Some(format!("has activation dynamics ({:?})", model.actuator_dyntype()[i]))
+        } else if model.actuator_gaintype()[i] != mjtGain::mjGAIN_FIXED {
+            Some(format!("has a state-dependent gain ({:?})", model.actuator_gaintype()[i]))
+        } else if model.actuator_gainprm()[i][0] != 1.0 {
+            Some(format!("has gain {} (gainprm), not 1", model.actuator_gainprm()[i][0]))
+        } else if model.actuator_biastype()[i] != mjtBias::mjBIAS_NONE
+            && model.actuator_biasprm()[i].iter().any(|v| *v != 0.0)
+        {
+            let b = &model.actuator_biasprm()[i];
+            Some(format!(
+                "has a bias force (biasprm {} {} {}, as a position or velocity servo has)",
+                b[0], b[1], b[2]
+            ))
+        } else if model.actuator_gear()[i][0] != 1.0
+            || model.actuator_gear()[i][1..].iter().any(|g| *g != 0.0)
+        {
+            Some(format!("has gear {}, not 1", model.actuator_gear()[i][0]))
+        } else if model.actuator_ctrllimited()[i] {
+            let r = model.actuator_ctrlrange()[i];
+            Some(format!("limits the control to [{}, {}] (ctrlrange)", r[0], r[1]))
+        } else if model.actuator_forcelimited()[i] {
+            let r = model.actuator_forcerange()[i];
+            Some(format!("limits the force to [{}, {}] (forcerange)", r[0], r[1]))
+        } else if model.actuator_actlimited()[i] {
+            Some("limits its activation (actrange)".to_string())
+        } else if model.actuator_delay()[i] != 0.0 {
+            Some(format!("delays the control by {} s", model.actuator_delay()[i]))
+        } else if model.actuator_damping()[i] != 0.0 {
+            Some(format!("adds damping {}", model.actuator_damping()[i]))
+        } else if model.jnt_actfrclimited()[i] {
+            let r = model.jnt_actfrcrange()[i];
+            Some(format!("is limited at its joint to [{}, {}] (actuatorfrcrange)", r[0], r[1]))
+        } else {
+            None
+        };
+        if let Some(p) = problem {
+            return Err(format!(
+                "actuator {} {p}: ctrl would not be the joint torque the controller computed; use a plain \
+                 <motor gear=\"1\"/> (torque limits belong in controller.torque_limit), or set \
+                 plant.actuators = \"as-modelled\" to make it part of the true plant",
+                object_name(model, mjtObj::mjOBJ_ACTUATOR, i)
+            ));
+        }
     }
     Ok(())
 }

@@ -12,7 +12,7 @@ use crate::estimator::{
     ArekfConfig, Discretization, EstimatorConfig, HuberConfig, ProcessModel, SageHusaConfig, UkfConfig,
 };
 use crate::math::State;
-use crate::plant::{Integrator, PlantOverrides};
+use crate::plant::{ActuatorPolicy, Integrator, PlantOverrides, builtin_model};
 use crate::sensor::{Disturbance, DisturbanceConfig, SensorConfig};
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -23,6 +23,7 @@ pub const PRESETS: &[(&str, &str)] = &[
     ("paper", include_str!("../../scenarios/paper.toml")),
     ("nominal", include_str!("../../scenarios/nominal.toml")),
     ("matched", include_str!("../../scenarios/matched.toml")),
+    ("realistic", include_str!("../../scenarios/realistic.toml")),
 ];
 
 /// A variance given as a scalar (× I4) or a diagonal of 4.
@@ -74,7 +75,14 @@ pub struct PlantConfig {
     /// `mujoco` or `analytic`.
     pub engine: Engine,
     /// MJCF file (default: the built-in model). A relative path is relative to the scenario file.
+    /// A built-in model name (`two_link`, `two_link_realistic`) is the model embedded in the
+    /// binary and resolves from any folder.
     pub model: Option<PathBuf>,
+    /// `torque` (default): the model's actuators must be plain torque sources, so that `ctrl`
+    /// is exactly the torque the controller computed. `as-modelled`: the model's actuator
+    /// dynamics and limits are part of the true plant (`u_rms` and `max_abs_u` then measure
+    /// the commanded torque; traces add the applied torque). MuJoCo engine only.
+    pub actuators: ActuatorPolicy,
     /// Plant timestep, s (default: the model's; 0.001 for the built-in and analytic plants).
     pub timestep: Option<f64>,
     /// MuJoCo integrator (default: the model's; RK4 for the built-in model).
@@ -108,6 +116,7 @@ impl Default for PlantConfig {
         Self {
             engine: Engine::Mujoco,
             model: None,
+            actuators: ActuatorPolicy::Torque,
             timestep: None,
             integrator: None,
             initial_state: [0.0; 4],
@@ -388,6 +397,7 @@ impl ScenarioSource {
             if let Some(toml::Value::Table(plant)) = table.get_mut("plant")
                 && let Some(toml::Value::String(model)) = plant.get_mut("model")
                 && Path::new(model.as_str()).is_relative()
+                && builtin_model(std::ffi::OsStr::new(model.as_str())).is_none()
             {
                 let joined = path.parent().unwrap_or(Path::new(".")).join(model.as_str());
                 *model = joined.to_string_lossy().into_owned();
@@ -459,6 +469,7 @@ impl ScenarioSource {
         // Store the model path absolute, so the manifest (and `merge`) work from any folder.
         if let Some(model) = &sc.plant.model
             && model.is_relative()
+            && builtin_model(model.as_os_str()).is_none()
             && let Ok(abs) = std::path::absolute(model)
         {
             sc.plant.model = Some(abs);
@@ -523,11 +534,30 @@ impl Scenario {
             return Err(Error::scenario("plant.initial_state", "must be 4 finite numbers"));
         }
         self.plant.overrides().validate("plant")?;
-        if self.plant.engine == Engine::Analytic && self.plant.frictionloss.is_some_and(|f| f != 0.0) {
-            return Err(Error::scenario(
-                "plant.frictionloss",
-                "the analytic plant has no dry friction: only 0",
-            ));
+        if self.plant.engine == Engine::Analytic {
+            // The analytic plant is the nominal-form model (Table I with the plant overrides):
+            // refuse, rather than silently ignore, what it cannot represent.
+            if self.plant.frictionloss.is_some_and(|f| f != 0.0) {
+                return Err(Error::scenario(
+                    "plant.frictionloss",
+                    "the analytic plant has no dry friction: only 0 (use plant.engine = \"mujoco\")",
+                ));
+            }
+            if self.plant.actuators == ActuatorPolicy::AsModelled {
+                return Err(Error::scenario(
+                    "plant.actuators",
+                    "\"as-modelled\" needs the MuJoCo engine: the analytic plant applies the commanded torque exactly",
+                ));
+            }
+            if let Some(model) = &self.plant.model {
+                return Err(Error::scenario(
+                    "plant.model",
+                    format!(
+                        "{}: the analytic plant integrates Table I with the plant.* overrides and cannot take a model file (use plant.engine = \"mujoco\")",
+                        model.display()
+                    ),
+                ));
+            }
         }
         self.nominal.validate()?;
         self.noise.process_true.validate("noise.process_true")?;

@@ -1,17 +1,46 @@
-//! Plant-vs-model consistency: how far MuJoCo's dynamics of a model file are from the
-//! analytic model of SPEC §1 with given (by default Table I) parameters. The identities
-//! hold to round-off for the shipped model; an edited model (say, a different link-2 mass)
-//! fails them.
+//! Plant-vs-model consistency (`arekf-bench check`): how far MuJoCo's dynamics of a model file
+//! are from the analytic model with given parameters (by default Table I, or a scenario's
+//! `[nominal]` section), for a team that keeps such checks in its CI.
+//!
+//! The report has one case per quantity — the model's conventions, the mass matrix, the bias
+//! force, the forward acceleration and a 1 s open-loop trajectory — each with its largest
+//! deviation, tolerance and unit, as text, JSON or JUnit XML. The identities hold to round-off
+//! (≈1e-14) for the shipped Table I model; any parameter edit (a 1 g mass change moves the
+//! mass matrix by 6e-5 kg·m²) fails them.
+//!
+//! The conventions a model must follow (the analytic model assumes them):
+//! - **hinge axes**: both joints are hinges whose axes are (0, −1, 0) in the world at q = 0, so
+//!   the arm moves in the x–z plane and a positive angle lifts it against gravity;
+//! - **gravity**: (0, 0, −g) with the analytic model's g (9.81 m/s²);
+//! - **zero angle = horizontal**: the link bodies are not rotated against the world (link 1) or
+//!   link 1 (link 2), and the joints have no reference offset (`ref`), so q = 0 is the arm
+//!   stretched out along +x;
+//! - **joints at the body origins**: each joint sits at its body's origin;
+//! - **link 2 at (l1, 0, 0)** in link 1's frame;
+//! - **centre of mass on the link's x axis**: at (l_ci, 0, 0) in the body frame, with the hinge
+//!   axis (body y) a principal axis of the link's inertia (the analytic I_i is the inertia about
+//!   it);
+//! - **two massive bodies**: only the two links carry mass.
+//!
+//! A model that breaks one fails the `conventions` case with a message naming the convention.
 
-use crate::Result;
 use crate::arm::ArmParams;
+use crate::cli::CheckArgs;
 use crate::math::{State, Vec2, positions, velocities};
-use crate::plant::{AnalyticPlant, MujocoPlant, Plant, PlantOverrides};
+use crate::plant::mujoco::{body_rotation, joint_axis_world, object_name};
+use crate::plant::{AnalyticPlant, Integrator, MujocoPlant, Plant, PlantOverrides};
+use crate::scenario::ScenarioSource;
+use crate::{Error, Result};
+use mujoco_rs::mujoco_c::{_mjtObjBase as mjtObj, mjtDyn};
 use mujoco_rs::prelude::MjModel;
+use nalgebra::{Matrix3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::PI;
-use std::fmt;
+use std::fmt::{self, Write as _};
+
+/// Most random states one check may ask for.
+pub const MAX_STATES: usize = 1_000_000;
 
 /// Tolerances of [`check_model`], each in the unit of its quantity. The dynamic quantities are
 /// O(1–10), so 1e-9 leaves five orders of magnitude above the ≈1e-14 round-off observed
@@ -35,9 +64,11 @@ impl Default for Tolerances {
     }
 }
 
-/// One line of the consistency report.
+/// One quantity of the consistency report.
 #[derive(Debug, Clone)]
 pub struct CheckLine {
+    /// Short name: the JUnit test case and JSON key (`mass_matrix`, `bias`, `qacc`, `trajectory`).
+    pub key: &'static str,
     /// What was compared.
     pub name: &'static str,
     /// Largest absolute deviation found.
@@ -55,37 +86,403 @@ impl CheckLine {
     }
 }
 
+/// The physical parameters read from a loaded MuJoCo model (after any overrides), in the
+/// analytic model's terms, plus what the analytic model lacks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ModelParams {
+    /// Link masses, kg.
+    pub m: [f64; 2],
+    /// Link inertias about the COM and the hinge axis (body y), kg·m².
+    pub inertia: [f64; 2],
+    /// COM distances along the link (body x), m.
+    pub lc: [f64; 2],
+    /// Link 2's body position along link 1's x axis, m.
+    pub l1: f64,
+    /// Joint viscous damping, N·m·s/rad.
+    pub damping: [f64; 2],
+    /// Joint armature, kg·m².
+    pub armature: [f64; 2],
+    /// Joint dry friction (frictionloss), N·m.
+    pub frictionloss: [f64; 2],
+    /// Gravity vector, m/s².
+    pub gravity: [f64; 3],
+}
+
+impl ModelParams {
+    /// Reads the parameters of a model that passed the shape validation (two hinges in a chain).
+    pub fn read(model: &MjModel) -> Self {
+        let b = [model.jnt_bodyid()[0] as usize, model.jnt_bodyid()[1] as usize];
+        let i_yy = |body: usize| inertia_in_body(model, body)[(1, 1)];
+        let dof = |v: &[f64]| [v[0], v[1]];
+        Self {
+            m: [model.body_mass()[b[0]], model.body_mass()[b[1]]],
+            inertia: [i_yy(b[0]), i_yy(b[1])],
+            lc: [model.body_ipos()[b[0]][0], model.body_ipos()[b[1]][0]],
+            l1: model.body_pos()[b[1]][0],
+            damping: dof(model.dof_damping()),
+            armature: dof(model.dof_armature()),
+            frictionloss: dof(model.dof_frictionloss()),
+            gravity: model.opt().gravity,
+        }
+    }
+
+    /// (label, model value, analytic value) rows for the report.
+    fn rows(&self, p: &ArmParams) -> Vec<(&'static str, f64, f64)> {
+        vec![
+            ("m1 [kg]", self.m[0], p.m1),
+            ("m2 [kg]", self.m[1], p.m2),
+            ("I1 [kg m^2]", self.inertia[0], p.i1),
+            ("I2 [kg m^2]", self.inertia[1], p.i2),
+            ("l1 [m]", self.l1, p.l1),
+            ("lc1 [m]", self.lc[0], p.lc1),
+            ("lc2 [m]", self.lc[1], p.lc2),
+            ("damping q1 [N m s/rad]", self.damping[0], p.damping[0]),
+            ("damping q2 [N m s/rad]", self.damping[1], p.damping[1]),
+            ("armature q1 [kg m^2]", self.armature[0], p.armature[0]),
+            ("armature q2 [kg m^2]", self.armature[1], p.armature[1]),
+            ("frictionloss q1 [N m]", self.frictionloss[0], 0.0),
+            ("frictionloss q2 [N m]", self.frictionloss[1], 0.0),
+        ]
+    }
+}
+
+/// A body's inertia tensor about its COM in the body frame, kg·m².
+fn inertia_in_body(model: &MjModel, body: usize) -> Matrix3<f64> {
+    let [w, x, y, z] = model.body_iquat()[body];
+    let r = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+    let rm = r.to_rotation_matrix().into_inner();
+    let d = Matrix3::from_diagonal(&Vector3::from(model.body_inertia()[body]));
+    rm * d * rm.transpose()
+}
+
+/// The conventions of the module docs that `model` breaks, one message each (empty: all kept).
+/// `g` is the analytic model's gravity, m/s².
+pub fn conventions(model: &MjModel, g: f64) -> Vec<String> {
+    let mut broken = Vec::new();
+    let joint = |j: usize| object_name(model, mjtObj::mjOBJ_JOINT, j);
+    let body_name = |b: usize| object_name(model, mjtObj::mjOBJ_BODY, b);
+    let near = |a: f64, b: f64| (a - b).abs() <= 1e-9 * (1.0 + b.abs());
+    for j in 0..2 {
+        let a = joint_axis_world(model, j);
+        if !(near(a[0], 0.0) && near(a[1], -1.0) && near(a[2], 0.0)) {
+            broken.push(format!(
+                "hinge axes: joint {} turns about ({:.4}, {:.4}, {:.4}) in the world, not (0, -1, 0)",
+                joint(j),
+                a[0],
+                a[1],
+                a[2]
+            ));
+        }
+        if model.jnt_pos()[j].iter().any(|v| !near(*v, 0.0)) {
+            let p = model.jnt_pos()[j];
+            broken.push(format!(
+                "joints at the body origins: joint {} sits at ({}, {}, {}) in its body frame, not (0, 0, 0)",
+                joint(j),
+                p[0],
+                p[1],
+                p[2]
+            ));
+        }
+        if !near(model.qpos0()[j], 0.0) {
+            broken.push(format!(
+                "zero angle = horizontal: joint {} has a reference angle (ref) of {} rad",
+                joint(j),
+                model.qpos0()[j]
+            ));
+        }
+    }
+    let gr = model.opt().gravity;
+    if !(near(gr[0], 0.0) && near(gr[1], 0.0) && near(gr[2], -g)) {
+        broken.push(format!(
+            "gravity: the model's gravity is ({}, {}, {}), not (0, 0, -{g})",
+            gr[0], gr[1], gr[2]
+        ));
+    }
+    let b = [model.jnt_bodyid()[0] as usize, model.jnt_bodyid()[1] as usize];
+    for (i, body) in b.into_iter().enumerate() {
+        let rot = if i == 0 {
+            body_rotation(model, body)
+        } else {
+            body_rotation(model, body) / body_rotation(model, b[0])
+        };
+        if rot.angle() > 1e-9 {
+            let axis = rot.axis().map_or([0.0; 3], |a| [a[0], a[1], a[2]]);
+            broken.push(format!(
+                "zero angle = horizontal: body {} is rotated by {:.4} rad about ({:.3}, {:.3}, {:.3}) against {}",
+                body_name(body),
+                rot.angle(),
+                axis[0],
+                axis[1],
+                axis[2],
+                if i == 0 { "the world".to_string() } else { body_name(b[0]) }
+            ));
+        }
+        let c = model.body_ipos()[body];
+        if !(near(c[1], 0.0) && near(c[2], 0.0)) {
+            broken.push(format!(
+                "centre of mass on the link's x axis: body {} has its centre of mass at ({}, {}, {})",
+                body_name(body),
+                c[0],
+                c[1],
+                c[2]
+            ));
+        }
+        let inertia = inertia_in_body(model, body);
+        let scale = inertia.amax().max(1e-12);
+        if inertia[(0, 1)].abs().max(inertia[(1, 2)].abs()) > 1e-9 * scale {
+            broken.push(format!(
+                "centre of mass on the link's x axis: the hinge axis (body y) is not a principal axis of body {}'s inertia (products of inertia {:.3e}, {:.3e} kg m^2)",
+                body_name(body),
+                inertia[(0, 1)],
+                inertia[(1, 2)]
+            ));
+        }
+    }
+    let p = model.body_pos()[b[1]];
+    if !(near(p[1], 0.0) && near(p[2], 0.0)) || p[0] <= 0.0 {
+        broken.push(format!(
+            "link 2 at (l1, 0, 0): body {} sits at ({}, {}, {}) in {}'s frame",
+            body_name(b[1]),
+            p[0],
+            p[1],
+            p[2],
+            body_name(b[0])
+        ));
+    }
+    for (body, m) in model.body_mass().iter().enumerate().skip(1) {
+        if !b.contains(&body) && *m > 0.0 {
+            broken.push(format!(
+                "two massive bodies: body {} carries {m} kg, which the two-link analytic model does not have",
+                body_name(body)
+            ));
+        }
+    }
+    broken
+}
+
+/// What the model has that the analytic model lacks (for the report; the numbers show the effect).
+fn unmodelled(model: &MjModel) -> Vec<String> {
+    let mut notes = Vec::new();
+    for j in 0..2 {
+        let joint = object_name(model, mjtObj::mjOBJ_JOINT, j);
+        if model.dof_frictionloss()[j] > 0.0 {
+            notes.push(format!(
+                "joint {joint}: dry friction {} N m (frictionloss)",
+                model.dof_frictionloss()[j]
+            ));
+        }
+        if model.jnt_limited()[j] {
+            let r = model.jnt_range()[j];
+            notes.push(format!("joint {joint}: limits [{}, {}] rad", r[0], r[1]));
+        }
+        if model.jnt_stiffness()[j] != 0.0 {
+            notes.push(format!("joint {joint}: spring stiffness {} N m/rad", model.jnt_stiffness()[j]));
+        }
+    }
+    for i in 0..2 {
+        let act = object_name(model, mjtObj::mjOBJ_ACTUATOR, i);
+        if model.actuator_dyntype()[i] != mjtDyn::mjDYN_NONE {
+            notes.push(format!(
+                "actuator {act}: activation dynamics {:?} (time constant {} s); the states here have activation 0, so ctrl does not reach the joint",
+                model.actuator_dyntype()[i],
+                model.actuator_dynprm()[i][0]
+            ));
+        }
+        if model.actuator_forcelimited()[i] {
+            let r = model.actuator_forcerange()[i];
+            notes.push(format!("actuator {act}: force limited to [{}, {}] N m", r[0], r[1]));
+        }
+        if model.actuator_ctrllimited()[i] {
+            let r = model.actuator_ctrlrange()[i];
+            notes.push(format!("actuator {act}: control limited to [{}, {}]", r[0], r[1]));
+        }
+    }
+    notes
+}
+
 /// The full consistency report.
 #[derive(Debug, Clone)]
 pub struct CheckReport {
+    /// The model checked (file path or built-in name).
+    pub model_name: String,
+    /// What the analytic model is (`Table I`, or the scenario's name).
+    pub against: String,
     /// Number of random states sampled.
     pub states: usize,
+    /// Conventions the model breaks (empty: none).
+    pub conventions: Vec<String>,
     /// One line per compared quantity.
     pub lines: Vec<CheckLine>,
+    /// The model's parameters as read from MuJoCo (after overrides).
+    pub model_params: ModelParams,
+    /// The analytic model's parameters.
+    pub analytic: ArmParams,
+    /// What the model has that the analytic model lacks.
+    pub notes: Vec<String>,
 }
 
 impl CheckReport {
-    /// True when every line is within its tolerance.
+    /// True when every convention holds and every line is within its tolerance.
     pub fn ok(&self) -> bool {
-        self.lines.iter().all(CheckLine::ok)
+        self.conventions.is_empty() && self.lines.iter().all(CheckLine::ok)
     }
+
+    /// The report as JSON (what `--format json` prints).
+    pub fn to_json(&self) -> serde_json::Value {
+        let params: Vec<serde_json::Value> = self
+            .model_params
+            .rows(&self.analytic)
+            .into_iter()
+            .map(|(k, m, a)| serde_json::json!({"parameter": k, "model": m, "analytic": a}))
+            .collect();
+        serde_json::json!({
+            "tool": "arekf-bench check",
+            "model": self.model_name,
+            "analytic_model": self.against,
+            "states": self.states,
+            "ok": self.ok(),
+            "cases": std::iter::once(serde_json::json!({
+                "name": "conventions",
+                "ok": self.conventions.is_empty(),
+                "broken": self.conventions,
+            }))
+            .chain(self.lines.iter().map(|l| serde_json::json!({
+                "name": l.key,
+                "quantity": l.name,
+                "ok": l.ok(),
+                "max_abs_deviation": if l.max_abs.is_finite() { serde_json::json!(l.max_abs) } else { serde_json::json!(l.max_abs.to_string()) },
+                "tolerance": l.tolerance,
+                "unit": l.unit,
+            })))
+            .collect::<Vec<_>>(),
+            "parameters": params,
+            "unmodelled": self.notes,
+        })
+    }
+
+    /// The report as JUnit XML: one test suite, one test case per quantity (conventions first),
+    /// a failing case carrying the deviation, tolerance and unit in its message.
+    pub fn to_junit(&self) -> String {
+        let failures =
+            usize::from(!self.conventions.is_empty()) + self.lines.iter().filter(|l| !l.ok()).count();
+        let mut s = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
+        let _ = writeln!(
+            s,
+            "<testsuite name=\"arekf-bench check {}\" tests=\"{}\" failures=\"{failures}\" errors=\"0\" skipped=\"0\">",
+            xml(&self.model_name),
+            self.lines.len() + 1
+        );
+        s.push_str("  <properties>\n");
+        for (k, v) in [
+            ("model", self.model_name.clone()),
+            ("analytic_model", self.against.clone()),
+            ("states", self.states.to_string()),
+        ] {
+            let _ = writeln!(s, "    <property name=\"{k}\" value=\"{}\"/>", xml(&v));
+        }
+        s.push_str("  </properties>\n");
+        let class = "arekf-bench.check";
+        if self.conventions.is_empty() {
+            let _ = writeln!(s, "  <testcase classname=\"{class}\" name=\"conventions\"/>");
+        } else {
+            let _ = writeln!(s, "  <testcase classname=\"{class}\" name=\"conventions\">");
+            let _ = writeln!(
+                s,
+                "    <failure type=\"convention\" message=\"{}\">{}</failure>",
+                xml(&format!(
+                    "the model breaks {} convention(s): {}",
+                    self.conventions.len(),
+                    self.conventions[0]
+                )),
+                xml(&self.conventions.join("\n"))
+            );
+            s.push_str("  </testcase>\n");
+        }
+        for l in &self.lines {
+            if l.ok() {
+                let _ = writeln!(s, "  <testcase classname=\"{class}\" name=\"{}\"/>", l.key);
+            } else {
+                let _ = writeln!(s, "  <testcase classname=\"{class}\" name=\"{}\">", l.key);
+                let message = format!(
+                    "{}: max |deviation| {:.3e} {} exceeds tolerance {:.1e} {}",
+                    l.name, l.max_abs, l.unit, l.tolerance, l.unit
+                );
+                let mut body = String::new();
+                for (k, m, a) in self.model_params.rows(&self.analytic) {
+                    if (m - a).abs() > 1e-12 * (1.0 + a.abs()) {
+                        let _ = writeln!(body, "{k}: model {m}, analytic {a}");
+                    }
+                }
+                for n in &self.notes {
+                    let _ = writeln!(body, "unmodelled: {n}");
+                }
+                let _ = writeln!(
+                    s,
+                    "    <failure type=\"tolerance\" message=\"{}\">{}</failure>",
+                    xml(&message),
+                    xml(body.trim_end())
+                );
+                s.push_str("  </testcase>\n");
+            }
+        }
+        s.push_str("</testsuite>\n");
+        s
+    }
+}
+
+/// Escapes text for an XML attribute or element.
+fn xml(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&apos;"),
+            '\n' => out.push_str("&#10;"),
+            c if (c as u32) < 0x20 && c != '\t' => {}
+            c => out.push(c),
+        }
+    }
+    out
 }
 
 impl fmt::Display for CheckReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(
             f,
-            "plant-vs-model consistency over {} random states (MuJoCo vs analytic, Table I)",
-            self.states
+            "plant-vs-model consistency of {} over {} random states (MuJoCo vs analytic, {})",
+            self.model_name, self.states, self.against
         )?;
-        writeln!(f, "{:<44} {:>12} {:>12}", "quantity", "max |dev|", "tolerance")?;
+        writeln!(f, "{:<48} {:>12} {:>12}", "quantity", "max |dev|", "tolerance")?;
+        if self.conventions.is_empty() {
+            writeln!(f, "{:<48} {:>12} {:>12}  ok", "conventions (axes, frames, COM, gravity)", "-", "-")?;
+        } else {
+            writeln!(f, "{:<48} {:>12} {:>12}  FAIL", "conventions (axes, frames, COM, gravity)", "-", "-")?;
+            for c in &self.conventions {
+                writeln!(f, "  broken convention: {c}")?;
+            }
+        }
         for l in &self.lines {
             let status = if l.ok() { "ok" } else { "FAIL" };
             writeln!(
                 f,
-                "{:<44} {:>12.3e} {:>12.1e}  {} [{}]",
+                "{:<48} {:>12.3e} {:>12.1e}  {} [{}]",
                 l.name, l.max_abs, l.tolerance, status, l.unit
             )?;
+        }
+        let rows = self.model_params.rows(&self.analytic);
+        let differ: Vec<_> =
+            rows.iter().filter(|(_, m, a)| (m - a).abs() > 1e-12 * (1.0 + a.abs())).collect();
+        if !differ.is_empty() {
+            writeln!(f, "parameters that differ ({:<24} {:>12} {:>12})", "name", "model", "analytic")?;
+            for (k, m, a) in differ {
+                writeln!(f, "  {k:<44} {m:>12} {a:>12}")?;
+            }
+        }
+        for n in &self.notes {
+            writeln!(f, "not in the analytic model: {n}")?;
         }
         write!(f, "{}", if self.ok() { "all within tolerance" } else { "OUT OF TOLERANCE" })
     }
@@ -101,10 +498,7 @@ pub fn random_state(rng: &mut impl Rng) -> State {
     )
 }
 
-/// Compares MuJoCo's dynamics of `model` with the analytic model with parameters `params`:
-/// mass matrix (`mj_fullM` vs D), bias (`qfrc_bias` vs C q̇ + G), forward acceleration under
-/// random torques and disturbances (`qacc` vs D⁻¹(u + d − C q̇ − G)) at `states` random
-/// states, and a 1 s open-loop trajectory under a constant torque.
+/// [`check_model_with`] without overrides, at the model's own timestep and integrator.
 ///
 /// # Errors
 /// Only when the plant cannot be built from the model.
@@ -114,7 +508,37 @@ pub fn check_model(
     states: usize,
     tol: Tolerances,
 ) -> Result<CheckReport> {
-    let mut plant = MujocoPlant::new(model, &PlantOverrides::default(), None, None, 1)?;
+    check_model_with(model, &PlantOverrides::default(), None, None, params, states, tol)
+}
+
+/// Compares MuJoCo's dynamics of `model` (with the true-plant `overrides`, plant `timestep` and
+/// `integrator` when given) with the analytic model with parameters `params`: the conventions,
+/// the mass matrix (`mj_fullM` vs D), the bias (`qfrc_bias` vs C q̇ + G), the forward
+/// acceleration under random torques and disturbances (`qacc` vs D⁻¹(u + d − C q̇ − G − b q̇)) at
+/// `states` random states, and a 1 s open-loop trajectory under a constant torque against the
+/// analytic model integrated by RK4 at the same timestep.
+///
+/// # Errors
+/// When the plant cannot be built from the model, or the timestep makes 1 s more than 10⁷ steps.
+pub fn check_model_with(
+    model: MjModel,
+    overrides: &PlantOverrides,
+    timestep: Option<f64>,
+    integrator: Option<Integrator>,
+    params: &ArmParams,
+    states: usize,
+    tol: Tolerances,
+) -> Result<CheckReport> {
+    let mut plant = MujocoPlant::new(model, overrides, timestep, integrator, 1)?;
+    let dt = plant.timestep();
+    let steps = (1.0 / dt).round();
+    if !(1.0..=1e7).contains(&steps) {
+        return Err(Error::scenario("plant.timestep", format!("{dt} s makes 1 s more than 10^7 steps")));
+    }
+    let model = plant.model();
+    let conventions = conventions(model, params.g);
+    let model_params = ModelParams::read(model);
+    let notes = unmodelled(model);
     let mut rng = ChaCha8Rng::seed_from_u64(0x636865636b);
     let (mut dm, mut db, mut da) = (0.0_f64, 0.0_f64, 0.0_f64);
     for _ in 0..states {
@@ -128,49 +552,166 @@ pub fn check_model(
         db = worse(db, (plant.bias_force() - params.bias_force(&q, &dq)).abs().max());
         da = worse(da, (plant.acceleration() - params.forward_dynamics(&q, &dq, &(u + d))).abs().max());
     }
-    let dt = plant.timestep();
-    let steps = (1.0 / dt).round() as usize;
     let x0 = State::new(0.3, -0.5, 0.0, 0.0);
     let (u, d) = (Vec2::new(2.0, -1.0), Vec2::new(0.5, 0.25));
     let mut twin = AnalyticPlant::new(*params, dt, 1);
     plant.set_state(&x0);
     twin.set_state(&x0);
     let mut dtraj = 0.0_f64;
-    for _ in 0..steps {
+    for _ in 0..steps as usize {
         plant.step_period(&u, &d);
         twin.step_period(&u, &d);
         dtraj = worse(dtraj, (plant.state() - twin.state()).abs().max());
     }
     let lines = vec![
         CheckLine {
+            key: "mass_matrix",
             name: "mass matrix  mj_fullM - D(q)",
             max_abs: dm,
             tolerance: tol.mass_matrix,
             unit: "kg m^2",
         },
         CheckLine {
+            key: "bias",
             name: "bias force   qfrc_bias - (C(q,dq) dq + G(q))",
             max_abs: db,
             tolerance: tol.bias,
             unit: "N m",
         },
         CheckLine {
-            name: "forward dyn  qacc - D^-1 (u + d - C dq - G)",
+            key: "qacc",
+            name: "forward dyn  qacc - D^-1 (u + d - C dq - G - b dq)",
             max_abs: da,
             tolerance: tol.acceleration,
             unit: "rad/s^2",
         },
         CheckLine {
+            key: "trajectory",
             name: "open loop    1 s, state MuJoCo - analytic RK4",
             max_abs: dtraj,
             tolerance: tol.trajectory,
             unit: "rad, rad/s",
         },
     ];
-    Ok(CheckReport { states, lines })
+    Ok(CheckReport {
+        model_name: "model".into(),
+        against: "Table I".into(),
+        states,
+        conventions,
+        lines,
+        model_params,
+        analytic: *params,
+        notes,
+    })
 }
 
 /// The larger of two deviations, where NaN (a non-finite result) is worse than anything.
 fn worse(a: f64, b: f64) -> f64 {
     if b.is_nan() || b > a { b } else { a }
+}
+
+/// The true-plant override keys `check --set plant.KEY=V` applies to both sides.
+const OVERRIDE_KEYS: [&str; 9] =
+    ["m1", "m2", "I1", "I2", "lc1", "lc2", "damping", "frictionloss", "armature"];
+
+/// The overrides of `all` whose keys are in `keys` (the others `None`).
+fn only(all: &PlantOverrides, keys: &[&str]) -> PlantOverrides {
+    let pick = |k: &str, v: Option<f64>| if keys.contains(&k) { v } else { None };
+    PlantOverrides {
+        m1: pick("m1", all.m1),
+        m2: pick("m2", all.m2),
+        i1: pick("I1", all.i1),
+        i2: pick("I2", all.i2),
+        lc1: pick("lc1", all.lc1),
+        lc2: pick("lc2", all.lc2),
+        damping: pick("damping", all.damping),
+        frictionloss: pick("frictionloss", all.frictionloss),
+        armature: pick("armature", all.armature),
+    }
+}
+
+fn tolerance(flag: &str, given: Option<f64>, all: Option<f64>, default: f64) -> Result<f64> {
+    let v = given.or(all).unwrap_or(default);
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        let name = if given.is_some() { flag } else { "--tolerance" };
+        Err(Error::Usage(format!("{name} {v}: a tolerance must be a finite number >= 0")))
+    }
+}
+
+/// `arekf-bench check`: builds the analytic model from the scenario and `--set`s, checks the
+/// model, writes `--junit` (atomically) and returns the stdout text and whether it passed.
+///
+/// # Errors
+/// Bad input (exit 2): a bad flag, scenario, override or model, or an unwritable JUnit file.
+pub fn run(args: &CheckArgs) -> Result<(String, bool)> {
+    if !(1..=MAX_STATES).contains(&args.states) {
+        return Err(Error::Usage(format!("--states {}: must be between 1 and {MAX_STATES}", args.states)));
+    }
+    let d = Tolerances::default();
+    let tol = Tolerances {
+        mass_matrix: tolerance("--tol-mass", args.tol_mass, args.tolerance, d.mass_matrix)?,
+        bias: tolerance("--tol-bias", args.tol_bias, args.tolerance, d.bias)?,
+        acceleration: tolerance("--tol-qacc", args.tol_qacc, args.tolerance, d.acceleration)?,
+        trajectory: tolerance("--tol-traj", args.tol_traj, args.tolerance, d.trajectory)?,
+    };
+    let mut source = match &args.scenario {
+        Some(s) => ScenarioSource::load(s)?,
+        None => ScenarioSource { table: toml::Table::new(), file: None },
+    };
+    let mut plant_keys = Vec::new();
+    for s in &args.sets {
+        source.set(s)?;
+        if let Some((key, _)) = s.split_once('=')
+            && let Some(k) = key.trim().strip_prefix("plant.")
+            && let Some(k) = OVERRIDE_KEYS.iter().find(|o| **o == k)
+        {
+            plant_keys.push(*k);
+        }
+    }
+    let sc = source.resolve()?;
+    // Only the overrides given here are checked: a scenario file's own [plant] values describe
+    // a benchmark's mismatch on purpose (the paper's payload), not the model under test.
+    let overrides = only(&sc.plant.overrides(), &plant_keys);
+    if overrides.frictionloss.is_some_and(|f| f != 0.0) {
+        return Err(Error::scenario(
+            "plant.frictionloss",
+            "the analytic model has no dry friction, so MuJoCo with it cannot be checked against an analytic model with the same value (put it in the model file to see how far it is)",
+        ));
+    }
+    let model_path = args.model.clone().or_else(|| sc.plant.model.clone());
+    let model = MujocoPlant::load_model_with(model_path.as_deref(), sc.plant.actuators)?;
+    let params = overrides.apply_to(&sc.nominal.params());
+    let mut report = check_model_with(
+        model,
+        &overrides,
+        sc.plant.timestep,
+        sc.plant.integrator,
+        &params,
+        args.states,
+        tol,
+    )?;
+    report.model_name = model_path.map_or_else(|| "two_link (built-in)".into(), |p| p.display().to_string());
+    report.against = match &args.scenario {
+        Some(_) => format!("nominal of scenario {}", sc.name),
+        None if args.sets.iter().any(|s| s.starts_with("nominal.")) => {
+            "Table I with --set nominal values".into()
+        }
+        None => "Table I".into(),
+    };
+    if !plant_keys.is_empty() {
+        report.against.push_str(&format!(", with plant.{} on both sides", plant_keys.join(", plant.")));
+    }
+    if let Some(path) = &args.junit {
+        crate::output::PendingFile::write(path, report.to_junit().as_bytes())?.commit()?;
+    }
+    let stdout = if args.format == "json" {
+        let mut s = serde_json::to_string_pretty(&report.to_json()).unwrap_or_default();
+        s.push('\n');
+        s
+    } else {
+        format!("{report}\n")
+    };
+    Ok((stdout, report.ok()))
 }

@@ -19,16 +19,10 @@ pub enum Command {
     Run(RunArgs),
     /// Run every cell of a parameter grid (Monte Carlo robustness map).
     Sweep(SweepArgs),
-    /// Plant-vs-model consistency report: MuJoCo's mass matrix, bias force and acceleration vs
-    /// the analytic model (Table I). Exits 1 beyond tolerance.
-    Check {
-        /// MJCF model file (default: the built-in models/two_link.xml).
-        #[arg(long)]
-        model: Option<PathBuf>,
-        /// Number of random states to compare at.
-        #[arg(long, default_value_t = 10_000)]
-        states: usize,
-    },
+    /// Plant-vs-model consistency report: a model's conventions, MuJoCo's mass matrix, bias
+    /// force, acceleration and a 1 s trajectory vs the analytic model of the scenario's
+    /// `[nominal]` section (default Table I). Exits 0 within tolerance, 1 beyond, 2 on bad input.
+    Check(CheckArgs),
     /// Cost per control period: the bare MuJoCo calls the loop makes vs the full loop.
     Bench(BenchArgs),
     /// Draw the paper's Figs. 2–7 from the traces of a results folder.
@@ -105,6 +99,48 @@ pub struct SweepArgs {
     /// Metric drawn in the report's figures.
     #[arg(long, default_value = "est_rmse_q1")]
     pub metric: String,
+}
+
+/// `check` options.
+#[derive(Debug, Clone, Args)]
+pub struct CheckArgs {
+    /// MJCF model file or built-in model name (two_link, two_link_realistic); default: the
+    /// scenario's plant.model, else the built-in two_link.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Scenario (preset name or TOML file) whose [nominal] section is the analytic model
+    /// compared against, and whose plant.model / plant.actuators are used (default: Table I).
+    #[arg(long)]
+    pub scenario: Option<String>,
+    /// Override a scenario value (repeatable): nominal.KEY=V changes the analytic model;
+    /// plant.KEY=V is applied to MuJoCo and to the analytic model alike (checks that the
+    /// true-plant overrides reach MuJoCo).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Number of random states to compare at (1 to 1 000 000).
+    #[arg(long, default_value_t = 10_000)]
+    pub states: usize,
+    /// One tolerance for every quantity, each in its own unit (the --tol-* flags win).
+    #[arg(long, value_name = "X")]
+    pub tolerance: Option<f64>,
+    /// Tolerance of the mass matrix, kg m^2 [default: 1e-9].
+    #[arg(long, value_name = "X")]
+    pub tol_mass: Option<f64>,
+    /// Tolerance of the bias force C(q, dq) dq + G(q), N m [default: 1e-9].
+    #[arg(long, value_name = "X")]
+    pub tol_bias: Option<f64>,
+    /// Tolerance of the forward acceleration, rad/s^2 [default: 1e-9].
+    #[arg(long, value_name = "X")]
+    pub tol_qacc: Option<f64>,
+    /// Tolerance of the 1 s open-loop trajectory, rad and rad/s [default: 1e-8].
+    #[arg(long, value_name = "X")]
+    pub tol_traj: Option<f64>,
+    /// Report on stdout as `text` or `json`.
+    #[arg(long, default_value = "text", value_parser = ["text", "json"])]
+    pub format: String,
+    /// Also write a JUnit XML report (one test case per quantity) to this file.
+    #[arg(long, value_name = "FILE")]
+    pub junit: Option<PathBuf>,
 }
 
 /// `bench` options.

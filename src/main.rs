@@ -1,12 +1,9 @@
 //! `arekf-bench`: parse the command line, call the library, map errors to exit codes
 //! (0 success, 1 a check beyond tolerance, 2 bad input).
 
-use arekf_bench::arm::ArmParams;
-use arekf_bench::check::{Tolerances, check_model};
 use arekf_bench::cli::{Cli, Command, CommonArgs, RunArgs};
-use arekf_bench::plant::MujocoPlant;
 use arekf_bench::scenario::{Grid, GridAxis};
-use arekf_bench::{app, bench, output, sweep};
+use arekf_bench::{app, bench, check, output, sweep};
 use clap::Parser;
 use std::process::ExitCode;
 
@@ -47,14 +44,10 @@ fn dispatch(cli: Cli) -> arekf_bench::Result<ExitCode> {
             say(&format!("{table}results in {}\n", out.display()));
             Ok(ExitCode::SUCCESS)
         }
-        Command::Check { model, states } => {
-            if states == 0 {
-                return Err(arekf_bench::Error::Usage("--states must be at least 1".into()));
-            }
-            let m = MujocoPlant::load_model(model.as_deref())?;
-            let report = check_model(m, &ArmParams::table_i(), states, Tolerances::default())?;
-            say(&format!("{report}\n"));
-            Ok(if report.ok() { ExitCode::SUCCESS } else { ExitCode::from(1) })
+        Command::Check(args) => {
+            let (stdout, ok) = check::run(&args)?;
+            say(&stdout);
+            Ok(if ok { ExitCode::SUCCESS } else { ExitCode::from(1) })
         }
         Command::Plot { dir } => {
             for p in output::figures::plot_traces(&dir)? {

@@ -1,6 +1,7 @@
 //! One integration-test binary with a module tree (faster to build than many test files).
 //! Each test is named after the physics or interface fact it checks.
 
+mod check;
 mod cli;
 mod closed_loop;
 mod estimator;

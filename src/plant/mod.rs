@@ -4,7 +4,7 @@
 //! when tested against itself).
 
 mod analytic;
-mod mujoco;
+pub(crate) mod mujoco;
 
 pub use analytic::AnalyticPlant;
 pub use mujoco::{BUILTIN_MODEL, BUILTIN_MODELS, Integrator, MujocoPlant, REALISTIC_MODEL, builtin_model};

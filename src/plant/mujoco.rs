@@ -175,6 +175,11 @@ impl MujocoPlant {
         self.data.forward();
     }
 
+    /// The loaded model (after the overrides).
+    pub fn model(&self) -> &MjModel {
+        self.data.model()
+    }
+
     /// The plant timestep, s.
     pub fn timestep(&self) -> f64 {
         self.data.model().opt().timestep

@@ -387,7 +387,10 @@ fn fooling_actuators_are_refused_unless_the_scenario_opts_in() {
         let (c, stdout, err) = code(&opted);
         assert_eq!(c, Some(0), "{tag}: opt-in refused: {err}");
         // Accepted: it runs (a position servo fed torques may well diverge: a result, not an error).
-        assert!(stdout.contains("results in") && Path::new(out).join("summary.csv").is_file(), "{tag}: {stdout}");
+        assert!(
+            stdout.contains("results in") && Path::new(out).join("summary.csv").is_file(),
+            "{tag}: {stdout}"
+        );
         if tag == "position" || tag == "forcerange" {
             let sweep_out = format!("{out}-sweep");
             expect_bad_input(

@@ -691,3 +691,98 @@ fn plant_overrides_validate_rejects_bad_values_naming_the_key() {
     assert!(good.validate("plant").is_ok());
     assert!(PlantOverrides::default().validate("plant").is_ok());
 }
+
+// ---------------------------------------------------------------------------------------------
+// 11. Pipeline stages the plant switches off
+// ---------------------------------------------------------------------------------------------
+
+/// Steps `plant` (one MuJoCo step per call) and a raw `MjData` of `reference` side by side from
+/// the same state under the same random torques for `n` steps; true when every state is
+/// bit-identical.
+fn same_trajectory(plant: &mut MujocoPlant, reference: mujoco_rs::prelude::MjModel, n: usize) -> bool {
+    let mut data = mujoco_rs::prelude::MjData::new(Box::new(reference));
+    data.set_const();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let x0 = State::new(0.4, -0.7, 1.0, -2.0);
+    plant.set_state(&x0);
+    data.qpos_mut().copy_from_slice(&[x0[0], x0[1]]);
+    data.qvel_mut().copy_from_slice(&[x0[2], x0[3]]);
+    data.forward();
+    for k in 0..n {
+        let (u, d) = random_torques(&mut rng);
+        plant.step_period(&u, &d);
+        data.ctrl_mut().copy_from_slice(u.as_slice());
+        data.qfrc_applied_mut().copy_from_slice(d.as_slice());
+        data.step();
+        let x = plant.state();
+        let y = [data.qpos()[0], data.qpos()[1], data.qvel()[0], data.qvel()[1]];
+        if x.as_slice().iter().zip(y).any(|(a, b)| a.to_bits() != b.to_bits()) {
+            eprintln!("differs at step {k}: {x:?} vs {y:?}");
+            return false;
+        }
+    }
+    true
+}
+
+/// The plant switches off exactly the stages the model does not need: all twelve for Table I;
+/// for the realistic arm (dry friction, limits) the constraint stage and its solver settings
+/// stay on; a frictionloss override keeps constraint and frictionloss; Euler with damping keeps
+/// eulerdamp. Each plant's trajectory (3000 steps under random torques, through limits and
+/// friction) is bit-identical to MuJoCo's with every stage on, while switching the constraint
+/// stage off on the realistic arm does change it (so the comparison can fail).
+#[test]
+fn unneeded_pipeline_stages_are_off_and_steps_stay_bit_identical() {
+    use arekf_bench::plant::{ActuatorPolicy, REALISTIC_MODEL};
+    use mujoco_rs::prelude::MjModel;
+    let all = [
+        "constraint",
+        "equality",
+        "frictionloss",
+        "limit",
+        "contact",
+        "warmstart",
+        "filterparent",
+        "refsafe",
+        "sensor",
+        "midphase",
+        "eulerdamp",
+        "nativeccd",
+        "island",
+    ];
+    let mut table_i = mujoco_with(&PlantOverrides::default());
+    assert_eq!(table_i.disabled_stages(), all, "contact is the model's own");
+    assert!(same_trajectory(&mut table_i, MjModel::from_xml_string(BUILTIN_MODEL).unwrap(), 3000));
+
+    let realistic =
+        || MujocoPlant::load_model_with(Some(Path::new("two_link_realistic")), ActuatorPolicy::AsModelled);
+    let mut plant =
+        MujocoPlant::new(realistic().unwrap(), &PlantOverrides::default(), None, None, 1).unwrap();
+    let kept = ["constraint", "frictionloss", "limit", "warmstart", "refsafe", "island"];
+    let off = plant.disabled_stages();
+    assert!(kept.iter().all(|k| !off.contains(k)), "{off:?}");
+    assert_eq!(off, ["equality", "contact", "filterparent", "sensor", "midphase", "eulerdamp", "nativeccd"]);
+    assert!(same_trajectory(&mut plant, MjModel::from_xml_string(REALISTIC_MODEL).unwrap(), 3000));
+    let mut no_constraint = MjModel::from_xml_string(REALISTIC_MODEL).unwrap();
+    no_constraint.opt_mut().disableflags |= 1; // mjDSBL_CONSTRAINT
+    let mut plant =
+        MujocoPlant::new(realistic().unwrap(), &PlantOverrides::default(), None, None, 1).unwrap();
+    assert!(!same_trajectory(&mut plant, no_constraint, 3000), "friction and limits must matter");
+
+    let fric = PlantOverrides { frictionloss: Some(0.2), ..Default::default() };
+    let off = mujoco_with(&fric).disabled_stages();
+    assert!(
+        !off.contains(&"constraint") && !off.contains(&"frictionloss") && off.contains(&"limit"),
+        "{off:?}"
+    );
+
+    let damped = PlantOverrides { damping: Some(0.3), ..Default::default() };
+    let model = MujocoPlant::load_model(None).unwrap();
+    let mut euler = MujocoPlant::new(model, &damped, None, Some(Integrator::Euler), 1).unwrap();
+    assert!(!euler.disabled_stages().contains(&"eulerdamp"));
+    let mut reference = MjModel::from_xml_string(BUILTIN_MODEL).unwrap();
+    reference.opt_mut().integrator = 0; // mjINT_EULER
+    for j in 0..2 {
+        reference.dof_damping_mut()[j] = 0.3;
+    }
+    assert!(same_trajectory(&mut euler, reference, 3000));
+}

@@ -7,7 +7,9 @@ mod analytic;
 pub(crate) mod mujoco;
 
 pub use analytic::AnalyticPlant;
-pub use mujoco::{BUILTIN_MODEL, BUILTIN_MODELS, Integrator, MujocoPlant, REALISTIC_MODEL, builtin_model};
+pub use mujoco::{
+    BUILTIN_MODEL, BUILTIN_MODELS, Integrator, MujocoPlant, REALISTIC_MODEL, builtin_model, unneeded_stages,
+};
 
 use crate::math::{State, Vec2};
 use serde::{Deserialize, Serialize};

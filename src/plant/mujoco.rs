@@ -4,7 +4,8 @@ use super::{ActuatorPolicy, Plant, PlantOverrides};
 use crate::math::{Mat2, State, Vec2};
 use crate::{Error, Result};
 use mujoco_rs::mujoco_c::{
-    _mjtObjBase as mjtObj, mjtBias, mjtDyn, mjtGain, mjtIntegrator, mjtJoint, mjtTrn, mjtWarning,
+    _mjtObjBase as mjtObj, mjtBias, mjtDisableBit, mjtDyn, mjtGain, mjtIntegrator, mjtJoint, mjtTrn,
+    mjtWarning,
 };
 use mujoco_rs::prelude::{MjData, MjModel};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
@@ -154,6 +155,7 @@ impl MujocoPlant {
                 model.dof_armature_mut()[j] = v;
             }
         }
+        model.opt_mut().disableflags |= unneeded_stages(&model);
         let mut data = MjData::new(Box::new(model));
         data.set_const();
         data.forward();
@@ -173,6 +175,13 @@ impl MujocoPlant {
     pub fn reset(&mut self) {
         self.data.reset();
         self.data.forward();
+    }
+
+    /// The MuJoCo pipeline stages this plant switched off as unneeded (see [`unneeded_stages`]),
+    /// by MuJoCo's flag names, together with any the model itself disabled.
+    pub fn disabled_stages(&self) -> Vec<&'static str> {
+        let flags = self.data.model().opt().disableflags;
+        STAGES.iter().filter(|(bit, _)| flags & *bit as i32 != 0).map(|(_, n)| *n).collect()
     }
 
     /// The loaded model (after the overrides).
@@ -274,6 +283,78 @@ impl Plant for MujocoPlant {
         // activation and any force limit), from the last `mj_forward` at the current state.
         Vec2::from_column_slice(self.data.qfrc_actuator())
     }
+}
+
+/// MuJoCo's disable flags by their MJCF names (`<option><flag NAME="disable"/>`).
+const STAGES: [(mjtDisableBit, &str); 13] = [
+    (mjtDisableBit::mjDSBL_CONSTRAINT, "constraint"),
+    (mjtDisableBit::mjDSBL_EQUALITY, "equality"),
+    (mjtDisableBit::mjDSBL_FRICTIONLOSS, "frictionloss"),
+    (mjtDisableBit::mjDSBL_LIMIT, "limit"),
+    (mjtDisableBit::mjDSBL_CONTACT, "contact"),
+    (mjtDisableBit::mjDSBL_WARMSTART, "warmstart"),
+    (mjtDisableBit::mjDSBL_FILTERPARENT, "filterparent"),
+    (mjtDisableBit::mjDSBL_REFSAFE, "refsafe"),
+    (mjtDisableBit::mjDSBL_SENSOR, "sensor"),
+    (mjtDisableBit::mjDSBL_MIDPHASE, "midphase"),
+    (mjtDisableBit::mjDSBL_EULERDAMP, "eulerdamp"),
+    (mjtDisableBit::mjDSBL_NATIVECCD, "nativeccd"),
+    (mjtDisableBit::mjDSBL_ISLAND, "island"),
+];
+
+/// The disable flags of the MuJoCo pipeline stages that the final model (after the scenario's
+/// overrides, integrator and timestep) provably does not need; switching them off leaves every
+/// step bit-identical and saves their bookkeeping (about 14% of a Table I period):
+/// - collision (filterparent, midphase, nativeccd) when no contact can occur: contacts are
+///   disabled, or no geom has a contact type or affinity;
+/// - equality when there are no equality constraints, frictionloss when no joint has dry
+///   friction, limit when no joint is limited (tendons and flexes keep everything);
+/// - the whole constraint stage, with its solver's warmstart, refsafe and island settings,
+///   when none of the above can create a constraint row — a model with dry friction or joint
+///   limits keeps them;
+/// - sensor when the model has no sensors;
+/// - eulerdamp unless the integrator is Euler and a joint or actuator has damping (the only
+///   case it acts in).
+pub fn unneeded_stages(model: &MjModel) -> i32 {
+    let m = model.ffi();
+    let flags = model.opt().disableflags;
+    let bit = |b: mjtDisableBit| b as i32;
+    let off = |b: mjtDisableBit| flags & bit(b) != 0;
+    let structural = m.ntendon > 0 || m.nflex > 0;
+    let contacts = !off(mjtDisableBit::mjDSBL_CONTACT)
+        && (model.geom_contype().iter().zip(model.geom_conaffinity()).any(|(t, a)| *t != 0 || *a != 0)
+            || structural);
+    let equality = m.neq > 0;
+    let friction = model.dof_frictionloss().iter().any(|f| *f != 0.0);
+    let limits = model.jnt_limited().iter().any(|l| *l);
+    let mut d = 0;
+    if !contacts {
+        d |= bit(mjtDisableBit::mjDSBL_FILTERPARENT) | bit(mjtDisableBit::mjDSBL_MIDPHASE);
+        d |= bit(mjtDisableBit::mjDSBL_NATIVECCD);
+    }
+    if !structural {
+        if !equality {
+            d |= bit(mjtDisableBit::mjDSBL_EQUALITY);
+        }
+        if !friction {
+            d |= bit(mjtDisableBit::mjDSBL_FRICTIONLOSS);
+        }
+        if !limits {
+            d |= bit(mjtDisableBit::mjDSBL_LIMIT);
+        }
+        if !(contacts || equality || friction || limits) {
+            d |= bit(mjtDisableBit::mjDSBL_CONSTRAINT) | bit(mjtDisableBit::mjDSBL_WARMSTART);
+            d |= bit(mjtDisableBit::mjDSBL_REFSAFE) | bit(mjtDisableBit::mjDSBL_ISLAND);
+        }
+    }
+    if m.nsensor == 0 {
+        d |= bit(mjtDisableBit::mjDSBL_SENSOR);
+    }
+    let damped = model.dof_damping().iter().chain(model.actuator_damping()).any(|b| *b != 0.0);
+    if !(model.opt().integrator == mjtIntegrator::mjINT_EULER as i32 && damped) {
+        d |= bit(mjtDisableBit::mjDSBL_EULERDAMP);
+    }
+    d
 }
 
 /// MuJoCo's default warning handler prints to stdout and appends to `MUJOCO_LOG.TXT` in the

@@ -283,7 +283,7 @@ fn unmodelled(model: &MjModel) -> Vec<String> {
         let act = object_name(model, mjtObj::mjOBJ_ACTUATOR, i);
         if model.actuator_dyntype()[i] != mjtDyn::mjDYN_NONE {
             notes.push(format!(
-                "actuator {act}: activation dynamics {:?} (time constant {} s); the states here have activation 0, so ctrl does not reach the joint",
+                "actuator {act}: activation dynamics {:?}, time constant {} s (the random states take the activation at its steady state; the open-loop path has the lag)",
                 model.actuator_dyntype()[i],
                 model.actuator_dynprm()[i][0]
             ));
@@ -455,11 +455,11 @@ impl fmt::Display for CheckReport {
             "plant-vs-model consistency of {} over {} random states (MuJoCo vs analytic, {})",
             self.model_name, self.states, self.against
         )?;
-        writeln!(f, "{:<48} {:>12} {:>12}", "quantity", "max |dev|", "tolerance")?;
+        writeln!(f, "{:<52} {:>10} {:>10}", "quantity", "max |dev|", "tolerance")?;
         if self.conventions.is_empty() {
-            writeln!(f, "{:<48} {:>12} {:>12}  ok", "conventions (axes, frames, COM, gravity)", "-", "-")?;
+            writeln!(f, "{:<52} {:>10} {:>10}  ok", "conventions (axes, frames, COM, gravity)", "-", "-")?;
         } else {
-            writeln!(f, "{:<48} {:>12} {:>12}  FAIL", "conventions (axes, frames, COM, gravity)", "-", "-")?;
+            writeln!(f, "{:<52} {:>10} {:>10}  FAIL", "conventions (axes, frames, COM, gravity)", "-", "-")?;
             for c in &self.conventions {
                 writeln!(f, "  broken convention: {c}")?;
             }
@@ -468,7 +468,7 @@ impl fmt::Display for CheckReport {
             let status = if l.ok() { "ok" } else { "FAIL" };
             writeln!(
                 f,
-                "{:<48} {:>12.3e} {:>12.1e}  {} [{}]",
+                "{:<52} {:>10.3e} {:>10.1e}  {} [{}]",
                 l.name, l.max_abs, l.tolerance, status, l.unit
             )?;
         }
@@ -476,9 +476,9 @@ impl fmt::Display for CheckReport {
         let differ: Vec<_> =
             rows.iter().filter(|(_, m, a)| (m - a).abs() > 1e-12 * (1.0 + a.abs())).collect();
         if !differ.is_empty() {
-            writeln!(f, "parameters that differ ({:<24} {:>12} {:>12})", "name", "model", "analytic")?;
+            writeln!(f, "{:<52} {:>10} {:>10}", "parameter that differs", "model", "analytic")?;
             for (k, m, a) in differ {
-                writeln!(f, "  {k:<44} {m:>12} {a:>12}")?;
+                writeln!(f, "{k:<52} {m:>10} {a:>10}")?;
             }
         }
         for n in &self.notes {
@@ -546,6 +546,7 @@ pub fn check_model_with(
         let u = Vec2::new(rng.random_range(-20.0..20.0), rng.random_range(-20.0..20.0));
         let d = Vec2::new(rng.random_range(-5.0..5.0), rng.random_range(-5.0..5.0));
         plant.set_torques(&u, &d);
+        plant.settle_activations();
         plant.set_state(&x);
         let (q, dq) = (positions(&x), velocities(&x));
         dm = worse(dm, (plant.mass_matrix() - params.mass_matrix(&q)).abs().max());
@@ -555,6 +556,7 @@ pub fn check_model_with(
     let x0 = State::new(0.3, -0.5, 0.0, 0.0);
     let (u, d) = (Vec2::new(2.0, -1.0), Vec2::new(0.5, 0.25));
     let mut twin = AnalyticPlant::new(*params, dt, 1);
+    plant.reset(); // activations (if any) back to 0: the path starts with the motors at rest
     plant.set_state(&x0);
     twin.set_state(&x0);
     let mut dtraj = 0.0_f64;

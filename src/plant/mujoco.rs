@@ -212,6 +212,21 @@ impl MujocoPlant {
         self.data.qfrc_applied_mut().copy_from_slice(d.as_slice());
     }
 
+    /// Sets each first-order (filter) actuator's activation to its steady state for the current
+    /// `ctrl` (act = ctrl), so that a following [`Self::forward`] applies the commanded torque
+    /// through the actuator's gain, bias and limits without its lag. Actuators of other kinds
+    /// keep their activation.
+    pub fn settle_activations(&mut self) {
+        for i in 0..2 {
+            let adr = self.data.model().actuator_actadr()[i];
+            let dynamic = self.data.model().actuator_dyntype()[i];
+            if adr >= 0 && matches!(dynamic, mjtDyn::mjDYN_FILTER | mjtDyn::mjDYN_FILTEREXACT) {
+                let u = self.data.ctrl()[i];
+                self.data.act_mut()[adr as usize] = u;
+            }
+        }
+    }
+
     /// MuJoCo's dense joint-space mass matrix (`mj_fullM`), kg·m², valid after [`Self::forward`].
     pub fn mass_matrix(&self) -> Mat2 {
         let mut m = [0.0; 4];

@@ -394,7 +394,7 @@ impl CheckReport {
                     self.conventions.len(),
                     self.conventions[0]
                 )),
-                xml(&self.conventions.join("\n"))
+                xml_text(&self.conventions.join("\n"))
             );
             s.push_str("  </testcase>\n");
         }
@@ -403,9 +403,14 @@ impl CheckReport {
                 let _ = writeln!(s, "  <testcase classname=\"{class}\" name=\"{}\"/>", l.key);
             } else {
                 let _ = writeln!(s, "  <testcase classname=\"{class}\" name=\"{}\">", l.key);
+                let (title, formula) = l.name.split_once("  ").unwrap_or((l.name, ""));
                 let message = format!(
-                    "{}: max |deviation| {:.3e} {} exceeds tolerance {:.1e} {}",
-                    l.name, l.max_abs, l.unit, l.tolerance, l.unit
+                    "{title}: max |{}| = {:.3e} {} exceeds the tolerance {:.1e} {}",
+                    formula.trim(),
+                    l.max_abs,
+                    l.unit,
+                    l.tolerance,
+                    l.unit
                 );
                 let mut body = String::new();
                 for (k, m, a) in self.model_params.rows(&self.analytic) {
@@ -420,7 +425,7 @@ impl CheckReport {
                     s,
                     "    <failure type=\"tolerance\" message=\"{}\">{}</failure>",
                     xml(&message),
-                    xml(body.trim_end())
+                    xml_text(body.trim_end())
                 );
                 s.push_str("  </testcase>\n");
             }
@@ -430,7 +435,12 @@ impl CheckReport {
     }
 }
 
-/// Escapes text for an XML attribute or element.
+/// Escapes text for an XML element (line breaks kept).
+fn xml_text(s: &str) -> String {
+    s.split('\n').map(xml).collect::<Vec<_>>().join("\n")
+}
+
+/// Escapes text for an XML attribute (line breaks as character references).
 fn xml(s: &str) -> String {
     let mut out = String::with_capacity(s.len());
     for c in s.chars() {
@@ -589,7 +599,7 @@ pub fn check_model_with(
         },
         CheckLine {
             key: "trajectory",
-            name: "open loop    1 s, state MuJoCo - analytic RK4",
+            name: "open loop    state MuJoCo - analytic RK4 over 1 s",
             max_abs: dtraj,
             tolerance: tol.trajectory,
             unit: "rad, rad/s",

@@ -223,7 +223,7 @@ fn junit_and_json_reports_of_a_failing_check_parse_with_the_expected_cases() {
     assert_eq!(suite.attribute("failures"), Some(failing.len().to_string().as_str()));
     let mass = cases[1].children().find(|n| n.has_tag_name("failure")).unwrap();
     let msg = mass.attribute("message").unwrap();
-    assert!(msg.contains("kg m^2") && msg.contains("exceeds tolerance 1.0e-9"), "{msg}");
+    assert!(msg.contains("kg m^2") && msg.contains("exceeds the tolerance 1.0e-9"), "{msg}");
     assert!(mass.text().unwrap_or_default().contains("m2 [kg]: model 1.2, analytic 1"), "{:?}", mass.text());
     assert!(!tmp.path(".report.xml.partial").exists());
 

@@ -345,6 +345,7 @@ fn paired_ratios_skip_diverged_seeds_and_count_them_as_losses() {
             u_rms: 1.0,
             max_abs_u: 1.0,
             diverged,
+            diverged_reason: None,
             diverged_step: diverged.then_some(10),
             steps: if diverged { 9 } else { 100 },
         },

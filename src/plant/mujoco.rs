@@ -97,7 +97,7 @@ impl MujocoPlant {
                 MjModel::from_xml(p)
             }
         }
-        .map_err(|e| err(one_line(&e.to_string())))?;
+        .map_err(|e| err(crate::error::one_line(&e.to_string())))?;
         validate_shape(&model).map_err(err)?;
         if policy == ActuatorPolicy::Torque {
             validate_torque_sources(&model).map_err(err)?;
@@ -516,8 +516,4 @@ fn validate_torque_sources(model: &MjModel) -> std::result::Result<(), String> {
         }
     }
     Ok(())
-}
-
-fn one_line(s: &str) -> String {
-    s.split_whitespace().collect::<Vec<_>>().join(" ")
 }

@@ -122,7 +122,7 @@ pub struct CheckArgs {
     /// scenario's plant.model, else the built-in two_link.
     #[arg(long)]
     pub model: Option<PathBuf>,
-    /// Scenario (preset name or TOML file) whose [nominal] section is the analytic model
+    /// Scenario (preset name or TOML file) whose `[nominal]` section is the analytic model
     /// compared against, and whose plant.model / plant.actuators are used (default: Table I).
     #[arg(long)]
     pub scenario: Option<String>,

@@ -121,7 +121,8 @@ fn run_prints_table_and_writes_summary_aggregate_paired_timing_and_manifest() {
     for r in &rows {
         assert_eq!(r.len(), header.len());
         assert_eq!(r[0], "paper");
-        assert_eq!(r[header.len() - 1], "200", "1 s / 5 ms steps");
+        assert_eq!(r[header.len() - 2], "200", "1 s / 5 ms steps");
+        assert_eq!(r[header.len() - 1], "", "no divergence reason for a completed run");
     }
 
     for (file, head) in [

@@ -3,7 +3,7 @@
 
 use arekf_bench::cli::{Cli, Command, CommonArgs, RunArgs};
 use arekf_bench::scenario::{Grid, GridAxis};
-use arekf_bench::{app, bench, check, longrun, output, sweep};
+use arekf_bench::{app, bench, check, longrun, output, suite, sweep};
 use clap::Parser;
 use std::process::ExitCode;
 
@@ -99,8 +99,13 @@ fn dispatch(cli: Cli) -> arekf_bench::Result<ExitCode> {
                 }
             }
         }
+        Command::Suite(args) => suite::command(&args, &say),
         Command::Merge { out, dirs, metric, force_lock } => {
-            say(&sweep::merge(&dirs, &out, &metric, force_lock)?);
+            let text = match suite::merge(&dirs, &out, force_lock)? {
+                Some(text) => text,
+                None => sweep::merge(&dirs, &out, &metric, force_lock)?,
+            };
+            say(&text);
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench(args) => {

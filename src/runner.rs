@@ -317,7 +317,9 @@ pub fn plant_timestep(sc: &Scenario) -> Result<f64> {
     }
     match sc.plant.engine {
         Engine::Analytic => Ok(DEFAULT_TIMESTEP),
-        Engine::Mujoco => Ok(MujocoPlant::load_model(sc.plant.model.as_deref())?.opt().timestep),
+        Engine::Mujoco => {
+            Ok(MujocoPlant::load_model_with(sc.plant.model.as_deref(), sc.plant.actuators)?.opt().timestep)
+        }
     }
 }
 
@@ -371,6 +373,6 @@ pub fn make_plant(sc: &Scenario, tm: &Timing) -> Result<Box<dyn Plant + Send>> {
 /// The MuJoCo true plant of a scenario: its model with the overrides, timestep, integrator
 /// and substeps.
 fn mujoco_plant(sc: &Scenario, tm: &Timing) -> Result<MujocoPlant> {
-    let model = MujocoPlant::load_model(sc.plant.model.as_deref())?;
+    let model = MujocoPlant::load_model_with(sc.plant.model.as_deref(), sc.plant.actuators)?;
     MujocoPlant::new(model, &sc.plant.overrides(), Some(tm.timestep), sc.plant.integrator, tm.substeps)
 }

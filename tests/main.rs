@@ -2,6 +2,7 @@
 //! Each test is named after the physics or interface fact it checks.
 
 mod badinput;
+mod check;
 mod cli;
 mod closed_loop;
 mod estimator;

@@ -43,7 +43,8 @@ pub fn plan(common: &CommonArgs, grid: Grid) -> Result<Plan> {
     if common.seeds > MAX_SEEDS {
         return Err(Error::Usage(format!("--seeds {} is more than {MAX_SEEDS}", common.seeds)));
     }
-    Plan::new(&source, &common.sets, grid, estimators, (common.seed..=last).collect())
+    let timeouts = crate::plugin::Timeouts::parse(&common.plugin_timeout)?;
+    Plan::new_with(&source, &common.sets, grid, estimators, (common.seed..=last).collect(), timeouts)
 }
 
 /// `run`: runs the plan, writes the outputs, returns the comparison table text.
@@ -102,6 +103,9 @@ pub fn manifest(plan: &Plan, shard: Option<(usize, usize)>) -> String {
         "estimators": plan.estimators,
         "seeds": plan.seeds,
     });
+    if plan.specs.iter().any(|s| matches!(s, crate::registry::EstimatorSpec::Plugin(_))) {
+        m["estimator_specs"] = serde_json::json!(plan.specs.iter().map(|s| s.argument()).collect::<Vec<_>>());
+    }
     if let Some((i, n)) = shard {
         m["shard"] = serde_json::json!({"index": i, "count": n});
     }

@@ -4,10 +4,10 @@
 //! traces), single-threaded, median of repeated measurements.
 
 use crate::episode::{NoRecord, run_episode};
-use crate::estimator;
 use crate::math::{State, Vec2};
 use crate::plant::{MujocoPlant, Plant};
-use crate::runner::Cell;
+use crate::registry::{self, RunContext};
+use crate::runner::Plan;
 use crate::{Error, Result};
 use std::fmt::Write as _;
 use std::hint::black_box;
@@ -42,11 +42,15 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// Measures cell `cell` (MuJoCo engine only) over `steps` periods, `repeats` times.
+/// Measures the first cell of `plan` (MuJoCo engine only) over `steps` periods, `repeats`
+/// times, for each of the plan's estimators (plug-ins included: their round trips are part of
+/// the loop).
 ///
 /// # Errors
 /// A scenario that is not on the MuJoCo engine, or a model that fails to load.
-pub fn bench(cell: &Cell, estimators: &[&str], steps: usize, repeats: usize) -> Result<BenchReport> {
+pub fn bench(plan: &Plan, steps: usize, repeats: usize) -> Result<BenchReport> {
+    let cell = &plan.cells[0];
+    let estimators = &plan.estimators;
     let sc = &cell.scenario;
     if sc.plant.engine != crate::scenario::Engine::Mujoco {
         return Err(Error::Usage("bench measures the MuJoCo plant: set plant.engine=mujoco".into()));
@@ -78,13 +82,13 @@ pub fn bench(cell: &Cell, estimators: &[&str], steps: usize, repeats: usize) -> 
     let (u, d) = (Vec2::zeros(), Vec2::zeros());
     let x0 = State::new(0.3, -0.5, 0.0, 0.0);
     let w = State::repeat(1e-9);
-    let cfg = sc.estimator_config();
+    let ctx = RunContext { scenario_name: &plan.scenario_name, cell: &cell.label, scenario: sc, seed: 0, steps };
     let mut ests = Vec::with_capacity(estimators.len());
-    for name in estimators {
-        ests.push(
-            estimator::build(name, &cfg)
-                .ok_or_else(|| Error::Usage(format!("unknown estimator `{name}`")))?,
-        );
+    let mut faults = Vec::new();
+    for (name, spec) in estimators.iter().zip(&plan.specs) {
+        let (est, fault) = registry::build(name, spec, &ctx)?;
+        ests.push(est);
+        faults.extend(fault);
     }
     // Measurements are interleaved (bare, then each estimator, repeat), so drifts in machine
     // load hit every series alike; the median of each series is reported.
@@ -105,6 +109,10 @@ pub fn bench(cell: &Cell, estimators: &[&str], steps: usize, repeats: usize) -> 
             times.push(start.elapsed().as_secs_f64() * 1e6 / m.steps.max(1) as f64);
             black_box(m);
         }
+    }
+    drop(ests);
+    if let Some(f) = faults.iter().find_map(|slot| slot.lock().ok().and_then(|mut f| f.take())) {
+        return Err(Error::Usage(f.message));
     }
     let full_us = estimators.iter().zip(full).map(|(n, t)| (n.to_string(), median(t))).collect();
     Ok(BenchReport { header, bare_us: median(bare), full_us })

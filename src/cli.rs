@@ -3,6 +3,8 @@
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
+pub use crate::entry::main_with;
+
 /// MuJoCo-in-the-loop benchmark harness for robot-arm state estimators.
 #[derive(Debug, Parser)]
 #[command(name = "arekf-bench", version, about)]
@@ -36,6 +38,12 @@ pub enum Command {
         /// Results folder written by `run --traces`.
         dir: PathBuf,
     },
+    /// Serve estimator NAME over the plug-in protocol on stdin/stdout, as plug-in
+    /// `plugin-NAME` (the reference plug-in: `--estimator "exec:arekf-bench plugin ekf"`).
+    Plugin {
+        /// A built-in (or registered) estimator.
+        name: String,
+    },
     /// Join the outputs of `sweep --shard` runs into one folder, identical to an unsharded run.
     Merge {
         /// Output folder of the merged result.
@@ -56,9 +64,14 @@ pub struct CommonArgs {
     /// Preset name (paper, nominal, matched) or a scenario TOML file; a file path wins.
     #[arg(long, default_value = "paper")]
     pub scenario: String,
-    /// Estimator to run (repeatable): ekf, arekf, ukf, huber, sagehusa, raw, truth.
+    /// Estimator to run (repeatable): ekf, arekf, ukf, huber, sagehusa, raw, truth, or
+    /// exec:COMMAND for a plug-in (COMMAND split into words like a shell would, no shell run).
     #[arg(long = "estimator", value_name = "E")]
     pub estimators: Vec<String>,
+    /// Plug-in time limits, s: START,STEP (start-up and each run's configuration; each step)
+    /// or one value for both.
+    #[arg(long, value_name = "START,STEP", default_value = "60,10")]
+    pub plugin_timeout: String,
     /// Number of seeds.
     #[arg(long, default_value_t = 10)]
     pub seeds: u64,
@@ -116,9 +129,13 @@ pub struct BenchArgs {
     /// Override a scenario value (repeatable), e.g. plant.integrator=euler.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
-    /// Estimator to time in the full loop (repeatable; default ekf and arekf).
+    /// Estimator to time in the full loop (repeatable; default ekf and arekf); exec:COMMAND
+    /// times a plug-in.
     #[arg(long = "estimator", value_name = "E")]
     pub estimators: Vec<String>,
+    /// Plug-in time limits, s: START,STEP or one value for both.
+    #[arg(long, value_name = "START,STEP", default_value = "60,10")]
+    pub plugin_timeout: String,
     /// Control periods per measurement.
     #[arg(long, default_value_t = 2000)]
     pub steps: usize,

@@ -95,10 +95,7 @@ pub fn run_episode<P: Plant + ?Sized, R: Recorder>(
         // 3. Sensor.
         let y = sensor.read(&x);
         // 4. Estimator: predict with u_k, update with y_{k+1}.
-        let mut ok = est.predict(&u).is_ok();
-        if ok && let Some(z) = &y {
-            ok = est.update(z, &x).is_ok();
-        }
+        let ok = est.step(&u, y.as_ref(), &x).is_ok();
         if let Some(r) = raw.as_deref_mut() {
             let _ = r.predict(&u);
             if let Some(z) = &y {

@@ -4,6 +4,8 @@
 use crate::aggregate::RunRecord;
 use crate::episode::{NoRecord, run_episode};
 use crate::estimator::{self, Estimator};
+use crate::plugin::Timeouts;
+use crate::registry::{self, EstimatorSpec, RunContext};
 use crate::output::TraceWriter;
 use crate::plant::{AnalyticPlant, MujocoPlant, Plant};
 use crate::scenario::{Engine, Grid, PlantConfig, Scenario, ScenarioSource, Timing, parse_value};
@@ -38,8 +40,11 @@ pub struct Plan {
     pub grid: Grid,
     /// Cells, in grid order.
     pub cells: Vec<Cell>,
-    /// Estimators, in command-line order.
+    /// Estimators' names as shown in the outputs (a plug-in's from its hello), in
+    /// command-line order.
     pub estimators: Vec<String>,
+    /// What each of [`Plan::estimators`] is (built-in, registered, or plug-in command).
+    pub specs: Vec<EstimatorSpec>,
     /// Seeds.
     pub seeds: Vec<u64>,
 }
@@ -68,19 +73,27 @@ impl Plan {
         estimators: Vec<String>,
         seeds: Vec<u64>,
     ) -> Result<Self> {
+        Self::new_with(source, sets, grid, estimators, seeds, Timeouts::default())
+    }
+
+    /// [`Plan::new`] with the plug-ins' time limits. Every `exec:` estimator is started once
+    /// here to learn its name.
+    ///
+    /// # Errors
+    /// The first problem found, naming it.
+    pub fn new_with(
+        source: &ScenarioSource,
+        sets: &[String],
+        grid: Grid,
+        estimators: Vec<String>,
+        seeds: Vec<u64>,
+        timeouts: Timeouts,
+    ) -> Result<Self> {
         let mut src = source.clone();
         for s in sets {
             src.set(s)?;
         }
         let base = src.resolve()?;
-        for e in &estimators {
-            if !estimator::ESTIMATOR_NAMES.contains(&e.as_str()) {
-                return Err(Error::Usage(format!(
-                    "unknown estimator `{e}`: expected one of {}",
-                    estimator::ESTIMATOR_NAMES.join(", ")
-                )));
-            }
-        }
         if estimators.is_empty() {
             return Err(Error::Usage("no estimator given".into()));
         }
@@ -98,7 +111,8 @@ impl Plan {
             let timing = scenario.timing(timestep)?;
             cells.push(Cell { label: grid.label(i), scenario, timing });
         }
-        Ok(Self { scenario_name: base.name.clone(), base, grid, cells, estimators, seeds })
+        let (estimators, specs) = registry::resolve(&estimators, timeouts)?.into_iter().unzip();
+        Ok(Self { scenario_name: base.name.clone(), base, grid, cells, estimators, specs, seeds })
     }
 
     /// Rebuilds a plan from a `manifest.json` (for `merge`).
@@ -118,7 +132,9 @@ impl Plan {
             let values = serde_json::from_value(a["values"].clone()).map_err(|e| bad(e.to_string()))?;
             grid.axes.push(crate::scenario::GridAxis { key, values });
         }
-        let estimators = serde_json::from_value(m["estimators"].clone()).map_err(|e| bad(e.to_string()))?;
+        // Plug-ins are recorded by command (`exec:…`) beside their names.
+        let key = if m.get("estimator_specs").is_some() { "estimator_specs" } else { "estimators" };
+        let estimators = serde_json::from_value(m[key].clone()).map_err(|e| bad(e.to_string()))?;
         let seeds = serde_json::from_value(m["seeds"].clone()).map_err(|e| bad(e.to_string()))?;
         Self::new(&ScenarioSource { table, file: None }, &[], grid, estimators, seeds)
     }
@@ -158,7 +174,14 @@ impl Plan {
         let name = &self.estimators[job.estimator];
         let seed = self.seeds[job.seed];
         let cfg = sc.estimator_config();
-        let mut est = build(name, &cfg)?;
+        let ctx = RunContext {
+            scenario_name: &self.scenario_name,
+            cell: &cell.label,
+            scenario: sc,
+            seed,
+            steps: cell.timing.steps,
+        };
+        let (mut est, fault) = registry::build(name, &self.specs[job.estimator], &ctx)?;
         let mut raw = match sc.controller.feedback {
             crate::control::Feedback::Raw => Some(build("raw", &cfg)?),
             _ => None,
@@ -177,6 +200,10 @@ impl Plan {
             };
             Ok((metrics, start.elapsed().as_secs_f64()))
         })?;
+        drop(est);
+        if let Some(f) = fault.and_then(|slot| slot.lock().ok().and_then(|mut f| f.take())) {
+            crate::plugin::record_failure(&f, &cell.label, seed);
+        }
         Ok(RunRecord { cell: job.cell, estimator: name.clone(), seed, metrics, wall_s })
     }
 

@@ -118,6 +118,19 @@ pub trait Estimator: Send + std::fmt::Debug {
     /// # Errors
     /// A [`FilterError`] when the innovation covariance or P is not positive definite.
     fn update(&mut self, z: &Measurement, truth: &State) -> Result<(), FilterError>;
+    /// One control period: [`Estimator::predict`] with `u`, then [`Estimator::update`] with
+    /// `z` unless the reading dropped out (`None`). The loop calls this; an estimator that
+    /// needs the whole period at once (a plug-in: one round trip per period) overrides it.
+    ///
+    /// # Errors
+    /// The first [`FilterError`] of the two calls.
+    fn step(&mut self, u: &Vec2, z: Option<&Measurement>, truth: &State) -> Result<(), FilterError> {
+        self.predict(u)?;
+        match z {
+            Some(z) => self.update(z, truth),
+            None => Ok(()),
+        }
+    }
     /// The current estimate x̂ = (q̂1, q̂2, q̂̇1, q̂̇2).
     fn estimate(&self) -> &State;
     /// The current covariance P (zeros for baselines without one).
@@ -137,6 +150,12 @@ pub trait Estimator: Send + std::fmt::Debug {
         }
         self.covariance().cholesky().map(|f| e.dot(&f.solve(e)))
     }
+}
+
+/// eᵀ P⁻¹ e with the same Cholesky routine the built-in filters use for their NEES, for an
+/// estimator that only reports P (a plug-in); None when P is not positive definite.
+pub fn nees_of(p: &Mat4, e: &State) -> Option<f64> {
+    ekf::nees_with(None, p, e)
 }
 
 /// Everything the factory [`build`] needs to make an estimator.

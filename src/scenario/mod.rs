@@ -263,7 +263,7 @@ impl Default for NoiseConfig {
 }
 
 /// `[estimator]`: settings shared by all estimators.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EstimatorSection {
     /// Discretization of the process model: `euler` (default) or `rk4`.
@@ -280,6 +280,10 @@ pub struct EstimatorSection {
     pub huber: HuberConfig,
     /// Sage–Husa tuning.
     pub sagehusa: SageHusaConfig,
+    /// Plug-in tuning: `[estimator.plugin.<name>]` is passed verbatim (as JSON) to the
+    /// plug-in called `<name>` in every run's init message.
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub plugin: std::collections::BTreeMap<String, toml::Table>,
 }
 
 impl Default for EstimatorSection {
@@ -292,6 +296,7 @@ impl Default for EstimatorSection {
             ukf: UkfConfig::default(),
             huber: HuberConfig::default(),
             sagehusa: SageHusaConfig::default(),
+            plugin: std::collections::BTreeMap::new(),
         }
     }
 }

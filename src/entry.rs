@@ -1,0 +1,137 @@
+//! The whole command line as a library function, so that a user's own binary gets every
+//! subcommand with their estimators added: [`main_with`]. Exit codes: 0 success, 1 a check
+//! beyond tolerance or a run failed by a plug-in, 2 bad input.
+
+use crate::arm::ArmParams;
+use crate::check::{Tolerances, check_model};
+use crate::cli::{Cli, Command, CommonArgs, RunArgs};
+use crate::plant::MujocoPlant;
+use crate::registry::Registry;
+use crate::scenario::{Grid, GridAxis};
+use crate::{app, bench, output, sweep};
+use clap::Parser;
+use std::process::ExitCode;
+
+/// Runs the `arekf-bench` command line (arguments from the environment) with the estimators
+/// of `registry` available beside the built-ins under their names, in `run`, `sweep`,
+/// `bench` and `plugin`:
+///
+/// ```no_run
+/// use arekf_bench::registry::Registry;
+/// # #[derive(Debug)] struct MyFilter;
+/// # impl MyFilter { fn new(_: &arekf_bench::estimator::EstimatorConfig) -> Self { Self } }
+/// fn main() -> std::process::ExitCode {
+///     let mut registry = Registry::new();
+///     // registry.register("myfilter", |cfg| Box::new(MyFilter::new(cfg))).expect("a plain, new name");
+///     arekf_bench::cli::main_with(registry)
+/// }
+/// ```
+///
+/// (`examples/custom_estimator.rs` is a complete one.)
+pub fn main_with(registry: Registry) -> ExitCode {
+    crate::registry::install(registry);
+    let cli = Cli::parse();
+    let code = match dispatch(cli) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+    };
+    crate::plugin::shutdown_worker();
+    if code == ExitCode::SUCCESS && crate::plugin::failed_runs() > 0 {
+        eprintln!(
+            "error: {} run(s) failed because a plug-in broke the protocol (recorded with the steps before; see above)",
+            crate::plugin::failed_runs()
+        );
+        return ExitCode::from(1);
+    }
+    code
+}
+
+/// Writes to stdout; a closed pipe (`| head`) is not an error — the results are on disk.
+fn say(text: &str) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    let _ = out.write_all(text.as_bytes()).and_then(|()| out.flush());
+}
+
+fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
+    let command = cli.command.unwrap_or(Command::Run(RunArgs {
+        common: CommonArgs {
+            scenario: "paper".into(),
+            estimators: vec![],
+            seeds: 10,
+            seed: 0,
+            sets: vec![],
+            jobs: 0,
+            plugin_timeout: "60,10".into(),
+        },
+        traces: false,
+        out: None,
+    }));
+    match command {
+        Command::Run(args) => {
+            let (table, out) = app::run(&args)?;
+            say(&format!("{table}results in {}\n", out.display()));
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Check { model, states } => {
+            if states == 0 {
+                return Err(crate::Error::Usage("--states must be at least 1".into()));
+            }
+            let m = MujocoPlant::load_model(model.as_deref())?;
+            let report = check_model(m, &ArmParams::table_i(), states, Tolerances::default())?;
+            say(&format!("{report}\n"));
+            Ok(if report.ok() { ExitCode::SUCCESS } else { ExitCode::from(1) })
+        }
+        Command::Plot { dir } => {
+            for p in output::figures::plot_traces(&dir)? {
+                say(&format!("{}\n", p.display()));
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Sweep(args) => {
+            let mut grid = Grid::default();
+            for g in &args.grids {
+                grid.axes.push(GridAxis::parse(g)?);
+            }
+            let shard = args.shard.as_deref().map(sweep::parse_shard).transpose()?;
+            let plan = app::plan(&args.common, grid)?;
+            let report = sweep::sweep(&plan, &args.out, args.common.jobs, shard, &args.metric)?;
+            say(&format!("{report}results in {}\n", args.out.display()));
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Merge { out, dirs, metric } => {
+            say(&sweep::merge(&dirs, &out, &metric)?);
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Bench(args) => {
+            let common = CommonArgs {
+                scenario: args.scenario.clone(),
+                estimators: vec!["ekf".into()],
+                seeds: 1,
+                seed: 0,
+                sets: args.sets.clone(),
+                jobs: 1,
+                plugin_timeout: args.plugin_timeout.clone(),
+            };
+            let mut common = common;
+            if !args.estimators.is_empty() {
+                common.estimators.clone_from(&args.estimators);
+            } else {
+                common.estimators = vec!["ekf".into(), "arekf".into()];
+            }
+            let plan = app::plan(&common, Grid::default())?;
+            say(&format!("{}\n", bench::bench(&plan, args.steps, args.repeats)?));
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Plugin { name } => {
+            let stdin = std::io::stdin();
+            let mut input = stdin.lock();
+            let mut output = std::io::stdout().lock();
+            crate::plugin::serve(&name, &mut input, &mut output)?;
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}

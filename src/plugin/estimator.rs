@@ -1,0 +1,311 @@
+//! [`PluginEstimator`]: an [`Estimator`] whose filter runs in a plug-in child.
+
+use super::{
+    Fault, KIND_END, KIND_STEP, PluginProcess, PluginSpec, REPLY_BASE_LEN, REQUEST_LEN, STATUS_FAIL_COVARIANCE,
+    STATUS_FAIL_NUMERIC, STATUS_NO_COVARIANCE, STATUS_OK, checkin, checkout, clip,
+};
+use crate::estimator::{Branch, Diagnostics, Estimator, FilterError, Measurement};
+use crate::math::{Mat4, State, Vec2};
+use crate::scenario::Scenario;
+use serde_json::{Map, Value, json};
+use std::sync::{Arc, Mutex};
+
+/// Where a plug-in run's fault is left for the runner (which records the run failed).
+pub type FaultSlot = Arc<Mutex<Option<Fault>>>;
+
+/// Names of the extras a plug-in may report, beside the built-ins' trace columns.
+pub const EXTRA_NAMES: &[&str] = &["d1_hat", "d2_hat", "m2_hat", "mu1", "mu2", "mu3", "mu4", "mu5", "mu6", "mu7", "mu8"];
+
+/// The configuration part of the init message of a run (everything but x̂0 and P0): what the
+/// filter may know, never the true plant.
+pub fn init_message(scenario_name: &str, cell: &str, sc: &Scenario, seed: u64, steps: usize, name: &str) -> Map<String, Value> {
+    let cfg = sc.estimator_config();
+    let p = cfg.process.params;
+    let tuning = sc.estimator.plugin.get(name).cloned().map_or(Value::Object(Map::new()), |t| {
+        serde_json::to_value(t).unwrap_or(Value::Null)
+    });
+    let v = json!({
+        "type": "init",
+        "protocol": super::PROTOCOL_VERSION,
+        "scenario": scenario_name,
+        "cell": cell,
+        "seed": seed,
+        "steps": steps,
+        "ts": sc.ts,
+        "discretization": sc.estimator.discretization,
+        "nominal": {
+            "m1": p.m1, "m2": p.m2, "I1": p.i1, "I2": p.i2, "l1": p.l1, "lc1": p.lc1, "lc2": p.lc2,
+            "g": p.g, "damping": p.damping, "armature": p.armature,
+        },
+        "q": cfg.q.as_slice(),
+        "r": cfg.r.as_slice(),
+        "measure": sc.sensor.measure,
+        "m": sc.sensor.measure.dim(),
+        "tuning": tuning,
+        "estimator": sc.estimator,
+    });
+    match v {
+        Value::Object(m) => m,
+        _ => Map::new(),
+    }
+}
+
+/// The reply to an init.
+#[derive(Debug, serde::Deserialize)]
+struct InitReply {
+    ok: bool,
+    #[serde(default)]
+    extras: Vec<String>,
+    #[serde(default)]
+    error: Option<String>,
+}
+
+/// An estimator served by a plug-in child (one per worker, reused across runs).
+#[derive(Debug)]
+pub struct PluginEstimator {
+    spec: Arc<PluginSpec>,
+    name: &'static str,
+    init: Map<String, Value>,
+    proc: Option<PluginProcess>,
+    fault: FaultSlot,
+    x: State,
+    p: Mat4,
+    has_cov: bool,
+    diag: Diagnostics,
+    /// Extras of the last reply, in the order of `extra_names`.
+    extras: Vec<f64>,
+    extra_names: Vec<String>,
+    u: Vec2,
+    k: usize,
+    req: [u8; REQUEST_LEN * 8],
+    reply: Vec<u8>,
+    failed: bool,
+}
+
+impl PluginEstimator {
+    /// A plug-in estimator for one run; `init` is [`init_message`]'s configuration, `fault`
+    /// receives a protocol fault.
+    pub fn new(spec: Arc<PluginSpec>, name: &str, init: Map<String, Value>, fault: FaultSlot) -> Self {
+        Self {
+            spec,
+            name: intern(name),
+            init,
+            proc: None,
+            fault,
+            x: State::zeros(),
+            p: Mat4::zeros(),
+            has_cov: true,
+            diag: Diagnostics { nis: f64::NAN, gamma: f64::NAN, ..Diagnostics::default() },
+            extras: Vec::new(),
+            extra_names: Vec::new(),
+            u: Vec2::zeros(),
+            k: 0,
+            req: [0; REQUEST_LEN * 8],
+            reply: Vec::new(),
+            failed: false,
+        }
+    }
+
+    /// The extras the plug-in declared for this run, and their last values.
+    pub fn extras(&self) -> impl Iterator<Item = (&str, f64)> {
+        self.extra_names.iter().map(String::as_str).zip(self.extras.iter().copied())
+    }
+
+    fn fail(&mut self, f: Fault) -> FilterError {
+        if let Some(mut p) = self.proc.take() {
+            p.kill();
+        }
+        self.failed = true;
+        if let Ok(mut slot) = self.fault.lock() {
+            slot.get_or_insert(f);
+        }
+        FilterError::NonFinite
+    }
+
+    fn open_run(&mut self, x0: &State, p0: &Mat4) -> Result<(), Fault> {
+        let mut p = match self.proc.take() {
+            Some(p) => p,
+            None => checkout(&self.spec)?,
+        };
+        let limit = self.spec.timeouts.start;
+        if p.in_run {
+            let mut end = [0u8; REQUEST_LEN * 8];
+            end[..8].copy_from_slice(&KIND_END.to_le_bytes());
+            p.write(&end, "the end-of-run frame", limit)?;
+            p.in_run = false;
+        }
+        let mut msg = self.init.clone();
+        msg.insert("x0".into(), json!(x0.as_slice()));
+        let rows: Vec<Vec<f64>> = (0..4).map(|i| (0..4).map(|j| p0[(i, j)]).collect()).collect();
+        msg.insert("p0".into(), json!(rows));
+        let mut line = serde_json::to_string(&Value::Object(msg)).unwrap_or_default();
+        line.push('\n');
+        p.write(line.as_bytes(), "the init message", limit)?;
+        let reply = p.read_line(limit, "the init message")?;
+        let r: InitReply = match serde_json::from_str(&reply) {
+            Ok(r) => r,
+            Err(e) => {
+                return Err(p.fault(format!(
+                    "expected an init reply like {{\"ok\": true, \"extras\": []}}, got `{}` ({e})",
+                    clip(&reply)
+                )));
+            }
+        };
+        if !r.ok {
+            return Err(p.fault(format!("refused the configuration: {}", r.error.unwrap_or_default())));
+        }
+        if let Some(bad) = r.extras.iter().find(|e| !EXTRA_NAMES.contains(&e.as_str())) {
+            return Err(p.fault(format!("unknown extra `{}`: expected some of {}", clip(bad), EXTRA_NAMES.join(", "))));
+        }
+        p.in_run = true;
+        self.reply.resize((REPLY_BASE_LEN + r.extras.len()) * 8, 0);
+        self.extras.clear();
+        self.extras.resize(r.extras.len(), f64::NAN);
+        self.extra_names = r.extras;
+        self.proc = Some(p);
+        Ok(())
+    }
+
+    /// One round trip: the torque and the reading (or none) out, the reply in.
+    fn round_trip(&mut self, z: Option<&Measurement>) -> Result<(), FilterError> {
+        if self.failed {
+            return Err(FilterError::NonFinite);
+        }
+        let Some(p) = self.proc.as_mut() else {
+            return Err(FilterError::NonFinite);
+        };
+        self.k += 1;
+        let m = z.map_or(0, |z| z.mode.dim());
+        let y = z.map_or(State::zeros(), |z| z.y);
+        let vals = [KIND_STEP, self.k as f64, self.u[0], self.u[1], m as f64, y[0], y[1], y[2], y[3]];
+        for (chunk, v) in self.req.chunks_exact_mut(8).zip(vals) {
+            chunk.copy_from_slice(&v.to_le_bytes());
+        }
+        let limit = self.spec.timeouts.step;
+        let r = p.write(&self.req, "a step request", limit).and_then(|()| p.read_exact(&mut self.reply, limit, "a step request"));
+        if let Err(f) = r {
+            return Err(self.fail(f));
+        }
+        let f = |i: usize| -> f64 {
+            let mut b = [0u8; 8];
+            b.copy_from_slice(&self.reply[i * 8..i * 8 + 8]);
+            f64::from_le_bytes(b)
+        };
+        let status = f(0);
+        if status == STATUS_FAIL_COVARIANCE {
+            return Err(FilterError::CovarianceNotPositiveDefinite);
+        }
+        if status == STATUS_FAIL_NUMERIC {
+            return Err(FilterError::NonFinite);
+        }
+        if status != STATUS_OK && status != STATUS_NO_COVARIANCE {
+            let v = f(0);
+            let fault = match self.proc.as_mut() {
+                Some(p) => p.fault(format!("step {}: reply status {v} is not 0, 1, 2 or 3 (garbage on stdout?)", self.k)),
+                None => Fault::new(self.name, &self.spec.command, "bad status".into(), ""),
+            };
+            return Err(self.fail(fault));
+        }
+        self.has_cov = status == STATUS_OK;
+        for i in 0..4 {
+            self.x[i] = f(1 + i);
+        }
+        if self.has_cov {
+            for i in 0..4 {
+                for j in 0..4 {
+                    self.p[(i, j)] = f(5 + 4 * i + j);
+                }
+            }
+        } else {
+            self.p = Mat4::zeros();
+        }
+        if m > 0 {
+            self.diag.nis = f(21);
+            self.diag.m = m;
+            self.diag.branch = match f(22) {
+                v if v == 1.0 => Branch::Ekf,
+                v if v == 2.0 => Branch::Robust,
+                _ => Branch::None,
+            };
+        }
+        for (i, e) in self.extras.iter_mut().enumerate() {
+            *e = f(REPLY_BASE_LEN + i);
+        }
+        Ok(())
+    }
+}
+
+impl Drop for PluginEstimator {
+    fn drop(&mut self) {
+        if let Some(p) = self.proc.take() {
+            checkin(p);
+        }
+    }
+}
+
+/// A `&'static str` for a plug-in's name (a handful per process; interned, never freed).
+fn intern(name: &str) -> &'static str {
+    static NAMES: Mutex<Vec<&'static str>> = Mutex::new(Vec::new());
+    let Ok(mut names) = NAMES.lock() else { return "plugin" };
+    if let Some(n) = names.iter().find(|n| **n == name) {
+        return n;
+    }
+    let n: &'static str = Box::leak(name.to_string().into_boxed_str());
+    names.push(n);
+    n
+}
+
+impl Estimator for PluginEstimator {
+    fn name(&self) -> &'static str {
+        self.name
+    }
+
+    fn reset(&mut self, x0: &State, p0: &Mat4) {
+        self.x = *x0;
+        self.p = *p0;
+        self.has_cov = true;
+        self.k = 0;
+        self.failed = false;
+        self.diag = Diagnostics { nis: f64::NAN, gamma: f64::NAN, ..Diagnostics::default() };
+        if let Err(f) = self.open_run(x0, p0) {
+            self.fail(f);
+        }
+    }
+
+    fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
+        self.u = *u;
+        if self.failed { Err(FilterError::NonFinite) } else { Ok(()) }
+    }
+
+    fn update(&mut self, z: &Measurement, _truth: &State) -> Result<(), FilterError> {
+        self.round_trip(Some(z))
+    }
+
+    fn step(&mut self, u: &Vec2, z: Option<&Measurement>, _truth: &State) -> Result<(), FilterError> {
+        self.u = *u;
+        self.round_trip(z)
+    }
+
+    fn estimate(&self) -> &State {
+        &self.x
+    }
+
+    fn covariance(&self) -> &Mat4 {
+        &self.p
+    }
+
+    fn has_covariance(&self) -> bool {
+        self.has_cov
+    }
+
+    fn diagnostics(&self) -> &Diagnostics {
+        &self.diag
+    }
+
+    fn nees(&self, e: &State) -> Option<f64> {
+        if !self.has_cov {
+            return None;
+        }
+        crate::estimator::nees_of(&self.p, e)
+    }
+}

@@ -1,0 +1,154 @@
+//! `arekf-bench plugin NAME`: a built-in (or registered) estimator served over the plug-in
+//! protocol as `plugin-NAME` — the reference implementation of the child side.
+
+use super::{
+    KIND_END, KIND_STEP, PROTOCOL_VERSION, REPLY_BASE_LEN, REQUEST_LEN, STATUS_FAIL_COVARIANCE, STATUS_FAIL_NUMERIC,
+    STATUS_NO_COVARIANCE, STATUS_OK,
+};
+use crate::estimator::{Branch, Estimator, FilterError, MeasureMode, Measurement};
+use crate::math::{Mat4, State, Vec2};
+use crate::scenario::{NominalConfig, Scenario, Variance};
+use crate::{Error, Result};
+use serde_json::{Value, json};
+use std::io::{BufRead, Write};
+
+fn bad(what: impl std::fmt::Display) -> Error {
+    Error::Usage(format!("plugin: {what}"))
+}
+
+fn field<T: serde::de::DeserializeOwned>(v: &Value, key: &str) -> Result<T> {
+    serde_json::from_value(v.get(key).cloned().unwrap_or(Value::Null)).map_err(|e| bad(format!("init field `{key}`: {e}")))
+}
+
+/// The scenario the harness described in an init message (the estimator-visible parts).
+fn scenario_of(init: &Value) -> Result<(Scenario, State, Mat4)> {
+    let mut sc = Scenario { name: field(init, "scenario")?, ts: field(init, "ts")?, ..Scenario::default() };
+    sc.estimator = field(init, "estimator")?;
+    let nominal: Value = field(init, "nominal")?;
+    let damping: [f64; 2] = field(&nominal, "damping")?;
+    let armature: [f64; 2] = field(&nominal, "armature")?;
+    sc.nominal = NominalConfig {
+        m1: field(&nominal, "m1")?,
+        m2: field(&nominal, "m2")?,
+        i1: field(&nominal, "I1")?,
+        i2: field(&nominal, "I2")?,
+        l1: field(&nominal, "l1")?,
+        lc1: field(&nominal, "lc1")?,
+        lc2: field(&nominal, "lc2")?,
+        damping: damping[0],
+        armature: armature[0],
+        ..NominalConfig::default()
+    };
+    sc.noise.process_filter = Variance::Diagonal(field(init, "q")?);
+    sc.noise.measurement_filter = Variance::Diagonal(field(init, "r")?);
+    sc.sensor.measure = field(init, "measure")?;
+    let x0: [f64; 4] = field(init, "x0")?;
+    let p0: [[f64; 4]; 4] = field(init, "p0")?;
+    let p0 = Mat4::from_fn(|i, j| p0[i][j]);
+    Ok((sc, State::from(x0), p0))
+}
+
+/// The names of an estimator's extras, in reply order.
+fn extra_names(est: &dyn Estimator) -> Vec<String> {
+    let _ = est;
+    Vec::new()
+}
+
+/// Serves estimator `name` on `input`/`output` until EOF: the child side of the protocol.
+///
+/// # Errors
+/// An unknown estimator, an init the estimator cannot be built from, or I/O on the pipes.
+pub fn serve(name: &str, input: &mut dyn BufRead, output: &mut dyn Write) -> Result<()> {
+    if name == "truth" {
+        return Err(bad("`truth` is an oracle fed the true state: it cannot run outside the harness"));
+    }
+    if !crate::registry::knows(name) {
+        return Err(bad(format!("unknown estimator `{name}`: expected one of {}", crate::registry::names().join(", "))));
+    }
+    let io = |e: std::io::Error| bad(format!("pipe: {e}"));
+    let hello = json!({"protocol": [PROTOCOL_VERSION], "name": format!("plugin-{name}")});
+    writeln!(output, "{hello}").and_then(|()| output.flush()).map_err(io)?;
+    let mut line = String::new();
+    let mut req = [0u8; REQUEST_LEN * 8];
+    let mut reply: Vec<u8> = Vec::new();
+    loop {
+        line.clear();
+        if input.read_line(&mut line).map_err(io)? == 0 {
+            return Ok(());
+        }
+        let init: Value = serde_json::from_str(line.trim_end()).map_err(|e| bad(format!("init line: {e}")))?;
+        let built = scenario_of(&init).and_then(|(sc, x0, p0)| {
+            let cfg = sc.estimator_config();
+            cfg.validate()?;
+            let est = crate::registry::build_named(name, &cfg).ok_or_else(|| bad(format!("unknown estimator `{name}`")))?;
+            Ok((est, x0, p0))
+        });
+        let (mut est, x0, p0) = match built {
+            Ok(b) => b,
+            Err(e) => {
+                let r = json!({"ok": false, "error": e.to_string()});
+                writeln!(output, "{r}").and_then(|()| output.flush()).map_err(io)?;
+                continue;
+            }
+        };
+        est.reset(&x0, &p0);
+        let extras = extra_names(est.as_ref());
+        let r = json!({"ok": true, "extras": extras});
+        writeln!(output, "{r}").and_then(|()| output.flush()).map_err(io)?;
+        reply.resize((REPLY_BASE_LEN + extras.len()) * 8, 0);
+        let mut failed = false;
+        loop {
+            // EOF between frames: the harness is done with this child.
+            if input.fill_buf().map_err(io)?.is_empty() {
+                return Ok(());
+            }
+            input.read_exact(&mut req).map_err(io)?;
+            let v = |i: usize| f64::from_le_bytes(req[i * 8..i * 8 + 8].try_into().unwrap_or([0; 8]));
+            let kind = v(0);
+            if kind == KIND_END {
+                break;
+            }
+            if kind != KIND_STEP {
+                return Err(bad(format!("frame kind {kind} is neither 1 (step) nor 0 (end of run)")));
+            }
+            let u = Vec2::new(v(2), v(3));
+            let m = v(4) as usize;
+            let z = (m > 0).then(|| Measurement {
+                y: State::new(v(5), v(6), v(7), v(8)),
+                mode: if m == 2 { MeasureMode::Position } else { MeasureMode::Full },
+            });
+            let result = if failed { Err(FilterError::NonFinite) } else { est.step(&u, z.as_ref(), &State::zeros()) };
+            let x = *est.estimate();
+            let p = *est.covariance();
+            let status = match result {
+                Err(FilterError::CovarianceNotPositiveDefinite | FilterError::InnovationNotPositiveDefinite) => {
+                    STATUS_FAIL_COVARIANCE
+                }
+                Err(FilterError::NonFinite) => STATUS_FAIL_NUMERIC,
+                Ok(()) if est.has_covariance() => STATUS_OK,
+                Ok(()) => STATUS_NO_COVARIANCE,
+            };
+            failed |= result.is_err();
+            let d = est.diagnostics();
+            let branch = match d.branch {
+                Branch::None => 0.0,
+                Branch::Ekf => 1.0,
+                Branch::Robust => 2.0,
+            };
+            let mut vals = [0.0; REPLY_BASE_LEN];
+            vals[0] = status;
+            vals[1..5].copy_from_slice(x.as_slice());
+            for i in 0..4 {
+                for j in 0..4 {
+                    vals[5 + 4 * i + j] = p[(i, j)];
+                }
+            }
+            vals[21] = d.nis;
+            vals[22] = branch;
+            for (chunk, val) in reply.chunks_exact_mut(8).zip(vals) {
+                chunk.copy_from_slice(&val.to_le_bytes());
+            }
+            output.write_all(&reply).and_then(|()| output.flush()).map_err(io)?;
+        }
+    }
+}

@@ -5,4 +5,5 @@ mod cli;
 mod closed_loop;
 mod estimator;
 mod plant;
+mod plugin;
 mod scenario;

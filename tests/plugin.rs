@@ -1,0 +1,329 @@
+//! Plug-in estimators over a pipe: `arekf-bench plugin NAME` gives byte-identical metrics to
+//! the in-process estimator for every built-in; results do not depend on `--jobs`; crashes,
+//! garbage, short replies and timeouts fail only their run (exit 1, files published); a
+//! reported filter failure is a divergence; no child outlives the harness; the Python helper's
+//! arm model matches the Rust model to round-off, and FilterPy's EKF through it lands within
+//! 1% of the built-in `ekf`.
+
+use arekf_bench::estimator::{Discretization, ProcessModel};
+use arekf_bench::math::{State, Vec2};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_arekf-bench");
+
+#[derive(Debug)]
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(name: &str) -> Self {
+        static COUNT: AtomicUsize = AtomicUsize::new(0);
+        let n = COUNT.fetch_add(1, Ordering::Relaxed);
+        let dir = std::env::temp_dir().join(format!("arekf-bench-plugin-{}-{n}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("create temp dir");
+        Self(dir)
+    }
+    fn path(&self, rel: &str) -> PathBuf {
+        self.0.join(rel)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn run(args: &[&str]) -> Output {
+    let out = Command::new(BIN).args(args).output().expect("binary runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{args:?} panicked:\n{err}");
+    out
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// The summary rows of `estimator`, without the estimator column.
+fn rows_of(summary: &str, estimator: &str) -> Vec<String> {
+    summary
+        .lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(2) == Some(estimator))
+        .map(|l| l.split(',').enumerate().filter(|(i, _)| *i != 2).map(|(_, f)| f).collect::<Vec<_>>().join(","))
+        .collect()
+}
+
+/// The column `name` of summary row `row` (of the rows of `estimator`).
+fn field(summary: &str, estimator: &str, name: &str) -> Vec<String> {
+    let header: Vec<&str> = summary.lines().next().unwrap_or_default().split(',').collect();
+    let i = header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no column {name}"));
+    summary
+        .lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(2) == Some(estimator))
+        .map(|l| l.split(',').nth(i).unwrap_or_default().to_string())
+        .collect()
+}
+
+fn misbehave() -> String {
+    format!("{}/tests/plugins/misbehave.py", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The test venv's Python (made by scripts/test-deps); a missing venv fails the test loudly.
+fn venv_python() -> String {
+    let p = format!("{}/.venv-test/bin/python", env!("CARGO_MANIFEST_DIR"));
+    assert!(Path::new(&p).exists(), "{p} is missing: run scripts/test-deps (scripts/test does) to create it");
+    p
+}
+
+const BUILTINS: [&str; 6] = ["ekf", "arekf", "ukf", "huber", "sagehusa", "raw"];
+
+#[test]
+fn served_builtins_give_byte_identical_metrics_and_jobs_do_not_matter() {
+    let tmp = TempDir::new("identity");
+    // Dropouts and outliers exercise the no-reading frame and the robust branches.
+    let mut args = vec![
+        "run", "--scenario", "paper", "--seeds", "2", "--set", "duration=1", "--set",
+        "sensor.dropout_probability=0.1", "--set", "sensor.outlier_probability=0.02", "--set",
+        "sensor.outlier_size=0.5",
+    ];
+    let specs: Vec<String> = BUILTINS.iter().map(|b| format!("exec:{BIN} plugin {b}")).collect();
+    for (b, spec) in BUILTINS.iter().zip(&specs) {
+        args.extend(["--estimator", b, "--estimator", spec.as_str()]);
+    }
+    let mut summaries = Vec::new();
+    for jobs in ["1", "2"] {
+        let out = tmp.path(&format!("j{jobs}"));
+        let mut a = args.clone();
+        a.extend(["--jobs", jobs, "--out", s(&out)]);
+        let o = run(&a);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        summaries.push(read(&out.join("summary.csv")));
+    }
+    assert_eq!(summaries[0], summaries[1], "summary.csv differs between --jobs 1 and 2");
+    for b in BUILTINS {
+        let (inproc, served) = (rows_of(&summaries[0], b), rows_of(&summaries[0], &format!("plugin-{b}")));
+        assert_eq!(inproc.len(), 2);
+        assert_eq!(inproc, served, "{b} served over the protocol differs from in-process");
+    }
+    // Position-only readings (m = 2) too.
+    let out = tmp.path("pos");
+    let o = run(&[
+        "run", "--scenario", "nominal", "--seeds", "1", "--set", "duration=1", "--set",
+        "sensor.measure=position", "--estimator", "ekf", "--estimator", &specs[0], "--out", s(&out),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let sum = read(&out.join("summary.csv"));
+    assert_eq!(rows_of(&sum, "ekf"), rows_of(&sum, "plugin-ekf"));
+}
+
+#[test]
+fn broken_plugins_fail_their_runs_only_and_exit_1() {
+    let tmp = TempDir::new("faults");
+    let out = tmp.path("out");
+    let py = |name: &str, mode: &str, at: usize| format!("exec:python3 {} {name} {mode} {at}", misbehave());
+    let specs = [py("crashy", "crash", 40), py("noisy", "garbage", 30), py("shorty", "short", 20), py("sleepy", "hang", 10)];
+    let mut args = vec!["run", "--scenario", "nominal", "--seeds", "2", "--set", "duration=0.5", "--jobs", "2"];
+    args.extend(["--plugin-timeout", "20,0.5", "--estimator", "ekf", "--out", s(&out)]);
+    for sp in &specs {
+        args.extend(["--estimator", sp.as_str()]);
+    }
+    let start = Instant::now();
+    let o = run(&args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "stderr:\n{err}");
+    assert!(start.elapsed() < Duration::from_secs(30), "took {:?}", start.elapsed());
+    let sum = read(&out.join("summary.csv"));
+    assert!(out.join("aggregate.csv").exists() && out.join("manifest.json").exists());
+    assert_eq!(field(&sum, "ekf", "diverged"), ["0", "0"]);
+    for (name, step) in [("crashy", "40"), ("noisy", "30"), ("shorty", "20"), ("sleepy", "10")] {
+        assert_eq!(field(&sum, name, "diverged"), ["1", "1"], "{name}:\n{sum}");
+        assert_eq!(field(&sum, name, "diverged_step"), [step, step], "{name}");
+        assert_eq!(field(&sum, name, "steps"), vec![(step.parse::<usize>().unwrap() - 1).to_string(); 2], "{name}");
+        assert!(err.contains(&format!("plug-in `{name}`")), "no line naming {name}:\n{err}");
+    }
+    // The one line carries the tail of the plug-in's stderr, and its stderr was forwarded.
+    assert!(err.contains("its stderr ended: crashy: something broke at step 40"), "{err}");
+    assert!(err.contains("[crashy] crashy: something broke"), "{err}");
+    assert!(err.contains("no answer to a step request within 0.5 s"), "{err}");
+    assert!(err.contains("exited (exit status: 3)"), "{err}");
+}
+
+#[test]
+fn a_reported_filter_failure_is_a_divergence() {
+    let tmp = TempDir::new("fail");
+    let out = tmp.path("out");
+    let spec = format!("exec:python3 {} failing fail 25", misbehave());
+    let o = run(&["run", "--scenario", "nominal", "--seeds", "1", "--set", "duration=0.5", "--estimator", &spec, "--out", s(&out)]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let sum = read(&out.join("summary.csv"));
+    assert_eq!(field(&sum, "failing", "diverged"), ["1"]);
+    assert_eq!(field(&sum, "failing", "diverged_step"), ["25"]);
+}
+
+#[test]
+fn plugin_names_and_commands_are_checked_before_any_run() {
+    let tmp = TempDir::new("names");
+    let out = tmp.path("out");
+    let cases = [
+        (format!("exec:python3 {} ekf crash 1", misbehave()), "built-in estimator's name"),
+        (format!("exec:python3 {} Bad.Name crash 1", misbehave()), "not a plain name"),
+        ("exec:/nonexistent/filter".to_string(), "cannot start `/nonexistent/filter`"),
+        ("exec:'unbalanced".to_string(), "--estimator `exec:'unbalanced`"),
+        ("exec:".to_string(), "no command after exec:"),
+    ];
+    for (spec, msg) in cases {
+        let o = run(&["run", "--scenario", "nominal", "--seeds", "1", "--set", "duration=0.1", "--estimator", &spec, "--out", s(&out)]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{spec}: {err}");
+        assert!(err.contains(msg), "{spec}: {err}");
+        assert_eq!(err.lines().filter(|l| l.starts_with("error:")).count(), 1, "{err}");
+        assert!(!out.join("summary.csv").exists());
+    }
+    let o = run(&["run", "--plugin-timeout", "0", "--estimator", "ekf"]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+fn alive(pid: u32) -> bool {
+    // A zombie left to init is not running; anything else under /proc is.
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(stat) => !stat.rsplit(')').next().unwrap_or_default().trim_start().starts_with('Z'),
+        Err(_) => false,
+    }
+}
+
+fn wait_for_pids(file: &Path, n: usize) -> Vec<u32> {
+    let start = Instant::now();
+    loop {
+        let pids: Vec<u32> = std::fs::read_to_string(file)
+            .unwrap_or_default()
+            .lines()
+            .filter_map(|l| l.trim().parse().ok())
+            .collect();
+        if pids.len() >= n || start.elapsed() > Duration::from_secs(20) {
+            return pids;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn children_do_not_outlive_the_harness_on_ctrl_c_or_kill() {
+    use nix::sys::signal::{Signal, kill, killpg};
+    use nix::unistd::Pid;
+    use std::os::unix::process::CommandExt;
+    for sig in [Signal::SIGINT, Signal::SIGKILL] {
+        let tmp = TempDir::new("orphans");
+        let pidfile = tmp.path("pids");
+        // A plug-in that hangs in its first step: the harness is blocked in a read when the
+        // signal comes.
+        let spec = format!("exec:python3 {} sleepy hang 1 {}", misbehave(), s(&pidfile));
+        let mut harness = Command::new(BIN)
+            .args(["run", "--scenario", "nominal", "--seeds", "4", "--jobs", "2", "--estimator", &spec])
+            .args(["--out", s(&tmp.path("out"))])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .process_group(0)
+            .spawn()
+            .expect("start harness");
+        // The probe child, then one per worker.
+        let pids = wait_for_pids(&pidfile, 3);
+        assert!(pids.len() >= 3, "children did not start: {pids:?}");
+        std::thread::sleep(Duration::from_millis(200));
+        let pgid = Pid::from_raw(i32::try_from(harness.id()).unwrap());
+        if sig == Signal::SIGINT {
+            // What a terminal's Ctrl-C does: SIGINT to the foreground process group (the
+            // harness's; the children have their own).
+            killpg(pgid, sig).unwrap();
+        } else {
+            kill(pgid, sig).unwrap();
+        }
+        let status = harness.wait().unwrap();
+        assert!(!status.success());
+        let start = Instant::now();
+        while pids.iter().any(|p| alive(*p)) && start.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let left: Vec<_> = pids.iter().filter(|p| alive(**p)).collect();
+        assert!(left.is_empty(), "{sig:?}: children outlived the harness: {left:?}");
+    }
+}
+
+/// f(x, u) and F of the Python arm model at `cases`, as printed by Python's repr (exact).
+fn python_model(cfg: &str, cases: &[(State, Vec2)]) -> Vec<(State, Vec<f64>)> {
+    let dir = format!("{}/python", env!("CARGO_MANIFEST_DIR"));
+    let xs: Vec<String> = cases
+        .iter()
+        .map(|(x, u)| format!("[[{:?},{:?},{:?},{:?}],[{:?},{:?}]]", x[0], x[1], x[2], x[3], u[0], u[1]))
+        .collect();
+    let script = format!(
+        "import sys, json; sys.path.insert(0, {dir:?}); from arekf_bench_arm import ArmModel\n\
+         arm = ArmModel(json.loads({cfg:?}))\n\
+         for x, u in [{}]:\n    xn, F = arm.propagate(x, u)\n    print(json.dumps([list(map(float, xn)), [float(v) for v in F.flatten()]]))\n",
+        xs.join(",")
+    );
+    let out = Command::new(venv_python()).args(["-c", &script]).output().expect("python runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| {
+            let v: (Vec<f64>, Vec<f64>) = serde_json::from_str(l).expect("json");
+            (State::from_column_slice(&v.0), v.1)
+        })
+        .collect()
+}
+
+#[test]
+fn python_arm_model_matches_the_rust_model_to_round_off() {
+    let cases: Vec<(State, Vec2)> = (0..20)
+        .map(|i| {
+            let t = f64::from(i);
+            (State::new((0.7 * t).sin() * 2.0, (1.3 * t).cos() * 2.5, 3.0 * (0.4 * t).sin(), -2.0 * (0.9 * t).cos()), Vec2::new(5.0 * (0.3 * t).sin(), -3.0 + 0.2 * t))
+        })
+        .collect();
+    for (disc, name) in [(Discretization::Euler, "euler"), (Discretization::Rk4, "rk4")] {
+        let mut params = arekf_bench::arm::ArmParams::table_i();
+        params.m2 = 1.5;
+        params.damping = [0.1, 0.05];
+        params.armature = [0.01, 0.02];
+        let model = ProcessModel { params, ts: 0.005, discretization: disc };
+        let cfg = format!(
+            r#"{{"ts": 0.005, "discretization": "{name}", "m": 4, "nominal": {{"m1": 1.0, "m2": 1.5, "I1": 0.25, "I2": 0.25, "l1": 0.5, "lc1": 0.25, "lc2": 0.25, "g": 9.81, "damping": [0.1, 0.05], "armature": [0.01, 0.02]}}}}"#
+        );
+        for ((x, u), (xn_py, f_py)) in cases.iter().zip(python_model(&cfg, &cases)) {
+            let (xn, f) = model.propagate(x, u);
+            for i in 0..4 {
+                assert!((xn[i] - xn_py[i]).abs() <= 1e-13 * (1.0 + xn[i].abs()), "{name} x {x:?}: {xn} vs {xn_py}");
+                for j in 0..4 {
+                    let (a, b) = (f[(i, j)], f_py[4 * i + j]);
+                    assert!((a - b).abs() <= 1e-12 * (1.0 + a.abs()), "{name} F[{i},{j}] at {x:?}: {a} vs {b}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn filterpy_ekf_through_the_helper_is_within_one_percent_of_builtin_ekf() {
+    let tmp = TempDir::new("filterpy");
+    let out = tmp.path("out");
+    let spec = format!("exec:{} {}/examples/python/filterpy_ekf.py", venv_python(), env!("CARGO_MANIFEST_DIR"));
+    let o = run(&["run", "--scenario", "nominal", "--seeds", "2", "--jobs", "2", "--estimator", "ekf", "--estimator", &spec, "--out", s(&out)]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let sum = read(&out.join("summary.csv"));
+    for m in ["est_rmse_q1", "est_rmse_q2", "est_rmse_dq1", "est_rmse_dq2"] {
+        for (a, b) in field(&sum, "ekf", m).iter().zip(field(&sum, "filterpy-ekf", m)) {
+            let (a, b): (f64, f64) = (a.parse().unwrap(), b.parse().unwrap());
+            assert!((a - b).abs() <= 0.01 * a, "{m}: ekf {a} vs filterpy-ekf {b}");
+        }
+    }
+}

@@ -199,9 +199,13 @@ impl PluginEstimator {
             return Err(FilterError::NonFinite);
         }
         if status != STATUS_OK && status != STATUS_NO_COVARIANCE {
-            let v = f(0);
+            let text = String::from_utf8_lossy(&self.reply[..self.reply.len().min(40)]).into_owned();
             let fault = match self.proc.as_mut() {
-                Some(p) => p.fault(format!("step {}: reply status {v} is not 0, 1, 2 or 3 (garbage on stdout?)", self.k)),
+                Some(p) => p.fault(format!(
+                    "step {}: the reply is not a frame (its status is not 0, 1, 2 or 3; text on stdout?): `{}`",
+                    self.k,
+                    clip(&text.escape_debug().to_string())
+                )),
                 None => Fault::new(self.name, &self.spec.command, "bad status".into(), ""),
             };
             return Err(self.fail(fault));

@@ -1,6 +1,7 @@
 //! The whole command line as a library function, so that a user's own binary gets every
 //! subcommand with their estimators added: [`main_with`]. Exit codes: 0 success, 1 a check
-//! beyond tolerance or a run failed by a plug-in, 2 bad input.
+//! beyond tolerance or a run failed by a plug-in, 2 bad input (and the stop code of an
+//! interrupted sweep).
 
 use crate::arm::ArmParams;
 use crate::check::{Tolerances, check_model};
@@ -8,7 +9,7 @@ use crate::cli::{Cli, Command, CommonArgs, RunArgs};
 use crate::plant::MujocoPlant;
 use crate::registry::Registry;
 use crate::scenario::{Grid, GridAxis};
-use crate::{app, bench, output, sweep};
+use crate::{app, bench, longrun, output, sweep};
 use clap::Parser;
 use std::process::ExitCode;
 
@@ -18,11 +19,9 @@ use std::process::ExitCode;
 ///
 /// ```no_run
 /// use arekf_bench::registry::Registry;
-/// # #[derive(Debug)] struct MyFilter;
-/// # impl MyFilter { fn new(_: &arekf_bench::estimator::EstimatorConfig) -> Self { Self } }
 /// fn main() -> std::process::ExitCode {
-///     let mut registry = Registry::new();
-///     // registry.register("myfilter", |cfg| Box::new(MyFilter::new(cfg))).expect("a plain, new name");
+///     let registry = Registry::new();
+///     // registry.register("myfilter", |cfg| Box::new(MyFilter::new(cfg)))?;
 ///     arekf_bench::cli::main_with(registry)
 /// }
 /// ```
@@ -30,23 +29,41 @@ use std::process::ExitCode;
 /// (`examples/custom_estimator.rs` is a complete one.)
 pub fn main_with(registry: Registry) -> ExitCode {
     crate::registry::install(registry);
-    let cli = Cli::parse();
-    let code = match dispatch(cli) {
-        Ok(code) => code,
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(2)
-        }
-    };
+    let code = run_cli();
     crate::plugin::shutdown_worker();
     if code == ExitCode::SUCCESS && crate::plugin::failed_runs() > 0 {
         eprintln!(
-            "error: {} run(s) failed because a plug-in broke the protocol (recorded with the steps before; see above)",
+            "error: {} run(s) failed because a plug-in broke the protocol (recorded with diverged_reason = plugin; see above)",
             crate::plugin::failed_runs()
         );
         return ExitCode::from(1);
     }
     code
+}
+
+fn run_cli() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) if !e.use_stderr() => {
+            // --help and --version.
+            say(&e.render().to_string());
+            return ExitCode::SUCCESS;
+        }
+        Err(e) => {
+            // One line: clap's first line (`error: …`) and where to look.
+            let text = e.render().to_string();
+            let first = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("error: bad arguments");
+            eprintln!("{} (see --help)", first.trim_end());
+            return ExitCode::from(2);
+        }
+    };
+    match dispatch(cli) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+    }
 }
 
 /// Writes to stdout; a closed pipe (`| head`) is not an error — the results are on disk.
@@ -69,6 +86,7 @@ fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
         },
         traces: false,
         out: None,
+        force_lock: false,
     }));
     match command {
         Command::Run(args) => {
@@ -77,8 +95,8 @@ fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Check { model, states } => {
-            if states == 0 {
-                return Err(crate::Error::Usage("--states must be at least 1".into()));
+            if !(1..=1_000_000).contains(&states) {
+                return Err(crate::Error::Usage(format!("--states {states}: allowed 1 to 1000000")));
             }
             let m = MujocoPlant::load_model(model.as_deref())?;
             let report = check_model(m, &ArmParams::table_i(), states, Tolerances::default())?;
@@ -98,12 +116,30 @@ fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
             }
             let shard = args.shard.as_deref().map(sweep::parse_shard).transpose()?;
             let plan = app::plan(&args.common, grid)?;
-            let report = sweep::sweep(&plan, &args.out, args.common.jobs, shard, &args.metric)?;
-            say(&format!("{report}results in {}\n", args.out.display()));
-            Ok(ExitCode::SUCCESS)
+            let opts = sweep::SweepOptions {
+                threads: args.common.jobs,
+                shard,
+                metric: args.metric.clone(),
+                resume: args.resume,
+                force_lock: args.force_lock,
+            };
+            match sweep::sweep(&plan, &args.out, &opts)? {
+                sweep::SweepOutcome::Done(report) => {
+                    say(&format!("{report}results in {}\n", args.out.display()));
+                    Ok(ExitCode::SUCCESS)
+                }
+                sweep::SweepOutcome::Stopped { done, total } => {
+                    eprintln!(
+                        "stopped: {done} of {total} runs are kept in {}; resume with: {}",
+                        args.out.join(longrun::JOURNAL_FILE).display(),
+                        longrun::resume_hint()
+                    );
+                    Ok(ExitCode::from(longrun::STOPPED_EXIT))
+                }
+            }
         }
-        Command::Merge { out, dirs, metric } => {
-            say(&sweep::merge(&dirs, &out, &metric)?);
+        Command::Merge { out, dirs, metric, force_lock } => {
+            say(&sweep::merge(&dirs, &out, &metric, force_lock)?);
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench(args) => {
@@ -116,12 +152,21 @@ fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
                 jobs: 1,
                 plugin_timeout: args.plugin_timeout.clone(),
             };
-            let mut common = common;
-            if !args.estimators.is_empty() {
-                common.estimators.clone_from(&args.estimators);
-            } else {
-                common.estimators = vec!["ekf".into(), "arekf".into()];
+            if !(10..=10_000_000).contains(&args.steps) {
+                return Err(crate::Error::Usage(format!(
+                    "--steps {}: allowed 10 to 10000000",
+                    args.steps
+                )));
             }
+            if !(1..=1000).contains(&args.repeats) {
+                return Err(crate::Error::Usage(format!(
+                    "--repeats {}: allowed 1 to 1000",
+                    args.repeats
+                )));
+            }
+            let mut common = common;
+            common.estimators =
+                if args.estimators.is_empty() { vec!["ekf".into(), "arekf".into()] } else { args.estimators.clone() };
             let plan = app::plan(&common, Grid::default())?;
             say(&format!("{}\n", bench::bench(&plan, args.steps, args.repeats)?));
             Ok(ExitCode::SUCCESS)

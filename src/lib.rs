@@ -11,6 +11,7 @@ mod entry;
 pub mod episode;
 pub mod error;
 pub mod estimator;
+pub mod longrun;
 pub mod math;
 pub mod metrics;
 pub mod output;

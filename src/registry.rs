@@ -144,6 +144,26 @@ pub fn resolve(args: &[String], timeouts: Timeouts) -> Result<Vec<(String, Estim
     Ok(out)
 }
 
+/// Pairs `--estimator` arguments with names known already (a manifest's), without starting
+/// any child.
+///
+/// # Errors
+/// [`Error::Usage`] when the lists differ in length or an argument is not valid.
+pub fn resolve_named(args: &[String], names: Vec<String>, timeouts: Timeouts) -> Result<(Vec<String>, Vec<EstimatorSpec>)> {
+    if args.len() != names.len() {
+        return Err(Error::Usage("manifest.json: estimators and estimator_specs differ in length".into()));
+    }
+    let mut specs = Vec::with_capacity(args.len());
+    for (a, n) in args.iter().zip(&names) {
+        specs.push(match PluginSpec::parse(a, timeouts) {
+            Some(spec) => EstimatorSpec::Plugin(Arc::new(spec?)),
+            None if knows(a) && a == n => EstimatorSpec::Named(a.clone()),
+            None => return Err(Error::Usage(format!("manifest.json: unknown estimator `{a}`"))),
+        });
+    }
+    Ok((names, specs))
+}
+
 /// Where one run's estimator is used: for a plug-in's init message.
 #[derive(Debug, Clone, Copy)]
 pub struct RunContext<'a> {

@@ -73,7 +73,7 @@ impl Plan {
         estimators: Vec<String>,
         seeds: Vec<u64>,
     ) -> Result<Self> {
-        Self::new_with(source, sets, grid, estimators, seeds, Timeouts::default())
+        Self::build(source, sets, grid, estimators, seeds, None, Timeouts::default(), None)
     }
 
     /// [`Plan::new`] with the plug-ins' time limits. Every `exec:` estimator is started once
@@ -89,29 +89,71 @@ impl Plan {
         seeds: Vec<u64>,
         timeouts: Timeouts,
     ) -> Result<Self> {
+        Self::build(source, sets, grid, estimators, seeds, None, timeouts, None)
+    }
+
+    /// [`Plan::new`], with the cells' timing given (from a manifest: no model file needed),
+    /// and the plug-ins' names when known (from a manifest: no child is started).
+    #[allow(clippy::too_many_arguments)]
+    fn build(
+        source: &ScenarioSource,
+        sets: &[String],
+        grid: Grid,
+        estimators: Vec<String>,
+        seeds: Vec<u64>,
+        timings: Option<&[Timing]>,
+        timeouts: Timeouts,
+        names: Option<Vec<String>>,
+    ) -> Result<Self> {
         let mut src = source.clone();
         for s in sets {
             src.set(s)?;
         }
         let base = src.resolve()?;
+        for (k, e) in estimators.iter().enumerate() {
+            if estimators[..k].contains(e) {
+                return Err(Error::Usage(format!("--estimator {e} is given twice")));
+            }
+        }
         if estimators.is_empty() {
             return Err(Error::Usage("no estimator given".into()));
         }
         if seeds.is_empty() {
             return Err(Error::Usage("--seeds must be at least 1".into()));
         }
-        let mut cells = Vec::with_capacity(grid.len());
-        for i in 0..grid.len() {
+        grid.validate()?;
+        let n_cells = grid.len();
+        let n_jobs = n_cells.checked_mul(seeds.len()).and_then(|n| n.checked_mul(estimators.len()));
+        if n_jobs.is_none_or(|n| n > MAX_JOBS) {
+            return Err(Error::Usage(format!(
+                "{n_cells} cells × {} seeds × {} estimators is more than {MAX_JOBS} runs",
+                seeds.len(),
+                estimators.len()
+            )));
+        }
+        if timings.is_some_and(|t| t.len() != n_cells) {
+            return Err(Error::Usage("manifest.json: cell_timing does not match the grid".into()));
+        }
+        let mut cells = Vec::with_capacity(n_cells);
+        for i in 0..n_cells {
             let mut cs = src.clone();
             for (k, v) in grid.cell(i) {
                 cs.set_value(&k, parse_value(&v))?;
             }
-            let scenario = cs.resolve()?;
-            let timestep = plant_timestep(&scenario)?;
-            let timing = scenario.timing(timestep)?;
+            let scenario = cs.resolve().map_err(|e| in_cell(e, &grid, i))?;
+            let timing = match timings {
+                Some(t) => t[i],
+                None => {
+                    let timestep = plant_timestep(&scenario).map_err(|e| in_cell(e, &grid, i))?;
+                    scenario.timing(timestep).map_err(|e| in_cell(e, &grid, i))?
+                }
+            };
             cells.push(Cell { label: grid.label(i), scenario, timing });
         }
-        let (estimators, specs) = registry::resolve(&estimators, timeouts)?.into_iter().unzip();
+        let (estimators, specs) = match names {
+            Some(names) => registry::resolve_named(&estimators, names, timeouts)?,
+            None => registry::resolve(&estimators, timeouts)?.into_iter().unzip(),
+        };
         Ok(Self { scenario_name: base.name.clone(), base, grid, cells, estimators, specs, seeds })
     }
 
@@ -133,10 +175,42 @@ impl Plan {
             grid.axes.push(crate::scenario::GridAxis { key, values });
         }
         // Plug-ins are recorded by command (`exec:…`) beside their names.
-        let key = if m.get("estimator_specs").is_some() { "estimator_specs" } else { "estimators" };
-        let estimators = serde_json::from_value(m[key].clone()).map_err(|e| bad(e.to_string()))?;
+        let names: Vec<String> = serde_json::from_value(m["estimators"].clone()).map_err(|e| bad(e.to_string()))?;
+        let estimators = match m.get("estimator_specs") {
+            Some(v) => serde_json::from_value(v.clone()).map_err(|e| bad(e.to_string()))?,
+            None => names.clone(),
+        };
         let seeds = serde_json::from_value(m["seeds"].clone()).map_err(|e| bad(e.to_string()))?;
-        Self::new(&ScenarioSource { table, file: None }, &[], grid, estimators, seeds)
+        let mut timings = Vec::new();
+        for t in m["cell_timing"].as_array().cloned().unwrap_or_default() {
+            let (steps, substeps, timestep) =
+                (t["steps"].as_u64(), t["substeps"].as_u64(), t["plant_timestep"].as_f64());
+            let (Some(steps), Some(substeps), Some(timestep)) = (steps, substeps, timestep) else {
+                return Err(bad("cell_timing entries need steps, substeps and plant_timestep".into()));
+            };
+            timings.push(Timing { steps: steps as usize, substeps: substeps as usize, timestep });
+        }
+        Self::build(
+            &ScenarioSource { table, file: None },
+            &[],
+            grid,
+            estimators,
+            seeds,
+            Some(&timings),
+            Timeouts::default(),
+            Some(names),
+        )
+    }
+
+    /// Number of jobs (cells × seeds × estimators; bounded by [`MAX_JOBS`] in [`Plan::new`]).
+    pub fn job_count(&self) -> usize {
+        self.cells.len() * self.seeds.len() * self.estimators.len()
+    }
+
+    /// Job `i` of [`Plan::jobs`] without building the list.
+    pub fn job(&self, i: usize) -> Job {
+        let (ne, ns) = (self.estimators.len(), self.seeds.len());
+        Job { cell: i / (ne * ns), seed: i / ne % ns, estimator: i % ne }
     }
 
     /// All jobs in output order: cell, then seed, then estimator.
@@ -201,8 +275,11 @@ impl Plan {
             Ok((metrics, start.elapsed().as_secs_f64()))
         })?;
         drop(est);
+        let mut metrics = metrics;
         if let Some(f) = fault.and_then(|slot| slot.lock().ok().and_then(|mut f| f.take())) {
             crate::plugin::record_failure(&f, &cell.label, seed);
+            metrics.diverged = true;
+            metrics.diverged_reason = Some(crate::metrics::DivergedReason::Plugin);
         }
         Ok(RunRecord { cell: job.cell, estimator: name.clone(), seed, metrics, wall_s })
     }
@@ -222,6 +299,41 @@ impl Plan {
                 })
                 .collect()
         })
+    }
+}
+
+/// Most runs (cells × seeds × estimators) one plan may have.
+pub const MAX_JOBS: usize = 100_000_000;
+
+/// Names the grid cell of an error in a sweep.
+fn in_cell(e: Error, grid: &Grid, i: usize) -> Error {
+    if grid.axes.is_empty() {
+        return e;
+    }
+    match e {
+        Error::Scenario { key, message } => {
+            Error::Scenario { key, message: format!("{message} (in grid cell {})", grid.label(i)) }
+        }
+        e => e,
+    }
+}
+
+impl crate::longrun::Jobs for Plan {
+    fn len(&self) -> usize {
+        self.job_count()
+    }
+    fn key(&self, i: usize) -> crate::longrun::JobKey {
+        let j = self.job(i);
+        crate::longrun::JobKey {
+            scenario: self.scenario_name.clone(),
+            cell: self.cells[j.cell].label.clone(),
+            cell_index: j.cell,
+            estimator: self.estimators[j.estimator].clone(),
+            seed: self.seeds[j.seed],
+        }
+    }
+    fn run(&self, i: usize) -> Result<RunRecord> {
+        self.run_job(&self.job(i), None)
     }
 }
 
@@ -277,20 +389,13 @@ pub fn with_plant<T>(sc: &Scenario, tm: &Timing, f: impl FnOnce(&mut dyn Plant) 
     if sc.plant.engine != Engine::Mujoco {
         return f(make_plant(sc, tm)?.as_mut());
     }
+    // One construction of a MuJoCo plant: `mujoco_plant`, shared with `make_plant`.
     WORKER_PLANT.with(|cache| {
         let mut cache = cache.borrow_mut();
         let hit = matches!(&*cache, Some((pc, t, _)) if pc == &sc.plant && t == tm);
         if !hit {
             *cache = None;
-            let model = MujocoPlant::load_model(sc.plant.model.as_deref())?;
-            let plant = MujocoPlant::new(
-                model,
-                &sc.plant.overrides(),
-                Some(tm.timestep),
-                sc.plant.integrator,
-                tm.substeps,
-            )?;
-            *cache = Some((sc.plant.clone(), *tm, plant));
+            *cache = Some((sc.plant.clone(), *tm, mujoco_plant(sc, tm)?));
         }
         let Some((_, _, plant)) = cache.as_mut() else {
             return Err(Error::Usage("internal: worker plant missing".into()));
@@ -306,19 +411,17 @@ pub fn with_plant<T>(sc: &Scenario, tm: &Timing, f: impl FnOnce(&mut dyn Plant) 
 /// A model that fails to load or an override out of range.
 pub fn make_plant(sc: &Scenario, tm: &Timing) -> Result<Box<dyn Plant + Send>> {
     Ok(match sc.plant.engine {
-        Engine::Mujoco => {
-            let model = MujocoPlant::load_model(sc.plant.model.as_deref())?;
-            Box::new(MujocoPlant::new(
-                model,
-                &sc.plant.overrides(),
-                Some(tm.timestep),
-                sc.plant.integrator,
-                tm.substeps,
-            )?)
-        }
+        Engine::Mujoco => Box::new(mujoco_plant(sc, tm)?),
         Engine::Analytic => {
             let params = sc.plant.overrides().apply_to(&crate::arm::ArmParams::table_i());
             Box::new(AnalyticPlant::new(params, tm.timestep, tm.substeps))
         }
     })
+}
+
+/// The MuJoCo true plant of a scenario: its model with the overrides, timestep, integrator
+/// and substeps.
+fn mujoco_plant(sc: &Scenario, tm: &Timing) -> Result<MujocoPlant> {
+    let model = MujocoPlant::load_model(sc.plant.model.as_deref())?;
+    MujocoPlant::new(model, &sc.plant.overrides(), Some(tm.timestep), sc.plant.integrator, tm.substeps)
 }

@@ -346,6 +346,7 @@ fn paired_ratios_skip_diverged_seeds_and_count_them_as_losses() {
             max_abs_u: 1.0,
             diverged,
             diverged_step: diverged.then_some(10),
+            diverged_reason: diverged.then_some(arekf_bench::metrics::DivergedReason::Threshold),
             steps: if diverged { 9 } else { 100 },
         },
         wall_s: 0.0,

@@ -148,6 +148,7 @@ fn broken_plugins_fail_their_runs_only_and_exit_1() {
     for (name, step) in [("crashy", "40"), ("noisy", "30"), ("shorty", "20"), ("sleepy", "10")] {
         assert_eq!(field(&sum, name, "diverged"), ["1", "1"], "{name}:\n{sum}");
         assert_eq!(field(&sum, name, "diverged_step"), [step, step], "{name}");
+        assert_eq!(field(&sum, name, "diverged_reason"), ["plugin", "plugin"], "{name}");
         assert_eq!(field(&sum, name, "steps"), vec![(step.parse::<usize>().unwrap() - 1).to_string(); 2], "{name}");
         assert!(err.contains(&format!("plug-in `{name}`")), "no line naming {name}:\n{err}");
     }
@@ -168,6 +169,7 @@ fn a_reported_filter_failure_is_a_divergence() {
     let sum = read(&out.join("summary.csv"));
     assert_eq!(field(&sum, "failing", "diverged"), ["1"]);
     assert_eq!(field(&sum, "failing", "diverged_step"), ["25"]);
+    assert_eq!(field(&sum, "failing", "diverged_reason"), ["covariance"]);
 }
 
 #[test]

@@ -172,9 +172,14 @@ fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Plugin { name } => {
-            let stdin = std::io::stdin();
-            let mut input = stdin.lock();
-            let mut output = std::io::stdout().lock();
+            // Raw copies of fd 0 and 1: Rust's stdout is line-buffered, which would split a
+            // binary frame holding a 0x0A byte into two writes (two wake-ups of the harness).
+            use std::os::fd::AsFd;
+            let fd = |f: std::io::Result<std::os::fd::OwnedFd>| {
+                f.map(std::fs::File::from).map_err(|e| crate::Error::Usage(format!("plugin: stdio: {e}")))
+            };
+            let mut input = std::io::BufReader::new(fd(std::io::stdin().as_fd().try_clone_to_owned())?);
+            let mut output = std::io::BufWriter::new(fd(std::io::stdout().as_fd().try_clone_to_owned())?);
             crate::plugin::serve(&name, &mut input, &mut output)?;
             Ok(ExitCode::SUCCESS)
         }

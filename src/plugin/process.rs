@@ -377,9 +377,17 @@ fn set_parent_death_signal(cmd: &mut Command) {
 /// Pins the calling thread to one core of the process's allowed set (round robin over worker
 /// threads), so that a child started afterwards inherits the mask and shares the core with its
 /// worker: on a VM a round trip to a child on another core costs tens of µs more.
+///
+/// A thread is pinned once: its later children join the same core.
 pub fn pin_current_thread() {
     use nix::sched::{CpuSet, sched_getaffinity, sched_setaffinity};
     use std::sync::atomic::AtomicUsize;
+    thread_local! {
+        static PINNED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    }
+    if PINNED.with(|p| p.replace(true)) {
+        return;
+    }
     static NEXT: AtomicUsize = AtomicUsize::new(0);
     static ALLOWED: OnceLock<Vec<usize>> = OnceLock::new();
     let allowed = ALLOWED.get_or_init(|| {

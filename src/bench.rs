@@ -82,7 +82,8 @@ pub fn bench(plan: &Plan, steps: usize, repeats: usize) -> Result<BenchReport> {
     let (u, d) = (Vec2::zeros(), Vec2::zeros());
     let x0 = State::new(0.3, -0.5, 0.0, 0.0);
     let w = State::repeat(1e-9);
-    let ctx = RunContext { scenario_name: &plan.scenario_name, cell: &cell.label, scenario: sc, seed: 0, steps };
+    let ctx =
+        RunContext { scenario_name: &plan.scenario_name, cell: &cell.label, scenario: sc, seed: 0, steps };
     let mut ests = Vec::with_capacity(estimators.len());
     let mut faults = Vec::new();
     for (name, spec) in estimators.iter().zip(&plan.specs) {

@@ -153,20 +153,17 @@ fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
                 plugin_timeout: args.plugin_timeout.clone(),
             };
             if !(10..=10_000_000).contains(&args.steps) {
-                return Err(crate::Error::Usage(format!(
-                    "--steps {}: allowed 10 to 10000000",
-                    args.steps
-                )));
+                return Err(crate::Error::Usage(format!("--steps {}: allowed 10 to 10000000", args.steps)));
             }
             if !(1..=1000).contains(&args.repeats) {
-                return Err(crate::Error::Usage(format!(
-                    "--repeats {}: allowed 1 to 1000",
-                    args.repeats
-                )));
+                return Err(crate::Error::Usage(format!("--repeats {}: allowed 1 to 1000", args.repeats)));
             }
             let mut common = common;
-            common.estimators =
-                if args.estimators.is_empty() { vec!["ekf".into(), "arekf".into()] } else { args.estimators.clone() };
+            common.estimators = if args.estimators.is_empty() {
+                vec!["ekf".into(), "arekf".into()]
+            } else {
+                args.estimators.clone()
+            };
             let plan = app::plan(&common, Grid::default())?;
             say(&format!("{}\n", bench::bench(&plan, args.steps, args.repeats)?));
             Ok(ExitCode::SUCCESS)

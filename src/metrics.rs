@@ -43,7 +43,8 @@ pub enum DivergedReason {
 
 impl DivergedReason {
     /// Every reason, in the order of the variants.
-    pub const ALL: [Self; 5] = [Self::Threshold, Self::Covariance, Self::NonFinite, Self::MujocoWarning, Self::Plugin];
+    pub const ALL: [Self; 5] =
+        [Self::Threshold, Self::Covariance, Self::NonFinite, Self::MujocoWarning, Self::Plugin];
 
     /// The `summary.csv` spelling.
     pub fn as_str(self) -> &'static str {

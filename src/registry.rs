@@ -137,7 +137,9 @@ pub fn resolve(args: &[String], timeouts: Timeouts) -> Result<Vec<(String, Estim
             }
         };
         if out.iter().any(|(n, _)| *n == name) {
-            return Err(Error::Usage(format!("estimator `{name}` is given twice (plug-in names must differ)")));
+            return Err(Error::Usage(format!(
+                "estimator `{name}` is given twice (plug-in names must differ)"
+            )));
         }
         out.push((name, spec));
     }
@@ -149,7 +151,11 @@ pub fn resolve(args: &[String], timeouts: Timeouts) -> Result<Vec<(String, Estim
 ///
 /// # Errors
 /// [`Error::Usage`] when the lists differ in length or an argument is not valid.
-pub fn resolve_named(args: &[String], names: Vec<String>, timeouts: Timeouts) -> Result<(Vec<String>, Vec<EstimatorSpec>)> {
+pub fn resolve_named(
+    args: &[String],
+    names: Vec<String>,
+    timeouts: Timeouts,
+) -> Result<(Vec<String>, Vec<EstimatorSpec>)> {
     if args.len() != names.len() {
         return Err(Error::Usage("manifest.json: estimators and estimator_specs differ in length".into()));
     }
@@ -196,7 +202,8 @@ pub fn build(
         }
         EstimatorSpec::Plugin(p) => {
             let slot: FaultSlot = Arc::new(Mutex::new(None));
-            let init = plugin::init_message(ctx.scenario_name, ctx.cell, ctx.scenario, ctx.seed, ctx.steps, name);
+            let init =
+                plugin::init_message(ctx.scenario_name, ctx.cell, ctx.scenario, ctx.seed, ctx.steps, name);
             Ok((Box::new(PluginEstimator::new(p.clone(), name, init, slot.clone())), Some(slot)))
         }
     }

@@ -4,10 +4,10 @@
 use crate::aggregate::RunRecord;
 use crate::episode::{NoRecord, run_episode};
 use crate::estimator::{self, Estimator};
-use crate::plugin::Timeouts;
-use crate::registry::{self, EstimatorSpec, RunContext};
 use crate::output::TraceWriter;
 use crate::plant::{AnalyticPlant, MujocoPlant, Plant};
+use crate::plugin::Timeouts;
+use crate::registry::{self, EstimatorSpec, RunContext};
 use crate::scenario::{Engine, Grid, PlantConfig, Scenario, ScenarioSource, Timing, parse_value};
 use crate::{Error, Result};
 use rayon::prelude::*;
@@ -175,7 +175,8 @@ impl Plan {
             grid.axes.push(crate::scenario::GridAxis { key, values });
         }
         // Plug-ins are recorded by command (`exec:…`) beside their names.
-        let names: Vec<String> = serde_json::from_value(m["estimators"].clone()).map_err(|e| bad(e.to_string()))?;
+        let names: Vec<String> =
+            serde_json::from_value(m["estimators"].clone()).map_err(|e| bad(e.to_string()))?;
         let estimators = match m.get("estimator_specs") {
             Some(v) => serde_json::from_value(v.clone()).map_err(|e| bad(e.to_string()))?,
             None => names.clone(),

@@ -58,7 +58,9 @@ fn rows_of(summary: &str, estimator: &str) -> Vec<String> {
         .lines()
         .skip(1)
         .filter(|l| l.split(',').nth(2) == Some(estimator))
-        .map(|l| l.split(',').enumerate().filter(|(i, _)| *i != 2).map(|(_, f)| f).collect::<Vec<_>>().join(","))
+        .map(|l| {
+            l.split(',').enumerate().filter(|(i, _)| *i != 2).map(|(_, f)| f).collect::<Vec<_>>().join(",")
+        })
         .collect()
 }
 
@@ -92,8 +94,18 @@ fn served_builtins_give_byte_identical_metrics_and_jobs_do_not_matter() {
     let tmp = TempDir::new("identity");
     // Dropouts and outliers exercise the no-reading frame and the robust branches.
     let mut args = vec![
-        "run", "--scenario", "paper", "--seeds", "2", "--set", "duration=1", "--set",
-        "sensor.dropout_probability=0.1", "--set", "sensor.outlier_probability=0.02", "--set",
+        "run",
+        "--scenario",
+        "paper",
+        "--seeds",
+        "2",
+        "--set",
+        "duration=1",
+        "--set",
+        "sensor.dropout_probability=0.1",
+        "--set",
+        "sensor.outlier_probability=0.02",
+        "--set",
         "sensor.outlier_size=0.5",
     ];
     let specs: Vec<String> = BUILTINS.iter().map(|b| format!("exec:{BIN} plugin {b}")).collect();
@@ -118,8 +130,21 @@ fn served_builtins_give_byte_identical_metrics_and_jobs_do_not_matter() {
     // Position-only readings (m = 2) too.
     let out = tmp.path("pos");
     let o = run(&[
-        "run", "--scenario", "nominal", "--seeds", "1", "--set", "duration=1", "--set",
-        "sensor.measure=position", "--estimator", "ekf", "--estimator", &specs[0], "--out", s(&out),
+        "run",
+        "--scenario",
+        "nominal",
+        "--seeds",
+        "1",
+        "--set",
+        "duration=1",
+        "--set",
+        "sensor.measure=position",
+        "--estimator",
+        "ekf",
+        "--estimator",
+        &specs[0],
+        "--out",
+        s(&out),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let sum = read(&out.join("summary.csv"));
@@ -131,8 +156,14 @@ fn broken_plugins_fail_their_runs_only_and_exit_1() {
     let tmp = TempDir::new("faults");
     let out = tmp.path("out");
     let py = |name: &str, mode: &str, at: usize| format!("exec:python3 {} {name} {mode} {at}", misbehave());
-    let specs = [py("crashy", "crash", 40), py("noisy", "garbage", 30), py("shorty", "short", 20), py("sleepy", "hang", 10)];
-    let mut args = vec!["run", "--scenario", "nominal", "--seeds", "2", "--set", "duration=0.5", "--jobs", "2"];
+    let specs = [
+        py("crashy", "crash", 40),
+        py("noisy", "garbage", 30),
+        py("shorty", "short", 20),
+        py("sleepy", "hang", 10),
+    ];
+    let mut args =
+        vec!["run", "--scenario", "nominal", "--seeds", "2", "--set", "duration=0.5", "--jobs", "2"];
     args.extend(["--plugin-timeout", "20,0.5", "--estimator", "ekf", "--out", s(&out)]);
     for sp in &specs {
         args.extend(["--estimator", sp.as_str()]);
@@ -149,7 +180,11 @@ fn broken_plugins_fail_their_runs_only_and_exit_1() {
         assert_eq!(field(&sum, name, "diverged"), ["1", "1"], "{name}:\n{sum}");
         assert_eq!(field(&sum, name, "diverged_step"), [step, step], "{name}");
         assert_eq!(field(&sum, name, "diverged_reason"), ["plugin", "plugin"], "{name}");
-        assert_eq!(field(&sum, name, "steps"), vec![(step.parse::<usize>().unwrap() - 1).to_string(); 2], "{name}");
+        assert_eq!(
+            field(&sum, name, "steps"),
+            vec![(step.parse::<usize>().unwrap() - 1).to_string(); 2],
+            "{name}"
+        );
         assert!(err.contains(&format!("plug-in `{name}`")), "no line naming {name}:\n{err}");
     }
     // The one line carries the tail of the plug-in's stderr, and its stderr was forwarded.
@@ -164,7 +199,19 @@ fn a_reported_filter_failure_is_a_divergence() {
     let tmp = TempDir::new("fail");
     let out = tmp.path("out");
     let spec = format!("exec:python3 {} failing fail 25", misbehave());
-    let o = run(&["run", "--scenario", "nominal", "--seeds", "1", "--set", "duration=0.5", "--estimator", &spec, "--out", s(&out)]);
+    let o = run(&[
+        "run",
+        "--scenario",
+        "nominal",
+        "--seeds",
+        "1",
+        "--set",
+        "duration=0.5",
+        "--estimator",
+        &spec,
+        "--out",
+        s(&out),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let sum = read(&out.join("summary.csv"));
     assert_eq!(field(&sum, "failing", "diverged"), ["1"]);
@@ -184,7 +231,19 @@ fn plugin_names_and_commands_are_checked_before_any_run() {
         ("exec:".to_string(), "no command after exec:"),
     ];
     for (spec, msg) in cases {
-        let o = run(&["run", "--scenario", "nominal", "--seeds", "1", "--set", "duration=0.1", "--estimator", &spec, "--out", s(&out)]);
+        let o = run(&[
+            "run",
+            "--scenario",
+            "nominal",
+            "--seeds",
+            "1",
+            "--set",
+            "duration=0.1",
+            "--estimator",
+            &spec,
+            "--out",
+            s(&out),
+        ]);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{spec}: {err}");
         assert!(err.contains(msg), "{spec}: {err}");
@@ -289,7 +348,15 @@ fn python_arm_model_matches_the_rust_model_to_round_off() {
     let cases: Vec<(State, Vec2)> = (0..20)
         .map(|i| {
             let t = f64::from(i);
-            (State::new((0.7 * t).sin() * 2.0, (1.3 * t).cos() * 2.5, 3.0 * (0.4 * t).sin(), -2.0 * (0.9 * t).cos()), Vec2::new(5.0 * (0.3 * t).sin(), -3.0 + 0.2 * t))
+            (
+                State::new(
+                    (0.7 * t).sin() * 2.0,
+                    (1.3 * t).cos() * 2.5,
+                    3.0 * (0.4 * t).sin(),
+                    -2.0 * (0.9 * t).cos(),
+                ),
+                Vec2::new(5.0 * (0.3 * t).sin(), -3.0 + 0.2 * t),
+            )
         })
         .collect();
     for (disc, name) in [(Discretization::Euler, "euler"), (Discretization::Rk4, "rk4")] {
@@ -304,10 +371,16 @@ fn python_arm_model_matches_the_rust_model_to_round_off() {
         for ((x, u), (xn_py, f_py)) in cases.iter().zip(python_model(&cfg, &cases)) {
             let (xn, f) = model.propagate(x, u);
             for i in 0..4 {
-                assert!((xn[i] - xn_py[i]).abs() <= 1e-13 * (1.0 + xn[i].abs()), "{name} x {x:?}: {xn} vs {xn_py}");
+                assert!(
+                    (xn[i] - xn_py[i]).abs() <= 1e-13 * (1.0 + xn[i].abs()),
+                    "{name} x {x:?}: {xn} vs {xn_py}"
+                );
                 for j in 0..4 {
                     let (a, b) = (f[(i, j)], f_py[4 * i + j]);
-                    assert!((a - b).abs() <= 1e-12 * (1.0 + a.abs()), "{name} F[{i},{j}] at {x:?}: {a} vs {b}");
+                    assert!(
+                        (a - b).abs() <= 1e-12 * (1.0 + a.abs()),
+                        "{name} F[{i},{j}] at {x:?}: {a} vs {b}"
+                    );
                 }
             }
         }
@@ -318,8 +391,23 @@ fn python_arm_model_matches_the_rust_model_to_round_off() {
 fn filterpy_ekf_through_the_helper_is_within_one_percent_of_builtin_ekf() {
     let tmp = TempDir::new("filterpy");
     let out = tmp.path("out");
-    let spec = format!("exec:{} {}/examples/python/filterpy_ekf.py", venv_python(), env!("CARGO_MANIFEST_DIR"));
-    let o = run(&["run", "--scenario", "nominal", "--seeds", "2", "--jobs", "2", "--estimator", "ekf", "--estimator", &spec, "--out", s(&out)]);
+    let spec =
+        format!("exec:{} {}/examples/python/filterpy_ekf.py", venv_python(), env!("CARGO_MANIFEST_DIR"));
+    let o = run(&[
+        "run",
+        "--scenario",
+        "nominal",
+        "--seeds",
+        "2",
+        "--jobs",
+        "2",
+        "--estimator",
+        "ekf",
+        "--estimator",
+        &spec,
+        "--out",
+        s(&out),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let sum = read(&out.join("summary.csv"));
     for m in ["est_rmse_q1", "est_rmse_q2", "est_rmse_dq1", "est_rmse_dq2"] {

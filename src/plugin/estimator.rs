@@ -1,8 +1,8 @@
 //! [`PluginEstimator`]: an [`Estimator`] whose filter runs in a plug-in child.
 
 use super::{
-    Fault, KIND_END, KIND_STEP, PluginProcess, PluginSpec, REPLY_BASE_LEN, REQUEST_LEN, STATUS_FAIL_COVARIANCE,
-    STATUS_FAIL_NUMERIC, STATUS_NO_COVARIANCE, STATUS_OK, checkin, checkout, clip,
+    Fault, KIND_END, KIND_STEP, PluginProcess, PluginSpec, REPLY_BASE_LEN, REQUEST_LEN,
+    STATUS_FAIL_COVARIANCE, STATUS_FAIL_NUMERIC, STATUS_NO_COVARIANCE, STATUS_OK, checkin, checkout, clip,
 };
 use crate::estimator::{Branch, Diagnostics, Estimator, FilterError, Measurement};
 use crate::math::{Mat4, State, Vec2};
@@ -14,16 +14,27 @@ use std::sync::{Arc, Mutex};
 pub type FaultSlot = Arc<Mutex<Option<Fault>>>;
 
 /// Names of the extras a plug-in may report, beside the built-ins' trace columns.
-pub const EXTRA_NAMES: &[&str] = &["d1_hat", "d2_hat", "m2_hat", "mu1", "mu2", "mu3", "mu4", "mu5", "mu6", "mu7", "mu8"];
+pub const EXTRA_NAMES: &[&str] =
+    &["d1_hat", "d2_hat", "m2_hat", "mu1", "mu2", "mu3", "mu4", "mu5", "mu6", "mu7", "mu8"];
 
 /// The configuration part of the init message of a run (everything but x̂0 and P0): what the
 /// filter may know, never the true plant.
-pub fn init_message(scenario_name: &str, cell: &str, sc: &Scenario, seed: u64, steps: usize, name: &str) -> Map<String, Value> {
+pub fn init_message(
+    scenario_name: &str,
+    cell: &str,
+    sc: &Scenario,
+    seed: u64,
+    steps: usize,
+    name: &str,
+) -> Map<String, Value> {
     let cfg = sc.estimator_config();
     let p = cfg.process.params;
-    let tuning = sc.estimator.plugin.get(name).cloned().map_or(Value::Object(Map::new()), |t| {
-        serde_json::to_value(t).unwrap_or(Value::Null)
-    });
+    let tuning = sc
+        .estimator
+        .plugin
+        .get(name)
+        .cloned()
+        .map_or(Value::Object(Map::new()), |t| serde_json::to_value(t).unwrap_or(Value::Null));
     let v = json!({
         "type": "init",
         "protocol": super::PROTOCOL_VERSION,
@@ -155,7 +166,11 @@ impl PluginEstimator {
             return Err(p.fault(format!("refused the configuration: {}", r.error.unwrap_or_default())));
         }
         if let Some(bad) = r.extras.iter().find(|e| !EXTRA_NAMES.contains(&e.as_str())) {
-            return Err(p.fault(format!("unknown extra `{}`: expected some of {}", clip(bad), EXTRA_NAMES.join(", "))));
+            return Err(p.fault(format!(
+                "unknown extra `{}`: expected some of {}",
+                clip(bad),
+                EXTRA_NAMES.join(", ")
+            )));
         }
         p.in_run = true;
         self.reply.resize((REPLY_BASE_LEN + r.extras.len()) * 8, 0);
@@ -182,7 +197,9 @@ impl PluginEstimator {
             chunk.copy_from_slice(&v.to_le_bytes());
         }
         let limit = self.spec.timeouts.step;
-        let r = p.write(&self.req, "a step request", limit).and_then(|()| p.read_exact(&mut self.reply, limit, "a step request"));
+        let r = p
+            .write(&self.req, "a step request", limit)
+            .and_then(|()| p.read_exact(&mut self.reply, limit, "a step request"));
         if let Err(f) = r {
             return Err(self.fail(f));
         }
@@ -226,9 +243,9 @@ impl PluginEstimator {
         if m > 0 {
             self.diag.nis = f(21);
             self.diag.m = m;
-            self.diag.branch = match f(22) {
-                v if v == 1.0 => Branch::Ekf,
-                v if v == 2.0 => Branch::Robust,
+            self.diag.branch = match f(22) as i64 {
+                1 => Branch::Ekf,
+                2 => Branch::Robust,
                 _ => Branch::None,
             };
         }

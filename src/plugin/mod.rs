@@ -14,8 +14,11 @@
 //! `diverged_reason = plugin`), and children never outlive the harness (own process group,
 //! parent-death signal, always reaped).
 
+// The protocol's codes (kind, status) are small integers carried as f64 and compared exactly.
+#[allow(clippy::float_cmp)]
 mod estimator;
 mod process;
+#[allow(clippy::float_cmp)]
 mod serve;
 
 pub use estimator::{EXTRA_NAMES, FaultSlot, PluginEstimator, init_message};
@@ -111,9 +114,9 @@ impl PluginSpec {
     pub fn parse(spec: &str, timeouts: Timeouts) -> Option<crate::Result<Self>> {
         let command = spec.strip_prefix(EXEC_PREFIX)?;
         let r = match shell_words::split(command) {
-            Ok(argv) if argv.is_empty() => Err(crate::Error::Usage(format!(
-                "--estimator `{spec}`: no command after exec:"
-            ))),
+            Ok(argv) if argv.is_empty() => {
+                Err(crate::Error::Usage(format!("--estimator `{spec}`: no command after exec:")))
+            }
             Ok(argv) => Ok(Self { command: command.trim().to_string(), argv, timeouts }),
             Err(e) => Err(crate::Error::Usage(format!("--estimator `{spec}`: {e}"))),
         };

@@ -146,7 +146,9 @@ impl PluginProcess {
             .env("OPENBLAS_NUM_THREADS", "1")
             .env("MKL_NUM_THREADS", "1");
         set_parent_death_signal(&mut cmd);
-        let mut child = cmd.spawn().map_err(|e| Fault::new(&spec.display_name(), &spec.command, format!("cannot start `{program}`: {e}"), ""))?;
+        let mut child = cmd.spawn().map_err(|e| {
+            Fault::new(&spec.display_name(), &spec.command, format!("cannot start `{program}`: {e}"), "")
+        })?;
         let pid = i32::try_from(child.id()).unwrap_or(0);
         let stdin = child.stdin.take();
         let stdout = child.stdout.take().map(BufReader::new);
@@ -180,7 +182,10 @@ impl PluginProcess {
         };
         let line = p.read_line(timeouts.start, "its hello")?;
         let hello: Hello = serde_json::from_str(&line).map_err(|e| {
-            p.fault(format!("expected a hello line like {{\"protocol\": [1], \"name\": \"myfilter\"}}, got `{}` ({e})", clip(&line)))
+            p.fault(format!(
+                "expected a hello line like {{\"protocol\": [1], \"name\": \"myfilter\"}}, got `{}` ({e})",
+                clip(&line)
+            ))
         })?;
         if !hello.protocol.contains(&PROTOCOL_VERSION) {
             return Err(p.fault(format!(
@@ -208,7 +213,8 @@ impl PluginProcess {
         if exited || self.watchdog.fired() {
             std::thread::sleep(Duration::from_millis(50));
         }
-        let tail = self.tail.lock().map(|t| t.iter().cloned().collect::<Vec<_>>().join(" | ")).unwrap_or_default();
+        let tail =
+            self.tail.lock().map(|t| t.iter().cloned().collect::<Vec<_>>().join(" | ")).unwrap_or_default();
         Fault::new(&self.name, &self.spec.command, what, &tail)
     }
 
@@ -238,9 +244,10 @@ impl PluginProcess {
                 let e = std::io::Error::new(std::io::ErrorKind::UnexpectedEof, "end of its stdout");
                 Err(self.io_fault(what, &e, limit))
             }
-            Ok(_) if !self.line.ends_with('\n') => {
-                Err(self.fault(format!("{what}: line longer than {MAX_LINE} bytes or cut off: `{}`", clip(&self.line))))
-            }
+            Ok(_) if !self.line.ends_with('\n') => Err(self.fault(format!(
+                "{what}: line longer than {MAX_LINE} bytes or cut off: `{}`",
+                clip(&self.line)
+            ))),
             Ok(_) => Ok(self.line.trim_end().to_string()),
             Err(e) => Err(self.io_fault(what, &e, limit)),
         }
@@ -350,7 +357,11 @@ fn forward_stderr(s: std::process::ChildStderr, tail: &Mutex<VecDeque<String>>, 
 /// At most 200 characters of `s`, for messages.
 pub fn clip(s: &str) -> String {
     let s = s.trim_end();
-    if s.chars().count() <= 200 { s.to_string() } else { format!("{}…", s.chars().take(200).collect::<String>()) }
+    if s.chars().count() <= 200 {
+        s.to_string()
+    } else {
+        format!("{}…", s.chars().take(200).collect::<String>())
+    }
 }
 
 /// Asks the kernel to SIGKILL the child when the thread that started it ends (the harness
@@ -378,14 +389,15 @@ fn set_parent_death_signal(cmd: &mut Command) {
 /// threads), so that a child started afterwards inherits the mask and shares the core with its
 /// worker: on a VM a round trip to a child on another core costs tens of µs more.
 ///
-/// A thread is pinned once: its later children join the same core.
+/// A thread is pinned once: its later children join the same core. The environment variable
+/// `AREKF_BENCH_NO_PIN` (any value) turns pinning off.
 pub fn pin_current_thread() {
     use nix::sched::{CpuSet, sched_getaffinity, sched_setaffinity};
     use std::sync::atomic::AtomicUsize;
     thread_local! {
         static PINNED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
     }
-    if PINNED.with(|p| p.replace(true)) {
+    if PINNED.with(|p| p.replace(true)) || std::env::var_os("AREKF_BENCH_NO_PIN").is_some() {
         return;
     }
     static NEXT: AtomicUsize = AtomicUsize::new(0);

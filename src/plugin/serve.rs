@@ -2,8 +2,8 @@
 //! protocol as `plugin-NAME` — the reference implementation of the child side.
 
 use super::{
-    KIND_END, KIND_STEP, PROTOCOL_VERSION, REPLY_BASE_LEN, REQUEST_LEN, STATUS_FAIL_COVARIANCE, STATUS_FAIL_NUMERIC,
-    STATUS_NO_COVARIANCE, STATUS_OK,
+    KIND_END, KIND_STEP, PROTOCOL_VERSION, REPLY_BASE_LEN, REQUEST_LEN, STATUS_FAIL_COVARIANCE,
+    STATUS_FAIL_NUMERIC, STATUS_NO_COVARIANCE, STATUS_OK,
 };
 use crate::estimator::{Branch, Estimator, FilterError, MeasureMode, Measurement};
 use crate::math::{Mat4, State, Vec2};
@@ -17,7 +17,8 @@ fn bad(what: impl std::fmt::Display) -> Error {
 }
 
 fn field<T: serde::de::DeserializeOwned>(v: &Value, key: &str) -> Result<T> {
-    serde_json::from_value(v.get(key).cloned().unwrap_or(Value::Null)).map_err(|e| bad(format!("init field `{key}`: {e}")))
+    serde_json::from_value(v.get(key).cloned().unwrap_or(Value::Null))
+        .map_err(|e| bad(format!("init field `{key}`: {e}")))
 }
 
 /// The scenario the harness described in an init message (the estimator-visible parts).
@@ -63,7 +64,10 @@ pub fn serve(name: &str, input: &mut dyn BufRead, output: &mut dyn Write) -> Res
         return Err(bad("`truth` is an oracle fed the true state: it cannot run outside the harness"));
     }
     if !crate::registry::knows(name) {
-        return Err(bad(format!("unknown estimator `{name}`: expected one of {}", crate::registry::names().join(", "))));
+        return Err(bad(format!(
+            "unknown estimator `{name}`: expected one of {}",
+            crate::registry::names().join(", ")
+        )));
     }
     let io = |e: std::io::Error| bad(format!("pipe: {e}"));
     let hello = json!({"protocol": [PROTOCOL_VERSION], "name": format!("plugin-{name}")});
@@ -76,11 +80,13 @@ pub fn serve(name: &str, input: &mut dyn BufRead, output: &mut dyn Write) -> Res
         if input.read_line(&mut line).map_err(io)? == 0 {
             return Ok(());
         }
-        let init: Value = serde_json::from_str(line.trim_end()).map_err(|e| bad(format!("init line: {e}")))?;
+        let init: Value =
+            serde_json::from_str(line.trim_end()).map_err(|e| bad(format!("init line: {e}")))?;
         let built = scenario_of(&init).and_then(|(sc, x0, p0)| {
             let cfg = sc.estimator_config();
             cfg.validate()?;
-            let est = crate::registry::build_named(name, &cfg).ok_or_else(|| bad(format!("unknown estimator `{name}`")))?;
+            let est = crate::registry::build_named(name, &cfg)
+                .ok_or_else(|| bad(format!("unknown estimator `{name}`")))?;
             Ok((est, x0, p0))
         });
         let (mut est, x0, p0) = match built {
@@ -117,13 +123,14 @@ pub fn serve(name: &str, input: &mut dyn BufRead, output: &mut dyn Write) -> Res
                 y: State::new(v(5), v(6), v(7), v(8)),
                 mode: if m == 2 { MeasureMode::Position } else { MeasureMode::Full },
             });
-            let result = if failed { Err(FilterError::NonFinite) } else { est.step(&u, z.as_ref(), &State::zeros()) };
+            let result =
+                if failed { Err(FilterError::NonFinite) } else { est.step(&u, z.as_ref(), &State::zeros()) };
             let x = *est.estimate();
             let p = *est.covariance();
             let status = match result {
-                Err(FilterError::CovarianceNotPositiveDefinite | FilterError::InnovationNotPositiveDefinite) => {
-                    STATUS_FAIL_COVARIANCE
-                }
+                Err(
+                    FilterError::CovarianceNotPositiveDefinite | FilterError::InnovationNotPositiveDefinite,
+                ) => STATUS_FAIL_COVARIANCE,
                 Err(FilterError::NonFinite) => STATUS_FAIL_NUMERIC,
                 Ok(()) if est.has_covariance() => STATUS_OK,
                 Ok(()) => STATUS_NO_COVARIANCE,

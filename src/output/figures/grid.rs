@@ -49,7 +49,7 @@ const COLOUR_BAR_WIDTH: u32 = 130;
 /// In the line figures, a point whose divergence rate is above zero is annotated
 /// `div N%` in the estimator's colour; a point without a finite mean is left out of the
 /// line (and marked `n/a` at the bottom if runs diverged there). A missing row counts
-/// as a non-finite mean. Estimators keep the colours of [`plot_traces`] (sorted name
+/// as a non-finite mean. Estimators keep the colours of [`super::plot_traces`] (sorted name
 /// order).
 ///
 /// All figures are drawn before any is written; each is written to a temporary name

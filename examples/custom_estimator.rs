@@ -39,7 +39,7 @@ impl AlphaBeta {
 }
 
 impl Estimator for AlphaBeta {
-    fn name(&self) -> &'static str {
+    fn name(&self) -> &str {
         "alphabeta"
     }
     fn reset(&mut self, x0: &State, _p0: &Mat4) {
@@ -50,7 +50,7 @@ impl Estimator for AlphaBeta {
         self.x[1] += self.ts * self.x[3];
         Ok(())
     }
-    fn update(&mut self, z: &Measurement, _truth: &State) -> Result<(), FilterError> {
+    fn update(&mut self, z: &Measurement) -> Result<(), FilterError> {
         for j in 0..2 {
             let r = z.y[j] - self.x[j];
             self.x[j] += self.alpha * r;

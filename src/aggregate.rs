@@ -1,11 +1,11 @@
-//! Aggregation over seeds (SPEC §7): mean, standard deviation and 95% confidence interval per
+//! Aggregation over seeds (docs/metrics.md): mean, standard deviation and 95% confidence interval per
 //! (cell, estimator, metric), the divergence rate, and paired comparisons between estimators
 //! on the same seeds.
 
 use crate::metrics::{METRIC_NAMES, RunMetrics};
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
-/// Metrics aggregated and compared: all of SPEC §7's but the bookkeeping ones (`diverged`,
+/// Metrics aggregated and compared: all metrics of docs/metrics.md but the bookkeeping ones (`diverged`,
 /// `diverged_step`, `steps`), which close [`METRIC_NAMES`].
 pub const AGGREGATED: &[&str] = METRIC_NAMES.split_at(METRIC_NAMES.len() - 3).0;
 
@@ -20,6 +20,16 @@ pub const PAIRED: [&str; 8] = [
     "u_rms",
     "max_abs_u",
 ];
+
+/// Unit of a metric (`rad`, `rad/s`, `N·m`), empty for a metric without one.
+pub fn unit(metric: &str) -> &'static str {
+    match metric {
+        "est_rmse_q1" | "est_rmse_q2" | "track_rmse_q1" | "track_rmse_q2" => "rad",
+        "est_rmse_dq1" | "est_rmse_dq2" => "rad/s",
+        "u_rms" | "max_abs_u" => "N·m",
+        _ => "",
+    }
+}
 
 /// Mean, standard deviation and 95% CI of a sample (non-finite values skipped).
 #[derive(Debug, Clone, Copy, PartialEq)]

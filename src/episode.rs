@@ -1,4 +1,4 @@
-//! The closed loop of SPEC §2, written once: plant → process noise → sensor → estimator →
+//! The closed loop of docs/loop.md, written once: plant → process noise → sensor → estimator →
 //! controller → record, generic over the plant; recording goes through a [`Recorder`] whose
 //! methods default to no-ops, so the maths never tangles with output.
 
@@ -95,15 +95,20 @@ pub fn run_episode<P: Plant + ?Sized, R: Recorder>(
         // 3. Sensor.
         let y = sensor.read(&x);
         // 4. Estimator: predict with u_k, update with y_{k+1}.
-        let filter = est.step(&u, y.as_ref(), &x);
+        //    Only an oracle baseline is handed the true state, on its own path (before the
+        //    period's step; an oracle's predict does nothing).
+        if let Some(o) = est.oracle() {
+            o.observe_truth(&x);
+        }
+        let filter = est.step(&u, y.as_ref());
         if let Some(r) = raw.as_deref_mut() {
             let _ = r.predict(&u);
             if let Some(z) = &y {
-                let _ = r.update(z, &x);
+                let _ = r.update(z);
             }
         }
         let xhat = *est.estimate();
-        // A filter has lost track when ‖x̂ − x‖∞ > threshold (SPEC §7). Baselines without a
+        // A filter has lost track when ‖x̂ − x‖∞ > threshold (docs/metrics.md). Baselines without a
         // covariance (`raw`, `truth`) carry no state that could run away — a noisy reading
         // is not a divergence — so for them only non-finite values count.
         let err = (xhat - x).amax();

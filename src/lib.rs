@@ -21,6 +21,7 @@ pub mod registry;
 pub mod runner;
 pub mod scenario;
 pub mod sensor;
+pub mod suite;
 pub mod sweep;
 
 pub use error::{Error, Result};

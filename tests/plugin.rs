@@ -87,7 +87,10 @@ fn venv_python() -> String {
     p
 }
 
-const BUILTINS: [&str; 6] = ["ekf", "arekf", "ukf", "huber", "sagehusa", "raw"];
+/// Every built-in but the `truth` oracle (which needs the true state, never sent to a plug-in).
+fn builtins() -> Vec<&'static str> {
+    arekf_bench::estimator::ESTIMATOR_NAMES.iter().copied().filter(|n| *n != "truth").collect()
+}
 
 #[test]
 fn served_builtins_give_byte_identical_metrics_and_jobs_do_not_matter() {
@@ -108,8 +111,9 @@ fn served_builtins_give_byte_identical_metrics_and_jobs_do_not_matter() {
         "--set",
         "sensor.outlier_size=0.5",
     ];
-    let specs: Vec<String> = BUILTINS.iter().map(|b| format!("exec:{BIN} plugin {b}")).collect();
-    for (b, spec) in BUILTINS.iter().zip(&specs) {
+    let builtins = builtins();
+    let specs: Vec<String> = builtins.iter().map(|b| format!("exec:{BIN} plugin {b}")).collect();
+    for (b, spec) in builtins.iter().zip(&specs) {
         args.extend(["--estimator", b, "--estimator", spec.as_str()]);
     }
     let mut summaries = Vec::new();
@@ -122,7 +126,7 @@ fn served_builtins_give_byte_identical_metrics_and_jobs_do_not_matter() {
         summaries.push(read(&out.join("summary.csv")));
     }
     assert_eq!(summaries[0], summaries[1], "summary.csv differs between --jobs 1 and 2");
-    for b in BUILTINS {
+    for b in builtins {
         let (inproc, served) = (rows_of(&summaries[0], b), rows_of(&summaries[0], &format!("plugin-{b}")));
         assert_eq!(inproc.len(), 2);
         assert_eq!(inproc, served, "{b} served over the protocol differs from in-process");

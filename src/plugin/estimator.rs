@@ -4,7 +4,7 @@ use super::{
     Fault, KIND_END, KIND_STEP, PluginProcess, PluginSpec, REPLY_BASE_LEN, REQUEST_LEN,
     STATUS_FAIL_COVARIANCE, STATUS_FAIL_NUMERIC, STATUS_NO_COVARIANCE, STATUS_OK, checkin, checkout, clip,
 };
-use crate::estimator::{Branch, Diagnostics, Estimator, FilterError, Measurement};
+use crate::estimator::{Branch, Diagnostics, Estimator, Extras, FilterError, MAX_MODES, Measurement};
 use crate::math::{Mat4, State, Vec2};
 use crate::scenario::Scenario;
 use serde_json::{Map, Value, json};
@@ -75,7 +75,7 @@ struct InitReply {
 #[derive(Debug)]
 pub struct PluginEstimator {
     spec: Arc<PluginSpec>,
-    name: &'static str,
+    name: String,
     init: Map<String, Value>,
     proc: Option<PluginProcess>,
     fault: FaultSlot,
@@ -99,7 +99,7 @@ impl PluginEstimator {
     pub fn new(spec: Arc<PluginSpec>, name: &str, init: Map<String, Value>, fault: FaultSlot) -> Self {
         Self {
             spec,
-            name: intern(name),
+            name: name.to_string(),
             init,
             proc: None,
             fault,
@@ -118,7 +118,7 @@ impl PluginEstimator {
     }
 
     /// The extras the plug-in declared for this run, and their last values.
-    pub fn extras(&self) -> impl Iterator<Item = (&str, f64)> {
+    pub fn extra_values(&self) -> impl Iterator<Item = (&str, f64)> {
         self.extra_names.iter().map(String::as_str).zip(self.extras.iter().copied())
     }
 
@@ -223,7 +223,7 @@ impl PluginEstimator {
                     self.k,
                     clip(&text.escape_debug().to_string())
                 )),
-                None => Fault::new(self.name, &self.spec.command, "bad status".into(), ""),
+                None => Fault::new(&self.name, &self.spec.command, "bad status".into(), ""),
             };
             return Err(self.fail(fault));
         }
@@ -264,21 +264,9 @@ impl Drop for PluginEstimator {
     }
 }
 
-/// A `&'static str` for a plug-in's name (a handful per process; interned, never freed).
-fn intern(name: &str) -> &'static str {
-    static NAMES: Mutex<Vec<&'static str>> = Mutex::new(Vec::new());
-    let Ok(mut names) = NAMES.lock() else { return "plugin" };
-    if let Some(n) = names.iter().find(|n| **n == name) {
-        return n;
-    }
-    let n: &'static str = Box::leak(name.to_string().into_boxed_str());
-    names.push(n);
-    n
-}
-
 impl Estimator for PluginEstimator {
-    fn name(&self) -> &'static str {
-        self.name
+    fn name(&self) -> &str {
+        &self.name
     }
 
     fn reset(&mut self, x0: &State, p0: &Mat4) {
@@ -298,11 +286,11 @@ impl Estimator for PluginEstimator {
         if self.failed { Err(FilterError::NonFinite) } else { Ok(()) }
     }
 
-    fn update(&mut self, z: &Measurement, _truth: &State) -> Result<(), FilterError> {
+    fn update(&mut self, z: &Measurement) -> Result<(), FilterError> {
         self.round_trip(Some(z))
     }
 
-    fn step(&mut self, u: &Vec2, z: Option<&Measurement>, _truth: &State) -> Result<(), FilterError> {
+    fn step(&mut self, u: &Vec2, z: Option<&Measurement>) -> Result<(), FilterError> {
         self.u = *u;
         self.round_trip(z)
     }
@@ -321,6 +309,31 @@ impl Estimator for PluginEstimator {
 
     fn diagnostics(&self) -> &Diagnostics {
         &self.diag
+    }
+
+    fn extras(&self) -> Extras {
+        let mut x = Extras::default();
+        let mut d = [f64::NAN; 2];
+        let mut has_d = false;
+        for (name, v) in self.extra_values() {
+            match name {
+                "d1_hat" => (d[0], has_d) = (v, true),
+                "d2_hat" => (d[1], has_d) = (v, true),
+                "m2_hat" => x.m2_hat = Some(v),
+                _ => {
+                    if let Some(i) = name.strip_prefix("mu").and_then(|i| i.parse::<usize>().ok())
+                        && (1..=MAX_MODES).contains(&i)
+                    {
+                        x.mu[i - 1] = v;
+                        x.n_modes = x.n_modes.max(i);
+                    }
+                }
+            }
+        }
+        if has_d {
+            x.d_hat = Some(Vec2::new(d[0], d[1]));
+        }
+        x
     }
 
     fn nees(&self, e: &State) -> Option<f64> {

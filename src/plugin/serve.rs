@@ -49,10 +49,21 @@ fn scenario_of(init: &Value) -> Result<(Scenario, State, Mat4)> {
     Ok((sc, State::from(x0), p0))
 }
 
-/// The names of an estimator's extras, in reply order.
-fn extra_names(est: &dyn Estimator) -> Vec<String> {
-    let _ = est;
-    Vec::new()
+/// An estimator's extras as (name, value), in reply order: d1_hat, d2_hat, m2_hat, mu1….
+fn extra_values(est: &dyn Estimator) -> Vec<(String, f64)> {
+    let x = est.extras();
+    let mut v = Vec::new();
+    if let Some(d) = x.d_hat {
+        v.push(("d1_hat".to_string(), d[0]));
+        v.push(("d2_hat".to_string(), d[1]));
+    }
+    if let Some(m) = x.m2_hat {
+        v.push(("m2_hat".to_string(), m));
+    }
+    for (i, mu) in x.modes().iter().enumerate() {
+        v.push((format!("mu{}", i + 1), *mu));
+    }
+    v
 }
 
 /// Serves estimator `name` on `input`/`output` until EOF: the child side of the protocol.
@@ -98,7 +109,7 @@ pub fn serve(name: &str, input: &mut dyn BufRead, output: &mut dyn Write) -> Res
             }
         };
         est.reset(&x0, &p0);
-        let extras = extra_names(est.as_ref());
+        let extras: Vec<String> = extra_values(est.as_ref()).into_iter().map(|(n, _)| n).collect();
         let r = json!({"ok": true, "extras": extras});
         writeln!(output, "{r}").and_then(|()| output.flush()).map_err(io)?;
         reply.resize((REPLY_BASE_LEN + extras.len()) * 8, 0);
@@ -123,8 +134,7 @@ pub fn serve(name: &str, input: &mut dyn BufRead, output: &mut dyn Write) -> Res
                 y: State::new(v(5), v(6), v(7), v(8)),
                 mode: if m == 2 { MeasureMode::Position } else { MeasureMode::Full },
             });
-            let result =
-                if failed { Err(FilterError::NonFinite) } else { est.step(&u, z.as_ref(), &State::zeros()) };
+            let result = if failed { Err(FilterError::NonFinite) } else { est.step(&u, z.as_ref()) };
             let x = *est.estimate();
             let p = *est.covariance();
             let status = match result {
@@ -152,7 +162,23 @@ pub fn serve(name: &str, input: &mut dyn BufRead, output: &mut dyn Write) -> Res
             }
             vals[21] = d.nis;
             vals[22] = branch;
-            for (chunk, val) in reply.chunks_exact_mut(8).zip(vals) {
+            let extra = est.extras();
+            let mut tail = [f64::NAN; 3 + crate::estimator::MAX_MODES];
+            let mut n = 0;
+            if let Some(d) = extra.d_hat {
+                tail[..2].copy_from_slice(d.as_slice());
+                n = 2;
+            }
+            if let Some(m) = extra.m2_hat {
+                tail[n] = m;
+                n += 1;
+            }
+            for mu in extra.modes() {
+                tail[n] = *mu;
+                n += 1;
+            }
+            let all = vals.iter().chain(&tail[..n.min(extras.len())]);
+            for (chunk, val) in reply.chunks_exact_mut(8).zip(all) {
                 chunk.copy_from_slice(&val.to_le_bytes());
             }
             output.write_all(&reply).and_then(|()| output.flush()).map_err(io)?;

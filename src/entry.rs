@@ -9,7 +9,7 @@ use crate::cli::{Cli, Command, CommonArgs, RunArgs};
 use crate::plant::MujocoPlant;
 use crate::registry::Registry;
 use crate::scenario::{Grid, GridAxis};
-use crate::{app, bench, longrun, output, sweep};
+use crate::{app, bench, longrun, output, suite, sweep};
 use clap::Parser;
 use std::process::ExitCode;
 
@@ -138,8 +138,13 @@ fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
                 }
             }
         }
+        Command::Suite(args) => suite::command(&args, &say),
         Command::Merge { out, dirs, metric, force_lock } => {
-            say(&sweep::merge(&dirs, &out, &metric, force_lock)?);
+            let text = match suite::merge(&dirs, &out, force_lock)? {
+                Some(text) => text,
+                None => sweep::merge(&dirs, &out, &metric, force_lock)?,
+            };
+            say(&text);
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench(args) => {

@@ -6,6 +6,8 @@ use crate::episode::{NoRecord, run_episode};
 use crate::estimator::{self, Estimator};
 use crate::output::TraceWriter;
 use crate::plant::{AnalyticPlant, MujocoPlant, Plant};
+use crate::plugin::Timeouts;
+use crate::registry::{self, EstimatorSpec, RunContext};
 use crate::scenario::{Engine, Grid, PlantConfig, Scenario, ScenarioSource, Timing, parse_value};
 use crate::{Error, Result};
 use rayon::prelude::*;
@@ -38,8 +40,11 @@ pub struct Plan {
     pub grid: Grid,
     /// Cells, in grid order.
     pub cells: Vec<Cell>,
-    /// Estimators, in command-line order.
+    /// Estimators' names as shown in the outputs (a plug-in's from its hello), in
+    /// command-line order.
     pub estimators: Vec<String>,
+    /// What each of [`Plan::estimators`] is (built-in, registered, or plug-in command).
+    pub specs: Vec<EstimatorSpec>,
     /// Seeds.
     pub seeds: Vec<u64>,
 }
@@ -68,10 +73,28 @@ impl Plan {
         estimators: Vec<String>,
         seeds: Vec<u64>,
     ) -> Result<Self> {
-        Self::build(source, sets, grid, estimators, seeds, None)
+        Self::build(source, sets, grid, estimators, seeds, None, Timeouts::default(), None)
     }
 
-    /// [`Plan::new`], with the cells' timing given (from a manifest: no model file needed).
+    /// [`Plan::new`] with the plug-ins' time limits. Every `exec:` estimator is started once
+    /// here to learn its name.
+    ///
+    /// # Errors
+    /// The first problem found, naming it.
+    pub fn new_with(
+        source: &ScenarioSource,
+        sets: &[String],
+        grid: Grid,
+        estimators: Vec<String>,
+        seeds: Vec<u64>,
+        timeouts: Timeouts,
+    ) -> Result<Self> {
+        Self::build(source, sets, grid, estimators, seeds, None, timeouts, None)
+    }
+
+    /// [`Plan::new`], with the cells' timing given (from a manifest: no model file needed),
+    /// and the plug-ins' names when known (from a manifest: no child is started).
+    #[allow(clippy::too_many_arguments)]
     fn build(
         source: &ScenarioSource,
         sets: &[String],
@@ -79,6 +102,8 @@ impl Plan {
         estimators: Vec<String>,
         seeds: Vec<u64>,
         timings: Option<&[Timing]>,
+        timeouts: Timeouts,
+        names: Option<Vec<String>>,
     ) -> Result<Self> {
         let mut src = source.clone();
         for s in sets {
@@ -86,12 +111,6 @@ impl Plan {
         }
         let base = src.resolve()?;
         for (k, e) in estimators.iter().enumerate() {
-            if !estimator::ESTIMATOR_NAMES.contains(&e.as_str()) {
-                return Err(Error::Usage(format!(
-                    "unknown estimator `{e}`: expected one of {}",
-                    estimator::ESTIMATOR_NAMES.join(", ")
-                )));
-            }
             if estimators[..k].contains(e) {
                 return Err(Error::Usage(format!("--estimator {e} is given twice")));
             }
@@ -131,7 +150,11 @@ impl Plan {
             };
             cells.push(Cell { label: grid.label(i), scenario, timing });
         }
-        Ok(Self { scenario_name: base.name.clone(), base, grid, cells, estimators, seeds })
+        let (estimators, specs) = match names {
+            Some(names) => registry::resolve_named(&estimators, names, timeouts)?,
+            None => registry::resolve(&estimators, timeouts)?.into_iter().unzip(),
+        };
+        Ok(Self { scenario_name: base.name.clone(), base, grid, cells, estimators, specs, seeds })
     }
 
     /// Rebuilds a plan from a `manifest.json` (for `merge`).
@@ -151,7 +174,13 @@ impl Plan {
             let values = serde_json::from_value(a["values"].clone()).map_err(|e| bad(e.to_string()))?;
             grid.axes.push(crate::scenario::GridAxis { key, values });
         }
-        let estimators = serde_json::from_value(m["estimators"].clone()).map_err(|e| bad(e.to_string()))?;
+        // Plug-ins are recorded by command (`exec:…`) beside their names.
+        let names: Vec<String> =
+            serde_json::from_value(m["estimators"].clone()).map_err(|e| bad(e.to_string()))?;
+        let estimators = match m.get("estimator_specs") {
+            Some(v) => serde_json::from_value(v.clone()).map_err(|e| bad(e.to_string()))?,
+            None => names.clone(),
+        };
         let seeds = serde_json::from_value(m["seeds"].clone()).map_err(|e| bad(e.to_string()))?;
         let mut timings = Vec::new();
         for t in m["cell_timing"].as_array().cloned().unwrap_or_default() {
@@ -162,7 +191,16 @@ impl Plan {
             };
             timings.push(Timing { steps: steps as usize, substeps: substeps as usize, timestep });
         }
-        Self::build(&ScenarioSource { table, file: None }, &[], grid, estimators, seeds, Some(&timings))
+        Self::build(
+            &ScenarioSource { table, file: None },
+            &[],
+            grid,
+            estimators,
+            seeds,
+            Some(&timings),
+            Timeouts::default(),
+            Some(names),
+        )
     }
 
     /// Number of jobs (cells × seeds × estimators; bounded by [`MAX_JOBS`] in [`Plan::new`]).
@@ -211,7 +249,14 @@ impl Plan {
         let name = &self.estimators[job.estimator];
         let seed = self.seeds[job.seed];
         let cfg = sc.estimator_config();
-        let mut est = build(name, &cfg)?;
+        let ctx = RunContext {
+            scenario_name: &self.scenario_name,
+            cell: &cell.label,
+            scenario: sc,
+            seed,
+            steps: cell.timing.steps,
+        };
+        let (mut est, fault) = registry::build(name, &self.specs[job.estimator], &ctx)?;
         let mut raw = match sc.controller.feedback {
             crate::control::Feedback::Raw => Some(build("raw", &cfg)?),
             _ => None,
@@ -230,6 +275,13 @@ impl Plan {
             };
             Ok((metrics, start.elapsed().as_secs_f64()))
         })?;
+        drop(est);
+        let mut metrics = metrics;
+        if let Some(f) = fault.and_then(|slot| slot.lock().ok().and_then(|mut f| f.take())) {
+            crate::plugin::record_failure(&f, &cell.label, seed);
+            metrics.diverged = true;
+            metrics.diverged_reason = Some(crate::metrics::DivergedReason::Plugin);
+        }
         Ok(RunRecord { cell: job.cell, estimator: name.clone(), seed, metrics, wall_s })
     }
 

@@ -9,6 +9,7 @@ mod estimator;
 mod knobs;
 mod longrun;
 mod plant;
+mod plugin;
 mod scenario;
 mod suite;
 mod suite_cli;

@@ -3,10 +3,14 @@
 
 mod aggregate;
 mod badinput;
+mod check;
 mod cli;
 mod closed_loop;
 mod estimator;
+mod knobs;
 mod longrun;
 mod plant;
+mod plugin;
 mod scenario;
 mod suite;
+mod suite_cli;

@@ -6,10 +6,11 @@
 #![allow(clippy::float_cmp)]
 
 use arekf_bench::Error;
-use arekf_bench::control::{Feedback, Switching};
-use arekf_bench::estimator::{ArekfVariant, MeasureMode, SwitchTest};
+use arekf_bench::control::{Feedback, ReferenceKind, Switching};
+use arekf_bench::estimator::{ArekfVariant, Discretization, MeasureMode, SwitchTest};
+use arekf_bench::plant::Integrator;
 use arekf_bench::runner::Plan;
-use arekf_bench::scenario::{Grid, GridAxis, Scenario, ScenarioSource, Variance};
+use arekf_bench::scenario::{Engine, Grid, GridAxis, Scenario, ScenarioSource, Variance};
 use arekf_bench::sensor::DisturbanceKind;
 
 /// `path` inside the crate.
@@ -64,15 +65,65 @@ fn nominal_preset_has_table_i_plant_no_disturbance_and_true_filter_noise() {
     assert_eq!(sc.noise.measurement_true, Variance::Scalar(1e-3));
 }
 
-/// Every key docs/scenarios.md lists is accepted by `--set`, validates, and changes the field it names.
+/// The keys of the first markdown table after `heading` in `doc`: a row is `| section | keys |`,
+/// the section `top level` or `` `name` ``, the keys the backquoted words outside parentheses
+/// and brackets (inside them are the allowed values and ranges).
+fn documented_keys(doc: &str, heading: &str) -> Vec<String> {
+    let text = std::fs::read_to_string(crate_file(doc)).unwrap_or_else(|e| panic!("{doc}: {e}"));
+    let after = text.split_once(heading).unwrap_or_else(|| panic!("{doc}: no `{heading}`")).1;
+    let mut keys = Vec::new();
+    for line in after.lines().skip_while(|l| !l.starts_with('|')).take_while(|l| l.starts_with('|')) {
+        let line = line.replace("\\|", "¦");
+        let cells: Vec<&str> = line.trim_matches('|').split('|').map(str::trim).collect();
+        let [section, list] = cells[..] else { panic!("{doc}: row `{line}` has not 2 cells") };
+        if section == "section" || section.starts_with("---") {
+            continue;
+        }
+        let prefix =
+            if section == "top level" { String::new() } else { format!("{}.", section.trim_matches('`')) };
+        let (mut depth, mut word, mut in_word) = (0, String::new(), false);
+        for c in list.chars() {
+            match c {
+                '`' if depth == 0 && in_word => {
+                    keys.push(format!("{prefix}{word}"));
+                    word.clear();
+                    in_word = false;
+                }
+                '`' if depth == 0 => in_word = true,
+                // Intervals mix brackets — `(0, 1e4]` — so any opener and closer count.
+                '(' | '[' if !in_word => depth += 1,
+                ')' | ']' if !in_word => depth -= 1,
+                _ if in_word => word.push(c),
+                _ => {}
+            }
+        }
+    }
+    assert!(keys.len() > 50, "{doc}: parsed only {} keys: {keys:?}", keys.len());
+    keys
+}
+
+/// Every key docs/scenarios.md lists (parsed from its table, so that a newly documented key
+/// without a case here fails this test) is accepted by `--set`, validates, lands in the field
+/// it names and changes the scenario; the README's key table lists the same keys. `base` is
+/// the one key that only a file can give (it is resolved while loading): it is checked with a
+/// file, and `--set base=…` must be refused.
 #[test]
 fn every_documented_key_is_accepted_by_set_and_lands_in_its_field() {
     type Check = fn(&Scenario) -> bool;
+    let model = std::path::absolute("models/two_link.xml").expect("absolute path");
     #[rustfmt::skip]
     let table: &[(&str, Check)] = &[
+        ("name=other", |s| s.name == "other"),
+        ("description=\"a test\"", |s| s.description == "a test"),
         ("duration=2", |s| s.duration == 2.0),
         ("ts=0.01", |s| s.ts == 0.01),
+        ("plant.engine=analytic", |s| s.plant.engine == Engine::Analytic),
+        ("plant.model=models/two_link.xml", |s| {
+            s.plant.model.as_deref() == Some(std::path::absolute("models/two_link.xml").unwrap().as_path())
+        }),
         ("plant.timestep=0.0005", |s| s.plant.timestep == Some(0.0005)),
+        ("plant.integrator=euler", |s| s.plant.integrator == Some(Integrator::Euler)),
+        ("plant.initial_state=[0.1, -0.2, 0.3, 0]", |s| s.plant.initial_state == [0.1, -0.2, 0.3, 0.0]),
         ("plant.m1=1.2", |s| s.plant.m1 == Some(1.2)),
         ("plant.m2=2.5", |s| s.plant.m2 == Some(2.5)),
         ("plant.I1=0.3", |s| s.plant.i1 == Some(0.3)),
@@ -86,6 +137,7 @@ fn every_documented_key_is_accepted_by_set_and_lands_in_its_field() {
         ("nominal.m2=1.5", |s| s.nominal.m2 == 1.5),
         ("nominal.I1=0.3", |s| s.nominal.i1 == 0.3),
         ("nominal.I2=0.2", |s| s.nominal.i2 == 0.2),
+        ("nominal.l1=1.1", |s| s.nominal.l1 == 1.1),
         ("nominal.lc1=0.2", |s| s.nominal.lc1 == 0.2),
         ("nominal.lc2=0.3", |s| s.nominal.lc2 == 0.3),
         ("nominal.damping=0.1", |s| s.nominal.damping == 0.1),
@@ -101,13 +153,31 @@ fn every_documented_key_is_accepted_by_set_and_lands_in_its_field() {
             s.noise.measurement_filter == Variance::Diagonal([0.1, 0.1, 0.2, 0.2])
         }),
         ("sensor.measure=position", |s| s.sensor.measure == MeasureMode::Position),
+        ("sensor.outlier_probability=0.05", |s| s.sensor.outlier_probability == 0.05),
+        ("sensor.outlier_size=0.5", |s| s.sensor.outlier_size == 0.5),
+        ("sensor.dropout_probability=0.2", |s| s.sensor.dropout_probability == 0.2),
+        ("sensor.quantization=0.001", |s| s.sensor.quantization == 0.001),
         ("disturbance.kind=none", |s| s.disturbance.kind == DisturbanceKind::None),
         ("disturbance.torque=[2, 1]", |s| s.disturbance.torque == [2.0, 1.0]),
+        ("disturbance.t0=1.5", |s| s.disturbance.t0 == 1.5),
+        ("disturbance.amplitude=[2, 1]", |s| s.disturbance.amplitude == [2.0, 1.0]),
+        ("disturbance.frequency_hz=2", |s| s.disturbance.frequency_hz == 2.0),
+        ("disturbance.bound=[2, 1]", |s| s.disturbance.bound == [2.0, 1.0]),
+        ("disturbance.bandwidth=3", |s| s.disturbance.bandwidth == 3.0),
+        ("reference.kind=constant", |s| s.reference.kind == ReferenceKind::Constant),
+        ("reference.amplitude=[0.5, 0.25]", |s| s.reference.amplitude == [0.5, 0.25]),
+        ("reference.frequency=[2, 3]", |s| s.reference.frequency == [2.0, 3.0]),
+        ("reference.phase=[0.1, 0]", |s| s.reference.phase == [0.1, 0.0]),
+        ("reference.setpoint=[0.1, 0.2]", |s| s.reference.setpoint == [0.1, 0.2]),
         ("controller.kd=12", |s| s.controller.kd == 12.0),
         ("controller.lambda=4", |s| s.controller.lambda == 4.0),
         ("controller.switching=sign", |s| s.controller.switching == Switching::Sign),
         ("controller.boundary=0.1", |s| s.controller.boundary == 0.1),
+        ("controller.torque_limit=20", |s| s.controller.torque_limit == Some(20.0)),
         ("controller.feedback=truth", |s| s.controller.feedback == Feedback::Truth),
+        ("estimator.discretization=rk4", |s| s.estimator.discretization == Discretization::Rk4),
+        ("estimator.x0_error=[0.1, 0, 0, 0]", |s| s.estimator.x0_error == [0.1, 0.0, 0.0, 0.0]),
+        ("estimator.p0=1e-3", |s| s.estimator.p0 == Variance::Scalar(1e-3)),
         ("estimator.arekf.rho=0.9", |s| s.estimator.arekf.rho == 0.9),
         ("estimator.arekf.alpha=0.8", |s| s.estimator.arekf.alpha == 0.8),
         ("estimator.arekf.lambda=0.5", |s| s.estimator.arekf.lambda == 0.5),
@@ -115,19 +185,62 @@ fn every_documented_key_is_accepted_by_set_and_lands_in_its_field() {
         ("estimator.arekf.variant=hinf", |s| s.estimator.arekf.variant == ArekfVariant::Hinf),
         ("estimator.arekf.variant=literal", |s| s.estimator.arekf.variant == ArekfVariant::Literal),
         ("estimator.arekf.test=eig", |s| s.estimator.arekf.test == SwitchTest::Eig),
+        ("estimator.ukf.alpha=0.5", |s| s.estimator.ukf.alpha == 0.5),
+        ("estimator.ukf.beta=1", |s| s.estimator.ukf.beta == 1.0),
+        ("estimator.ukf.kappa=1", |s| s.estimator.ukf.kappa == 1.0),
+        ("estimator.huber.c=2", |s| s.estimator.huber.c == 2.0),
+        ("estimator.huber.iterations=3", |s| s.estimator.huber.iterations == 3),
+        ("estimator.sagehusa.b=0.9", |s| s.estimator.sagehusa.b == 0.9),
+        ("metrics.t_settle=1", |s| s.metrics.t_settle == 1.0),
+        ("metrics.divergence_threshold=1", |s| s.metrics.divergence_threshold == 1.0),
     ];
+    // Keys only a scenario file can give.
+    let file_only = ["base"];
+
+    let documented = documented_keys("docs/scenarios.md", "## Keys, units and ranges");
+    let tested: std::collections::BTreeSet<&str> =
+        table.iter().map(|(a, _)| a.split_once('=').expect("KEY=VALUE").0).chain(file_only).collect();
+    let listed: std::collections::BTreeSet<&str> = documented.iter().map(String::as_str).collect();
+    assert_eq!(documented.len(), listed.len(), "docs/scenarios.md lists a key twice: {documented:?}");
+    let untested: Vec<_> = listed.difference(&tested).collect();
+    let undocumented: Vec<_> = tested.difference(&listed).collect();
+    assert!(untested.is_empty(), "documented keys without a case here: {untested:?}");
+    assert!(undocumented.is_empty(), "cases for keys docs/scenarios.md does not list: {undocumented:?}");
+    let readme = documented_keys("README.md", "The sections and keys");
+    let readme: std::collections::BTreeSet<&str> = readme.iter().map(String::as_str).collect();
+    assert_eq!(readme, listed, "README.md's key table and docs/scenarios.md's differ");
+
+    let paper = resolve("paper", &[]).expect("paper");
     for (assignment, check) in table {
         let sc = resolve("paper", &[assignment]).unwrap_or_else(|e| panic!("--set {assignment}: {e}"));
         assert!(check(&sc), "--set {assignment} did not land in its field");
         // (0 is the only allowed nominal.frictionloss, and already the default.)
         if *assignment != "nominal.frictionloss=0" {
-            assert_ne!(sc, resolve("paper", &[]).expect("paper"), "--set {assignment} changed nothing");
+            assert_ne!(sc, paper, "--set {assignment} changed nothing");
         }
         // The whole plan (timing, model) accepts it too.
         let src = ScenarioSource::load("paper").expect("paper");
         Plan::new(&src, &[assignment.to_string()], Grid::default(), vec!["ekf".into()], vec![0])
             .unwrap_or_else(|e| panic!("plan with --set {assignment}: {e}"));
     }
+    assert_eq!(
+        resolve("paper", &["plant.model=models/two_link.xml"]).expect("model").plant.model,
+        Some(model)
+    );
+
+    // `base`: a file starting from `nominal` is `nominal` but for what it changes; `--set base`
+    // is refused with the key named.
+    let dir = std::env::temp_dir().join(format!("arekf-knobs-base-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let file = dir.join("based.toml");
+    std::fs::write(&file, "base = \"nominal\"\nname = \"based\"\n[plant]\nm2 = 2.5\n").expect("write");
+    let based = resolve(file.to_str().expect("utf-8 path"), &[]).expect("a file with base");
+    let mut want = resolve("nominal", &["name=based", "plant.m2=2.5"]).expect("nominal");
+    want.description.clone_from(&based.description);
+    assert_eq!(based, want, "base = \"nominal\" is nominal with the file's changes");
+    let err = resolve("paper", &["base=nominal"]).expect_err("--set base");
+    assert!(err.to_string().contains("base"), "{err}");
+    std::fs::remove_dir_all(&dir).expect("clean up");
 }
 
 /// An unknown key is an error that names the full dotted key, at any depth.

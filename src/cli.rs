@@ -4,6 +4,8 @@
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
+pub use crate::entry::main_with;
+
 /// MuJoCo-in-the-loop benchmark harness for robot-arm state estimators.
 #[derive(Debug, Parser)]
 #[command(name = "arekf-bench", version, about)]
@@ -20,22 +22,22 @@ pub enum Command {
     Run(RunArgs),
     /// Run every cell of a parameter grid (Monte Carlo robustness map).
     Sweep(SweepArgs),
-    /// Plant-vs-model consistency report: MuJoCo's mass matrix, bias force and acceleration vs
-    /// the analytic model (Table I). Exits 1 beyond tolerance.
-    Check {
-        /// MJCF model file (default: the built-in models/two_link.xml).
-        #[arg(long)]
-        model: Option<PathBuf>,
-        /// Number of random states to compare at (1 to 1000000).
-        #[arg(long, default_value_t = 10_000)]
-        states: usize,
-    },
+    /// Plant-vs-model consistency report: a model's conventions, MuJoCo's mass matrix, bias
+    /// force, acceleration and a 1 s trajectory vs the analytic model of the scenario's
+    /// `[nominal]` section (default Table I). Exits 0 within tolerance, 1 beyond, 2 on bad input.
+    Check(CheckArgs),
     /// Cost per control period: the bare MuJoCo calls the loop makes vs the full loop.
     Bench(BenchArgs),
     /// Draw the paper's Figs. 2–7 from the traces of a results folder.
     Plot {
         /// Results folder written by `run --traces`.
         dir: PathBuf,
+    },
+    /// Serve estimator NAME over the plug-in protocol on stdin/stdout, as plug-in
+    /// `plugin-NAME` (the reference plug-in: `--estimator "exec:arekf-bench plugin ekf"`).
+    Plugin {
+        /// A built-in (or registered) estimator.
+        name: String,
     },
     /// The benchmark suite: every battery scenario × estimator × seed, scored into a
     /// leaderboard (leaderboard.md, report.html).
@@ -64,9 +66,14 @@ pub struct CommonArgs {
     /// Preset name (paper, nominal, matched) or a scenario TOML file; a file path wins.
     #[arg(long, default_value = "paper")]
     pub scenario: String,
-    /// Estimator to run (repeatable): ekf, arekf, ukf, huber, sagehusa, raw, truth.
+    /// Estimator to run (repeatable): ekf, arekf, ukf, huber, sagehusa, raw, truth, or
+    /// exec:COMMAND for a plug-in (COMMAND split into words like a shell would, no shell run).
     #[arg(long = "estimator", value_name = "E")]
     pub estimators: Vec<String>,
+    /// Plug-in time limits, s: START,STEP (start-up and each run's configuration; each step)
+    /// or one value for both.
+    #[arg(long, value_name = "START,STEP", default_value = "60,10")]
+    pub plugin_timeout: String,
     /// Number of seeds (1 to 10000000).
     #[arg(long, default_value_t = 10)]
     pub seeds: u64,
@@ -125,6 +132,48 @@ pub struct SweepArgs {
     pub force_lock: bool,
 }
 
+/// `check` options.
+#[derive(Debug, Clone, Args)]
+pub struct CheckArgs {
+    /// MJCF model file or built-in model name (two_link, two_link_realistic); default: the
+    /// scenario's plant.model, else the built-in two_link.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Scenario (preset name or TOML file) whose `[nominal]` section is the analytic model
+    /// compared against, and whose plant.model / plant.actuators are used (default: Table I).
+    #[arg(long)]
+    pub scenario: Option<String>,
+    /// Override a scenario value (repeatable): nominal.KEY=V changes the analytic model;
+    /// plant.KEY=V is applied to MuJoCo and to the analytic model alike (checks that the
+    /// true-plant overrides reach MuJoCo).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Number of random states to compare at (1 to 1 000 000).
+    #[arg(long, default_value_t = 10_000)]
+    pub states: usize,
+    /// One tolerance for every quantity, each in its own unit (the --tol-* flags win).
+    #[arg(long, value_name = "X")]
+    pub tolerance: Option<f64>,
+    /// Tolerance of the mass matrix, kg m^2 [default: 1e-9].
+    #[arg(long, value_name = "X")]
+    pub tol_mass: Option<f64>,
+    /// Tolerance of the bias force C(q, dq) dq + G(q), N m [default: 1e-9].
+    #[arg(long, value_name = "X")]
+    pub tol_bias: Option<f64>,
+    /// Tolerance of the forward acceleration, rad/s^2 [default: 1e-9].
+    #[arg(long, value_name = "X")]
+    pub tol_qacc: Option<f64>,
+    /// Tolerance of the 1 s open-loop trajectory, rad and rad/s [default: 1e-8].
+    #[arg(long, value_name = "X")]
+    pub tol_traj: Option<f64>,
+    /// Report on stdout as `text` or `json`.
+    #[arg(long, default_value = "text", value_parser = ["text", "json"])]
+    pub format: String,
+    /// Also write a JUnit XML report (one test case per quantity) to this file.
+    #[arg(long, value_name = "FILE")]
+    pub junit: Option<PathBuf>,
+}
+
 /// `suite` options.
 #[derive(Debug, Clone, Args)]
 pub struct SuiteArgs {
@@ -169,9 +218,13 @@ pub struct BenchArgs {
     /// Override a scenario value (repeatable), e.g. plant.integrator=euler.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
-    /// Estimator to time in the full loop (repeatable; default ekf and arekf).
+    /// Estimator to time in the full loop (repeatable; default ekf and arekf); exec:COMMAND
+    /// times a plug-in.
     #[arg(long = "estimator", value_name = "E")]
     pub estimators: Vec<String>,
+    /// Plug-in time limits, s: START,STEP or one value for both.
+    #[arg(long, value_name = "START,STEP", default_value = "60,10")]
+    pub plugin_timeout: String,
     /// Control periods per measurement (10 to 10000000).
     #[arg(long, default_value_t = 2000)]
     pub steps: usize,

@@ -1,0 +1,182 @@
+//! The whole command line as a library function, so that a user's own binary gets every
+//! subcommand with their estimators added: [`main_with`]. Exit codes: 0 success, 1 a check
+//! beyond tolerance or a run failed by a plug-in, 2 bad input (and the stop code of an
+//! interrupted sweep).
+
+use crate::cli::{Cli, Command, CommonArgs, RunArgs};
+use crate::registry::Registry;
+use crate::scenario::{Grid, GridAxis};
+use crate::{app, bench, check, longrun, output, suite, sweep};
+use clap::Parser;
+use std::process::ExitCode;
+
+/// Runs the `arekf-bench` command line (arguments from the environment) with the estimators
+/// of `registry` available beside the built-ins under their names, in `run`, `sweep`,
+/// `bench` and `plugin`:
+///
+/// ```no_run
+/// use arekf_bench::registry::Registry;
+/// fn main() -> std::process::ExitCode {
+///     let registry = Registry::new();
+///     // registry.register("myfilter", |cfg| Box::new(MyFilter::new(cfg)))?;
+///     arekf_bench::cli::main_with(registry)
+/// }
+/// ```
+///
+/// (`examples/custom_estimator.rs` is a complete one.)
+pub fn main_with(registry: Registry) -> ExitCode {
+    crate::registry::install(registry);
+    let code = run_cli();
+    crate::plugin::shutdown_worker();
+    if code == ExitCode::SUCCESS && crate::plugin::failed_runs() > 0 {
+        eprintln!(
+            "error: {} run(s) failed because a plug-in broke the protocol (recorded with diverged_reason = plugin; see above)",
+            crate::plugin::failed_runs()
+        );
+        return ExitCode::from(1);
+    }
+    code
+}
+
+fn run_cli() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) if !e.use_stderr() => {
+            // --help and --version.
+            say(&e.render().to_string());
+            return ExitCode::SUCCESS;
+        }
+        Err(e) => {
+            // One line: clap's first line (`error: …`) and where to look.
+            let text = e.render().to_string();
+            let first = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("error: bad arguments");
+            eprintln!("{} (see --help)", first.trim_end());
+            return ExitCode::from(2);
+        }
+    };
+    match dispatch(cli) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// Writes to stdout; a closed pipe (`| head`) is not an error — the results are on disk.
+fn say(text: &str) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    let _ = out.write_all(text.as_bytes()).and_then(|()| out.flush());
+}
+
+fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
+    let command = cli.command.unwrap_or(Command::Run(RunArgs {
+        common: CommonArgs {
+            scenario: "paper".into(),
+            estimators: vec![],
+            seeds: 10,
+            seed: 0,
+            sets: vec![],
+            jobs: 0,
+            plugin_timeout: "60,10".into(),
+        },
+        traces: false,
+        out: None,
+        force_lock: false,
+    }));
+    match command {
+        Command::Run(args) => {
+            let (table, out) = app::run(&args)?;
+            say(&format!("{table}results in {}\n", out.display()));
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Check(args) => {
+            let (stdout, ok) = check::run(&args)?;
+            say(&stdout);
+            Ok(if ok { ExitCode::SUCCESS } else { ExitCode::from(1) })
+        }
+        Command::Plot { dir } => {
+            for p in output::figures::plot_traces(&dir)? {
+                say(&format!("{}\n", p.display()));
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Sweep(args) => {
+            let mut grid = Grid::default();
+            for g in &args.grids {
+                grid.axes.push(GridAxis::parse(g)?);
+            }
+            let shard = args.shard.as_deref().map(sweep::parse_shard).transpose()?;
+            let plan = app::plan(&args.common, grid)?;
+            let opts = sweep::SweepOptions {
+                threads: args.common.jobs,
+                shard,
+                metric: args.metric.clone(),
+                resume: args.resume,
+                force_lock: args.force_lock,
+            };
+            match sweep::sweep(&plan, &args.out, &opts)? {
+                sweep::SweepOutcome::Done(report) => {
+                    say(&format!("{report}results in {}\n", args.out.display()));
+                    Ok(ExitCode::SUCCESS)
+                }
+                sweep::SweepOutcome::Stopped { done, total } => {
+                    eprintln!(
+                        "stopped: {done} of {total} runs are kept in {}; resume with: {}",
+                        args.out.join(longrun::JOURNAL_FILE).display(),
+                        longrun::resume_hint()
+                    );
+                    Ok(ExitCode::from(longrun::STOPPED_EXIT))
+                }
+            }
+        }
+        Command::Suite(args) => suite::command(&args, &say),
+        Command::Merge { out, dirs, metric, force_lock } => {
+            let text = match suite::merge(&dirs, &out, force_lock)? {
+                Some(text) => text,
+                None => sweep::merge(&dirs, &out, &metric, force_lock)?,
+            };
+            say(&text);
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Bench(args) => {
+            let common = CommonArgs {
+                scenario: args.scenario.clone(),
+                estimators: vec!["ekf".into()],
+                seeds: 1,
+                seed: 0,
+                sets: args.sets.clone(),
+                jobs: 1,
+                plugin_timeout: args.plugin_timeout.clone(),
+            };
+            if !(10..=10_000_000).contains(&args.steps) {
+                return Err(crate::Error::Usage(format!("--steps {}: allowed 10 to 10000000", args.steps)));
+            }
+            if !(1..=1000).contains(&args.repeats) {
+                return Err(crate::Error::Usage(format!("--repeats {}: allowed 1 to 1000", args.repeats)));
+            }
+            let mut common = common;
+            common.estimators = if args.estimators.is_empty() {
+                vec!["ekf".into(), "arekf".into()]
+            } else {
+                args.estimators.clone()
+            };
+            let plan = app::plan(&common, Grid::default())?;
+            say(&format!("{}\n", bench::bench(&plan, args.steps, args.repeats)?));
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Plugin { name } => {
+            // Raw copies of fd 0 and 1: Rust's stdout is line-buffered, which would split a
+            // binary frame holding a 0x0A byte into two writes (two wake-ups of the harness).
+            use std::os::fd::AsFd;
+            let fd = |f: std::io::Result<std::os::fd::OwnedFd>| {
+                f.map(std::fs::File::from).map_err(|e| crate::Error::Usage(format!("plugin: stdio: {e}")))
+            };
+            let mut input = std::io::BufReader::new(fd(std::io::stdin().as_fd().try_clone_to_owned())?);
+            let mut output = std::io::BufWriter::new(fd(std::io::stdout().as_fd().try_clone_to_owned())?);
+            crate::plugin::serve(&name, &mut input, &mut output)?;
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}

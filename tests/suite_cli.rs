@@ -1,8 +1,6 @@
 //! The `suite` command end to end through the binary: a quick suite's files, columns and
 //! coverage; `summary.csv` identical for any `--jobs`, after `--shard` + `merge`, and after a
-//! SIGINT and `--resume`; bad input refused with one line and nothing written. The whole quick
-//! battery is `#[ignore]`d (about a minute in a debug build): `cargo test --test main
-//! suite_cli -- --ignored`.
+//! SIGINT and `--resume`; bad input refused with one line and nothing written.
 
 use super::longrun::{TempDir, journal_rows, run, s, signal, spawn, wait_rows};
 use std::path::Path;
@@ -131,10 +129,9 @@ fn suite_quick_subset_writes_every_file_scenario_and_estimator() {
     check_suite(&out, &stdout, &scenarios, &est, 2);
 }
 
-/// The whole quick battery (every scenario, default estimators, 3 seeds); slow in a debug
-/// build, so run on request.
+/// The whole quick battery (every scenario, default estimators, 3 seeds): `suite --quick`
+/// end to end (about 3 s of CPU in the test profile).
 #[test]
-#[ignore = "the whole quick battery: about a minute in a debug build"]
 fn suite_quick_full_battery_end_to_end() {
     let tmp = TempDir::new("suite-full");
     let out = tmp.path("q");

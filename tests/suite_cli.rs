@@ -242,3 +242,19 @@ fn bad_suite_input_is_one_line_exit_2_and_writes_nothing() {
         assert!(!out.exists(), "{a:?}: nothing written");
     }
 }
+
+/// `suite --list` prints the battery version and one line per battery scenario built in.
+#[test]
+fn suite_list_prints_the_battery() {
+    let r = run(&["suite".into(), "--list".into()]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let text = String::from_utf8(r.stdout).unwrap();
+    assert!(text.starts_with("battery v1: "), "{text}");
+    let built_in = arekf_bench::scenario::PRESETS.iter().any(|(n, _)| *n == "realistic");
+    for name in arekf_bench::suite::BATTERY.iter().filter(|n| built_in || **n != "realistic") {
+        assert!(
+            text.lines().any(|l| l.trim_start().starts_with(&format!("{name} "))),
+            "{name} listed:\n{text}"
+        );
+    }
+}

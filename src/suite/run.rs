@@ -296,7 +296,21 @@ pub fn run(args: &SuiteArgs) -> Result<SuiteOutcome> {
 /// What [`run`] returns.
 pub fn command(args: &SuiteArgs, say: &dyn Fn(&str)) -> Result<ExitCode> {
     if args.list {
-        say(&super::list_text()?);
+        let (all, note) = battery(&[])?;
+        match note {
+            None => say(&super::list_text()?),
+            Some(note) => {
+                // The battery without the scenario that is not built in, listed as `list_text`
+                // lists it.
+                eprintln!("{note}");
+                let width = all.iter().map(|b| b.name.len()).max().unwrap_or(0);
+                let mut s = format!("battery v{SUITE_VERSION}: {} scenarios\n", all.len());
+                for b in &all {
+                    s.push_str(&format!("  {:width$}  {}\n", b.name, b.description));
+                }
+                say(&s);
+            }
+        }
         return Ok(ExitCode::SUCCESS);
     }
     match run(args)? {

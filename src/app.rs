@@ -44,7 +44,8 @@ pub fn plan(common: &CommonArgs, grid: Grid) -> Result<Plan> {
     if common.seeds > MAX_SEEDS {
         return Err(Error::Usage(format!("--seeds {} is more than {MAX_SEEDS}", common.seeds)));
     }
-    Plan::new(&source, &common.sets, grid, estimators, (common.seed..=last).collect())
+    let timeouts = crate::plugin::Timeouts::parse(&common.plugin_timeout)?;
+    Plan::new_with(&source, &common.sets, grid, estimators, (common.seed..=last).collect(), timeouts)
 }
 
 /// `run`: runs the plan, publishes the outputs (under the folder's lock, all files at once),
@@ -107,6 +108,9 @@ pub fn manifest_value(plan: &Plan, shard: Option<(usize, usize)>) -> serde_json:
         "estimators": plan.estimators,
         "seeds": plan.seeds,
     });
+    if plan.specs.iter().any(|s| matches!(s, crate::registry::EstimatorSpec::Plugin(_))) {
+        m["estimator_specs"] = serde_json::json!(plan.specs.iter().map(|s| s.argument()).collect::<Vec<_>>());
+    }
     if let Some((i, n)) = shard {
         m["shard"] = serde_json::json!({"index": i, "count": n});
     }

@@ -36,11 +36,15 @@ pub enum DivergedReason {
     NonFinite,
     /// MuJoCo raised an instability warning (its state was reset).
     MujocoWarning,
+    /// A plug-in estimator broke the protocol (crashed, exited, replied garbage or a wrong
+    /// size, or did not answer in time): the run failed; its metrics cover the steps before.
+    Plugin,
 }
 
 impl DivergedReason {
     /// Every reason, in the order of the variants.
-    pub const ALL: [Self; 4] = [Self::Threshold, Self::Covariance, Self::NonFinite, Self::MujocoWarning];
+    pub const ALL: [Self; 5] =
+        [Self::Threshold, Self::Covariance, Self::NonFinite, Self::MujocoWarning, Self::Plugin];
 
     /// The `summary.csv` spelling.
     pub fn as_str(self) -> &'static str {
@@ -49,6 +53,7 @@ impl DivergedReason {
             Self::Covariance => "covariance",
             Self::NonFinite => "non-finite",
             Self::MujocoWarning => "mujoco-warning",
+            Self::Plugin => "plugin",
         }
     }
 

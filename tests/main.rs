@@ -2,12 +2,14 @@
 //! Each test is named after the physics or interface fact it checks.
 
 mod badinput;
+mod check;
 mod cli;
 mod closed_loop;
 mod estimator;
 mod knobs;
 mod longrun;
 mod plant;
+mod plugin;
 mod scenario;
 mod suite;
 mod suite_cli;

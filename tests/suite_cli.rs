@@ -1,8 +1,6 @@
 //! The `suite` command end to end through the binary: a quick suite's files, columns and
 //! coverage; `summary.csv` identical for any `--jobs`, after `--shard` + `merge`, and after a
-//! SIGINT and `--resume`; bad input refused with one line and nothing written. The whole quick
-//! battery is `#[ignore]`d (about a minute in a debug build): `cargo test --test main
-//! suite_cli -- --ignored`.
+//! SIGINT and `--resume`; bad input refused with one line and nothing written.
 
 use super::longrun::{TempDir, journal_rows, run, s, signal, spawn, wait_rows};
 use std::path::Path;
@@ -131,10 +129,9 @@ fn suite_quick_subset_writes_every_file_scenario_and_estimator() {
     check_suite(&out, &stdout, &scenarios, &est, 2);
 }
 
-/// The whole quick battery (every scenario, default estimators, 3 seeds); slow in a debug
-/// build, so run on request.
+/// The whole quick battery (every scenario, default estimators, 3 seeds): `suite --quick`
+/// end to end (about 3 s of CPU in the test profile).
 #[test]
-#[ignore = "the whole quick battery: about a minute in a debug build"]
 fn suite_quick_full_battery_end_to_end() {
     let tmp = TempDir::new("suite-full");
     let out = tmp.path("q");
@@ -243,5 +240,21 @@ fn bad_suite_input_is_one_line_exit_2_and_writes_nothing() {
         assert_eq!(err.lines().count(), 1, "{a:?}: one line: {err}");
         assert!(err.contains(msg), "{a:?}: {err}");
         assert!(!out.exists(), "{a:?}: nothing written");
+    }
+}
+
+/// `suite --list` prints the battery version and one line per battery scenario built in.
+#[test]
+fn suite_list_prints_the_battery() {
+    let r = run(&["suite".into(), "--list".into()]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let text = String::from_utf8(r.stdout).unwrap();
+    assert!(text.starts_with("battery v1: "), "{text}");
+    let built_in = arekf_bench::scenario::PRESETS.iter().any(|(n, _)| *n == "realistic");
+    for name in arekf_bench::suite::BATTERY.iter().filter(|n| built_in || **n != "realistic") {
+        assert!(
+            text.lines().any(|l| l.trim_start().starts_with(&format!("{name} "))),
+            "{name} listed:\n{text}"
+        );
     }
 }

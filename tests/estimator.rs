@@ -50,6 +50,12 @@ mod extra {
     include!("estimator/extra.rs");
 }
 
+/// Per-step outputs on a recorded (u, y) sequence against the fixture of the code before the
+/// Kalman core.
+mod fixture {
+    include!("estimator/fixture.rs");
+}
+
 /// The process model's Jacobian F = ∂f/∂x against central finite differences.
 mod jacobian {
     include!("estimator/jacobian.rs");

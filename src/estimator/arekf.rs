@@ -15,14 +15,11 @@
 //! code is the EKF's own, so a run in which the robust branch never fires equals the EKF bit
 //! for bit.
 
-use super::ekf::{
-    Factor, cholesky, diagnostics_of, gain_update, initial_diagnostics, innovation, innovation_cov,
-    kalman_state_methods, predict_step, symmetrize,
-};
+use super::core::{KalmanCore, cholesky, diagnostics_of, innovation_cov, kalman_state_methods, symmetrize};
 use super::process::ProcessModel;
-use super::{Branch, Diagnostics, Estimator, EstimatorConfig, FilterError, MeasureMode, Measurement};
+use super::{Branch, Estimator, EstimatorConfig, FilterError};
 use crate::math::{Mat4, State, Vec2};
-use nalgebra::{Cholesky, SMatrix};
+use nalgebra::SMatrix;
 use serde::{Deserialize, Serialize};
 
 /// The robust branch's prior Ξ (SPEC §5).
@@ -139,15 +136,11 @@ pub struct Arekf {
     q: Mat4,
     r: State,
     cfg: ArekfConfig,
-    x: State,
-    p: Mat4,
-    /// Cholesky factor of `p` (from its positive-definiteness check).
-    factor: Option<Factor>,
+    core: KalmanCore<4>,
     /// P̄_t, top-left `pbar_m`×`pbar_m` block meaningful.
     pbar: Mat4,
     /// Dimension of P̄ (0 before the first update: the next update starts P̄_0 = ỹỹᵀ).
     pbar_m: usize,
-    diag: Diagnostics,
 }
 
 impl Arekf {
@@ -161,12 +154,9 @@ impl Arekf {
             q: Mat4::from_diagonal(&cfg.q),
             r: cfg.r,
             cfg: cfg.arekf,
-            x: State::zeros(),
-            p: Mat4::identity() * 1e-2,
-            factor: None,
+            core: KalmanCore::new(),
             pbar: Mat4::zeros(),
             pbar_m: 0,
-            diag: initial_diagnostics(),
         }
     }
 
@@ -203,7 +193,7 @@ impl Arekf {
                 }
                 let try_gamma = |gamma: f64| {
                     let a = Mat4::identity() - p / (gamma * gamma);
-                    Cholesky::new(a).map(|c| symmetrize(&c.solve(p)))
+                    cholesky(a).map(|c| symmetrize(&c.solve(p)))
                 };
                 let gamma = self.cfg.gamma;
                 if gamma * gamma > lmax
@@ -219,7 +209,7 @@ impl Arekf {
     }
 
     fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
-        let inn = innovation::<M>(&self.x, &self.p, &self.r, y)?;
+        let inn = self.core.innovation::<M>(&self.r, y)?;
         let yy: SMatrix<f64, M, M> = inn.nu * inn.nu.transpose();
         let pbar: SMatrix<f64, M, M> = if self.pbar_m == M {
             let rho = self.cfg.rho;
@@ -248,23 +238,21 @@ impl Arekf {
                 lmax <= 1.0 / self.cfg.alpha
             }
         };
-        let (x, p, factor, branch, gamma) = if ekf_branch {
-            let (x, p, factor) = gain_update::<M>(&self.x, &self.p, &self.r, &inn.nu, &inn.chol)?;
-            (x, p, factor, Branch::Ekf, self.configured_gamma())
+        let p_prior = self.core.p;
+        let (branch, gamma) = if ekf_branch {
+            self.core.joseph::<M>(&p_prior, &self.r, &inn.nu, &inn.chol)?;
+            (Branch::Ekf, self.configured_gamma())
         } else {
-            let (xi, gamma) = self.robust_prior(&self.p)?;
-            let chol = cholesky(innovation_cov::<M>(&xi, &self.r))
+            let (xi, gamma) = self.robust_prior(&p_prior)?;
+            let chol = cholesky(innovation_cov::<4, M>(&xi, &self.r))
                 .ok_or(FilterError::InnovationNotPositiveDefinite)?;
-            let (x, p, factor) = gain_update::<M>(&self.x, &xi, &self.r, &inn.nu, &chol)?;
-            (x, p, factor, Branch::Robust, gamma)
+            self.core.joseph::<M>(&xi, &self.r, &inn.nu, &chol)?;
+            (Branch::Robust, gamma)
         };
-        self.x = x;
-        self.p = p;
-        self.factor = Some(factor);
         self.pbar = Mat4::zeros();
         self.pbar.fixed_view_mut::<M, M>(0, 0).copy_from(&pbar);
         self.pbar_m = M;
-        self.diag = diagnostics_of(&inn, branch, gamma);
+        self.core.diag = diagnostics_of(&inn, branch, gamma);
         Ok(())
     }
 }
@@ -275,20 +263,13 @@ impl Estimator for Arekf {
     }
 
     fn reset(&mut self, x0: &State, p0: &Mat4) {
-        self.x = *x0;
-        self.p = symmetrize(p0);
-        self.factor = None;
+        self.core.reset(x0, p0);
         self.pbar = Mat4::zeros();
         self.pbar_m = 0;
-        self.diag = initial_diagnostics();
     }
 
     fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
-        let (x, p, factor) = predict_step(&self.model, &self.x, &self.p, &self.q, u)?;
-        self.x = x;
-        self.p = p;
-        self.factor = Some(factor);
-        Ok(())
+        self.model.ekf_predict(&mut self.core, &self.q, u)
     }
 
     kalman_state_methods!();

@@ -46,12 +46,11 @@
 //! difference filtering", *Journal of Guidance, Control, and Dynamics* 30(3), 2007,
 //! pp. 885–891.
 
-use super::ekf::{
-    Factor, cholesky, diagnostics_of, gain_update, initial_diagnostics, innovation, innovation_cov,
-    kalman_state_methods, predict_step, symmetrize,
+use super::core::{
+    KalmanCore, cholesky, diagnostics_of, innovation_cov, joseph_update, kalman_state_methods,
 };
 use super::process::ProcessModel;
-use super::{Branch, Diagnostics, Estimator, EstimatorConfig, FilterError, MeasureMode, Measurement};
+use super::{Branch, Estimator, EstimatorConfig, FilterError};
 use crate::math::{Mat4, State, Vec2};
 use serde::{Deserialize, Serialize};
 
@@ -105,15 +104,11 @@ pub struct Huber {
     q: Mat4,
     r: State,
     cfg: HuberConfig,
-    x: State,
-    p: Mat4,
-    /// Cholesky factor of `p` (from its positive-definiteness check).
-    factor: Option<Factor>,
+    core: KalmanCore<4>,
     /// Weights w_i of the last update (first m entries meaningful; 1 elsewhere).
     weights: State,
     /// IRLS updates made for the last reading.
     iterations: u32,
-    diag: Diagnostics,
 }
 
 impl Huber {
@@ -126,12 +121,9 @@ impl Huber {
             q: Mat4::from_diagonal(&cfg.q),
             r: cfg.r,
             cfg: cfg.huber,
-            x: State::zeros(),
-            p: Mat4::identity() * 1e-2,
-            factor: None,
+            core: KalmanCore::new(),
             weights: State::repeat(1.0),
             iterations: 0,
-            diag: initial_diagnostics(),
         }
     }
 
@@ -166,17 +158,18 @@ impl Huber {
     }
 
     fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
-        let inn = innovation::<M>(&self.x, &self.p, &self.r, y)?;
-        let mut w = self.weights_at::<M>(&self.x, y);
+        let inn = self.core.innovation::<M>(&self.r, y)?;
+        let (x_prior, p_prior) = (self.core.x, self.core.p);
+        let mut w = self.weights_at::<M>(&x_prior, y);
         let mut n = 0;
         let (x, p, factor) = loop {
             let (x, p, factor) = if w == State::repeat(1.0) {
-                gain_update::<M>(&self.x, &self.p, &self.r, &inn.nu, &inn.chol)?
+                joseph_update::<4, M>(&x_prior, &p_prior, &self.r, &inn.nu, &inn.chol)?
             } else {
                 let r = self.r.component_div(&w);
-                let chol = cholesky(innovation_cov::<M>(&self.p, &r))
+                let chol = cholesky(innovation_cov::<4, M>(&p_prior, &r))
                     .ok_or(FilterError::InnovationNotPositiveDefinite)?;
-                gain_update::<M>(&self.x, &self.p, &r, &inn.nu, &chol)?
+                joseph_update::<4, M>(&x_prior, &p_prior, &r, &inn.nu, &chol)?
             };
             n += 1;
             let next = self.weights_at::<M>(&x, y);
@@ -185,12 +178,10 @@ impl Huber {
             }
             w = next;
         };
-        self.x = x;
-        self.p = p;
-        self.factor = Some(factor);
+        self.core.set(x, p, factor);
         self.weights = w;
         self.iterations = n;
-        self.diag = diagnostics_of(&inn, Branch::None, f64::NAN);
+        self.core.diag = diagnostics_of(&inn, Branch::None, f64::NAN);
         Ok(())
     }
 }
@@ -201,20 +192,13 @@ impl Estimator for Huber {
     }
 
     fn reset(&mut self, x0: &State, p0: &Mat4) {
-        self.x = *x0;
-        self.p = symmetrize(p0);
-        self.factor = None;
+        self.core.reset(x0, p0);
         self.weights = State::repeat(1.0);
         self.iterations = 0;
-        self.diag = initial_diagnostics();
     }
 
     fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
-        let (x, p, factor) = predict_step(&self.model, &self.x, &self.p, &self.q, u)?;
-        self.x = x;
-        self.p = p;
-        self.factor = Some(factor);
-        Ok(())
+        self.model.ekf_predict(&mut self.core, &self.q, u)
     }
 
     kalman_state_methods!();

@@ -8,6 +8,7 @@
 
 mod arekf;
 mod baseline;
+mod core;
 mod ekf;
 mod huber;
 mod process;

@@ -32,12 +32,9 @@
 //! A. P. Sage and G. W. Husa, "Adaptive filtering with unknown prior statistics", *Proc. Joint
 //! Automatic Control Conference*, 1969, pp. 760–769.
 
-use super::ekf::{
-    Factor, cholesky, diagnostics_of, gain_update, initial_diagnostics, innovation, innovation_cov,
-    kalman_state_methods, predict_step, symmetrize,
-};
+use super::core::{KalmanCore, cholesky, diagnostics_of, innovation_cov, kalman_state_methods};
 use super::process::ProcessModel;
-use super::{Branch, Diagnostics, Estimator, EstimatorConfig, FilterError, MeasureMode, Measurement};
+use super::{Branch, Estimator, EstimatorConfig, FilterError};
 use crate::math::{Mat4, State, Vec2};
 use serde::{Deserialize, Serialize};
 
@@ -86,11 +83,7 @@ pub struct SageHusa {
     k: u64,
     /// b^{k+1} for the next update.
     b_pow: f64,
-    x: State,
-    p: Mat4,
-    /// Cholesky factor of `p` (from its positive-definiteness check).
-    factor: Option<Factor>,
-    diag: Diagnostics,
+    core: KalmanCore<4>,
 }
 
 impl SageHusa {
@@ -106,10 +99,7 @@ impl SageHusa {
             cfg: cfg.sagehusa,
             k: 0,
             b_pow: cfg.sagehusa.b,
-            x: State::zeros(),
-            p: Mat4::identity() * 1e-2,
-            factor: None,
-            diag: initial_diagnostics(),
+            core: KalmanCore::new(),
         }
     }
 
@@ -131,25 +121,23 @@ impl SageHusa {
     }
 
     fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
-        let inn = innovation::<M>(&self.x, &self.p, &self.r, y)?;
+        let inn = self.core.innovation::<M>(&self.r, y)?;
+        let p_prior = self.core.p;
         let d = self.next_weight();
         let mut r = self.r;
         for i in 0..M {
-            let candidate = (1.0 - d) * self.r[i] + d * (inn.nu[i] * inn.nu[i] - self.p[(i, i)]);
+            let candidate = (1.0 - d) * self.r[i] + d * (inn.nu[i] * inn.nu[i] - p_prior[(i, i)]);
             if candidate > 0.0 && candidate.is_finite() {
                 r[i] = candidate;
             }
         }
-        let chol =
-            cholesky(innovation_cov::<M>(&self.p, &r)).ok_or(FilterError::InnovationNotPositiveDefinite)?;
-        let (x, p, factor) = gain_update::<M>(&self.x, &self.p, &r, &inn.nu, &chol)?;
-        self.x = x;
-        self.p = p;
-        self.factor = Some(factor);
+        let chol = cholesky(innovation_cov::<4, M>(&p_prior, &r))
+            .ok_or(FilterError::InnovationNotPositiveDefinite)?;
+        self.core.joseph::<M>(&p_prior, &r, &inn.nu, &chol)?;
         self.r = r;
         self.k += 1;
         self.b_pow *= self.cfg.b;
-        self.diag = diagnostics_of(&inn, Branch::None, f64::NAN);
+        self.core.diag = diagnostics_of(&inn, Branch::None, f64::NAN);
         Ok(())
     }
 }
@@ -160,21 +148,14 @@ impl Estimator for SageHusa {
     }
 
     fn reset(&mut self, x0: &State, p0: &Mat4) {
-        self.x = *x0;
-        self.p = symmetrize(p0);
-        self.factor = None;
+        self.core.reset(x0, p0);
         self.r = self.r0;
         self.k = 0;
         self.b_pow = self.cfg.b;
-        self.diag = initial_diagnostics();
     }
 
     fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
-        let (x, p, factor) = predict_step(&self.model, &self.x, &self.p, &self.q, u)?;
-        self.x = x;
-        self.p = p;
-        self.factor = Some(factor);
-        Ok(())
+        self.model.ekf_predict(&mut self.core, &self.q, u)
     }
 
     kalman_state_methods!();

@@ -47,11 +47,10 @@
 //! (AS-SPCC), 2000, pp. 153–158. S. J. Julier, "The scaled unscented transformation",
 //! Proc. American Control Conference, 2002, pp. 4555–4559.
 
-use super::ekf::{Factor, initial_diagnostics, kalman_state_methods, kalman_update, symmetrize};
+use super::core::{Factor, KalmanCore, cholesky, kalman_state_methods};
 use super::process::ProcessModel;
-use super::{Diagnostics, Estimator, EstimatorConfig, FilterError, MeasureMode, Measurement};
+use super::{Estimator, EstimatorConfig, FilterError};
 use crate::math::{Mat4, State, Vec2};
-use nalgebra::Cholesky;
 use serde::{Deserialize, Serialize};
 
 /// State dimension n.
@@ -109,20 +108,20 @@ impl UkfConfig {
 }
 
 /// Unscented time update about the central image (see the module docs):
-/// x⁻ = Y₀ + δ, P⁻ = Σ_{i≥1} W_i d_i d_iᵀ + (β − α²) δδᵀ + Q, symmetrized, with its factor.
+/// x⁻ = Y₀ + δ, P⁻ = Σ_{i≥1} W_i d_i d_iᵀ + (β − α²) δδᵀ + Q (the core symmetrizes, checks
+/// and factors it).
 ///
 /// # Errors
-/// [`FilterError::NonFinite`] on a non-finite input or result,
-/// [`FilterError::CovarianceNotPositiveDefinite`] when P⁻ is not positive definite.
+/// [`FilterError::NonFinite`] on a non-finite torque.
 #[inline]
 fn unscented_predict(
     model: &ProcessModel,
     cfg: &UkfConfig,
     x: &State,
-    factor: &Factor,
+    factor: &Factor<4>,
     q: &Mat4,
     u: &Vec2,
-) -> Result<(State, Mat4, Factor), FilterError> {
+) -> Result<(State, Mat4), FilterError> {
     if !u.iter().all(|v| v.is_finite()) {
         return Err(FilterError::NonFinite);
     }
@@ -143,12 +142,8 @@ fn unscented_predict(
     let w = 1.0 / (2.0 * s2);
     let delta = sum_d * w;
     let xp = y0 + delta;
-    let pp = symmetrize(&(sum_dd * w + delta * delta.transpose() * (cfg.beta - cfg.alpha * cfg.alpha) + q));
-    if !xp.iter().chain(pp.iter()).all(|v| v.is_finite()) {
-        return Err(FilterError::NonFinite);
-    }
-    let factor = Cholesky::new(pp).ok_or(FilterError::CovarianceNotPositiveDefinite)?;
-    Ok((xp, pp, factor))
+    let pp = sum_dd * w + delta * delta.transpose() * (cfg.beta - cfg.alpha * cfg.alpha) + q;
+    Ok((xp, pp))
 }
 
 /// The unscented Kalman filter (scaled sigma points, additive noise, linear measurement).
@@ -158,12 +153,9 @@ pub struct Ukf {
     q: Mat4,
     r: State,
     cfg: UkfConfig,
-    x: State,
-    p: Mat4,
-    /// Cholesky factor of `p` (from its positive-definiteness check); the next predict draws
-    /// its sigma points from it.
-    factor: Option<Factor>,
-    diag: Diagnostics,
+    /// The Kalman state; the factor of P (from its positive-definiteness check) is where the
+    /// next predict draws its sigma points from.
+    core: KalmanCore<4>,
 }
 
 impl Ukf {
@@ -176,10 +168,7 @@ impl Ukf {
             q: Mat4::from_diagonal(&cfg.q),
             r: cfg.r,
             cfg: cfg.ukf,
-            x: State::zeros(),
-            p: Mat4::identity() * 1e-2,
-            factor: None,
-            diag: initial_diagnostics(),
+            core: KalmanCore::new(),
         }
     }
 
@@ -189,9 +178,7 @@ impl Ukf {
     }
 
     fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
-        let (x, p, factor, diag) = kalman_update::<M>(&self.x, &self.p, &self.r, y)?;
-        (self.x, self.p, self.factor, self.diag) = (x, p, Some(factor), diag);
-        Ok(())
+        self.core.kalman_update::<M>(&self.r, y)
     }
 }
 
@@ -201,27 +188,21 @@ impl Estimator for Ukf {
     }
 
     fn reset(&mut self, x0: &State, p0: &Mat4) {
-        self.x = *x0;
-        self.p = symmetrize(p0);
-        self.factor = None;
-        self.diag = initial_diagnostics();
+        self.core.reset(x0, p0);
     }
 
     fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
-        let factor = match self.factor {
+        let factor = match self.core.factor {
             Some(f) => f,
             None => {
-                if !self.x.iter().chain(self.p.iter()).all(|v| v.is_finite()) {
+                if !self.core.x.iter().all(|v| v.is_finite()) {
                     return Err(FilterError::NonFinite);
                 }
-                Cholesky::new(self.p).ok_or(FilterError::CovarianceNotPositiveDefinite)?
+                cholesky(self.core.p).ok_or(FilterError::CovarianceNotPositiveDefinite)?
             }
         };
-        let (x, p, factor) = unscented_predict(&self.model, &self.cfg, &self.x, &factor, &self.q, u)?;
-        self.x = x;
-        self.p = p;
-        self.factor = Some(factor);
-        Ok(())
+        let (x, p) = unscented_predict(&self.model, &self.cfg, &self.core.x, &factor, &self.q, u)?;
+        self.core.set_prior(x, &p)
     }
 
     kalman_state_methods!();

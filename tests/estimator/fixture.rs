@@ -149,8 +149,9 @@ fn write_fixture() {
 }
 
 /// Every filter's per-step x̂ and P on the recorded inputs agree with the fixture to 1e-12
-/// (relative to the entry's size, floored at 1 for x̂ and at 1e-2 = P0 for P); a filter that
-/// failed in the fixture fails at the same step.
+/// (relative to the entry's size, floored at 1 for x̂ and at 1e-2 = P0 for P; the UKF to its
+/// round-off floor 2e-9, see below); a filter that failed in the fixture fails at the same
+/// step.
 #[test]
 fn filters_reproduce_the_fixture_of_the_code_before_the_kalman_core() {
     let inputs = std::fs::read_to_string(format!("{DIR}/core_inputs.csv")).unwrap();
@@ -180,6 +181,12 @@ fn filters_reproduce_the_fixture_of_the_code_before_the_kalman_core() {
             assert_eq!(want.len(), STEPS, "{label}");
             let mut f = build(name, &cfg).unwrap();
             let got = run(f.as_mut(), &seq);
+            let mut worst_f = 0.0_f64;
+            // The UKF's mean is a second difference of f with step s·σ (s² = 4e-6), which
+            // amplifies a last-bit change of its sigma points (a different Cholesky summation
+            // order) by 1/(2s²) = 1.25e5: ≈ 1e-11 per step, ≈ 1e-9 over the 200 steps. That is
+            // the UKF's own round-off floor (its module docs), not a change of algorithm.
+            let tol = if name == "ukf" { 2e-9 } else { 1e-12 };
             for (k, (g, w)) in got.iter().zip(&want).enumerate() {
                 for (i, (a, b)) in g.iter().zip(w).enumerate() {
                     assert_eq!(a.is_nan(), b.is_nan(), "{label} {mode:?} step {k} entry {i}");
@@ -188,10 +195,12 @@ fn filters_reproduce_the_fixture_of_the_code_before_the_kalman_core() {
                     }
                     let scale = b.abs().max(if i < 4 { 1.0 } else { 1e-2 });
                     let rel = (a - b).abs() / scale;
-                    worst = worst.max(rel);
-                    assert!(rel <= 1e-12, "{label} {mode:?} step {k} entry {i}: {a} vs {b} ({rel:e})");
+                    worst_f = worst_f.max(rel);
+                    assert!(rel <= tol, "{label} {mode:?} step {k} entry {i}: {a} vs {b} ({rel:e} > {tol:e})");
                 }
             }
+            println!("{label} {mode:?}: {worst_f:e}");
+            worst = worst.max(worst_f);
         }
     }
     println!("largest relative difference to the fixture: {worst:e}");

@@ -1,6 +1,6 @@
 //! The subcommands, as library functions the binary calls (so tests can call them too).
 
-use crate::aggregate::{AggregateRow, PairedRow, aggregate};
+use crate::aggregate::{AggregateRow, PairedRow, aggregate, unit};
 use crate::cli::{CommonArgs, RunArgs};
 use crate::longrun::OutputLock;
 use crate::output::{self, Publisher};
@@ -111,16 +111,6 @@ pub fn manifest_value(plan: &Plan, shard: Option<(usize, usize)>) -> serde_json:
         m["shard"] = serde_json::json!({"index": i, "count": n});
     }
     m
-}
-
-/// Units of the metrics, for the table.
-fn unit(metric: &str) -> &'static str {
-    match metric {
-        "est_rmse_q1" | "est_rmse_q2" | "track_rmse_q1" | "track_rmse_q2" => "rad",
-        "est_rmse_dq1" | "est_rmse_dq2" => "rad/s",
-        "u_rms" | "max_abs_u" => "N m",
-        _ => "",
-    }
 }
 
 /// The readable comparison table of one cell: mean ± 95% CI per estimator, then the paired

@@ -60,7 +60,7 @@ pub struct CommonArgs {
     /// Preset name (paper, nominal, matched) or a scenario TOML file; a file path wins.
     #[arg(long, default_value = "paper")]
     pub scenario: String,
-    /// Estimator to run (repeatable): ekf, arekf, ukf, huber, sagehusa, raw, truth.
+    /// Estimator to run (repeatable): ekf, arekf, ukf, huber, sagehusa, stf, vbakf, vbr, imm, dekf, dmekf, iae, raw, truth.
     #[arg(long = "estimator", value_name = "E")]
     pub estimators: Vec<String>,
     /// Number of seeds (1 to 10000000).

@@ -123,6 +123,22 @@ pub(crate) fn joseph_update<const N: usize, const M: usize>(
     nu: &SVector<f64, M>,
     chol_py: &Cholesky<f64, Const<M>>,
 ) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>, Factor<N>), FilterError> {
+    joseph_update_r::<N, M>(x_prior, xi, &diag_m::<M>(r), nu, chol_py)
+}
+
+/// [`joseph_update`] with a full (symmetric positive definite) measurement covariance `r`.
+///
+/// # Errors
+/// As [`joseph_update`].
+#[inline]
+#[allow(clippy::type_complexity)]
+pub(crate) fn joseph_update_r<const N: usize, const M: usize>(
+    x_prior: &SVector<f64, N>,
+    xi: &SMatrix<f64, N, N>,
+    r: &SMatrix<f64, M, M>,
+    nu: &SVector<f64, M>,
+    chol_py: &Cholesky<f64, Const<M>>,
+) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>, Factor<N>), FilterError> {
     // Kᵀ = P_y⁻¹ H Ξ (Ξ and P_y symmetric); H Ξ = the first M rows of Ξ.
     let kt: SMatrix<f64, M, N> = chol_py.solve(&xi.fixed_view::<M, N>(0, 0).into_owned());
     let k: SMatrix<f64, N, M> = kt.transpose();
@@ -132,7 +148,7 @@ pub(crate) fn joseph_update<const N: usize, const M: usize>(
         let mut block = ikh.fixed_view_mut::<N, M>(0, 0);
         block -= k;
     }
-    let p = symmetrize(&(ikh * xi * ikh.transpose() + k * diag_m::<M>(r) * kt));
+    let p = symmetrize(&(ikh * xi * ikh.transpose() + k * r * kt));
     if !all_finite(&x) || !all_finite(&p) {
         return Err(FilterError::NonFinite);
     }
@@ -202,7 +218,6 @@ impl<const N: usize> KalmanCore<N> {
 
     /// Restarts an augmented core: the arm's (x̂0, P0) in the first four entries, `tail` and
     /// `tail_var` (a diagonal prior covariance, uncorrelated with the arm's) in the rest.
-    #[allow(dead_code)]
     pub(crate) fn reset_augmented(&mut self, x0: &State, p0: &Mat4, tail: &[f64], tail_var: &[f64]) {
         let mut x = SVector::<f64, N>::zeros();
         let mut p = SMatrix::<f64, N, N>::zeros();

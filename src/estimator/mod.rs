@@ -7,21 +7,33 @@
 //! discretized over Ts, with its Jacobian F = ∂f/∂x.
 
 mod arekf;
+mod augmented;
 mod baseline;
 mod core;
 mod ekf;
 mod huber;
+mod iae;
+mod imm;
 mod process;
 mod sagehusa;
+mod stf;
 mod ukf;
+mod vb;
 
 pub use arekf::{Arekf, ArekfConfig, ArekfVariant, HINF_GAMMA_RAISE, SwitchTest};
+pub use augmented::{
+    AugmentedEkf, Dekf, DekfConfig, Dmekf, DmekfConfig, augmented_derivative, augmented_propagate,
+};
 pub use baseline::{Raw, Truth};
 pub use ekf::Ekf;
 pub use huber::{HUBER_WEIGHT_TOL, Huber, HuberConfig};
+pub use iae::{IAE_MAX_WINDOW, IAE_Q_MIN, IAE_R_MIN, Iae, IaeConfig};
+pub use imm::{Imm, ImmConfig, ModeList};
 pub use process::{Discretization, ProcessModel};
 pub use sagehusa::{SageHusa, SageHusaConfig};
+pub use stf::{Stf, StfConfig};
 pub use ukf::{Ukf, UkfConfig};
+pub use vb::{VB_RHO, Vbakf, VbakfConfig, Vbr, VbrConfig};
 
 use crate::math::{Mat4, State, Vec2};
 use serde::{Deserialize, Serialize};
@@ -242,6 +254,20 @@ pub struct EstimatorConfig {
     pub huber: HuberConfig,
     /// Sage–Husa tuning (ignored by the other estimators).
     pub sagehusa: SageHusaConfig,
+    /// Strong tracking filter tuning.
+    pub stf: StfConfig,
+    /// VB adaptive KF (Q and R) tuning.
+    pub vbakf: VbakfConfig,
+    /// VB adaptive KF (diagonal R) tuning.
+    pub vbr: VbrConfig,
+    /// IMM bank tuning.
+    pub imm: ImmConfig,
+    /// Disturbance-estimating EKF tuning.
+    pub dekf: DekfConfig,
+    /// Disturbance-and-payload EKF tuning.
+    pub dmekf: DmekfConfig,
+    /// IAE tuning.
+    pub iae: IaeConfig,
 }
 
 impl Default for EstimatorConfig {
@@ -258,6 +284,13 @@ impl Default for EstimatorConfig {
             ukf: UkfConfig::default(),
             huber: HuberConfig::default(),
             sagehusa: SageHusaConfig::default(),
+            stf: StfConfig::default(),
+            vbakf: VbakfConfig::default(),
+            vbr: VbrConfig::default(),
+            imm: ImmConfig::default(),
+            dekf: DekfConfig::default(),
+            dmekf: DmekfConfig::default(),
+            iae: IaeConfig::default(),
         }
     }
 }
@@ -289,12 +322,22 @@ impl EstimatorConfig {
         self.arekf.validate()?;
         self.ukf.validate()?;
         self.huber.validate()?;
-        self.sagehusa.validate()
+        self.sagehusa.validate()?;
+        self.stf.validate()?;
+        self.vbakf.validate()?;
+        self.vbr.validate()?;
+        self.imm.validate()?;
+        self.dekf.validate()?;
+        self.dmekf.validate()?;
+        self.iae.validate()
     }
 }
 
 /// Names [`build`] knows, in the order the command line lists them.
-pub const ESTIMATOR_NAMES: &[&str] = &["ekf", "arekf", "ukf", "huber", "sagehusa", "raw", "truth"];
+pub const ESTIMATOR_NAMES: &[&str] = &[
+    "ekf", "arekf", "ukf", "huber", "sagehusa", "stf", "vbakf", "vbr", "imm", "dekf", "dmekf", "iae", "raw",
+    "truth",
+];
 
 /// Makes the estimator called `name` (one of [`ESTIMATOR_NAMES`]) from `cfg`; `None` for an
 /// unknown name. The loop calls [`Estimator::reset`] before a run.
@@ -305,6 +348,13 @@ pub fn build(name: &str, cfg: &EstimatorConfig) -> Option<Box<dyn Estimator>> {
         "ukf" => Some(Box::new(Ukf::new(cfg))),
         "huber" => Some(Box::new(Huber::new(cfg))),
         "sagehusa" => Some(Box::new(SageHusa::new(cfg))),
+        "stf" => Some(Box::new(Stf::new(cfg))),
+        "vbakf" => Some(Box::new(Vbakf::new(cfg))),
+        "vbr" => Some(Box::new(Vbr::new(cfg))),
+        "imm" => Some(Box::new(Imm::new(cfg))),
+        "dekf" => Some(Box::new(Dekf::new(cfg))),
+        "dmekf" => Some(Box::new(Dmekf::new(cfg))),
+        "iae" => Some(Box::new(Iae::new(cfg))),
         "raw" => Some(Box::new(Raw::new(cfg.process.ts))),
         "truth" => Some(Box::new(Truth::new())),
         _ => None,

@@ -11,7 +11,8 @@ use crate::arm::ArmParams;
 use crate::control::{ControllerConfig, ReferenceConfig};
 use crate::error::one_line;
 use crate::estimator::{
-    ArekfConfig, Discretization, EstimatorConfig, HuberConfig, ProcessModel, SageHusaConfig, UkfConfig,
+    ArekfConfig, DekfConfig, Discretization, DmekfConfig, EstimatorConfig, HuberConfig, IaeConfig, ImmConfig,
+    ProcessModel, SageHusaConfig, StfConfig, UkfConfig, VbakfConfig, VbrConfig,
 };
 use crate::math::State;
 use crate::plant::{Integrator, PlantOverrides};
@@ -285,6 +286,20 @@ pub struct EstimatorSection {
     pub huber: HuberConfig,
     /// Sage–Husa tuning.
     pub sagehusa: SageHusaConfig,
+    /// Strong tracking filter tuning.
+    pub stf: StfConfig,
+    /// VB adaptive KF (Q and R) tuning.
+    pub vbakf: VbakfConfig,
+    /// VB adaptive KF (diagonal R) tuning.
+    pub vbr: VbrConfig,
+    /// IMM bank tuning.
+    pub imm: ImmConfig,
+    /// Disturbance-estimating EKF tuning.
+    pub dekf: DekfConfig,
+    /// Disturbance-and-payload EKF tuning.
+    pub dmekf: DmekfConfig,
+    /// IAE tuning.
+    pub iae: IaeConfig,
 }
 
 impl Default for EstimatorSection {
@@ -297,6 +312,13 @@ impl Default for EstimatorSection {
             ukf: UkfConfig::default(),
             huber: HuberConfig::default(),
             sagehusa: SageHusaConfig::default(),
+            stf: StfConfig::default(),
+            vbakf: VbakfConfig::default(),
+            vbr: VbrConfig::default(),
+            imm: ImmConfig::default(),
+            dekf: DekfConfig::default(),
+            dmekf: DmekfConfig::default(),
+            iae: IaeConfig::default(),
         }
     }
 }
@@ -748,6 +770,13 @@ impl Scenario {
             ukf: self.estimator.ukf,
             huber: self.estimator.huber,
             sagehusa: self.estimator.sagehusa,
+            stf: self.estimator.stf,
+            vbakf: self.estimator.vbakf,
+            vbr: self.estimator.vbr,
+            imm: self.estimator.imm,
+            dekf: self.estimator.dekf,
+            dmekf: self.estimator.dmekf,
+            iae: self.estimator.iae,
         }
     }
 }

@@ -1,0 +1,186 @@
+//! Innovation-based adaptive estimation (IAE) of R and Q over a moving window (Mohamed &
+//! Schwarz 1999), on the EKF.
+//!
+//! ```text
+//! ν_k   = y_k − H x⁻_k
+//! Ĉ_k   = (1/N) Σ_{j = k−N+1}^{k} ν_j ν_jᵀ          (the last N innovations)
+//! R̂_k   = Ĉ_k − H P⁻_k Hᵀ                          (diagonal kept, floored at r_min = 1e-8)
+//! Q̂_k   = K_k Ĉ_k K_kᵀ + q_min I                    (q_min = 1e-12; symmetrized)
+//! ```
+//!
+//! Timing: at update k the gain K_k uses the R in force (R̂_{k−1}); ν_k is pushed into the
+//! window; once the window holds N innovations, R̂_k and Q̂_k are formed and used by the *next*
+//! update and predict (so ν_k is not used twice). Until then the told Q and R stay, so the
+//! filter equals the EKF bit for bit for the first N updates.
+//!
+//! R̂ = Ĉ − H P⁻ Hᵀ is a difference of positive semidefinite matrices and is not positive
+//! definite in general: only its diagonal is kept (the sensor noise is independent per
+//! channel) and each variance is floored at r_min. Q̂ = K Ĉ Kᵀ has rank ≤ m (singular in
+//! position mode), hence the q_min I. `adapt_r` and `adapt_q` switch the two estimates
+//! independently. The window N defaults to 50 (0.25 s at 200 Hz; no verified value from the
+//! paper); at most [`IAE_MAX_WINDOW`].
+//!
+//! ## Reference
+//! A. H. Mohamed and K. P. Schwarz, "Adaptive Kalman filtering for INS/GPS", *Journal of
+//! Geodesy* 73(4), 1999, pp. 193–203.
+
+use super::core::{KalmanCore, diagnostics_of, kalman_state_methods, symmetrize};
+use super::process::ProcessModel;
+use super::{Branch, Estimator, EstimatorConfig, FilterError};
+use crate::math::{Mat4, State, Vec2};
+use nalgebra::SMatrix;
+use serde::{Deserialize, Serialize};
+
+/// Largest window the filter holds (its ring buffer lives inside the filter: no heap).
+pub const IAE_MAX_WINDOW: usize = 500;
+/// Floor of every R̂ variance.
+pub const IAE_R_MIN: f64 = 1e-8;
+/// Added to Q̂'s diagonal.
+pub const IAE_Q_MIN: f64 = 1e-12;
+
+/// IAE tuning (scenario keys `estimator.iae.*`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct IaeConfig {
+    /// Window N (readings), 2…500.
+    pub window: usize,
+    /// Adapt R.
+    pub adapt_r: bool,
+    /// Adapt Q.
+    pub adapt_q: bool,
+}
+
+impl Default for IaeConfig {
+    /// N = 50, both adapted.
+    fn default() -> Self {
+        Self { window: 50, adapt_r: true, adapt_q: true }
+    }
+}
+
+impl IaeConfig {
+    /// Checks 2 ≤ window ≤ 500.
+    ///
+    /// # Errors
+    /// A [`crate::Error::Scenario`] naming the key `estimator.iae.window`.
+    pub fn validate(&self) -> crate::Result<()> {
+        if !(2..=IAE_MAX_WINDOW).contains(&self.window) {
+            return Err(crate::Error::scenario(
+                "estimator.iae.window",
+                format!("{} is not allowed: window must be in 2..={IAE_MAX_WINDOW}", self.window),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The IAE adaptive EKF.
+#[derive(Debug, Clone, Copy)]
+pub struct Iae {
+    model: ProcessModel,
+    q0: Mat4,
+    r0: State,
+    q: Mat4,
+    r: State,
+    cfg: IaeConfig,
+    core: KalmanCore<4>,
+    window: [State; IAE_MAX_WINDOW],
+    /// Innovations stored (≤ window) and the next slot.
+    count: usize,
+    next: usize,
+    /// Measurement dimension of the stored innovations.
+    m: usize,
+}
+
+impl Iae {
+    /// A filter with the configuration's process model, Q, R and `cfg.iae` (assumed
+    /// validated), started at x̂ = 0, P = 1e-2 I4 until [`Estimator::reset`].
+    pub fn new(cfg: &EstimatorConfig) -> Self {
+        let q = Mat4::from_diagonal(&cfg.q);
+        Self {
+            model: cfg.process,
+            q0: q,
+            r0: cfg.r,
+            q,
+            r: cfg.r,
+            cfg: cfg.iae,
+            core: KalmanCore::new(),
+            window: [State::zeros(); IAE_MAX_WINDOW],
+            count: 0,
+            next: 0,
+            m: 0,
+        }
+    }
+
+    /// The R in force (diagonal).
+    pub fn r_estimate(&self) -> &State {
+        &self.r
+    }
+
+    /// The Q in force.
+    pub fn q_estimate(&self) -> &Mat4 {
+        &self.q
+    }
+
+    fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
+        if self.m != M {
+            self.count = 0;
+            self.next = 0;
+            self.m = M;
+        }
+        let inn = self.core.innovation::<M>(&self.r, y)?;
+        let p_prior = self.core.p;
+        // K (for Q̂), as the update's gain.
+        let kt: SMatrix<f64, M, 4> = inn.chol.solve(&p_prior.fixed_view::<M, 4>(0, 0).into_owned());
+        self.core.joseph::<M>(&p_prior, &self.r, &inn.nu, &inn.chol)?;
+        self.core.diag = diagnostics_of(&inn, Branch::None, f64::NAN);
+        let n = self.cfg.window;
+        let mut v = State::zeros();
+        v.fixed_rows_mut::<M>(0).copy_from(&inn.nu);
+        self.window[self.next] = v;
+        self.next = (self.next + 1) % n;
+        self.count = (self.count + 1).min(n);
+        if self.count == n {
+            let mut c = SMatrix::<f64, M, M>::zeros();
+            for w in &self.window[..n] {
+                let e = w.fixed_rows::<M>(0);
+                c += e * e.transpose();
+            }
+            c /= n as f64;
+            if self.cfg.adapt_r {
+                for i in 0..M {
+                    let r = c[(i, i)] - p_prior[(i, i)];
+                    self.r[i] = if r.is_finite() { r.max(IAE_R_MIN) } else { IAE_R_MIN };
+                }
+            }
+            if self.cfg.adapt_q {
+                let k = kt.transpose();
+                let q = symmetrize(&(k * c * kt)) + Mat4::identity() * IAE_Q_MIN;
+                if q.iter().all(|v| v.is_finite()) {
+                    self.q = q;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Estimator for Iae {
+    fn name(&self) -> &str {
+        "iae"
+    }
+
+    fn reset(&mut self, x0: &State, p0: &Mat4) {
+        self.core.reset(x0, p0);
+        self.q = self.q0;
+        self.r = self.r0;
+        self.count = 0;
+        self.next = 0;
+        self.m = 0;
+    }
+
+    fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
+        self.model.ekf_predict(&mut self.core, &self.q, u)
+    }
+
+    kalman_state_methods!();
+}

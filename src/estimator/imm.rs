@@ -1,0 +1,338 @@
+//! Interacting multiple model (IMM) estimator over a bank of EKFs that differ only in the
+//! payload m2, computed in exactly the order of FilterPy's `IMMEstimator`
+//! (`filterpy/kalman/IMM.py`, v1.4.5 = PyPI filterpy 2.0.0), so a user can replay it there.
+//!
+//! Markov matrix: M_ii = p_stay, M_ij = (1 − p_stay)/(N − 1); rows are "from", columns "to"
+//! (c̄_j = Σ_i μ_i M_ij — what FilterPy's code computes; its docstring states the transpose).
+//!
+//! ```text
+//! reset:    every filter j: (x̂0, P0);  μ = μ0/Σμ0 (uniform);  mixing(μ);  combine(μ)
+//! mixing:   c̄_j = Σ_i μ_i M_ij;  ω_ij = M_ij μ_i / c̄_j
+//! predict:  x0_j = Σ_i ω_ij x_i;  P0_j = Σ_i ω_ij [(x_i − x0_j)(x_i − x0_j)ᵀ + P_i]   (all j first)
+//!           filter j ← (x0_j, P0_j), EKF predict with its own model (m2_j) and the same u
+//!           combine(μ)                     ← the previous posterior μ, not c̄ (FilterPy's order)
+//! update:   filter j: EKF update (Joseph); L_j = N(ν_j; 0, S_j) with S_j = H P⁻_j Hᵀ + R,
+//!           floored at 2.2250738585072014e−308 (f64::MIN_POSITIVE) when it underflows to 0
+//!           μ_j = c̄_j L_j / Σ_l c̄_l L_l;  mixing(μ);  combine(μ)
+//! combine:  x = Σ_j μ_j x_j;  P = Σ_j μ_j [(x_j − x)(x_j − x)ᵀ + P_j]   (never fed back)
+//! ```
+//!
+//! A dropout skips the update: μ, c̄ and ω stay as they are. The reported estimate and
+//! covariance are the combined ones; the payload estimate m̂2 = Σ_j μ_j m2_j; the mode
+//! probabilities μ1…μN go to the trace. The bank has no single innovation: the diagnostics
+//! report ν = y − H x_prior and P_y = H P_prior Hᵀ + R of the combined prior (a design choice).
+//! Defaults: m2 ∈ {1.0, 1.5, 2.0} kg, p_stay = 0.98, μ0 uniform. p_stay < 1 keeps every mode's
+//! probability above about (1 − p_stay)/(N − 1) after mixing, so no mode is locked out and no
+//! 0/0 can occur.
+//!
+//! ## References
+//! H. A. P. Blom and Y. Bar-Shalom, "The interacting multiple model algorithm for systems with
+//! Markovian switching coefficients", *IEEE Trans. Automatic Control* 33(8), 1988,
+//! pp. 780–783. R. Labbe, FilterPy, `filterpy.kalman.IMMEstimator`.
+
+use super::core::{KalmanCore, cholesky, diagnostics_of, innovation, quadratic_form};
+use super::process::ProcessModel;
+use super::{
+    Branch, Diagnostics, Estimator, EstimatorConfig, Extras, FilterError, MAX_MODES, MeasureMode, Measurement,
+};
+use crate::math::{Mat4, State, Vec2};
+use serde::{Deserialize, Serialize};
+
+/// A list of at most [`MAX_MODES`] payload values, kg (a TOML array in the scenario).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "Vec<f64>", into = "Vec<f64>")]
+pub struct ModeList {
+    vals: [f64; MAX_MODES],
+    n: usize,
+}
+
+impl ModeList {
+    /// The values as a slice.
+    pub fn as_slice(&self) -> &[f64] {
+        &self.vals[..self.n]
+    }
+}
+
+impl TryFrom<Vec<f64>> for ModeList {
+    type Error = String;
+    fn try_from(v: Vec<f64>) -> Result<Self, String> {
+        if v.len() > MAX_MODES {
+            return Err(format!("{} values: at most {MAX_MODES} modes", v.len()));
+        }
+        let mut vals = [0.0; MAX_MODES];
+        vals[..v.len()].copy_from_slice(&v);
+        Ok(Self { vals, n: v.len() })
+    }
+}
+
+impl From<ModeList> for Vec<f64> {
+    fn from(m: ModeList) -> Self {
+        m.as_slice().to_vec()
+    }
+}
+
+/// IMM tuning (scenario keys `estimator.imm.*`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ImmConfig {
+    /// The bank's payload values m2_j, kg (absolute, 2…8 of them).
+    pub m2: ModeList,
+    /// Probability p_stay ∈ (0, 1) of staying in a mode per period.
+    pub p_stay: f64,
+}
+
+impl Default for ImmConfig {
+    /// m2 ∈ {1.0, 1.5, 2.0}, p_stay = 0.98.
+    fn default() -> Self {
+        let mut vals = [0.0; MAX_MODES];
+        vals[..3].copy_from_slice(&[1.0, 1.5, 2.0]);
+        Self { m2: ModeList { vals, n: 3 }, p_stay: 0.98 }
+    }
+}
+
+impl ImmConfig {
+    /// Checks 2…8 payload values, each finite and > 0, and p_stay ∈ (0, 1).
+    ///
+    /// # Errors
+    /// A [`crate::Error::Scenario`] naming the key `estimator.imm.<name>`.
+    pub fn validate(&self) -> crate::Result<()> {
+        if self.m2.n < 2 {
+            return Err(crate::Error::scenario(
+                "estimator.imm.m2",
+                format!(
+                    "{} values are not allowed: the bank needs 2 to {MAX_MODES} payload values",
+                    self.m2.n
+                ),
+            ));
+        }
+        if let Some(v) = self.m2.as_slice().iter().find(|v| !(**v > 0.0 && v.is_finite())) {
+            return Err(crate::Error::scenario(
+                "estimator.imm.m2",
+                format!("{v} is not allowed: every payload must be a finite number > 0 kg"),
+            ));
+        }
+        if !(self.p_stay > 0.0 && self.p_stay < 1.0) {
+            return Err(crate::Error::scenario(
+                "estimator.imm.p_stay",
+                format!("{} is not allowed: p_stay must be in (0, 1)", self.p_stay),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The IMM bank of EKFs over payload values.
+#[derive(Debug, Clone, Copy)]
+pub struct Imm {
+    models: [ProcessModel; MAX_MODES],
+    m2: [f64; MAX_MODES],
+    n: usize,
+    q: Mat4,
+    r: State,
+    /// Markov matrix M (row = from).
+    trans: [[f64; MAX_MODES]; MAX_MODES],
+    filters: [KalmanCore<4>; MAX_MODES],
+    mu: [f64; MAX_MODES],
+    cbar: [f64; MAX_MODES],
+    omega: [[f64; MAX_MODES]; MAX_MODES],
+    likelihood: [f64; MAX_MODES],
+    x: State,
+    p: Mat4,
+    diag: Diagnostics,
+}
+
+impl Imm {
+    /// A bank with the configuration's process model (m2 replaced per mode), Q, R and
+    /// `cfg.imm` (assumed validated), started at x̂ = 0, P = 1e-2 I4 until
+    /// [`Estimator::reset`].
+    pub fn new(cfg: &EstimatorConfig) -> Self {
+        let n = cfg.imm.m2.n.clamp(1, MAX_MODES);
+        let mut models = [cfg.process; MAX_MODES];
+        let mut m2 = [0.0; MAX_MODES];
+        for (j, v) in cfg.imm.m2.as_slice().iter().enumerate().take(n) {
+            models[j].params.m2 = *v;
+            m2[j] = *v;
+        }
+        let mut trans = [[0.0; MAX_MODES]; MAX_MODES];
+        let off = if n > 1 { (1.0 - cfg.imm.p_stay) / (n - 1) as f64 } else { 0.0 };
+        for (i, row) in trans.iter_mut().enumerate().take(n) {
+            for (j, v) in row.iter_mut().enumerate().take(n) {
+                *v = if i == j { cfg.imm.p_stay } else { off };
+            }
+        }
+        let mut f = Self {
+            models,
+            m2,
+            n,
+            q: Mat4::from_diagonal(&cfg.q),
+            r: cfg.r,
+            trans,
+            filters: [KalmanCore::new(); MAX_MODES],
+            mu: [0.0; MAX_MODES],
+            cbar: [0.0; MAX_MODES],
+            omega: [[0.0; MAX_MODES]; MAX_MODES],
+            likelihood: [0.0; MAX_MODES],
+            x: State::zeros(),
+            p: Mat4::identity() * 1e-2,
+            diag: super::core::initial_diagnostics(),
+        };
+        f.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
+        f
+    }
+
+    /// Mode probabilities μ (first N entries).
+    pub fn mode_probabilities(&self) -> &[f64] {
+        &self.mu[..self.n]
+    }
+
+    /// The last likelihoods L_j (first N entries).
+    pub fn likelihoods(&self) -> &[f64] {
+        &self.likelihood[..self.n]
+    }
+
+    /// FilterPy's `_compute_mixing_probabilities`.
+    fn mixing(&mut self) {
+        let n = self.n;
+        for j in 0..n {
+            let mut c = 0.0;
+            for i in 0..n {
+                c += self.mu[i] * self.trans[i][j];
+            }
+            self.cbar[j] = c;
+        }
+        for i in 0..n {
+            for j in 0..n {
+                self.omega[i][j] = (self.trans[i][j] * self.mu[i]) / self.cbar[j];
+            }
+        }
+    }
+
+    /// FilterPy's `_compute_state_estimate` (weights μ).
+    fn combine(&mut self) -> Result<(), FilterError> {
+        let mut x = State::zeros();
+        for j in 0..self.n {
+            x += self.filters[j].x * self.mu[j];
+        }
+        let mut p = Mat4::zeros();
+        for j in 0..self.n {
+            let y = self.filters[j].x - x;
+            p += (y * y.transpose() + self.filters[j].p) * self.mu[j];
+        }
+        if !x.iter().chain(p.iter()).all(|v| v.is_finite()) {
+            return Err(FilterError::NonFinite);
+        }
+        self.x = x;
+        self.p = p;
+        Ok(())
+    }
+
+    fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
+        // Diagnostics of the combined prior.
+        let inn0 = innovation::<4, M>(&self.x, &self.p, &self.r, y)?;
+        let ln2pi = (2.0 * std::f64::consts::PI).ln();
+        for j in 0..self.n {
+            let f = &mut self.filters[j];
+            let inn = f.innovation::<M>(&self.r, y)?;
+            let p = f.p;
+            f.joseph::<M>(&p, &self.r, &inn.nu, &inn.chol)?;
+            let l = inn.chol.l_dirty();
+            let logdet: f64 = (0..M).map(|i| l[(i, i)].ln()).sum::<f64>() * 2.0;
+            let like = (-0.5 * (M as f64 * ln2pi + logdet + inn.nis)).exp();
+            self.likelihood[j] = if like == 0.0 { f64::MIN_POSITIVE } else { like };
+        }
+        let mut sum = 0.0;
+        for j in 0..self.n {
+            self.mu[j] = self.cbar[j] * self.likelihood[j];
+            sum += self.mu[j];
+        }
+        for j in 0..self.n {
+            self.mu[j] /= sum;
+        }
+        if !self.mu[..self.n].iter().all(|v| v.is_finite()) {
+            return Err(FilterError::NonFinite);
+        }
+        self.mixing();
+        self.combine()?;
+        self.diag = diagnostics_of(&inn0, Branch::None, f64::NAN);
+        Ok(())
+    }
+}
+
+impl Estimator for Imm {
+    fn name(&self) -> &str {
+        "imm"
+    }
+
+    fn reset(&mut self, x0: &State, p0: &Mat4) {
+        for f in self.filters.iter_mut().take(self.n) {
+            f.reset(x0, p0);
+        }
+        let w = 1.0 / self.n as f64;
+        let mut sum = 0.0;
+        for j in 0..self.n {
+            self.mu[j] = w;
+            sum += w;
+        }
+        for j in 0..self.n {
+            self.mu[j] /= sum;
+        }
+        self.likelihood = [0.0; MAX_MODES];
+        self.mixing();
+        let _ = self.combine();
+        self.diag = super::core::initial_diagnostics();
+    }
+
+    fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
+        let n = self.n;
+        let mut xs = [State::zeros(); MAX_MODES];
+        let mut ps = [Mat4::zeros(); MAX_MODES];
+        for j in 0..n {
+            let mut x = State::zeros();
+            for i in 0..n {
+                x += self.filters[i].x * self.omega[i][j];
+            }
+            let mut p = Mat4::zeros();
+            for i in 0..n {
+                let y = self.filters[i].x - x;
+                p += (y * y.transpose() + self.filters[i].p) * self.omega[i][j];
+            }
+            xs[j] = x;
+            ps[j] = p;
+        }
+        for j in 0..n {
+            self.filters[j].reset(&xs[j], &ps[j]);
+            self.models[j].ekf_predict(&mut self.filters[j], &self.q, u)?;
+        }
+        self.combine()
+    }
+
+    fn update(&mut self, z: &Measurement) -> Result<(), FilterError> {
+        match z.mode {
+            MeasureMode::Full => self.update_m::<4>(&z.y),
+            MeasureMode::Position => self.update_m::<2>(&z.y),
+        }
+    }
+
+    fn estimate(&self) -> &State {
+        &self.x
+    }
+
+    fn covariance(&self) -> &Mat4 {
+        &self.p
+    }
+
+    fn diagnostics(&self) -> &Diagnostics {
+        &self.diag
+    }
+
+    fn nees(&self, e: &State) -> Option<f64> {
+        cholesky(self.p).map(|f| quadratic_form(f.l_dirty(), e))
+    }
+
+    fn extras(&self) -> Extras {
+        let mut mu = [0.0; MAX_MODES];
+        mu[..self.n].copy_from_slice(&self.mu[..self.n]);
+        let m2_hat = (0..self.n).map(|j| self.mu[j] * self.m2[j]).sum();
+        Extras { d_hat: None, m2_hat: Some(m2_hat), mu, n_modes: self.n }
+    }
+}

@@ -1,0 +1,354 @@
+//! Variational-Bayes adaptive Kalman filters on the EKF time update: `vbakf` (inaccurate
+//! process *and* measurement noise covariances, Huang et al. 2018) and `vbr` (unknown diagonal
+//! R, Särkkä & Nummenmaa 2009). Both are written for a linear F in their papers; here the time
+//! update is the EKF's (x⁻ = f(x̂⁺, u), P̃⁻ = F P⁺ Fᵀ + Q̃) and the variational loop is kept
+//! unchanged, which is exact for the harness's linear measurement H = [I_m 0].
+//!
+//! **`vbakf`** (Huang, Zhang, Wu, Li & Chambers 2018, the authors' MATLAB `aprivbkf.m`):
+//!
+//! ```text
+//! predict:  x⁻ = f(x̂⁺, u);  P̃⁻ = F P⁺ Fᵀ + Q̃
+//!           û⁻ = ρ (û − m − 1) + m + 1;  Û⁻ = ρ Û                 (IW prior of R, forgetting)
+//! update:   t̂ = n + τ + 2;  T̂⁻ = τ P̃⁻;  û = û⁻ + 1;  x⁽⁰⁾ = x⁻;  P⁽⁰⁾ = P̃⁻
+//!           for i = 0 … N−1:
+//!             A = (x⁽ⁱ⁾ − x⁻)(x⁽ⁱ⁾ − x⁻)ᵀ + P⁽ⁱ⁾;   P̂⁻ = (τ P̃⁻ + A)/(τ + 1)
+//!             B = (y − H x⁽ⁱ⁾)(y − H x⁽ⁱ⁾)ᵀ + H P⁽ⁱ⁾ Hᵀ;  R̂ = (Û⁻ + B)/(û − m − 1)
+//!             K = P̂⁻ Hᵀ (H P̂⁻ Hᵀ + R̂)⁻¹;  x⁽ⁱ⁺¹⁾ = x⁻ + K (y − H x⁻)
+//!             P⁽ⁱ⁺¹⁾ = (I − K H) P̂⁻ (I − K H)ᵀ + K R̂ Kᵀ   (Joseph form; = P̂⁻ − K H P̂⁻)
+//!           x̂⁺ = x⁽ᴺ⁾;  P⁺ = P⁽ᴺ⁾;  Û = Û⁻ + B (of the last iteration)
+//! start:    û₀ = m + 1 + τ;  Û₀ = τ R̃   (so E[R₀] = R̃)
+//! ```
+//!
+//! Defaults τ = 3, ρ = 1 − e⁻⁴ ≈ 0.98168, N = 10 (the paper's). P̂⁻ and R̂ are sums of positive
+//! (semi)definite terms, so they stay positive definite; no subtraction is formed.
+//!
+//! **`vbr`** (Särkkä & Nummenmaa 2009; R = diag(σ²ᵢ), 1/σ²ᵢ ~ Gamma(αᵢ, βᵢ)):
+//!
+//! ```text
+//! predict:  EKF predict;  αᵢ ← ρ αᵢ;  βᵢ ← ρ βᵢ
+//! update:   αᵢ ← αᵢ + ½;  β⁻ = β
+//!           repeat N times:  R̂ = diag(βᵢ/αᵢ);  K = P⁻Hᵀ(H P⁻ Hᵀ + R̂)⁻¹;
+//!                            x̂ = x⁻ + K (y − H x⁻);  P = Joseph(P⁻, K, R̂)
+//!                            βᵢ = β⁻ᵢ + ½ (y − H x̂)ᵢ² + ½ (H P Hᵀ)ᵢᵢ
+//! start:    αᵢ = α0,  βᵢ = α0 R̃ᵢᵢ
+//! ```
+//!
+//! Defaults ρ = 1 − e⁻⁴, N = 3 (the toolbox's 2–3), α0 = 1 (a weak prior).
+//!
+//! **Failure mode.** Under model error (the payload, the load torque) the innovations carry the
+//! model error, R̂ absorbs it, the gain shrinks, the errors grow, R̂ grows: a runaway. It is
+//! reported as a divergence of the run (the error threshold, or a typed error), never a panic.
+//! The diagnostics report ν and P_y⁻ = H P̃⁻ Hᵀ + E[R] before the reading is used.
+//!
+//! ## References
+//! Y. Huang, Y. Zhang, Z. Wu, N. Li and J. Chambers, "A novel adaptive Kalman filter with
+//! inaccurate process and measurement noise covariance matrices", *IEEE Trans. Automatic
+//! Control* 63(2), 2018, pp. 594–601. S. Särkkä and A. Nummenmaa, "Recursive noise adaptive
+//! Kalman filtering by variational Bayesian approximations", *IEEE TAC* 54(3), 2009,
+//! pp. 596–600.
+
+use super::core::{
+    KalmanCore, all_finite, cholesky, diagnostics_of, innovation, joseph_update, joseph_update_r,
+    kalman_state_methods, symmetrize,
+};
+use super::process::ProcessModel;
+use super::{Branch, Estimator, EstimatorConfig, FilterError};
+use crate::math::{Mat4, State, Vec2};
+use nalgebra::SMatrix;
+use serde::{Deserialize, Serialize};
+
+/// ρ = 1 − e⁻⁴, the forgetting factor both papers' examples use.
+pub const VB_RHO: f64 = 0.981_684_361_111_265_8;
+
+/// `vbakf` tuning (scenario keys `estimator.vbakf.*`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VbakfConfig {
+    /// Prior confidence τ > 0 in the nominal P̃⁻ (and in R̃ at the start).
+    pub tau: f64,
+    /// Forgetting factor ρ ∈ (0, 1] of R's prior.
+    pub rho: f64,
+    /// Variational iterations per reading, 1…100.
+    pub iterations: u32,
+}
+
+impl Default for VbakfConfig {
+    /// τ = 3, ρ = 1 − e⁻⁴, N = 10.
+    fn default() -> Self {
+        Self { tau: 3.0, rho: VB_RHO, iterations: 10 }
+    }
+}
+
+/// `vbr` tuning (scenario keys `estimator.vbr.*`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VbrConfig {
+    /// Forgetting factor ρ ∈ (0, 1].
+    pub rho: f64,
+    /// Variational iterations per reading, 1…100.
+    pub iterations: u32,
+    /// Prior shape α0 > 0 (its weight in readings is about 2·α0).
+    pub alpha0: f64,
+}
+
+impl Default for VbrConfig {
+    /// ρ = 1 − e⁻⁴, N = 3, α0 = 1.
+    fn default() -> Self {
+        Self { rho: VB_RHO, iterations: 3, alpha0: 1.0 }
+    }
+}
+
+fn check(prefix: &str, rho: f64, iterations: u32) -> crate::Result<()> {
+    if !(rho > 0.0 && rho <= 1.0) {
+        return Err(crate::Error::scenario(
+            format!("estimator.{prefix}.rho"),
+            format!("{rho} is not allowed: rho must be in (0, 1]"),
+        ));
+    }
+    if !(1..=100).contains(&iterations) {
+        return Err(crate::Error::scenario(
+            format!("estimator.{prefix}.iterations"),
+            format!("{iterations} is not allowed: iterations must be in 1..=100"),
+        ));
+    }
+    Ok(())
+}
+
+impl VbakfConfig {
+    /// Checks τ > 0 finite, ρ ∈ (0, 1], 1 ≤ iterations ≤ 100.
+    ///
+    /// # Errors
+    /// A [`crate::Error::Scenario`] naming the key `estimator.vbakf.<name>`.
+    pub fn validate(&self) -> crate::Result<()> {
+        if !(self.tau > 0.0 && self.tau.is_finite()) {
+            return Err(crate::Error::scenario(
+                "estimator.vbakf.tau",
+                format!("{} is not allowed: tau must be a finite number > 0", self.tau),
+            ));
+        }
+        check("vbakf", self.rho, self.iterations)
+    }
+}
+
+impl VbrConfig {
+    /// Checks ρ ∈ (0, 1], 1 ≤ iterations ≤ 100, α0 > 0 finite.
+    ///
+    /// # Errors
+    /// A [`crate::Error::Scenario`] naming the key `estimator.vbr.<name>`.
+    pub fn validate(&self) -> crate::Result<()> {
+        if !(self.alpha0 > 0.0 && self.alpha0.is_finite()) {
+            return Err(crate::Error::scenario(
+                "estimator.vbr.alpha0",
+                format!("{} is not allowed: alpha0 must be a finite number > 0", self.alpha0),
+            ));
+        }
+        check("vbr", self.rho, self.iterations)
+    }
+}
+
+/// The VB adaptive KF for inaccurate Q and R (Huang et al. 2018) on the EKF time update.
+#[derive(Debug, Clone, Copy)]
+pub struct Vbakf {
+    model: ProcessModel,
+    q: Mat4,
+    r0: State,
+    m: usize,
+    cfg: VbakfConfig,
+    core: KalmanCore<4>,
+    /// û (degrees of freedom of R's inverse-Wishart posterior).
+    u_hat: f64,
+    /// Û (its scale matrix; top-left m×m block meaningful).
+    u_mat: Mat4,
+}
+
+impl Vbakf {
+    /// A filter with the configuration's process model, Q̃, R̃ and `cfg.vbakf` (assumed
+    /// validated), started at x̂ = 0, P = 1e-2 I4 until [`Estimator::reset`].
+    pub fn new(cfg: &EstimatorConfig) -> Self {
+        let mut f = Self {
+            model: cfg.process,
+            q: Mat4::from_diagonal(&cfg.q),
+            r0: cfg.r,
+            m: cfg.mode.dim(),
+            cfg: cfg.vbakf,
+            core: KalmanCore::new(),
+            u_hat: 0.0,
+            u_mat: Mat4::zeros(),
+        };
+        f.start_r(f.m);
+        f
+    }
+
+    fn start_r(&mut self, m: usize) {
+        let tau = self.cfg.tau;
+        self.m = m;
+        self.u_hat = m as f64 + 1.0 + tau;
+        self.u_mat = Mat4::zeros();
+        for i in 0..m {
+            self.u_mat[(i, i)] = tau * self.r0[i];
+        }
+    }
+
+    /// The current estimate E[R⁻¹]⁻¹ = Û/(û − m − 1) (top-left m×m block meaningful).
+    pub fn r_estimate(&self) -> Mat4 {
+        self.u_mat / (self.u_hat - self.m as f64 - 1.0)
+    }
+
+    fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
+        if self.m != M {
+            self.start_r(M);
+        }
+        let (tau, mf) = (self.cfg.tau, M as f64);
+        let (x_prior, p_nom) = (self.core.x, self.core.p);
+        let u_prior: SMatrix<f64, M, M> = self.u_mat.fixed_view::<M, M>(0, 0).into_owned();
+        let r_prior = u_prior / (self.u_hat - mf - 1.0);
+        let mut r_prior_diag = State::zeros();
+        for i in 0..M {
+            r_prior_diag[i] = r_prior[(i, i)];
+        }
+        // Diagnostics: ν and P_y⁻ = H P̃⁻ Hᵀ + E[R] (its diagonal part for the factor; the
+        // full prior R enters the NIS below).
+        let mut inn = innovation::<4, M>(&x_prior, &p_nom, &r_prior_diag, y)?;
+        inn.py = p_nom.fixed_view::<M, M>(0, 0).into_owned() + r_prior;
+        if let Some(c) = cholesky(inn.py) {
+            inn.nis = super::core::quadratic_form(c.l_dirty(), &inn.nu);
+            inn.chol = c;
+        }
+        let u_post = self.u_hat + 1.0;
+        let denom = u_post - mf - 1.0;
+        let yv = y.fixed_rows::<M>(0).into_owned();
+        let (mut x, mut p) = (x_prior, p_nom);
+        let mut factor = None;
+        let mut b = SMatrix::<f64, M, M>::zeros();
+        for _ in 0..self.cfg.iterations {
+            let dx = x - x_prior;
+            let a = dx * dx.transpose() + p;
+            let p_hat = symmetrize(&((p_nom * tau + a) / (tau + 1.0)));
+            let e = yv - x.fixed_rows::<M>(0);
+            b = e * e.transpose() + p.fixed_view::<M, M>(0, 0);
+            let r_hat = symmetrize(&((u_prior + b) / denom));
+            let py = p_hat.fixed_view::<M, M>(0, 0).into_owned() + r_hat;
+            let chol = cholesky(py).ok_or(FilterError::InnovationNotPositiveDefinite)?;
+            let (xn, pn, f) = joseph_update_r::<4, M>(&x_prior, &p_hat, &r_hat, &inn.nu, &chol)?;
+            (x, p, factor) = (xn, pn, Some(f));
+        }
+        let Some(factor) = factor else { return Err(FilterError::NonFinite) };
+        let u_new = u_prior + b;
+        if !all_finite(&u_new) {
+            return Err(FilterError::NonFinite);
+        }
+        self.core.set(x, p, factor);
+        self.u_hat = u_post;
+        self.u_mat = Mat4::zeros();
+        self.u_mat.fixed_view_mut::<M, M>(0, 0).copy_from(&symmetrize(&u_new));
+        self.core.diag = diagnostics_of(&inn, Branch::None, f64::NAN);
+        Ok(())
+    }
+}
+
+impl Estimator for Vbakf {
+    fn name(&self) -> &str {
+        "vbakf"
+    }
+
+    fn reset(&mut self, x0: &State, p0: &Mat4) {
+        self.core.reset(x0, p0);
+        self.start_r(self.m);
+    }
+
+    fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
+        self.model.ekf_predict(&mut self.core, &self.q, u)?;
+        let (rho, mf) = (self.cfg.rho, self.m as f64);
+        self.u_hat = rho * (self.u_hat - mf - 1.0) + mf + 1.0;
+        self.u_mat *= rho;
+        Ok(())
+    }
+
+    kalman_state_methods!();
+}
+
+/// The VB adaptive KF for unknown diagonal R (Särkkä & Nummenmaa 2009) on the EKF time update.
+#[derive(Debug, Clone, Copy)]
+pub struct Vbr {
+    model: ProcessModel,
+    q: Mat4,
+    r0: State,
+    cfg: VbrConfig,
+    core: KalmanCore<4>,
+    alpha: State,
+    beta: State,
+}
+
+impl Vbr {
+    /// A filter with the configuration's process model, Q, R̃ and `cfg.vbr` (assumed
+    /// validated), started at x̂ = 0, P = 1e-2 I4 until [`Estimator::reset`].
+    pub fn new(cfg: &EstimatorConfig) -> Self {
+        let a0 = cfg.vbr.alpha0;
+        Self {
+            model: cfg.process,
+            q: Mat4::from_diagonal(&cfg.q),
+            r0: cfg.r,
+            cfg: cfg.vbr,
+            core: KalmanCore::new(),
+            alpha: State::repeat(a0),
+            beta: cfg.r * a0,
+        }
+    }
+
+    /// The current estimate R̂ᵢᵢ = βᵢ/αᵢ.
+    pub fn r_estimate(&self) -> State {
+        self.beta.component_div(&self.alpha)
+    }
+
+    fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
+        let (x_prior, p_prior) = (self.core.x, self.core.p);
+        let inn = innovation::<4, M>(&x_prior, &p_prior, &self.r_estimate(), y)?;
+        let alpha = self.alpha.add_scalar(0.5);
+        let beta_prior = self.beta;
+        let mut beta = beta_prior;
+        let mut out = None;
+        for _ in 0..self.cfg.iterations {
+            let r_hat = beta.component_div(&alpha);
+            let py = p_prior.fixed_view::<M, M>(0, 0).into_owned() + super::core::diag_m::<M>(&r_hat);
+            let chol = cholesky(py).ok_or(FilterError::InnovationNotPositiveDefinite)?;
+            let (x, p, f) = joseph_update::<4, M>(&x_prior, &p_prior, &r_hat, &inn.nu, &chol)?;
+            for i in 0..M {
+                let e = y[i] - x[i];
+                beta[i] = beta_prior[i] + 0.5 * e * e + 0.5 * p[(i, i)];
+            }
+            out = Some((x, p, f));
+        }
+        let Some((x, p, f)) = out else { return Err(FilterError::NonFinite) };
+        if !beta.iter().all(|v| v.is_finite()) {
+            return Err(FilterError::NonFinite);
+        }
+        self.core.set(x, p, f);
+        for i in 0..M {
+            self.alpha[i] = alpha[i];
+        }
+        self.beta = beta;
+        self.core.diag = diagnostics_of(&inn, Branch::None, f64::NAN);
+        Ok(())
+    }
+}
+
+impl Estimator for Vbr {
+    fn name(&self) -> &str {
+        "vbr"
+    }
+
+    fn reset(&mut self, x0: &State, p0: &Mat4) {
+        self.core.reset(x0, p0);
+        self.alpha = State::repeat(self.cfg.alpha0);
+        self.beta = self.r0 * self.cfg.alpha0;
+    }
+
+    fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
+        self.model.ekf_predict(&mut self.core, &self.q, u)?;
+        self.alpha *= self.cfg.rho;
+        self.beta *= self.cfg.rho;
+        Ok(())
+    }
+
+    kalman_state_methods!();
+}

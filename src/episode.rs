@@ -3,7 +3,7 @@
 //! methods default to no-ops, so the maths never tangles with output.
 
 use crate::control::{ControlOutput, Feedback, RefSample};
-use crate::estimator::{Branch, Estimator, FilterError, Measurement};
+use crate::estimator::{Branch, Estimator, Extras, FilterError, Measurement};
 use crate::math::{Mat4, State, Vec2, positions};
 use crate::metrics::{DivergedReason, MetricsAccumulator, RunMetrics};
 use crate::plant::Plant;
@@ -35,6 +35,11 @@ pub struct StepRecord<'a> {
     pub branch: Branch,
     /// Controller output at t_{k+1} (σ, and the next torque u_{k+1}).
     pub control: &'a ControlOutput,
+    /// The plant's true joint acceleration q̈ at x_{k+1} under (u_k, d(t_k)), rad/s² (MuJoCo's
+    /// `qacc`; NaN where the engine has none).
+    pub qacc: &'a Vec2,
+    /// What the estimator has learned besides the state (d̂, m̂2, μ).
+    pub extras: &'a Extras,
 }
 
 /// Observer of the loop. Every method has a no-op default.
@@ -81,6 +86,7 @@ pub fn run_episode<P: Plant + ?Sized, R: Recorder>(
     let mut out = ctrl.control(&nominal, &feedback0, &sc.reference.sample(0.0));
     let mut acc = MetricsAccumulator::default();
     let mut diverged = None;
+    let mut last_extras = est.extras();
 
     for k in 0..tm.steps {
         let t = k as f64 * sc.ts;
@@ -151,6 +157,9 @@ pub fn run_episode<P: Plant + ?Sized, R: Recorder>(
         let settled = t_next >= sc.metrics.t_settle - 1e-12;
         let nees = est.nees(&(xhat - x));
         acc.add(&x, &xhat, nees, nis, branch, &(positions(&x) - reference.q), settled, &out.u);
+        let extras = est.extras();
+        last_extras = extras;
+        let qacc = plant.true_acceleration();
         rec.record(&StepRecord {
             step: k + 1,
             t: t_next,
@@ -163,7 +172,14 @@ pub fn run_episode<P: Plant + ?Sized, R: Recorder>(
             d: &d,
             branch,
             control: &out,
+            qacc: &qacc,
+            extras: &extras,
         });
     }
-    acc.finish(diverged)
+    let mut metrics = acc.finish(diverged);
+    metrics.learned = crate::metrics::Learned {
+        m2_hat: last_extras.m2_hat,
+        d_hat: last_extras.d_hat.map(|d| [d[0], d[1]]),
+    };
+    metrics
 }

@@ -84,6 +84,18 @@ pub struct RunMetrics {
     pub diverged_reason: Option<DivergedReason>,
     /// Steps the metrics cover.
     pub steps: usize,
+    /// What the filter had learned at the last step it covered (d̂, m̂2), where it estimates them.
+    pub learned: Learned,
+}
+
+/// The last values of what a filter estimates besides the state (`summary.csv` columns
+/// `m2_hat_final`, `d1_hat_final`, `d2_hat_final`; empty where the filter has none).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Learned {
+    /// Payload estimate m̂2, kg.
+    pub m2_hat: Option<f64>,
+    /// Disturbance estimate d̂, N·m.
+    pub d_hat: Option<[f64; 2]>,
 }
 
 impl RunMetrics {
@@ -193,6 +205,7 @@ impl MetricsAccumulator {
             diverged_step: diverged.map(|d| d.0),
             diverged_reason: diverged.map(|d| d.1),
             steps: self.n,
+            learned: Learned::default(),
         }
     }
 }

@@ -221,7 +221,14 @@ impl Plan {
             let raw = raw.as_mut().map(|r| r.as_mut() as &mut dyn Estimator);
             let metrics = match trace {
                 Some(path) => {
-                    let mut w = TraceWriter::create(path, sc.sensor.measure)?;
+                    let m2_true = sc.plant.overrides().apply_to(&crate::arm::ArmParams::table_i()).m2;
+                    let mut w = TraceWriter::create_for(
+                        path,
+                        sc.sensor.measure,
+                        &est.extras(),
+                        &sc.nominal.params(),
+                        m2_true,
+                    )?;
                     let m = run_episode(sc, &cell.timing, plant, est.as_mut(), raw, seed, &mut w);
                     w.finish()?;
                     m

@@ -348,6 +348,7 @@ fn paired_ratios_skip_diverged_seeds_and_count_them_as_losses() {
             diverged_step: diverged.then_some(10),
             diverged_reason: diverged.then_some(arekf_bench::metrics::DivergedReason::NonFinite),
             steps: if diverged { 9 } else { 100 },
+            learned: arekf_bench::metrics::Learned::default(),
         },
         wall_s: 0.0,
     };

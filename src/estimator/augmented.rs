@@ -326,3 +326,12 @@ impl<const N: usize> Estimator for AugmentedEkf<N> {
 
     kalman_state_methods!();
 }
+
+/// The lumped disturbance in the nominal model's coordinates, d_lump = D_nom(q) q̈ +
+/// C_nom(q, q̇) q̇ + G_nom(q) − u (N·m; with the nominal damping, − its passive torque), from
+/// the true state `x`, the true acceleration `qacc` and the torque `u` held over the period:
+/// the joint torque the nominal model is missing, which `dekf`'s d̂ tracks.
+pub fn lumped_disturbance(nominal: &ArmParams, x: &State, qacc: &Vec2, u: &Vec2) -> Vec2 {
+    let (q, dq) = (Vec2::new(x[0], x[1]), Vec2::new(x[2], x[3]));
+    nominal.mass_matrix(&q) * qacc + nominal.bias_force(&q, &dq) - nominal.passive_torque(&dq) - u
+}

@@ -113,7 +113,7 @@ pub fn prepare_dir(dir: &Path) -> Result<()> {
 }
 
 /// Columns of `summary.csv` after the metrics.
-pub const SUMMARY_EXTRA: [&str; 1] = ["diverged_reason"];
+pub const SUMMARY_EXTRA: [&str; 4] = ["diverged_reason", "m2_hat_final", "d1_hat_final", "d2_hat_final"];
 
 /// The columns of `summary.csv`: scenario, cell, estimator, seed, the metrics, then
 /// [`SUMMARY_EXTRA`].
@@ -139,6 +139,9 @@ pub fn summary_fields(scenario: &str, cell_label: &str, r: &RunRecord) -> Vec<St
         });
     }
     f.push(m.diverged_reason.map(|r| r.as_str().to_string()).unwrap_or_default());
+    f.push(m.learned.m2_hat.map(num).unwrap_or_default());
+    f.push(m.learned.d_hat.map(|d| num(d[0])).unwrap_or_default());
+    f.push(m.learned.d_hat.map(|d| num(d[1])).unwrap_or_default());
     f
 }
 
@@ -188,7 +191,21 @@ pub fn parse_metrics(fields: &[&str]) -> std::result::Result<RunMetrics, String>
     } else {
         Some(DivergedReason::parse(reason).ok_or_else(|| format!("bad diverged_reason `{reason}`"))?)
     };
+    let opt = |i: usize| -> std::result::Result<Option<f64>, String> {
+        let v = fields[METRIC_NAMES.len() + i];
+        if v.is_empty() {
+            Ok(None)
+        } else {
+            v.parse().map(Some).map_err(|_| format!("bad number `{v}` for {}", SUMMARY_EXTRA[i]))
+        }
+    };
+    let m2_hat = opt(1)?;
+    let d_hat = match (opt(2)?, opt(3)?) {
+        (Some(a), Some(b)) => Some([a, b]),
+        _ => None,
+    };
     Ok(RunMetrics {
+        learned: crate::metrics::Learned { m2_hat, d_hat },
         est_rmse: [f("est_rmse_q1")?, f("est_rmse_q2")?, f("est_rmse_dq1")?, f("est_rmse_dq2")?],
         track_rmse: [f("track_rmse_q1")?, f("track_rmse_q2")?],
         anees: f("anees")?,

@@ -28,6 +28,11 @@ pub trait Plant {
     }
     /// Simulation time, s.
     fn time(&self) -> f64;
+    /// The true joint acceleration q̈ (rad/s²) at the current state under the torques of the
+    /// last period (MuJoCo's `qacc` after its forward pass); NaN where the engine has none.
+    fn true_acceleration(&self) -> Vec2 {
+        Vec2::repeat(f64::NAN)
+    }
     /// True once the engine has met a state it could not integrate (MuJoCo's bad
     /// qpos/qvel/qacc/ctrl warnings, after which it resets): the run is then flagged diverged.
     fn unstable(&self) -> bool {

@@ -199,6 +199,10 @@ impl Plant for MujocoPlant {
         self.data.forward();
     }
 
+    fn true_acceleration(&self) -> Vec2 {
+        self.acceleration()
+    }
+
     fn state(&self) -> State {
         let (q, v) = (self.data.qpos(), self.data.qvel());
         State::new(q[0], q[1], v[0], v[1])

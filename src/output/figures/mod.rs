@@ -12,6 +12,7 @@
 //! built-in size estimate lays the labels out).
 
 mod grid;
+mod learned;
 mod style;
 pub mod suite;
 mod traces;

@@ -109,6 +109,8 @@ pub fn plot_traces(dir: &Path) -> Result<Vec<PathBuf>> {
             written.push(path);
         }
     }
+    // What the filters learned (d̂, m̂2) against the truth, where a trace has them.
+    written.extend(super::learned::plot_learned(dir)?);
     Ok(written)
 }
 

@@ -91,7 +91,9 @@ fn predict_and_update_do_not_allocate() {
                 }
             }
         }
-        for name in ["ukf", "huber", "sagehusa", "raw", "truth"] {
+        for name in
+            ["ukf", "huber", "sagehusa", "stf", "vbakf", "vbr", "imm", "dekf", "dmekf", "iae", "raw", "truth"]
+        {
             filters.push(build(name, &base).unwrap());
         }
         for f in &mut filters {
@@ -128,10 +130,8 @@ fn closed_loop_steps_do_not_allocate() {
     use arekf_bench::scenario::{Grid, ScenarioSource};
     for scenario in ["paper", "nominal"] {
         let src = ScenarioSource::load(scenario).unwrap();
-        let names: Vec<String> = ["ekf", "arekf", "ukf", "huber", "sagehusa", "raw", "truth"]
-            .iter()
-            .map(|s| s.to_string())
-            .collect();
+        let names: Vec<String> =
+            arekf_bench::estimator::ESTIMATOR_NAMES.iter().map(|s| s.to_string()).collect();
         let plan = Plan::new(&src, &["duration=2".into()], Grid::default(), names.clone(), vec![0]).unwrap();
         let cell = &plan.cells[0];
         let cfg = cell.scenario.estimator_config();

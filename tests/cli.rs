@@ -107,7 +107,11 @@ fn run_prints_table_and_writes_summary_aggregate_paired_timing_and_manifest() {
 
     let summary = read(&out.join("summary.csv"));
     let mut lines = summary.lines();
-    let header: Vec<&str> = ["scenario", "cell", "estimator", "seed"].into_iter().chain(METRICS).chain(["diverged_reason", "m2_hat_final", "d1_hat_final", "d2_hat_final"]).collect();
+    let header: Vec<&str> = ["scenario", "cell", "estimator", "seed"]
+        .into_iter()
+        .chain(METRICS)
+        .chain(["diverged_reason", "m2_hat_final", "d1_hat_final", "d2_hat_final"])
+        .collect();
     assert_eq!(lines.next(), Some(header.join(",").as_str()));
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), 4, "2 seeds × 2 estimators:\n{summary}");

@@ -61,6 +61,12 @@ mod jacobian {
     include!("estimator/jacobian.rs");
 }
 
+/// The seven estimators that answer model mismatch: identities with the EKF, augmented
+/// Jacobians, covariance health, and what d̂ and m̂2 converge to.
+mod mismatch {
+    include!("estimator/mismatch.rs");
+}
+
 /// The EKF on a model where it is a plain Kalman filter, against the textbook equations.
 ///
 /// With gravity off (g = 0) and link 2's COM on joint 2 (lc2 = 0) the analytic arm is linear:

@@ -3,8 +3,8 @@
 //! drifts): `cargo bench --bench estimators`.
 
 use arekf_bench::estimator::{
-    Arekf, ArekfConfig, ArekfVariant, Ekf, Estimator, EstimatorConfig, Huber, MeasureMode, Measurement, Raw,
-    SageHusa, SwitchTest, Ukf,
+    Arekf, ArekfConfig, ArekfVariant, Dekf, Dmekf, Ekf, Estimator, EstimatorConfig, Huber, Iae, Imm, MeasureMode,
+    Measurement, Raw, SageHusa, Stf, SwitchTest, Ukf, Vbakf, Vbr,
 };
 use arekf_bench::math::{Mat4, State, Vec2};
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -87,6 +87,34 @@ fn bench(c: &mut Criterion) {
     step(c, "sagehusa/full", SageHusa::new(&full), MeasureMode::Full);
     step(c, "sagehusa/position", SageHusa::new(&pos), MeasureMode::Position);
     step(c, "raw/full", Raw::new(full.process.ts), MeasureMode::Full);
+    // The estimators that answer model mismatch. The bench reading makes the STF fade
+    // (λ > 1), so the rebuilt prior is in the measured cost.
+    step(c, "stf/full", Stf::new(&full), MeasureMode::Full);
+    step(c, "vbakf/full (10 VB iterations)", Vbakf::new(&full), MeasureMode::Full);
+    step(c, "vbr/full (3 VB iterations)", Vbr::new(&full), MeasureMode::Full);
+    step(c, "imm/full (3 EKFs)", Imm::new(&full), MeasureMode::Full);
+    step(c, "dekf/full (6 states)", Dekf::new(&full), MeasureMode::Full);
+    step(c, "dmekf/full (7 states)", Dmekf::new(&full), MeasureMode::Full);
+    // Before the window fills IAE is the EKF plus the window bookkeeping; the adaptation
+    // (the window sum, R̂ and Q̂) runs once it is full: measured from a filled window.
+    step(c, "iae/full (window not full)", Iae::new(&full), MeasureMode::Full);
+    let mut iae = Iae::new(&full);
+    iae.reset(&State::new(0.3, -0.4, 0.5, -0.2), &(Mat4::identity() * 1e-2));
+    for _ in 0..60 {
+        iae.predict(&Vec2::new(6.0, 1.5)).unwrap();
+        let y = *iae.estimate() + State::new(0.01, -0.01, 0.02, 0.0);
+        iae.update(&Measurement { y, mode: MeasureMode::Full }).unwrap();
+    }
+    let (p, y) = (*iae.covariance(), *iae.estimate() + State::new(0.01, -0.01, 0.02, 0.0));
+    c.bench_function("iae/full (window of 50 full, adapting)", |b| {
+        b.iter(|| {
+            let mut f = iae;
+            f.predict(black_box(&Vec2::new(6.0, 1.5))).unwrap();
+            f.update(black_box(&Measurement { y, mode: MeasureMode::Full })).unwrap();
+            black_box(*f.estimate())
+        });
+    });
+    let _ = p;
 }
 
 criterion_group!(benches, bench);

@@ -32,7 +32,7 @@ pub fn gaussian(rng: &mut ChaCha8Rng, var: &State) -> State {
     })
 }
 
-/// Sensor model and faults (SPEC §2 step 3, §4).
+/// Sensor model and faults (docs/loop.md step 3, docs/scenarios.md).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SensorConfig {
@@ -136,7 +136,7 @@ impl Sensor {
     }
 }
 
-/// Load-torque disturbance d(t) added to the joints (`qfrc_applied`), SPEC §3–§4.
+/// Load-torque disturbance d(t) added to the joints (`qfrc_applied`), docs/scenarios.md.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DisturbanceConfig {
@@ -229,7 +229,9 @@ impl Disturbance {
         match c.kind {
             DisturbanceKind::None => Vec2::zeros(),
             DisturbanceKind::Constant => Vec2::from(c.torque),
-            DisturbanceKind::Step if t >= c.t0 => Vec2::from(c.torque),
+            // The loop's t_k = k·Ts carries rounding (3 × 0.009 < 0.027): the same 1e-12 s
+            // tolerance as `metrics.t_settle`, so a step at t0 = k·Ts starts at step k.
+            DisturbanceKind::Step if t >= c.t0 - 1e-12 => Vec2::from(c.torque),
             DisturbanceKind::Step => Vec2::zeros(),
             DisturbanceKind::Sinusoid => {
                 Vec2::from(c.amplitude) * (std::f64::consts::TAU * c.frequency_hz * t).sin()

@@ -45,7 +45,7 @@ pub struct Ekf {
 
 impl Ekf {
     /// A filter with the configuration's process model, Q = diag(`cfg.q`) and
-    /// R = diag(first m entries of `cfg.r`), started at x̂ = 0, P = 1e-2 I4 (SPEC §2) until
+    /// R = diag(first m entries of `cfg.r`), started at x̂ = 0, P = 1e-2 I4 until
     /// [`Estimator::reset`] is called.
     pub fn new(cfg: &EstimatorConfig) -> Self {
         Self { model: cfg.process, q: Mat4::from_diagonal(&cfg.q), r: cfg.r, core: KalmanCore::new() }

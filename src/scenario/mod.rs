@@ -323,7 +323,7 @@ impl Default for EstimatorSection {
     }
 }
 
-/// `[metrics]`: metric settings (SPEC §7).
+/// `[metrics]`: metric settings (docs/metrics.md).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MetricsConfig {
@@ -405,7 +405,38 @@ impl ScenarioSource {
     ///
     /// # Errors
     /// An unreadable file, malformed TOML, or an unknown name.
+    ///
+    /// A top-level `base = "NAME"` key (a preset name, or a file path relative to the file that
+    /// names it) starts the scenario from that one: its tables are merged key by key, this
+    /// file's values winning (arrays and scalars are replaced whole). Bases may chain.
     pub fn load(name_or_file: &str) -> Result<Self> {
+        let mut src = Self::load_one(name_or_file)?;
+        let mut seen = vec![name_or_file.to_string()];
+        while let Some(base) = src.table.remove("base") {
+            let toml::Value::String(base) = base else {
+                return Err(Error::scenario("base", "must be a string: a preset name or a file path"));
+            };
+            let near = src.file.as_deref().and_then(Path::parent).map(|dir| dir.join(&base));
+            let parent_name = match near {
+                Some(p) if p.is_file() => p.to_string_lossy().into_owned(),
+                _ => base.clone(),
+            };
+            if seen.contains(&parent_name) || seen.len() > 16 {
+                return Err(Error::scenario(
+                    "base",
+                    format!("`{base}` makes a cycle ({} -> {base})", seen.join(" -> ")),
+                ));
+            }
+            seen.push(parent_name.clone());
+            let mut parent = Self::load_one(&parent_name)
+                .map_err(|e| Error::scenario("base", format!("`{base}`: {e}")))?;
+            merge_tables(&mut parent.table, std::mem::take(&mut src.table));
+            src.table = parent.table;
+        }
+        Ok(src)
+    }
+
+    fn load_one(name_or_file: &str) -> Result<Self> {
         let path = Path::new(name_or_file);
         if path.is_file() {
             let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
@@ -427,16 +458,26 @@ impl ScenarioSource {
             }
             return Ok(Self { table, file: Some(path.to_path_buf()) });
         }
-        match PRESETS.iter().find(|(n, _)| *n == name_or_file) {
+        match PRESETS.iter().chain(crate::suite::SUITE_PRESETS).find(|(n, _)| *n == name_or_file) {
             Some((n, text)) => Ok(Self { table: parse_toml(text, n)?, file: None }),
             None => {
-                let names: Vec<&str> = PRESETS.iter().map(|(n, _)| *n).collect();
+                let names: Vec<&str> =
+                    PRESETS.iter().chain(crate::suite::SUITE_PRESETS).map(|(n, _)| *n).collect();
                 Err(Error::Usage(format!(
                     "unknown scenario `{name_or_file}`: not a file and not a preset ({})",
                     names.join(", ")
                 )))
             }
         }
+    }
+
+    /// A scenario from TOML text (`name` names it in errors); a missing `name` key defaults to
+    /// the paper preset's, as for presets.
+    ///
+    /// # Errors
+    /// Malformed TOML, with line and column.
+    pub fn from_toml(text: &str, name: &str) -> Result<Self> {
+        Ok(Self { table: parse_toml(text, name)?, file: None })
     }
 
     /// Applies `KEY=VALUE`, KEY a dotted path; VALUE is a TOML value (`1.5`, `[1, 0.5]`,
@@ -503,6 +544,18 @@ impl ScenarioSource {
     }
 }
 
+/// Merges `over` into `base`: tables key by key (recursively), anything else replaced.
+fn merge_tables(base: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge_tables(b, o),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}
+
 fn parse_toml(text: &str, name: &str) -> Result<toml::Table> {
     text.parse::<toml::Table>().map_err(|e| {
         let at = e.span().map_or(String::new(), |span| {
@@ -560,7 +613,7 @@ pub struct Timing {
 }
 
 impl Scenario {
-    /// Range checks of every section (SPEC §9), naming the key.
+    /// Range checks of every section (docs/scenarios.md), naming the key.
     ///
     /// # Errors
     /// [`Error::Scenario`] for the first value out of range.
@@ -637,10 +690,11 @@ impl Scenario {
             if v.is_finite() && (lo..=hi).contains(&v) {
                 Ok(())
             } else {
-                Err(Error::scenario(
-                    key,
-                    format!("{v} is not allowed: must be between {lo} and {hi:e} {unit}"),
-                ))
+                let v = if v.abs() >= 1e6 { format!("{v:e}") } else { format!("{v}") };
+                let (lo, hi) =
+                    (if lo.abs() >= 1e6 { format!("{lo:e}") } else { format!("{lo}") }, format!("{hi:e}"));
+                let range = format!("between {lo} and {hi} {unit}");
+                Err(Error::scenario(key, format!("{v} is not allowed: must be {}", range.trim_end())))
             }
         };
         let p = &self.plant;

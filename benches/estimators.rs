@@ -3,8 +3,8 @@
 //! drifts): `cargo bench --bench estimators`.
 
 use arekf_bench::estimator::{
-    Arekf, ArekfConfig, ArekfVariant, Dekf, Dmekf, Ekf, Estimator, EstimatorConfig, Huber, Iae, Imm, MeasureMode,
-    Measurement, Raw, SageHusa, Stf, SwitchTest, Ukf, Vbakf, Vbr,
+    Arekf, ArekfConfig, ArekfVariant, Dekf, Dmekf, Ekf, Estimator, EstimatorConfig, Huber, Iae, Imm,
+    MeasureMode, Measurement, Raw, SageHusa, Stf, SwitchTest, Ukf, Vbakf, Vbr,
 };
 use arekf_bench::math::{Mat4, State, Vec2};
 use criterion::{Criterion, criterion_group, criterion_main};

@@ -66,8 +66,9 @@ pub struct CommonArgs {
     /// Preset name (paper, nominal, matched) or a scenario TOML file; a file path wins.
     #[arg(long, default_value = "paper")]
     pub scenario: String,
-    /// Estimator to run (repeatable): ekf, arekf, ukf, huber, sagehusa, raw, truth, or
-    /// exec:COMMAND for a plug-in (COMMAND split into words like a shell would, no shell run).
+    /// Estimator to run (repeatable): ekf, arekf, ukf, huber, sagehusa, stf, vbakf, vbr, imm,
+    /// dekf, dmekf, iae, raw, truth, or exec:COMMAND for a plug-in (COMMAND split into words
+    /// like a shell would, no shell run).
     #[arg(long = "estimator", value_name = "E")]
     pub estimators: Vec<String>,
     /// Plug-in time limits, s: START,STEP (start-up and each run's configuration; each step)

@@ -131,7 +131,7 @@ fn run_prints_table_and_writes_summary_aggregate_paired_timing_and_manifest() {
     let header: Vec<&str> = ["scenario", "cell", "estimator", "seed"]
         .into_iter()
         .chain(METRICS)
-        .chain(["diverged_reason"])
+        .chain(["diverged_reason", "m2_hat_final", "d1_hat_final", "d2_hat_final"])
         .collect();
     assert_eq!(lines.next(), Some(header.join(",").as_str()));
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
@@ -142,8 +142,9 @@ fn run_prints_table_and_writes_summary_aggregate_paired_timing_and_manifest() {
     for r in &rows {
         assert_eq!(r.len(), header.len());
         assert_eq!(r[0], "paper");
-        assert_eq!(r[header.len() - 2], "200", "1 s / 5 ms steps");
-        assert_eq!(r[header.len() - 1], "", "no divergence reason for a completed run");
+        assert_eq!(r[4 + METRICS.len() - 1], "200", "1 s / 5 ms steps");
+        assert_eq!(r[4 + METRICS.len()], "", "no divergence reason for a completed run");
+        assert_eq!(&r[4 + METRICS.len() + 1..], ["", "", ""], "ekf and arekf learn no d̂ or m̂2");
     }
 
     for (file, head) in [

@@ -50,9 +50,21 @@ mod extra {
     include!("estimator/extra.rs");
 }
 
+/// Per-step outputs on a recorded (u, y) sequence against the fixture of the code before the
+/// Kalman core.
+mod fixture {
+    include!("estimator/fixture.rs");
+}
+
 /// The process model's Jacobian F = ∂f/∂x against central finite differences.
 mod jacobian {
     include!("estimator/jacobian.rs");
+}
+
+/// The seven estimators that answer model mismatch: identities with the EKF, augmented
+/// Jacobians, covariance health, and what d̂ and m̂2 converge to.
+mod mismatch {
+    include!("estimator/mismatch.rs");
 }
 
 /// The EKF on a model where it is a plain Kalman filter, against the textbook equations.

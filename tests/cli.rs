@@ -567,9 +567,11 @@ fn unstable_plant_is_a_flagged_run_without_mujoco_log_files() {
     assert!(!text.contains("WARNING"), "{text}");
     assert!(!tmp.path("MUJOCO_LOG.TXT").exists());
     let summary = read(&tmp.path("o/summary.csv"));
+    let header: Vec<&str> = summary.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
     for row in summary.lines().skip(1) {
         let f: Vec<&str> = row.split(',').collect();
-        assert_eq!(f[f.len() - 4], "1", "diverged: {row}");
-        assert_eq!(f[f.len() - 1], "mujoco-warning", "reason: {row}");
+        assert_eq!(f[col("diverged")], "1", "diverged: {row}");
+        assert_eq!(f[col("diverged_reason")], "mujoco-warning", "reason: {row}");
     }
 }

@@ -8,7 +8,7 @@
 use arekf_bench::Error;
 use arekf_bench::control::{Feedback, ReferenceKind, Switching};
 use arekf_bench::estimator::{ArekfVariant, Discretization, MeasureMode, SwitchTest};
-use arekf_bench::plant::Integrator;
+use arekf_bench::plant::{ActuatorPolicy, Integrator};
 use arekf_bench::runner::Plan;
 use arekf_bench::scenario::{Engine, Grid, GridAxis, Scenario, ScenarioSource, Variance};
 use arekf_bench::sensor::DisturbanceKind;
@@ -121,6 +121,7 @@ fn every_documented_key_is_accepted_by_set_and_lands_in_its_field() {
         ("plant.model=models/two_link.xml", |s| {
             s.plant.model.as_deref() == Some(std::path::absolute("models/two_link.xml").unwrap().as_path())
         }),
+        ("plant.actuators=as-modelled", |s| s.plant.actuators == ActuatorPolicy::AsModelled),
         ("plant.timestep=0.0005", |s| s.plant.timestep == Some(0.0005)),
         ("plant.integrator=euler", |s| s.plant.integrator == Some(Integrator::Euler)),
         ("plant.initial_state=[0.1, -0.2, 0.3, 0]", |s| s.plant.initial_state == [0.1, -0.2, 0.3, 0.0]),
@@ -208,7 +209,12 @@ fn every_documented_key_is_accepted_by_set_and_lands_in_its_field() {
     assert!(undocumented.is_empty(), "cases for keys docs/scenarios.md does not list: {undocumented:?}");
     let readme = documented_keys("README.md", "The sections and keys");
     let readme: std::collections::BTreeSet<&str> = readme.iter().map(String::as_str).collect();
-    assert_eq!(readme, listed, "README.md's key table and docs/scenarios.md's differ");
+    let only_readme: Vec<_> = readme.difference(&listed).collect();
+    let only_docs: Vec<_> = listed.difference(&readme).collect();
+    assert!(
+        only_readme.is_empty() && only_docs.is_empty(),
+        "README.md's key table and docs/scenarios.md's differ: only in README {only_readme:?}, only in docs {only_docs:?}"
+    );
 
     let paper = resolve("paper", &[]).expect("paper");
     for (assignment, check) in table {

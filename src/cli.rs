@@ -180,6 +180,10 @@ pub struct SuiteArgs {
     /// Estimator to run (repeatable; default: every built-in filter and raw, not truth).
     #[arg(long = "estimator", value_name = "E")]
     pub estimators: Vec<String>,
+    /// Plug-in time limits, s: START,STEP (start-up and each run's configuration; each step)
+    /// or one value for both.
+    #[arg(long, value_name = "START,STEP", default_value = "60,10")]
+    pub plugin_timeout: String,
     /// Seeds per (scenario, estimator), 0 to N−1 (default 20; 3 with --quick).
     #[arg(long)]
     pub seeds: Option<u64>,

@@ -138,10 +138,7 @@ fn suite_quick_full_battery_end_to_end() {
     let stdout = ok(&args(&[], &out));
     let defaults = arekf_bench::suite::default_estimators();
     let est: Vec<&str> = defaults.iter().map(String::as_str).collect();
-    let built_in = arekf_bench::scenario::PRESETS.iter().any(|(n, _)| *n == "realistic");
-    let battery: Vec<&str> =
-        arekf_bench::suite::BATTERY.iter().copied().filter(|n| built_in || *n != "realistic").collect();
-    check_suite(&out, &stdout, &battery, &est, 3);
+    check_suite(&out, &stdout, &arekf_bench::suite::BATTERY, &est, 3);
 }
 
 fn small(extra: &[&str], out: &Path) -> Vec<String> {
@@ -243,18 +240,40 @@ fn bad_suite_input_is_one_line_exit_2_and_writes_nothing() {
     }
 }
 
-/// `suite --list` prints the battery version and one line per battery scenario built in.
+/// `suite --list` prints the battery version and one line per battery scenario.
 #[test]
 fn suite_list_prints_the_battery() {
     let r = run(&["suite".into(), "--list".into()]);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let text = String::from_utf8(r.stdout).unwrap();
     assert!(text.starts_with("battery v1: "), "{text}");
-    let built_in = arekf_bench::scenario::PRESETS.iter().any(|(n, _)| *n == "realistic");
-    for name in arekf_bench::suite::BATTERY.iter().filter(|n| built_in || **n != "realistic") {
+    for name in arekf_bench::suite::BATTERY {
         assert!(
             text.lines().any(|l| l.trim_start().starts_with(&format!("{name} "))),
             "{name} listed:\n{text}"
         );
     }
+}
+
+/// A plug-in (`exec:`, here the binary serving its own EKF) takes part in the suite like a
+/// built-in, named by its hello, with the same numbers as the built-in it serves.
+#[test]
+fn suite_accepts_a_plugin_estimator_like_run() {
+    let tmp = TempDir::new("suite-plugin");
+    let out = tmp.path("p");
+    let spec = format!("exec:{} plugin ekf", env!("CARGO_BIN_EXE_arekf-bench"));
+    let a = ["--only", "nominal", "--only", "outliers", "--estimator", "ekf", "--estimator", &spec];
+    let mut a = a.to_vec();
+    a.extend(["--estimator", "raw", "--seeds", "1"]);
+    let stdout = ok(&args(&a, &out));
+    check_suite(&out, &stdout, &["nominal", "outliers"], &["ekf", "plugin-ekf", "raw"], 1);
+    let summary = read(&out, "summary.csv");
+    let metrics = |e: &str| -> Vec<String> {
+        summary
+            .lines()
+            .filter(|l| l.split(',').nth(2) == Some(e))
+            .map(|l| l.split(',').skip(4).collect::<Vec<_>>().join(","))
+            .collect()
+    };
+    assert_eq!(metrics("ekf"), metrics("plugin-ekf"), "served over the protocol = in process");
 }

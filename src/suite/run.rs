@@ -57,32 +57,15 @@ struct SuitePlan {
     quick: bool,
 }
 
-/// The battery scenarios to run: `only` (checked: known, each once), or the whole battery;
-/// and a note for stderr when a battery scenario is not built in.
-fn battery(only: &[String]) -> Result<(Vec<super::BatteryScenario>, Option<String>)> {
+/// The battery scenarios to run: `only` (checked: each name once, every one in the battery),
+/// or the whole battery.
+fn battery(only: &[String]) -> Result<Vec<super::BatteryScenario>> {
     for (k, o) in only.iter().enumerate() {
         if only[..k].contains(o) {
             return Err(Error::Usage(format!("--only {o} is given twice")));
         }
     }
-    if !only.is_empty() {
-        return Ok((super::select(only)?, None));
-    }
-    let mut out = Vec::with_capacity(super::BATTERY.len());
-    let mut note = None;
-    for name in super::BATTERY {
-        // `realistic` is the one battery scenario whose preset comes from another branch; until
-        // it is built in, the whole battery is the other fifteen (said on stderr).
-        if name == "realistic" && !crate::scenario::PRESETS.iter().any(|(n, _)| *n == name) {
-            note = Some(format!(
-                "note: battery scenario `realistic` is not in this build; running the other {}",
-                super::BATTERY.len() - 1
-            ));
-            continue;
-        }
-        out.push(super::load(name)?);
-    }
-    Ok((out, note))
+    super::select(only)
 }
 
 impl SuitePlan {
@@ -104,7 +87,8 @@ impl SuitePlan {
                 "--estimator {ORACLE} alone: `{ORACLE}` is an oracle and is not scored; add an estimator"
             )));
         }
-        let (battery, note) = battery(&args.only)?;
+        let timeouts = crate::plugin::Timeouts::parse(&args.plugin_timeout)?;
+        let battery = battery(&args.only)?;
         let seeds: Vec<u64> = (0..n).collect();
         let per = (seeds.len() as u128) * (estimators.len() as u128);
         if per * battery.len() as u128 > MAX_JOBS as u128 {
@@ -117,10 +101,14 @@ impl SuitePlan {
         let sets = if args.quick { vec![format!("duration={QUICK_DURATION:?}")] } else { vec![] };
         let mut plans = Vec::with_capacity(battery.len());
         for b in &battery {
-            plans.push(Plan::new(&b.source, &sets, Grid::default(), estimators.clone(), seeds.clone())?);
-        }
-        if let Some(note) = note {
-            eprintln!("{note}");
+            plans.push(Plan::new_with(
+                &b.source,
+                &sets,
+                Grid::default(),
+                estimators.clone(),
+                seeds.clone(),
+                timeouts,
+            )?);
         }
         // A plug-in's name comes from the plan (its hello), the same in every scenario.
         let estimators = plans.first().map_or(estimators, |p| p.estimators.clone());
@@ -296,21 +284,7 @@ pub fn run(args: &SuiteArgs) -> Result<SuiteOutcome> {
 /// What [`run`] returns.
 pub fn command(args: &SuiteArgs, say: &dyn Fn(&str)) -> Result<ExitCode> {
     if args.list {
-        let (all, note) = battery(&[])?;
-        match note {
-            None => say(&super::list_text()?),
-            Some(note) => {
-                // The battery without the scenario that is not built in, listed as `list_text`
-                // lists it.
-                eprintln!("{note}");
-                let width = all.iter().map(|b| b.name.len()).max().unwrap_or(0);
-                let mut s = format!("battery v{SUITE_VERSION}: {} scenarios\n", all.len());
-                for b in &all {
-                    s.push_str(&format!("  {:width$}  {}\n", b.name, b.description));
-                }
-                say(&s);
-            }
-        }
+        say(&super::list_text()?);
         return Ok(ExitCode::SUCCESS);
     }
     match run(args)? {

@@ -23,5 +23,6 @@ pub mod scenario;
 pub mod sensor;
 pub mod suite;
 pub mod sweep;
+pub mod table;
 
 pub use error::{Error, Result};

@@ -217,8 +217,8 @@ pub fn aggregate_csv(scenario: &str, labels: &[String], rows: &[AggregateRow]) -
             st.n.to_string(),
             num(st.mean),
             num(st.std),
-            num(st.mean - st.ci95),
-            num(st.mean + st.ci95),
+            num(st.low),
+            num(st.high),
         ]));
     }
     s
@@ -237,6 +237,10 @@ pub fn paired_csv(scenario: &str, labels: &[String], rows: &[PairedRow]) -> Stri
         "ci95_low",
         "ci95_high",
         "win_rate",
+        "seeds",
+        "completed",
+        "estimator_only_diverged",
+        "baseline_only_diverged",
     ]);
     for r in rows {
         let st = &r.ratio;
@@ -248,9 +252,13 @@ pub fn paired_csv(scenario: &str, labels: &[String], rows: &[PairedRow]) -> Stri
             r.metric.to_string(),
             st.n.to_string(),
             num(st.mean),
-            num(st.mean - st.ci95),
-            num(st.mean + st.ci95),
+            num(st.low),
+            num(st.high),
             num(r.win_rate),
+            r.seeds.to_string(),
+            r.completed.to_string(),
+            r.estimator_only_diverged.to_string(),
+            r.baseline_only_diverged.to_string(),
         ]));
     }
     s

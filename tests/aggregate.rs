@@ -22,6 +22,7 @@ fn run(cell: usize, estimator: &str, seed: u64, rmse: f64, diverged: bool) -> Ru
             diverged,
             diverged_step: diverged.then_some(10),
             diverged_reason: diverged.then_some(arekf_bench::metrics::DivergedReason::Threshold),
+            learned: arekf_bench::metrics::Learned::default(),
             steps: if diverged { 9 } else { 100 },
         },
         wall_s: 0.0,

@@ -219,6 +219,7 @@ fn run(scenario: &str, estimator: &str, seed: u64, q: Option<f64>, anees: f64) -
             diverged: q.is_none(),
             diverged_step: q.map_or(Some(10), |_| None),
             diverged_reason: q.map_or(Some(DivergedReason::Threshold), |_| None),
+            learned: arekf_bench::metrics::Learned::default(),
             steps: 100,
         },
         us_per_step: seed as f64,

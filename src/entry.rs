@@ -48,9 +48,7 @@ fn run_cli() -> ExitCode {
         }
         Err(e) => {
             // One line: clap's first line (`error: …`) and where to look.
-            let text = e.render().to_string();
-            let first = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("error: bad arguments");
-            eprintln!("{} (see --help)", first.trim_end());
+            eprintln!("{} (see --help)", one_line(&e.render().to_string()));
             return ExitCode::from(2);
         }
     };
@@ -61,6 +59,24 @@ fn run_cli() -> ExitCode {
             ExitCode::from(2)
         }
     }
+}
+
+/// Clap's error as one line: its first line, and when that ends in `:` (e.g. "the following
+/// required arguments were not provided:"), the indented lines it introduces, joined.
+fn one_line(text: &str) -> String {
+    let mut lines = text.lines().skip_while(|l| l.trim().is_empty());
+    let mut out = lines.next().unwrap_or("error: bad arguments").trim_end().to_string();
+    if out.ends_with(':') {
+        let items: Vec<&str> = lines
+            .take_while(|l| l.starts_with(' ') && !l.trim().is_empty())
+            .map(str::trim)
+            .collect();
+        if !items.is_empty() {
+            out.push(' ');
+            out.push_str(&items.join(", "));
+        }
+    }
+    out
 }
 
 /// Writes to stdout; a closed pipe (`| head`) is not an error — the results are on disk.

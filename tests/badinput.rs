@@ -192,6 +192,8 @@ fn toml_errors_give_line_and_column_and_clap_errors_are_one_line() {
     {
         expect_bad_input("clap error", "error:", &args);
     }
+    // A missing required argument is named on that one line, not cut off after the colon.
+    expect_bad_input("missing required argument", "--grid", &["sweep"]);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -342,4 +344,22 @@ fn scenario_set_and_grid_parsing_never_panic_on_random_input() {
     }
     // Not all rejected: the generator reaches valid inputs too.
     assert!(accepted.iter().all(|a| *a > 100), "accepted per kind: {accepted:?}");
+}
+
+/// `--out` naming an existing file is bad input that says so (not "File exists (os error 17)"),
+/// for `run` and `sweep`, and the file is left as it was.
+#[test]
+fn out_that_is_a_file_is_named_as_such() {
+    let dir = tmp("outfile");
+    let file = dir.join("afile");
+    std::fs::write(&file, b"mine").unwrap();
+    let f = file.to_str().unwrap();
+    expect_bad_input("run --out FILE", "is a file", &["run", "--set", "duration=0.1", "--seeds", "1", "--out", f]);
+    expect_bad_input(
+        "sweep --out FILE",
+        "is a file",
+        &["sweep", "--set", "duration=0.1", "--seeds", "1", "--grid", "plant.m2=1,2", "--out", f],
+    );
+    assert_eq!(std::fs::read(&file).unwrap(), b"mine");
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -35,13 +35,13 @@ impl PendingFile {
     /// Writes `bytes` to a temporary sibling of `dest`.
     ///
     /// # Errors
-    /// [`Error::Io`] naming the file.
+    /// [`Error::Io`] naming `dest` (the file the user asked for, not the temporary name).
     pub fn write(dest: &Path, bytes: &[u8]) -> Result<Self> {
         let tmp = tmp_name(dest);
-        let mut f = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+        let mut f = std::fs::File::create(&tmp).map_err(|e| Error::io(dest, e))?;
         let pending = Self { tmp, dest: dest.to_path_buf(), done: false };
-        f.write_all(bytes).map_err(|e| Error::io(&pending.tmp, e))?;
-        f.sync_all().map_err(|e| Error::io(&pending.tmp, e))?;
+        f.write_all(bytes).map_err(|e| Error::io(dest, e))?;
+        f.sync_all().map_err(|e| Error::io(dest, e))?;
         Ok(pending)
     }
 
@@ -103,8 +103,14 @@ where
 /// Creates `dir` (and parents) and proves it is writable, before any work is done.
 ///
 /// # Errors
-/// [`Error::Io`] naming the folder.
+/// [`Error::Usage`] when `dir` is a file; [`Error::Io`] naming the folder otherwise.
 pub fn prepare_dir(dir: &Path) -> Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(Error::Usage(format!(
+            "--out {}: is a file, not a folder: choose another --out",
+            dir.display()
+        )));
+    }
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let probe = dir.join(".arekf-bench-write-probe");
     std::fs::write(&probe, b"").map_err(|e| Error::io(dir, e))?;

@@ -1,7 +1,7 @@
 <!--
   The planar elbow arm of the seed paper's Table I, the true plant of arekf-bench.
 
-  Conventions (SPEC §1; every part of the project uses them):
+  Conventions (docs/conventions.md; every part of the project uses them):
   - The arm moves in the x–z plane; gravity is (0, 0, −9.81) m/s².
   - Both hinge axes are (0, −1, 0), so a positive angle rotates +x towards +z and
     lifts the arm against gravity.
@@ -13,7 +13,8 @@
   - Table I: m1 = m2 = 1.0 kg, I1 = I2 = 0.25 kg m² about the COM (perpendicular to the
     plane, here the body y axis), l1 = l2 = 0.5 m, lc1 = lc2 = 0.25 m.
   - Two motor actuators, gear 1, unlimited. RK4, timestep 1 ms. No damping, friction or
-    armature: those are the scenario's mismatch knobs (SPEC §4).
+    armature: those are the scenario's mismatch knobs (plant.damping, plant.frictionloss,
+    plant.armature; docs/scenarios.md).
 -->
 <mujoco model="two_link_arm">
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>

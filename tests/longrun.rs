@@ -416,10 +416,16 @@ fn gnu_parallel_shards_merge_to_the_unsharded_sweep_and_merge_checks_each_slice(
         let err = String::from_utf8_lossy(&r.stderr);
         assert!(err.contains("shard1") && err.contains(what), "{what}: {err}");
     }
-    // A shard missing altogether.
+    // A shard missing altogether, at the end or in the middle, is named; one given twice too.
     let r = merge("bad", &shards[..2]);
     assert_eq!(r.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&r.stderr).contains("all 3 shards"));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("shard 2/3 is missing"));
+    let r = merge("bad", &[shards[0].clone(), shards[2].clone()]);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("shard 1/3 is missing"));
+    let r = merge("bad", &[shards[0].clone(), shards[0].clone(), shards[1].clone()]);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("each once"));
 }
 
 /// A publish that does not happen (an error while drawing figures, say, drops the publisher)

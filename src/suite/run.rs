@@ -382,17 +382,24 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force_lock: bool) -> Result<Option<St
     shards.sort_by_key(|s| s.0);
     let n = shards[0].1;
     for (k, s) in shards.iter().enumerate() {
-        if s.1 != n || s.0 != k as u64 {
+        if s.1 != n || s.0 < k as u64 {
             return Err(Error::Usage(format!(
-                "merge needs shards 0..{n} of one suite, each once: {} is shard {}/{}",
+                "merge needs shards 0/{n} … {}/{n} of one suite, each once: {} is shard {}/{}",
+                n.saturating_sub(1),
                 s.3.display(),
                 s.0,
                 s.1
             )));
         }
+        if s.0 > k as u64 {
+            return Err(Error::Usage(format!("merge needs all {n} shards: shard {k}/{n} is missing")));
+        }
     }
     if shards.len() as u64 != n {
-        return Err(Error::Usage(format!("merge needs all {n} shards, got {}", shards.len())));
+        return Err(Error::Usage(format!(
+            "merge needs all {n} shards: shard {}/{n} is missing",
+            shards.len()
+        )));
     }
     if let Some(s) = shards.iter().find(|s| s.2 != shards[0].2) {
         return Err(Error::Usage(format!(

@@ -67,10 +67,8 @@ fn one_line(text: &str) -> String {
     let mut lines = text.lines().skip_while(|l| l.trim().is_empty());
     let mut out = lines.next().unwrap_or("error: bad arguments").trim_end().to_string();
     if out.ends_with(':') {
-        let items: Vec<&str> = lines
-            .take_while(|l| l.starts_with(' ') && !l.trim().is_empty())
-            .map(str::trim)
-            .collect();
+        let items: Vec<&str> =
+            lines.take_while(|l| l.starts_with(' ') && !l.trim().is_empty()).map(str::trim).collect();
         if !items.is_empty() {
             out.push(' ');
             out.push_str(&items.join(", "));

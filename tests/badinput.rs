@@ -354,7 +354,11 @@ fn out_that_is_a_file_is_named_as_such() {
     let file = dir.join("afile");
     std::fs::write(&file, b"mine").unwrap();
     let f = file.to_str().unwrap();
-    expect_bad_input("run --out FILE", "is a file", &["run", "--set", "duration=0.1", "--seeds", "1", "--out", f]);
+    expect_bad_input(
+        "run --out FILE",
+        "is a file",
+        &["run", "--set", "duration=0.1", "--seeds", "1", "--out", f],
+    );
     expect_bad_input(
         "sweep --out FILE",
         "is a file",

@@ -246,7 +246,8 @@ fn junit_and_json_reports_of_a_failing_check_parse_with_the_expected_cases() {
     assert_eq!(doc.root_element().attribute("failures"), Some("0"));
     assert!(!doc.descendants().any(|n| n.has_tag_name("failure")));
     let bad = tmp.path("no/such/dir/report.xml");
-    let err = expect_bad_input(&["check", "--states", "10", "--junit", bad.to_str().unwrap()], &["report.xml"]);
+    let err =
+        expect_bad_input(&["check", "--states", "10", "--junit", bad.to_str().unwrap()], &["report.xml"]);
     assert!(!err.contains(".partial"), "the error names the temporary file, not --junit: {err}");
 }
 

@@ -251,35 +251,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, metric: &str, force_lock: bool) -> Re
         }
         shards.push((i, n, m, d.clone()));
     }
-    shards.sort_by_key(|s| s.0);
-    let n = shards[0].1;
-    for (k, s) in shards.iter().enumerate() {
-        if s.1 != n || s.0 < k as u64 {
-            return Err(Error::Usage(format!(
-                "merge needs shards 0/{n} … {}/{n} of one sweep, each once: {} is shard {}/{}",
-                n.saturating_sub(1),
-                s.3.display(),
-                s.0,
-                s.1
-            )));
-        }
-        if s.0 > k as u64 {
-            return Err(Error::Usage(format!("merge needs all {n} shards: shard {k}/{n} is missing")));
-        }
-    }
-    if shards.len() as u64 != n {
-        return Err(Error::Usage(format!(
-            "merge needs all {n} shards: shard {}/{n} is missing",
-            shards.len()
-        )));
-    }
-    if let Some(s) = shards.iter().find(|s| s.2 != shards[0].2) {
-        return Err(Error::Usage(format!(
-            "{} comes from a different sweep than {} (manifests differ)",
-            s.3.display(),
-            shards[0].3.display()
-        )));
-    }
+    let n = crate::longrun::check_shards(&mut shards, "sweep")?;
     let plan = Plan::from_manifest(&shards[0].2)?;
     output::prepare_dir(out)?;
     let lock = OutputLock::acquire(out, force_lock)?;

@@ -382,3 +382,48 @@ impl Progress {
         }
     }
 }
+
+/// Sorts the shards of a `merge` by index and checks that they are shards 0/N … N−1/N of one
+/// `what` (`sweep` or `suite`), each once, with equal manifests. Each shard is (index, count,
+/// manifest without its `shard` and `files` entries, folder). Returns N.
+///
+/// # Errors
+/// [`Error::Usage`] naming the shard that is missing, repeated or from another plan.
+pub fn check_shards(
+    shards: &mut [(u64, u64, serde_json::Value, std::path::PathBuf)],
+    what: &str,
+) -> Result<u64> {
+    if shards.is_empty() {
+        return Err(Error::Usage(format!("merge needs the shard folders of one {what}")));
+    }
+    shards.sort_by_key(|s| s.0);
+    let n = shards[0].1;
+    for (k, s) in shards.iter().enumerate() {
+        if s.1 != n || s.0 < k as u64 {
+            return Err(Error::Usage(format!(
+                "merge needs shards 0/{n} … {}/{n} of one {what}, each once: {} is shard {}/{}",
+                n.saturating_sub(1),
+                s.3.display(),
+                s.0,
+                s.1
+            )));
+        }
+        if s.0 > k as u64 {
+            return Err(Error::Usage(format!("merge needs all {n} shards: shard {k}/{n} is missing")));
+        }
+    }
+    if shards.len() as u64 != n {
+        return Err(Error::Usage(format!(
+            "merge needs all {n} shards: shard {}/{n} is missing",
+            shards.len()
+        )));
+    }
+    if let Some(s) = shards.iter().find(|s| s.2 != shards[0].2) {
+        return Err(Error::Usage(format!(
+            "{} comes from a different {what} than {} (manifests differ)",
+            s.3.display(),
+            shards[0].3.display()
+        )));
+    }
+    Ok(n)
+}

@@ -353,35 +353,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force_lock: bool) -> Result<Option<St
         }
         shards.push((i, n, m, d.clone()));
     }
-    shards.sort_by_key(|s| s.0);
-    let n = shards[0].1;
-    for (k, s) in shards.iter().enumerate() {
-        if s.1 != n || s.0 < k as u64 {
-            return Err(Error::Usage(format!(
-                "merge needs shards 0/{n} … {}/{n} of one suite, each once: {} is shard {}/{}",
-                n.saturating_sub(1),
-                s.3.display(),
-                s.0,
-                s.1
-            )));
-        }
-        if s.0 > k as u64 {
-            return Err(Error::Usage(format!("merge needs all {n} shards: shard {k}/{n} is missing")));
-        }
-    }
-    if shards.len() as u64 != n {
-        return Err(Error::Usage(format!(
-            "merge needs all {n} shards: shard {}/{n} is missing",
-            shards.len()
-        )));
-    }
-    if let Some(s) = shards.iter().find(|s| s.2 != shards[0].2) {
-        return Err(Error::Usage(format!(
-            "{} comes from a different suite than {} (manifests differ)",
-            s.3.display(),
-            shards[0].3.display()
-        )));
-    }
+    let n = crate::longrun::check_shards(&mut shards, "suite")?;
     let m = shards[0].2.clone();
     let bad = |what: &str| Error::Usage(format!("{}: {what}", shards[0].3.join(output::MANIFEST).display()));
     let strings = |v: &Value| -> Option<Vec<String>> {

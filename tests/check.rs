@@ -4,39 +4,10 @@
 //! benchmark ("ctrl is the torque the controller computed") refused by `run`, `sweep` and
 //! `check` unless the scenario takes them as part of the true plant.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
-use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// A fresh folder for one test, removed on drop.
-#[derive(Debug)]
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(name: &str) -> Self {
-        static COUNT: AtomicUsize = AtomicUsize::new(0);
-        let n = COUNT.fetch_add(1, Ordering::Relaxed);
-        let dir = std::env::temp_dir().join(format!("arekf-bench-check-{}-{n}-{name}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).expect("create temp dir");
-        Self(dir)
-    }
-    fn path(&self, rel: &str) -> PathBuf {
-        self.0.join(rel)
-    }
-    /// Writes `text` to `rel` and returns its path as a string.
-    fn file(&self, rel: &str, text: &str) -> String {
-        let p = self.path(rel);
-        std::fs::write(&p, text).expect("write temp file");
-        p.to_str().expect("utf-8 path").to_string()
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
+use crate::support::TempDir;
 
 /// Runs the binary with `args`; asserts it did not panic.
 fn bench(args: &[&str]) -> Output {

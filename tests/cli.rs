@@ -4,9 +4,8 @@
 //! Every test works in its own folder under the system temp dir, removed when the test ends
 //! (also when it fails). Runs are kept short (0.5–1 s of simulated time).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// The docs/metrics.md metric names, in `summary.csv` order.
 const METRICS: [&str; 14] = [
@@ -26,29 +25,7 @@ const METRICS: [&str; 14] = [
     "steps",
 ];
 
-/// A fresh folder for one test, removed on drop.
-#[derive(Debug)]
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(name: &str) -> Self {
-        static COUNT: AtomicUsize = AtomicUsize::new(0);
-        let n = COUNT.fetch_add(1, Ordering::Relaxed);
-        let dir = std::env::temp_dir().join(format!("arekf-bench-cli-{}-{n}-{name}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).expect("create temp dir");
-        Self(dir)
-    }
-    fn path(&self, rel: &str) -> PathBuf {
-        self.0.join(rel)
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
+use crate::support::TempDir;
 
 /// Runs the binary with `args`; asserts it did not panic.
 fn bench(args: &[&str]) -> Output {

@@ -14,3 +14,4 @@ mod plugin;
 mod scenario;
 mod suite;
 mod suite_cli;
+mod support;

@@ -536,6 +536,42 @@ impl YAxis {
         svg.text(16.0, (self.top + self.bottom) / 2.0, &label, 13.0, "middle", "#000000", -90.0);
     }
 }
+/// The dashed reference line of a point chart across `x0..x1`, labelled with its value unless
+/// the label is empty; nothing when it lies off the axis.
+fn reference_line(svg: &mut Svg, axis: &YAxis, (x0, x1): (f64, f64), reference: Option<&(String, f64)>) {
+    if let Some((label, v)) = reference
+        && axis.contains(*v)
+    {
+        let y = axis.px(*v);
+        svg.line((x0, y), (x1, y), "#787878", 1.5, r#" stroke-dasharray="6 4""#);
+        if !label.is_empty() {
+            let text = format!("{label} {}", format_significant(*v, 3));
+            svg.text(x1 - 2.0, y - 8.0, &text, 11.0, "end", "#555555", 0.0);
+        }
+    }
+}
+
+/// A point's label under the axis at `x` (slanted when the labels do not fit side by side)
+/// and, when some of its runs diverged, their share.
+fn point_label(
+    svg: &mut Svg,
+    axis: &YAxis,
+    x: f64,
+    (label, font): (&str, f64),
+    diverged: f64,
+    slanted: bool,
+) {
+    let label_y = axis.bottom + 14.0;
+    if slanted {
+        svg.text(x, label_y, label, font, "end", "#000000", -45.0);
+    } else {
+        svg.text(x, label_y, label, font, "middle", "#000000", 0.0);
+    }
+    if diverged > 0.0 {
+        let y = if slanted { axis.bottom - 10.0 } else { label_y + 15.0 };
+        svg.text(x, y, &format!("div {:.0}%", 100.0 * diverged), 11.0, "middle", "#B2182B", 0.0);
+    }
+}
 
 /// Draws one scenario's means as points with 95% CI error bars, one per estimator, each
 /// in its palette colour, with the estimator names under the axis and `div N%` under a
@@ -569,27 +605,11 @@ pub fn ci_chart_svg(chart: &CiChart) -> Result<String> {
     let mut svg = Svg::new(WIDTH, height);
     title(&mut svg, WIDTH, &chart.title);
     axis.draw(&mut svg, x0, x1, &chart.y_label);
-    if let Some((label, v)) = &chart.reference
-        && axis.contains(*v)
-    {
-        let y = axis.px(*v);
-        svg.line((x0, y), (x1, y), "#787878", 1.5, r#" stroke-dasharray="6 4""#);
-        let text = format!("{label} {}", format_significant(*v, 3));
-        svg.text(x1 - 2.0, y - 8.0, &text, 11.0, "end", "#555555", 0.0);
-    }
+    reference_line(&mut svg, &axis, (x0, x1), chart.reference.as_ref());
     for (i, p) in chart.points.iter().enumerate() {
         let x = x0 + (i as f64 + 0.5) * slot;
         let colour = palette_hex(p.colour);
-        let label_y = axis.bottom + 14.0;
-        if slanted {
-            svg.text(x, label_y, &p.label, label_font, "end", "#000000", -45.0);
-        } else {
-            svg.text(x, label_y, &p.label, label_font, "middle", "#000000", 0.0);
-        }
-        if p.diverged > 0.0 {
-            let y = if slanted { axis.bottom - 10.0 } else { label_y + 15.0 };
-            svg.text(x, y, &format!("div {:.0}%", 100.0 * p.diverged), 11.0, "middle", "#B2182B", 0.0);
-        }
+        point_label(&mut svg, &axis, x, (&p.label, label_font), p.diverged, slanted);
         if !axis.contains(p.mean) {
             svg.text(x, axis.bottom - 24.0, "n/a", 12.0, "middle", "#555555", 0.0);
             continue;
@@ -678,29 +698,11 @@ pub fn interval_chart_svg(chart: &IntervalChart) -> Result<String> {
     axis.draw(&mut svg, x0, x1, &chart.y_label);
     // Arrowheads of intervals reaching +∞ point at `top`; an infinite value is written above.
     let top = axis.top - 12.0;
-    if let Some((label, v)) = &chart.reference
-        && axis.contains(*v)
-    {
-        let y = axis.px(*v);
-        svg.line((x0, y), (x1, y), "#787878", 1.5, r#" stroke-dasharray="6 4""#);
-        if !label.is_empty() {
-            let text = format!("{label} {}", format_significant(*v, 3));
-            svg.text(x1 - 2.0, y - 8.0, &text, 11.0, "end", "#555555", 0.0);
-        }
-    }
+    reference_line(&mut svg, &axis, (x0, x1), chart.reference.as_ref());
     for (i, p) in chart.points.iter().enumerate() {
         let x = x0 + (i as f64 + 0.5) * slot;
         let colour = palette_hex(p.colour);
-        let label_y = axis.bottom + 14.0;
-        if slanted {
-            svg.text(x, label_y, &p.label, label_font, "end", "#000000", -45.0);
-        } else {
-            svg.text(x, label_y, &p.label, label_font, "middle", "#000000", 0.0);
-        }
-        if p.diverged > 0.0 {
-            let y = if slanted { axis.bottom - 10.0 } else { label_y + 15.0 };
-            svg.text(x, y, &format!("div {:.0}%", 100.0 * p.diverged), 11.0, "middle", "#B2182B", 0.0);
-        }
+        point_label(&mut svg, &axis, x, (&p.label, label_font), p.diverged, slanted);
         if axis.contains(p.low) {
             let y_lo = axis.px(p.low).min(axis.bottom);
             let y_hi = if p.high == f64::INFINITY { top + 6.0 } else { axis.px(p.high).max(axis.top) };

@@ -3,7 +3,7 @@
 use super::score::{Leaderboard, Score};
 use crate::output::figures::suite::{
     ConsistencyChart, ConsistencySeries, HeatCell, IntervalChart, IntervalPoint, ScoreHeatmap, anees_band,
-    consistency_svg, interval_chart_svg, palette_hex, score_heatmap_svg,
+    consistency_svg, esc, interval_chart_svg, palette_hex, score_heatmap_svg,
 };
 use std::fmt::Write as _;
 
@@ -13,22 +13,6 @@ fn colour_index(all: &[String], name: &str) -> usize {
     let mut sorted: Vec<&String> = all.iter().collect();
     sorted.sort();
     sorted.iter().position(|e| *e == name).unwrap_or(0)
-}
-
-/// Escapes text for HTML content and attribute values.
-fn esc(s: &str) -> String {
-    let mut o = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => o.push_str("&amp;"),
-            '<' => o.push_str("&lt;"),
-            '>' => o.push_str("&gt;"),
-            '"' => o.push_str("&quot;"),
-            '\'' => o.push_str("&#39;"),
-            _ => o.push(c),
-        }
-    }
-    o
 }
 
 /// `v` with `digits` significant digits, without exponent for 1e-4 ≤ |v| < 1e5; `∞`, `—` (NaN).

@@ -145,8 +145,9 @@ fn hex(c: RGBColor) -> String {
     format!("#{:02X}{:02X}{:02X}", c.0, c.1, c.2)
 }
 
-/// `s` with `&`, `<`, `>`, `"` and `'` escaped for SVG text and attributes.
-fn esc(s: &str) -> String {
+/// `s` with `&`, `<`, `>`, `"` and `'` escaped for SVG and HTML text and attributes (the
+/// suite's charts and its report page).
+pub(crate) fn esc(s: &str) -> String {
     let mut out = String::with_capacity(s.len());
     for c in s.chars() {
         match c {

@@ -4,7 +4,11 @@
 //!
 //! The report has one case per quantity — the model's conventions, the mass matrix, the bias
 //! force, the forward acceleration and a 1 s open-loop trajectory — each with its largest
-//! deviation, tolerance and unit, as text, JSON or JUnit XML. The identities hold to round-off
+//! deviation, tolerance and unit, and where the largest deviation occurred, as text, JSON or
+//! JUnit XML. The open-loop case steps the analytic model by the model's own integrator at the
+//! model's own timestep ([`Scheme`]: MuJoCo's semi-implicit Euler, with the damping implicit
+//! under `eulerdamp`; implicitfast; implicit; RK4), so that only round-off separates the two
+//! trajectories of a matching model; the report names the scheme. The identities hold to round-off
 //! (≈1e-14) for the shipped Table I model; any parameter edit (a 1 g mass change moves the
 //! mass matrix by 6e-5 kg·m²) fails them.
 //!
@@ -28,16 +32,17 @@ use crate::arm::ArmParams;
 use crate::cli::CheckArgs;
 use crate::math::{State, Vec2, positions, velocities};
 use crate::plant::mujoco::{body_rotation, joint_axis_world, object_name};
-use crate::plant::{AnalyticPlant, Integrator, MujocoPlant, Plant, PlantOverrides};
-use crate::scenario::ScenarioSource;
+use crate::plant::{AnalyticPlant, Integrator, MujocoPlant, Plant, PlantOverrides, Scheme};
+use crate::scenario::{Engine, ScenarioSource};
 use crate::{Error, Result};
-use mujoco_rs::mujoco_c::{_mjtObjBase as mjtObj, mjtDyn};
+use mujoco_rs::mujoco_c::{_mjtObjBase as mjtObj, mjtDyn, mjtIntegrator};
 use mujoco_rs::prelude::MjModel;
 use nalgebra::{Matrix3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::PI;
 use std::fmt::{self, Write as _};
+use std::path::Path;
 
 /// Most random states one check may ask for.
 pub const MAX_STATES: usize = 1_000_000;
@@ -53,8 +58,8 @@ pub struct Tolerances {
     pub bias: f64,
     /// Forward acceleration, rad/s².
     pub acceleration: f64,
-    /// Open-loop state after 1 s, rad or rad/s. Both sides integrate the same ODE with the same
-    /// RK4 tableau and step, so only round-off separates them.
+    /// Open-loop state over 1 s, rad or rad/s. Both sides integrate the same ODE by the same
+    /// scheme (the model's integrator) and step, so only round-off separates them.
     pub trajectory: f64,
 }
 
@@ -77,6 +82,9 @@ pub struct CheckLine {
     pub tolerance: f64,
     /// Unit of both numbers.
     pub unit: &'static str,
+    /// Where the largest deviation occurred (which component, at which state or time, both
+    /// values); empty when no deviation was measured.
+    pub detail: String,
 }
 
 impl CheckLine {
@@ -309,6 +317,11 @@ pub struct CheckReport {
     pub against: String,
     /// Number of random states sampled.
     pub states: usize,
+    /// How both sides of the open-loop case were stepped: the MuJoCo model's integrator, as
+    /// the analytic model reproduces it.
+    pub scheme: Scheme,
+    /// The plant timestep of the open-loop case, s.
+    pub timestep: f64,
     /// Conventions the model breaks (empty: none).
     pub conventions: Vec<String>,
     /// One line per compared quantity.
@@ -340,6 +353,8 @@ impl CheckReport {
             "model": self.model_name,
             "analytic_model": self.against,
             "states": self.states,
+            "integrator": self.scheme.to_string(),
+            "timestep": self.timestep,
             "ok": self.ok(),
             "cases": std::iter::once(serde_json::json!({
                 "name": "conventions",
@@ -353,6 +368,7 @@ impl CheckReport {
                 "max_abs_deviation": if l.max_abs.is_finite() { serde_json::json!(l.max_abs) } else { serde_json::json!(l.max_abs.to_string()) },
                 "tolerance": l.tolerance,
                 "unit": l.unit,
+                "largest_at": l.detail,
             })))
             .collect::<Vec<_>>(),
             "parameters": params,
@@ -377,6 +393,8 @@ impl CheckReport {
             ("model", self.model_name.clone()),
             ("analytic_model", self.against.clone()),
             ("states", self.states.to_string()),
+            ("integrator", self.scheme.to_string()),
+            ("timestep", format!("{} s", self.timestep)),
         ] {
             let _ = writeln!(s, "    <property name=\"{k}\" value=\"{}\"/>", xml(&v));
         }
@@ -412,7 +430,20 @@ impl CheckReport {
                     l.tolerance,
                     l.unit
                 );
-                let mut body = String::new();
+                let mut body = format!(
+                    "quantity: {}\nmax |deviation| = {:.3e} {}, tolerance {:.1e} {}\n",
+                    l.name.split_whitespace().collect::<Vec<_>>().join(" "),
+                    l.max_abs,
+                    l.unit,
+                    l.tolerance,
+                    l.unit
+                );
+                if !l.detail.is_empty() {
+                    let _ = writeln!(body, "largest {}", l.detail);
+                }
+                if l.key == "trajectory" {
+                    let _ = writeln!(body, "{}", self.scheme_line());
+                }
                 for (k, m, a) in self.model_params.rows(&self.analytic) {
                     if (m - a).abs() > 1e-12 * (1.0 + a.abs()) {
                         let _ = writeln!(body, "{k}: model {m}, analytic {a}");
@@ -458,6 +489,16 @@ fn xml(s: &str) -> String {
     out
 }
 
+impl CheckReport {
+    /// The open-loop case's integration, in one line.
+    fn scheme_line(&self) -> String {
+        format!(
+            "open loop: 1 s from q = (0.3, -0.5) rad at rest under constant torques, MuJoCo and the analytic model both stepped by {} at {} s",
+            self.scheme, self.timestep
+        )
+    }
+}
+
 impl fmt::Display for CheckReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(
@@ -481,7 +522,11 @@ impl fmt::Display for CheckReport {
                 "{:<52} {:>10.3e} {:>10.1e}  {} [{}]",
                 l.name, l.max_abs, l.tolerance, status, l.unit
             )?;
+            if !l.ok() && !l.detail.is_empty() {
+                writeln!(f, "  largest {}", l.detail)?;
+            }
         }
+        writeln!(f, "{}", self.scheme_line())?;
         let rows = self.model_params.rows(&self.analytic);
         let differ: Vec<_> =
             rows.iter().filter(|(_, m, a)| (m - a).abs() > 1e-12 * (1.0 + a.abs())).collect();
@@ -526,7 +571,8 @@ pub fn check_model(
 /// the mass matrix (`mj_fullM` vs D), the bias (`qfrc_bias` vs C q̇ + G), the forward
 /// acceleration under random torques and disturbances (`qacc` vs D⁻¹(u + d − C q̇ − G − b q̇)) at
 /// `states` random states, and a 1 s open-loop trajectory under a constant torque against the
-/// analytic model integrated by RK4 at the same timestep.
+/// analytic model stepped by the model's own integrator ([`MujocoPlant::scheme`]) at the same
+/// timestep.
 ///
 /// # Errors
 /// When the plant cannot be built from the model, or the timestep makes 1 s more than 10⁷ steps.
@@ -545,12 +591,22 @@ pub fn check_model_with(
     if !(1.0..=1e7).contains(&steps) {
         return Err(Error::scenario("plant.timestep", format!("{dt} s makes 1 s more than 10^7 steps")));
     }
+    let scheme = plant.scheme().ok_or_else(|| {
+        let n = plant.model().opt().integrator;
+        let name = if n == mjtIntegrator::mjINT_DISCRETE as i32 { "discrete".to_string() } else { format!("#{n}") };
+        Error::scenario(
+            "plant.integrator",
+            format!(
+                "the model's integrator `{name}`: check steps the analytic model only as MuJoCo's euler, implicitfast, implicit and rk4 do (choose one with --set plant.integrator=NAME)"
+            ),
+        )
+    })?;
     let model = plant.model();
     let conventions = conventions(model, params.g);
     let model_params = ModelParams::read(model);
     let notes = unmodelled(model);
     let mut rng = ChaCha8Rng::seed_from_u64(0x636865636b);
-    let (mut dm, mut db, mut da) = (0.0_f64, 0.0_f64, 0.0_f64);
+    let (mut dm, mut db, mut da) = (Worst::default(), Worst::default(), Worst::default());
     for _ in 0..states {
         let x = random_state(&mut rng);
         let u = Vec2::new(rng.random_range(-20.0..20.0), rng.random_range(-20.0..20.0));
@@ -559,56 +615,71 @@ pub fn check_model_with(
         plant.settle_activations();
         plant.set_state(&x);
         let (q, dq) = (positions(&x), velocities(&x));
-        dm = worse(dm, (plant.mass_matrix() - params.mass_matrix(&q)).abs().max());
-        db = worse(db, (plant.bias_force() - params.bias_force(&q, &dq)).abs().max());
-        da = worse(da, (plant.acceleration() - params.forward_dynamics(&q, &dq, &(u + d))).abs().max());
+        let at = || format!("q = ({:.4}, {:.4}) rad, dq = ({:.4}, {:.4}) rad/s", x[0], x[1], x[2], x[3]);
+        let (mj, an) = (plant.mass_matrix(), params.mass_matrix(&q));
+        dm.see(&mj, &an, |(i, j)| format!("in D[{}][{}] at {}", i + 1, j + 1, at()));
+        let (mj, an) = (plant.bias_force(), params.bias_force(&q, &dq));
+        db.see(&mj, &an, |(i, _)| format!("in joint {} at {}", i + 1, at()));
+        let (mj, an) = (plant.acceleration(), params.forward_dynamics(&q, &dq, &(u + d)));
+        da.see(&mj, &an, |(i, _)| {
+            format!("in joint {} at {}, u + d = ({:.4}, {:.4}) N m", i + 1, at(), u[0] + d[0], u[1] + d[1])
+        });
     }
     let x0 = State::new(0.3, -0.5, 0.0, 0.0);
     let (u, d) = (Vec2::new(2.0, -1.0), Vec2::new(0.5, 0.25));
-    let mut twin = AnalyticPlant::new(*params, dt, 1);
+    let mut twin = AnalyticPlant::new(*params, dt, 1).with_scheme(scheme);
     plant.reset(); // activations (if any) back to 0: the path starts with the motors at rest
     plant.set_state(&x0);
     twin.set_state(&x0);
-    let mut dtraj = 0.0_f64;
-    for _ in 0..steps as usize {
+    let mut dtraj = Worst::default();
+    const COMPONENT: [&str; 4] = ["q1 [rad]", "q2 [rad]", "dq1 [rad/s]", "dq2 [rad/s]"];
+    for k in 1..=steps as usize {
         plant.step_period(&u, &d);
         twin.step_period(&u, &d);
-        dtraj = worse(dtraj, (plant.state() - twin.state()).abs().max());
+        dtraj.see(&plant.state(), &twin.state(), |(i, _)| {
+            format!("in {} at t = {:.4} s", COMPONENT[i], k as f64 * dt)
+        });
     }
     let lines = vec![
         CheckLine {
             key: "mass_matrix",
             name: "mass matrix  mj_fullM - D(q)",
-            max_abs: dm,
+            max_abs: dm.dev,
             tolerance: tol.mass_matrix,
             unit: "kg m^2",
+            detail: dm.at,
         },
         CheckLine {
             key: "bias",
             name: "bias force   qfrc_bias - (C(q,dq) dq + G(q))",
-            max_abs: db,
+            max_abs: db.dev,
             tolerance: tol.bias,
             unit: "N m",
+            detail: db.at,
         },
         CheckLine {
             key: "qacc",
             name: "forward dyn  qacc - D^-1 (u + d - C dq - G - b dq)",
-            max_abs: da,
+            max_abs: da.dev,
             tolerance: tol.acceleration,
             unit: "rad/s^2",
+            detail: da.at,
         },
         CheckLine {
             key: "trajectory",
-            name: "open loop    state MuJoCo - analytic RK4 over 1 s",
-            max_abs: dtraj,
+            name: "open loop    state MuJoCo - analytic, same scheme",
+            max_abs: dtraj.dev,
             tolerance: tol.trajectory,
             unit: "rad, rad/s",
+            detail: dtraj.at,
         },
     ];
     Ok(CheckReport {
         model_name: "model".into(),
         against: "Table I".into(),
         states,
+        scheme,
+        timestep: dt,
         conventions,
         lines,
         model_params,
@@ -617,9 +688,39 @@ pub fn check_model_with(
     })
 }
 
-/// The larger of two deviations, where NaN (a non-finite result) is worse than anything.
-fn worse(a: f64, b: f64) -> f64 {
-    if b.is_nan() || b > a { b } else { a }
+/// The largest deviation seen so far and where it occurred; NaN (a non-finite result) is
+/// worse than anything, and only the first NaN is kept.
+#[derive(Debug, Default)]
+struct Worst {
+    dev: f64,
+    at: String,
+}
+
+impl Worst {
+    /// Compares MuJoCo's `mj` with the analytic `an` entry by entry; `at` describes the entry
+    /// (row, column) where a new largest deviation occurred (called only then).
+    fn see<const R: usize, const C: usize>(
+        &mut self,
+        mj: &nalgebra::SMatrix<f64, R, C>,
+        an: &nalgebra::SMatrix<f64, R, C>,
+        at: impl Fn((usize, usize)) -> String,
+    ) {
+        if self.dev.is_nan() {
+            return;
+        }
+        for j in 0..C {
+            for i in 0..R {
+                let dev = (mj[(i, j)] - an[(i, j)]).abs();
+                if dev.is_nan() || dev > self.dev {
+                    self.dev = dev;
+                    self.at = format!("{}: MuJoCo {}, analytic {}", at((i, j)), mj[(i, j)], an[(i, j)]);
+                    if dev.is_nan() {
+                        return;
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// The true-plant override keys `check --set plant.KEY=V` applies to both sides.
@@ -654,10 +755,135 @@ fn tolerance(flag: &str, given: Option<f64>, all: Option<f64>, default: f64) -> 
 
 /// `arekf-bench check`: builds the analytic model from the scenario and `--set`s, checks the
 /// model, writes `--junit` (atomically) and returns the stdout text and whether it passed.
+/// On bad input with a usable `--junit` path, the JUnit file is written all the same, with one
+/// `<error>` case carrying the message, so a CI job never publishes an earlier run's report.
 ///
 /// # Errors
-/// Bad input (exit 2): a bad flag, scenario, override or model, or an unwritable JUnit file.
+/// Bad input (exit 2): a bad flag, scenario, override or model, or a `--junit` path that is a
+/// folder or cannot be written (then no file is written).
 pub fn run(args: &CheckArgs) -> Result<(String, bool)> {
+    if let Some(path) = &args.junit {
+        junit_target(path)?;
+    }
+    match report_for(args) {
+        Ok(report) => {
+            if let Some(path) = &args.junit {
+                write_junit(path, &report.to_junit())?;
+            }
+            let stdout = if args.format == "json" {
+                let mut s = serde_json::to_string_pretty(&report.to_json()).unwrap_or_default();
+                s.push('\n');
+                s
+            } else {
+                format!("{report}\n")
+            };
+            Ok((stdout, report.ok()))
+        }
+        Err(e) => {
+            if let Some(path) = &args.junit {
+                let model = args.model.as_deref().map(|p| p.display().to_string());
+                write_junit(path, &error_junit(model.as_deref(), &format!("error: {e}")))?;
+            }
+            Err(e)
+        }
+    }
+}
+
+/// Writes the `<error>` JUnit report of a `check` command line that clap refused (an unknown
+/// flag, a malformed number), when `argv` is a `check` command with a usable `--junit` path;
+/// does nothing otherwise. `message` is the one line printed on stderr.
+///
+/// # Errors
+/// When the `--junit` path is a folder or cannot be written (the message names `--junit`).
+pub fn junit_after_bad_arguments(argv: &[std::ffi::OsString], message: &str) -> Result<()> {
+    let mut rest = argv.iter().skip(1).map(|a| a.to_string_lossy());
+    if rest.by_ref().find(|a| !a.starts_with('-')).as_deref() != Some("check") {
+        return Ok(());
+    }
+    let rest: Vec<_> = rest.take_while(|a| a != "--").collect();
+    let mut junit = None;
+    for (i, a) in rest.iter().enumerate() {
+        if let Some(v) = a.strip_prefix("--junit=") {
+            junit = Some(v.to_string());
+        } else if a == "--junit" {
+            junit = rest.get(i + 1).map(|v| v.to_string());
+        }
+    }
+    match junit {
+        Some(p) if !p.is_empty() && !p.starts_with('-') => {
+            let path = Path::new(&p);
+            junit_target(path)?;
+            write_junit(path, &error_junit(None, message))
+        }
+        _ => Ok(()),
+    }
+}
+
+/// Refuses a `--junit` path that is a folder, or whose folder is missing or not writable, in
+/// one line naming `--junit`, before any work is done (nothing is written).
+fn junit_target(path: &Path) -> Result<()> {
+    let flag = |what: String| Error::Usage(format!("--junit {}: {what}", path.display()));
+    if path.as_os_str().is_empty() {
+        return Err(flag("an empty path: give a file name, e.g. --junit check.xml".into()));
+    }
+    if path.is_dir() {
+        return Err(flag("is a folder, not a file: give a file name, e.g. check.xml inside it".into()));
+    }
+    let parent = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    if !parent.is_dir() {
+        return Err(flag(format!("the folder {} does not exist", parent.display())));
+    }
+    // A probe under the writer's own temporary name, removed on drop: the file is untouched.
+    crate::output::PendingFile::write(path, b"")
+        .map_err(|e| flag(format!("cannot be written: {}", io_cause(&e))))?;
+    Ok(())
+}
+
+/// Writes the JUnit report atomically (a temporary sibling renamed into place).
+fn write_junit(path: &Path, xml: &str) -> Result<()> {
+    crate::output::write_atomically(path, xml.as_bytes())
+        .map_err(|e| Error::Usage(format!("--junit {}: cannot be written: {}", path.display(), io_cause(&e))))
+}
+
+/// The I/O cause of an error (its whole text for another kind).
+fn io_cause(e: &Error) -> String {
+    match e {
+        Error::Io { source, .. } => source.to_string(),
+        other => other.to_string(),
+    }
+}
+
+/// The JUnit report of a check that could not run: one test case `input` with an `<error>`
+/// carrying the message.
+fn error_junit(model: Option<&str>, message: &str) -> String {
+    let name = model.map_or_else(|| "arekf-bench check".to_string(), |m| format!("arekf-bench check {m}"));
+    format!(
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuite name=\"{}\" tests=\"1\" failures=\"0\" errors=\"1\" skipped=\"0\">\n  <testcase classname=\"arekf-bench.check\" name=\"input\">\n    <error type=\"bad input\" message=\"{}\">{}</error>\n  </testcase>\n</testsuite>\n",
+        xml(&name),
+        xml(message),
+        xml_text(message)
+    )
+}
+
+/// Refuses a `check --set` that check would ignore: keys outside `nominal.*` and `plant.*`,
+/// and `plant.initial_state` (the open-loop case starts at a fixed state).
+fn check_set_key(assignment: &str) -> Result<()> {
+    let key = assignment.split_once('=').map_or(assignment, |(k, _)| k).trim();
+    if key == "plant.initial_state" {
+        return Err(Error::Usage(format!(
+            "--set {key}: not used by check, whose open-loop case starts at a fixed state (check uses only nominal.* and the plant.* keys of the model: model, actuators, timestep, integrator, m1 m2 I1 I2 lc1 lc2 damping armature)"
+        )));
+    }
+    if !(key.starts_with("nominal.") || key.starts_with("plant.")) {
+        return Err(Error::Usage(format!(
+            "--set {key}: check uses only nominal.* and plant.* (nominal.* states the analytic model, plant.* the MuJoCo model); {key} belongs to a benchmark run"
+        )));
+    }
+    Ok(())
+}
+
+/// The report of `check` (everything but writing it).
+fn report_for(args: &CheckArgs) -> Result<CheckReport> {
     if !(1..=MAX_STATES).contains(&args.states) {
         return Err(Error::Usage(format!("--states {}: must be between 1 and {MAX_STATES}", args.states)));
     }
@@ -668,6 +894,9 @@ pub fn run(args: &CheckArgs) -> Result<(String, bool)> {
         acceleration: tolerance("--tol-qacc", args.tol_qacc, args.tolerance, d.acceleration)?,
         trajectory: tolerance("--tol-traj", args.tol_traj, args.tolerance, d.trajectory)?,
     };
+    for s in &args.sets {
+        check_set_key(s)?;
+    }
     let mut source = match &args.scenario {
         Some(s) => ScenarioSource::load(s)?,
         None => ScenarioSource { table: toml::Table::new(), file: None },
@@ -683,6 +912,12 @@ pub fn run(args: &CheckArgs) -> Result<(String, bool)> {
         }
     }
     let sc = source.resolve()?;
+    if sc.plant.engine == Engine::Analytic {
+        return Err(Error::scenario(
+            "plant.engine",
+            "\"analytic\" has no MuJoCo model to check: check compares a MuJoCo model with the analytic model, so it uses only nominal.* and plant.* of the MuJoCo engine",
+        ));
+    }
     // Only the overrides given here are checked: a scenario file's own [plant] values describe
     // a benchmark's mismatch on purpose (the paper's payload), not the model under test.
     let overrides = only(&sc.plant.overrides(), &plant_keys);
@@ -715,15 +950,5 @@ pub fn run(args: &CheckArgs) -> Result<(String, bool)> {
     if !plant_keys.is_empty() {
         report.against.push_str(&format!(", with plant.{} on both sides", plant_keys.join(", plant.")));
     }
-    if let Some(path) = &args.junit {
-        crate::output::PendingFile::write(path, report.to_junit().as_bytes())?.commit()?;
-    }
-    let stdout = if args.format == "json" {
-        let mut s = serde_json::to_string_pretty(&report.to_json()).unwrap_or_default();
-        s.push('\n');
-        s
-    } else {
-        format!("{report}\n")
-    };
-    Ok((stdout, report.ok()))
+    Ok(report)
 }

@@ -48,7 +48,14 @@ fn run_cli() -> ExitCode {
         }
         Err(e) => {
             // One line: clap's first line (`error: …`) and where to look.
-            eprintln!("{} (see --help)", one_line(&e.render().to_string()));
+            let line = format!("{} (see --help)", one_line(&e.render().to_string()));
+            // `check --junit FILE` reports bad arguments in FILE too (or, when FILE itself
+            // cannot be written, says so instead).
+            let argv: Vec<_> = std::env::args_os().collect();
+            match check::junit_after_bad_arguments(&argv, &line) {
+                Ok(()) => eprintln!("{line}"),
+                Err(j) => eprintln!("error: {j}"),
+            }
             return ExitCode::from(2);
         }
     };

@@ -12,6 +12,7 @@ mod longrun;
 mod plant;
 mod plugin;
 mod scenario;
+mod silent_check;
 mod suite;
 mod suite_cli;
 mod support;

@@ -6,7 +6,7 @@
 mod analytic;
 pub(crate) mod mujoco;
 
-pub use analytic::AnalyticPlant;
+pub use analytic::{AnalyticPlant, Scheme};
 pub use mujoco::{
     BUILTIN_MODEL, BUILTIN_MODELS, Integrator, MujocoPlant, REALISTIC_MODEL, builtin_model, unneeded_stages,
 };

@@ -1,6 +1,6 @@
 //! The MuJoCo plant: the shipped MJCF model (or a user's file) stepped by MuJoCo 3.17.0.
 
-use super::{ActuatorPolicy, Plant, PlantOverrides};
+use super::{ActuatorPolicy, Plant, PlantOverrides, Scheme};
 use crate::math::{Mat2, State, Vec2};
 use crate::{Error, Result};
 use mujoco_rs::mujoco_c::{
@@ -94,7 +94,10 @@ impl MujocoPlant {
                 if !p.is_file() {
                     return Err(err("no such file".into()));
                 }
-                MjModel::from_xml(p)
+                MjModel::from_xml(p).map_err(|e| match full_load_error(p) {
+                    Some(message) => mujoco_rs::error::MjModelError::LoadFailed(message),
+                    None => e,
+                })
             }
         }
         .map_err(|e| err(crate::error::one_line(&e.to_string())))?;
@@ -199,6 +202,28 @@ impl MujocoPlant {
         [Integrator::Euler, Integrator::Rk4, Integrator::Implicit, Integrator::Implicitfast]
             .into_iter()
             .find(|i| i.to_mujoco() as i32 == self.data.model().opt().integrator)
+    }
+
+    /// How MuJoCo steps this model, as the [`Scheme`] that steps the analytic model the same
+    /// way (None for an integrator this harness does not name). Euler treats the joint damping
+    /// implicitly unless the model disables `eulerdamp` (or `damper`) or has no damping.
+    pub fn scheme(&self) -> Option<Scheme> {
+        let model = self.data.model();
+        Some(match self.integrator()? {
+            Integrator::Rk4 => Scheme::Rk4,
+            Integrator::Implicit => Scheme::Implicit,
+            Integrator::Implicitfast => Scheme::Implicitfast,
+            Integrator::Euler => {
+                let flags = model.opt().disableflags;
+                let off = |b: mjtDisableBit| flags & b as i32 != 0;
+                let damped = model.dof_damping().iter().chain(model.actuator_damping()).any(|b| *b != 0.0);
+                if damped && !off(mjtDisableBit::mjDSBL_EULERDAMP) && !off(mjtDisableBit::mjDSBL_DAMPER) {
+                    Scheme::EulerDamp
+                } else {
+                    Scheme::Euler
+                }
+            }
+        })
     }
 
     /// Runs `mj_forward` (positions, velocities, forces, accelerations) at the current state.
@@ -392,6 +417,33 @@ fn silence_mujoco_warnings() {
             mujoco_rs::mujoco_c::mju_user_warning = Some(drop_warning);
         }
     });
+}
+
+/// MuJoCo's whole load error for the MJCF file `path` (mujoco-rs keeps only its first 99
+/// characters, which cuts off the line number), by loading it again with a large error
+/// buffer; None if it loads this time or the message is empty.
+fn full_load_error(path: &Path) -> Option<String> {
+    const LEN: usize = 8192;
+    let c_path = std::ffi::CString::new(path.to_str()?).ok()?;
+    let mut buffer = vec![0 as std::os::raw::c_char; LEN];
+    // SAFETY: `c_path` is a NUL-terminated string and `buffer` a writable array of LEN bytes
+    // whose length is passed along, so MuJoCo writes at most LEN bytes, NUL-terminated. A model
+    // it returns is owned here and freed at once.
+    #[allow(unsafe_code)]
+    let message = unsafe {
+        let model = mujoco_rs::mujoco_c::mj_loadXML(
+            c_path.as_ptr(),
+            std::ptr::null(),
+            buffer.as_mut_ptr(),
+            LEN as std::os::raw::c_int,
+        );
+        if !model.is_null() {
+            mujoco_rs::mujoco_c::mj_deleteModel(model);
+            return None;
+        }
+        std::ffi::CStr::from_ptr(buffer.as_ptr()).to_string_lossy().into_owned()
+    };
+    (!message.trim().is_empty()).then_some(message)
 }
 
 /// The name of object `id` of kind `kind`, or `#id` when it has none.

@@ -17,7 +17,9 @@ and points file descriptor 1 at stderr, so a stray ``print`` lands on the termin
 with the plug-in's name) instead of corrupting the stream. Raise ``FilterFailure`` (or let a
 ``LinAlgError``/``ArithmeticError`` escape) to report a numerical failure: the harness flags
 that run diverged and goes on. Any other exception is a bug: the traceback goes to stderr and
-the run is recorded as failed by the plug-in.
+the run is recorded as failed by the plug-in. So is a value of the wrong shape or type from
+``estimate()``, ``diagnostics()`` or ``extras()`` (x not 4 numbers, P not 4 rows of 4): the
+helper raises ``PluginError`` and ends the child, it never reports a bug as a failure.
 
 Optional methods: ``extras() -> dict`` (any of d1_hat, d2_hat, m2_hat, mu1..mu8; the keys
 after ``reset`` fix the layout for the run) and ``diagnostics() -> dict`` with ``nis`` (the
@@ -26,12 +28,13 @@ update's normalized innovation squared) and ``branch`` (0 none, 1 plain, 2 robus
 
 import json
 import math
+import numbers
 import os
 import random
 import struct
 import sys
 
-__all__ = ["serve", "FilterFailure", "FilterPyEKF", "FilterPyUKF", "PROTOCOL_VERSION"]
+__all__ = ["serve", "FilterFailure", "PluginError", "FilterPyEKF", "FilterPyUKF", "PROTOCOL_VERSION"]
 
 PROTOCOL_VERSION = 1
 _REQUEST = struct.Struct("<9d")
@@ -68,10 +71,41 @@ def _reseed(seed):
         np.random.seed(seed % (2**32))
 
 
-def _floats(v, n):
-    out = [float(a) for a in _flatten(v)]
+class PluginError(TypeError):
+    """A plug-in returned something of the wrong shape or type: a bug, not a numerical failure.
+
+    The helper lets it end the child with its traceback, and the harness records the run as
+    failed by the plug-in (``diverged_reason = plugin``), never as a divergence.
+    """
+
+
+def _number(a, what):
+    if isinstance(a, bool) or not isinstance(a, numbers.Real):
+        raise PluginError(f"{what} holds {a!r} ({type(a).__name__}), not a number")
+    return float(a)
+
+
+def _vector(v, n, what):
+    """The n numbers of v (a sequence or array; a column (n, 1) is flattened)."""
+    out = [_number(a, what) for a in _flatten(v)]
     if len(out) != n:
-        raise FilterFailure(f"expected {n} numbers, got {len(out)}")
+        raise PluginError(f"{what} has {len(out)} numbers, expected {n}")
+    return out
+
+
+def _matrix(v, n, what):
+    """The n*n numbers of v, row-major; v must be n rows of n numbers (a list or an array)."""
+    if hasattr(v, "tolist"):
+        v = v.tolist()
+    if not isinstance(v, (list, tuple)) or len(v) != n:
+        shape = f"{len(v)} rows" if isinstance(v, (list, tuple)) else type(v).__name__
+        raise PluginError(f"{what} is {shape}, expected {n} rows of {n} numbers")
+    out = []
+    for i, row in enumerate(v):
+        if not isinstance(row, (list, tuple)) or len(row) != n:
+            got = f"{len(row)} numbers" if isinstance(row, (list, tuple)) else repr(row)
+            raise PluginError(f"{what}: row {i} is {got}, expected {n} numbers")
+        out.extend(_number(a, what) for a in row)
     return out
 
 
@@ -133,21 +167,21 @@ def serve(factory, name, stdin=None, stdout=None):
                     if m > 0:
                         filt.update([y1, y2, y3, y4][:m])
                     xe, pe = filt.estimate()
-                    x = _floats(xe, 4)
+                    x = _vector(xe, 4, "estimate()'s x")
                     if pe is None:
                         status = _NO_COV
                     else:
-                        p = _floats(pe, 16)
+                        p = _matrix(pe, 4, "estimate()'s P")
                         status = _OK
                     if not all(math.isfinite(v) for v in x + p):
                         status = _FAIL_NUM
                     if hasattr(filt, "diagnostics"):
                         d = filt.diagnostics() or {}
-                        nis = float(d.get("nis", math.nan))
-                        branch = float(d.get("branch", 0))
+                        nis = _number(d.get("nis", math.nan), "diagnostics()['nis']")
+                        branch = _number(d.get("branch", 0), "diagnostics()['branch']")
                     if names:
                         e = filt.extras()
-                        vals = [float(e.get(n, math.nan)) for n in names]
+                        vals = [_number(e.get(n, math.nan), f"extras()['{n}']") for n in names]
                 except Exception as exc:
                     code = _is_failure(exc)
                     if code is None:

@@ -464,6 +464,7 @@ fn interval_chart_marks_infinite_medians_and_open_intervals() {
         low,
         high,
         diverged,
+        failed: (0, 0),
     };
     let inf = f64::INFINITY;
     let chart = IntervalChart {

@@ -252,6 +252,12 @@ pub fn nees_of(p: &Mat4, e: &State) -> Option<f64> {
     core::cholesky(*p).map(|f| core::quadratic_form(f.l_dirty(), e))
 }
 
+/// Whether `p` passes the positive-definiteness test of the built-in filters (a Cholesky
+/// factor of its lower triangle exists; NaN fails), for an estimator that only reports P.
+pub fn is_positive_definite(p: &Mat4) -> bool {
+    core::cholesky(*p).is_some()
+}
+
 /// Everything the factory [`build`] needs to make an estimator.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EstimatorConfig {

@@ -61,6 +61,50 @@ pub fn init_message(
     }
 }
 
+/// Largest asymmetry |P_ij − P_ji| accepted in a plug-in's covariance, relative to its
+/// largest entry (a P computed as F P Fᵀ + Q without symmetrizing is off by a few ulps).
+pub const SYMMETRY_TOLERANCE: f64 = 1e-12;
+
+/// Whether a plug-in's P is a covariance: finite, symmetric within [`SYMMETRY_TOLERANCE`]
+/// of its largest entry, and positive definite by the Cholesky test the built-in filters use.
+pub fn covariance_is_valid(p: &Mat4) -> bool {
+    let scale = p.amax();
+    if !scale.is_finite() {
+        return false;
+    }
+    for i in 0..4 {
+        for j in 0..i {
+            if (p[(i, j)] - p[(j, i)]).abs() > SYMMETRY_TOLERANCE * scale {
+                return false;
+            }
+        }
+    }
+    crate::estimator::is_positive_definite(p)
+}
+
+/// What is wrong with a step reply whose status is not 0 … 3: text where a frame should be
+/// (a stray print: its first bytes are printable ASCII), or an unknown status.
+fn bad_status(status: f64, reply: &[u8]) -> String {
+    let head = &reply[..reply.len().min(40)];
+    let texty = head[..8].iter().all(|b| b.is_ascii_graphic() || matches!(b, b' ' | b'\n' | b'\r' | b'\t'));
+    if texty {
+        let text = String::from_utf8_lossy(head).into_owned();
+        return format!(
+            "the reply is text, not a frame (a print to stdout?): `{}`",
+            clip(&text.escape_debug().to_string())
+        );
+    }
+    let shown = if status.is_finite() && status.fract() == 0.0 && status.abs() < 1e15 {
+        format!("{status:.0}")
+    } else {
+        format!("{status:e}")
+    };
+    format!(
+        "unknown status {shown} in the reply (0 estimate and covariance, 1 estimate only, \
+         2 or 3 filter failure)"
+    )
+}
+
 /// The reply to an init.
 #[derive(Debug, serde::Deserialize)]
 struct InitReply {
@@ -216,14 +260,10 @@ impl PluginEstimator {
             return Err(FilterError::NonFinite);
         }
         if status != STATUS_OK && status != STATUS_NO_COVARIANCE {
-            let text = String::from_utf8_lossy(&self.reply[..self.reply.len().min(40)]).into_owned();
+            let what = bad_status(status, &self.reply);
             let fault = match self.proc.as_mut() {
-                Some(p) => p.fault(format!(
-                    "step {}: the reply is not a frame (its status is not 0, 1, 2 or 3; text on stdout?): `{}`",
-                    self.k,
-                    clip(&text.escape_debug().to_string())
-                )),
-                None => Fault::new(&self.name, &self.spec.command, "bad status".into(), ""),
+                Some(p) => p.fault(format!("step {}: {what}", self.k)),
+                None => Fault::new(&self.name, &self.spec.command, what, ""),
             };
             return Err(self.fail(fault));
         }
@@ -236,6 +276,11 @@ impl PluginEstimator {
                 for j in 0..4 {
                     self.p[(i, j)] = f(5 + 4 * i + j);
                 }
+            }
+            // The built-ins' test: a covariance that is not symmetric positive definite is a
+            // `covariance` divergence, whoever computed it.
+            if !covariance_is_valid(&self.p) {
+                return Err(FilterError::CovarianceNotPositiveDefinite);
             }
         } else {
             self.p = Mat4::zeros();

@@ -17,11 +17,14 @@
 // The protocol's codes (kind, status) are small integers carried as f64 and compared exactly.
 #[allow(clippy::float_cmp)]
 mod estimator;
+mod name;
 mod process;
 #[allow(clippy::float_cmp)]
 mod serve;
 
-pub use estimator::{EXTRA_NAMES, FaultSlot, PluginEstimator, init_message};
+pub use estimator::{
+    EXTRA_NAMES, FaultSlot, PluginEstimator, SYMMETRY_TOLERANCE, covariance_is_valid, init_message,
+};
 pub use process::{PluginProcess, clip, is_plain_name, pin_current_thread};
 pub use serve::serve;
 
@@ -50,6 +53,9 @@ pub const STATUS_FAIL_NUMERIC: f64 = 3.0;
 /// Prefix of a plug-in estimator on the command line.
 pub const EXEC_PREFIX: &str = "exec:";
 
+/// The longest time limit `--plugin-timeout` accepts, s (a hang is caught within 11.6 days).
+pub const MAX_TIMEOUT_S: f64 = 1e6;
+
 /// Time limits of a plug-in; they only detect hangs and never affect results.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Timeouts {
@@ -74,13 +80,18 @@ impl Timeouts {
     pub fn parse(s: &str) -> crate::Result<Self> {
         let bad = || {
             crate::Error::Usage(format!(
-                "--plugin-timeout `{s}`: expected SECONDS or START,STEP (seconds > 0, e.g. 60,10)"
+                "--plugin-timeout `{s}`: expected SECONDS or START,STEP, each more than 0 and at most \
+                 {MAX_TIMEOUT_S:.0} s (e.g. 60,10)"
             ))
         };
         let secs = |t: &str| -> crate::Result<Duration> {
             let v: f64 = t.trim().parse().map_err(|_| bad())?;
-            if !(v > 0.0 && v <= 1e6) {
-                return Err(bad());
+            if !(v > 0.0 && v <= MAX_TIMEOUT_S) {
+                return Err(crate::Error::Usage(format!(
+                    "--plugin-timeout `{s}`: `{}` s is out of range: each limit must be more than 0 and \
+                     at most {MAX_TIMEOUT_S:.0} s (11.6 days)",
+                    t.trim()
+                )));
             }
             Ok(Duration::from_secs_f64(v))
         };
@@ -123,11 +134,10 @@ impl PluginSpec {
         Some(r)
     }
 
-    /// The program's file name, to name the plug-in before its hello.
+    /// The name of the plug-in before its hello: the file name of the script or program the
+    /// command runs, through launchers and interpreters (`env A=1 python3 f.py` is `f.py`).
     pub fn display_name(&self) -> String {
-        std::path::Path::new(&self.argv[0])
-            .file_name()
-            .map_or_else(|| self.argv[0].clone(), |n| n.to_string_lossy().into_owned())
+        name::launched_program(&self.argv)
     }
 }
 

@@ -19,6 +19,8 @@ pub(super) const STDERR_TAIL: usize = 20;
 const MAX_LINE: u64 = 1 << 20;
 /// How long a child may take to exit after its stdin is closed before it is killed.
 const EXIT_GRACE: Duration = Duration::from_secs(2);
+/// How long the rest of a frame may take once its first bytes have arrived.
+pub(super) const FRAME_GRACE: Duration = Duration::from_secs(1);
 
 fn epoch() -> Instant {
     static EPOCH: OnceLock<Instant> = OnceLock::new();
@@ -265,16 +267,63 @@ impl PluginProcess {
         r.map_err(|e| self.io_fault(what, &e, limit))
     }
 
-    /// Reads exactly `buf.len()` bytes within `limit`.
+    /// Reads exactly `buf.len()` bytes within `limit`. Once part of the frame has arrived the
+    /// rest must follow within 1 s (`FRAME_GRACE`) of the last bytes (a child writes a frame at
+    /// once): a short frame is reported as such, at once on EOF, without waiting for `limit`.
     ///
     /// # Errors
-    /// A [`Fault`] on EOF or timeout.
+    /// A [`Fault`] on EOF, timeout or a short frame.
     #[inline]
     pub fn read_exact(&mut self, buf: &mut [u8], limit: Duration, what: &str) -> Result<(), Fault> {
+        let deadline = Instant::now() + limit;
         self.watchdog.arm(limit);
-        let r = self.stdout.read_exact(buf);
+        let mut got = 0;
+        let r = loop {
+            match self.stdout.read(&mut buf[got..]) {
+                Ok(0) => {
+                    break Err(std::io::Error::new(std::io::ErrorKind::UnexpectedEof, "end of its stdout"));
+                }
+                Ok(n) => {
+                    got += n;
+                    if got == buf.len() {
+                        break Ok(());
+                    }
+                    let left = deadline.saturating_duration_since(Instant::now());
+                    self.watchdog.arm(left.min(FRAME_GRACE));
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => break Err(e),
+            }
+        };
         self.watchdog.disarm();
-        r.map_err(|e| self.io_fault(what, &e, limit))
+        match r {
+            Ok(()) => Ok(()),
+            Err(_) if got > 0 => {
+                let fired = self.watchdog.fired();
+                std::thread::sleep(Duration::from_millis(20));
+                let then = if fired {
+                    format!("and nothing more within {} s (killed)", FRAME_GRACE.as_secs_f64())
+                } else {
+                    match self.child.try_wait() {
+                        Ok(Some(status)) => format!("then exited ({status})"),
+                        _ => "then closed its stdout".to_string(),
+                    }
+                };
+                let extras = (buf.len() / 8).saturating_sub(super::REPLY_BASE_LEN);
+                let layout = if extras > 0 {
+                    format!(": {} + {extras} extras", super::REPLY_BASE_LEN)
+                } else {
+                    String::new()
+                };
+                Err(self.fault(format!(
+                    "short reply to {what}: {got} of {} bytes ({} of {} f64{layout}), {then}",
+                    buf.len(),
+                    got as f64 / 8.0,
+                    buf.len() / 8
+                )))
+            }
+            Err(e) => Err(self.io_fault(what, &e, limit)),
+        }
     }
 
     /// Closes stdin, waits a little for the child to exit, then kills its group; always reaps.

@@ -117,10 +117,11 @@ fn leaderboard_rows(lb: &Leaderboard) -> (Vec<String>, Vec<Vec<String>>, Vec<boo
         .enumerate()
         .map(|(i, r)| {
             let (g, n) = ratio_text(lb, r);
+            let rank = if r.has_failures() { r.failed_text() } else { format!("{:.2}", r.mean_rank) };
             vec![
-                (i + 1).to_string(),
+                if r.has_failures() { "—".into() } else { (i + 1).to_string() },
                 r.estimator.clone(),
-                format!("{:.2}", r.mean_rank),
+                rank,
                 g,
                 n,
                 r.majority_diverged.to_string(),
@@ -129,6 +130,20 @@ fn leaderboard_rows(lb: &Leaderboard) -> (Vec<String>, Vec<Vec<String>>, Vec<boo
         })
         .collect();
     (head, rows, vec![true, false, true, true, true, true, true])
+}
+
+/// The sentence that counts the rows with runs a plug-in failed, if any.
+fn failed_note(lb: &Leaderboard) -> Option<String> {
+    let n = lb.failed_rows();
+    (n > 0).then(|| {
+        format!(
+            "**{n} {} failed runs**: a plug-in broke the protocol (crashed, replied garbage or \
+             did not answer) in k of its N runs, shown as `failed k/N`. A failed run is no \
+             result: in a scenario where it has one the estimator is left out of the ranks and \
+             the ratio to raw, and such rows are listed last.",
+            if n == 1 { "row has" } else { "rows have" }
+        )
+    })
 }
 
 /// `leaderboard.md`: the leaderboard, then the headline err_q of every (scenario,
@@ -148,6 +163,9 @@ pub fn leaderboard_md(lb: &Leaderboard, meta: &ReportMeta) -> String {
         seeds_text(lb),
         lb.estimators.len()
     );
+    if let Some(note) = failed_note(lb) {
+        let _ = writeln!(s, "{note}\n");
+    }
     let (head, rows, right) = leaderboard_rows(lb);
     s.push_str(&md_table(&head, &rows, &right));
     let _ = writeln!(
@@ -168,6 +186,10 @@ pub fn leaderboard_md(lb: &Leaderboard, meta: &ReportMeta) -> String {
                     r.push("—".into());
                     continue;
                 };
+                if x.has_failures() {
+                    r.push(x.failed_text());
+                    continue;
+                }
                 let mut t = sig(x.headline, 3);
                 if x.rank <= 1.0 {
                     t.push('*');
@@ -261,6 +283,10 @@ pub fn report_html(lb: &Leaderboard, meta: &ReportMeta) -> String {
          error relative to the raw encoder reading: below 1 the filter beats the sensor it \
          filters.</p>\n",
     );
+    if let Some(note) = failed_note(lb) {
+        let note = esc(&note.replace("**", "").replace('`', ""));
+        let _ = writeln!(s, r#"<p class="banner">{note}</p>"#);
+    }
     let (head, rows, right) = leaderboard_rows(lb);
     s.push_str(r#"<div class="scroll"><table class="board"><thead><tr>"#);
     for (j, h) in head.iter().enumerate() {
@@ -306,6 +332,7 @@ pub fn report_html(lb: &Leaderboard, meta: &ReportMeta) -> String {
                         HeatCell {
                             value: sc.and_then(|x| x.ratio_to_raw).unwrap_or(f64::NAN),
                             diverged: sc.map_or(0.0, |x| x.divergence_rate),
+                            failed: sc.map_or((0, 0), |x| (x.failed, x.err_q.len())),
                         }
                     })
                     .collect()
@@ -360,6 +387,7 @@ pub fn report_html(lb: &Leaderboard, meta: &ReportMeta) -> String {
                     low: x.headline_ci.0,
                     high: x.headline_ci.1,
                     diverged: x.divergence_rate,
+                    failed: (x.failed, x.err_q.len()),
                 })
                 .collect(),
             reference: raw.map(|v| (String::new(), v)),
@@ -382,7 +410,7 @@ pub fn report_html(lb: &Leaderboard, meta: &ReportMeta) -> String {
                 s,
                 "<tr><td class=\"name\">{}</td><td>{}</td><td>{}</td><td>{}–{}</td><td>{}</td><td>{}/{}</td><td>{}</td><td>{}</td></tr>",
                 esc(&x.estimator),
-                sig(x.rank, 2),
+                if x.has_failures() { esc(&x.failed_text()) } else { sig(x.rank, 2) },
                 cell_num(x.headline, 3),
                 cell_num(x.headline_ci.0, 2),
                 cell_num(x.headline_ci.1, 2),
@@ -445,6 +473,7 @@ pub fn report_html(lb: &Leaderboard, meta: &ReportMeta) -> String {
         "Per scenario the estimators are ranked by headline, 1 = best; equal headlines (two ∞ included) share the mean of their ranks. The leaderboard orders by the mean rank over the scenarios.",
         "err_q / raw: per scenario the headline over raw's; the geometric mean is over the scenarios where that ratio is finite, their count beside it.",
         "All estimators run the same seeds (paired); truth, an oracle that reads the true state, is left out.",
+        "A run a plug-in failed by the protocol (a crash, garbage, a timeout) is no result: in a scenario where it has one the estimator is not ranked and has no ratio, its row shows failed k/N, and such rows are listed last.",
     ] {
         let _ = write!(s, "<li>{}</li>", esc(li));
     }

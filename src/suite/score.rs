@@ -2,7 +2,7 @@
 //! divergence as a loss, ranks per scenario, and a leaderboard over the battery.
 
 use crate::aggregate::RunRecord;
-use crate::metrics::{METRIC_NAMES, RunMetrics};
+use crate::metrics::{DivergedReason, METRIC_NAMES, RunMetrics};
 use crate::output::{SUMMARY_EXTRA, parse_metrics};
 use crate::{Error, Result};
 use statrs::distribution::{Binomial, DiscreteCDF};
@@ -111,8 +111,11 @@ pub struct Score {
     pub headline_ci: (f64, f64, f64),
     /// Median err_dq over seeds (diverged seeds +∞).
     pub err_dq: f64,
-    /// Seeds that diverged.
+    /// Seeds that diverged (plug-in failures included).
     pub diverged: usize,
+    /// Seeds a plug-in failed by the protocol (`diverged_reason = plugin`: a crash, garbage,
+    /// a timeout). Above zero the estimator has no rank and no ratio in this scenario.
+    pub failed: usize,
     /// Diverged seeds / seeds.
     pub divergence_rate: f64,
     /// Mean ANEES over the completed seeds (NaN without a covariance, e.g. `raw`).
@@ -121,11 +124,24 @@ pub struct Score {
     pub anees_n: usize,
     /// Mean wall time per control step over the seeds, µs (NaN when unknown).
     pub us_per_step: f64,
-    /// headline / headline of `raw` (None when `raw` did not run; not finite when either
-    /// diverged, or raw's headline is 0).
+    /// headline / headline of `raw` (None when `raw` did not run or a plug-in failed here;
+    /// not finite when either diverged, or raw's headline is 0).
     pub ratio_to_raw: Option<f64>,
-    /// Rank in the scenario by headline, 1 = best; ties share the mean of their ranks.
+    /// Rank in the scenario by headline among the estimators without failed runs, 1 = best;
+    /// ties share the mean of their ranks; NaN for an estimator with failed runs.
     pub rank: f64,
+}
+
+impl Score {
+    /// Whether a plug-in failed some of its runs here (then it is not ranked).
+    pub fn has_failures(&self) -> bool {
+        self.failed > 0
+    }
+
+    /// `failed k/N`: the runs a plug-in failed of this score's runs.
+    pub fn failed_text(&self) -> String {
+        format!("failed {}/{}", self.failed, self.err_q.len())
+    }
 }
 
 /// All scores of one scenario.
@@ -144,19 +160,36 @@ pub struct ScenarioScores {
 pub struct LeaderboardRow {
     /// Estimator name.
     pub estimator: String,
-    /// Mean over the scenarios of its rank there.
+    /// Mean over the scenarios where it is ranked of its rank there (NaN if none).
     pub mean_rank: f64,
     /// Geometric mean of err_q / err_q(raw) over the scenarios where that ratio is finite
     /// (None without `raw`; NaN when no scenario has a finite ratio).
     pub geo_ratio: Option<f64>,
     /// Scenarios where the ratio is finite (the geometric mean's count).
     pub finite_scenarios: usize,
-    /// Scenarios where it is not (the estimator's headline, or raw's, is +∞).
+    /// Scenarios where it is not (the estimator's headline, or raw's, is +∞); scenarios
+    /// where a plug-in failed are in neither count.
     pub infinite_scenarios: usize,
     /// Scenarios in which it diverged in more than half of the seeds.
     pub majority_diverged: usize,
     /// Mean wall time per control step over every run, µs (NaN when unknown).
     pub us_per_step: f64,
+    /// Its runs a plug-in failed by the protocol, over the suite.
+    pub failed_runs: usize,
+    /// Its runs, over the suite.
+    pub runs: usize,
+}
+
+impl LeaderboardRow {
+    /// Whether a plug-in failed some of its runs (the row is then listed after the others).
+    pub fn has_failures(&self) -> bool {
+        self.failed_runs > 0
+    }
+
+    /// `failed k/N`: the runs a plug-in failed of the estimator's runs in the suite.
+    pub fn failed_text(&self) -> String {
+        format!("failed {}/{}", self.failed_runs, self.runs)
+    }
 }
 
 /// The scored suite.
@@ -166,7 +199,8 @@ pub struct Leaderboard {
     pub estimators: Vec<String>,
     /// Per scenario, in order of first appearance in the runs.
     pub scenarios: Vec<ScenarioScores>,
-    /// The leaderboard: by mean rank, then geometric-mean ratio, then name.
+    /// The leaderboard: by mean rank, then geometric-mean ratio, then name; rows with failed
+    /// runs after all others.
     pub rows: Vec<LeaderboardRow>,
 }
 
@@ -174,6 +208,11 @@ impl Leaderboard {
     /// Whether `raw` took part (and so the ratios exist).
     pub fn has_raw(&self) -> bool {
         self.estimators.iter().any(|e| e == RAW)
+    }
+
+    /// Rows of estimators a plug-in failed in some runs.
+    pub fn failed_rows(&self) -> usize {
+        self.rows.iter().filter(|r| r.has_failures()).count()
     }
 
     /// The score of `estimator` in scenario number `scenario`.
@@ -239,15 +278,17 @@ pub fn score(runs: &[SuiteRun]) -> Result<Leaderboard> {
             }
             scores.push(score_one(e, runs.values().copied()));
         }
+        // A failed run is no result: such an estimator is left out of the ranks and ratios.
         if has_raw {
             let raw = scores.iter().find(|s| s.estimator == RAW).map_or(f64::NAN, |s| s.headline);
-            for s in &mut scores {
+            for s in scores.iter_mut().filter(|s| !s.has_failures()) {
                 s.ratio_to_raw = Some(s.headline / raw);
             }
         }
-        let heads: Vec<f64> = scores.iter().map(|s| s.headline).collect();
-        for (s, r) in scores.iter_mut().zip(mean_ranks(&heads)) {
-            s.rank = r;
+        let ranked: Vec<usize> = (0..scores.len()).filter(|&i| !scores[i].has_failures()).collect();
+        let heads: Vec<f64> = ranked.iter().map(|&i| scores[i].headline).collect();
+        for (&i, r) in ranked.iter().zip(mean_ranks(&heads)) {
+            scores[i].rank = r;
         }
         let seeds = seed_set.map_or(0, |(_, s)| s.len());
         scenarios.push(ScenarioScores { scenario: sc.to_string(), seeds, scores });
@@ -258,7 +299,8 @@ pub fn score(runs: &[SuiteRun]) -> Result<Leaderboard> {
         .enumerate()
         .map(|(i, e)| {
             let mine: Vec<&Score> = scenarios.iter().map(|s| &s.scores[i]).collect();
-            let mean_rank = mine.iter().map(|s| s.rank).sum::<f64>() / mine.len() as f64;
+            let ranks: Vec<f64> = mine.iter().filter(|s| !s.has_failures()).map(|s| s.rank).collect();
+            let mean_rank = mean_or_nan(&ranks);
             let ratios: Vec<f64> = mine.iter().filter_map(|s| s.ratio_to_raw).collect();
             let finite: Vec<f64> = ratios.iter().copied().filter(|r| r.is_finite() && *r > 0.0).collect();
             let geo_ratio = has_raw.then(|| {
@@ -278,15 +320,18 @@ pub fn score(runs: &[SuiteRun]) -> Result<Leaderboard> {
                 mean_rank,
                 geo_ratio,
                 finite_scenarios: finite.len(),
-                infinite_scenarios: if has_raw { mine.len() - finite.len() } else { 0 },
+                infinite_scenarios: if has_raw { ratios.len() - finite.len() } else { 0 },
                 majority_diverged: mine.iter().filter(|s| s.divergence_rate > 0.5).count(),
                 us_per_step: mean_or_nan(&times),
+                failed_runs: mine.iter().map(|s| s.failed).sum(),
+                runs: mine.iter().map(|s| s.err_q.len()).sum(),
             }
         })
         .collect();
     rows.sort_by(|a, b| {
-        a.mean_rank
-            .total_cmp(&b.mean_rank)
+        a.has_failures()
+            .cmp(&b.has_failures())
+            .then_with(|| nan_last(Some(a.mean_rank)).total_cmp(&nan_last(Some(b.mean_rank))))
             .then_with(|| nan_last(a.geo_ratio).total_cmp(&nan_last(b.geo_ratio)))
             .then_with(|| a.estimator.cmp(&b.estimator))
     });
@@ -306,6 +351,7 @@ fn score_one<'a>(estimator: &str, runs: impl Iterator<Item = &'a SuiteRun>) -> S
     let err_q: Vec<f64> = runs.iter().map(|r| r.err_q()).collect();
     let err_dq: Vec<f64> = runs.iter().map(|r| r.err_dq()).collect();
     let diverged = runs.iter().filter(|r| r.metrics.diverged).count();
+    let failed = runs.iter().filter(|r| r.metrics.diverged_reason == Some(DivergedReason::Plugin)).count();
     let anees: Vec<f64> = runs
         .iter()
         .filter(|r| !r.metrics.diverged && r.metrics.anees.is_finite())
@@ -318,6 +364,7 @@ fn score_one<'a>(estimator: &str, runs: impl Iterator<Item = &'a SuiteRun>) -> S
         headline_ci: median_ci95(&err_q),
         err_dq: median(&err_dq),
         diverged,
+        failed,
         divergence_rate: diverged as f64 / runs.len() as f64,
         anees: mean_or_nan(&anees),
         anees_n: anees.len(),

@@ -31,6 +31,9 @@ pub struct HeatCell {
     pub value: f64,
     /// Share of runs that diverged, 0–1 (0 or NaN: none marked).
     pub diverged: f64,
+    /// (k, N): k of the N runs failed by a plug-in; k > 0 marks the cell `failed k/N` (grey:
+    /// no score).
+    pub failed: (usize, usize),
 }
 
 /// An estimator × scenario heatmap.
@@ -344,8 +347,11 @@ pub fn score_heatmap_svg(map: &ScoreHeatmap) -> Result<String> {
         svg.text(left - 6.0, y + cell_h / 2.0, &map.rows[r], label_font, "end", "#000000", 0.0);
         for (c, cell) in row.iter().enumerate() {
             let x = left + c as f64 * cell_w;
-            let diverged = cell.diverged > 0.0;
-            let (fill, ink) = if positive(cell.value) {
+            let failed = cell.failed.0 > 0;
+            let diverged = cell.diverged > 0.0 && !failed;
+            let (fill, ink) = if failed {
+                (MISSING.to_owned(), "#000000")
+            } else if positive(cell.value) {
                 let colour = diverging(t_of(cell.value));
                 (hex(colour), ink_on(colour))
             } else if diverged {
@@ -358,14 +364,25 @@ pub fn score_heatmap_svg(map: &ScoreHeatmap) -> Result<String> {
             } else {
                 r##" stroke="#FFFFFF" stroke-width="1""##
             };
-            let tooltip = format!(
-                "{} on {}: {}{}",
-                map.rows[r],
-                map.columns[c],
-                if positive(cell.value) { format_significant(cell.value, 4) } else { "n/a".into() },
-                if diverged { format!(", diverged {:.0}%", 100.0 * cell.diverged) } else { String::new() }
-            );
-            let inset = if diverged && positive(cell.value) { 1.0 } else { 0.0 };
+            let tooltip = if failed {
+                format!(
+                    "{} on {}: a plug-in failed {} of {} runs (no score)",
+                    map.rows[r], map.columns[c], cell.failed.0, cell.failed.1
+                )
+            } else {
+                format!(
+                    "{} on {}: {}{}",
+                    map.rows[r],
+                    map.columns[c],
+                    if positive(cell.value) { format_significant(cell.value, 4) } else { "n/a".into() },
+                    if diverged {
+                        format!(", diverged {:.0}%", 100.0 * cell.diverged)
+                    } else {
+                        String::new()
+                    }
+                )
+            };
+            let inset = if diverged && positive(cell.value) && !failed { 1.0 } else { 0.0 };
             svg.rect_titled(
                 x + inset,
                 y + inset,
@@ -384,11 +401,12 @@ pub fn score_heatmap_svg(map: &ScoreHeatmap) -> Result<String> {
                     svg.text(cx, cy - 0.55 * font, &value_text, font, "middle", ink, 0.0);
                     svg.text(cx, cy + 0.6 * font, &div_text, font, "middle", ink, 0.0);
                 }
-            } else if !positive(cell.value) && diverged {
-                // Too small for numbers: a cross still marks the diverged cell.
+            } else if (!positive(cell.value) && diverged) || failed {
+                // Too small for numbers: a cross still marks the diverged (or failed) cell.
                 let (cx, cy, d) = (x + cell_w / 2.0, y + cell_h / 2.0, 0.25 * cell_w.min(cell_h));
-                svg.line((cx - d, cy - d), (cx + d, cy + d), "#FFFFFF", 1.5, "");
-                svg.line((cx - d, cy + d), (cx + d, cy - d), "#FFFFFF", 1.5, "");
+                let ink = if failed { "#000000" } else { "#FFFFFF" };
+                svg.line((cx - d, cy - d), (cx + d, cy + d), ink, 1.5, "");
+                svg.line((cx - d, cy + d), (cx + d, cy - d), ink, 1.5, "");
             }
         }
     }
@@ -429,8 +447,12 @@ pub fn score_heatmap_svg(map: &ScoreHeatmap) -> Result<String> {
     Ok(svg.finish())
 }
 
-/// The two in-cell lines of a heatmap cell: the value (or `n/a` / `div`) and `div N%`.
+/// The two in-cell lines of a heatmap cell: the value (or `n/a` / `div`) and `div N%`; a
+/// cell with runs a plug-in failed: `failed` and `k/N`.
 fn cell_text(cell: &HeatCell) -> (String, String) {
+    if cell.failed.0 > 0 {
+        return ("failed".into(), format!("{}/{}", cell.failed.0, cell.failed.1));
+    }
     let positive = cell.value.is_finite() && cell.value > 0.0;
     let diverged = cell.diverged > 0.0;
     match (positive, diverged) {
@@ -653,6 +675,8 @@ pub struct IntervalPoint {
     pub high: f64,
     /// Share of runs that diverged, 0–1; above zero it is written under the label.
     pub diverged: f64,
+    /// (k, N): k of the N runs failed by a plug-in; k > 0 draws no point, only `failed k/N`.
+    pub failed: (usize, usize),
 }
 
 /// One scenario's values with (possibly one-sided infinite) intervals, one per estimator.
@@ -687,7 +711,8 @@ pub fn interval_chart_svg(chart: &IntervalChart) -> Result<String> {
     let longest = chart.points.iter().map(|p| text_width(&p.label, label_font)).fold(0.0, f64::max);
     let slanted = longest + 4.0 > slot;
     let bottom_area = if slanted { longest * 0.72 + 30.0 } else { 40.0 };
-    let mut values: Vec<f64> = chart.points.iter().flat_map(|p| [p.value, p.low, p.high]).collect();
+    let mut values: Vec<f64> =
+        chart.points.iter().filter(|p| p.failed.0 == 0).flat_map(|p| [p.value, p.low, p.high]).collect();
     if let Some((_, v)) = &chart.reference {
         values.push(*v);
     }
@@ -703,6 +728,13 @@ pub fn interval_chart_svg(chart: &IntervalChart) -> Result<String> {
     for (i, p) in chart.points.iter().enumerate() {
         let x = x0 + (i as f64 + 0.5) * slot;
         let colour = palette_hex(p.colour);
+        if p.failed.0 > 0 {
+            // No result to draw: the runs a plug-in failed, where the point would be.
+            point_label(&mut svg, &axis, x, (&p.label, label_font), 0.0, slanted);
+            let text = format!("failed {}/{}", p.failed.0, p.failed.1);
+            svg.text(x, axis.bottom - 24.0, &text, 12.0, "middle", "#B2182B", 0.0);
+            continue;
+        }
         point_label(&mut svg, &axis, x, (&p.label, label_font), p.diverged, slanted);
         if axis.contains(p.low) {
             let y_lo = axis.px(p.low).min(axis.bottom);
@@ -854,9 +886,13 @@ mod tests {
             .map(|r| {
                 (0..columns)
                     .map(|c| match (r, c) {
-                        (0, 1) => HeatCell { value: f64::INFINITY, diverged: 1.0 },
-                        (1, 0) => HeatCell { value: 0.25, diverged: 0.1 },
-                        _ => HeatCell { value: 0.5 + (r * columns + c) as f64 * 0.3, diverged: 0.0 },
+                        (0, 1) => HeatCell { value: f64::INFINITY, diverged: 1.0, failed: (0, 0) },
+                        (1, 0) => HeatCell { value: 0.25, diverged: 0.1, failed: (0, 0) },
+                        _ => HeatCell {
+                            value: 0.5 + (r * columns + c) as f64 * 0.3,
+                            diverged: 0.0,
+                            failed: (0, 0),
+                        },
                     })
                     .collect()
             })
@@ -1063,10 +1099,12 @@ mod tests {
                     .map(|c| {
                         let v = 10f64.powf(((r * 7 + c * 3) % 11) as f64 / 5.0 - 1.0);
                         match (r, c) {
-                            (3, 1) | (4, 1) => HeatCell { value: f64::INFINITY, diverged: 1.0 },
-                            (0, 15) => HeatCell { value: v, diverged: 0.3 },
-                            (5, _) => HeatCell { value: 1.0, diverged: 0.0 },
-                            _ => HeatCell { value: v, diverged: 0.0 },
+                            (3, 1) | (4, 1) => {
+                                HeatCell { value: f64::INFINITY, diverged: 1.0, failed: (0, 0) }
+                            }
+                            (0, 15) => HeatCell { value: v, diverged: 0.3, failed: (0, 0) },
+                            (5, _) => HeatCell { value: 1.0, diverged: 0.0, failed: (0, 0) },
+                            _ => HeatCell { value: v, diverged: 0.0, failed: (0, 0) },
                         }
                     })
                     .collect()

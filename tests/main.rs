@@ -13,6 +13,7 @@ mod plant;
 mod plugin;
 mod scenario;
 mod silent_check;
+mod silent_plugin;
 mod suite;
 mod suite_cli;
 mod support;

@@ -286,3 +286,77 @@ fn common_seeds<'a>(a: &[&'a RunRecord], b: &[&'a RunRecord]) -> Vec<(&'a RunRec
     }
     out
 }
+
+/// The statistic a sweep's grid figures and its report's grid table show for one (cell,
+/// estimator): for a metric, the median over seeds with a diverged seed counted as +∞ (the
+/// benchmark suite's headline rule), so a cell where half the seeds or more diverged has an
+/// infinite value; for `diverged`, the divergence rate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GridStat {
+    /// Grid cell.
+    pub cell: usize,
+    /// Estimator.
+    pub estimator: String,
+    /// The median (+∞ when half the seeds or more diverged; NaN without any value), or the
+    /// divergence rate for `diverged`.
+    pub value: f64,
+    /// Lower end of its 95% interval: the order-statistic interval of the median
+    /// ([`crate::suite::median_ci95`]; below 6 seeds the range), the Wilson interval of a rate.
+    pub low: f64,
+    /// Upper end of that interval (+∞ when it reaches a diverged seed).
+    pub high: f64,
+    /// Seeds that diverged.
+    pub diverged: usize,
+    /// Seeds run.
+    pub runs: usize,
+}
+
+impl GridStat {
+    /// The divergence rate (NaN without runs).
+    pub fn rate(&self) -> f64 {
+        if self.runs == 0 { f64::NAN } else { self.diverged as f64 / self.runs as f64 }
+    }
+}
+
+/// [`GridStat`]s of `metric` for every cell `0..cells` and estimator (cell-major, estimators
+/// in order). A completed run whose value is NaN (e.g. `anees` of `raw`) is left out; a
+/// diverged run counts +∞ whatever its value.
+pub fn grid_stats(records: &[RunRecord], cells: usize, estimators: &[String], metric: &str) -> Vec<GridStat> {
+    let index: HashMap<&str, usize> = estimators.iter().enumerate().map(|(i, e)| (e.as_str(), i)).collect();
+    let ne = estimators.len();
+    let mut values: Vec<Vec<f64>> = vec![Vec::new(); cells * ne];
+    let mut counts = vec![(0usize, 0usize); cells * ne];
+    for r in records {
+        let Some(&e) = index.get(r.estimator.as_str()) else { continue };
+        if r.cell >= cells {
+            continue;
+        }
+        let k = r.cell * ne + e;
+        counts[k].1 += 1;
+        if r.metrics.diverged {
+            counts[k].0 += 1;
+            values[k].push(f64::INFINITY);
+        } else {
+            let v = r.metrics.get(metric);
+            if !v.is_nan() {
+                values[k].push(v);
+            }
+        }
+    }
+    let mut out = Vec::with_capacity(cells * ne);
+    for cell in 0..cells {
+        for (e, name) in estimators.iter().enumerate() {
+            let k = cell * ne + e;
+            let (diverged, runs) = counts[k];
+            let (value, low, high) = if metric == "diverged" {
+                let s = Stats::proportion(diverged, runs);
+                (s.mean, s.low, s.high)
+            } else {
+                let (low, high, _) = crate::suite::median_ci95(&values[k]);
+                (crate::suite::median(&values[k]), low, high)
+            };
+            out.push(GridStat { cell, estimator: name.clone(), value, low, high, diverged, runs });
+        }
+    }
+    out
+}

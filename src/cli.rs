@@ -51,9 +51,9 @@ pub enum Command {
         /// Shard folders, in any order.
         #[arg(required = true)]
         dirs: Vec<PathBuf>,
-        /// Metric drawn in the report's figures.
-        #[arg(long, default_value = "est_rmse_q1")]
-        metric: String,
+        /// Metric of the report and figures (default: the one the shards were run with).
+        #[arg(long)]
+        metric: Option<String>,
         /// Take over the output folder's lock even if it names another host.
         #[arg(long)]
         force_lock: bool,
@@ -121,9 +121,13 @@ pub struct SweepArgs {
     /// Run only slice I of N (0-based) of the jobs, for a batch scheduler; join with `merge`.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<String>,
-    /// Metric drawn in the report's figures.
+    /// Metric of the report and figures, or `diverged` for a divergence map.
     #[arg(long, default_value = "est_rmse_q1")]
     pub metric: String,
+    /// Also write one trace CSV per run (`traces/cell{N}_{estimator}_seed{S}.csv`) and its
+    /// figures.
+    #[arg(long)]
+    pub traces: bool,
     /// Continue an interrupted sweep in --out (the command must be the same); without an
     /// unfinished sweep there, start one.
     #[arg(long)]

@@ -129,6 +129,7 @@ fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
                 metric: args.metric.clone(),
                 resume: args.resume,
                 force_lock: args.force_lock,
+                traces: args.traces,
             };
             match sweep::sweep(&plan, &args.out, &opts)? {
                 sweep::SweepOutcome::Done(report) => {
@@ -147,9 +148,10 @@ fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
         }
         Command::Suite(args) => suite::command(&args, &say),
         Command::Merge { out, dirs, metric, force_lock } => {
+            longrun::check_merge_folders(&dirs, &out)?;
             let text = match suite::merge(&dirs, &out, force_lock)? {
                 Some(text) => text,
-                None => sweep::merge(&dirs, &out, &metric, force_lock)?,
+                None => sweep::merge(&dirs, &out, metric.as_deref(), force_lock)?,
             };
             say(&text);
             Ok(ExitCode::SUCCESS)

@@ -3,7 +3,7 @@
 //! `--resume`, `--shard I/N`, and one publish of every result file at the end (the output
 //! does not depend on `--jobs`, on stops and resumes, or on sharding + `merge`).
 
-use crate::aggregate::{AggregateRow, PairedRow, RunRecord, aggregate_cell};
+use crate::aggregate::{AggregateRow, GridStat, PairedRow, RunRecord, aggregate_cell, grid_stats};
 use crate::app::manifest_value;
 use crate::longrun::{self, Jobs, Options, Outcome, OutputLock};
 use crate::output::{self, Publisher};
@@ -26,6 +26,52 @@ pub struct SweepOptions {
     pub resume: bool,
     /// Take over a lock that names another host.
     pub force_lock: bool,
+    /// Also write one trace CSV per run (`traces/cell{N}_{estimator}_seed{S}.csv`) and the
+    /// trace figures.
+    pub traces: bool,
+}
+
+/// The hidden folder inside a sweep's output folder that collects the traces of journaled
+/// runs (kept across stops and `--resume`, moved into `traces/` at the publish).
+pub const TRACES_WORK: &str = ".arekf-traces";
+
+/// The default `--metric`, also assumed for a manifest that records none.
+pub const DEFAULT_METRIC: &str = "est_rmse_q1";
+
+/// A sweep's jobs for the engine: the plan's runs, each writing its trace into `traces`
+/// when given.
+struct SweepJobs<'a> {
+    plan: &'a Plan,
+    traces: Option<PathBuf>,
+}
+
+/// The trace file name of job `i` (`cell{N}_{estimator}_seed{S}.csv`).
+fn trace_name(plan: &Plan, i: usize) -> std::ffi::OsString {
+    plan.trace_path(Path::new(""), &plan.job(i)).file_name().map(std::ffi::OsStr::to_os_string).unwrap_or_default()
+}
+
+impl longrun::Jobs for SweepJobs<'_> {
+    fn len(&self) -> usize {
+        self.plan.job_count()
+    }
+    fn key(&self, i: usize) -> longrun::JobKey {
+        longrun::Jobs::key(self.plan, i)
+    }
+    fn run(&self, i: usize) -> Result<RunRecord> {
+        let path = self.traces.as_ref().map(|d| d.join(trace_name(self.plan, i)));
+        self.plan.run_job(&self.plan.job(i), path.as_deref())
+    }
+}
+
+/// The manifest a sweep (or shard, or merge) publishes: the plan's, with the report's
+/// metric and, for a sweep with traces, `traces: true`.
+fn sweep_manifest(plan: &Plan, shard: Option<(usize, usize)>, metric: &str, traces: bool) -> serde_json::Value {
+    let mut m = manifest_value(plan, shard);
+    m["metric"] = serde_json::json!(metric);
+    if traces {
+        m["traces"] = serde_json::json!(true);
+    }
+    m
 }
 
 /// How a sweep ended.
@@ -43,9 +89,9 @@ pub enum SweepOutcome {
 }
 
 fn check_metric(metric: &str) -> Result<()> {
-    if !crate::aggregate::AGGREGATED.contains(&metric) {
+    if metric != "diverged" && !crate::aggregate::AGGREGATED.contains(&metric) {
         return Err(Error::Usage(format!(
-            "--metric `{metric}`: expected one of {}",
+            "--metric `{metric}`: expected one of {}, diverged",
             crate::aggregate::AGGREGATED.join(", ")
         )));
     }
@@ -63,24 +109,82 @@ pub fn sweep(plan: &Plan, out: &Path, opts: &SweepOptions) -> Result<SweepOutcom
     let lock = OutputLock::acquire(out, opts.force_lock)?;
     let mut plan_json = manifest_value(plan, opts.shard);
     plan_json["command"] = serde_json::json!("sweep");
+    // The report's metric is not part of the plan (a resume may change it); traces are.
+    if opts.traces {
+        plan_json["traces"] = serde_json::json!(true);
+    }
+    let work = out.join(TRACES_WORK);
+    let traces = if opts.traces {
+        // Traces of an unfinished sweep are kept for its resume; otherwise start empty.
+        let unfinished = out.join(longrun::PLAN_FILE).exists() && out.join(longrun::JOURNAL_FILE).exists();
+        if !unfinished {
+            let _ = std::fs::remove_dir_all(&work);
+        }
+        if unfinished && !opts.resume {
+            None // the engine refuses the folder below
+        } else {
+            std::fs::create_dir_all(&work).map_err(|e| Error::io(&work, e))?;
+            Some(work.clone())
+        }
+    } else {
+        None
+    };
+    let jobs = SweepJobs { plan, traces };
     let run = Options { out, threads: opts.threads, shard: opts.shard, resume: opts.resume, what: "sweep" };
-    let records = match longrun::execute(plan, &plan_json, &lock, &run)? {
+    let records = match longrun::execute(&jobs, &plan_json, &lock, &run)? {
         Outcome::Done(records) => records,
         Outcome::Stopped { done, total } => return Ok(SweepOutcome::Stopped { done, total }),
     };
     let publisher = Publisher::new(out)?;
     stage_runs(&publisher, plan, &records)?;
+    if opts.traces {
+        let range = longrun::shard_range(plan.job_count(), opts.shard);
+        gather_traces(&publisher, plan, range, &work, true)?;
+        output::figures::plot_traces(publisher.dir())?;
+    }
     let text = if let Some((i, n)) = opts.shard {
         format!("shard {i}/{n}: {} runs written to {}\n", records.len(), out.display())
     } else {
         let (rows, paired) = aggregate_in_order(plan, &records);
-        stage_reports(&publisher, plan, &rows, &paired, &opts.metric)?;
+        let stats = grid_stats(&records, plan.cells.len(), &plan.estimators, &opts.metric);
+        stage_reports(&publisher, plan, &rows, &paired, &stats, &opts.metric)?;
         report_text(plan, &rows, &paired)
     };
-    publisher.publish(manifest_value(plan, opts.shard))?;
+    publisher.publish(sweep_manifest(plan, opts.shard, &opts.metric, opts.traces))?;
     longrun::clear(out);
+    let _ = std::fs::remove_dir_all(&work);
     drop(lock);
     Ok(SweepOutcome::Done(text))
+}
+
+/// Stages the traces of jobs `range` from folder `from` into `traces/`: by a rename when
+/// `by_rename` (the sweep's own work folder), else by a hard link or a copy (a shard's).
+///
+/// # Errors
+/// A trace that is missing, named, or I/O.
+fn gather_traces(
+    publisher: &Publisher,
+    plan: &Plan,
+    range: std::ops::Range<usize>,
+    from: &Path,
+    by_rename: bool,
+) -> Result<()> {
+    let to = publisher.dir().join("traces");
+    std::fs::create_dir_all(&to).map_err(|e| Error::io(&to, e))?;
+    for i in range {
+        let name = trace_name(plan, i);
+        let (src, dst) = (from.join(&name), to.join(&name));
+        if !src.is_file() {
+            return Err(Error::Usage(format!("{}: missing (the trace of a finished run)", src.display())));
+        }
+        let moved = if by_rename {
+            std::fs::rename(&src, &dst)
+        } else {
+            std::fs::hard_link(&src, &dst).or_else(|_| std::fs::copy(&src, &dst).map(|_| ()))
+        };
+        moved.map_err(|e| Error::io(&dst, e))?;
+    }
+    Ok(())
 }
 
 /// Aggregates records in job order (cell-major), one cell at a time.
@@ -118,14 +222,15 @@ fn stage_reports(
     plan: &Plan,
     rows: &[AggregateRow],
     paired: &[PairedRow],
+    stats: &[GridStat],
     metric: &str,
 ) -> Result<()> {
     let labels = plan.labels();
     let name = &plan.scenario_name;
     publisher.add("aggregate.csv", output::aggregate_csv(name, &labels, rows).as_bytes())?;
     publisher.add("paired.csv", output::paired_csv(name, &labels, paired).as_bytes())?;
-    publisher.add("report.md", report_markdown(plan, rows, paired, metric).as_bytes())?;
-    output::figures::plot_grid(publisher.dir(), plan, rows, metric)?;
+    publisher.add("report.md", report_markdown(plan, rows, paired, stats, metric).as_bytes())?;
+    output::figures::plot_grid(publisher.dir(), plan, stats, metric)?;
     Ok(())
 }
 
@@ -139,17 +244,24 @@ fn report_text(plan: &Plan, rows: &[AggregateRow], paired: &[PairedRow]) -> Stri
     s
 }
 
-/// The markdown report: one table of the chosen metric over the grid (mean ± CI and
-/// divergence rate per estimator, paired ratio to the first estimator), then each cell's
-/// tables — the same tables `sweep` prints, formatted by [`crate::table`].
-pub fn report_markdown(plan: &Plan, rows: &[AggregateRow], paired: &[PairedRow], metric: &str) -> String {
+/// The markdown report: one table of the chosen metric over the grid (the figures' median
+/// over seeds with a diverged seed as +∞, with its interval, and the divergence rate per
+/// estimator; paired ratio to the first estimator), then each cell's tables — the same
+/// tables `sweep` prints (mean ± CI), formatted by [`crate::table`].
+pub fn report_markdown(
+    plan: &Plan,
+    rows: &[AggregateRow],
+    paired: &[PairedRow],
+    stats: &[GridStat],
+    metric: &str,
+) -> String {
     use std::fmt::Write as _;
     let lookup = crate::table::Lookup::new(rows, paired);
     let mut s = String::new();
     let _ = writeln!(s, "# Sweep report: scenario `{}`\n", plan.scenario_name);
     let _ = writeln!(
         s,
-        "{} cells × {} estimators × {} seeds (seeds {}–{}). Mean ± 95% CI over seeds (a diverged run counts the steps before it); diverged = share of seeds with its 95% Wilson interval; ratio = mean of per-seed ratios to `{}` over the [n] seeds where both completed; win = share of those seeds with the lower value, ties half.\n",
+        "{} cells × {} estimators × {} seeds (seeds {}–{}). Over the grid, as in the figures: the median over seeds with a diverged seed counted as ∞ (so ∞ when half the seeds or more diverged) and its 95% interval [low, high] (order statistics; the range below 6 seeds); diverged = share of seeds with its 95% Wilson interval; ratio = mean of per-seed ratios to `{}` over the [n] seeds where both completed; win = share of those seeds with the lower value, ties half. Each cell's tables give the mean ± 95% CI over seeds instead, in which a diverged run counts the steps before it.\n",
         plan.cells.len(),
         plan.estimators.len(),
         plan.seeds.len(),
@@ -157,8 +269,12 @@ pub fn report_markdown(plan: &Plan, rows: &[AggregateRow], paired: &[PairedRow],
         plan.seeds.last().copied().unwrap_or(0),
         plan.estimators[0]
     );
-    let _ = writeln!(s, "## `{metric}` over the grid\n");
-    s.push_str(&crate::table::grid_table(plan, &lookup, metric).markdown());
+    if metric == "diverged" {
+        let _ = writeln!(s, "## Divergence rate over the grid\n");
+    } else {
+        let _ = writeln!(s, "## `{metric}` over the grid: median, diverged = ∞\n");
+    }
+    s.push_str(&crate::table::grid_table(plan, &lookup, stats, metric).markdown());
     let _ = writeln!(s, "\n## Each cell\n");
     for c in 0..plan.cells.len() {
         s.push_str(&crate::table::cell_markdown(plan, &lookup, c));
@@ -226,14 +342,19 @@ fn read_timing(dir: &Path) -> Result<String> {
 }
 
 /// `merge`: joins shard folders (any order) into `out`, identical to the unsharded sweep
-/// (summary, aggregate, paired, report, figures, manifest; timing.csv concatenated). Each
-/// shard must hold exactly its slice of the job list. The model file is not needed.
+/// (summary, aggregate, paired, report, figures, traces, manifest; timing.csv concatenated).
+/// Each shard must hold exactly its slice of the job list. The model file is not needed.
+/// The report and figures are of `metric`, or without it of the `--metric` the shards were
+/// run with (recorded in their manifests).
 ///
 /// # Errors
 /// Missing, incomplete or inconsistent shards, named.
-pub fn merge(dirs: &[PathBuf], out: &Path, metric: &str, force_lock: bool) -> Result<String> {
-    check_metric(metric)?;
+pub fn merge(dirs: &[PathBuf], out: &Path, metric: Option<&str>, force_lock: bool) -> Result<String> {
+    if let Some(m) = metric {
+        check_metric(m)?;
+    }
     let mut shards = Vec::new();
+    let mut metrics = Vec::new();
     for d in dirs {
         let path = d.join(output::MANIFEST);
         let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
@@ -248,10 +369,32 @@ pub fn merge(dirs: &[PathBuf], out: &Path, metric: &str, force_lock: bool) -> Re
         if let Some(obj) = m.as_object_mut() {
             obj.remove("shard");
             obj.remove("files");
+            // Shards of one sweep may have been run with different --metric (it does not
+            // change their runs); checked below.
+            let recorded = obj.remove("metric");
+            metrics.push(recorded.and_then(|v| v.as_str().map(str::to_string)).unwrap_or(DEFAULT_METRIC.into()));
         }
         shards.push((i, n, m, d.clone()));
     }
+    let order: Vec<PathBuf> = shards.iter().map(|s| s.3.clone()).collect();
     let n = crate::longrun::check_shards(&mut shards, "sweep")?;
+    let metric = match metric {
+        Some(m) => m.to_string(),
+        None => {
+            if let Some(k) = (1..metrics.len()).find(|&k| metrics[k] != metrics[0]) {
+                return Err(Error::Usage(format!(
+                    "the shards were run with different --metric: `{}` in {}, `{}` in {}; choose one with merge --metric",
+                    metrics[0],
+                    order[0].display(),
+                    metrics[k],
+                    order[k].display()
+                )));
+            }
+            metrics.first().cloned().unwrap_or(DEFAULT_METRIC.into())
+        }
+    };
+    check_metric(&metric).map_err(|e| Error::Usage(format!("{} (recorded in the shards' manifests)", e)))?;
+    let traces = shards[0].2.get("traces").and_then(serde_json::Value::as_bool).unwrap_or(false);
     let plan = Plan::from_manifest(&shards[0].2)?;
     output::prepare_dir(out)?;
     let lock = OutputLock::acquire(out, force_lock)?;
@@ -264,11 +407,19 @@ pub fn merge(dirs: &[PathBuf], out: &Path, metric: &str, force_lock: bool) -> Re
         timing.push_str(&read_timing(&s.3)?);
     }
     let (rows, paired) = aggregate_in_order(&plan, &records);
+    let stats = grid_stats(&records, plan.cells.len(), &plan.estimators, &metric);
     let publisher = Publisher::new(out)?;
     stage_runs(&publisher, &plan, &records)?;
     publisher.add("timing.csv", timing.as_bytes())?;
-    stage_reports(&publisher, &plan, &rows, &paired, metric)?;
-    publisher.publish(manifest_value(&plan, None))?;
+    if traces {
+        for s in &shards {
+            let range = longrun::shard_range(plan.job_count(), Some((s.0 as usize, n as usize)));
+            gather_traces(&publisher, &plan, range, &s.3.join("traces"), false)?;
+        }
+        output::figures::plot_traces(publisher.dir())?;
+    }
+    stage_reports(&publisher, &plan, &rows, &paired, &stats, &metric)?;
+    publisher.publish(sweep_manifest(&plan, None, &metric, traces))?;
     drop(lock);
     Ok(format!("merged {} shards ({} runs) into {}\n", shards.len(), records.len(), out.display()))
 }

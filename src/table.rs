@@ -10,7 +10,7 @@
 use std::collections::HashMap;
 use std::fmt::Write as _;
 
-use crate::aggregate::{AGGREGATED, AggregateRow, PAIRED, PairedRow, Stats, unit};
+use crate::aggregate::{AGGREGATED, AggregateRow, GridStat, PAIRED, PairedRow, Stats, unit};
 use crate::runner::Plan;
 
 /// Widest terminal table, in characters.
@@ -303,30 +303,62 @@ pub fn cell_markdown(plan: &Plan, lookup: &Lookup<'_>, cell: usize) -> String {
     s
 }
 
-/// `metric` over the grid: rows = cells; per estimator its mean ± CI and divergence rate;
-/// per later estimator the paired comparison with the first one.
-pub fn grid_table(plan: &Plan, lookup: &Lookup<'_>, metric: &str) -> Table {
+/// `metric` over the grid: rows = cells; per estimator the median over seeds with a
+/// diverged seed counted as +∞ and its 95% interval (the [`GridStat`] the grid figures
+/// draw), and its divergence rate; per later estimator the paired comparison with the first
+/// one. For `diverged`, the rate alone per estimator.
+pub fn grid_table(plan: &Plan, lookup: &Lookup<'_>, stats: &[GridStat], metric: &str) -> Table {
     let estimators = &plan.estimators;
+    let rate_map = metric == "diverged";
+    let by_key: HashMap<(usize, &str), &GridStat> =
+        stats.iter().map(|g| ((g.cell, g.estimator.as_str()), g)).collect();
     let mut table = Table { header: vec!["cell".into()], rows: Vec::new() };
     for e in estimators {
         table.header.push(e.clone());
-        table.header.push(format!("{e} diverged"));
+        if !rate_map {
+            table.header.push(format!("{e} diverged"));
+        }
     }
-    for e in estimators.iter().skip(1) {
-        table.header.push(format!("{e}/{} [n] win", estimators[0]));
+    if !rate_map {
+        for e in estimators.iter().skip(1) {
+            table.header.push(format!("{e}/{} [n] win", estimators[0]));
+        }
     }
     for (c, cell) in plan.cells.iter().enumerate() {
         let mut row = vec![format!("`{}`", cell.label)];
         for e in estimators {
-            row.push(mean_ci(lookup.stats(c, e, metric)));
-            row.push(rate(lookup.stats(c, e, "diverged")));
+            if rate_map {
+                row.push(rate(lookup.stats(c, e, "diverged")));
+            } else {
+                row.push(median_interval(by_key.get(&(c, e.as_str())).copied()));
+                row.push(rate(lookup.stats(c, e, "diverged")));
+            }
         }
-        for e in estimators.iter().skip(1) {
-            row.push(paired_cell(lookup.paired(c, e, &estimators[0], metric)));
+        if !rate_map {
+            for e in estimators.iter().skip(1) {
+                row.push(paired_cell(lookup.paired(c, e, &estimators[0], metric)));
+            }
         }
         table.rows.push(row);
     }
     table
+}
+
+/// `median [low, high]` of a [`GridStat`], `∞` for a median that diverged, `-` without a
+/// value.
+pub fn median_interval(g: Option<&GridStat>) -> String {
+    let end = |v: f64| if v == f64::INFINITY { "∞".to_owned() } else { sig(v) };
+    match g {
+        Some(g) if g.value == f64::INFINITY => "∞".into(),
+        Some(g) if g.value.is_finite() => {
+            if g.low.is_finite() && !g.high.is_nan() && g.low < g.high {
+                format!("{} [{}, {}]", sig(g.value), end(g.low), end(g.high))
+            } else {
+                sig(g.value)
+            }
+        }
+        _ => "-".into(),
+    }
 }
 
 /// `text` broken into lines of at most `width` characters at spaces.

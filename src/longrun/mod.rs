@@ -188,48 +188,83 @@ fn check_plan(out: &Path, plan: &serde_json::Value, resume: bool) -> Result<bool
     }
 }
 
-/// The first difference between two JSON values, as `key: A in the folder, B now`.
+/// The first difference between two JSON values, as `` `key` is A in the folder, B now ``.
 fn first_difference(old: &serde_json::Value, new: &serde_json::Value, at: &str) -> Option<String> {
+    difference(old, new, at, ("in the folder", "now"))
+}
+
+/// The first difference between two JSON values `a` and `b` below key path `at`, as
+/// `` `key` is A SIDE_A, B SIDE_B `` with `sides` = (SIDE_A, SIDE_B). Objects are compared key
+/// by key (the keys a user changes first), arrays of one length element by element; a
+/// value too long to show whole is shown as a window around its first differing character.
+pub(crate) fn difference(
+    a: &serde_json::Value,
+    b: &serde_json::Value,
+    at: &str,
+    sides: (&str, &str),
+) -> Option<String> {
     use serde_json::Value;
-    let short = |v: &Value| {
-        let s = v.to_string();
-        if s.chars().count() > 60 { format!("{}…", s.chars().take(60).collect::<String>()) } else { s }
-    };
-    match (old, new) {
-        (Value::Object(a), Value::Object(b)) => {
+    let path = |k: &str| if at.is_empty() { k.to_string() } else { format!("{at}.{k}") };
+    let (sa, sb) = sides;
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) => {
             // The keys a user changes come first, so the line names the cause (a different
             // grid), not a consequence (different cell labels).
             const FIRST: [&str; 6] = ["command", "scenario", "grid", "estimators", "seeds", "shard"];
-            let mut keys: Vec<&String> = a.keys().collect();
+            let mut keys: Vec<&String> = x.keys().collect();
             keys.sort_by_key(|k| FIRST.iter().position(|f| f == k).unwrap_or(FIRST.len()));
             for k in keys {
-                let va = &a[k];
-                let key = if at.is_empty() { k.clone() } else { format!("{at}.{k}") };
-                match b.get(k) {
+                match y.get(k) {
                     Some(vb) => {
-                        if let Some(d) = first_difference(va, vb, &key) {
+                        if let Some(d) = difference(&x[k], vb, &path(k), sides) {
                             return Some(d);
                         }
                     }
-                    None => return Some(format!("`{key}` is {} in the folder, absent now", short(va))),
+                    None => return Some(format!("`{}` is {} {sa}, absent {sb}", path(k), whole(&x[k]))),
                 }
             }
-            b.keys().find(|k| !a.contains_key(*k)).map(|k| {
-                format!(
-                    "`{}` is absent in the folder, {} now",
-                    if at.is_empty() { k.clone() } else { format!("{at}.{k}") },
-                    short(&b[k])
-                )
-            })
+            y.keys()
+                .find(|k| !x.contains_key(*k))
+                .map(|k| format!("`{}` is absent {sa}, {} {sb}", path(k), whole(&y[k])))
         }
-        (a, b) if a == b => None,
-        (a, b) => Some(format!(
-            "`{}` is {} in the folder, {} now",
-            if at.is_empty() { "plan" } else { at },
-            short(a),
-            short(b)
-        )),
+        (Value::Array(x), Value::Array(y)) if x.len() == y.len() => {
+            x.iter().zip(y).enumerate().find_map(|(i, (va, vb))| difference(va, vb, &format!("{at}[{i}]"), sides))
+        }
+        (x, y) if x == y => None,
+        (x, y) => {
+            let key = if at.is_empty() { "plan" } else { at };
+            let (wa, wb, pos) = windows(&x.to_string(), &y.to_string());
+            let pos = pos.map_or(String::new(), |p| format!(" (they differ from character {p})"));
+            Some(format!("`{key}` is {wa} {sa}, {wb} {sb}{pos}"))
+        }
     }
+}
+
+/// Longest value shown whole in a difference, in characters.
+const SHOW_WHOLE: usize = 60;
+
+/// A JSON value as text, cut after [`SHOW_WHOLE`] characters.
+fn whole(v: &serde_json::Value) -> String {
+    let s = v.to_string();
+    if s.chars().count() > SHOW_WHOLE { format!("{}…", s.chars().take(SHOW_WHOLE).collect::<String>()) } else { s }
+}
+
+/// Two texts that differ, each shown whole when short, else as the same window of
+/// characters around their first difference (with `…` where cut), and that character's
+/// position (1-based) when cut.
+fn windows(a: &str, b: &str) -> (String, String, Option<usize>) {
+    let (ca, cb): (Vec<char>, Vec<char>) = (a.chars().collect(), b.chars().collect());
+    if ca.len() <= SHOW_WHOLE && cb.len() <= SHOW_WHOLE {
+        return (a.to_string(), b.to_string(), None);
+    }
+    let first = ca.iter().zip(&cb).take_while(|(x, y)| x == y).count();
+    let start = first.saturating_sub(20);
+    let cut = |c: &[char]| {
+        let end = (start + SHOW_WHOLE).min(c.len());
+        let text: String = c[start.min(end)..end].iter().collect();
+        format!("{}{text}{}", if start > 0 { "…" } else { "" }, if end < c.len() { "…" } else { "" })
+    };
+    (cut(&ca), cut(&cb), Some(first + 1))
 }
 
 /// Removes the plan and journal after a publish.
@@ -383,6 +418,108 @@ impl Progress {
     }
 }
 
+/// Checks the folders of a `merge` before anything is read or written: each input exists
+/// and holds a published result (an unfinished shard is named, with how to finish it), no
+/// folder is given twice, and `out` is none of them (compared after resolving symbolic
+/// links, `.`, `..` and trailing slashes, so a merge never overwrites one of its inputs).
+///
+/// # Errors
+/// [`Error::Usage`] naming the folder.
+pub fn check_merge_folders(dirs: &[std::path::PathBuf], out: &Path) -> Result<()> {
+    let mut seen: Vec<(std::path::PathBuf, &std::path::PathBuf)> = Vec::new();
+    let target = resolve(out);
+    for d in dirs {
+        let real = std::fs::canonicalize(d).map_err(|e| Error::io(d, e))?;
+        if !real.is_dir() {
+            return Err(Error::Usage(format!("{}: not a folder (merge joins shard folders)", d.display())));
+        }
+        if let Some((_, first)) = seen.iter().find(|(r, _)| *r == real) {
+            return Err(Error::Usage(format!(
+                "merge needs each shard once: {} is given twice (as {} and {})",
+                real.display(),
+                first.display(),
+                d.display()
+            )));
+        }
+        if target.as_ref() == Some(&real) {
+            return Err(Error::Usage(format!(
+                "--out {} is one of the shard folders merged ({}): merging into it would overwrite it; choose another --out",
+                out.display(),
+                d.display()
+            )));
+        }
+        let unfinished = d.join(PLAN_FILE).exists() && d.join(JOURNAL_FILE).exists();
+        if unfinished || !d.join(crate::output::MANIFEST).exists() {
+            return Err(Error::Usage(unpublished(d)));
+        }
+        seen.push((real, d));
+    }
+    Ok(())
+}
+
+/// Why folder `d` has no manifest: an unfinished shard (with how to finish it) or no result.
+fn unpublished(d: &Path) -> String {
+    let plan: Option<serde_json::Value> =
+        std::fs::read_to_string(d.join(PLAN_FILE)).ok().and_then(|t| serde_json::from_str(&t).ok());
+    let Some(plan) = plan else {
+        return format!(
+            "{}: no manifest.json: not the output of a finished `sweep --shard` or `suite --shard`",
+            d.display()
+        );
+    };
+    let what = plan["command"].as_str().unwrap_or("sweep");
+    let shard = match (plan["shard"]["index"].as_u64(), plan["shard"]["count"].as_u64()) {
+        (Some(i), Some(n)) => format!("shard {i}/{n} of a {what}"),
+        _ => format!("a {what} (not a shard)"),
+    };
+    let rows = std::fs::read_to_string(d.join(JOURNAL_FILE))
+        .map_or(0, |t| t.matches('\n').count().saturating_sub(1));
+    format!(
+        "{} is {shard} that has not finished ({rows} runs in its journal.csv): finish it by running its `arekf-bench {what}` command again with --resume, then merge",
+        d.display()
+    )
+}
+
+/// `p` made absolute with symbolic links, `.` and `..` resolved, for a path that may not
+/// exist yet: its longest existing ancestor canonicalized, the rest applied lexically.
+/// `None` if the current folder cannot be read.
+fn resolve(p: &Path) -> Option<std::path::PathBuf> {
+    use std::path::Component;
+    let abs = if p.is_absolute() { p.to_path_buf() } else { std::env::current_dir().ok()?.join(p) };
+    let mut base = abs.clone();
+    let mut rest = Vec::new();
+    let real = loop {
+        if let Ok(real) = std::fs::canonicalize(&base) {
+            break real;
+        }
+        rest.push(base.file_name().map(std::ffi::OsStr::to_os_string));
+        if !base.pop() {
+            return Some(abs);
+        }
+    };
+    let mut out = real;
+    for c in rest.into_iter().rev() {
+        match c {
+            Some(name) => out.push(name),
+            None => {
+                out.pop();
+            }
+        }
+    }
+    // `..` and `.` after a missing component (file_name is None for them).
+    let mut clean = std::path::PathBuf::new();
+    for c in out.components() {
+        match c {
+            Component::ParentDir => {
+                clean.pop();
+            }
+            Component::CurDir => {}
+            c => clean.push(c),
+        }
+    }
+    Some(clean)
+}
+
 /// Sorts the shards of a `merge` by index and checks that they are shards 0/N … N−1/N of one
 /// `what` (`sweep` or `suite`), each once, with equal manifests. Each shard is (index, count,
 /// manifest without its `shard` and `files` entries, folder). Returns N.
@@ -399,6 +536,15 @@ pub fn check_shards(
     shards.sort_by_key(|s| s.0);
     let n = shards[0].1;
     for (k, s) in shards.iter().enumerate() {
+        if s.1 == n && k > 0 && s.0 == shards[k - 1].0 {
+            return Err(Error::Usage(format!(
+                "merge needs shards 0/{n} … {}/{n} of one {what}, each once: shard {}/{n} is given twice ({} and {})",
+                n.saturating_sub(1),
+                s.0,
+                shards[k - 1].3.display(),
+                s.3.display()
+            )));
+        }
         if s.1 != n || s.0 < k as u64 {
             return Err(Error::Usage(format!(
                 "merge needs shards 0/{n} … {}/{n} of one {what}, each once: {} is shard {}/{}",
@@ -419,11 +565,10 @@ pub fn check_shards(
         )));
     }
     if let Some(s) = shards.iter().find(|s| s.2 != shards[0].2) {
-        return Err(Error::Usage(format!(
-            "{} comes from a different {what} than {} (manifests differ)",
-            s.3.display(),
-            shards[0].3.display()
-        )));
+        let (a, b) = (shards[0].3.display().to_string(), s.3.display().to_string());
+        let d = difference(&shards[0].2, &s.2, "", (&format!("in {a}"), &format!("in {b}")))
+            .unwrap_or_else(|| "their manifests differ".into());
+        return Err(Error::Usage(format!("{b} comes from a different {what} than {a}: {d}")));
     }
     Ok(n)
 }

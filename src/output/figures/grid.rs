@@ -1,5 +1,6 @@
-//! Figures of one metric over a sweep's grid, drawn from its aggregated rows: a line
-//! figure over one axis (with 95% CI error bars), a heatmap per estimator over two axes.
+//! Figures of one metric over a sweep's grid, drawn from its [`GridStat`]s (the median over
+//! seeds with a diverged seed counted as +∞, or the divergence rate): a line figure over one
+//! axis (with 95% interval bars), a heatmap per estimator over two axes.
 
 use std::collections::HashMap;
 use std::error::Error as StdError;
@@ -14,7 +15,7 @@ use super::style::{
     format_value, text_colour_on, thin_ticks, tick_label, title_font, viridis, widen,
 };
 use super::{drawing_error, file_safe, plural, write_atomically};
-use crate::aggregate::{AggregateRow, Stats};
+use crate::aggregate::GridStat;
 use crate::runner::Plan;
 use crate::{Error, Result};
 
@@ -25,21 +26,26 @@ const HEATMAP_SIZE: (u32, u32) = (900, 640);
 /// Width of the colour bar strip right of a heatmap, in SVG pixels.
 const COLOUR_BAR_WIDTH: u32 = 130;
 
-/// Writes figures of `metric` over the grid of `plan`, from the aggregated `rows` of a
-/// sweep, into `DIR/figures/`, and returns the paths written.
+/// Writes figures of `metric` over the grid of `plan`, from the [`GridStat`]s of a sweep
+/// ([`crate::aggregate::grid_stats`]), into `DIR/figures/`, and returns the paths written.
+/// The value drawn is the median over seeds with a diverged seed counted as +∞, with its
+/// 95% order-statistic interval; for `diverged`, the divergence rate with its Wilson
+/// interval (a divergence map).
 ///
-/// - **One grid axis**: `grid_{metric}.svg`, the metric's mean over the axis values,
-///   one line per estimator with markers and 95% CI error bars. If every axis value
+/// - **One grid axis**: `grid_{metric}.svg`, the value over the axis values,
+///   one line per estimator with markers and 95% interval bars. If every axis value
 ///   parses as a finite number the x axis is numeric (ticks at the values, labelled
 ///   with the values as typed); otherwise the values are evenly spaced categories
 ///   labelled with their strings. With several estimators the markers and error bars
 ///   are offset slightly sideways so they do not hide each other.
 /// - **Two grid axes**: one heatmap per estimator, `grid_{metric}_{estimator}.svg`,
-///   with the second axis across, the first axis up, the mean as colour (viridis,
+///   with the second axis across, the first axis up, the value as colour (viridis,
 ///   with a colour bar; one scale shared by all estimators' heatmaps, from the lowest
-///   to the highest finite mean) and written in each cell, together with the CI
-///   half-width and the divergence rate when it is above zero. Cells without a finite
-///   mean are grey and marked `n/a`.
+///   to the highest finite value; 0–100% for `diverged`) and written in each cell,
+///   together with its interval and the divergence rate when it is above zero. A cell
+///   whose median is +∞ (half the seeds or more diverged) is hatched in black on the
+///   colour of the scale's worst end and labelled `div N%`. Cells without any value are
+///   grey and marked `n/a`.
 /// - **Three or more axes**: one line figure over the first axis (as for one axis) per
 ///   combination of the other axes' values, `grid_{metric}_{i}.svg`, where `i` counts
 ///   the combinations in grid order (last axis fastest) from 0; the title names the
@@ -47,9 +53,9 @@ const COLOUR_BAR_WIDTH: u32 = 130;
 /// - **No grid axis** (a plain run): nothing to draw, `Ok(vec![])`.
 ///
 /// In the line figures, a point whose divergence rate is above zero is annotated
-/// `div N%` in the estimator's colour; a point without a finite mean is left out of the
-/// line (and marked `n/a` at the bottom if runs diverged there). A missing row counts
-/// as a non-finite mean. Estimators keep the colours of [`super::plot_traces`] (sorted name
+/// `div N%` in the estimator's colour; an interval reaching +∞ runs to the top of the
+/// plot; a point whose median is +∞ is left out of the line and marked `∞, div N%` at the
+/// bottom, one without any value `n/a`. A missing row counts as no value. Estimators keep the colours of [`super::plot_traces`] (sorted name
 /// order).
 ///
 /// All figures are drawn before any is written; each is written to a temporary name
@@ -58,7 +64,7 @@ const COLOUR_BAR_WIDTH: u32 = 130;
 /// # Errors
 /// [`Error::Usage`] if the plan's cells do not match its grid; [`Error::Io`] if
 /// `DIR/figures/` or a figure cannot be written or drawing fails.
-pub fn plot_grid(dir: &Path, plan: &Plan, rows: &[AggregateRow], metric: &str) -> Result<Vec<PathBuf>> {
+pub fn plot_grid(dir: &Path, plan: &Plan, rows: &[GridStat], metric: &str) -> Result<Vec<PathBuf>> {
     let grid = &plan.grid;
     if grid.axes.is_empty() {
         return Ok(Vec::new());
@@ -71,6 +77,7 @@ pub fn plot_grid(dir: &Path, plan: &Plan, rows: &[AggregateRow], metric: &str) -
         )));
     }
     let table = StatsTable::new(rows);
+    let rate_map = metric == "diverged";
     let mut sorted: Vec<&str> = plan.estimators.iter().map(String::as_str).collect();
     sorted.sort_unstable();
     sorted.dedup();
@@ -88,21 +95,31 @@ pub fn plot_grid(dir: &Path, plan: &Plan, rows: &[AggregateRow], metric: &str) -
         // One colour scale for all estimators, so their heatmaps compare at a glance.
         let (lo, hi) = (0..plan.cells.len())
             .flat_map(|cell| plan.estimators.iter().map(move |e| (cell, e)))
-            .map(|(cell, e)| table.point(cell, e, metric).mean)
+            .map(|(cell, e)| table.point(cell, e).mean)
             .filter(|m| m.is_finite())
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), m| (lo.min(m), hi.max(m)));
-        let scale = widen(lo, hi);
+        let scale = if rate_map { (0.0, 1.0) } else { widen(lo, hi) };
         for estimator in &plan.estimators {
             let path = figures_dir.join(format!("grid_{metric_file}_{}.svg", file_safe(estimator)));
             let cells = (0..rows_axis.values.len())
-                .map(|r| (0..columns).map(|c| table.point(r * columns + c, estimator, metric)).collect())
+                .map(|r| (0..columns).map(|c| table.point(r * columns + c, estimator)).collect())
                 .collect();
-            let heatmap = Heatmap {
-                title: format!(
-                    "{metric} of {estimator} – mean over {seeds} seed{} (scenario {})",
+            let title = if rate_map {
+                format!(
+                    "divergence rate of {estimator} over {seeds} seed{} (scenario {})",
                     plural(seeds),
                     plan.scenario_name
-                ),
+                )
+            } else {
+                format!(
+                    "{metric} of {estimator} – median over {seeds} seed{}, diverged = ∞ (scenario {})",
+                    plural(seeds),
+                    plan.scenario_name
+                )
+            };
+            let heatmap = Heatmap {
+                title,
+                rate_map,
                 metric: metric_label(metric),
                 x_desc: columns_axis.key.clone(),
                 y_desc: rows_axis.key.clone(),
@@ -143,16 +160,17 @@ pub fn plot_grid(dir: &Path, plan: &Plan, rows: &[AggregateRow], metric: &str) -
                         .enumerate()
                         .map(|(i, &x)| GridPoint {
                             x,
-                            ..table.point(i * combinations + combination, estimator, metric)
+                            ..table.point(i * combinations + combination, estimator)
                         })
                         .collect();
                     points.sort_by(|a, b| a.x.total_cmp(&b.x));
                     GridSeries { label: estimator.clone(), colour: colour_of(estimator), points }
                 })
                 .collect();
+            let statistic = if rate_map { "rate" } else { "median, diverged = ∞" };
             let lines = GridLines {
                 title: format!(
-                    "{metric} over {}{fixed} – mean ± 95% CI, {seeds} seed{} ({})",
+                    "{metric} over {}{fixed} – {statistic}, 95% interval, {seeds} seed{} ({})",
                     axis.key,
                     plural(seeds),
                     plan.scenario_name
@@ -179,6 +197,9 @@ pub fn plot_grid(dir: &Path, plan: &Plan, rows: &[AggregateRow], metric: &str) -
 
 /// The name of `metric` with its unit, for an axis: `est_rmse_q1 [rad]`, `anees (no unit)`.
 fn metric_label(metric: &str) -> String {
+    if metric == "diverged" {
+        return "diverged (share)".into();
+    }
     match crate::aggregate::unit(metric) {
         "" => format!("{metric} (no unit)"),
         unit => format!("{metric} [{unit}]"),
@@ -190,30 +211,25 @@ fn axis_positions(values: &[String]) -> Option<Vec<f64>> {
     values.iter().map(|v| v.trim().parse::<f64>().ok().filter(|x| x.is_finite())).collect()
 }
 
-/// Aggregated statistics looked up by (cell, estimator, metric).
+/// Grid statistics looked up by (cell, estimator).
 #[derive(Debug)]
 struct StatsTable<'a> {
-    stats: HashMap<(usize, &'a str, &'a str), &'a Stats>,
+    stats: HashMap<(usize, &'a str), &'a GridStat>,
 }
 
 impl<'a> StatsTable<'a> {
-    fn new(rows: &'a [AggregateRow]) -> Self {
-        let stats = rows.iter().map(|r| ((r.cell, r.estimator.as_str(), r.metric), &r.stats)).collect();
+    fn new(rows: &'a [GridStat]) -> Self {
+        let stats = rows.iter().map(|r| ((r.cell, r.estimator.as_str()), r)).collect();
         Self { stats }
     }
 
-    /// Mean and CI of `metric` and the divergence rate of one (cell, estimator), with
-    /// `x` zero; NaN for whatever is missing.
-    fn point(&self, cell: usize, estimator: &str, metric: &str) -> GridPoint {
-        let (mean, ci95) =
-            self.get(cell, estimator, metric).map_or((f64::NAN, f64::NAN), |s| (s.mean, s.ci95));
-        let diverged = self.get(cell, estimator, "diverged").map_or(f64::NAN, |s| s.mean);
-        GridPoint { x: 0.0, mean, ci95, diverged }
-    }
-
-    /// The statistics of one (cell, estimator, metric), if there is a row for it.
-    fn get(&self, cell: usize, estimator: &str, metric: &str) -> Option<Stats> {
-        self.stats.get(&(cell, estimator, metric)).map(|s| **s)
+    /// The value, its interval and the divergence rate of one (cell, estimator), with `x`
+    /// zero; NaN for whatever is missing.
+    fn point(&self, cell: usize, estimator: &str) -> GridPoint {
+        self.stats.get(&(cell, estimator)).map_or(
+            GridPoint { x: 0.0, mean: f64::NAN, low: f64::NAN, high: f64::NAN, diverged: f64::NAN },
+            |s| GridPoint { x: 0.0, mean: s.value, low: s.low, high: s.high, diverged: s.rate() },
+        )
     }
 }
 
@@ -222,23 +238,33 @@ impl<'a> StatsTable<'a> {
 struct GridPoint {
     /// Position on the x axis (a heatmap leaves it zero).
     x: f64,
-    /// Mean over seeds (NaN if none is finite or the row is missing).
+    /// The value: the median over seeds (+∞ when half of them diverged or more, NaN when
+    /// there is none), or the divergence rate.
     mean: f64,
-    /// Half-width of the 95% CI (NaN with fewer than two finite values).
-    ci95: f64,
+    /// Lower end of the 95% interval (NaN if unknown).
+    low: f64,
+    /// Upper end of the 95% interval (+∞ when it reaches a diverged seed, NaN if unknown).
+    high: f64,
     /// Divergence rate, 0–1 (NaN if unknown).
     diverged: f64,
 }
 
 impl GridPoint {
-    /// The CI half-width if it is finite and the mean is too.
-    fn ci(&self) -> Option<f64> {
-        (self.mean.is_finite() && self.ci95.is_finite()).then_some(self.ci95.abs())
+    /// The interval (low, high) if the value is finite and the interval is known and not a
+    /// single point.
+    fn interval(&self) -> Option<(f64, f64)> {
+        (self.mean.is_finite() && !self.low.is_nan() && !self.high.is_nan() && self.low < self.high)
+            .then_some((self.low, self.high))
     }
 
     /// The divergence rate if it is above zero.
     fn diverged(&self) -> Option<f64> {
         (self.diverged > 0.0).then_some(self.diverged)
+    }
+
+    /// Whether half the seeds or more diverged (the median is +∞).
+    fn infinite(&self) -> bool {
+        self.mean == f64::INFINITY
     }
 }
 
@@ -268,6 +294,8 @@ struct GridSeries {
 #[derive(Debug)]
 struct Heatmap {
     title: String,
+    /// Whether the value is the divergence rate (cells read `N%`).
+    rate_map: bool,
     metric: String,
     x_desc: String,
     y_desc: String,
@@ -309,9 +337,14 @@ fn render_grid_lines(fig: &GridLines) -> std::result::Result<String, Box<dyn Std
         let (mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY);
         for point in fig.series.iter().flat_map(|s| &s.points) {
             if point.mean.is_finite() {
-                let ci = point.ci().unwrap_or(0.0);
-                y0 = y0.min(point.mean - ci);
-                y1 = y1.max(point.mean + ci);
+                y0 = y0.min(point.mean);
+                y1 = y1.max(point.mean);
+                if let Some((low, high)) = point.interval() {
+                    y0 = y0.min(low);
+                    if high.is_finite() {
+                        y1 = y1.max(high);
+                    }
+                }
             }
         }
         let (y0, y1) = widen(y0, y1);
@@ -353,13 +386,14 @@ fn render_grid_lines(fig: &GridLines) -> std::result::Result<String, Box<dyn Std
             let shape = k % 3;
             let at = |p: &GridPoint| (p.x + dx, p.mean);
 
-            // Error bars with caps.
-            let bars = series.points.iter().filter_map(|p| Some((at(p), p.ci()?)));
+            // Interval bars with caps; one reaching +∞ runs to the top without a cap.
+            let top = y_range.end;
+            let bars = series.points.iter().filter_map(|p| Some((at(p).0, p.interval()?)));
             chart.draw_series(
-                bars.clone().map(|((x, y), ci)| PathElement::new(vec![(x, y - ci), (x, y + ci)], bar_style)),
+                bars.clone().map(|(x, (low, high))| PathElement::new(vec![(x, low), (x, high.min(top))], bar_style)),
             )?;
-            chart.draw_series(bars.flat_map(|((x, y), ci)| {
-                [y - ci, y + ci].map(|end| {
+            chart.draw_series(bars.flat_map(|(x, (low, high))| {
+                [Some(low), high.is_finite().then_some(high)].into_iter().flatten().map(move |end| {
                     EmptyElement::at((x, end)) + PathElement::new(vec![(-5, 0), (5, 0)], bar_style)
                 })
             }))?;
@@ -402,8 +436,8 @@ fn render_grid_lines(fig: &GridLines) -> std::result::Result<String, Box<dyn Std
                     }))?,
             };
 
-            // Divergence notes above the error bar; `n/a` at the bottom for a point
-            // without a finite mean.
+            // Divergence notes above the interval bar; `∞, div N%` or `n/a` at the bottom for
+            // a point without a finite value.
             let note_style = TextStyle::from(("sans-serif", 12).into_font())
                 .color(&colour)
                 .pos(Pos::new(HPos::Center, VPos::Bottom));
@@ -411,9 +445,11 @@ fn render_grid_lines(fig: &GridLines) -> std::result::Result<String, Box<dyn Std
                 let diverged = p.diverged();
                 let (x, y, text) = if p.mean.is_finite() {
                     let rate = diverged?;
-                    (p.x + dx, p.mean + p.ci().unwrap_or(0.0), format!("div {:.0}%", 100.0 * rate))
+                    let above = p.interval().map_or(p.mean, |(_, high)| high.min(y_range.end));
+                    (p.x + dx, above, format!("div {:.0}%", 100.0 * rate))
                 } else {
                     let text = match diverged {
+                        Some(rate) if p.infinite() => format!("∞, div {:.0}%", 100.0 * rate),
                         Some(rate) => format!("n/a, div {:.0}%", 100.0 * rate),
                         None => "n/a".to_owned(),
                     };
@@ -436,14 +472,30 @@ fn render_grid_lines(fig: &GridLines) -> std::result::Result<String, Box<dyn Std
     Ok(svg)
 }
 
-/// The text of one heatmap cell: the mean, `± CI` (if `with_ci`) and `div N%`.
-fn cell_lines(point: &GridPoint, with_ci: bool) -> Vec<String> {
+/// The text of one heatmap cell: the median, its interval `[low, high]` (if `with_ci`) and
+/// `div N%`; `div N%` alone for a median of +∞; `N%` for a divergence map.
+fn cell_lines(point: &GridPoint, with_ci: bool, rate_map: bool) -> Vec<String> {
+    let percent = |rate: f64| format!("{:.0}%", 100.0 * rate);
+    if rate_map {
+        if !point.mean.is_finite() {
+            return vec!["n/a".into()];
+        }
+        let mut lines = vec![percent(point.mean)];
+        if let Some((low, high)) = point.interval().filter(|_| with_ci) {
+            lines.push(format!("[{}, {}]", percent(low), percent(high)));
+        }
+        return lines;
+    }
+    if point.infinite() {
+        return vec![format!("div {}", percent(point.diverged))];
+    }
     let mut lines = vec![format_value(point.mean)];
-    if let Some(ci) = point.ci().filter(|_| with_ci) {
-        lines.push(format!("± {}", format_significant(ci, 2)));
+    if let Some((low, high)) = point.interval().filter(|_| with_ci) {
+        let end = |v: f64| if v.is_finite() { format_significant(v, 2) } else { "∞".into() };
+        lines.push(format!("[{}, {}]", end(low), end(high)));
     }
     if let Some(rate) = point.diverged() {
-        lines.push(format!("div {:.0}%", 100.0 * rate));
+        lines.push(format!("div {}", percent(rate)));
     }
     lines
 }
@@ -498,7 +550,10 @@ fn render_heatmap(map: &Heatmap) -> std::result::Result<String, Box<dyn StdError
         let cell_w = f64::from(main_w.saturating_sub(2 * MARGIN + Y_LABEL_AREA)) / columns.max(1) as f64;
         let cell_h = f64::from(main_h.saturating_sub(2 * MARGIN + X_LABEL_AREA)) / rows.max(1) as f64;
         let texts = |with_ci: bool| -> Vec<Vec<Vec<String>>> {
-            map.cells.iter().map(|row| row.iter().map(|point| cell_lines(point, with_ci)).collect()).collect()
+            map.cells
+                .iter()
+                .map(|row| row.iter().map(|point| cell_lines(point, with_ci, map.rate_map)).collect())
+                .collect()
         };
         let fitting_font = |texts: &[Vec<Vec<String>>]| {
             let lines = texts.iter().flatten();
@@ -521,11 +576,20 @@ fn render_heatmap(map: &Heatmap) -> std::result::Result<String, Box<dyn StdError
         for (r, row) in map.cells.iter().enumerate() {
             for (c, point) in row.iter().enumerate() {
                 let (x, y) = (c as f64, r as f64);
-                let fill = colour_of(point.mean);
+                // A median of +∞ takes the colour of the scale's worst end, hatched in black.
+                let fill = if point.infinite() { viridis(1.0) } else { colour_of(point.mean) };
                 chart.draw_series(std::iter::once(Rectangle::new(
                     [(x - 0.5, y - 0.5), (x + 0.5, y + 0.5)],
                     fill.filled(),
                 )))?;
+                if point.infinite() {
+                    let hatch = ShapeStyle { color: BLACK.to_rgba(), filled: false, stroke_width: 2 };
+                    chart.draw_series((-4..=4).map(|k| {
+                        let d = f64::from(k) * 0.25;
+                        let (u0, u1) = ((-0.5_f64).max(-0.5 - d), 0.5_f64.min(0.5 - d));
+                        PathElement::new(vec![(x + u0, y + u0 + d), (x + u1, y + u1 + d)], hatch)
+                    }))?;
+                }
                 chart.draw_series(std::iter::once(Rectangle::new(
                     [(x - 0.5, y - 0.5), (x + 0.5, y + 0.5)],
                     ShapeStyle { color: WHITE.to_rgba(), filled: false, stroke_width: 2 },
@@ -549,7 +613,16 @@ fn render_heatmap(map: &Heatmap) -> std::result::Result<String, Box<dyn StdError
                     continue;
                 };
                 let lines = cell_texts[r][c].clone();
-                let ink = text_colour_on(fill);
+                if point.infinite() {
+                    // A white box behind the label, so it reads over the hatching.
+                    let chars = lines.iter().map(|l| l.chars().count()).max().unwrap_or(1) as f64;
+                    let (half_w, half_h) = ((0.32 * font * chars + 4.0) as i32, (0.5 * font + 3.0) as i32);
+                    let half_h = half_h + (lines.len() as i32 - 1) * line_height / 2;
+                    chart.draw_series(std::iter::once(
+                        EmptyElement::at((x, y)) + Rectangle::new([(-half_w, -half_h), (half_w, half_h)], WHITE.filled()),
+                    ))?;
+                }
+                let ink = if point.infinite() { BLACK } else { text_colour_on(fill) };
                 let style = TextStyle::from(("sans-serif", font).into_font())
                     .color(&ink)
                     .pos(Pos::new(HPos::Center, VPos::Center));
@@ -596,6 +669,13 @@ fn render_heatmap(map: &Heatmap) -> std::result::Result<String, Box<dyn StdError
             (bar_width / 2, bottom),
             TextStyle::from(("sans-serif", 14).into_font()).pos(Pos::new(HPos::Center, VPos::Center)),
         ))?;
+        if map.cells.iter().flatten().any(GridPoint::infinite) {
+            bar.draw(&Text::new(
+                "hatched: ∞",
+                (bar_width / 2, bottom - 18),
+                TextStyle::from(("sans-serif", 13).into_font()).pos(Pos::new(HPos::Center, VPos::Center)),
+            ))?;
+        }
         root.present()?;
     }
     Ok(svg)
@@ -615,24 +695,21 @@ mod tests {
         Plan::new(&source, &[], grid, vec!["ekf".into(), "arekf".into()], vec![1, 2, 3, 4]).unwrap()
     }
 
-    /// Synthetic aggregate rows: `metric` with mean `value(cell, estimator index)` and a
-    /// CI, and the divergence rate `diverged(cell, estimator index)`.
+    /// Synthetic grid statistics of 4 seeds: value `value(cell, estimator index)` with an
+    /// interval of ±5%, and the divergence rate `diverged(cell, estimator index)`.
     fn grid_rows(
         plan: &Plan,
-        metric: &'static str,
+        _metric: &'static str,
         value: impl Fn(usize, usize) -> f64,
         diverged: impl Fn(usize, usize) -> f64,
-    ) -> Vec<AggregateRow> {
+    ) -> Vec<GridStat> {
         let mut rows = Vec::new();
         for cell in 0..plan.cells.len() {
             for (k, estimator) in plan.estimators.iter().enumerate() {
-                let mean = value(cell, k);
-                let ci95 = 0.05 * mean.abs();
-                let stats = Stats { n: 4, mean, std: 0.1, ci95, low: mean - ci95, high: mean + ci95 };
-                rows.push(AggregateRow { cell, estimator: estimator.clone(), metric, stats });
-                let rate = diverged(cell, k);
-                let stats = Stats::proportion((4.0 * rate).round() as usize, 4);
-                rows.push(AggregateRow { cell, estimator: estimator.clone(), metric: "diverged", stats });
+                let value = value(cell, k);
+                let (low, high) = (value - 0.05 * value.abs(), value + 0.05 * value.abs());
+                let diverged = (4.0 * diverged(cell, k)).round() as usize;
+                rows.push(GridStat { cell, estimator: estimator.clone(), value, low, high, diverged, runs: 4 });
             }
         }
         rows
@@ -658,7 +735,7 @@ mod tests {
         for text in ["plant.m2", "est_rmse_q1 [rad]", "ekf", "arekf", "1.0", "1.5", "2.0", "div 25%"] {
             assert!(has_text(&svg, text), "line figure lacks {text}: {:?}", texts(&svg));
         }
-        assert!(has_text(&svg, "est_rmse_q1 over plant.m2 – mean ± 95% CI, 4 seeds (paper)"));
+        assert!(has_text(&svg, "est_rmse_q1 over plant.m2 – median, diverged = ∞, 95% interval, 4 seeds (paper)"));
         // One line and one set of markers per estimator, in its trace-figure colour.
         assert!(svg.contains("<polyline"));
         assert!(svg.contains("#1F77B4") && svg.contains("#D62728"));
@@ -741,7 +818,7 @@ mod tests {
         assert_svg(&svg, "dense heatmap");
         // 30 columns of ~18 px: no number in the cells, the axis labels and colour bar remain.
         assert!(
-            !texts(&svg).iter().any(|t| t.starts_with("± ") || t.starts_with("div ")),
+            !texts(&svg).iter().any(|t| t.starts_with('[') || t.starts_with("div ")),
             "{:?}",
             texts(&svg)
         );
@@ -755,7 +832,7 @@ mod tests {
         let rows = grid_rows(&plan, "u_rms", |c, _| 1.0 + c as f64 / 7.0, |_, _| 0.0);
         let svg = fs::read_to_string(&plot_grid(&dir, &plan, &rows, "u_rms").unwrap()[0]).unwrap();
         assert!(has_text(&svg, "1.143"), "{:?}", texts(&svg));
-        assert!(!texts(&svg).iter().any(|t| t.starts_with("± ")));
+        assert!(!texts(&svg).iter().any(|t| t.starts_with('[')));
         fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -47,7 +47,10 @@ struct SweepJobs<'a> {
 
 /// The trace file name of job `i` (`cell{N}_{estimator}_seed{S}.csv`).
 fn trace_name(plan: &Plan, i: usize) -> std::ffi::OsString {
-    plan.trace_path(Path::new(""), &plan.job(i)).file_name().map(std::ffi::OsStr::to_os_string).unwrap_or_default()
+    plan.trace_path(Path::new(""), &plan.job(i))
+        .file_name()
+        .map(std::ffi::OsStr::to_os_string)
+        .unwrap_or_default()
 }
 
 impl longrun::Jobs for SweepJobs<'_> {
@@ -65,7 +68,12 @@ impl longrun::Jobs for SweepJobs<'_> {
 
 /// The manifest a sweep (or shard, or merge) publishes: the plan's, with the report's
 /// metric and, for a sweep with traces, `traces: true`.
-fn sweep_manifest(plan: &Plan, shard: Option<(usize, usize)>, metric: &str, traces: bool) -> serde_json::Value {
+fn sweep_manifest(
+    plan: &Plan,
+    shard: Option<(usize, usize)>,
+    metric: &str,
+    traces: bool,
+) -> serde_json::Value {
     let mut m = manifest_value(plan, shard);
     m["metric"] = serde_json::json!(metric);
     if traces {
@@ -372,7 +380,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path, metric: Option<&str>, force_lock: boo
             // Shards of one sweep may have been run with different --metric (it does not
             // change their runs); checked below.
             let recorded = obj.remove("metric");
-            metrics.push(recorded.and_then(|v| v.as_str().map(str::to_string)).unwrap_or(DEFAULT_METRIC.into()));
+            metrics
+                .push(recorded.and_then(|v| v.as_str().map(str::to_string)).unwrap_or(DEFAULT_METRIC.into()));
         }
         shards.push((i, n, m, d.clone()));
     }

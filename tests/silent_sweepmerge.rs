@@ -69,7 +69,10 @@ fn diverging_grid(out: &Path, extra: &[&str]) -> Vec<String> {
 
 /// The `<text>` contents of an SVG.
 fn svg_texts(svg: &str) -> Vec<String> {
-    svg.split("<text").skip(1).filter_map(|t| Some(t.split_once('>')?.1.split_once("</text>")?.0.trim().to_string())).collect()
+    svg.split("<text")
+        .skip(1)
+        .filter_map(|t| Some(t.split_once('>')?.1.split_once("</text>")?.0.trim().to_string()))
+        .collect()
 }
 
 /// The fill colours of the SVG's rectangles, in order.
@@ -91,7 +94,8 @@ fn heatmap_cell_whose_median_diverged_is_hatched_labelled_div_and_the_report_say
     let r = run(&diverging_grid(&out, &[]));
     assert!(r.status.success(), "{}", stderr(&r));
     let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
-    let diverged: Vec<&str> = summary.lines().filter(|l| l.contains("plant.m2=2.0;controller.kd=9")).collect();
+    let diverged: Vec<&str> =
+        summary.lines().filter(|l| l.contains("plant.m2=2.0;controller.kd=9")).collect();
     assert_eq!(diverged.len(), 3);
     assert!(diverged.iter().all(|l| l.contains("threshold") || l.contains("covariance")), "{summary}");
 
@@ -120,7 +124,10 @@ fn sweep_metric_diverged_draws_a_divergence_map() {
     let svg = std::fs::read_to_string(out.join("figures/grid_diverged_ekf.svg")).unwrap();
     let texts = svg_texts(&svg);
     assert!(texts.iter().any(|t| t.starts_with("divergence rate of ekf")), "{texts:?}");
-    assert!(texts.iter().any(|t| t == "100%") && texts.iter().filter(|t| *t == "0%").count() >= 3, "{texts:?}");
+    assert!(
+        texts.iter().any(|t| t == "100%") && texts.iter().filter(|t| *t == "0%").count() >= 3,
+        "{texts:?}"
+    );
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(report.contains("## Divergence rate over the grid"), "{report}");
     assert!(report.contains("| `plant.m2=2.0;controller.kd=9` | 100% of 3 [44–100%] |"), "{report}");
@@ -364,7 +371,7 @@ fn merge_names_an_unfinished_shard_and_resume_shows_where_a_long_value_differs()
 /// field with both values.
 #[test]
 fn merge_says_twice_and_names_the_first_field_where_two_sweeps_differ() {
-    let tmp = TempDir::new("twice");
+    let tmp = TempDir::new("dupshard");
     let shard = |i: usize, seeds: &str, name: &str| {
         let r = run(&args(&[
             "sweep",

@@ -227,9 +227,11 @@ pub(crate) fn difference(
                 .find(|k| !x.contains_key(*k))
                 .map(|k| format!("`{}` is absent {sa}, {} {sb}", path(k), whole(&y[k])))
         }
-        (Value::Array(x), Value::Array(y)) if x.len() == y.len() => {
-            x.iter().zip(y).enumerate().find_map(|(i, (va, vb))| difference(va, vb, &format!("{at}[{i}]"), sides))
-        }
+        (Value::Array(x), Value::Array(y)) if x.len() == y.len() => x
+            .iter()
+            .zip(y)
+            .enumerate()
+            .find_map(|(i, (va, vb))| difference(va, vb, &format!("{at}[{i}]"), sides)),
         (x, y) if x == y => None,
         (x, y) => {
             let key = if at.is_empty() { "plan" } else { at };
@@ -246,7 +248,11 @@ const SHOW_WHOLE: usize = 60;
 /// A JSON value as text, cut after [`SHOW_WHOLE`] characters.
 fn whole(v: &serde_json::Value) -> String {
     let s = v.to_string();
-    if s.chars().count() > SHOW_WHOLE { format!("{}…", s.chars().take(SHOW_WHOLE).collect::<String>()) } else { s }
+    if s.chars().count() > SHOW_WHOLE {
+        format!("{}…", s.chars().take(SHOW_WHOLE).collect::<String>())
+    } else {
+        s
+    }
 }
 
 /// Two texts that differ, each shown whole when short, else as the same window of
@@ -435,7 +441,7 @@ pub fn check_merge_folders(dirs: &[std::path::PathBuf], out: &Path) -> Result<()
         }
         if let Some((_, first)) = seen.iter().find(|(r, _)| *r == real) {
             return Err(Error::Usage(format!(
-                "merge needs each shard once: {} is given twice (as {} and {})",
+                "merge needs the shards each once: {} is given twice (as {} and {})",
                 real.display(),
                 first.display(),
                 d.display()

@@ -389,9 +389,10 @@ fn render_grid_lines(fig: &GridLines) -> std::result::Result<String, Box<dyn Std
             // Interval bars with caps; one reaching +∞ runs to the top without a cap.
             let top = y_range.end;
             let bars = series.points.iter().filter_map(|p| Some((at(p).0, p.interval()?)));
-            chart.draw_series(
-                bars.clone().map(|(x, (low, high))| PathElement::new(vec![(x, low), (x, high.min(top))], bar_style)),
-            )?;
+            chart
+                .draw_series(bars.clone().map(|(x, (low, high))| {
+                    PathElement::new(vec![(x, low), (x, high.min(top))], bar_style)
+                }))?;
             chart.draw_series(bars.flat_map(|(x, (low, high))| {
                 [Some(low), high.is_finite().then_some(high)].into_iter().flatten().map(move |end| {
                     EmptyElement::at((x, end)) + PathElement::new(vec![(-5, 0), (5, 0)], bar_style)
@@ -619,7 +620,8 @@ fn render_heatmap(map: &Heatmap) -> std::result::Result<String, Box<dyn StdError
                     let (half_w, half_h) = ((0.32 * font * chars + 4.0) as i32, (0.5 * font + 3.0) as i32);
                     let half_h = half_h + (lines.len() as i32 - 1) * line_height / 2;
                     chart.draw_series(std::iter::once(
-                        EmptyElement::at((x, y)) + Rectangle::new([(-half_w, -half_h), (half_w, half_h)], WHITE.filled()),
+                        EmptyElement::at((x, y))
+                            + Rectangle::new([(-half_w, -half_h), (half_w, half_h)], WHITE.filled()),
                     ))?;
                 }
                 let ink = if point.infinite() { BLACK } else { text_colour_on(fill) };
@@ -709,7 +711,15 @@ mod tests {
                 let value = value(cell, k);
                 let (low, high) = (value - 0.05 * value.abs(), value + 0.05 * value.abs());
                 let diverged = (4.0 * diverged(cell, k)).round() as usize;
-                rows.push(GridStat { cell, estimator: estimator.clone(), value, low, high, diverged, runs: 4 });
+                rows.push(GridStat {
+                    cell,
+                    estimator: estimator.clone(),
+                    value,
+                    low,
+                    high,
+                    diverged,
+                    runs: 4,
+                });
             }
         }
         rows
@@ -735,7 +745,10 @@ mod tests {
         for text in ["plant.m2", "est_rmse_q1 [rad]", "ekf", "arekf", "1.0", "1.5", "2.0", "div 25%"] {
             assert!(has_text(&svg, text), "line figure lacks {text}: {:?}", texts(&svg));
         }
-        assert!(has_text(&svg, "est_rmse_q1 over plant.m2 – median, diverged = ∞, 95% interval, 4 seeds (paper)"));
+        assert!(has_text(
+            &svg,
+            "est_rmse_q1 over plant.m2 – median, diverged = ∞, 95% interval, 4 seeds (paper)"
+        ));
         // One line and one set of markers per estimator, in its trace-figure colour.
         assert!(svg.contains("<polyline"));
         assert!(svg.contains("#1F77B4") && svg.contains("#D62728"));

@@ -1,6 +1,6 @@
 //! SVG figures: the paper's Figs. 2–7 drawn from the per-run trace CSVs that
 //! `run --traces` writes into `DIR/traces/` ([`plot_traces`]), figures of one metric over a
-//! sweep's grid drawn from its aggregated rows ([`plot_grid`]), and chart primitives for the
+//! sweep's grid drawn from its grid statistics ([`plot_grid`]), and chart primitives for the
 //! benchmark suite's report ([`suite`]).
 //!
 //! One module per family: `style` (palette, axes, number formatting, shared by all),

@@ -14,6 +14,7 @@ mod plugin;
 mod scenario;
 mod silent_check;
 mod silent_plugin;
+mod silent_sweepmerge;
 mod suite;
 mod suite_cli;
 mod support;

@@ -2,12 +2,13 @@
 
 use crate::aggregate::{AggregateRow, PairedRow, aggregate};
 use crate::cli::{CommonArgs, RunArgs};
-use crate::longrun::OutputLock;
+use crate::longrun::{self, OutputLock};
 use crate::output::{self, Publisher};
 use crate::runner::Plan;
 use crate::scenario::{Grid, ScenarioSource};
 use crate::{Error, Result};
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Most seeds one command may ask for.
 pub const MAX_SEEDS: u64 = 10_000_000;
@@ -47,15 +48,42 @@ pub fn plan(common: &CommonArgs, grid: Grid) -> Result<Plan> {
     Plan::new_with(&source, &common.sets, grid, estimators, (common.seed..=last).collect(), timeouts)
 }
 
+/// How [`run`] ended.
+#[derive(Debug)]
+pub enum RunOutcome {
+    /// Published: the comparison table text and the folder.
+    Done {
+        /// The comparison table.
+        table: String,
+        /// The output folder.
+        out: PathBuf,
+    },
+    /// Stopped by SIGINT/SIGTERM before every run finished: nothing was published, the
+    /// staging folder and the lock are gone, the folder holds what it held before.
+    Stopped {
+        /// Runs finished when it stopped.
+        done: usize,
+        /// Runs of the command.
+        total: usize,
+        /// The output folder.
+        out: PathBuf,
+    },
+}
+
 /// `run`: runs the plan, publishes the outputs (under the folder's lock, all files at once),
-/// returns the comparison table text and the folder.
+/// returns the comparison table text and the folder. Progress and stop as in `sweep`
+/// ([`crate::longrun`]): a progress line on stderr, and after Ctrl-C or SIGTERM no new run is
+/// started, the runs in flight finish and nothing is published.
 ///
 /// # Errors
 /// Bad input, a folder in use, or an output folder that cannot be written.
-pub fn run(args: &RunArgs) -> Result<(String, std::path::PathBuf)> {
+pub fn run(args: &RunArgs) -> Result<RunOutcome> {
     let plan = plan(&args.common, Grid::default())?;
     let out = args.out.clone().unwrap_or_else(|| Path::new("results").join(&plan.scenario_name));
     output::prepare_dir(&out)?;
+    // The handlers are in place before the lock and the staging folder exist, so a stop
+    // always removes both (the publisher and the lock are dropped on the way out).
+    let stop = longrun::stop_flag();
     let lock = OutputLock::acquire(&out, args.force_lock)?;
     let publisher = Publisher::new(&out)?;
     // Traces and figures are written into the staging folder and published with the rest;
@@ -67,7 +95,21 @@ pub fn run(args: &RunArgs) -> Result<(String, std::path::PathBuf)> {
     } else {
         None
     };
-    let records = plan.run_jobs(&plan.jobs(), args.common.jobs, traces)?;
+    let jobs = plan.jobs();
+    let progress = longrun::Progress::new("run", jobs.len(), 0);
+    let finished = AtomicUsize::new(0);
+    let tick = |k: usize| {
+        finished.fetch_max(k, Ordering::Relaxed);
+        progress.tick(k);
+    };
+    let records = plan.run_jobs_until(&jobs, args.common.jobs, traces, stop, &tick);
+    progress.finish();
+    let Some(records) = records? else {
+        let done = finished.load(Ordering::Relaxed);
+        drop(publisher);
+        drop(lock);
+        return Ok(RunOutcome::Stopped { done, total: jobs.len(), out });
+    };
     let (rows, paired) = aggregate(&records, plan.cells.len(), &plan.estimators);
     let labels = plan.labels();
     let name = &plan.scenario_name;
@@ -84,7 +126,7 @@ pub fn run(args: &RunArgs) -> Result<(String, std::path::PathBuf)> {
     }
     publisher.publish(manifest_value(&plan, None))?;
     drop(lock);
-    Ok((table(&plan, &rows, &paired, 0), out))
+    Ok(RunOutcome::Done { table: table(&plan, &rows, &paired, 0), out })
 }
 
 /// The manifest: resolved scenario, grid, cells, seeds, versions, git revision (and the

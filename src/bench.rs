@@ -68,14 +68,14 @@ pub fn bench(plan: &Plan, steps: usize, repeats: usize) -> Result<BenchReport> {
     )?;
     let integrator = plant.integrator().map_or("other".to_string(), |i| format!("{i:?}"));
     let header = format!(
-        "scenario {}: MuJoCo {}, integrator {}, timestep {} ms, {} steps per period; {} periods x {} repeats, median",
+        "scenario {}: MuJoCo {}, integrator {}, timestep {} ms, {} per period; {} x {}, median",
         sc.name,
         mujoco_rs::mujoco_version(),
         integrator,
         timing.timestep * 1e3,
-        timing.substeps,
-        steps,
-        repeats
+        crate::output::count(timing.substeps, "step"),
+        crate::output::count(steps, "period"),
+        crate::output::count(repeats, "repeat")
     );
     // A passive swing (zero torque) stays bounded, so the bare loop sees ordinary states; the
     // torque values do not change MuJoCo's work per step.

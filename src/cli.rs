@@ -10,9 +10,10 @@ pub use crate::entry::main_with;
 #[derive(Debug, Parser)]
 #[command(name = "arekf-bench", version, about)]
 pub struct Cli {
-    /// What to do (default: `run`, the paper benchmark).
+    /// What to do (required: without one, the usage is printed and the exit status is 2;
+    /// `arekf-bench run` is the paper benchmark).
     #[command(subcommand)]
-    pub command: Option<Command>,
+    pub command: Command,
 }
 
 /// The subcommands.
@@ -200,8 +201,11 @@ pub struct SuiteArgs {
     /// Run only this battery scenario (repeatable).
     #[arg(long, value_name = "NAME")]
     pub only: Vec<String>,
-    /// Print the battery and exit.
-    #[arg(long)]
+    /// Print the battery (the --only scenarios, if given) and exit; no other option goes
+    /// with it.
+    #[arg(long, conflicts_with_all = [
+        "estimators", "plugin_timeout", "seeds", "jobs", "out", "quick", "resume", "shard", "force_lock",
+    ])]
     pub list: bool,
     /// Continue an interrupted suite in --out (the command must be the same).
     #[arg(long)]

@@ -1,9 +1,9 @@
 //! The whole command line as a library function, so that a user's own binary gets every
 //! subcommand with their estimators added: [`main_with`]. Exit codes: 0 success, 1 a check
-//! beyond tolerance or a run failed by a plug-in, 2 bad input (and the stop code of an
-//! interrupted sweep).
+//! beyond tolerance or a run failed by a plug-in, 2 bad input (bare `arekf-bench` included),
+//! 130 a `run`, `sweep` or `suite` stopped by Ctrl-C or SIGTERM.
 
-use crate::cli::{Cli, Command, CommonArgs, RunArgs};
+use crate::cli::{Cli, Command, CommonArgs};
 use crate::registry::Registry;
 use crate::scenario::{Grid, GridAxis};
 use crate::{app, bench, check, longrun, output, suite, sweep};
@@ -30,8 +30,8 @@ pub fn main_with(registry: Registry) -> ExitCode {
     crate::plugin::shutdown_worker();
     if code == ExitCode::SUCCESS && crate::plugin::failed_runs() > 0 {
         eprintln!(
-            "error: {} run(s) failed because a plug-in broke the protocol (recorded with diverged_reason = plugin; see above)",
-            crate::plugin::failed_runs()
+            "error: {} failed because a plug-in broke the protocol (recorded with diverged_reason = plugin; see above)",
+            output::count(crate::plugin::failed_runs(), "run")
         );
         return ExitCode::from(1);
     }
@@ -41,6 +41,11 @@ pub fn main_with(registry: Registry) -> ExitCode {
 fn run_cli() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
+        Err(e) if e.kind() == clap::error::ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+            // Bare `arekf-bench`: the usage and the subcommands on stderr, bad input.
+            eprint!("{}", e.render());
+            return ExitCode::from(2);
+        }
         Err(e) if !e.use_stderr() => {
             // --help and --version.
             say(&e.render().to_string());
@@ -85,26 +90,21 @@ fn say(text: &str) {
 }
 
 fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
-    let command = cli.command.unwrap_or(Command::Run(RunArgs {
-        common: CommonArgs {
-            scenario: "paper".into(),
-            estimators: vec![],
-            seeds: 10,
-            seed: 0,
-            sets: vec![],
-            jobs: 0,
-            plugin_timeout: "60,10".into(),
+    match cli.command {
+        Command::Run(args) => match app::run(&args)? {
+            app::RunOutcome::Done { table, out } => {
+                say(&format!("{table}results in {}\n", out.display()));
+                Ok(ExitCode::SUCCESS)
+            }
+            app::RunOutcome::Stopped { done, total, out } => {
+                eprintln!(
+                    "stopped: {done} of {} finished, none kept: {} is unchanged (run does not resume; start it again)",
+                    output::count(total, "run"),
+                    out.display()
+                );
+                Ok(ExitCode::from(longrun::STOPPED_EXIT))
+            }
         },
-        traces: false,
-        out: None,
-        force_lock: false,
-    }));
-    match command {
-        Command::Run(args) => {
-            let (table, out) = app::run(&args)?;
-            say(&format!("{table}results in {}\n", out.display()));
-            Ok(ExitCode::SUCCESS)
-        }
         Command::Check(args) => {
             let (stdout, ok) = check::run(&args)?;
             say(&stdout);
@@ -137,7 +137,8 @@ fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
                 }
                 sweep::SweepOutcome::Stopped { done, total } => {
                     eprintln!(
-                        "stopped: {done} of {total} runs are kept in {}; resume with: {}",
+                        "stopped: {done} of {} are kept in {}; resume with: {}",
+                        output::count(total, "run"),
                         args.out.join(longrun::JOURNAL_FILE).display(),
                         longrun::resume_hint()
                     );

@@ -13,6 +13,7 @@ use crate::{Error, Result};
 use rayon::prelude::*;
 use std::cell::RefCell;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// Plant timestep of the analytic engine when the scenario gives none, s.
@@ -126,9 +127,10 @@ impl Plan {
         let n_jobs = n_cells.checked_mul(seeds.len()).and_then(|n| n.checked_mul(estimators.len()));
         if n_jobs.is_none_or(|n| n > MAX_JOBS) {
             return Err(Error::Usage(format!(
-                "{n_cells} cells × {} seeds × {} estimators is more than {MAX_JOBS} runs",
-                seeds.len(),
-                estimators.len()
+                "{} × {} × {} is more than {MAX_JOBS} runs",
+                crate::output::count(n_cells, "cell"),
+                crate::output::count(seeds.len(), "seed"),
+                crate::output::count(estimators.len(), "estimator")
             )));
         }
         if timings.is_some_and(|t| t.len() != n_cells) {
@@ -297,16 +299,42 @@ impl Plan {
     /// # Errors
     /// The first job error (in job order).
     pub fn run_jobs(&self, jobs: &[Job], threads: usize, traces: Option<&Path>) -> Result<Vec<RunRecord>> {
+        let never = AtomicBool::new(false);
+        let records = self.run_jobs_until(jobs, threads, traces, &never, &|_| {})?;
+        records.ok_or_else(|| Error::Usage("internal: runs stopped without a stop".into()))
+    }
+
+    /// [`Plan::run_jobs`] that takes no new job once `stop` is set (the jobs in flight
+    /// finish) and calls `done(k)` after each finished job, `k` the number finished so far.
+    /// `None` when stopped before every job finished.
+    ///
+    /// # Errors
+    /// The first job error (in job order).
+    pub fn run_jobs_until(
+        &self,
+        jobs: &[Job],
+        threads: usize,
+        traces: Option<&Path>,
+        stop: &AtomicBool,
+        done: &(dyn Fn(usize) + Sync),
+    ) -> Result<Option<Vec<RunRecord>>> {
         let threads = if threads == 0 { 0 } else { threads.min(jobs.len().max(1)) };
         let pool = pool(threads)?;
-        pool.install(|| {
+        let finished = AtomicUsize::new(0);
+        let records: Vec<Option<RunRecord>> = pool.install(|| {
             jobs.par_iter()
                 .map(|j| {
+                    if stop.load(Ordering::Relaxed) {
+                        return Ok(None);
+                    }
                     let path = traces.map(|d| self.trace_path(d, j));
-                    self.run_job(j, path.as_deref())
+                    let r = self.run_job(j, path.as_deref())?;
+                    done(finished.fetch_add(1, Ordering::Relaxed) + 1);
+                    Ok(Some(r))
                 })
-                .collect()
-        })
+                .collect::<Result<_>>()
+        })?;
+        Ok(records.into_iter().collect())
     }
 }
 

@@ -71,7 +71,7 @@ pub fn sweep(plan: &Plan, out: &Path, opts: &SweepOptions) -> Result<SweepOutcom
     let publisher = Publisher::new(out)?;
     stage_runs(&publisher, plan, &records)?;
     let text = if let Some((i, n)) = opts.shard {
-        format!("shard {i}/{n}: {} runs written to {}\n", records.len(), out.display())
+        format!("shard {i}/{n}: {} written to {}\n", output::count(records.len(), "run"), out.display())
     } else {
         let (rows, paired) = aggregate_in_order(plan, &records);
         stage_reports(&publisher, plan, &rows, &paired, &opts.metric)?;
@@ -149,10 +149,10 @@ pub fn report_markdown(plan: &Plan, rows: &[AggregateRow], paired: &[PairedRow],
     let _ = writeln!(s, "# Sweep report: scenario `{}`\n", plan.scenario_name);
     let _ = writeln!(
         s,
-        "{} cells × {} estimators × {} seeds (seeds {}–{}). Mean ± 95% CI over seeds (a diverged run counts the steps before it); diverged = share of seeds with its 95% Wilson interval; ratio = mean of per-seed ratios to `{}` over the [n] seeds where both completed; win = share of those seeds with the lower value, ties half.\n",
-        plan.cells.len(),
-        plan.estimators.len(),
-        plan.seeds.len(),
+        "{} × {} × {} (seeds {}–{}). Mean ± 95% CI over seeds (a diverged run counts the steps before it); diverged = share of seeds with its 95% Wilson interval; ratio = mean of per-seed ratios to `{}` over the [n] seeds where both completed; win = share of those seeds with the lower value, ties half.\n",
+        output::count(plan.cells.len(), "cell"),
+        output::count(plan.estimators.len(), "estimator"),
+        output::count(plan.seeds.len(), "seed"),
         plan.seeds.first().copied().unwrap_or(0),
         plan.seeds.last().copied().unwrap_or(0),
         plan.estimators[0]
@@ -185,7 +185,10 @@ pub fn read_summary(path: &Path, keys: &[longrun::JobKey]) -> Result<Vec<RunReco
         let line = k + 2;
         let rec = rec.map_err(|e| bad(crate::error::one_line(&e.to_string())))?;
         let Some(key) = keys.get(k) else {
-            return Err(bad(format!("row {line}: an extra row (this shard holds {} runs)", keys.len())));
+            return Err(bad(format!(
+                "row {line}: an extra row (this shard holds {})",
+                output::count(keys.len(), "run")
+            )));
         };
         let ident = [&key.scenario, &key.cell, &key.estimator, &key.seed.to_string()];
         if (0..4).any(|i| rec.get(i) != Some(ident[i].as_str())) {
@@ -270,5 +273,10 @@ pub fn merge(dirs: &[PathBuf], out: &Path, metric: &str, force_lock: bool) -> Re
     stage_reports(&publisher, &plan, &rows, &paired, metric)?;
     publisher.publish(manifest_value(&plan, None))?;
     drop(lock);
-    Ok(format!("merged {} shards ({} runs) into {}\n", shards.len(), records.len(), out.display()))
+    Ok(format!(
+        "merged {} ({}) into {}\n",
+        output::count(shards.len(), "shard"),
+        output::count(records.len(), "run"),
+        out.display()
+    ))
 }

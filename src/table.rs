@@ -249,13 +249,13 @@ fn cell_heading(plan: &Plan, cell: usize) -> String {
     let c = &plan.cells[cell];
     let sc = &c.scenario;
     format!(
-        "scenario {} ({} seeds, T = {} s, Ts = {} ms, plant {:?}, {} plant steps per period){}",
+        "scenario {} ({}, T = {} s, Ts = {} ms, plant {:?}, {} per period){}",
         plan.scenario_name,
-        plan.seeds.len(),
+        crate::output::count(plan.seeds.len(), "seed"),
         sc.duration,
         sc.ts * 1e3,
         sc.plant.engine,
-        c.timing.substeps,
+        crate::output::count(c.timing.substeps, "plant step"),
         if c.label.is_empty() { String::new() } else { format!(", cell {}", c.label) }
     )
 }

@@ -273,7 +273,7 @@ pub fn execute(
     let todo: Vec<usize> = range.clone().filter(|i| slots[i - range.start].is_none()).collect();
     let already = total - todo.len();
     if resuming {
-        eprintln!("resuming: {already} of {total} runs already in the journal");
+        eprintln!("resuming: {already} of {} already in the journal", crate::output::count(total, "run"));
     }
     let workers = match opts.threads {
         0 => std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get),
@@ -331,8 +331,9 @@ pub fn execute(
     Ok(Outcome::Done(slots.into_iter().flatten().collect()))
 }
 
-/// A progress bar on a terminal; otherwise a line on stderr at most every few seconds.
-struct Progress {
+/// A progress bar on a terminal; otherwise a line on stderr at most every few seconds
+/// (`sweep: 89/120 runs (74%), 5 s elapsed`). Shared by the long-run commands and `run`.
+pub(crate) struct Progress {
     bar: Option<indicatif::ProgressBar>,
     what: String,
     total: usize,
@@ -341,7 +342,8 @@ struct Progress {
 }
 
 impl Progress {
-    fn new(what: &str, total: usize, done: usize) -> Self {
+    /// Starts showing `done` of `total` runs of command `what`.
+    pub(crate) fn new(what: &str, total: usize, done: usize) -> Self {
         let start = Instant::now();
         let bar = std::io::stderr().is_terminal().then(|| {
             let bar = indicatif::ProgressBar::with_draw_target(
@@ -349,9 +351,11 @@ impl Progress {
                 indicatif::ProgressDrawTarget::stderr(),
             );
             bar.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{bar:40} {pos}/{len} runs, {elapsed} elapsed, eta {eta}",
-                )
+                indicatif::ProgressStyle::with_template(if total == 1 {
+                    "{bar:40} {pos}/{len} run, {elapsed} elapsed, eta {eta}"
+                } else {
+                    "{bar:40} {pos}/{len} runs, {elapsed} elapsed, eta {eta}"
+                })
                 .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
             );
             bar.set_position(done as u64);
@@ -359,7 +363,8 @@ impl Progress {
         });
         Self { bar, what: what.into(), total, start, last: std::sync::Mutex::new(start) }
     }
-    fn tick(&self, done: usize) {
+    /// `done` runs are finished (callable from any thread).
+    pub(crate) fn tick(&self, done: usize) {
         if let Some(bar) = &self.bar {
             bar.set_position(done as u64);
             return;
@@ -368,15 +373,16 @@ impl Progress {
         if last.elapsed() >= PROGRESS_EVERY {
             *last = Instant::now();
             eprintln!(
-                "{}: {done}/{} runs ({:.0}%), {:.0} s elapsed",
+                "{}: {done}/{} ({:.0}%), {:.0} s elapsed",
                 self.what,
-                self.total,
+                crate::output::count(self.total, "run"),
                 100.0 * done as f64 / self.total.max(1) as f64,
                 self.start.elapsed().as_secs_f64()
             );
         }
     }
-    fn finish(&self) {
+    /// Clears the bar.
+    pub(crate) fn finish(&self) {
         if let Some(bar) = &self.bar {
             bar.finish_and_clear();
         }

@@ -126,13 +126,26 @@ pub fn select(only: &[String]) -> Result<Vec<BatteryScenario>> {
 /// # Errors
 /// What [`select`] returns.
 pub fn list_text() -> Result<String> {
-    let all = select(&[])?;
-    let width = all.iter().map(|b| b.name.len()).max().unwrap_or(0);
-    let mut s = format!("battery v{SUITE_VERSION}: {} scenarios\n", all.len());
-    for b in &all {
+    Ok(list_of(&select(&[])?))
+}
+
+/// The text of `suite --list` for `shown`, some of the battery's scenarios (`--only`): the
+/// header says how many of the battery's these are.
+pub(crate) fn list_of(shown: &[BatteryScenario]) -> String {
+    let width = shown.iter().map(|b| b.name.len()).max().unwrap_or(0);
+    let mut s = if shown.len() == BATTERY.len() {
+        format!("battery v{SUITE_VERSION}: {}\n", crate::output::count(shown.len(), "scenario"))
+    } else {
+        format!(
+            "battery v{SUITE_VERSION}: {} of {}\n",
+            shown.len(),
+            crate::output::count(BATTERY.len(), "scenario")
+        )
+    };
+    for b in shown {
         s.push_str(&format!("  {:width$}  {}\n", b.name, b.description));
     }
-    Ok(s)
+    s
 }
 
 fn unknown(name: &str) -> Error {

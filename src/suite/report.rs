@@ -101,7 +101,7 @@ fn seeds_text(lb: &Leaderboard) -> String {
     seeds.sort_unstable();
     seeds.dedup();
     match seeds.as_slice() {
-        [n] => format!("{n} seeds"),
+        [n] => crate::output::count(*n, "seed"),
         _ => format!("{}–{} seeds", seeds[0], seeds[seeds.len() - 1]),
     }
 }
@@ -140,13 +140,13 @@ pub fn leaderboard_md(lb: &Leaderboard, meta: &ReportMeta) -> String {
     }
     let _ = writeln!(
         s,
-        "{} scenarios, {}, {} estimators. Per scenario the estimators are ranked by the median over \
+        "{}, {}, {}. Per scenario the estimators are ranked by the median over \
          seeds of err_q = √((est_rmse_q1² + est_rmse_q2²)/2), a diverged seed counting as ∞; \
          ties share the mean rank. `err_q / raw` is the geometric mean over the scenarios where it \
          is finite (`finite in` of them) of err_q over the raw encoder's err_q.\n",
-        lb.scenarios.len(),
+        crate::output::count(lb.scenarios.len(), "scenario"),
         seeds_text(lb),
-        lb.estimators.len()
+        crate::output::count(lb.estimators.len(), "estimator")
     );
     let (head, rows, right) = leaderboard_rows(lb);
     s.push_str(&md_table(&head, &rows, &right));
@@ -241,10 +241,10 @@ pub fn report_html(lb: &Leaderboard, meta: &ReportMeta) -> String {
     let _ = writeln!(s, "<h1>{}</h1>", esc(&title));
     let _ = writeln!(
         s,
-        r#"<p class="meta">{} scenarios × {} × {} estimators · {}</p>"#,
-        lb.scenarios.len(),
+        r#"<p class="meta">{} × {} × {} · {}</p>"#,
+        crate::output::count(lb.scenarios.len(), "scenario"),
         seeds_text(lb),
-        lb.estimators.len(),
+        crate::output::count(lb.estimators.len(), "estimator"),
         esc(&meta.generator)
     );
     if meta.quick {
@@ -415,7 +415,10 @@ pub fn report_html(lb: &Leaderboard, meta: &ReportMeta) -> String {
         );
         let seeds = lb.scenarios.iter().map(|sc| sc.seeds).max().unwrap_or(1) as u64;
         let chart = ConsistencyChart {
-            title: format!("ANEES per filter and scenario (band: a consistent filter, {seeds} seeds)"),
+            title: format!(
+                "ANEES per filter and scenario (band: a consistent filter, {})",
+                crate::output::count(seeds as usize, "seed")
+            ),
             scenarios: cols.clone(),
             series: filters
                 .iter()

@@ -93,9 +93,10 @@ impl SuitePlan {
         let per = (seeds.len() as u128) * (estimators.len() as u128);
         if per * battery.len() as u128 > MAX_JOBS as u128 {
             return Err(Error::Usage(format!(
-                "{} scenarios × {n} seeds × {} estimators is more than {MAX_JOBS} runs",
-                battery.len(),
-                estimators.len()
+                "{} × {} × {} is more than {MAX_JOBS} runs",
+                output::count(battery.len(), "scenario"),
+                output::count(n as usize, "seed"),
+                output::count(estimators.len(), "estimator")
             )));
         }
         let sets = if args.quick { vec![format!("duration={QUICK_DURATION:?}")] } else { vec![] };
@@ -266,7 +267,7 @@ pub fn run(args: &SuiteArgs) -> Result<SuiteOutcome> {
     let text = if let Some((i, n)) = shard {
         publisher.add("summary.csv", summary.as_bytes())?;
         publisher.add("timing.csv", timing.as_bytes())?;
-        format!("suite shard {i}/{n}: {} runs written to {}\n", records.len(), out.display())
+        format!("suite shard {i}/{n}: {} written to {}\n", output::count(records.len(), "run"), out.display())
     } else {
         let md = stage_results(&publisher, &summary, &timing, &plan.estimators, plan.quick)?;
         format!("{md}\nresults in {} (report.html, leaderboard.md, summary.csv)\n", out.display())
@@ -284,7 +285,7 @@ pub fn run(args: &SuiteArgs) -> Result<SuiteOutcome> {
 /// What [`run`] returns.
 pub fn command(args: &SuiteArgs, say: &dyn Fn(&str)) -> Result<ExitCode> {
     if args.list {
-        say(&super::list_text()?);
+        say(&super::list_of(&battery(&args.only)?));
         return Ok(ExitCode::SUCCESS);
     }
     match run(args)? {
@@ -294,7 +295,8 @@ pub fn command(args: &SuiteArgs, say: &dyn Fn(&str)) -> Result<ExitCode> {
         }
         SuiteOutcome::Stopped { done, total } => {
             eprintln!(
-                "stopped: {done} of {total} runs are kept in {}; resume with: {}",
+                "stopped: {done} of {} are kept in {}; resume with: {}",
+                crate::output::count(total, "run"),
                 args.out.join(longrun::JOURNAL_FILE).display(),
                 longrun::resume_hint()
             );
@@ -386,9 +388,9 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force_lock: bool) -> Result<Option<St
         let runs = parse_summary(&text)?;
         if runs.len() != range.len() {
             return Err(Error::Usage(format!(
-                "{}: {} runs, shard {}/{n} of this suite has {}",
+                "{}: {}, shard {}/{n} of this suite has {}",
                 path.display(),
-                runs.len(),
+                output::count(runs.len(), "run"),
                 s.0,
                 range.len()
             )));
@@ -415,5 +417,10 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force_lock: bool) -> Result<Option<St
     stage_results(&publisher, &summary, &timing, &estimators, quick)?;
     publisher.publish(m)?;
     drop(lock);
-    Ok(Some(format!("merged {} suite shards ({total} runs) into {}\n", shards.len(), out.display())))
+    Ok(Some(format!(
+        "merged {} ({}) into {}\n",
+        output::count(shards.len(), "suite shard"),
+        output::count(total, "run"),
+        out.display()
+    )))
 }

@@ -229,10 +229,10 @@ pub fn score(runs: &[SuiteRun]) -> Result<Leaderboard> {
                 None => seed_set = Some((e, seeds)),
                 Some((first, s)) if *s != seeds => {
                     return Err(Error::Usage(format!(
-                        "suite results: in scenario `{sc}`, `{e}` ran {} seeds and `{first}` {} that are not \
+                        "suite results: in scenario `{sc}`, `{e}` ran {} and `{first}` {} that are not \
                          the same (the scores compare estimators on paired seeds)",
-                        seeds.len(),
-                        s.len()
+                        crate::output::count(seeds.len(), "seed"),
+                        crate::output::count(s.len(), "seed")
                     )));
                 }
                 Some(_) => {}

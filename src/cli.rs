@@ -8,7 +8,12 @@ pub use crate::entry::main_with;
 
 /// MuJoCo-in-the-loop benchmark harness for robot-arm state estimators.
 #[derive(Debug, Parser)]
-#[command(name = "arekf-bench", version, about)]
+#[command(
+    name = "arekf-bench",
+    version,
+    about,
+    after_help = "A subcommand is required. The paper benchmark is `arekf-bench run` (scenario paper, ekf and arekf, 10 seeds)."
+)]
 pub struct Cli {
     /// What to do (required: without one, the usage is printed and the exit status is 2;
     /// `arekf-bench run` is the paper benchmark).

@@ -191,6 +191,7 @@ fn bare_command_prints_usage_on_stderr_exits_2_and_runs_nothing() {
     assert_eq!(r.status.code(), Some(2), "{err}");
     assert!(r.stdout.is_empty(), "{}", String::from_utf8_lossy(&r.stdout));
     assert!(err.contains("Usage: arekf-bench") && err.contains("<COMMAND>"), "{err}");
+    assert!(err.contains("The paper benchmark is `arekf-bench run`"), "{err}");
     for sub in ["run", "sweep", "suite", "check", "merge"] {
         assert!(err.lines().any(|l| l.trim_start().starts_with(&format!("{sub} "))), "{sub} listed: {err}");
     }

@@ -52,6 +52,24 @@ fn wait_for(child: &mut Child, ready: impl Fn() -> bool) -> bool {
     false
 }
 
+/// Kills a spawned child (SIGKILL) if the test fails before waiting for it, so no long run
+/// outlives its test; [`Reap::waited`] disarms it (the pid is then no longer ours).
+struct Reap(Option<u32>);
+
+impl Reap {
+    fn waited(&mut self) {
+        self.0 = None;
+    }
+}
+
+impl Drop for Reap {
+    fn drop(&mut self) {
+        if let Some(pid) = self.0 {
+            let _ = std::process::Command::new("kill").args(["-KILL", &pid.to_string()]).status();
+        }
+    }
+}
+
 /// The staging folder of process `pid` in `out`.
 fn stage(out: &Path, pid: u32) -> PathBuf {
     out.join(format!(".arekf-stage-{pid}"))
@@ -88,6 +106,7 @@ fn run_shows_progress_and_on_sigint_exits_130_with_one_line_leaving_the_folder_u
     assert!(before.contains_key("summary.csv") && before.contains_key("manifest.json"));
 
     let mut child = spawn(&long_run(&out, &["--traces"]));
+    let mut reap = Reap(Some(child.id()));
     let (tx, rx) = mpsc::channel::<String>();
     let stderr = child.stderr.take().unwrap();
     let reader = std::thread::spawn(move || {
@@ -114,6 +133,7 @@ fn run_shows_progress_and_on_sigint_exits_130_with_one_line_leaving_the_folder_u
 
     signal(&child, "-INT");
     let status = child.wait().unwrap();
+    reap.waited();
     let err = reader.join().unwrap();
     assert_eq!(status.code(), Some(130), "{err:?}");
     let others: Vec<&String> = err.iter().filter(|l| !l.starts_with("run: ")).collect();
@@ -133,9 +153,11 @@ fn run_on_sigterm_exits_130_with_one_line_and_leaves_no_stage_folder_or_lock() {
     let out = tmp.path("out");
     let mut child = spawn(&long_run(&out, &[]));
     let pid = child.id();
+    let mut reap = Reap(Some(pid));
     assert!(wait_for(&mut child, || stage(&out, pid).is_dir()), "the run staged its files");
     signal(&child, "-TERM");
     let r = child.wait_with_output().unwrap();
+    reap.waited();
     let err = String::from_utf8_lossy(&r.stderr);
     assert_eq!(r.status.code(), Some(130), "{err}");
     let lines: Vec<&str> = err.lines().filter(|l| !l.starts_with("run: ")).collect();

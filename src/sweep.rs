@@ -151,7 +151,7 @@ pub fn sweep(plan: &Plan, out: &Path, opts: &SweepOptions) -> Result<SweepOutcom
         output::figures::plot_traces(publisher.dir())?;
     }
     let text = if let Some((i, n)) = opts.shard {
-        format!("shard {i}/{n}: {} runs written to {}\n", records.len(), out.display())
+        format!("shard {i}/{n}: {} written to {}\n", output::count(records.len(), "run"), out.display())
     } else {
         let (rows, paired) = aggregate_in_order(plan, &records);
         let stats = grid_stats(&records, plan.cells.len(), &plan.estimators, &opts.metric);
@@ -269,10 +269,10 @@ pub fn report_markdown(
     let _ = writeln!(s, "# Sweep report: scenario `{}`\n", plan.scenario_name);
     let _ = writeln!(
         s,
-        "{} cells × {} estimators × {} seeds (seeds {}–{}). Over the grid, as in the figures: the median over seeds with a diverged seed counted as ∞ (so ∞ when half the seeds or more diverged) and its 95% interval [low, high] (order statistics; the range below 6 seeds); diverged = share of seeds with its 95% Wilson interval; ratio = mean of per-seed ratios to `{}` over the [n] seeds where both completed; win = share of those seeds with the lower value, ties half. Each cell's tables give the mean ± 95% CI over seeds instead, in which a diverged run counts the steps before it.\n",
-        plan.cells.len(),
-        plan.estimators.len(),
-        plan.seeds.len(),
+        "{} × {} × {} (seeds {}–{}). Over the grid, as in the figures: the median over seeds with a diverged seed counted as ∞ (so ∞ when half the seeds or more diverged) and its 95% interval [low, high] (order statistics; the range below 6 seeds); diverged = share of seeds with its 95% Wilson interval; ratio = mean of per-seed ratios to `{}` over the [n] seeds where both completed; win = share of those seeds with the lower value, ties half. Each cell's tables give the mean ± 95% CI over seeds instead, in which a diverged run counts the steps before it.\n",
+        output::count(plan.cells.len(), "cell"),
+        output::count(plan.estimators.len(), "estimator"),
+        output::count(plan.seeds.len(), "seed"),
         plan.seeds.first().copied().unwrap_or(0),
         plan.seeds.last().copied().unwrap_or(0),
         plan.estimators[0]
@@ -309,7 +309,10 @@ pub fn read_summary(path: &Path, keys: &[longrun::JobKey]) -> Result<Vec<RunReco
         let line = k + 2;
         let rec = rec.map_err(|e| bad(crate::error::one_line(&e.to_string())))?;
         let Some(key) = keys.get(k) else {
-            return Err(bad(format!("row {line}: an extra row (this shard holds {} runs)", keys.len())));
+            return Err(bad(format!(
+                "row {line}: an extra row (this shard holds {})",
+                output::count(keys.len(), "run")
+            )));
         };
         let ident = [&key.scenario, &key.cell, &key.estimator, &key.seed.to_string()];
         if (0..4).any(|i| rec.get(i) != Some(ident[i].as_str())) {
@@ -430,5 +433,10 @@ pub fn merge(dirs: &[PathBuf], out: &Path, metric: Option<&str>, force_lock: boo
     stage_reports(&publisher, &plan, &rows, &paired, &stats, &metric)?;
     publisher.publish(sweep_manifest(&plan, None, &metric, traces))?;
     drop(lock);
-    Ok(format!("merged {} shards ({} runs) into {}\n", shards.len(), records.len(), out.display()))
+    Ok(format!(
+        "merged {} ({}) into {}\n",
+        output::count(shards.len(), "shard"),
+        output::count(records.len(), "run"),
+        out.display()
+    ))
 }

@@ -15,6 +15,7 @@ mod scenario;
 mod silent_check;
 mod silent_plugin;
 mod silent_sweepmerge;
+mod silent_runcli;
 mod suite;
 mod suite_cli;
 mod support;

@@ -106,6 +106,7 @@ pub fn manifest_value(plan: &Plan, shard: Option<(usize, usize)>) -> serde_json:
         })).collect::<Vec<_>>(),
         "estimators": plan.estimators,
         "seeds": plan.seeds,
+        "plant_overrides": plan.plant_overrides,
     });
     if plan.specs.iter().any(|s| matches!(s, crate::registry::EstimatorSpec::Plugin(_))) {
         m["estimator_specs"] = serde_json::json!(plan.specs.iter().map(|s| s.argument()).collect::<Vec<_>>());

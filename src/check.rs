@@ -8,32 +8,19 @@
 //! (≈1e-14) for the shipped Table I model; any parameter edit (a 1 g mass change moves the
 //! mass matrix by 6e-5 kg·m²) fails them.
 //!
-//! The conventions a model must follow (the analytic model assumes them):
-//! - **hinge axes**: both joints are hinges whose axes are (0, −1, 0) in the world at q = 0, so
-//!   the arm moves in the x–z plane and a positive angle lifts it against gravity;
-//! - **gravity**: (0, 0, −g) with the analytic model's g (9.81 m/s²);
-//! - **zero angle = horizontal**: the link bodies are not rotated against the world (link 1) or
-//!   link 1 (link 2), and the joints have no reference offset (`ref`), so q = 0 is the arm
-//!   stretched out along +x;
-//! - **joints at the body origins**: each joint sits at its body's origin;
-//! - **link 2 at (l1, 0, 0)** in link 1's frame;
-//! - **centre of mass on the link's x axis**: at (l_ci, 0, 0) in the body frame, with the hinge
-//!   axis (body y) a principal axis of the link's inertia (the analytic I_i is the inertia about
-//!   it);
-//! - **two massive bodies**: only the two links carry mass.
-//!
-//! A model that breaks one fails the `conventions` case with a message naming the convention.
+//! The conventions a model must follow are those of [`crate::plant::conventions()`]; a model that
+//! breaks one fails the `conventions` case with a message naming the convention.
 
 use crate::arm::ArmParams;
 use crate::cli::CheckArgs;
 use crate::math::{State, Vec2, positions, velocities};
-use crate::plant::mujoco::{body_rotation, joint_axis_world, object_name};
-use crate::plant::{AnalyticPlant, Integrator, MujocoPlant, Plant, PlantOverrides};
+use crate::plant::mujoco::object_name;
+use crate::plant::{AnalyticPlant, Integrator, MujocoPlant, PerJoint, Plant, PlantOverrides};
+pub use crate::plant::{ModelParams, conventions};
 use crate::scenario::ScenarioSource;
 use crate::{Error, Result};
 use mujoco_rs::mujoco_c::{_mjtObjBase as mjtObj, mjtDyn};
 use mujoco_rs::prelude::MjModel;
-use nalgebra::{Matrix3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::PI;
@@ -86,46 +73,7 @@ impl CheckLine {
     }
 }
 
-/// The physical parameters read from a loaded MuJoCo model (after any overrides), in the
-/// analytic model's terms, plus what the analytic model lacks.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ModelParams {
-    /// Link masses, kg.
-    pub m: [f64; 2],
-    /// Link inertias about the COM and the hinge axis (body y), kg·m².
-    pub inertia: [f64; 2],
-    /// COM distances along the link (body x), m.
-    pub lc: [f64; 2],
-    /// Link 2's body position along link 1's x axis, m.
-    pub l1: f64,
-    /// Joint viscous damping, N·m·s/rad.
-    pub damping: [f64; 2],
-    /// Joint armature, kg·m².
-    pub armature: [f64; 2],
-    /// Joint dry friction (frictionloss), N·m.
-    pub frictionloss: [f64; 2],
-    /// Gravity vector, m/s².
-    pub gravity: [f64; 3],
-}
-
 impl ModelParams {
-    /// Reads the parameters of a model that passed the shape validation (two hinges in a chain).
-    pub fn read(model: &MjModel) -> Self {
-        let b = [model.jnt_bodyid()[0] as usize, model.jnt_bodyid()[1] as usize];
-        let i_yy = |body: usize| inertia_in_body(model, body)[(1, 1)];
-        let dof = |v: &[f64]| [v[0], v[1]];
-        Self {
-            m: [model.body_mass()[b[0]], model.body_mass()[b[1]]],
-            inertia: [i_yy(b[0]), i_yy(b[1])],
-            lc: [model.body_ipos()[b[0]][0], model.body_ipos()[b[1]][0]],
-            l1: model.body_pos()[b[1]][0],
-            damping: dof(model.dof_damping()),
-            armature: dof(model.dof_armature()),
-            frictionloss: dof(model.dof_frictionloss()),
-            gravity: model.opt().gravity,
-        }
-    }
-
     /// (label, model value, analytic value) rows for the report.
     fn rows(&self, p: &ArmParams) -> Vec<(&'static str, f64, f64)> {
         vec![
@@ -144,120 +92,6 @@ impl ModelParams {
             ("frictionloss q2 [N m]", self.frictionloss[1], 0.0),
         ]
     }
-}
-
-/// A body's inertia tensor about its COM in the body frame, kg·m².
-fn inertia_in_body(model: &MjModel, body: usize) -> Matrix3<f64> {
-    let [w, x, y, z] = model.body_iquat()[body];
-    let r = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
-    let rm = r.to_rotation_matrix().into_inner();
-    let d = Matrix3::from_diagonal(&Vector3::from(model.body_inertia()[body]));
-    rm * d * rm.transpose()
-}
-
-/// The conventions of the module docs that `model` breaks, one message each (empty: all kept).
-/// `g` is the analytic model's gravity, m/s².
-pub fn conventions(model: &MjModel, g: f64) -> Vec<String> {
-    let mut broken = Vec::new();
-    let joint = |j: usize| object_name(model, mjtObj::mjOBJ_JOINT, j);
-    let body_name = |b: usize| object_name(model, mjtObj::mjOBJ_BODY, b);
-    let near = |a: f64, b: f64| (a - b).abs() <= 1e-9 * (1.0 + b.abs());
-    for j in 0..2 {
-        let a = joint_axis_world(model, j);
-        if !(near(a[0], 0.0) && near(a[1], -1.0) && near(a[2], 0.0)) {
-            broken.push(format!(
-                "hinge axes: joint {} turns about ({:.4}, {:.4}, {:.4}) in the world, not (0, -1, 0)",
-                joint(j),
-                a[0],
-                a[1],
-                a[2]
-            ));
-        }
-        if model.jnt_pos()[j].iter().any(|v| !near(*v, 0.0)) {
-            let p = model.jnt_pos()[j];
-            broken.push(format!(
-                "joints at the body origins: joint {} sits at ({}, {}, {}) in its body frame, not (0, 0, 0)",
-                joint(j),
-                p[0],
-                p[1],
-                p[2]
-            ));
-        }
-        if !near(model.qpos0()[j], 0.0) {
-            broken.push(format!(
-                "zero angle = horizontal: joint {} has a reference angle (ref) of {} rad",
-                joint(j),
-                model.qpos0()[j]
-            ));
-        }
-    }
-    let gr = model.opt().gravity;
-    if !(near(gr[0], 0.0) && near(gr[1], 0.0) && near(gr[2], -g)) {
-        broken.push(format!(
-            "gravity: the model's gravity is ({}, {}, {}), not (0, 0, -{g})",
-            gr[0], gr[1], gr[2]
-        ));
-    }
-    let b = [model.jnt_bodyid()[0] as usize, model.jnt_bodyid()[1] as usize];
-    for (i, body) in b.into_iter().enumerate() {
-        let rot = if i == 0 {
-            body_rotation(model, body)
-        } else {
-            body_rotation(model, body) / body_rotation(model, b[0])
-        };
-        if rot.angle() > 1e-9 {
-            let axis = rot.axis().map_or([0.0; 3], |a| [a[0], a[1], a[2]]);
-            broken.push(format!(
-                "zero angle = horizontal: body {} is rotated by {:.4} rad about ({:.3}, {:.3}, {:.3}) against {}",
-                body_name(body),
-                rot.angle(),
-                axis[0],
-                axis[1],
-                axis[2],
-                if i == 0 { "the world".to_string() } else { body_name(b[0]) }
-            ));
-        }
-        let c = model.body_ipos()[body];
-        if !(near(c[1], 0.0) && near(c[2], 0.0)) {
-            broken.push(format!(
-                "centre of mass on the link's x axis: body {} has its centre of mass at ({}, {}, {})",
-                body_name(body),
-                c[0],
-                c[1],
-                c[2]
-            ));
-        }
-        let inertia = inertia_in_body(model, body);
-        let scale = inertia.amax().max(1e-12);
-        if inertia[(0, 1)].abs().max(inertia[(1, 2)].abs()) > 1e-9 * scale {
-            broken.push(format!(
-                "centre of mass on the link's x axis: the hinge axis (body y) is not a principal axis of body {}'s inertia (products of inertia {:.3e}, {:.3e} kg m^2)",
-                body_name(body),
-                inertia[(0, 1)],
-                inertia[(1, 2)]
-            ));
-        }
-    }
-    let p = model.body_pos()[b[1]];
-    if !(near(p[1], 0.0) && near(p[2], 0.0)) || p[0] <= 0.0 {
-        broken.push(format!(
-            "link 2 at (l1, 0, 0): body {} sits at ({}, {}, {}) in {}'s frame",
-            body_name(b[1]),
-            p[0],
-            p[1],
-            p[2],
-            body_name(b[0])
-        ));
-    }
-    for (body, m) in model.body_mass().iter().enumerate().skip(1) {
-        if !b.contains(&body) && *m > 0.0 {
-            broken.push(format!(
-                "two massive bodies: body {} carries {m} kg, which the two-link analytic model does not have",
-                body_name(body)
-            ));
-        }
-    }
-    broken
 }
 
 /// What the model has that the analytic model lacks (for the report; the numbers show the effect).
@@ -629,6 +463,7 @@ const OVERRIDE_KEYS: [&str; 9] =
 /// The overrides of `all` whose keys are in `keys` (the others `None`).
 fn only(all: &PlantOverrides, keys: &[&str]) -> PlantOverrides {
     let pick = |k: &str, v: Option<f64>| if keys.contains(&k) { v } else { None };
+    let pick_joints = |k: &str, v: Option<PerJoint>| if keys.contains(&k) { v } else { None };
     PlantOverrides {
         m1: pick("m1", all.m1),
         m2: pick("m2", all.m2),
@@ -636,9 +471,9 @@ fn only(all: &PlantOverrides, keys: &[&str]) -> PlantOverrides {
         i2: pick("I2", all.i2),
         lc1: pick("lc1", all.lc1),
         lc2: pick("lc2", all.lc2),
-        damping: pick("damping", all.damping),
-        frictionloss: pick("frictionloss", all.frictionloss),
-        armature: pick("armature", all.armature),
+        damping: pick_joints("damping", all.damping),
+        frictionloss: pick_joints("frictionloss", all.frictionloss),
+        armature: pick_joints("armature", all.armature),
     }
 }
 
@@ -670,7 +505,7 @@ pub fn run(args: &CheckArgs) -> Result<(String, bool)> {
     };
     let mut source = match &args.scenario {
         Some(s) => ScenarioSource::load(s)?,
-        None => ScenarioSource { table: toml::Table::new(), file: None },
+        None => ScenarioSource::default(),
     };
     let mut plant_keys = Vec::new();
     for s in &args.sets {

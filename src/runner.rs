@@ -5,10 +5,14 @@ use crate::aggregate::RunRecord;
 use crate::episode::{NoRecord, run_episode};
 use crate::estimator::{self, Estimator};
 use crate::output::TraceWriter;
+use crate::plant::ModelParams;
 use crate::plant::{AnalyticPlant, MujocoPlant, Plant};
 use crate::plugin::Timeouts;
 use crate::registry::{self, EstimatorSpec, RunContext};
-use crate::scenario::{Engine, Grid, PlantConfig, Scenario, ScenarioSource, Timing, parse_value};
+use crate::scenario::{
+    Engine, Grid, Origin, PlantChange, PlantConfig, Scenario, ScenarioSource, Timing, parse_value,
+    plant_changes,
+};
 use crate::{Error, Result};
 use rayon::prelude::*;
 use std::cell::RefCell;
@@ -27,6 +31,9 @@ pub struct Cell {
     pub scenario: Scenario,
     /// Its steps and substeps.
     pub timing: Timing,
+    /// The parameters of its MuJoCo model file as loaded, before the overrides (None for the
+    /// analytic engine and for a plan rebuilt from a manifest).
+    pub model: Option<ModelParams>,
 }
 
 /// Everything a run or sweep will do, checked before anything runs.
@@ -47,6 +54,9 @@ pub struct Plan {
     pub specs: Vec<EstimatorSpec>,
     /// Seeds.
     pub seeds: Vec<u64>,
+    /// Every `[plant]` override that changed a value of the model file, cell by cell (the
+    /// manifest's `plant_overrides`).
+    pub plant_overrides: Vec<PlantChange>,
 }
 
 /// One run of the plan.
@@ -109,6 +119,18 @@ impl Plan {
         for s in sets {
             src.set(s)?;
         }
+        for axis in &grid.axes {
+            let under = |a: &str, b: &str| a == b || a.starts_with(&format!("{b}."));
+            if let Some(s) = sets.iter().find(|s| {
+                let key = s.split_once('=').map_or(s.as_str(), |(k, _)| k).trim();
+                under(key, &axis.key) || under(&axis.key, key)
+            }) {
+                return Err(Error::Usage(format!(
+                    "{} is both a grid axis and a --set (`--set {s}`): give it in one of them",
+                    axis.key
+                )));
+            }
+        }
         let base = src.resolve()?;
         for (k, e) in estimators.iter().enumerate() {
             if estimators[..k].contains(e) {
@@ -135,26 +157,70 @@ impl Plan {
             return Err(Error::Usage("manifest.json: cell_timing does not match the grid".into()));
         }
         let mut cells = Vec::with_capacity(n_cells);
+        let (mut warnings, mut plant_overrides, mut models) = (Vec::new(), Vec::new(), Vec::new());
         for i in 0..n_cells {
             let mut cs = src.clone();
             for (k, v) in grid.cell(i) {
-                cs.set_value(&k, parse_value(&v))?;
+                cs.set_value_as(&k, parse_value(&v), Origin::Grid)?;
             }
             let scenario = cs.resolve().map_err(|e| in_cell(e, &grid, i))?;
-            let timing = match timings {
-                Some(t) => t[i],
+            let label = grid.label(i);
+            let (timing, model) = match timings {
+                Some(t) => (t[i], None),
                 None => {
-                    let timestep = plant_timestep(&scenario).map_err(|e| in_cell(e, &grid, i))?;
-                    scenario.timing(timestep).map_err(|e| in_cell(e, &grid, i))?
+                    let model = model_params(&scenario, &mut models).map_err(|e| in_cell(e, &grid, i))?;
+                    let timestep = match (scenario.plant.timestep, model) {
+                        (Some(dt), _) => dt,
+                        (None, Some((dt, _))) => dt,
+                        (None, None) => DEFAULT_TIMESTEP,
+                    };
+                    let timing = scenario.timing(timestep).map_err(|e| in_cell(e, &grid, i))?;
+                    for d in cs.dropped_plant_overrides() {
+                        let line = format!("warning: {d}");
+                        if !warnings.contains(&line) {
+                            warnings.push(line);
+                        }
+                    }
+                    let file =
+                        model.map_or_else(|| ModelParams::of_arm(&crate::arm::ArmParams::table_i()), |m| m.1);
+                    let cell = (!grid.axes.is_empty()).then_some(label.as_str());
+                    plant_overrides.extend(plant_changes(&scenario, &file, &cs.plant_sources(), cell));
+                    (timing, model.map(|m| m.1))
                 }
             };
-            cells.push(Cell { label: grid.label(i), scenario, timing });
+            cells.push(Cell { label, scenario, timing, model });
         }
         let (estimators, specs) = match names {
             Some(names) => registry::resolve_named(&estimators, names, timeouts)?,
             None => registry::resolve(&estimators, timeouts)?.into_iter().unzip(),
         };
-        Ok(Self { scenario_name: base.name.clone(), base, grid, cells, estimators, specs, seeds })
+        if timings.is_none() {
+            let plugins: Vec<&str> = estimators
+                .iter()
+                .zip(&specs)
+                .filter(|(_, s)| matches!(s, EstimatorSpec::Plugin(_)))
+                .map(|(n, _)| n.as_str())
+                .collect();
+            for k in base.estimator.plugin.keys().filter(|k| !plugins.contains(&k.as_str())) {
+                warnings.push(format!(
+                    "warning: [estimator.plugin.{k}] is not used: no plug-in of this run is called `{k}` ({})",
+                    if plugins.is_empty() { "it has none".to_string() } else { format!("its plug-ins: {}", plugins.join(", ")) }
+                ));
+            }
+            for w in &warnings {
+                eprintln!("{w}");
+            }
+        }
+        Ok(Self {
+            scenario_name: base.name.clone(),
+            base,
+            grid,
+            cells,
+            estimators,
+            specs,
+            seeds,
+            plant_overrides,
+        })
     }
 
     /// Rebuilds a plan from a `manifest.json` (for `merge`).
@@ -192,7 +258,7 @@ impl Plan {
             timings.push(Timing { steps: steps as usize, substeps: substeps as usize, timestep });
         }
         Self::build(
-            &ScenarioSource { table, file: None },
+            &ScenarioSource { table, ..ScenarioSource::default() },
             &[],
             grid,
             estimators,
@@ -201,6 +267,13 @@ impl Plan {
             Timeouts::default(),
             Some(names),
         )
+        .and_then(|mut plan| {
+            // Recorded when the sweep ran, from the model file the merge does not need.
+            if let Some(v) = m.get("plant_overrides") {
+                plan.plant_overrides = serde_json::from_value(v.clone()).map_err(|e| bad(e.to_string()))?;
+            }
+            Ok(plan)
+        })
     }
 
     /// Number of jobs (cells × seeds × estimators; bounded by [`MAX_JOBS`] in [`Plan::new`]).
@@ -266,7 +339,8 @@ impl Plan {
             let raw = raw.as_mut().map(|r| r.as_mut() as &mut dyn Estimator);
             let metrics = match trace {
                 Some(path) => {
-                    let m2_true = sc.plant.overrides().apply_to(&crate::arm::ArmParams::table_i()).m2;
+                    let file_m2 = cell.model.map_or(crate::arm::ArmParams::table_i().m2, |m| m.m[1]);
+                    let m2_true = sc.plant.m2.unwrap_or(file_m2);
                     let mut w = TraceWriter::create_for(
                         path,
                         sc.sensor.measure,
@@ -364,6 +438,47 @@ pub fn pool(threads: usize) -> Result<rayon::ThreadPool> {
 
 fn build(name: &str, cfg: &estimator::EstimatorConfig) -> Result<Box<dyn Estimator>> {
     estimator::build(name, cfg).ok_or_else(|| Error::Usage(format!("unknown estimator `{name}`")))
+}
+
+/// The MuJoCo model of a scenario's cell, checked for the conventions of
+/// [`crate::plant::conventions`] that the estimators' and the controller's model assumes: its
+/// timestep, s, and its parameters before the overrides; None for the analytic engine. `seen`
+/// keeps the models already loaded by this plan.
+///
+/// # Errors
+/// A model file that fails to load, or breaks a convention (named).
+fn model_params(
+    sc: &Scenario,
+    seen: &mut Vec<(PlantConfig, f64, ModelParams)>,
+) -> Result<Option<(f64, ModelParams)>> {
+    if sc.plant.engine != Engine::Mujoco {
+        return Ok(None);
+    }
+    let same = |p: &PlantConfig| p.model == sc.plant.model && p.actuators == sc.plant.actuators;
+    if let Some((_, dt, m)) = seen.iter().find(|(p, ..)| same(p)) {
+        return Ok(Some((*dt, *m)));
+    }
+    let model = MujocoPlant::load_model_with(sc.plant.model.as_deref(), sc.plant.actuators)?;
+    let broken = crate::plant::conventions(&model, sc.nominal.params().g);
+    if let Some(first) = broken.first() {
+        let more = match broken.len() {
+            1 => String::new(),
+            n => format!(" (and {} more; `arekf-bench check` lists them)", n - 1),
+        };
+        return Err(Error::Model {
+            source_name: sc
+                .plant
+                .model
+                .as_deref()
+                .map_or_else(|| "built-in".into(), |p| p.display().to_string()),
+            message: format!(
+                "breaks the convention {first}{more}; run, sweep and suite take only a model that passes check's conventions case, since the estimators and the controller use the two-link model in those frames (docs/conventions.md)"
+            ),
+        });
+    }
+    let found = (model.opt().timestep, ModelParams::read(&model));
+    seen.push((sc.plant.clone(), found.0, found.1));
+    Ok(Some(found))
 }
 
 /// The plant timestep of a scenario: `plant.timestep`, else the model's (MuJoCo), else 1 ms.

@@ -12,6 +12,7 @@ mod longrun;
 mod plant;
 mod plugin;
 mod scenario;
+mod silent_scenario;
 mod suite;
 mod suite_cli;
 mod support;

@@ -16,7 +16,9 @@ use arekf_bench::Error;
 use arekf_bench::arm::ArmParams;
 use arekf_bench::check::{Tolerances, check_model, random_state};
 use arekf_bench::math::{Mat2, State, Vec2, positions, velocities};
-use arekf_bench::plant::{AnalyticPlant, BUILTIN_MODEL, Integrator, MujocoPlant, Plant, PlantOverrides};
+use arekf_bench::plant::{
+    AnalyticPlant, BUILTIN_MODEL, Integrator, MujocoPlant, PerJoint, Plant, PlantOverrides,
+};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
@@ -248,7 +250,7 @@ fn mass_and_geometry_overrides_change_mujoco_as_the_analytic_model_predicts() {
 /// (b = 0.7 N·m·s/rad, |q̇| ≤ 5 rad/s: |qfrc_passive| up to 3.5 N·m, qacc moved by up to 32 rad/s²).
 #[test]
 fn damping_appears_in_qfrc_passive_not_in_qfrc_bias_and_matches_analytic_damping() {
-    let overrides = PlantOverrides { damping: Some(0.7), ..Default::default() };
+    let overrides = PlantOverrides { damping: Some(PerJoint::from(0.7)), ..Default::default() };
     let truth = overrides.apply_to(&ArmParams::table_i());
     assert_eq!(truth.damping.map(f64::to_bits), [0.7_f64.to_bits(); 2], "apply_to copies b bit for bit");
     let mut plant = mujoco_with(&overrides);
@@ -275,7 +277,7 @@ fn damping_appears_in_qfrc_passive_not_in_qfrc_bias_and_matches_analytic_damping
 /// is untouched is separate, so a "diag + off-diag" mistake cannot hide in a max norm.
 #[test]
 fn armature_appears_on_the_mass_matrix_diagonal_and_matches_analytic_armature() {
-    let overrides = PlantOverrides { armature: Some(0.05), ..Default::default() };
+    let overrides = PlantOverrides { armature: Some(PerJoint::from(0.05)), ..Default::default() };
     let truth = overrides.apply_to(&ArmParams::table_i());
     assert_eq!(truth.armature.map(f64::to_bits), [0.05_f64.to_bits(); 2], "apply_to copies a bit for bit");
     let mut plant = mujoco_with(&overrides);
@@ -624,8 +626,8 @@ fn bad_models_are_one_line_model_errors_not_panics() {
     expect_load_error(&missing, "no such file");
     // A path with an interior NUL cannot reach MuJoCo's C string (mujoco-rs would panic there).
     expect_load_error(Path::new("two\0link.xml"), "no such file");
-    // A folder is not a model file.
-    expect_load_error(&std::env::temp_dir(), "no such file");
+    // A folder is not a model file, and is named as a folder.
+    expect_load_error(&std::env::temp_dir(), "is a folder");
 
     // Malformed XML, several ways: MuJoCo's multi-line parser messages are folded to one line.
     expect_model_error("truncated", &BUILTIN_MODEL[..BUILTIN_MODEL.len() / 2], "");
@@ -653,9 +655,12 @@ fn plant_overrides_validate_rejects_bad_values_naming_the_key() {
         ("plant.I2", PlantOverrides { i2: Some(f64::NAN), ..Default::default() }),
         ("plant.lc2", PlantOverrides { lc2: Some(f64::NAN), ..Default::default() }),
         ("plant.lc1", PlantOverrides { lc1: Some(-0.25), ..Default::default() }),
-        ("plant.damping", PlantOverrides { damping: Some(-1.0), ..Default::default() }),
-        ("plant.frictionloss", PlantOverrides { frictionloss: Some(f64::NAN), ..Default::default() }),
-        ("plant.armature", PlantOverrides { armature: Some(-0.01), ..Default::default() }),
+        ("plant.damping", PlantOverrides { damping: Some(PerJoint::from(-1.0)), ..Default::default() }),
+        (
+            "plant.frictionloss",
+            PlantOverrides { frictionloss: Some(PerJoint::from(f64::NAN)), ..Default::default() },
+        ),
+        ("plant.armature", PlantOverrides { armature: Some(PerJoint::from(-0.01)), ..Default::default() }),
     ];
     for (key, o) in bad {
         match o.validate("plant") {
@@ -684,9 +689,9 @@ fn plant_overrides_validate_rejects_bad_values_naming_the_key() {
         i2: Some(0.3),
         lc1: Some(0.0),
         lc2: Some(0.3),
-        damping: Some(0.0),
-        frictionloss: Some(0.1),
-        armature: Some(0.0),
+        damping: Some(PerJoint::from(0.0)),
+        frictionloss: Some(PerJoint::from(0.1)),
+        armature: Some(PerJoint::from(0.0)),
     };
     assert!(good.validate("plant").is_ok());
     assert!(PlantOverrides::default().validate("plant").is_ok());
@@ -768,14 +773,14 @@ fn unneeded_pipeline_stages_are_off_and_steps_stay_bit_identical() {
         MujocoPlant::new(realistic().unwrap(), &PlantOverrides::default(), None, None, 1).unwrap();
     assert!(!same_trajectory(&mut plant, no_constraint, 3000), "friction and limits must matter");
 
-    let fric = PlantOverrides { frictionloss: Some(0.2), ..Default::default() };
+    let fric = PlantOverrides { frictionloss: Some(PerJoint::from(0.2)), ..Default::default() };
     let off = mujoco_with(&fric).disabled_stages();
     assert!(
         !off.contains(&"constraint") && !off.contains(&"frictionloss") && off.contains(&"limit"),
         "{off:?}"
     );
 
-    let damped = PlantOverrides { damping: Some(0.3), ..Default::default() };
+    let damped = PlantOverrides { damping: Some(PerJoint::from(0.3)), ..Default::default() };
     let model = MujocoPlant::load_model(None).unwrap();
     let mut euler = MujocoPlant::new(model, &damped, None, Some(Integrator::Euler), 1).unwrap();
     assert!(!euler.disabled_stages().contains(&"eulerdamp"));

@@ -92,7 +92,7 @@ impl ArekfConfig {
         let bad = |key: &str, v: f64, range: &str| {
             crate::Error::scenario(
                 format!("estimator.arekf.{key}"),
-                format!("{v} is not allowed: {key} must be {range}"),
+                format!("{} is not allowed: {key} must be {range}", crate::scenario::number(v)),
             )
         };
         if !(self.rho > 0.0 && self.rho <= 1.0) {

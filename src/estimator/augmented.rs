@@ -98,7 +98,7 @@ impl Default for DmekfConfig {
 fn bad(prefix: &str, key: &str, v: f64, range: &str) -> crate::Error {
     crate::Error::scenario(
         format!("estimator.{prefix}.{key}"),
-        format!("{v} is not allowed: {key} must be {range}"),
+        format!("{} is not allowed: {key} must be {range}", crate::scenario::number(v)),
     )
 }
 

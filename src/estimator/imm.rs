@@ -108,7 +108,10 @@ impl ImmConfig {
         if let Some(v) = self.m2.as_slice().iter().find(|v| !(**v > 0.0 && v.is_finite())) {
             return Err(crate::Error::scenario(
                 "estimator.imm.m2",
-                format!("{v} is not allowed: every payload must be a finite number > 0 kg"),
+                format!(
+                    "{} is not allowed: every payload must be a finite number > 0 kg",
+                    crate::scenario::number(*v)
+                ),
             ));
         }
         if !(self.p_stay > 0.0 && self.p_stay < 1.0) {

@@ -329,14 +329,17 @@ impl EstimatorConfig {
         if !(ts > 0.0 && ts.is_finite()) {
             return Err(crate::Error::scenario(
                 "ts",
-                format!("{ts} is not allowed: must be a finite number > 0"),
+                format!("{} is not allowed: must be a finite number > 0", crate::scenario::number(ts)),
             ));
         }
         for (key, d) in [("noise.process_filter", &self.q), ("noise.measurement_filter", &self.r)] {
             if let Some(v) = d.iter().find(|v| !(**v > 0.0 && v.is_finite())) {
                 return Err(crate::Error::scenario(
                     key,
-                    format!("{v} is not allowed: every variance must be a finite number > 0"),
+                    format!(
+                        "{} is not allowed: every variance must be a finite number > 0",
+                        crate::scenario::number(*v)
+                    ),
                 ));
             }
         }

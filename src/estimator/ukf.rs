@@ -86,7 +86,7 @@ impl UkfConfig {
         let bad = |key: &str, v: f64, range: &str| {
             crate::Error::scenario(
                 format!("estimator.ukf.{key}"),
-                format!("{v} is not allowed: {key} must be {range}"),
+                format!("{} is not allowed: {key} must be {range}", crate::scenario::number(v)),
             )
         };
         if !(self.alpha > 0.0 && self.alpha <= 1.0) {

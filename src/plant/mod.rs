@@ -4,9 +4,11 @@
 //! when tested against itself).
 
 mod analytic;
+mod frames;
 pub(crate) mod mujoco;
 
 pub use analytic::AnalyticPlant;
+pub use frames::{ModelParams, conventions};
 pub use mujoco::{
     BUILTIN_MODEL, BUILTIN_MODELS, Integrator, MujocoPlant, REALISTIC_MODEL, builtin_model, unneeded_stages,
 };
@@ -65,6 +67,57 @@ pub enum ActuatorPolicy {
     AsModelled,
 }
 
+/// A joint parameter given as one number for both joints or as one value per joint, `[q1, q2]`
+/// (joint damping, dry friction, armature). In a scenario: `damping = 0.3` or
+/// `damping = [0.3, 0.1]`; anything else is an error saying "a number or a list of 2".
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum PerJoint {
+    /// The same value on both joints.
+    Both(f64),
+    /// One value per joint, joint 1 first.
+    Each([f64; 2]),
+}
+
+impl PerJoint {
+    /// The value of each joint, joint 1 first.
+    pub fn joints(&self) -> [f64; 2] {
+        match *self {
+            Self::Both(v) => [v; 2],
+            Self::Each(v) => v,
+        }
+    }
+}
+
+impl From<f64> for PerJoint {
+    fn from(v: f64) -> Self {
+        Self::Both(v)
+    }
+}
+
+impl From<[f64; 2]> for PerJoint {
+    fn from(v: [f64; 2]) -> Self {
+        Self::Each(v)
+    }
+}
+
+/// `value == x`: every joint's value is `x` (so `damping != 0.0` means some joint has damping).
+#[allow(clippy::float_cmp)] // exact comparison is what `==` on a number means
+impl PartialEq<f64> for PerJoint {
+    fn eq(&self, x: &f64) -> bool {
+        self.joints().iter().all(|v| v == x)
+    }
+}
+
+impl<'de> Deserialize<'de> for PerJoint {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        Ok(match crate::scenario::NumberOrList::<2>::deserialize(d)?.0 {
+            Ok(v) => Self::Both(v),
+            Err(v) => Self::Each(v),
+        })
+    }
+}
+
 /// True-plant parameter overrides (docs/scenarios.md). `None` keeps the loaded model's value.
 /// Scalars apply to both joints/links where the name has no index.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -84,12 +137,14 @@ pub struct PlantOverrides {
     pub lc1: Option<f64>,
     /// Joint-2-to-COM distance of link 2, m.
     pub lc2: Option<f64>,
-    /// Viscous damping on both joints, N·m·s/rad (unmodeled unless the nominal model has it).
-    pub damping: Option<f64>,
-    /// Dry friction loss on both joints, N·m (MuJoCo only; never in the analytic model).
-    pub frictionloss: Option<f64>,
-    /// Rotor armature on both joints, kg·m².
-    pub armature: Option<f64>,
+    /// Viscous joint damping, both joints or one per joint, N·m·s/rad (unmodelled unless the
+    /// nominal model has it).
+    pub damping: Option<PerJoint>,
+    /// Dry friction loss, both joints or one per joint, N·m (MuJoCo only; never in the analytic
+    /// model).
+    pub frictionloss: Option<PerJoint>,
+    /// Rotor armature, both joints or one per joint, kg·m².
+    pub armature: Option<PerJoint>,
 }
 
 impl PlantOverrides {
@@ -103,36 +158,42 @@ impl PlantOverrides {
         q.lc1 = self.lc1.unwrap_or(q.lc1);
         q.lc2 = self.lc2.unwrap_or(q.lc2);
         if let Some(b) = self.damping {
-            q.damping = [b; 2];
+            q.damping = b.joints();
         }
         if let Some(a) = self.armature {
-            q.armature = [a; 2];
+            q.armature = a.joints();
         }
         q
     }
 
     /// Checks every given value is finite and physically meaningful; names the key if not.
     pub fn validate(&self, prefix: &str) -> crate::Result<()> {
+        let one = |v: Option<f64>| v.map(|v| vec![v]);
+        let joints = |v: Option<PerJoint>| v.map(|v| v.joints().to_vec());
         let checks = [
-            ("m1", self.m1, true),
-            ("m2", self.m2, true),
-            ("I1", self.i1, true),
-            ("I2", self.i2, true),
-            ("lc1", self.lc1, false),
-            ("lc2", self.lc2, false),
-            ("damping", self.damping, false),
-            ("frictionloss", self.frictionloss, false),
-            ("armature", self.armature, false),
+            ("m1", one(self.m1), true),
+            ("m2", one(self.m2), true),
+            ("I1", one(self.i1), true),
+            ("I2", one(self.i2), true),
+            ("lc1", one(self.lc1), false),
+            ("lc2", one(self.lc2), false),
+            ("damping", joints(self.damping), false),
+            ("frictionloss", joints(self.frictionloss), false),
+            ("armature", joints(self.armature), false),
         ];
-        for (key, value, strictly_positive) in checks {
-            let Some(v) = value else { continue };
-            let ok = v.is_finite() && if strictly_positive { v > 0.0 } else { v >= 0.0 };
-            if !ok {
-                let bound = if strictly_positive { "> 0" } else { ">= 0" };
-                return Err(crate::Error::scenario(
-                    format!("{prefix}.{key}"),
-                    format!("{v} is not allowed: must be a finite number {bound}"),
-                ));
+        for (key, values, strictly_positive) in checks {
+            for v in values.unwrap_or_default() {
+                let ok = v.is_finite() && if strictly_positive { v > 0.0 } else { v >= 0.0 };
+                if !ok {
+                    let bound = if strictly_positive { "> 0" } else { ">= 0" };
+                    return Err(crate::Error::scenario(
+                        format!("{prefix}.{key}"),
+                        format!(
+                            "{} is not allowed: must be a finite number {bound}",
+                            crate::scenario::number(v)
+                        ),
+                    ));
+                }
             }
         }
         Ok(())

@@ -91,6 +91,9 @@ impl MujocoPlant {
             (None, _) => MjModel::from_xml_string(BUILTIN_MODEL),
             (Some(_), Some(text)) => MjModel::from_xml_string(text),
             (Some(p), None) => {
+                if p.is_dir() {
+                    return Err(err("is a folder, not an MJCF model file".into()));
+                }
                 if !p.is_file() {
                     return Err(err("no such file".into()));
                 }
@@ -119,6 +122,7 @@ impl MujocoPlant {
         substeps: usize,
     ) -> Result<Self> {
         overrides.validate("plant")?;
+        refuse_frame_overrides(&model, overrides)?;
         if let Some(dt) = timestep {
             if !(dt.is_finite() && dt > 0.0) {
                 return Err(Error::scenario("plant.timestep", format!("{dt} is not allowed: must be > 0")));
@@ -146,13 +150,13 @@ impl MujocoPlant {
         }
         for j in 0..2 {
             if let Some(v) = overrides.damping {
-                model.dof_damping_mut()[j] = v;
+                model.dof_damping_mut()[j] = v.joints()[j];
             }
             if let Some(v) = overrides.frictionloss {
-                model.dof_frictionloss_mut()[j] = v;
+                model.dof_frictionloss_mut()[j] = v.joints()[j];
             }
             if let Some(v) = overrides.armature {
-                model.dof_armature_mut()[j] = v;
+                model.dof_armature_mut()[j] = v.joints()[j];
             }
         }
         model.opt_mut().disableflags |= unneeded_stages(&model);
@@ -302,6 +306,25 @@ impl Plant for MujocoPlant {
         // activation and any force limit), from the last `mj_forward` at the current state.
         Vec2::from_column_slice(self.data.qfrc_actuator())
     }
+}
+
+/// The `plant.lc*` and `plant.I*` overrides write the centre of mass along body x and an
+/// isotropic inertia tensor, which is the link's l_ci and I_i only in the frames of
+/// [`super::conventions`]: on a model that breaks a frame convention they are refused, naming it.
+fn refuse_frame_overrides(model: &MjModel, o: &PlantOverrides) -> Result<()> {
+    let given = [("lc1", o.lc1), ("lc2", o.lc2), ("I1", o.i1), ("I2", o.i2)];
+    let Some((key, _)) = given.iter().find(|(_, v)| v.is_some()) else { return Ok(()) };
+    // Gravity is not a frame convention.
+    let broken = super::conventions(model, crate::arm::ArmParams::table_i().g);
+    if let Some(broken) = broken.iter().find(|b| !b.starts_with("gravity:")) {
+        return Err(Error::scenario(
+            format!("plant.{key}"),
+            format!(
+                "cannot be applied to this model, which breaks the convention {broken}: the override writes along body x and sets an isotropic inertia, right only in the conventional frames (docs/conventions.md)"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// MuJoCo's disable flags by their MJCF names (`<option><flag NAME="disable"/>`).

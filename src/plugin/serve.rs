@@ -36,8 +36,8 @@ fn scenario_of(init: &Value) -> Result<(Scenario, State, Mat4)> {
         l1: field(&nominal, "l1")?,
         lc1: field(&nominal, "lc1")?,
         lc2: field(&nominal, "lc2")?,
-        damping: damping[0],
-        armature: armature[0],
+        damping: damping.into(),
+        armature: armature.into(),
         ..NominalConfig::default()
     };
     sc.noise.process_filter = Variance::Diagonal(field(init, "q")?);

@@ -15,7 +15,7 @@ use crate::estimator::{
     ProcessModel, SageHusaConfig, StfConfig, UkfConfig, VbakfConfig, VbrConfig,
 };
 use crate::math::State;
-use crate::plant::{ActuatorPolicy, Integrator, PlantOverrides, builtin_model};
+use crate::plant::{ActuatorPolicy, Integrator, PerJoint, PlantOverrides, builtin_model};
 use crate::sensor::{Disturbance, DisturbanceConfig, SensorConfig};
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -30,13 +30,77 @@ pub const PRESETS: &[(&str, &str)] = &[
 ];
 
 /// A variance given as a scalar (× I4) or a diagonal of 4.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum Variance {
     /// σ² × I4.
     Scalar(f64),
     /// diag(σ1², σ2², σ3², σ4²).
     Diagonal([f64; 4]),
+}
+
+impl<'de> Deserialize<'de> for Variance {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        Ok(match NumberOrList::<4>::deserialize(d)?.0 {
+            Ok(v) => Self::Scalar(v),
+            Err(v) => Self::Diagonal(v),
+        })
+    }
+}
+
+/// A scenario value that is a number or a list of `N` numbers: `Ok` the number, `Err` the list.
+/// Anything else (a list of another length, a string) is an error saying "a number or a list of
+/// N", where serde's untagged enums would say only that no variant matched.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NumberOrList<const N: usize>(pub std::result::Result<f64, [f64; N]>);
+
+impl<'de, const N: usize> Deserialize<'de> for NumberOrList<N> {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct Visit<const N: usize>;
+        impl<'de, const N: usize> serde::de::Visitor<'de> for Visit<N> {
+            type Value = NumberOrList<N>;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                write!(f, "a number or a list of {N}")
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> std::result::Result<Self::Value, E> {
+                Ok(NumberOrList(Ok(v)))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> std::result::Result<Self::Value, E> {
+                Ok(NumberOrList(Ok(v as f64)))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> std::result::Result<Self::Value, E> {
+                Ok(NumberOrList(Ok(v as f64)))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                mut seq: A,
+            ) -> std::result::Result<Self::Value, A::Error> {
+                let mut out = [0.0; N];
+                for (i, slot) in out.iter_mut().enumerate() {
+                    *slot = seq.next_element()?.ok_or_else(|| serde::de::Error::invalid_length(i, &self))?;
+                }
+                let mut len = N;
+                while seq.next_element::<serde::de::IgnoredAny>()?.is_some() {
+                    len += 1;
+                }
+                if len != N {
+                    return Err(serde::de::Error::invalid_length(len, &self));
+                }
+                Ok(NumberOrList(Err(out)))
+            }
+        }
+        d.deserialize_any(Visit::<N>)
+    }
+}
+
+/// A number as an error message shows it: plain for everyday magnitudes, in exponent form for
+/// very large or very small ones (`1e300`, not a 301-digit integer).
+pub fn number(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e6).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
 }
 
 impl Variance {
@@ -53,7 +117,7 @@ impl Variance {
         if let Some(v) = d.iter().find(|v| !(v.is_finite() && (0.0..=MAX_VARIANCE).contains(*v))) {
             return Err(Error::scenario(
                 key,
-                format!("{v} is not allowed: variances must be between 0 and {MAX_VARIANCE:e}"),
+                format!("{} is not allowed: variances must be between 0 and {MAX_VARIANCE:e}", number(*v)),
             ));
         }
         Ok(())
@@ -109,12 +173,12 @@ pub struct PlantConfig {
     pub lc1: Option<f64>,
     /// True link-2 COM distance, m.
     pub lc2: Option<f64>,
-    /// Joint damping, N·m·s/rad.
-    pub damping: Option<f64>,
-    /// Joint dry friction, N·m (MuJoCo only).
-    pub frictionloss: Option<f64>,
-    /// Joint armature, kg·m².
-    pub armature: Option<f64>,
+    /// Joint damping, N·m·s/rad: a number for both joints or one per joint.
+    pub damping: Option<PerJoint>,
+    /// Joint dry friction, N·m (MuJoCo only): a number for both joints or one per joint.
+    pub frictionloss: Option<PerJoint>,
+    /// Joint armature, kg·m²: a number for both joints or one per joint.
+    pub armature: Option<PerJoint>,
 }
 
 impl Default for PlantConfig {
@@ -176,12 +240,12 @@ pub struct NominalConfig {
     pub lc1: f64,
     /// Link-2 COM distance, m.
     pub lc2: f64,
-    /// Modelled viscous damping, N·m·s/rad.
-    pub damping: f64,
+    /// Modelled viscous damping, N·m·s/rad: a number for both joints or one per joint.
+    pub damping: PerJoint,
     /// Modelled dry friction: must be 0 (the analytic model has none).
     pub frictionloss: f64,
-    /// Modelled armature, kg·m².
-    pub armature: f64,
+    /// Modelled armature, kg·m²: a number for both joints or one per joint.
+    pub armature: PerJoint,
 }
 
 impl Default for NominalConfig {
@@ -195,9 +259,9 @@ impl Default for NominalConfig {
             l1: p.l1,
             lc1: p.lc1,
             lc2: p.lc2,
-            damping: 0.0,
+            damping: PerJoint::Both(0.0),
             frictionloss: 0.0,
-            armature: 0.0,
+            armature: PerJoint::Both(0.0),
         }
     }
 }
@@ -213,8 +277,8 @@ impl NominalConfig {
             l1: self.l1,
             lc1: self.lc1,
             lc2: self.lc2,
-            damping: [self.damping; 2],
-            armature: [self.armature; 2],
+            damping: self.damping.joints(),
+            armature: self.armature.joints(),
             ..ArmParams::table_i()
         }
     }
@@ -225,17 +289,24 @@ impl NominalConfig {
             if !(v.is_finite() && v > 0.0) {
                 return Err(Error::scenario(
                     format!("nominal.{k}"),
-                    format!("{v} is not allowed: must be > 0"),
+                    format!("{} is not allowed: must be > 0", number(v)),
                 ));
             }
         }
-        for (k, v) in
-            [("lc1", self.lc1), ("lc2", self.lc2), ("damping", self.damping), ("armature", self.armature)]
-        {
+        let [b1, b2] = self.damping.joints();
+        let [a1, a2] = self.armature.joints();
+        for (k, v) in [
+            ("lc1", self.lc1),
+            ("lc2", self.lc2),
+            ("damping", b1),
+            ("damping", b2),
+            ("armature", a1),
+            ("armature", a2),
+        ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(Error::scenario(
                     format!("nominal.{k}"),
-                    format!("{v} is not allowed: must be >= 0"),
+                    format!("{} is not allowed: must be >= 0", number(v)),
                 ));
             }
         }
@@ -244,7 +315,7 @@ impl NominalConfig {
                 "nominal.frictionloss",
                 format!(
                     "{} is not allowed: the analytic model has no dry friction, only 0",
-                    self.frictionloss
+                    number(self.frictionloss)
                 ),
             ));
         }
@@ -405,13 +476,71 @@ impl Default for Scenario {
     }
 }
 
+/// The `[plant]` parameter overrides (m1 … armature), the keys of the override rule.
+pub const PLANT_OVERRIDE_KEYS: [&str; 9] =
+    ["m1", "m2", "I1", "I2", "lc1", "lc2", "damping", "frictionloss", "armature"];
+
+/// Where a `[plant]` value of a scenario came from, for the override rule (docs/scenarios.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Origin {
+    /// A file of the base chain: 0 the file loaded, 1 its `base`, 2 that one's `base`, …
+    Layer(usize),
+    /// `--set`.
+    Set,
+    /// `--grid`.
+    Grid,
+}
+
 /// The unparsed source of a scenario: TOML text plus where it came from.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct ScenarioSource {
     /// The TOML table, with any `--set` already applied.
     pub table: toml::Table,
     /// The file it came from (None for a preset), to resolve a relative `plant.model`.
     pub file: Option<PathBuf>,
+    /// The scenarios of the base chain as messages name them, the one loaded first (a file by
+    /// its path, a built-in one as ``scenario `NAME` ``). Empty for a table given directly.
+    pub layers: Vec<String>,
+    /// The origin of `plant.model` and of each `[plant]` parameter override in `table`. A key
+    /// not listed here was given with the table (a manifest's resolved scenario) and applies.
+    pub plant_origins: std::collections::BTreeMap<String, Origin>,
+}
+
+/// A `[plant]` parameter override that the override rule leaves out (docs/scenarios.md).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DroppedOverride {
+    /// The key, `plant.m2` ….
+    pub key: String,
+    /// The value the scenario gave.
+    pub value: toml::Value,
+    /// The scenario it came from (a file path or ``scenario `NAME` ``).
+    pub from: String,
+    /// The model, as the scenario names it.
+    pub model: String,
+    /// What named the model: a file path, ``scenario `NAME` ``, `--set` or `--grid`.
+    pub model_from: String,
+}
+
+impl std::fmt::Display for DroppedOverride {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} = {} from {} is not applied to the model {} ({} names it): ",
+            self.key, self.value, self.from, self.model, self.model_from
+        )?;
+        if self.model_from.starts_with("--") {
+            write!(
+                f,
+                "with the model given on the command line, only --set and --grid override its parameters"
+            )
+        } else {
+            write!(f, "only that scenario, one based on it, --set and --grid override the model's parameters")
+        }
+    }
+}
+
+fn tracked_plant_key(k: &str) -> bool {
+    k == "model" || PLANT_OVERRIDE_KEYS.contains(&k)
 }
 
 impl ScenarioSource {
@@ -425,6 +554,7 @@ impl ScenarioSource {
     /// file's values winning (arrays and scalars are replaced whole). Bases may chain.
     pub fn load(name_or_file: &str) -> Result<Self> {
         let mut src = Self::load_one(name_or_file)?;
+        src.note_layer(layer_name(name_or_file, src.file.is_some()), &src.table.clone());
         let mut seen = vec![name_or_file.to_string()];
         while let Some(base) = src.table.remove("base") {
             let toml::Value::String(base) = base else {
@@ -444,10 +574,23 @@ impl ScenarioSource {
             seen.push(parent_name.clone());
             let mut parent = Self::load_one(&parent_name)
                 .map_err(|e| Error::scenario("base", format!("`{base}`: {e}")))?;
+            src.note_layer(layer_name(&parent_name, parent.file.is_some()), &parent.table);
             merge_tables(&mut parent.table, std::mem::take(&mut src.table));
             src.table = parent.table;
         }
         Ok(src)
+    }
+
+    /// Records the next layer of the base chain: its name, and as the origin of each of its
+    /// `[plant]` keys that no layer above it (nearer the file loaded) set.
+    fn note_layer(&mut self, name: String, table: &toml::Table) {
+        let layer = self.layers.len();
+        self.layers.push(name);
+        if let Some(toml::Value::Table(plant)) = table.get("plant") {
+            for k in plant.keys().filter(|k| tracked_plant_key(k)) {
+                self.plant_origins.entry(k.clone()).or_insert(Origin::Layer(layer));
+            }
+        }
     }
 
     fn load_one(name_or_file: &str) -> Result<Self> {
@@ -471,13 +614,24 @@ impl ScenarioSource {
             {
                 table.insert("name".into(), toml::Value::String(stem.to_string_lossy().into_owned()));
             }
-            return Ok(Self { table, file: Some(path.to_path_buf()) });
+            return Ok(Self { table, file: Some(path.to_path_buf()), ..Self::default() });
         }
         match PRESETS.iter().chain(crate::suite::SUITE_PRESETS).find(|(n, _)| *n == name_or_file) {
-            Some((n, text)) => Ok(Self { table: parse_toml(text, n)?, file: None }),
+            Some((n, text)) => Ok(Self { table: parse_toml(text, n)?, ..Self::default() }),
             None => {
                 let names: Vec<&str> =
                     PRESETS.iter().chain(crate::suite::SUITE_PRESETS).map(|(n, _)| *n).collect();
+                if path.is_dir() {
+                    return Err(Error::Usage(format!(
+                        "scenario {name_or_file}: is a folder, not a scenario file (a TOML file or a preset name)"
+                    )));
+                }
+                if name_or_file.contains(['/', '\\']) || name_or_file.ends_with(".toml") {
+                    return Err(Error::Usage(format!(
+                        "scenario file {name_or_file}: no such file (nor a preset name: {})",
+                        names.join(", ")
+                    )));
+                }
                 Err(Error::Usage(format!(
                     "unknown scenario `{name_or_file}`: not a file and not a preset ({})",
                     names.join(", ")
@@ -492,7 +646,9 @@ impl ScenarioSource {
     /// # Errors
     /// Malformed TOML, with line and column.
     pub fn from_toml(text: &str, name: &str) -> Result<Self> {
-        Ok(Self { table: parse_toml(text, name)?, file: None })
+        let mut src = Self { table: parse_toml(text, name)?, ..Self::default() };
+        src.note_layer(format!("scenario `{name}`"), &src.table.clone());
+        Ok(src)
     }
 
     /// Applies `KEY=VALUE`, KEY a dotted path; VALUE is a TOML value (`1.5`, `[1, 0.5]`,
@@ -507,11 +663,31 @@ impl ScenarioSource {
         self.set_value(key.trim(), parse_value(value.trim()))
     }
 
-    /// Sets one dotted key to a TOML value, creating tables on the way.
+    /// Sets one dotted key to a TOML value, creating tables on the way, as a `--set` does.
     ///
     /// # Errors
     /// When a path component is not a table.
     pub fn set_value(&mut self, key: &str, value: toml::Value) -> Result<()> {
+        self.set_value_as(key, value, Origin::Set)
+    }
+
+    /// [`Self::set_value`], recording `origin` (`--set` or `--grid`) for a `[plant]` key.
+    ///
+    /// # Errors
+    /// When a path component is not a table.
+    pub fn set_value_as(&mut self, key: &str, value: toml::Value, origin: Origin) -> Result<()> {
+        if key == "plant" {
+            self.plant_origins.clear();
+            if let toml::Value::Table(t) = &value {
+                for k in t.keys().filter(|k| tracked_plant_key(k)) {
+                    self.plant_origins.insert(k.clone(), origin);
+                }
+            }
+        } else if let Some(k) = key.strip_prefix("plant.")
+            && tracked_plant_key(k)
+        {
+            self.plant_origins.insert(k.to_string(), origin);
+        }
         let parts: Vec<&str> = key.split('.').collect();
         if parts.iter().any(|p| p.is_empty()) {
             return Err(Error::scenario(key, "is not a valid dotted key"));
@@ -539,7 +715,17 @@ impl ScenarioSource {
                 ));
             }
         }
-        let value = toml::Value::Table(self.table.clone());
+        let mut table = self.table.clone();
+        let dropped = self.dropped_plant_overrides();
+        let mut model_given = false;
+        if let Some(toml::Value::Table(plant)) = table.get_mut("plant") {
+            for d in &dropped {
+                plant.remove(d.key.trim_start_matches("plant."));
+            }
+            model_given = plant.contains_key("model");
+        }
+        check_estimator_tables(&mut table)?;
+        let value = toml::Value::Table(table.clone());
         let mut sc: Scenario = serde_path_to_error::deserialize(value).map_err(|e| {
             let path = e.path().to_string();
             Error::scenario(
@@ -547,6 +733,13 @@ impl ScenarioSource {
                 one_line(&e.inner().to_string()),
             )
         })?;
+        // The paper's payload (m2 = 1.5 kg when no scenario gives m2) belongs to the built-in
+        // model: a model file keeps its own m2 unless an override that applies sets it.
+        if model_given
+            && !table.get("plant").and_then(toml::Value::as_table).is_some_and(|p| p.contains_key("m2"))
+        {
+            sc.plant.m2 = None;
+        }
         // Store the model path absolute, so the manifest (and `merge`) work from any folder.
         if let Some(model) = &sc.plant.model
             && model.is_relative()
@@ -558,6 +751,163 @@ impl ScenarioSource {
         sc.validate()?;
         Ok(sc)
     }
+
+    /// What the override rule of docs/scenarios.md leaves out: when a scenario names
+    /// `plant.model`, a `[plant]` parameter override applies only if it comes from `--set` or
+    /// `--grid`, or from the scenario file that names the model or one based on it; an override
+    /// inherited through `base` from a scenario written for another model (or for the built-in
+    /// one) is dropped. With the model from `--set` or `--grid`, only `--set` and `--grid`
+    /// overrides apply. Without `plant.model`, every override applies to the built-in model.
+    pub fn dropped_plant_overrides(&self) -> Vec<DroppedOverride> {
+        let Some(toml::Value::Table(plant)) = self.table.get("plant") else { return Vec::new() };
+        let Some(model) = plant.get("model") else { return Vec::new() };
+        let Some(&model_origin) = self.plant_origins.get("model") else { return Vec::new() };
+        let mut dropped = Vec::new();
+        for k in PLANT_OVERRIDE_KEYS {
+            let (Some(value), Some(&origin)) = (plant.get(k), self.plant_origins.get(k)) else { continue };
+            let Origin::Layer(j) = origin else { continue };
+            let applies = matches!(model_origin, Origin::Layer(i) if j <= i);
+            if !applies {
+                dropped.push(DroppedOverride {
+                    key: format!("plant.{k}"),
+                    value: value.clone(),
+                    from: self.origin_name(origin),
+                    model: model.as_str().map_or_else(|| model.to_string(), str::to_string),
+                    model_from: self.origin_name(model_origin),
+                });
+            }
+        }
+        dropped
+    }
+
+    /// Where each `[plant]` parameter override that applies came from (after the override
+    /// rule), by key (`m2` …): a file path, ``scenario `NAME` ``, `--set`, `--grid`, or
+    /// `scenario` for a table given directly.
+    pub fn plant_sources(&self) -> std::collections::BTreeMap<&'static str, String> {
+        let dropped = self.dropped_plant_overrides();
+        let plant = self.table.get("plant").and_then(toml::Value::as_table);
+        PLANT_OVERRIDE_KEYS
+            .into_iter()
+            .filter(|k| plant.is_some_and(|p| p.contains_key(*k)))
+            .filter(|k| !dropped.iter().any(|d| d.key.strip_prefix("plant.") == Some(*k)))
+            .map(|k| {
+                let name = self
+                    .plant_origins
+                    .get(k)
+                    .map_or_else(|| "scenario".to_string(), |o| self.origin_name(*o));
+                (k, name)
+            })
+            .collect()
+    }
+
+    fn origin_name(&self, origin: Origin) -> String {
+        match origin {
+            Origin::Layer(i) => self.layers.get(i).cloned().unwrap_or_else(|| "scenario".into()),
+            Origin::Set => "--set".into(),
+            Origin::Grid => "--grid".into(),
+        }
+    }
+}
+
+/// A `[plant]` parameter override that changed a value of the model file, as the manifest's
+/// `plant_overrides` lists it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlantChange {
+    /// The key, `plant.m2` ….
+    pub key: String,
+    /// The model file's value (for damping, frictionloss and armature, one per joint).
+    pub file: serde_json::Value,
+    /// The true plant's value, in the same form.
+    pub value: serde_json::Value,
+    /// Where the override came from: `--set`, `--grid`, a scenario file's path, a built-in
+    /// scenario (``scenario `NAME` ``), or `default` (the paper's payload on the built-in model).
+    pub source: String,
+    /// The grid cell (sweeps with a grid only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cell: Option<String>,
+}
+
+/// The overrides of `sc` that change a value of its model file, whose parameters are `file`;
+/// `sources` names where each override came from ([`ScenarioSource::plant_sources`]), `cell`
+/// labels the grid cell.
+#[allow(clippy::float_cmp)] // "changed" means any change: the manifest shows both values
+pub fn plant_changes(
+    sc: &Scenario,
+    file: &crate::plant::ModelParams,
+    sources: &std::collections::BTreeMap<&'static str, String>,
+    cell: Option<&str>,
+) -> Vec<PlantChange> {
+    let o = sc.plant.overrides();
+    let one = |v: Option<f64>| v.map(|v| vec![v]);
+    let joints = |v: Option<PerJoint>| v.map(|v| v.joints().to_vec());
+    let rows = [
+        ("m1", one(o.m1), vec![file.m[0]]),
+        ("m2", one(o.m2), vec![file.m[1]]),
+        ("I1", one(o.i1), vec![file.inertia[0]]),
+        ("I2", one(o.i2), vec![file.inertia[1]]),
+        ("lc1", one(o.lc1), vec![file.lc[0]]),
+        ("lc2", one(o.lc2), vec![file.lc[1]]),
+        ("damping", joints(o.damping), file.damping.to_vec()),
+        ("frictionloss", joints(o.frictionloss), file.frictionloss.to_vec()),
+        ("armature", joints(o.armature), file.armature.to_vec()),
+    ];
+    let json = |v: &[f64]| if v.len() == 1 { serde_json::json!(v[0]) } else { serde_json::json!(v) };
+    rows.into_iter()
+        .filter_map(|(k, value, was)| {
+            let value = value?;
+            (value != was).then(|| PlantChange {
+                key: format!("plant.{k}"),
+                file: json(&was),
+                value: json(&value),
+                source: sources.get(k).cloned().unwrap_or_else(|| "default".into()),
+                cell: cell.map(str::to_string),
+            })
+        })
+        .collect()
+}
+
+/// How a layer of the base chain is named in messages: a file by its path, a built-in
+/// scenario as ``scenario `NAME` ``.
+fn layer_name(name_or_file: &str, is_file: bool) -> String {
+    if is_file { name_or_file.to_string() } else { format!("scenario `{name_or_file}`") }
+}
+
+/// `[estimator.X]` tables: the shared settings and each tunable estimator's own table are
+/// the schema's; a table named after a known estimator that has no tuning is accepted when
+/// empty (a scenario may carry one for an estimator the run does not use) and removed here;
+/// a table named after no estimator is an error naming it and the known names.
+///
+/// # Errors
+/// [`Error::Scenario`] for a table of an unknown estimator, or keys for an estimator without
+/// tuning.
+fn check_estimator_tables(table: &mut toml::Table) -> Result<()> {
+    let Some(toml::Value::Table(est)) = table.get_mut("estimator") else { return Ok(()) };
+    let fields: Vec<String> = match toml::Value::try_from(EstimatorSection::default()) {
+        Ok(toml::Value::Table(t)) => t.keys().cloned().chain(["plugin".to_string()]).collect(),
+        _ => Vec::new(),
+    };
+    let extra: Vec<String> =
+        est.iter().filter(|(k, v)| v.is_table() && !fields.contains(k)).map(|(k, _)| k.clone()).collect();
+    for k in extra {
+        if crate::registry::knows(&k) {
+            if let Some(first) = est.get(&k).and_then(toml::Value::as_table).and_then(|t| t.keys().next()) {
+                return Err(Error::scenario(
+                    format!("estimator.{k}.{first}"),
+                    format!("`{k}` has no tuning keys"),
+                ));
+            }
+            est.remove(&k);
+        } else {
+            return Err(Error::scenario(
+                format!("estimator.{k}"),
+                format!(
+                    "no estimator is called `{k}`; the estimators are {} (a plug-in's tuning goes in [estimator.plugin.NAME])",
+                    crate::registry::names().join(", ")
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Merges `over` into `base`: tables key by key (recursively), anything else replaced.
@@ -725,7 +1075,7 @@ impl Scenario {
             if v.is_finite() && (lo..=hi).contains(&v) {
                 Ok(())
             } else {
-                let v = if v.abs() >= 1e6 { format!("{v:e}") } else { format!("{v}") };
+                let v = number(v);
                 let (lo, hi) =
                     (if lo.abs() >= 1e6 { format!("{lo:e}") } else { format!("{lo}") }, format!("{hi:e}"));
                 let range = format!("between {lo} and {hi} {unit}");
@@ -734,18 +1084,30 @@ impl Scenario {
         };
         let p = &self.plant;
         let n = &self.nominal;
+        let one = |v: Option<f64>| v.map(PerJoint::Both);
         for (section, m1, m2, i1, i2, lc1, lc2, damping, frictionloss, armature) in [
-            ("plant", p.m1, p.m2, p.i1, p.i2, p.lc1, p.lc2, p.damping, p.frictionloss, p.armature),
+            (
+                "plant",
+                one(p.m1),
+                one(p.m2),
+                one(p.i1),
+                one(p.i2),
+                one(p.lc1),
+                one(p.lc2),
+                p.damping,
+                p.frictionloss,
+                p.armature,
+            ),
             (
                 "nominal",
-                Some(n.m1),
-                Some(n.m2),
-                Some(n.i1),
-                Some(n.i2),
-                Some(n.lc1),
-                Some(n.lc2),
+                one(Some(n.m1)),
+                one(Some(n.m2)),
+                one(Some(n.i1)),
+                one(Some(n.i2)),
+                one(Some(n.lc1)),
+                one(Some(n.lc2)),
                 Some(n.damping),
-                Some(n.frictionloss),
+                one(Some(n.frictionloss)),
                 Some(n.armature),
             ),
         ] {
@@ -761,8 +1123,14 @@ impl Scenario {
                 ("armature", armature, MAX_INERTIA, "kg m^2"),
             ];
             for (k, v, hi, unit) in values {
-                if let Some(v) = v {
-                    within(&format!("{section}.{k}"), v, 0.0, hi, unit)?;
+                match v {
+                    Some(PerJoint::Both(v)) => within(&format!("{section}.{k}"), v, 0.0, hi, unit)?,
+                    Some(PerJoint::Each(v)) => {
+                        for (j, v) in v.iter().enumerate() {
+                            within(&format!("{section}.{k}[{j}]"), *v, 0.0, hi, unit)?;
+                        }
+                    }
+                    None => {}
                 }
             }
         }

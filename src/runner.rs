@@ -72,7 +72,9 @@ pub struct Job {
 
 impl Plan {
     /// Resolves `source` with `sets` and every grid cell, validates everything (scenario
-    /// values, timing, model file, estimator names), so that bad input fails before any work.
+    /// values, timing, model file and its conventions, estimator names), so that bad input
+    /// fails before any work. Prints one warning line per `[plant]` override the override rule
+    /// drops and per unused `[estimator.plugin.NAME]` table.
     ///
     /// # Errors
     /// The first problem found, naming it.

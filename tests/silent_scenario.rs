@@ -194,21 +194,21 @@ fn a_scenario_naming_a_model_keeps_the_files_values_under_every_built_in_base() 
             "--set",
             "duration=0.005",
             "--set",
-            "plant.armature=[0.03, 0.04]",
+            "plant.armature=0.03",
             "--out",
             s(&out),
         ]);
         let m = manifest(&out);
-        let changes = m["plant_overrides"].as_array().unwrap_or_else(|| panic!("{base}: no plant_overrides"));
-        let expected = serde_json::json!([
-            {"key": "plant.lc1", "file": 0.27, "value": 0.28, "source": cfg},
-            {"key": "plant.armature", "file": [0.01, 0.02], "value": [0.03, 0.04], "source": "--set"},
-        ]);
-        assert_eq!(&serde_json::Value::Array(changes.clone()), &expected, "base {base}");
         let plant = &m["scenario"]["plant"];
         for k in ["m1", "m2", "I1", "I2", "lc2", "damping", "frictionloss"] {
             assert!(plant[k].is_null(), "base {base}: plant.{k} = {} written over the file's", plant[k]);
         }
+        let changes = m["plant_overrides"].as_array().unwrap_or_else(|| panic!("{base}: no plant_overrides"));
+        let expected = serde_json::json!([
+            {"key": "plant.lc1", "file": 0.27, "value": 0.28, "source": cfg},
+            {"key": "plant.armature", "file": [0.01, 0.02], "value": [0.03, 0.03], "source": "--set"},
+        ]);
+        assert_eq!(&serde_json::Value::Array(changes.clone()), &expected, "base {base}");
         let dropped: Vec<String> =
             chain_overrides(base).into_iter().filter(|k| k != "lc1" && k != "armature").collect();
         let warnings: Vec<&str> = err.lines().filter(|l| l.starts_with("warning: plant.")).collect();
@@ -257,12 +257,12 @@ fn a_team_arm_scenario_runs_the_team_arm_and_its_ekf_is_consistent() {
         "--out",
         s(&out),
     ]);
-    assert!(err.contains("warning: plant.m2 = 1.0 from scenario `nominal`"), "{err}");
     let (ekf, raw, anees) =
         (mean(&out, "ekf", "est_rmse_q1"), mean(&out, "raw", "est_rmse_q1"), mean(&out, "ekf", "anees"));
     eprintln!("team arm: est_rmse_q1 ekf {ekf:.5}, raw {raw:.5}; ekf ANEES {anees:.3}");
     assert!(ekf < 0.6 * raw, "EKF {ekf} should beat the raw encoder {raw}");
     assert!((0.7..1.4).contains(&anees), "ANEES {anees} should be near 1");
+    assert!(err.contains("warning: plant.m2 = 1.0 from scenario `nominal`"), "{err}");
     assert_eq!(manifest(&out)["plant_overrides"], serde_json::json!([]));
 }
 

@@ -16,6 +16,7 @@ mod silent_check;
 mod silent_plugin;
 mod silent_sweepmerge;
 mod silent_runcli;
+mod silent_scenario;
 mod suite;
 mod suite_cli;
 mod support;

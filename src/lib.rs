@@ -1,4 +1,104 @@
-#![doc = include_str!("../README.md")]
+//! # arekf-bench
+//!
+//! A benchmark harness for robot state estimators with MuJoCo as the true plant: a two-link
+//! arm (the seed paper's Table I) is stepped by MuJoCo under load torques, process noise and
+//! parameters the estimators do not know; the estimators see noisy joint readings only, and
+//! a Lyapunov-based sliding controller closes the loop on their estimates. This crate is the
+//! whole harness as a library; the `arekf-bench` binary is [`cli::main_with`] with the
+//! built-in estimators. The user guide is the repository's `docs/` folder.
+//!
+//! ## The public API
+//!
+//! - [`estimator::Estimator`]: the trait every filter implements (predict with the torque held
+//!   over a control period, update with the reading at its end, the estimate and its
+//!   covariance), with [`estimator::FilterError`] for a numerical failure (a divergence, never a
+//!   panic) and the built-in filters in [`estimator`].
+//! - [`registry::Registry`]: estimator names and their factories; [`cli::main_with`] runs the
+//!   whole command line (`run`, `sweep`, `suite`, `check`, …) with a registry, so a user's
+//!   binary gets every command with its own filters beside the built-ins.
+//! - [`arm::ArmParams`]: the analytic model (D, C, G, forward dynamics and its Jacobian), and
+//!   [`scenario`]: the scenario file, its presets and `--set` overrides.
+//! - [`plant`], [`episode`], [`metrics`]: the true plant, the closed loop of one run and its
+//!   metrics, for users who drive the loop themselves.
+//!
+//! ## Your own estimator
+//!
+//! A filter that holds the last position reading and differences it for the velocity,
+//! registered under a name. `main_with(registry)` would then run every command with it; here
+//! the filter is stepped by hand:
+//!
+//! ```
+//! use arekf_bench::estimator::{Diagnostics, Estimator, FilterError, MeasureMode, Measurement};
+//! use arekf_bench::math::{Mat4, State, Vec2};
+//! use arekf_bench::registry::Registry;
+//!
+//! #[derive(Debug)]
+//! struct Hold { ts: f64, x: State, no_cov: Mat4, diag: Diagnostics }
+//!
+//! impl Estimator for Hold {
+//!     fn name(&self) -> &str { "hold" }
+//!     fn reset(&mut self, x0: &State, _p0: &Mat4) { self.x = *x0; }
+//!     fn predict(&mut self, _u: &Vec2) -> Result<(), FilterError> { Ok(()) }
+//!     fn update(&mut self, z: &Measurement) -> Result<(), FilterError> {
+//!         for j in 0..2 {
+//!             self.x[j + 2] = (z.y[j] - self.x[j]) / self.ts;
+//!             self.x[j] = z.y[j];
+//!         }
+//!         Ok(())
+//!     }
+//!     fn estimate(&self) -> &State { &self.x }
+//!     fn covariance(&self) -> &Mat4 { &self.no_cov }
+//!     fn has_covariance(&self) -> bool { false }
+//!     fn diagnostics(&self) -> &Diagnostics { &self.diag }
+//! }
+//!
+//! let mut registry = Registry::new();
+//! registry
+//!     .register("hold", |cfg| {
+//!         let diag = Diagnostics { nis: f64::NAN, ..Diagnostics::default() };
+//!         Box::new(Hold { ts: cfg.process.ts, x: State::zeros(), no_cov: Mat4::zeros(), diag })
+//!     })
+//!     .unwrap();
+//! assert!(registry.names().any(|n| n == "hold"));
+//!
+//! // One period by hand: a reading 0.01 rad above the start gives q̇ = 0.01 / Ts.
+//! let mut f = Hold { ts: 0.005, x: State::zeros(), no_cov: Mat4::zeros(), diag: Diagnostics::default() };
+//! f.reset(&State::zeros(), &Mat4::identity());
+//! let reading = Measurement { y: State::new(0.01, 0.0, 0.0, 0.0), mode: MeasureMode::Position };
+//! f.step(&Vec2::zeros(), Some(&reading)).unwrap();
+//! assert!((f.estimate()[2] - 2.0).abs() < 1e-12);
+//! ```
+//!
+//! ## The analytic model
+//!
+//! [`arm::ArmParams::table_i`] is the paper's arm; its mass matrix D(q) is symmetric and
+//! positive definite at every configuration (the identity MuJoCo's `mj_fullM` is checked
+//! against, by `arekf-bench check`):
+//!
+//! ```
+//! use arekf_bench::arm::ArmParams;
+//! use arekf_bench::math::Vec2;
+//!
+//! let arm = ArmParams::table_i();
+//! let d = arm.mass_matrix(&Vec2::new(0.3, -1.2));
+//! assert!((d[(0, 1)] - d[(1, 0)]).abs() < 1e-15);
+//! assert!(d.cholesky().is_some());
+//! // d22 = m2 lc2² + I2 whatever the configuration.
+//! assert!((d[(1, 1)] - (1.0 * 0.25 * 0.25 + 0.25)).abs() < 1e-15);
+//! ```
+//!
+//! ## A scenario
+//!
+//! Presets load by name, and `--set` overrides are [`scenario::ScenarioSource::set`]:
+//!
+//! ```
+//! use arekf_bench::scenario::ScenarioSource;
+//!
+//! let mut source = ScenarioSource::load("nominal").unwrap();
+//! source.set("plant.m2=2.0").unwrap();
+//! let scenario = source.resolve().unwrap();
+//! assert_eq!(scenario.plant.m2, Some(2.0));
+//! ```
 
 pub mod aggregate;
 pub mod app;

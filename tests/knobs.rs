@@ -127,7 +127,7 @@ fn assert_binomial(what: &str, count: usize, n: usize, p: f64) {
 
 /// The `outliers` battery scenario: each reading component, independently, is off by exactly
 /// ±`outlier_size` with probability `outlier_probability`, either sign equally likely
-/// (docs/loop.md step 3, the README's "Faults"). With the true measurement noise off, y − x is
+/// (docs/loop.md step 3, docs/decisions.md "Faults"). With the true measurement noise off, y − x is
 /// the fault itself, so every component of every reading is classified exactly. The battery's
 /// p = 0.01 over its 10 s (8 000 components) and a denser p = 0.2 in position mode (2 components
 /// per reading; the unmeasured velocity slots must stay untouched) are both counted.
@@ -214,7 +214,7 @@ fn dropouts_skip_the_update_at_the_stated_rate() {
     assert_eq!(moved_by_update, updates, "every reading must update the estimate");
 }
 
-/// Fault settings never shift the noise (README "Noise"): with the controller fed the true
+/// Fault settings never shift the noise (docs/decisions.md "Noise"): with the controller fed the true
 /// state, the true trajectory does not depend on the readings, so two runs that differ only in
 /// their fault settings see the same x; their readings must then differ only where a fault
 /// acted — by exactly ±outlier_size on the hit components — and the dropout draws must not move
@@ -398,7 +398,7 @@ fn step_disturbance_switches_on_at_t0() {
     }
 }
 
-/// The `random` disturbance (README "Decisions"): |d_i| ≤ bound_i by construction, band-limited
+/// The `random` disturbance (docs/decisions.md): |d_i| ≤ bound_i by construction, band-limited
 /// to `bandwidth` Hz, proportional to `bound`, drawn from the seed, and exactly what the loop
 /// holds over each period. Band limit, both ways: a signal whose frequencies are at most
 /// B = 2π·bandwidth rad/s and which is bounded by b has |ḋ| ≤ B·b (Bernstein's inequality), so

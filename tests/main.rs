@@ -5,6 +5,7 @@ mod aggregate;
 mod badinput;
 mod check;
 mod cli;
+mod docs;
 mod closed_loop;
 mod estimator;
 mod knobs;

@@ -104,7 +104,7 @@ fn documented_keys(doc: &str, heading: &str) -> Vec<String> {
 
 /// Every key docs/scenarios.md lists (parsed from its table, so that a newly documented key
 /// without a case here fails this test) is accepted by `--set`, validates, lands in the field
-/// it names and changes the scenario; the README's key table lists the same keys. `base` is
+/// it names and changes the scenario. `base` is
 /// the one key that only a file can give (it is resolved while loading): it is checked with a
 /// file, and `--set base=…` must be refused.
 #[test]
@@ -230,15 +230,6 @@ fn every_documented_key_is_accepted_by_set_and_lands_in_its_field() {
     let undocumented: Vec<_> = tested.difference(&listed).collect();
     assert!(untested.is_empty(), "documented keys without a case here: {untested:?}");
     assert!(undocumented.is_empty(), "cases for keys docs/scenarios.md does not list: {undocumented:?}");
-    let readme = documented_keys("README.md", "The sections and keys");
-    let readme: std::collections::BTreeSet<&str> = readme.iter().map(String::as_str).collect();
-    let only_readme: Vec<_> = readme.difference(&listed).collect();
-    let only_docs: Vec<_> = listed.difference(&readme).collect();
-    assert!(
-        only_readme.is_empty() && only_docs.is_empty(),
-        "README.md's key table and docs/scenarios.md's differ: only in README {only_readme:?}, only in docs {only_docs:?}"
-    );
-
     let paper = resolve("paper", &[]).expect("paper");
     for (assignment, check) in table {
         let sc = resolve("paper", &[assignment]).unwrap_or_else(|e| panic!("--set {assignment}: {e}"));

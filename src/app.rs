@@ -85,6 +85,7 @@ pub fn run(args: &RunArgs) -> Result<RunOutcome> {
     // always removes both (the publisher and the lock are dropped on the way out).
     let stop = longrun::stop_flag();
     let lock = OutputLock::acquire(&out, args.force_lock)?;
+    longrun::refuse_unfinished(&out)?;
     let publisher = Publisher::new(&out)?;
     // Traces and figures are written into the staging folder and published with the rest;
     // those of an earlier command are removed only if its manifest lists them.

@@ -598,7 +598,9 @@ fn tolerance(flag: &str, given: Option<f64>, all: Option<f64>, default: f64) -> 
 /// folder or cannot be written (then no file is written).
 pub fn run(args: &CheckArgs) -> Result<(String, bool)> {
     if let Some(path) = &args.junit {
-        junit_target(path)?;
+        let mut inputs: Vec<&Path> = args.model.iter().map(|p| p.as_path()).collect();
+        inputs.extend(args.scenario.iter().map(Path::new));
+        junit_target(path, &inputs)?;
     }
     match report_for(args) {
         Ok(report) => {
@@ -636,30 +638,46 @@ pub fn junit_after_bad_arguments(argv: &[std::ffi::OsString], message: &str) -> 
         return Ok(());
     }
     let rest: Vec<_> = rest.take_while(|a| a != "--").collect();
-    let mut junit = None;
-    for (i, a) in rest.iter().enumerate() {
-        if let Some(v) = a.strip_prefix("--junit=") {
-            junit = Some(v.to_string());
-        } else if a == "--junit" {
-            junit = rest.get(i + 1).map(|v| v.to_string());
+    let value = |flag: &str| {
+        let mut found = None;
+        for (i, a) in rest.iter().enumerate() {
+            if let Some(v) = a.strip_prefix(&format!("{flag}=")) {
+                found = Some(v.to_string());
+            } else if a == flag {
+                found = rest.get(i + 1).map(|v| v.to_string());
+            }
         }
-    }
-    match junit {
+        found
+    };
+    let inputs: Vec<String> = ["--model", "--scenario"].into_iter().filter_map(value).collect();
+    let inputs: Vec<&Path> = inputs.iter().map(Path::new).collect();
+    match value("--junit") {
         Some(p) if !p.is_empty() && !p.starts_with('-') => {
             let path = Path::new(&p);
-            junit_target(path)?;
+            junit_target(path, &inputs)?;
             write_junit(path, &error_junit(None, message))
         }
         _ => Ok(()),
     }
 }
 
-/// Refuses a `--junit` path that is a folder, or whose folder is missing or not writable, in
-/// one line naming `--junit`, before any work is done (nothing is written).
-fn junit_target(path: &Path) -> Result<()> {
+/// Refuses a `--junit` path that is a folder, one of the command's input files (`inputs`: the
+/// model, the scenario), or whose folder is missing or not writable, in one line naming
+/// `--junit`, before any work is done (nothing is written).
+fn junit_target(path: &Path, inputs: &[&Path]) -> Result<()> {
     let flag = |what: String| Error::Usage(format!("--junit {}: {what}", path.display()));
     if path.as_os_str().is_empty() {
         return Err(flag("an empty path: give a file name, e.g. --junit check.xml".into()));
+    }
+    if let Ok(target) = path.canonicalize() {
+        for input in inputs {
+            if input.canonicalize().is_ok_and(|i| i == target) {
+                return Err(flag(format!(
+                    "is the input file {}: the report would overwrite it; give another file name, e.g. check.xml",
+                    input.display()
+                )));
+            }
+        }
     }
     if path.is_dir() {
         return Err(flag("is a folder, not a file: give a file name, e.g. check.xml inside it".into()));

@@ -118,6 +118,18 @@ fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
             Ok(if ok { ExitCode::SUCCESS } else { ExitCode::from(1) })
         }
         Command::Plot { dir } => {
+            if !dir.is_dir() {
+                return Err(crate::Error::Usage(format!(
+                    "plot {}: {}; give the --out folder of a `run --traces`",
+                    dir.display(),
+                    if dir.exists() { "not a folder" } else { "no such folder" }
+                )));
+            } else if !dir.join("traces").is_dir() {
+                return Err(crate::Error::Usage(format!(
+                    "plot {}: has no traces/ folder; give the --out folder of a `run --traces`",
+                    dir.display()
+                )));
+            }
             for p in output::figures::plot_traces(&dir)? {
                 say(&format!("{}\n", p.display()));
             }

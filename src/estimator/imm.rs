@@ -100,8 +100,8 @@ impl ImmConfig {
             return Err(crate::Error::scenario(
                 "estimator.imm.m2",
                 format!(
-                    "{} values are not allowed: the bank needs 2 to {MAX_MODES} payload values",
-                    self.m2.n
+                    "{} is not allowed: the bank needs 2 to {MAX_MODES} payload values",
+                    crate::output::count(self.m2.n, "value")
                 ),
             ));
         }

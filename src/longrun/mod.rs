@@ -150,6 +150,23 @@ fn shell_quote(s: &str) -> String {
     if plain { s.to_string() } else { format!("'{}'", s.replace('\'', "'\\''")) }
 }
 
+/// Refuses an output folder that holds a stopped sweep or suite (its `plan.json` and
+/// `journal.csv`), for the commands that cannot resume one (`run`, `merge`): publishing beside
+/// them would leave fresh results next to a stale plan.
+///
+/// # Errors
+/// [`Error::Usage`] naming the folder and the ways out.
+pub fn refuse_unfinished(out: &Path) -> Result<()> {
+    if out.join(PLAN_FILE).exists() && out.join(JOURNAL_FILE).exists() {
+        return Err(Error::Usage(format!(
+            "{} holds an unfinished sweep or suite (plan.json, journal.csv): resume it with its own \
+             command and --resume, delete those two files, or choose another --out",
+            out.display()
+        )));
+    }
+    Ok(())
+}
+
 /// Writes `plan.json` for a fresh run, or checks it against the folder's when resuming.
 fn check_plan(out: &Path, plan: &serde_json::Value, resume: bool) -> Result<bool> {
     let path = out.join(PLAN_FILE);
@@ -438,6 +455,7 @@ impl Progress {
 /// # Errors
 /// [`Error::Usage`] naming the folder.
 pub fn check_merge_folders(dirs: &[std::path::PathBuf], out: &Path) -> Result<()> {
+    refuse_unfinished(out)?;
     let mut seen: Vec<(std::path::PathBuf, &std::path::PathBuf)> = Vec::new();
     let target = resolve(out);
     for d in dirs {

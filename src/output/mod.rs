@@ -117,9 +117,11 @@ pub fn prepare_dir(dir: &Path) -> Result<()> {
             dir.display()
         )));
     }
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let named =
+        |e: std::io::Error| Error::Usage(format!("--out {}: cannot be written there: {e}", dir.display()));
+    std::fs::create_dir_all(dir).map_err(named)?;
     let probe = dir.join(".arekf-bench-write-probe");
-    std::fs::write(&probe, b"").map_err(|e| Error::io(dir, e))?;
+    std::fs::write(&probe, b"").map_err(named)?;
     let _ = std::fs::remove_file(&probe);
     Ok(())
 }

@@ -3,20 +3,14 @@
 //! and χ² consistency of the EKF on its own model. The zero-allocation test belongs in its own
 //! binary (`tests/alloc.rs`), because a global allocator affects every test in a binary.
 //!
-//! This file is a module of `tests/main.rs` and, because Cargo also discovers every
-//! `tests/*.rs` as a test target, a crate root of its own. `#[path]` would resolve
-//! differently in the two roles; `include!` resolves relative to this file in both, so the
-//! submodules live in `tests/estimator/` and are included here.
+//! Every test that means "all filters" takes the list from the registry
+//! (`crate::support::filter_names`).
 
 /// The AREKF's branches against the EKF and the docs/estimators.md formulas.
-mod arekf {
-    include!("estimator/arekf.rs");
-}
+mod arekf;
 
 /// Helpers shared by the estimator tests.
-mod common {
-    include!("estimator/common.rs");
-}
+mod common;
 
 /// χ² consistency of the EKF when it is told the truth: the analytic plant with the nominal
 /// parameters (its own model), the true noise levels, no disturbance.
@@ -41,31 +35,22 @@ mod common {
 /// χ² quantiles by the Wilson–Hilferty approximation: for k degrees of freedom,
 /// χ²ₖ(p) ≈ k (1 − 2/(9k) + z_p √(2/(9k)))³ with z_p the standard normal quantile; for
 /// k = 4M = 400 its error is below 0.01 % of the quantile, far below the band's width.
-mod consistency {
-    include!("estimator/consistency.rs");
-}
+mod consistency;
 
 /// The UKF, the Huber-robust EKF and the Sage–Husa adaptive EKF against the EKF and their formulas.
-mod extra {
-    include!("estimator/extra.rs");
-}
+mod extra;
 
-/// Per-step outputs on a recorded (u, y) sequence against the fixture of the code before the
-/// Kalman core.
-mod fixture {
-    include!("estimator/fixture.rs");
-}
+mod fixture;
+
+/// The golden fixture's files, shared with their writer (`examples/write_fixture.rs`).
+mod fixture_io;
 
 /// The process model's Jacobian F = ∂f/∂x against central finite differences.
-mod jacobian {
-    include!("estimator/jacobian.rs");
-}
+mod jacobian;
 
 /// The seven estimators that answer model mismatch: identities with the EKF, augmented
-/// Jacobians, covariance health, and what d̂ and m̂2 converge to.
-mod mismatch {
-    include!("estimator/mismatch.rs");
-}
+/// Jacobians, and what d̂ and m̂2 converge to.
+mod mismatch;
 
 /// The EKF on a model where it is a plain Kalman filter, against the textbook equations.
 ///
@@ -76,11 +61,6 @@ mod mismatch {
 /// below is the textbook Kalman filter written with explicit inverses and the short-form
 /// covariance update — a different code path from the filter's Cholesky solves and Joseph
 /// form — so agreement to round-off checks the filter's algebra.
-mod linear {
-    include!("estimator/linear.rs");
-}
+mod linear;
 
-/// Property tests: covariance health of every filter under random inputs.
-mod properties {
-    include!("estimator/properties.rs");
-}
+mod properties;

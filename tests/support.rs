@@ -1,5 +1,7 @@
 //! Helpers shared by the test modules.
 
+use arekf_bench::estimator::{Estimator, EstimatorConfig, FilterError, Measurement};
+use arekf_bench::math::{Mat4, Vec2};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -32,4 +34,114 @@ impl Drop for TempDir {
     fn drop(&mut self) {
         let _ = std::fs::remove_dir_all(&self.0);
     }
+}
+
+// ---- Estimators: the one place the tests list them and call the estimator trait ------------
+//
+// Every test that means "all filters" takes its list from `filter_names` (the registry's
+// built-ins that carry a covariance), and builds and steps estimators through the functions
+// below, so a new filter is covered without editing a test and a change of the registry or of
+// the `Estimator` trait is adapted here once.
+
+/// Every built-in estimator, in the registry's order (the Kalman-type filters, `raw`, `truth`).
+#[allow(dead_code)]
+pub(crate) fn estimator_names() -> Vec<&'static str> {
+    arekf_bench::estimator::ESTIMATOR_NAMES.to_vec()
+}
+
+/// The built-in Kalman-type filters, in the registry's order: the estimators that carry a
+/// covariance (every built-in but the `raw` and `truth` baselines).
+#[allow(dead_code)]
+pub(crate) fn filter_names() -> Vec<&'static str> {
+    let cfg = EstimatorConfig::default();
+    estimator_names().into_iter().filter(|n| build(n, &cfg).has_covariance()).collect()
+}
+
+/// The configuration of estimator `name` with `tuning` as its `[estimator.<name>]` table
+/// (TOML, e.g. `variant = "hinf"`; empty for the defaults) and the shared settings (process
+/// model, Q, R, measurement mode) of `base`.
+#[allow(dead_code)]
+pub(crate) fn filter_config(name: &str, tuning: &str, base: &EstimatorConfig) -> EstimatorConfig {
+    let text = format!("[estimator.{name}]\n{tuning}\n");
+    let scenario = arekf_bench::scenario::ScenarioSource::from_toml(&text, "test tuning")
+        .and_then(|s| s.resolve())
+        .unwrap_or_else(|e| panic!("tuning of {name} `{tuning}`: {e}"));
+    EstimatorConfig {
+        process: base.process,
+        q: base.q,
+        r: base.r,
+        mode: base.mode,
+        ..scenario.estimator_config()
+    }
+}
+
+/// Builds the built-in estimator `name` (panics for an unknown name).
+#[allow(dead_code)]
+pub(crate) fn build(name: &str, cfg: &EstimatorConfig) -> Box<dyn Estimator> {
+    arekf_bench::estimator::build(name, cfg).unwrap_or_else(|| panic!("no built-in estimator `{name}`"))
+}
+
+/// One prediction over a control period with torque `u`, N·m.
+#[allow(dead_code)]
+pub(crate) fn predict(f: &mut dyn Estimator, u: &Vec2) -> Result<(), FilterError> {
+    f.predict(u)
+}
+
+/// One measurement update.
+#[allow(dead_code)]
+pub(crate) fn update(f: &mut dyn Estimator, z: &Measurement) -> Result<(), FilterError> {
+    f.update(z)
+}
+
+/// The filter's covariance P, or None for an estimator without one.
+#[allow(dead_code)]
+pub(crate) fn covariance(f: &dyn Estimator) -> Option<Mat4> {
+    f.has_covariance().then(|| *f.covariance())
+}
+
+// ---- Gated tests --------------------------------------------------------------------------
+//
+// A test that needs more than Rust and MuJoCo (`scripts/fetch-mujoco`) is gated: it is marked
+// `#[ignore = "needs …"]`, so plain `cargo test` lists it as ignored, and its first statement
+// is `gate(Gate::…)`, which fails it when it is run without its variable set. `scripts/test`
+// sets the variables of the gates `scripts/test-deps` installs and runs the ignored tests too
+// (docs/architecture.md, "Tests"); a gate it does not name fails there, it never passes
+// silently.
+
+/// A prerequisite group of the gated tests.
+#[allow(dead_code)]
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Gate {
+    /// GNU parallel on PATH (`AREKF_TEST_PARALLEL=1`).
+    Parallel,
+    /// The test venv `.venv-test` with numpy and filterpy (`AREKF_TEST_PYTHON=1`).
+    Python,
+    /// Minutes of CPU (`AREKF_TEST_LONG=1`).
+    Long,
+}
+
+impl Gate {
+    /// Every gate.
+    #[allow(dead_code)]
+    pub(crate) const ALL: [Self; 3] = [Self::Parallel, Self::Python, Self::Long];
+
+    /// The environment variable that turns the gate on (set to `1`).
+    pub(crate) fn var(self) -> &'static str {
+        match self {
+            Self::Parallel => "AREKF_TEST_PARALLEL",
+            Self::Python => "AREKF_TEST_PYTHON",
+            Self::Long => "AREKF_TEST_LONG",
+        }
+    }
+}
+
+/// Fails the calling test unless `gate`'s variable is `1`.
+#[allow(dead_code)]
+pub(crate) fn gate(gate: Gate) {
+    let var = gate.var();
+    assert!(
+        std::env::var(var).is_ok_and(|v| v == "1"),
+        "a gated test ({gate:?}) run without {var}=1: install its prerequisite (scripts/test-deps) and set \
+         {var}=1, as scripts/test does for the gates it lists"
+    );
 }

@@ -307,9 +307,9 @@ fn arekf_config_deserializes_with_defaults_and_rejects_unknown_keys() {
 #[test]
 fn nonfinite_reading_is_an_error_and_changes_nothing() {
     let cfg = EstimatorConfig::default();
-    for name in arekf_bench::estimator::ESTIMATOR_NAMES {
+    for name in crate::support::estimator_names() {
         let mut e = build(name, &cfg).unwrap();
-        assert_eq!(e.name(), *name);
+        assert_eq!(e.name(), name);
         e.reset(&State::new(0.1, 0.2, 0.3, 0.4), &(Mat4::identity() * 1e-2));
         e.predict(&Vec2::new(1.0, 0.0)).unwrap();
         let (x, p) = (*e.estimate(), *e.covariance());
@@ -339,19 +339,16 @@ fn baselines_return_reading_or_truth() {
     raw.reset(&x0, &Mat4::identity());
     raw.predict(&Vec2::zeros()).unwrap();
     let y = State::new(0.11, 0.18, 0.0, 0.0);
-    raw.update(&arekf_bench::estimator::Measurement { y, mode: MeasureMode::Position })
-        .unwrap();
+    raw.update(&arekf_bench::estimator::Measurement { y, mode: MeasureMode::Position }).unwrap();
     let want = State::new(0.11, 0.18, (0.11 - 0.1) / ts, (0.18 - 0.2) / ts);
     assert!((raw.estimate() - want).abs().max() < 1e-12);
     raw.predict(&Vec2::zeros()).unwrap();
     raw.predict(&Vec2::zeros()).unwrap(); // a dropped reading in between
     let y2 = State::new(0.13, 0.18, 0.0, 0.0);
-    raw.update(&arekf_bench::estimator::Measurement { y: y2, mode: MeasureMode::Position })
-        .unwrap();
+    raw.update(&arekf_bench::estimator::Measurement { y: y2, mode: MeasureMode::Position }).unwrap();
     assert!((raw.estimate()[2] - 0.02 / (2.0 * ts)).abs() < 1e-9);
     let full = State::new(1.0, 2.0, 3.0, 4.0);
-    raw.update(&arekf_bench::estimator::Measurement { y: full, mode: MeasureMode::Full })
-        .unwrap();
+    raw.update(&arekf_bench::estimator::Measurement { y: full, mode: MeasureMode::Full }).unwrap();
     assert_eq!(raw.estimate(), &full);
     assert!(!raw.has_covariance() && raw.diagnostics().nis.is_nan());
 

@@ -7,7 +7,6 @@ use arekf_bench::estimator::{
 use arekf_bench::math::{Mat4, State, Vec2};
 use arekf_bench::plant::{AnalyticPlant, Plant};
 use arekf_bench::scenario::ScenarioSource;
-use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -374,81 +373,6 @@ fn extra_estimator_tuning_reads_from_scenario_and_is_validated() {
         match resolve(&[set]) {
             Err(arekf_bench::Error::Scenario { key: k, .. }) => assert!(k.starts_with(key), "{set}: key {k}"),
             other => panic!("{set}: {other:?}"),
-        }
-    }
-}
-
-/// A random SPD 4×4 matrix, as in `properties.rs`: A Aᵀ·10^s + 10^t I, scales 1e-8 … ~4,
-/// condition numbers up to ~1e8.
-fn spd() -> impl Strategy<Value = Mat4> {
-    (proptest::collection::vec(-1.0..1.0_f64, 16), -6.0..0.0_f64, -8.0..-3.0_f64).prop_map(|(a, s, t)| {
-        let a = Mat4::from_column_slice(&a);
-        a * a.transpose() * 10f64.powf(s) + Mat4::identity() * 10f64.powf(t)
-    })
-}
-
-fn state() -> impl Strategy<Value = State> {
-    let pi = std::f64::consts::PI;
-    (-pi..pi, -pi..pi, -5.0..5.0_f64, -5.0..5.0_f64).prop_map(|(a, b, c, d)| State::new(a, b, c, d))
-}
-
-fn variances(lo: f64, hi: f64) -> impl Strategy<Value = State> {
-    proptest::collection::vec(lo..hi, 4).prop_map(|e| State::from_fn(|i, _| 10f64.powf(e[i])))
-}
-
-proptest! {
-    #![proptest_config(ProptestConfig::with_cases(512))]
-
-    /// The same property as `properties::predict_update_keeps_p_symmetric_positive_definite`
-    /// for the UKF (α = 1e-3 and α = 1), the Huber EKF (10 IRLS updates and 1) and Sage–Husa
-    /// (b = 0.97 and b = 1): from a random SPD P, random Q, R, state, torque and a reading
-    /// within ±1 of the estimate, predict + update never fails and leaves P exactly symmetric
-    /// and positive definite, in both measurement modes.
-    #[test]
-    fn extra_filters_keep_p_symmetric_positive_definite(
-        p0 in spd(),
-        q in variances(-9.0, -1.0),
-        r in variances(-6.0, 0.0),
-        x0 in state(),
-        u in (-20.0..20.0_f64, -20.0..20.0_f64),
-        v in proptest::collection::vec(-1.0..1.0_f64, 4),
-        steps in 1usize..4,
-    ) {
-        let u = Vec2::new(u.0, u.1);
-        let v = State::from_column_slice(&v);
-        for mode in [MeasureMode::Full, MeasureMode::Position] {
-            let mut base = config(1.0, 1.0, mode, ArekfConfig::default());
-            base.q = q;
-            base.r = r;
-            let mut filters: Vec<Box<dyn Estimator>> = Vec::new();
-            for alpha in [1e-3, 1.0] {
-                let ukf = UkfConfig { alpha, ..UkfConfig::default() };
-                filters.push(Box::new(Ukf::new(&EstimatorConfig { ukf, ..base })));
-            }
-            for iterations in [10, 1] {
-                let huber = HuberConfig { iterations, ..HuberConfig::default() };
-                filters.push(Box::new(Huber::new(&EstimatorConfig { huber, ..base })));
-            }
-            for b in [0.97, 1.0] {
-                let sagehusa = SageHusaConfig { b };
-                filters.push(Box::new(SageHusa::new(&EstimatorConfig { sagehusa, ..base })));
-            }
-            for f in &mut filters {
-                f.reset(&x0, &p0);
-                for _ in 0..steps {
-                    f.predict(&u).map_err(|e| TestCaseError::fail(format!("{} predict: {e}", f.name())))?;
-                    let mut y = f.estimate() + v;
-                    if mode == MeasureMode::Position {
-                        y[2] = 0.0;
-                        y[3] = 0.0;
-                    }
-                    let z = Measurement { y, mode };
-                    f.update(&z)
-                        .map_err(|e| TestCaseError::fail(format!("{} update: {e}", f.name())))?;
-                    prop_assert!(is_spd(f.covariance()), "{mode:?} {f:?}");
-                    prop_assert!(f.estimate().iter().all(|x| x.is_finite()));
-                }
-            }
         }
     }
 }

@@ -1,6 +1,6 @@
 // The seven estimators that answer model mismatch (stf, vbakf, vbr, imm, dekf, dmekf, iae):
-// their identities with the EKF, the augmented Jacobians against central differences, the
-// covariance health under random inputs, and what d̂ and m̂2 converge to in the closed loop.
+// their identities with the EKF, the augmented Jacobians against central differences, and
+// what d̂ and m̂2 converge to in the closed loop (their covariance health is in properties.rs).
 
 use super::common::{normal_state, random_state, reading};
 use arekf_bench::arm::ArmParams;
@@ -12,7 +12,6 @@ use arekf_bench::estimator::{
 use arekf_bench::math::{Mat4, State, Vec2};
 use arekf_bench::plant::{AnalyticPlant, Plant};
 use nalgebra::SVector;
-use proptest::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -44,7 +43,11 @@ fn start(f: &mut dyn Estimator) {
 #[test]
 fn stf_without_fading_is_the_ekf_bit_for_bit() {
     for mode in [MeasureMode::Full, MeasureMode::Position] {
-        let cfg = EstimatorConfig { mode, stf: StfConfig { beta: 1e12, ..StfConfig::default() }, ..Default::default() };
+        let cfg = EstimatorConfig {
+            mode,
+            stf: StfConfig { beta: 1e12, ..StfConfig::default() },
+            ..Default::default()
+        };
         let (mut ekf, mut stf) = (Ekf::new(&cfg), Stf::new(&cfg));
         start(&mut ekf);
         start(&mut stf);
@@ -164,14 +167,19 @@ fn augmented_jacobians_match_central_differences() {
             for j in 0..7 {
                 let mut e = SVector::<f64, 7>::zeros();
                 e[j] = h;
-                let da = (augmented_derivative::<7>(&p, &(xa + e), &u).0 - augmented_derivative::<7>(&p, &(xa - e), &u).0)
+                let da = (augmented_derivative::<7>(&p, &(xa + e), &u).0
+                    - augmented_derivative::<7>(&p, &(xa - e), &u).0)
                     / (2.0 * h);
-                let df = (augmented_propagate::<7>(&model, &(xa + e), &u).0 - augmented_propagate::<7>(&model, &(xa - e), &u).0)
+                let df = (augmented_propagate::<7>(&model, &(xa + e), &u).0
+                    - augmented_propagate::<7>(&model, &(xa - e), &u).0)
                     / (2.0 * h);
                 for i in 0..7 {
                     let tol = 1e-6 * (1.0 + a[(i, j)].abs());
                     assert!((da[i] - a[(i, j)]).abs() < tol, "A[{i},{j}] {} vs {}", a[(i, j)], da[i]);
-                    assert!((df[i] - f[(i, j)]).abs() < 1e-6 * (1.0 + f[(i, j)].abs()), "{disc:?} F[{i},{j}]");
+                    assert!(
+                        (df[i] - f[(i, j)]).abs() < 1e-6 * (1.0 + f[(i, j)].abs()),
+                        "{disc:?} F[{i},{j}]"
+                    );
                 }
             }
             // The 6-state model is the 7-state one at the nominal payload, less its last row and column.
@@ -190,7 +198,11 @@ fn augmented_jacobians_match_central_differences() {
 #[test]
 fn iae_is_the_ekf_until_the_window_fills() {
     for mode in [MeasureMode::Full, MeasureMode::Position] {
-        let cfg = EstimatorConfig { mode, iae: IaeConfig { window: 20, ..IaeConfig::default() }, ..Default::default() };
+        let cfg = EstimatorConfig {
+            mode,
+            iae: IaeConfig { window: 20, ..IaeConfig::default() },
+            ..Default::default()
+        };
         let (mut ekf, mut iae) = (Ekf::new(&cfg), Iae::new(&cfg));
         start(&mut ekf);
         start(&mut iae);
@@ -220,7 +232,11 @@ fn iae_is_the_ekf_until_the_window_fills() {
 #[test]
 fn vbr_with_a_strong_prior_is_the_ekf() {
     for mode in [MeasureMode::Full, MeasureMode::Position] {
-        let cfg = EstimatorConfig { mode, vbr: VbrConfig { rho: 1.0, alpha0: 1e12, iterations: 3 }, ..Default::default() };
+        let cfg = EstimatorConfig {
+            mode,
+            vbr: VbrConfig { rho: 1.0, alpha0: 1e12, iterations: 3 },
+            ..Default::default()
+        };
         let (mut ekf, mut vbr) = (Ekf::new(&cfg), Vbr::new(&cfg));
         start(&mut ekf);
         start(&mut vbr);
@@ -263,53 +279,14 @@ fn vbakf_first_r_estimate_and_positive_definiteness() {
     });
 }
 
-/// Positive definiteness of every new filter's P under random torques, readings, starts and
-/// dropouts, in both measurement modes (proptest): each step either succeeds with a
-/// symmetric positive definite P, or returns a typed error — never a panic or a NaN.
-fn pd_case(mode: MeasureMode, seed: u64, dropout: u32) -> Result<(), TestCaseError> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let cfg = EstimatorConfig { mode, ..Default::default() };
-    for name in ["stf", "vbakf", "vbr", "imm", "dekf", "dmekf", "iae"] {
-        let mut f = build(name, &cfg).unwrap();
-        f.reset(&random_state(&mut rng), &(Mat4::identity() * 1e-2));
-        for k in 0..60 {
-            let u = Vec2::new(rand::Rng::random_range(&mut rng, -20.0..20.0), rand::Rng::random_range(&mut rng, -20.0..20.0));
-            if f.predict(&u).is_err() {
-                break;
-            }
-            if k % 7 != dropout % 7 {
-                let z = reading(&random_state(&mut rng), &State::zeros(), mode);
-                if f.update(&z).is_err() {
-                    break;
-                }
-            }
-            let p = f.covariance();
-            prop_assert!(p.iter().all(|v| v.is_finite()), "{name}: non-finite P");
-            prop_assert!(*p == p.transpose(), "{name}: P not symmetric");
-            prop_assert!(p.cholesky().is_some(), "{name}: P not positive definite");
-            prop_assert!(f.estimate().iter().all(|v| v.is_finite()), "{name}");
-        }
-    }
-    Ok(())
-}
-
-proptest! {
-    #![proptest_config(ProptestConfig::with_cases(12))]
-    #[test]
-    fn new_filters_keep_p_positive_definite_full(seed in 0u64..1_000_000, dropout in 0u32..7) {
-        pd_case(MeasureMode::Full, seed, dropout)?;
-    }
-    #[test]
-    fn new_filters_keep_p_positive_definite_position(seed in 0u64..1_000_000, dropout in 0u32..7) {
-        pd_case(MeasureMode::Position, seed, dropout)?;
-    }
-}
-
 /// Invalid tuning is a one-line scenario error naming the key.
 #[test]
 fn bad_tuning_names_the_key() {
     let bad = [
-        (EstimatorConfig { stf: StfConfig { rho: 0.0, ..StfConfig::default() }, ..Default::default() }, "estimator.stf.rho"),
+        (
+            EstimatorConfig { stf: StfConfig { rho: 0.0, ..StfConfig::default() }, ..Default::default() },
+            "estimator.stf.rho",
+        ),
         (
             EstimatorConfig { imm: ImmConfig { p_stay: 1.0, ..ImmConfig::default() }, ..Default::default() },
             "estimator.imm.p_stay",
@@ -321,13 +298,28 @@ fn bad_tuning_names_the_key() {
             },
             "estimator.imm.m2",
         ),
-        (EstimatorConfig { dekf: DekfConfig { p_d0: 0.0, q_d: 0.0 }, ..Default::default() }, "estimator.dekf.p_d0"),
         (
-            EstimatorConfig { dmekf: DmekfConfig { m2_min: 2.0, ..DmekfConfig::default() }, ..Default::default() },
+            EstimatorConfig { dekf: DekfConfig { p_d0: 0.0, q_d: 0.0 }, ..Default::default() },
+            "estimator.dekf.p_d0",
+        ),
+        (
+            EstimatorConfig {
+                dmekf: DmekfConfig { m2_min: 2.0, ..DmekfConfig::default() },
+                ..Default::default()
+            },
             "estimator.dmekf.m2_0",
         ),
-        (EstimatorConfig { iae: IaeConfig { window: 1, ..IaeConfig::default() }, ..Default::default() }, "estimator.iae.window"),
-        (EstimatorConfig { vbr: VbrConfig { iterations: 0, ..VbrConfig::default() }, ..Default::default() }, "estimator.vbr.iterations"),
+        (
+            EstimatorConfig { iae: IaeConfig { window: 1, ..IaeConfig::default() }, ..Default::default() },
+            "estimator.iae.window",
+        ),
+        (
+            EstimatorConfig {
+                vbr: VbrConfig { iterations: 0, ..VbrConfig::default() },
+                ..Default::default()
+            },
+            "estimator.vbr.iterations",
+        ),
     ];
     for (cfg, key) in bad {
         let e = cfg.validate().unwrap_err().to_string();
@@ -426,4 +418,3 @@ fn vb_runaway_on_paper_is_a_flagged_divergence() {
         assert!(m.est_rmse.iter().all(|v| v.is_finite()), "{name}: {m:?}");
     }
 }
-

@@ -361,7 +361,9 @@ fn failed_sweep_leaves_previous_results_and_publish_removes_only_listed_files() 
 /// timing.csv); merge does not need the model file; a shard missing a row or holding an
 /// extra one is an error naming the shard.
 #[test]
+#[ignore = "needs GNU parallel (AREKF_TEST_PARALLEL=1)"]
 fn gnu_parallel_shards_merge_to_the_unsharded_sweep_and_merge_checks_each_slice() {
+    crate::support::gate(crate::support::Gate::Parallel);
     let tmp = TempDir::new("parallel");
     let model = tmp.path("arm.xml");
     std::fs::write(&model, include_str!("../models/two_link.xml")).unwrap();

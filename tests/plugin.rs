@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_arekf-bench");
 
-use crate::support::TempDir;
+use crate::support::{Gate, TempDir, estimator_names, gate};
 
 fn run(args: &[&str]) -> Output {
     let out = Command::new(BIN).args(args).output().expect("binary runs");
@@ -67,7 +67,7 @@ fn venv_python() -> String {
 
 /// Every built-in but the `truth` oracle (which needs the true state, never sent to a plug-in).
 fn builtins() -> Vec<&'static str> {
-    arekf_bench::estimator::ESTIMATOR_NAMES.iter().copied().filter(|n| *n != "truth").collect()
+    estimator_names().into_iter().filter(|n| *n != "truth").collect()
 }
 
 #[test]
@@ -326,7 +326,9 @@ fn python_model(cfg: &str, cases: &[(State, Vec2)]) -> Vec<(State, Vec<f64>)> {
 }
 
 #[test]
+#[ignore = "needs the test venv .venv-test (AREKF_TEST_PYTHON=1)"]
 fn python_arm_model_matches_the_rust_model_to_round_off() {
+    gate(Gate::Python);
     let cases: Vec<(State, Vec2)> = (0..20)
         .map(|i| {
             let t = f64::from(i);
@@ -370,7 +372,9 @@ fn python_arm_model_matches_the_rust_model_to_round_off() {
 }
 
 #[test]
+#[ignore = "needs the test venv .venv-test (AREKF_TEST_PYTHON=1)"]
 fn filterpy_ekf_through_the_helper_is_within_one_percent_of_builtin_ekf() {
+    gate(Gate::Python);
     let tmp = TempDir::new("filterpy");
     let out = tmp.path("out");
     let spec =

@@ -129,10 +129,22 @@ fn suite_quick_subset_writes_every_file_scenario_and_estimator() {
     check_suite(&out, &stdout, &scenarios, &est, 2);
 }
 
-/// The whole quick battery (every scenario, default estimators, 3 seeds): `suite --quick`
-/// end to end (about 3 s of CPU in the test profile).
+/// Every battery scenario runs: `suite --quick` over the whole battery with one estimator
+/// and one seed, end to end (which scenarios an estimator can run does not depend on it).
 #[test]
-fn suite_quick_full_battery_end_to_end() {
+fn suite_quick_runs_every_battery_scenario() {
+    let tmp = TempDir::new("suite-every");
+    let out = tmp.path("q");
+    let stdout = ok(&args(&["--estimator", "ekf", "--seeds", "1"], &out));
+    check_suite(&out, &stdout, &arekf_bench::suite::BATTERY, &["ekf"], 1);
+}
+
+/// The whole quick battery with the default estimators (every built-in filter and raw) and
+/// 3 seeds: `suite --quick` end to end.
+#[test]
+#[ignore = "needs minutes of CPU (AREKF_TEST_LONG=1)"]
+fn suite_quick_full_battery_with_the_default_estimators_and_three_seeds() {
+    crate::support::gate(crate::support::Gate::Long);
     let tmp = TempDir::new("suite-full");
     let out = tmp.path("q");
     let stdout = ok(&args(&[], &out));

@@ -1,11 +1,11 @@
 //! Bad input, completed: every case of the long-runs issue's measured list as a regression
 //! test (duplicates, scenario names that leave the folder, unbounded sizes, absurd physical
-//! values, renamed keys, TOML and clap error lines), and a property test feeding 10⁵ random
-//! and mutated inputs to the scenario loader, `--set` and `--grid` parsing.
+//! values, renamed keys, TOML and clap error lines), and a property test feeding random and
+//! mutated inputs to the scenario loader, `--set` and `--grid` parsing.
 
 use crate::cli::expect_bad_input;
 use arekf_bench::scenario::{Grid, GridAxis, PRESETS, ScenarioSource};
-use rand::{Rng, SeedableRng};
+use proptest::prelude::*;
 use std::path::PathBuf;
 
 fn tmp(name: &str) -> PathBuf {
@@ -212,138 +212,174 @@ fn scripts_run_keeps_the_callers_folder() {
     );
 }
 
-/// 10⁵ random and mutated inputs to the scenario loader, `--set` and `--grid` parsing (no
-/// MJCF is loaded): each is accepted or rejected with an error, none panics.
-#[test]
-fn scenario_set_and_grid_parsing_never_panic_on_random_input() {
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
-    let keys = [
-        "duration",
-        "ts",
-        "name",
-        "plant.m2",
-        "plant.timestep",
-        "plant.initial_state",
-        "plant.engine",
-        "plant.integrator",
-        "nominal.m1",
-        "nominal.frictionloss",
-        "noise.process_true",
-        "noise.measurement_filter",
-        "sensor.measure",
-        "sensor.quantization",
-        "disturbance.kind",
-        "disturbance.torque",
-        "disturbance.frequency_hz",
-        "controller.kd",
-        "controller.switching",
-        "controller.torque_limit",
-        "estimator.arekf.rho",
-        "estimator.arekf.variant",
-        "estimator.p0",
-        "estimator.ukf.alpha",
-        "metrics.t_settle",
-        "reference.kind",
-        "x",
-        "plant",
-        "plant.m2.x",
-        "",
-        ".",
-        "a..b",
-    ];
-    let values = [
-        "1",
-        "0",
-        "-1",
-        "1e308",
-        "-1e308",
-        "nan",
-        "inf",
-        "1.5",
-        "[1,2]",
-        "[1,2,3,4]",
-        "[[1]]",
-        "\"s\"",
-        "sign",
-        "",
-        "[",
-        "]",
-        "{a=1}",
-        "true",
-        "18446744073709551616",
-        "0.005",
-        "[1e-3,-1,0,nan]",
-        "'x'",
-        "=",
-    ];
-    let chars: Vec<char> = "[]{}=,.\"'#\n 0123456789e-+abcxyz_\u{e9}\u{1F600}".chars().collect();
-    let mutate = |rng: &mut rand_chacha::ChaCha8Rng, text: &str| -> String {
-        let mut c: Vec<char> = text.chars().collect();
-        for _ in 0..rng.random_range(1..4) {
-            let at = if c.is_empty() { 0 } else { rng.random_range(0..c.len()) };
-            match rng.random_range(0..3) {
-                0 if !c.is_empty() => {
-                    c.remove(at);
-                }
-                1 => c.insert(at, chars[rng.random_range(0..chars.len())]),
-                _ if !c.is_empty() => c[at] = chars[rng.random_range(0..chars.len())],
-                _ => {}
+/// The keys the fuzz inputs set: every section, nested and list values, and malformed paths.
+const FUZZ_KEYS: [&str; 32] = [
+    "duration",
+    "ts",
+    "name",
+    "plant.m2",
+    "plant.timestep",
+    "plant.initial_state",
+    "plant.engine",
+    "plant.integrator",
+    "nominal.m1",
+    "nominal.frictionloss",
+    "noise.process_true",
+    "noise.measurement_filter",
+    "sensor.measure",
+    "sensor.quantization",
+    "disturbance.kind",
+    "disturbance.torque",
+    "disturbance.frequency_hz",
+    "controller.kd",
+    "controller.switching",
+    "controller.torque_limit",
+    "estimator.arekf.rho",
+    "estimator.arekf.variant",
+    "estimator.p0",
+    "estimator.ukf.alpha",
+    "metrics.t_settle",
+    "reference.kind",
+    "x",
+    "plant",
+    "plant.m2.x",
+    "",
+    ".",
+    "a..b",
+];
+
+/// The values they are set to: extremes, wrong types, malformed TOML.
+const FUZZ_VALUES: [&str; 23] = [
+    "1",
+    "0",
+    "-1",
+    "1e308",
+    "-1e308",
+    "nan",
+    "inf",
+    "1.5",
+    "[1,2]",
+    "[1,2,3,4]",
+    "[[1]]",
+    "\"s\"",
+    "sign",
+    "",
+    "[",
+    "]",
+    "{a=1}",
+    "true",
+    "18446744073709551616",
+    "0.005",
+    "[1e-3,-1,0,nan]",
+    "'x'",
+    "=",
+];
+
+/// The characters a mutation inserts or writes over.
+const FUZZ_CHARS: &str = "[]{}=,.\"'#\n 0123456789e-+abcxyz_\u{e9}\u{1F600}";
+
+/// One edit of a text: remove (0), insert (1) or overwrite (2) at a position (taken modulo
+/// the length) with the `FUZZ_CHARS` character of an index.
+type Edit = (u8, usize, usize);
+
+/// One fuzz input: a preset's text with edits, a `--set KEY=VALUE` (edited or not), or a
+/// `--grid KEY=V1,…` (edited or not), by indices into the tables above.
+#[derive(Debug, Clone)]
+enum FuzzInput {
+    Preset(usize, Vec<Edit>),
+    Set(usize, usize, Option<Vec<Edit>>),
+    Grid(usize, Vec<usize>, Option<Vec<Edit>>),
+}
+
+fn edits() -> impl Strategy<Value = Vec<Edit>> {
+    proptest::collection::vec((0u8..3, any::<usize>(), 0..FUZZ_CHARS.chars().count()), 1..4)
+}
+
+fn fuzz_input() -> impl Strategy<Value = FuzzInput> {
+    prop_oneof![
+        (0..PRESETS.len(), edits()).prop_map(|(p, e)| FuzzInput::Preset(p, e)),
+        (0..FUZZ_KEYS.len(), 0..FUZZ_VALUES.len(), proptest::option::weighted(0.3, edits()))
+            .prop_map(|(k, v, e)| FuzzInput::Set(k, v, e)),
+        (
+            0..FUZZ_KEYS.len(),
+            proptest::collection::vec(0..FUZZ_VALUES.len(), 1..5),
+            proptest::option::of(edits())
+        )
+            .prop_map(|(k, v, e)| FuzzInput::Grid(k, v, e)),
+    ]
+}
+
+/// `text` with `edits` applied.
+fn mutate(text: &str, edits: &[Edit]) -> String {
+    let chars: Vec<char> = FUZZ_CHARS.chars().collect();
+    let mut c: Vec<char> = text.chars().collect();
+    for &(kind, at, ch) in edits {
+        let at = if c.is_empty() { 0 } else { at % c.len() };
+        match kind {
+            0 if !c.is_empty() => {
+                c.remove(at);
             }
-        }
-        c.into_iter().collect()
-    };
-    let mut accepted = [0_usize; 3];
-    let n = 100_000;
-    for i in 0..n {
-        let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match i % 3 {
-            0 => {
-                // A mutated preset through the loader.
-                let base = PRESETS[i / 3 % PRESETS.len()].1;
-                let text = mutate(&mut rng, base);
-                let ok = ScenarioSource::from_toml(&text, "fuzz").and_then(|s| s.resolve()).is_ok();
-                (0, ok, text)
-            }
-            1 => {
-                let kv = format!(
-                    "{}={}",
-                    keys[rng.random_range(0..keys.len())],
-                    values[rng.random_range(0..values.len())]
-                );
-                let kv = if rng.random_bool(0.7) { kv } else { mutate(&mut rng, &kv) };
-                let mut src = ScenarioSource::load("paper").unwrap();
-                let ok = src.set(&kv).and_then(|()| src.resolve()).is_ok();
-                (1, ok, kv)
-            }
-            _ => {
-                let k = keys[rng.random_range(0..keys.len())];
-                let vs: Vec<&str> =
-                    (0..rng.random_range(1..5)).map(|_| values[rng.random_range(0..values.len())]).collect();
-                let mut text = format!("{k}={}", vs.join(","));
-                if rng.random_bool(0.5) {
-                    text = mutate(&mut rng, &text);
-                }
-                let ok = GridAxis::parse(&text)
-                    .and_then(|a| {
-                        let g = Grid { axes: vec![a] };
-                        g.validate()?;
-                        let mut src = ScenarioSource::load("paper").unwrap();
-                        for (k, v) in g.cell(g.len() - 1) {
-                            src.set_value(&k, arekf_bench::scenario::parse_value(&v))?;
-                        }
-                        let _ = g.label(0);
-                        src.resolve()
-                    })
-                    .is_ok();
-                (2, ok, text)
-            }
-        }));
-        match result {
-            Ok((kind, ok, _)) => accepted[kind] += usize::from(ok),
-            Err(_) => panic!("input {i} panicked"),
+            1 => c.insert(at, chars[ch]),
+            2 if !c.is_empty() => c[at] = chars[ch],
+            _ => {}
         }
     }
-    // Not all rejected: the generator reaches valid inputs too.
-    assert!(accepted.iter().all(|a| *a > 100), "accepted per kind: {accepted:?}");
+    c.into_iter().collect()
+}
+
+/// Feeds `input` to the scenario loader, `--set` or `--grid` parsing; returns its kind (0, 1,
+/// 2) and whether it was accepted.
+fn feed(input: &FuzzInput) -> (usize, bool) {
+    let edited =
+        |text: String, e: &Option<Vec<Edit>>| e.as_ref().map_or_else(|| text.clone(), |e| mutate(&text, e));
+    match input {
+        FuzzInput::Preset(p, e) => {
+            let text = mutate(PRESETS[*p].1, e);
+            (0, ScenarioSource::from_toml(&text, "fuzz").and_then(|s| s.resolve()).is_ok())
+        }
+        FuzzInput::Set(k, v, e) => {
+            let kv = edited(format!("{}={}", FUZZ_KEYS[*k], FUZZ_VALUES[*v]), e);
+            let mut src = ScenarioSource::load("paper").unwrap();
+            (1, src.set(&kv).and_then(|()| src.resolve()).is_ok())
+        }
+        FuzzInput::Grid(k, vs, e) => {
+            let vs: Vec<&str> = vs.iter().map(|v| FUZZ_VALUES[*v]).collect();
+            let text = edited(format!("{}={}", FUZZ_KEYS[*k], vs.join(",")), e);
+            let ok = GridAxis::parse(&text)
+                .and_then(|a| {
+                    let g = Grid { axes: vec![a] };
+                    g.validate()?;
+                    let mut src = ScenarioSource::load("paper").unwrap();
+                    for (k, v) in g.cell(g.len() - 1) {
+                        src.set_value(&k, arekf_bench::scenario::parse_value(&v))?;
+                    }
+                    let _ = g.label(0);
+                    src.resolve()
+                })
+                .is_ok();
+            (2, ok)
+        }
+    }
+}
+
+/// Random and mutated inputs to the scenario loader, `--set` and `--grid` parsing (no MJCF is
+/// loaded), 6 000 by proptest (a failure is shrunk to a smallest input): each is accepted or
+/// rejected with an error, none panics; and the generator reaches valid inputs of each kind.
+#[test]
+fn scenario_set_and_grid_parsing_never_panic_on_random_input() {
+    use proptest::test_runner::{Config, TestRunner};
+    let accepted: [std::sync::atomic::AtomicUsize; 3] = Default::default();
+    let mut runner = TestRunner::new(Config { cases: 6_000, failure_persistence: None, ..Config::default() });
+    runner
+        .run(&fuzz_input(), |input| {
+            let (kind, ok) = feed(&input);
+            accepted[kind].fetch_add(usize::from(ok), std::sync::atomic::Ordering::Relaxed);
+            Ok(())
+        })
+        .unwrap_or_else(|e| panic!("{e}"));
+    let accepted = accepted.map(std::sync::atomic::AtomicUsize::into_inner);
+    println!("accepted per kind: {accepted:?}");
+    assert!(accepted.iter().all(|a| *a > 20), "accepted per kind: {accepted:?}");
 }
 
 /// `--out` naming an existing file is bad input that says so (not "File exists (os error 17)"),

@@ -1,9 +1,9 @@
 //! Aggregation over seeds: statistics against known values, the divergence interval, the
-//! pairing of seeds, and (ignored, for timing) aggregation of very many seeds and cells.
+//! pairing of seeds (the timing of aggregating very many seeds and cells is
+//! `benches/aggregate.rs`).
 
 use arekf_bench::aggregate::{RunRecord, aggregate};
 use arekf_bench::metrics::RunMetrics;
-use std::time::Instant;
 
 /// A run of `estimator` on `seed` in `cell` with every error metric `rmse`.
 fn run(cell: usize, estimator: &str, seed: u64, rmse: f64, diverged: bool) -> RunRecord {
@@ -27,56 +27,6 @@ fn run(cell: usize, estimator: &str, seed: u64, rmse: f64, diverged: bool) -> Ru
         },
         wall_s: 0.0,
     }
-}
-
-/// Synthetic records: `seeds` seeds × two estimators in one cell, in job order.
-fn many_seeds(seeds: u64) -> Vec<RunRecord> {
-    let mut records = Vec::with_capacity(2 * seeds as usize);
-    for seed in 0..seeds {
-        let x = (seed % 97) as f64 / 97.0;
-        records.push(run(0, "ekf", seed, 0.3 + x, seed % 13 == 0));
-        records.push(run(0, "arekf", seed, 0.1 + 0.5 * x, seed % 29 == 0));
-    }
-    records
-}
-
-/// Timing of aggregation: `cargo test --release --test main aggregation_timing -- --ignored --nocapture`.
-#[test]
-#[ignore = "timing, prints seconds"]
-fn aggregation_timing() {
-    let estimators = ["ekf".to_string(), "arekf".to_string()];
-    for seeds in [80_000, 200_000] {
-        let records = many_seeds(seeds);
-        let start = Instant::now();
-        let (rows, paired) = aggregate(&records, 1, &estimators);
-        println!(
-            "aggregate(): {seeds} seeds × 2 estimators: {:.3} s ({} rows, {} paired)",
-            start.elapsed().as_secs_f64(),
-            rows.len(),
-            paired.len()
-        );
-    }
-    // A sweep of 4 000 cells × 2 estimators × 10 seeds, aggregated cell by cell as it runs.
-    let (cells, seeds) = (4_000usize, 10u64);
-    let start = Instant::now();
-    let mut total = 0;
-    for cell in 0..cells {
-        let buf: Vec<RunRecord> = (0..seeds)
-            .flat_map(|s| estimators.iter().map(move |e| run(cell, e, s, 0.2 + s as f64 * 0.01, false)))
-            .collect();
-        total += sweep_cell(&buf, cell, &estimators);
-    }
-    println!(
-        "sweep: {cells} cells × 2 estimators × {seeds} seeds, per cell: {:.3} s ({total} rows)",
-        start.elapsed().as_secs_f64()
-    );
-}
-
-/// What `sweep` does when a cell is complete: aggregate that cell alone (it used to run
-/// `aggregate(buf, cell + 1, …)`, which walked every earlier cell again).
-fn sweep_cell(buf: &[RunRecord], cell: usize, estimators: &[String]) -> usize {
-    let (r, p) = arekf_bench::aggregate::aggregate_cell(buf, cell, estimators);
-    r.len() + p.len()
 }
 
 fn close(a: f64, b: f64, tol: f64) -> bool {

@@ -233,6 +233,7 @@ impl Imm {
         // Diagnostics of the combined prior.
         let inn0 = innovation::<4, M>(&self.x, &self.p, &self.r, y)?;
         let ln2pi = (2.0 * std::f64::consts::PI).ln();
+        let mut loglike = [0.0; MAX_MODES];
         for j in 0..self.n {
             let f = &mut self.filters[j];
             let inn = f.innovation::<M>(&self.r, y)?;
@@ -240,13 +241,24 @@ impl Imm {
             f.joseph::<M>(&p, &self.r, &inn.nu, &inn.chol)?;
             let l = inn.chol.l_dirty();
             let logdet: f64 = (0..M).map(|i| l[(i, i)].ln()).sum::<f64>() * 2.0;
-            let like = (-0.5 * (M as f64 * ln2pi + logdet + inn.nis)).exp();
+            loglike[j] = -0.5 * (M as f64 * ln2pi + logdet + inn.nis);
+            let like = loglike[j].exp();
             self.likelihood[j] = if like == 0.0 { f64::MIN_POSITIVE } else { like };
         }
         let mut sum = 0.0;
         for j in 0..self.n {
             self.mu[j] = self.cbar[j] * self.likelihood[j];
             sum += self.mu[j];
+        }
+        if !(sum >= f64::MIN_POSITIVE && sum.is_finite()) {
+            // Every c̄_j L_j underflowed (a reading far outside every mode's innovation
+            // covariance): normalise in the log domain, relative to the largest log-likelihood.
+            let top = loglike[..self.n].iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            sum = 0.0;
+            for j in 0..self.n {
+                self.mu[j] = self.cbar[j] * (loglike[j] - top).exp();
+                sum += self.mu[j];
+            }
         }
         for j in 0..self.n {
             self.mu[j] /= sum;

@@ -117,6 +117,38 @@ fn imm_favours_the_true_payload_and_reports_the_weighted_mean() {
     assert_eq!(imm.extras().modes(), &mu[..]);
 }
 
+/// A reading so far from every mode that each mode's likelihood underflows (NIS ≈ 1500 with
+/// R ≈ 2e-5 on q1: L_j ≈ e^-750) still gives finite mode probabilities summing to 1, from the
+/// log-likelihoods: found by the covariance property test (the shrunk case, second update).
+#[test]
+fn imm_mode_probabilities_survive_underflowing_likelihoods() {
+    let q = State::new(3.394457021454e-4, 7.746696630490e-4, 1.964418496666e-4, 1.017851494381e-5);
+    let r = State::new(2.326037715267e-5, 3.020622288716e-3, 7.426240319527e-2, 3.967670377555e-3);
+    let cfg = EstimatorConfig { q, r, ..Default::default() };
+    let mut imm = Imm::new(&cfg);
+    let mut p0 = Mat4::from_diagonal(&State::new(
+        3.376582232087e-3,
+        7.862849401071e-4,
+        7.006990578362e-5,
+        3.706180544917e-3,
+    ));
+    for (i, j, v) in [(0, 1, 2.925883281336e-4), (0, 3, 9.528177014474e-4)] {
+        p0[(i, j)] = v;
+        p0[(j, i)] = v;
+    }
+    imm.reset(&State::new(0.0, 0.4350360203453, 0.0, 0.0), &p0);
+    let v = State::new(0.7119113193852, -0.9385599721652, -0.6562849163194, 0.0);
+    for _ in 0..2 {
+        imm.predict(&Vec2::zeros()).unwrap();
+        let y = imm.estimate() + v;
+        imm.update(&Measurement { y, mode: MeasureMode::Full }).unwrap();
+        let mu = imm.mode_probabilities();
+        assert!(mu.iter().all(|m| m.is_finite() && *m >= 0.0), "{mu:?}");
+        assert!((mu.iter().sum::<f64>() - 1.0).abs() < 1e-12, "{mu:?}");
+        assert!(imm.estimate().iter().all(|x| x.is_finite()));
+    }
+}
+
 /// (c) The augmented EKF with a tiny P_d0 and Q_d = 0 equals the EKF on (q, q̇) to 1e-9: the
 /// d̂ block never moves away from 0 by more than √P_d0 and its coupling is O(P_d0).
 #[test]

@@ -367,9 +367,9 @@ fn feed(input: &FuzzInput) -> (usize, bool) {
 /// rejected with an error, none panics; and the generator reaches valid inputs of each kind.
 #[test]
 fn scenario_set_and_grid_parsing_never_panic_on_random_input() {
-    use proptest::test_runner::{Config, TestRunner};
+    use proptest::test_runner::TestRunner;
     let accepted: [std::sync::atomic::AtomicUsize; 3] = Default::default();
-    let mut runner = TestRunner::new(Config { cases: 6_000, failure_persistence: None, ..Config::default() });
+    let mut runner = TestRunner::new(crate::support::proptest_config(6_000));
     runner
         .run(&fuzz_input(), |input| {
             let (kind, ok) = feed(&input);

@@ -145,3 +145,19 @@ pub(crate) fn gate(gate: Gate) {
          {var}=1, as scripts/test does for the gates it lists"
     );
 }
+
+/// The proptest configuration of every property test: `cases` cases from a fixed seed, so a
+/// run is repeatable and CI is not flaky (set `PROPTEST_RNG_SEED` to explore other inputs;
+/// `PROPTEST_CASES` overrides `cases`), and no regression files written into the tree — a
+/// shrunk failure worth keeping becomes a named test.
+#[allow(dead_code)]
+pub(crate) fn proptest_config(cases: u32) -> proptest::test_runner::Config {
+    use proptest::test_runner::{Config, RngSeed};
+    let env = Config::default();
+    let cases = if std::env::var_os("PROPTEST_CASES").is_some() { env.cases } else { cases };
+    let rng_seed = match env.rng_seed {
+        RngSeed::Random => RngSeed::Fixed(0x5eed_a2ef),
+        fixed => fixed,
+    };
+    Config { cases, rng_seed, failure_persistence: None, ..env }
+}

@@ -100,7 +100,7 @@ fn wild_case(mode: MeasureMode, seed: u64, dropout: u32) -> Result<(), TestCaseE
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(512))]
+    #![proptest_config(crate::support::proptest_config(512))]
 
     /// Predict + update from a random SPD P with random diagonal Q (1e-9 … 1e-1) and R
     /// (1e-6 … 1), a random state, torque and reading (within ±1 of the estimate) keeps P
@@ -140,7 +140,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(12))]
+    #![proptest_config(crate::support::proptest_config(12))]
 
     #[test]
     fn wild_readings_leave_p_positive_definite_or_fail_typed_full(seed in 0u64..1_000_000, dropout in 0u32..7) {

@@ -8,6 +8,7 @@ mod cli;
 mod closed_loop;
 mod docs;
 mod estimator;
+mod gates;
 mod knobs;
 mod longrun;
 mod plant;

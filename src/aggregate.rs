@@ -9,7 +9,8 @@
 use std::collections::HashMap;
 
 use crate::metrics::{METRIC_NAMES, RunMetrics};
-use statrs::distribution::{ContinuousCDF, StudentsT};
+use crate::stats::{median, median_ci95};
+pub use crate::stats::Stats;
 
 /// Metrics aggregated and compared: every metric but the bookkeeping ones (`diverged`,
 /// `diverged_step`, `steps`), which close [`METRIC_NAMES`].
@@ -27,9 +28,6 @@ pub const PAIRED: [&str; 8] = [
     "max_abs_u",
 ];
 
-/// The 0.975 quantile of the standard normal distribution (two-sided 95%).
-const Z_975: f64 = 1.959_963_984_540_054;
-
 /// Unit of a metric (`rad`, `rad/s`, `N·m`), empty for a metric without one.
 pub fn unit(metric: &str) -> &'static str {
     match metric {
@@ -37,71 +35,6 @@ pub fn unit(metric: &str) -> &'static str {
         "est_rmse_dq1" | "est_rmse_dq2" => "rad/s",
         "u_rms" | "max_abs_u" => "N·m",
         _ => "",
-    }
-}
-
-/// Mean, standard deviation and a 95% confidence interval of a sample (non-finite values
-/// skipped).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Stats {
-    /// Number of finite values.
-    pub n: usize,
-    /// Sample mean.
-    pub mean: f64,
-    /// Sample standard deviation (n − 1); NaN for n < 2.
-    pub std: f64,
-    /// Half-width of the Student-t 95% confidence interval of the mean; NaN for n < 2, and
-    /// NaN for a proportion ([`Stats::proportion`]), whose interval is not symmetric.
-    pub ci95: f64,
-    /// Lower end of the 95% confidence interval (NaN where `ci95` is NaN for a mean).
-    pub low: f64,
-    /// Upper end of the 95% confidence interval.
-    pub high: f64,
-}
-
-impl Stats {
-    /// Statistics of the finite values of `xs`, with the Student-t interval of the mean
-    /// (the 0.975 quantile of t with n − 1 degrees of freedom).
-    pub fn of(xs: impl IntoIterator<Item = f64>) -> Self {
-        let v: Vec<f64> = xs.into_iter().filter(|x| x.is_finite()).collect();
-        let n = v.len();
-        if n == 0 {
-            return Self { n, mean: f64::NAN, std: f64::NAN, ci95: f64::NAN, low: f64::NAN, high: f64::NAN };
-        }
-        let mean = v.iter().sum::<f64>() / n as f64;
-        if n < 2 {
-            return Self { n, mean, std: f64::NAN, ci95: f64::NAN, low: f64::NAN, high: f64::NAN };
-        }
-        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
-        let std = var.sqrt();
-        let t = StudentsT::new(0.0, 1.0, (n - 1) as f64).map_or(f64::NAN, |d| d.inverse_cdf(0.975));
-        let ci95 = t * std / (n as f64).sqrt();
-        Self { n, mean, std, ci95, low: mean - ci95, high: mean + ci95 }
-    }
-
-    /// The share of `successes` in `n` trials with its 95% Wilson score interval, which
-    /// stays inside 0–1 and is not empty at 0 or n successes (0 of 10: 0 to 0.278).
-    /// `std` is the sample standard deviation of the 0/1 values; `ci95` is NaN (the
-    /// interval is not symmetric about the share). `n = 0` gives NaN everywhere.
-    pub fn proportion(successes: usize, n: usize) -> Self {
-        if n == 0 {
-            return Self { n, mean: f64::NAN, std: f64::NAN, ci95: f64::NAN, low: f64::NAN, high: f64::NAN };
-        }
-        let (k, nf) = (successes.min(n) as f64, n as f64);
-        let p = k / nf;
-        let std = if n < 2 {
-            f64::NAN
-        } else {
-            (k * (1.0 - p) * (1.0 - p) + (nf - k) * p * p).sqrt() / (nf - 1.0).sqrt()
-        };
-        let z2 = Z_975 * Z_975;
-        let centre = (p + z2 / (2.0 * nf)) / (1.0 + z2 / nf);
-        let half = Z_975 / (1.0 + z2 / nf) * (p * (1.0 - p) / nf + z2 / (4.0 * nf * nf)).sqrt();
-        let (low, high) = ((centre - half).max(0.0), (centre + half).min(1.0));
-        // At 0 or n successes the ends are exactly 0 or 1 (rounding aside).
-        let low = if successes == 0 { 0.0 } else { low };
-        let high = if successes >= n { 1.0 } else { high };
-        Self { n, mean: p, std, ci95: f64::NAN, low, high }
     }
 }
 
@@ -301,7 +234,7 @@ pub struct GridStat {
     /// divergence rate for `diverged`.
     pub value: f64,
     /// Lower end of its 95% interval: the order-statistic interval of the median
-    /// ([`crate::suite::median_ci95`]; below 6 seeds the range), the Wilson interval of a rate.
+    /// ([`median_ci95`]; below 6 seeds the range), the Wilson interval of a rate.
     pub low: f64,
     /// Upper end of that interval (+∞ when it reaches a diverged seed).
     pub high: f64,
@@ -352,8 +285,8 @@ pub fn grid_stats(records: &[RunRecord], cells: usize, estimators: &[String], me
                 let s = Stats::proportion(diverged, runs);
                 (s.mean, s.low, s.high)
             } else {
-                let (low, high, _) = crate::suite::median_ci95(&values[k]);
-                (crate::suite::median(&values[k]), low, high)
+                let (low, high, _) = median_ci95(&values[k]);
+                (median(&values[k]), low, high)
             };
             out.push(GridStat { cell, estimator: name.clone(), value, low, high, diverged, runs });
         }

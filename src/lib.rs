@@ -121,6 +121,7 @@ pub mod registry;
 pub mod runner;
 pub mod scenario;
 pub mod sensor;
+pub mod stats;
 pub mod suite;
 pub mod sweep;
 pub mod table;

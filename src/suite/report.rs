@@ -2,9 +2,10 @@
 
 use super::score::{Leaderboard, Score};
 use crate::output::figures::suite::{
-    ConsistencyChart, ConsistencySeries, HeatCell, IntervalChart, IntervalPoint, ScoreHeatmap, anees_band,
+    ConsistencyChart, ConsistencySeries, HeatCell, IntervalChart, IntervalPoint, ScoreHeatmap,
     consistency_svg, esc, interval_chart_svg, palette_hex, score_heatmap_svg,
 };
+use crate::stats::anees_band;
 use std::fmt::Write as _;
 
 /// Palette index of estimator `name` among `all`: its position in sorted name order, so that

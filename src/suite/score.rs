@@ -5,7 +5,7 @@ use crate::aggregate::RunRecord;
 use crate::metrics::{DivergedReason, METRIC_NAMES, RunMetrics};
 use crate::output::{SUMMARY_EXTRA, parse_metrics};
 use crate::{Error, Result};
-use statrs::distribution::{Binomial, DiscreteCDF};
+use crate::stats::{median, median_ci95};
 use std::collections::{BTreeMap, BTreeSet};
 
 /// The estimator that is an oracle (it reads the true state) and is left out of the scoring.
@@ -57,45 +57,6 @@ impl SuiteRun {
         let v = ((e[i] * e[i] + e[i + 1] * e[i + 1]) / 2.0).sqrt();
         if self.metrics.diverged || !v.is_finite() { f64::INFINITY } else { v }
     }
-}
-
-/// The median of `xs` (any order; +∞ allowed, NaN not expected): the middle value, or for an
-/// even count the mean of the two middle values (+∞ if either is). NaN for no values.
-pub fn median(xs: &[f64]) -> f64 {
-    let mut v = xs.to_vec();
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    match n {
-        0 => f64::NAN,
-        _ if n % 2 == 1 => v[n / 2],
-        _ => {
-            let (a, b) = (v[n / 2 - 1], v[n / 2]);
-            if a.is_infinite() || b.is_infinite() { f64::INFINITY } else { (a + b) / 2.0 }
-        }
-    }
-}
-
-/// A distribution-free confidence interval of the median of `xs`: the order statistics
-/// (x₍ₖ₎, x₍ₙ₊₁₋ₖ₎) with the largest k whose coverage 1 − 2·P(B < k), B ~ Binomial(n, ½),
-/// is at least 95%. Below 6 values no such k exists and the interval is (min, max), whose
-/// coverage is then less than 95%. Returns (low, high, coverage); NaNs for no values.
-pub fn median_ci95(xs: &[f64]) -> (f64, f64, f64) {
-    let mut v = xs.to_vec();
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n == 0 {
-        return (f64::NAN, f64::NAN, f64::NAN);
-    }
-    let Ok(b) = Binomial::new(0.5, n as u64) else {
-        return (v[0], v[n - 1], f64::NAN);
-    };
-    // P(B < k) = cdf(k − 1); k runs up while the tail stays within 2.5%.
-    let mut k = 1;
-    while k < n.div_ceil(2) && b.cdf(k as u64) <= 0.025 {
-        k += 1;
-    }
-    let coverage = 1.0 - 2.0 * b.cdf(k as u64 - 1);
-    (v[k - 1], v[n - k], coverage)
 }
 
 /// The score of one estimator in one scenario.

@@ -8,7 +8,7 @@
 //!   interval error bars, optionally on a log axis and with a reference line (the raw
 //!   encoder, say);
 //! - [`consistency_svg`]: ANEES per filter and scenario on a log axis, with the band a
-//!   consistent filter falls in ([`anees_band`]).
+//!   consistent filter falls in ([`crate::stats::anees_band`]).
 //!
 //! Every SVG has a `viewBox`, so CSS such as `svg { max-width: 100%; height: auto }` scales
 //! it to the page. Each drawn value carries an SVG `<title>` (a hover tooltip in browsers)
@@ -18,8 +18,6 @@
 use std::fmt::Write as _;
 
 use plotters::style::RGBColor;
-use statrs::distribution::{ChiSquared, ContinuousCDF};
-
 use super::style::{PALETTE, format_significant, format_tick};
 use crate::{Error, Result};
 
@@ -104,39 +102,10 @@ pub struct ConsistencyChart {
     pub scenarios: Vec<String>,
     /// One series per filter.
     pub series: Vec<ConsistencySeries>,
-    /// The 95% band (low, high) of a consistent filter's ANEES, e.g. from [`anees_band`].
+    /// The 95% band (low, high) of a consistent filter's ANEES, e.g. from [`crate::stats::anees_band`].
     pub band: (f64, f64),
     /// The ANEES of a consistent filter: the state dimension.
     pub expected: f64,
-}
-
-/// The 95% band of the ANEES of a consistent filter: if the `samples` NEES values averaged
-/// (runs × steps, taken as independent) are each χ² with `dim` degrees of freedom, their sum
-/// is χ² with `dim · samples`, so the band is its 2.5% and 97.5% quantiles over `samples`.
-/// Steps of one run are correlated, so with `samples` = runs × steps the band is a lower
-/// bound of the spread; `samples` = runs is the conservative choice.
-///
-/// # Errors
-/// [`Error::Usage`] if `dim` or `samples` is zero.
-pub fn anees_band(dim: usize, samples: u64) -> Result<(f64, f64)> {
-    if dim == 0 || samples == 0 {
-        return Err(Error::Usage(format!(
-            "ANEES band: dimension {dim} and samples {samples} must be positive"
-        )));
-    }
-    let dof = dim as f64 * samples as f64;
-    let quantile = |p: f64| -> f64 {
-        if dof <= 1e5 {
-            ChiSquared::new(dof).map_or(f64::NAN, |d| d.inverse_cdf(p))
-        } else {
-            // Wilson–Hilferty: (X/k)^(1/3) is close to normal with mean 1 − 2/(9k),
-            // variance 2/(9k); exact to many digits at this size.
-            let z = if p > 0.5 { 1.959_963_984_540_054 } else { -1.959_963_984_540_054 };
-            let v = 2.0 / (9.0 * dof);
-            dof * (1.0 - v + z * v.sqrt()).powi(3)
-        }
-    };
-    Ok((quantile(0.025) / samples as f64, quantile(0.975) / samples as f64))
 }
 
 /// `#RRGGBB` of palette entry `index` (wrapping), for legends in the surrounding page.
@@ -879,6 +848,7 @@ pub fn consistency_svg(chart: &ConsistencyChart) -> Result<String> {
 mod tests {
     use super::super::test_support::texts;
     use super::*;
+    use crate::stats::anees_band;
 
     fn heatmap(columns: usize) -> ScoreHeatmap {
         let rows = vec!["ekf".to_owned(), "arekf".to_owned(), "a<b&c".to_owned()];
@@ -1015,24 +985,6 @@ mod tests {
         );
         let axis = YAxis { lo: 0.0, hi: 1.0, log: false, top: 0.0, bottom: 100.0 };
         assert_eq!(axis.ticks(), vec![0.0, 0.2, 0.4, 0.6000000000000001, 0.8, 1.0]);
-    }
-
-    #[test]
-    fn anees_band_is_the_chi_square_interval() {
-        // χ²(4): 2.5% quantile 0.4844, 97.5% quantile 11.143 (tables).
-        let (lo, hi) = anees_band(4, 1).unwrap();
-        assert!((lo - 0.484_418).abs() < 1e-4 && (hi - 11.143_29).abs() < 1e-3, "{lo} {hi}");
-        // χ²(80)/20: 57.153/20 and 106.629/20.
-        let (lo, hi) = anees_band(4, 20).unwrap();
-        assert!((lo - 57.153 / 20.0).abs() < 1e-3 && (hi - 106.629 / 20.0).abs() < 1e-3, "{lo} {hi}");
-        // The large-count branch (Wilson–Hilferty) agrees with the exact one where they meet.
-        let exact = anees_band(4, 25_000).unwrap();
-        let approx = anees_band(4, 25_001).unwrap();
-        assert!(
-            (exact.0 - approx.0).abs() < 1e-4 && (exact.1 - approx.1).abs() < 1e-4,
-            "{exact:?} {approx:?}"
-        );
-        assert!(anees_band(0, 3).is_err() && anees_band(4, 0).is_err());
     }
 
     #[test]

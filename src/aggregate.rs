@@ -9,8 +9,8 @@
 use std::collections::HashMap;
 
 use crate::metrics::{METRIC_NAMES, RunMetrics};
-use crate::stats::{median, median_ci95};
 pub use crate::stats::Stats;
+use crate::stats::{median, median_ci95};
 
 /// Metrics aggregated and compared: every metric but the bookkeeping ones (`diverged`,
 /// `diverged_step`, `steps`), which close [`METRIC_NAMES`].

@@ -8,6 +8,7 @@ use crate::math::{State, Vec2};
 use crate::plant::{MujocoPlant, Plant};
 use crate::registry::{self, RunContext};
 use crate::runner::Plan;
+use crate::stats::median;
 use crate::{Error, Result};
 use std::fmt::Write as _;
 use std::hint::black_box;
@@ -35,11 +36,6 @@ impl std::fmt::Display for BenchReport {
         }
         write!(f, "{}", s.trim_end())
     }
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 /// Measures the first cell of `plan` (MuJoCo engine only) over `steps` periods, `repeats`
@@ -115,6 +111,6 @@ pub fn bench(plan: &Plan, steps: usize, repeats: usize) -> Result<BenchReport> {
     if let Some(f) = faults.iter().find_map(|slot| slot.lock().ok().and_then(|mut f| f.take())) {
         return Err(Error::Usage(f.message));
     }
-    let full_us = estimators.iter().zip(full).map(|(n, t)| (n.to_string(), median(t))).collect();
-    Ok(BenchReport { header, bare_us: median(bare), full_us })
+    let full_us = estimators.iter().zip(full).map(|(n, t)| (n.to_string(), median(&t))).collect();
+    Ok(BenchReport { header, bare_us: median(&bare), full_us })
 }

@@ -111,6 +111,7 @@ mod entry;
 pub mod episode;
 pub mod error;
 pub mod estimator;
+pub mod format;
 pub mod longrun;
 pub mod math;
 pub mod metrics;

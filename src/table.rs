@@ -11,6 +11,7 @@ use std::collections::HashMap;
 use std::fmt::Write as _;
 
 use crate::aggregate::{AGGREGATED, AggregateRow, GridStat, PAIRED, PairedRow, Stats, unit};
+use crate::format::NumberStyle;
 use crate::runner::Plan;
 
 /// Widest terminal table, in characters.
@@ -129,19 +130,7 @@ impl<'a> Lookup<'a> {
 
 /// Four significant digits, compact (`0.1465`, `19.01`, `5.075e5`); `-` when not finite.
 pub fn sig(v: f64) -> String {
-    if v == 0.0 {
-        return "0".into();
-    }
-    if !v.is_finite() {
-        return "-".into();
-    }
-    let mag = v.abs().log10().floor();
-    if (-3.0..4.0).contains(&mag) {
-        let decimals = (3.0 - mag).max(0.0) as usize;
-        format!("{v:.decimals$}")
-    } else {
-        format!("{v:.3e}")
-    }
+    NumberStyle::TABLE.significant(v, 4)
 }
 
 /// `mean ± ci`, the mean alone without a CI, `-` without a value.

@@ -21,13 +21,13 @@ mod report;
 mod run;
 mod score;
 
+pub use crate::stats::{median, median_ci95};
 pub use report::{ReportMeta, leaderboard_md, report_html};
 pub use run::{SuiteOutcome, command, default_estimators, merge, run};
 pub use score::{
     Leaderboard, LeaderboardRow, ORACLE, RAW, ScenarioScores, Score, SuiteRun, attach_timing, parse_summary,
     score,
 };
-pub use crate::stats::{median, median_ci95};
 
 use crate::scenario::{PRESETS, ScenarioSource};
 use crate::{Error, Result};

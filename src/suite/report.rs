@@ -1,6 +1,7 @@
 //! `leaderboard.md` and `report.html` from a scored suite.
 
 use super::score::{Leaderboard, Score};
+use crate::format::NumberStyle;
 use crate::output::figures::suite::{
     ConsistencyChart, ConsistencySeries, HeatCell, IntervalChart, IntervalPoint, ScoreHeatmap,
     consistency_svg, esc, interval_chart_svg, palette_hex, score_heatmap_svg,
@@ -14,25 +15,6 @@ fn colour_index(all: &[String], name: &str) -> usize {
     let mut sorted: Vec<&String> = all.iter().collect();
     sorted.sort();
     sorted.iter().position(|e| *e == name).unwrap_or(0)
-}
-
-/// `v` with `digits` significant digits, without exponent for 1e-4 ≤ |v| < 1e5; `∞`, `—` (NaN).
-fn sig(v: f64, digits: usize) -> String {
-    if v.is_nan() {
-        return "—".into();
-    }
-    if v.is_infinite() {
-        return if v > 0.0 { "∞".into() } else { "−∞".into() };
-    }
-    if v == 0.0 {
-        return "0".into();
-    }
-    let mag = v.abs().log10().floor() as i32;
-    if !(-4..5).contains(&mag) {
-        return format!("{:.*e}", digits.saturating_sub(1), v);
-    }
-    let decimals = (digits as i32 - 1 - mag).max(0) as usize;
-    format!("{v:.decimals$}")
 }
 
 /// What the report says about how it was made.
@@ -92,7 +74,10 @@ fn md_table(head: &[String], rows: &[Vec<String>], right: &[bool]) -> String {
 
 fn ratio_text(lb: &Leaderboard, r: &super::score::LeaderboardRow) -> (String, String) {
     match r.geo_ratio {
-        Some(g) => (sig(g, 3), format!("{}/{}", r.finite_scenarios, lb.scenarios.len())),
+        Some(g) => (
+            NumberStyle::LEADERBOARD.significant(g, 3),
+            format!("{}/{}", r.finite_scenarios, lb.scenarios.len()),
+        ),
         None => ("—".into(), "—".into()),
     }
 }
@@ -126,7 +111,7 @@ fn leaderboard_rows(lb: &Leaderboard) -> (Vec<String>, Vec<Vec<String>>, Vec<boo
                 g,
                 n,
                 r.majority_diverged.to_string(),
-                sig(r.us_per_step, 3),
+                NumberStyle::LEADERBOARD.significant(r.us_per_step, 3),
             ]
         })
         .collect();
@@ -191,7 +176,7 @@ pub fn leaderboard_md(lb: &Leaderboard, meta: &ReportMeta) -> String {
                     r.push(x.failed_text());
                     continue;
                 }
-                let mut t = sig(x.headline, 3);
+                let mut t = NumberStyle::LEADERBOARD.significant(x.headline, 3);
                 if x.rank <= 1.0 {
                     t.push('*');
                 }
@@ -242,7 +227,11 @@ fn swatch(c: &str) -> String {
 }
 
 fn cell_num(v: f64, digits: usize) -> String {
-    if v.is_infinite() { r#"<span class="inf">∞</span>"#.into() } else { esc(&sig(v, digits)) }
+    if v.is_infinite() {
+        r#"<span class="inf">∞</span>"#.into()
+    } else {
+        esc(&NumberStyle::LEADERBOARD.significant(v, digits))
+    }
 }
 
 fn description(name: &str) -> Option<String> {
@@ -411,7 +400,11 @@ pub fn report_html(lb: &Leaderboard, meta: &ReportMeta) -> String {
                 s,
                 "<tr><td class=\"name\">{}</td><td>{}</td><td>{}</td><td>{}–{}</td><td>{}</td><td>{}/{}</td><td>{}</td><td>{}</td></tr>",
                 esc(&x.estimator),
-                if x.has_failures() { esc(&x.failed_text()) } else { sig(x.rank, 2) },
+                if x.has_failures() {
+                    esc(&x.failed_text())
+                } else {
+                    NumberStyle::LEADERBOARD.significant(x.rank, 2)
+                },
                 cell_num(x.headline, 3),
                 cell_num(x.headline_ci.0, 2),
                 cell_num(x.headline_ci.1, 2),

@@ -4,8 +4,8 @@
 use crate::aggregate::RunRecord;
 use crate::metrics::{DivergedReason, METRIC_NAMES, RunMetrics};
 use crate::output::{SUMMARY_EXTRA, parse_metrics};
-use crate::{Error, Result};
 use crate::stats::{median, median_ci95};
+use crate::{Error, Result};
 use std::collections::{BTreeMap, BTreeSet};
 
 /// The estimator that is an oracle (it reads the true state) and is left out of the scoring.

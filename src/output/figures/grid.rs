@@ -11,11 +11,12 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::style::{
-    MARGIN, MISSING_GREY, PALETTE, TickedAxis, X_LABEL_AREA, Y_LABEL_AREA, format_significant, format_tick,
-    format_value, text_colour_on, thin_ticks, tick_label, title_font, viridis, widen,
+    MARGIN, MISSING_GREY, PALETTE, TickedAxis, X_LABEL_AREA, Y_LABEL_AREA, format_tick, format_value,
+    text_colour_on, thin_ticks, tick_label, title_font, viridis, widen,
 };
 use super::{drawing_error, file_safe, plural, write_atomically};
 use crate::aggregate::GridStat;
+use crate::format::NumberStyle;
 use crate::runner::Plan;
 use crate::{Error, Result};
 
@@ -492,7 +493,7 @@ fn cell_lines(point: &GridPoint, with_ci: bool, rate_map: bool) -> Vec<String> {
     }
     let mut lines = vec![format_value(point.mean)];
     if let Some((low, high)) = point.interval().filter(|_| with_ci) {
-        let end = |v: f64| if v.is_finite() { format_significant(v, 2) } else { "∞".into() };
+        let end = |v: f64| if v.is_finite() { NumberStyle::FIGURE.significant(v, 2) } else { "∞".into() };
         lines.push(format!("[{}, {}]", end(low), end(high)));
     }
     if let Some(rate) = point.diverged() {

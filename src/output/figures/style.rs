@@ -5,6 +5,8 @@ use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint};
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
+use crate::format::NumberStyle;
+
 /// One colour per estimator (the "tab10" palette), assigned in sorted name order over
 /// all traces so an estimator keeps its colour across groups.
 pub(super) const PALETTE: [RGBColor; 9] = [
@@ -62,28 +64,10 @@ impl Ranged for TickedAxis {
     }
 }
 
-/// A number for a label: four significant digits, scientific notation when very large
-/// or very small, `n/a` when not finite.
+/// A number for a label: four significant digits in the figures' style
+/// ([`NumberStyle::FIGURE`]: scientific notation outside 1e-3–1e5, `n/a` when not finite).
 pub(super) fn format_value(v: f64) -> String {
-    format_significant(v, 4)
-}
-
-/// `v` to `digits` significant digits (scientific notation outside 1e-3–1e5), `n/a`
-/// when not finite.
-pub(super) fn format_significant(v: f64, digits: i32) -> String {
-    if !v.is_finite() {
-        return "n/a".to_owned();
-    }
-    let magnitude = v.abs();
-    if magnitude == 0.0 {
-        "0".to_owned()
-    } else if !(1e-3..1e5).contains(&magnitude) {
-        let decimals = (digits - 1).max(0) as usize;
-        format!("{v:.decimals$e}")
-    } else {
-        let decimals = (digits - 1 - magnitude.log10().floor() as i32).clamp(0, 8) as usize;
-        format!("{v:.decimals$}")
-    }
+    NumberStyle::FIGURE.significant(v, 4)
 }
 
 /// A tick label: like [`format_value`], without trailing zeros (`0.15`, not `0.1500`).
@@ -172,7 +156,6 @@ mod tests {
         assert_eq!(format_value(0.0), "0");
         assert_eq!(format_value(f64::NAN), "n/a");
         assert_eq!(format_value(2.5e-5), "2.500e-5");
-        assert_eq!(format_significant(0.008968, 2), "0.0090");
         assert_eq!(format_tick(0.15), "0.15");
         assert_eq!(format_tick(2.0), "2");
         assert_eq!(format_tick(1e6), "1e6");

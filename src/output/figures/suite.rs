@@ -17,9 +17,10 @@
 
 use std::fmt::Write as _;
 
-use plotters::style::RGBColor;
-use super::style::{PALETTE, format_significant, format_tick};
+use super::style::{PALETTE, format_tick};
+use crate::format::NumberStyle;
 use crate::{Error, Result};
+use plotters::style::RGBColor;
 
 /// One cell of a [`ScoreHeatmap`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -343,7 +344,11 @@ pub fn score_heatmap_svg(map: &ScoreHeatmap) -> Result<String> {
                     "{} on {}: {}{}",
                     map.rows[r],
                     map.columns[c],
-                    if positive(cell.value) { format_significant(cell.value, 4) } else { "n/a".into() },
+                    if positive(cell.value) {
+                        NumberStyle::FIGURE.significant(cell.value, 4)
+                    } else {
+                        "n/a".into()
+                    },
                     if diverged {
                         format!(", diverged {:.0}%", 100.0 * cell.diverged)
                     } else {
@@ -425,8 +430,10 @@ fn cell_text(cell: &HeatCell) -> (String, String) {
     let positive = cell.value.is_finite() && cell.value > 0.0;
     let diverged = cell.diverged > 0.0;
     match (positive, diverged) {
-        (true, true) => (format_significant(cell.value, 3), format!("div {:.0}%", 100.0 * cell.diverged)),
-        (true, false) => (format_significant(cell.value, 3), String::new()),
+        (true, true) => {
+            (NumberStyle::FIGURE.significant(cell.value, 3), format!("div {:.0}%", 100.0 * cell.diverged))
+        }
+        (true, false) => (NumberStyle::FIGURE.significant(cell.value, 3), String::new()),
         (false, true) => ("div".into(), format!("{:.0}%", 100.0 * cell.diverged)),
         (false, false) => ("n/a".into(), String::new()),
     }
@@ -537,7 +544,7 @@ fn reference_line(svg: &mut Svg, axis: &YAxis, (x0, x1): (f64, f64), reference: 
         let y = axis.px(*v);
         svg.line((x0, y), (x1, y), "#787878", 1.5, r#" stroke-dasharray="6 4""#);
         if !label.is_empty() {
-            let text = format!("{label} {}", format_significant(*v, 3));
+            let text = format!("{label} {}", NumberStyle::FIGURE.significant(*v, 3));
             svg.text(x1 - 2.0, y - 8.0, &text, 11.0, "end", "#555555", 0.0);
         }
     }
@@ -618,11 +625,17 @@ pub fn ci_chart_svg(chart: &CiChart) -> Result<String> {
             }
         }
         let ci = if p.ci95.is_finite() {
-            format!(" ± {}", format_significant(p.ci95.abs(), 2))
+            format!(" ± {}", NumberStyle::FIGURE.significant(p.ci95.abs(), 2))
         } else {
             String::new()
         };
-        svg.circle(x, y, 5.0, &colour, &format!("{}: {}{ci}", p.label, format_significant(p.mean, 4)));
+        svg.circle(
+            x,
+            y,
+            5.0,
+            &colour,
+            &format!("{}: {}{ci}", p.label, NumberStyle::FIGURE.significant(p.mean, 4)),
+        );
     }
     Ok(svg.finish())
 }
@@ -717,7 +730,7 @@ pub fn interval_chart_svg(chart: &IntervalChart) -> Result<String> {
             }
         }
         let interval = if axis.contains(p.low) {
-            format!(", interval {} to {}", format_significant(p.low, 3), bound(p.high))
+            format!(", interval {} to {}", NumberStyle::FIGURE.significant(p.low, 3), bound(p.high))
         } else {
             String::new()
         };
@@ -739,7 +752,7 @@ pub fn interval_chart_svg(chart: &IntervalChart) -> Result<String> {
 }
 
 fn bound(v: f64) -> String {
-    if v == f64::INFINITY { "∞".into() } else { format_significant(v, 4) }
+    if v == f64::INFINITY { "∞".into() } else { NumberStyle::FIGURE.significant(v, 4) }
 }
 
 /// Draws ANEES per filter and scenario on a log axis: the consistent band shaded green,
@@ -803,8 +816,8 @@ pub fn consistency_svg(chart: &ConsistencyChart) -> Result<String> {
     let (mut lx, mut ly) = (x0, 44.0);
     let band_text = format!(
         "consistent: {}–{} (95%), expected {}",
-        format_significant(band_lo, 3),
-        format_significant(band_hi, 3),
+        NumberStyle::FIGURE.significant(band_lo, 3),
+        NumberStyle::FIGURE.significant(band_hi, 3),
         format_tick(chart.expected)
     );
     svg.text(x1, 44.0 + 18.0 * legend_rows as f64 - 4.0, &band_text, 11.0, "end", "#2C7A2C", 0.0);
@@ -836,7 +849,8 @@ pub fn consistency_svg(chart: &ConsistencyChart) -> Result<String> {
             let v = s.values[c];
             if axis.contains(v) {
                 let x = centre + (k as f64 - (count - 1.0) / 2.0) * step;
-                let tooltip = format!("{} on {scenario}: ANEES {}", s.label, format_significant(v, 4));
+                let tooltip =
+                    format!("{} on {scenario}: ANEES {}", s.label, NumberStyle::FIGURE.significant(v, 4));
                 svg.circle(x, axis.px(v), 4.5, &palette_hex(s.colour), &tooltip);
             }
         }

@@ -1,0 +1,84 @@
+//! How numbers are spelt for people: one significant-digits formatter
+//! ([`NumberStyle::significant`]) and the style of each kind of output — where it switches to
+//! scientific notation and how it writes a value that is not finite.
+//!
+//! Files read back by the harness spell numbers for machines instead (the shortest string
+//! that round-trips, in [`crate::output`]).
+
+use std::ops::Range;
+
+/// Where numbers switch to scientific notation and how non-finite values read, for one kind
+/// of output.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NumberStyle {
+    /// Decimal exponents written positionally: a value with 10^e ≤ |v| < 10^(e+1) for `e` in
+    /// this range is `19.01`, any other `5.075e5`.
+    pub plain: Range<i32>,
+    /// NaN.
+    pub nan: &'static str,
+    /// +∞.
+    pub infinity: &'static str,
+    /// −∞.
+    pub neg_infinity: &'static str,
+}
+
+impl NumberStyle {
+    /// Text tables (the terminal, a sweep's `report.md`): positional from 1e-3 to below 1e4,
+    /// `-` for anything not finite.
+    pub const TABLE: Self = Self { plain: -3..4, nan: "-", infinity: "-", neg_infinity: "-" };
+    /// The suite's `leaderboard.md` and `report.html`: positional from 1e-4 to below 1e5,
+    /// `—` for NaN, `∞` and `−∞`.
+    pub const LEADERBOARD: Self = Self { plain: -4..5, nan: "—", infinity: "∞", neg_infinity: "−∞" };
+    /// Labels in figures: positional from 1e-3 to below 1e5, `n/a` for anything not finite.
+    pub const FIGURE: Self = Self { plain: -3..5, nan: "n/a", infinity: "n/a", neg_infinity: "n/a" };
+
+    /// `v` to `digits` significant digits (`0.1465`, `19.01`, `5.075e5` for 4), `0` for zero.
+    /// The digits are counted from the decimal exponent of `v` before rounding, so a value that
+    /// rounds up to the next power of ten shows one digit more (`10000` for 9999.7).
+    pub fn significant(&self, v: f64, digits: usize) -> String {
+        if v.is_nan() {
+            return self.nan.into();
+        }
+        if v.is_infinite() {
+            return if v > 0.0 { self.infinity.into() } else { self.neg_infinity.into() };
+        }
+        if v == 0.0 {
+            return "0".into();
+        }
+        let exponent = v.abs().log10().floor() as i32;
+        if self.plain.contains(&exponent) {
+            let decimals = (digits as i32 - 1 - exponent).max(0) as usize;
+            format!("{v:.decimals$}")
+        } else {
+            format!("{:.*e}", digits.saturating_sub(1), v)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::NumberStyle;
+
+    #[test]
+    fn significant_digits_in_each_style() {
+        let (t, l, f) = (NumberStyle::TABLE, NumberStyle::LEADERBOARD, NumberStyle::FIGURE);
+        assert_eq!(t.significant(0.146_549, 4), "0.1465");
+        assert_eq!(t.significant(19.0123, 4), "19.01");
+        assert_eq!(t.significant(507_512.0, 4), "5.075e5");
+        assert_eq!(t.significant(12_346.0, 4), "1.235e4");
+        assert_eq!(l.significant(12_346.0, 3), "12346");
+        assert_eq!(f.significant(12_346.0, 4), "12346");
+        assert_eq!(t.significant(0.000_25, 4), "2.500e-4");
+        assert_eq!(l.significant(0.000_25, 2), "0.00025");
+        assert_eq!(f.significant(0.008_968, 2), "0.0090");
+        assert_eq!(t.significant(-1.5, 3), "-1.50");
+        assert_eq!(t.significant(0.0, 4), "0");
+        assert_eq!(t.significant(9999.7, 4), "10000");
+        for (style, nan, inf, neg) in [(&t, "-", "-", "-"), (&l, "—", "∞", "−∞"), (&f, "n/a", "n/a", "n/a")]
+        {
+            assert_eq!(style.significant(f64::NAN, 4), nan);
+            assert_eq!(style.significant(f64::INFINITY, 4), inf);
+            assert_eq!(style.significant(f64::NEG_INFINITY, 4), neg);
+        }
+    }
+}

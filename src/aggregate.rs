@@ -8,35 +8,31 @@
 
 use std::collections::HashMap;
 
-use crate::metrics::{METRIC_NAMES, RunMetrics};
+use crate::metrics::{Metric, RunMetrics};
 pub use crate::stats::Stats;
 use crate::stats::{median, median_ci95};
 
 /// Metrics aggregated and compared: every metric but the bookkeeping ones (`diverged`,
-/// `diverged_step`, `steps`), which close [`METRIC_NAMES`].
-pub const AGGREGATED: &[&str] = METRIC_NAMES.split_at(METRIC_NAMES.len() - 3).0;
+/// `diverged_step`, `steps`), which close [`Metric::ALL`].
+pub const AGGREGATED: &[Metric] = Metric::ALL.split_at(Metric::ALL.len() - 3).0;
+
+/// The metrics a sweep's grid report and figures can show ([`grid_stats`]): the
+/// [`AGGREGATED`] ones, then `diverged` for the divergence rate.
+pub fn grid_metrics() -> impl Iterator<Item = Metric> {
+    AGGREGATED.iter().copied().chain([Metric::Diverged])
+}
 
 /// Metrics where lower is better, used for paired ratios and win rates.
-pub const PAIRED: [&str; 8] = [
-    "est_rmse_q1",
-    "est_rmse_q2",
-    "est_rmse_dq1",
-    "est_rmse_dq2",
-    "track_rmse_q1",
-    "track_rmse_q2",
-    "u_rms",
-    "max_abs_u",
+pub const PAIRED: [Metric; 8] = [
+    Metric::EstRmseQ1,
+    Metric::EstRmseQ2,
+    Metric::EstRmseDq1,
+    Metric::EstRmseDq2,
+    Metric::TrackRmseQ1,
+    Metric::TrackRmseQ2,
+    Metric::URms,
+    Metric::MaxAbsU,
 ];
-
-/// Unit of a metric (`rad`, `rad/s`, `N·m`), empty for a metric without one.
-pub fn unit(metric: &str) -> &'static str {
-    match metric {
-        "est_rmse_q1" | "est_rmse_q2" | "track_rmse_q1" | "track_rmse_q2" => "rad",
-        "est_rmse_dq1" | "est_rmse_dq2" => "rad/s",
-        "u_rms" | "max_abs_u" => "N·m",
-        _ => "",
-    }
-}
 
 /// One run's identity and metrics.
 #[derive(Debug, Clone, PartialEq)]
@@ -60,8 +56,8 @@ pub struct AggregateRow {
     pub cell: usize,
     /// Estimator.
     pub estimator: String,
-    /// Metric name (`diverged` gives the divergence rate, with its Wilson interval).
-    pub metric: &'static str,
+    /// The metric (`diverged` gives the divergence rate, with its Wilson interval).
+    pub metric: Metric,
     /// The statistics.
     pub stats: Stats,
 }
@@ -80,8 +76,8 @@ pub struct PairedRow {
     pub estimator: String,
     /// The estimator it is compared with.
     pub baseline: String,
-    /// Metric name.
-    pub metric: &'static str,
+    /// The metric.
+    pub metric: Metric,
     /// Statistics of the per-seed ratio estimator/baseline, over the seeds where both
     /// completed with finite values and a non-zero baseline (`ratio.n` says how many).
     pub ratio: Stats,
@@ -145,12 +141,12 @@ pub fn aggregate_cell<'a>(
     let mut rows = Vec::with_capacity(estimators.len() * (AGGREGATED.len() + 1));
     for (e, runs) in estimators.iter().zip(&groups) {
         for m in AGGREGATED {
-            let stats = Stats::of(runs.iter().map(|r| r.metrics.get(m)));
-            rows.push(AggregateRow { cell, estimator: e.clone(), metric: m, stats });
+            let stats = Stats::of(runs.iter().map(|r| r.metrics.get(*m)));
+            rows.push(AggregateRow { cell, estimator: e.clone(), metric: *m, stats });
         }
         let diverged = runs.iter().filter(|r| r.metrics.diverged).count();
         let stats = Stats::proportion(diverged, runs.len());
-        rows.push(AggregateRow { cell, estimator: e.clone(), metric: "diverged", stats });
+        rows.push(AggregateRow { cell, estimator: e.clone(), metric: Metric::Diverged, stats });
     }
     let mut paired = Vec::new();
     for (i, a) in estimators.iter().enumerate() {
@@ -254,7 +250,12 @@ impl GridStat {
 /// [`GridStat`]s of `metric` for every cell `0..cells` and estimator (cell-major, estimators
 /// in order). A completed run whose value is NaN (e.g. `anees` of `raw`) is left out; a
 /// diverged run counts +∞ whatever its value.
-pub fn grid_stats(records: &[RunRecord], cells: usize, estimators: &[String], metric: &str) -> Vec<GridStat> {
+pub fn grid_stats(
+    records: &[RunRecord],
+    cells: usize,
+    estimators: &[String],
+    metric: Metric,
+) -> Vec<GridStat> {
     let index: HashMap<&str, usize> = estimators.iter().enumerate().map(|(i, e)| (e.as_str(), i)).collect();
     let ne = estimators.len();
     let mut values: Vec<Vec<f64>> = vec![Vec::new(); cells * ne];
@@ -281,7 +282,7 @@ pub fn grid_stats(records: &[RunRecord], cells: usize, estimators: &[String], me
         for (e, name) in estimators.iter().enumerate() {
             let k = cell * ne + e;
             let (diverged, runs) = counts[k];
-            let (value, low, high) = if metric == "diverged" {
+            let (value, low, high) = if metric == Metric::Diverged {
                 let s = Stats::proportion(diverged, runs);
                 (s.mean, s.low, s.high)
             } else {

@@ -1,10 +1,21 @@
 //! Command-line definitions (clap derive). The interface is kept stable (scripts and tests
 //! depend on it); `docs/outputs.md` and the README describe it.
 
+use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
+use crate::aggregate::grid_metrics;
+use crate::metrics::Metric;
+use crate::sweep::DEFAULT_METRIC;
+
 pub use crate::entry::main_with;
+
+/// `--metric`: the name of a metric a sweep's report and figures can show.
+fn grid_metric() -> impl TypedValueParser<Value = Metric> {
+    PossibleValuesParser::new(grid_metrics().map(Metric::name))
+        .map(|name| Metric::parse(&name).unwrap_or(DEFAULT_METRIC))
+}
 
 /// MuJoCo-in-the-loop benchmark harness for robot-arm state estimators.
 #[derive(Debug, Parser)]
@@ -58,8 +69,8 @@ pub enum Command {
         #[arg(required = true)]
         dirs: Vec<PathBuf>,
         /// Metric of the report and figures (default: the one the shards were run with).
-        #[arg(long)]
-        metric: Option<String>,
+        #[arg(long, value_parser = grid_metric())]
+        metric: Option<Metric>,
         /// Take over the output folder's lock even if it names another host.
         #[arg(long)]
         force_lock: bool,
@@ -128,8 +139,8 @@ pub struct SweepArgs {
     #[arg(long, value_name = "I/N")]
     pub shard: Option<String>,
     /// Metric of the report and figures, or `diverged` for a divergence map.
-    #[arg(long, default_value = "est_rmse_q1")]
-    pub metric: String,
+    #[arg(long, default_value = DEFAULT_METRIC.name(), value_parser = grid_metric())]
+    pub metric: Metric,
     /// Also write one trace CSV per run (`traces/cell{N}_{estimator}_seed{S}.csv`) and its
     /// figures.
     #[arg(long)]

@@ -74,9 +74,10 @@ fn run_cli() -> ExitCode {
 }
 
 /// Clap's error as one line: its first line, and when that ends in `:` (e.g. "the following
-/// required arguments were not provided:"), the indented lines it introduces, joined.
+/// required arguments were not provided:"), the indented lines it introduces, joined; an
+/// invalid choice keeps the `[possible values: …]` line that follows it.
 fn one_line(text: &str) -> String {
-    let mut lines = text.lines().skip_while(|l| l.trim().is_empty());
+    let mut lines = text.lines().skip_while(|l| l.trim().is_empty()).peekable();
     let mut out = lines.next().unwrap_or("error: bad arguments").trim_end().to_string();
     if out.ends_with(':') {
         let items: Vec<&str> =
@@ -85,6 +86,10 @@ fn one_line(text: &str) -> String {
             out.push(' ');
             out.push_str(&items.join(", "));
         }
+    } else if let Some(values) = lines.peek().map(|l| l.trim()).filter(|l| l.starts_with("[possible values:"))
+    {
+        out.push(' ');
+        out.push_str(values);
     }
     out
 }
@@ -133,7 +138,7 @@ fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
             let opts = sweep::SweepOptions {
                 threads: args.common.jobs,
                 shard,
-                metric: args.metric.clone(),
+                metric: args.metric,
                 resume: args.resume,
                 force_lock: args.force_lock,
                 traces: args.traces,
@@ -159,7 +164,7 @@ fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
             longrun::check_merge_folders(&dirs, &out)?;
             let text = match suite::merge(&dirs, &out, force_lock)? {
                 Some(text) => text,
-                None => sweep::merge(&dirs, &out, metric.as_deref(), force_lock)?,
+                None => sweep::merge(&dirs, &out, metric, force_lock)?,
             };
             say(&text);
             Ok(ExitCode::SUCCESS)

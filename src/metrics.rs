@@ -5,23 +5,112 @@ use crate::estimator::Branch;
 use crate::math::{State, Vec2};
 use serde::Serialize;
 
-/// Column names of the per-run metrics, in `summary.csv` order (docs/metrics.md).
-pub const METRIC_NAMES: [&str; 14] = [
-    "est_rmse_q1",
-    "est_rmse_q2",
-    "est_rmse_dq1",
-    "est_rmse_dq2",
-    "track_rmse_q1",
-    "track_rmse_q2",
-    "anees",
-    "anis",
-    "robust_fraction",
-    "u_rms",
-    "max_abs_u",
-    "diverged",
-    "diverged_step",
-    "steps",
-];
+/// A per-run metric (docs/metrics.md): its name is the `summary.csv` column, the
+/// `aggregate.csv`/`paired.csv` `metric` field and the `--metric` value, spelt only here.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Metric {
+    /// RMS estimation error of q₁, rad.
+    EstRmseQ1,
+    /// RMS estimation error of q₂, rad.
+    EstRmseQ2,
+    /// RMS estimation error of q̇₁, rad/s.
+    EstRmseDq1,
+    /// RMS estimation error of q̇₂, rad/s.
+    EstRmseDq2,
+    /// RMS tracking error of q₁ after the settling time, rad.
+    TrackRmseQ1,
+    /// RMS tracking error of q₂ after the settling time, rad.
+    TrackRmseQ2,
+    /// Mean NEES / 4 (≈ 1 for a consistent filter), no unit.
+    Anees,
+    /// Mean NIS / m over the updates, no unit.
+    Anis,
+    /// Share of updates where the AREKF's robust branch ran, no unit.
+    RobustFraction,
+    /// RMS torque over both joints, N·m.
+    URms,
+    /// Largest |torque| over both joints, N·m.
+    MaxAbsU,
+    /// Whether the run diverged (0/1; aggregated as the divergence rate).
+    Diverged,
+    /// The step at which the run diverged.
+    DivergedStep,
+    /// Steps the metrics cover.
+    Steps,
+}
+
+impl Metric {
+    /// Every metric, in `summary.csv` order.
+    pub const ALL: [Self; 14] = [
+        Self::EstRmseQ1,
+        Self::EstRmseQ2,
+        Self::EstRmseDq1,
+        Self::EstRmseDq2,
+        Self::TrackRmseQ1,
+        Self::TrackRmseQ2,
+        Self::Anees,
+        Self::Anis,
+        Self::RobustFraction,
+        Self::URms,
+        Self::MaxAbsU,
+        Self::Diverged,
+        Self::DivergedStep,
+        Self::Steps,
+    ];
+
+    /// The name: the `summary.csv` column, the `metric` field of `aggregate.csv` and
+    /// `paired.csv`, the `--metric` value.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::EstRmseQ1 => "est_rmse_q1",
+            Self::EstRmseQ2 => "est_rmse_q2",
+            Self::EstRmseDq1 => "est_rmse_dq1",
+            Self::EstRmseDq2 => "est_rmse_dq2",
+            Self::TrackRmseQ1 => "track_rmse_q1",
+            Self::TrackRmseQ2 => "track_rmse_q2",
+            Self::Anees => "anees",
+            Self::Anis => "anis",
+            Self::RobustFraction => "robust_fraction",
+            Self::URms => "u_rms",
+            Self::MaxAbsU => "max_abs_u",
+            Self::Diverged => "diverged",
+            Self::DivergedStep => "diverged_step",
+            Self::Steps => "steps",
+        }
+    }
+
+    /// The unit (`rad`, `rad/s`, `N·m`), empty for a metric without one.
+    pub const fn unit(self) -> &'static str {
+        match self {
+            Self::EstRmseQ1 | Self::EstRmseQ2 | Self::TrackRmseQ1 | Self::TrackRmseQ2 => "rad",
+            Self::EstRmseDq1 | Self::EstRmseDq2 => "rad/s",
+            Self::URms | Self::MaxAbsU => "N·m",
+            _ => "",
+        }
+    }
+
+    /// The metric named `name` ([`Metric::name`]).
+    pub fn parse(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|m| m.name() == name)
+    }
+}
+
+impl std::fmt::Display for Metric {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Column names of the per-run metrics, in `summary.csv` order: the names of [`Metric::ALL`].
+pub const METRIC_NAMES: [&str; 14] = {
+    let mut names = [""; 14];
+    let mut i = 0;
+    while i < names.len() {
+        names[i] = Metric::ALL[i].name();
+        i += 1;
+    }
+    names
+};
 
 /// Why a run was flagged diverged (`summary.csv` column `diverged_reason`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -104,25 +193,23 @@ pub struct Learned {
 }
 
 impl RunMetrics {
-    /// Value of metric `name` (one of [`METRIC_NAMES`]) as f64; `diverged` as 0/1,
-    /// a missing `diverged_step` as NaN.
-    pub fn get(&self, name: &str) -> f64 {
-        match name {
-            "est_rmse_q1" => self.est_rmse[0],
-            "est_rmse_q2" => self.est_rmse[1],
-            "est_rmse_dq1" => self.est_rmse[2],
-            "est_rmse_dq2" => self.est_rmse[3],
-            "track_rmse_q1" => self.track_rmse[0],
-            "track_rmse_q2" => self.track_rmse[1],
-            "anees" => self.anees,
-            "anis" => self.anis,
-            "robust_fraction" => self.robust_fraction,
-            "u_rms" => self.u_rms,
-            "max_abs_u" => self.max_abs_u,
-            "diverged" => f64::from(u8::from(self.diverged)),
-            "diverged_step" => self.diverged_step.map_or(f64::NAN, |s| s as f64),
-            "steps" => self.steps as f64,
-            _ => f64::NAN,
+    /// Value of `metric` as f64; `diverged` as 0/1, a missing `diverged_step` as NaN.
+    pub fn get(&self, metric: Metric) -> f64 {
+        match metric {
+            Metric::EstRmseQ1 => self.est_rmse[0],
+            Metric::EstRmseQ2 => self.est_rmse[1],
+            Metric::EstRmseDq1 => self.est_rmse[2],
+            Metric::EstRmseDq2 => self.est_rmse[3],
+            Metric::TrackRmseQ1 => self.track_rmse[0],
+            Metric::TrackRmseQ2 => self.track_rmse[1],
+            Metric::Anees => self.anees,
+            Metric::Anis => self.anis,
+            Metric::RobustFraction => self.robust_fraction,
+            Metric::URms => self.u_rms,
+            Metric::MaxAbsU => self.max_abs_u,
+            Metric::Diverged => f64::from(u8::from(self.diverged)),
+            Metric::DivergedStep => self.diverged_step.map_or(f64::NAN, |s| s as f64),
+            Metric::Steps => self.steps as f64,
         }
     }
 }

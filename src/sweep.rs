@@ -3,9 +3,12 @@
 //! `--resume`, `--shard I/N`, and one publish of every result file at the end (the output
 //! does not depend on `--jobs`, on stops and resumes, or on sharding + `merge`).
 
-use crate::aggregate::{AggregateRow, GridStat, PairedRow, RunRecord, aggregate_cell, grid_stats};
+use crate::aggregate::{
+    AggregateRow, GridStat, PairedRow, RunRecord, aggregate_cell, grid_metrics, grid_stats,
+};
 use crate::app::manifest_value;
 use crate::longrun::{self, Jobs, Options, Outcome, OutputLock};
+use crate::metrics::Metric;
 use crate::output::{self, Publisher};
 use crate::runner::Plan;
 use crate::{Error, Result};
@@ -14,14 +17,14 @@ use std::path::{Path, PathBuf};
 pub use crate::longrun::parse_shard;
 
 /// How to run a sweep.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct SweepOptions {
     /// Worker threads (0: all cores).
     pub threads: usize,
     /// Run only shard `(i, n)` of the jobs.
     pub shard: Option<(usize, usize)>,
-    /// Metric of the report and figures.
-    pub metric: String,
+    /// Metric of the report and figures (one of [`crate::aggregate::grid_metrics`]).
+    pub metric: Metric,
     /// Continue the journal in the folder.
     pub resume: bool,
     /// Take over a lock that names another host.
@@ -31,12 +34,26 @@ pub struct SweepOptions {
     pub traces: bool,
 }
 
+impl Default for SweepOptions {
+    /// All cores, no shard, [`DEFAULT_METRIC`], a new sweep, no traces.
+    fn default() -> Self {
+        Self {
+            threads: 0,
+            shard: None,
+            metric: DEFAULT_METRIC,
+            resume: false,
+            force_lock: false,
+            traces: false,
+        }
+    }
+}
+
 /// The hidden folder inside a sweep's output folder that collects the traces of journaled
 /// runs (kept across stops and `--resume`, moved into `traces/` at the publish).
 pub const TRACES_WORK: &str = ".arekf-traces";
 
 /// The default `--metric`, also assumed for a manifest that records none.
-pub const DEFAULT_METRIC: &str = "est_rmse_q1";
+pub const DEFAULT_METRIC: Metric = Metric::EstRmseQ1;
 
 /// A sweep's jobs for the engine: the plan's runs, each writing its trace into `traces`
 /// when given.
@@ -71,11 +88,11 @@ impl longrun::Jobs for SweepJobs<'_> {
 fn sweep_manifest(
     plan: &Plan,
     shard: Option<(usize, usize)>,
-    metric: &str,
+    metric: Metric,
     traces: bool,
 ) -> serde_json::Value {
     let mut m = manifest_value(plan, shard);
-    m["metric"] = serde_json::json!(metric);
+    m["metric"] = serde_json::json!(metric.name());
     if traces {
         m["traces"] = serde_json::json!(true);
     }
@@ -96,14 +113,12 @@ pub enum SweepOutcome {
     },
 }
 
-fn check_metric(metric: &str) -> Result<()> {
-    if metric != "diverged" && !crate::aggregate::AGGREGATED.contains(&metric) {
-        return Err(Error::Usage(format!(
-            "--metric `{metric}`: expected one of {}, diverged",
-            crate::aggregate::AGGREGATED.join(", ")
-        )));
-    }
-    Ok(())
+/// The grid metric named `name` ([`crate::aggregate::grid_metrics`]).
+fn grid_metric(name: &str) -> Result<Metric> {
+    Metric::parse(name).filter(|m| grid_metrics().any(|g| g == *m)).ok_or_else(|| {
+        let names: Vec<&str> = grid_metrics().map(Metric::name).collect();
+        Error::Usage(format!("--metric `{name}`: expected one of {}", names.join(", ")))
+    })
 }
 
 /// Runs a sweep (or one shard of it) into `out`.
@@ -112,7 +127,7 @@ fn check_metric(metric: &str) -> Result<()> {
 /// Bad input, a folder in use, a plan that differs when resuming, or I/O, named; a diverging
 /// run is a flagged row, not an error.
 pub fn sweep(plan: &Plan, out: &Path, opts: &SweepOptions) -> Result<SweepOutcome> {
-    check_metric(&opts.metric)?;
+    grid_metric(opts.metric.name())?;
     output::prepare_dir(out)?;
     let lock = OutputLock::acquire(out, opts.force_lock)?;
     let mut plan_json = manifest_value(plan, opts.shard);
@@ -154,11 +169,11 @@ pub fn sweep(plan: &Plan, out: &Path, opts: &SweepOptions) -> Result<SweepOutcom
         format!("shard {i}/{n}: {} written to {}\n", output::count(records.len(), "run"), out.display())
     } else {
         let (rows, paired) = aggregate_in_order(plan, &records);
-        let stats = grid_stats(&records, plan.cells.len(), &plan.estimators, &opts.metric);
-        stage_reports(&publisher, plan, &rows, &paired, &stats, &opts.metric)?;
+        let stats = grid_stats(&records, plan.cells.len(), &plan.estimators, opts.metric);
+        stage_reports(&publisher, plan, &rows, &paired, &stats, opts.metric)?;
         report_text(plan, &rows, &paired)
     };
-    publisher.publish(sweep_manifest(plan, opts.shard, &opts.metric, opts.traces))?;
+    publisher.publish(sweep_manifest(plan, opts.shard, opts.metric, opts.traces))?;
     longrun::clear(out);
     let _ = std::fs::remove_dir_all(&work);
     drop(lock);
@@ -231,7 +246,7 @@ fn stage_reports(
     rows: &[AggregateRow],
     paired: &[PairedRow],
     stats: &[GridStat],
-    metric: &str,
+    metric: Metric,
 ) -> Result<()> {
     let labels = plan.labels();
     let name = &plan.scenario_name;
@@ -261,7 +276,7 @@ pub fn report_markdown(
     rows: &[AggregateRow],
     paired: &[PairedRow],
     stats: &[GridStat],
-    metric: &str,
+    metric: Metric,
 ) -> String {
     use std::fmt::Write as _;
     let lookup = crate::table::Lookup::new(rows, paired);
@@ -277,7 +292,7 @@ pub fn report_markdown(
         plan.seeds.last().copied().unwrap_or(0),
         plan.estimators[0]
     );
-    if metric == "diverged" {
+    if metric == Metric::Diverged {
         let _ = writeln!(s, "## Divergence rate over the grid\n");
     } else {
         let _ = writeln!(s, "## `{metric}` over the grid: median, diverged = ∞\n");
@@ -360,9 +375,9 @@ fn read_timing(dir: &Path) -> Result<String> {
 ///
 /// # Errors
 /// Missing, incomplete or inconsistent shards, named.
-pub fn merge(dirs: &[PathBuf], out: &Path, metric: Option<&str>, force_lock: bool) -> Result<String> {
+pub fn merge(dirs: &[PathBuf], out: &Path, metric: Option<Metric>, force_lock: bool) -> Result<String> {
     if let Some(m) = metric {
-        check_metric(m)?;
+        grid_metric(m.name())?;
     }
     let mut shards = Vec::new();
     let mut metrics = Vec::new();
@@ -383,15 +398,16 @@ pub fn merge(dirs: &[PathBuf], out: &Path, metric: Option<&str>, force_lock: boo
             // Shards of one sweep may have been run with different --metric (it does not
             // change their runs); checked below.
             let recorded = obj.remove("metric");
-            metrics
-                .push(recorded.and_then(|v| v.as_str().map(str::to_string)).unwrap_or(DEFAULT_METRIC.into()));
+            metrics.push(
+                recorded.and_then(|v| v.as_str().map(str::to_string)).unwrap_or(DEFAULT_METRIC.name().into()),
+            );
         }
         shards.push((i, n, m, d.clone()));
     }
     let order: Vec<PathBuf> = shards.iter().map(|s| s.3.clone()).collect();
     let n = crate::longrun::check_shards(&mut shards, "sweep")?;
     let metric = match metric {
-        Some(m) => m.to_string(),
+        Some(m) => m,
         None => {
             if let Some(k) = (1..metrics.len()).find(|&k| metrics[k] != metrics[0]) {
                 return Err(Error::Usage(format!(
@@ -402,10 +418,11 @@ pub fn merge(dirs: &[PathBuf], out: &Path, metric: Option<&str>, force_lock: boo
                     order[k].display()
                 )));
             }
-            metrics.first().cloned().unwrap_or(DEFAULT_METRIC.into())
+            let recorded = metrics.first().map_or(DEFAULT_METRIC.name(), String::as_str);
+            grid_metric(recorded)
+                .map_err(|e| Error::Usage(format!("{} (recorded in the shards' manifests)", e)))?
         }
     };
-    check_metric(&metric).map_err(|e| Error::Usage(format!("{} (recorded in the shards' manifests)", e)))?;
     let traces = shards[0].2.get("traces").and_then(serde_json::Value::as_bool).unwrap_or(false);
     let plan = Plan::from_manifest(&shards[0].2)?;
     output::prepare_dir(out)?;
@@ -419,7 +436,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, metric: Option<&str>, force_lock: boo
         timing.push_str(&read_timing(&s.3)?);
     }
     let (rows, paired) = aggregate_in_order(&plan, &records);
-    let stats = grid_stats(&records, plan.cells.len(), &plan.estimators, &metric);
+    let stats = grid_stats(&records, plan.cells.len(), &plan.estimators, metric);
     let publisher = Publisher::new(out)?;
     stage_runs(&publisher, &plan, &records)?;
     publisher.add("timing.csv", timing.as_bytes())?;
@@ -430,8 +447,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path, metric: Option<&str>, force_lock: boo
         }
         output::figures::plot_traces(publisher.dir())?;
     }
-    stage_reports(&publisher, &plan, &rows, &paired, &stats, &metric)?;
-    publisher.publish(sweep_manifest(&plan, None, &metric, traces))?;
+    stage_reports(&publisher, &plan, &rows, &paired, &stats, metric)?;
+    publisher.publish(sweep_manifest(&plan, None, metric, traces))?;
     drop(lock);
     Ok(format!(
         "merged {} ({}) into {}\n",

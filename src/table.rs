@@ -10,8 +10,9 @@
 use std::collections::HashMap;
 use std::fmt::Write as _;
 
-use crate::aggregate::{AGGREGATED, AggregateRow, GridStat, PAIRED, PairedRow, Stats, unit};
+use crate::aggregate::{AGGREGATED, AggregateRow, GridStat, PAIRED, PairedRow, Stats};
 use crate::format::NumberStyle;
+use crate::metrics::Metric;
 use crate::runner::Plan;
 
 /// Widest terminal table, in characters.
@@ -95,8 +96,8 @@ impl Table {
 /// so a report over thousands of cells stays linear).
 #[derive(Debug)]
 pub struct Lookup<'a> {
-    rows: HashMap<(usize, &'a str, &'a str), &'a Stats>,
-    paired: HashMap<(usize, &'a str, &'a str, &'a str), &'a PairedRow>,
+    rows: HashMap<(usize, &'a str, Metric), &'a Stats>,
+    paired: HashMap<(usize, &'a str, &'a str, Metric), &'a PairedRow>,
 }
 
 impl<'a> Lookup<'a> {
@@ -112,7 +113,7 @@ impl<'a> Lookup<'a> {
     }
 
     /// The statistics of (cell, estimator, metric).
-    pub fn stats(&self, cell: usize, estimator: &str, metric: &str) -> Option<&'a Stats> {
+    pub fn stats(&self, cell: usize, estimator: &str, metric: Metric) -> Option<&'a Stats> {
         self.rows.get(&(cell, estimator, metric)).copied()
     }
 
@@ -122,7 +123,7 @@ impl<'a> Lookup<'a> {
         cell: usize,
         estimator: &str,
         baseline: &str,
-        metric: &str,
+        metric: Metric,
     ) -> Option<&'a PairedRow> {
         self.paired.get(&(cell, estimator, baseline, metric)).copied()
     }
@@ -170,9 +171,9 @@ pub fn paired_cell(p: Option<&PairedRow>) -> String {
 }
 
 /// `name [unit]`, or the name of a metric without a unit.
-fn with_unit(metric: &str) -> String {
-    match unit(metric) {
-        "" => metric.to_owned(),
+fn with_unit(metric: Metric) -> String {
+    match metric.unit() {
+        "" => metric.to_string(),
         u => format!("{metric} [{u}]"),
     }
 }
@@ -194,18 +195,18 @@ pub struct CellTables {
 /// Builds the tables of `cell`.
 pub fn cell_tables(plan: &Plan, lookup: &Lookup<'_>, cell: usize) -> CellTables {
     let estimators = &plan.estimators;
-    let metrics: Vec<&str> = AGGREGATED
+    let metrics: Vec<Metric> = AGGREGATED
         .iter()
         .copied()
-        .filter(|m| estimators.iter().any(|e| lookup.stats(cell, e, m).is_some_and(|s| s.n > 0)))
+        .filter(|m| estimators.iter().any(|e| lookup.stats(cell, e, *m).is_some_and(|s| s.n > 0)))
         .collect();
     let mut stats = Table { header: vec!["estimator".into()], rows: Vec::new() };
-    stats.header.extend(metrics.iter().map(|m| with_unit(m)));
+    stats.header.extend(metrics.iter().map(|&m| with_unit(m)));
     stats.header.push("diverged [95% CI]".into());
     for e in estimators {
         let mut row = vec![e.clone()];
-        row.extend(metrics.iter().map(|m| mean_ci(lookup.stats(cell, e, m))));
-        row.push(rate(lookup.stats(cell, e, "diverged")));
+        row.extend(metrics.iter().map(|&m| mean_ci(lookup.stats(cell, e, m))));
+        row.push(rate(lookup.stats(cell, e, Metric::Diverged)));
         stats.rows.push(row);
     }
     let Some((base, others)) = estimators.split_first().filter(|(_, o)| !o.is_empty()) else {
@@ -220,7 +221,7 @@ pub fn cell_tables(plan: &Plan, lookup: &Lookup<'_>, cell: usize) -> CellTables 
     divergence.header.push(format!("only {base} diverged"));
     for e in others {
         let mut row = vec![e.clone()];
-        row.extend(PAIRED.iter().map(|m| paired_cell(lookup.paired(cell, e, base, m))));
+        row.extend(PAIRED.iter().map(|&m| paired_cell(lookup.paired(cell, e, base, m))));
         paired.rows.push(row);
         let first = lookup.paired(cell, e, base, PAIRED[0]);
         let counts = first.map_or(["-".to_owned(), "-".to_owned(), "-".to_owned()], |p| {
@@ -296,9 +297,9 @@ pub fn cell_markdown(plan: &Plan, lookup: &Lookup<'_>, cell: usize) -> String {
 /// diverged seed counted as +∞ and its 95% interval (the [`GridStat`] the grid figures
 /// draw), and its divergence rate; per later estimator the paired comparison with the first
 /// one. For `diverged`, the rate alone per estimator.
-pub fn grid_table(plan: &Plan, lookup: &Lookup<'_>, stats: &[GridStat], metric: &str) -> Table {
+pub fn grid_table(plan: &Plan, lookup: &Lookup<'_>, stats: &[GridStat], metric: Metric) -> Table {
     let estimators = &plan.estimators;
-    let rate_map = metric == "diverged";
+    let rate_map = metric == Metric::Diverged;
     let by_key: HashMap<(usize, &str), &GridStat> =
         stats.iter().map(|g| ((g.cell, g.estimator.as_str()), g)).collect();
     let mut table = Table { header: vec!["cell".into()], rows: Vec::new() };
@@ -317,10 +318,10 @@ pub fn grid_table(plan: &Plan, lookup: &Lookup<'_>, stats: &[GridStat], metric: 
         let mut row = vec![format!("`{}`", cell.label)];
         for e in estimators {
             if rate_map {
-                row.push(rate(lookup.stats(c, e, "diverged")));
+                row.push(rate(lookup.stats(c, e, Metric::Diverged)));
             } else {
                 row.push(median_interval(by_key.get(&(c, e.as_str())).copied()));
-                row.push(rate(lookup.stats(c, e, "diverged")));
+                row.push(rate(lookup.stats(c, e, Metric::Diverged)));
             }
         }
         if !rate_map {

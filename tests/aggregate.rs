@@ -2,7 +2,7 @@
 //! pairing of seeds, and (ignored, for timing) aggregation of very many seeds and cells.
 
 use arekf_bench::aggregate::{RunRecord, aggregate};
-use arekf_bench::metrics::RunMetrics;
+use arekf_bench::metrics::{Metric, RunMetrics};
 use std::time::Instant;
 
 /// A run of `estimator` on `seed` in `cell` with every error metric `rmse`.
@@ -131,7 +131,7 @@ fn divergence_rate_has_a_wilson_interval() {
     // aggregate() uses it for `diverged`: 1 of 2 seeds.
     let records = vec![run(0, "ekf", 0, 0.1, true), run(0, "ekf", 1, 0.2, false)];
     let (rows, _) = aggregate(&records, 1, &["ekf".to_string()]);
-    let d = rows.iter().find(|r| r.metric == "diverged").unwrap();
+    let d = rows.iter().find(|r| r.metric == Metric::Diverged).unwrap();
     assert!(close(d.stats.low, 0.094_531, 1e-5) && close(d.stats.high, 0.905_469, 1e-5), "{d:?}");
 }
 
@@ -155,7 +155,7 @@ fn pairing_is_by_seed_and_divergence_is_reported_apart() {
     let (rows, paired) = aggregate(&records, 2, &estimators);
     assert_eq!(rows.len(), 2 * 2 * (arekf_bench::aggregate::AGGREGATED.len() + 1));
     for cell in 0..2 {
-        let p = paired.iter().find(|p| p.cell == cell && p.metric == "est_rmse_q1").unwrap();
+        let p = paired.iter().find(|p| p.cell == cell && p.metric == Metric::EstRmseQ1).unwrap();
         assert_eq!((p.estimator.as_str(), p.baseline.as_str()), ("b", "a"));
         assert_eq!(p.seeds, 5, "common seeds 1–5");
         assert_eq!(p.estimator_only_diverged, 1, "seed 3");

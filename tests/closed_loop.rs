@@ -10,7 +10,7 @@ use arekf_bench::arm::ArmParams;
 use arekf_bench::episode::{Recorder, StepRecord, run_episode};
 use arekf_bench::estimator::{self, Estimator};
 use arekf_bench::math::{State, Vec2, positions, velocities};
-use arekf_bench::metrics::{METRIC_NAMES, RunMetrics};
+use arekf_bench::metrics::{Metric, RunMetrics};
 use arekf_bench::runner::{Plan, make_plant};
 use arekf_bench::scenario::{Grid, ScenarioSource};
 
@@ -279,8 +279,10 @@ fn diverging_ekf_in_paper_scenario_is_flagged_with_finite_metrics_before_it() {
             assert_eq!(m.diverged_step, None);
             assert_eq!(m.steps, 2000);
         }
-        for name in METRIC_NAMES.iter().filter(|n| !["robust_fraction", "diverged_step"].contains(n)) {
-            assert!(m.get(name).is_finite(), "seed {}: {name} = {}", r.seed, m.get(name));
+        for metric in
+            Metric::ALL.into_iter().filter(|m| ![Metric::RobustFraction, Metric::DivergedStep].contains(m))
+        {
+            assert!(m.get(metric).is_finite(), "seed {}: {metric} = {}", r.seed, m.get(metric));
         }
     }
     assert!(diverged >= 1, "expected the paper EKF to diverge on some of seeds 0..4: {records:?}");
@@ -360,8 +362,10 @@ fn paired_ratios_skip_diverged_seeds_and_count_them_apart() {
         run("b", 1, 1.0, false),
     ];
     let (_, paired) = aggregate(&records, 1, &["a".to_string(), "b".to_string()]);
-    let p =
-        paired.iter().find(|p| p.estimator == "b" && p.baseline == "a" && p.metric == "est_rmse_q1").unwrap();
+    let p = paired
+        .iter()
+        .find(|p| p.estimator == "b" && p.baseline == "a" && p.metric == Metric::EstRmseQ1)
+        .unwrap();
     assert_eq!(p.ratio.n, 1, "only seed 0 is comparable");
     assert!((p.ratio.mean - 0.5).abs() < 1e-15);
     assert!((p.win_rate - 1.0).abs() < 1e-15, "b wins seed 0, the one seed both completed");

@@ -12,7 +12,7 @@ pub use publish::{MANIFEST, Publisher};
 pub use trace::TraceWriter;
 
 use crate::aggregate::{AggregateRow, PairedRow, RunRecord};
-use crate::metrics::{DivergedReason, METRIC_NAMES, RunMetrics};
+use crate::metrics::{DivergedReason, METRIC_NAMES, Metric, RunMetrics};
 use crate::{Error, Result};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -142,12 +142,12 @@ pub fn summary_header() -> String {
 pub fn summary_fields(scenario: &str, cell_label: &str, r: &RunRecord) -> Vec<String> {
     let m = &r.metrics;
     let mut f = vec![scenario.to_string(), cell_label.to_string(), r.estimator.clone(), r.seed.to_string()];
-    for name in METRIC_NAMES {
-        f.push(match name {
-            "diverged" => (if m.diverged { "1" } else { "0" }).to_string(),
-            "diverged_step" => m.diverged_step.map(|k| k.to_string()).unwrap_or_default(),
-            "steps" => m.steps.to_string(),
-            _ => num(m.get(name)),
+    for metric in Metric::ALL {
+        f.push(match metric {
+            Metric::Diverged => (if m.diverged { "1" } else { "0" }).to_string(),
+            Metric::DivergedStep => m.diverged_step.map(|k| k.to_string()).unwrap_or_default(),
+            Metric::Steps => m.steps.to_string(),
+            _ => num(m.get(metric)),
         });
     }
     f.push(m.diverged_reason.map(|r| r.as_str().to_string()).unwrap_or_default());
@@ -176,23 +176,21 @@ pub fn parse_metrics(fields: &[&str]) -> std::result::Result<RunMetrics, String>
             METRIC_NAMES.len() + SUMMARY_EXTRA.len()
         ));
     }
-    let get = |name: &str| -> &str {
-        let i = METRIC_NAMES.iter().position(|m| *m == name).unwrap_or(0);
-        fields[i]
-    };
-    let f = |name: &str| -> std::result::Result<f64, String> {
-        let v = get(name);
+    // The fields are in Metric::ALL order.
+    let get = |metric: Metric| -> &str { fields[Metric::ALL.iter().position(|m| *m == metric).unwrap_or(0)] };
+    let f = |metric: Metric| -> std::result::Result<f64, String> {
+        let v = get(metric);
         if v.is_empty() {
             Ok(f64::NAN)
         } else {
-            v.parse().map_err(|_| format!("bad number `{v}` for {name}"))
+            v.parse().map_err(|_| format!("bad number `{v}` for {metric}"))
         }
     };
-    let int = |name: &str| -> std::result::Result<Option<usize>, String> {
-        let v = get(name);
-        if v.is_empty() { Ok(None) } else { v.parse().map(Some).map_err(|_| format!("bad {name} `{v}`")) }
+    let int = |metric: Metric| -> std::result::Result<Option<usize>, String> {
+        let v = get(metric);
+        if v.is_empty() { Ok(None) } else { v.parse().map(Some).map_err(|_| format!("bad {metric} `{v}`")) }
     };
-    let diverged = match get("diverged") {
+    let diverged = match get(Metric::Diverged) {
         "0" => false,
         "1" => true,
         v => return Err(format!("bad diverged `{v}`")),
@@ -218,17 +216,22 @@ pub fn parse_metrics(fields: &[&str]) -> std::result::Result<RunMetrics, String>
     };
     Ok(RunMetrics {
         learned: crate::metrics::Learned { m2_hat, d_hat },
-        est_rmse: [f("est_rmse_q1")?, f("est_rmse_q2")?, f("est_rmse_dq1")?, f("est_rmse_dq2")?],
-        track_rmse: [f("track_rmse_q1")?, f("track_rmse_q2")?],
-        anees: f("anees")?,
-        anis: f("anis")?,
-        robust_fraction: f("robust_fraction")?,
-        u_rms: f("u_rms")?,
-        max_abs_u: f("max_abs_u")?,
+        est_rmse: [
+            f(Metric::EstRmseQ1)?,
+            f(Metric::EstRmseQ2)?,
+            f(Metric::EstRmseDq1)?,
+            f(Metric::EstRmseDq2)?,
+        ],
+        track_rmse: [f(Metric::TrackRmseQ1)?, f(Metric::TrackRmseQ2)?],
+        anees: f(Metric::Anees)?,
+        anis: f(Metric::Anis)?,
+        robust_fraction: f(Metric::RobustFraction)?,
+        u_rms: f(Metric::URms)?,
+        max_abs_u: f(Metric::MaxAbsU)?,
         diverged,
-        diverged_step: int("diverged_step")?,
+        diverged_step: int(Metric::DivergedStep)?,
         diverged_reason,
-        steps: int("steps")?.ok_or("missing steps")?,
+        steps: int(Metric::Steps)?.ok_or("missing steps")?,
     })
 }
 

@@ -17,6 +17,7 @@ use super::style::{
 use super::{drawing_error, file_safe, plural, write_atomically};
 use crate::aggregate::GridStat;
 use crate::format::NumberStyle;
+use crate::metrics::Metric;
 use crate::runner::Plan;
 use crate::{Error, Result};
 
@@ -65,7 +66,7 @@ const COLOUR_BAR_WIDTH: u32 = 130;
 /// # Errors
 /// [`Error::Usage`] if the plan's cells do not match its grid; [`Error::Io`] if
 /// `DIR/figures/` or a figure cannot be written or drawing fails.
-pub fn plot_grid(dir: &Path, plan: &Plan, rows: &[GridStat], metric: &str) -> Result<Vec<PathBuf>> {
+pub fn plot_grid(dir: &Path, plan: &Plan, rows: &[GridStat], metric: Metric) -> Result<Vec<PathBuf>> {
     let grid = &plan.grid;
     if grid.axes.is_empty() {
         return Ok(Vec::new());
@@ -78,7 +79,7 @@ pub fn plot_grid(dir: &Path, plan: &Plan, rows: &[GridStat], metric: &str) -> Re
         )));
     }
     let table = StatsTable::new(rows);
-    let rate_map = metric == "diverged";
+    let rate_map = metric == Metric::Diverged;
     let mut sorted: Vec<&str> = plan.estimators.iter().map(String::as_str).collect();
     sorted.sort_unstable();
     sorted.dedup();
@@ -88,7 +89,7 @@ pub fn plot_grid(dir: &Path, plan: &Plan, rows: &[GridStat], metric: &str) -> Re
     };
     let seeds = plan.seeds.len();
     let figures_dir = dir.join("figures");
-    let metric_file = file_safe(metric);
+    let metric_file = file_safe(metric.name());
     let mut figures: Vec<(PathBuf, String)> = Vec::new();
 
     if let [rows_axis, columns_axis] = grid.axes.as_slice() {
@@ -197,11 +198,11 @@ pub fn plot_grid(dir: &Path, plan: &Plan, rows: &[GridStat], metric: &str) -> Re
 }
 
 /// The name of `metric` with its unit, for an axis: `est_rmse_q1 [rad]`, `anees (no unit)`.
-fn metric_label(metric: &str) -> String {
-    if metric == "diverged" {
+fn metric_label(metric: Metric) -> String {
+    if metric == Metric::Diverged {
         return "diverged (share)".into();
     }
-    match crate::aggregate::unit(metric) {
+    match metric.unit() {
         "" => format!("{metric} (no unit)"),
         unit => format!("{metric} [{unit}]"),
     }
@@ -702,7 +703,7 @@ mod tests {
     /// interval of ±5%, and the divergence rate `diverged(cell, estimator index)`.
     fn grid_rows(
         plan: &Plan,
-        _metric: &'static str,
+        _metric: Metric,
         value: impl Fn(usize, usize) -> f64,
         diverged: impl Fn(usize, usize) -> f64,
     ) -> Vec<GridStat> {
@@ -732,13 +733,13 @@ mod tests {
         let plan = grid_plan(&["plant.m2=1.0,1.5,2.0"]);
         let rows = grid_rows(
             &plan,
-            "est_rmse_q1",
+            Metric::EstRmseQ1,
             |c, k| 0.1 + 0.05 * c as f64 + 0.2 * k as f64,
             |c, k| {
                 if c == 2 && k == 0 { 0.25 } else { 0.0 }
             },
         );
-        let written = plot_grid(&dir, &plan, &rows, "est_rmse_q1").unwrap();
+        let written = plot_grid(&dir, &plan, &rows, Metric::EstRmseQ1).unwrap();
         let path = dir.join("figures/grid_est_rmse_q1.svg");
         assert_eq!(written, vec![path.clone()]);
         let svg = fs::read_to_string(&path).unwrap();
@@ -766,14 +767,14 @@ mod tests {
         // arekf has no finite mean in the second cell, and ekf has no rows at all there.
         let mut rows = grid_rows(
             &plan,
-            "anees",
+            Metric::Anees,
             |c, k| if c == 1 && k == 1 { f64::NAN } else { 2.0 },
             |c, _| {
                 if c == 1 { 1.0 } else { 0.0 }
             },
         );
         rows.retain(|r| !(r.cell == 1 && r.estimator == "ekf"));
-        let written = plot_grid(&dir, &plan, &rows, "anees").unwrap();
+        let written = plot_grid(&dir, &plan, &rows, Metric::Anees).unwrap();
         assert_eq!(written.len(), 1);
         let svg = fs::read_to_string(&written[0]).unwrap();
         assert_svg(&svg, "grid_anees.svg");
@@ -790,11 +791,11 @@ mod tests {
         assert_eq!(plan.cells.len(), 6);
         let rows = grid_rows(
             &plan,
-            "est_rmse_dq1",
+            Metric::EstRmseDq1,
             |c, k| if c == 5 && k == 1 { f64::NAN } else { 0.5 + 0.125 * c as f64 + k as f64 },
             |c, k| if c == 4 && k == 0 { 0.5 } else { 0.0 },
         );
-        let mut written = plot_grid(&dir, &plan, &rows, "est_rmse_dq1").unwrap();
+        let mut written = plot_grid(&dir, &plan, &rows, Metric::EstRmseDq1).unwrap();
         written.sort();
         let expected: Vec<PathBuf> = ["grid_est_rmse_dq1_arekf.svg", "grid_est_rmse_dq1_ekf.svg"]
             .iter()
@@ -825,9 +826,13 @@ mod tests {
         let dir = temp_dir("griddense");
         let many = |n: usize| (0..n).map(|i| format!("{}", 1 + i)).collect::<Vec<_>>().join(",");
         let plan = grid_plan(&[&format!("plant.m2={}", many(6)), &format!("controller.kd={}", many(30))]);
-        let rows =
-            grid_rows(&plan, "u_rms", |c, _| 1.0 + c as f64 / 7.0, |c, _| if c == 3 { 0.5 } else { 0.0 });
-        let written = plot_grid(&dir, &plan, &rows, "u_rms").unwrap();
+        let rows = grid_rows(
+            &plan,
+            Metric::URms,
+            |c, _| 1.0 + c as f64 / 7.0,
+            |c, _| if c == 3 { 0.5 } else { 0.0 },
+        );
+        let written = plot_grid(&dir, &plan, &rows, Metric::URms).unwrap();
         let svg = fs::read_to_string(&written[0]).unwrap();
         assert_svg(&svg, "dense heatmap");
         // 30 columns of ~18 px: no number in the cells, the axis labels and colour bar remain.
@@ -843,8 +848,8 @@ mod tests {
 
         // A moderate grid keeps the means but drops the CI line first.
         let plan = grid_plan(&[&format!("plant.m2={}", many(6)), &format!("controller.kd={}", many(18))]);
-        let rows = grid_rows(&plan, "u_rms", |c, _| 1.0 + c as f64 / 7.0, |_, _| 0.0);
-        let svg = fs::read_to_string(&plot_grid(&dir, &plan, &rows, "u_rms").unwrap()[0]).unwrap();
+        let rows = grid_rows(&plan, Metric::URms, |c, _| 1.0 + c as f64 / 7.0, |_, _| 0.0);
+        let svg = fs::read_to_string(&plot_grid(&dir, &plan, &rows, Metric::URms).unwrap()[0]).unwrap();
         assert!(has_text(&svg, "1.143"), "{:?}", texts(&svg));
         assert!(!texts(&svg).iter().any(|t| t.starts_with('[')));
         fs::remove_dir_all(&dir).unwrap();
@@ -854,8 +859,8 @@ mod tests {
     fn three_axes_give_one_line_figure_per_combination() {
         let dir = temp_dir("grid3");
         let plan = grid_plan(&["plant.m2=1.0,2.0", "controller.kd=5,9,15", "controller.switching=sat,sign"]);
-        let rows = grid_rows(&plan, "u_rms", |c, k| 1.0 + c as f64 + k as f64, |_, _| 0.0);
-        let written = plot_grid(&dir, &plan, &rows, "u_rms").unwrap();
+        let rows = grid_rows(&plan, Metric::URms, |c, k| 1.0 + c as f64 + k as f64, |_, _| 0.0);
+        let written = plot_grid(&dir, &plan, &rows, Metric::URms).unwrap();
         assert_eq!(written.len(), 6);
         for (i, path) in written.iter().enumerate() {
             assert_eq!(path, &dir.join(format!("figures/grid_u_rms_{i}.svg")));
@@ -871,13 +876,13 @@ mod tests {
     fn no_grid_draws_nothing_and_unwritable_folder_is_an_error() {
         let dir = temp_dir("grid0");
         let plan = grid_plan(&[]);
-        let rows = grid_rows(&plan, "est_rmse_q1", |_, _| 1.0, |_, _| 0.0);
-        assert!(plot_grid(&dir, &plan, &rows, "est_rmse_q1").unwrap().is_empty());
+        let rows = grid_rows(&plan, Metric::EstRmseQ1, |_, _| 1.0, |_, _| 0.0);
+        assert!(plot_grid(&dir, &plan, &rows, Metric::EstRmseQ1).unwrap().is_empty());
         assert!(!dir.join("figures").exists());
 
         let plan = grid_plan(&["plant.m2=1.0,2.0"]);
         fs::write(dir.join("figures"), "a file where the folder should be").unwrap();
-        let err = plot_grid(&dir, &plan, &[], "est_rmse_q1").unwrap_err();
+        let err = plot_grid(&dir, &plan, &[], Metric::EstRmseQ1).unwrap_err();
         assert!(matches!(err, Error::Io { .. }), "{err}");
         assert!(err.to_string().contains("figures"), "{err}");
         fs::remove_dir_all(&dir).unwrap();

@@ -387,39 +387,46 @@ pub fn random_state(rng: &mut impl Rng) -> State {
     )
 }
 
-/// [`check_model_with`] without overrides, at the model's own timestep and integrator.
-///
-/// # Errors
-/// Only when the plant cannot be built from the model.
-pub fn check_model(
-    model: MjModel,
-    params: &ArmParams,
-    states: usize,
-    tol: Tolerances,
-) -> Result<CheckReport> {
-    check_model_with(model, &PlantOverrides::default(), None, None, params, states, tol)
+/// How [`check_model`] builds the plant from the model and how closely it looks.
+#[derive(Debug, Clone, Copy)]
+pub struct CheckOptions {
+    /// True-plant overrides applied to the model (default: none).
+    pub overrides: PlantOverrides,
+    /// Plant timestep, s (default: the model's own).
+    pub timestep: Option<f64>,
+    /// Integrator (default: the model's own).
+    pub integrator: Option<Integrator>,
+    /// Random states to compare at (default 10 000, as `check --states`).
+    pub states: usize,
+    /// Tolerances.
+    pub tol: Tolerances,
 }
 
-/// Compares MuJoCo's dynamics of `model` (with the true-plant `overrides`, plant `timestep` and
-/// `integrator` when given) with the analytic model with parameters `params`: the conventions,
+impl Default for CheckOptions {
+    fn default() -> Self {
+        Self {
+            overrides: PlantOverrides::default(),
+            timestep: None,
+            integrator: None,
+            states: 10_000,
+            tol: Tolerances::default(),
+        }
+    }
+}
+
+/// Compares MuJoCo's dynamics of `model` (with the true-plant overrides, plant timestep and
+/// integrator of `opts` when given) with the analytic model with parameters `params`: the conventions,
 /// the mass matrix (`mj_fullM` vs D), the bias (`qfrc_bias` vs C q̇ + G), the forward
 /// acceleration under random torques and disturbances (`qacc` vs D⁻¹(u + d − C q̇ − G − b q̇)) at
-/// `states` random states, and a 1 s open-loop trajectory under a constant torque against the
+/// `opts.states` random states, and a 1 s open-loop trajectory under a constant torque against the
 /// analytic model stepped by the model's own integrator ([`MujocoPlant::scheme`]) at the same
 /// timestep.
 ///
 /// # Errors
 /// When the plant cannot be built from the model, or the timestep makes 1 s more than 10⁷ steps.
-pub fn check_model_with(
-    model: MjModel,
-    overrides: &PlantOverrides,
-    timestep: Option<f64>,
-    integrator: Option<Integrator>,
-    params: &ArmParams,
-    states: usize,
-    tol: Tolerances,
-) -> Result<CheckReport> {
-    let mut plant = MujocoPlant::new(model, overrides, timestep, integrator, 1)?;
+pub fn check_model(model: MjModel, params: &ArmParams, opts: &CheckOptions) -> Result<CheckReport> {
+    let CheckOptions { overrides, timestep, integrator, states, tol } = *opts;
+    let mut plant = MujocoPlant::new(model, &overrides, timestep, integrator, 1)?;
     let dt = plant.timestep();
     let steps = (1.0 / dt).round();
     if !(1.0..=1e7).contains(&steps) {
@@ -765,15 +772,14 @@ fn report_for(args: &CheckArgs) -> Result<CheckReport> {
     let model_path = args.model.clone().or_else(|| sc.plant.model.clone());
     let model = MujocoPlant::load_model_with(model_path.as_deref(), sc.plant.actuators)?;
     let params = overrides.apply_to(&sc.nominal.params());
-    let mut report = check_model_with(
-        model,
-        &overrides,
-        sc.plant.timestep,
-        sc.plant.integrator,
-        &params,
-        args.states,
+    let opts = CheckOptions {
+        overrides,
+        timestep: sc.plant.timestep,
+        integrator: sc.plant.integrator,
+        states: args.states,
         tol,
-    )?;
+    };
+    let mut report = check_model(model, &params, &opts)?;
     report.model_name = model_path.map_or_else(|| "two_link (built-in)".into(), |p| p.display().to_string());
     report.against = match &args.scenario {
         Some(_) => format!("nominal of scenario {}", sc.name),

@@ -14,7 +14,7 @@
 
 use arekf_bench::Error;
 use arekf_bench::arm::ArmParams;
-use arekf_bench::check::{Tolerances, check_model, random_state};
+use arekf_bench::check::{CheckOptions, check_model, random_state};
 use arekf_bench::math::{Mat2, State, Vec2, positions, velocities};
 use arekf_bench::plant::{
     AnalyticPlant, BUILTIN_MODEL, Integrator, MujocoPlant, PerJoint, Plant, PlantOverrides,
@@ -518,13 +518,18 @@ fn mass_matrix_rate_equals_central_difference_of_d_along_dq() {
 // 8–10. check_model, bad models, override validation
 // ---------------------------------------------------------------------------------------------
 
+/// [`check_model`] of the model as it is, at `n` random states, with the default tolerances.
+fn states(n: usize) -> CheckOptions {
+    CheckOptions { states: n, ..CheckOptions::default() }
+}
+
 /// `check_model` passes for the built-in model against Table I and fails, on every line
 /// (mass matrix, bias, acceleration, trajectory), for a copy whose link-2 mass was edited by
 /// 1 g (1.001 kg), loaded from a file: its default tolerances (1e-9) see a 1 g payload.
 #[test]
 fn check_model_passes_builtin_and_fails_for_edited_link2_mass() {
     let builtin = MujocoPlant::load_model(None).expect("built-in model loads");
-    let report = check_model(builtin, &ArmParams::table_i(), 1000, Tolerances::default()).unwrap();
+    let report = check_model(builtin, &ArmParams::table_i(), &states(1000)).unwrap();
     eprintln!("{report}");
     assert!(report.ok(), "built-in model fails its own check:\n{report}");
     assert_eq!(report.lines.len(), 4);
@@ -532,11 +537,11 @@ fn check_model_passes_builtin_and_fails_for_edited_link2_mass() {
     // The unedited model loaded from a file passes too (the file route is not the failure).
     let same = TempModel::new("unedited", BUILTIN_MODEL);
     let model = MujocoPlant::load_model(Some(same.path())).expect("unedited copy loads");
-    assert!(check_model(model, &ArmParams::table_i(), 200, Tolerances::default()).unwrap().ok());
+    assert!(check_model(model, &ArmParams::table_i(), &states(200)).unwrap().ok());
 
     let edited = TempModel::new("m2-1.001", &builtin_with_link2_mass("1.001"));
     let model = MujocoPlant::load_model(Some(edited.path())).expect("edited copy loads");
-    let report = check_model(model, &ArmParams::table_i(), 1000, Tolerances::default()).unwrap();
+    let report = check_model(model, &ArmParams::table_i(), &states(1000)).unwrap();
     eprintln!("{report}");
     assert!(!report.ok(), "edited model passes the check:\n{report}");
     for line in &report.lines {
@@ -546,7 +551,7 @@ fn check_model_passes_builtin_and_fails_for_edited_link2_mass() {
     // The edited model is the analytic model with m2 = 1.001: that passes again.
     let model = MujocoPlant::load_model(Some(edited.path())).unwrap();
     let p = ArmParams { m2: 1.001, ..ArmParams::table_i() };
-    assert!(check_model(model, &p, 200, Tolerances::default()).unwrap().ok());
+    assert!(check_model(model, &p, &states(200)).unwrap().ok());
     let path = edited.path().to_path_buf();
     drop(edited);
     assert!(!path.exists(), "temp model not removed");

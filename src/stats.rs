@@ -174,6 +174,9 @@ impl Stats {
 }
 
 #[cfg(test)]
+// The exact values checked are exact: order statistics are elements of the sample, and the
+// Wilson ends at 0 or n successes are set to 0 and 1.
+#[allow(clippy::float_cmp)]
 mod tests {
     use super::*;
     use statrs::distribution::Normal;

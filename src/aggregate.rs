@@ -8,102 +8,31 @@
 
 use std::collections::HashMap;
 
-use crate::metrics::{METRIC_NAMES, RunMetrics};
-use statrs::distribution::{ContinuousCDF, StudentsT};
+use crate::metrics::{Metric, RunMetrics};
+pub use crate::stats::Stats;
+use crate::stats::{median, median_ci95};
 
 /// Metrics aggregated and compared: every metric but the bookkeeping ones (`diverged`,
-/// `diverged_step`, `steps`), which close [`METRIC_NAMES`].
-pub const AGGREGATED: &[&str] = METRIC_NAMES.split_at(METRIC_NAMES.len() - 3).0;
+/// `diverged_step`, `steps`), which close [`Metric::ALL`].
+pub const AGGREGATED: &[Metric] = Metric::ALL.split_at(Metric::ALL.len() - 3).0;
+
+/// The metrics a sweep's grid report and figures can show ([`grid_stats`]): the
+/// [`AGGREGATED`] ones, then `diverged` for the divergence rate.
+pub fn grid_metrics() -> impl Iterator<Item = Metric> {
+    AGGREGATED.iter().copied().chain([Metric::Diverged])
+}
 
 /// Metrics where lower is better, used for paired ratios and win rates.
-pub const PAIRED: [&str; 8] = [
-    "est_rmse_q1",
-    "est_rmse_q2",
-    "est_rmse_dq1",
-    "est_rmse_dq2",
-    "track_rmse_q1",
-    "track_rmse_q2",
-    "u_rms",
-    "max_abs_u",
+pub const PAIRED: [Metric; 8] = [
+    Metric::EstRmseQ1,
+    Metric::EstRmseQ2,
+    Metric::EstRmseDq1,
+    Metric::EstRmseDq2,
+    Metric::TrackRmseQ1,
+    Metric::TrackRmseQ2,
+    Metric::URms,
+    Metric::MaxAbsU,
 ];
-
-/// The 0.975 quantile of the standard normal distribution (two-sided 95%).
-const Z_975: f64 = 1.959_963_984_540_054;
-
-/// Unit of a metric (`rad`, `rad/s`, `N·m`), empty for a metric without one.
-pub fn unit(metric: &str) -> &'static str {
-    match metric {
-        "est_rmse_q1" | "est_rmse_q2" | "track_rmse_q1" | "track_rmse_q2" => "rad",
-        "est_rmse_dq1" | "est_rmse_dq2" => "rad/s",
-        "u_rms" | "max_abs_u" => "N·m",
-        _ => "",
-    }
-}
-
-/// Mean, standard deviation and a 95% confidence interval of a sample (non-finite values
-/// skipped).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Stats {
-    /// Number of finite values.
-    pub n: usize,
-    /// Sample mean.
-    pub mean: f64,
-    /// Sample standard deviation (n − 1); NaN for n < 2.
-    pub std: f64,
-    /// Half-width of the Student-t 95% confidence interval of the mean; NaN for n < 2, and
-    /// NaN for a proportion ([`Stats::proportion`]), whose interval is not symmetric.
-    pub ci95: f64,
-    /// Lower end of the 95% confidence interval (NaN where `ci95` is NaN for a mean).
-    pub low: f64,
-    /// Upper end of the 95% confidence interval.
-    pub high: f64,
-}
-
-impl Stats {
-    /// Statistics of the finite values of `xs`, with the Student-t interval of the mean
-    /// (the 0.975 quantile of t with n − 1 degrees of freedom).
-    pub fn of(xs: impl IntoIterator<Item = f64>) -> Self {
-        let v: Vec<f64> = xs.into_iter().filter(|x| x.is_finite()).collect();
-        let n = v.len();
-        if n == 0 {
-            return Self { n, mean: f64::NAN, std: f64::NAN, ci95: f64::NAN, low: f64::NAN, high: f64::NAN };
-        }
-        let mean = v.iter().sum::<f64>() / n as f64;
-        if n < 2 {
-            return Self { n, mean, std: f64::NAN, ci95: f64::NAN, low: f64::NAN, high: f64::NAN };
-        }
-        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
-        let std = var.sqrt();
-        let t = StudentsT::new(0.0, 1.0, (n - 1) as f64).map_or(f64::NAN, |d| d.inverse_cdf(0.975));
-        let ci95 = t * std / (n as f64).sqrt();
-        Self { n, mean, std, ci95, low: mean - ci95, high: mean + ci95 }
-    }
-
-    /// The share of `successes` in `n` trials with its 95% Wilson score interval, which
-    /// stays inside 0–1 and is not empty at 0 or n successes (0 of 10: 0 to 0.278).
-    /// `std` is the sample standard deviation of the 0/1 values; `ci95` is NaN (the
-    /// interval is not symmetric about the share). `n = 0` gives NaN everywhere.
-    pub fn proportion(successes: usize, n: usize) -> Self {
-        if n == 0 {
-            return Self { n, mean: f64::NAN, std: f64::NAN, ci95: f64::NAN, low: f64::NAN, high: f64::NAN };
-        }
-        let (k, nf) = (successes.min(n) as f64, n as f64);
-        let p = k / nf;
-        let std = if n < 2 {
-            f64::NAN
-        } else {
-            (k * (1.0 - p) * (1.0 - p) + (nf - k) * p * p).sqrt() / (nf - 1.0).sqrt()
-        };
-        let z2 = Z_975 * Z_975;
-        let centre = (p + z2 / (2.0 * nf)) / (1.0 + z2 / nf);
-        let half = Z_975 / (1.0 + z2 / nf) * (p * (1.0 - p) / nf + z2 / (4.0 * nf * nf)).sqrt();
-        let (low, high) = ((centre - half).max(0.0), (centre + half).min(1.0));
-        // At 0 or n successes the ends are exactly 0 or 1 (rounding aside).
-        let low = if successes == 0 { 0.0 } else { low };
-        let high = if successes >= n { 1.0 } else { high };
-        Self { n, mean: p, std, ci95: f64::NAN, low, high }
-    }
-}
 
 /// One run's identity and metrics.
 #[derive(Debug, Clone, PartialEq)]
@@ -127,8 +56,8 @@ pub struct AggregateRow {
     pub cell: usize,
     /// Estimator.
     pub estimator: String,
-    /// Metric name (`diverged` gives the divergence rate, with its Wilson interval).
-    pub metric: &'static str,
+    /// The metric (`diverged` gives the divergence rate, with its Wilson interval).
+    pub metric: Metric,
     /// The statistics.
     pub stats: Stats,
 }
@@ -147,8 +76,8 @@ pub struct PairedRow {
     pub estimator: String,
     /// The estimator it is compared with.
     pub baseline: String,
-    /// Metric name.
-    pub metric: &'static str,
+    /// The metric.
+    pub metric: Metric,
     /// Statistics of the per-seed ratio estimator/baseline, over the seeds where both
     /// completed with finite values and a non-zero baseline (`ratio.n` says how many).
     pub ratio: Stats,
@@ -212,12 +141,12 @@ pub fn aggregate_cell<'a>(
     let mut rows = Vec::with_capacity(estimators.len() * (AGGREGATED.len() + 1));
     for (e, runs) in estimators.iter().zip(&groups) {
         for m in AGGREGATED {
-            let stats = Stats::of(runs.iter().map(|r| r.metrics.get(m)));
-            rows.push(AggregateRow { cell, estimator: e.clone(), metric: m, stats });
+            let stats = Stats::of(runs.iter().map(|r| r.metrics.get(*m)));
+            rows.push(AggregateRow { cell, estimator: e.clone(), metric: *m, stats });
         }
         let diverged = runs.iter().filter(|r| r.metrics.diverged).count();
         let stats = Stats::proportion(diverged, runs.len());
-        rows.push(AggregateRow { cell, estimator: e.clone(), metric: "diverged", stats });
+        rows.push(AggregateRow { cell, estimator: e.clone(), metric: Metric::Diverged, stats });
     }
     let mut paired = Vec::new();
     for (i, a) in estimators.iter().enumerate() {
@@ -301,7 +230,7 @@ pub struct GridStat {
     /// divergence rate for `diverged`.
     pub value: f64,
     /// Lower end of its 95% interval: the order-statistic interval of the median
-    /// ([`crate::suite::median_ci95`]; below 6 seeds the range), the Wilson interval of a rate.
+    /// ([`median_ci95`]; below 6 seeds the range), the Wilson interval of a rate.
     pub low: f64,
     /// Upper end of that interval (+∞ when it reaches a diverged seed).
     pub high: f64,
@@ -321,7 +250,12 @@ impl GridStat {
 /// [`GridStat`]s of `metric` for every cell `0..cells` and estimator (cell-major, estimators
 /// in order). A completed run whose value is NaN (e.g. `anees` of `raw`) is left out; a
 /// diverged run counts +∞ whatever its value.
-pub fn grid_stats(records: &[RunRecord], cells: usize, estimators: &[String], metric: &str) -> Vec<GridStat> {
+pub fn grid_stats(
+    records: &[RunRecord],
+    cells: usize,
+    estimators: &[String],
+    metric: Metric,
+) -> Vec<GridStat> {
     let index: HashMap<&str, usize> = estimators.iter().enumerate().map(|(i, e)| (e.as_str(), i)).collect();
     let ne = estimators.len();
     let mut values: Vec<Vec<f64>> = vec![Vec::new(); cells * ne];
@@ -348,12 +282,12 @@ pub fn grid_stats(records: &[RunRecord], cells: usize, estimators: &[String], me
         for (e, name) in estimators.iter().enumerate() {
             let k = cell * ne + e;
             let (diverged, runs) = counts[k];
-            let (value, low, high) = if metric == "diverged" {
+            let (value, low, high) = if metric == Metric::Diverged {
                 let s = Stats::proportion(diverged, runs);
                 (s.mean, s.low, s.high)
             } else {
-                let (low, high, _) = crate::suite::median_ci95(&values[k]);
-                (crate::suite::median(&values[k]), low, high)
+                let (low, high, _) = median_ci95(&values[k]);
+                (median(&values[k]), low, high)
             };
             out.push(GridStat { cell, estimator: name.clone(), value, low, high, diverged, runs });
         }

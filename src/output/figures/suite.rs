@@ -8,7 +8,7 @@
 //!   interval error bars, optionally on a log axis and with a reference line (the raw
 //!   encoder, say);
 //! - [`consistency_svg`]: ANEES per filter and scenario on a log axis, with the band a
-//!   consistent filter falls in ([`anees_band`]).
+//!   consistent filter falls in ([`crate::stats::anees_band`]).
 //!
 //! Every SVG has a `viewBox`, so CSS such as `svg { max-width: 100%; height: auto }` scales
 //! it to the page. Each drawn value carries an SVG `<title>` (a hover tooltip in browsers)
@@ -17,11 +17,10 @@
 
 use std::fmt::Write as _;
 
-use plotters::style::RGBColor;
-use statrs::distribution::{ChiSquared, ContinuousCDF};
-
-use super::style::{PALETTE, format_significant, format_tick};
+use super::style::{PALETTE, format_tick};
+use crate::format::NumberStyle;
 use crate::{Error, Result};
+use plotters::style::RGBColor;
 
 /// One cell of a [`ScoreHeatmap`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -104,39 +103,10 @@ pub struct ConsistencyChart {
     pub scenarios: Vec<String>,
     /// One series per filter.
     pub series: Vec<ConsistencySeries>,
-    /// The 95% band (low, high) of a consistent filter's ANEES, e.g. from [`anees_band`].
+    /// The 95% band (low, high) of a consistent filter's ANEES, e.g. from [`crate::stats::anees_band`].
     pub band: (f64, f64),
     /// The ANEES of a consistent filter: the state dimension.
     pub expected: f64,
-}
-
-/// The 95% band of the ANEES of a consistent filter: if the `samples` NEES values averaged
-/// (runs × steps, taken as independent) are each χ² with `dim` degrees of freedom, their sum
-/// is χ² with `dim · samples`, so the band is its 2.5% and 97.5% quantiles over `samples`.
-/// Steps of one run are correlated, so with `samples` = runs × steps the band is a lower
-/// bound of the spread; `samples` = runs is the conservative choice.
-///
-/// # Errors
-/// [`Error::Usage`] if `dim` or `samples` is zero.
-pub fn anees_band(dim: usize, samples: u64) -> Result<(f64, f64)> {
-    if dim == 0 || samples == 0 {
-        return Err(Error::Usage(format!(
-            "ANEES band: dimension {dim} and samples {samples} must be positive"
-        )));
-    }
-    let dof = dim as f64 * samples as f64;
-    let quantile = |p: f64| -> f64 {
-        if dof <= 1e5 {
-            ChiSquared::new(dof).map_or(f64::NAN, |d| d.inverse_cdf(p))
-        } else {
-            // Wilson–Hilferty: (X/k)^(1/3) is close to normal with mean 1 − 2/(9k),
-            // variance 2/(9k); exact to many digits at this size.
-            let z = if p > 0.5 { 1.959_963_984_540_054 } else { -1.959_963_984_540_054 };
-            let v = 2.0 / (9.0 * dof);
-            dof * (1.0 - v + z * v.sqrt()).powi(3)
-        }
-    };
-    Ok((quantile(0.025) / samples as f64, quantile(0.975) / samples as f64))
 }
 
 /// `#RRGGBB` of palette entry `index` (wrapping), for legends in the surrounding page.
@@ -374,7 +344,11 @@ pub fn score_heatmap_svg(map: &ScoreHeatmap) -> Result<String> {
                     "{} on {}: {}{}",
                     map.rows[r],
                     map.columns[c],
-                    if positive(cell.value) { format_significant(cell.value, 4) } else { "n/a".into() },
+                    if positive(cell.value) {
+                        NumberStyle::FIGURE.significant(cell.value, 4)
+                    } else {
+                        "n/a".into()
+                    },
                     if diverged {
                         format!(", diverged {:.0}%", 100.0 * cell.diverged)
                     } else {
@@ -456,8 +430,10 @@ fn cell_text(cell: &HeatCell) -> (String, String) {
     let positive = cell.value.is_finite() && cell.value > 0.0;
     let diverged = cell.diverged > 0.0;
     match (positive, diverged) {
-        (true, true) => (format_significant(cell.value, 3), format!("div {:.0}%", 100.0 * cell.diverged)),
-        (true, false) => (format_significant(cell.value, 3), String::new()),
+        (true, true) => {
+            (NumberStyle::FIGURE.significant(cell.value, 3), format!("div {:.0}%", 100.0 * cell.diverged))
+        }
+        (true, false) => (NumberStyle::FIGURE.significant(cell.value, 3), String::new()),
         (false, true) => ("div".into(), format!("{:.0}%", 100.0 * cell.diverged)),
         (false, false) => ("n/a".into(), String::new()),
     }
@@ -568,7 +544,7 @@ fn reference_line(svg: &mut Svg, axis: &YAxis, (x0, x1): (f64, f64), reference: 
         let y = axis.px(*v);
         svg.line((x0, y), (x1, y), "#787878", 1.5, r#" stroke-dasharray="6 4""#);
         if !label.is_empty() {
-            let text = format!("{label} {}", format_significant(*v, 3));
+            let text = format!("{label} {}", NumberStyle::FIGURE.significant(*v, 3));
             svg.text(x1 - 2.0, y - 8.0, &text, 11.0, "end", "#555555", 0.0);
         }
     }
@@ -649,11 +625,17 @@ pub fn ci_chart_svg(chart: &CiChart) -> Result<String> {
             }
         }
         let ci = if p.ci95.is_finite() {
-            format!(" ± {}", format_significant(p.ci95.abs(), 2))
+            format!(" ± {}", NumberStyle::FIGURE.significant(p.ci95.abs(), 2))
         } else {
             String::new()
         };
-        svg.circle(x, y, 5.0, &colour, &format!("{}: {}{ci}", p.label, format_significant(p.mean, 4)));
+        svg.circle(
+            x,
+            y,
+            5.0,
+            &colour,
+            &format!("{}: {}{ci}", p.label, NumberStyle::FIGURE.significant(p.mean, 4)),
+        );
     }
     Ok(svg.finish())
 }
@@ -748,7 +730,7 @@ pub fn interval_chart_svg(chart: &IntervalChart) -> Result<String> {
             }
         }
         let interval = if axis.contains(p.low) {
-            format!(", interval {} to {}", format_significant(p.low, 3), bound(p.high))
+            format!(", interval {} to {}", NumberStyle::FIGURE.significant(p.low, 3), bound(p.high))
         } else {
             String::new()
         };
@@ -770,7 +752,7 @@ pub fn interval_chart_svg(chart: &IntervalChart) -> Result<String> {
 }
 
 fn bound(v: f64) -> String {
-    if v == f64::INFINITY { "∞".into() } else { format_significant(v, 4) }
+    if v == f64::INFINITY { "∞".into() } else { NumberStyle::FIGURE.significant(v, 4) }
 }
 
 /// Draws ANEES per filter and scenario on a log axis: the consistent band shaded green,
@@ -834,8 +816,8 @@ pub fn consistency_svg(chart: &ConsistencyChart) -> Result<String> {
     let (mut lx, mut ly) = (x0, 44.0);
     let band_text = format!(
         "consistent: {}–{} (95%), expected {}",
-        format_significant(band_lo, 3),
-        format_significant(band_hi, 3),
+        NumberStyle::FIGURE.significant(band_lo, 3),
+        NumberStyle::FIGURE.significant(band_hi, 3),
         format_tick(chart.expected)
     );
     svg.text(x1, 44.0 + 18.0 * legend_rows as f64 - 4.0, &band_text, 11.0, "end", "#2C7A2C", 0.0);
@@ -867,7 +849,8 @@ pub fn consistency_svg(chart: &ConsistencyChart) -> Result<String> {
             let v = s.values[c];
             if axis.contains(v) {
                 let x = centre + (k as f64 - (count - 1.0) / 2.0) * step;
-                let tooltip = format!("{} on {scenario}: ANEES {}", s.label, format_significant(v, 4));
+                let tooltip =
+                    format!("{} on {scenario}: ANEES {}", s.label, NumberStyle::FIGURE.significant(v, 4));
                 svg.circle(x, axis.px(v), 4.5, &palette_hex(s.colour), &tooltip);
             }
         }
@@ -879,6 +862,7 @@ pub fn consistency_svg(chart: &ConsistencyChart) -> Result<String> {
 mod tests {
     use super::super::test_support::texts;
     use super::*;
+    use crate::stats::anees_band;
 
     fn heatmap(columns: usize) -> ScoreHeatmap {
         let rows = vec!["ekf".to_owned(), "arekf".to_owned(), "a<b&c".to_owned()];
@@ -1015,24 +999,6 @@ mod tests {
         );
         let axis = YAxis { lo: 0.0, hi: 1.0, log: false, top: 0.0, bottom: 100.0 };
         assert_eq!(axis.ticks(), vec![0.0, 0.2, 0.4, 0.6000000000000001, 0.8, 1.0]);
-    }
-
-    #[test]
-    fn anees_band_is_the_chi_square_interval() {
-        // χ²(4): 2.5% quantile 0.4844, 97.5% quantile 11.143 (tables).
-        let (lo, hi) = anees_band(4, 1).unwrap();
-        assert!((lo - 0.484_418).abs() < 1e-4 && (hi - 11.143_29).abs() < 1e-3, "{lo} {hi}");
-        // χ²(80)/20: 57.153/20 and 106.629/20.
-        let (lo, hi) = anees_band(4, 20).unwrap();
-        assert!((lo - 57.153 / 20.0).abs() < 1e-3 && (hi - 106.629 / 20.0).abs() < 1e-3, "{lo} {hi}");
-        // The large-count branch (Wilson–Hilferty) agrees with the exact one where they meet.
-        let exact = anees_band(4, 25_000).unwrap();
-        let approx = anees_band(4, 25_001).unwrap();
-        assert!(
-            (exact.0 - approx.0).abs() < 1e-4 && (exact.1 - approx.1).abs() < 1e-4,
-            "{exact:?} {approx:?}"
-        );
-        assert!(anees_band(0, 3).is_err() && anees_band(4, 0).is_err());
     }
 
     #[test]

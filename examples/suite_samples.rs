@@ -7,9 +7,10 @@
 //! ```
 
 use arekf_bench::output::figures::suite::{
-    CiChart, CiPoint, ConsistencyChart, ConsistencySeries, HeatCell, ScoreHeatmap, anees_band, ci_chart_svg,
+    CiChart, CiPoint, ConsistencyChart, ConsistencySeries, HeatCell, ScoreHeatmap, ci_chart_svg,
     consistency_svg, score_heatmap_svg,
 };
+use arekf_bench::stats::anees_band;
 
 fn main() {
     let Some(dir) = std::env::args_os().nth(1).map(std::path::PathBuf::from) else {

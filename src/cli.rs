@@ -125,7 +125,8 @@ pub struct SweepArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Run only slice I of N (0-based) of the jobs, for a batch scheduler; join with `merge`.
-    #[arg(long, value_name = "I/N")]
+    /// `auto` (or `auto/N`) takes I and N from a Slurm job array or a Kubernetes indexed Job.
+    #[arg(long, value_name = "I/N|auto")]
     pub shard: Option<String>,
     /// Metric of the report and figures, or `diverged` for a divergence map.
     #[arg(long, default_value = "est_rmse_q1")]
@@ -219,8 +220,9 @@ pub struct SuiteArgs {
     /// Continue an interrupted suite in --out (the command must be the same).
     #[arg(long)]
     pub resume: bool,
-    /// Run only slice I of N (0-based) of the jobs; join with `merge`.
-    #[arg(long, value_name = "I/N")]
+    /// Run only slice I of N (0-based) of the jobs; join with `merge`. `auto` (or `auto/N`)
+    /// takes I and N from a Slurm job array or a Kubernetes indexed Job.
+    #[arg(long, value_name = "I/N|auto")]
     pub shard: Option<String>,
     /// Take over the output folder's lock even if it names another host.
     #[arg(long)]

@@ -103,18 +103,122 @@ pub fn shard_range(len: usize, shard: Option<(usize, usize)>) -> std::ops::Range
     }
 }
 
-/// Parses `I/N` (0 ≤ I < N ≤ 1 000 000).
+/// Parses `I/N` (0 ≤ I < N ≤ 1 000 000), or `auto` / `auto/N`: the shard of this task of a
+/// batch scheduler, from the process environment ([`shard_from_env`]).
 ///
 /// # Errors
-/// [`Error::Usage`] for anything else.
+/// [`Error::Usage`] for anything else, in one line.
 pub fn parse_shard(s: &str) -> Result<(usize, usize)> {
-    let bad = || Error::Usage(format!("--shard `{s}`: expected I/N with 0 <= I < N <= 1000000"));
-    let (i, n) = s.split_once('/').ok_or_else(bad)?;
+    parse_shard_in(s, &|k| std::env::var(k).ok())
+}
+
+/// [`parse_shard`] with the environment given as a lookup (`env("NAME")`), for tests.
+///
+/// # Errors
+/// [`Error::Usage`] in one line.
+pub fn parse_shard_in(s: &str, env: &dyn Fn(&str) -> Option<String>) -> Result<(usize, usize)> {
+    let t = s.trim();
+    if t == "auto" || t.starts_with("auto/") {
+        let stated = match t.strip_prefix("auto/") {
+            None => None,
+            Some(n) => Some(
+                n.trim().parse::<usize>().ok().filter(|n| (1..=MAX_SHARDS).contains(n)).ok_or_else(|| {
+                    Error::Usage(format!(
+                        "--shard `{s}`: expected auto or auto/N with 1 <= N <= {MAX_SHARDS}"
+                    ))
+                })?,
+            ),
+        };
+        return shard_from_env(stated, env).map_err(|m| Error::Usage(format!("--shard {s}: {m}")));
+    }
+    let bad = || Error::Usage(format!("--shard `{s}`: expected I/N with 0 <= I < N <= 1000000, or auto"));
+    let (i, n) = t.split_once('/').ok_or_else(bad)?;
     let (i, n): (usize, usize) = (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
-    if n == 0 || i >= n || n > 1_000_000 {
+    if n == 0 || i >= n || n > MAX_SHARDS {
         return Err(bad());
     }
     Ok((i, n))
+}
+
+/// Most shards of one command.
+pub const MAX_SHARDS: usize = 1_000_000;
+
+/// The shard `(I, N)` of this task of a batch scheduler, from its environment (`env`):
+///
+/// - a Slurm job array: I = (`SLURM_ARRAY_TASK_ID` − `SLURM_ARRAY_TASK_MIN`) /
+///   `SLURM_ARRAY_TASK_STEP` (step 1 when unset), N = `SLURM_ARRAY_TASK_COUNT`, so an array
+///   `0-15`, `1-16` or `100-130:2` each gives shards 0 … N−1; the ids must be evenly spaced
+///   (`SLURM_ARRAY_TASK_MAX` = min + (N − 1)·step when set);
+/// - a Kubernetes indexed Job: I = `JOB_COMPLETION_INDEX` (0-based), N = `stated` (the `N` of
+///   `--shard auto/N`: the Job's `completions`, which the pod's environment does not hold).
+///
+/// `stated`, when given with Slurm, must equal the array's count.
+///
+/// # Errors
+/// A one-line message: neither scheduler's variables set, both set, a value that is not a
+/// number, or values that do not make a shard.
+pub fn shard_from_env(
+    stated: Option<usize>,
+    env: &dyn Fn(&str) -> Option<String>,
+) -> std::result::Result<(usize, usize), String> {
+    let var = |k: &str| env(k).map(|v| v.trim().to_string()).filter(|v| !v.is_empty());
+    let num = |k: &str| -> std::result::Result<Option<usize>, String> {
+        var(k).map(|v| v.parse::<usize>().map_err(|_| format!("{k}={v} is not a whole number"))).transpose()
+    };
+    let slurm = num("SLURM_ARRAY_TASK_ID")?;
+    let k8s = num("JOB_COMPLETION_INDEX")?;
+    let shard = match (slurm, k8s) {
+        (None, None) => {
+            return Err("neither SLURM_ARRAY_TASK_ID (a Slurm job array) nor JOB_COMPLETION_INDEX \
+                 (a Kubernetes indexed Job) is set: give --shard I/N"
+                .into());
+        }
+        (Some(_), Some(_)) => {
+            return Err("both SLURM_ARRAY_TASK_ID and JOB_COMPLETION_INDEX are set: give --shard I/N".into());
+        }
+        (Some(id), None) => {
+            let count = num("SLURM_ARRAY_TASK_COUNT")?
+                .ok_or("SLURM_ARRAY_TASK_ID is set but SLURM_ARRAY_TASK_COUNT is not: give --shard I/N")?;
+            let min = num("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
+            let step = num("SLURM_ARRAY_TASK_STEP")?.unwrap_or(1).max(1);
+            let uneven = || {
+                format!(
+                    "SLURM_ARRAY_TASK_ID={id} is not task k of an evenly spaced array of {count} \
+                     (min {min}, step {step}): give --shard I/N"
+                )
+            };
+            if id < min || (id - min) % step != 0 || (id - min) / step >= count {
+                return Err(uneven());
+            }
+            if let Some(max) = num("SLURM_ARRAY_TASK_MAX")?
+                && Some(max) != (count - 1).checked_mul(step).and_then(|d| d.checked_add(min))
+            {
+                return Err(uneven());
+            }
+            if let Some(n) = stated
+                && n != count
+            {
+                return Err(format!(
+                    "auto/{n}, but the Slurm array has {count} tasks (SLURM_ARRAY_TASK_COUNT)"
+                ));
+            }
+            ((id - min) / step, count)
+        }
+        (None, Some(index)) => {
+            let n = stated.ok_or(
+                "JOB_COMPLETION_INDEX is set, but not the number of shards: give --shard auto/N \
+                 (N = the Job's completions)",
+            )?;
+            if index >= n {
+                return Err(format!("JOB_COMPLETION_INDEX={index} is not below N = {n}"));
+            }
+            (index, n)
+        }
+    };
+    if shard.1 == 0 || shard.1 > MAX_SHARDS {
+        return Err(format!("{} shards: expected 1 to {MAX_SHARDS}", shard.1));
+    }
+    Ok(shard)
 }
 
 /// The process-wide stop flag, set by SIGINT or SIGTERM (handlers installed on first call).

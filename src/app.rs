@@ -3,6 +3,7 @@
 use crate::aggregate::{AggregateRow, PairedRow, aggregate};
 use crate::cli::{CommonArgs, RunArgs};
 use crate::longrun::{self, OutputLock};
+use crate::output::manifest::{CellTiming, Manifest, Shard, Versions};
 use crate::output::{self, Publisher};
 use crate::runner::Plan;
 use crate::scenario::{Grid, ScenarioSource};
@@ -113,50 +114,46 @@ pub fn run(args: &RunArgs) -> Result<RunOutcome> {
     let (rows, paired) = aggregate(&records, plan.cells.len(), &plan.estimators);
     let labels = plan.labels();
     let name = &plan.scenario_name;
-    let mut summary = output::summary_header();
-    for r in &records {
-        summary.push_str(&output::summary_row(name, &labels[r.cell], r));
-    }
-    publisher.add("summary.csv", summary.as_bytes())?;
+    publisher.add("summary.csv", output::summary_csv(name, &labels, &records).as_bytes())?;
     publisher.add("aggregate.csv", output::aggregate_csv(name, &labels, &rows).as_bytes())?;
     publisher.add("paired.csv", output::paired_csv(name, &labels, &paired).as_bytes())?;
     publisher.add("timing.csv", output::timing_csv(name, &labels, &records).as_bytes())?;
     if args.traces {
         output::figures::plot_traces(publisher.dir())?;
     }
-    publisher.publish(manifest_value(&plan, None))?;
+    publisher.publish(manifest(&plan, None))?;
     drop(lock);
     Ok(RunOutcome::Done { table: table(&plan, &rows, &paired, 0), out })
 }
 
 /// The manifest: resolved scenario, grid, cells, seeds, versions, git revision (and the
 /// shard); the publish adds the list of files.
-pub fn manifest_value(plan: &Plan, shard: Option<(usize, usize)>) -> serde_json::Value {
-    let mut m = serde_json::json!({
-        "tool": "arekf-bench",
-        "version": env!("CARGO_PKG_VERSION"),
-        "mujoco": mujoco_rs::mujoco_version(),
-        "mujoco_rs": "7.0.0",
-        "git_revision": env!("AREKF_GIT_REVISION"),
-        "scenario": plan.base,
-        "grid": plan.grid.axes.iter().map(|a| serde_json::json!({"key": a.key, "values": a.values})).collect::<Vec<_>>(),
-        "cells": plan.labels(),
-        "cell_timing": plan.cells.iter().map(|c| serde_json::json!({
-            "steps": c.timing.steps,
-            "substeps": c.timing.substeps,
-            "plant_timestep": c.timing.timestep,
-        })).collect::<Vec<_>>(),
-        "estimators": plan.estimators,
-        "seeds": plan.seeds,
-        "plant_overrides": plan.plant_overrides,
-    });
-    if plan.specs.iter().any(|s| matches!(s, crate::registry::EstimatorSpec::Plugin(_))) {
-        m["estimator_specs"] = serde_json::json!(plan.specs.iter().map(|s| s.argument()).collect::<Vec<_>>());
+pub fn manifest(plan: &Plan, shard: Option<(usize, usize)>) -> Manifest {
+    let plugin = plan.specs.iter().any(|s| matches!(s, crate::registry::EstimatorSpec::Plugin(_)));
+    Manifest {
+        versions: Versions::current(),
+        command: None,
+        scenario: plan.base.clone(),
+        grid: plan.grid.axes.clone(),
+        cells: plan.labels(),
+        cell_timing: plan
+            .cells
+            .iter()
+            .map(|c| CellTiming {
+                steps: c.timing.steps,
+                substeps: c.timing.substeps,
+                plant_timestep: c.timing.timestep,
+            })
+            .collect(),
+        estimators: plan.estimators.clone(),
+        estimator_specs: plugin.then(|| plan.specs.iter().map(|s| s.argument()).collect()),
+        seeds: plan.seeds.clone(),
+        plant_overrides: plan.plant_overrides.clone(),
+        shard: shard.map(Shard::new),
+        metric: None,
+        traces: false,
+        files: None,
     }
-    if let Some((i, n)) = shard {
-        m["shard"] = serde_json::json!({"index": i, "count": n});
-    }
-    m
 }
 
 /// The readable comparison table of one cell (see [`crate::table`]): statistics per

@@ -3,7 +3,7 @@
 
 use crate::estimator::Branch;
 use crate::math::{State, Vec2};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Column names of the per-run metrics, in `summary.csv` order (docs/metrics.md).
 pub const METRIC_NAMES: [&str; 14] = [
@@ -24,7 +24,7 @@ pub const METRIC_NAMES: [&str; 14] = [
 ];
 
 /// Why a run was flagged diverged (`summary.csv` column `diverged_reason`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum DivergedReason {
     /// ‖x̂ − x‖∞ exceeded `metrics.divergence_threshold`.

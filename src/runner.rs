@@ -231,53 +231,33 @@ impl Plan {
     ///
     /// # Errors
     /// A manifest that does not describe a valid plan.
-    pub fn from_manifest(m: &serde_json::Value) -> Result<Self> {
+    pub fn from_manifest(m: &crate::output::Manifest) -> Result<Self> {
         let bad = |e: String| Error::Usage(format!("manifest.json: {e}"));
-        let base: Scenario = serde_json::from_value(m["scenario"].clone()).map_err(|e| bad(e.to_string()))?;
-        let table = match toml::Value::try_from(&base).map_err(|e| bad(e.to_string()))? {
+        let table = match toml::Value::try_from(&m.scenario).map_err(|e| bad(e.to_string()))? {
             toml::Value::Table(t) => t,
             _ => return Err(bad("scenario is not a table".into())),
         };
-        let mut grid = Grid::default();
-        for a in m["grid"].as_array().cloned().unwrap_or_default() {
-            let key = a["key"].as_str().unwrap_or_default().to_string();
-            let values = serde_json::from_value(a["values"].clone()).map_err(|e| bad(e.to_string()))?;
-            grid.axes.push(crate::scenario::GridAxis { key, values });
-        }
+        let grid = Grid { axes: m.grid.clone() };
         // Plug-ins are recorded by command (`exec:…`) beside their names.
-        let names: Vec<String> =
-            serde_json::from_value(m["estimators"].clone()).map_err(|e| bad(e.to_string()))?;
-        let estimators = match m.get("estimator_specs") {
-            Some(v) => serde_json::from_value(v.clone()).map_err(|e| bad(e.to_string()))?,
-            None => names.clone(),
-        };
-        let seeds = serde_json::from_value(m["seeds"].clone()).map_err(|e| bad(e.to_string()))?;
-        let mut timings = Vec::new();
-        for t in m["cell_timing"].as_array().cloned().unwrap_or_default() {
-            let (steps, substeps, timestep) =
-                (t["steps"].as_u64(), t["substeps"].as_u64(), t["plant_timestep"].as_f64());
-            let (Some(steps), Some(substeps), Some(timestep)) = (steps, substeps, timestep) else {
-                return Err(bad("cell_timing entries need steps, substeps and plant_timestep".into()));
-            };
-            timings.push(Timing { steps: steps as usize, substeps: substeps as usize, timestep });
-        }
-        Self::build(
+        let estimators = m.estimator_specs.clone().unwrap_or_else(|| m.estimators.clone());
+        let timings: Vec<Timing> = m
+            .cell_timing
+            .iter()
+            .map(|t| Timing { steps: t.steps, substeps: t.substeps, timestep: t.plant_timestep })
+            .collect();
+        let mut plan = Self::build(
             &ScenarioSource { table, ..ScenarioSource::default() },
             &[],
             grid,
             estimators,
-            seeds,
+            m.seeds.clone(),
             Some(&timings),
             Timeouts::default(),
-            Some(names),
-        )
-        .and_then(|mut plan| {
-            // Recorded when the sweep ran, from the model file the merge does not need.
-            if let Some(v) = m.get("plant_overrides") {
-                plan.plant_overrides = serde_json::from_value(v.clone()).map_err(|e| bad(e.to_string()))?;
-            }
-            Ok(plan)
-        })
+            Some(m.estimators.clone()),
+        )?;
+        // Recorded when the sweep ran, from the model file the merge does not need.
+        plan.plant_overrides = m.plant_overrides.clone();
+        Ok(plan)
     }
 
     /// Number of jobs (cells × seeds × estimators; bounded by [`MAX_JOBS`] in [`Plan::new`]).

@@ -4,8 +4,9 @@
 //! does not depend on `--jobs`, on stops and resumes, or on sharding + `merge`).
 
 use crate::aggregate::{AggregateRow, GridStat, PairedRow, RunRecord, aggregate_cell, grid_stats};
-use crate::app::manifest_value;
+use crate::app::manifest;
 use crate::longrun::{self, Jobs, Options, Outcome, OutputLock};
+use crate::output::Manifest;
 use crate::output::{self, Publisher};
 use crate::runner::Plan;
 use crate::{Error, Result};
@@ -68,18 +69,8 @@ impl longrun::Jobs for SweepJobs<'_> {
 
 /// The manifest a sweep (or shard, or merge) publishes: the plan's, with the report's
 /// metric and, for a sweep with traces, `traces: true`.
-fn sweep_manifest(
-    plan: &Plan,
-    shard: Option<(usize, usize)>,
-    metric: &str,
-    traces: bool,
-) -> serde_json::Value {
-    let mut m = manifest_value(plan, shard);
-    m["metric"] = serde_json::json!(metric);
-    if traces {
-        m["traces"] = serde_json::json!(true);
-    }
-    m
+fn sweep_manifest(plan: &Plan, shard: Option<(usize, usize)>, metric: &str, traces: bool) -> Manifest {
+    Manifest { metric: Some(metric.to_string()), traces, ..manifest(plan, shard) }
 }
 
 /// How a sweep ended.
@@ -115,12 +106,9 @@ pub fn sweep(plan: &Plan, out: &Path, opts: &SweepOptions) -> Result<SweepOutcom
     check_metric(&opts.metric)?;
     output::prepare_dir(out)?;
     let lock = OutputLock::acquire(out, opts.force_lock)?;
-    let mut plan_json = manifest_value(plan, opts.shard);
-    plan_json["command"] = serde_json::json!("sweep");
     // The report's metric is not part of the plan (a resume may change it); traces are.
-    if opts.traces {
-        plan_json["traces"] = serde_json::json!(true);
-    }
+    let plan_json =
+        Manifest { command: Some("sweep".into()), traces: opts.traces, ..manifest(plan, opts.shard) };
     let work = out.join(TRACES_WORK);
     let traces = if opts.traces {
         // Traces of an unfinished sweep are kept for its resume; otherwise start empty.
@@ -215,13 +203,8 @@ fn aggregate_in_order(plan: &Plan, records: &[RunRecord]) -> (Vec<AggregateRow>,
 fn stage_runs(publisher: &Publisher, plan: &Plan, records: &[RunRecord]) -> Result<()> {
     let labels = plan.labels();
     let name = &plan.scenario_name;
-    let (mut summary, mut timing) = (output::summary_header(), String::from(output::TIMING_HEADER));
-    for r in records {
-        summary.push_str(&output::summary_row(name, &labels[r.cell], r));
-        timing.push_str(&output::timing_row(name, &labels[r.cell], r));
-    }
-    publisher.add("summary.csv", summary.as_bytes())?;
-    publisher.add("timing.csv", timing.as_bytes())
+    publisher.add("summary.csv", output::summary_csv(name, &labels, records).as_bytes())?;
+    publisher.add("timing.csv", output::timing_csv(name, &labels, records).as_bytes())
 }
 
 /// Stages aggregate, paired, report.md and the grid figures.
@@ -299,37 +282,26 @@ pub fn report_markdown(
 /// A malformed file, or rows that are not exactly the expected ones, named.
 pub fn read_summary(path: &Path, keys: &[longrun::JobKey]) -> Result<Vec<RunRecord>> {
     let bad = |m: String| Error::Usage(format!("{}: {m}", path.display()));
-    let mut rdr = csv::Reader::from_path(path).map_err(|e| bad(crate::error::one_line(&e.to_string())))?;
-    let headers = rdr.headers().map_err(|e| bad(crate::error::one_line(&e.to_string())))?.clone();
-    if headers.iter().collect::<Vec<_>>() != output::summary_columns() {
-        return Err(bad("not a summary.csv of this version (header differs)".into()));
-    }
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let rows: Vec<output::SummaryRow> = output::read_csv(&text, "summary.csv").map_err(bad)?;
     let mut out = Vec::with_capacity(keys.len());
-    for (k, rec) in rdr.records().enumerate() {
+    for (k, row) in rows.iter().enumerate() {
         let line = k + 2;
-        let rec = rec.map_err(|e| bad(crate::error::one_line(&e.to_string())))?;
         let Some(key) = keys.get(k) else {
             return Err(bad(format!(
                 "row {line}: an extra row (this shard holds {})",
                 output::count(keys.len(), "run")
             )));
         };
-        let ident = [&key.scenario, &key.cell, &key.estimator, &key.seed.to_string()];
-        if (0..4).any(|i| rec.get(i) != Some(ident[i].as_str())) {
+        if (row.scenario.as_str(), row.cell.as_str(), row.estimator.as_str(), row.seed)
+            != (key.scenario.as_str(), key.cell.as_str(), key.estimator.as_str(), key.seed)
+        {
             return Err(bad(format!(
                 "row {line}: expected the run of cell `{}`, estimator {}, seed {} (a row is missing, extra or out of order)",
                 key.cell, key.estimator, key.seed
             )));
         }
-        let fields: Vec<&str> = rec.iter().skip(4).collect();
-        let metrics = output::parse_metrics(&fields).map_err(|m| bad(format!("row {line}: {m}")))?;
-        out.push(RunRecord {
-            cell: key.cell_index,
-            estimator: key.estimator.clone(),
-            seed: key.seed,
-            metrics,
-            wall_s: 0.0,
-        });
+        out.push(row.record(key.cell_index, 0.0));
     }
     if out.len() < keys.len() {
         let key = &keys[out.len()];
@@ -345,11 +317,11 @@ pub fn read_summary(path: &Path, keys: &[longrun::JobKey]) -> Result<Vec<RunReco
     Ok(out)
 }
 
-/// Reads a shard folder's `timing.csv` rows (without the header).
-fn read_timing(dir: &Path) -> Result<String> {
+/// Reads a shard folder's `timing.csv` rows.
+fn read_timing(dir: &Path) -> Result<Vec<output::TimingRow>> {
     let path = dir.join("timing.csv");
     let t = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-    Ok(t.lines().skip(1).flat_map(|l| [l, "\n"]).collect())
+    output::read_csv(&t, "timing.csv").map_err(|m| Error::Usage(format!("{}: {m}", path.display())))
 }
 
 /// `merge`: joins shard folders (any order) into `out`, identical to the unsharded sweep
@@ -368,25 +340,16 @@ pub fn merge(dirs: &[PathBuf], out: &Path, metric: Option<&str>, force_lock: boo
     let mut metrics = Vec::new();
     for d in dirs {
         let path = d.join(output::MANIFEST);
-        let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
-        let mut m: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
-            Error::Usage(format!("{}: {}", path.display(), crate::error::one_line(&e.to_string())))
-        })?;
+        let mut m: Manifest = output::manifest::read(&path)?;
         let shard = m
-            .get("shard")
-            .cloned()
+            .shard
+            .take()
             .ok_or_else(|| Error::Usage(format!("{}: not a shard (no `shard` entry)", path.display())))?;
-        let (i, n) = (shard["index"].as_u64().unwrap_or(u64::MAX), shard["count"].as_u64().unwrap_or(0));
-        if let Some(obj) = m.as_object_mut() {
-            obj.remove("shard");
-            obj.remove("files");
-            // Shards of one sweep may have been run with different --metric (it does not
-            // change their runs); checked below.
-            let recorded = obj.remove("metric");
-            metrics
-                .push(recorded.and_then(|v| v.as_str().map(str::to_string)).unwrap_or(DEFAULT_METRIC.into()));
-        }
-        shards.push((i, n, m, d.clone()));
+        m.files = None;
+        // Shards of one sweep may have been run with different --metric (it does not
+        // change their runs); checked below.
+        metrics.push(m.metric.take().unwrap_or(DEFAULT_METRIC.into()));
+        shards.push((shard.index as u64, shard.count as u64, m, d.clone()));
     }
     let order: Vec<PathBuf> = shards.iter().map(|s| s.3.clone()).collect();
     let n = crate::longrun::check_shards(&mut shards, "sweep")?;
@@ -406,23 +369,23 @@ pub fn merge(dirs: &[PathBuf], out: &Path, metric: Option<&str>, force_lock: boo
         }
     };
     check_metric(&metric).map_err(|e| Error::Usage(format!("{} (recorded in the shards' manifests)", e)))?;
-    let traces = shards[0].2.get("traces").and_then(serde_json::Value::as_bool).unwrap_or(false);
+    let traces = shards[0].2.traces;
     let plan = Plan::from_manifest(&shards[0].2)?;
     output::prepare_dir(out)?;
     let lock = OutputLock::acquire(out, force_lock)?;
     let mut records = Vec::with_capacity(plan.job_count());
-    let mut timing = String::from(output::TIMING_HEADER);
+    let mut timing = Vec::new();
     for s in &shards {
         let range = longrun::shard_range(plan.job_count(), Some((s.0 as usize, n as usize)));
         let keys: Vec<longrun::JobKey> = range.map(|i| plan.key(i)).collect();
         records.extend(read_summary(&s.3.join("summary.csv"), &keys)?);
-        timing.push_str(&read_timing(&s.3)?);
+        timing.extend(read_timing(&s.3)?);
     }
     let (rows, paired) = aggregate_in_order(&plan, &records);
     let stats = grid_stats(&records, plan.cells.len(), &plan.estimators, &metric);
     let publisher = Publisher::new(out)?;
     stage_runs(&publisher, &plan, &records)?;
-    publisher.add("timing.csv", timing.as_bytes())?;
+    publisher.add("timing.csv", output::csv_file(&timing).as_bytes())?;
     if traces {
         for s in &shards {
             let range = longrun::shard_range(plan.job_count(), Some((s.0 as usize, n as usize)));

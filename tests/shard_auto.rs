@@ -6,6 +6,9 @@ use std::process::Command;
 
 use crate::support::TempDir;
 
+/// Environment variables, name and value.
+type Vars<'a> = &'a [(&'a str, &'a str)];
+
 /// `--shard SPEC` with exactly the variables `vars` set: the shard, or the error line.
 fn shard(spec: &str, vars: &[(&str, &str)]) -> Result<(usize, usize), String> {
     let env: HashMap<String, String> = vars.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
@@ -47,7 +50,7 @@ fn slurm_array_task_k_of_n_is_shard_k_of_n_whatever_the_first_id_and_step() {
 /// count, a stated N that is not the array's, a value that is not a number.
 #[test]
 fn inconsistent_slurm_values_are_refused_in_one_line_naming_them() {
-    let cases: [(&str, &[(&str, &str)], &str); 6] = [
+    let cases: [(&str, Vars<'_>, &str); 6] = [
         (
             "auto",
             &[

@@ -1,13 +1,15 @@
 //! `journal.csv`: one row per finished run, appended in completion order.
 //!
-//! A row is the job's index in the plan, its `summary.csv` fields, its wall time, and a
-//! checksum (64-bit FNV-1a, hex) of everything before it on the line. A last line without its
+//! A row ([`JournalRow`]) is the job's index in the plan, its `summary.csv` fields
+//! ([`SummaryRow`]), its wall time, and a checksum (64-bit FNV-1a, hex) of everything before it on the line. A last line without its
 //! newline, or whose checksum does not match, is a row torn by a kill and is dropped; a bad
 //! line before the last one means the file was damaged otherwise and is an error.
 
 use crate::aggregate::RunRecord;
-use crate::output::{csv_line, num, parse_metrics, summary_columns, summary_fields};
+use crate::output::rows::{row_error, spelling};
+use crate::output::{SummaryRow, csv_header, csv_record};
 use crate::{Error, Result};
+use serde::{Deserialize, Serialize};
 use std::fs::{File, OpenOptions};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -35,19 +37,38 @@ fn fnv1a(bytes: &[u8]) -> u64 {
     bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, b| (h ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3))
 }
 
+/// One journal row before its checksum: the job's index, its `summary.csv` row and its wall
+/// time (shortest round-trip form, so a resumed run's `timing.csv` is the same).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct JournalRow {
+    /// Index of the job in the plan.
+    pub job: usize,
+    /// The run's `summary.csv` row.
+    pub summary: SummaryRow,
+    /// Wall time of the run, s.
+    #[serde(with = "spelling::shortest")]
+    pub wall_s: f64,
+}
+
+/// The columns of a journal row: `job`, the `summary.csv` columns, `wall_s`, `check`.
+fn columns() -> Vec<String> {
+    let summary = csv_header::<SummaryRow>();
+    std::iter::once("job")
+        .chain(summary.trim_end().split(','))
+        .chain(["wall_s", "check"])
+        .map(String::from)
+        .collect()
+}
+
 fn header() -> String {
-    let mut cols = vec!["job"];
-    cols.extend(summary_columns());
-    cols.extend(["wall_s", "check"]);
-    csv_line(cols)
+    format!("{}\n", columns().join(","))
 }
 
 /// One journal line for job `index`.
 pub(super) fn row(index: usize, key: &JobKey, r: &RunRecord) -> String {
-    let mut fields = vec![index.to_string()];
-    fields.extend(summary_fields(&key.scenario, &key.cell, r));
-    fields.push(num(r.wall_s));
-    let body = csv_line(&fields);
+    let row =
+        JournalRow { job: index, summary: SummaryRow::new(&key.scenario, &key.cell, r), wall_s: r.wall_s };
+    let body = csv_record(&row);
     let body = body.trim_end_matches('\n');
     format!("{body},{:016x}\n", fnv1a(body.as_bytes()))
 }
@@ -166,23 +187,24 @@ fn parse_row(
     if u64::from_str_radix(check, 16).ok() != Some(fnv1a(body.as_bytes())) || check.len() != 16 {
         return Err("checksum mismatch (damaged row)".into());
     }
-    let mut rdr = csv::ReaderBuilder::new().has_headers(false).from_reader(body.as_bytes());
+    let mut rdr = csv::ReaderBuilder::new().has_headers(false).flexible(true).from_reader(body.as_bytes());
     let rec = rdr.records().next().ok_or("empty row")?.map_err(|e| e.to_string())?;
-    let fields: Vec<&str> = rec.iter().collect();
-    let n = summary_columns().len();
-    if fields.len() != n + 2 {
-        return Err(format!("{} fields, expected {}", fields.len(), n + 2));
+    let n = columns().len() - 1;
+    if rec.len() != n {
+        return Err(format!("{} fields, expected {n}", rec.len()));
     }
-    let i: usize = fields[0].parse().map_err(|_| format!("bad job index `{}`", fields[0]))?;
+    let row: JournalRow = rec.deserialize(None).map_err(|e| {
+        let cols = columns();
+        row_error(&e, &cols.iter().map(String::as_str).collect::<Vec<_>>())
+            .trim_start_matches([',', ':', ' '])
+            .to_string()
+    })?;
+    let (i, s) = (row.job, &row.summary);
     let k = key(i).ok_or_else(|| format!("job {i} is not part of this plan"))?;
-    if fields[1] != k.scenario
-        || fields[2] != k.cell
-        || fields[3] != k.estimator
-        || fields[4] != k.seed.to_string()
+    if (s.scenario.as_str(), s.cell.as_str(), s.estimator.as_str(), s.seed)
+        != (k.scenario.as_str(), k.cell.as_str(), k.estimator.as_str(), k.seed)
     {
         return Err(format!("job {i} does not match the plan (scenario, cell, estimator or seed differ)"));
     }
-    let metrics = parse_metrics(&fields[5..=n])?;
-    let wall_s: f64 = fields[n + 1].parse().map_err(|_| "bad wall_s".to_string())?;
-    Ok((i, RunRecord { cell: k.cell_index, estimator: k.estimator, seed: k.seed, metrics, wall_s }))
+    Ok((i, s.record(k.cell_index, row.wall_s)))
 }

@@ -6,7 +6,8 @@
 //! 1. Describe the jobs with [`Jobs`]: how many, the identity of job `i` ([`JobKey`]: the
 //!    scenario, cell, estimator and seed that open its `summary.csv` row), and how to run it.
 //!    The order of `0..len()` is the order of the published rows; it must be stable.
-//! 2. Describe the plan as JSON (`plan`): everything the results depend on (resolved
+//! 2. Describe the plan as a serde type (`plan`, written to `plan.json`; the commands use
+//!    their manifest types, [`crate::output::Manifest`]): everything the results depend on (resolved
 //!    scenarios, grid, estimators, seeds, versions, shard). `--resume` refuses a folder whose
 //!    `plan.json` differs, naming the first difference.
 //! 3. Take the folder's [`OutputLock`] and call [`execute`]. It runs the jobs of the shard
@@ -21,7 +22,7 @@
 mod journal;
 mod lock;
 
-pub use journal::{JOURNAL_FILE, JobKey, Journal};
+pub use journal::{JOURNAL_FILE, JobKey, Journal, JournalRow};
 pub use lock::{LOCK_FILE, OutputLock, host_name};
 
 use crate::aggregate::RunRecord;
@@ -255,7 +256,9 @@ fn shell_quote(s: &str) -> String {
 }
 
 /// Writes `plan.json` for a fresh run, or checks it against the folder's when resuming.
-fn check_plan(out: &Path, plan: &serde_json::Value, resume: bool) -> Result<bool> {
+fn check_plan(out: &Path, plan: &impl serde::Serialize, resume: bool) -> Result<bool> {
+    let text = crate::output::manifest::to_text(plan);
+    let plan: serde_json::Value = serde_json::to_value(plan).unwrap_or_default();
     let path = out.join(PLAN_FILE);
     let journal = out.join(JOURNAL_FILE);
     let existing = match std::fs::read_to_string(&path) {
@@ -275,7 +278,7 @@ fn check_plan(out: &Path, plan: &serde_json::Value, resume: bool) -> Result<bool
             let old: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
                 Error::Usage(format!("{}: {}", path.display(), crate::error::one_line(&e.to_string())))
             })?;
-            if let Some(d) = first_difference(&old, plan, "") {
+            if let Some(d) = first_difference(&old, &plan, "") {
                 return Err(Error::Usage(format!(
                     "--resume: {} was started with a different plan: {d}",
                     out.display()
@@ -284,8 +287,6 @@ fn check_plan(out: &Path, plan: &serde_json::Value, resume: bool) -> Result<bool
             Ok(true)
         }
         _ => {
-            let mut text = serde_json::to_string_pretty(plan).unwrap_or_default();
-            text.push('\n');
             crate::output::write_atomically(&path, text.as_bytes())?;
             Ok(false)
         }
@@ -391,7 +392,7 @@ pub fn clear(out: &Path) {
 /// first error of a job.
 pub fn execute(
     jobs: &dyn Jobs,
-    plan: &serde_json::Value,
+    plan: &impl serde::Serialize,
     _lock: &OutputLock,
     opts: &Options<'_>,
 ) -> Result<Outcome> {
@@ -575,18 +576,18 @@ pub fn check_merge_folders(dirs: &[std::path::PathBuf], out: &Path) -> Result<()
 
 /// Why folder `d` has no manifest: an unfinished shard (with how to finish it) or no result.
 fn unpublished(d: &Path) -> String {
-    let plan: Option<serde_json::Value> =
-        std::fs::read_to_string(d.join(PLAN_FILE)).ok().and_then(|t| serde_json::from_str(&t).ok());
+    let plan: Option<crate::output::manifest::ManifestHead> =
+        std::fs::read_to_string(d.join(PLAN_FILE)).ok().and_then(|t| crate::output::manifest::parse(&t).ok());
     let Some(plan) = plan else {
         return format!(
             "{}: no manifest.json: not the output of a finished `sweep --shard` or `suite --shard`",
             d.display()
         );
     };
-    let what = plan["command"].as_str().unwrap_or("sweep");
-    let shard = match (plan["shard"]["index"].as_u64(), plan["shard"]["count"].as_u64()) {
-        (Some(i), Some(n)) => format!("shard {i}/{n} of a {what}"),
-        _ => format!("a {what} (not a shard)"),
+    let what = plan.command.as_deref().unwrap_or("sweep");
+    let shard = match plan.shard {
+        Some(s) => format!("shard {}/{} of a {what}", s.index, s.count),
+        None => format!("a {what} (not a shard)"),
     };
     let rows = std::fs::read_to_string(d.join(JOURNAL_FILE))
         .map_or(0, |t| t.matches('\n').count().saturating_sub(1));
@@ -638,12 +639,13 @@ fn resolve(p: &Path) -> Option<std::path::PathBuf> {
 
 /// Sorts the shards of a `merge` by index and checks that they are shards 0/N … N−1/N of one
 /// `what` (`sweep` or `suite`), each once, with equal manifests. Each shard is (index, count,
-/// manifest without its `shard` and `files` entries, folder). Returns N.
+/// manifest without its `shard` and `files` entries, folder); manifests are compared as JSON,
+/// so the message names the first key that differs. Returns N.
 ///
 /// # Errors
 /// [`Error::Usage`] naming the shard that is missing, repeated or from another plan.
-pub fn check_shards(
-    shards: &mut [(u64, u64, serde_json::Value, std::path::PathBuf)],
+pub fn check_shards<M: serde::Serialize>(
+    shards: &mut [(u64, u64, M, std::path::PathBuf)],
     what: &str,
 ) -> Result<u64> {
     if shards.is_empty() {
@@ -680,9 +682,11 @@ pub fn check_shards(
             shards.len()
         )));
     }
-    if let Some(s) = shards.iter().find(|s| s.2 != shards[0].2) {
+    let json = |m: &M| serde_json::to_value(m).unwrap_or_default();
+    let first = json(&shards[0].2);
+    if let Some((s, v)) = shards.iter().map(|s| (s, json(&s.2))).find(|(_, v)| *v != first) {
         let (a, b) = (shards[0].3.display().to_string(), s.3.display().to_string());
-        let d = difference(&shards[0].2, &s.2, "", (&format!("in {a}"), &format!("in {b}")))
+        let d = difference(&first, &v, "", (&format!("in {a}"), &format!("in {b}")))
             .unwrap_or_else(|| "their manifests differ".into());
         return Err(Error::Usage(format!("{b} comes from a different {what} than {a}: {d}")));
     }

@@ -5,14 +5,17 @@
 //! staged and published together ([`Publisher`]).
 
 pub mod figures;
+pub mod manifest;
 mod publish;
+pub mod rows;
 mod trace;
 
+pub use manifest::{Manifest, SuiteManifest};
 pub use publish::{MANIFEST, Publisher};
+pub use rows::{SummaryRow, TimingRow, csv_file, csv_header, csv_record, read_csv};
 pub use trace::TraceWriter;
 
 use crate::aggregate::{AggregateRow, PairedRow, RunRecord};
-use crate::metrics::{DivergedReason, METRIC_NAMES, RunMetrics};
 use crate::{Error, Result};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -124,112 +127,22 @@ pub fn prepare_dir(dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Columns of `summary.csv` after the metrics.
-pub const SUMMARY_EXTRA: [&str; 4] = ["diverged_reason", "m2_hat_final", "d1_hat_final", "d2_hat_final"];
-
-/// The columns of `summary.csv`: scenario, cell, estimator, seed, the metrics, then
-/// [`SUMMARY_EXTRA`].
-pub fn summary_columns() -> Vec<&'static str> {
-    ["scenario", "cell", "estimator", "seed"].into_iter().chain(METRIC_NAMES).chain(SUMMARY_EXTRA).collect()
-}
-
-/// The header of `summary.csv`.
+/// The header of `summary.csv` (the fields of [`SummaryRow`]).
 pub fn summary_header() -> String {
-    csv_line(summary_columns())
-}
-
-/// The fields of one `summary.csv` row.
-pub fn summary_fields(scenario: &str, cell_label: &str, r: &RunRecord) -> Vec<String> {
-    let m = &r.metrics;
-    let mut f = vec![scenario.to_string(), cell_label.to_string(), r.estimator.clone(), r.seed.to_string()];
-    for name in METRIC_NAMES {
-        f.push(match name {
-            "diverged" => (if m.diverged { "1" } else { "0" }).to_string(),
-            "diverged_step" => m.diverged_step.map(|k| k.to_string()).unwrap_or_default(),
-            "steps" => m.steps.to_string(),
-            _ => num(m.get(name)),
-        });
-    }
-    f.push(m.diverged_reason.map(|r| r.as_str().to_string()).unwrap_or_default());
-    f.push(m.learned.m2_hat.map(num).unwrap_or_default());
-    f.push(m.learned.d_hat.map(|d| num(d[0])).unwrap_or_default());
-    f.push(m.learned.d_hat.map(|d| num(d[1])).unwrap_or_default());
-    f
+    csv_header::<SummaryRow>()
 }
 
 /// One `summary.csv` row.
 pub fn summary_row(scenario: &str, cell_label: &str, r: &RunRecord) -> String {
-    csv_line(summary_fields(scenario, cell_label, r))
+    csv_record(&SummaryRow::new(scenario, cell_label, r))
 }
 
-/// Parses the metric fields of a summary row (the fields after scenario, cell, estimator,
-/// seed: the metrics, then [`SUMMARY_EXTRA`]). Floats were written in shortest round-trip
-/// form, so the values are bit-identical to the originals.
-///
-/// # Errors
-/// A message naming the bad field.
-pub fn parse_metrics(fields: &[&str]) -> std::result::Result<RunMetrics, String> {
-    if fields.len() != METRIC_NAMES.len() + SUMMARY_EXTRA.len() {
-        return Err(format!(
-            "{} metric fields, expected {}",
-            fields.len(),
-            METRIC_NAMES.len() + SUMMARY_EXTRA.len()
-        ));
-    }
-    let get = |name: &str| -> &str {
-        let i = METRIC_NAMES.iter().position(|m| *m == name).unwrap_or(0);
-        fields[i]
-    };
-    let f = |name: &str| -> std::result::Result<f64, String> {
-        let v = get(name);
-        if v.is_empty() {
-            Ok(f64::NAN)
-        } else {
-            v.parse().map_err(|_| format!("bad number `{v}` for {name}"))
-        }
-    };
-    let int = |name: &str| -> std::result::Result<Option<usize>, String> {
-        let v = get(name);
-        if v.is_empty() { Ok(None) } else { v.parse().map(Some).map_err(|_| format!("bad {name} `{v}`")) }
-    };
-    let diverged = match get("diverged") {
-        "0" => false,
-        "1" => true,
-        v => return Err(format!("bad diverged `{v}`")),
-    };
-    let reason = fields[METRIC_NAMES.len()];
-    let diverged_reason = if reason.is_empty() {
-        None
-    } else {
-        Some(DivergedReason::parse(reason).ok_or_else(|| format!("bad diverged_reason `{reason}`"))?)
-    };
-    let opt = |i: usize| -> std::result::Result<Option<f64>, String> {
-        let v = fields[METRIC_NAMES.len() + i];
-        if v.is_empty() {
-            Ok(None)
-        } else {
-            v.parse().map(Some).map_err(|_| format!("bad number `{v}` for {}", SUMMARY_EXTRA[i]))
-        }
-    };
-    let m2_hat = opt(1)?;
-    let d_hat = match (opt(2)?, opt(3)?) {
-        (Some(a), Some(b)) => Some([a, b]),
-        _ => None,
-    };
-    Ok(RunMetrics {
-        learned: crate::metrics::Learned { m2_hat, d_hat },
-        est_rmse: [f("est_rmse_q1")?, f("est_rmse_q2")?, f("est_rmse_dq1")?, f("est_rmse_dq2")?],
-        track_rmse: [f("track_rmse_q1")?, f("track_rmse_q2")?],
-        anees: f("anees")?,
-        anis: f("anis")?,
-        robust_fraction: f("robust_fraction")?,
-        u_rms: f("u_rms")?,
-        max_abs_u: f("max_abs_u")?,
-        diverged,
-        diverged_step: int("diverged_step")?,
-        diverged_reason,
-        steps: int("steps")?.ok_or("missing steps")?,
-    })
+/// `summary.csv` text of `records` (in their order) of scenario `scenario` with cell labels
+/// `labels`.
+pub fn summary_csv(scenario: &str, labels: &[String], records: &[RunRecord]) -> String {
+    let rows: Vec<SummaryRow> =
+        records.iter().map(|r| SummaryRow::new(scenario, &labels[r.cell], r)).collect();
+    csv_file(&rows)
 }
 
 /// `aggregate.csv` text.
@@ -293,28 +206,16 @@ pub fn paired_csv(scenario: &str, labels: &[String], rows: &[PairedRow]) -> Stri
     s
 }
 
-/// Header of `timing.csv`.
+/// Header of `timing.csv` (the fields of [`TimingRow`]).
 pub const TIMING_HEADER: &str = "scenario,cell,estimator,seed,steps,wall_s,us_per_step\n";
 
 /// One `timing.csv` row: wall time of the run and per control step.
 pub fn timing_row(scenario: &str, cell_label: &str, r: &RunRecord) -> String {
-    let per = if r.metrics.steps > 0 { r.wall_s * 1e6 / r.metrics.steps as f64 } else { f64::NAN };
-    csv_line([
-        scenario.to_string(),
-        cell_label.to_string(),
-        r.estimator.clone(),
-        r.seed.to_string(),
-        r.metrics.steps.to_string(),
-        format!("{:.6}", r.wall_s),
-        format!("{per:.3}"),
-    ])
+    csv_record(&TimingRow::new(scenario, cell_label, r))
 }
 
 /// `timing.csv` text.
 pub fn timing_csv(scenario: &str, labels: &[String], records: &[RunRecord]) -> String {
-    let mut s = String::from(TIMING_HEADER);
-    for r in records {
-        s.push_str(&timing_row(scenario, &labels[r.cell], r));
-    }
-    s
+    let rows: Vec<TimingRow> = records.iter().map(|r| TimingRow::new(scenario, &labels[r.cell], r)).collect();
+    csv_file(&rows)
 }

@@ -68,15 +68,13 @@ impl Publisher {
     ///
     /// # Errors
     /// [`Error::Io`] naming the file.
-    pub fn publish(mut self, mut manifest: serde_json::Value) -> Result<Vec<String>> {
+    pub fn publish<M: super::manifest::Published>(mut self, mut manifest: M) -> Result<Vec<String>> {
         let mut files = BTreeSet::new();
         collect(&self.stage, "", &mut files)?;
         files.remove(MANIFEST);
         let list: Vec<String> = files.into_iter().collect();
-        manifest["files"] = serde_json::json!(list);
-        let mut text = serde_json::to_string_pretty(&manifest).unwrap_or_default();
-        text.push('\n');
-        self.add(MANIFEST, text.as_bytes())?;
+        manifest.set_files(list.clone());
+        self.add(MANIFEST, super::manifest::to_text(&manifest).as_bytes())?;
         // Staged files were fsynced when written; stale files go first, the manifest last.
         for old in previous_files(&self.out) {
             if !list.contains(&old) {
@@ -145,11 +143,6 @@ fn collect(dir: &Path, prefix: &str, out: &mut BTreeSet<String>) -> Result<()> {
 /// readable manifest).
 pub(crate) fn previous_files(out: &Path) -> Vec<String> {
     let Ok(text) = std::fs::read_to_string(out.join(MANIFEST)) else { return Vec::new() };
-    let Ok(m) = serde_json::from_str::<serde_json::Value>(&text) else { return Vec::new() };
-    m["files"]
-        .as_array()
-        .map(|a| {
-            a.iter().filter_map(|v| v.as_str()).filter(|r| checked_rel(r).is_ok()).map(String::from).collect()
-        })
-        .unwrap_or_default()
+    let Ok(m) = super::manifest::parse::<super::manifest::ManifestHead>(&text) else { return Vec::new() };
+    m.files.into_iter().filter(|r| checked_rel(r).is_ok()).collect()
 }

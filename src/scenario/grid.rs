@@ -3,7 +3,7 @@
 use crate::{Error, Result};
 
 /// One grid axis: a dotted key and its values.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct GridAxis {
     /// Dotted scenario key.
     pub key: String,

@@ -20,11 +20,11 @@ use super::{
 use crate::aggregate::{RunRecord, aggregate};
 use crate::cli::SuiteArgs;
 use crate::longrun::{self, JobKey, Jobs, Options, Outcome, OutputLock};
-use crate::output::{self, Publisher};
+use crate::output::manifest::{self, ManifestHead, Shard, SuiteScenario};
+use crate::output::{self, Publisher, SuiteManifest, SummaryRow, TimingRow};
 use crate::runner::{MAX_JOBS, MAX_THREADS, Plan};
 use crate::scenario::Grid;
 use crate::{Error, Result};
-use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -126,45 +126,37 @@ impl SuitePlan {
         self.estimators.len() * self.seeds.len()
     }
 
-    /// The manifest (and, with the shard and `command`, the plan that `--resume` compares):
-    /// versions, battery version, every resolved scenario with its timing, estimators, seeds.
-    fn manifest(&self, shard: Option<(usize, usize)>) -> Value {
-        let base = crate::app::manifest_value(&self.plans[0], None);
-        let scenarios: Vec<Value> = self
+    /// The manifest (and, with the shard, the plan that `--resume` compares): versions,
+    /// battery version, every resolved scenario with its timing, estimators, seeds.
+    fn manifest(&self, shard: Option<(usize, usize)>) -> SuiteManifest {
+        let base = crate::app::manifest(&self.plans[0], None);
+        let scenarios = self
             .names
             .iter()
             .zip(&self.plans)
             .map(|(name, p)| {
                 let t = &p.cells[0].timing;
-                json!({
-                    "name": name,
-                    "scenario": p.cells[0].scenario,
-                    "steps": t.steps,
-                    "substeps": t.substeps,
-                    "plant_timestep": t.timestep,
-                })
+                SuiteScenario {
+                    name: (*name).to_string(),
+                    scenario: p.cells[0].scenario.clone(),
+                    steps: t.steps,
+                    substeps: t.substeps,
+                    plant_timestep: t.timestep,
+                }
             })
             .collect();
-        let mut m = json!({
-            "tool": base["tool"],
-            "version": base["version"],
-            "mujoco": base["mujoco"],
-            "mujoco_rs": base["mujoco_rs"],
-            "git_revision": base["git_revision"],
-            "command": "suite",
-            "suite_version": SUITE_VERSION,
-            "quick": self.quick,
-            "scenarios": scenarios,
-            "estimators": self.estimators,
-            "seeds": self.seeds,
-        });
-        if let Some(spec) = base.get("estimator_specs") {
-            m["estimator_specs"] = spec.clone();
+        SuiteManifest {
+            versions: base.versions,
+            command: "suite".into(),
+            suite_version: SUITE_VERSION,
+            quick: self.quick,
+            scenarios,
+            estimators: self.estimators.clone(),
+            estimator_specs: base.estimator_specs,
+            seeds: self.seeds.clone(),
+            shard: shard.map(Shard::new),
+            files: None,
         }
-        if let Some((i, n)) = shard {
-            m["shard"] = json!({"index": i, "count": n});
-        }
-        m
     }
 }
 
@@ -187,12 +179,9 @@ impl Jobs for SuitePlan {
 
 /// `summary.csv` and `timing.csv` text of `records` (in job order; `cell` = scenario index).
 fn runs_text(names: &[&str], records: &[RunRecord]) -> (String, String) {
-    let (mut summary, mut timing) = (output::summary_header(), String::from(output::TIMING_HEADER));
-    for r in records {
-        summary.push_str(&output::summary_row(names[r.cell], "", r));
-        timing.push_str(&output::timing_row(names[r.cell], "", r));
-    }
-    (summary, timing)
+    let summary: Vec<SummaryRow> = records.iter().map(|r| SummaryRow::new(names[r.cell], "", r)).collect();
+    let timing: Vec<TimingRow> = records.iter().map(|r| TimingRow::new(names[r.cell], "", r)).collect();
+    (output::csv_file(&summary), output::csv_file(&timing))
 }
 
 /// Stages every result file of a whole suite from its `summary.csv` and `timing.csv` text;
@@ -309,18 +298,16 @@ fn read(path: &Path) -> Result<String> {
     std::fs::read_to_string(path).map_err(|e| Error::io(path, e))
 }
 
-fn read_manifest(dir: &Path) -> Result<Value> {
-    let path = dir.join(output::MANIFEST);
-    serde_json::from_str(&read(&path)?)
-        .map_err(|e| Error::Usage(format!("{}: {}", path.display(), crate::error::one_line(&e.to_string()))))
+fn read_head(dir: &Path) -> Result<ManifestHead> {
+    manifest::read(&dir.join(output::MANIFEST))
 }
 
-/// The rows of a CSV text after its header line, checking the header.
-fn body<'a>(text: &'a str, header: &str, path: &Path) -> Result<&'a str> {
-    match text.split_once('\n') {
-        Some((h, rest)) if format!("{h}\n") == header => Ok(rest),
-        _ => Err(Error::Usage(format!("{}: not the header of a suite's file", path.display()))),
-    }
+/// The rows of CSV file `path` (a shard's `summary.csv` or `timing.csv`).
+fn read_rows<T: for<'de> serde::Deserialize<'de> + serde::Serialize + Default>(
+    path: &Path,
+    what: &str,
+) -> Result<Vec<T>> {
+    output::read_csv(&read(path)?, what).map_err(|m| Error::Usage(format!("{}: {m}", path.display())))
 }
 
 /// `merge` of suite shards: `None` when `dirs[0]` is not a suite shard (a sweep's then).
@@ -331,61 +318,44 @@ fn body<'a>(text: &'a str, header: &str, path: &Path) -> Result<&'a str> {
 /// Missing, incomplete or inconsistent shards, named; I/O.
 pub fn merge(dirs: &[PathBuf], out: &Path, force_lock: bool) -> Result<Option<String>> {
     let Some(first) = dirs.first() else { return Ok(None) };
-    if read_manifest(first)?.get("command").and_then(Value::as_str) != Some("suite") {
+    if read_head(first)?.command.as_deref() != Some("suite") {
         return Ok(None);
     }
     let mut shards = Vec::with_capacity(dirs.len());
     for d in dirs {
-        let mut m = read_manifest(d)?;
         let path = d.join(output::MANIFEST);
-        if m.get("command").and_then(Value::as_str) != Some("suite") {
+        if read_head(d)?.command.as_deref() != Some("suite") {
             return Err(Error::Usage(format!(
                 "{}: not a suite shard (merge joins one suite)",
                 path.display()
             )));
         }
+        let mut m: SuiteManifest = manifest::read(&path)?;
         let shard = m
-            .get("shard")
-            .cloned()
+            .shard
+            .take()
             .ok_or_else(|| Error::Usage(format!("{}: not a shard (no `shard` entry)", path.display())))?;
-        let (i, n) = (shard["index"].as_u64().unwrap_or(u64::MAX), shard["count"].as_u64().unwrap_or(0));
-        if let Some(obj) = m.as_object_mut() {
-            obj.remove("shard");
-            obj.remove("files");
-        }
-        shards.push((i, n, m, d.clone()));
+        m.files = None;
+        shards.push((shard.index as u64, shard.count as u64, m, d.clone()));
     }
     let n = crate::longrun::check_shards(&mut shards, "suite")?;
     let m = shards[0].2.clone();
     let bad = |what: &str| Error::Usage(format!("{}: {what}", shards[0].3.join(output::MANIFEST).display()));
-    let strings = |v: &Value| -> Option<Vec<String>> {
-        v.as_array()?.iter().map(|x| x.as_str().map(str::to_string)).collect()
-    };
-    let names: Vec<String> = m["scenarios"]
-        .as_array()
-        .and_then(|a| a.iter().map(|s| s["name"].as_str().map(str::to_string)).collect())
-        .ok_or_else(|| bad("no scenario names"))?;
-    let estimators = strings(&m["estimators"]).ok_or_else(|| bad("no estimators"))?;
-    let seeds: Vec<u64> = m["seeds"]
-        .as_array()
-        .and_then(|a| a.iter().map(Value::as_u64).collect())
-        .ok_or_else(|| bad("no seeds"))?;
-    let quick = m["quick"].as_bool().ok_or_else(|| bad("no `quick` entry"))?;
+    let names: Vec<&str> = m.scenarios.iter().map(|s| s.name.as_str()).collect();
+    let (estimators, seeds, quick) = (&m.estimators, &m.seeds, m.quick);
     let (ne, per) = (estimators.len(), estimators.len() * seeds.len());
     let total = names.len() * per;
     if total == 0 {
         return Err(bad("a suite without runs"));
     }
-    let key = |i: usize| (names[i / per].as_str(), estimators[i % ne].as_str(), seeds[i % per / ne]);
+    let key = |i: usize| (names[i / per], estimators[i % ne].as_str(), seeds[i % per / ne]);
     output::prepare_dir(out)?;
     let lock = OutputLock::acquire(out, force_lock)?;
-    let (mut summary, mut timing) = (output::summary_header(), String::from(output::TIMING_HEADER));
+    let (mut summary, mut timing) = (Vec::new(), Vec::new());
     for s in &shards {
         let range = longrun::shard_range(total, Some((s.0 as usize, n as usize)));
         let path = s.3.join("summary.csv");
-        let text = read(&path)?;
-        let rows = body(&text, &output::summary_header(), &path)?;
-        let runs = parse_summary(&text)?;
+        let runs: Vec<SummaryRow> = read_rows(&path, "summary.csv")?;
         if runs.len() != range.len() {
             return Err(Error::Usage(format!(
                 "{}: {}, shard {}/{n} of this suite has {}",
@@ -408,13 +378,12 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force_lock: bool) -> Result<Option<St
                 )));
             }
         }
-        summary.push_str(rows);
-        let tpath = s.3.join("timing.csv");
-        let ttext = read(&tpath)?;
-        timing.push_str(body(&ttext, output::TIMING_HEADER, &tpath)?);
+        summary.extend(runs);
+        timing.extend(read_rows::<TimingRow>(&s.3.join("timing.csv"), "timing.csv")?);
     }
+    let (summary, timing) = (output::csv_file(&summary), output::csv_file(&timing));
     let publisher = Publisher::new(out)?;
-    stage_results(&publisher, &summary, &timing, &estimators, quick)?;
+    stage_results(&publisher, &summary, &timing, estimators, quick)?;
     publisher.publish(m)?;
     drop(lock);
     Ok(Some(format!(

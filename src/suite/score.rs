@@ -2,8 +2,8 @@
 //! divergence as a loss, ranks per scenario, and a leaderboard over the battery.
 
 use crate::aggregate::RunRecord;
-use crate::metrics::{DivergedReason, METRIC_NAMES, RunMetrics};
-use crate::output::{SUMMARY_EXTRA, parse_metrics};
+use crate::metrics::{DivergedReason, RunMetrics};
+use crate::output::{SummaryRow, TimingRow, read_csv};
 use crate::{Error, Result};
 use statrs::distribution::{Binomial, DiscreteCDF};
 use std::collections::{BTreeMap, BTreeSet};
@@ -401,71 +401,39 @@ fn same(a: f64, b: f64) -> bool {
     a == b || (a.is_nan() && b.is_nan())
 }
 
-/// Reads `summary.csv` text (columns found by header name; extra columns ignored).
+/// Reads `summary.csv` text (rows of [`crate::output::SummaryRow`]).
 ///
 /// # Errors
-/// [`Error::Usage`] naming a missing column, or the line of a malformed value.
+/// [`Error::Usage`] naming a header that is not `summary.csv`'s, or the line and column of a
+/// malformed value.
 pub fn parse_summary(text: &str) -> Result<Vec<SuiteRun>> {
-    let mut rd = csv::ReaderBuilder::new().from_reader(text.as_bytes());
-    let headers = rd.headers().map_err(|e| Error::Usage(format!("summary.csv: {e}")))?.clone();
-    let col = |name: &str| {
-        headers
-            .iter()
-            .position(|h| h == name)
-            .ok_or_else(|| Error::Usage(format!("summary.csv: no `{name}` column")))
-    };
-    let (cs, ce, cseed) = (col("scenario")?, col("estimator")?, col("seed")?);
-    let metric_cols: Vec<usize> =
-        METRIC_NAMES.iter().chain(&SUMMARY_EXTRA).map(|n| col(n)).collect::<Result<_>>()?;
-    let mut out = Vec::new();
-    for (line, rec) in rd.records().enumerate() {
-        let line = line + 2;
-        let rec = rec.map_err(|e| Error::Usage(format!("summary.csv line {line}: {e}")))?;
-        let get = |c: usize| rec.get(c).unwrap_or("");
-        let fields: Vec<&str> = metric_cols.iter().map(|&c| get(c)).collect();
-        let metrics =
-            parse_metrics(&fields).map_err(|e| Error::Usage(format!("summary.csv line {line}: {e}")))?;
-        let seed = get(cseed)
-            .parse()
-            .map_err(|_| Error::Usage(format!("summary.csv line {line}: `{}` is not a seed", get(cseed))))?;
-        out.push(SuiteRun {
-            scenario: get(cs).to_string(),
-            estimator: get(ce).to_string(),
-            seed,
-            metrics,
+    let rows: Vec<SummaryRow> =
+        read_csv(text, "summary.csv").map_err(|e| Error::Usage(format!("summary.csv: {e}")))?;
+    Ok(rows
+        .iter()
+        .map(|r| SuiteRun {
+            scenario: r.scenario.clone(),
+            estimator: r.estimator.clone(),
+            seed: r.seed,
+            metrics: r.metrics(),
             us_per_step: f64::NAN,
-        });
-    }
-    Ok(out)
+        })
+        .collect())
 }
 
-/// Fills [`SuiteRun::us_per_step`] from `timing.csv` text (matched by scenario, estimator and
-/// seed; runs without a timing row keep NaN).
+/// Fills [`SuiteRun::us_per_step`] from `timing.csv` text (rows of
+/// [`crate::output::TimingRow`], matched by scenario, estimator and seed; runs without a
+/// timing row keep NaN).
 ///
 /// # Errors
-/// [`Error::Usage`] naming a missing column or a malformed line.
+/// [`Error::Usage`] naming a header that is not `timing.csv`'s, or a malformed line.
 pub fn attach_timing(runs: &mut [SuiteRun], timing_csv: &str) -> Result<()> {
-    let mut rd = csv::ReaderBuilder::new().from_reader(timing_csv.as_bytes());
-    let headers = rd.headers().map_err(|e| Error::Usage(format!("timing.csv: {e}")))?.clone();
-    let col = |name: &str| {
-        headers
-            .iter()
-            .position(|h| h == name)
-            .ok_or_else(|| Error::Usage(format!("timing.csv: no `{name}` column")))
-    };
-    let (cs, ce, cseed, cus) = (col("scenario")?, col("estimator")?, col("seed")?, col("us_per_step")?);
-    let mut map: BTreeMap<(String, String, u64), f64> = BTreeMap::new();
-    for (line, rec) in rd.records().enumerate() {
-        let line = line + 2;
-        let rec = rec.map_err(|e| Error::Usage(format!("timing.csv line {line}: {e}")))?;
-        let get = |c: usize| rec.get(c).unwrap_or("");
-        let bad = || Error::Usage(format!("timing.csv line {line}: malformed seed or us_per_step"));
-        let seed: u64 = get(cseed).parse().map_err(|_| bad())?;
-        let us: f64 = if get(cus).is_empty() { f64::NAN } else { get(cus).parse().map_err(|_| bad())? };
-        map.insert((get(cs).to_string(), get(ce).to_string(), seed), us);
-    }
+    let rows: Vec<TimingRow> =
+        read_csv(timing_csv, "timing.csv").map_err(|e| Error::Usage(format!("timing.csv: {e}")))?;
+    let map: BTreeMap<(&str, &str, u64), f64> =
+        rows.iter().map(|t| ((t.scenario.as_str(), t.estimator.as_str(), t.seed), t.us_per_step)).collect();
     for r in runs {
-        if let Some(us) = map.get(&(r.scenario.clone(), r.estimator.clone(), r.seed)) {
+        if let Some(us) = map.get(&(r.scenario.as_str(), r.estimator.as_str(), r.seed)) {
             r.us_per_step = *us;
         }
     }

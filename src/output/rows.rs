@@ -1,0 +1,349 @@
+//! The rows of the CSV files the harness both writes and reads back: [`SummaryRow`]
+//! (`summary.csv`, and the body of a journal row) and [`TimingRow`] (`timing.csv`). Each is one
+//! serde type used by the writer and by every reader, so a column is named once; the number
+//! spelling of each file is kept by the adapters in [`spelling`].
+
+use crate::aggregate::RunRecord;
+use crate::metrics::{DivergedReason, Learned, RunMetrics};
+use serde::{Deserialize, Serialize};
+
+/// How each file spells its numbers, as serde adapters (`#[serde(with = "…")]`).
+pub mod spelling {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    /// A number, or NaN for an empty field (the reader's own number parsing, so that its error
+    /// names the column).
+    fn parse<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Option::<f64>::deserialize(d).map(|v| v.unwrap_or(f64::NAN))
+    }
+
+    /// Shortest round-trip form (`summary.csv`), NaN as an empty field: the value read back is
+    /// bit-identical to the one written.
+    pub mod shortest {
+        use super::{Deserializer, Serializer};
+        /// Writes `v`.
+        ///
+        /// # Errors
+        /// The serializer's.
+        pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+            s.serialize_str(&crate::output::num(*v))
+        }
+        /// Reads a value (empty: NaN).
+        ///
+        /// # Errors
+        /// A field that is not a number.
+        pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+            super::parse(d)
+        }
+    }
+
+    /// [`shortest`] for a value that may be absent: `None` and NaN are written empty, an empty
+    /// field reads as `None`.
+    pub mod shortest_opt {
+        use super::{Deserializer, Serializer};
+        /// Writes `v`.
+        ///
+        /// # Errors
+        /// The serializer's.
+        pub fn serialize<S: Serializer>(v: &Option<f64>, s: S) -> Result<S::Ok, S::Error> {
+            s.serialize_str(&v.map(crate::output::num).unwrap_or_default())
+        }
+        /// Reads a value (empty: `None`).
+        ///
+        /// # Errors
+        /// A field that is not a number.
+        pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+            super::parse(d).map(|v| (!v.is_nan()).then_some(v))
+        }
+    }
+
+    /// A flag as `0` or `1`.
+    pub mod flag {
+        use super::{Deserialize, Deserializer, Serializer};
+        /// Writes `0` or `1`.
+        ///
+        /// # Errors
+        /// The serializer's.
+        pub fn serialize<S: Serializer>(v: &bool, s: S) -> Result<S::Ok, S::Error> {
+            s.serialize_str(if *v { "1" } else { "0" })
+        }
+        /// Reads `0` or `1`.
+        ///
+        /// # Errors
+        /// Anything else.
+        pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<bool, D::Error> {
+            match u8::deserialize(d)? {
+                0 => Ok(false),
+                1 => Ok(true),
+                v => Err(serde::de::Error::custom(format!("bad flag `{v}` (expected 0 or 1)"))),
+            }
+        }
+    }
+
+    /// Fixed decimals (`timing.csv`: `{:.6}` s, `{:.3}` µs), NaN as `NaN`; read back as the
+    /// nearest float (an empty field: NaN).
+    macro_rules! fixed {
+        ($name:ident, $digits:literal) => {
+            #[doc = concat!("Fixed, ", stringify!($digits), " decimals.")]
+            pub mod $name {
+                use super::{Deserializer, Serializer};
+                /// Writes `v`.
+                ///
+                /// # Errors
+                /// The serializer's.
+                pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+                    s.serialize_str(&format!("{v:.*}", $digits))
+                }
+                /// Reads a value.
+                ///
+                /// # Errors
+                /// A field that is not a number.
+                pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+                    super::parse(d)
+                }
+            }
+        };
+    }
+    fixed!(fixed3, 3);
+    fixed!(fixed6, 6);
+}
+
+/// One row of `summary.csv` (docs/outputs.md): the run's identity, its metrics
+/// (docs/metrics.md), why it diverged, and the last values of what the filter learned.
+#[allow(missing_docs)] // each field is the column of the same name, documented in docs/metrics.md
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct SummaryRow {
+    pub scenario: String,
+    /// Grid cell label (empty outside a sweep).
+    pub cell: String,
+    pub estimator: String,
+    pub seed: u64,
+    #[serde(with = "spelling::shortest")]
+    pub est_rmse_q1: f64,
+    #[serde(with = "spelling::shortest")]
+    pub est_rmse_q2: f64,
+    #[serde(with = "spelling::shortest")]
+    pub est_rmse_dq1: f64,
+    #[serde(with = "spelling::shortest")]
+    pub est_rmse_dq2: f64,
+    #[serde(with = "spelling::shortest")]
+    pub track_rmse_q1: f64,
+    #[serde(with = "spelling::shortest")]
+    pub track_rmse_q2: f64,
+    #[serde(with = "spelling::shortest")]
+    pub anees: f64,
+    #[serde(with = "spelling::shortest")]
+    pub anis: f64,
+    #[serde(with = "spelling::shortest")]
+    pub robust_fraction: f64,
+    #[serde(with = "spelling::shortest")]
+    pub u_rms: f64,
+    #[serde(with = "spelling::shortest")]
+    pub max_abs_u: f64,
+    #[serde(with = "spelling::flag")]
+    pub diverged: bool,
+    pub diverged_step: Option<usize>,
+    pub steps: usize,
+    pub diverged_reason: Option<DivergedReason>,
+    #[serde(with = "spelling::shortest_opt")]
+    pub m2_hat_final: Option<f64>,
+    #[serde(with = "spelling::shortest_opt")]
+    pub d1_hat_final: Option<f64>,
+    #[serde(with = "spelling::shortest_opt")]
+    pub d2_hat_final: Option<f64>,
+}
+
+impl SummaryRow {
+    /// The row of run `r` in scenario `scenario`, grid cell `cell`.
+    pub fn new(scenario: &str, cell: &str, r: &RunRecord) -> Self {
+        let m = &r.metrics;
+        let [e1, e2, e3, e4] = m.est_rmse;
+        let [t1, t2] = m.track_rmse;
+        Self {
+            scenario: scenario.to_string(),
+            cell: cell.to_string(),
+            estimator: r.estimator.clone(),
+            seed: r.seed,
+            est_rmse_q1: e1,
+            est_rmse_q2: e2,
+            est_rmse_dq1: e3,
+            est_rmse_dq2: e4,
+            track_rmse_q1: t1,
+            track_rmse_q2: t2,
+            anees: m.anees,
+            anis: m.anis,
+            robust_fraction: m.robust_fraction,
+            u_rms: m.u_rms,
+            max_abs_u: m.max_abs_u,
+            diverged: m.diverged,
+            diverged_step: m.diverged_step,
+            steps: m.steps,
+            diverged_reason: m.diverged_reason,
+            m2_hat_final: m.learned.m2_hat.filter(|v| !v.is_nan()),
+            d1_hat_final: m.learned.d_hat.map(|d| d[0]).filter(|v| !v.is_nan()),
+            d2_hat_final: m.learned.d_hat.map(|d| d[1]).filter(|v| !v.is_nan()),
+        }
+    }
+
+    /// The run's metrics (bit-identical to those written: floats are in shortest round-trip
+    /// form). d̂ is known when both of its columns are.
+    pub fn metrics(&self) -> RunMetrics {
+        RunMetrics {
+            est_rmse: [self.est_rmse_q1, self.est_rmse_q2, self.est_rmse_dq1, self.est_rmse_dq2],
+            track_rmse: [self.track_rmse_q1, self.track_rmse_q2],
+            anees: self.anees,
+            anis: self.anis,
+            robust_fraction: self.robust_fraction,
+            u_rms: self.u_rms,
+            max_abs_u: self.max_abs_u,
+            diverged: self.diverged,
+            diverged_step: self.diverged_step,
+            diverged_reason: self.diverged_reason,
+            steps: self.steps,
+            learned: Learned {
+                m2_hat: self.m2_hat_final,
+                d_hat: self.d1_hat_final.zip(self.d2_hat_final).map(|(a, b)| [a, b]),
+            },
+        }
+    }
+
+    /// The record of this run (`cell` is the index [`RunRecord::cell`] holds; the wall time is
+    /// not in `summary.csv`).
+    pub fn record(&self, cell: usize, wall_s: f64) -> RunRecord {
+        RunRecord {
+            cell,
+            estimator: self.estimator.clone(),
+            seed: self.seed,
+            metrics: self.metrics(),
+            wall_s,
+        }
+    }
+}
+
+/// One row of `timing.csv`: the wall time of a run and per control step.
+#[allow(missing_docs)] // each field is the column of the same name (docs/outputs.md)
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct TimingRow {
+    pub scenario: String,
+    pub cell: String,
+    pub estimator: String,
+    pub seed: u64,
+    pub steps: usize,
+    /// Wall time of the run, s.
+    #[serde(with = "spelling::fixed6")]
+    pub wall_s: f64,
+    /// Wall time per control step, µs (NaN for a run without steps).
+    #[serde(with = "spelling::fixed3")]
+    pub us_per_step: f64,
+}
+
+impl TimingRow {
+    /// The row of run `r` in scenario `scenario`, grid cell `cell`.
+    pub fn new(scenario: &str, cell: &str, r: &RunRecord) -> Self {
+        let steps = r.metrics.steps;
+        Self {
+            scenario: scenario.to_string(),
+            cell: cell.to_string(),
+            estimator: r.estimator.clone(),
+            seed: r.seed,
+            steps,
+            wall_s: r.wall_s,
+            us_per_step: if steps > 0 { r.wall_s * 1e6 / steps as f64 } else { f64::NAN },
+        }
+    }
+}
+
+fn writer(headers: bool) -> csv::Writer<Vec<u8>> {
+    csv::WriterBuilder::new()
+        .has_headers(headers)
+        .terminator(csv::Terminator::Any(b'\n'))
+        .from_writer(Vec::new())
+}
+
+fn finish(w: csv::Writer<Vec<u8>>) -> String {
+    String::from_utf8(w.into_inner().unwrap_or_default()).unwrap_or_default()
+}
+
+/// The CSV record of `row` (`\n` terminated, no header). Rows of this module always serialize
+/// (writing into memory cannot fail).
+pub fn csv_record<T: Serialize>(row: &T) -> String {
+    let mut w = writer(false);
+    let _ = w.serialize(row);
+    finish(w)
+}
+
+/// The header line of a CSV file of rows `T`: the field names, in order.
+pub fn csv_header<T: Serialize + Default>() -> String {
+    let mut w = writer(true);
+    let _ = w.serialize(T::default());
+    let text = finish(w);
+    text.split_inclusive('\n').next().unwrap_or_default().to_string()
+}
+
+/// A whole CSV file of `rows`: the header (also when there is no row), then one line each.
+pub fn csv_file<'a, T: Serialize + Default + 'a>(rows: impl IntoIterator<Item = &'a T>) -> String {
+    let mut text = csv_header::<T>();
+    let mut w = writer(false);
+    for r in rows {
+        let _ = w.serialize(r);
+    }
+    text.push_str(&finish(w));
+    text
+}
+
+/// Reads the rows of CSV `text`, whose header must be exactly [`csv_header`]'s. `what` names
+/// the file in the header message; a row that does not fit is named by its line and column.
+///
+/// # Errors
+/// A one-line message: the header differs, or `line N, column NAME: what is wrong`.
+pub fn read_csv<T: for<'de> Deserialize<'de> + Serialize + Default>(
+    text: &str,
+    what: &str,
+) -> std::result::Result<Vec<T>, String> {
+    let head = csv_header::<T>();
+    if !text.starts_with(&head) {
+        return Err(format!("not a {what} of this version (header differs)"));
+    }
+    let columns: Vec<&str> = head.trim_end().split(',').collect();
+    let mut rd = csv::ReaderBuilder::new().from_reader(text.as_bytes());
+    let mut out = Vec::new();
+    for (k, row) in rd.deserialize::<T>().enumerate() {
+        out.push(row.map_err(|e| format!("line {}{}", k + 2, row_error(&e, &columns)))?);
+    }
+    Ok(out)
+}
+
+/// `, column NAME: message` of a row that does not deserialize (`: message` without a column).
+pub(crate) fn row_error(e: &csv::Error, columns: &[&str]) -> String {
+    let text = match e.kind() {
+        csv::ErrorKind::Deserialize { err, .. } => {
+            let column = err.field().and_then(|i| columns.get(i as usize));
+            let message = match err.kind() {
+                csv::DeserializeErrorKind::Message(m) => m.clone(),
+                k => k.to_string(),
+            };
+            match column {
+                Some(c) => format!(", column {c}: {message}"),
+                None => format!(": {message}"),
+            }
+        }
+        _ => format!(": {e}"),
+    };
+    crate::error::one_line(&text)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The headers the docs and older readers name are the types' field names.
+    #[test]
+    fn headers_are_the_field_names() {
+        assert_eq!(csv_header::<TimingRow>(), crate::output::TIMING_HEADER);
+        let summary = csv_header::<SummaryRow>();
+        let names: Vec<&str> = summary.trim_end().split(',').collect();
+        assert_eq!(names[..4], ["scenario", "cell", "estimator", "seed"]);
+        assert_eq!(names[4..18], crate::metrics::METRIC_NAMES);
+        assert_eq!(names[18..], ["diverged_reason", "m2_hat_final", "d1_hat_final", "d2_hat_final"]);
+    }
+}

@@ -14,6 +14,7 @@ mod longrun;
 mod plant;
 mod plugin;
 mod scenario;
+mod shard_auto;
 mod silent_check;
 mod silent_newuser;
 mod silent_plugin;

@@ -229,6 +229,7 @@ impl Imm {
         Ok(())
     }
 
+    #[allow(clippy::needless_range_loop, reason = "j indexes the modes' filters and four arrays")]
     fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
         // Diagnostics of the combined prior.
         let inn0 = innovation::<4, M>(&self.x, &self.p, &self.r, y)?;
@@ -255,9 +256,9 @@ impl Imm {
             // covariance): normalise in the log domain, relative to the largest log-likelihood.
             let top = loglike[..self.n].iter().copied().fold(f64::NEG_INFINITY, f64::max);
             sum = 0.0;
-            for j in 0..self.n {
-                self.mu[j] = self.cbar[j] * (loglike[j] - top).exp();
-                sum += self.mu[j];
+            for ((mu, cbar), ll) in self.mu.iter_mut().zip(&self.cbar).zip(&loglike).take(self.n) {
+                *mu = cbar * (ll - top).exp();
+                sum += *mu;
             }
         }
         for j in 0..self.n {

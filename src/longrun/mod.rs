@@ -6,7 +6,8 @@
 //! 1. Describe the jobs with [`Jobs`]: how many, the identity of job `i` ([`JobKey`]: the
 //!    scenario, cell, estimator and seed that open its `summary.csv` row), and how to run it.
 //!    The order of `0..len()` is the order of the published rows; it must be stable.
-//! 2. Describe the plan as JSON (`plan`): everything the results depend on (resolved
+//! 2. Describe the plan as a serde type (`plan`, written to `plan.json`; the commands use
+//!    their manifest types, [`crate::output::Manifest`]): everything the results depend on (resolved
 //!    scenarios, grid, estimators, seeds, versions, shard). `--resume` refuses a folder whose
 //!    `plan.json` differs, naming the first difference.
 //! 3. Take the folder's [`OutputLock`] and call [`execute`]. It runs the jobs of the shard
@@ -21,7 +22,7 @@
 mod journal;
 mod lock;
 
-pub use journal::{JOURNAL_FILE, JobKey, Journal};
+pub use journal::{JOURNAL_FILE, JobKey, Journal, JournalRow};
 pub use lock::{LOCK_FILE, OutputLock, host_name};
 
 use crate::aggregate::RunRecord;
@@ -103,18 +104,122 @@ pub fn shard_range(len: usize, shard: Option<(usize, usize)>) -> std::ops::Range
     }
 }
 
-/// Parses `I/N` (0 ≤ I < N ≤ 1 000 000).
+/// Parses `I/N` (0 ≤ I < N ≤ 1 000 000), or `auto` / `auto/N`: the shard of this task of a
+/// batch scheduler, from the process environment ([`shard_from_env`]).
 ///
 /// # Errors
-/// [`Error::Usage`] for anything else.
+/// [`Error::Usage`] for anything else, in one line.
 pub fn parse_shard(s: &str) -> Result<(usize, usize)> {
-    let bad = || Error::Usage(format!("--shard `{s}`: expected I/N with 0 <= I < N <= 1000000"));
-    let (i, n) = s.split_once('/').ok_or_else(bad)?;
+    parse_shard_in(s, &|k| std::env::var(k).ok())
+}
+
+/// [`parse_shard`] with the environment given as a lookup (`env("NAME")`), for tests.
+///
+/// # Errors
+/// [`Error::Usage`] in one line.
+pub fn parse_shard_in(s: &str, env: &dyn Fn(&str) -> Option<String>) -> Result<(usize, usize)> {
+    let t = s.trim();
+    if t == "auto" || t.starts_with("auto/") {
+        let stated = match t.strip_prefix("auto/") {
+            None => None,
+            Some(n) => Some(
+                n.trim().parse::<usize>().ok().filter(|n| (1..=MAX_SHARDS).contains(n)).ok_or_else(|| {
+                    Error::Usage(format!(
+                        "--shard `{s}`: expected auto or auto/N with 1 <= N <= {MAX_SHARDS}"
+                    ))
+                })?,
+            ),
+        };
+        return shard_from_env(stated, env).map_err(|m| Error::Usage(format!("--shard {s}: {m}")));
+    }
+    let bad = || Error::Usage(format!("--shard `{s}`: expected I/N with 0 <= I < N <= 1000000, or auto"));
+    let (i, n) = t.split_once('/').ok_or_else(bad)?;
     let (i, n): (usize, usize) = (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
-    if n == 0 || i >= n || n > 1_000_000 {
+    if n == 0 || i >= n || n > MAX_SHARDS {
         return Err(bad());
     }
     Ok((i, n))
+}
+
+/// Most shards of one command.
+pub const MAX_SHARDS: usize = 1_000_000;
+
+/// The shard `(I, N)` of this task of a batch scheduler, from its environment (`env`):
+///
+/// - a Slurm job array: I = (`SLURM_ARRAY_TASK_ID` − `SLURM_ARRAY_TASK_MIN`) /
+///   `SLURM_ARRAY_TASK_STEP` (step 1 when unset), N = `SLURM_ARRAY_TASK_COUNT`, so an array
+///   `0-15`, `1-16` or `100-130:2` each gives shards 0 … N−1; the ids must be evenly spaced
+///   (`SLURM_ARRAY_TASK_MAX` = min + (N − 1)·step when set);
+/// - a Kubernetes indexed Job: I = `JOB_COMPLETION_INDEX` (0-based), N = `stated` (the `N` of
+///   `--shard auto/N`: the Job's `completions`, which the pod's environment does not hold).
+///
+/// `stated`, when given with Slurm, must equal the array's count.
+///
+/// # Errors
+/// A one-line message: neither scheduler's variables set, both set, a value that is not a
+/// number, or values that do not make a shard.
+pub fn shard_from_env(
+    stated: Option<usize>,
+    env: &dyn Fn(&str) -> Option<String>,
+) -> std::result::Result<(usize, usize), String> {
+    let var = |k: &str| env(k).map(|v| v.trim().to_string()).filter(|v| !v.is_empty());
+    let num = |k: &str| -> std::result::Result<Option<usize>, String> {
+        var(k).map(|v| v.parse::<usize>().map_err(|_| format!("{k}={v} is not a whole number"))).transpose()
+    };
+    let slurm = num("SLURM_ARRAY_TASK_ID")?;
+    let k8s = num("JOB_COMPLETION_INDEX")?;
+    let shard = match (slurm, k8s) {
+        (None, None) => {
+            return Err("neither SLURM_ARRAY_TASK_ID (a Slurm job array) nor JOB_COMPLETION_INDEX \
+                 (a Kubernetes indexed Job) is set: give --shard I/N"
+                .into());
+        }
+        (Some(_), Some(_)) => {
+            return Err("both SLURM_ARRAY_TASK_ID and JOB_COMPLETION_INDEX are set: give --shard I/N".into());
+        }
+        (Some(id), None) => {
+            let count = num("SLURM_ARRAY_TASK_COUNT")?
+                .ok_or("SLURM_ARRAY_TASK_ID is set but SLURM_ARRAY_TASK_COUNT is not: give --shard I/N")?;
+            let min = num("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
+            let step = num("SLURM_ARRAY_TASK_STEP")?.unwrap_or(1).max(1);
+            let uneven = || {
+                format!(
+                    "SLURM_ARRAY_TASK_ID={id} is not task k of an evenly spaced array of {count} \
+                     (min {min}, step {step}): give --shard I/N"
+                )
+            };
+            if id < min || (id - min) % step != 0 || (id - min) / step >= count {
+                return Err(uneven());
+            }
+            if let Some(max) = num("SLURM_ARRAY_TASK_MAX")?
+                && Some(max) != (count - 1).checked_mul(step).and_then(|d| d.checked_add(min))
+            {
+                return Err(uneven());
+            }
+            if let Some(n) = stated
+                && n != count
+            {
+                return Err(format!(
+                    "auto/{n}, but the Slurm array has {count} tasks (SLURM_ARRAY_TASK_COUNT)"
+                ));
+            }
+            ((id - min) / step, count)
+        }
+        (None, Some(index)) => {
+            let n = stated.ok_or(
+                "JOB_COMPLETION_INDEX is set, but not the number of shards: give --shard auto/N \
+                 (N = the Job's completions)",
+            )?;
+            if index >= n {
+                return Err(format!("JOB_COMPLETION_INDEX={index} is not below N = {n}"));
+            }
+            (index, n)
+        }
+    };
+    if shard.1 == 0 || shard.1 > MAX_SHARDS {
+        return Err(format!("{} shards: expected 1 to {MAX_SHARDS}", shard.1));
+    }
+    Ok(shard)
 }
 
 /// The process-wide stop flag, set by SIGINT or SIGTERM (handlers installed on first call).
@@ -168,7 +273,9 @@ pub fn refuse_unfinished(out: &Path) -> Result<()> {
 }
 
 /// Writes `plan.json` for a fresh run, or checks it against the folder's when resuming.
-fn check_plan(out: &Path, plan: &serde_json::Value, resume: bool) -> Result<bool> {
+fn check_plan(out: &Path, plan: &impl serde::Serialize, resume: bool) -> Result<bool> {
+    let text = crate::output::manifest::to_text(plan);
+    let plan: serde_json::Value = serde_json::to_value(plan).unwrap_or_default();
     let path = out.join(PLAN_FILE);
     let journal = out.join(JOURNAL_FILE);
     let existing = match std::fs::read_to_string(&path) {
@@ -188,7 +295,7 @@ fn check_plan(out: &Path, plan: &serde_json::Value, resume: bool) -> Result<bool
             let old: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
                 Error::Usage(format!("{}: {}", path.display(), crate::error::one_line(&e.to_string())))
             })?;
-            if let Some(d) = first_difference(&old, plan, "") {
+            if let Some(d) = first_difference(&old, &plan, "") {
                 return Err(Error::Usage(format!(
                     "--resume: {} was started with a different plan: {d}",
                     out.display()
@@ -197,8 +304,6 @@ fn check_plan(out: &Path, plan: &serde_json::Value, resume: bool) -> Result<bool
             Ok(true)
         }
         _ => {
-            let mut text = serde_json::to_string_pretty(plan).unwrap_or_default();
-            text.push('\n');
             crate::output::write_atomically(&path, text.as_bytes())?;
             Ok(false)
         }
@@ -304,7 +409,7 @@ pub fn clear(out: &Path) {
 /// first error of a job.
 pub fn execute(
     jobs: &dyn Jobs,
-    plan: &serde_json::Value,
+    plan: &impl serde::Serialize,
     _lock: &OutputLock,
     opts: &Options<'_>,
 ) -> Result<Outcome> {
@@ -489,18 +594,18 @@ pub fn check_merge_folders(dirs: &[std::path::PathBuf], out: &Path) -> Result<()
 
 /// Why folder `d` has no manifest: an unfinished shard (with how to finish it) or no result.
 fn unpublished(d: &Path) -> String {
-    let plan: Option<serde_json::Value> =
-        std::fs::read_to_string(d.join(PLAN_FILE)).ok().and_then(|t| serde_json::from_str(&t).ok());
+    let plan: Option<crate::output::manifest::ManifestHead> =
+        std::fs::read_to_string(d.join(PLAN_FILE)).ok().and_then(|t| crate::output::manifest::parse(&t).ok());
     let Some(plan) = plan else {
         return format!(
             "{}: no manifest.json: not the output of a finished `sweep --shard` or `suite --shard`",
             d.display()
         );
     };
-    let what = plan["command"].as_str().unwrap_or("sweep");
-    let shard = match (plan["shard"]["index"].as_u64(), plan["shard"]["count"].as_u64()) {
-        (Some(i), Some(n)) => format!("shard {i}/{n} of a {what}"),
-        _ => format!("a {what} (not a shard)"),
+    let what = plan.command.as_deref().unwrap_or("sweep");
+    let shard = match plan.shard {
+        Some(s) => format!("shard {}/{} of a {what}", s.index, s.count),
+        None => format!("a {what} (not a shard)"),
     };
     let rows = std::fs::read_to_string(d.join(JOURNAL_FILE))
         .map_or(0, |t| t.matches('\n').count().saturating_sub(1));
@@ -552,12 +657,13 @@ fn resolve(p: &Path) -> Option<std::path::PathBuf> {
 
 /// Sorts the shards of a `merge` by index and checks that they are shards 0/N … N−1/N of one
 /// `what` (`sweep` or `suite`), each once, with equal manifests. Each shard is (index, count,
-/// manifest without its `shard` and `files` entries, folder). Returns N.
+/// manifest without its `shard` and `files` entries, folder); manifests are compared as JSON,
+/// so the message names the first key that differs. Returns N.
 ///
 /// # Errors
 /// [`Error::Usage`] naming the shard that is missing, repeated or from another plan.
-pub fn check_shards(
-    shards: &mut [(u64, u64, serde_json::Value, std::path::PathBuf)],
+pub fn check_shards<M: serde::Serialize>(
+    shards: &mut [(u64, u64, M, std::path::PathBuf)],
     what: &str,
 ) -> Result<u64> {
     if shards.is_empty() {
@@ -594,9 +700,11 @@ pub fn check_shards(
             shards.len()
         )));
     }
-    if let Some(s) = shards.iter().find(|s| s.2 != shards[0].2) {
+    let json = |m: &M| serde_json::to_value(m).unwrap_or_default();
+    let first = json(&shards[0].2);
+    if let Some((s, v)) = shards.iter().map(|s| (s, json(&s.2))).find(|(_, v)| *v != first) {
         let (a, b) = (shards[0].3.display().to_string(), s.3.display().to_string());
-        let d = difference(&shards[0].2, &s.2, "", (&format!("in {a}"), &format!("in {b}")))
+        let d = difference(&first, &v, "", (&format!("in {a}"), &format!("in {b}")))
             .unwrap_or_else(|| "their manifests differ".into());
         return Err(Error::Usage(format!("{b} comes from a different {what} than {a}: {d}")));
     }

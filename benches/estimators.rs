@@ -4,7 +4,7 @@
 
 use arekf_bench::estimator::{
     Arekf, ArekfConfig, ArekfVariant, Dekf, Dmekf, Ekf, Estimator, EstimatorConfig, Huber, Iae, Imm,
-    MeasureMode, Measurement, Raw, SageHusa, Stf, SwitchTest, Ukf, Vbakf, Vbr,
+    MeasureMode, Measurement, Raw, SageHusa, Stf, SwitchTest, Ukf, Vbakf, Vbr, mat4_of, state_of, view4,
 };
 use arekf_bench::math::{Mat4, State, Vec2};
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -24,19 +24,19 @@ fn step_from<E: Estimator + Copy>(
     p0: &Mat4,
     mut y: State,
 ) {
-    filter.reset(&State::new(0.3, -0.4, 0.5, -0.2), p0);
+    filter.reset(State::new(0.3, -0.4, 0.5, -0.2).as_slice(), view4(p0));
     let u = Vec2::new(6.0, 1.5);
     if mode == MeasureMode::Position {
         y[2] = 0.0;
         y[3] = 0.0;
     }
-    let z = Measurement { y, mode };
+    let z = Measurement::new(mode, y.as_slice());
     c.bench_function(label, |b| {
         b.iter(|| {
             let mut f = filter;
-            f.predict(black_box(&u)).unwrap();
+            f.predict(black_box(u.as_slice()), 0.005).unwrap();
             f.update(black_box(&z)).unwrap();
-            black_box(*f.estimate())
+            black_box(state_of(f.estimate()))
         });
     });
 }
@@ -99,19 +99,20 @@ fn bench(c: &mut Criterion) {
     // (the window sum, R̂ and Q̂) runs once it is full: measured from a filled window.
     step(c, "iae/full (window not full)", Iae::new(&full), MeasureMode::Full);
     let mut iae = Iae::new(&full);
-    iae.reset(&State::new(0.3, -0.4, 0.5, -0.2), &(Mat4::identity() * 1e-2));
+    iae.reset(State::new(0.3, -0.4, 0.5, -0.2).as_slice(), view4(&(Mat4::identity() * 1e-2)));
     for _ in 0..60 {
-        iae.predict(&Vec2::new(6.0, 1.5)).unwrap();
-        let y = *iae.estimate() + State::new(0.01, -0.01, 0.02, 0.0);
-        iae.update(&Measurement { y, mode: MeasureMode::Full }).unwrap();
+        iae.predict(&[6.0, 1.5], 0.005).unwrap();
+        let y = state_of(iae.estimate()) + State::new(0.01, -0.01, 0.02, 0.0);
+        iae.update(&Measurement::new(MeasureMode::Full, y.as_slice())).unwrap();
     }
-    let (p, y) = (*iae.covariance(), *iae.estimate() + State::new(0.01, -0.01, 0.02, 0.0));
+    let (p, y) =
+        (mat4_of(iae.covariance().unwrap()), state_of(iae.estimate()) + State::new(0.01, -0.01, 0.02, 0.0));
     c.bench_function("iae/full (window of 50 full, adapting)", |b| {
         b.iter(|| {
             let mut f = iae;
-            f.predict(black_box(&Vec2::new(6.0, 1.5))).unwrap();
-            f.update(black_box(&Measurement { y, mode: MeasureMode::Full })).unwrap();
-            black_box(*f.estimate())
+            f.predict(black_box(&[6.0, 1.5]), 0.005).unwrap();
+            f.update(black_box(&Measurement::new(MeasureMode::Full, y.as_slice()))).unwrap();
+            black_box(state_of(f.estimate()))
         });
     });
     let _ = p;

@@ -11,62 +11,64 @@
 //! computed for it, like the `raw` baseline.
 
 use arekf_bench::estimator::{Diagnostics, Estimator, EstimatorConfig, FilterError, Measurement};
-use arekf_bench::math::{Mat4, State, Vec2};
 use arekf_bench::registry::Registry;
+use nalgebra::DMatrixView;
 use std::process::ExitCode;
 
+/// An alpha–beta filter on the joint angles, for any number of joints n (state (q, q̇), 2n
+/// entries).
 #[derive(Debug, Clone)]
 struct AlphaBeta {
+    /// Position gain α (dimensionless, 0 < α < 1).
     alpha: f64,
+    /// Velocity gain β (dimensionless), applied as β / Ts.
     beta: f64,
+    /// The control period Ts, s.
     ts: f64,
-    x: State,
-    zeros: Mat4,
+    x: Vec<f64>,
     diag: Diagnostics,
 }
 
 impl AlphaBeta {
     fn new(cfg: &EstimatorConfig) -> Self {
-        Self {
-            alpha: 0.5,
-            beta: 0.1,
-            ts: cfg.process.ts,
-            x: State::zeros(),
-            zeros: Mat4::zeros(),
-            diag: Diagnostics { nis: f64::NAN, gamma: f64::NAN, ..Diagnostics::default() },
-        }
+        Self { alpha: 0.5, beta: 0.1, ts: cfg.process.ts, x: vec![0.0; 4], diag: Diagnostics::NONE }
     }
 }
 
 impl Estimator for AlphaBeta {
-    fn name(&self) -> &str {
-        "alphabeta"
+    fn reset(&mut self, x0: &[f64], _p0: DMatrixView<'_, f64>) {
+        self.x.clear();
+        self.x.extend_from_slice(x0);
+        self.diag = Diagnostics::NONE;
     }
-    fn reset(&mut self, x0: &State, _p0: &Mat4) {
-        self.x = *x0;
-    }
-    fn predict(&mut self, _u: &Vec2) -> Result<(), FilterError> {
-        self.x[0] += self.ts * self.x[2];
-        self.x[1] += self.ts * self.x[3];
+
+    fn predict(&mut self, _u: &[f64], dt: f64) -> Result<(), FilterError> {
+        let n = self.x.len() / 2;
+        for j in 0..n {
+            self.x[j] += dt * self.x[j + n];
+        }
         Ok(())
     }
+
     fn update(&mut self, z: &Measurement) -> Result<(), FilterError> {
-        for j in 0..2 {
-            let r = z.y[j] - self.x[j];
+        let n = self.x.len() / 2;
+        for j in 0..n {
+            let r = z.y()[j] - self.x[j];
             self.x[j] += self.alpha * r;
-            self.x[j + 2] += self.beta / self.ts * r;
+            self.x[j + n] += self.beta / self.ts * r;
         }
+        self.diag = Diagnostics::without_covariance(z.y().len());
         if self.x.iter().all(|v| v.is_finite()) { Ok(()) } else { Err(FilterError::NonFinite) }
     }
-    fn estimate(&self) -> &State {
+
+    fn estimate(&self) -> &[f64] {
         &self.x
     }
-    fn covariance(&self) -> &Mat4 {
-        &self.zeros
+
+    fn covariance(&self) -> Option<DMatrixView<'_, f64>> {
+        None
     }
-    fn has_covariance(&self) -> bool {
-        false
-    }
+
     fn diagnostics(&self) -> &Diagnostics {
         &self.diag
     }

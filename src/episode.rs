@@ -3,12 +3,13 @@
 //! methods default to no-ops, so the maths never tangles with output.
 
 use crate::control::{ControlOutput, Feedback, RefSample};
-use crate::estimator::{Branch, Estimator, Extras, FilterError, Measurement};
+use crate::estimator::{Branch, Estimator, Extras, FilterError, Measurement, state_of, view4};
 use crate::math::{Mat4, State, Vec2, positions};
 use crate::metrics::{DivergedReason, MetricsAccumulator, RunMetrics};
 use crate::plant::Plant;
 use crate::scenario::{Scenario, Timing};
 use crate::sensor::{Disturbance, Sensor, gaussian, stream};
+use nalgebra::DMatrixView;
 
 /// What one step of the loop produced, for traces and tests.
 #[derive(Debug, Clone, Copy)]
@@ -23,8 +24,8 @@ pub struct StepRecord<'a> {
     pub y: Option<&'a Measurement>,
     /// Estimate x̂_{k+1}.
     pub xhat: &'a State,
-    /// Covariance P_{k+1}, if the estimator has one.
-    pub p: Option<&'a Mat4>,
+    /// Covariance P_{k+1} (the (q, q̇) marginal), if the estimator has one.
+    pub p: Option<DMatrixView<'a, f64>>,
     /// Reference at t_{k+1}.
     pub reference: &'a RefSample,
     /// Torque u_k held over the period ending at t_{k+1}, N·m.
@@ -35,14 +36,14 @@ pub struct StepRecord<'a> {
     /// `qfrc_actuator`): equal to `u` for plain torque sources, lagged or saturated when the
     /// scenario takes the model's actuators as modelled.
     pub u_applied: &'a Vec2,
-    /// Which AREKF branch ran in this update.
+    /// Which branch of a switching filter (the AREKF) ran in this update.
     pub branch: Branch,
     /// Controller output at t_{k+1} (σ, and the next torque u_{k+1}).
     pub control: &'a ControlOutput,
     /// The plant's true joint acceleration q̈ at x_{k+1} under (u_k, d(t_k)), rad/s² (MuJoCo's
     /// `qacc`; NaN where the engine has none).
     pub qacc: &'a Vec2,
-    /// What the estimator has learned besides the state (d̂, m̂2, μ).
+    /// The estimator's extras (d̂, m̂2, μ, its own per-step data).
     pub extras: &'a Extras,
 }
 
@@ -82,9 +83,9 @@ pub fn run_episode<P: Plant + ?Sized, R: Recorder>(
     plant.set_state(&x0);
     let xhat0 = x0 + State::from(sc.estimator.x0_error);
     let p0 = Mat4::from_diagonal(&sc.estimator.p0.diag());
-    est.reset(&xhat0, &p0);
+    est.reset(xhat0.as_slice(), view4(&p0));
     if let Some(r) = raw.as_deref_mut() {
-        r.reset(&xhat0, &p0);
+        r.reset(xhat0.as_slice(), view4(&p0));
     }
     let feedback0 = if ctrl.feedback == Feedback::Truth { x0 } else { xhat0 };
     let mut out = ctrl.control(&nominal, &feedback0, &sc.reference.sample(0.0));
@@ -109,21 +110,22 @@ pub fn run_episode<P: Plant + ?Sized, R: Recorder>(
         //    Only an oracle baseline is handed the true state, on its own path (before the
         //    period's step; an oracle's predict does nothing).
         if let Some(o) = est.oracle() {
-            o.observe_truth(&x);
+            o.observe_truth(x.as_slice());
         }
-        let filter = est.step(&u, y.as_ref());
+        let filter = est.step(u.as_slice(), sc.ts, y.as_ref());
         if let Some(r) = raw.as_deref_mut() {
-            let _ = r.predict(&u);
+            let _ = r.predict(u.as_slice(), sc.ts);
             if let Some(z) = &y {
                 let _ = r.update(z);
             }
         }
-        let xhat = *est.estimate();
+        let xhat = state_of(est.estimate());
+        let p = est.covariance();
         // A filter has lost track when ‖x̂ − x‖∞ > threshold (docs/metrics.md). Baselines without a
         // covariance (`raw`, `truth`) carry no state that could run away — a noisy reading
         // is not a divergence — so for them only non-finite values count.
         let err = (xhat - x).amax();
-        let lost = est.has_covariance() && (err.is_nan() || err > threshold);
+        let lost = p.is_some() && (err.is_nan() || err > threshold);
         let reason = if plant.unstable() {
             Some(DivergedReason::MujocoWarning)
         } else if let Err(e) = filter {
@@ -147,18 +149,17 @@ pub fn run_episode<P: Plant + ?Sized, R: Recorder>(
         let fb = match ctrl.feedback {
             Feedback::Estimator => xhat,
             Feedback::Truth => x,
-            Feedback::Raw => raw.as_deref().map_or(xhat, |r| *r.estimate()),
+            Feedback::Raw => raw.as_deref().map_or(xhat, |r| state_of(r.estimate())),
         };
         out = ctrl.control(&nominal, &fb, &reference);
         // 6. Record.
         let diag = est.diagnostics();
-        let branch = if y.is_some() { diag.branch } else { Branch::None };
-        let p = est.has_covariance().then(|| est.covariance());
-        let nis = (y.is_some() && diag.m > 0).then(|| diag.nis / diag.m as f64);
-        let settled = t_next >= sc.metrics.t_settle - 1e-12;
-        let nees = est.nees(&(xhat - x));
-        acc.add(&x, &xhat, nees, nis, branch, &(positions(&x) - reference.q), settled, &out.u);
         let extras = est.extras();
+        let branch = if y.is_some() { extras.branch } else { Branch::None };
+        let nis = if y.is_some() && diag.m > 0 { diag.nis.map(|n| n / diag.m as f64) } else { None };
+        let settled = t_next >= sc.metrics.t_settle - 1e-12;
+        let nees = est.nees((xhat - x).as_slice());
+        acc.add(&x, &xhat, nees, nis, branch, &(positions(&x) - reference.q), settled, &out.u);
         last_extras = extras;
         let qacc = plant.true_acceleration();
         rec.record(&StepRecord {

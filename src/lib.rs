@@ -29,44 +29,51 @@
 //!
 //! ```
 //! use arekf_bench::estimator::{Diagnostics, Estimator, FilterError, MeasureMode, Measurement};
-//! use arekf_bench::math::{Mat4, State, Vec2};
 //! use arekf_bench::registry::Registry;
+//! use nalgebra::DMatrixView;
 //!
+//! /// Any number of joints: the state is (q, q̇), 2n entries.
 //! #[derive(Debug)]
-//! struct Hold { ts: f64, x: State, no_cov: Mat4, diag: Diagnostics }
+//! struct Hold { x: Vec<f64>, elapsed: f64, diag: Diagnostics }
 //!
 //! impl Estimator for Hold {
-//!     fn name(&self) -> &str { "hold" }
-//!     fn reset(&mut self, x0: &State, _p0: &Mat4) { self.x = *x0; }
-//!     fn predict(&mut self, _u: &Vec2) -> Result<(), FilterError> { Ok(()) }
-//!     fn update(&mut self, z: &Measurement) -> Result<(), FilterError> {
-//!         for j in 0..2 {
-//!             self.x[j + 2] = (z.y[j] - self.x[j]) / self.ts;
-//!             self.x[j] = z.y[j];
-//!         }
+//!     fn reset(&mut self, x0: &[f64], _p0: DMatrixView<'_, f64>) {
+//!         self.x = x0.to_vec();
+//!         self.elapsed = 0.0;
+//!     }
+//!     fn predict(&mut self, _u: &[f64], dt: f64) -> Result<(), FilterError> {
+//!         self.elapsed += dt;
 //!         Ok(())
 //!     }
-//!     fn estimate(&self) -> &State { &self.x }
-//!     fn covariance(&self) -> &Mat4 { &self.no_cov }
-//!     fn has_covariance(&self) -> bool { false }
+//!     fn update(&mut self, z: &Measurement) -> Result<(), FilterError> {
+//!         let n = self.x.len() / 2;
+//!         for j in 0..n {
+//!             self.x[j + n] = (z.y()[j] - self.x[j]) / self.elapsed;
+//!             self.x[j] = z.y()[j];
+//!         }
+//!         self.elapsed = 0.0;
+//!         self.diag = Diagnostics::without_covariance(z.y().len());
+//!         Ok(())
+//!     }
+//!     fn estimate(&self) -> &[f64] { &self.x }
+//!     fn covariance(&self) -> Option<DMatrixView<'_, f64>> { None }
 //!     fn diagnostics(&self) -> &Diagnostics { &self.diag }
 //! }
 //!
 //! let mut registry = Registry::new();
 //! registry
-//!     .register("hold", |cfg| {
-//!         let diag = Diagnostics { nis: f64::NAN, ..Diagnostics::default() };
-//!         Box::new(Hold { ts: cfg.process.ts, x: State::zeros(), no_cov: Mat4::zeros(), diag })
-//!     })
+//!     .register("hold", |_cfg| Box::new(Hold { x: vec![0.0; 4], elapsed: 0.0, diag: Diagnostics::NONE }))
 //!     .unwrap();
 //! assert!(registry.names().any(|n| n == "hold"));
 //!
-//! // One period by hand: a reading 0.01 rad above the start gives q̇ = 0.01 / Ts.
-//! let mut f = Hold { ts: 0.005, x: State::zeros(), no_cov: Mat4::zeros(), diag: Diagnostics::default() };
-//! f.reset(&State::zeros(), &Mat4::identity());
-//! let reading = Measurement { y: State::new(0.01, 0.0, 0.0, 0.0), mode: MeasureMode::Position };
-//! f.step(&Vec2::zeros(), Some(&reading)).unwrap();
+//! // One period of 5 ms by hand: a reading 0.01 rad above the start gives q̇ = 0.01 / 0.005.
+//! let mut f = Hold { x: vec![0.0; 4], elapsed: 0.0, diag: Diagnostics::NONE };
+//! let p0 = nalgebra::DMatrix::<f64>::identity(4, 4);
+//! f.reset(&[0.0; 4], p0.as_view());
+//! let reading = Measurement::new(MeasureMode::Position, &[0.01, 0.0]);
+//! f.step(&[0.0, 0.0], 0.005, Some(&reading)).unwrap();
 //! assert!((f.estimate()[2] - 2.0).abs() < 1e-12);
+//! assert_eq!(f.diagnostics().nis(), None);
 //! ```
 //!
 //! ## The analytic model

@@ -5,7 +5,7 @@
 
 use arekf_bench::estimator::{
     Arekf, ArekfConfig, ArekfVariant, Ekf, Estimator, EstimatorConfig, MeasureMode, Measurement, SwitchTest,
-    build,
+    build, state_of, view4,
 };
 use arekf_bench::math::{Mat4, State, Vec2};
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -97,24 +97,25 @@ fn predict_and_update_do_not_allocate() {
             filters.push(build(name, &base).unwrap());
         }
         for f in &mut filters {
-            f.reset(&State::new(0.1, -0.2, 0.3, 0.0), &(Mat4::identity() * 1e-2));
+            f.reset(State::new(0.1, -0.2, 0.3, 0.0).as_slice(), view4(&(Mat4::identity() * 1e-2)));
             let n = allocations_in(|| {
                 for k in 0..200 {
                     let t = k as f64 * 0.005;
                     let u = Vec2::new(5.0 + t.sin(), 1.0);
-                    f.predict(&u).unwrap();
-                    let mut y = *f.estimate() + State::new(0.01 * t.cos(), -0.02, 0.05 * t.sin(), 0.1);
+                    f.predict(u.as_slice(), 0.005).unwrap();
+                    let mut y =
+                        state_of(f.estimate()) + State::new(0.01 * t.cos(), -0.02, 0.05 * t.sin(), 0.1);
                     if mode == MeasureMode::Position {
                         y[2] = 0.0;
                         y[3] = 0.0;
                     }
                     if let Some(o) = f.oracle() {
-                        o.observe_truth(&y);
+                        o.observe_truth(y.as_slice());
                     }
-                    f.update(&Measurement { y, mode }).unwrap();
+                    f.update(&Measurement::new(mode, y.as_slice())).unwrap();
                 }
             });
-            assert_eq!(n, 0, "{} {mode:?}: {n} heap allocations in 200 steps ({f:?})", f.name());
+            assert_eq!(n, 0, "{mode:?}: {n} heap allocations in 200 steps ({f:?})");
         }
     }
 }

@@ -37,7 +37,7 @@ impl Recorder for Steps {
     fn record(&mut self, r: &StepRecord<'_>) {
         self.0.push(Step {
             x: *r.x,
-            y: r.y.map(|m| m.y),
+            y: r.y.map(crate::support::y4),
             sigma: r.control.sigma,
             qd: r.reference.q,
             dqd: r.reference.dq,

@@ -15,6 +15,7 @@
 // Exact comparisons are meant: the loop must pass these values through unchanged.
 #![allow(clippy::float_cmp)]
 
+use crate::support::Arm2;
 use arekf_bench::control::{ControllerConfig, RefSample};
 use arekf_bench::episode::{Recorder, StepRecord, run_episode};
 use arekf_bench::estimator::{self, Branch, Estimator};
@@ -66,9 +67,9 @@ impl Recorder for Steps {
             step: r.step,
             t: r.t,
             x: *r.x,
-            y: r.y.map(|m| m.y),
+            y: r.y.map(crate::support::y4),
             xhat: *r.xhat,
-            p: r.p.copied(),
+            p: r.p.map(arekf_bench::estimator::mat4_of),
             reference: *r.reference,
             u: *r.u,
             d: *r.d,
@@ -200,9 +201,9 @@ fn dropouts_skip_the_update_at_the_stated_rate() {
     let (mut moved_by_update, mut updates) = (0, 0);
     for w in steps.windows(2) {
         let (prev, s) = (&w[0], &w[1]);
-        replay.reset(&prev.xhat, &prev.p.expect("the EKF has a covariance"));
-        replay.predict(&s.u).expect("prediction succeeds");
-        let same = *replay.estimate() == s.xhat && Some(*replay.covariance()) == s.p;
+        replay.reset4(&prev.xhat, &prev.p.expect("the EKF has a covariance"));
+        replay.predict4(&s.u).expect("prediction succeeds");
+        let same = replay.x4() == s.xhat && Some(replay.p4()) == s.p;
         if s.y.is_none() {
             assert!(same, "step {}: a dropout must leave the prediction alone", s.step);
             assert_eq!(s.branch, Branch::None, "step {}: no update, no branch", s.step);

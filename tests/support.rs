@@ -33,3 +33,46 @@ impl Drop for TempDir {
         let _ = std::fs::remove_dir_all(&self.0);
     }
 }
+
+/// The two-link arm's static types over the slice-typed [`Estimator`] trait, for tests that
+/// drive a filter by hand at the default period Ts = 5 ms.
+pub(crate) trait Arm2 {
+    /// `reset` from static types.
+    fn reset4(&mut self, x0: &arekf_bench::math::State, p0: &arekf_bench::math::Mat4);
+    /// `predict` over Ts = 5 ms.
+    fn predict4(&mut self, u: &arekf_bench::math::Vec2) -> Result<(), arekf_bench::estimator::FilterError>;
+    /// The estimate as a static vector.
+    fn x4(&self) -> arekf_bench::math::State;
+    /// The covariance as a static matrix (panics for an estimator without one).
+    fn p4(&self) -> arekf_bench::math::Mat4;
+    /// The NIS of the last update (NaN without one).
+    fn nis4(&self) -> f64;
+}
+
+/// The period the [`Arm2`] helpers predict over, s.
+pub(crate) const TS: f64 = 0.005;
+
+impl<T: arekf_bench::estimator::Estimator + ?Sized> Arm2 for T {
+    fn reset4(&mut self, x0: &arekf_bench::math::State, p0: &arekf_bench::math::Mat4) {
+        self.reset(x0.as_slice(), arekf_bench::estimator::view4(p0));
+    }
+    fn predict4(&mut self, u: &arekf_bench::math::Vec2) -> Result<(), arekf_bench::estimator::FilterError> {
+        self.predict(u.as_slice(), TS)
+    }
+    fn x4(&self) -> arekf_bench::math::State {
+        arekf_bench::estimator::state_of(self.estimate())
+    }
+    fn p4(&self) -> arekf_bench::math::Mat4 {
+        arekf_bench::estimator::mat4_of(self.covariance().expect("the filter has a covariance"))
+    }
+    fn nis4(&self) -> f64 {
+        self.diagnostics().nis().unwrap_or(f64::NAN)
+    }
+}
+
+/// A reading padded with zeros to the arm's 4 entries.
+pub(crate) fn y4(z: &arekf_bench::estimator::Measurement) -> arekf_bench::math::State {
+    let mut y = arekf_bench::math::State::zeros();
+    y.as_mut_slice()[..z.y().len()].copy_from_slice(z.y());
+    y
+}

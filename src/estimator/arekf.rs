@@ -17,7 +17,7 @@
 
 use super::core::{KalmanCore, cholesky, diagnostics_of, innovation_cov, kalman_state_methods, symmetrize};
 use super::process::ProcessModel;
-use super::{Branch, Estimator, EstimatorConfig, FilterError};
+use super::{Branch, Estimator, EstimatorConfig, Extras, FilterError};
 use crate::math::{Mat4, State, Vec2};
 use nalgebra::SMatrix;
 use serde::{Deserialize, Serialize};
@@ -141,6 +141,10 @@ pub struct Arekf {
     pbar: Mat4,
     /// Dimension of P̄ (0 before the first update: the next update starts P̄_0 = ỹỹᵀ).
     pbar_m: usize,
+    /// The branch of the last update ([`Branch::None`] before any).
+    branch: Branch,
+    /// The γ in force in the last update (NaN where not applicable).
+    gamma: f64,
 }
 
 impl Arekf {
@@ -157,6 +161,8 @@ impl Arekf {
             core: KalmanCore::new(),
             pbar: Mat4::zeros(),
             pbar_m: 0,
+            branch: Branch::None,
+            gamma: f64::NAN,
         }
     }
 
@@ -171,7 +177,7 @@ impl Arekf {
         &self.pbar
     }
 
-    /// γ reported in the diagnostics: the configured one for `hinf`, NaN otherwise.
+    /// γ reported in the extras: the configured one for `hinf`, NaN otherwise.
     fn configured_gamma(&self) -> f64 {
         match self.cfg.variant {
             ArekfVariant::Hinf => self.cfg.gamma,
@@ -252,25 +258,36 @@ impl Arekf {
         self.pbar = Mat4::zeros();
         self.pbar.fixed_view_mut::<M, M>(0, 0).copy_from(&pbar);
         self.pbar_m = M;
-        self.core.diag = diagnostics_of(&inn, branch, gamma);
+        self.core.diag = diagnostics_of(&inn);
+        self.branch = branch;
+        self.gamma = gamma;
         Ok(())
     }
 }
 
 impl Estimator for Arekf {
-    fn name(&self) -> &str {
-        "arekf"
-    }
-
-    fn reset(&mut self, x0: &State, p0: &Mat4) {
+    fn reset(&mut self, x0: &[f64], p0: nalgebra::DMatrixView<'_, f64>) {
+        let (x0, p0) = (&super::state_of(x0), &super::mat4_of(p0));
         self.core.reset(x0, p0);
         self.pbar = Mat4::zeros();
         self.pbar_m = 0;
+        self.branch = Branch::None;
+        self.gamma = f64::NAN;
     }
 
-    fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
-        self.model.ekf_predict(&mut self.core, &self.q, u)
+    fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
+        let u = &Vec2::from_column_slice(&u[..2]);
+        self.model.over(dt).ekf_predict(&mut self.core, &self.q, u)
     }
 
     kalman_state_methods!();
+
+    /// The branch of the last update and the γ in force (hinf variant).
+    fn extras(&self) -> Extras {
+        Extras {
+            branch: self.branch,
+            gamma: self.gamma.is_finite().then_some(self.gamma),
+            ..Extras::default()
+        }
+    }
 }

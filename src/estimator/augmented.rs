@@ -46,7 +46,7 @@ use super::core::{KalmanCore, kalman_state_methods};
 use super::process::{Discretization, ProcessModel};
 use super::{Estimator, EstimatorConfig, Extras, FilterError};
 use crate::arm::{ArmParams, Trig, solve2};
-use crate::math::{Mat2, Mat4, State, Vec2};
+use crate::math::{Mat2, State, Vec2};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
@@ -302,20 +302,18 @@ impl Dmekf {
 }
 
 impl<const N: usize> Estimator for AugmentedEkf<N> {
-    fn name(&self) -> &str {
-        if N >= 7 { "dmekf" } else { "dekf" }
-    }
-
-    fn reset(&mut self, x0: &State, p0: &Mat4) {
+    fn reset(&mut self, x0: &[f64], p0: nalgebra::DMatrixView<'_, f64>) {
+        let (x0, p0) = (&super::state_of(x0), &super::mat4_of(p0));
         let k = N - 4;
         self.core.reset_augmented(x0, p0, &self.tail0[..k], &self.tail_var[..k]);
     }
 
-    fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
+    fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
+        let u = &Vec2::from_column_slice(&u[..2]);
         if !u.iter().all(|v| v.is_finite()) {
             return Err(FilterError::NonFinite);
         }
-        let (xp, f) = augmented_propagate(&self.model, &self.core.x, u);
+        let (xp, f) = augmented_propagate(&self.model.over(dt), &self.core.x, u);
         self.core.time_update(xp, &f, &self.q)
     }
 

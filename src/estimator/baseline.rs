@@ -1,14 +1,13 @@
 //! Baselines that keep the comparison honest (docs/estimators.md): `raw` (the sensor reading itself, no
 //! filter) and `truth` (an oracle handing over the true state). Neither has a covariance:
-//! [`Estimator::has_covariance`] is false, [`Estimator::covariance`] is zeros and
-//! [`Diagnostics::nis`] is NaN.
+//! [`Estimator::covariance`] is None and [`Diagnostics::nis`] is None.
 
 use super::{Diagnostics, Estimator, FilterError, MeasureMode, Measurement, TruthOracle};
-use crate::math::{Mat4, State, Vec2};
+use crate::math::{State, Vec2};
 
 /// Diagnostics of a covariance-free baseline after an update of dimension `m`.
 fn baseline_diagnostics(m: usize) -> Diagnostics {
-    Diagnostics { nis: f64::NAN, gamma: f64::NAN, m, ..Diagnostics::default() }
+    Diagnostics::without_covariance(m)
 }
 
 /// The `raw` baseline: the estimate is the measurement where the sensor measures it.
@@ -16,7 +15,8 @@ fn baseline_diagnostics(m: usize) -> Diagnostics {
 /// - [`MeasureMode::Full`]: x̂ = y.
 /// - [`MeasureMode::Position`]: q̂ = y, and q̂̇ is the backward difference of the two most
 ///   recent position readings, (y_k − y_j) / ((k − j)·Ts), rad/s, where k − j is the number of
-///   control periods (calls to [`Estimator::predict`]) since the previous reading, so a
+///   control periods (calls to [`Estimator::predict`]; with periods other than Ts, the sum of
+///   their dt replaces (k − j)·Ts) since the previous reading, so a
 ///   dropped reading does not halve the velocity. Before the first reading the previous
 ///   positions are those of the `x0` given to [`Estimator::reset`].
 ///
@@ -29,7 +29,10 @@ pub struct Raw {
     prev_q: Vec2,
     /// Control periods since the previous reading.
     periods: u32,
-    zeros: Mat4,
+    /// Seconds since the previous reading.
+    elapsed: f64,
+    /// Whether a period since the previous reading differed from `ts`.
+    irregular: bool,
     diag: Diagnostics,
 }
 
@@ -41,29 +44,32 @@ impl Raw {
             x: State::zeros(),
             prev_q: Vec2::zeros(),
             periods: 0,
-            zeros: Mat4::zeros(),
+            elapsed: 0.0,
+            irregular: false,
             diag: baseline_diagnostics(0),
         }
     }
 }
 
 impl Estimator for Raw {
-    fn name(&self) -> &str {
-        "raw"
-    }
-
-    fn reset(&mut self, x0: &State, _p0: &Mat4) {
+    fn reset(&mut self, x0: &[f64], _p0: nalgebra::DMatrixView<'_, f64>) {
+        let x0 = &super::state_of(x0);
         self.x = *x0;
         self.prev_q = Vec2::new(x0[0], x0[1]);
         self.periods = 0;
+        self.elapsed = 0.0;
+        self.irregular = false;
         self.diag = baseline_diagnostics(0);
     }
 
-    fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
+    fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
+        let u = &Vec2::from_column_slice(&u[..2]);
         if !u.iter().all(|v| v.is_finite()) {
             return Err(FilterError::NonFinite);
         }
         self.periods = self.periods.saturating_add(1);
+        self.elapsed += dt;
+        self.irregular |= dt != self.ts;
         Ok(())
     }
 
@@ -76,7 +82,13 @@ impl Estimator for Raw {
         let x = match z.mode {
             MeasureMode::Full => z.y,
             MeasureMode::Position => {
-                let dt = f64::from(self.periods.max(1)) * self.ts;
+                // Periods of Ts: the count times Ts (the same bits as before periods were
+                // passed in); irregular periods: their sum.
+                let dt = if self.irregular && self.elapsed > 0.0 {
+                    self.elapsed
+                } else {
+                    f64::from(self.periods.max(1)) * self.ts
+                };
                 let dq = (q - self.prev_q) / dt;
                 State::new(q[0], q[1], dq[0], dq[1])
             }
@@ -87,20 +99,18 @@ impl Estimator for Raw {
         self.x = x;
         self.prev_q = q;
         self.periods = 0;
+        self.elapsed = 0.0;
+        self.irregular = false;
         self.diag = baseline_diagnostics(m);
         Ok(())
     }
 
-    fn estimate(&self) -> &State {
-        &self.x
+    fn estimate(&self) -> &[f64] {
+        self.x.as_slice()
     }
 
-    fn covariance(&self) -> &Mat4 {
-        &self.zeros
-    }
-
-    fn has_covariance(&self) -> bool {
-        false
+    fn covariance(&self) -> Option<nalgebra::DMatrixView<'_, f64>> {
+        None
     }
 
     fn diagnostics(&self) -> &Diagnostics {
@@ -117,19 +127,13 @@ pub struct Truth {
     x: State,
     /// The true state last observed (NaN before any).
     seen: State,
-    zeros: Mat4,
     diag: Diagnostics,
 }
 
 impl Truth {
     /// A `truth` oracle.
     pub fn new() -> Self {
-        Self {
-            x: State::zeros(),
-            seen: State::repeat(f64::NAN),
-            zeros: Mat4::zeros(),
-            diag: baseline_diagnostics(0),
-        }
+        Self { x: State::zeros(), seen: State::repeat(f64::NAN), diag: baseline_diagnostics(0) }
     }
 }
 
@@ -140,23 +144,20 @@ impl Default for Truth {
 }
 
 impl TruthOracle for Truth {
-    fn observe_truth(&mut self, x: &State) {
-        self.seen = *x;
+    fn observe_truth(&mut self, x: &[f64]) {
+        self.seen = super::state_of(x);
     }
 }
 
 impl Estimator for Truth {
-    fn name(&self) -> &str {
-        "truth"
-    }
-
-    fn reset(&mut self, x0: &State, _p0: &Mat4) {
+    fn reset(&mut self, x0: &[f64], _p0: nalgebra::DMatrixView<'_, f64>) {
+        let x0 = &super::state_of(x0);
         self.x = *x0;
         self.seen = State::repeat(f64::NAN);
         self.diag = baseline_diagnostics(0);
     }
 
-    fn predict(&mut self, _u: &Vec2) -> Result<(), FilterError> {
+    fn predict(&mut self, _u: &[f64], _dt: f64) -> Result<(), FilterError> {
         Ok(())
     }
 
@@ -171,16 +172,12 @@ impl Estimator for Truth {
         Ok(())
     }
 
-    fn estimate(&self) -> &State {
-        &self.x
+    fn estimate(&self) -> &[f64] {
+        self.x.as_slice()
     }
 
-    fn covariance(&self) -> &Mat4 {
-        &self.zeros
-    }
-
-    fn has_covariance(&self) -> bool {
-        false
+    fn covariance(&self) -> Option<nalgebra::DMatrixView<'_, f64>> {
+        None
     }
 
     fn diagnostics(&self) -> &Diagnostics {

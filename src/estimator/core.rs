@@ -17,7 +17,7 @@
 //! P = (I − K H) Ξ (I − K H)ᵀ + K R Kᵀ, and any non-finite value or loss of positive
 //! definiteness is a typed [`FilterError`], never a panic and never a NaN carried on.
 
-use super::{Branch, Diagnostics, FilterError};
+use super::{Diagnostics, FilterError};
 use crate::math::{Mat4, State};
 use nalgebra::{Cholesky, Const, SMatrix, SVector};
 
@@ -159,17 +159,17 @@ pub(crate) fn joseph_update_r<const N: usize, const M: usize>(
 /// Diagnostics of an update with measurement dimension `M`: the innovation and its
 /// predicted covariance padded to 4 entries.
 #[inline]
-pub(crate) fn diagnostics_of<const M: usize>(inn: &Innovation<M>, branch: Branch, gamma: f64) -> Diagnostics {
+pub(crate) fn diagnostics_of<const M: usize>(inn: &Innovation<M>) -> Diagnostics {
     let mut innovation = State::zeros();
     innovation.fixed_rows_mut::<M>(0).copy_from(&inn.nu);
     let mut innovation_cov = Mat4::zeros();
     innovation_cov.fixed_view_mut::<M, M>(0, 0).copy_from(&inn.py);
-    Diagnostics { innovation, innovation_cov, nis: inn.nis, m: M, branch, gamma }
+    Diagnostics { innovation, innovation_cov, nis: Some(inn.nis), m: M }
 }
 
-/// Diagnostics before any update: m = 0, NIS and γ NaN.
+/// Diagnostics before any update: m = 0, no NIS.
 pub(crate) fn initial_diagnostics() -> Diagnostics {
-    Diagnostics { nis: f64::NAN, gamma: f64::NAN, ..Diagnostics::default() }
+    Diagnostics::NONE
 }
 
 /// The Kalman state of an N-dimensional filter (N ≥ 4, the first four entries the arm's):
@@ -327,7 +327,7 @@ impl<const N: usize> KalmanCore<N> {
         let inn = self.innovation::<M>(r, y)?;
         let p = self.p;
         self.joseph::<M>(&p, r, &inn.nu, &inn.chol)?;
-        self.diag = diagnostics_of(&inn, Branch::None, f64::NAN);
+        self.diag = diagnostics_of(&inn);
         Ok(())
     }
 
@@ -372,20 +372,20 @@ macro_rules! kalman_state_methods {
             }
         }
 
-        fn estimate(&self) -> &$crate::math::State {
-            self.core.state()
+        fn estimate(&self) -> &[f64] {
+            self.core.state().as_slice()
         }
 
-        fn covariance(&self) -> &$crate::math::Mat4 {
-            self.core.covariance()
+        fn covariance(&self) -> Option<nalgebra::DMatrixView<'_, f64>> {
+            Some($crate::estimator::view4(self.core.covariance()))
         }
 
         fn diagnostics(&self) -> &$crate::estimator::Diagnostics {
             &self.core.diag
         }
 
-        fn nees(&self, e: &$crate::math::State) -> Option<f64> {
-            self.core.nees(e)
+        fn nees(&self, e: &[f64]) -> Option<f64> {
+            self.core.nees(&$crate::estimator::state_of(e))
         }
     };
 }

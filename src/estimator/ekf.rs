@@ -62,16 +62,14 @@ impl Ekf {
 }
 
 impl Estimator for Ekf {
-    fn name(&self) -> &str {
-        "ekf"
-    }
-
-    fn reset(&mut self, x0: &State, p0: &Mat4) {
+    fn reset(&mut self, x0: &[f64], p0: nalgebra::DMatrixView<'_, f64>) {
+        let (x0, p0) = (&super::state_of(x0), &super::mat4_of(p0));
         self.core.reset(x0, p0);
     }
 
-    fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
-        self.model.ekf_predict(&mut self.core, &self.q, u)
+    fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
+        let u = &Vec2::from_column_slice(&u[..2]);
+        self.model.over(dt).ekf_predict(&mut self.core, &self.q, u)
     }
 
     kalman_state_methods!();

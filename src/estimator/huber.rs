@@ -50,7 +50,7 @@ use super::core::{
     KalmanCore, cholesky, diagnostics_of, innovation_cov, joseph_update, kalman_state_methods,
 };
 use super::process::ProcessModel;
-use super::{Branch, Estimator, EstimatorConfig, FilterError};
+use super::{Estimator, EstimatorConfig, FilterError};
 use crate::math::{Mat4, State, Vec2};
 use serde::{Deserialize, Serialize};
 
@@ -181,24 +181,22 @@ impl Huber {
         self.core.set(x, p, factor);
         self.weights = w;
         self.iterations = n;
-        self.core.diag = diagnostics_of(&inn, Branch::None, f64::NAN);
+        self.core.diag = diagnostics_of(&inn);
         Ok(())
     }
 }
 
 impl Estimator for Huber {
-    fn name(&self) -> &str {
-        "huber"
-    }
-
-    fn reset(&mut self, x0: &State, p0: &Mat4) {
+    fn reset(&mut self, x0: &[f64], p0: nalgebra::DMatrixView<'_, f64>) {
+        let (x0, p0) = (&super::state_of(x0), &super::mat4_of(p0));
         self.core.reset(x0, p0);
         self.weights = State::repeat(1.0);
         self.iterations = 0;
     }
 
-    fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
-        self.model.ekf_predict(&mut self.core, &self.q, u)
+    fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
+        let u = &Vec2::from_column_slice(&u[..2]);
+        self.model.over(dt).ekf_predict(&mut self.core, &self.q, u)
     }
 
     kalman_state_methods!();

@@ -26,7 +26,7 @@
 
 use super::core::{KalmanCore, diagnostics_of, kalman_state_methods, symmetrize};
 use super::process::ProcessModel;
-use super::{Branch, Estimator, EstimatorConfig, FilterError};
+use super::{Estimator, EstimatorConfig, FilterError};
 use crate::math::{Mat4, State, Vec2};
 use nalgebra::SMatrix;
 use serde::{Deserialize, Serialize};
@@ -132,7 +132,7 @@ impl Iae {
         // K (for Q̂), as the update's gain.
         let kt: SMatrix<f64, M, 4> = inn.chol.solve(&p_prior.fixed_view::<M, 4>(0, 0).into_owned());
         self.core.joseph::<M>(&p_prior, &self.r, &inn.nu, &inn.chol)?;
-        self.core.diag = diagnostics_of(&inn, Branch::None, f64::NAN);
+        self.core.diag = diagnostics_of(&inn);
         let n = self.cfg.window;
         let mut v = State::zeros();
         v.fixed_rows_mut::<M>(0).copy_from(&inn.nu);
@@ -165,11 +165,8 @@ impl Iae {
 }
 
 impl Estimator for Iae {
-    fn name(&self) -> &str {
-        "iae"
-    }
-
-    fn reset(&mut self, x0: &State, p0: &Mat4) {
+    fn reset(&mut self, x0: &[f64], p0: nalgebra::DMatrixView<'_, f64>) {
+        let (x0, p0) = (&super::state_of(x0), &super::mat4_of(p0));
         self.core.reset(x0, p0);
         self.q = self.q0;
         self.r = self.r0;
@@ -178,8 +175,9 @@ impl Estimator for Iae {
         self.m = 0;
     }
 
-    fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
-        self.model.ekf_predict(&mut self.core, &self.q, u)
+    fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
+        let u = &Vec2::from_column_slice(&u[..2]);
+        self.model.over(dt).ekf_predict(&mut self.core, &self.q, u)
     }
 
     kalman_state_methods!();

@@ -33,7 +33,7 @@
 use super::core::{KalmanCore, cholesky, diagnostics_of, innovation, quadratic_form};
 use super::process::ProcessModel;
 use super::{
-    Branch, Diagnostics, Estimator, EstimatorConfig, Extras, FilterError, MAX_MODES, MeasureMode, Measurement,
+    Diagnostics, Estimator, EstimatorConfig, Extras, FilterError, MAX_MODES, MeasureMode, Measurement,
 };
 use crate::math::{Mat4, State, Vec2};
 use serde::{Deserialize, Serialize};
@@ -179,7 +179,7 @@ impl Imm {
             p: Mat4::identity() * 1e-2,
             diag: super::core::initial_diagnostics(),
         };
-        f.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
+        f.reset(State::zeros().as_slice(), super::view4(&(Mat4::identity() * 1e-2)));
         f
     }
 
@@ -256,17 +256,14 @@ impl Imm {
         }
         self.mixing();
         self.combine()?;
-        self.diag = diagnostics_of(&inn0, Branch::None, f64::NAN);
+        self.diag = diagnostics_of(&inn0);
         Ok(())
     }
 }
 
 impl Estimator for Imm {
-    fn name(&self) -> &str {
-        "imm"
-    }
-
-    fn reset(&mut self, x0: &State, p0: &Mat4) {
+    fn reset(&mut self, x0: &[f64], p0: nalgebra::DMatrixView<'_, f64>) {
+        let (x0, p0) = (&super::state_of(x0), &super::mat4_of(p0));
         for f in self.filters.iter_mut().take(self.n) {
             f.reset(x0, p0);
         }
@@ -285,7 +282,8 @@ impl Estimator for Imm {
         self.diag = super::core::initial_diagnostics();
     }
 
-    fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
+    fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
+        let u = &Vec2::from_column_slice(&u[..2]);
         let n = self.n;
         let mut xs = [State::zeros(); MAX_MODES];
         let mut ps = [Mat4::zeros(); MAX_MODES];
@@ -304,7 +302,7 @@ impl Estimator for Imm {
         }
         for j in 0..n {
             self.filters[j].reset(&xs[j], &ps[j]);
-            self.models[j].ekf_predict(&mut self.filters[j], &self.q, u)?;
+            self.models[j].over(dt).ekf_predict(&mut self.filters[j], &self.q, u)?;
         }
         self.combine()
     }
@@ -316,26 +314,26 @@ impl Estimator for Imm {
         }
     }
 
-    fn estimate(&self) -> &State {
-        &self.x
+    fn estimate(&self) -> &[f64] {
+        self.x.as_slice()
     }
 
-    fn covariance(&self) -> &Mat4 {
-        &self.p
+    fn covariance(&self) -> Option<nalgebra::DMatrixView<'_, f64>> {
+        Some(super::view4(&self.p))
     }
 
     fn diagnostics(&self) -> &Diagnostics {
         &self.diag
     }
 
-    fn nees(&self, e: &State) -> Option<f64> {
-        cholesky(self.p).map(|f| quadratic_form(f.l_dirty(), e))
+    fn nees(&self, e: &[f64]) -> Option<f64> {
+        cholesky(self.p).map(|f| quadratic_form(f.l_dirty(), &super::state_of(e)))
     }
 
     fn extras(&self) -> Extras {
         let mut mu = [0.0; MAX_MODES];
         mu[..self.n].copy_from_slice(&self.mu[..self.n]);
         let m2_hat = (0..self.n).map(|j| self.mu[j] * self.m2[j]).sum();
-        Extras { d_hat: None, m2_hat: Some(m2_hat), mu, n_modes: self.n }
+        Extras { m2_hat: Some(m2_hat), mu, n_modes: self.n, ..Extras::default() }
     }
 }

@@ -37,6 +37,7 @@ pub use ukf::{Ukf, UkfConfig};
 pub use vb::{VB_RHO, Vbakf, VbakfConfig, Vbr, VbrConfig};
 
 use crate::math::{Mat4, State, Vec2};
+use nalgebra::DMatrixView;
 use serde::{Deserialize, Serialize};
 
 /// What the sensor measures (docs/loop.md step 3).
@@ -60,17 +61,41 @@ impl MeasureMode {
     }
 }
 
-/// One sensor reading: the first [`MeasureMode::dim`] entries of `y` are meaningful
-/// (positions first, rad; then velocities, rad/s); the rest are zero.
+/// One sensor reading: positions first (rad), then, in [`MeasureMode::Full`], velocities
+/// (rad/s). [`Measurement::y`] is the m = [`MeasureMode::dim`] meaningful entries.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Measurement {
-    /// The reading, padded with zeros to 4 entries.
-    pub y: State,
+    /// The reading, padded with zeros to 4 entries (inside the crate; users read
+    /// [`Measurement::y`], which does not fix the length).
+    pub(crate) y: State,
     /// What it measures.
-    pub mode: MeasureMode,
+    pub(crate) mode: MeasureMode,
 }
 
-/// Which branch of the AREKF's switch ran at a step (docs/estimators.md).
+impl Measurement {
+    /// A reading of `mode` with values `y` (its first m = `mode.dim()` entries are used; a
+    /// shorter `y` is padded with zeros).
+    pub fn new(mode: MeasureMode, y: &[f64]) -> Self {
+        let mut v = State::zeros();
+        for (d, s) in v.iter_mut().zip(y.iter().take(mode.dim())) {
+            *d = *s;
+        }
+        Self { y: v, mode }
+    }
+
+    /// The m meaningful entries: (q1, q2[, q̇1, q̇2]), rad and rad/s.
+    pub fn y(&self) -> &[f64] {
+        &self.y.as_slice()[..self.mode.dim()]
+    }
+
+    /// What the reading measures.
+    pub fn mode(&self) -> MeasureMode {
+        self.mode
+    }
+}
+
+/// Which branch of the AREKF's switch ran at a step (docs/estimators.md), reported in the
+/// AREKF's [`Extras`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub enum Branch {
     /// No switch (an estimator without one, or a step without an update).
@@ -82,21 +107,84 @@ pub enum Branch {
     Robust,
 }
 
-/// Per-step diagnostics of the last update.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+/// Per-step diagnostics of the last update: what every filter with an innovation reports
+/// alike. Filter-specific data (the AREKF's branch and γ, STF's fading factor) is in the
+/// filter's [`Extras`].
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Diagnostics {
-    /// Innovation ỹ = y − g(x⁻); first m entries meaningful.
-    pub innovation: State,
-    /// Its predicted covariance P_y⁻ = G P⁻ Gᵀ + R (the top-left m×m block is meaningful).
-    pub innovation_cov: Mat4,
-    /// Normalized innovation squared ỹᵀ (P_y⁻)⁻¹ ỹ (NaN for estimators without a covariance).
-    pub nis: f64,
+    /// Innovation ỹ = y − g(x⁻), padded to 4 entries.
+    pub(crate) innovation: State,
+    /// Its predicted covariance P_y⁻ = G P⁻ Gᵀ + R, padded to 4×4.
+    pub(crate) innovation_cov: Mat4,
+    /// ỹᵀ (P_y⁻)⁻¹ ỹ, where the estimator has a covariance.
+    pub(crate) nis: Option<f64>,
     /// Measurement dimension m of the last update (0 before any update).
-    pub m: usize,
-    /// Which AREKF branch ran.
-    pub branch: Branch,
-    /// The γ in force (hinf variant, after any raise); NaN where not applicable.
-    pub gamma: f64,
+    pub(crate) m: usize,
+}
+
+impl Default for Diagnostics {
+    fn default() -> Self {
+        Self::NONE
+    }
+}
+
+impl Diagnostics {
+    /// Before any update: m = 0, no innovation, no NIS.
+    pub const NONE: Self = Self {
+        innovation: State::from_array_storage(nalgebra::ArrayStorage([[0.0; 4]; 1])),
+        innovation_cov: Mat4::from_array_storage(nalgebra::ArrayStorage([[0.0; 4]; 4])),
+        nis: None,
+        m: 0,
+    };
+
+    /// An update with innovation `innovation` (m = its length, at most 4 for the two-link
+    /// arm), its predicted covariance `innovation_cov` (m×m, column-major) and NIS `nis`.
+    pub fn new(innovation: &[f64], innovation_cov: DMatrixView<'_, f64>, nis: Option<f64>) -> Self {
+        let m = innovation.len().min(4);
+        let mut d = Self { m, nis, ..Self::NONE };
+        d.innovation.as_mut_slice()[..m].copy_from_slice(&innovation[..m]);
+        for i in 0..m.min(innovation_cov.nrows()) {
+            for j in 0..m.min(innovation_cov.ncols()) {
+                d.innovation_cov[(i, j)] = innovation_cov[(i, j)];
+            }
+        }
+        d
+    }
+
+    /// An update of dimension `m` by an estimator without a covariance (no innovation
+    /// statistics, no NIS).
+    pub const fn without_covariance(m: usize) -> Self {
+        let mut d = Self::NONE;
+        d.m = m;
+        d
+    }
+
+    /// The innovation ỹ of the last update (m entries; empty before any).
+    pub fn innovation(&self) -> &[f64] {
+        &self.innovation.as_slice()[..self.m]
+    }
+
+    /// Its predicted covariance P_y⁻ (m×m; zeros for an estimator without a covariance).
+    pub fn innovation_cov(&self) -> DMatrixView<'_, f64> {
+        DMatrixView::from_slice_with_strides_generic(
+            self.innovation_cov.as_slice(),
+            nalgebra::Dyn(self.m),
+            nalgebra::Dyn(self.m),
+            nalgebra::U1,
+            nalgebra::Dyn(4),
+        )
+    }
+
+    /// The normalized innovation squared ỹᵀ (P_y⁻)⁻¹ ỹ; None without a covariance or
+    /// before any update.
+    pub fn nis(&self) -> Option<f64> {
+        self.nis
+    }
+
+    /// Measurement dimension m of the last update (0 before any update).
+    pub fn m(&self) -> usize {
+        self.m
+    }
 }
 
 /// A numerical failure inside a filter: a result (the run is flagged diverged), never a panic
@@ -117,13 +205,14 @@ pub enum FilterError {
 /// Most mode probabilities an [`Extras`] carries (an IMM bank larger than this is refused).
 pub const MAX_MODES: usize = 8;
 
-/// What a filter learns besides the arm's state, reported for traces and summaries: the
-/// disturbance-torque estimate d̂, the payload estimate m̂2, and the mode probabilities μ of a
-/// multiple-model bank. Each field is `None` (or `n_modes` = 0) for a filter that does not
-/// estimate it.
+/// A filter's extras: what it reports besides the arm's state and covariance, for traces and
+/// summaries — what it learns (the disturbance-torque estimate d̂, the payload estimate m̂2,
+/// the mode probabilities μ of a multiple-model bank) and its own per-step data (the AREKF's
+/// branch and γ, STF's fading factor λ). Each field is `None` (`n_modes` = 0,
+/// [`Branch::None`]) for a filter that does not have it.
 ///
-/// Which fields are present must not change over an estimator's life (the loop reads the
-/// layout once, after construction, to fix the trace columns).
+/// Which of `d_hat`, `m2_hat` and the modes are present must not change over an estimator's
+/// life (the loop reads the layout once, after construction, to fix the trace columns).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Extras {
     /// Disturbance torque estimate d̂ = (d̂1, d̂2), N·m.
@@ -134,6 +223,13 @@ pub struct Extras {
     pub mu: [f64; MAX_MODES],
     /// Number of modes M (0: not a multiple-model filter).
     pub n_modes: usize,
+    /// Which branch of a switching filter (the AREKF) ran in the last update; counted in
+    /// `robust_fraction`.
+    pub branch: Branch,
+    /// The AREKF's γ in force in the last update (hinf variant, after any raise).
+    pub gamma: Option<f64>,
+    /// STF's fading factor λ of the last update (≥ 1; 1 is the plain EKF).
+    pub fading: Option<f64>,
 }
 
 impl Extras {
@@ -141,37 +237,47 @@ impl Extras {
     pub fn modes(&self) -> &[f64] {
         &self.mu[..self.n_modes.min(MAX_MODES)]
     }
+
+    /// Whether any of the learned quantities with trace columns (d̂, m̂2, μ) is present.
+    pub fn has_columns(&self) -> bool {
+        self.d_hat.is_some() || self.m2_hat.is_some() || self.n_modes > 0
+    }
 }
 
 /// The path by which an oracle baseline is handed the true state. Only oracles (the `truth`
 /// baseline) implement it; an estimator proper never sees the truth, and the loop calls
 /// [`TruthOracle::observe_truth`] only on what [`Estimator::oracle`] returns.
 pub trait TruthOracle {
-    /// The true state x_{k+1} (rad, rad/s) of the period that just ended, handed over after
-    /// [`Estimator::predict`] and before [`Estimator::update`] (also on a period whose reading
-    /// dropped out).
-    fn observe_truth(&mut self, x: &State);
+    /// The true state x_{k+1} (rad, rad/s; 2n entries) of the period that just ended, handed
+    /// over after [`Estimator::predict`] and before [`Estimator::update`] (also on a period
+    /// whose reading dropped out).
+    fn observe_truth(&mut self, x: &[f64]);
 }
 
 /// A state estimator driven by the closed loop.
 ///
 /// # Contract
 ///
-/// **Units.** The state is x = (q1, q2, q̇1, q̇2) in rad, rad, rad/s, rad/s (q1 from the
-/// horizontal, q2 relative to link 1, positive lifting against gravity); torques are N·m;
-/// covariances are in the squares of those units; time is in s (one control period Ts is the
-/// one in the [`EstimatorConfig`] the estimator was built from).
+/// **Shapes.** The arm's state is x = (q, q̇) with 2n entries for n joints (n = 2 today:
+/// (q1, q2, q̇1, q̇2)); vectors cross this trait as slices and matrices as column-major
+/// [`DMatrixView`]s, so the trait does not fix n, while the built-in filters keep static
+/// nalgebra sizes inside (docs/architecture.md). An estimator's `estimate` has 2n entries and
+/// its covariance is 2n×2n (the (q, q̇) marginal for a filter that augments its state).
+///
+/// **Units.** rad, rad/s (q1 from the horizontal, q2 relative to link 1, positive lifting
+/// against gravity); torques N·m; covariances in the squares of those units; time in s.
 ///
 /// **Call order.** For every run the loop calls
 ///
 /// ```text
-/// reset(x̂0, P0)  ( predict(u_k)  [oracle().observe_truth(x_{k+1})]  [update(z_{k+1})] )*
+/// reset(x̂0, P0)  ( predict(u_k, dt_k)  [oracle().observe_truth(x_{k+1})]  [update(z_{k+1})] )*
 /// ```
 ///
-/// `predict` once per control period with the torque held over it; `update` after it with
-/// the reading taken at the end of that period, skipped when the reading dropped out (so two
-/// `predict`s may follow each other, never two `update`s). The accessors (`estimate`,
-/// `covariance`, `has_covariance`, `diagnostics`, `nees`, `extras`) may be called at any time
+/// `predict` once per control period with the torque held over it and the period's length
+/// dt (s; the scenario's Ts in the closed loop, irregular for recorded logs); `update` after
+/// it with the reading taken at the end of that period, skipped when the reading dropped out
+/// (so two `predict`s may follow each other, never two `update`s). The accessors
+/// (`estimate`, `covariance`, `diagnostics`, `nees`, `extras`) may be called at any time
 /// after `reset` and describe the state after the last call. An estimator is reused for many
 /// runs: `reset` must forget everything of the previous run (adaptive statistics included).
 ///
@@ -185,57 +291,53 @@ pub trait TruthOracle {
 /// **Speed.** The loop calls `predict` and `update` once per period: they should not allocate
 /// (the built-in filters allocate nothing; `tests/alloc.rs` checks).
 pub trait Estimator: Send + std::fmt::Debug {
-    /// Short name (`ekf`, `arekf`, `ukf`, `raw`, `truth`, …), as used on the command line and
-    /// in the outputs. Borrowed from the estimator, so a plug-in or a user's type can carry a
-    /// name chosen at run time.
-    fn name(&self) -> &str;
-    /// Restarts from estimate `x0` with covariance `p0`.
-    fn reset(&mut self, x0: &State, p0: &Mat4);
-    /// Time update over one control period with the control torque `u` (N·m) held.
+    /// Restarts from estimate `x0` (2n entries) with covariance `p0` (2n×2n).
+    fn reset(&mut self, x0: &[f64], p0: DMatrixView<'_, f64>);
+    /// Time update over `dt` seconds with the control torque `u` (N·m, n entries) held.
     ///
     /// # Errors
     /// A [`FilterError`] when the result is not finite or P is not positive definite.
-    fn predict(&mut self, u: &Vec2) -> Result<(), FilterError>;
+    fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError>;
     /// Measurement update with reading `z` (taken at the end of the period just predicted).
     ///
     /// # Errors
     /// A [`FilterError`] when the innovation covariance or P is not positive definite.
     fn update(&mut self, z: &Measurement) -> Result<(), FilterError>;
-    /// One control period: [`Estimator::predict`] with `u`, then [`Estimator::update`] with
-    /// `z` unless the reading dropped out (`None`). The loop calls this (after handing an
-    /// oracle the period's true state); an estimator that needs the whole period at once (a
-    /// plug-in: one round trip per period) overrides it.
+    /// One control period: [`Estimator::predict`] with `u` over `dt`, then
+    /// [`Estimator::update`] with `z` unless the reading dropped out (`None`). The loop calls
+    /// this (after handing an oracle the period's true state); an estimator that needs the
+    /// whole period at once (a plug-in: one round trip per period) overrides it.
     ///
     /// # Errors
     /// The first [`FilterError`] of the two calls.
-    fn step(&mut self, u: &Vec2, z: Option<&Measurement>) -> Result<(), FilterError> {
-        self.predict(u)?;
+    fn step(&mut self, u: &[f64], dt: f64, z: Option<&Measurement>) -> Result<(), FilterError> {
+        self.predict(u, dt)?;
         match z {
             Some(z) => self.update(z),
             None => Ok(()),
         }
     }
-    /// The current estimate x̂ = (q̂1, q̂2, q̂̇1, q̂̇2).
-    fn estimate(&self) -> &State;
-    /// The current covariance P (zeros for baselines without one).
-    fn covariance(&self) -> &Mat4;
-    /// Whether [`Estimator::covariance`] is meaningful (NEES/NIS are NaN otherwise).
-    fn has_covariance(&self) -> bool {
-        true
-    }
+    /// The current estimate x̂ = (q̂, q̂̇), 2n entries.
+    fn estimate(&self) -> &[f64];
+    /// The current covariance P of x̂ (2n×2n); None for an estimator without one (the
+    /// baselines), whose NEES and NIS are then empty.
+    fn covariance(&self) -> Option<DMatrixView<'_, f64>>;
     /// Diagnostics of the last update.
     fn diagnostics(&self) -> &Diagnostics;
     /// Normalized estimation error squared eᵀ P⁻¹ e of an estimation error `e` = x̂ − x
     /// (None without a covariance, or when P has no Cholesky factor). Filters override it to
     /// reuse the factor of their positive-definiteness check.
-    fn nees(&self, e: &State) -> Option<f64> {
-        if !self.has_covariance() {
-            return None;
+    fn nees(&self, e: &[f64]) -> Option<f64> {
+        let p = self.covariance()?;
+        if p.nrows() == 4 && p.ncols() == 4 && e.len() == 4 {
+            let e = State::from_column_slice(e);
+            return mat4_of(p).cholesky().map(|f| e.dot(&f.solve(&e)));
         }
-        self.covariance().cholesky().map(|f| e.dot(&f.solve(e)))
+        let e = nalgebra::DVector::from_column_slice(e);
+        p.clone_owned().cholesky().map(|f| e.dot(&f.solve(&e)))
     }
-    /// What the filter learns besides the state (d̂, m̂2, mode probabilities); nothing by
-    /// default. The layout (which fields are present) is fixed for the estimator's life.
+    /// The filter's extras (what it learns, its own per-step data); nothing by default. The
+    /// layout of the learned quantities is fixed for the estimator's life.
     fn extras(&self) -> Extras {
         Extras::default()
     }
@@ -244,6 +346,24 @@ pub trait Estimator: Send + std::fmt::Debug {
     fn oracle(&mut self) -> Option<&mut dyn TruthOracle> {
         None
     }
+}
+
+/// A (column-major) view of a 4×4 matrix, as [`Estimator::covariance`] returns it.
+#[inline]
+pub fn view4(p: &Mat4) -> DMatrixView<'_, f64> {
+    DMatrixView::from_slice(p.as_slice(), 4, 4)
+}
+
+/// The arm's state as a static vector, from an [`Estimator::estimate`] of 4 entries.
+#[inline]
+pub fn state_of(x: &[f64]) -> State {
+    State::from_column_slice(&x[..4])
+}
+
+/// A covariance view of 4×4 as a static matrix.
+#[inline]
+pub fn mat4_of(p: DMatrixView<'_, f64>) -> Mat4 {
+    Mat4::from_fn(|i, j| p[(i, j)])
 }
 
 /// eᵀ P⁻¹ e with the same Cholesky routine the built-in filters use for their NEES, for an

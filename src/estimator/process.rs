@@ -40,6 +40,17 @@ impl Default for ProcessModel {
 }
 
 impl ProcessModel {
+    /// This model over a period of `dt` seconds: itself (borrowed) when `dt` is its Ts, so a
+    /// filter predicting over Ts computes exactly what it did before periods were passed in.
+    #[inline]
+    pub fn over(&self, dt: f64) -> std::borrow::Cow<'_, ProcessModel> {
+        if dt == self.ts {
+            std::borrow::Cow::Borrowed(self)
+        } else {
+            std::borrow::Cow::Owned(ProcessModel { ts: dt, ..*self })
+        }
+    }
+
     /// The discretized state map f(x, u) alone (no Jacobian): bit-identical to
     /// `propagate(x, u).0`, for filters that never use F (the UKF's sigma points).
     pub fn step(&self, x: &State, u: &Vec2) -> State {

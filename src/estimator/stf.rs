@@ -14,8 +14,9 @@
 //!
 //! γ does not depend on λ (x⁻ does not depend on P), so computing λ in the update is the
 //! published order. With λ = 1 the prior is the EKF's bit for bit, so a run in which λ never
-//! exceeds 1 equals the EKF exactly. A step with λ > 1 is reported as the robust branch in the
-//! diagnostics (`robust_fraction` is then the share of steps the filter faded).
+//! exceeds 1 equals the EKF exactly. λ of the last update is reported in the filter's
+//! [`Extras::fading`](super::Extras::fading); a step with λ > 1 is also reported as the robust
+//! branch (`robust_fraction` is then the share of steps the filter faded).
 //!
 //! The V recursion has weights ρ/(1+ρ) and 1/(1+ρ): with ρ = 0.95 its memory is about two
 //! samples, as the published formula implies. Defaults: ρ = 0.95, β = 1 (the told R is
@@ -29,7 +30,7 @@
 
 use super::core::{KalmanCore, cholesky, diagnostics_of, innovation_cov, kalman_state_methods};
 use super::process::ProcessModel;
-use super::{Branch, Estimator, EstimatorConfig, FilterError};
+use super::{Branch, Estimator, EstimatorConfig, Extras, FilterError};
 use crate::math::{Mat4, State, Vec2};
 use nalgebra::SMatrix;
 use serde::{Deserialize, Serialize};
@@ -94,6 +95,8 @@ pub struct Stf {
     v_m: usize,
     /// λ of the last update (1 before any).
     lambda: f64,
+    /// Whether the last update faded (λ > 1), as a branch ([`Branch::None`] before any).
+    branch: Branch,
 }
 
 impl Stf {
@@ -110,6 +113,7 @@ impl Stf {
             v: Mat4::zeros(),
             v_m: 0,
             lambda: 1.0,
+            branch: Branch::None,
         }
     }
 
@@ -135,46 +139,44 @@ impl Stf {
         if !lambda.is_finite() {
             return Err(FilterError::NonFinite);
         }
-        let branch = if lambda > 1.0 {
+        if lambda > 1.0 {
             let x = self.core.x;
             self.core.set_prior(x, &(self.a * lambda + self.q))?;
             let p = self.core.p;
             let chol = cholesky(innovation_cov::<4, M>(&p, &self.r))
                 .ok_or(FilterError::InnovationNotPositiveDefinite)?;
             self.core.joseph::<M>(&p, &self.r, &inn.nu, &chol)?;
-            Branch::Robust
         } else {
             let p = self.core.p;
             self.core.joseph::<M>(&p, &self.r, &inn.nu, &inn.chol)?;
-            Branch::Ekf
-        };
+        }
         self.v = Mat4::zeros();
         self.v.fixed_view_mut::<M, M>(0, 0).copy_from(&v);
         self.v_m = M;
         self.lambda = lambda;
-        self.core.diag = diagnostics_of(&inn, branch, f64::NAN);
+        self.branch = if lambda > 1.0 { Branch::Robust } else { Branch::Ekf };
+        self.core.diag = diagnostics_of(&inn);
         Ok(())
     }
 }
 
 impl Estimator for Stf {
-    fn name(&self) -> &str {
-        "stf"
-    }
-
-    fn reset(&mut self, x0: &State, p0: &Mat4) {
+    fn reset(&mut self, x0: &[f64], p0: nalgebra::DMatrixView<'_, f64>) {
+        let (x0, p0) = (&super::state_of(x0), &super::mat4_of(p0));
         self.core.reset(x0, p0);
         self.a = Mat4::zeros();
         self.v = Mat4::zeros();
         self.v_m = 0;
         self.lambda = 1.0;
+        self.branch = Branch::None;
     }
 
-    fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
+    fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
+        let u = &Vec2::from_column_slice(&u[..2]);
         if !u.iter().all(|v| v.is_finite()) {
             return Err(FilterError::NonFinite);
         }
-        let (xp, f) = self.model.propagate(&self.core.x, u);
+        let (xp, f) = self.model.over(dt).propagate(&self.core.x, u);
         if !xp.iter().chain(f.iter()).all(|v| v.is_finite()) {
             return Err(FilterError::NonFinite);
         }
@@ -184,4 +186,9 @@ impl Estimator for Stf {
     }
 
     kalman_state_methods!();
+
+    /// The fading factor λ of the last update.
+    fn extras(&self) -> Extras {
+        Extras { fading: Some(self.lambda), branch: self.branch, ..Extras::default() }
+    }
 }

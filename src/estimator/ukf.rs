@@ -183,15 +183,13 @@ impl Ukf {
 }
 
 impl Estimator for Ukf {
-    fn name(&self) -> &str {
-        "ukf"
-    }
-
-    fn reset(&mut self, x0: &State, p0: &Mat4) {
+    fn reset(&mut self, x0: &[f64], p0: nalgebra::DMatrixView<'_, f64>) {
+        let (x0, p0) = (&super::state_of(x0), &super::mat4_of(p0));
         self.core.reset(x0, p0);
     }
 
-    fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
+    fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
+        let u = &Vec2::from_column_slice(&u[..2]);
         let factor = match self.core.factor {
             Some(f) => f,
             None => {
@@ -201,7 +199,7 @@ impl Estimator for Ukf {
                 cholesky(self.core.p).ok_or(FilterError::CovarianceNotPositiveDefinite)?
             }
         };
-        let (x, p) = unscented_predict(&self.model, &self.cfg, &self.core.x, &factor, &self.q, u)?;
+        let (x, p) = unscented_predict(&self.model.over(dt), &self.cfg, &self.core.x, &factor, &self.q, u)?;
         self.core.set_prior(x, &p)
     }
 

@@ -52,7 +52,7 @@ use super::core::{
     kalman_state_methods, symmetrize,
 };
 use super::process::ProcessModel;
-use super::{Branch, Estimator, EstimatorConfig, FilterError};
+use super::{Estimator, EstimatorConfig, FilterError};
 use crate::math::{Mat4, State, Vec2};
 use nalgebra::SMatrix;
 use serde::{Deserialize, Serialize};
@@ -241,23 +241,21 @@ impl Vbakf {
         self.u_hat = u_post;
         self.u_mat = Mat4::zeros();
         self.u_mat.fixed_view_mut::<M, M>(0, 0).copy_from(&symmetrize(&u_new));
-        self.core.diag = diagnostics_of(&inn, Branch::None, f64::NAN);
+        self.core.diag = diagnostics_of(&inn);
         Ok(())
     }
 }
 
 impl Estimator for Vbakf {
-    fn name(&self) -> &str {
-        "vbakf"
-    }
-
-    fn reset(&mut self, x0: &State, p0: &Mat4) {
+    fn reset(&mut self, x0: &[f64], p0: nalgebra::DMatrixView<'_, f64>) {
+        let (x0, p0) = (&super::state_of(x0), &super::mat4_of(p0));
         self.core.reset(x0, p0);
         self.start_r(self.m);
     }
 
-    fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
-        self.model.ekf_predict(&mut self.core, &self.q, u)?;
+    fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
+        let u = &Vec2::from_column_slice(&u[..2]);
+        self.model.over(dt).ekf_predict(&mut self.core, &self.q, u)?;
         let (rho, mf) = (self.cfg.rho, self.m as f64);
         self.u_hat = rho * (self.u_hat - mf - 1.0) + mf + 1.0;
         self.u_mat *= rho;
@@ -327,24 +325,22 @@ impl Vbr {
             self.alpha[i] = alpha[i];
         }
         self.beta = beta;
-        self.core.diag = diagnostics_of(&inn, Branch::None, f64::NAN);
+        self.core.diag = diagnostics_of(&inn);
         Ok(())
     }
 }
 
 impl Estimator for Vbr {
-    fn name(&self) -> &str {
-        "vbr"
-    }
-
-    fn reset(&mut self, x0: &State, p0: &Mat4) {
+    fn reset(&mut self, x0: &[f64], p0: nalgebra::DMatrixView<'_, f64>) {
+        let (x0, p0) = (&super::state_of(x0), &super::mat4_of(p0));
         self.core.reset(x0, p0);
         self.alpha = State::repeat(self.cfg.alpha0);
         self.beta = self.r0 * self.cfg.alpha0;
     }
 
-    fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
-        self.model.ekf_predict(&mut self.core, &self.q, u)?;
+    fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
+        let u = &Vec2::from_column_slice(&u[..2]);
+        self.model.over(dt).ekf_predict(&mut self.core, &self.q, u)?;
         self.alpha *= self.cfg.rho;
         self.beta *= self.cfg.rho;
         Ok(())

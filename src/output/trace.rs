@@ -73,7 +73,7 @@ impl TraceWriter {
         }
         header.push('\n');
         let error = out.write_all(header.as_bytes()).err();
-        let learned = (layout != &Extras::default()).then_some((*layout, *nominal, m2_true));
+        let learned = layout.has_columns().then_some((*layout, *nominal, m2_true));
         Ok(Self { out: Some(out), tmp, dest: dest.to_path_buf(), m, line: String::new(), error, learned })
     }
 

@@ -4,7 +4,7 @@ use super::{
     Fault, KIND_END, KIND_STEP, PluginProcess, PluginSpec, REPLY_BASE_LEN, REQUEST_LEN,
     STATUS_FAIL_COVARIANCE, STATUS_FAIL_NUMERIC, STATUS_NO_COVARIANCE, STATUS_OK, checkin, checkout, clip,
 };
-use crate::estimator::{Branch, Diagnostics, Estimator, Extras, FilterError, MAX_MODES, Measurement};
+use crate::estimator::{Branch, Diagnostics, Estimator, Extras, FilterError, MAX_MODES, Measurement, view4};
 use crate::math::{Mat4, State, Vec2};
 use crate::scenario::Scenario;
 use serde_json::{Map, Value, json};
@@ -127,6 +127,8 @@ pub struct PluginEstimator {
     p: Mat4,
     has_cov: bool,
     diag: Diagnostics,
+    /// The branch the last reply reported (wire slot 22).
+    branch: Branch,
     /// Extras of the last reply, in the order of `extra_names`.
     extras: Vec<f64>,
     extra_names: Vec<String>,
@@ -150,7 +152,8 @@ impl PluginEstimator {
             x: State::zeros(),
             p: Mat4::zeros(),
             has_cov: true,
-            diag: Diagnostics { nis: f64::NAN, gamma: f64::NAN, ..Diagnostics::default() },
+            diag: Diagnostics::NONE,
+            branch: Branch::None,
             extras: Vec::new(),
             extra_names: Vec::new(),
             u: Vec2::zeros(),
@@ -286,9 +289,10 @@ impl PluginEstimator {
             self.p = Mat4::zeros();
         }
         if m > 0 {
-            self.diag.nis = f(21);
+            let nis = f(21);
+            self.diag.nis = nis.is_finite().then_some(nis);
             self.diag.m = m;
-            self.diag.branch = match f(22) as i64 {
+            self.branch = match f(22) as i64 {
                 1 => Branch::Ekf,
                 2 => Branch::Robust,
                 _ => Branch::None,
@@ -310,24 +314,22 @@ impl Drop for PluginEstimator {
 }
 
 impl Estimator for PluginEstimator {
-    fn name(&self) -> &str {
-        &self.name
-    }
-
-    fn reset(&mut self, x0: &State, p0: &Mat4) {
+    fn reset(&mut self, x0: &[f64], p0: nalgebra::DMatrixView<'_, f64>) {
+        let (x0, p0) = (&crate::estimator::state_of(x0), &crate::estimator::mat4_of(p0));
         self.x = *x0;
         self.p = *p0;
         self.has_cov = true;
         self.k = 0;
         self.failed = false;
-        self.diag = Diagnostics { nis: f64::NAN, gamma: f64::NAN, ..Diagnostics::default() };
+        self.diag = Diagnostics::NONE;
+        self.branch = Branch::None;
         if let Err(f) = self.open_run(x0, p0) {
             self.fail(f);
         }
     }
 
-    fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
-        self.u = *u;
+    fn predict(&mut self, u: &[f64], _dt: f64) -> Result<(), FilterError> {
+        self.u = Vec2::from_column_slice(&u[..2]);
         if self.failed { Err(FilterError::NonFinite) } else { Ok(()) }
     }
 
@@ -335,21 +337,17 @@ impl Estimator for PluginEstimator {
         self.round_trip(Some(z))
     }
 
-    fn step(&mut self, u: &Vec2, z: Option<&Measurement>) -> Result<(), FilterError> {
-        self.u = *u;
+    fn step(&mut self, u: &[f64], _dt: f64, z: Option<&Measurement>) -> Result<(), FilterError> {
+        self.u = Vec2::from_column_slice(&u[..2]);
         self.round_trip(z)
     }
 
-    fn estimate(&self) -> &State {
-        &self.x
+    fn estimate(&self) -> &[f64] {
+        self.x.as_slice()
     }
 
-    fn covariance(&self) -> &Mat4 {
-        &self.p
-    }
-
-    fn has_covariance(&self) -> bool {
-        self.has_cov
+    fn covariance(&self) -> Option<nalgebra::DMatrixView<'_, f64>> {
+        self.has_cov.then(|| view4(&self.p))
     }
 
     fn diagnostics(&self) -> &Diagnostics {
@@ -357,7 +355,7 @@ impl Estimator for PluginEstimator {
     }
 
     fn extras(&self) -> Extras {
-        let mut x = Extras::default();
+        let mut x = Extras { branch: self.branch, ..Extras::default() };
         let mut d = [f64::NAN; 2];
         let mut has_d = false;
         for (name, v) in self.extra_values() {
@@ -381,10 +379,10 @@ impl Estimator for PluginEstimator {
         x
     }
 
-    fn nees(&self, e: &State) -> Option<f64> {
+    fn nees(&self, e: &[f64]) -> Option<f64> {
         if !self.has_cov {
             return None;
         }
-        crate::estimator::nees_of(&self.p, e)
+        crate::estimator::nees_of(&self.p, &crate::estimator::state_of(e))
     }
 }

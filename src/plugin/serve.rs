@@ -98,9 +98,9 @@ pub fn serve(name: &str, input: &mut dyn BufRead, output: &mut dyn Write) -> Res
             cfg.validate()?;
             let est = crate::registry::build_named(name, &cfg)
                 .ok_or_else(|| bad(format!("unknown estimator `{name}`")))?;
-            Ok((est, x0, p0))
+            Ok((est, x0, p0, cfg.process.ts))
         });
-        let (mut est, x0, p0) = match built {
+        let (mut est, x0, p0, ts) = match built {
             Ok(b) => b,
             Err(e) => {
                 let r = json!({"ok": false, "error": e.to_string()});
@@ -108,7 +108,7 @@ pub fn serve(name: &str, input: &mut dyn BufRead, output: &mut dyn Write) -> Res
                 continue;
             }
         };
-        est.reset(&x0, &p0);
+        est.reset(x0.as_slice(), crate::estimator::view4(&p0));
         let extras: Vec<String> = extra_values(est.as_ref()).into_iter().map(|(n, _)| n).collect();
         let r = json!({"ok": true, "extras": extras});
         writeln!(output, "{r}").and_then(|()| output.flush()).map_err(io)?;
@@ -130,24 +130,29 @@ pub fn serve(name: &str, input: &mut dyn BufRead, output: &mut dyn Write) -> Res
             }
             let u = Vec2::new(v(2), v(3));
             let m = v(4) as usize;
-            let z = (m > 0).then(|| Measurement {
-                y: State::new(v(5), v(6), v(7), v(8)),
-                mode: if m == 2 { MeasureMode::Position } else { MeasureMode::Full },
+            let z = (m > 0).then(|| {
+                Measurement::new(
+                    if m == 2 { MeasureMode::Position } else { MeasureMode::Full },
+                    &[v(5), v(6), v(7), v(8)],
+                )
             });
-            let result = if failed { Err(FilterError::NonFinite) } else { est.step(&u, z.as_ref()) };
-            let x = *est.estimate();
-            let p = *est.covariance();
+            let result =
+                if failed { Err(FilterError::NonFinite) } else { est.step(u.as_slice(), ts, z.as_ref()) };
+            let x = crate::estimator::state_of(est.estimate());
+            let cov = est.covariance().map(crate::estimator::mat4_of);
+            let p = cov.unwrap_or_else(Mat4::zeros);
             let status = match result {
                 Err(
                     FilterError::CovarianceNotPositiveDefinite | FilterError::InnovationNotPositiveDefinite,
                 ) => STATUS_FAIL_COVARIANCE,
                 Err(FilterError::NonFinite) => STATUS_FAIL_NUMERIC,
-                Ok(()) if est.has_covariance() => STATUS_OK,
+                Ok(()) if cov.is_some() => STATUS_OK,
                 Ok(()) => STATUS_NO_COVARIANCE,
             };
             failed |= result.is_err();
             let d = est.diagnostics();
-            let branch = match d.branch {
+            let extra = est.extras();
+            let branch = match extra.branch {
                 Branch::None => 0.0,
                 Branch::Ekf => 1.0,
                 Branch::Robust => 2.0,
@@ -160,9 +165,8 @@ pub fn serve(name: &str, input: &mut dyn BufRead, output: &mut dyn Write) -> Res
                     vals[5 + 4 * i + j] = p[(i, j)];
                 }
             }
-            vals[21] = d.nis;
+            vals[21] = d.nis().unwrap_or(f64::NAN);
             vals[22] = branch;
-            let extra = est.extras();
             let mut tail = [f64::NAN; 3 + crate::estimator::MAX_MODES];
             let mut n = 0;
             if let Some(d) = extra.d_hat {

@@ -1,4 +1,5 @@
 use super::common::{config, is_spd, normal_state, reading, tuning};
+use crate::support::Arm2;
 use arekf_bench::arm::ArmParams;
 use arekf_bench::estimator::{
     Arekf, ArekfConfig, ArekfVariant, Branch, Ekf, Estimator, EstimatorConfig, HINF_GAMMA_RAISE, MeasureMode,
@@ -60,17 +61,17 @@ fn arekf_that_never_switches_equals_ekf_bit_for_bit() {
                 let mut ekf = Ekf::new(&cfg);
                 let mut arekf = Arekf::new(&cfg);
                 let p0 = Mat4::identity() * 1e-2;
-                ekf.reset(&State::zeros(), &p0);
-                arekf.reset(&State::zeros(), &p0);
+                ekf.reset4(&State::zeros(), &p0);
+                arekf.reset4(&State::zeros(), &p0);
                 paper_like_run(mode, 2000, 31, |u, _truth, z| {
-                    ekf.predict(u).unwrap();
-                    arekf.predict(u).unwrap();
+                    ekf.predict4(u).unwrap();
+                    arekf.predict4(u).unwrap();
                     ekf.update(z).unwrap();
                     arekf.update(z).unwrap();
-                    assert_eq!(arekf.diagnostics().branch, Branch::Ekf);
-                    assert_eq!(ekf.estimate(), arekf.estimate());
-                    assert_eq!(ekf.covariance(), arekf.covariance());
-                    assert_eq!(ekf.diagnostics().nis, arekf.diagnostics().nis);
+                    assert_eq!(arekf.extras().branch, Branch::Ekf);
+                    assert_eq!(ekf.x4(), arekf.x4());
+                    assert_eq!(ekf.p4(), arekf.p4());
+                    assert_eq!(ekf.nis4(), arekf.nis4());
                 });
             }
         }
@@ -86,19 +87,19 @@ fn table_ii_arekf_uses_both_branches_on_a_mismatched_run() {
         let cfg = paper_cfg(MeasureMode::Full, tuning(ArekfVariant::Fading, test, 0.9));
         let mut ekf = Ekf::new(&cfg);
         let mut arekf = Arekf::new(&cfg);
-        ekf.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
-        arekf.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
+        ekf.reset4(&State::zeros(), &(Mat4::identity() * 1e-2));
+        arekf.reset4(&State::zeros(), &(Mat4::identity() * 1e-2));
         let (mut robust, mut steps) = (0, 0);
         paper_like_run(MeasureMode::Full, 2000, 32, |u, _truth, z| {
-            ekf.predict(u).unwrap();
-            arekf.predict(u).unwrap();
+            ekf.predict4(u).unwrap();
+            arekf.predict4(u).unwrap();
             ekf.update(z).unwrap();
             arekf.update(z).unwrap();
             steps += 1;
-            robust += usize::from(arekf.diagnostics().branch == Branch::Robust);
+            robust += usize::from(arekf.extras().branch == Branch::Robust);
         });
         assert!(robust > 0 && robust < steps, "{test:?}: robust on {robust} of {steps} steps");
-        assert!((ekf.estimate() - arekf.estimate()).abs().max() > 0.0);
+        assert!((ekf.x4() - arekf.x4()).abs().max() > 0.0);
     }
 }
 
@@ -115,16 +116,16 @@ fn fading_and_literal_with_lambda_one_equal_ekf_bit_for_bit() {
             let cfg = paper_cfg(mode, arekf_cfg);
             let mut ekf = Ekf::new(&cfg);
             let mut arekf = Arekf::new(&cfg);
-            ekf.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
-            arekf.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
+            ekf.reset4(&State::zeros(), &(Mat4::identity() * 1e-2));
+            arekf.reset4(&State::zeros(), &(Mat4::identity() * 1e-2));
             paper_like_run(mode, 1000, 33, |u, _truth, z| {
-                ekf.predict(u).unwrap();
-                arekf.predict(u).unwrap();
+                ekf.predict4(u).unwrap();
+                arekf.predict4(u).unwrap();
                 ekf.update(z).unwrap();
                 arekf.update(z).unwrap();
-                assert_eq!(arekf.diagnostics().branch, Branch::Robust);
-                assert_eq!(ekf.estimate(), arekf.estimate());
-                assert_eq!(ekf.covariance(), arekf.covariance());
+                assert_eq!(arekf.extras().branch, Branch::Robust);
+                assert_eq!(ekf.x4(), arekf.x4());
+                assert_eq!(ekf.p4(), arekf.p4());
             });
         }
     }
@@ -140,21 +141,21 @@ fn robust_step_is_an_ekf_update_with_the_variants_prior() {
             let cfg = paper_cfg(mode, tuning(variant, SwitchTest::Trace, ALPHA_ALWAYS_ROBUST));
             let lambda = cfg.arekf.lambda;
             let mut arekf = Arekf::new(&cfg);
-            arekf.reset(&State::new(0.1, 0.2, 0.0, 0.0), &(Mat4::identity() * 1e-2));
+            arekf.reset4(&State::new(0.1, 0.2, 0.0, 0.0), &(Mat4::identity() * 1e-2));
             paper_like_run(mode, 300, 34, |u, _truth, z| {
-                arekf.predict(u).unwrap();
-                let (x_prior, p_prior) = (*arekf.estimate(), *arekf.covariance());
+                arekf.predict4(u).unwrap();
+                let (x_prior, p_prior) = (arekf.x4(), arekf.p4());
                 let xi = match variant {
                     ArekfVariant::Fading => p_prior / lambda,
                     _ => p_prior * lambda,
                 };
                 let mut ekf = Ekf::new(&cfg);
-                ekf.reset(&x_prior, &xi);
+                ekf.reset4(&x_prior, &xi);
                 ekf.update(z).unwrap();
                 arekf.update(z).unwrap();
-                assert_eq!(arekf.diagnostics().branch, Branch::Robust);
-                assert_eq!(ekf.estimate(), arekf.estimate());
-                assert_eq!(ekf.covariance(), arekf.covariance());
+                assert_eq!(arekf.extras().branch, Branch::Robust);
+                assert_eq!(ekf.x4(), arekf.x4());
+                assert_eq!(ekf.p4(), arekf.p4());
             });
         }
     }
@@ -171,22 +172,23 @@ fn hinf_raises_infeasible_gamma_and_keeps_p_positive_definite() {
         assert_eq!(cfg.arekf.gamma.to_bits(), 0.001_f64.to_bits());
         let r = cfg.r;
         let mut arekf = Arekf::new(&cfg);
-        arekf.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
+        arekf.reset4(&State::zeros(), &(Mat4::identity() * 1e-2));
         let m = mode.dim();
         paper_like_run(mode, 2000, 35, |u, _truth, z| {
-            arekf.predict(u).unwrap();
-            let p_prior = *arekf.covariance();
+            arekf.predict4(u).unwrap();
+            let p_prior = arekf.p4();
             let lmax = p_prior.symmetric_eigenvalues().max();
             arekf.update(z).unwrap();
-            let d = arekf.diagnostics();
+            let d = arekf.extras();
+            let d_gamma = d.gamma.unwrap_or(f64::NAN);
             assert_eq!(d.branch, Branch::Robust);
             assert!(0.001_f64.powi(2) <= lmax);
             let want = HINF_GAMMA_RAISE * lmax.sqrt();
-            assert!((d.gamma - want).abs() <= 1e-12 * want, "γ = {} vs {want}", d.gamma);
-            let p = arekf.covariance();
-            assert!(is_spd(p), "P = {p}");
+            assert!((d_gamma - want).abs() <= 1e-12 * want, "γ = {d_gamma} vs {want}");
+            let p = arekf.p4();
+            assert!(is_spd(&p), "P = {p}");
             // Information form with explicit inverses, as an independent reference.
-            let info = p_prior.try_inverse().unwrap() - Mat4::identity() / (d.gamma * d.gamma)
+            let info = p_prior.try_inverse().unwrap() - Mat4::identity() / (d_gamma * d_gamma)
                 + Mat4::from_fn(|i, j| if i == j && i < m { 1.0 / r[i] } else { 0.0 });
             let p_ref = info.try_inverse().unwrap();
             let rel = (p - p_ref).abs().max() / p_ref.abs().max();
@@ -203,18 +205,18 @@ fn hinf_keeps_feasible_gamma() {
         ArekfConfig { gamma: 1.0, ..tuning(ArekfVariant::Hinf, SwitchTest::Trace, ALPHA_ALWAYS_ROBUST) },
     );
     let mut arekf = Arekf::new(&cfg);
-    arekf.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
+    arekf.reset4(&State::zeros(), &(Mat4::identity() * 1e-2));
     paper_like_run(MeasureMode::Full, 200, 36, |u, _truth, z| {
-        arekf.predict(u).unwrap();
-        let p_prior = *arekf.covariance();
-        let x_prior = *arekf.estimate();
+        arekf.predict4(u).unwrap();
+        let p_prior = arekf.p4();
+        let x_prior = arekf.x4();
         arekf.update(z).unwrap();
-        assert_eq!(arekf.diagnostics().gamma.to_bits(), 1.0_f64.to_bits());
+        assert_eq!(arekf.extras().gamma.unwrap_or(f64::NAN).to_bits(), 1.0_f64.to_bits());
         let xi = (p_prior.try_inverse().unwrap() - Mat4::identity()).try_inverse().unwrap();
         let mut ekf = Ekf::new(&cfg);
-        ekf.reset(&x_prior, &xi);
+        ekf.reset4(&x_prior, &xi);
         ekf.update(z).unwrap();
-        let rel = (ekf.covariance() - arekf.covariance()).abs().max() / ekf.covariance().abs().max();
+        let rel = (ekf.p4() - arekf.p4()).abs().max() / ekf.p4().abs().max();
         assert!(rel < 1e-10, "relative |ΔP| = {rel:e}");
     });
 }
@@ -227,13 +229,13 @@ fn innovation_estimate_follows_the_spec_recursion() {
     let rho = cfg.arekf.rho;
     let mut arekf = Arekf::new(&cfg);
     for _ in 0..2 {
-        arekf.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
+        arekf.reset4(&State::zeros(), &(Mat4::identity() * 1e-2));
         let mut want = Mat4::zeros();
         let mut first = true;
         paper_like_run(MeasureMode::Full, 50, 37, |u, _truth, z| {
-            arekf.predict(u).unwrap();
+            arekf.predict4(u).unwrap();
             arekf.update(z).unwrap();
-            let nu = arekf.diagnostics().innovation;
+            let nu = State::from_column_slice(arekf.diagnostics().innovation());
             let yy = nu * nu.transpose();
             want = if first { yy } else { (want * rho + yy) / (rho + 1.0) };
             first = false;
@@ -249,17 +251,17 @@ fn innovation_estimate_follows_the_spec_recursion() {
 fn trace_test_switches_on_a_large_innovation() {
     let cfg = paper_cfg(MeasureMode::Full, ArekfConfig::default());
     let mut arekf = Arekf::new(&cfg);
-    arekf.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
-    arekf.predict(&Vec2::new(0.0, 0.0)).unwrap();
-    let x = *arekf.estimate();
+    arekf.reset4(&State::zeros(), &(Mat4::identity() * 1e-2));
+    arekf.predict4(&Vec2::new(0.0, 0.0)).unwrap();
+    let x = arekf.x4();
     let near = reading(&x, &State::repeat(1e-3), MeasureMode::Full);
     arekf.update(&near).unwrap();
-    assert_eq!(arekf.diagnostics().branch, Branch::Ekf);
-    arekf.predict(&Vec2::new(0.0, 0.0)).unwrap();
-    let x = *arekf.estimate();
+    assert_eq!(arekf.extras().branch, Branch::Ekf);
+    arekf.predict4(&Vec2::new(0.0, 0.0)).unwrap();
+    let x = arekf.x4();
     let far = reading(&x, &State::repeat(2.0), MeasureMode::Full);
     arekf.update(&far).unwrap();
-    assert_eq!(arekf.diagnostics().branch, Branch::Robust);
+    assert_eq!(arekf.extras().branch, Branch::Robust);
 }
 
 /// Out-of-range AREKF tuning is rejected with the scenario key named; Table II passes.
@@ -309,20 +311,19 @@ fn nonfinite_reading_is_an_error_and_changes_nothing() {
     let cfg = EstimatorConfig::default();
     for name in arekf_bench::estimator::ESTIMATOR_NAMES {
         let mut e = build(name, &cfg).unwrap();
-        assert_eq!(e.name(), *name);
-        e.reset(&State::new(0.1, 0.2, 0.3, 0.4), &(Mat4::identity() * 1e-2));
-        e.predict(&Vec2::new(1.0, 0.0)).unwrap();
-        let (x, p) = (*e.estimate(), *e.covariance());
+        e.reset4(&State::new(0.1, 0.2, 0.3, 0.4), &(Mat4::identity() * 1e-2));
+        e.predict4(&Vec2::new(1.0, 0.0)).unwrap();
+        let (x, p) = (e.x4(), e.covariance().map(arekf_bench::estimator::mat4_of));
         let mut y = State::repeat(0.1);
         y[1] = f64::NAN;
-        let z = arekf_bench::estimator::Measurement { y, mode: MeasureMode::Full };
+        let z = arekf_bench::estimator::Measurement::new(MeasureMode::Full, y.as_slice());
         if let Some(o) = e.oracle() {
-            o.observe_truth(&y);
+            o.observe_truth(y.as_slice());
         }
         assert!(e.update(&z).is_err(), "{name}");
-        assert_eq!(e.estimate(), &x, "{name}");
-        assert_eq!(e.covariance(), &p, "{name}");
-        assert!(e.predict(&Vec2::new(f64::INFINITY, 0.0)).is_err() || !e.has_covariance(), "{name}");
+        assert_eq!(e.x4(), x, "{name}");
+        assert_eq!(e.covariance().map(arekf_bench::estimator::mat4_of), p, "{name}");
+        assert!(e.predict4(&Vec2::new(f64::INFINITY, 0.0)).is_err() || e.covariance().is_none(), "{name}");
     }
     assert!(build("no-such-estimator", &cfg).is_none());
 }
@@ -336,37 +337,37 @@ fn baselines_return_reading_or_truth() {
     let ts = cfg.process.ts;
     let mut raw = build("raw", &cfg).unwrap();
     let x0 = State::new(0.1, 0.2, 0.0, 0.0);
-    raw.reset(&x0, &Mat4::identity());
-    raw.predict(&Vec2::zeros()).unwrap();
+    raw.reset4(&x0, &Mat4::identity());
+    raw.predict4(&Vec2::zeros()).unwrap();
     let y = State::new(0.11, 0.18, 0.0, 0.0);
-    raw.update(&arekf_bench::estimator::Measurement { y, mode: MeasureMode::Position })
+    raw.update(&arekf_bench::estimator::Measurement::new(MeasureMode::Position, y.as_slice()))
         .unwrap();
     let want = State::new(0.11, 0.18, (0.11 - 0.1) / ts, (0.18 - 0.2) / ts);
-    assert!((raw.estimate() - want).abs().max() < 1e-12);
-    raw.predict(&Vec2::zeros()).unwrap();
-    raw.predict(&Vec2::zeros()).unwrap(); // a dropped reading in between
+    assert!((raw.x4() - want).abs().max() < 1e-12);
+    raw.predict4(&Vec2::zeros()).unwrap();
+    raw.predict4(&Vec2::zeros()).unwrap(); // a dropped reading in between
     let y2 = State::new(0.13, 0.18, 0.0, 0.0);
-    raw.update(&arekf_bench::estimator::Measurement { y: y2, mode: MeasureMode::Position })
+    raw.update(&arekf_bench::estimator::Measurement::new(MeasureMode::Position, y2.as_slice()))
         .unwrap();
-    assert!((raw.estimate()[2] - 0.02 / (2.0 * ts)).abs() < 1e-9);
+    assert!((raw.x4()[2] - 0.02 / (2.0 * ts)).abs() < 1e-9);
     let full = State::new(1.0, 2.0, 3.0, 4.0);
-    raw.update(&arekf_bench::estimator::Measurement { y: full, mode: MeasureMode::Full })
+    raw.update(&arekf_bench::estimator::Measurement::new(MeasureMode::Full, full.as_slice()))
         .unwrap();
-    assert_eq!(raw.estimate(), &full);
-    assert!(!raw.has_covariance() && raw.diagnostics().nis.is_nan());
+    assert_eq!(raw.x4(), full);
+    assert!(raw.covariance().is_none() && raw.nis4().is_nan());
 
     let mut truth = build("truth", &cfg).unwrap();
-    truth.reset(&x0, &Mat4::identity());
-    truth.predict(&Vec2::zeros()).unwrap();
+    truth.reset4(&x0, &Mat4::identity());
+    truth.predict4(&Vec2::zeros()).unwrap();
     let x = State::new(-1.0, 0.5, 0.25, 2.0);
-    truth.oracle().expect("truth is an oracle").observe_truth(&x);
-    truth.update(&arekf_bench::estimator::Measurement { y: full, mode: MeasureMode::Full }).unwrap();
-    assert_eq!(truth.estimate(), &x);
+    truth.oracle().expect("truth is an oracle").observe_truth(x.as_slice());
+    truth.update(&arekf_bench::estimator::Measurement::new(MeasureMode::Full, full.as_slice())).unwrap();
+    assert_eq!(truth.x4(), x);
     // Between readings the oracle holds the state of the last one.
-    truth.predict(&Vec2::zeros()).unwrap();
-    truth.oracle().expect("truth is an oracle").observe_truth(&full);
-    assert_eq!(truth.estimate(), &x);
+    truth.predict4(&Vec2::zeros()).unwrap();
+    truth.oracle().expect("truth is an oracle").observe_truth(full.as_slice());
+    assert_eq!(truth.x4(), x);
     // Only the oracle has the truth path.
     assert!(raw.oracle().is_none() && build("ekf", &cfg).unwrap().oracle().is_none());
-    assert!(!truth.has_covariance() && truth.diagnostics().nis.is_nan());
+    assert!(truth.covariance().is_none() && truth.nis4().is_nan());
 }

@@ -1,4 +1,5 @@
 use super::common::normal_state;
+use crate::support::Arm2;
 use arekf_bench::arm::ArmParams;
 use arekf_bench::estimator::{Discretization, Ekf, Estimator, EstimatorConfig, MeasureMode, Measurement};
 use arekf_bench::math::{Mat4, State, Vec2};
@@ -59,7 +60,7 @@ fn monte_carlo(
         let mut plant = AnalyticPlant::new(nominal, 0.001, 5);
         plant.set_state(&State::zeros());
         let mut ekf = Ekf::new(&cfg);
-        ekf.reset(&normal_state(&mut init_rng, &State::repeat(0.1)), &p0);
+        ekf.reset4(&normal_state(&mut init_rng, &State::repeat(0.1)), &p0);
         for (k, sum) in sum_nees.iter_mut().enumerate() {
             let t = k as f64 * 0.005;
             let x = plant.state();
@@ -73,13 +74,13 @@ fn monte_carlo(
                 y[2] = 0.0;
                 y[3] = 0.0;
             }
-            ekf.predict(&u).unwrap();
-            ekf.update(&Measurement { y, mode }).unwrap();
-            let e = ekf.estimate() - truth;
-            let nees = e.dot(&ekf.covariance().cholesky().unwrap().solve(&e));
+            ekf.predict4(&u).unwrap();
+            ekf.update(&Measurement::new(mode, y.as_slice())).unwrap();
+            let e = ekf.x4() - truth;
+            let nees = e.dot(&ekf.p4().cholesky().unwrap().solve(&e));
             *sum += nees;
             total_nees += nees;
-            total_nis += ekf.diagnostics().nis / mode.dim() as f64;
+            total_nis += ekf.nis4() / mode.dim() as f64;
         }
     }
     let dof = 4.0 * runs as f64;

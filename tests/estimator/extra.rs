@@ -1,4 +1,5 @@
 use super::common::{config, is_spd, normal_state, reading};
+use crate::support::Arm2;
 use arekf_bench::arm::ArmParams;
 use arekf_bench::estimator::{
     ArekfConfig, Ekf, Estimator, EstimatorConfig, FilterError, Huber, HuberConfig, MeasureMode, Measurement,
@@ -74,8 +75,8 @@ fn ukf_equals_kalman_filter_on_linear_arm() {
             let mut rng = ChaCha8Rng::seed_from_u64(51);
             let p0 = correlated_p0(&mut rng);
             let x0 = State::new(0.3, -0.2, 0.5, -1.0);
-            ekf.reset(&x0, &p0);
-            ukf.reset(&x0, &p0);
+            ekf.reset4(&x0, &p0);
+            ukf.reset4(&x0, &p0);
             let model = cfg.process;
             let mut truth = x0;
             let (mut worst_x, mut worst_p) = (0.0_f64, 0.0_f64);
@@ -83,14 +84,14 @@ fn ukf_equals_kalman_filter_on_linear_arm() {
                 let u = Vec2::new((k as f64 * 0.05).sin(), 0.5 * (k as f64 * 0.03).cos());
                 truth = model.propagate(&truth, &u).0 + normal_state(&mut rng, &State::repeat(q.sqrt()));
                 let z = reading(&truth, &normal_state(&mut rng, &State::repeat(r.sqrt())), mode);
-                ekf.predict(&u).unwrap();
-                ukf.predict(&u).unwrap();
-                let dp = (ukf.covariance() - ekf.covariance()).abs().max() / ekf.covariance().abs().max();
+                ekf.predict4(&u).unwrap();
+                ukf.predict4(&u).unwrap();
+                let dp = (ukf.p4() - ekf.p4()).abs().max() / ekf.p4().abs().max();
                 worst_p = worst_p.max(dp);
                 ekf.update(&z).unwrap();
                 ukf.update(&z).unwrap();
-                let dx = (ukf.estimate() - ekf.estimate()).abs().max() / ekf.estimate().abs().max();
-                let dp = (ukf.covariance() - ekf.covariance()).abs().max() / ekf.covariance().abs().max();
+                let dx = (ukf.x4() - ekf.x4()).abs().max() / ekf.x4().abs().max();
+                let dp = (ukf.p4() - ekf.p4()).abs().max() / ekf.p4().abs().max();
                 worst_x = worst_x.max(dx);
                 worst_p = worst_p.max(dp);
             }
@@ -114,19 +115,19 @@ fn ukf_differs_from_ekf_on_nonlinear_arm_but_is_as_accurate() {
         let mut ekf = Ekf::new(&cfg);
         let mut ukf = Ukf::new(&cfg);
         let p0 = Mat4::identity() * 1e-2;
-        ekf.reset(&State::zeros(), &p0);
-        ukf.reset(&State::zeros(), &p0);
+        ekf.reset4(&State::zeros(), &p0);
+        ukf.reset4(&State::zeros(), &p0);
         let mut worst = 0.0_f64;
         let (mut se_ekf, mut se_ukf) = (State::zeros(), State::zeros());
         plant_run(ArmParams::table_i(), Vec2::zeros(), 1e-3, mode, 4000, 52, |u, truth, z| {
-            ekf.predict(u).unwrap();
-            ukf.predict(u).unwrap();
+            ekf.predict4(u).unwrap();
+            ukf.predict4(u).unwrap();
             ekf.update(z).unwrap();
             ukf.update(z).unwrap();
-            assert!(is_spd(ukf.covariance()));
-            worst = worst.max((ukf.estimate() - ekf.estimate()).abs().max());
-            se_ekf += (ekf.estimate() - truth).map(|e| e * e);
-            se_ukf += (ukf.estimate() - truth).map(|e| e * e);
+            assert!(is_spd(&ukf.p4()));
+            worst = worst.max((ukf.x4() - ekf.x4()).abs().max());
+            se_ekf += (ekf.x4() - truth).map(|e| e * e);
+            se_ukf += (ukf.x4() - truth).map(|e| e * e);
         });
         let ratio = State::from_fn(|i, _| (se_ukf[i] / se_ekf[i]).sqrt());
         eprintln!("{mode:?}: worst |x̂_ukf − x̂_ekf| = {worst:e}; RMSE ukf/ekf = {:?}", ratio.as_slice());
@@ -142,10 +143,10 @@ fn ukf_without_cholesky_factor_is_a_typed_error() {
     let mut ukf = Ukf::new(&EstimatorConfig::default());
     let mut p = Mat4::identity() * 1e-2;
     p[(3, 3)] = -1e-3;
-    ukf.reset(&State::new(0.1, 0.2, 0.0, 0.0), &p);
-    assert_eq!(ukf.predict(&Vec2::new(1.0, 0.0)), Err(FilterError::CovarianceNotPositiveDefinite));
-    assert_eq!(ukf.covariance(), &p);
-    assert_eq!(ukf.estimate(), &State::new(0.1, 0.2, 0.0, 0.0));
+    ukf.reset4(&State::new(0.1, 0.2, 0.0, 0.0), &p);
+    assert_eq!(ukf.predict4(&Vec2::new(1.0, 0.0)), Err(FilterError::CovarianceNotPositiveDefinite));
+    assert_eq!(ukf.p4(), p);
+    assert_eq!(ukf.x4(), State::new(0.1, 0.2, 0.0, 0.0));
 }
 
 /// With the paper's R = 1e-1 I4 told against readings of variance 1e-3 (nominal analytic plant,
@@ -162,15 +163,15 @@ fn huber_equals_ekf_bit_for_bit_on_small_innovations() {
         let mut ekf = Ekf::new(&cfg);
         let mut huber = Huber::new(&cfg);
         let p0 = Mat4::identity() * 1e-2;
-        ekf.reset(&State::zeros(), &p0);
-        huber.reset(&State::zeros(), &p0);
+        ekf.reset4(&State::zeros(), &p0);
+        huber.reset4(&State::zeros(), &p0);
         let mut largest = 0.0_f64;
         plant_run(ArmParams::table_i(), Vec2::zeros(), 1e-3, mode, 2000, 53, |u, _truth, z| {
-            ekf.predict(u).unwrap();
-            huber.predict(u).unwrap();
-            let prior = *huber.estimate();
+            ekf.predict4(u).unwrap();
+            huber.predict4(u).unwrap();
+            let prior = huber.x4();
             for i in 0..mode.dim() {
-                let e = ((z.y[i] - prior[i]) / cfg.r[i].sqrt()).abs();
+                let e = ((crate::support::y4(z)[i] - prior[i]) / cfg.r[i].sqrt()).abs();
                 assert!(e < c, "whitened innovation {e} ≥ c: the premise of the test fails");
                 largest = largest.max(e);
             }
@@ -178,9 +179,9 @@ fn huber_equals_ekf_bit_for_bit_on_small_innovations() {
             huber.update(z).unwrap();
             assert_eq!(huber.weights(), &State::repeat(1.0));
             assert_eq!(huber.iterations(), 1);
-            assert_eq!(ekf.estimate(), huber.estimate());
-            assert_eq!(ekf.covariance(), huber.covariance());
-            assert_eq!(ekf.diagnostics().nis, huber.diagnostics().nis);
+            assert_eq!(ekf.x4(), huber.x4());
+            assert_eq!(ekf.p4(), huber.p4());
+            assert_eq!(ekf.nis4(), huber.nis4());
         });
         eprintln!("{mode:?}: largest whitened innovation {largest:.3} (c = {c})");
     }
@@ -199,19 +200,19 @@ fn huber_moves_much_less_than_ekf_on_an_outlier() {
     let p0 = Mat4::identity() * 1e-3;
     let mut ekf = Ekf::new(&cfg);
     let mut huber = Huber::new(&cfg);
-    ekf.reset(&x0, &p0);
-    huber.reset(&x0, &p0);
+    ekf.reset4(&x0, &p0);
+    huber.reset4(&x0, &p0);
     let u = Vec2::new(2.0, 0.5);
-    ekf.predict(&u).unwrap();
-    huber.predict(&u).unwrap();
-    let (x_prior, p_prior) = (*huber.estimate(), *huber.covariance());
+    ekf.predict4(&u).unwrap();
+    huber.predict4(&u).unwrap();
+    let (x_prior, p_prior) = (huber.x4(), huber.p4());
     let mut y = x_prior + State::new(0.0, 0.01, -0.02, 0.01);
     y[0] += 1.0;
-    let z = Measurement { y, mode: MeasureMode::Full };
+    let z = Measurement::new(MeasureMode::Full, y.as_slice());
     ekf.update(&z).unwrap();
     huber.update(&z).unwrap();
-    let ekf_move = (ekf.estimate() - x_prior).abs();
-    let huber_move = (huber.estimate() - x_prior).abs();
+    let ekf_move = (ekf.x4() - x_prior).abs();
+    let huber_move = (huber.x4() - x_prior).abs();
     eprintln!(
         "q1 moves: EKF {:.4} rad, Huber {:.4} rad; weights {:?}; {} IRLS updates",
         ekf_move[0],
@@ -225,7 +226,7 @@ fn huber_moves_much_less_than_ekf_on_an_outlier() {
         huber.weights()[0] < 0.1 && huber.weights().iter().skip(1).all(|w| w.to_bits() == 1.0_f64.to_bits())
     );
     assert!(huber.iterations() < cfg.huber.iterations, "IRLS did not converge");
-    assert!(is_spd(huber.covariance()));
+    assert!(is_spd(&huber.p4()));
     let grad = |x: &State| {
         let mut g = p_prior.try_inverse().unwrap() * (x - x_prior);
         for i in 0..4 {
@@ -234,8 +235,8 @@ fn huber_moves_much_less_than_ekf_on_an_outlier() {
         }
         g
     };
-    let g_huber = grad(huber.estimate()).abs().max();
-    let g_ekf = grad(ekf.estimate()).abs().max();
+    let g_huber = grad(&huber.x4()).abs().max();
+    let g_ekf = grad(&ekf.x4()).abs().max();
     eprintln!("|∇J| at the Huber estimate {g_huber:e}, at the EKF estimate {g_ekf:e}");
     assert!(g_huber < 1e-6 * g_ekf, "|∇J| = {g_huber:e} (EKF: {g_ekf:e})");
 }
@@ -254,10 +255,10 @@ fn sagehusa_r_estimate_converges_to_true_r() {
         for seed in 0..4 {
             let cfg = config(1e-5, 1e-1, mode, ArekfConfig::default());
             let mut sh = SageHusa::new(&cfg);
-            sh.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
+            sh.reset4(&State::zeros(), &(Mat4::identity() * 1e-2));
             let (mut sum, mut sum_sq, mut n, mut k) = (State::zeros(), State::zeros(), 0.0, 0);
             plant_run(ArmParams::table_i(), Vec2::zeros(), r_true, mode, 6000, 54 + seed, |u, _truth, z| {
-                sh.predict(u).unwrap();
+                sh.predict4(u).unwrap();
                 sh.update(z).unwrap();
                 assert!(sh.r_estimate().iter().all(|r| *r > 0.0));
                 if k >= 2000 {
@@ -300,20 +301,20 @@ fn sagehusa_follows_its_recursion_and_falls_back_on_nonpositive_r() {
     let mut sh = SageHusa::new(&cfg);
     let mut fallbacks = 0;
     for _ in 0..2 {
-        sh.reset(&State::zeros(), &(Mat4::identity() * 1e-2));
-        sh.predict(&Vec2::zeros()).unwrap();
-        let prior = *sh.estimate();
-        sh.update(&Measurement { y: prior, mode: MeasureMode::Full }).unwrap();
+        sh.reset4(&State::zeros(), &(Mat4::identity() * 1e-2));
+        sh.predict4(&Vec2::zeros()).unwrap();
+        let prior = sh.x4();
+        sh.update(&Measurement::new(MeasureMode::Full, prior.as_slice())).unwrap();
         assert_eq!(sh.r_estimate(), &cfg.r, "the first update's fallback");
         let mut want = cfg.r;
         let mut k = 1;
         plant_run(ArmParams::table_i(), Vec2::zeros(), 1e-3, MeasureMode::Full, 200, 55, |u, _truth, z| {
-            sh.predict(u).unwrap();
-            let (x_prior, p_prior) = (*sh.estimate(), *sh.covariance());
+            sh.predict4(u).unwrap();
+            let (x_prior, p_prior) = (sh.x4(), sh.p4());
             sh.update(z).unwrap();
             let d = (1.0 - b) / (1.0 - b.powi(k + 1));
             for i in 0..4 {
-                let nu = z.y[i] - x_prior[i];
+                let nu = crate::support::y4(z)[i] - x_prior[i];
                 let cand = (1.0 - d) * want[i] + d * (nu * nu - p_prior[(i, i)]);
                 if cand > 0.0 {
                     want[i] = cand;
@@ -434,19 +435,19 @@ proptest! {
                 filters.push(Box::new(SageHusa::new(&EstimatorConfig { sagehusa, ..base })));
             }
             for f in &mut filters {
-                f.reset(&x0, &p0);
+                f.reset4(&x0, &p0);
                 for _ in 0..steps {
-                    f.predict(&u).map_err(|e| TestCaseError::fail(format!("{} predict: {e}", f.name())))?;
-                    let mut y = f.estimate() + v;
+                    f.predict4(&u).map_err(|e| TestCaseError::fail(format!("{f:?} predict: {e}")))?;
+                    let mut y = f.x4() + v;
                     if mode == MeasureMode::Position {
                         y[2] = 0.0;
                         y[3] = 0.0;
                     }
-                    let z = Measurement { y, mode };
+                    let z = Measurement::new(mode, y.as_slice());
                     f.update(&z)
-                        .map_err(|e| TestCaseError::fail(format!("{} update: {e}", f.name())))?;
-                    prop_assert!(is_spd(f.covariance()), "{mode:?} {f:?}");
-                    prop_assert!(f.estimate().iter().all(|x| x.is_finite()));
+                        .map_err(|e| TestCaseError::fail(format!("{f:?} update: {e}")))?;
+                    prop_assert!(is_spd(&f.p4()), "{mode:?} {f:?}");
+                    prop_assert!(f.x4().iter().all(|x| x.is_finite()));
                 }
             }
         }

@@ -11,6 +11,7 @@
 // Regenerate both (only ever with the reference code) with
 // `AREKF_WRITE_FIXTURE=1 cargo test --test main fixture -- --ignored`.
 
+use crate::support::Arm2;
 use super::common::{normal_state, reading};
 use arekf_bench::arm::ArmParams;
 use arekf_bench::estimator::{
@@ -76,17 +77,17 @@ fn record_inputs(mode: MeasureMode) -> Vec<(Vec2, Option<Measurement>)> {
 /// Runs `f` over `inputs` from x̂0 = (0.05, −0.05, 0, 0), P0 = 1e-2 I; x̂ and the upper
 /// triangle of P after each period (NaN rows after a filter error).
 fn run(f: &mut dyn Estimator, inputs: &[(Vec2, Option<Measurement>)]) -> Vec<[f64; 14]> {
-    f.reset(&State::new(0.05, -0.05, 0.0, 0.0), &(Mat4::identity() * 1e-2));
+    f.reset4(&State::new(0.05, -0.05, 0.0, 0.0), &(Mat4::identity() * 1e-2));
     let mut rows = Vec::with_capacity(inputs.len());
     let mut failed = false;
     for (u, z) in inputs {
-        failed = failed || f.predict(u).is_err();
+        failed = failed || f.predict4(u).is_err();
         if !failed && let Some(z) = z {
             failed = f.update(z).is_err();
         }
         let mut row = [f64::NAN; 14];
         if !failed {
-            let (x, p) = (f.estimate(), f.covariance());
+            let (x, p) = (f.x4(), f.p4());
             row[..4].copy_from_slice(x.as_slice());
             let mut n = 4;
             for i in 0..4 {
@@ -118,7 +119,7 @@ fn write_fixture() {
     for mode in [MeasureMode::Full, MeasureMode::Position] {
         let seq = record_inputs(mode);
         for (k, (u, z)) in seq.iter().enumerate() {
-            let y = z.map_or(State::zeros(), |z| z.y);
+            let y = z.map_or(State::zeros(), |z| crate::support::y4(&z));
             let _ = writeln!(
                 inputs,
                 "{},{k},{:?},{:?},{},{:?},{:?},{:?},{:?}",
@@ -165,7 +166,7 @@ fn filters_reproduce_the_fixture_of_the_code_before_the_kalman_core() {
             .filter(|r| r[0] == mode_name(mode))
             .map(|r| {
                 let v = |i: usize| r[i].parse::<f64>().unwrap();
-                let z = (r[4] == "1").then(|| Measurement { y: State::new(v(5), v(6), v(7), v(8)), mode });
+                let z = (r[4] == "1").then(|| Measurement::new(mode, &[v(5), v(6), v(7), v(8)]));
                 (Vec2::new(v(2), v(3)), z)
             })
             .collect();

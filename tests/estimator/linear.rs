@@ -1,4 +1,5 @@
 use super::common::{config, normal_state, reading};
+use crate::support::Arm2;
 use arekf_bench::arm::ArmParams;
 use arekf_bench::estimator::{ArekfConfig, Ekf, Estimator, MeasureMode, ProcessModel};
 use arekf_bench::math::{Mat2, Mat4, State, Vec2};
@@ -72,7 +73,7 @@ fn ekf_equals_textbook_kalman_filter_on_linear_arm() {
         let a = Mat4::from_fn(|_, _| rng.random_range(-0.2..0.2));
         let p0 = a * a.transpose() + Mat4::identity() * 1e-3;
         let x0 = State::new(0.3, -0.2, 0.5, -1.0);
-        ekf.reset(&x0, &p0);
+        ekf.reset4(&x0, &p0);
         let (mut x_ref, mut p_ref) = (x0, p0);
         let mut truth = x0;
         let (phi, b) = phi_and_b();
@@ -80,11 +81,11 @@ fn ekf_equals_textbook_kalman_filter_on_linear_arm() {
             let u = Vec2::new((k as f64 * 0.05).sin(), 0.5 * (k as f64 * 0.03).cos());
             truth = phi * truth + b * u + normal_state(&mut rng, &State::repeat(q.sqrt()));
             let z = reading(&truth, &normal_state(&mut rng, &State::repeat(r.sqrt())), mode);
-            ekf.predict(&u).unwrap();
+            ekf.predict4(&u).unwrap();
             ekf.update(&z).unwrap();
-            (x_ref, p_ref) = textbook_step(&x_ref, &p_ref, &u, &z.y, q, r, mode.dim());
-            let dx = (ekf.estimate() - x_ref).abs().max() / x_ref.abs().max();
-            let dp = (ekf.covariance() - p_ref).abs().max() / p_ref.abs().max();
+            (x_ref, p_ref) = textbook_step(&x_ref, &p_ref, &u, &crate::support::y4(&z), q, r, mode.dim());
+            let dx = (ekf.x4() - x_ref).abs().max() / x_ref.abs().max();
+            let dp = (ekf.p4() - p_ref).abs().max() / p_ref.abs().max();
             assert!(dx < 1e-10 && dp < 1e-10, "{mode:?} step {k}: relative |Δx| = {dx:e}, |ΔP| = {dp:e}");
         }
         // The reference covariance really is a Kalman steady state, not the prior carried on.

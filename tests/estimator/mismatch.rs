@@ -2,6 +2,7 @@
 // their identities with the EKF, the augmented Jacobians against central differences, the
 // covariance health under random inputs, and what d̂ and m̂2 converge to in the closed loop.
 
+use crate::support::Arm2;
 use super::common::{normal_state, random_state, reading};
 use arekf_bench::arm::ArmParams;
 use arekf_bench::estimator::{
@@ -37,7 +38,7 @@ fn mismatch_run(mode: MeasureMode, n: usize, seed: u64, mut step: impl FnMut(&Ve
 }
 
 fn start(f: &mut dyn Estimator) {
-    f.reset(&State::new(0.05, -0.05, 0.0, 0.0), &(Mat4::identity() * 1e-2));
+    f.reset4(&State::new(0.05, -0.05, 0.0, 0.0), &(Mat4::identity() * 1e-2));
 }
 
 /// (b) STF with λ never above 1 (β huge makes tr N < 0) equals the EKF bit for bit.
@@ -49,20 +50,20 @@ fn stf_without_fading_is_the_ekf_bit_for_bit() {
         start(&mut ekf);
         start(&mut stf);
         mismatch_run(mode, 600, 1, |u, z| {
-            ekf.predict(u).unwrap();
-            stf.predict(u).unwrap();
+            ekf.predict4(u).unwrap();
+            stf.predict4(u).unwrap();
             ekf.update(z).unwrap();
             stf.update(z).unwrap();
             assert!(stf.lambda() <= 1.0);
-            assert_eq!(ekf.estimate(), stf.estimate(), "{mode:?}");
-            assert_eq!(ekf.covariance(), stf.covariance(), "{mode:?}");
+            assert_eq!(ekf.x4(), stf.x4(), "{mode:?}");
+            assert_eq!(ekf.p4(), stf.p4(), "{mode:?}");
         });
         // With the default β the filter does fade on this run, and then differs.
         let mut stf = Stf::new(&EstimatorConfig { mode, ..Default::default() });
         start(&mut stf);
         let mut faded = 0;
         mismatch_run(mode, 600, 1, |u, z| {
-            stf.predict(u).unwrap();
+            stf.predict4(u).unwrap();
             stf.update(z).unwrap();
             faded += usize::from(stf.lambda() > 1.0);
         });
@@ -82,12 +83,12 @@ fn imm_of_identical_ekfs_is_the_ekf() {
         start(&mut imm);
         let mut worst = 0.0_f64;
         mismatch_run(mode, 600, 2, |u, z| {
-            ekf.predict(u).unwrap();
-            imm.predict(u).unwrap();
+            ekf.predict4(u).unwrap();
+            imm.predict4(u).unwrap();
             ekf.update(z).unwrap();
             imm.update(z).unwrap();
-            worst = worst.max((ekf.estimate() - imm.estimate()).amax());
-            let dp = (ekf.covariance() - imm.covariance()).amax() / ekf.covariance().amax();
+            worst = worst.max((ekf.x4() - imm.x4()).amax());
+            let dp = (ekf.p4() - imm.p4()).amax() / ekf.p4().amax();
             assert!(dp < 1e-12, "{mode:?}: P differs by {dp:e}");
             let mu = imm.mode_probabilities();
             assert!(mu.iter().all(|m| (m - 1.0 / 3.0).abs() < 1e-12), "{mu:?}");
@@ -104,7 +105,7 @@ fn imm_favours_the_true_payload_and_reports_the_weighted_mean() {
     let mut imm = Imm::new(&cfg);
     start(&mut imm);
     mismatch_run(MeasureMode::Full, 1000, 3, |u, z| {
-        imm.predict(u).unwrap();
+        imm.predict4(u).unwrap();
         imm.update(z).unwrap();
     });
     let mu = imm.mode_probabilities().to_vec();
@@ -131,13 +132,13 @@ fn augmented_ekf_with_a_frozen_disturbance_is_the_ekf() {
         }
         mismatch_run(mode, 600, 4, |u, z| {
             for f in [&mut ekf as &mut dyn Estimator, &mut dekf, &mut dmekf] {
-                f.predict(u).unwrap();
+                f.predict4(u).unwrap();
                 f.update(z).unwrap();
             }
             for f in [&dekf as &dyn Estimator, &dmekf] {
-                let dx = (ekf.estimate() - f.estimate()).amax();
-                let dp = (ekf.covariance() - f.covariance()).amax() / ekf.covariance().amax();
-                assert!(dx < 1e-9 && dp < 1e-9, "{} {mode:?}: {dx:e} {dp:e}", f.name());
+                let dx = (ekf.x4() - f.x4()).amax();
+                let dp = (ekf.p4() - f.p4()).amax() / ekf.p4().amax();
+                assert!(dx < 1e-9 && dp < 1e-9, "{f:?} {mode:?}: {dx:e} {dp:e}");
             }
         });
     }
@@ -198,15 +199,15 @@ fn iae_is_the_ekf_until_the_window_fills() {
         let mut differed = false;
         mismatch_run(mode, 60, 5, |u, z| {
             k += 1;
-            ekf.predict(u).unwrap();
-            iae.predict(u).unwrap();
+            ekf.predict4(u).unwrap();
+            iae.predict4(u).unwrap();
             ekf.update(z).unwrap();
             iae.update(z).unwrap();
             if k <= 20 {
-                assert_eq!(ekf.estimate(), iae.estimate(), "{mode:?} update {k}");
-                assert_eq!(ekf.covariance(), iae.covariance(), "{mode:?} update {k}");
+                assert_eq!(ekf.x4(), iae.x4(), "{mode:?} update {k}");
+                assert_eq!(ekf.p4(), iae.p4(), "{mode:?} update {k}");
             } else {
-                differed |= ekf.estimate() != iae.estimate();
+                differed |= ekf.x4() != iae.x4();
             }
         });
         assert!(differed, "{mode:?}: IAE never adapted");
@@ -225,11 +226,11 @@ fn vbr_with_a_strong_prior_is_the_ekf() {
         start(&mut ekf);
         start(&mut vbr);
         mismatch_run(mode, 600, 6, |u, z| {
-            ekf.predict(u).unwrap();
-            vbr.predict(u).unwrap();
+            ekf.predict4(u).unwrap();
+            vbr.predict4(u).unwrap();
             ekf.update(z).unwrap();
             vbr.update(z).unwrap();
-            let dx = (ekf.estimate() - vbr.estimate()).amax();
+            let dx = (ekf.x4() - vbr.x4()).amax();
             assert!(dx < 1e-8, "{mode:?}: {dx:e}");
         });
         let r = vbr.r_estimate();
@@ -249,12 +250,12 @@ fn vbakf_first_r_estimate_and_positive_definiteness() {
     start(&mut f);
     let mut first = true;
     mismatch_run(MeasureMode::Full, 300, 7, |u, z| {
-        f.predict(u).unwrap();
-        let (x, p) = (*f.estimate(), *f.covariance());
+        f.predict4(u).unwrap();
+        let (x, p) = (f.x4(), f.p4());
         f.update(z).unwrap();
         let r = f.r_estimate();
         if first {
-            let e = z.y - x;
+            let e = crate::support::y4(z) - x;
             let want = (Mat4::from_diagonal(&cfg.r) * 3.0 + e * e.transpose() + p) / 4.0;
             assert!((r - want).amax() < 1e-12 * want.amax(), "{r} vs {want}");
             first = false;
@@ -271,10 +272,10 @@ fn pd_case(mode: MeasureMode, seed: u64, dropout: u32) -> Result<(), TestCaseErr
     let cfg = EstimatorConfig { mode, ..Default::default() };
     for name in ["stf", "vbakf", "vbr", "imm", "dekf", "dmekf", "iae"] {
         let mut f = build(name, &cfg).unwrap();
-        f.reset(&random_state(&mut rng), &(Mat4::identity() * 1e-2));
+        f.reset4(&random_state(&mut rng), &(Mat4::identity() * 1e-2));
         for k in 0..60 {
             let u = Vec2::new(rand::Rng::random_range(&mut rng, -20.0..20.0), rand::Rng::random_range(&mut rng, -20.0..20.0));
-            if f.predict(&u).is_err() {
+            if f.predict4(&u).is_err() {
                 break;
             }
             if k % 7 != dropout % 7 {
@@ -283,11 +284,11 @@ fn pd_case(mode: MeasureMode, seed: u64, dropout: u32) -> Result<(), TestCaseErr
                     break;
                 }
             }
-            let p = f.covariance();
+            let p = f.p4();
             prop_assert!(p.iter().all(|v| v.is_finite()), "{name}: non-finite P");
-            prop_assert!(*p == p.transpose(), "{name}: P not symmetric");
+            prop_assert!(p == p.transpose(), "{name}: P not symmetric");
             prop_assert!(p.cholesky().is_some(), "{name}: P not positive definite");
-            prop_assert!(f.estimate().iter().all(|v| v.is_finite()), "{name}");
+            prop_assert!(f.x4().iter().all(|v| v.is_finite()), "{name}");
         }
     }
     Ok(())

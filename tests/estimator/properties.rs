@@ -1,4 +1,5 @@
 use super::common::{config, is_spd, tuning};
+use crate::support::Arm2;
 use arekf_bench::estimator::{Arekf, ArekfVariant, Ekf, Estimator, MeasureMode, Measurement, SwitchTest};
 use arekf_bench::math::{Mat4, State, Vec2};
 use proptest::prelude::*;
@@ -58,19 +59,19 @@ proptest! {
                 }
             }
             for f in &mut filters {
-                f.reset(&x0, &p0);
+                f.reset4(&x0, &p0);
                 for _ in 0..steps {
-                    f.predict(&u).map_err(|e| TestCaseError::fail(format!("predict: {e}")))?;
-                    let mut y = f.estimate() + v;
+                    f.predict4(&u).map_err(|e| TestCaseError::fail(format!("predict: {e}")))?;
+                    let mut y = f.x4() + v;
                     if mode == MeasureMode::Position {
                         y[2] = 0.0;
                         y[3] = 0.0;
                     }
-                    let z = Measurement { y, mode };
+                    let z = Measurement::new(mode, y.as_slice());
                     f.update(&z)
-                        .map_err(|e| TestCaseError::fail(format!("{:?} update: {e}", f.diagnostics().branch)))?;
-                    prop_assert!(is_spd(f.covariance()), "{mode:?} {f:?}");
-                    prop_assert!(f.estimate().iter().all(|x| x.is_finite()));
+                        .map_err(|e| TestCaseError::fail(format!("{:?} update: {e}", f.extras().branch)))?;
+                    prop_assert!(is_spd(&f.p4()), "{mode:?} {f:?}");
+                    prop_assert!(f.x4().iter().all(|x| x.is_finite()));
                 }
             }
         }

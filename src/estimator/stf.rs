@@ -15,8 +15,7 @@
 //! γ does not depend on λ (x⁻ does not depend on P), so computing λ in the update is the
 //! published order. With λ = 1 the prior is the EKF's bit for bit, so a run in which λ never
 //! exceeds 1 equals the EKF exactly. λ of the last update is reported in the filter's
-//! [`Extras::fading`](super::Extras::fading); a step with λ > 1 is also reported as the robust
-//! branch (`robust_fraction` is then the share of steps the filter faded).
+//! [`Extras::fading`](super::Extras::fading).
 //!
 //! The V recursion has weights ρ/(1+ρ) and 1/(1+ρ): with ρ = 0.95 its memory is about two
 //! samples, as the published formula implies. Defaults: ρ = 0.95, β = 1 (the told R is
@@ -30,7 +29,7 @@
 
 use super::core::{KalmanCore, cholesky, diagnostics_of, innovation_cov, kalman_state_methods};
 use super::process::ProcessModel;
-use super::{Branch, Estimator, EstimatorConfig, Extras, FilterError};
+use super::{Estimator, EstimatorConfig, Extras, FilterError};
 use crate::math::{Mat4, State, Vec2};
 use nalgebra::SMatrix;
 use serde::{Deserialize, Serialize};
@@ -95,8 +94,6 @@ pub struct Stf {
     v_m: usize,
     /// λ of the last update (1 before any).
     lambda: f64,
-    /// Whether the last update faded (λ > 1), as a branch ([`Branch::None`] before any).
-    branch: Branch,
 }
 
 impl Stf {
@@ -113,7 +110,6 @@ impl Stf {
             v: Mat4::zeros(),
             v_m: 0,
             lambda: 1.0,
-            branch: Branch::None,
         }
     }
 
@@ -154,7 +150,6 @@ impl Stf {
         self.v.fixed_view_mut::<M, M>(0, 0).copy_from(&v);
         self.v_m = M;
         self.lambda = lambda;
-        self.branch = if lambda > 1.0 { Branch::Robust } else { Branch::Ekf };
         self.core.diag = diagnostics_of(&inn);
         Ok(())
     }
@@ -168,7 +163,6 @@ impl Estimator for Stf {
         self.v = Mat4::zeros();
         self.v_m = 0;
         self.lambda = 1.0;
-        self.branch = Branch::None;
     }
 
     fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
@@ -189,6 +183,6 @@ impl Estimator for Stf {
 
     /// The fading factor λ of the last update.
     fn extras(&self) -> Extras {
-        Extras { fading: Some(self.lambda), branch: self.branch, ..Extras::default() }
+        Extras { fading: Some(self.lambda), ..Extras::default() }
     }
 }

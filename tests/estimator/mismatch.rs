@@ -66,6 +66,10 @@ fn stf_without_fading_is_the_ekf_bit_for_bit() {
             stf.predict4(u).unwrap();
             stf.update(z).unwrap();
             faded += usize::from(stf.lambda() > 1.0);
+            // λ is STF's own extra; it is not a switch, so it reports no branch.
+            let x = stf.extras();
+            assert_eq!(x.fading, Some(stf.lambda()));
+            assert_eq!(x.branch, arekf_bench::estimator::Branch::None);
         });
         assert!(faded > 0, "{mode:?}: λ never exceeded 1");
     }

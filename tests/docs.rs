@@ -81,7 +81,10 @@ fn every_relative_link_in_the_docs_resolves() {
 #[test]
 fn the_outputs_the_docs_show_are_what_the_binary_prints() {
     let mut cmd = std::process::Command::new("python3");
-    cmd.arg(root().join("scripts/results")).arg("--check").arg("--bin").arg(env!("CARGO_BIN_EXE_arekf-bench"));
+    cmd.arg(root().join("scripts/results"))
+        .arg("--check")
+        .arg("--bin")
+        .arg(env!("CARGO_BIN_EXE_arekf-bench"));
     if std::env::var_os("AREKF_BENCH_SLOW_DOCS").is_none() {
         cmd.arg("--fast");
     }

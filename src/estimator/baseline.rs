@@ -69,7 +69,7 @@ impl Estimator for Raw {
         }
         self.periods = self.periods.saturating_add(1);
         self.elapsed += dt;
-        self.irregular |= dt != self.ts;
+        self.irregular |= dt.to_bits() != self.ts.to_bits();
         Ok(())
     }
 

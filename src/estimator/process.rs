@@ -44,7 +44,7 @@ impl ProcessModel {
     /// filter predicting over Ts computes exactly what it did before periods were passed in.
     #[inline]
     pub fn over(&self, dt: f64) -> std::borrow::Cow<'_, ProcessModel> {
-        if dt == self.ts {
+        if dt.to_bits() == self.ts.to_bits() {
             std::borrow::Cow::Borrowed(self)
         } else {
             std::borrow::Cow::Owned(ProcessModel { ts: dt, ..*self })

@@ -197,7 +197,17 @@ pub fn augmented_propagate<const N: usize>(
     xa: &SVector<f64, N>,
     u: &Vec2,
 ) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
-    let h = model.ts;
+    augmented_propagate_over(model, xa, u, model.ts)
+}
+
+/// [`augmented_propagate`] over a period of `h` seconds instead of Ts (the same bits for
+/// h = Ts).
+pub fn augmented_propagate_over<const N: usize>(
+    model: &ProcessModel,
+    xa: &SVector<f64, N>,
+    u: &Vec2,
+    h: f64,
+) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
     let eye = SMatrix::<f64, N, N>::identity();
     let p = &model.params;
     match model.discretization {
@@ -313,7 +323,7 @@ impl<const N: usize> Estimator for AugmentedEkf<N> {
         if !u.iter().all(|v| v.is_finite()) {
             return Err(FilterError::NonFinite);
         }
-        let (xp, f) = augmented_propagate(&self.model.over(dt), &self.core.x, u);
+        let (xp, f) = augmented_propagate_over(&self.model, &self.core.x, u, dt);
         self.core.time_update(xp, &f, &self.q)
     }
 

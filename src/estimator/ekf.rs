@@ -25,11 +25,12 @@ impl ProcessModel {
         core: &mut KalmanCore<4>,
         q: &Mat4,
         u: &Vec2,
+        dt: f64,
     ) -> Result<(), FilterError> {
         if !u.iter().all(|v| v.is_finite()) {
             return Err(FilterError::NonFinite);
         }
-        let (xp, f) = self.propagate(&core.x, u);
+        let (xp, f) = self.propagate_over(&core.x, u, dt);
         core.time_update(xp, &f, q)
     }
 }
@@ -69,7 +70,7 @@ impl Estimator for Ekf {
 
     fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
         let u = &Vec2::from_column_slice(&u[..2]);
-        self.model.over(dt).ekf_predict(&mut self.core, &self.q, u)
+        self.model.ekf_predict(&mut self.core, &self.q, u, dt)
     }
 
     kalman_state_methods!();

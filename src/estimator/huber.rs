@@ -196,7 +196,7 @@ impl Estimator for Huber {
 
     fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
         let u = &Vec2::from_column_slice(&u[..2]);
-        self.model.over(dt).ekf_predict(&mut self.core, &self.q, u)
+        self.model.ekf_predict(&mut self.core, &self.q, u, dt)
     }
 
     kalman_state_methods!();

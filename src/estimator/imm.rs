@@ -302,7 +302,7 @@ impl Estimator for Imm {
         }
         for j in 0..n {
             self.filters[j].reset(&xs[j], &ps[j]);
-            self.models[j].over(dt).ekf_predict(&mut self.filters[j], &self.q, u)?;
+            self.models[j].ekf_predict(&mut self.filters[j], &self.q, u, dt)?;
         }
         self.combine()
     }

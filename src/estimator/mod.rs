@@ -23,7 +23,7 @@ mod vb;
 pub use arekf::{Arekf, ArekfConfig, ArekfVariant, HINF_GAMMA_RAISE, SwitchTest};
 pub use augmented::{
     AugmentedEkf, Dekf, DekfConfig, Dmekf, DmekfConfig, augmented_derivative, augmented_propagate,
-    lumped_disturbance,
+    augmented_propagate_over, lumped_disturbance,
 };
 pub use baseline::{Raw, Truth};
 pub use ekf::Ekf;

@@ -40,23 +40,19 @@ impl Default for ProcessModel {
 }
 
 impl ProcessModel {
-    /// This model over a period of `dt` seconds: itself (borrowed) when `dt` is its Ts, so a
-    /// filter predicting over Ts computes exactly what it did before periods were passed in.
-    #[inline]
-    pub fn over(&self, dt: f64) -> std::borrow::Cow<'_, ProcessModel> {
-        if dt.to_bits() == self.ts.to_bits() {
-            std::borrow::Cow::Borrowed(self)
-        } else {
-            std::borrow::Cow::Owned(ProcessModel { ts: dt, ..*self })
-        }
-    }
-
     /// The discretized state map f(x, u) alone (no Jacobian): bit-identical to
     /// `propagate(x, u).0`, for filters that never use F (the UKF's sigma points).
     pub fn step(&self, x: &State, u: &Vec2) -> State {
+        self.step_over(x, u, self.ts)
+    }
+
+    /// [`ProcessModel::step`] over a period of `h` seconds instead of Ts (the same bits for
+    /// h = Ts).
+    #[inline]
+    pub fn step_over(&self, x: &State, u: &Vec2, h: f64) -> State {
         match self.discretization {
-            Discretization::Euler => x + self.params.state_derivative(x, u) * self.ts,
-            Discretization::Rk4 => self.params.rk4_step(x, u, self.ts),
+            Discretization::Euler => x + self.params.state_derivative(x, u) * h,
+            Discretization::Rk4 => self.params.rk4_step(x, u, h),
         }
     }
 
@@ -71,8 +67,14 @@ impl ProcessModel {
     /// equals that function bit for bit.
     #[inline]
     pub fn propagate(&self, x: &State, u: &Vec2) -> (State, Mat4) {
+        self.propagate_over(x, u, self.ts)
+    }
+
+    /// [`ProcessModel::propagate`] over a period of `h` seconds instead of Ts (the same bits
+    /// for h = Ts): what a filter's `predict(u, dt)` runs.
+    #[inline]
+    pub fn propagate_over(&self, x: &State, u: &Vec2, h: f64) -> (State, Mat4) {
         let p = &self.params;
-        let h = self.ts;
         match self.discretization {
             Discretization::Euler => {
                 let (xdot, a) = p.derivative_and_jacobian(x, u);

@@ -170,7 +170,7 @@ impl Estimator for Stf {
         if !u.iter().all(|v| v.is_finite()) {
             return Err(FilterError::NonFinite);
         }
-        let (xp, f) = self.model.over(dt).propagate(&self.core.x, u);
+        let (xp, f) = self.model.propagate_over(&self.core.x, u, dt);
         if !xp.iter().chain(f.iter()).all(|v| v.is_finite()) {
             return Err(FilterError::NonFinite);
         }

@@ -121,6 +121,7 @@ fn unscented_predict(
     factor: &Factor<4>,
     q: &Mat4,
     u: &Vec2,
+    dt: f64,
 ) -> Result<(State, Mat4), FilterError> {
     if !u.iter().all(|v| v.is_finite()) {
         return Err(FilterError::NonFinite);
@@ -128,13 +129,13 @@ fn unscented_predict(
     let s2 = cfg.spread_sq();
     let s = s2.sqrt();
     let l = factor.l();
-    let y0 = model.step(x, u);
+    let y0 = model.step_over(x, u, dt);
     let mut sum_d = State::zeros();
     let mut sum_dd = Mat4::zeros();
     for j in 0..4 {
         let step = l.column(j) * s;
         for chi in [x + step, x - step] {
-            let d = model.step(&chi, u) - y0;
+            let d = model.step_over(&chi, u, dt) - y0;
             sum_d += d;
             sum_dd += d * d.transpose();
         }
@@ -199,7 +200,7 @@ impl Estimator for Ukf {
                 cholesky(self.core.p).ok_or(FilterError::CovarianceNotPositiveDefinite)?
             }
         };
-        let (x, p) = unscented_predict(&self.model.over(dt), &self.cfg, &self.core.x, &factor, &self.q, u)?;
+        let (x, p) = unscented_predict(&self.model, &self.cfg, &self.core.x, &factor, &self.q, u, dt)?;
         self.core.set_prior(x, &p)
     }
 

@@ -255,7 +255,7 @@ impl Estimator for Vbakf {
 
     fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
         let u = &Vec2::from_column_slice(&u[..2]);
-        self.model.over(dt).ekf_predict(&mut self.core, &self.q, u)?;
+        self.model.ekf_predict(&mut self.core, &self.q, u, dt)?;
         let (rho, mf) = (self.cfg.rho, self.m as f64);
         self.u_hat = rho * (self.u_hat - mf - 1.0) + mf + 1.0;
         self.u_mat *= rho;
@@ -340,7 +340,7 @@ impl Estimator for Vbr {
 
     fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
         let u = &Vec2::from_column_slice(&u[..2]);
-        self.model.over(dt).ekf_predict(&mut self.core, &self.q, u)?;
+        self.model.ekf_predict(&mut self.core, &self.q, u, dt)?;
         self.alpha *= self.cfg.rho;
         self.beta *= self.cfg.rho;
         Ok(())

@@ -62,7 +62,7 @@ fn write_inputs(path: &str) {
     let mut text = String::from("mode,step,u1,u2,reading,y1,y2,y3,y4\n");
     for mode in MODES {
         for (k, (u, z)) in record_inputs(mode).iter().enumerate() {
-            let y = z.map_or(State::zeros(), |z| z.y);
+            let y = z.map_or(State::zeros(), |z| crate::support::y4(&z));
             let _ = writeln!(
                 text,
                 "{},{k},{:?},{:?},{},{:?},{:?},{:?},{:?}",

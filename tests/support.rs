@@ -54,7 +54,7 @@ pub(crate) fn estimator_names() -> Vec<&'static str> {
 #[allow(dead_code)]
 pub(crate) fn filter_names() -> Vec<&'static str> {
     let cfg = EstimatorConfig::default();
-    estimator_names().into_iter().filter(|n| build(n, &cfg).has_covariance()).collect()
+    estimator_names().into_iter().filter(|n| build(n, &cfg).covariance().is_some()).collect()
 }
 
 /// The configuration of estimator `name` with `tuning` as its `[estimator.<name>]` table
@@ -81,10 +81,10 @@ pub(crate) fn build(name: &str, cfg: &EstimatorConfig) -> Box<dyn Estimator> {
     arekf_bench::estimator::build(name, cfg).unwrap_or_else(|| panic!("no built-in estimator `{name}`"))
 }
 
-/// One prediction over a control period with torque `u`, N·m.
+/// One prediction over the default control period [`TS`] with torque `u`, N·m.
 #[allow(dead_code)]
 pub(crate) fn predict(f: &mut dyn Estimator, u: &Vec2) -> Result<(), FilterError> {
-    f.predict(u)
+    f.predict(u.as_slice(), TS)
 }
 
 /// One measurement update.
@@ -96,7 +96,7 @@ pub(crate) fn update(f: &mut dyn Estimator, z: &Measurement) -> Result<(), Filte
 /// The filter's covariance P, or None for an estimator without one.
 #[allow(dead_code)]
 pub(crate) fn covariance(f: &dyn Estimator) -> Option<Mat4> {
-    f.has_covariance().then(|| *f.covariance())
+    f.covariance().map(arekf_bench::estimator::mat4_of)
 }
 
 // ---- Gated tests --------------------------------------------------------------------------
@@ -160,4 +160,47 @@ pub(crate) fn proptest_config(cases: u32) -> proptest::test_runner::Config {
         fixed => fixed,
     };
     Config { cases, rng_seed, failure_persistence: None, ..env }
+}
+
+/// The two-link arm's static types over the slice-typed [`Estimator`] trait, for tests that
+/// drive a filter by hand at the default period Ts = 5 ms.
+pub(crate) trait Arm2 {
+    /// `reset` from static types.
+    fn reset4(&mut self, x0: &arekf_bench::math::State, p0: &arekf_bench::math::Mat4);
+    /// `predict` over Ts = 5 ms.
+    fn predict4(&mut self, u: &arekf_bench::math::Vec2) -> Result<(), arekf_bench::estimator::FilterError>;
+    /// The estimate as a static vector.
+    fn x4(&self) -> arekf_bench::math::State;
+    /// The covariance as a static matrix (panics for an estimator without one).
+    fn p4(&self) -> arekf_bench::math::Mat4;
+    /// The NIS of the last update (NaN without one).
+    fn nis4(&self) -> f64;
+}
+
+/// The period the [`Arm2`] helpers predict over, s.
+pub(crate) const TS: f64 = 0.005;
+
+impl<T: arekf_bench::estimator::Estimator + ?Sized> Arm2 for T {
+    fn reset4(&mut self, x0: &arekf_bench::math::State, p0: &arekf_bench::math::Mat4) {
+        self.reset(x0.as_slice(), arekf_bench::estimator::view4(p0));
+    }
+    fn predict4(&mut self, u: &arekf_bench::math::Vec2) -> Result<(), arekf_bench::estimator::FilterError> {
+        self.predict(u.as_slice(), TS)
+    }
+    fn x4(&self) -> arekf_bench::math::State {
+        arekf_bench::estimator::state_of(self.estimate())
+    }
+    fn p4(&self) -> arekf_bench::math::Mat4 {
+        arekf_bench::estimator::mat4_of(self.covariance().expect("the filter has a covariance"))
+    }
+    fn nis4(&self) -> f64 {
+        self.diagnostics().nis().unwrap_or(f64::NAN)
+    }
+}
+
+/// A reading padded with zeros to the arm's 4 entries.
+pub(crate) fn y4(z: &arekf_bench::estimator::Measurement) -> arekf_bench::math::State {
+    let mut y = arekf_bench::math::State::zeros();
+    y.as_mut_slice()[..z.y().len()].copy_from_slice(z.y());
+    y
 }

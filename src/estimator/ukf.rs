@@ -121,6 +121,7 @@ fn unscented_predict(
     factor: &Factor<4>,
     q: &Mat4,
     u: &Vec2,
+    dt: f64,
 ) -> Result<(State, Mat4), FilterError> {
     if !u.iter().all(|v| v.is_finite()) {
         return Err(FilterError::NonFinite);
@@ -128,13 +129,13 @@ fn unscented_predict(
     let s2 = cfg.spread_sq();
     let s = s2.sqrt();
     let l = factor.l();
-    let y0 = model.step(x, u);
+    let y0 = model.step_over(x, u, dt);
     let mut sum_d = State::zeros();
     let mut sum_dd = Mat4::zeros();
     for j in 0..4 {
         let step = l.column(j) * s;
         for chi in [x + step, x - step] {
-            let d = model.step(&chi, u) - y0;
+            let d = model.step_over(&chi, u, dt) - y0;
             sum_d += d;
             sum_dd += d * d.transpose();
         }
@@ -183,15 +184,13 @@ impl Ukf {
 }
 
 impl Estimator for Ukf {
-    fn name(&self) -> &str {
-        "ukf"
-    }
-
-    fn reset(&mut self, x0: &State, p0: &Mat4) {
+    fn reset(&mut self, x0: &[f64], p0: nalgebra::DMatrixView<'_, f64>) {
+        let (x0, p0) = (&super::state_of(x0), &super::mat4_of(p0));
         self.core.reset(x0, p0);
     }
 
-    fn predict(&mut self, u: &Vec2) -> Result<(), FilterError> {
+    fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
+        let u = &Vec2::from_column_slice(&u[..2]);
         let factor = match self.core.factor {
             Some(f) => f,
             None => {
@@ -201,7 +200,7 @@ impl Estimator for Ukf {
                 cholesky(self.core.p).ok_or(FilterError::CovarianceNotPositiveDefinite)?
             }
         };
-        let (x, p) = unscented_predict(&self.model, &self.cfg, &self.core.x, &factor, &self.q, u)?;
+        let (x, p) = unscented_predict(&self.model, &self.cfg, &self.core.x, &factor, &self.q, u, dt)?;
         self.core.set_prior(x, &p)
     }
 

@@ -6,7 +6,7 @@
 //! `tests/fixtures/core_outputs.csv` holds, per mode, filter label and period, x̂ and the upper
 //! triangle of P after the period (NaN after a filter error).
 
-use crate::support::{build, covariance, filter_config, filter_names, predict, update};
+use crate::support::{Arm2, build, covariance, filter_config, filter_names, predict, update};
 use arekf_bench::estimator::{EstimatorConfig, MeasureMode, Measurement};
 use arekf_bench::math::{Mat4, State, Vec2};
 
@@ -55,7 +55,7 @@ pub(crate) fn config(name: &str, tuning: &str, mode: MeasureMode) -> EstimatorCo
 /// error).
 pub(crate) fn run(name: &str, tuning: &str, mode: MeasureMode, inputs: &[Input]) -> Vec<Row> {
     let mut f = build(name, &config(name, tuning, mode));
-    f.reset(&State::new(0.05, -0.05, 0.0, 0.0), &(Mat4::identity() * 1e-2));
+    f.reset4(&State::new(0.05, -0.05, 0.0, 0.0), &(Mat4::identity() * 1e-2));
     let mut rows = Vec::with_capacity(inputs.len());
     let mut failed = false;
     for (u, z) in inputs {
@@ -66,7 +66,7 @@ pub(crate) fn run(name: &str, tuning: &str, mode: MeasureMode, inputs: &[Input])
         let mut row = [f64::NAN; 14];
         if !failed {
             let p = covariance(f.as_ref()).expect("a Kalman-type filter has a covariance");
-            row[..4].copy_from_slice(f.estimate().as_slice());
+            row[..4].copy_from_slice(f.estimate());
             let mut n = 4;
             for i in 0..4 {
                 for j in i..4 {
@@ -88,7 +88,7 @@ pub(crate) fn parse_inputs(text: &str, mode: MeasureMode) -> Vec<Input> {
         .filter(|r| r[0] == mode_name(mode))
         .map(|r| {
             let v = |i: usize| r[i].parse::<f64>().unwrap();
-            let z = (r[4] == "1").then(|| Measurement { y: State::new(v(5), v(6), v(7), v(8)), mode });
+            let z = (r[4] == "1").then(|| Measurement::new(mode, &[v(5), v(6), v(7), v(8)]));
             (Vec2::new(v(2), v(3)), z)
         })
         .collect()

@@ -3,7 +3,7 @@
 //! inputs. A new filter is covered by its registry row alone.
 
 use super::common::{is_spd, random_state};
-use crate::support::{build, covariance, filter_config, filter_names, predict, update};
+use crate::support::{Arm2, build, covariance, filter_config, filter_names, predict, update};
 use arekf_bench::estimator::{EstimatorConfig, MeasureMode, Measurement};
 use arekf_bench::math::{Mat4, State, Vec2};
 use proptest::prelude::*;
@@ -68,7 +68,7 @@ fn reading(mut y: State, mode: MeasureMode) -> Measurement {
         y[2] = 0.0;
         y[3] = 0.0;
     }
-    Measurement { y, mode }
+    Measurement::new(mode, y.as_slice())
 }
 
 /// From a random start, with readings anywhere in the state space (not near the estimate) and
@@ -80,7 +80,7 @@ fn wild_case(mode: MeasureMode, seed: u64, dropout: u32) -> Result<(), TestCaseE
     let base = EstimatorConfig { mode, ..EstimatorConfig::default() };
     for (name, tuning) in cases() {
         let mut f = build(name, &filter_config(name, &tuning, &base));
-        f.reset(&random_state(&mut rng), &(Mat4::identity() * 1e-2));
+        f.reset4(&random_state(&mut rng), &(Mat4::identity() * 1e-2));
         for k in 0..60 {
             let u = Vec2::new(rng.random_range(-20.0..20.0), rng.random_range(-20.0..20.0));
             if predict(f.as_mut(), &u).is_err() {
@@ -123,11 +123,11 @@ proptest! {
             let base = EstimatorConfig { q, r, mode, ..EstimatorConfig::default() };
             for (name, tuning) in cases() {
                 let mut f = build(name, &filter_config(name, &tuning, &base));
-                f.reset(&x0, &p0);
+                f.reset4(&x0, &p0);
                 for _ in 0..steps {
                     predict(f.as_mut(), &u)
                         .map_err(|e| TestCaseError::fail(format!("{name} {tuning} predict: {e}")))?;
-                    let z = reading(f.estimate() + v, mode);
+                    let z = reading(f.x4() + v, mode);
                     update(f.as_mut(), &z)
                         .map_err(|e| TestCaseError::fail(format!("{name} {tuning} update: {e}")))?;
                     let p = covariance(f.as_ref()).expect("a Kalman-type filter has a covariance");

@@ -3,7 +3,7 @@
 //! values, renamed keys, TOML and clap error lines), and a property test feeding random and
 //! mutated inputs to the scenario loader, `--set` and `--grid` parsing.
 
-use crate::cli::expect_bad_input;
+use crate::support::expect_bad_input;
 use arekf_bench::scenario::{Grid, GridAxis, PRESETS, ScenarioSource};
 use proptest::prelude::*;
 use std::path::PathBuf;
@@ -45,9 +45,9 @@ fn duplicates_in_grid_and_estimators_are_errors() {
                 .collect(),
         ),
     ];
-    for (what, names, args) in &cases {
+    for (_what, names, args) in &cases {
         let a: Vec<&str> = args.iter().map(String::as_str).collect();
-        expect_bad_input(what, names, &a);
+        expect_bad_input(&a, &[names]);
     }
     assert!(!out.exists(), "nothing written");
     let _ = std::fs::remove_dir_all(&dir);
@@ -73,9 +73,8 @@ fn scenario_names_that_are_not_plain_file_names_are_errors() {
         // And through --set.
         let set = format!("name={name:?}");
         expect_bad_input(
-            "name by --set",
-            "`name`",
             &["run", "--set", "duration=0.1", "--set", &set, "--out", "/nonexistent/x"],
+            &["`name`"],
         );
     }
     let _ = std::fs::remove_dir_all(&dir);
@@ -126,7 +125,7 @@ fn numeric_arguments_are_bounded_and_zeros_are_errors() {
     for (what, names, args) in &cases {
         let a: Vec<&str> = args.iter().map(String::as_str).collect();
         let start = std::time::Instant::now();
-        expect_bad_input(what, names, &a);
+        expect_bad_input(&a, &[names]);
         assert!(start.elapsed().as_secs() < 10, "{what} took {:?}", start.elapsed());
     }
     // 64 axes of 2 values overflow a 64-bit cell count: an error, not a hang or a zero.
@@ -155,7 +154,7 @@ fn absurd_values_and_renamed_keys_are_errors_naming_the_range() {
         ("disturbance.frequency=2", "`disturbance.frequency`", "frequency_hz"),
         ("noise.process_filter=0", "`noise.process_filter`", "> 0"),
     ] {
-        expect_bad_input(kv, key, &["run", "--set", kv, "--out", "/nonexistent/x"]);
+        expect_bad_input(&["run", "--set", kv, "--out", "/nonexistent/x"], &[key]);
         let out = std::process::Command::new(env!("CARGO_BIN_EXE_arekf-bench"))
             .args(["run", "--set", kv, "--out", "/nonexistent/x"])
             .output()
@@ -176,7 +175,7 @@ fn toml_errors_give_line_and_column_and_clap_errors_are_one_line() {
     let dir = tmp("toml");
     let file = dir.join("broken.toml");
     std::fs::write(&file, "duration = 1.0\n[plant]\nm2 = = 3\n").unwrap();
-    expect_bad_input("malformed TOML", "line 3, column", &["run", "--scenario", file.to_str().unwrap()]);
+    expect_bad_input(&["run", "--scenario", file.to_str().unwrap()], &["line 3, column"]);
     for kv in ["noise.process_true=[1,2,3,-4]", "estimator.p0=-1", "plant.m2=heavy", "sensor.measure=x"] {
         let out = std::process::Command::new(env!("CARGO_BIN_EXE_arekf-bench"))
             .args(["run", "--set", kv])
@@ -190,10 +189,10 @@ fn toml_errors_give_line_and_column_and_clap_errors_are_one_line() {
     for args in
         [vec!["run", "--seeds", "x"], vec!["sweep"], vec!["frobnicate"], vec!["run", "--no-such-flag"]]
     {
-        expect_bad_input("clap error", "error:", &args);
+        expect_bad_input(&args, &["error:"]);
     }
     // A missing required argument is named on that one line, not cut off after the colon.
-    expect_bad_input("missing required argument", "--grid", &["sweep"]);
+    expect_bad_input(&["sweep"], &["--grid"]);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -390,15 +389,10 @@ fn out_that_is_a_file_is_named_as_such() {
     let file = dir.join("afile");
     std::fs::write(&file, b"mine").unwrap();
     let f = file.to_str().unwrap();
+    expect_bad_input(&["run", "--set", "duration=0.1", "--seeds", "1", "--out", f], &["is a file"]);
     expect_bad_input(
-        "run --out FILE",
-        "is a file",
-        &["run", "--set", "duration=0.1", "--seeds", "1", "--out", f],
-    );
-    expect_bad_input(
-        "sweep --out FILE",
-        "is a file",
         &["sweep", "--set", "duration=0.1", "--seeds", "1", "--grid", "plant.m2=1,2", "--out", f],
+        &["is a file"],
     );
     assert_eq!(std::fs::read(&file).unwrap(), b"mine");
     let _ = std::fs::remove_dir_all(&dir);

@@ -4,41 +4,11 @@
 //! benchmark ("ctrl is the torque the controller computed") refused by `run`, `sweep` and
 //! `check` unless the scenario takes them as part of the true plant.
 
+use crate::support::{code, expect_bad_input};
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Command;
 
 use crate::support::TempDir;
-
-/// Runs the binary with `args`; asserts it did not panic.
-fn bench(args: &[&str]) -> Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_arekf-bench")).args(args).output().expect("binary runs");
-    for text in [&out.stdout, &out.stderr] {
-        let text = String::from_utf8_lossy(text);
-        assert!(!text.contains("panicked"), "{args:?} panicked:\n{text}");
-    }
-    out
-}
-
-fn code(args: &[&str]) -> (Option<i32>, String, String) {
-    let out = bench(args);
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-/// Asserts exit 2 with one stderr line `error: …` containing every needle.
-fn expect_bad_input(args: &[&str], needles: &[&str]) -> String {
-    let (c, _, err) = code(args);
-    assert_eq!(c, Some(2), "{args:?}: {err}");
-    assert_eq!(err.lines().count(), 1, "{args:?}: not one line: {err}");
-    assert!(err.starts_with("error:"), "{err}");
-    for n in needles {
-        assert!(err.contains(n), "{args:?}: {err:?} does not mention {n:?}");
-    }
-    err
-}
 
 const BUILTIN: &str = include_str!("../models/two_link.xml");
 

@@ -4,8 +4,9 @@
 //! Every test works in its own folder under the system temp dir, removed when the test ends
 //! (also when it fails). Runs are kept short (0.5–1 s of simulated time).
 
+use crate::support::{bench, expect_bad_input, ok, read, s};
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Command;
 
 /// The docs/metrics.md metric names, in `summary.csv` order.
 const METRICS: [&str; 14] = [
@@ -26,31 +27,6 @@ const METRICS: [&str; 14] = [
 ];
 
 use crate::support::TempDir;
-
-/// Runs the binary with `args`; asserts it did not panic.
-fn bench(args: &[&str]) -> Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_arekf-bench")).args(args).output().expect("binary runs");
-    for text in [&out.stdout, &out.stderr] {
-        let text = String::from_utf8_lossy(text);
-        assert!(!text.contains("panicked"), "{args:?} panicked:\n{text}");
-    }
-    out
-}
-
-/// Runs the binary and asserts exit status 0.
-fn ok(args: &[&str]) -> String {
-    let out = bench(args);
-    assert!(out.status.success(), "{args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-fn read(path: &Path) -> String {
-    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
-}
 
 /// Every file (hidden ones included) below `dir`, relative paths, sorted.
 fn files_below(dir: &Path) -> Vec<String> {
@@ -103,7 +79,7 @@ fn run_prints_table_and_writes_summary_aggregate_paired_timing_and_manifest() {
     assert!(stdout.contains("est_rmse_q1 [rad]"), "{stdout}");
     assert!(stdout.contains("vs ekf") && stdout.contains("diverged [95% CI]"), "{stdout}");
 
-    let summary = read(&out.join("summary.csv"));
+    let summary = read(out.join("summary.csv"));
     let mut lines = summary.lines();
     let header: Vec<&str> = ["scenario", "cell", "estimator", "seed"]
         .into_iter()
@@ -129,12 +105,12 @@ fn run_prints_table_and_writes_summary_aggregate_paired_timing_and_manifest() {
         ("paired.csv", "scenario,cell,estimator,baseline,metric"),
         ("timing.csv", "scenario,cell,estimator,seed"),
     ] {
-        let text = read(&out.join(file));
+        let text = read(out.join(file));
         assert!(text.starts_with(head), "{file}: {text}");
         assert!(text.lines().count() > 1, "{file} has no rows");
     }
     let manifest: serde_json::Value =
-        serde_json::from_str(&read(&out.join("manifest.json"))).expect("valid JSON");
+        serde_json::from_str(&read(out.join("manifest.json"))).expect("valid JSON");
     assert_eq!(manifest["mujoco"], "3.17.0");
     assert_eq!(manifest["seeds"], serde_json::json!([0, 1]));
     assert_eq!(manifest["scenario"]["duration"], 1.0);
@@ -151,7 +127,7 @@ fn traces_have_spec_columns_and_figures_are_drawn() {
     let header = "t,q1,q2,dq1,dq2,y1,y2,y3,y4,q1_hat,q2_hat,dq1_hat,dq2_hat,p11,p22,p33,p44,\
                   q1_d,q2_d,u1,u2,d1,d2,robust,sigma1,sigma2,u1_applied,u2_applied";
     for e in ["ekf", "arekf"] {
-        let text = read(&out.join(format!("traces/{e}_seed0.csv")));
+        let text = read(out.join(format!("traces/{e}_seed0.csv")));
         let mut lines = text.lines();
         assert_eq!(lines.next(), Some(header), "{e}");
         let rows: Vec<&str> = lines.collect();
@@ -168,7 +144,7 @@ fn traces_have_spec_columns_and_figures_are_drawn() {
         files_below(&out.join("figures")).into_iter().filter(|f| f.ends_with(".svg")).collect();
     assert!(!svgs.is_empty(), "no figures: {:?}", files_below(&out));
     for f in &svgs {
-        assert!(read(&out.join("figures").join(f)).contains("<svg"), "{f} is not an SVG");
+        assert!(read(out.join("figures").join(f)).contains("<svg"), "{f} is not an SVG");
     }
 }
 
@@ -182,7 +158,7 @@ fn outputs_are_byte_identical_for_one_and_two_jobs() {
         ok(&["run", "--set", "duration=0.5", "--seeds", "3", "--jobs", jobs, "--out", s(dir)]);
     }
     for f in ["summary.csv", "aggregate.csv", "paired.csv"] {
-        assert_eq!(read(&a.join(f)), read(&b.join(f)), "run {f} depends on --jobs");
+        assert_eq!(read(a.join(f)), read(b.join(f)), "run {f} depends on --jobs");
     }
     let (a, b) = (tmp.path("sweep1"), tmp.path("sweep2"));
     for (dir, jobs) in [(&a, "1"), (&b, "2")] {
@@ -193,7 +169,7 @@ fn outputs_are_byte_identical_for_one_and_two_jobs() {
         ok(&args);
     }
     for f in ["summary.csv", "aggregate.csv", "paired.csv", "report.md"] {
-        assert_eq!(read(&a.join(f)), read(&b.join(f)), "sweep {f} depends on --jobs");
+        assert_eq!(read(a.join(f)), read(b.join(f)), "sweep {f} depends on --jobs");
     }
 }
 
@@ -228,10 +204,10 @@ fn merged_shards_equal_the_unsharded_sweep() {
     // Shards given out of order on purpose.
     ok(&["merge", "--out", s(&merged), s(&s1), s(&s0)]);
     for f in ["summary.csv", "aggregate.csv", "paired.csv", "manifest.json", "report.md"] {
-        assert_eq!(read(&full.join(f)), read(&merged.join(f)), "merged {f} differs from the unsharded sweep");
+        assert_eq!(read(full.join(f)), read(merged.join(f)), "merged {f} differs from the unsharded sweep");
     }
     // 4 cells × 2 seeds × 2 estimators, split between the shards.
-    let rows = |d: &Path| read(&d.join("summary.csv")).lines().count() - 1;
+    let rows = |d: &Path| read(d.join("summary.csv")).lines().count() - 1;
     assert_eq!(rows(&full), 16);
     assert_eq!(rows(&s0) + rows(&s1), 16);
     assert!(rows(&s0) > 0 && rows(&s1) > 0);
@@ -318,7 +294,7 @@ fn bad_input_exits_2_with_one_line_and_leaves_no_output_file() {
         let out = tmp.path(&format!("out{i}"));
         let mut args: Vec<&str> = args.iter().map(String::as_str).collect();
         args.extend(["--out", s(&out)]);
-        expect_bad_input(what, names, &args);
+        expect_bad_input(&args, &[names]);
         assert!(files_below(&out).is_empty(), "{what}: left files {:?}", files_below(&out));
     }
 
@@ -326,7 +302,7 @@ fn bad_input_exits_2_with_one_line_and_leaves_no_output_file() {
     for (what, out) in
         [("out under /proc", "/proc/forbidden"), ("out below a regular file", under_file.as_str())]
     {
-        expect_bad_input(what, out, &["run", "--set", "duration=0.1", "--seeds", "1", "--out", out]);
+        expect_bad_input(&["run", "--set", "duration=0.1", "--seeds", "1", "--out", out], &[out]);
         assert!(!Path::new(out).exists(), "{what}: {out} was created");
     }
     assert_eq!(read(Path::new(&regular_file)), "not a folder");
@@ -336,18 +312,6 @@ fn bad_input_exits_2_with_one_line_and_leaves_no_output_file() {
         vec!["broken.toml", "broken.xml", "one_hinge.xml", "regular_file"],
         "stray files in inputs"
     );
-}
-
-/// Asserts exit status 2 and exactly one stderr line, starting `error:` and naming `names`
-/// (the key, file or value at fault).
-pub(crate) fn expect_bad_input(what: &str, names: &str, args: &[&str]) {
-    let out = bench(args);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{what}: {args:?} exit status {:?}; stderr: {stderr}", out.status);
-    let lines: Vec<&str> = stderr.lines().collect();
-    assert_eq!(lines.len(), 1, "{what}: expected one stderr line, got {lines:?}");
-    assert!(lines[0].starts_with("error:"), "{what}: {}", lines[0]);
-    assert!(lines[0].contains(names), "{what}: the error does not name {names}: {}", lines[0]);
 }
 
 /// `check --model` on a model whose link-2 mass was edited fails the consistency check (exit
@@ -366,11 +330,7 @@ fn check_exits_1_on_an_edited_model_and_2_on_a_missing_file() {
     let out = bench(&["check", "--model", s(&path), "--states", "200"]);
     assert_eq!(out.status.code(), Some(1), "edited model: {}", String::from_utf8_lossy(&out.stdout));
 
-    expect_bad_input(
-        "missing model",
-        "missing.xml",
-        &["check", "--model", s(&tmp.path("missing.xml")), "--states", "200"],
-    );
+    expect_bad_input(&["check", "--model", s(&tmp.path("missing.xml")), "--states", "200"], &["missing.xml"]);
     ok(&["check", "--states", "200"]);
 }
 
@@ -449,11 +409,11 @@ fn relative_model_paths_resolve_against_the_file_or_the_current_folder() {
         "o2",
     ]);
     assert!(b.status.success(), "{}", String::from_utf8_lossy(&b.stderr));
-    let manifest: serde_json::Value = serde_json::from_str(&read(&tmp.path("o2/manifest.json"))).unwrap();
+    let manifest: serde_json::Value = serde_json::from_str(&read(tmp.path("o2/manifest.json"))).unwrap();
     let model = manifest["scenario"]["plant"]["model"].as_str().unwrap().to_string();
     assert!(Path::new(&model).is_absolute() && Path::new(&model).is_file(), "{model}");
     // The scenario is named after its file when it has no `name`.
-    assert!(read(&tmp.path("o1/summary.csv")).lines().nth(1).unwrap().starts_with("rel,"));
+    assert!(read(tmp.path("o1/summary.csv")).lines().nth(1).unwrap().starts_with("rel,"));
 }
 
 /// A closed stdout (`arekf-bench run | head -1`) is not a crash: exit 0, results on disk.
@@ -543,7 +503,7 @@ fn unstable_plant_is_a_flagged_run_without_mujoco_log_files() {
     let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
     assert!(!text.contains("WARNING"), "{text}");
     assert!(!tmp.path("MUJOCO_LOG.TXT").exists());
-    let summary = read(&tmp.path("o/summary.csv"));
+    let summary = read(tmp.path("o/summary.csv"));
     let header: Vec<&str> = summary.lines().next().unwrap().split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
     for row in summary.lines().skip(1) {

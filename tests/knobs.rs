@@ -16,6 +16,7 @@
 #![allow(clippy::float_cmp)]
 
 use crate::support::Arm2;
+use crate::support::crate_file;
 use arekf_bench::control::{ControllerConfig, RefSample};
 use arekf_bench::episode::{Recorder, StepRecord, run_episode};
 use arekf_bench::estimator::{self, Branch, Estimator};
@@ -24,11 +25,6 @@ use arekf_bench::metrics::RunMetrics;
 use arekf_bench::runner::{Plan, make_plant};
 use arekf_bench::scenario::{Grid, ScenarioSource};
 use arekf_bench::sensor::{Disturbance, DisturbanceConfig, DisturbanceKind};
-
-/// `path` inside the crate.
-fn crate_file(path: &str) -> String {
-    format!("{}/{path}", env!("CARGO_MANIFEST_DIR"))
-}
 
 /// One recorded step of the loop.
 #[derive(Debug, Clone, Copy)]

@@ -4,40 +4,10 @@
 //! GNU parallel. Interruption points are chosen by polling the journal (never by sleeping a
 //! guessed time), so the tests do not depend on the machine's speed.
 
-use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use crate::support::{BIN, TempDir, assert_same, bench, files, s, spawn};
+use std::path::Path;
+use std::process::{Child, Command};
 use std::time::{Duration, Instant};
-
-const BIN: &str = env!("CARGO_BIN_EXE_arekf-bench");
-
-/// A fresh folder, removed on drop.
-pub(crate) struct TempDir(PathBuf);
-
-impl TempDir {
-    pub(crate) fn new(name: &str) -> Self {
-        static COUNT: AtomicUsize = AtomicUsize::new(0);
-        let n = COUNT.fetch_add(1, Ordering::Relaxed);
-        let dir = std::env::temp_dir().join(format!("arekf-bench-long-{}-{n}-{name}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        Self(dir)
-    }
-    pub(crate) fn path(&self, rel: &str) -> PathBuf {
-        self.0.join(rel)
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
-
-pub(crate) fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 /// The sweep every interruption test runs: 2 cells × 6 seeds × 2 estimators = 24 runs of
 /// 4 s simulated (long enough per run that the journal can be watched, short in total).
@@ -58,17 +28,6 @@ fn sweep_args(out: &Path) -> Vec<String> {
     .iter()
     .map(|a| a.to_string())
     .collect()
-}
-
-pub(crate) fn run(args: &[String]) -> Output {
-    let out = Command::new(BIN).args(args).output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!err.contains("panicked"), "{args:?} panicked:\n{err}");
-    out
-}
-
-pub(crate) fn spawn(args: &[String]) -> Child {
-    Command::new(BIN).args(args).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap()
 }
 
 /// Complete rows in the journal (0 while it does not exist).
@@ -96,32 +55,6 @@ pub(crate) fn signal(child: &Child, sig: &str) {
     assert!(st.success());
 }
 
-/// Every file below `dir` (relative path → bytes), skipping timing.csv (wall time).
-fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
-    fn walk(dir: &Path, rel: &str, out: &mut BTreeMap<String, Vec<u8>>) {
-        for e in std::fs::read_dir(dir).unwrap().flatten() {
-            let name = e.file_name().to_string_lossy().into_owned();
-            let r = if rel.is_empty() { name.clone() } else { format!("{rel}/{name}") };
-            if e.file_type().unwrap().is_dir() {
-                walk(&e.path(), &r, out);
-            } else if name != "timing.csv" {
-                out.insert(r, std::fs::read(e.path()).unwrap());
-            }
-        }
-    }
-    let mut out = BTreeMap::new();
-    walk(dir, "", &mut out);
-    out
-}
-
-fn assert_same(a: &Path, b: &Path) {
-    let (fa, fb) = (files(a), files(b));
-    assert_eq!(fa.keys().collect::<Vec<_>>(), fb.keys().collect::<Vec<_>>(), "same files");
-    for (k, v) in &fa {
-        assert!(v == &fb[k], "{k} differs between {} and {}", a.display(), b.display());
-    }
-}
-
 /// SIGKILL after 1, 7 and 15 journal rows (the third time after tearing the last row by
 /// hand), then SIGINT once after 3 more rows, resuming each time: the published files are
 /// byte-identical to an uninterrupted sweep (all but timing.csv), and every stop kept what it
@@ -130,7 +63,7 @@ fn assert_same(a: &Path, b: &Path) {
 fn sweep_killed_and_interrupted_then_resumed_is_byte_identical_to_an_uninterrupted_one() {
     let tmp = TempDir::new("kill");
     let (reference, out) = (tmp.path("ref"), tmp.path("out"));
-    let r = run(&sweep_args(&reference));
+    let r = bench(&sweep_args(&reference));
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let total = 24;
 
@@ -178,7 +111,7 @@ fn sweep_killed_and_interrupted_then_resumed_is_byte_identical_to_an_uninterrupt
     left.sort();
     assert_eq!(left, ["journal.csv", "plan.json"], "after SIGINT");
 
-    let r = run(&args);
+    let r = bench(&args);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     assert!(!out.join("journal.csv").exists() && !out.join("plan.json").exists());
     assert_same(&reference, &out);
@@ -199,7 +132,7 @@ fn resume_refuses_a_different_plan_and_a_damaged_journal() {
     signal(&child, "-KILL");
     child.wait().unwrap();
 
-    let r = run(&args);
+    let r = bench(&args);
     assert_eq!(r.status.code(), Some(2));
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(err.contains("unfinished") && err.contains("--resume"), "{err}");
@@ -207,7 +140,7 @@ fn resume_refuses_a_different_plan_and_a_damaged_journal() {
     let mut other = args.clone();
     other[4] = "plant.m2=1.0,3.0".into();
     other.push("--resume".into());
-    let r = run(&other);
+    let r = bench(&other);
     assert_eq!(r.status.code(), Some(2));
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(err.contains("different plan") && err.contains("grid"), "{err}");
@@ -220,7 +153,7 @@ fn resume_refuses_a_different_plan_and_a_damaged_journal() {
     std::fs::write(&path, lines.concat()).unwrap();
     let mut resume = args.clone();
     resume.push("--resume".into());
-    let r = run(&resume);
+    let r = bench(&resume);
     assert_eq!(r.status.code(), Some(2));
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(err.contains("journal.csv line 2"), "{err}");
@@ -238,13 +171,13 @@ fn second_writer_into_a_folder_in_use_is_refused() {
     let mut resume = args.clone();
     resume.push("--resume".into());
     for second in [&args, &resume] {
-        let r = run(second);
+        let r = bench(second);
         assert_eq!(r.status.code(), Some(2));
         let err = String::from_utf8_lossy(&r.stderr);
         assert!(err.contains("is in use by process") && err.contains("on host"), "{err}");
     }
     // `run` into the same folder is refused too.
-    let r = run(&["run".into(), "--set".into(), "duration=0.1".into(), "--out".into(), s(&out).into()]);
+    let r = bench(&["run", "--set", "duration=0.1", "--out", s(&out)]);
     assert_eq!(r.status.code(), Some(2), "{}", String::from_utf8_lossy(&r.stderr));
     let status = first.wait().unwrap();
     assert!(status.success());
@@ -280,19 +213,19 @@ fn lock_takes_over_a_dead_local_process_and_respects_another_host() {
         .iter()
         .map(|a| a.to_string())
         .collect();
-    let r = run(&base);
+    let r = bench(&base);
     assert_eq!(r.status.code(), Some(2));
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(err.contains("some-other-host") && err.contains("--force-lock"), "{err}");
     let mut forced = base.clone();
     forced.push("--force-lock".into());
-    let r = run(&forced);
+    let r = bench(&forced);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     assert!(String::from_utf8_lossy(&r.stderr).contains("taking over the stale lock"));
 
     // A stale lock of a dead local process, through the binary: taken over with a line.
     std::fs::write(out.join(LOCK_FILE), format!("host={}\npid={pid}\nstarted=1\n", host_name())).unwrap();
-    let r = run(&base);
+    let r = bench(&base);
     assert!(r.status.success());
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(err.contains("taking over the stale lock") && err.contains("no longer running"), "{err}");
@@ -321,7 +254,7 @@ fn failed_sweep_leaves_previous_results_and_publish_removes_only_listed_files() 
     .iter()
     .map(|a| a.to_string())
     .collect();
-    assert!(run(&first).status.success());
+    assert!(bench(&first).status.success());
     std::fs::write(out.join("my-notes.csv"), "mine\n").unwrap();
     std::fs::write(out.join("figures/my-figure.svg"), "mine\n").unwrap();
     let before = files(&out);
@@ -341,7 +274,7 @@ fn failed_sweep_leaves_previous_results_and_publish_removes_only_listed_files() 
 
     let mut resume = args.clone();
     resume.push("--resume".into());
-    assert!(run(&resume).status.success());
+    assert!(bench(&resume).status.success());
     let after = files(&out);
     for k in &heatmaps {
         if !k.ends_with("grid_est_rmse_q1.svg") {
@@ -350,7 +283,7 @@ fn failed_sweep_leaves_previous_results_and_publish_removes_only_listed_files() 
     }
     assert!(after.contains_key("my-notes.csv") && after.contains_key("figures/my-figure.svg"));
     let reference = tmp.path("ref");
-    assert!(run(&sweep_args(&reference)).status.success());
+    assert!(bench(&sweep_args(&reference)).status.success());
     let mut after = after;
     after.remove("my-notes.csv");
     after.remove("figures/my-figure.svg");
@@ -397,7 +330,7 @@ fn gnu_parallel_shards_merge_to_the_unsharded_sweep_and_merge_checks_each_slice(
     let merge = |out: &str, dirs: &[String]| {
         let mut a = vec!["merge".to_string(), "--out".into(), s(&tmp.path(out)).into()];
         a.extend(dirs.iter().cloned());
-        run(&a)
+        bench(&a)
     };
     let r = merge("merged", &[shards[2].clone(), shards[0].clone(), shards[1].clone()]);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
@@ -442,7 +375,7 @@ fn unpublished_files_never_reach_the_folder_and_traces_keep_user_files() {
         .iter()
         .map(|a| a.to_string())
         .collect();
-    assert!(run(&args).status.success());
+    assert!(bench(&args).status.success());
     std::fs::write(out.join("traces/mine.csv"), "mine\n").unwrap();
     std::fs::write(out.join("figures/mine.svg"), "mine\n").unwrap();
     let before = files(&out);
@@ -463,7 +396,7 @@ fn unpublished_files_never_reach_the_folder_and_traces_keep_user_files() {
     // One seed now: seed 1's traces and figures (listed by the manifest) go, the user's stay.
     let mut one = args.clone();
     one[4] = "1".into();
-    assert!(run(&one).status.success());
+    assert!(bench(&one).status.success());
     let after = files(&out);
     assert!(after.contains_key("traces/mine.csv") && after.contains_key("figures/mine.svg"));
     assert!(after.keys().any(|k| k.starts_with("traces/ekf_seed0")));

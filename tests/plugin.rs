@@ -5,30 +5,14 @@
 //! arm model matches the Rust model to round-off, and FilterPy's EKF through it lands within
 //! 1% of the built-in `ekf`.
 
+use crate::support::{BIN, bench, read, s};
 use arekf_bench::estimator::{Discretization, ProcessModel};
 use arekf_bench::math::{State, Vec2};
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-const BIN: &str = env!("CARGO_BIN_EXE_arekf-bench");
-
 use crate::support::{Gate, TempDir, estimator_names, gate};
-
-fn run(args: &[&str]) -> Output {
-    let out = Command::new(BIN).args(args).output().expect("binary runs");
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!err.contains("panicked"), "{args:?} panicked:\n{err}");
-    out
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
-}
-
-fn read(p: &Path) -> String {
-    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-}
 
 /// The summary rows of `estimator`, without the estimator column.
 fn rows_of(summary: &str, estimator: &str) -> Vec<String> {
@@ -99,9 +83,9 @@ fn served_builtins_give_byte_identical_metrics_and_jobs_do_not_matter() {
         let out = tmp.path(&format!("j{jobs}"));
         let mut a = args.clone();
         a.extend(["--jobs", jobs, "--out", s(&out)]);
-        let o = run(&a);
+        let o = bench(&a);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        summaries.push(read(&out.join("summary.csv")));
+        summaries.push(read(out.join("summary.csv")));
     }
     assert_eq!(summaries[0], summaries[1], "summary.csv differs between --jobs 1 and 2");
     for b in builtins {
@@ -111,7 +95,7 @@ fn served_builtins_give_byte_identical_metrics_and_jobs_do_not_matter() {
     }
     // Position-only readings (m = 2) too.
     let out = tmp.path("pos");
-    let o = run(&[
+    let o = bench(&[
         "run",
         "--scenario",
         "nominal",
@@ -129,7 +113,7 @@ fn served_builtins_give_byte_identical_metrics_and_jobs_do_not_matter() {
         s(&out),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let sum = read(&out.join("summary.csv"));
+    let sum = read(out.join("summary.csv"));
     assert_eq!(rows_of(&sum, "ekf"), rows_of(&sum, "plugin-ekf"));
 }
 
@@ -151,11 +135,11 @@ fn broken_plugins_fail_their_runs_only_and_exit_1() {
         args.extend(["--estimator", sp.as_str()]);
     }
     let start = Instant::now();
-    let o = run(&args);
+    let o = bench(&args);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "stderr:\n{err}");
     assert!(start.elapsed() < Duration::from_secs(30), "took {:?}", start.elapsed());
-    let sum = read(&out.join("summary.csv"));
+    let sum = read(out.join("summary.csv"));
     assert!(out.join("aggregate.csv").exists() && out.join("manifest.json").exists());
     assert_eq!(field(&sum, "ekf", "diverged"), ["0", "0"]);
     for (name, step) in [("crashy", "40"), ("noisy", "30"), ("shorty", "20"), ("sleepy", "10")] {
@@ -181,7 +165,7 @@ fn a_reported_filter_failure_is_a_divergence() {
     let tmp = TempDir::new("fail");
     let out = tmp.path("out");
     let spec = format!("exec:python3 {} failing fail 25", misbehave());
-    let o = run(&[
+    let o = bench(&[
         "run",
         "--scenario",
         "nominal",
@@ -195,7 +179,7 @@ fn a_reported_filter_failure_is_a_divergence() {
         s(&out),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let sum = read(&out.join("summary.csv"));
+    let sum = read(out.join("summary.csv"));
     assert_eq!(field(&sum, "failing", "diverged"), ["1"]);
     assert_eq!(field(&sum, "failing", "diverged_step"), ["25"]);
     assert_eq!(field(&sum, "failing", "diverged_reason"), ["covariance"]);
@@ -213,7 +197,7 @@ fn plugin_names_and_commands_are_checked_before_any_run() {
         ("exec:".to_string(), "no command after exec:"),
     ];
     for (spec, msg) in cases {
-        let o = run(&[
+        let o = bench(&[
             "run",
             "--scenario",
             "nominal",
@@ -232,7 +216,7 @@ fn plugin_names_and_commands_are_checked_before_any_run() {
         assert_eq!(err.lines().filter(|l| l.starts_with("error:")).count(), 1, "{err}");
         assert!(!out.join("summary.csv").exists());
     }
-    let o = run(&["run", "--plugin-timeout", "0", "--estimator", "ekf"]);
+    let o = bench(&["run", "--plugin-timeout", "0", "--estimator", "ekf"]);
     assert_eq!(o.status.code(), Some(2));
 }
 
@@ -379,7 +363,7 @@ fn filterpy_ekf_through_the_helper_is_within_one_percent_of_builtin_ekf() {
     let out = tmp.path("out");
     let spec =
         format!("exec:{} {}/examples/python/filterpy_ekf.py", venv_python(), env!("CARGO_MANIFEST_DIR"));
-    let o = run(&[
+    let o = bench(&[
         "run",
         "--scenario",
         "nominal",
@@ -395,7 +379,7 @@ fn filterpy_ekf_through_the_helper_is_within_one_percent_of_builtin_ekf() {
         s(&out),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let sum = read(&out.join("summary.csv"));
+    let sum = read(out.join("summary.csv"));
     for m in ["est_rmse_q1", "est_rmse_q2", "est_rmse_dq1", "est_rmse_dq2"] {
         for (a, b) in field(&sum, "ekf", m).iter().zip(field(&sum, "filterpy-ekf", m)) {
             let (a, b): (f64, f64) = (a.parse().unwrap(), b.parse().unwrap());

@@ -5,6 +5,7 @@
 // Exact float comparison is meant here: a value parsed from the text `1.5` must be exactly 1.5.
 #![allow(clippy::float_cmp)]
 
+use crate::support::crate_file;
 use arekf_bench::Error;
 use arekf_bench::control::{Feedback, ReferenceKind, Switching};
 use arekf_bench::estimator::{ArekfVariant, Discretization, MeasureMode, SwitchTest};
@@ -12,11 +13,6 @@ use arekf_bench::plant::{ActuatorPolicy, Integrator};
 use arekf_bench::runner::Plan;
 use arekf_bench::scenario::{Engine, Grid, GridAxis, Scenario, ScenarioSource, Variance};
 use arekf_bench::sensor::DisturbanceKind;
-
-/// `path` inside the crate.
-fn crate_file(path: &str) -> String {
-    format!("{}/{path}", env!("CARGO_MANIFEST_DIR"))
-}
 
 /// Resolves preset or file `name` with `sets` applied.
 fn resolve(name: &str, sets: &[&str]) -> arekf_bench::Result<Scenario> {

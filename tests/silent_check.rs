@@ -3,43 +3,12 @@
 //! failing case says what failed, bad input never leaves an earlier JUnit report in place, and
 //! `--set`s that check would ignore are refused.
 
+use crate::support::{code, expect_bad_input};
 use std::path::Path;
-use std::process::{Command, Output};
 
 use crate::support::TempDir;
 
 const BUILTIN: &str = include_str!("../models/two_link.xml");
-
-/// Runs the binary with `args`; asserts it did not panic.
-fn bench(args: &[&str]) -> Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_arekf-bench")).args(args).output().expect("binary runs");
-    for text in [&out.stdout, &out.stderr] {
-        let text = String::from_utf8_lossy(text);
-        assert!(!text.contains("panicked"), "{args:?} panicked:\n{text}");
-    }
-    out
-}
-
-fn code(args: &[&str]) -> (Option<i32>, String, String) {
-    let out = bench(args);
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-/// Asserts exit 2 with one stderr line `error: …` containing every needle; returns the line.
-fn expect_bad_input(args: &[&str], needles: &[&str]) -> String {
-    let (c, _, err) = code(args);
-    assert_eq!(c, Some(2), "{args:?}: {err}");
-    assert_eq!(err.lines().count(), 1, "{args:?}: not one line: {err}");
-    assert!(err.starts_with("error:"), "{err}");
-    for n in needles {
-        assert!(err.contains(n), "{args:?}: {err:?} does not mention {n:?}");
-    }
-    err.trim_end().to_string()
-}
 
 /// The Table I arm without its `<option>` element (MuJoCo's defaults: Euler, 2 ms), with
 /// `option` put in its place, and with joint `damping` and `armature` when given.

@@ -2,26 +2,9 @@
 //! the model or parameter file it reads; `run` and `merge` never publish beside a stopped sweep's
 //! plan and journal; an unusable `--out` or `plot` folder is named in the error.
 
-use std::process::{Command, Output};
+use crate::support::{bench, expect_bad_input};
 
 use crate::support::TempDir;
-
-fn bench(args: &[&str]) -> Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_arekf-bench")).args(args).output().expect("binary runs");
-    assert!(!String::from_utf8_lossy(&out.stderr).contains("panicked"), "{args:?} panicked");
-    out
-}
-
-/// Exit 2 and one stderr line naming every needle.
-fn refused(args: &[&str], needles: &[&str]) {
-    let out = bench(args);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
-    assert_eq!(err.lines().count(), 1, "{args:?}: not one line: {err}");
-    for n in needles {
-        assert!(err.contains(n), "{args:?}: {err:?} does not name {n:?}");
-    }
-}
 
 /// `check --junit` pointing at the model or the scenario file is refused before anything is
 /// written, whether the check would pass, fail, or find bad input: the file stays as it was.
@@ -32,17 +15,23 @@ fn check_junit_never_overwrites_the_model_or_the_scenario_it_reads() {
     let scenario_text = include_str!("../docs/examples/arm.toml");
     let model = tmp.file("arm.xml", model_text);
     let scenario = tmp.file("arm.toml", scenario_text);
-    refused(&["check", "--model", &model, "--junit", &model, "--states", "10"], &["--junit", "input file"]);
-    refused(
+    expect_bad_input(
+        &["check", "--model", &model, "--junit", &model, "--states", "10"],
+        &["--junit", "input file"],
+    );
+    expect_bad_input(
         &["check", "--model", &model, "--set", "plant.m7=1", "--junit", &model],
         &["--junit", "input file"],
     );
-    refused(
+    expect_bad_input(
         &["check", "--model", &model, "--scenario", &scenario, "--junit", &scenario, "--states", "10"],
         &["--junit", "input file"],
     );
     // A clap-level error (a malformed number) with the model as --junit: refused too.
-    refused(&["check", "--model", &model, "--states", "x", "--junit", &model], &["--junit", "input file"]);
+    expect_bad_input(
+        &["check", "--model", &model, "--states", "x", "--junit", &model],
+        &["--junit", "input file"],
+    );
     assert_eq!(std::fs::read_to_string(&model).unwrap(), model_text);
     assert_eq!(std::fs::read_to_string(&scenario).unwrap(), scenario_text);
 }
@@ -58,7 +47,10 @@ fn run_and_merge_refuse_a_folder_holding_a_stopped_sweep() {
     std::fs::write(busy.join("plan.json"), "{}").unwrap();
     std::fs::write(busy.join("journal.csv"), "").unwrap();
     let busy_s = busy.to_str().unwrap();
-    refused(&["run", "--seeds", "1", "--set", "duration=0.1", "--out", busy_s], &["busy", "unfinished"]);
+    expect_bad_input(
+        &["run", "--seeds", "1", "--set", "duration=0.1", "--out", busy_s],
+        &["busy", "unfinished"],
+    );
     let shard = tmp.path("s0");
     let shard_s = shard.to_str().unwrap();
     let sweep = bench(&[
@@ -79,7 +71,7 @@ fn run_and_merge_refuse_a_folder_holding_a_stopped_sweep() {
         shard_s,
     ]);
     assert!(sweep.status.success(), "{}", String::from_utf8_lossy(&sweep.stderr));
-    refused(&["merge", "--out", busy_s, shard_s], &["busy", "unfinished"]);
+    expect_bad_input(&["merge", "--out", busy_s, shard_s], &["busy", "unfinished"]);
     let names: Vec<_> = std::fs::read_dir(&busy).unwrap().map(|e| e.unwrap().file_name()).collect();
     assert_eq!(names.len(), 2, "the stopped sweep's folder changed: {names:?}");
 }
@@ -88,13 +80,16 @@ fn run_and_merge_refuse_a_folder_holding_a_stopped_sweep() {
 /// named in the one-line error (not a bare OS message).
 #[test]
 fn unusable_out_and_plot_folders_are_named() {
-    refused(
+    expect_bad_input(
         &["run", "--seeds", "1", "--set", "duration=0.1", "--out", "/proc/arekf-no"],
         &["--out", "/proc/arekf-no"],
     );
-    refused(&["run", "--seeds", "1", "--set", "duration=0.1", "--out", "/etc/passwd/sub"], &["--out"]);
-    refused(&["plot", "/nonexistent-arekf"], &["plot", "no such folder"]);
-    refused(&["plot", "/etc/passwd"], &["plot", "not a folder"]);
+    expect_bad_input(
+        &["run", "--seeds", "1", "--set", "duration=0.1", "--out", "/etc/passwd/sub"],
+        &["--out"],
+    );
+    expect_bad_input(&["plot", "/nonexistent-arekf"], &["plot", "no such folder"]);
+    expect_bad_input(&["plot", "/etc/passwd"], &["plot", "not a folder"]);
     let tmp = TempDir::new("plot-empty");
-    refused(&["plot", tmp.0.to_str().unwrap()], &["plot", "traces/"]);
+    expect_bad_input(&["plot", tmp.0.to_str().unwrap()], &["plot", "traces/"]);
 }

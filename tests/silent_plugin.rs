@@ -8,28 +8,12 @@
 #![allow(clippy::float_cmp)]
 
 use crate::support::TempDir;
+use crate::support::{bench, read, s};
 use arekf_bench::metrics::{DivergedReason, RunMetrics};
 use arekf_bench::suite::{self, ReportMeta, SuiteRun};
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 use std::time::{Duration, Instant};
-
-const BIN: &str = env!("CARGO_BIN_EXE_arekf-bench");
-
-fn run(args: &[&str]) -> Output {
-    let out = Command::new(BIN).args(args).output().expect("binary runs");
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!err.contains("panicked"), "{args:?} panicked:\n{err}");
-    out
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
-}
-
-fn read(p: &Path) -> String {
-    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-}
 
 fn plugin(file: &str) -> String {
     format!("{}/tests/plugins/{file}", env!("CARGO_MANIFEST_DIR"))
@@ -55,7 +39,7 @@ fn run_with(out: &Path, extra: &[&str], estimators: &[String]) -> Output {
     for e in estimators {
         a.extend(["--estimator", e.as_str()]);
     }
-    run(&a)
+    bench(&a)
 }
 
 #[test]
@@ -75,7 +59,7 @@ fn a_plugin_covariance_not_symmetric_positive_definite_is_a_covariance_divergenc
     ];
     let o = run_with(&out, &[], &specs);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let sum = read(&out.join("summary.csv"));
+    let sum = read(out.join("summary.csv"));
     // A negative variance, an indefinite P with a positive diagonal, an asymmetric P whose
     // lower triangle alone would factor, and a bad P at one step only.
     for (name, step) in [("negdiag", "1"), ("indefinite", "1"), ("asym", "1"), ("once", "30")] {
@@ -99,7 +83,7 @@ fn a_shape_or_type_bug_in_a_python_plugin_is_a_plugin_failure_not_a_divergence()
     let o = run_with(&tmp.path("bugs"), &[], &bugs);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
-    let sum = read(&tmp.path("bugs").join("summary.csv"));
+    let sum = read(tmp.path("bugs").join("summary.csv"));
     for name in ["three", "pthree", "text"] {
         assert_eq!(field(&sum, name, "diverged_reason"), ["plugin"], "{name}:\n{sum}");
         assert_eq!(field(&sum, name, "diverged_step"), ["20"], "{name}");
@@ -113,7 +97,7 @@ fn a_shape_or_type_bug_in_a_python_plugin_is_a_plugin_failure_not_a_divergence()
     // A FilterFailure is still a numerical failure: a divergence, exit 0.
     let o = run_with(&tmp.path("fail"), &[], &[spec("failing", "fail")]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let sum = read(&tmp.path("fail").join("summary.csv"));
+    let sum = read(tmp.path("fail").join("summary.csv"));
     assert_eq!(field(&sum, "failing", "diverged_reason"), ["non-finite"], "{sum}");
 }
 
@@ -145,7 +129,7 @@ fn a_short_reply_is_reported_as_short_at_once_not_as_a_timeout() {
     assert!(line("alive").contains("nothing more within 1 s"), "{err}");
     assert!(line("gone").contains("short reply to a step request: 176 of 184 bytes"), "{err}");
     assert!(line("gone").contains("then exited (exit status: 0)"), "{err}");
-    let sum = read(&tmp.path("out").join("summary.csv"));
+    let sum = read(tmp.path("out").join("summary.csv"));
     for name in ["alive", "gone"] {
         assert_eq!(field(&sum, name, "diverged_reason"), ["plugin"], "{name}");
         assert_eq!(field(&sum, name, "diverged_step"), ["5"], "{name}");
@@ -188,7 +172,7 @@ fn a_plugin_that_fails_before_its_hello_is_named_after_its_script_not_its_launch
 fn plugin_timeout_out_of_range_says_the_allowed_range() {
     for t in ["1e12", "60,1e7", "0", "-1"] {
         let flag = format!("--plugin-timeout={t}");
-        let o = run(&["run", &flag, "--estimator", "ekf", "--seeds", "1"]);
+        let o = bench(&["run", &flag, "--estimator", "ekf", "--seeds", "1"]);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{t}: {err}");
         assert_eq!(err.lines().count(), 1, "{t}: {err}");
@@ -265,7 +249,7 @@ fn a_suite_with_a_plugin_failing_one_seed_marks_it_failed_in_both_reports() {
     let out = tmp.path("suite");
     // Crashes at step 10 of seed 1 only.
     let spec = format!("exec:python3 {} flaky crash 10 1", plugin("badreply.py"));
-    let o = run(&[
+    let o = bench(&[
         "suite",
         "--quick",
         "--only",
@@ -284,10 +268,10 @@ fn a_suite_with_a_plugin_failing_one_seed_marks_it_failed_in_both_reports() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("plug-in `flaky`"), "{err}");
-    let md = read(&out.join("leaderboard.md"));
+    let md = read(out.join("leaderboard.md"));
     assert!(md.contains("1 row has failed runs"), "{md}");
     let board = md.lines().find(|l| l.contains("| flaky ")).expect("flaky's board row");
     assert!(board.contains("failed 1/2"), "{md}");
-    let html = read(&out.join("report.html"));
+    let html = read(out.join("report.html"));
     assert!(html.contains("<td>failed 1/2</td>") && html.contains("1 row has failed runs"), "report.html");
 }

@@ -4,9 +4,10 @@
 //! of one printed in the singular. The binary is run as a user would; interruption points
 //! are chosen by watching the folder and stderr, never by sleeping a guessed time.
 
-use crate::cli::expect_bad_input;
-use crate::longrun::{run, s, signal, spawn};
+use crate::longrun::signal;
 use crate::support::TempDir;
+use crate::support::expect_bad_input;
+use crate::support::{bench, s, spawn};
 use std::collections::BTreeMap;
 use std::io::BufRead;
 use std::path::{Path, PathBuf};
@@ -90,7 +91,7 @@ fn long_run(out: &Path, extra: &[&str]) -> Vec<String> {
 fn run_shows_progress_and_on_sigint_exits_130_with_one_line_leaving_the_folder_unchanged() {
     let tmp = TempDir::new("run-sigint");
     let out = tmp.path("out");
-    let first = run(&strings(&[
+    let first = bench(&strings(&[
         "run",
         "--set",
         "duration=0.1",
@@ -179,7 +180,7 @@ fn run_killed_then_rerun_takes_over_the_lock_with_a_note_and_removes_the_stage_f
     assert!(child.wait().unwrap().code().is_none(), "killed, not finished");
     assert!(stage(&out, pid).is_dir() && out.join("arekf-bench.lock").is_file(), "left behind by the kill");
 
-    let r = run(&strings(&[
+    let r = bench(&strings(&[
         "run",
         "--set",
         "duration=0.1",
@@ -225,7 +226,7 @@ fn bare_command_prints_usage_on_stderr_exits_2_and_runs_nothing() {
 /// the battery they are; a name twice or not in the battery is an error.
 #[test]
 fn suite_list_with_only_lists_only_those_scenarios() {
-    let r = run(&strings(&["suite", "--list", "--only", "outliers", "--only", "nominal"]));
+    let r = bench(&strings(&["suite", "--list", "--only", "outliers", "--only", "nominal"]));
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let text = String::from_utf8(r.stdout).unwrap();
     let n = arekf_bench::suite::BATTERY.len();
@@ -235,12 +236,8 @@ fn suite_list_with_only_lists_only_those_scenarios() {
     let order: Vec<&str> =
         arekf_bench::suite::BATTERY.iter().copied().filter(|b| ["outliers", "nominal"].contains(b)).collect();
     assert_eq!(names, order, "{text}");
-    expect_bad_input(
-        "--only twice",
-        "nominal",
-        &["suite", "--list", "--only", "nominal", "--only", "nominal"],
-    );
-    expect_bad_input("--only unknown", "nosuch", &["suite", "--list", "--only", "nosuch"]);
+    expect_bad_input(&["suite", "--list", "--only", "nominal", "--only", "nominal"], &["nominal"]);
+    expect_bad_input(&["suite", "--list", "--only", "nosuch"], &["nosuch"]);
 }
 
 /// `suite --list` with any option that only a suite run uses is an error naming `--list`
@@ -262,7 +259,7 @@ fn suite_list_with_a_run_option_is_an_error_naming_list() {
     for extra in cases {
         let mut a = vec!["suite", "--list"];
         a.extend_from_slice(extra);
-        expect_bad_input(&format!("--list {extra:?}"), "--list", &a);
+        expect_bad_input(&a, &["--list"]);
     }
 }
 
@@ -273,7 +270,7 @@ fn counts_of_one_are_printed_in_the_singular() {
     let tmp = TempDir::new("singular");
     let mut texts: Vec<(String, String)> = Vec::new();
     let mut go = |what: &str, args: &[&str]| {
-        let r = run(&strings(args));
+        let r = bench(&strings(args));
         let (o, e) = (
             String::from_utf8_lossy(&r.stdout).into_owned(),
             String::from_utf8_lossy(&r.stderr).into_owned(),

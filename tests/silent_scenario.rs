@@ -4,46 +4,14 @@
 //! estimator tables and grid keys that were accepted and ignored, and misleading messages.
 
 use crate::support::TempDir;
+use crate::support::{BIN, bench, expect_bad_input, s, stderr};
 use std::path::Path;
-use std::process::{Command, Output};
-
-const BIN: &str = env!("CARGO_BIN_EXE_arekf-bench");
-
-/// Runs the binary with `args`; asserts it did not panic.
-fn bench(args: &[&str]) -> Output {
-    let out = Command::new(BIN).args(args).output().expect("binary runs");
-    for text in [&out.stdout, &out.stderr] {
-        let text = String::from_utf8_lossy(text);
-        assert!(!text.contains("panicked"), "{args:?} panicked:\n{text}");
-    }
-    out
-}
-
-fn stderr(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
 
 /// Runs and asserts exit 0; returns stderr.
 fn ok(args: &[&str]) -> String {
     let out = bench(args);
     assert!(out.status.success(), "{args:?} failed: {}", stderr(&out));
     stderr(&out)
-}
-
-/// Runs and asserts bad input: exit 2, one line on stderr holding every needle.
-fn bad(args: &[&str], needles: &[&str]) -> String {
-    let out = bench(args);
-    let err = stderr(&out);
-    assert_eq!(out.status.code(), Some(2), "{args:?}: expected exit 2, got {:?}: {err}", out.status.code());
-    assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: expected one line, got:\n{err}");
-    for n in needles {
-        assert!(err.contains(n), "{args:?}: `{n}` missing from: {err}");
-    }
-    err
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
 }
 
 fn manifest(dir: &Path) -> serde_json::Value {
@@ -427,7 +395,10 @@ fn damping_armature_and_friction_take_one_value_per_joint() {
         ["nominal.damping", "nominal.armature", "plant.damping", "plant.armature", "plant.frictionloss"]
     {
         let set = format!("{key}=[0.1, 0.2, 0.3]");
-        bad(&["run", "--set", &set, "--set", "duration=0.005"], &[key, "a number or a list of 2"]);
+        expect_bad_input(
+            &["run", "--set", &set, "--set", "duration=0.005"],
+            &[key, "a number or a list of 2"],
+        );
     }
 }
 
@@ -442,13 +413,16 @@ fn run_and_sweep_refuse_an_arm_that_breaks_checks_conventions() {
     assert_eq!(out.status.code(), Some(1), "check must fail the conventions case");
     let set = format!("plant.model={model}");
     let dir = tmp.path("out");
-    bad(&["run", "--set", &set, "--set", "duration=0.005", "--out", s(&dir)], &["flat.xml", "hinge axes"]);
+    expect_bad_input(
+        &["run", "--set", &set, "--set", "duration=0.005", "--out", s(&dir)],
+        &["flat.xml", "hinge axes"],
+    );
     assert!(!dir.exists(), "nothing written");
-    bad(
+    expect_bad_input(
         &["sweep", "--set", &set, "--set", "duration=0.005", "--grid", "plant.m2=1,2", "--out", s(&dir)],
         &["hinge axes"],
     );
-    bad(
+    expect_bad_input(
         &[
             "sweep",
             "--grid",
@@ -462,7 +436,7 @@ fn run_and_sweep_refuse_an_arm_that_breaks_checks_conventions() {
     );
     for key in ["plant.lc2=0.3", "plant.I1=0.2"] {
         let k = key.split('=').next().unwrap_or_default();
-        bad(&["check", "--model", &model, "--set", key], &[k, "hinge axes"]);
+        expect_bad_input(&["check", "--model", &model, "--set", key], &[k, "hinge axes"]);
     }
 }
 
@@ -503,7 +477,7 @@ fn estimator_tables_and_grid_keys_are_not_silently_ignored() {
     assert!(out.status.success(), "{}", stderr(&out));
     assert!(stderr(&out).contains("warning: [estimator.plugin.myfilter]"), "{}", stderr(&out));
 
-    bad(
+    expect_bad_input(
         &[
             "sweep",
             "--grid",
@@ -526,18 +500,18 @@ fn bad_scenario_inputs_are_named_for_what_they_are() {
     let tmp = TempDir::new("messages");
     let dir = tmp.path("");
     let dir = s(&dir).trim_end_matches('/');
-    let e = bad(&["run", "--scenario", dir], &["is a folder"]);
+    let e = expect_bad_input(&["run", "--scenario", dir], &["is a folder"]);
     assert!(!e.contains("unknown scenario"), "{e}");
-    let e = bad(&["run", "--set", &format!("plant.model={dir}")], &["is a folder"]);
+    let e = expect_bad_input(&["run", "--set", &format!("plant.model={dir}")], &["is a folder"]);
     assert!(!e.contains("no such file"), "{e}");
     let missing = format!("{dir}/cfg/arm.toml");
-    let e = bad(&["run", "--scenario", &missing], &["no such file", "cfg/arm.toml"]);
+    let e = expect_bad_input(&["run", "--scenario", &missing], &["no such file", "cfg/arm.toml"]);
     assert!(!e.contains("unknown scenario"), "{e}");
-    let e = bad(
+    let e = expect_bad_input(
         &["run", "--set", "noise.process_true=[1e-5, 1e-5, 1e-5]"],
         &["noise.process_true", "a number or a list of 4"],
     );
     assert!(!e.contains("untagged"), "{e}");
-    let e = bad(&["run", "--set", "estimator.p0=1e300"], &["estimator.p0", "1e300"]);
+    let e = expect_bad_input(&["run", "--set", "estimator.p0=1e300"], &["estimator.p0", "1e300"]);
     assert!(!e.contains("000000000000"), "{e}");
 }

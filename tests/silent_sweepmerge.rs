@@ -4,43 +4,14 @@
 //! inputs, `sweep --traces` writes every run's trace (identical through shards and resume),
 //! and the merge and resume errors say what is wrong.
 
-use crate::longrun::{run, s, signal, spawn, wait_rows};
+use crate::longrun::{signal, wait_rows};
 use crate::support::TempDir;
-use std::collections::BTreeMap;
+use crate::support::{assert_same, files, stderr};
+use crate::support::{bench, s, spawn};
 use std::path::Path;
 
 fn args(a: &[&str]) -> Vec<String> {
     a.iter().map(|x| x.to_string()).collect()
-}
-
-fn stderr(o: &std::process::Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// Every file below `dir` (relative path → bytes), skipping timing.csv (wall time).
-fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
-    fn walk(dir: &Path, rel: &str, out: &mut BTreeMap<String, Vec<u8>>) {
-        for e in std::fs::read_dir(dir).unwrap().flatten() {
-            let name = e.file_name().to_string_lossy().into_owned();
-            let r = if rel.is_empty() { name.clone() } else { format!("{rel}/{name}") };
-            if e.file_type().unwrap().is_dir() {
-                walk(&e.path(), &r, out);
-            } else if name != "timing.csv" {
-                out.insert(r, std::fs::read(e.path()).unwrap());
-            }
-        }
-    }
-    let mut out = BTreeMap::new();
-    walk(dir, "", &mut out);
-    out
-}
-
-fn assert_same(a: &Path, b: &Path) {
-    let (fa, fb) = (files(a), files(b));
-    assert_eq!(fa.keys().collect::<Vec<_>>(), fb.keys().collect::<Vec<_>>(), "same files");
-    for (k, v) in &fa {
-        assert!(v == &fb[k], "{k} differs between {} and {}", a.display(), b.display());
-    }
 }
 
 /// A 2 × 2 grid where the EKF diverges in every seed of (m2 = 2.0, kd = 9) and in none of
@@ -91,7 +62,7 @@ fn rect_fills(svg: &str) -> Vec<String> {
 fn heatmap_cell_whose_median_diverged_is_hatched_labelled_div_and_the_report_says_infinity() {
     let tmp = TempDir::new("hatched");
     let out = tmp.path("out");
-    let r = run(&diverging_grid(&out, &[]));
+    let r = bench(&diverging_grid(&out, &[]));
     assert!(r.status.success(), "{}", stderr(&r));
     let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
     let diverged: Vec<&str> =
@@ -119,7 +90,7 @@ fn heatmap_cell_whose_median_diverged_is_hatched_labelled_div_and_the_report_say
 fn sweep_metric_diverged_draws_a_divergence_map() {
     let tmp = TempDir::new("divmap");
     let out = tmp.path("out");
-    let r = run(&diverging_grid(&out, &["--metric", "diverged"]));
+    let r = bench(&diverging_grid(&out, &["--metric", "diverged"]));
     assert!(r.status.success(), "{}", stderr(&r));
     let svg = std::fs::read_to_string(out.join("figures/grid_diverged_ekf.svg")).unwrap();
     let texts = svg_texts(&svg);
@@ -155,7 +126,7 @@ fn merge_uses_the_metric_the_shards_were_run_with() {
             s(&tmp.path(out)),
         ]);
         a.extend(args(extra));
-        let r = run(&a);
+        let r = bench(&a);
         assert!(r.status.success(), "{}", stderr(&r));
     };
     sweep("one", &[]);
@@ -163,14 +134,14 @@ fn merge_uses_the_metric_the_shards_were_run_with() {
     sweep("s1", &["--shard", "1/2"]);
     let shard = std::fs::read_to_string(tmp.path("s0/manifest.json")).unwrap();
     assert!(shard.contains(r#""metric": "anees""#), "{shard}");
-    let r = run(&args(&["merge", "--out", s(&tmp.path("merged")), s(&tmp.path("s1")), s(&tmp.path("s0"))]));
+    let r = bench(&args(&["merge", "--out", s(&tmp.path("merged")), s(&tmp.path("s1")), s(&tmp.path("s0"))]));
     assert!(r.status.success(), "{}", stderr(&r));
     assert!(tmp.path("merged/figures/grid_anees.svg").exists());
     assert!(!tmp.path("merged/figures/grid_est_rmse_q1.svg").exists());
     assert_same(&tmp.path("one"), &tmp.path("merged"));
 
     // An explicit --metric still chooses another one, and is recorded.
-    let r = run(&args(&[
+    let r = bench(&args(&[
         "merge",
         "--metric",
         "u_rms",
@@ -190,7 +161,7 @@ fn merge_refuses_an_out_folder_that_is_one_of_its_inputs_however_it_is_spelled()
     let tmp = TempDir::new("ontoinput");
     let shards = tmp.path("shards");
     for i in 0..2 {
-        let r = run(&args(&[
+        let r = bench(&args(&[
             "sweep",
             "--set",
             "duration=0.2",
@@ -219,7 +190,7 @@ fn merge_refuses_an_out_folder_that_is_one_of_its_inputs_however_it_is_spelled()
         s(&tmp.path("link")).to_string(),
         format!("{}/nothing/../0", sh),
     ] {
-        let r = run(&args(&["merge", "--out", &out, &format!("{sh}/0"), &format!("{sh}/1")]));
+        let r = bench(&args(&["merge", "--out", &out, &format!("{sh}/0"), &format!("{sh}/1")]));
         assert_eq!(r.status.code(), Some(2), "{out}: {}", stderr(&r));
         let err = stderr(&r);
         assert_eq!(err.lines().count(), 1, "{err}");
@@ -234,9 +205,10 @@ fn merge_refuses_an_out_folder_that_is_one_of_its_inputs_however_it_is_spelled()
         .unwrap();
     assert_eq!(r.status.code(), Some(2), "{}", stderr(&r));
     // A folder beside them is not an input: the merge goes there, and the shards still merge.
-    let r = run(&args(&["merge", "--out", &format!("{sh}/merged"), &format!("{sh}/1"), &format!("{sh}/0")]));
+    let r =
+        bench(&args(&["merge", "--out", &format!("{sh}/merged"), &format!("{sh}/1"), &format!("{sh}/0")]));
     assert!(r.status.success(), "{}", stderr(&r));
-    let r = run(&args(&["merge", "--out", &format!("{sh}/again"), &format!("{sh}/0"), &format!("{sh}/1")]));
+    let r = bench(&args(&["merge", "--out", &format!("{sh}/again"), &format!("{sh}/0"), &format!("{sh}/1")]));
     assert!(r.status.success(), "the shards still merge: {}", stderr(&r));
 }
 
@@ -264,7 +236,7 @@ fn sweep_traces_write_every_run_with_the_cell_prefix_identically_through_kill_re
         a.extend(args(extra));
         a
     };
-    let r = run(&sweep("one", "1", &[]));
+    let r = bench(&sweep("one", "1", &[]));
     assert!(r.status.success(), "{}", stderr(&r));
     let one = files(&tmp.path("one"));
     let traces: Vec<&String> = one.keys().filter(|k| k.starts_with("traces/")).collect();
@@ -280,7 +252,7 @@ fn sweep_traces_write_every_run_with_the_cell_prefix_identically_through_kill_re
     let manifest = String::from_utf8_lossy(&one["manifest.json"]).into_owned();
     assert!(manifest.contains("traces/cell1_arekf_seed2.csv") && manifest.contains(r#""traces": true"#));
 
-    let r = run(&sweep("two", "2", &[]));
+    let r = bench(&sweep("two", "2", &[]));
     assert!(r.status.success(), "{}", stderr(&r));
     assert_same(&tmp.path("one"), &tmp.path("two"));
 
@@ -292,7 +264,7 @@ fn sweep_traces_write_every_run_with_the_cell_prefix_identically_through_kill_re
     child.wait().unwrap();
     let mut resume = a.clone();
     resume.push("--resume".into());
-    let r = run(&resume);
+    let r = bench(&resume);
     assert!(r.status.success(), "{}", stderr(&r));
     assert_same(&tmp.path("one"), &tmp.path("killed"));
     let hidden: Vec<String> = std::fs::read_dir(tmp.path("killed"))
@@ -304,10 +276,10 @@ fn sweep_traces_write_every_run_with_the_cell_prefix_identically_through_kill_re
 
     // Three shards (a cell's seeds split between them), merged.
     for i in 0..3 {
-        let r = run(&sweep(&format!("s{i}"), "1", &["--shard", &format!("{i}/3")]));
+        let r = bench(&sweep(&format!("s{i}"), "1", &["--shard", &format!("{i}/3")]));
         assert!(r.status.success(), "{}", stderr(&r));
     }
-    let r = run(&args(&[
+    let r = bench(&args(&[
         "merge",
         "--out",
         s(&tmp.path("merged")),
@@ -348,7 +320,7 @@ fn merge_names_an_unfinished_shard_and_resume_shows_where_a_long_value_differs()
     assert!(wait_rows(&mut child, &tmp.path("s0"), 1));
     signal(&child, "-KILL");
     child.wait().unwrap();
-    let r = run(&args(&["merge", "--out", s(&tmp.path("m")), s(&tmp.path("s0")), s(&tmp.path("s1"))]));
+    let r = bench(&args(&["merge", "--out", s(&tmp.path("m")), s(&tmp.path("s0")), s(&tmp.path("s1"))]));
     assert_eq!(r.status.code(), Some(2));
     let err = stderr(&r);
     assert_eq!(err.lines().count(), 1, "{err}");
@@ -358,7 +330,7 @@ fn merge_names_an_unfinished_shard_and_resume_shows_where_a_long_value_differs()
 
     let mut other = shard(0, "41");
     other.push("--resume".into());
-    let r = run(&other);
+    let r = bench(&other);
     assert_eq!(r.status.code(), Some(2));
     let err = stderr(&r);
     // (The killed shard's lock is taken over first, with a note.)
@@ -373,7 +345,7 @@ fn merge_names_an_unfinished_shard_and_resume_shows_where_a_long_value_differs()
 fn merge_says_twice_and_names_the_first_field_where_two_sweeps_differ() {
     let tmp = TempDir::new("dupshard");
     let shard = |i: usize, seeds: &str, name: &str| {
-        let r = run(&args(&[
+        let r = bench(&args(&[
             "sweep",
             "--set",
             "duration=0.2",
@@ -397,7 +369,7 @@ fn merge_says_twice_and_names_the_first_field_where_two_sweeps_differ() {
     let merge = |dirs: &[&str]| {
         let mut a = args(&["merge", "--out", s(&tmp.path("m"))]);
         a.extend(dirs.iter().map(|d| s(&tmp.path(d)).to_string()));
-        run(&a)
+        bench(&a)
     };
     for dirs in [&["a0", "a0", "a1"][..], &["a0", "copy0", "a1"][..]] {
         let r = merge(dirs);

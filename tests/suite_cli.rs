@@ -2,23 +2,14 @@
 //! coverage; `summary.csv` identical for any `--jobs`, after `--shard` + `merge`, and after a
 //! SIGINT and `--resume`; bad input refused with one line and nothing written.
 
-use super::longrun::{TempDir, journal_rows, run, s, signal, spawn, wait_rows};
+use super::longrun::{journal_rows, signal, wait_rows};
+use crate::support::{TempDir, bench, ok, read, s, spawn};
 use std::path::Path;
 
 fn args(list: &[&str], out: &Path) -> Vec<String> {
     let mut v: Vec<String> = ["suite", "--quick"].iter().chain(list).map(|a| a.to_string()).collect();
     v.extend(["--out".to_string(), s(out).to_string()]);
     v
-}
-
-fn read(dir: &Path, file: &str) -> String {
-    std::fs::read_to_string(dir.join(file)).unwrap_or_else(|e| panic!("{}/{file}: {e}", dir.display()))
-}
-
-fn ok(a: &[String]) -> String {
-    let r = run(a);
-    assert!(r.status.success(), "{a:?}: {}", String::from_utf8_lossy(&r.stderr));
-    String::from_utf8(r.stdout).unwrap()
 }
 
 /// The leaderboard without its wall-time column (µs/step, the one number that differs
@@ -40,9 +31,17 @@ fn without_timing(md: &str) -> String {
 /// The published files, timing.csv aside, that one process and another agree on byte for byte.
 fn assert_same_results(a: &Path, b: &Path) {
     for f in ["summary.csv", "aggregate.csv", "manifest.json"] {
-        assert!(read(a, f) == read(b, f), "{f} differs between {} and {}", a.display(), b.display());
+        assert!(
+            read(a.join(f)) == read(b.join(f)),
+            "{f} differs between {} and {}",
+            a.display(),
+            b.display()
+        );
     }
-    assert_eq!(without_timing(&read(a, "leaderboard.md")), without_timing(&read(b, "leaderboard.md")));
+    assert_eq!(
+        without_timing(&read(a.join("leaderboard.md"))),
+        without_timing(&read(b.join("leaderboard.md")))
+    );
 }
 
 /// Checks a finished suite folder: the six files, summary.csv's columns with the scenario
@@ -58,7 +57,7 @@ fn check_suite(dir: &Path, stdout: &str, scenarios: &[&str], estimators: &[&str]
         files,
         ["aggregate.csv", "leaderboard.md", "manifest.json", "report.html", "summary.csv", "timing.csv"]
     );
-    let summary = read(dir, "summary.csv");
+    let summary = read(dir.join("summary.csv"));
     let mut lines = summary.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     assert_eq!(header[..4], ["scenario", "cell", "estimator", "seed"]);
@@ -73,15 +72,15 @@ fn check_suite(dir: &Path, stdout: &str, scenarios: &[&str], estimators: &[&str]
     }
     let got: Vec<String> = lines.map(|l| l.split(',').take(4).collect::<Vec<_>>().join(",")).collect();
     assert_eq!(got, expected, "every run once, in job order");
-    assert_eq!(read(dir, "timing.csv").lines().count(), expected.len() + 1);
-    let agg = read(dir, "aggregate.csv");
+    assert_eq!(read(dir.join("timing.csv")).lines().count(), expected.len() + 1);
+    let agg = read(dir.join("aggregate.csv"));
     assert!(agg.starts_with("scenario,cell,estimator,metric,n,mean,std,ci95_low,ci95_high\n"));
     for sc in scenarios {
         for e in estimators {
             assert!(agg.contains(&format!("\n{sc},,{e},est_rmse_q1,{seeds},")), "aggregate of {sc}/{e}");
         }
     }
-    let m: serde_json::Value = serde_json::from_str(&read(dir, "manifest.json")).unwrap();
+    let m: serde_json::Value = serde_json::from_str(&read(dir.join("manifest.json"))).unwrap();
     assert_eq!(m["command"], "suite");
     assert_eq!(m["suite_version"], 1);
     assert_eq!(m["quick"], true);
@@ -90,7 +89,7 @@ fn check_suite(dir: &Path, stdout: &str, scenarios: &[&str], estimators: &[&str]
         m["scenarios"].as_array().unwrap().iter().map(|s| s["name"].as_str().unwrap()).collect();
     assert_eq!(names, scenarios);
     assert!(m["scenarios"].as_array().unwrap().iter().all(|s| s["steps"] == 800), "4 s of 5 ms periods");
-    let md = read(dir, "leaderboard.md");
+    let md = read(dir.join("leaderboard.md"));
     assert!(stdout.starts_with(&md), "the leaderboard is printed");
     for e in estimators.iter().filter(|e| **e != "truth") {
         assert!(md.contains(&format!("| {e} ")), "{e} on the leaderboard");
@@ -98,7 +97,7 @@ fn check_suite(dir: &Path, stdout: &str, scenarios: &[&str], estimators: &[&str]
     for sc in scenarios {
         assert!(md.contains(&format!("\n| {sc} ")), "{sc} in the per-scenario table");
     }
-    let html = read(dir, "report.html");
+    let html = read(dir.join("report.html"));
     let doc = scraper::Html::parse_document(&html);
     assert!(doc.errors.is_empty(), "HTML5 parse errors: {:?}", doc.errors);
     let lower = html.replace(r#" xmlns="http://www.w3.org/2000/svg""#, "").to_lowercase();
@@ -182,9 +181,9 @@ fn suite_is_identical_for_any_jobs_and_after_shard_and_merge() {
     let text = ok(&m);
     assert!(text.starts_with("merged 3 suite shards (12 runs)"), "{text}");
     assert_same_results(&one, &merged);
-    assert_eq!(read(&merged, "timing.csv").lines().count(), 13);
+    assert_eq!(read(merged.join("timing.csv")).lines().count(), 13);
     // A missing shard is refused.
-    let r = run(&[
+    let r = bench(&[
         "merge".into(),
         "--out".into(),
         s(&tmp.path("bad")).into(),
@@ -221,7 +220,7 @@ fn suite_interrupted_by_sigint_resumes_to_identical_results() {
     assert!(!out.join("summary.csv").exists(), "nothing published before the end");
     let mut resume = argv.clone();
     resume.push("--resume".into());
-    let r = run(&resume);
+    let r = bench(&resume);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(err.contains(&format!("resuming: {kept} of {total} runs")), "{err}");
@@ -243,7 +242,7 @@ fn bad_suite_input_is_one_line_exit_2_and_writes_nothing() {
         (&["--shard", "3/3"], "--shard `3/3`"),
     ];
     for (a, msg) in cases {
-        let r = run(&args(a, &out));
+        let r = bench(&args(a, &out));
         let err = String::from_utf8_lossy(&r.stderr);
         assert_eq!(r.status.code(), Some(2), "{a:?}: {err}");
         assert_eq!(err.lines().count(), 1, "{a:?}: one line: {err}");
@@ -255,7 +254,7 @@ fn bad_suite_input_is_one_line_exit_2_and_writes_nothing() {
 /// `suite --list` prints the battery version and one line per battery scenario.
 #[test]
 fn suite_list_prints_the_battery() {
-    let r = run(&["suite".into(), "--list".into()]);
+    let r = bench(&["suite", "--list"]);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let text = String::from_utf8(r.stdout).unwrap();
     assert!(text.starts_with("battery v1: "), "{text}");
@@ -279,7 +278,7 @@ fn suite_accepts_a_plugin_estimator_like_run() {
     a.extend(["--estimator", "raw", "--seeds", "1"]);
     let stdout = ok(&args(&a, &out));
     check_suite(&out, &stdout, &["nominal", "outliers"], &["ekf", "plugin-ekf", "raw"], 1);
-    let summary = read(&out, "summary.csv");
+    let summary = read(out.join("summary.csv"));
     let metrics = |e: &str| -> Vec<String> {
         summary
             .lines()

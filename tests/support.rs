@@ -2,7 +2,9 @@
 
 use arekf_bench::estimator::{Estimator, EstimatorConfig, FilterError, Measurement};
 use arekf_bench::math::{Mat4, Vec2};
-use std::path::PathBuf;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// A fresh folder for one test, removed on drop.
@@ -203,4 +205,126 @@ pub(crate) fn y4(z: &arekf_bench::estimator::Measurement) -> arekf_bench::math::
     let mut y = arekf_bench::math::State::zeros();
     y.as_mut_slice()[..z.y().len()].copy_from_slice(z.y());
     y
+}
+
+// ---- Running the binary ---------------------------------------------------------------------
+//
+// The one set of helpers that run `arekf-bench` and check what it printed: every test that
+// runs the binary uses these, so "no panic", "bad input is exit 2 and one line" and "same
+// files" are each written once.
+
+/// The binary under test (examples that share this file have none: there it is the name on
+/// PATH, unused).
+#[allow(dead_code)]
+pub(crate) const BIN: &str = match option_env!("CARGO_BIN_EXE_arekf-bench") {
+    Some(bin) => bin,
+    None => "arekf-bench",
+};
+
+/// Runs the binary with `args` to completion; fails the test if it panicked.
+#[allow(dead_code)]
+pub(crate) fn bench<S: AsRef<std::ffi::OsStr> + std::fmt::Debug>(args: &[S]) -> Output {
+    let out = Command::new(BIN).args(args).output().expect("the binary runs");
+    for text in [&out.stdout, &out.stderr] {
+        let text = String::from_utf8_lossy(text);
+        assert!(!text.contains("panicked"), "{args:?} panicked:\n{text}");
+    }
+    out
+}
+
+/// Starts the binary with `args` (stdout discarded, stderr piped), for tests that signal it.
+#[allow(dead_code)]
+pub(crate) fn spawn<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Child {
+    Command::new(BIN)
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the binary starts")
+}
+
+/// Runs and asserts exit 0; returns stdout.
+#[allow(dead_code)]
+pub(crate) fn ok<S: AsRef<std::ffi::OsStr> + std::fmt::Debug>(args: &[S]) -> String {
+    let out = bench(args);
+    assert!(out.status.success(), "{args:?} failed: {}", stderr(&out));
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Runs; returns (exit code, stdout, stderr).
+#[allow(dead_code)]
+pub(crate) fn code<S: AsRef<std::ffi::OsStr> + std::fmt::Debug>(args: &[S]) -> (Option<i32>, String, String) {
+    let out = bench(args);
+    (out.status.code(), String::from_utf8_lossy(&out.stdout).into_owned(), stderr(&out))
+}
+
+/// A run's stderr as text.
+#[allow(dead_code)]
+pub(crate) fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// Runs and asserts bad input: exit status 2 and one stderr line, starting `error:`, that
+/// holds every needle; returns that line.
+#[allow(dead_code)]
+pub(crate) fn expect_bad_input<S: AsRef<std::ffi::OsStr> + std::fmt::Debug>(
+    args: &[S],
+    needles: &[&str],
+) -> String {
+    let (c, _, err) = code(args);
+    assert_eq!(c, Some(2), "{args:?}: expected exit 2, got {c:?}: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: expected one stderr line, got:\n{err}");
+    assert!(err.starts_with("error:"), "{args:?}: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{args:?}: {err:?} does not name {n:?}");
+    }
+    err
+}
+
+/// A path as `&str` (the tests' temporary paths are UTF-8).
+#[allow(dead_code)]
+pub(crate) fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+/// A file's text (panics naming the file).
+#[allow(dead_code)]
+pub(crate) fn read(p: impl AsRef<Path>) -> String {
+    let p = p.as_ref();
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// A file of the crate (`CARGO_MANIFEST_DIR`/`rel`) as a path string.
+#[allow(dead_code)]
+pub(crate) fn crate_file(rel: &str) -> String {
+    format!("{}/{rel}", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Every file below `dir` (relative path → bytes), skipping `timing.csv` (wall time).
+#[allow(dead_code)]
+pub(crate) fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    fn walk(dir: &Path, rel: &str, out: &mut BTreeMap<String, Vec<u8>>) {
+        for e in std::fs::read_dir(dir).expect("readable folder").flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let r = if rel.is_empty() { name.clone() } else { format!("{rel}/{name}") };
+            if e.file_type().expect("file type").is_dir() {
+                walk(&e.path(), &r, out);
+            } else if name != "timing.csv" {
+                out.insert(r, std::fs::read(e.path()).expect("readable file"));
+            }
+        }
+    }
+    let mut out = BTreeMap::new();
+    walk(dir, "", &mut out);
+    out
+}
+
+/// The folders hold the same files, byte for byte (`timing.csv` aside).
+#[allow(dead_code)]
+pub(crate) fn assert_same(a: &Path, b: &Path) {
+    let (fa, fb) = (files(a), files(b));
+    assert_eq!(fa.keys().collect::<Vec<_>>(), fb.keys().collect::<Vec<_>>(), "same files");
+    for (k, v) in &fa {
+        assert!(v == &fb[k], "{k} differs between {} and {}", a.display(), b.display());
+    }
 }

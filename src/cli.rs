@@ -2,12 +2,13 @@
 //! depend on it); `docs/outputs.md` and the README describe it.
 
 use clap::builder::{PossibleValuesParser, TypedValueParser};
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, Parser, Subcommand, ValueEnum, value_parser};
 use std::path::PathBuf;
 
 use crate::aggregate::grid_metrics;
 use crate::metrics::Metric;
 use crate::sweep::DEFAULT_METRIC;
+use crate::check;
 
 pub use crate::entry::main_with;
 
@@ -172,8 +173,9 @@ pub struct CheckArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
     /// Number of random states to compare at (1 to 1 000 000).
-    #[arg(long, default_value_t = 10_000)]
-    pub states: usize,
+    #[arg(long, default_value_t = check::DEFAULT_STATES as u64,
+          value_parser = value_parser!(u64).range(1..=check::MAX_STATES as u64))]
+    pub states: u64,
     /// One tolerance for every quantity, each in its own unit (the --tol-* flags win).
     #[arg(long, value_name = "X")]
     pub tolerance: Option<f64>,
@@ -190,11 +192,21 @@ pub struct CheckArgs {
     #[arg(long, value_name = "X")]
     pub tol_traj: Option<f64>,
     /// Report on stdout as `text` or `json`.
-    #[arg(long, default_value = "text", value_parser = ["text", "json"])]
-    pub format: String,
+    #[arg(long, value_enum, default_value_t = CheckFormat::Text)]
+    pub format: CheckFormat,
     /// Also write a JUnit XML report (one test case per quantity) to this file.
     #[arg(long, value_name = "FILE")]
     pub junit: Option<PathBuf>,
+}
+
+/// `check --format`: the report on stdout, `text` (the text report) or `json` (the same cases
+/// as JSON). The variants carry no doc comments: clap would print them as a long help.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum CheckFormat {
+    // The text report.
+    Text,
+    // The same cases as JSON.
+    Json,
 }
 
 /// `suite` options.

@@ -3,11 +3,12 @@
 //! beyond tolerance or a run failed by a plug-in, 2 bad input (bare `arekf-bench` included),
 //! 130 a `run`, `sweep` or `suite` stopped by Ctrl-C or SIGTERM.
 
-use crate::cli::{Cli, Command, CommonArgs};
+use crate::cli::{CheckArgs, CheckFormat, Cli, Command, CommonArgs};
 use crate::registry::Registry;
 use crate::scenario::{Grid, GridAxis};
 use crate::{app, bench, check, longrun, output, suite, sweep};
 use clap::Parser;
+use std::path::Path;
 use std::process::ExitCode;
 
 /// Runs the `arekf-bench` command line (arguments from the environment) with the estimators
@@ -57,7 +58,7 @@ fn run_cli() -> ExitCode {
             // `check --junit FILE` reports bad arguments in FILE too (or, when FILE itself
             // cannot be written, says so instead).
             let argv: Vec<_> = std::env::args_os().collect();
-            match check::junit_after_bad_arguments(&argv, &line) {
+            match check_junit_after_bad_arguments(&argv, &line) {
                 Ok(()) => eprintln!("{line}"),
                 Err(j) => eprintln!("error: {j}"),
             }
@@ -118,7 +119,7 @@ fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
             }
         },
         Command::Check(args) => {
-            let (stdout, ok) = check::run(&args)?;
+            let (stdout, ok) = check::run(&check_request(args))?;
             say(&stdout);
             Ok(if ok { ExitCode::SUCCESS } else { ExitCode::from(1) })
         }
@@ -219,5 +220,59 @@ fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
             crate::plugin::serve(&name, &mut input, &mut output)?;
             Ok(ExitCode::SUCCESS)
         }
+    }
+}
+
+/// `check`'s flags in domain terms.
+fn check_request(args: CheckArgs) -> check::CheckRequest {
+    check::CheckRequest {
+        model: args.model,
+        scenario: args.scenario,
+        sets: args.sets,
+        // clap's range keeps it within 1..=MAX_STATES.
+        states: usize::try_from(args.states).unwrap_or(usize::MAX),
+        tolerance: args.tolerance,
+        tol_mass: args.tol_mass,
+        tol_bias: args.tol_bias,
+        tol_qacc: args.tol_qacc,
+        tol_traj: args.tol_traj,
+        format: match args.format {
+            CheckFormat::Text => check::ReportFormat::Text,
+            CheckFormat::Json => check::ReportFormat::Json,
+        },
+        junit: args.junit,
+    }
+}
+
+/// `check --junit FILE` reports bad arguments in FILE too: when `argv` is a `check` command
+/// line that clap refused and names a usable `--junit` path, writes the `<error>` report with
+/// `message` (the one line printed on stderr) there; does nothing otherwise.
+///
+/// # Errors
+/// When the `--junit` path is a folder or cannot be written (the message names `--junit`).
+fn check_junit_after_bad_arguments(argv: &[std::ffi::OsString], message: &str) -> crate::Result<()> {
+    let mut rest = argv.iter().skip(1).map(|a| a.to_string_lossy());
+    if rest.by_ref().find(|a| !a.starts_with('-')).as_deref() != Some("check") {
+        return Ok(());
+    }
+    let rest: Vec<_> = rest.take_while(|a| a != "--").collect();
+    let value = |flag: &str| {
+        let mut found = None;
+        for (i, a) in rest.iter().enumerate() {
+            if let Some(v) = a.strip_prefix(&format!("{flag}=")) {
+                found = Some(v.to_string());
+            } else if a == flag {
+                found = rest.get(i + 1).map(|v| v.to_string());
+            }
+        }
+        found
+    };
+    let inputs: Vec<String> = ["--model", "--scenario"].into_iter().filter_map(value).collect();
+    let inputs: Vec<&Path> = inputs.iter().map(Path::new).collect();
+    match value("--junit") {
+        Some(p) if !p.is_empty() && !p.starts_with('-') => {
+            check::report_bad_input(Path::new(&p), &inputs, message)
+        }
+        _ => Ok(()),
     }
 }

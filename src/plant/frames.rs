@@ -19,8 +19,8 @@
 //!
 //! Each broken convention is one message that starts with the convention's name.
 
-use super::mujoco::{body_rotation, joint_axis_world, object_name};
-use mujoco_rs::mujoco_c::_mjtObjBase as mjtObj;
+use super::mujoco::{TorqueSource, body_rotation, joint_axis_world, object_name, torque_sources};
+use mujoco_rs::mujoco_c::{_mjtObjBase as mjtObj, mjtDyn};
 use mujoco_rs::prelude::MjModel;
 use nalgebra::{Matrix3, Vector3};
 
@@ -192,4 +192,53 @@ pub fn conventions(model: &MjModel, g: f64) -> Vec<String> {
         }
     }
     broken
+}
+
+/// What `model` has that the analytic model lacks, one note each (for `check`'s report; the
+/// numbers show the effect): dry friction, joint limits and springs, and of the actuators'
+/// torque sources (read once, by `plant::mujoco::torque_sources`, for the default actuator
+/// policy too) those an `as-modelled` plant keeps: activation dynamics, force and control
+/// limits.
+pub fn unmodelled(model: &MjModel) -> Vec<String> {
+    let mut notes = Vec::new();
+    for j in 0..2 {
+        let joint = object_name(model, mjtObj::mjOBJ_JOINT, j);
+        if model.dof_frictionloss()[j] > 0.0 {
+            notes.push(format!(
+                "joint {joint}: dry friction {} N m (frictionloss)",
+                model.dof_frictionloss()[j]
+            ));
+        }
+        if model.jnt_limited()[j] {
+            let r = model.jnt_range()[j];
+            notes.push(format!("joint {joint}: limits [{}, {}] rad", r[0], r[1]));
+        }
+        if model.jnt_stiffness()[j] != 0.0 {
+            notes.push(format!("joint {joint}: spring stiffness {} N m/rad", model.jnt_stiffness()[j]));
+        }
+    }
+    for i in 0..2 {
+        let act = object_name(model, mjtObj::mjOBJ_ACTUATOR, i);
+        let sources = torque_sources(model, i);
+        for s in &sources {
+            if let TorqueSource::Activation(d, time_constant) = s
+                && *d != mjtDyn::mjDYN_NONE
+            {
+                notes.push(format!(
+                    "actuator {act}: activation dynamics {d:?}, time constant {time_constant} s (the random states take the activation at its steady state; the open-loop path has the lag)"
+                ));
+            }
+        }
+        for s in &sources {
+            if let TorqueSource::ForceLimit(r) = s {
+                notes.push(format!("actuator {act}: force limited to [{}, {}] N m", r[0], r[1]));
+            }
+        }
+        for s in &sources {
+            if let TorqueSource::CtrlLimit(r) = s {
+                notes.push(format!("actuator {act}: control limited to [{}, {}]", r[0], r[1]));
+            }
+        }
+    }
+    notes
 }

@@ -8,7 +8,7 @@ mod frames;
 pub(crate) mod mujoco;
 
 pub use analytic::{AnalyticPlant, Scheme};
-pub use frames::{ModelParams, conventions};
+pub use frames::{ModelParams, conventions, unmodelled};
 pub use mujoco::{
     BUILTIN_MODEL, BUILTIN_MODELS, Integrator, MujocoPlant, REALISTIC_MODEL, builtin_model, unneeded_stages,
 };

@@ -543,56 +543,110 @@ fn validate_shape(model: &MjModel) -> std::result::Result<(), String> {
     Ok(())
 }
 
+/// What makes an actuator's torque on its joint differ from its ctrl: the one reading of these
+/// features, which the default actuator policy refuses (the first one found, in this order) and
+/// `check` reports as not in the analytic model ([`super::unmodelled`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum TorqueSource {
+    /// Activation dynamics (or activation state): the type and its first parameter, the time
+    /// constant, s.
+    Activation(mjtDyn, f64),
+    /// A gain type other than fixed.
+    StateGain(mjtGain),
+    /// A fixed gain other than 1.
+    Gain(f64),
+    /// A bias force (biasprm), as a position or velocity servo has.
+    Bias([f64; 3]),
+    /// A gear other than 1 (its first entry).
+    Gear(f64),
+    /// A control range, ctrl units.
+    CtrlLimit([f64; 2]),
+    /// A force range, N·m.
+    ForceLimit([f64; 2]),
+    /// An activation range.
+    ActLimit,
+    /// A control delay, s.
+    Delay(f64),
+    /// Actuator damping, N·m·s/rad.
+    Damping(f64),
+    /// A limit of the actuator force at the joint (actuatorfrcrange), N·m.
+    JointForceLimit([f64; 2]),
+}
+
+/// The [`TorqueSource`]s of actuator `i` (of a model that passed the shape validation), in
+/// their declared order.
+#[allow(clippy::float_cmp)] // gains and gears must be exactly 1 and biases exactly 0, as written
+pub(crate) fn torque_sources(model: &MjModel, i: usize) -> Vec<TorqueSource> {
+    let mut found = Vec::new();
+    if model.actuator_dyntype()[i] != mjtDyn::mjDYN_NONE || model.actuator_actnum()[i] != 0 {
+        found.push(TorqueSource::Activation(model.actuator_dyntype()[i], model.actuator_dynprm()[i][0]));
+    }
+    if model.actuator_gaintype()[i] != mjtGain::mjGAIN_FIXED {
+        found.push(TorqueSource::StateGain(model.actuator_gaintype()[i]));
+    }
+    if model.actuator_gainprm()[i][0] != 1.0 {
+        found.push(TorqueSource::Gain(model.actuator_gainprm()[i][0]));
+    }
+    let b = &model.actuator_biasprm()[i];
+    if model.actuator_biastype()[i] != mjtBias::mjBIAS_NONE && b.iter().any(|v| *v != 0.0) {
+        found.push(TorqueSource::Bias([b[0], b[1], b[2]]));
+    }
+    let gear = &model.actuator_gear()[i];
+    if gear[0] != 1.0 || gear[1..].iter().any(|g| *g != 0.0) {
+        found.push(TorqueSource::Gear(gear[0]));
+    }
+    if model.actuator_ctrllimited()[i] {
+        found.push(TorqueSource::CtrlLimit(model.actuator_ctrlrange()[i]));
+    }
+    if model.actuator_forcelimited()[i] {
+        found.push(TorqueSource::ForceLimit(model.actuator_forcerange()[i]));
+    }
+    if model.actuator_actlimited()[i] {
+        found.push(TorqueSource::ActLimit);
+    }
+    if model.actuator_delay()[i] != 0.0 {
+        found.push(TorqueSource::Delay(model.actuator_delay()[i]));
+    }
+    if model.actuator_damping()[i] != 0.0 {
+        found.push(TorqueSource::Damping(model.actuator_damping()[i]));
+    }
+    if model.jnt_actfrclimited()[i] {
+        found.push(TorqueSource::JointForceLimit(model.jnt_actfrcrange()[i]));
+    }
+    found
+}
+
 /// The default actuator policy: ctrl is the joint torque in N·m, exactly. Anything that makes
 /// the applied torque differ from ctrl is named, with the way to accept it.
-#[allow(clippy::float_cmp)] // gains and gears must be exactly 1 and biases exactly 0, as written
 fn validate_torque_sources(model: &MjModel) -> std::result::Result<(), String> {
     for i in 0..2 {
-        let problem = if model.actuator_dyntype()[i] != mjtDyn::mjDYN_NONE || model.actuator_actnum()[i] != 0
-        {
-            Some(format!("has activation dynamics ({:?})", model.actuator_dyntype()[i]))
-        } else if model.actuator_gaintype()[i] != mjtGain::mjGAIN_FIXED {
-            Some(format!("has a state-dependent gain ({:?})", model.actuator_gaintype()[i]))
-        } else if model.actuator_gainprm()[i][0] != 1.0 {
-            Some(format!("has gain {} (gainprm), not 1", model.actuator_gainprm()[i][0]))
-        } else if model.actuator_biastype()[i] != mjtBias::mjBIAS_NONE
-            && model.actuator_biasprm()[i].iter().any(|v| *v != 0.0)
-        {
-            let b = &model.actuator_biasprm()[i];
-            Some(format!(
-                "has a bias force (biasprm {} {} {}, as a position or velocity servo has)",
-                b[0], b[1], b[2]
-            ))
-        } else if model.actuator_gear()[i][0] != 1.0
-            || model.actuator_gear()[i][1..].iter().any(|g| *g != 0.0)
-        {
-            Some(format!("has gear {}, not 1", model.actuator_gear()[i][0]))
-        } else if model.actuator_ctrllimited()[i] {
-            let r = model.actuator_ctrlrange()[i];
-            Some(format!("limits the control to [{}, {}] (ctrlrange)", r[0], r[1]))
-        } else if model.actuator_forcelimited()[i] {
-            let r = model.actuator_forcerange()[i];
-            Some(format!("limits the force to [{}, {}] (forcerange)", r[0], r[1]))
-        } else if model.actuator_actlimited()[i] {
-            Some("limits its activation (actrange)".to_string())
-        } else if model.actuator_delay()[i] != 0.0 {
-            Some(format!("delays the control by {} s", model.actuator_delay()[i]))
-        } else if model.actuator_damping()[i] != 0.0 {
-            Some(format!("adds damping {}", model.actuator_damping()[i]))
-        } else if model.jnt_actfrclimited()[i] {
-            let r = model.jnt_actfrcrange()[i];
-            Some(format!("is limited at its joint to [{}, {}] (actuatorfrcrange)", r[0], r[1]))
-        } else {
-            None
+        let Some(first) = torque_sources(model, i).into_iter().next() else { continue };
+        let p = match first {
+            TorqueSource::Activation(d, _) => format!("has activation dynamics ({d:?})"),
+            TorqueSource::StateGain(g) => format!("has a state-dependent gain ({g:?})"),
+            TorqueSource::Gain(g) => format!("has gain {g} (gainprm), not 1"),
+            TorqueSource::Bias(b) => {
+                format!(
+                    "has a bias force (biasprm {} {} {}, as a position or velocity servo has)",
+                    b[0], b[1], b[2]
+                )
+            }
+            TorqueSource::Gear(g) => format!("has gear {g}, not 1"),
+            TorqueSource::CtrlLimit(r) => format!("limits the control to [{}, {}] (ctrlrange)", r[0], r[1]),
+            TorqueSource::ForceLimit(r) => format!("limits the force to [{}, {}] (forcerange)", r[0], r[1]),
+            TorqueSource::ActLimit => "limits its activation (actrange)".to_string(),
+            TorqueSource::Delay(t) => format!("delays the control by {t} s"),
+            TorqueSource::Damping(b) => format!("adds damping {b}"),
+            TorqueSource::JointForceLimit(r) => {
+                format!("is limited at its joint to [{}, {}] (actuatorfrcrange)", r[0], r[1])
+            }
         };
-        if let Some(p) = problem {
-            return Err(format!(
-                "actuator {} {p}: ctrl would not be the joint torque the controller computed; use a plain \
-                 <motor gear=\"1\"/> (torque limits belong in controller.torque_limit), or set \
-                 plant.actuators = \"as-modelled\" to make it part of the true plant",
-                object_name(model, mjtObj::mjOBJ_ACTUATOR, i)
-            ));
-        }
+        return Err(format!(
+            "actuator {} {p}: ctrl would not be the joint torque the controller computed; use a plain \
+             <motor gear=\"1\"/> (torque limits belong in controller.torque_limit), or set \
+             plant.actuators = \"as-modelled\" to make it part of the true plant",
+            object_name(model, mjtObj::mjOBJ_ACTUATOR, i)
+        ));
     }
     Ok(())
 }

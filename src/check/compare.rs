@@ -1,0 +1,288 @@
+//! The comparison: MuJoCo's dynamics of a model against the analytic model at random states
+//! and along a 1 s open-loop path, each quantity's largest deviation against its tolerance.
+
+use crate::arm::ArmParams;
+use crate::math::{State, Vec2, positions, velocities};
+use crate::plant::{
+    AnalyticPlant, Integrator, ModelParams, MujocoPlant, Plant, PlantOverrides, Scheme, conventions,
+    unmodelled,
+};
+use crate::{Error, Result};
+use mujoco_rs::mujoco_c::mjtIntegrator;
+use mujoco_rs::prelude::MjModel;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::f64::consts::PI;
+
+/// Most random states one check may ask for.
+pub const MAX_STATES: usize = 1_000_000;
+
+/// Random states a check compares at unless told otherwise.
+pub const DEFAULT_STATES: usize = 10_000;
+
+/// Tolerances of [`check_model`], each in the unit of its quantity. The dynamic quantities are
+/// O(1–10), so 1e-9 leaves five orders of magnitude above the ≈1e-14 round-off observed
+/// while still catching any parameter edit (a 1 g mass change moves D by 6e-5 kg·m²).
+#[derive(Debug, Clone, Copy)]
+pub struct Tolerances {
+    /// Mass matrix, kg·m².
+    pub mass_matrix: f64,
+    /// Bias force, N·m.
+    pub bias: f64,
+    /// Forward acceleration, rad/s².
+    pub acceleration: f64,
+    /// Open-loop state over 1 s, rad or rad/s. Both sides integrate the same ODE by the same
+    /// scheme (the model's integrator) and step, so only round-off separates them.
+    pub trajectory: f64,
+}
+
+impl Default for Tolerances {
+    fn default() -> Self {
+        Self { mass_matrix: 1e-9, bias: 1e-9, acceleration: 1e-9, trajectory: 1e-8 }
+    }
+}
+
+/// One quantity of the consistency report.
+#[derive(Debug, Clone)]
+pub struct CheckLine {
+    /// Short name: the JUnit test case and JSON key (`mass_matrix`, `bias`, `qacc`, `trajectory`).
+    pub key: &'static str,
+    /// What was compared.
+    pub name: &'static str,
+    /// Largest absolute deviation found.
+    pub max_abs: f64,
+    /// Allowed deviation.
+    pub tolerance: f64,
+    /// Unit of both numbers.
+    pub unit: &'static str,
+    /// Where the largest deviation occurred (which component, at which state or time, both
+    /// values); empty when no deviation was measured.
+    pub detail: String,
+}
+
+impl CheckLine {
+    /// Within tolerance (a NaN deviation fails).
+    pub fn ok(&self) -> bool {
+        self.max_abs <= self.tolerance
+    }
+}
+
+/// The full consistency report.
+#[derive(Debug, Clone)]
+pub struct CheckReport {
+    /// The model checked (file path or built-in name).
+    pub model_name: String,
+    /// What the analytic model is (`Table I`, or the scenario's name).
+    pub against: String,
+    /// Number of random states sampled.
+    pub states: usize,
+    /// How both sides of the open-loop case were stepped: the MuJoCo model's integrator, as
+    /// the analytic model reproduces it.
+    pub scheme: Scheme,
+    /// The plant timestep of the open-loop case, s.
+    pub timestep: f64,
+    /// Conventions the model breaks (empty: none).
+    pub conventions: Vec<String>,
+    /// One line per compared quantity.
+    pub lines: Vec<CheckLine>,
+    /// The model's parameters as read from MuJoCo (after overrides).
+    pub model_params: ModelParams,
+    /// The analytic model's parameters.
+    pub analytic: ArmParams,
+    /// What the model has that the analytic model lacks.
+    pub notes: Vec<String>,
+}
+
+impl CheckReport {
+    /// True when every convention holds and every line is within its tolerance.
+    pub fn ok(&self) -> bool {
+        self.conventions.is_empty() && self.lines.iter().all(CheckLine::ok)
+    }
+}
+
+/// A random state: angles uniform in [−π, π] rad, velocities uniform in [−5, 5] rad/s.
+pub fn random_state(rng: &mut impl Rng) -> State {
+    State::new(
+        rng.random_range(-PI..PI),
+        rng.random_range(-PI..PI),
+        rng.random_range(-5.0..5.0),
+        rng.random_range(-5.0..5.0),
+    )
+}
+
+/// How [`check_model`] builds the plant from the model and how closely it looks.
+#[derive(Debug, Clone, Copy)]
+pub struct CheckOptions {
+    /// True-plant overrides applied to the model (default: none).
+    pub overrides: PlantOverrides,
+    /// Plant timestep, s (default: the model's own).
+    pub timestep: Option<f64>,
+    /// Integrator (default: the model's own).
+    pub integrator: Option<Integrator>,
+    /// Random states to compare at (default 10 000, as `check --states`).
+    pub states: usize,
+    /// Tolerances.
+    pub tol: Tolerances,
+}
+
+impl Default for CheckOptions {
+    fn default() -> Self {
+        Self {
+            overrides: PlantOverrides::default(),
+            timestep: None,
+            integrator: None,
+            states: DEFAULT_STATES,
+            tol: Tolerances::default(),
+        }
+    }
+}
+
+/// Compares MuJoCo's dynamics of `model` (with the true-plant overrides, plant timestep and
+/// integrator of `opts` when given) with the analytic model with parameters `params`: the conventions,
+/// the mass matrix (`mj_fullM` vs D), the bias (`qfrc_bias` vs C q̇ + G), the forward
+/// acceleration under random torques and disturbances (`qacc` vs D⁻¹(u + d − C q̇ − G − b q̇)) at
+/// `opts.states` random states, and a 1 s open-loop trajectory under a constant torque against the
+/// analytic model stepped by the model's own integrator ([`MujocoPlant::scheme`]) at the same
+/// timestep.
+///
+/// # Errors
+/// When the plant cannot be built from the model, or the timestep makes 1 s more than 10⁷ steps.
+pub fn check_model(model: MjModel, params: &ArmParams, opts: &CheckOptions) -> Result<CheckReport> {
+    let CheckOptions { overrides, timestep, integrator, states, tol } = *opts;
+    let mut plant = MujocoPlant::new(model, &overrides, timestep, integrator, 1)?;
+    let dt = plant.timestep();
+    let steps = (1.0 / dt).round();
+    if !(1.0..=1e7).contains(&steps) {
+        return Err(Error::scenario("plant.timestep", format!("{dt} s makes 1 s more than 10^7 steps")));
+    }
+    let scheme = plant.scheme().ok_or_else(|| {
+        let n = plant.model().opt().integrator;
+        let name = if n == mjtIntegrator::mjINT_DISCRETE as i32 { "discrete".to_string() } else { format!("#{n}") };
+        Error::scenario(
+            "plant.integrator",
+            format!(
+                "the model's integrator `{name}`: check steps the analytic model only as MuJoCo's euler, implicitfast, implicit and rk4 do (choose one with --set plant.integrator=NAME)"
+            ),
+        )
+    })?;
+    let model = plant.model();
+    let conventions = conventions(model, params.g);
+    let model_params = ModelParams::read(model);
+    let notes = unmodelled(model);
+    let mut rng = ChaCha8Rng::seed_from_u64(0x636865636b);
+    let (mut dm, mut db, mut da) = (Worst::default(), Worst::default(), Worst::default());
+    for _ in 0..states {
+        let x = random_state(&mut rng);
+        let u = Vec2::new(rng.random_range(-20.0..20.0), rng.random_range(-20.0..20.0));
+        let d = Vec2::new(rng.random_range(-5.0..5.0), rng.random_range(-5.0..5.0));
+        plant.set_torques(&u, &d);
+        plant.settle_activations();
+        plant.set_state(&x);
+        let (q, dq) = (positions(&x), velocities(&x));
+        let at = || format!("q = ({:.4}, {:.4}) rad, dq = ({:.4}, {:.4}) rad/s", x[0], x[1], x[2], x[3]);
+        let (mj, an) = (plant.mass_matrix(), params.mass_matrix(&q));
+        dm.see(&mj, &an, |(i, j)| format!("in D[{}][{}] at {}", i + 1, j + 1, at()));
+        let (mj, an) = (plant.bias_force(), params.bias_force(&q, &dq));
+        db.see(&mj, &an, |(i, _)| format!("in joint {} at {}", i + 1, at()));
+        let (mj, an) = (plant.acceleration(), params.forward_dynamics(&q, &dq, &(u + d)));
+        da.see(&mj, &an, |(i, _)| {
+            format!("in joint {} at {}, u + d = ({:.4}, {:.4}) N m", i + 1, at(), u[0] + d[0], u[1] + d[1])
+        });
+    }
+    let x0 = State::new(0.3, -0.5, 0.0, 0.0);
+    let (u, d) = (Vec2::new(2.0, -1.0), Vec2::new(0.5, 0.25));
+    let mut twin = AnalyticPlant::new(*params, dt, 1).with_scheme(scheme);
+    plant.reset(); // activations (if any) back to 0: the path starts with the motors at rest
+    plant.set_state(&x0);
+    twin.set_state(&x0);
+    let mut dtraj = Worst::default();
+    const COMPONENT: [&str; 4] = ["q1 [rad]", "q2 [rad]", "dq1 [rad/s]", "dq2 [rad/s]"];
+    for k in 1..=steps as usize {
+        plant.step_period(&u, &d);
+        twin.step_period(&u, &d);
+        dtraj.see(&plant.state(), &twin.state(), |(i, _)| {
+            format!("in {} at t = {:.4} s", COMPONENT[i], k as f64 * dt)
+        });
+    }
+    let lines = vec![
+        CheckLine {
+            key: "mass_matrix",
+            name: "mass matrix  mj_fullM - D(q)",
+            max_abs: dm.dev,
+            tolerance: tol.mass_matrix,
+            unit: "kg m^2",
+            detail: dm.at,
+        },
+        CheckLine {
+            key: "bias",
+            name: "bias force   qfrc_bias - (C(q,dq) dq + G(q))",
+            max_abs: db.dev,
+            tolerance: tol.bias,
+            unit: "N m",
+            detail: db.at,
+        },
+        CheckLine {
+            key: "qacc",
+            name: "forward dyn  qacc - D^-1 (u + d - C dq - G - b dq)",
+            max_abs: da.dev,
+            tolerance: tol.acceleration,
+            unit: "rad/s^2",
+            detail: da.at,
+        },
+        CheckLine {
+            key: "trajectory",
+            name: "open loop    state MuJoCo - analytic, same scheme",
+            max_abs: dtraj.dev,
+            tolerance: tol.trajectory,
+            unit: "rad, rad/s",
+            detail: dtraj.at,
+        },
+    ];
+    Ok(CheckReport {
+        model_name: "model".into(),
+        against: "Table I".into(),
+        states,
+        scheme,
+        timestep: dt,
+        conventions,
+        lines,
+        model_params,
+        analytic: *params,
+        notes,
+    })
+}
+
+/// The largest deviation seen so far and where it occurred; NaN (a non-finite result) is
+/// worse than anything, and only the first NaN is kept.
+#[derive(Debug, Default)]
+struct Worst {
+    dev: f64,
+    at: String,
+}
+
+impl Worst {
+    /// Compares MuJoCo's `mj` with the analytic `an` entry by entry; `at` describes the entry
+    /// (row, column) where a new largest deviation occurred (called only then).
+    fn see<const R: usize, const C: usize>(
+        &mut self,
+        mj: &nalgebra::SMatrix<f64, R, C>,
+        an: &nalgebra::SMatrix<f64, R, C>,
+        at: impl Fn((usize, usize)) -> String,
+    ) {
+        if self.dev.is_nan() {
+            return;
+        }
+        for j in 0..C {
+            for i in 0..R {
+                let dev = (mj[(i, j)] - an[(i, j)]).abs();
+                if dev.is_nan() || dev > self.dev {
+                    self.dev = dev;
+                    self.at = format!("{}: MuJoCo {}, analytic {}", at((i, j)), mj[(i, j)], an[(i, j)]);
+                    if dev.is_nan() {
+                        return;
+                    }
+                }
+            }
+        }
+    }
+}

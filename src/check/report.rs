@@ -1,0 +1,283 @@
+//! The report's exporters: one [`Exporter`] per format — [`Text`] (what `check` prints),
+//! [`Json`] (`--format json`) and [`Junit`] (`--junit FILE`: one test suite, one test case per
+//! quantity) — each a function of the [`CheckReport`] alone.
+
+use super::CheckReport;
+use crate::arm::ArmParams;
+use crate::plant::ModelParams;
+use std::fmt::{self, Write as _};
+
+/// One format of the consistency report.
+pub trait Exporter {
+    /// The whole report in this format, ending in a line break.
+    fn export(&self, report: &CheckReport) -> String;
+}
+
+/// The text report (`check`'s stdout by default): one line per quantity, the parameters that
+/// differ, what the analytic model lacks, and the verdict.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Text;
+
+impl Exporter for Text {
+    fn export(&self, report: &CheckReport) -> String {
+        format!("{report}\n")
+    }
+}
+
+/// The JSON report (`--format json`): the same cases, the parameters and the unmodelled
+/// features, pretty-printed.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Json;
+
+impl Exporter for Json {
+    fn export(&self, report: &CheckReport) -> String {
+        let mut s = serde_json::to_string_pretty(&json(report)).unwrap_or_default();
+        s.push('\n');
+        s
+    }
+}
+
+/// The JUnit XML report (`--junit FILE`): one test suite, one test case per quantity
+/// (conventions first), a failing case carrying the deviation, tolerance and unit in its message.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Junit;
+
+impl Exporter for Junit {
+    fn export(&self, report: &CheckReport) -> String {
+        junit(report)
+    }
+}
+
+impl ModelParams {
+    /// (label, model value, analytic value) rows for the report.
+    fn rows(&self, p: &ArmParams) -> Vec<(&'static str, f64, f64)> {
+        vec![
+            ("m1 [kg]", self.m[0], p.m1),
+            ("m2 [kg]", self.m[1], p.m2),
+            ("I1 [kg m^2]", self.inertia[0], p.i1),
+            ("I2 [kg m^2]", self.inertia[1], p.i2),
+            ("l1 [m]", self.l1, p.l1),
+            ("lc1 [m]", self.lc[0], p.lc1),
+            ("lc2 [m]", self.lc[1], p.lc2),
+            ("damping q1 [N m s/rad]", self.damping[0], p.damping[0]),
+            ("damping q2 [N m s/rad]", self.damping[1], p.damping[1]),
+            ("armature q1 [kg m^2]", self.armature[0], p.armature[0]),
+            ("armature q2 [kg m^2]", self.armature[1], p.armature[1]),
+            ("frictionloss q1 [N m]", self.frictionloss[0], 0.0),
+            ("frictionloss q2 [N m]", self.frictionloss[1], 0.0),
+        ]
+    }
+}
+
+/// The report as a JSON value.
+fn json(report: &CheckReport) -> serde_json::Value {
+    let params: Vec<serde_json::Value> = report
+        .model_params
+        .rows(&report.analytic)
+        .into_iter()
+        .map(|(k, m, a)| serde_json::json!({"parameter": k, "model": m, "analytic": a}))
+        .collect();
+    serde_json::json!({
+        "tool": "arekf-bench check",
+        "model": report.model_name,
+        "analytic_model": report.against,
+        "states": report.states,
+        "integrator": report.scheme.to_string(),
+        "timestep": report.timestep,
+        "ok": report.ok(),
+        "cases": std::iter::once(serde_json::json!({
+            "name": "conventions",
+            "ok": report.conventions.is_empty(),
+            "broken": report.conventions,
+        }))
+        .chain(report.lines.iter().map(|l| serde_json::json!({
+            "name": l.key,
+            "quantity": l.name,
+            "ok": l.ok(),
+            "max_abs_deviation": if l.max_abs.is_finite() { serde_json::json!(l.max_abs) } else { serde_json::json!(l.max_abs.to_string()) },
+            "tolerance": l.tolerance,
+            "unit": l.unit,
+            "largest_at": l.detail,
+        })))
+        .collect::<Vec<_>>(),
+        "parameters": params,
+        "unmodelled": report.notes,
+    })
+}
+
+/// The report as JUnit XML.
+fn junit(report: &CheckReport) -> String {
+    let failures =
+        usize::from(!report.conventions.is_empty()) + report.lines.iter().filter(|l| !l.ok()).count();
+    let mut s = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
+    let _ = writeln!(
+        s,
+        "<testsuite name=\"arekf-bench check {}\" tests=\"{}\" failures=\"{failures}\" errors=\"0\" skipped=\"0\">",
+        xml(&report.model_name),
+        report.lines.len() + 1
+    );
+    s.push_str("  <properties>\n");
+    for (k, v) in [
+        ("model", report.model_name.clone()),
+        ("analytic_model", report.against.clone()),
+        ("states", report.states.to_string()),
+        ("integrator", report.scheme.to_string()),
+        ("timestep", format!("{} s", report.timestep)),
+    ] {
+        let _ = writeln!(s, "    <property name=\"{k}\" value=\"{}\"/>", xml(&v));
+    }
+    s.push_str("  </properties>\n");
+    let class = "arekf-bench.check";
+    if report.conventions.is_empty() {
+        let _ = writeln!(s, "  <testcase classname=\"{class}\" name=\"conventions\"/>");
+    } else {
+        let _ = writeln!(s, "  <testcase classname=\"{class}\" name=\"conventions\">");
+        let _ = writeln!(
+            s,
+            "    <failure type=\"convention\" message=\"{}\">{}</failure>",
+            xml(&format!(
+                "the model breaks {} convention(s): {}",
+                report.conventions.len(),
+                report.conventions[0]
+            )),
+            xml_text(&report.conventions.join("\n"))
+        );
+        s.push_str("  </testcase>\n");
+    }
+    for l in &report.lines {
+        if l.ok() {
+            let _ = writeln!(s, "  <testcase classname=\"{class}\" name=\"{}\"/>", l.key);
+        } else {
+            let _ = writeln!(s, "  <testcase classname=\"{class}\" name=\"{}\">", l.key);
+            let (title, formula) = l.name.split_once("  ").unwrap_or((l.name, ""));
+            let message = format!(
+                "{title}: max |{}| = {:.3e} {} exceeds the tolerance {:.1e} {}",
+                formula.trim(),
+                l.max_abs,
+                l.unit,
+                l.tolerance,
+                l.unit
+            );
+            let mut body = format!(
+                "quantity: {}\nmax |deviation| = {:.3e} {}, tolerance {:.1e} {}\n",
+                l.name.split_whitespace().collect::<Vec<_>>().join(" "),
+                l.max_abs,
+                l.unit,
+                l.tolerance,
+                l.unit
+            );
+            if !l.detail.is_empty() {
+                let _ = writeln!(body, "largest {}", l.detail);
+            }
+            if l.key == "trajectory" {
+                let _ = writeln!(body, "{}", report.scheme_line());
+            }
+            for (k, m, a) in report.model_params.rows(&report.analytic) {
+                if (m - a).abs() > 1e-12 * (1.0 + a.abs()) {
+                    let _ = writeln!(body, "{k}: model {m}, analytic {a}");
+                }
+            }
+            for n in &report.notes {
+                let _ = writeln!(body, "unmodelled: {n}");
+            }
+            let _ = writeln!(
+                s,
+                "    <failure type=\"tolerance\" message=\"{}\">{}</failure>",
+                xml(&message),
+                xml_text(body.trim_end())
+            );
+            s.push_str("  </testcase>\n");
+        }
+    }
+    s.push_str("</testsuite>\n");
+    s
+}
+
+/// Escapes text for an XML element (line breaks kept).
+fn xml_text(s: &str) -> String {
+    s.split('\n').map(xml).collect::<Vec<_>>().join("\n")
+}
+
+/// Escapes text for an XML attribute (line breaks as character references).
+fn xml(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&apos;"),
+            '\n' => out.push_str("&#10;"),
+            c if (c as u32) < 0x20 && c != '\t' => {}
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+impl CheckReport {
+    /// The open-loop case's integration, in one line.
+    fn scheme_line(&self) -> String {
+        format!(
+            "open loop: 1 s from q = (0.3, -0.5) rad at rest under constant torques, MuJoCo and the analytic model both stepped by {} at {} s",
+            self.scheme, self.timestep
+        )
+    }
+}
+
+impl fmt::Display for CheckReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(
+            f,
+            "plant-vs-model consistency of {} over {} random states (MuJoCo vs analytic, {})",
+            self.model_name, self.states, self.against
+        )?;
+        writeln!(f, "{:<52} {:>10} {:>10}", "quantity", "max |dev|", "tolerance")?;
+        if self.conventions.is_empty() {
+            writeln!(f, "{:<52} {:>10} {:>10}  ok", "conventions (axes, frames, COM, gravity)", "-", "-")?;
+        } else {
+            writeln!(f, "{:<52} {:>10} {:>10}  FAIL", "conventions (axes, frames, COM, gravity)", "-", "-")?;
+            for c in &self.conventions {
+                writeln!(f, "  broken convention: {c}")?;
+            }
+        }
+        for l in &self.lines {
+            let status = if l.ok() { "ok" } else { "FAIL" };
+            writeln!(
+                f,
+                "{:<52} {:>10.3e} {:>10.1e}  {} [{}]",
+                l.name, l.max_abs, l.tolerance, status, l.unit
+            )?;
+            if !l.ok() && !l.detail.is_empty() {
+                writeln!(f, "  largest {}", l.detail)?;
+            }
+        }
+        writeln!(f, "{}", self.scheme_line())?;
+        let rows = self.model_params.rows(&self.analytic);
+        let differ: Vec<_> =
+            rows.iter().filter(|(_, m, a)| (m - a).abs() > 1e-12 * (1.0 + a.abs())).collect();
+        if !differ.is_empty() {
+            writeln!(f, "{:<52} {:>10} {:>10}", "parameter that differs", "model", "analytic")?;
+            for (k, m, a) in differ {
+                writeln!(f, "{k:<52} {m:>10} {a:>10}")?;
+            }
+        }
+        for n in &self.notes {
+            writeln!(f, "not in the analytic model: {n}")?;
+        }
+        write!(f, "{}", if self.ok() { "all within tolerance" } else { "OUT OF TOLERANCE" })
+    }
+}
+
+/// The JUnit report of a check that could not run: one test case `input` with an `<error>`
+/// carrying the message.
+pub(super) fn error_junit(model: Option<&str>, message: &str) -> String {
+    let name = model.map_or_else(|| "arekf-bench check".to_string(), |m| format!("arekf-bench check {m}"));
+    format!(
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuite name=\"{}\" tests=\"1\" failures=\"0\" errors=\"1\" skipped=\"0\">\n  <testcase classname=\"arekf-bench.check\" name=\"input\">\n    <error type=\"bad input\" message=\"{}\">{}</error>\n  </testcase>\n</testsuite>\n",
+        xml(&name),
+        xml(message),
+        xml_text(message)
+    )
+}

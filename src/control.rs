@@ -181,7 +181,7 @@ impl ControllerConfig {
         let bad = |k: &str, v: f64, what: &str| {
             Err(crate::Error::scenario(
                 format!("controller.{k}"),
-                format!("{} is not allowed: must be {what}", crate::scenario::number(v)),
+                format!("{} is not allowed: must be {what}", crate::format::number(v)),
             ))
         };
         if !(self.kd.is_finite() && self.kd >= 0.0) {

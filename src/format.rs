@@ -55,6 +55,22 @@ impl NumberStyle {
     }
 }
 
+/// A number as an error message shows it: plain for everyday magnitudes, in exponent form for
+/// very large or very small ones (`1e300`, not a 301-digit integer).
+pub fn number(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e6).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
+/// `n` and `noun`, plural unless `n` is 1: `count(1, "seed")` is `1 seed`, `count(3, "seed")`
+/// is `3 seeds`.
+pub fn count(n: usize, noun: &str) -> String {
+    if n == 1 { format!("1 {noun}") } else { format!("{n} {noun}s") }
+}
+
 #[cfg(test)]
 mod tests {
     use super::NumberStyle;

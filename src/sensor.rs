@@ -73,7 +73,7 @@ impl SensorConfig {
             if !(0.0..=1.0).contains(&v) {
                 return Err(crate::Error::scenario(
                     format!("sensor.{k}"),
-                    format!("{} is not allowed: must be in [0, 1]", crate::scenario::number(v)),
+                    format!("{} is not allowed: must be in [0, 1]", crate::format::number(v)),
                 ));
             }
         }
@@ -81,7 +81,7 @@ impl SensorConfig {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(crate::Error::scenario(
                     format!("sensor.{k}"),
-                    format!("{} is not allowed: must be a finite number >= 0", crate::scenario::number(v)),
+                    format!("{} is not allowed: must be a finite number >= 0", crate::format::number(v)),
                 ));
             }
         }

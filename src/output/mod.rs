@@ -25,11 +25,8 @@ pub fn num(v: f64) -> String {
     if v.is_nan() { String::new() } else { format!("{v}") }
 }
 
-/// `n` and `noun`, plural unless `n` is 1: `count(1, "seed")` is `1 seed`, `count(3, "seed")`
-/// is `3 seeds`.
-pub fn count(n: usize, noun: &str) -> String {
-    if n == 1 { format!("1 {noun}") } else { format!("{n} {noun}s") }
-}
+/// [`crate::format::count`], where it is defined (kept here for the callers of this path).
+pub use crate::format::count;
 
 /// A file being written under a temporary name; [`PendingFile::commit`] renames it into place,
 /// dropping it uncommitted removes it.

@@ -109,15 +109,6 @@ impl PartialEq<f64> for PerJoint {
     }
 }
 
-impl<'de> Deserialize<'de> for PerJoint {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        Ok(match crate::scenario::NumberOrList::<2>::deserialize(d)?.0 {
-            Ok(v) => Self::Both(v),
-            Err(v) => Self::Each(v),
-        })
-    }
-}
-
 /// True-plant parameter overrides (docs/scenarios.md). `None` keeps the loaded model's value.
 /// Scalars apply to both joints/links where the name has no index.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -190,7 +181,7 @@ impl PlantOverrides {
                         format!("{prefix}.{key}"),
                         format!(
                             "{} is not allowed: must be a finite number {bound}",
-                            crate::scenario::number(v)
+                            crate::format::number(v)
                         ),
                     ));
                 }

@@ -29,6 +29,7 @@ pub use score::{
     score,
 };
 
+pub use crate::scenario::SUITE_PRESETS;
 use crate::scenario::{PRESETS, ScenarioSource};
 use crate::{Error, Result};
 
@@ -42,23 +43,6 @@ pub const DEFAULT_SEEDS: usize = 20;
 pub const QUICK_SEEDS: usize = 3;
 /// Duration of every run under `--quick`, s.
 pub const QUICK_DURATION: f64 = 4.0;
-
-/// The battery's own preset files (name, TOML text); found by name like the presets in
-/// [`PRESETS`].
-pub const SUITE_PRESETS: &[(&str, &str)] = &[
-    ("payload-1.5", include_str!("../../scenarios/suite/payload-1.5.toml")),
-    ("payload-3.0", include_str!("../../scenarios/suite/payload-3.0.toml")),
-    ("load-constant", include_str!("../../scenarios/suite/load-constant.toml")),
-    ("load-sinusoid", include_str!("../../scenarios/suite/load-sinusoid.toml")),
-    ("friction", include_str!("../../scenarios/suite/friction.toml")),
-    ("q-overconfident", include_str!("../../scenarios/suite/q-overconfident.toml")),
-    ("r-pessimistic", include_str!("../../scenarios/suite/r-pessimistic.toml")),
-    ("outliers", include_str!("../../scenarios/suite/outliers.toml")),
-    ("dropouts", include_str!("../../scenarios/suite/dropouts.toml")),
-    ("quantized", include_str!("../../scenarios/suite/quantized.toml")),
-    ("positions-only", include_str!("../../scenarios/suite/positions-only.toml")),
-    ("x0-error", include_str!("../../scenarios/suite/x0-error.toml")),
-];
 
 /// The battery, in report order: scenario names, each a preset of [`PRESETS`] or
 /// [`SUITE_PRESETS`].

@@ -80,5 +80,5 @@ fn main() -> ExitCode {
         eprintln!("error: {e}");
         return ExitCode::from(2);
     }
-    arekf_bench::cli::main_with(registry)
+    arekf_bench::main_with(registry)
 }

@@ -6,13 +6,76 @@
 use crate::episode::{NoRecord, run_episode};
 use crate::math::{State, Vec2};
 use crate::plant::{MujocoPlant, Plant};
+use crate::plugin::Timeouts;
 use crate::registry::{self, RunContext};
 use crate::runner::Plan;
+use crate::scenario::{Grid, ScenarioSource};
 use crate::stats::median;
 use crate::{Error, Result};
 use std::fmt::Write as _;
 use std::hint::black_box;
+use std::ops::RangeInclusive;
 use std::time::Instant;
+
+/// Control periods per measurement that [`run`] accepts.
+pub const STEPS: RangeInclusive<usize> = 10..=10_000_000;
+
+/// Measurements (of which the median is reported) that [`run`] accepts.
+pub const REPEATS: RangeInclusive<usize> = 1..=1000;
+
+/// Control periods per measurement unless told otherwise.
+pub const DEFAULT_STEPS: usize = 2000;
+
+/// Measurements unless told otherwise.
+pub const DEFAULT_REPEATS: usize = 15;
+
+/// What `arekf-bench bench` measures: the command's options in domain terms.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BenchOptions {
+    /// Scenario to time (preset name or TOML file): its integrator, timestep and Ts.
+    pub scenario: String,
+    /// `KEY=VALUE` overrides of the scenario.
+    pub sets: Vec<String>,
+    /// Estimators timed in the full loop (empty: [`crate::app::DEFAULT_ESTIMATORS`]).
+    pub estimators: Vec<String>,
+    /// Plug-in time limits.
+    pub timeouts: Timeouts,
+    /// Control periods per measurement, in [`STEPS`].
+    pub steps: usize,
+    /// Measurements, in [`REPEATS`]; the median is reported.
+    pub repeats: usize,
+}
+
+/// `arekf-bench bench`: builds the one-seed plan of `opts` and measures it ([`bench()`]).
+///
+/// # Errors
+/// Steps or repeats out of range, bad input in the scenario or estimators, and [`bench()`]'s.
+pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
+    if !STEPS.contains(&opts.steps) {
+        return Err(Error::Usage(format!(
+            "--steps {}: allowed {} to {}",
+            opts.steps,
+            STEPS.start(),
+            STEPS.end()
+        )));
+    }
+    if !REPEATS.contains(&opts.repeats) {
+        return Err(Error::Usage(format!(
+            "--repeats {}: allowed {} to {}",
+            opts.repeats,
+            REPEATS.start(),
+            REPEATS.end()
+        )));
+    }
+    let estimators = if opts.estimators.is_empty() {
+        crate::app::DEFAULT_ESTIMATORS.iter().map(|s| s.to_string()).collect()
+    } else {
+        opts.estimators.clone()
+    };
+    let source = ScenarioSource::load(&opts.scenario)?;
+    let plan = Plan::new_with(&source, &opts.sets, Grid::default(), estimators, vec![0], opts.timeouts)?;
+    bench(&plan, opts.steps, opts.repeats)
+}
 
 /// Median of measured per-period costs, µs.
 #[derive(Debug, Clone)]

@@ -8,9 +8,7 @@ use std::path::PathBuf;
 use crate::aggregate::grid_metrics;
 use crate::metrics::Metric;
 use crate::sweep::DEFAULT_METRIC;
-use crate::check;
-
-pub use crate::entry::main_with;
+use crate::{bench, check};
 
 /// `--metric`: the name of a metric a sweep's report and figures can show.
 fn grid_metric() -> impl TypedValueParser<Value = Metric> {
@@ -269,9 +267,11 @@ pub struct BenchArgs {
     #[arg(long, value_name = "START,STEP", default_value = "60,10")]
     pub plugin_timeout: String,
     /// Control periods per measurement (10 to 10000000).
-    #[arg(long, default_value_t = 2000)]
-    pub steps: usize,
+    #[arg(long, default_value_t = bench::DEFAULT_STEPS as u64,
+          value_parser = value_parser!(u64).range(*bench::STEPS.start() as u64..=*bench::STEPS.end() as u64))]
+    pub steps: u64,
     /// Measurements, the median is reported (1 to 1000).
-    #[arg(long, default_value_t = 15)]
-    pub repeats: usize,
+    #[arg(long, default_value_t = bench::DEFAULT_REPEATS as u64,
+          value_parser = value_parser!(u64).range(*bench::REPEATS.start() as u64..=*bench::REPEATS.end() as u64))]
+    pub repeats: u64,
 }

@@ -3,7 +3,7 @@
 //! beyond tolerance or a run failed by a plug-in, 2 bad input (bare `arekf-bench` included),
 //! 130 a `run`, `sweep` or `suite` stopped by Ctrl-C or SIGTERM.
 
-use crate::cli::{CheckArgs, CheckFormat, Cli, Command, CommonArgs};
+use crate::cli::{BenchArgs, CheckArgs, CheckFormat, Cli, Command};
 use crate::registry::Registry;
 use crate::scenario::{Grid, GridAxis};
 use crate::{app, bench, check, longrun, output, suite, sweep};
@@ -20,7 +20,7 @@ use std::process::ExitCode;
 /// fn main() -> std::process::ExitCode {
 ///     let registry = Registry::new();
 ///     // registry.register("myfilter", |cfg| Box::new(MyFilter::new(cfg)))?;
-///     arekf_bench::cli::main_with(registry)
+///     arekf_bench::main_with(registry)
 /// }
 /// ```
 ///
@@ -183,29 +183,7 @@ fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench(args) => {
-            let common = CommonArgs {
-                scenario: args.scenario.clone(),
-                estimators: vec!["ekf".into()],
-                seeds: 1,
-                seed: 0,
-                sets: args.sets.clone(),
-                jobs: 1,
-                plugin_timeout: args.plugin_timeout.clone(),
-            };
-            if !(10..=10_000_000).contains(&args.steps) {
-                return Err(crate::Error::Usage(format!("--steps {}: allowed 10 to 10000000", args.steps)));
-            }
-            if !(1..=1000).contains(&args.repeats) {
-                return Err(crate::Error::Usage(format!("--repeats {}: allowed 1 to 1000", args.repeats)));
-            }
-            let mut common = common;
-            common.estimators = if args.estimators.is_empty() {
-                vec!["ekf".into(), "arekf".into()]
-            } else {
-                args.estimators.clone()
-            };
-            let plan = app::plan(&common, Grid::default())?;
-            say(&format!("{}\n", bench::bench(&plan, args.steps, args.repeats)?));
+            say(&format!("{}\n", bench::run(&bench_options(args)?)?));
             Ok(ExitCode::SUCCESS)
         }
         Command::Plugin { name } => {
@@ -242,6 +220,22 @@ fn check_request(args: CheckArgs) -> check::CheckRequest {
         },
         junit: args.junit,
     }
+}
+
+/// `bench`'s flags in domain terms.
+///
+/// # Errors
+/// A malformed `--plugin-timeout`.
+fn bench_options(args: BenchArgs) -> crate::Result<bench::BenchOptions> {
+    Ok(bench::BenchOptions {
+        scenario: args.scenario,
+        sets: args.sets,
+        estimators: args.estimators,
+        timeouts: crate::plugin::Timeouts::parse(&args.plugin_timeout)?,
+        // clap's ranges keep both within bench::STEPS and bench::REPEATS.
+        steps: usize::try_from(args.steps).unwrap_or(usize::MAX),
+        repeats: usize::try_from(args.repeats).unwrap_or(usize::MAX),
+    })
 }
 
 /// `check --junit FILE` reports bad arguments in FILE too: when `argv` is a `check` command

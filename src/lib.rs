@@ -4,7 +4,7 @@
 //! arm (the seed paper's Table I) is stepped by MuJoCo under load torques, process noise and
 //! parameters the estimators do not know; the estimators see noisy joint readings only, and
 //! a Lyapunov-based sliding controller closes the loop on their estimates. This crate is the
-//! whole harness as a library; the `arekf-bench` binary is [`cli::main_with`] with the
+//! whole harness as a library; the `arekf-bench` binary is [`main_with`] with the
 //! built-in estimators. The user guide is the repository's `docs/` folder.
 //!
 //! ## The public API
@@ -13,7 +13,7 @@
 //!   over a control period, update with the reading at its end, the estimate and its
 //!   covariance), with [`estimator::FilterError`] for a numerical failure (a divergence, never a
 //!   panic) and the built-in filters in [`estimator`].
-//! - [`registry::Registry`]: estimator names and their factories; [`cli::main_with`] runs the
+//! - [`registry::Registry`]: estimator names and their factories; [`main_with`] runs the
 //!   whole command line (`run`, `sweep`, `suite`, `check`, …) with a registry, so a user's
 //!   binary gets every command with its own filters beside the built-ins.
 //! - [`arm::ArmParams`]: the analytic model (D, C, G, forward dynamics and its Jacobian), and
@@ -134,4 +134,5 @@ pub mod suite;
 pub mod sweep;
 pub mod table;
 
+pub use entry::main_with;
 pub use error::{Error, Result};

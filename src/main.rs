@@ -1,6 +1,6 @@
-//! `arekf-bench`: the command line of the library ([`arekf_bench::cli::main_with`]) with the
+//! `arekf-bench`: the command line of the library ([`arekf_bench::main_with`]) with the
 //! built-in estimators only.
 
 fn main() -> std::process::ExitCode {
-    arekf_bench::cli::main_with(arekf_bench::registry::Registry::new())
+    arekf_bench::main_with(arekf_bench::registry::Registry::new())
 }

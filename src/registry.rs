@@ -1,5 +1,5 @@
 //! The estimator registry: the built-ins, the estimators a user's binary registers
-//! ([`crate::cli::main_with`]), and plug-ins (`exec:COMMAND`) — one factory every command
+//! ([`crate::main_with`]), and plug-ins (`exec:COMMAND`) — one factory every command
 //! (`run`, `sweep`, `bench`, `plugin`, and any that plans runs) builds its estimators from.
 
 use crate::estimator::{self, Estimator, EstimatorConfig};

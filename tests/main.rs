@@ -10,6 +10,7 @@ mod docs;
 mod estimator;
 mod gates;
 mod knobs;
+mod layers;
 mod longrun;
 mod plant;
 mod plugin;

@@ -2,14 +2,13 @@
 //! depend on it); `docs/outputs.md` and the README describe it.
 
 use clap::builder::{PossibleValuesParser, TypedValueParser};
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, Parser, Subcommand, ValueEnum, value_parser};
 use std::path::PathBuf;
 
 use crate::aggregate::grid_metrics;
 use crate::metrics::Metric;
 use crate::sweep::DEFAULT_METRIC;
-
-pub use crate::entry::main_with;
+use crate::{bench, check};
 
 /// `--metric`: the name of a metric a sweep's report and figures can show.
 fn grid_metric() -> impl TypedValueParser<Value = Metric> {
@@ -172,8 +171,9 @@ pub struct CheckArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
     /// Number of random states to compare at (1 to 1 000 000).
-    #[arg(long, default_value_t = 10_000)]
-    pub states: usize,
+    #[arg(long, default_value_t = check::DEFAULT_STATES as u64,
+          value_parser = value_parser!(u64).range(1..=check::MAX_STATES as u64))]
+    pub states: u64,
     /// One tolerance for every quantity, each in its own unit (the --tol-* flags win).
     #[arg(long, value_name = "X")]
     pub tolerance: Option<f64>,
@@ -190,11 +190,21 @@ pub struct CheckArgs {
     #[arg(long, value_name = "X")]
     pub tol_traj: Option<f64>,
     /// Report on stdout as `text` or `json`.
-    #[arg(long, default_value = "text", value_parser = ["text", "json"])]
-    pub format: String,
+    #[arg(long, value_enum, default_value_t = CheckFormat::Text)]
+    pub format: CheckFormat,
     /// Also write a JUnit XML report (one test case per quantity) to this file.
     #[arg(long, value_name = "FILE")]
     pub junit: Option<PathBuf>,
+}
+
+/// `check --format`: the report on stdout, `text` (the text report) or `json` (the same cases
+/// as JSON). The variants carry no doc comments: clap would print them as a long help.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum CheckFormat {
+    // The text report.
+    Text,
+    // The same cases as JSON.
+    Json,
 }
 
 /// `suite` options.
@@ -257,9 +267,11 @@ pub struct BenchArgs {
     #[arg(long, value_name = "START,STEP", default_value = "60,10")]
     pub plugin_timeout: String,
     /// Control periods per measurement (10 to 10000000).
-    #[arg(long, default_value_t = 2000)]
-    pub steps: usize,
+    #[arg(long, default_value_t = bench::DEFAULT_STEPS as u64,
+          value_parser = value_parser!(u64).range(*bench::STEPS.start() as u64..=*bench::STEPS.end() as u64))]
+    pub steps: u64,
     /// Measurements, the median is reported (1 to 1000).
-    #[arg(long, default_value_t = 15)]
-    pub repeats: usize,
+    #[arg(long, default_value_t = bench::DEFAULT_REPEATS as u64,
+          value_parser = value_parser!(u64).range(*bench::REPEATS.start() as u64..=*bench::REPEATS.end() as u64))]
+    pub repeats: u64,
 }

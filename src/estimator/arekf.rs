@@ -15,11 +15,10 @@
 //! code is the EKF's own, so a run in which the robust branch never fires equals the EKF bit
 //! for bit.
 
-use super::core::{KalmanCore, cholesky, diagnostics_of, innovation_cov, kalman_state_methods, symmetrize};
-use super::process::ProcessModel;
-use super::{Branch, Estimator, EstimatorConfig, Extras, FilterError};
-use crate::math::{Mat4, State, Vec2};
-use nalgebra::SMatrix;
+use super::core::{FadingCovariance, Innovation, KalmanCore, cholesky, symmetrize};
+use super::kalman::{Kalman, UpdateRule};
+use super::{Branch, EstimatorConfig, Extras, FilterError};
+use crate::math::{Mat4, State};
 use serde::{Deserialize, Serialize};
 
 /// The robust branch's prior Ξ (docs/estimators.md).
@@ -129,52 +128,47 @@ fn lambda_max(a: &Mat4) -> f64 {
 /// The H∞ factor raise: γ ← c·√λ_max(P⁻) with c = 1.1 when γ² ≤ λ_max(P⁻) (docs/estimators.md).
 pub const HINF_GAMMA_RAISE: f64 = 1.1;
 
-/// The adaptive robust EKF (eqs. 13–16 as read by docs/estimators.md).
+/// The AREKF's measurement update (eqs. 13–16): the fading average P̄ of the innovations,
+/// the switch test, and the EKF update with the prior P⁻ or the robust prior Ξ.
 #[derive(Debug, Clone, Copy)]
-pub struct Arekf {
-    model: ProcessModel,
-    q: Mat4,
-    r: State,
+pub struct ArekfRule {
     cfg: ArekfConfig,
-    core: KalmanCore<4>,
-    /// P̄_t, top-left `pbar_m`×`pbar_m` block meaningful.
-    pbar: Mat4,
-    /// Dimension of P̄ (0 before the first update: the next update starts P̄_0 = ỹỹᵀ).
-    pbar_m: usize,
+    /// P̄_t (empty before the first update: the next update starts P̄_0 = ỹỹᵀ).
+    pbar: FadingCovariance,
     /// The branch of the last update ([`Branch::None`] before any).
     branch: Branch,
     /// The γ in force in the last update (NaN where not applicable).
     gamma: f64,
 }
 
+/// The adaptive robust EKF (eqs. 13–16 as read by docs/estimators.md).
+pub type Arekf = Kalman<ArekfRule>;
+
 impl Arekf {
     /// A filter with the configuration's process model, Q = diag(`cfg.q`), R = diag(first m
     /// entries of `cfg.r`) and tuning `cfg.arekf`, started at x̂ = 0, P = 1e-2 I4 until
-    /// [`Estimator::reset`] is called. The tuning is assumed validated
-    /// ([`ArekfConfig::validate`]).
+    /// [`Estimator::reset`](super::Estimator::reset) is called. The tuning is assumed
+    /// validated ([`ArekfConfig::validate`]).
     pub fn new(cfg: &EstimatorConfig) -> Self {
-        Self {
-            model: cfg.process,
-            q: Mat4::from_diagonal(&cfg.q),
-            r: cfg.r,
-            cfg: cfg.arekf,
-            core: KalmanCore::new(),
-            pbar: Mat4::zeros(),
-            pbar_m: 0,
-            branch: Branch::None,
-            gamma: f64::NAN,
-        }
+        Self::with_rule(cfg, ArekfRule::new(cfg.arekf))
     }
 
     /// The tuning in force.
     pub fn config(&self) -> &ArekfConfig {
-        &self.cfg
+        &self.rule().cfg
     }
 
     /// The current innovation-covariance estimate P̄_t (top-left m×m block meaningful; zeros
     /// before the first update).
     pub fn innovation_estimate(&self) -> &Mat4 {
-        &self.pbar
+        self.rule().pbar.matrix()
+    }
+}
+
+impl ArekfRule {
+    /// The rule with tuning `cfg` (assumed validated), before any update.
+    pub fn new(cfg: ArekfConfig) -> Self {
+        Self { cfg, pbar: FadingCovariance::new(), branch: Branch::None, gamma: f64::NAN }
     }
 
     /// γ reported in the extras: the configured one for `hinf`, NaN otherwise.
@@ -213,16 +207,12 @@ impl Arekf {
             }
         }
     }
+}
 
-    fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
-        let inn = self.core.innovation::<M>(&self.r, y)?;
-        let yy: SMatrix<f64, M, M> = inn.nu * inn.nu.transpose();
-        let pbar: SMatrix<f64, M, M> = if self.pbar_m == M {
-            let rho = self.cfg.rho;
-            (self.pbar.fixed_view::<M, M>(0, 0) * rho + yy) / (rho + 1.0)
-        } else {
-            yy
-        };
+impl UpdateRule for ArekfRule {
+    fn update<const M: usize>(&mut self, core: &mut KalmanCore<4>, y: &State) -> Result<Innovation<M>, FilterError> {
+        let inn = core.innovation::<M>(y)?;
+        let pbar = self.pbar.next(&inn.nu, self.cfg.rho);
         let ekf_branch = match self.cfg.test {
             SwitchTest::Trace => inn.py.trace() > self.cfg.alpha * pbar.trace(),
             SwitchTest::Eig => {
@@ -244,46 +234,27 @@ impl Arekf {
                 lmax <= 1.0 / self.cfg.alpha
             }
         };
-        let p_prior = self.core.p;
+        let (p_prior, r) = (core.p, core.r);
         let (branch, gamma) = if ekf_branch {
-            self.core.joseph::<M>(&p_prior, &self.r, &inn.nu, &inn.chol)?;
+            core.joseph::<M, State>(&p_prior, &r, &inn.nu, &inn.chol)?;
             (Branch::Ekf, self.configured_gamma())
         } else {
             let (xi, gamma) = self.robust_prior(&p_prior)?;
-            let chol = cholesky(innovation_cov::<4, M>(&xi, &self.r))
-                .ok_or(FilterError::InnovationNotPositiveDefinite)?;
-            self.core.joseph::<M>(&xi, &self.r, &inn.nu, &chol)?;
+            core.update_with::<M, State>(&xi, &r, &inn.nu)?;
             (Branch::Robust, gamma)
         };
-        self.pbar = Mat4::zeros();
-        self.pbar.fixed_view_mut::<M, M>(0, 0).copy_from(&pbar);
-        self.pbar_m = M;
-        self.core.diag = diagnostics_of(&inn);
+        self.pbar.store(&pbar);
         self.branch = branch;
         self.gamma = gamma;
-        Ok(())
-    }
-}
-
-impl Estimator for Arekf {
-    fn reset(&mut self, x0: &[f64], p0: nalgebra::DMatrixView<'_, f64>) {
-        let (x0, p0) = (&super::state_of(x0), &super::mat4_of(p0));
-        self.core.reset(x0, p0);
-        self.pbar = Mat4::zeros();
-        self.pbar_m = 0;
-        self.branch = Branch::None;
-        self.gamma = f64::NAN;
+        Ok(inn)
     }
 
-    fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
-        let u = &Vec2::from_column_slice(&u[..2]);
-        self.model.ekf_predict(&mut self.core, &self.q, u, dt)
+    fn reset(&mut self, _core: &mut KalmanCore<4>) {
+        *self = Self::new(self.cfg);
     }
-
-    kalman_state_methods!();
 
     /// The branch of the last update and the γ in force (hinf variant).
-    fn extras(&self) -> Extras {
+    fn extras(&self, _core: &KalmanCore<4>) -> Extras {
         Extras {
             branch: self.branch,
             gamma: self.gamma.is_finite().then_some(self.gamma),

@@ -42,9 +42,10 @@
 //! parameter estimator for linear systems", *IEEE TAC* 24(1), 1979, pp. 36–50 (joint
 //! state–parameter EKF and its bias).
 
-use super::core::{KalmanCore, kalman_state_methods};
-use super::process::{Discretization, ProcessModel};
-use super::{Estimator, EstimatorConfig, Extras, FilterError};
+use super::core::{Innovation, KalmanCore};
+use super::kalman::{Kalman, UpdateRule};
+use super::process::{Propagate, ProcessModel, discretize};
+use super::{EstimatorConfig, Extras, FilterError};
 use crate::arm::{ArmParams, Trig, solve2};
 use crate::math::{Mat2, State, Vec2};
 use nalgebra::{SMatrix, SVector};
@@ -201,53 +202,52 @@ pub fn augmented_propagate<const N: usize>(
 }
 
 /// [`augmented_propagate`] over a period of `h` seconds instead of Ts (the same bits for
-/// h = Ts).
+/// h = Ts): the shared [`discretize`] of [`augmented_derivative`].
 pub fn augmented_propagate_over<const N: usize>(
     model: &ProcessModel,
     xa: &SVector<f64, N>,
     u: &Vec2,
     h: f64,
 ) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
-    let eye = SMatrix::<f64, N, N>::identity();
     let p = &model.params;
-    match model.discretization {
-        Discretization::Euler => {
-            let (k, a) = augmented_derivative(p, xa, u);
-            (xa + k * h, eye + a * h)
-        }
-        Discretization::Rk4 => {
-            let (k1, j1) = augmented_derivative(p, xa, u);
-            let (k2, a2) = augmented_derivative(p, &(xa + k1 * (0.5 * h)), u);
-            let j2 = a2 * (eye + j1 * (0.5 * h));
-            let (k3, a3) = augmented_derivative(p, &(xa + k2 * (0.5 * h)), u);
-            let j3 = a3 * (eye + j2 * (0.5 * h));
-            let (k4, a4) = augmented_derivative(p, &(xa + k3 * h), u);
-            let j4 = a4 * (eye + j3 * h);
-            (xa + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0), eye + (j1 + (j2 + j3) * 2.0 + j4) * (h / 6.0))
-        }
+    discretize(model.discretization, xa, h, |x| augmented_derivative(p, x, u))
+}
+
+impl Propagate<6> for ProcessModel {
+    #[inline]
+    fn propagate_n(&self, x: &SVector<f64, 6>, u: &Vec2, h: f64) -> (SVector<f64, 6>, SMatrix<f64, 6, 6>) {
+        augmented_propagate_over(self, x, u, h)
     }
 }
 
-/// The augmented EKF over N states: N = 6 is `dekf` (d̂), N = 7 is `dmekf` (d̂ and m̂2).
+impl Propagate<7> for ProcessModel {
+    #[inline]
+    fn propagate_n(&self, x: &SVector<f64, 7>, u: &Vec2, h: f64) -> (SVector<f64, 7>, SMatrix<f64, 7, 7>) {
+        augmented_propagate_over(self, x, u, h)
+    }
+}
+
+/// The augmented filters' rule over N states: the EKF's time update (on the augmented model,
+/// [`Propagate`]) and update, with m̂2 clamped after it (N = 7), the appended states' prior,
+/// and d̂, m̂2 as extras.
 #[derive(Debug, Clone, Copy)]
-pub struct AugmentedEkf<const N: usize> {
-    model: ProcessModel,
-    q: SMatrix<f64, N, N>,
-    r: State,
+pub struct AugmentedRule<const N: usize> {
     /// Initial values and prior variances of the appended states.
     tail0: [f64; 3],
     tail_var: [f64; 3],
     /// m̂2 clamp.
     m2_range: (f64, f64),
-    core: KalmanCore<N>,
 }
+
+/// The augmented EKF over N states: N = 6 is `dekf` (d̂), N = 7 is `dmekf` (d̂ and m̂2).
+pub type AugmentedEkf<const N: usize> = Kalman<AugmentedRule<N>, N>;
 
 /// The disturbance-estimating EKF (6 states).
 pub type Dekf = AugmentedEkf<6>;
 /// The disturbance-and-payload EKF (7 states).
 pub type Dmekf = AugmentedEkf<7>;
 
-impl<const N: usize> AugmentedEkf<N> {
+impl<const N: usize> AugmentedRule<N> {
     fn with(
         cfg: &EstimatorConfig,
         q_d: f64,
@@ -255,7 +255,7 @@ impl<const N: usize> AugmentedEkf<N> {
         tail_var: [f64; 3],
         q_m: f64,
         m2_range: (f64, f64),
-    ) -> Self {
+    ) -> AugmentedEkf<N> {
         let mut q = SMatrix::<f64, N, N>::zeros();
         for i in 0..4 {
             q[(i, i)] = cfg.q[i];
@@ -265,74 +265,64 @@ impl<const N: usize> AugmentedEkf<N> {
         if N >= 7 {
             q[(6, 6)] = q_m;
         }
-        Self { model: cfg.process, q, r: cfg.r, tail0, tail_var, m2_range, core: KalmanCore::new() }
+        Kalman::from_parts(KalmanCore::new(cfg.process, q, cfg.r), Self { tail0, tail_var, m2_range })
     }
+}
 
+impl<const N: usize> AugmentedEkf<N> {
     /// The full augmented estimate (q, q̇, d̂[, m̂2]).
     pub fn augmented_state(&self) -> &SVector<f64, N> {
-        &self.core.x
+        self.core().x()
     }
 
     /// The full augmented covariance.
     pub fn augmented_covariance(&self) -> &SMatrix<f64, N, N> {
-        &self.core.p
+        self.core().p()
     }
+}
 
-    fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
-        self.core.kalman_update::<M>(&self.r, y)?;
+impl<const N: usize> UpdateRule<N> for AugmentedRule<N> {
+    fn update<const M: usize>(&mut self, core: &mut KalmanCore<N>, y: &State) -> Result<Innovation<M>, FilterError> {
+        let inn = core.kalman_update::<M>(y)?;
         if N >= 7 {
             let (lo, hi) = self.m2_range;
-            if !(self.core.x[6] >= lo && self.core.x[6] <= hi) {
-                let mut x = self.core.x;
+            if !(core.x[6] >= lo && core.x[6] <= hi) {
+                let mut x = core.x;
                 x[6] = x[6].clamp(lo, hi);
-                let p = self.core.p;
-                self.core.set_prior(x, &p)?;
+                let p = core.p;
+                core.set_prior(x, &p)?;
             }
         }
-        Ok(())
+        Ok(inn)
+    }
+
+    fn augmented_prior(&self) -> (&[f64], &[f64]) {
+        let k = N - 4;
+        (&self.tail0[..k], &self.tail_var[..k])
+    }
+
+    fn extras(&self, core: &KalmanCore<N>) -> Extras {
+        let x = &core.x;
+        Extras { d_hat: Some(Vec2::new(x[4], x[5])), m2_hat: (N >= 7).then(|| x[6]), ..Extras::default() }
     }
 }
 
 impl Dekf {
     /// A `dekf` with the configuration's process model, Q, R and `cfg.dekf` (assumed
-    /// validated), started at x̂ = 0 until [`Estimator::reset`].
+    /// validated), started at x̂ = 0 until [`Estimator::reset`](super::Estimator::reset).
     pub fn new(cfg: &EstimatorConfig) -> Self {
         let c = cfg.dekf;
-        Self::with(cfg, c.q_d, [0.0; 3], [c.p_d0, c.p_d0, 0.0], 0.0, (0.0, 0.0))
+        AugmentedRule::with(cfg, c.q_d, [0.0; 3], [c.p_d0, c.p_d0, 0.0], 0.0, (0.0, 0.0))
     }
 }
 
 impl Dmekf {
     /// A `dmekf` with the configuration's process model, Q, R and `cfg.dmekf` (assumed
-    /// validated), started at x̂ = 0 until [`Estimator::reset`].
+    /// validated), started at x̂ = 0 until [`Estimator::reset`](super::Estimator::reset).
     pub fn new(cfg: &EstimatorConfig) -> Self {
         let c = cfg.dmekf;
-        Self::with(cfg, c.q_d, [0.0, 0.0, c.m2_0], [c.p_d0, c.p_d0, c.p_m0], c.q_m, (c.m2_min, c.m2_max))
+        AugmentedRule::with(cfg, c.q_d, [0.0, 0.0, c.m2_0], [c.p_d0, c.p_d0, c.p_m0], c.q_m, (c.m2_min, c.m2_max))
     }
-}
-
-impl<const N: usize> Estimator for AugmentedEkf<N> {
-    fn reset(&mut self, x0: &[f64], p0: nalgebra::DMatrixView<'_, f64>) {
-        let (x0, p0) = (&super::state_of(x0), &super::mat4_of(p0));
-        let k = N - 4;
-        self.core.reset_augmented(x0, p0, &self.tail0[..k], &self.tail_var[..k]);
-    }
-
-    fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
-        let u = &Vec2::from_column_slice(&u[..2]);
-        if !u.iter().all(|v| v.is_finite()) {
-            return Err(FilterError::NonFinite);
-        }
-        let (xp, f) = augmented_propagate_over(&self.model, &self.core.x, u, dt);
-        self.core.time_update(xp, &f, &self.q)
-    }
-
-    fn extras(&self) -> Extras {
-        let x = &self.core.x;
-        Extras { d_hat: Some(Vec2::new(x[4], x[5])), m2_hat: (N >= 7).then(|| x[6]), ..Extras::default() }
-    }
-
-    kalman_state_methods!();
 }
 
 /// The lumped disturbance in the nominal model's coordinates, d_lump = D_nom(q) q̈ +

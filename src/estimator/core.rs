@@ -1,8 +1,12 @@
-//! The Kalman core every Kalman-type filter here is built on: one place that owns the state
-//! x̂ and covariance P of any dimension N, the Cholesky factor of P (the by-product of its
-//! positive-definiteness check, reused for the NEES and, by the UKF, for its sigma points),
-//! the diagnostics of the last update, the EKF time update and the Joseph-form measurement
-//! update.
+//! The Kalman core every Kalman-type filter here is built on: one place that owns the
+//! process model, Q and R, the state x̂ and covariance P of any dimension N, the Cholesky
+//! factor of P (the by-product of its positive-definiteness check, reused for the NEES and,
+//! by the UKF, for its sigma points), the diagnostics of the last update, and the shared
+//! steps: the EKF time update, the innovation, the Joseph-form measurement update — with the
+//! prior's own covariance, or another prior Ξ or another R ([`KalmanCore::update_with`]) — and
+//! the fading covariance average of the innovations ([`FadingCovariance`]).
+//! [`Kalman`](super::Kalman) wraps a core and an [`UpdateRule`](super::UpdateRule) into an
+//! [`Estimator`](super::Estimator).
 //!
 //! The state's first four entries are always the arm's (q1, q2, q̇1, q̇2); filters that
 //! augment it (a disturbance d̂, a payload m̂2) append their entries after those, and the
@@ -17,77 +21,102 @@
 //! P = (I − K H) Ξ (I − K H)ᵀ + K R Kᵀ, and any non-finite value or loss of positive
 //! definiteness is a typed [`FilterError`], never a panic and never a NaN carried on.
 
+use super::process::{Propagate, ProcessModel};
 use super::{Diagnostics, FilterError};
-use crate::math::{Mat4, State};
+use crate::math::{Mat4, State, Vec2};
 use nalgebra::{Cholesky, Const, SMatrix, SVector};
 
 /// Cholesky factor of an N×N covariance.
-pub(crate) type Factor<const N: usize> = Cholesky<f64, Const<N>>;
+pub type Factor<const N: usize> = Cholesky<f64, Const<N>>;
 
-/// The innovation of one reading and its predicted statistics, for measurement dimension `M`.
+/// The innovation of one reading and its predicted statistics, for measurement dimension `M`:
+/// what an [`UpdateRule`](super::UpdateRule) returns for the diagnostics (and what an IMM
+/// bank weighs its modes by).
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct Innovation<const M: usize> {
+pub struct Innovation<const M: usize> {
     /// ν = y − H x⁻ (rad, rad/s).
-    pub(crate) nu: SVector<f64, M>,
+    pub nu: SVector<f64, M>,
     /// P_y = H Ξ Hᵀ + R (for the EKF and the AREKF's test: Ξ = P⁻).
-    pub(crate) py: SMatrix<f64, M, M>,
+    pub py: SMatrix<f64, M, M>,
     /// Cholesky factor of `py`.
-    pub(crate) chol: Cholesky<f64, Const<M>>,
+    pub chol: Cholesky<f64, Const<M>>,
     /// νᵀ P_y⁻¹ ν.
-    pub(crate) nis: f64,
+    pub nis: f64,
+}
+
+/// A measurement-noise covariance R of dimension `M`: diagonal, given by the first `M`
+/// entries of a [`State`] (how the filters hold R), or a full symmetric `M`×`M` matrix (the
+/// VB filter's estimate).
+pub trait MeasurementNoise<const M: usize> {
+    /// R as an `M`×`M` matrix.
+    fn matrix(&self) -> SMatrix<f64, M, M>;
+}
+
+impl<const M: usize> MeasurementNoise<M> for State {
+    #[inline]
+    fn matrix(&self) -> SMatrix<f64, M, M> {
+        diag_m::<M>(self)
+    }
+}
+
+impl<const M: usize> MeasurementNoise<M> for SMatrix<f64, M, M> {
+    #[inline]
+    fn matrix(&self) -> SMatrix<f64, M, M> {
+        *self
+    }
 }
 
 /// The symmetric part (A + Aᵀ)/2.
 #[inline]
-pub(crate) fn symmetrize<const N: usize>(a: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
+pub fn symmetrize<const N: usize>(a: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
     (a + a.transpose()) * 0.5
 }
 
 /// The diagonal matrix of the first `M` entries of `d`.
 #[inline]
-pub(crate) fn diag_m<const M: usize>(d: &State) -> SMatrix<f64, M, M> {
+pub fn diag_m<const M: usize>(d: &State) -> SMatrix<f64, M, M> {
     SMatrix::<f64, M, M>::from_diagonal(&d.fixed_rows::<M>(0).into_owned())
 }
 
 /// Whether every entry is finite.
 #[inline]
-pub(crate) fn all_finite<const R: usize, const C: usize>(a: &SMatrix<f64, R, C>) -> bool {
+pub fn all_finite<const R: usize, const C: usize>(a: &SMatrix<f64, R, C>) -> bool {
     a.iter().all(|v| v.is_finite())
 }
 
 /// vᵀ A⁻¹ v = ‖L⁻¹ v‖² for A = L Lᵀ (only the lower triangle of `l` is read).
 #[inline]
-pub(crate) fn quadratic_form<const M: usize>(l: &SMatrix<f64, M, M>, v: &SVector<f64, M>) -> f64 {
+pub fn quadratic_form<const M: usize>(l: &SMatrix<f64, M, M>, v: &SVector<f64, M>) -> f64 {
     l.solve_lower_triangular(v).map_or(f64::NAN, |z| z.norm_squared())
 }
 
 /// The Cholesky factor of a symmetric `a` (its lower triangle is read), or None when `a` is
 /// not positive definite (or holds a NaN).
 #[inline]
-pub(crate) fn cholesky<const N: usize>(a: SMatrix<f64, N, N>) -> Option<Factor<N>> {
+pub fn cholesky<const N: usize>(a: SMatrix<f64, N, N>) -> Option<Factor<N>> {
     if !all_finite(&a) {
         return None;
     }
     Cholesky::new(a)
 }
 
-/// The innovation covariance H Ξ Hᵀ + R for H = [I_M 0] and R = diag(r₁ … r_M).
+/// The innovation covariance H Ξ Hᵀ + R for H = [I_M 0].
 #[inline]
-pub(crate) fn innovation_cov<const N: usize, const M: usize>(
+pub fn innovation_cov<const N: usize, const M: usize, R: MeasurementNoise<M>>(
     xi: &SMatrix<f64, N, N>,
-    r: &State,
+    r: &R,
 ) -> SMatrix<f64, M, M> {
-    xi.fixed_view::<M, M>(0, 0).into_owned() + diag_m::<M>(r)
+    xi.fixed_view::<M, M>(0, 0).into_owned() + r.matrix()
 }
 
-/// Innovation ν = y − H x⁻ and its predicted covariance P_y⁻ = H Ξ Hᵀ + R, factorized, with
-/// the normalized innovation squared νᵀ (P_y⁻)⁻¹ ν.
+/// Innovation ν = y − H x⁻ and its predicted covariance P_y⁻ = H Ξ Hᵀ + R (R = diag(`r`)),
+/// factorized, with the normalized innovation squared νᵀ (P_y⁻)⁻¹ ν.
 ///
 /// # Errors
 /// [`FilterError::NonFinite`] for a non-finite reading,
 /// [`FilterError::InnovationNotPositiveDefinite`] when P_y⁻ has no Cholesky factor.
 #[inline]
-pub(crate) fn innovation<const N: usize, const M: usize>(
+pub fn innovation<const N: usize, const M: usize>(
     x_prior: &SVector<f64, N>,
     xi: &SMatrix<f64, N, N>,
     r: &State,
@@ -97,7 +126,7 @@ pub(crate) fn innovation<const N: usize, const M: usize>(
     if !all_finite(&nu) {
         return Err(FilterError::NonFinite);
     }
-    let py = innovation_cov::<N, M>(xi, r);
+    let py = innovation_cov::<N, M, _>(xi, r);
     let chol = cholesky(py).ok_or(FilterError::InnovationNotPositiveDefinite)?;
     let nis = quadratic_form(chol.l_dirty(), &nu);
     if !nis.is_finite() {
@@ -106,39 +135,27 @@ pub(crate) fn innovation<const N: usize, const M: usize>(
     Ok(Innovation { nu, py, chol, nis })
 }
 
-/// Joseph-form measurement update with prior (x⁻, Ξ), diagonal R = diag(r₁ … r_M), innovation
-/// ν and the factor of P_y = H Ξ Hᵀ + R: K = Ξ Hᵀ P_y⁻¹ (a Cholesky solve), x̂ = x⁻ + K ν,
-/// P = (I − K H) Ξ (I − K H)ᵀ + K R Kᵀ, symmetrized, with P's factor. With the optimal gain
-/// this equals (Ξ⁻¹ + Hᵀ R⁻¹ H)⁻¹ algebraically and stays positive definite numerically.
+/// A posterior (x̂, P, P's factor), as [`joseph_update`] returns it.
+pub type Posterior<const N: usize> = (SVector<f64, N>, SMatrix<f64, N, N>, Factor<N>);
+
+/// Joseph-form measurement update with prior (x⁻, Ξ), measurement noise R (diagonal or
+/// full), innovation ν and the factor of P_y = H Ξ Hᵀ + R: K = Ξ Hᵀ P_y⁻¹ (a Cholesky
+/// solve), x̂ = x⁻ + K ν, P = (I − K H) Ξ (I − K H)ᵀ + K R Kᵀ, symmetrized, with P's factor.
+/// With the optimal gain this equals (Ξ⁻¹ + Hᵀ R⁻¹ H)⁻¹ algebraically and stays positive
+/// definite numerically.
 ///
 /// # Errors
 /// [`FilterError::NonFinite`] on a non-finite result,
 /// [`FilterError::CovarianceNotPositiveDefinite`] when the posterior P is not positive definite.
 #[inline]
-#[allow(clippy::type_complexity)]
-pub(crate) fn joseph_update<const N: usize, const M: usize>(
+pub fn joseph_update<const N: usize, const M: usize, R: MeasurementNoise<M>>(
     x_prior: &SVector<f64, N>,
     xi: &SMatrix<f64, N, N>,
-    r: &State,
+    r: &R,
     nu: &SVector<f64, M>,
     chol_py: &Cholesky<f64, Const<M>>,
-) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>, Factor<N>), FilterError> {
-    joseph_update_r::<N, M>(x_prior, xi, &diag_m::<M>(r), nu, chol_py)
-}
-
-/// [`joseph_update`] with a full (symmetric positive definite) measurement covariance `r`.
-///
-/// # Errors
-/// As [`joseph_update`].
-#[inline]
-#[allow(clippy::type_complexity)]
-pub(crate) fn joseph_update_r<const N: usize, const M: usize>(
-    x_prior: &SVector<f64, N>,
-    xi: &SMatrix<f64, N, N>,
-    r: &SMatrix<f64, M, M>,
-    nu: &SVector<f64, M>,
-    chol_py: &Cholesky<f64, Const<M>>,
-) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>, Factor<N>), FilterError> {
+) -> Result<Posterior<N>, FilterError> {
+    let r = r.matrix();
     // Kᵀ = P_y⁻¹ H Ξ (Ξ and P_y symmetric); H Ξ = the first M rows of Ξ.
     let kt: SMatrix<f64, M, N> = chol_py.solve(&xi.fixed_view::<M, N>(0, 0).into_owned());
     let k: SMatrix<f64, N, M> = kt.transpose();
@@ -156,6 +173,23 @@ pub(crate) fn joseph_update_r<const N: usize, const M: usize>(
     Ok((x, p, factor))
 }
 
+/// [`joseph_update`] for another prior covariance Ξ or another R than the ones the
+/// innovation was computed with: P_y = H Ξ Hᵀ + R is factored first.
+///
+/// # Errors
+/// [`FilterError::InnovationNotPositiveDefinite`] when P_y has no factor; as
+/// [`joseph_update`].
+#[inline]
+pub fn joseph_update_with<const N: usize, const M: usize, R: MeasurementNoise<M>>(
+    x_prior: &SVector<f64, N>,
+    xi: &SMatrix<f64, N, N>,
+    r: &R,
+    nu: &SVector<f64, M>,
+) -> Result<Posterior<N>, FilterError> {
+    let chol = cholesky(innovation_cov::<N, M, R>(xi, r)).ok_or(FilterError::InnovationNotPositiveDefinite)?;
+    joseph_update::<N, M, R>(x_prior, xi, r, nu, &chol)
+}
+
 /// Diagnostics of an update with measurement dimension `M`: the innovation and its
 /// predicted covariance padded to 4 entries.
 #[inline]
@@ -167,16 +201,72 @@ pub(crate) fn diagnostics_of<const M: usize>(inn: &Innovation<M>) -> Diagnostics
     Diagnostics { innovation, innovation_cov, nis: Some(inn.nis), m: M }
 }
 
-/// Diagnostics before any update: m = 0, no NIS.
-pub(crate) fn initial_diagnostics() -> Diagnostics {
-    Diagnostics::NONE
+/// The forgetting-factor average of the innovations' outer products, the AREKF's P̄ and
+/// STF's V: V₀ = ν₀ν₀ᵀ, V_t = (ρ V_{t−1} + ν_t ν_tᵀ)/(ρ + 1) (restarted when the measurement
+/// dimension changes). [`FadingCovariance::next`] computes the next value without storing it,
+/// so a failed update leaves the average as it was; [`FadingCovariance::store`] keeps it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FadingCovariance {
+    /// V, top-left `m`×`m` block meaningful.
+    v: Mat4,
+    /// Its dimension (0: empty, the next value is ν νᵀ).
+    m: usize,
 }
 
-/// The Kalman state of an N-dimensional filter (N ≥ 4, the first four entries the arm's):
-/// x̂, P, P's Cholesky factor when known, the diagnostics of the last update, and copies of
-/// the (q, q̇) marginal that the harness reads.
+impl Default for FadingCovariance {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl FadingCovariance {
+    /// An empty average.
+    pub const fn new() -> Self {
+        Self { v: Mat4::from_array_storage(nalgebra::ArrayStorage([[0.0; 4]; 4])), m: 0 }
+    }
+
+    /// Forgets every innovation.
+    pub fn reset(&mut self) {
+        *self = Self::new();
+    }
+
+    /// The next value with innovation `nu` and forgetting factor `rho` ∈ (0, 1]: ν νᵀ when
+    /// empty or of another dimension, else (ρ V + ν νᵀ)/(ρ + 1).
+    #[inline]
+    pub fn next<const M: usize>(&self, nu: &SVector<f64, M>, rho: f64) -> SMatrix<f64, M, M> {
+        let nn: SMatrix<f64, M, M> = nu * nu.transpose();
+        if self.m == M { (self.v.fixed_view::<M, M>(0, 0) * rho + nn) / (rho + 1.0) } else { nn }
+    }
+
+    /// Keeps `v` (from [`FadingCovariance::next`]) as the current value.
+    #[inline]
+    pub fn store<const M: usize>(&mut self, v: &SMatrix<f64, M, M>) {
+        self.v = Mat4::zeros();
+        self.v.fixed_view_mut::<M, M>(0, 0).copy_from(v);
+        self.m = M;
+    }
+
+    /// The current value, padded to 4×4 (zeros when empty).
+    pub fn matrix(&self) -> &Mat4 {
+        &self.v
+    }
+}
+
+/// The Kalman state of an N-dimensional filter (N ≥ 4, the first four entries the arm's) and
+/// what it is propagated and updated with: the process model, Q (N×N) and R (diagonal, its
+/// first m entries used); x̂, P, P's Cholesky factor when known, the diagnostics of the last
+/// update, and copies of the (q, q̇) marginal that the harness reads.
+///
+/// An [`UpdateRule`](super::UpdateRule) is handed the core; the rules that adapt Q or R
+/// (Sage–Husa, IAE) write `q` and `r`, the others read them.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct KalmanCore<const N: usize> {
+pub struct KalmanCore<const N: usize> {
+    /// The process model the filter propagates with (nominal parameters, Ts, discretization).
+    pub model: ProcessModel,
+    /// Process-noise covariance Q per period.
+    pub q: SMatrix<f64, N, N>,
+    /// Diagonal of the measurement-noise covariance R (its first m entries are used).
+    pub r: State,
     /// The estimate x̂.
     pub(crate) x: SVector<f64, N>,
     /// Its covariance P (exactly symmetric).
@@ -192,13 +282,17 @@ pub(crate) struct KalmanCore<const N: usize> {
 }
 
 impl<const N: usize> KalmanCore<N> {
-    /// A core at x̂ = 0, P = 1e-2 I (the default start, until [`KalmanCore::reset`]).
-    pub(crate) fn new() -> Self {
+    /// A core with process model `model`, process noise `q` and R = diag(`r`), at x̂ = 0,
+    /// P = 1e-2 I (the default start, until [`KalmanCore::reset`]).
+    pub fn new(model: ProcessModel, q: SMatrix<f64, N, N>, r: State) -> Self {
         let mut c = Self {
+            model,
+            q,
+            r,
             x: SVector::zeros(),
             p: SMatrix::identity() * 1e-2,
             factor: None,
-            diag: initial_diagnostics(),
+            diag: Diagnostics::NONE,
             xs: State::zeros(),
             ps: Mat4::zeros(),
         };
@@ -208,17 +302,18 @@ impl<const N: usize> KalmanCore<N> {
 
     /// Restarts from x̂ = `x0` and P = `p0` (symmetrized); the factor is unknown until the
     /// next step and the diagnostics are those before any update.
-    pub(crate) fn reset(&mut self, x0: &SVector<f64, N>, p0: &SMatrix<f64, N, N>) {
+    pub fn reset(&mut self, x0: &SVector<f64, N>, p0: &SMatrix<f64, N, N>) {
         self.x = *x0;
         self.p = symmetrize(p0);
         self.factor = None;
-        self.diag = initial_diagnostics();
+        self.diag = Diagnostics::NONE;
         self.sync();
     }
 
-    /// Restarts an augmented core: the arm's (x̂0, P0) in the first four entries, `tail` and
-    /// `tail_var` (a diagonal prior covariance, uncorrelated with the arm's) in the rest.
-    pub(crate) fn reset_augmented(&mut self, x0: &State, p0: &Mat4, tail: &[f64], tail_var: &[f64]) {
+    /// Restarts from the arm's (x̂0, P0) in the first four entries and, for an augmented
+    /// state, `tail` and `tail_var` (a diagonal prior covariance, uncorrelated with the
+    /// arm's) in the rest (zeros where they are shorter).
+    pub fn reset_arm(&mut self, x0: &State, p0: &Mat4, tail: &[f64], tail_var: &[f64]) {
         let mut x = SVector::<f64, N>::zeros();
         let mut p = SMatrix::<f64, N, N>::zeros();
         x.fixed_rows_mut::<4>(0).copy_from(x0);
@@ -237,27 +332,48 @@ impl<const N: usize> KalmanCore<N> {
         self.ps = self.p.fixed_view::<4, 4>(0, 0).into_owned();
     }
 
-    /// Takes over a state and covariance computed elsewhere, with the factor of `p`.
+    /// The estimate x̂ (all N entries).
     #[inline]
-    pub(crate) fn set(&mut self, x: SVector<f64, N>, p: SMatrix<f64, N, N>, factor: Factor<N>) {
+    pub fn x(&self) -> &SVector<f64, N> {
+        &self.x
+    }
+
+    /// Its covariance P (N×N).
+    #[inline]
+    pub fn p(&self) -> &SMatrix<f64, N, N> {
+        &self.p
+    }
+
+    /// P's Cholesky factor, when a step has checked it (None right after a reset).
+    #[inline]
+    pub fn factor(&self) -> Option<&Factor<N>> {
+        self.factor.as_ref()
+    }
+
+    /// Diagnostics of the last update.
+    #[inline]
+    pub fn diagnostics(&self) -> &Diagnostics {
+        &self.diag
+    }
+
+    /// Takes over a state and covariance computed elsewhere, with the factor of `p` (as
+    /// [`joseph_update`] returns them).
+    #[inline]
+    pub fn set(&mut self, x: SVector<f64, N>, p: SMatrix<f64, N, N>, factor: Factor<N>) {
         self.x = x;
         self.p = p;
         self.factor = Some(factor);
         self.sync();
     }
 
-    /// Checks and factors a prior (x⁻, P⁻) computed elsewhere (P⁻ symmetrized here), then
-    /// takes it over.
+    /// Checks and factors a state and covariance computed elsewhere (a prior (x⁻, P⁻), or a
+    /// corrected posterior; P symmetrized here), then takes it over.
     ///
     /// # Errors
     /// [`FilterError::NonFinite`] on a non-finite entry,
-    /// [`FilterError::CovarianceNotPositiveDefinite`] when P⁻ is not positive definite.
+    /// [`FilterError::CovarianceNotPositiveDefinite`] when P is not positive definite.
     #[inline]
-    pub(crate) fn set_prior(
-        &mut self,
-        x: SVector<f64, N>,
-        p: &SMatrix<f64, N, N>,
-    ) -> Result<(), FilterError> {
+    pub fn set_prior(&mut self, x: SVector<f64, N>, p: &SMatrix<f64, N, N>) -> Result<(), FilterError> {
         let p = symmetrize(p);
         if !all_finite(&x) || !all_finite(&p) {
             return Err(FilterError::NonFinite);
@@ -267,86 +383,128 @@ impl<const N: usize> KalmanCore<N> {
         Ok(())
     }
 
-    /// EKF time update with a propagated state `xp` = f(x̂, u) and Jacobian `f` = ∂f/∂x at x̂:
+    /// Time update with a propagated state `xp` = f(x̂, u) and Jacobian `f` = ∂f/∂x at x̂:
     /// x⁻ = xp, P⁻ = F P Fᵀ + Q, symmetrized and factored.
     ///
     /// # Errors
     /// [`FilterError::NonFinite`] on a non-finite input or result,
     /// [`FilterError::CovarianceNotPositiveDefinite`] when P⁻ is not positive definite.
     #[inline]
-    pub(crate) fn time_update(
-        &mut self,
-        xp: SVector<f64, N>,
-        f: &SMatrix<f64, N, N>,
-        q: &SMatrix<f64, N, N>,
-    ) -> Result<(), FilterError> {
+    pub fn time_update(&mut self, xp: SVector<f64, N>, f: &SMatrix<f64, N, N>) -> Result<(), FilterError> {
         if !all_finite(&xp) || !all_finite(f) {
             return Err(FilterError::NonFinite);
         }
-        self.set_prior(xp, &(f * self.p * f.transpose() + q))
+        self.set_prior(xp, &(f * self.p * f.transpose() + self.q))
     }
 
-    /// The innovation of reading `y` against the current prior (Ξ = P⁻) with R = diag(`r`).
+    /// The propagation of x̂ over `dt` with torque `u` held: x⁻ = f(x̂, u) and F = ∂f/∂x at x̂
+    /// ([`Propagate`]), after checking that `u` is finite.
+    ///
+    /// # Errors
+    /// [`FilterError::NonFinite`] on a non-finite torque.
+    #[inline]
+    pub fn propagate(&self, u: &Vec2, dt: f64) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), FilterError>
+    where
+        ProcessModel: Propagate<N>,
+    {
+        if !u.iter().all(|v| v.is_finite()) {
+            return Err(FilterError::NonFinite);
+        }
+        Ok(self.model.propagate_n(&self.x, u, dt))
+    }
+
+    /// The EKF time update over `dt` with torque `u`: x⁻ = f(x̂, u), P⁻ = F P Fᵀ + Q with
+    /// F = ∂f/∂x at x̂ (the paper's eqs. 8–9).
+    ///
+    /// # Errors
+    /// [`FilterError::NonFinite`] on a non-finite input or result,
+    /// [`FilterError::CovarianceNotPositiveDefinite`] when P⁻ is not positive definite.
+    #[inline]
+    pub fn ekf_predict(&mut self, u: &Vec2, dt: f64) -> Result<(), FilterError>
+    where
+        ProcessModel: Propagate<N>,
+    {
+        let (xp, f) = self.propagate(u, dt)?;
+        self.time_update(xp, &f)
+    }
+
+    /// The innovation of reading `y` (padded to 4 entries, the first M used) against the
+    /// current prior (Ξ = P⁻) with the core's R.
     ///
     /// # Errors
     /// As [`innovation`].
     #[inline]
-    pub(crate) fn innovation<const M: usize>(
-        &self,
-        r: &State,
-        y: &State,
-    ) -> Result<Innovation<M>, FilterError> {
-        innovation::<N, M>(&self.x, &self.p, r, y)
+    pub fn innovation<const M: usize>(&self, y: &State) -> Result<Innovation<M>, FilterError> {
+        innovation::<N, M>(&self.x, &self.p, &self.r, y)
     }
 
     /// Joseph-form update of the current prior x⁻ with prior covariance `xi` (Ξ = P⁻ for the
-    /// EKF), R = diag(`r`), and the factor `chol_py` of H Ξ Hᵀ + R; the result replaces x̂, P.
+    /// EKF), measurement noise `r`, innovation `nu` and the factor `chol_py` of H Ξ Hᵀ + R;
+    /// the result replaces x̂, P.
     ///
     /// # Errors
     /// As [`joseph_update`].
     #[inline]
-    pub(crate) fn joseph<const M: usize>(
+    pub fn joseph<const M: usize, R: MeasurementNoise<M>>(
         &mut self,
         xi: &SMatrix<f64, N, N>,
-        r: &State,
+        r: &R,
         nu: &SVector<f64, M>,
         chol_py: &Cholesky<f64, Const<M>>,
     ) -> Result<(), FilterError> {
-        let (x, p, factor) = joseph_update::<N, M>(&self.x, xi, r, nu, chol_py)?;
+        let (x, p, factor) = joseph_update::<N, M, R>(&self.x, xi, r, nu, chol_py)?;
         self.set(x, p, factor);
         Ok(())
     }
 
-    /// The plain EKF measurement update of the current prior with reading `y` and
-    /// R = diag(`r`): innovation, Joseph form with the optimal gain, diagnostics (no switch).
+    /// The update with another prior covariance Ξ or another R than the innovation's:
+    /// P_y = H Ξ Hᵀ + R factored, then the Joseph form of the current prior x⁻ with (Ξ, R)
+    /// and innovation `nu`; the result replaces x̂, P ([`joseph_update_with`]).
+    ///
+    /// # Errors
+    /// As [`joseph_update_with`].
+    #[inline]
+    pub fn update_with<const M: usize, R: MeasurementNoise<M>>(
+        &mut self,
+        xi: &SMatrix<f64, N, N>,
+        r: &R,
+        nu: &SVector<f64, M>,
+    ) -> Result<(), FilterError> {
+        let (x, p, factor) = joseph_update_with::<N, M, R>(&self.x, xi, r, nu)?;
+        self.set(x, p, factor);
+        Ok(())
+    }
+
+    /// The plain EKF measurement update of the current prior with reading `y` and the core's
+    /// R: innovation, Joseph form with the optimal gain (the paper's eqs. 10–12). Returns the
+    /// innovation, for the diagnostics.
     ///
     /// # Errors
     /// As [`innovation`] and [`joseph_update`].
     #[inline]
-    pub(crate) fn kalman_update<const M: usize>(&mut self, r: &State, y: &State) -> Result<(), FilterError> {
-        let inn = self.innovation::<M>(r, y)?;
-        let p = self.p;
-        self.joseph::<M>(&p, r, &inn.nu, &inn.chol)?;
-        self.diag = diagnostics_of(&inn);
-        Ok(())
+    pub fn kalman_update<const M: usize>(&mut self, y: &State) -> Result<Innovation<M>, FilterError> {
+        let inn = self.innovation::<M>(y)?;
+        let (p, r) = (self.p, self.r);
+        self.joseph::<M, State>(&p, &r, &inn.nu, &inn.chol)?;
+        Ok(inn)
     }
 
     /// x̂'s (q, q̇) entries.
     #[inline]
-    pub(crate) fn state(&self) -> &State {
+    pub fn state(&self) -> &State {
         &self.xs
     }
 
     /// The (q, q̇) marginal of P.
     #[inline]
-    pub(crate) fn covariance(&self) -> &Mat4 {
+    pub fn covariance(&self) -> &Mat4 {
         &self.ps
     }
 
     /// eᵀ P₄⁻¹ e for an error `e` of the (q, q̇) entries, P₄ the (q, q̇) marginal, from the
     /// stored factor (its top-left block is P₄'s factor) or a fresh one.
     #[inline]
-    pub(crate) fn nees(&self, e: &State) -> Option<f64> {
+    pub fn nees(&self, e: &State) -> Option<f64> {
         match &self.factor {
             Some(f) => {
                 let l: Mat4 = f.l_dirty().fixed_view::<4, 4>(0, 0).into_owned();
@@ -356,40 +514,6 @@ impl<const N: usize> KalmanCore<N> {
         }
     }
 }
-
-/// The `Estimator` methods that every filter built on a [`KalmanCore`] in the field `core`
-/// implements alike, given its `update_m::<M>` for measurement dimension M: `update`
-/// (dispatch on the measurement mode), `estimate`, `covariance`, `diagnostics`, `nees`.
-macro_rules! kalman_state_methods {
-    () => {
-        fn update(
-            &mut self,
-            z: &$crate::estimator::Measurement,
-        ) -> Result<(), $crate::estimator::FilterError> {
-            match z.mode {
-                $crate::estimator::MeasureMode::Full => self.update_m::<4>(&z.y),
-                $crate::estimator::MeasureMode::Position => self.update_m::<2>(&z.y),
-            }
-        }
-
-        fn estimate(&self) -> &[f64] {
-            self.core.state().as_slice()
-        }
-
-        fn covariance(&self) -> Option<nalgebra::DMatrixView<'_, f64>> {
-            Some($crate::estimator::view4(self.core.covariance()))
-        }
-
-        fn diagnostics(&self) -> &$crate::estimator::Diagnostics {
-            &self.core.diag
-        }
-
-        fn nees(&self, e: &[f64]) -> Option<f64> {
-            self.core.nees(&$crate::estimator::state_of(e))
-        }
-    };
-}
-pub(crate) use kalman_state_methods;
 
 #[cfg(test)]
 mod tests {
@@ -404,7 +528,7 @@ mod tests {
         for _ in 0..100 {
             let b = SMatrix::<f64, 7, 7>::from_fn(|_, _| rng.random_range(-1.0..1.0));
             let p = b * b.transpose() + SMatrix::<f64, 7, 7>::identity() * 1e-2;
-            let mut core = KalmanCore::<7>::new();
+            let mut core = KalmanCore::<7>::new(ProcessModel::default(), SMatrix::zeros(), State::zeros());
             core.set(SVector::zeros(), p, cholesky(p).unwrap());
             let e = State::from_fn(|_, _| rng.random_range(-1.0..1.0));
             let want = e.dot(&core.covariance().cholesky().unwrap().solve(&e));
@@ -421,5 +545,21 @@ mod tests {
         let mut nan = Mat4::identity();
         nan[(2, 2)] = f64::NAN;
         assert!(cholesky(nan).is_none());
+    }
+
+    /// The fading average starts at ν νᵀ, then weighs the old value by ρ/(ρ + 1), and
+    /// restarts when the measurement dimension changes.
+    #[test]
+    fn fading_average_weighs_the_past_by_rho() {
+        let mut v = FadingCovariance::new();
+        let a = SVector::<f64, 2>::new(1.0, 2.0);
+        let first = v.next(&a, 0.5);
+        assert_eq!(first, a * a.transpose());
+        v.store(&first);
+        let b = SVector::<f64, 2>::new(-1.0, 0.0);
+        let second = v.next(&b, 0.5);
+        assert_eq!(second, (first * 0.5 + b * b.transpose()) / 1.5);
+        let c = SVector::<f64, 4>::new(1.0, 0.0, 0.0, 0.0);
+        assert_eq!(v.next(&c, 0.5), c * c.transpose());
     }
 }

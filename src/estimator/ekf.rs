@@ -1,77 +1,37 @@
 //! The extended Kalman filter, the paper's eqs. (8)–(12): the time update
-//! x⁻ = f(x̂, u), P⁻ = F P Fᵀ + Q on the shared [`ProcessModel`], and the measurement update
-//! K = P⁻ Gᵀ (G P⁻ Gᵀ + R)⁻¹, x̂ = x⁻ + K (y − G x⁻), P in Joseph form — both exactly the
-//! [`KalmanCore`]'s, so this module holds only the wiring.
+//! x⁻ = f(x̂, u), P⁻ = F P Fᵀ + Q on the shared [`ProcessModel`](super::ProcessModel), and the
+//! measurement update K = P⁻ Gᵀ (G P⁻ Gᵀ + R)⁻¹, x̂ = x⁻ + K (y − G x⁻), P in Joseph form —
+//! both exactly the [`KalmanCore`]'s, so the rule is one line.
 //!
 //! The measurement model is linear, g(x) = G x with G = [I_m 0]: G = I4 (m = 4) for
 //! [`MeasureMode::Full`](super::MeasureMode::Full) and G = [I2 0] (m = 2) for position mode.
 //! Every matrix lives on the stack; neither predict nor update touches the heap.
 
-use super::core::{KalmanCore, kalman_state_methods};
-use super::process::ProcessModel;
-use super::{Estimator, EstimatorConfig, FilterError};
-use crate::math::{Mat4, State, Vec2};
+use super::core::{Innovation, KalmanCore};
+use super::kalman::{Kalman, UpdateRule};
+use super::{EstimatorConfig, FilterError};
+use crate::math::State;
 
-impl ProcessModel {
-    /// The EKF time update of `core` with torque `u` and process noise `q`:
-    /// x⁻ = f(x̂, u), P⁻ = F P Fᵀ + Q with F = ∂f/∂x at x̂.
-    ///
-    /// # Errors
-    /// [`FilterError::NonFinite`] on a non-finite input or result,
-    /// [`FilterError::CovarianceNotPositiveDefinite`] when P⁻ is not positive definite.
+/// The EKF's measurement update: [`KalmanCore::kalman_update`] (the time update is the
+/// default one).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct EkfRule;
+
+impl<const N: usize> UpdateRule<N> for EkfRule {
     #[inline]
-    pub(crate) fn ekf_predict(
-        &self,
-        core: &mut KalmanCore<4>,
-        q: &Mat4,
-        u: &Vec2,
-        dt: f64,
-    ) -> Result<(), FilterError> {
-        if !u.iter().all(|v| v.is_finite()) {
-            return Err(FilterError::NonFinite);
-        }
-        let (xp, f) = self.propagate_over(&core.x, u, dt);
-        core.time_update(xp, &f, q)
+    fn update<const M: usize>(&mut self, core: &mut KalmanCore<N>, y: &State) -> Result<Innovation<M>, FilterError> {
+        core.kalman_update::<M>(y)
     }
 }
 
-/// The extended Kalman filter, eqs. (8)–(12), on the shared [`ProcessModel`].
-#[derive(Debug, Clone, Copy)]
-pub struct Ekf {
-    model: ProcessModel,
-    q: Mat4,
-    r: State,
-    core: KalmanCore<4>,
-}
+/// The extended Kalman filter, eqs. (8)–(12), on the shared process model.
+pub type Ekf = Kalman<EkfRule>;
 
 impl Ekf {
     /// A filter with the configuration's process model, Q = diag(`cfg.q`) and
     /// R = diag(first m entries of `cfg.r`), started at x̂ = 0, P = 1e-2 I4 until
-    /// [`Estimator::reset`] is called.
+    /// [`Estimator::reset`](super::Estimator::reset) is called.
     pub fn new(cfg: &EstimatorConfig) -> Self {
-        Self { model: cfg.process, q: Mat4::from_diagonal(&cfg.q), r: cfg.r, core: KalmanCore::new() }
+        Self::with_rule(cfg, EkfRule)
     }
-
-    /// The process model the filter propagates with.
-    pub fn model(&self) -> &ProcessModel {
-        &self.model
-    }
-
-    fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
-        self.core.kalman_update::<M>(&self.r, y)
-    }
-}
-
-impl Estimator for Ekf {
-    fn reset(&mut self, x0: &[f64], p0: nalgebra::DMatrixView<'_, f64>) {
-        let (x0, p0) = (&super::state_of(x0), &super::mat4_of(p0));
-        self.core.reset(x0, p0);
-    }
-
-    fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
-        let u = &Vec2::from_column_slice(&u[..2]);
-        self.model.ekf_predict(&mut self.core, &self.q, u, dt)
-    }
-
-    kalman_state_methods!();
 }

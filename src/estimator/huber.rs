@@ -46,12 +46,10 @@
 //! difference filtering", *Journal of Guidance, Control, and Dynamics* 30(3), 2007,
 //! pp. 885–891.
 
-use super::core::{
-    KalmanCore, cholesky, diagnostics_of, innovation_cov, joseph_update, kalman_state_methods,
-};
-use super::process::ProcessModel;
-use super::{Estimator, EstimatorConfig, FilterError};
-use crate::math::{Mat4, State, Vec2};
+use super::core::{Innovation, KalmanCore, joseph_update, joseph_update_with};
+use super::kalman::{Kalman, UpdateRule};
+use super::{EstimatorConfig, FilterError};
+use crate::math::State;
 use serde::{Deserialize, Serialize};
 
 /// IRLS stops once no weight changes by more than this between two updates.
@@ -97,107 +95,92 @@ impl HuberConfig {
     }
 }
 
-/// The Huber-robust EKF (IRLS measurement update).
+/// The Huber rule: the IRLS measurement update (the time update is the EKF's).
 #[derive(Debug, Clone, Copy)]
-pub struct Huber {
-    model: ProcessModel,
-    q: Mat4,
-    r: State,
+pub struct HuberRule {
     cfg: HuberConfig,
-    core: KalmanCore<4>,
     /// Weights w_i of the last update (first m entries meaningful; 1 elsewhere).
     weights: State,
     /// IRLS updates made for the last reading.
     iterations: u32,
 }
 
+/// The Huber-robust EKF (IRLS measurement update).
+pub type Huber = Kalman<HuberRule>;
+
 impl Huber {
     /// A filter with the configuration's process model, Q = diag(`cfg.q`), R = diag(first m
     /// entries of `cfg.r`) and tuning `cfg.huber` (assumed validated), started at x̂ = 0,
-    /// P = 1e-2 I4 until [`Estimator::reset`] is called.
+    /// P = 1e-2 I4 until [`Estimator::reset`](super::Estimator::reset) is called.
     pub fn new(cfg: &EstimatorConfig) -> Self {
-        Self {
-            model: cfg.process,
-            q: Mat4::from_diagonal(&cfg.q),
-            r: cfg.r,
-            cfg: cfg.huber,
-            core: KalmanCore::new(),
-            weights: State::repeat(1.0),
-            iterations: 0,
-        }
+        Self::with_rule(cfg, HuberRule::new(cfg.huber))
     }
 
     /// The tuning in force.
     pub fn config(&self) -> &HuberConfig {
-        &self.cfg
+        &self.rule().cfg
     }
 
     /// Huber weights w_i = min(1, c/|e_i|) of the last update (first m entries meaningful,
     /// 1 elsewhere; all 1 before any update): R̃ = diag(r_i / w_i).
     pub fn weights(&self) -> &State {
-        &self.weights
+        &self.rule().weights
     }
 
     /// IRLS updates made for the last reading (0 before any update).
     pub fn iterations(&self) -> u32 {
-        self.iterations
+        self.rule().iterations
+    }
+}
+
+impl HuberRule {
+    /// The rule with tuning `cfg` (assumed validated), before any update.
+    pub fn new(cfg: HuberConfig) -> Self {
+        Self { cfg, weights: State::repeat(1.0), iterations: 0 }
     }
 
     /// Weights at iterate `x`: w_i = min(1, c/|e_i|), e_i = (y_i − x_i)/√r_i for i < M.
     #[inline]
-    fn weights_at<const M: usize>(&self, x: &State, y: &State) -> State {
+    fn weights_at<const M: usize>(&self, r: &State, x: &State, y: &State) -> State {
         let c = self.cfg.c;
         State::from_fn(|i, _| {
             if i < M {
-                let e = ((y[i] - x[i]) / self.r[i].sqrt()).abs();
+                let e = ((y[i] - x[i]) / r[i].sqrt()).abs();
                 if e <= c { 1.0 } else { c / e }
             } else {
                 1.0
             }
         })
     }
+}
 
-    fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
-        let inn = self.core.innovation::<M>(&self.r, y)?;
-        let (x_prior, p_prior) = (self.core.x, self.core.p);
-        let mut w = self.weights_at::<M>(&x_prior, y);
+impl UpdateRule for HuberRule {
+    fn update<const M: usize>(&mut self, core: &mut KalmanCore<4>, y: &State) -> Result<Innovation<M>, FilterError> {
+        let inn = core.innovation::<M>(y)?;
+        let (x_prior, p_prior, r0) = (core.x, core.p, core.r);
+        let mut w = self.weights_at::<M>(&r0, &x_prior, y);
         let mut n = 0;
         let (x, p, factor) = loop {
             let (x, p, factor) = if w == State::repeat(1.0) {
-                joseph_update::<4, M>(&x_prior, &p_prior, &self.r, &inn.nu, &inn.chol)?
+                joseph_update::<4, M, State>(&x_prior, &p_prior, &r0, &inn.nu, &inn.chol)?
             } else {
-                let r = self.r.component_div(&w);
-                let chol = cholesky(innovation_cov::<4, M>(&p_prior, &r))
-                    .ok_or(FilterError::InnovationNotPositiveDefinite)?;
-                joseph_update::<4, M>(&x_prior, &p_prior, &r, &inn.nu, &chol)?
+                let r = r0.component_div(&w);
+                joseph_update_with::<4, M, State>(&x_prior, &p_prior, &r, &inn.nu)?
             };
             n += 1;
-            let next = self.weights_at::<M>(&x, y);
+            let next = self.weights_at::<M>(&r0, &x, y);
             if (next - w).amax() <= HUBER_WEIGHT_TOL || n >= self.cfg.iterations {
                 break (x, p, factor);
             }
             w = next;
         };
-        self.core.set(x, p, factor);
+        core.set(x, p, factor);
         self.weights = w;
         self.iterations = n;
-        self.core.diag = diagnostics_of(&inn);
-        Ok(())
-    }
-}
-
-impl Estimator for Huber {
-    fn reset(&mut self, x0: &[f64], p0: nalgebra::DMatrixView<'_, f64>) {
-        let (x0, p0) = (&super::state_of(x0), &super::mat4_of(p0));
-        self.core.reset(x0, p0);
-        self.weights = State::repeat(1.0);
-        self.iterations = 0;
+        Ok(inn)
     }
 
-    fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
-        let u = &Vec2::from_column_slice(&u[..2]);
-        self.model.ekf_predict(&mut self.core, &self.q, u, dt)
+    fn reset(&mut self, _core: &mut KalmanCore<4>) {
+        *self = Self::new(self.cfg);
     }
-
-    kalman_state_methods!();
 }

@@ -24,10 +24,10 @@
 //! A. H. Mohamed and K. P. Schwarz, "Adaptive Kalman filtering for INS/GPS", *Journal of
 //! Geodesy* 73(4), 1999, pp. 193–203.
 
-use super::core::{KalmanCore, diagnostics_of, kalman_state_methods, symmetrize};
-use super::process::ProcessModel;
-use super::{Estimator, EstimatorConfig, FilterError};
-use crate::math::{Mat4, State, Vec2};
+use super::core::{Innovation, KalmanCore, symmetrize};
+use super::kalman::{Kalman, UpdateRule};
+use super::{EstimatorConfig, FilterError};
+use crate::math::{Mat4, State};
 use nalgebra::SMatrix;
 use serde::{Deserialize, Serialize};
 
@@ -73,16 +73,13 @@ impl IaeConfig {
     }
 }
 
-/// The IAE adaptive EKF.
+/// The IAE rule: the EKF update, then Q̂ and R̂ (held in the core's Q and R) from the window
+/// of innovations.
 #[derive(Debug, Clone, Copy)]
-pub struct Iae {
-    model: ProcessModel,
+pub struct IaeRule {
+    cfg: IaeConfig,
     q0: Mat4,
     r0: State,
-    q: Mat4,
-    r: State,
-    cfg: IaeConfig,
-    core: KalmanCore<4>,
     window: [State; IAE_MAX_WINDOW],
     /// Innovations stored (≤ window) and the next slot.
     count: usize,
@@ -91,48 +88,47 @@ pub struct Iae {
     m: usize,
 }
 
+/// The IAE adaptive EKF.
+pub type Iae = Kalman<IaeRule>;
+
 impl Iae {
     /// A filter with the configuration's process model, Q, R and `cfg.iae` (assumed
-    /// validated), started at x̂ = 0, P = 1e-2 I4 until [`Estimator::reset`].
+    /// validated), started at x̂ = 0, P = 1e-2 I4 until
+    /// [`Estimator::reset`](super::Estimator::reset).
     pub fn new(cfg: &EstimatorConfig) -> Self {
-        let q = Mat4::from_diagonal(&cfg.q);
-        Self {
-            model: cfg.process,
-            q0: q,
-            r0: cfg.r,
-            q,
-            r: cfg.r,
-            cfg: cfg.iae,
-            core: KalmanCore::new(),
-            window: [State::zeros(); IAE_MAX_WINDOW],
-            count: 0,
-            next: 0,
-            m: 0,
-        }
+        Self::with_rule(cfg, IaeRule::new(cfg.iae, Mat4::from_diagonal(&cfg.q), cfg.r))
     }
 
     /// The R in force (diagonal).
     pub fn r_estimate(&self) -> &State {
-        &self.r
+        &self.core().r
     }
 
     /// The Q in force.
     pub fn q_estimate(&self) -> &Mat4 {
-        &self.q
+        &self.core().q
     }
+}
 
-    fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
+impl IaeRule {
+    /// The rule with tuning `cfg` (assumed validated) and the told Q = `q0`, R = diag(`r0`).
+    pub fn new(cfg: IaeConfig, q0: Mat4, r0: State) -> Self {
+        Self { cfg, q0, r0, window: [State::zeros(); IAE_MAX_WINDOW], count: 0, next: 0, m: 0 }
+    }
+}
+
+impl UpdateRule for IaeRule {
+    fn update<const M: usize>(&mut self, core: &mut KalmanCore<4>, y: &State) -> Result<Innovation<M>, FilterError> {
         if self.m != M {
             self.count = 0;
             self.next = 0;
             self.m = M;
         }
-        let inn = self.core.innovation::<M>(&self.r, y)?;
-        let p_prior = self.core.p;
+        let inn = core.innovation::<M>(y)?;
+        let (p_prior, r) = (core.p, core.r);
         // K (for Q̂), as the update's gain.
         let kt: SMatrix<f64, M, 4> = inn.chol.solve(&p_prior.fixed_view::<M, 4>(0, 0).into_owned());
-        self.core.joseph::<M>(&p_prior, &self.r, &inn.nu, &inn.chol)?;
-        self.core.diag = diagnostics_of(&inn);
+        core.joseph::<M, State>(&p_prior, &r, &inn.nu, &inn.chol)?;
         let n = self.cfg.window;
         let mut v = State::zeros();
         v.fixed_rows_mut::<M>(0).copy_from(&inn.nu);
@@ -149,36 +145,25 @@ impl Iae {
             if self.cfg.adapt_r {
                 for i in 0..M {
                     let r = c[(i, i)] - p_prior[(i, i)];
-                    self.r[i] = if r.is_finite() { r.max(IAE_R_MIN) } else { IAE_R_MIN };
+                    core.r[i] = if r.is_finite() { r.max(IAE_R_MIN) } else { IAE_R_MIN };
                 }
             }
             if self.cfg.adapt_q {
                 let k = kt.transpose();
                 let q = symmetrize(&(k * c * kt)) + Mat4::identity() * IAE_Q_MIN;
                 if q.iter().all(|v| v.is_finite()) {
-                    self.q = q;
+                    core.q = q;
                 }
             }
         }
-        Ok(())
+        Ok(inn)
     }
-}
 
-impl Estimator for Iae {
-    fn reset(&mut self, x0: &[f64], p0: nalgebra::DMatrixView<'_, f64>) {
-        let (x0, p0) = (&super::state_of(x0), &super::mat4_of(p0));
-        self.core.reset(x0, p0);
-        self.q = self.q0;
-        self.r = self.r0;
+    fn reset(&mut self, core: &mut KalmanCore<4>) {
+        core.q = self.q0;
+        core.r = self.r0;
         self.count = 0;
         self.next = 0;
         self.m = 0;
     }
-
-    fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
-        let u = &Vec2::from_column_slice(&u[..2]);
-        self.model.ekf_predict(&mut self.core, &self.q, u, dt)
-    }
-
-    kalman_state_methods!();
 }

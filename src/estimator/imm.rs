@@ -1,5 +1,5 @@
-//! Interacting multiple model (IMM) estimator over a bank of EKFs that differ only in the
-//! payload m2, computed in exactly the order of FilterPy's `IMMEstimator`
+//! Interacting multiple model (IMM) estimator over a bank of Kalman-type filters of one type
+//! (EKFs by default, UKFs with `mode = "ukf"`) that differ only in the payload m2, computed in exactly the order of FilterPy's `IMMEstimator`
 //! (`filterpy/kalman/IMM.py`, v1.4.5 = PyPI filterpy 2.0.0), so a user can replay it there.
 //!
 //! Markov matrix: M_ii = p_stay, M_ij = (1 − p_stay)/(N − 1); rows are "from", columns "to"
@@ -9,9 +9,9 @@
 //! reset:    every filter j: (x̂0, P0);  μ = μ0/Σμ0 (uniform);  mixing(μ);  combine(μ)
 //! mixing:   c̄_j = Σ_i μ_i M_ij;  ω_ij = M_ij μ_i / c̄_j
 //! predict:  x0_j = Σ_i ω_ij x_i;  P0_j = Σ_i ω_ij [(x_i − x0_j)(x_i − x0_j)ᵀ + P_i]   (all j first)
-//!           filter j ← (x0_j, P0_j), EKF predict with its own model (m2_j) and the same u
+//!           filter j ← (x0_j, P0_j), its predict (EKF or UKF) with its own model (m2_j), same u
 //!           combine(μ)                     ← the previous posterior μ, not c̄ (FilterPy's order)
-//! update:   filter j: EKF update (Joseph); L_j = N(ν_j; 0, S_j) with S_j = H P⁻_j Hᵀ + R,
+//! update:   filter j: its update (Joseph); L_j = N(ν_j; 0, S_j) with S_j = H P⁻_j Hᵀ + R,
 //!           floored at 2.2250738585072014e−308 (f64::MIN_POSITIVE) when it underflows to 0
 //!           μ_j = c̄_j L_j / Σ_l c̄_l L_l;  mixing(μ);  combine(μ)
 //! combine:  x = Σ_j μ_j x_j;  P = Σ_j μ_j [(x_j − x)(x_j − x)ᵀ + P_j]   (never fed back)
@@ -30,10 +30,11 @@
 //! Markovian switching coefficients", *IEEE Trans. Automatic Control* 33(8), 1988,
 //! pp. 780–783. R. Labbe, FilterPy, `filterpy.kalman.IMMEstimator`.
 
-use super::core::{KalmanCore, cholesky, diagnostics_of, innovation, quadratic_form};
-use super::process::ProcessModel;
+use super::core::{cholesky, diagnostics_of, innovation, quadratic_form};
+use super::kalman::{Kalman, UpdateRule};
 use super::{
-    Diagnostics, Estimator, EstimatorConfig, Extras, FilterError, MAX_MODES, MeasureMode, Measurement,
+    Diagnostics, Ekf, Estimator, EstimatorConfig, Extras, FilterError, MAX_MODES, MeasureMode, Measurement,
+    Ukf,
 };
 use crate::math::{Mat4, State, Vec2};
 use serde::{Deserialize, Serialize};
@@ -71,6 +72,17 @@ impl From<ModeList> for Vec<f64> {
     }
 }
 
+/// The filter every mode of an IMM bank runs (`[estimator.imm] mode`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ImmModeKind {
+    /// The EKF ([`Ekf`]; the default).
+    #[default]
+    Ekf,
+    /// The UKF ([`Ukf`], with `[estimator.ukf]`'s tuning).
+    Ukf,
+}
+
 /// IMM tuning (scenario keys `estimator.imm.*`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -79,14 +91,16 @@ pub struct ImmConfig {
     pub m2: ModeList,
     /// Probability p_stay ∈ (0, 1) of staying in a mode per period.
     pub p_stay: f64,
+    /// The filter each mode runs.
+    pub mode: ImmModeKind,
 }
 
 impl Default for ImmConfig {
-    /// m2 ∈ {1.0, 1.5, 2.0}, p_stay = 0.98.
+    /// m2 ∈ {1.0, 1.5, 2.0}, p_stay = 0.98, EKF modes.
     fn default() -> Self {
         let mut vals = [0.0; MAX_MODES];
         vals[..3].copy_from_slice(&[1.0, 1.5, 2.0]);
-        Self { m2: ModeList { vals, n: 3 }, p_stay: 0.98 }
+        Self { m2: ModeList { vals, n: 3 }, p_stay: 0.98, mode: ImmModeKind::Ekf }
     }
 }
 
@@ -124,17 +138,16 @@ impl ImmConfig {
     }
 }
 
-/// The IMM bank of EKFs over payload values.
+/// The IMM bank over payload values, each mode a Kalman-type filter of type `M` (the EKF by
+/// default; modes differ only in their process model's m2).
 #[derive(Debug, Clone, Copy)]
-pub struct Imm {
-    models: [ProcessModel; MAX_MODES],
+pub struct Imm<M = Ekf> {
     m2: [f64; MAX_MODES],
     n: usize,
-    q: Mat4,
     r: State,
     /// Markov matrix M (row = from).
     trans: [[f64; MAX_MODES]; MAX_MODES],
-    filters: [KalmanCore<4>; MAX_MODES],
+    modes: [M; MAX_MODES],
     mu: [f64; MAX_MODES],
     cbar: [f64; MAX_MODES],
     omega: [[f64; MAX_MODES]; MAX_MODES],
@@ -145,17 +158,38 @@ pub struct Imm {
 }
 
 impl Imm {
-    /// A bank with the configuration's process model (m2 replaced per mode), Q, R and
-    /// `cfg.imm` (assumed validated), started at x̂ = 0, P = 1e-2 I4 until
-    /// [`Estimator::reset`].
+    /// A bank of EKFs ([`Imm::with_modes`] with [`Ekf::new`]) with the configuration's process
+    /// model (m2 replaced per mode), Q, R and `cfg.imm` (assumed validated), started at
+    /// x̂ = 0, P = 1e-2 I4 until [`Estimator::reset`]. `cfg.imm.mode` is not read: [`imm`]
+    /// builds the bank it names.
     pub fn new(cfg: &EstimatorConfig) -> Self {
+        Self::with_modes(cfg, Ekf::new)
+    }
+}
+
+/// The IMM bank `cfg.imm.mode` names: EKF modes ([`Imm`]) or UKF modes (`Imm<Ukf>`).
+pub fn imm(cfg: &EstimatorConfig) -> Box<dyn Estimator> {
+    match cfg.imm.mode {
+        ImmModeKind::Ekf => Box::new(Imm::new(cfg)),
+        ImmModeKind::Ukf => Box::new(Imm::<Ukf>::with_modes(cfg, Ukf::new)),
+    }
+}
+
+impl<U: UpdateRule<4>> Imm<Kalman<U>> {
+    /// A bank whose mode j is `mode(cfg_j)`, with `cfg_j` the configuration with the process
+    /// model's m2 replaced by `cfg.imm.m2[j]` (`cfg.imm` assumed validated), started at
+    /// x̂ = 0, P = 1e-2 I4 until [`Estimator::reset`].
+    pub fn with_modes(cfg: &EstimatorConfig, mode: impl Fn(&EstimatorConfig) -> Kalman<U>) -> Self {
         let n = cfg.imm.m2.n.clamp(1, MAX_MODES);
-        let mut models = [cfg.process; MAX_MODES];
         let mut m2 = [0.0; MAX_MODES];
-        for (j, v) in cfg.imm.m2.as_slice().iter().enumerate().take(n) {
-            models[j].params.m2 = *v;
-            m2[j] = *v;
-        }
+        let modes = std::array::from_fn(|j| {
+            let mut c = *cfg;
+            if let Some(v) = cfg.imm.m2.as_slice().get(j).filter(|_| j < n) {
+                c.process.params.m2 = *v;
+                m2[j] = *v;
+            }
+            mode(&c)
+        });
         let mut trans = [[0.0; MAX_MODES]; MAX_MODES];
         let off = if n > 1 { (1.0 - cfg.imm.p_stay) / (n - 1) as f64 } else { 0.0 };
         for (i, row) in trans.iter_mut().enumerate().take(n) {
@@ -164,20 +198,18 @@ impl Imm {
             }
         }
         let mut f = Self {
-            models,
             m2,
             n,
-            q: Mat4::from_diagonal(&cfg.q),
             r: cfg.r,
             trans,
-            filters: [KalmanCore::new(); MAX_MODES],
+            modes,
             mu: [0.0; MAX_MODES],
             cbar: [0.0; MAX_MODES],
             omega: [[0.0; MAX_MODES]; MAX_MODES],
             likelihood: [0.0; MAX_MODES],
             x: State::zeros(),
             p: Mat4::identity() * 1e-2,
-            diag: super::core::initial_diagnostics(),
+            diag: Diagnostics::NONE,
         };
         f.reset(State::zeros().as_slice(), super::view4(&(Mat4::identity() * 1e-2)));
         f
@@ -191,6 +223,11 @@ impl Imm {
     /// The last likelihoods L_j (first N entries).
     pub fn likelihoods(&self) -> &[f64] {
         &self.likelihood[..self.n]
+    }
+
+    /// The modes' filters (first N entries).
+    pub fn modes(&self) -> &[Kalman<U>] {
+        &self.modes[..self.n]
     }
 
     /// FilterPy's `_compute_mixing_probabilities`.
@@ -214,12 +251,13 @@ impl Imm {
     fn combine(&mut self) -> Result<(), FilterError> {
         let mut x = State::zeros();
         for j in 0..self.n {
-            x += self.filters[j].x * self.mu[j];
+            x += self.modes[j].core().x() * self.mu[j];
         }
         let mut p = Mat4::zeros();
         for j in 0..self.n {
-            let y = self.filters[j].x - x;
-            p += (y * y.transpose() + self.filters[j].p) * self.mu[j];
+            let c = self.modes[j].core();
+            let y = c.x() - x;
+            p += (y * y.transpose() + c.p()) * self.mu[j];
         }
         if !x.iter().chain(p.iter()).all(|v| v.is_finite()) {
             return Err(FilterError::NonFinite);
@@ -236,10 +274,7 @@ impl Imm {
         let ln2pi = (2.0 * std::f64::consts::PI).ln();
         let mut loglike = [0.0; MAX_MODES];
         for j in 0..self.n {
-            let f = &mut self.filters[j];
-            let inn = f.innovation::<M>(&self.r, y)?;
-            let p = f.p;
-            f.joseph::<M>(&p, &self.r, &inn.nu, &inn.chol)?;
+            let inn = self.modes[j].update_arm::<M>(y)?;
             let l = inn.chol.l_dirty();
             let logdet: f64 = (0..M).map(|i| l[(i, i)].ln()).sum::<f64>() * 2.0;
             loglike[j] = -0.5 * (M as f64 * ln2pi + logdet + inn.nis);
@@ -274,10 +309,9 @@ impl Imm {
     }
 }
 
-impl Estimator for Imm {
+impl<U: UpdateRule<4>> Estimator for Imm<Kalman<U>> {
     fn reset(&mut self, x0: &[f64], p0: nalgebra::DMatrixView<'_, f64>) {
-        let (x0, p0) = (&super::state_of(x0), &super::mat4_of(p0));
-        for f in self.filters.iter_mut().take(self.n) {
+        for f in self.modes.iter_mut().take(self.n) {
             f.reset(x0, p0);
         }
         let w = 1.0 / self.n as f64;
@@ -292,7 +326,7 @@ impl Estimator for Imm {
         self.likelihood = [0.0; MAX_MODES];
         self.mixing();
         let _ = self.combine();
-        self.diag = super::core::initial_diagnostics();
+        self.diag = Diagnostics::NONE;
     }
 
     fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
@@ -303,19 +337,20 @@ impl Estimator for Imm {
         for j in 0..n {
             let mut x = State::zeros();
             for i in 0..n {
-                x += self.filters[i].x * self.omega[i][j];
+                x += self.modes[i].core().x() * self.omega[i][j];
             }
             let mut p = Mat4::zeros();
             for i in 0..n {
-                let y = self.filters[i].x - x;
-                p += (y * y.transpose() + self.filters[i].p) * self.omega[i][j];
+                let c = self.modes[i].core();
+                let y = c.x() - x;
+                p += (y * y.transpose() + c.p()) * self.omega[i][j];
             }
             xs[j] = x;
             ps[j] = p;
         }
         for j in 0..n {
-            self.filters[j].reset(&xs[j], &ps[j]);
-            self.models[j].ekf_predict(&mut self.filters[j], &self.q, u, dt)?;
+            self.modes[j].mix_in(&xs[j], &ps[j]);
+            self.modes[j].predict_arm(u, dt)?;
         }
         self.combine()
     }

@@ -14,27 +14,33 @@ mod ekf;
 mod huber;
 mod iae;
 mod imm;
+mod kalman;
 mod process;
 mod sagehusa;
 mod stf;
 mod ukf;
 mod vb;
 
-pub use arekf::{Arekf, ArekfConfig, ArekfVariant, HINF_GAMMA_RAISE, SwitchTest};
+pub use arekf::{Arekf, ArekfConfig, ArekfRule, ArekfVariant, HINF_GAMMA_RAISE, SwitchTest};
 pub use augmented::{
-    AugmentedEkf, Dekf, DekfConfig, Dmekf, DmekfConfig, augmented_derivative, augmented_propagate,
-    augmented_propagate_over, lumped_disturbance,
+    AugmentedEkf, AugmentedRule, Dekf, DekfConfig, Dmekf, DmekfConfig, augmented_derivative,
+    augmented_propagate, augmented_propagate_over, lumped_disturbance,
 };
 pub use baseline::{Raw, Truth};
-pub use ekf::Ekf;
-pub use huber::{HUBER_WEIGHT_TOL, Huber, HuberConfig};
-pub use iae::{IAE_MAX_WINDOW, IAE_Q_MIN, IAE_R_MIN, Iae, IaeConfig};
-pub use imm::{Imm, ImmConfig, ModeList};
-pub use process::{Discretization, ProcessModel};
-pub use sagehusa::{SageHusa, SageHusaConfig};
-pub use stf::{Stf, StfConfig};
-pub use ukf::{Ukf, UkfConfig};
-pub use vb::{VB_RHO, Vbakf, VbakfConfig, Vbr, VbrConfig};
+pub use core::{
+    FadingCovariance, Factor, Innovation, KalmanCore, MeasurementNoise, Posterior, all_finite, cholesky,
+    diag_m, innovation, innovation_cov, joseph_update, joseph_update_with, quadratic_form, symmetrize,
+};
+pub use ekf::{Ekf, EkfRule};
+pub use huber::{HUBER_WEIGHT_TOL, Huber, HuberConfig, HuberRule};
+pub use iae::{IAE_MAX_WINDOW, IAE_Q_MIN, IAE_R_MIN, Iae, IaeConfig, IaeRule};
+pub use imm::{Imm, ImmConfig, ImmModeKind, ModeList, imm};
+pub use kalman::{Kalman, UpdateRule};
+pub use process::{Discretization, ProcessModel, Propagate, discretize};
+pub use sagehusa::{SageHusa, SageHusaConfig, SageHusaRule};
+pub use stf::{Stf, StfConfig, StfRule};
+pub use ukf::{Ukf, UkfConfig, UkfRule};
+pub use vb::{VB_RHO, Vbakf, VbakfConfig, VbakfRule, Vbr, VbrConfig, VbrRule};
 
 use crate::math::{Mat4, State, Vec2};
 use nalgebra::DMatrixView;
@@ -501,7 +507,7 @@ pub fn build(name: &str, cfg: &EstimatorConfig) -> Option<Box<dyn Estimator>> {
         "stf" => Some(Box::new(Stf::new(cfg))),
         "vbakf" => Some(Box::new(Vbakf::new(cfg))),
         "vbr" => Some(Box::new(Vbr::new(cfg))),
-        "imm" => Some(Box::new(Imm::new(cfg))),
+        "imm" => Some(imm(cfg)),
         "dekf" => Some(Box::new(Dekf::new(cfg))),
         "dmekf" => Some(Box::new(Dmekf::new(cfg))),
         "iae" => Some(Box::new(Iae::new(cfg))),

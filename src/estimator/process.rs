@@ -5,6 +5,7 @@
 
 use crate::arm::ArmParams;
 use crate::math::{Mat4, State, Vec2};
+use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
 /// How the continuous dynamics ẋ = a(x, u) are discretized over Ts.
@@ -75,27 +76,59 @@ impl ProcessModel {
     #[inline]
     pub fn propagate_over(&self, x: &State, u: &Vec2, h: f64) -> (State, Mat4) {
         let p = &self.params;
-        match self.discretization {
-            Discretization::Euler => {
-                let (xdot, a) = p.derivative_and_jacobian(x, u);
-                (x + xdot * h, Mat4::identity() + a * h)
-            }
-            Discretization::Rk4 => {
-                let eye = Mat4::identity();
-                let (k1, j1) = p.derivative_and_jacobian(x, u);
-                let x2 = x + k1 * (0.5 * h);
-                let (k2, a2) = p.derivative_and_jacobian(&x2, u);
-                let j2 = a2 * (eye + j1 * (0.5 * h));
-                let x3 = x + k2 * (0.5 * h);
-                let (k3, a3) = p.derivative_and_jacobian(&x3, u);
-                let j3 = a3 * (eye + j2 * (0.5 * h));
-                let x4 = x + k3 * h;
-                let (k4, a4) = p.derivative_and_jacobian(&x4, u);
-                let j4 = a4 * (eye + j3 * h);
-                let xn = x + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
-                let f = eye + (j1 + (j2 + j3) * 2.0 + j4) * (h / 6.0);
-                (xn, f)
-            }
+        discretize(self.discretization, x, h, |x| p.derivative_and_jacobian(x, u))
+    }
+}
+
+/// One step of length `h` of ẋ = a(x) and its Jacobian F = ∂x⁺/∂x, from `a_and_jacobian`,
+/// which returns (a(x), A(x) = ∂a/∂x) for any state of dimension N: the arm's (N = 4) and the
+/// augmented filters' (N = 6, 7) share it. Euler: x⁺ = x + h a(x), F = I + h A(x). RK4: the
+/// classical four stages, F by the chain rule through them, `Kᵢ = A(xᵢ) (I + cᵢ h Kᵢ₋₁)`,
+/// `F = I + h/6 (K₁ + 2K₂ + 2K₃ + K₄)`; the state is computed exactly as
+/// [`ArmParams::rk4_step`](crate::arm::ArmParams::rk4_step) does. No heap.
+#[inline]
+pub fn discretize<const N: usize>(
+    how: Discretization,
+    x: &SVector<f64, N>,
+    h: f64,
+    a_and_jacobian: impl Fn(&SVector<f64, N>) -> (SVector<f64, N>, SMatrix<f64, N, N>),
+) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
+    let eye = SMatrix::<f64, N, N>::identity();
+    match how {
+        Discretization::Euler => {
+            let (xdot, a) = a_and_jacobian(x);
+            (x + xdot * h, eye + a * h)
         }
+        Discretization::Rk4 => {
+            let (k1, j1) = a_and_jacobian(x);
+            let x2 = x + k1 * (0.5 * h);
+            let (k2, a2) = a_and_jacobian(&x2);
+            let j2 = a2 * (eye + j1 * (0.5 * h));
+            let x3 = x + k2 * (0.5 * h);
+            let (k3, a3) = a_and_jacobian(&x3);
+            let j3 = a3 * (eye + j2 * (0.5 * h));
+            let x4 = x + k3 * h;
+            let (k4, a4) = a_and_jacobian(&x4);
+            let j4 = a4 * (eye + j3 * h);
+            let xn = x + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+            let f = eye + (j1 + (j2 + j3) * 2.0 + j4) * (h / 6.0);
+            (xn, f)
+        }
+    }
+}
+
+/// The discretized process model over N states with its Jacobian: what the EKF time update
+/// of a [`KalmanCore`](super::KalmanCore)`<N>` propagates with. The process model implements
+/// it for the arm's state (N = 4, [`ProcessModel::propagate_over`]) and the augmented
+/// filters' (N = 6: d̂; N = 7: d̂ and m̂2, [`augmented_propagate_over`](super::augmented_propagate_over)).
+pub trait Propagate<const N: usize> {
+    /// x⁺ = f(x, u) over `h` seconds with torque `u` held, and F = ∂f/∂x at x.
+    fn propagate_n(&self, x: &SVector<f64, N>, u: &Vec2, h: f64) -> (SVector<f64, N>, SMatrix<f64, N, N>);
+}
+
+impl Propagate<4> for ProcessModel {
+    #[inline]
+    fn propagate_n(&self, x: &State, u: &Vec2, h: f64) -> (State, Mat4) {
+        self.propagate_over(x, u, h)
     }
 }

@@ -32,10 +32,10 @@
 //! A. P. Sage and G. W. Husa, "Adaptive filtering with unknown prior statistics", *Proc. Joint
 //! Automatic Control Conference*, 1969, pp. 760–769.
 
-use super::core::{KalmanCore, cholesky, diagnostics_of, innovation_cov, kalman_state_methods};
-use super::process::ProcessModel;
-use super::{Estimator, EstimatorConfig, FilterError};
-use crate::math::{Mat4, State, Vec2};
+use super::core::{Innovation, KalmanCore};
+use super::kalman::{Kalman, UpdateRule};
+use super::{EstimatorConfig, FilterError};
+use crate::math::State;
 use serde::{Deserialize, Serialize};
 
 /// Sage–Husa tuning (scenario keys `estimator.sagehusa.*`).
@@ -69,49 +69,45 @@ impl SageHusaConfig {
     }
 }
 
-/// The Sage–Husa adaptive EKF (R estimated online).
+/// The Sage–Husa rule: the EKF update with R̂ (held in the core's R) adapted first.
 #[derive(Debug, Clone, Copy)]
-pub struct SageHusa {
-    model: ProcessModel,
-    q: Mat4,
+pub struct SageHusaRule {
+    cfg: SageHusaConfig,
     /// The configured R (diagonal), R̂_{−1}.
     r0: State,
-    /// The current estimate R̂ (diagonal).
-    r: State,
-    cfg: SageHusaConfig,
     /// Updates made since the last reset: the k of the next update.
     k: u64,
     /// b^{k+1} for the next update.
     b_pow: f64,
-    core: KalmanCore<4>,
 }
+
+/// The Sage–Husa adaptive EKF (R estimated online).
+pub type SageHusa = Kalman<SageHusaRule>;
 
 impl SageHusa {
     /// A filter with the configuration's process model, Q = diag(`cfg.q`), initial R̂ =
     /// diag(first m entries of `cfg.r`) and tuning `cfg.sagehusa` (assumed validated), started
-    /// at x̂ = 0, P = 1e-2 I4 until [`Estimator::reset`] is called.
+    /// at x̂ = 0, P = 1e-2 I4 until [`Estimator::reset`](super::Estimator::reset) is called.
     pub fn new(cfg: &EstimatorConfig) -> Self {
-        Self {
-            model: cfg.process,
-            q: Mat4::from_diagonal(&cfg.q),
-            r0: cfg.r,
-            r: cfg.r,
-            cfg: cfg.sagehusa,
-            k: 0,
-            b_pow: cfg.sagehusa.b,
-            core: KalmanCore::new(),
-        }
+        Self::with_rule(cfg, SageHusaRule::new(cfg.sagehusa, cfg.r))
     }
 
     /// The tuning in force.
     pub fn config(&self) -> &SageHusaConfig {
-        &self.cfg
+        &self.rule().cfg
     }
 
     /// The current estimate of R's diagonal (the configured R before any update; only the
     /// first m entries adapt).
     pub fn r_estimate(&self) -> &State {
-        &self.r
+        &self.core().r
+    }
+}
+
+impl SageHusaRule {
+    /// The rule with tuning `cfg` (assumed validated) and configured R = diag(`r0`).
+    pub fn new(cfg: SageHusaConfig, r0: State) -> Self {
+        Self { cfg, r0, k: 0, b_pow: cfg.b }
     }
 
     /// The fading weight d_k of the next update.
@@ -119,42 +115,30 @@ impl SageHusa {
         let b = self.cfg.b;
         if b < 1.0 { (1.0 - b) / (1.0 - self.b_pow) } else { 1.0 / (self.k as f64 + 1.0) }
     }
+}
 
-    fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
-        let inn = self.core.innovation::<M>(&self.r, y)?;
-        let p_prior = self.core.p;
+impl UpdateRule for SageHusaRule {
+    fn update<const M: usize>(&mut self, core: &mut KalmanCore<4>, y: &State) -> Result<Innovation<M>, FilterError> {
+        let inn = core.innovation::<M>(y)?;
+        let p_prior = core.p;
         let d = self.next_weight();
-        let mut r = self.r;
+        let mut r = core.r;
         for i in 0..M {
-            let candidate = (1.0 - d) * self.r[i] + d * (inn.nu[i] * inn.nu[i] - p_prior[(i, i)]);
+            let candidate = (1.0 - d) * core.r[i] + d * (inn.nu[i] * inn.nu[i] - p_prior[(i, i)]);
             if candidate > 0.0 && candidate.is_finite() {
                 r[i] = candidate;
             }
         }
-        let chol = cholesky(innovation_cov::<4, M>(&p_prior, &r))
-            .ok_or(FilterError::InnovationNotPositiveDefinite)?;
-        self.core.joseph::<M>(&p_prior, &r, &inn.nu, &chol)?;
-        self.r = r;
+        core.update_with::<M, State>(&p_prior, &r, &inn.nu)?;
+        core.r = r;
         self.k += 1;
         self.b_pow *= self.cfg.b;
-        self.core.diag = diagnostics_of(&inn);
-        Ok(())
+        Ok(inn)
     }
-}
 
-impl Estimator for SageHusa {
-    fn reset(&mut self, x0: &[f64], p0: nalgebra::DMatrixView<'_, f64>) {
-        let (x0, p0) = (&super::state_of(x0), &super::mat4_of(p0));
-        self.core.reset(x0, p0);
-        self.r = self.r0;
+    fn reset(&mut self, core: &mut KalmanCore<4>) {
+        core.r = self.r0;
         self.k = 0;
         self.b_pow = self.cfg.b;
     }
-
-    fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
-        let u = &Vec2::from_column_slice(&u[..2]);
-        self.model.ekf_predict(&mut self.core, &self.q, u, dt)
-    }
-
-    kalman_state_methods!();
 }

@@ -27,11 +27,10 @@
 //! systems with coloured noise: application to parameter estimation and empirical robustness
 //! analysis", *International Journal of Control* 65(2), 1996, pp. 295–307.
 
-use super::core::{KalmanCore, cholesky, diagnostics_of, innovation_cov, kalman_state_methods};
-use super::process::ProcessModel;
-use super::{Estimator, EstimatorConfig, Extras, FilterError};
+use super::core::{FadingCovariance, Innovation, KalmanCore};
+use super::kalman::{Kalman, UpdateRule};
+use super::{EstimatorConfig, Extras, FilterError};
 use crate::math::{Mat4, State, Vec2};
-use nalgebra::SMatrix;
 use serde::{Deserialize, Serialize};
 
 /// STF tuning (scenario keys `estimator.stf.*`).
@@ -78,111 +77,86 @@ impl StfConfig {
     }
 }
 
-/// The strong tracking filter.
+/// STF's rule: the EKF time update keeping A = F P⁺ Fᵀ, and the update that fades A by λ.
 #[derive(Debug, Clone, Copy)]
-pub struct Stf {
-    model: ProcessModel,
-    q: Mat4,
-    r: State,
+pub struct StfRule {
     cfg: StfConfig,
-    core: KalmanCore<4>,
     /// A = F P⁺ Fᵀ of the last predict.
     a: Mat4,
-    /// V (top-left `v_m`×`v_m` block meaningful).
-    v: Mat4,
-    /// Dimension of V (0 before the first update).
-    v_m: usize,
+    /// V, the fading average of the innovations (empty before the first update).
+    v: FadingCovariance,
     /// λ of the last update (1 before any).
     lambda: f64,
 }
 
+/// The strong tracking filter.
+pub type Stf = Kalman<StfRule>;
+
 impl Stf {
     /// A filter with the configuration's process model, Q, R and `cfg.stf` (assumed
-    /// validated), started at x̂ = 0, P = 1e-2 I4 until [`Estimator::reset`].
+    /// validated), started at x̂ = 0, P = 1e-2 I4 until
+    /// [`Estimator::reset`](super::Estimator::reset).
     pub fn new(cfg: &EstimatorConfig) -> Self {
-        Self {
-            model: cfg.process,
-            q: Mat4::from_diagonal(&cfg.q),
-            r: cfg.r,
-            cfg: cfg.stf,
-            core: KalmanCore::new(),
-            a: Mat4::zeros(),
-            v: Mat4::zeros(),
-            v_m: 0,
-            lambda: 1.0,
-        }
+        Self::with_rule(cfg, StfRule::new(cfg.stf))
     }
 
     /// The fading factor λ of the last update.
     pub fn lambda(&self) -> f64 {
-        self.lambda
+        self.rule().lambda
+    }
+}
+
+impl StfRule {
+    /// The rule with tuning `cfg` (assumed validated), before any update.
+    pub fn new(cfg: StfConfig) -> Self {
+        Self { cfg, a: Mat4::zeros(), v: FadingCovariance::new(), lambda: 1.0 }
+    }
+}
+
+impl UpdateRule for StfRule {
+    fn predict(&mut self, core: &mut KalmanCore<4>, u: &Vec2, dt: f64) -> Result<(), FilterError> {
+        let (xp, f) = core.propagate(u, dt)?;
+        if !xp.iter().chain(f.iter()).all(|v| v.is_finite()) {
+            return Err(FilterError::NonFinite);
+        }
+        // The same product as the EKF's time update, so P⁻ = A + Q is its prior bit for bit.
+        self.a = f * core.p * f.transpose();
+        let q = core.q;
+        core.set_prior(xp, &(self.a + q))
     }
 
-    fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
-        let inn = self.core.innovation::<M>(&self.r, y)?;
-        let gg: SMatrix<f64, M, M> = inn.nu * inn.nu.transpose();
-        let v: SMatrix<f64, M, M> = if self.v_m == M {
-            let rho = self.cfg.rho;
-            (self.v.fixed_view::<M, M>(0, 0) * rho + gg) / (1.0 + rho)
-        } else {
-            gg
-        };
+    fn update<const M: usize>(&mut self, core: &mut KalmanCore<4>, y: &State) -> Result<Innovation<M>, FilterError> {
+        let inn = core.innovation::<M>(y)?;
+        let v = self.v.next(&inn.nu, self.cfg.rho);
         let tr_n = v.trace()
-            - (0..M).map(|i| self.q[(i, i)]).sum::<f64>()
-            - self.cfg.beta * (0..M).map(|i| self.r[i]).sum::<f64>();
+            - (0..M).map(|i| core.q[(i, i)]).sum::<f64>()
+            - self.cfg.beta * (0..M).map(|i| core.r[i]).sum::<f64>();
         let tr_m = (0..M).map(|i| self.a[(i, i)]).sum::<f64>();
         let lambda = if tr_m > 1e-300 { (tr_n / tr_m).max(1.0).min(self.cfg.lambda_max) } else { 1.0 };
         if !lambda.is_finite() {
             return Err(FilterError::NonFinite);
         }
+        let r = core.r;
         if lambda > 1.0 {
-            let x = self.core.x;
-            self.core.set_prior(x, &(self.a * lambda + self.q))?;
-            let p = self.core.p;
-            let chol = cholesky(innovation_cov::<4, M>(&p, &self.r))
-                .ok_or(FilterError::InnovationNotPositiveDefinite)?;
-            self.core.joseph::<M>(&p, &self.r, &inn.nu, &chol)?;
+            let x = core.x;
+            core.set_prior(x, &(self.a * lambda + core.q))?;
+            let p = core.p;
+            core.update_with::<M, State>(&p, &r, &inn.nu)?;
         } else {
-            let p = self.core.p;
-            self.core.joseph::<M>(&p, &self.r, &inn.nu, &inn.chol)?;
+            let p = core.p;
+            core.joseph::<M, State>(&p, &r, &inn.nu, &inn.chol)?;
         }
-        self.v = Mat4::zeros();
-        self.v.fixed_view_mut::<M, M>(0, 0).copy_from(&v);
-        self.v_m = M;
+        self.v.store(&v);
         self.lambda = lambda;
-        self.core.diag = diagnostics_of(&inn);
-        Ok(())
-    }
-}
-
-impl Estimator for Stf {
-    fn reset(&mut self, x0: &[f64], p0: nalgebra::DMatrixView<'_, f64>) {
-        let (x0, p0) = (&super::state_of(x0), &super::mat4_of(p0));
-        self.core.reset(x0, p0);
-        self.a = Mat4::zeros();
-        self.v = Mat4::zeros();
-        self.v_m = 0;
-        self.lambda = 1.0;
+        Ok(inn)
     }
 
-    fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
-        let u = &Vec2::from_column_slice(&u[..2]);
-        if !u.iter().all(|v| v.is_finite()) {
-            return Err(FilterError::NonFinite);
-        }
-        let (xp, f) = self.model.propagate_over(&self.core.x, u, dt);
-        if !xp.iter().chain(f.iter()).all(|v| v.is_finite()) {
-            return Err(FilterError::NonFinite);
-        }
-        // The same product as the EKF's time update, so P⁻ = A + Q is its prior bit for bit.
-        self.a = f * self.core.p * f.transpose();
-        self.core.set_prior(xp, &(self.a + self.q))
+    fn reset(&mut self, _core: &mut KalmanCore<4>) {
+        *self = Self::new(self.cfg);
     }
-
-    kalman_state_methods!();
 
     /// The fading factor λ of the last update.
-    fn extras(&self) -> Extras {
+    fn extras(&self, _core: &KalmanCore<4>) -> Extras {
         Extras { fading: Some(self.lambda), ..Extras::default() }
     }
 }

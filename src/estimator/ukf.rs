@@ -47,9 +47,10 @@
 //! (AS-SPCC), 2000, pp. 153–158. S. J. Julier, "The scaled unscented transformation",
 //! Proc. American Control Conference, 2002, pp. 4555–4559.
 
-use super::core::{Factor, KalmanCore, cholesky, kalman_state_methods};
+use super::core::{Factor, Innovation, KalmanCore, cholesky};
+use super::kalman::{Kalman, UpdateRule};
 use super::process::ProcessModel;
-use super::{Estimator, EstimatorConfig, FilterError};
+use super::{EstimatorConfig, FilterError};
 use crate::math::{Mat4, State, Vec2};
 use serde::{Deserialize, Serialize};
 
@@ -147,62 +148,55 @@ fn unscented_predict(
     Ok((xp, pp))
 }
 
-/// The unscented Kalman filter (scaled sigma points, additive noise, linear measurement).
+/// The UKF's rule: the unscented time update, drawing its sigma points from the factor of P
+/// the core kept from its positive-definiteness check, and the linear Kalman update on the
+/// sigma-point statistics (the EKF's, [`KalmanCore::kalman_update`]).
 #[derive(Debug, Clone, Copy)]
-pub struct Ukf {
-    model: ProcessModel,
-    q: Mat4,
-    r: State,
+pub struct UkfRule {
     cfg: UkfConfig,
-    /// The Kalman state; the factor of P (from its positive-definiteness check) is where the
-    /// next predict draws its sigma points from.
-    core: KalmanCore<4>,
 }
+
+/// The unscented Kalman filter (scaled sigma points, additive noise, linear measurement).
+pub type Ukf = Kalman<UkfRule>;
 
 impl Ukf {
     /// A filter with the configuration's process model, Q = diag(`cfg.q`), R = diag(first m
     /// entries of `cfg.r`) and tuning `cfg.ukf` (assumed validated), started at x̂ = 0,
-    /// P = 1e-2 I4 until [`Estimator::reset`] is called.
+    /// P = 1e-2 I4 until [`Estimator::reset`](super::Estimator::reset) is called.
     pub fn new(cfg: &EstimatorConfig) -> Self {
-        Self {
-            model: cfg.process,
-            q: Mat4::from_diagonal(&cfg.q),
-            r: cfg.r,
-            cfg: cfg.ukf,
-            core: KalmanCore::new(),
-        }
+        Self::with_rule(cfg, UkfRule::new(cfg.ukf))
     }
 
     /// The tuning in force.
     pub fn config(&self) -> &UkfConfig {
-        &self.cfg
-    }
-
-    fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
-        self.core.kalman_update::<M>(&self.r, y)
+        &self.rule().cfg
     }
 }
 
-impl Estimator for Ukf {
-    fn reset(&mut self, x0: &[f64], p0: nalgebra::DMatrixView<'_, f64>) {
-        let (x0, p0) = (&super::state_of(x0), &super::mat4_of(p0));
-        self.core.reset(x0, p0);
+impl UkfRule {
+    /// The rule with tuning `cfg` (assumed validated).
+    pub fn new(cfg: UkfConfig) -> Self {
+        Self { cfg }
     }
+}
 
-    fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
-        let u = &Vec2::from_column_slice(&u[..2]);
-        let factor = match self.core.factor {
+impl UpdateRule for UkfRule {
+    fn predict(&mut self, core: &mut KalmanCore<4>, u: &Vec2, dt: f64) -> Result<(), FilterError> {
+        let factor = match core.factor {
             Some(f) => f,
             None => {
-                if !self.core.x.iter().all(|v| v.is_finite()) {
+                if !core.x.iter().all(|v| v.is_finite()) {
                     return Err(FilterError::NonFinite);
                 }
-                cholesky(self.core.p).ok_or(FilterError::CovarianceNotPositiveDefinite)?
+                cholesky(core.p).ok_or(FilterError::CovarianceNotPositiveDefinite)?
             }
         };
-        let (x, p) = unscented_predict(&self.model, &self.cfg, &self.core.x, &factor, &self.q, u, dt)?;
-        self.core.set_prior(x, &p)
+        let (x, p) = unscented_predict(&core.model, &self.cfg, &core.x, &factor, &core.q, u, dt)?;
+        core.set_prior(x, &p)
     }
 
-    kalman_state_methods!();
+    #[inline]
+    fn update<const M: usize>(&mut self, core: &mut KalmanCore<4>, y: &State) -> Result<Innovation<M>, FilterError> {
+        core.kalman_update::<M>(y)
+    }
 }

@@ -48,11 +48,10 @@
 //! pp. 596–600.
 
 use super::core::{
-    KalmanCore, all_finite, cholesky, diagnostics_of, innovation, joseph_update, joseph_update_r,
-    kalman_state_methods, symmetrize,
+    Innovation, KalmanCore, all_finite, cholesky, innovation, joseph_update_with, quadratic_form, symmetrize,
 };
-use super::process::ProcessModel;
-use super::{Estimator, EstimatorConfig, FilterError};
+use super::kalman::{Kalman, UpdateRule};
+use super::{EstimatorConfig, FilterError};
 use crate::math::{Mat4, State, Vec2};
 use nalgebra::SMatrix;
 use serde::{Deserialize, Serialize};
@@ -146,36 +145,43 @@ impl VbrConfig {
     }
 }
 
-/// The VB adaptive KF for inaccurate Q and R (Huang et al. 2018) on the EKF time update.
+/// The `vbakf` rule: the EKF time update with R's prior forgotten, and the variational
+/// measurement update of Huang et al.
 #[derive(Debug, Clone, Copy)]
-pub struct Vbakf {
-    model: ProcessModel,
-    q: Mat4,
+pub struct VbakfRule {
+    cfg: VbakfConfig,
     r0: State,
     m: usize,
-    cfg: VbakfConfig,
-    core: KalmanCore<4>,
     /// û (degrees of freedom of R's inverse-Wishart posterior).
     u_hat: f64,
     /// Û (its scale matrix; top-left m×m block meaningful).
     u_mat: Mat4,
 }
 
+/// The VB adaptive KF for inaccurate Q and R (Huang et al. 2018) on the EKF time update.
+pub type Vbakf = Kalman<VbakfRule>;
+
 impl Vbakf {
     /// A filter with the configuration's process model, Q̃, R̃ and `cfg.vbakf` (assumed
-    /// validated), started at x̂ = 0, P = 1e-2 I4 until [`Estimator::reset`].
+    /// validated), started at x̂ = 0, P = 1e-2 I4 until
+    /// [`Estimator::reset`](super::Estimator::reset).
     pub fn new(cfg: &EstimatorConfig) -> Self {
-        let mut f = Self {
-            model: cfg.process,
-            q: Mat4::from_diagonal(&cfg.q),
-            r0: cfg.r,
-            m: cfg.mode.dim(),
-            cfg: cfg.vbakf,
-            core: KalmanCore::new(),
-            u_hat: 0.0,
-            u_mat: Mat4::zeros(),
-        };
-        f.start_r(f.m);
+        Self::with_rule(cfg, VbakfRule::new(cfg.vbakf, cfg.r, cfg.mode.dim()))
+    }
+
+    /// The current estimate E[R⁻¹]⁻¹ = Û/(û − m − 1) (top-left m×m block meaningful).
+    pub fn r_estimate(&self) -> Mat4 {
+        let f = self.rule();
+        f.u_mat / (f.u_hat - f.m as f64 - 1.0)
+    }
+}
+
+impl VbakfRule {
+    /// The rule with tuning `cfg` (assumed validated), nominal R̃ = diag(`r0`) and
+    /// measurement dimension `m` (until a reading of another dimension restarts R's prior).
+    pub fn new(cfg: VbakfConfig, r0: State, m: usize) -> Self {
+        let mut f = Self { cfg, r0, m, u_hat: 0.0, u_mat: Mat4::zeros() };
+        f.start_r(m);
         f
     }
 
@@ -188,18 +194,23 @@ impl Vbakf {
             self.u_mat[(i, i)] = tau * self.r0[i];
         }
     }
+}
 
-    /// The current estimate E[R⁻¹]⁻¹ = Û/(û − m − 1) (top-left m×m block meaningful).
-    pub fn r_estimate(&self) -> Mat4 {
-        self.u_mat / (self.u_hat - self.m as f64 - 1.0)
+impl UpdateRule for VbakfRule {
+    fn predict(&mut self, core: &mut KalmanCore<4>, u: &Vec2, dt: f64) -> Result<(), FilterError> {
+        core.ekf_predict(u, dt)?;
+        let (rho, mf) = (self.cfg.rho, self.m as f64);
+        self.u_hat = rho * (self.u_hat - mf - 1.0) + mf + 1.0;
+        self.u_mat *= rho;
+        Ok(())
     }
 
-    fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
+    fn update<const M: usize>(&mut self, core: &mut KalmanCore<4>, y: &State) -> Result<Innovation<M>, FilterError> {
         if self.m != M {
             self.start_r(M);
         }
         let (tau, mf) = (self.cfg.tau, M as f64);
-        let (x_prior, p_nom) = (self.core.x, self.core.p);
+        let (x_prior, p_nom) = (core.x, core.p);
         let u_prior: SMatrix<f64, M, M> = self.u_mat.fixed_view::<M, M>(0, 0).into_owned();
         let r_prior = u_prior / (self.u_hat - mf - 1.0);
         let mut r_prior_diag = State::zeros();
@@ -211,7 +222,7 @@ impl Vbakf {
         let mut inn = innovation::<4, M>(&x_prior, &p_nom, &r_prior_diag, y)?;
         inn.py = p_nom.fixed_view::<M, M>(0, 0).into_owned() + r_prior;
         if let Some(c) = cholesky(inn.py) {
-            inn.nis = super::core::quadratic_form(c.l_dirty(), &inn.nu);
+            inn.nis = quadratic_form(c.l_dirty(), &inn.nu);
             inn.chol = c;
         }
         let u_post = self.u_hat + 1.0;
@@ -227,9 +238,7 @@ impl Vbakf {
             let e = yv - x.fixed_rows::<M>(0);
             b = e * e.transpose() + p.fixed_view::<M, M>(0, 0);
             let r_hat = symmetrize(&((u_prior + b) / denom));
-            let py = p_hat.fixed_view::<M, M>(0, 0).into_owned() + r_hat;
-            let chol = cholesky(py).ok_or(FilterError::InnovationNotPositiveDefinite)?;
-            let (xn, pn, f) = joseph_update_r::<4, M>(&x_prior, &p_hat, &r_hat, &inn.nu, &chol)?;
+            let (xn, pn, f) = joseph_update_with::<4, M, _>(&x_prior, &p_hat, &r_hat, &inn.nu)?;
             (x, p, factor) = (xn, pn, Some(f));
         }
         let Some(factor) = factor else { return Err(FilterError::NonFinite) };
@@ -237,69 +246,67 @@ impl Vbakf {
         if !all_finite(&u_new) {
             return Err(FilterError::NonFinite);
         }
-        self.core.set(x, p, factor);
+        core.set(x, p, factor);
         self.u_hat = u_post;
         self.u_mat = Mat4::zeros();
         self.u_mat.fixed_view_mut::<M, M>(0, 0).copy_from(&symmetrize(&u_new));
-        self.core.diag = diagnostics_of(&inn);
-        Ok(())
+        Ok(inn)
     }
-}
 
-impl Estimator for Vbakf {
-    fn reset(&mut self, x0: &[f64], p0: nalgebra::DMatrixView<'_, f64>) {
-        let (x0, p0) = (&super::state_of(x0), &super::mat4_of(p0));
-        self.core.reset(x0, p0);
+    fn reset(&mut self, _core: &mut KalmanCore<4>) {
         self.start_r(self.m);
     }
-
-    fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
-        let u = &Vec2::from_column_slice(&u[..2]);
-        self.model.ekf_predict(&mut self.core, &self.q, u, dt)?;
-        let (rho, mf) = (self.cfg.rho, self.m as f64);
-        self.u_hat = rho * (self.u_hat - mf - 1.0) + mf + 1.0;
-        self.u_mat *= rho;
-        Ok(())
-    }
-
-    kalman_state_methods!();
 }
 
-/// The VB adaptive KF for unknown diagonal R (Särkkä & Nummenmaa 2009) on the EKF time update.
+/// The `vbr` rule: the EKF time update with the Gamma posteriors forgotten, and the
+/// variational measurement update of Särkkä & Nummenmaa.
 #[derive(Debug, Clone, Copy)]
-pub struct Vbr {
-    model: ProcessModel,
-    q: Mat4,
-    r0: State,
+pub struct VbrRule {
     cfg: VbrConfig,
-    core: KalmanCore<4>,
+    r0: State,
     alpha: State,
     beta: State,
 }
 
+/// The VB adaptive KF for unknown diagonal R (Särkkä & Nummenmaa 2009) on the EKF time update.
+pub type Vbr = Kalman<VbrRule>;
+
 impl Vbr {
     /// A filter with the configuration's process model, Q, R̃ and `cfg.vbr` (assumed
-    /// validated), started at x̂ = 0, P = 1e-2 I4 until [`Estimator::reset`].
+    /// validated), started at x̂ = 0, P = 1e-2 I4 until
+    /// [`Estimator::reset`](super::Estimator::reset).
     pub fn new(cfg: &EstimatorConfig) -> Self {
-        let a0 = cfg.vbr.alpha0;
-        Self {
-            model: cfg.process,
-            q: Mat4::from_diagonal(&cfg.q),
-            r0: cfg.r,
-            cfg: cfg.vbr,
-            core: KalmanCore::new(),
-            alpha: State::repeat(a0),
-            beta: cfg.r * a0,
-        }
+        Self::with_rule(cfg, VbrRule::new(cfg.vbr, cfg.r))
+    }
+
+    /// The current estimate R̂ᵢᵢ = βᵢ/αᵢ.
+    pub fn r_estimate(&self) -> State {
+        self.rule().r_estimate()
+    }
+}
+
+impl VbrRule {
+    /// The rule with tuning `cfg` (assumed validated) and nominal R̃ = diag(`r0`).
+    pub fn new(cfg: VbrConfig, r0: State) -> Self {
+        Self { cfg, r0, alpha: State::repeat(cfg.alpha0), beta: r0 * cfg.alpha0 }
     }
 
     /// The current estimate R̂ᵢᵢ = βᵢ/αᵢ.
     pub fn r_estimate(&self) -> State {
         self.beta.component_div(&self.alpha)
     }
+}
 
-    fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
-        let (x_prior, p_prior) = (self.core.x, self.core.p);
+impl UpdateRule for VbrRule {
+    fn predict(&mut self, core: &mut KalmanCore<4>, u: &Vec2, dt: f64) -> Result<(), FilterError> {
+        core.ekf_predict(u, dt)?;
+        self.alpha *= self.cfg.rho;
+        self.beta *= self.cfg.rho;
+        Ok(())
+    }
+
+    fn update<const M: usize>(&mut self, core: &mut KalmanCore<4>, y: &State) -> Result<Innovation<M>, FilterError> {
+        let (x_prior, p_prior) = (core.x, core.p);
         let inn = innovation::<4, M>(&x_prior, &p_prior, &self.r_estimate(), y)?;
         let alpha = self.alpha.add_scalar(0.5);
         let beta_prior = self.beta;
@@ -307,9 +314,7 @@ impl Vbr {
         let mut out = None;
         for _ in 0..self.cfg.iterations {
             let r_hat = beta.component_div(&alpha);
-            let py = p_prior.fixed_view::<M, M>(0, 0).into_owned() + super::core::diag_m::<M>(&r_hat);
-            let chol = cholesky(py).ok_or(FilterError::InnovationNotPositiveDefinite)?;
-            let (x, p, f) = joseph_update::<4, M>(&x_prior, &p_prior, &r_hat, &inn.nu, &chol)?;
+            let (x, p, f) = joseph_update_with::<4, M, State>(&x_prior, &p_prior, &r_hat, &inn.nu)?;
             for i in 0..M {
                 let e = y[i] - x[i];
                 beta[i] = beta_prior[i] + 0.5 * e * e + 0.5 * p[(i, i)];
@@ -320,31 +325,15 @@ impl Vbr {
         if !beta.iter().all(|v| v.is_finite()) {
             return Err(FilterError::NonFinite);
         }
-        self.core.set(x, p, f);
+        core.set(x, p, f);
         for i in 0..M {
             self.alpha[i] = alpha[i];
         }
         self.beta = beta;
-        self.core.diag = diagnostics_of(&inn);
-        Ok(())
-    }
-}
-
-impl Estimator for Vbr {
-    fn reset(&mut self, x0: &[f64], p0: nalgebra::DMatrixView<'_, f64>) {
-        let (x0, p0) = (&super::state_of(x0), &super::mat4_of(p0));
-        self.core.reset(x0, p0);
-        self.alpha = State::repeat(self.cfg.alpha0);
-        self.beta = self.r0 * self.cfg.alpha0;
+        Ok(inn)
     }
 
-    fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
-        let u = &Vec2::from_column_slice(&u[..2]);
-        self.model.ekf_predict(&mut self.core, &self.q, u, dt)?;
-        self.alpha *= self.cfg.rho;
-        self.beta *= self.cfg.rho;
-        Ok(())
+    fn reset(&mut self, _core: &mut KalmanCore<4>) {
+        *self = Self::new(self.cfg, self.r0);
     }
-
-    kalman_state_methods!();
 }

@@ -7,7 +7,7 @@ use crate::support::Arm2;
 use arekf_bench::arm::ArmParams;
 use arekf_bench::estimator::{
     Dekf, DekfConfig, Dmekf, DmekfConfig, Ekf, Estimator, EstimatorConfig, Iae, IaeConfig, Imm, ImmConfig,
-    MeasureMode, Measurement, ModeList, ProcessModel, Stf, StfConfig, Vbr, VbrConfig, augmented_derivative,
+    ImmModeKind, MeasureMode, Measurement, ModeList, ProcessModel, Stf, StfConfig, Ukf, Vbr, VbrConfig, augmented_derivative,
     augmented_propagate, build, lumped_disturbance,
 };
 use arekf_bench::math::{Mat4, State, Vec2};
@@ -84,7 +84,7 @@ fn stf_without_fading_is_the_ekf_bit_for_bit() {
 fn imm_of_identical_ekfs_is_the_ekf() {
     for mode in [MeasureMode::Full, MeasureMode::Position] {
         let m2 = ModeList::try_from(vec![1.0, 1.0, 1.0]).unwrap();
-        let cfg = EstimatorConfig { mode, imm: ImmConfig { m2, p_stay: 0.9 }, ..Default::default() };
+        let cfg = EstimatorConfig { mode, imm: ImmConfig { m2, p_stay: 0.9, ..ImmConfig::default() }, ..Default::default() };
         let (mut ekf, mut imm) = (Ekf::new(&cfg), Imm::new(&cfg));
         start(&mut ekf);
         start(&mut imm);
@@ -101,6 +101,42 @@ fn imm_of_identical_ekfs_is_the_ekf() {
             assert!(mu.iter().all(|m| (m - 1.0 / 3.0).abs() < 1e-12), "{mu:?}");
         });
         assert!(worst < 1e-12, "{mode:?}: x̂ differs by {worst:e}");
+    }
+}
+
+/// An IMM of identical UKFs (`mode = "ukf"`, through the factory) equals one UKF: the bank
+/// holds any Kalman-type mode, and with every mode alike the mixing is an identity up to
+/// round-off — which the UKF amplifies (its mean is a second difference of f, module docs of
+/// the UKF: ≈ 2e-9 in x̂ over these 600 steps), hence a tolerance of 1e-7, far below the
+/// UKF–EKF difference on this run (≈ 4e-3), which the test also checks, so EKF modes fail.
+#[test]
+fn imm_of_identical_ukfs_is_the_ukf() {
+    for mode in [MeasureMode::Full, MeasureMode::Position] {
+        let m2 = ModeList::try_from(vec![1.0, 1.0, 1.0]).unwrap();
+        let imm_cfg = ImmConfig { m2, p_stay: 0.9, mode: ImmModeKind::Ukf };
+        let cfg = EstimatorConfig { mode, imm: imm_cfg, ..Default::default() };
+        let (mut ukf, mut ekf) = (Ukf::new(&cfg), Ekf::new(&cfg));
+        let mut imm = build("imm", &cfg).unwrap();
+        start(&mut ukf);
+        start(&mut ekf);
+        start(imm.as_mut());
+        let (mut worst, mut worst_p, mut ukf_vs_ekf) = (0.0_f64, 0.0_f64, 0.0_f64);
+        mismatch_run(mode, 600, 2, |u, z| {
+            ukf.predict4(u).unwrap();
+            ekf.predict4(u).unwrap();
+            imm.predict4(u).unwrap();
+            ukf.update(z).unwrap();
+            ekf.update(z).unwrap();
+            imm.update(z).unwrap();
+            worst = worst.max((ukf.x4() - imm.x4()).amax());
+            worst_p = worst_p.max((ukf.p4() - imm.p4()).amax() / ukf.p4().amax());
+            ukf_vs_ekf = ukf_vs_ekf.max((ukf.x4() - ekf.x4()).amax());
+            let mu = imm.extras();
+            assert!(mu.modes().iter().all(|m| (m - 1.0 / 3.0).abs() < 1e-6), "{mu:?}");
+        });
+        assert!(worst < 1e-7, "{mode:?}: x̂ differs by {worst:e}");
+        assert!(worst_p < 1e-7, "{mode:?}: P differs by {worst_p:e}");
+        assert!(ukf_vs_ekf > 1e4 * worst, "{mode:?}: the UKF is the EKF to {ukf_vs_ekf:e}");
     }
 }
 

@@ -1,0 +1,208 @@
+//! One Kalman-type filter = a [`KalmanCore`] (process model, Q, R, x̂, P, the shared steps)
+//! and an [`UpdateRule`] (what the filter does differently): [`Kalman`] writes the
+//! scaffolding once — construction, `reset`, `predict` (the EKF's by default), the dispatch
+//! on the measurement mode, the accessors, the NEES — and each filter file keeps its docs,
+//! its tuning and its rule. The EKF is `Kalman<EkfRule>`; "the EKF with my twist" is a new
+//! rule (docs/library.md).
+
+use super::core::{Innovation, KalmanCore, diagnostics_of};
+use super::process::{Propagate, ProcessModel};
+use super::{Diagnostics, Estimator, EstimatorConfig, Extras, FilterError, MeasureMode, Measurement};
+use crate::math::{Mat4, State, Vec2};
+use nalgebra::{DMatrixView, SMatrix};
+
+/// What a Kalman-type filter over N states does differently from the EKF: its measurement
+/// update (required), and optionally its time update, its own state (reset with the core),
+/// the prior of the appended states, and its extras.
+///
+/// The hooks are handed the filter's [`KalmanCore`]: its shared steps
+/// ([`KalmanCore::ekf_predict`], [`KalmanCore::innovation`], [`KalmanCore::joseph`],
+/// [`KalmanCore::update_with`], [`KalmanCore::kalman_update`], …) are the building blocks.
+///
+/// ```
+/// use arekf_bench::estimator::{Estimator, EstimatorConfig, FilterError, Innovation, Kalman, KalmanCore, UpdateRule};
+/// use arekf_bench::math::State;
+///
+/// /// The EKF with R inflated by a constant factor.
+/// #[derive(Debug, Clone, Copy)]
+/// struct Inflated(f64);
+///
+/// impl UpdateRule for Inflated {
+///     fn update<const M: usize>(&mut self, core: &mut KalmanCore<4>, y: &State) -> Result<Innovation<M>, FilterError> {
+///         let inn = core.innovation::<M>(y)?; // what the diagnostics report
+///         let (p, r) = (*core.p(), core.r * self.0);
+///         core.update_with::<M, State>(&p, &r, &inn.nu)?; // P_y with the other R, then Joseph
+///         Ok(inn)
+///     }
+/// }
+///
+/// let mut filter = Kalman::with_rule(&EstimatorConfig::default(), Inflated(4.0));
+/// filter.predict(&[0.0, 0.0], 0.005).unwrap();
+/// assert_eq!(filter.estimate().len(), 4);
+/// ```
+pub trait UpdateRule<const N: usize = 4>: Clone + std::fmt::Debug + Send {
+    /// The measurement update of the core's prior with reading `y` (the first `M` entries
+    /// meaningful, M = 4 or 2 by the reading's mode): replaces x̂ and P and returns the
+    /// innovation the diagnostics report (ν, P_y⁻, NIS; for the EKF the prior's own).
+    ///
+    /// # Errors
+    /// A [`FilterError`] on a non-finite value or a covariance that is not positive definite.
+    fn update<const M: usize>(&mut self, core: &mut KalmanCore<N>, y: &State) -> Result<Innovation<M>, FilterError>;
+
+    /// The time update over `dt` seconds with torque `u` held; the EKF's
+    /// ([`KalmanCore::ekf_predict`]) unless overridden.
+    ///
+    /// # Errors
+    /// A [`FilterError`] on a non-finite value or a covariance that is not positive definite.
+    #[inline]
+    fn predict(&mut self, core: &mut KalmanCore<N>, u: &Vec2, dt: f64) -> Result<(), FilterError>
+    where
+        ProcessModel: Propagate<N>,
+    {
+        core.ekf_predict(u, dt)
+    }
+
+    /// Restarts the rule's own state (adaptive statistics, counters, an adapted Q or R in the
+    /// core), after the core was reset to (x̂0, P0). Nothing by default.
+    fn reset(&mut self, core: &mut KalmanCore<N>) {
+        let _ = core;
+    }
+
+    /// Initial values and prior variances of the entries after the arm's four (an augmented
+    /// state); none by default.
+    fn augmented_prior(&self) -> (&[f64], &[f64]) {
+        (&[], &[])
+    }
+
+    /// The filter's extras; none by default.
+    fn extras(&self, core: &KalmanCore<N>) -> Extras {
+        let _ = core;
+        Extras::default()
+    }
+}
+
+/// A Kalman-type filter: a [`KalmanCore`] over N states driven by an [`UpdateRule`]. It
+/// implements [`Estimator`]: the estimate and covariance it reports are the (q, q̇)
+/// marginal; the NEES reuses P's factor.
+#[derive(Debug, Clone, Copy)]
+pub struct Kalman<U, const N: usize = 4> {
+    core: KalmanCore<N>,
+    rule: U,
+}
+
+impl<U, const N: usize> Kalman<U, N> {
+    /// A filter from its core (model, Q, R; started at x̂ = 0, P = 1e-2 I until
+    /// [`Estimator::reset`]) and its rule.
+    pub fn from_parts(core: KalmanCore<N>, rule: U) -> Self {
+        Self { core, rule }
+    }
+
+    /// The Kalman core: x̂, P, Q, R, the process model.
+    pub fn core(&self) -> &KalmanCore<N> {
+        &self.core
+    }
+
+    /// The update rule and its state.
+    pub fn rule(&self) -> &U {
+        &self.rule
+    }
+
+    /// The process model the filter propagates with.
+    pub fn model(&self) -> &ProcessModel {
+        &self.core.model
+    }
+}
+
+impl<U> Kalman<U, 4> {
+    /// A filter over the arm's four states with the configuration's process model,
+    /// Q = diag(`cfg.q`) and R = diag(first m entries of `cfg.r`), and rule `rule`.
+    pub fn with_rule(cfg: &EstimatorConfig, rule: U) -> Self {
+        Self::from_parts(KalmanCore::new(cfg.process, Mat4::from_diagonal(&cfg.q), cfg.r), rule)
+    }
+}
+
+impl<U: UpdateRule<N>, const N: usize> Kalman<U, N>
+where
+    ProcessModel: Propagate<N>,
+{
+    /// The time update with a static torque (what [`Estimator::predict`] runs after
+    /// converting the slice).
+    ///
+    /// # Errors
+    /// As the rule's [`UpdateRule::predict`].
+    #[inline]
+    pub fn predict_arm(&mut self, u: &Vec2, dt: f64) -> Result<(), FilterError> {
+        self.rule.predict(&mut self.core, u, dt)
+    }
+
+    /// The measurement update of dimension `M` without recording the diagnostics: the
+    /// rule's update, returning its innovation (what an IMM bank weighs the mode by).
+    ///
+    /// # Errors
+    /// As the rule's [`UpdateRule::update`].
+    #[inline]
+    pub fn update_arm<const M: usize>(&mut self, y: &State) -> Result<Innovation<M>, FilterError> {
+        self.rule.update::<M>(&mut self.core, y)
+    }
+
+    /// Restarts from the arm's (x̂0, P0) (and the rule's prior of any appended states).
+    #[inline]
+    fn restart(&mut self, x0: &State, p0: &Mat4) {
+        let (tail, tail_var) = self.rule.augmented_prior();
+        self.core.reset_arm(x0, p0, tail, tail_var);
+        self.rule.reset(&mut self.core);
+    }
+
+    /// Replaces x̂ and P (an IMM's mixed prior), leaving the rule's own state as it is.
+    #[inline]
+    pub(crate) fn mix_in(&mut self, x: &SMatrix<f64, N, 1>, p: &SMatrix<f64, N, N>) {
+        self.core.reset(x, p);
+    }
+
+    #[inline]
+    fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
+        let inn = self.rule.update::<M>(&mut self.core, y)?;
+        self.core.diag = diagnostics_of(&inn);
+        Ok(())
+    }
+}
+
+impl<U: UpdateRule<N>, const N: usize> Estimator for Kalman<U, N>
+where
+    ProcessModel: Propagate<N>,
+{
+    fn reset(&mut self, x0: &[f64], p0: DMatrixView<'_, f64>) {
+        self.restart(&super::state_of(x0), &super::mat4_of(p0));
+    }
+
+    fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
+        self.predict_arm(&Vec2::from_column_slice(&u[..2]), dt)
+    }
+
+    fn update(&mut self, z: &Measurement) -> Result<(), FilterError> {
+        match z.mode {
+            MeasureMode::Full => self.update_m::<4>(&z.y),
+            MeasureMode::Position => self.update_m::<2>(&z.y),
+        }
+    }
+
+    fn estimate(&self) -> &[f64] {
+        self.core.state().as_slice()
+    }
+
+    fn covariance(&self) -> Option<DMatrixView<'_, f64>> {
+        Some(super::view4(self.core.covariance()))
+    }
+
+    fn diagnostics(&self) -> &Diagnostics {
+        &self.core.diag
+    }
+
+    fn nees(&self, e: &[f64]) -> Option<f64> {
+        self.core.nees(&super::state_of(e))
+    }
+
+    fn extras(&self) -> Extras {
+        self.rule.extras(&self.core)
+    }
+}

@@ -62,6 +62,8 @@ impl Recorder for NoRecord {}
 /// (reset here), noise from `seed`. `raw` is the `raw` baseline used when the controller
 /// feeds back the raw measurement (it is updated with the same readings). A diverging
 /// filter ends the run early and is flagged in the metrics; it is never an error.
+// Never inlined: `scripts/callgrind-loop` counts the instructions of this function's calls.
+#[inline(never)]
 pub fn run_episode<P: Plant + ?Sized, R: Recorder>(
     sc: &Scenario,
     tm: &Timing,

@@ -210,7 +210,12 @@ impl ArekfRule {
 }
 
 impl UpdateRule for ArekfRule {
-    fn update<const M: usize>(&mut self, core: &mut KalmanCore<4>, y: &State) -> Result<Innovation<M>, FilterError> {
+    #[inline(always)]
+    fn update<const M: usize>(
+        &mut self,
+        core: &mut KalmanCore<4>,
+        y: &State,
+    ) -> Result<Innovation<M>, FilterError> {
         let inn = core.innovation::<M>(y)?;
         let pbar = self.pbar.next(&inn.nu, self.cfg.rho);
         let ekf_branch = match self.cfg.test {

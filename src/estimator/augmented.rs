@@ -44,7 +44,7 @@
 
 use super::core::{Innovation, KalmanCore};
 use super::kalman::{Kalman, UpdateRule};
-use super::process::{Propagate, ProcessModel, discretize};
+use super::process::{ProcessModel, Propagate, discretize};
 use super::{EstimatorConfig, Extras, FilterError};
 use crate::arm::{ArmParams, Trig, solve2};
 use crate::math::{Mat2, State, Vec2};
@@ -282,7 +282,12 @@ impl<const N: usize> AugmentedEkf<N> {
 }
 
 impl<const N: usize> UpdateRule<N> for AugmentedRule<N> {
-    fn update<const M: usize>(&mut self, core: &mut KalmanCore<N>, y: &State) -> Result<Innovation<M>, FilterError> {
+    #[inline(always)]
+    fn update<const M: usize>(
+        &mut self,
+        core: &mut KalmanCore<N>,
+        y: &State,
+    ) -> Result<Innovation<M>, FilterError> {
         let inn = core.kalman_update::<M>(y)?;
         if N >= 7 {
             let (lo, hi) = self.m2_range;
@@ -321,7 +326,14 @@ impl Dmekf {
     /// validated), started at x̂ = 0 until [`Estimator::reset`](super::Estimator::reset).
     pub fn new(cfg: &EstimatorConfig) -> Self {
         let c = cfg.dmekf;
-        AugmentedRule::with(cfg, c.q_d, [0.0, 0.0, c.m2_0], [c.p_d0, c.p_d0, c.p_m0], c.q_m, (c.m2_min, c.m2_max))
+        AugmentedRule::with(
+            cfg,
+            c.q_d,
+            [0.0, 0.0, c.m2_0],
+            [c.p_d0, c.p_d0, c.p_m0],
+            c.q_m,
+            (c.m2_min, c.m2_max),
+        )
     }
 }
 

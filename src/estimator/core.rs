@@ -21,7 +21,7 @@
 //! P = (I − K H) Ξ (I − K H)ᵀ + K R Kᵀ, and any non-finite value or loss of positive
 //! definiteness is a typed [`FilterError`], never a panic and never a NaN carried on.
 
-use super::process::{Propagate, ProcessModel};
+use super::process::{ProcessModel, Propagate};
 use super::{Diagnostics, FilterError};
 use crate::math::{Mat4, State, Vec2};
 use nalgebra::{Cholesky, Const, SMatrix, SVector};
@@ -115,7 +115,7 @@ pub fn innovation_cov<const N: usize, const M: usize, R: MeasurementNoise<M>>(
 /// # Errors
 /// [`FilterError::NonFinite`] for a non-finite reading,
 /// [`FilterError::InnovationNotPositiveDefinite`] when P_y⁻ has no Cholesky factor.
-#[inline]
+#[inline(always)]
 pub fn innovation<const N: usize, const M: usize>(
     x_prior: &SVector<f64, N>,
     xi: &SMatrix<f64, N, N>,
@@ -147,7 +147,7 @@ pub type Posterior<const N: usize> = (SVector<f64, N>, SMatrix<f64, N, N>, Facto
 /// # Errors
 /// [`FilterError::NonFinite`] on a non-finite result,
 /// [`FilterError::CovarianceNotPositiveDefinite`] when the posterior P is not positive definite.
-#[inline]
+#[inline(always)]
 pub fn joseph_update<const N: usize, const M: usize, R: MeasurementNoise<M>>(
     x_prior: &SVector<f64, N>,
     xi: &SMatrix<f64, N, N>,
@@ -179,14 +179,15 @@ pub fn joseph_update<const N: usize, const M: usize, R: MeasurementNoise<M>>(
 /// # Errors
 /// [`FilterError::InnovationNotPositiveDefinite`] when P_y has no factor; as
 /// [`joseph_update`].
-#[inline]
+#[inline(always)]
 pub fn joseph_update_with<const N: usize, const M: usize, R: MeasurementNoise<M>>(
     x_prior: &SVector<f64, N>,
     xi: &SMatrix<f64, N, N>,
     r: &R,
     nu: &SVector<f64, M>,
 ) -> Result<Posterior<N>, FilterError> {
-    let chol = cholesky(innovation_cov::<N, M, R>(xi, r)).ok_or(FilterError::InnovationNotPositiveDefinite)?;
+    let chol =
+        cholesky(innovation_cov::<N, M, R>(xi, r)).ok_or(FilterError::InnovationNotPositiveDefinite)?;
     joseph_update::<N, M, R>(x_prior, xi, r, nu, &chol)
 }
 
@@ -326,7 +327,7 @@ impl<const N: usize> KalmanCore<N> {
     }
 
     /// Refreshes the (q, q̇) marginal copies after x̂ or P changed.
-    #[inline]
+    #[inline(always)]
     fn sync(&mut self) {
         self.xs = self.x.fixed_rows::<4>(0).into_owned();
         self.ps = self.p.fixed_view::<4, 4>(0, 0).into_owned();
@@ -358,7 +359,7 @@ impl<const N: usize> KalmanCore<N> {
 
     /// Takes over a state and covariance computed elsewhere, with the factor of `p` (as
     /// [`joseph_update`] returns them).
-    #[inline]
+    #[inline(always)]
     pub fn set(&mut self, x: SVector<f64, N>, p: SMatrix<f64, N, N>, factor: Factor<N>) {
         self.x = x;
         self.p = p;
@@ -372,7 +373,7 @@ impl<const N: usize> KalmanCore<N> {
     /// # Errors
     /// [`FilterError::NonFinite`] on a non-finite entry,
     /// [`FilterError::CovarianceNotPositiveDefinite`] when P is not positive definite.
-    #[inline]
+    #[inline(always)]
     pub fn set_prior(&mut self, x: SVector<f64, N>, p: &SMatrix<f64, N, N>) -> Result<(), FilterError> {
         let p = symmetrize(p);
         if !all_finite(&x) || !all_finite(&p) {
@@ -389,7 +390,7 @@ impl<const N: usize> KalmanCore<N> {
     /// # Errors
     /// [`FilterError::NonFinite`] on a non-finite input or result,
     /// [`FilterError::CovarianceNotPositiveDefinite`] when P⁻ is not positive definite.
-    #[inline]
+    #[inline(always)]
     pub fn time_update(&mut self, xp: SVector<f64, N>, f: &SMatrix<f64, N, N>) -> Result<(), FilterError> {
         if !all_finite(&xp) || !all_finite(f) {
             return Err(FilterError::NonFinite);
@@ -419,12 +420,16 @@ impl<const N: usize> KalmanCore<N> {
     /// # Errors
     /// [`FilterError::NonFinite`] on a non-finite input or result,
     /// [`FilterError::CovarianceNotPositiveDefinite`] when P⁻ is not positive definite.
-    #[inline]
+    #[inline(always)]
     pub fn ekf_predict(&mut self, u: &Vec2, dt: f64) -> Result<(), FilterError>
     where
         ProcessModel: Propagate<N>,
     {
-        let (xp, f) = self.propagate(u, dt)?;
+        // Not through `propagate`: its Result of (x⁻, F) costs a copy per period.
+        if !u.iter().all(|v| v.is_finite()) {
+            return Err(FilterError::NonFinite);
+        }
+        let (xp, f) = self.model.propagate_n(&self.x, u, dt);
         self.time_update(xp, &f)
     }
 
@@ -433,7 +438,7 @@ impl<const N: usize> KalmanCore<N> {
     ///
     /// # Errors
     /// As [`innovation`].
-    #[inline]
+    #[inline(always)]
     pub fn innovation<const M: usize>(&self, y: &State) -> Result<Innovation<M>, FilterError> {
         innovation::<N, M>(&self.x, &self.p, &self.r, y)
     }
@@ -481,11 +486,11 @@ impl<const N: usize> KalmanCore<N> {
     ///
     /// # Errors
     /// As [`innovation`] and [`joseph_update`].
-    #[inline]
+    #[inline(always)]
     pub fn kalman_update<const M: usize>(&mut self, y: &State) -> Result<Innovation<M>, FilterError> {
         let inn = self.innovation::<M>(y)?;
-        let (p, r) = (self.p, self.r);
-        self.joseph::<M, State>(&p, &r, &inn.nu, &inn.chol)?;
+        let (x, p, factor) = joseph_update::<N, M, State>(&self.x, &self.p, &self.r, &inn.nu, &inn.chol)?;
+        self.set(x, p, factor);
         Ok(inn)
     }
 

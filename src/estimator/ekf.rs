@@ -18,8 +18,12 @@ use crate::math::State;
 pub struct EkfRule;
 
 impl<const N: usize> UpdateRule<N> for EkfRule {
-    #[inline]
-    fn update<const M: usize>(&mut self, core: &mut KalmanCore<N>, y: &State) -> Result<Innovation<M>, FilterError> {
+    #[inline(always)]
+    fn update<const M: usize>(
+        &mut self,
+        core: &mut KalmanCore<N>,
+        y: &State,
+    ) -> Result<Innovation<M>, FilterError> {
         core.kalman_update::<M>(y)
     }
 }

@@ -155,7 +155,12 @@ impl HuberRule {
 }
 
 impl UpdateRule for HuberRule {
-    fn update<const M: usize>(&mut self, core: &mut KalmanCore<4>, y: &State) -> Result<Innovation<M>, FilterError> {
+    #[inline(always)]
+    fn update<const M: usize>(
+        &mut self,
+        core: &mut KalmanCore<4>,
+        y: &State,
+    ) -> Result<Innovation<M>, FilterError> {
         let inn = core.innovation::<M>(y)?;
         let (x_prior, p_prior, r0) = (core.x, core.p, core.r);
         let mut w = self.weights_at::<M>(&r0, &x_prior, y);

@@ -118,7 +118,12 @@ impl IaeRule {
 }
 
 impl UpdateRule for IaeRule {
-    fn update<const M: usize>(&mut self, core: &mut KalmanCore<4>, y: &State) -> Result<Innovation<M>, FilterError> {
+    #[inline(always)]
+    fn update<const M: usize>(
+        &mut self,
+        core: &mut KalmanCore<4>,
+        y: &State,
+    ) -> Result<Innovation<M>, FilterError> {
         if self.m != M {
             self.count = 0;
             self.next = 0;

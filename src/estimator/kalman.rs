@@ -6,7 +6,7 @@
 //! rule (docs/library.md).
 
 use super::core::{Innovation, KalmanCore, diagnostics_of};
-use super::process::{Propagate, ProcessModel};
+use super::process::{ProcessModel, Propagate};
 use super::{Diagnostics, Estimator, EstimatorConfig, Extras, FilterError, MeasureMode, Measurement};
 use crate::math::{Mat4, State, Vec2};
 use nalgebra::{DMatrixView, SMatrix};
@@ -47,14 +47,18 @@ pub trait UpdateRule<const N: usize = 4>: Clone + std::fmt::Debug + Send {
     ///
     /// # Errors
     /// A [`FilterError`] on a non-finite value or a covariance that is not positive definite.
-    fn update<const M: usize>(&mut self, core: &mut KalmanCore<N>, y: &State) -> Result<Innovation<M>, FilterError>;
+    fn update<const M: usize>(
+        &mut self,
+        core: &mut KalmanCore<N>,
+        y: &State,
+    ) -> Result<Innovation<M>, FilterError>;
 
     /// The time update over `dt` seconds with torque `u` held; the EKF's
     /// ([`KalmanCore::ekf_predict`]) unless overridden.
     ///
     /// # Errors
     /// A [`FilterError`] on a non-finite value or a covariance that is not positive definite.
-    #[inline]
+    #[inline(always)]
     fn predict(&mut self, core: &mut KalmanCore<N>, u: &Vec2, dt: f64) -> Result<(), FilterError>
     where
         ProcessModel: Propagate<N>,
@@ -159,7 +163,7 @@ where
         self.core.reset(x, p);
     }
 
-    #[inline]
+    #[inline(always)]
     fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
         let inn = self.rule.update::<M>(&mut self.core, y)?;
         self.core.diag = diagnostics_of(&inn);

@@ -28,7 +28,7 @@ pub use augmented::{
 };
 pub use baseline::{Raw, Truth};
 pub use core::{
-    FadingCovariance, Factor, Innovation, KalmanCore, MeasurementNoise, Posterior, all_finite, cholesky,
+    Factor, FadingCovariance, Innovation, KalmanCore, MeasurementNoise, Posterior, all_finite, cholesky,
     diag_m, innovation, innovation_cov, joseph_update, joseph_update_with, quadratic_form, symmetrize,
 };
 pub use ekf::{Ekf, EkfRule};
@@ -363,7 +363,9 @@ pub fn view4(p: &Mat4) -> DMatrixView<'_, f64> {
 /// The arm's state as a static vector, from an [`Estimator::estimate`] of 4 entries.
 #[inline]
 pub fn state_of(x: &[f64]) -> State {
-    State::from_column_slice(&x[..4])
+    // An array copy: fewer instructions per call than `from_column_slice`'s element loop.
+    let a: [f64; 4] = x[..4].try_into().unwrap_or([f64::NAN; 4]);
+    State::from(a)
 }
 
 /// A covariance view of 4×4 as a static matrix.

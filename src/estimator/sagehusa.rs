@@ -118,7 +118,12 @@ impl SageHusaRule {
 }
 
 impl UpdateRule for SageHusaRule {
-    fn update<const M: usize>(&mut self, core: &mut KalmanCore<4>, y: &State) -> Result<Innovation<M>, FilterError> {
+    #[inline(always)]
+    fn update<const M: usize>(
+        &mut self,
+        core: &mut KalmanCore<4>,
+        y: &State,
+    ) -> Result<Innovation<M>, FilterError> {
         let inn = core.innovation::<M>(y)?;
         let p_prior = core.p;
         let d = self.next_weight();

@@ -114,6 +114,7 @@ impl StfRule {
 }
 
 impl UpdateRule for StfRule {
+    #[inline(always)]
     fn predict(&mut self, core: &mut KalmanCore<4>, u: &Vec2, dt: f64) -> Result<(), FilterError> {
         let (xp, f) = core.propagate(u, dt)?;
         if !xp.iter().chain(f.iter()).all(|v| v.is_finite()) {
@@ -125,7 +126,12 @@ impl UpdateRule for StfRule {
         core.set_prior(xp, &(self.a + q))
     }
 
-    fn update<const M: usize>(&mut self, core: &mut KalmanCore<4>, y: &State) -> Result<Innovation<M>, FilterError> {
+    #[inline(always)]
+    fn update<const M: usize>(
+        &mut self,
+        core: &mut KalmanCore<4>,
+        y: &State,
+    ) -> Result<Innovation<M>, FilterError> {
         let inn = core.innovation::<M>(y)?;
         let v = self.v.next(&inn.nu, self.cfg.rho);
         let tr_n = v.trace()

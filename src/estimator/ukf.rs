@@ -181,6 +181,7 @@ impl UkfRule {
 }
 
 impl UpdateRule for UkfRule {
+    #[inline(always)]
     fn predict(&mut self, core: &mut KalmanCore<4>, u: &Vec2, dt: f64) -> Result<(), FilterError> {
         let factor = match core.factor {
             Some(f) => f,
@@ -195,8 +196,12 @@ impl UpdateRule for UkfRule {
         core.set_prior(x, &p)
     }
 
-    #[inline]
-    fn update<const M: usize>(&mut self, core: &mut KalmanCore<4>, y: &State) -> Result<Innovation<M>, FilterError> {
+    #[inline(always)]
+    fn update<const M: usize>(
+        &mut self,
+        core: &mut KalmanCore<4>,
+        y: &State,
+    ) -> Result<Innovation<M>, FilterError> {
         core.kalman_update::<M>(y)
     }
 }

@@ -197,6 +197,7 @@ impl VbakfRule {
 }
 
 impl UpdateRule for VbakfRule {
+    #[inline(always)]
     fn predict(&mut self, core: &mut KalmanCore<4>, u: &Vec2, dt: f64) -> Result<(), FilterError> {
         core.ekf_predict(u, dt)?;
         let (rho, mf) = (self.cfg.rho, self.m as f64);
@@ -205,7 +206,12 @@ impl UpdateRule for VbakfRule {
         Ok(())
     }
 
-    fn update<const M: usize>(&mut self, core: &mut KalmanCore<4>, y: &State) -> Result<Innovation<M>, FilterError> {
+    #[inline(always)]
+    fn update<const M: usize>(
+        &mut self,
+        core: &mut KalmanCore<4>,
+        y: &State,
+    ) -> Result<Innovation<M>, FilterError> {
         if self.m != M {
             self.start_r(M);
         }
@@ -298,6 +304,7 @@ impl VbrRule {
 }
 
 impl UpdateRule for VbrRule {
+    #[inline(always)]
     fn predict(&mut self, core: &mut KalmanCore<4>, u: &Vec2, dt: f64) -> Result<(), FilterError> {
         core.ekf_predict(u, dt)?;
         self.alpha *= self.cfg.rho;
@@ -305,7 +312,12 @@ impl UpdateRule for VbrRule {
         Ok(())
     }
 
-    fn update<const M: usize>(&mut self, core: &mut KalmanCore<4>, y: &State) -> Result<Innovation<M>, FilterError> {
+    #[inline(always)]
+    fn update<const M: usize>(
+        &mut self,
+        core: &mut KalmanCore<4>,
+        y: &State,
+    ) -> Result<Innovation<M>, FilterError> {
         let (x_prior, p_prior) = (core.x, core.p);
         let inn = innovation::<4, M>(&x_prior, &p_prior, &self.r_estimate(), y)?;
         let alpha = self.alpha.add_scalar(0.5);

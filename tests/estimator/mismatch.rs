@@ -7,8 +7,8 @@ use crate::support::Arm2;
 use arekf_bench::arm::ArmParams;
 use arekf_bench::estimator::{
     Dekf, DekfConfig, Dmekf, DmekfConfig, Ekf, Estimator, EstimatorConfig, Iae, IaeConfig, Imm, ImmConfig,
-    ImmModeKind, MeasureMode, Measurement, ModeList, ProcessModel, Stf, StfConfig, Ukf, Vbr, VbrConfig, augmented_derivative,
-    augmented_propagate, build, lumped_disturbance,
+    ImmModeKind, MeasureMode, Measurement, ModeList, ProcessModel, Stf, StfConfig, Ukf, Vbr, VbrConfig,
+    augmented_derivative, augmented_propagate, build, lumped_disturbance,
 };
 use arekf_bench::math::{Mat4, State, Vec2};
 use arekf_bench::plant::{AnalyticPlant, Plant};
@@ -84,7 +84,11 @@ fn stf_without_fading_is_the_ekf_bit_for_bit() {
 fn imm_of_identical_ekfs_is_the_ekf() {
     for mode in [MeasureMode::Full, MeasureMode::Position] {
         let m2 = ModeList::try_from(vec![1.0, 1.0, 1.0]).unwrap();
-        let cfg = EstimatorConfig { mode, imm: ImmConfig { m2, p_stay: 0.9, ..ImmConfig::default() }, ..Default::default() };
+        let cfg = EstimatorConfig {
+            mode,
+            imm: ImmConfig { m2, p_stay: 0.9, ..ImmConfig::default() },
+            ..Default::default()
+        };
         let (mut ekf, mut imm) = (Ekf::new(&cfg), Imm::new(&cfg));
         start(&mut ekf);
         start(&mut imm);

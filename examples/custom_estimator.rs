@@ -1,8 +1,11 @@
 //! Your own estimator in the whole `arekf-bench` command line: an alpha–beta filter on the
-//! joint angles, registered as `alphabeta` beside the built-ins.
+//! joint angles, registered as `alphabeta` beside the built-ins, with its own tuning type read
+//! from the scenario's `[estimator.alphabeta]` table (`alpha`, `beta`; checked, recorded in the
+//! manifest like a built-in's).
 //!
 //! ```text
 //! cargo run --release --example custom_estimator -- run --scenario nominal --estimator ekf --estimator alphabeta
+//! cargo run --release --example custom_estimator -- run --estimator alphabeta --set estimator.alphabeta.alpha=0.3
 //! ```
 //!
 //! The filter predicts q⁺ = q + Ts q̇ (q̇ held), then corrects with the position residual
@@ -11,9 +14,44 @@
 //! computed for it, like the `raw` baseline.
 
 use arekf_bench::estimator::{Diagnostics, Estimator, EstimatorConfig, FilterError, Measurement};
-use arekf_bench::registry::Registry;
+use arekf_bench::registry::{Registry, Tuning};
 use nalgebra::DMatrixView;
+use serde::{Deserialize, Serialize};
 use std::process::ExitCode;
+
+/// `[estimator.alphabeta]`: the filter's gains.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct AlphaBetaConfig {
+    /// Position gain α (dimensionless, 0 < α ≤ 1).
+    alpha: f64,
+    /// Velocity gain β (dimensionless, 0 ≤ β < 2), applied as β / Ts.
+    beta: f64,
+}
+
+impl Default for AlphaBetaConfig {
+    fn default() -> Self {
+        Self { alpha: 0.5, beta: 0.1 }
+    }
+}
+
+impl Tuning for AlphaBetaConfig {
+    fn validate(&self) -> arekf_bench::Result<()> {
+        let bad = |key: &str, v: f64, range: &str| {
+            arekf_bench::Error::scenario(
+                format!("estimator.alphabeta.{key}"),
+                format!("{v} is not allowed: {key} must be {range}"),
+            )
+        };
+        if !(self.alpha > 0.0 && self.alpha <= 1.0) {
+            return Err(bad("alpha", self.alpha, "in (0, 1]"));
+        }
+        if !(0.0..2.0).contains(&self.beta) {
+            return Err(bad("beta", self.beta, "in [0, 2)"));
+        }
+        Ok(())
+    }
+}
 
 /// An alpha–beta filter on the joint angles, for any number of joints n (state (q, q̇), 2n
 /// entries).
@@ -30,8 +68,9 @@ struct AlphaBeta {
 }
 
 impl AlphaBeta {
-    fn new(cfg: &EstimatorConfig) -> Self {
-        Self { alpha: 0.5, beta: 0.1, ts: cfg.process.ts, x: vec![0.0; 4], diag: Diagnostics::NONE }
+    fn new(cfg: &EstimatorConfig, tuning: &AlphaBetaConfig) -> Self {
+        let AlphaBetaConfig { alpha, beta } = *tuning;
+        Self { alpha, beta, ts: cfg.process.ts, x: vec![0.0; 4], diag: Diagnostics::NONE }
     }
 }
 
@@ -76,7 +115,11 @@ impl Estimator for AlphaBeta {
 
 fn main() -> ExitCode {
     let mut registry = Registry::new();
-    if let Err(e) = registry.register("alphabeta", |cfg| Box::new(AlphaBeta::new(cfg))) {
+    if let Err(e) = registry.register::<AlphaBetaConfig>(
+        "alphabeta",
+        "alpha–beta filter on the joint angles (no covariance)",
+        |cfg, tuning| Box::new(AlphaBeta::new(cfg, tuning)),
+    ) {
         eprintln!("error: {e}");
         return ExitCode::from(2);
     }

@@ -5,6 +5,7 @@ use crate::cli::{CommonArgs, RunArgs};
 use crate::longrun::{self, OutputLock};
 use crate::output::manifest::{CellTiming, Manifest, Shard, Versions};
 use crate::output::{self, Publisher};
+use crate::registry::Registry;
 use crate::runner::Plan;
 use crate::scenario::{Grid, ScenarioSource};
 use crate::{Error, Result};
@@ -21,7 +22,7 @@ pub const DEFAULT_ESTIMATORS: [&str; 2] = ["ekf", "arekf"];
 ///
 /// # Errors
 /// Any bad input, named.
-pub fn plan(common: &CommonArgs, grid: Grid) -> Result<Plan> {
+pub fn plan(registry: &Registry, common: &CommonArgs, grid: Grid) -> Result<Plan> {
     let source = ScenarioSource::load(&common.scenario)?;
     let estimators = if common.estimators.is_empty() {
         DEFAULT_ESTIMATORS.iter().map(|s| s.to_string()).collect()
@@ -46,7 +47,15 @@ pub fn plan(common: &CommonArgs, grid: Grid) -> Result<Plan> {
         return Err(Error::Usage(format!("--seeds {} is more than {MAX_SEEDS}", common.seeds)));
     }
     let timeouts = crate::plugin::Timeouts::parse(&common.plugin_timeout)?;
-    Plan::new_with(&source, &common.sets, grid, estimators, (common.seed..=last).collect(), timeouts)
+    Plan::new_with(
+        registry,
+        &source,
+        &common.sets,
+        grid,
+        estimators,
+        (common.seed..=last).collect(),
+        timeouts,
+    )
 }
 
 /// How [`run`] ended.
@@ -78,8 +87,8 @@ pub enum RunOutcome {
 ///
 /// # Errors
 /// Bad input, a folder in use, or an output folder that cannot be written.
-pub fn run(args: &RunArgs) -> Result<RunOutcome> {
-    let plan = plan(&args.common, Grid::default())?;
+pub fn run(registry: &Registry, args: &RunArgs) -> Result<RunOutcome> {
+    let plan = plan(registry, &args.common, Grid::default())?;
     let out = args.out.clone().unwrap_or_else(|| Path::new("results").join(&plan.scenario_name));
     output::prepare_dir(&out)?;
     // The handlers are in place before the lock and the staging folder exist, so a stop

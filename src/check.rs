@@ -603,13 +603,13 @@ fn tolerance(flag: &str, given: Option<f64>, all: Option<f64>, default: f64) -> 
 /// # Errors
 /// Bad input (exit 2): a bad flag, scenario, override or model, or a `--junit` path that is a
 /// folder or cannot be written (then no file is written).
-pub fn run(args: &CheckArgs) -> Result<(String, bool)> {
+pub fn run(args: &CheckArgs, registry: &crate::estimator::Registry) -> Result<(String, bool)> {
     if let Some(path) = &args.junit {
         let mut inputs: Vec<&Path> = args.model.iter().map(|p| p.as_path()).collect();
         inputs.extend(args.scenario.iter().map(Path::new));
         junit_target(path, &inputs)?;
     }
-    match report_for(args) {
+    match report_for(args, registry) {
         Ok(report) => {
             if let Some(path) = &args.junit {
                 write_junit(path, &report.to_junit())?;
@@ -743,7 +743,7 @@ fn check_set_key(assignment: &str) -> Result<()> {
 }
 
 /// The report of `check` (everything but writing it).
-fn report_for(args: &CheckArgs) -> Result<CheckReport> {
+fn report_for(args: &CheckArgs, registry: &crate::estimator::Registry) -> Result<CheckReport> {
     if !(1..=MAX_STATES).contains(&args.states) {
         return Err(Error::Usage(format!("--states {}: must be between 1 and {MAX_STATES}", args.states)));
     }
@@ -771,7 +771,7 @@ fn report_for(args: &CheckArgs) -> Result<CheckReport> {
             plant_keys.push(*k);
         }
     }
-    let sc = source.resolve()?;
+    let sc = source.resolve(registry)?;
     if sc.plant.engine == Engine::Analytic {
         return Err(Error::scenario(
             "plant.engine",

@@ -2,7 +2,7 @@
 //! depend on it); `docs/outputs.md` and the README describe it.
 
 use clap::builder::{PossibleValuesParser, TypedValueParser};
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
 use std::path::PathBuf;
 
 use crate::aggregate::grid_metrics;
@@ -10,6 +10,38 @@ use crate::metrics::Metric;
 use crate::sweep::DEFAULT_METRIC;
 
 pub use crate::entry::main_with;
+
+/// Parses `args` (the program name first) as the command line, with the `--estimator` help of
+/// `run`, `sweep`, `suite` and `bench` listing `registry`'s names (the suite's its default
+/// list), and `plugin NAME`'s the names it can serve.
+///
+/// # Errors
+/// clap's error (also for `--help` and `--version`, as [`Parser::try_parse_from`]).
+pub fn parse_with<I, T>(registry: &crate::registry::Registry, args: I) -> Result<Cli, clap::Error>
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    let names = registry.names().collect::<Vec<_>>().join(", ");
+    let run = format!(
+        "Estimator to run (repeatable): {names}, or exec:COMMAND for a plug-in (COMMAND split into words like a shell would, no shell run)"
+    );
+    let suite = format!(
+        "Estimator to run (repeatable; default: {}), or exec:COMMAND for a plug-in",
+        registry.suite_names().join(", ")
+    );
+    let bench = format!(
+        "Estimator to time in the full loop (repeatable; default ekf and arekf): {names}; exec:COMMAND times a plug-in"
+    );
+    let plugin = format!("The estimator to serve: {names}");
+    let mut cmd = Cli::command();
+    for (sub, help) in [("run", &run), ("sweep", &run), ("suite", &suite), ("bench", &bench)] {
+        cmd = cmd.mut_subcommand(sub, |c| c.mut_arg("estimators", |a| a.help(help.clone())));
+    }
+    cmd = cmd.mut_subcommand("plugin", |c| c.mut_arg("name", |a| a.help(plugin)));
+    let matches = cmd.try_get_matches_from(args)?;
+    Cli::from_arg_matches(&matches)
+}
 
 /// `--metric`: the name of a metric a sweep's report and figures can show.
 fn grid_metric() -> impl TypedValueParser<Value = Metric> {
@@ -53,7 +85,7 @@ pub enum Command {
     /// Serve estimator NAME over the plug-in protocol on stdin/stdout, as plug-in
     /// `plugin-NAME` (the reference plug-in: `--estimator "exec:arekf-bench plugin ekf"`).
     Plugin {
-        /// A built-in (or registered) estimator.
+        /// A built-in (or registered) estimator (`--help` lists them).
         name: String,
     },
     /// The benchmark suite: every battery scenario × estimator × seed, scored into a
@@ -83,9 +115,8 @@ pub struct CommonArgs {
     /// Preset name (paper, nominal, matched) or a scenario TOML file; a file path wins.
     #[arg(long, default_value = "paper")]
     pub scenario: String,
-    /// Estimator to run (repeatable): ekf, arekf, ukf, huber, sagehusa, stf, vbakf, vbr, imm,
-    /// dekf, dmekf, iae, raw, truth, or exec:COMMAND for a plug-in (COMMAND split into words
-    /// like a shell would, no shell run).
+    /// Estimator to run (repeatable): a name of the registry (listed here by `--help`), or
+    /// exec:COMMAND for a plug-in (COMMAND split into words like a shell would, no shell run).
     #[arg(long = "estimator", value_name = "E")]
     pub estimators: Vec<String>,
     /// Plug-in time limits, s: START,STEP (start-up and each run's configuration; each step)
@@ -200,7 +231,8 @@ pub struct CheckArgs {
 /// `suite` options.
 #[derive(Debug, Clone, Args)]
 pub struct SuiteArgs {
-    /// Estimator to run (repeatable; default: every built-in filter and raw, not truth).
+    /// Estimator to run (repeatable; default: the registry's suite list, every built-in filter
+    /// and raw, not truth).
     #[arg(long = "estimator", value_name = "E")]
     pub estimators: Vec<String>,
     /// Plug-in time limits, s: START,STEP (start-up and each run's configuration; each step)

@@ -7,26 +7,24 @@ use crate::cli::{Cli, Command, CommonArgs};
 use crate::registry::Registry;
 use crate::scenario::{Grid, GridAxis};
 use crate::{app, bench, check, longrun, output, suite, sweep};
-use clap::Parser;
 use std::process::ExitCode;
 
 /// Runs the `arekf-bench` command line (arguments from the environment) with the estimators
-/// of `registry` available beside the built-ins under their names, in `run`, `sweep`,
-/// `bench` and `plugin`:
+/// of `registry` (the built-ins of [`Registry::new`] and any registered), passed down to
+/// `run`, `sweep`, `suite`, `check`, `merge`, `bench` and `plugin`; `--help` lists its names:
 ///
 /// ```no_run
 /// use arekf_bench::registry::Registry;
 /// fn main() -> std::process::ExitCode {
 ///     let registry = Registry::new();
-///     // registry.register("myfilter", |cfg| Box::new(MyFilter::new(cfg)))?;
+///     // registry.register::<MyConfig>("myfilter", "what it is", |cfg, t| Box::new(MyFilter::new(cfg, t)))?;
 ///     arekf_bench::cli::main_with(registry)
 /// }
 /// ```
 ///
 /// (`examples/custom_estimator.rs` is a complete one.)
 pub fn main_with(registry: Registry) -> ExitCode {
-    crate::registry::install(registry);
-    let code = run_cli();
+    let code = run_cli(&registry);
     crate::plugin::shutdown_worker();
     if code == ExitCode::SUCCESS && crate::plugin::failed_runs() > 0 {
         eprintln!(
@@ -38,8 +36,8 @@ pub fn main_with(registry: Registry) -> ExitCode {
     code
 }
 
-fn run_cli() -> ExitCode {
-    let cli = match Cli::try_parse() {
+fn run_cli(registry: &Registry) -> ExitCode {
+    let cli = match crate::cli::parse_with(registry, std::env::args_os()) {
         Ok(cli) => cli,
         Err(e) if e.kind() == clap::error::ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
             // Bare `arekf-bench`: the usage and the subcommands on stderr, bad input.
@@ -64,7 +62,7 @@ fn run_cli() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    match dispatch(cli) {
+    match dispatch(cli, registry) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e}");
@@ -101,9 +99,9 @@ fn say(text: &str) {
     let _ = out.write_all(text.as_bytes()).and_then(|()| out.flush());
 }
 
-fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
+fn dispatch(cli: Cli, registry: &Registry) -> crate::Result<ExitCode> {
     match cli.command {
-        Command::Run(args) => match app::run(&args)? {
+        Command::Run(args) => match app::run(registry, &args)? {
             app::RunOutcome::Done { table, out } => {
                 say(&format!("{table}results in {}\n", out.display()));
                 Ok(ExitCode::SUCCESS)
@@ -118,7 +116,7 @@ fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
             }
         },
         Command::Check(args) => {
-            let (stdout, ok) = check::run(&args)?;
+            let (stdout, ok) = check::run(&args, registry)?;
             say(&stdout);
             Ok(if ok { ExitCode::SUCCESS } else { ExitCode::from(1) })
         }
@@ -146,7 +144,7 @@ fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
                 grid.axes.push(GridAxis::parse(g)?);
             }
             let shard = args.shard.as_deref().map(sweep::parse_shard).transpose()?;
-            let plan = app::plan(&args.common, grid)?;
+            let plan = app::plan(registry, &args.common, grid)?;
             let opts = sweep::SweepOptions {
                 threads: args.common.jobs,
                 shard,
@@ -171,12 +169,12 @@ fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
                 }
             }
         }
-        Command::Suite(args) => suite::command(&args, &say),
+        Command::Suite(args) => suite::command(registry, &args, &say),
         Command::Merge { out, dirs, metric, force_lock } => {
             longrun::check_merge_folders(&dirs, &out)?;
             let text = match suite::merge(&dirs, &out, force_lock)? {
                 Some(text) => text,
-                None => sweep::merge(&dirs, &out, metric, force_lock)?,
+                None => sweep::merge(registry, &dirs, &out, metric, force_lock)?,
             };
             say(&text);
             Ok(ExitCode::SUCCESS)
@@ -203,7 +201,7 @@ fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
             } else {
                 args.estimators.clone()
             };
-            let plan = app::plan(&common, Grid::default())?;
+            let plan = app::plan(registry, &common, Grid::default())?;
             say(&format!("{}\n", bench::bench(&plan, args.steps, args.repeats)?));
             Ok(ExitCode::SUCCESS)
         }
@@ -216,7 +214,7 @@ fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
             };
             let mut input = std::io::BufReader::new(fd(std::io::stdin().as_fd().try_clone_to_owned())?);
             let mut output = std::io::BufWriter::new(fd(std::io::stdout().as_fd().try_clone_to_owned())?);
-            crate::plugin::serve(&name, &mut input, &mut output)?;
+            crate::plugin::serve(registry, &name, &mut input, &mut output)?;
             Ok(ExitCode::SUCCESS)
         }
     }

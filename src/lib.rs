@@ -13,8 +13,9 @@
 //!   over a control period, update with the reading at its end, the estimate and its
 //!   covariance), with [`estimator::FilterError`] for a numerical failure (a divergence, never a
 //!   panic) and the built-in filters in [`estimator`].
-//! - [`registry::Registry`]: estimator names and their factories; [`cli::main_with`] runs the
-//!   whole command line (`run`, `sweep`, `suite`, `check`, …) with a registry, so a user's
+//! - [`registry::Registry`]: the one list of estimators (name, one-line summary, factory, each
+//!   with its own [`registry::Tuning`] read from `[estimator.<name>]`); [`cli::main_with`] runs
+//!   the whole command line (`run`, `sweep`, `suite`, `check`, …) with a registry, so a user's
 //!   binary gets every command with its own filters beside the built-ins.
 //! - [`arm::ArmParams`]: the analytic model (D, C, G, forward dynamics and its Jacobian), and
 //!   [`scenario`]: the scenario file, its presets and `--set` overrides.
@@ -29,7 +30,7 @@
 //!
 //! ```
 //! use arekf_bench::estimator::{Diagnostics, Estimator, FilterError, MeasureMode, Measurement};
-//! use arekf_bench::registry::Registry;
+//! use arekf_bench::registry::{NoTuning, Registry};
 //! use nalgebra::DMatrixView;
 //!
 //! /// Any number of joints: the state is (q, q̇), 2n entries.
@@ -62,7 +63,9 @@
 //!
 //! let mut registry = Registry::new();
 //! registry
-//!     .register("hold", |_cfg| Box::new(Hold { x: vec![0.0; 4], elapsed: 0.0, diag: Diagnostics::NONE }))
+//!     .register("hold", "holds the last position reading", |_cfg, _: &NoTuning| {
+//!         Box::new(Hold { x: vec![0.0; 4], elapsed: 0.0, diag: Diagnostics::NONE })
+//!     })
 //!     .unwrap();
 //! assert!(registry.names().any(|n| n == "hold"));
 //!

@@ -1,98 +1,21 @@
-//! The estimator registry: the built-ins, the estimators a user's binary registers
-//! ([`crate::cli::main_with`]), and plug-ins (`exec:COMMAND`) — one factory every command
-//! (`run`, `sweep`, `bench`, `plugin`, and any that plans runs) builds its estimators from.
+//! Estimators by name for the commands: the [`Registry`] (the built-ins and the estimators a
+//! user's binary registers, handed to [`crate::cli::main_with`] and passed down to every
+//! command) and plug-ins (`exec:COMMAND`) — what every command (`run`, `sweep`, `suite`,
+//! `bench`, `plugin`) builds its estimators from.
 
-use crate::estimator::{self, Estimator, EstimatorConfig};
+pub use crate::estimator::{Entry, NoTuning, Registry, Tuning};
+
+use crate::estimator::Estimator;
 use crate::plugin::{self, FaultSlot, PluginEstimator, PluginSpec, Timeouts};
 use crate::scenario::Scenario;
 use crate::{Error, Result};
-use std::sync::{Arc, Mutex, OnceLock};
-
-/// Makes a user's estimator from the run's configuration (nominal model, Ts, Q, R, sensor,
-/// tuning). The loop calls [`Estimator::reset`] before every run.
-pub type Factory = Arc<dyn Fn(&EstimatorConfig) -> Box<dyn Estimator> + Send + Sync>;
-
-/// Estimators added by a user's binary, by name.
-#[derive(Clone, Default)]
-pub struct Registry {
-    entries: Vec<(String, Factory)>,
-}
-
-impl std::fmt::Debug for Registry {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_list().entries(self.entries.iter().map(|e| &e.0)).finish()
-    }
-}
-
-impl Registry {
-    /// No estimators beyond the built-ins.
-    pub fn new() -> Self {
-        Self::default()
-    }
-
-    /// Adds estimator `name`, made by `factory`.
-    ///
-    /// # Errors
-    /// [`Error::Usage`] when `name` is not a plain name (a lowercase letter, then lowercase
-    /// letters, digits, `-` or `_`), is a built-in's, or is registered already.
-    pub fn register(
-        &mut self,
-        name: &str,
-        factory: impl Fn(&EstimatorConfig) -> Box<dyn Estimator> + Send + Sync + 'static,
-    ) -> Result<&mut Self> {
-        if !plugin::is_plain_name(name) {
-            return Err(Error::Usage(format!(
-                "estimator name `{name}` is not a plain name (a lowercase letter, then lowercase letters, digits, - or _)"
-            )));
-        }
-        if estimator::ESTIMATOR_NAMES.contains(&name) || self.entries.iter().any(|e| e.0 == name) {
-            return Err(Error::Usage(format!("estimator `{name}` is already registered")));
-        }
-        self.entries.push((name.to_string(), Arc::new(factory)));
-        Ok(self)
-    }
-
-    /// The registered names, in registration order.
-    pub fn names(&self) -> impl Iterator<Item = &str> {
-        self.entries.iter().map(|e| e.0.as_str())
-    }
-}
-
-static REGISTRY: OnceLock<Registry> = OnceLock::new();
-
-/// Makes `registry` the process's (once; later calls are ignored and return false).
-pub fn install(registry: Registry) -> bool {
-    REGISTRY.set(registry).is_ok()
-}
-
-fn user() -> Option<&'static Registry> {
-    REGISTRY.get()
-}
-
-/// Whether `name` is a built-in or a registered estimator.
-pub fn knows(name: &str) -> bool {
-    estimator::ESTIMATOR_NAMES.contains(&name) || user().is_some_and(|r| r.names().any(|n| n == name))
-}
-
-/// Every known name: the built-ins, then the registered ones.
-pub fn names() -> Vec<String> {
-    let mut v: Vec<String> = estimator::ESTIMATOR_NAMES.iter().map(|s| s.to_string()).collect();
-    if let Some(r) = user() {
-        v.extend(r.names().map(str::to_string));
-    }
-    v
-}
-
-/// Builds the built-in or registered estimator `name` from `cfg`.
-pub fn build_named(name: &str, cfg: &EstimatorConfig) -> Option<Box<dyn Estimator>> {
-    estimator::build(name, cfg).or_else(|| user()?.entries.iter().find(|e| e.0 == name).map(|e| (e.1)(cfg)))
-}
+use std::sync::{Arc, Mutex};
 
 /// What an `--estimator` argument names, resolved before any run.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone)]
 pub enum EstimatorSpec {
-    /// A built-in or registered estimator.
-    Named(String),
+    /// A built-in or registered estimator: its registry row.
+    Named(Entry),
     /// A plug-in child.
     Plugin(Arc<PluginSpec>),
 }
@@ -101,26 +24,42 @@ impl EstimatorSpec {
     /// The argument as given on the command line (`exec:…` for a plug-in).
     pub fn argument(&self) -> String {
         match self {
-            Self::Named(n) => n.clone(),
+            Self::Named(e) => e.name().to_string(),
             Self::Plugin(p) => format!("{}{}", plugin::EXEC_PREFIX, p.command),
         }
     }
 }
 
-/// Resolves `--estimator` arguments: names must be known; each `exec:` command is started
-/// once to learn its name, which must be plain, differ from every other estimator's, and not
-/// be a built-in's. Returns (name shown in outputs, spec) per argument.
+impl PartialEq for EstimatorSpec {
+    /// The same argument (a registry row is its name).
+    fn eq(&self, other: &Self) -> bool {
+        match (self, other) {
+            (Self::Named(a), Self::Named(b)) => a.name() == b.name(),
+            (Self::Plugin(a), Self::Plugin(b)) => a == b,
+            _ => false,
+        }
+    }
+}
+
+/// Resolves `--estimator` arguments against `registry`: names must be known; each `exec:`
+/// command is started once to learn its name, which must be plain, differ from every other
+/// estimator's, and not be a registered one's. Returns (name shown in outputs, spec) per
+/// argument.
 ///
 /// # Errors
 /// [`Error::Usage`] naming the problem.
-pub fn resolve(args: &[String], timeouts: Timeouts) -> Result<Vec<(String, EstimatorSpec)>> {
+pub fn resolve(
+    registry: &Registry,
+    args: &[String],
+    timeouts: Timeouts,
+) -> Result<Vec<(String, EstimatorSpec)>> {
     let mut out: Vec<(String, EstimatorSpec)> = Vec::with_capacity(args.len());
     for a in args {
         let (name, spec) = match PluginSpec::parse(a, timeouts) {
             Some(spec) => {
                 let spec = Arc::new(spec?);
                 let name = plugin::probe_name(&spec)?;
-                if knows(&name) {
+                if registry.knows(&name) {
                     return Err(Error::Usage(format!(
                         "plug-in exec:{} calls itself `{name}`, which is a built-in estimator's name: plug-ins need a name of their own",
                         spec.command
@@ -128,13 +67,15 @@ pub fn resolve(args: &[String], timeouts: Timeouts) -> Result<Vec<(String, Estim
                 }
                 (name, EstimatorSpec::Plugin(spec))
             }
-            None if knows(a) => (a.clone(), EstimatorSpec::Named(a.clone())),
-            None => {
-                return Err(Error::Usage(format!(
-                    "unknown estimator `{a}`: expected one of {}, or exec:COMMAND for a plug-in",
-                    names().join(", ")
-                )));
-            }
+            None => match registry.get(a) {
+                Some(e) => (a.clone(), EstimatorSpec::Named(e.clone())),
+                None => {
+                    return Err(Error::Usage(format!(
+                        "unknown estimator `{a}`: expected one of {}, or exec:COMMAND for a plug-in",
+                        registry.names().collect::<Vec<_>>().join(", ")
+                    )));
+                }
+            },
         };
         if out.iter().any(|(n, _)| *n == name) {
             return Err(Error::Usage(format!(
@@ -152,6 +93,7 @@ pub fn resolve(args: &[String], timeouts: Timeouts) -> Result<Vec<(String, Estim
 /// # Errors
 /// [`Error::Usage`] when the lists differ in length or an argument is not valid.
 pub fn resolve_named(
+    registry: &Registry,
     args: &[String],
     names: Vec<String>,
     timeouts: Timeouts,
@@ -163,8 +105,10 @@ pub fn resolve_named(
     for (a, n) in args.iter().zip(&names) {
         specs.push(match PluginSpec::parse(a, timeouts) {
             Some(spec) => EstimatorSpec::Plugin(Arc::new(spec?)),
-            None if knows(a) && a == n => EstimatorSpec::Named(a.clone()),
-            None => return Err(Error::Usage(format!("manifest.json: unknown estimator `{a}`"))),
+            None => match registry.get(a) {
+                Some(e) if a == n => EstimatorSpec::Named(e.clone()),
+                _ => return Err(Error::Usage(format!("manifest.json: unknown estimator `{a}`"))),
+            },
         });
     }
     Ok((names, specs))
@@ -188,16 +132,17 @@ pub struct RunContext<'a> {
 /// Builds the estimator of one run; for a plug-in also the slot where a protocol fault lands.
 ///
 /// # Errors
-/// [`Error::Usage`] for an unknown name (resolved earlier, so only on misuse).
+/// [`Error::Scenario`] for a tuning table the estimator refuses (resolved earlier, so only on
+/// misuse).
 pub fn build(
     name: &str,
     spec: &EstimatorSpec,
     ctx: &RunContext<'_>,
 ) -> Result<(Box<dyn Estimator>, Option<FaultSlot>)> {
     match spec {
-        EstimatorSpec::Named(n) => {
-            let est = build_named(n, &ctx.scenario.estimator_config())
-                .ok_or_else(|| Error::Usage(format!("unknown estimator `{n}`")))?;
+        EstimatorSpec::Named(e) => {
+            let est =
+                e.build(&ctx.scenario.estimator_config(), ctx.scenario.estimator.tuning.get(e.name()))?;
             Ok((est, None))
         }
         EstimatorSpec::Plugin(p) => {

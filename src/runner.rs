@@ -8,7 +8,7 @@ use crate::output::TraceWriter;
 use crate::plant::ModelParams;
 use crate::plant::{AnalyticPlant, MujocoPlant, Plant};
 use crate::plugin::Timeouts;
-use crate::registry::{self, EstimatorSpec, RunContext};
+use crate::registry::{self, EstimatorSpec, Registry, RunContext};
 use crate::scenario::{
     Engine, Grid, Origin, PlantChange, PlantConfig, Scenario, ScenarioSource, Timing, parse_value,
     plant_changes,
@@ -80,13 +80,14 @@ impl Plan {
     /// # Errors
     /// The first problem found, naming it.
     pub fn new(
+        registry: &Registry,
         source: &ScenarioSource,
         sets: &[String],
         grid: Grid,
         estimators: Vec<String>,
         seeds: Vec<u64>,
     ) -> Result<Self> {
-        Self::build(source, sets, grid, estimators, seeds, None, Timeouts::default(), None)
+        Self::build(registry, source, sets, grid, estimators, seeds, None, Timeouts::default(), None)
     }
 
     /// [`Plan::new`] with the plug-ins' time limits. Every `exec:` estimator is started once
@@ -95,6 +96,7 @@ impl Plan {
     /// # Errors
     /// The first problem found, naming it.
     pub fn new_with(
+        registry: &Registry,
         source: &ScenarioSource,
         sets: &[String],
         grid: Grid,
@@ -102,13 +104,14 @@ impl Plan {
         seeds: Vec<u64>,
         timeouts: Timeouts,
     ) -> Result<Self> {
-        Self::build(source, sets, grid, estimators, seeds, None, timeouts, None)
+        Self::build(registry, source, sets, grid, estimators, seeds, None, timeouts, None)
     }
 
     /// [`Plan::new`], with the cells' timing given (from a manifest: no model file needed),
     /// and the plug-ins' names when known (from a manifest: no child is started).
     #[allow(clippy::too_many_arguments)]
     fn build(
+        registry: &Registry,
         source: &ScenarioSource,
         sets: &[String],
         grid: Grid,
@@ -134,7 +137,7 @@ impl Plan {
                 )));
             }
         }
-        let base = src.resolve()?;
+        let base = src.resolve(registry)?;
         for (k, e) in estimators.iter().enumerate() {
             if estimators[..k].contains(e) {
                 return Err(Error::Usage(format!("--estimator {e} is given twice")));
@@ -167,7 +170,7 @@ impl Plan {
             for (k, v) in grid.cell(i) {
                 cs.set_value_as(&k, parse_value(&v), Origin::Grid)?;
             }
-            let scenario = cs.resolve().map_err(|e| in_cell(e, &grid, i))?;
+            let scenario = cs.resolve(registry).map_err(|e| in_cell(e, &grid, i))?;
             let label = grid.label(i);
             let (timing, model) = match timings {
                 Some(t) => (t[i], None),
@@ -195,8 +198,8 @@ impl Plan {
             cells.push(Cell { label, scenario, timing, model });
         }
         let (estimators, specs) = match names {
-            Some(names) => registry::resolve_named(&estimators, names, timeouts)?,
-            None => registry::resolve(&estimators, timeouts)?.into_iter().unzip(),
+            Some(names) => registry::resolve_named(registry, &estimators, names, timeouts)?,
+            None => registry::resolve(registry, &estimators, timeouts)?.into_iter().unzip(),
         };
         if timings.is_none() {
             let plugins: Vec<&str> = estimators
@@ -231,7 +234,7 @@ impl Plan {
     ///
     /// # Errors
     /// A manifest that does not describe a valid plan.
-    pub fn from_manifest(m: &crate::output::Manifest) -> Result<Self> {
+    pub fn from_manifest(registry: &Registry, m: &crate::output::Manifest) -> Result<Self> {
         let bad = |e: String| Error::Usage(format!("manifest.json: {e}"));
         let table = match toml::Value::try_from(&m.scenario).map_err(|e| bad(e.to_string()))? {
             toml::Value::Table(t) => t,
@@ -246,6 +249,7 @@ impl Plan {
             .map(|t| Timing { steps: t.steps, substeps: t.substeps, timestep: t.plant_timestep })
             .collect();
         let mut plan = Self::build(
+            registry,
             &ScenarioSource { table, ..ScenarioSource::default() },
             &[],
             grid,
@@ -315,7 +319,9 @@ impl Plan {
         };
         let (mut est, fault) = registry::build(name, &self.specs[job.estimator], &ctx)?;
         let mut raw = match sc.controller.feedback {
-            crate::control::Feedback::Raw => Some(build("raw", &cfg)?),
+            crate::control::Feedback::Raw => {
+                Some(Box::new(estimator::Raw::new(cfg.process.ts)) as Box<dyn Estimator>)
+            }
             _ => None,
         };
         let (metrics, wall_s) = with_plant(sc, &cell.timing, |plant| {
@@ -444,10 +450,6 @@ pub fn pool(threads: usize) -> Result<rayon::ThreadPool> {
         .num_threads(threads)
         .build()
         .map_err(|e| Error::Usage(format!("cannot start {threads} worker threads: {e}")))
-}
-
-fn build(name: &str, cfg: &estimator::EstimatorConfig) -> Result<Box<dyn Estimator>> {
-    estimator::build(name, cfg).ok_or_else(|| Error::Usage(format!("unknown estimator `{name}`")))
 }
 
 /// The MuJoCo model of a scenario's cell, checked for the conventions of

@@ -347,7 +347,13 @@ fn read_timing(dir: &Path) -> Result<Vec<output::TimingRow>> {
 ///
 /// # Errors
 /// Missing, incomplete or inconsistent shards, named.
-pub fn merge(dirs: &[PathBuf], out: &Path, metric: Option<Metric>, force_lock: bool) -> Result<String> {
+pub fn merge(
+    registry: &crate::registry::Registry,
+    dirs: &[PathBuf],
+    out: &Path,
+    metric: Option<Metric>,
+    force_lock: bool,
+) -> Result<String> {
     if let Some(m) = metric {
         grid_metric(m.name())?;
     }
@@ -386,7 +392,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, metric: Option<Metric>, force_lock: b
         }
     };
     let traces = shards[0].2.traces;
-    let plan = Plan::from_manifest(&shards[0].2)?;
+    let plan = Plan::from_manifest(registry, &shards[0].2)?;
     output::prepare_dir(out)?;
     let lock = OutputLock::acquire(out, force_lock)?;
     let mut records = Vec::with_capacity(plan.job_count());

@@ -4,8 +4,8 @@
 #![allow(unsafe_code)] // a GlobalAlloc impl is `unsafe impl`; it only forwards to System
 
 use arekf_bench::estimator::{
-    Arekf, ArekfConfig, ArekfVariant, Ekf, Estimator, EstimatorConfig, MeasureMode, Measurement, SwitchTest,
-    build, state_of, view4,
+    Arekf, ArekfConfig, ArekfVariant, Ekf, Estimator, EstimatorConfig, MeasureMode, Measurement, Registry,
+    SwitchTest, state_of, view4,
 };
 use arekf_bench::math::{Mat4, State, Vec2};
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -83,18 +83,15 @@ fn predict_and_update_do_not_allocate() {
         for variant in [ArekfVariant::Fading, ArekfVariant::Literal, ArekfVariant::Hinf] {
             for test in [SwitchTest::Trace, SwitchTest::Eig] {
                 for alpha in [1e-12, 0.9, 1e12] {
-                    let cfg = EstimatorConfig {
-                        arekf: ArekfConfig { variant, test, alpha, ..ArekfConfig::default() },
-                        ..base
-                    };
-                    filters.push(Box::new(Arekf::new(&cfg)));
+                    let tuning = ArekfConfig { variant, test, alpha, ..ArekfConfig::default() };
+                    filters.push(Box::new(Arekf::new(&base, &tuning)));
                 }
             }
         }
-        for name in
-            ["ukf", "huber", "sagehusa", "stf", "vbakf", "vbr", "imm", "dekf", "dmekf", "iae", "raw", "truth"]
-        {
-            filters.push(build(name, &base).unwrap());
+        // Every other row of the registry, with its default tuning.
+        let registry = Registry::new();
+        for name in registry.names().filter(|n| !["ekf", "arekf"].contains(n)) {
+            filters.push(registry.build(name, &base, None).unwrap());
         }
         for f in &mut filters {
             f.reset(State::new(0.1, -0.2, 0.3, 0.0).as_slice(), view4(&(Mat4::identity() * 1e-2)));
@@ -131,14 +128,16 @@ fn closed_loop_steps_do_not_allocate() {
     use arekf_bench::scenario::{Grid, ScenarioSource};
     for scenario in ["paper", "nominal"] {
         let src = ScenarioSource::load(scenario).unwrap();
-        let names: Vec<String> =
-            arekf_bench::estimator::ESTIMATOR_NAMES.iter().map(|s| s.to_string()).collect();
-        let plan = Plan::new(&src, &["duration=2".into()], Grid::default(), names.clone(), vec![0]).unwrap();
+        let registry = Registry::new();
+        let names: Vec<String> = registry.names().map(str::to_string).collect();
+        let plan =
+            Plan::new(&registry, &src, &["duration=2".into()], Grid::default(), names.clone(), vec![0])
+                .unwrap();
         let cell = &plan.cells[0];
-        let cfg = cell.scenario.estimator_config();
+        let (sc, cfg) = (&cell.scenario, cell.scenario.estimator_config());
         for name in &names {
             let mut plant = make_plant(&cell.scenario, &cell.timing).unwrap();
-            let mut est = build(name, &cfg).unwrap();
+            let mut est = registry.build(name, &cfg, sc.estimator.tuning.get(name)).unwrap();
             let mut metrics = None;
             let n = allocations_in(|| {
                 metrics = Some(run_episode(

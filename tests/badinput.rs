@@ -166,7 +166,10 @@ fn absurd_values_and_renamed_keys_are_errors_naming_the_range() {
     // The new name works.
     let mut src = ScenarioSource::load("paper").unwrap();
     src.set("disturbance.frequency_hz=2").unwrap();
-    assert!((src.resolve().unwrap().disturbance.frequency_hz - 2.0).abs() < 1e-15);
+    assert!(
+        (src.resolve(&arekf_bench::estimator::Registry::new()).unwrap().disturbance.frequency_hz - 2.0).abs()
+            < 1e-15
+    );
 }
 
 /// Malformed TOML names the line and column, and no error line shows Rust Debug syntax;
@@ -335,12 +338,17 @@ fn feed(input: &FuzzInput) -> (usize, bool) {
     match input {
         FuzzInput::Preset(p, e) => {
             let text = mutate(PRESETS[*p].1, e);
-            (0, ScenarioSource::from_toml(&text, "fuzz").and_then(|s| s.resolve()).is_ok())
+            (
+                0,
+                ScenarioSource::from_toml(&text, "fuzz")
+                    .and_then(|s| s.resolve(&arekf_bench::estimator::Registry::new()))
+                    .is_ok(),
+            )
         }
         FuzzInput::Set(k, v, e) => {
             let kv = edited(format!("{}={}", FUZZ_KEYS[*k], FUZZ_VALUES[*v]), e);
             let mut src = ScenarioSource::load("paper").unwrap();
-            (1, src.set(&kv).and_then(|()| src.resolve()).is_ok())
+            (1, src.set(&kv).and_then(|()| src.resolve(&arekf_bench::estimator::Registry::new())).is_ok())
         }
         FuzzInput::Grid(k, vs, e) => {
             let vs: Vec<&str> = vs.iter().map(|v| FUZZ_VALUES[*v]).collect();
@@ -354,7 +362,7 @@ fn feed(input: &FuzzInput) -> (usize, bool) {
                         src.set_value(&k, arekf_bench::scenario::parse_value(&v))?;
                     }
                     let _ = g.label(0);
-                    src.resolve()
+                    src.resolve(&arekf_bench::estimator::Registry::new())
                 })
                 .is_ok();
             (2, ok)

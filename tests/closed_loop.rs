@@ -8,7 +8,7 @@
 
 use arekf_bench::arm::ArmParams;
 use arekf_bench::episode::{Recorder, StepRecord, run_episode};
-use arekf_bench::estimator::{self, Estimator};
+use arekf_bench::estimator::Estimator;
 use arekf_bench::math::{State, Vec2, positions, velocities};
 use arekf_bench::metrics::{Metric, RunMetrics};
 use arekf_bench::runner::{Plan, make_plant};
@@ -50,16 +50,16 @@ fn plan(scenario: &str, sets: &[&str], estimators: &[&str], seeds: std::ops::Ran
     let src = ScenarioSource::load(scenario).expect("preset loads");
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
     let est = estimators.iter().map(|s| s.to_string()).collect();
-    Plan::new(&src, &sets, Grid::default(), est, seeds.collect()).expect("valid plan")
+    Plan::new(&arekf_bench::estimator::Registry::new(), &src, &sets, Grid::default(), est, seeds.collect())
+        .expect("valid plan")
 }
 
 /// One episode of the plan's single cell, recorded by `rec`.
 fn episode<R: Recorder>(plan: &Plan, estimator: &str, seed: u64, rec: &mut R) -> RunMetrics {
     let cell = &plan.cells[0];
     let sc = &cell.scenario;
-    let cfg = sc.estimator_config();
-    let mut est = estimator::build(estimator, &cfg).expect("known estimator");
-    let mut raw = estimator::build("raw", &cfg).expect("raw baseline");
+    let mut est = crate::support::build_for(estimator, sc);
+    let mut raw = crate::support::build_for("raw", sc);
     let mut plant = make_plant(sc, &cell.timing).expect("plant builds");
     run_episode(
         sc,
@@ -320,7 +320,15 @@ fn raw_baseline_with_position_sensing_is_not_flagged_diverged() {
     use arekf_bench::scenario::{Grid, ScenarioSource};
     let src = ScenarioSource::load("paper").unwrap();
     let sets = ["duration=2".to_string(), "sensor.measure=position".to_string()];
-    let plan = Plan::new(&src, &sets, Grid::default(), vec!["raw".into()], vec![0, 1]).unwrap();
+    let plan = Plan::new(
+        &arekf_bench::estimator::Registry::new(),
+        &src,
+        &sets,
+        Grid::default(),
+        vec!["raw".into()],
+        vec![0, 1],
+    )
+    .unwrap();
     for r in plan.run_jobs(&plan.jobs(), 1, None).unwrap() {
         assert!(!r.metrics.diverged, "seed {}: {:?}", r.seed, r.metrics);
         assert_eq!(r.metrics.steps, 400);

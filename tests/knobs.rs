@@ -18,7 +18,7 @@
 use crate::support::Arm2;
 use arekf_bench::control::{ControllerConfig, RefSample};
 use arekf_bench::episode::{Recorder, StepRecord, run_episode};
-use arekf_bench::estimator::{self, Branch, Estimator};
+use arekf_bench::estimator::{Branch, Estimator};
 use arekf_bench::math::{Mat4, State, Vec2, positions};
 use arekf_bench::metrics::RunMetrics;
 use arekf_bench::runner::{Plan, make_plant};
@@ -83,8 +83,15 @@ impl Recorder for Steps {
 fn plan(scenario: &str, sets: &[&str]) -> Plan {
     let src = ScenarioSource::load(scenario).unwrap_or_else(|e| panic!("{scenario}: {e}"));
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-    Plan::new(&src, &sets, Grid::default(), vec!["ekf".into()], vec![0])
-        .unwrap_or_else(|e| panic!("{scenario} with {sets:?}: {e}"))
+    Plan::new(
+        &arekf_bench::estimator::Registry::new(),
+        &src,
+        &sets,
+        Grid::default(),
+        vec!["ekf".into()],
+        vec![0],
+    )
+    .unwrap_or_else(|e| panic!("{scenario} with {sets:?}: {e}"))
 }
 
 /// The battery scenario `name` (a file under `scenarios/suite/`).
@@ -96,9 +103,8 @@ fn battery(name: &str) -> String {
 fn episode(plan: &Plan, estimator: &str, seed: u64) -> (RunMetrics, Vec<Step>) {
     let cell = &plan.cells[0];
     let sc = &cell.scenario;
-    let cfg = sc.estimator_config();
-    let mut est = estimator::build(estimator, &cfg).expect("known estimator");
-    let mut raw = estimator::build("raw", &cfg).expect("raw baseline");
+    let mut est = crate::support::build_for(estimator, sc);
+    let mut raw = crate::support::build_for("raw", sc);
     let mut plant = make_plant(sc, &cell.timing).expect("plant builds");
     let mut rec = Steps::default();
     let m = run_episode(
@@ -197,7 +203,7 @@ fn dropouts_skip_the_update_at_the_stated_rate() {
     let dropped = steps.iter().filter(|s| s.y.is_none()).count();
     assert_binomial("dropped readings", dropped, steps.len(), 0.2);
 
-    let mut replay = estimator::build("ekf", &sc.estimator_config()).expect("ekf");
+    let mut replay = crate::support::build_for("ekf", sc);
     let (mut moved_by_update, mut updates) = (0, 0);
     for w in steps.windows(2) {
         let (prev, s) = (&w[0], &w[1]);

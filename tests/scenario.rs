@@ -7,7 +7,10 @@
 
 use arekf_bench::Error;
 use arekf_bench::control::{Feedback, ReferenceKind, Switching};
-use arekf_bench::estimator::{ArekfVariant, Discretization, MeasureMode, SwitchTest};
+use arekf_bench::estimator::{
+    ArekfConfig, ArekfVariant, DekfConfig, Discretization, DmekfConfig, HuberConfig, IaeConfig, ImmConfig,
+    MeasureMode, SageHusaConfig, StfConfig, SwitchTest, Tuning, UkfConfig, VbakfConfig, VbrConfig,
+};
 use arekf_bench::plant::{ActuatorPolicy, Integrator};
 use arekf_bench::runner::Plan;
 use arekf_bench::scenario::{Engine, Grid, GridAxis, Scenario, ScenarioSource, Variance};
@@ -24,20 +27,38 @@ fn resolve(name: &str, sets: &[&str]) -> arekf_bench::Result<Scenario> {
     for s in sets {
         src.set(s)?;
     }
-    src.resolve()
+    src.resolve(&arekf_bench::estimator::Registry::new())
+}
+
+/// Estimator `name`'s resolved tuning in `s`.
+fn tuned<T: Tuning>(s: &Scenario, name: &str) -> T {
+    s.estimator.tuning_of(name).unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
 /// `scenarios/paper.toml` only restates the built-in defaults: resolved from the file or from
-/// the embedded preset, it is exactly `Scenario::default()` (docs/scenarios.md), description aside — the
-/// file describes itself, the default has no description.
+/// the embedded preset, it is exactly an empty scenario resolved (docs/scenarios.md),
+/// description aside — the file describes itself, the default has no description; and that is
+/// `Scenario::default()` with every tuned estimator's default table of the registry filled in.
 #[test]
 fn paper_preset_resolves_to_the_default_scenario() {
+    let registry = arekf_bench::estimator::Registry::new();
+    let empty = ScenarioSource::default().resolve(&registry).expect("an empty scenario resolves");
     for source in [crate_file("scenarios/paper.toml"), "paper".to_string()] {
         let mut sc = resolve(&source, &[]).expect("paper resolves");
         assert!(!sc.description.is_empty(), "{source}: the preset describes itself");
         sc.description.clear();
-        assert_eq!(sc, Scenario::default(), "{source}");
+        assert_eq!(sc, empty, "{source}");
     }
+    let mut bare = empty.clone();
+    bare.estimator.tuning.clear();
+    assert_eq!(bare, Scenario::default());
+    let tuned: Vec<&str> =
+        registry.entries().iter().filter(|e| !e.keys().is_empty()).map(|e| e.name()).collect();
+    assert_eq!(empty.estimator.tuning.keys().map(String::as_str).collect::<Vec<_>>(), {
+        let mut t = tuned.clone();
+        t.sort_unstable();
+        t
+    });
     // And the default is the paper's setup.
     let d = Scenario::default();
     assert_eq!(d.plant.m2, Some(1.5));
@@ -179,42 +200,42 @@ fn every_documented_key_is_accepted_by_set_and_lands_in_its_field() {
         ("estimator.discretization=rk4", |s| s.estimator.discretization == Discretization::Rk4),
         ("estimator.x0_error=[0.1, 0, 0, 0]", |s| s.estimator.x0_error == [0.1, 0.0, 0.0, 0.0]),
         ("estimator.p0=1e-3", |s| s.estimator.p0 == Variance::Scalar(1e-3)),
-        ("estimator.arekf.rho=0.9", |s| s.estimator.arekf.rho == 0.9),
-        ("estimator.arekf.alpha=0.8", |s| s.estimator.arekf.alpha == 0.8),
-        ("estimator.arekf.lambda=0.5", |s| s.estimator.arekf.lambda == 0.5),
-        ("estimator.arekf.gamma=0.01", |s| s.estimator.arekf.gamma == 0.01),
-        ("estimator.arekf.variant=hinf", |s| s.estimator.arekf.variant == ArekfVariant::Hinf),
-        ("estimator.arekf.variant=literal", |s| s.estimator.arekf.variant == ArekfVariant::Literal),
-        ("estimator.arekf.test=eig", |s| s.estimator.arekf.test == SwitchTest::Eig),
-        ("estimator.ukf.alpha=0.5", |s| s.estimator.ukf.alpha == 0.5),
-        ("estimator.ukf.beta=1", |s| s.estimator.ukf.beta == 1.0),
-        ("estimator.ukf.kappa=1", |s| s.estimator.ukf.kappa == 1.0),
-        ("estimator.huber.c=2", |s| s.estimator.huber.c == 2.0),
-        ("estimator.huber.iterations=3", |s| s.estimator.huber.iterations == 3),
-        ("estimator.sagehusa.b=0.9", |s| s.estimator.sagehusa.b == 0.9),
-        ("estimator.stf.rho=0.9", |s| s.estimator.stf.rho == 0.9),
-        ("estimator.stf.beta=2", |s| s.estimator.stf.beta == 2.0),
-        ("estimator.stf.lambda_max=100", |s| s.estimator.stf.lambda_max == 100.0),
-        ("estimator.vbakf.tau=4", |s| s.estimator.vbakf.tau == 4.0),
-        ("estimator.vbakf.rho=0.9", |s| s.estimator.vbakf.rho == 0.9),
-        ("estimator.vbakf.iterations=5", |s| s.estimator.vbakf.iterations == 5),
-        ("estimator.vbr.rho=0.9", |s| s.estimator.vbr.rho == 0.9),
-        ("estimator.vbr.iterations=5", |s| s.estimator.vbr.iterations == 5),
-        ("estimator.vbr.alpha0=2", |s| s.estimator.vbr.alpha0 == 2.0),
-        ("estimator.imm.m2=[1.0,3.0]", |s| s.estimator.imm.m2.as_slice() == [1.0, 3.0]),
-        ("estimator.imm.p_stay=0.9", |s| s.estimator.imm.p_stay == 0.9),
-        ("estimator.dekf.p_d0=2", |s| s.estimator.dekf.p_d0 == 2.0),
-        ("estimator.dekf.q_d=1e-3", |s| s.estimator.dekf.q_d == 1e-3),
-        ("estimator.dmekf.p_d0=2", |s| s.estimator.dmekf.p_d0 == 2.0),
-        ("estimator.dmekf.q_d=1e-3", |s| s.estimator.dmekf.q_d == 1e-3),
-        ("estimator.dmekf.m2_0=1.2", |s| s.estimator.dmekf.m2_0 == 1.2),
-        ("estimator.dmekf.p_m0=0.5", |s| s.estimator.dmekf.p_m0 == 0.5),
-        ("estimator.dmekf.q_m=1e-5", |s| s.estimator.dmekf.q_m == 1e-5),
-        ("estimator.dmekf.m2_min=0.1", |s| s.estimator.dmekf.m2_min == 0.1),
-        ("estimator.dmekf.m2_max=5", |s| s.estimator.dmekf.m2_max == 5.0),
-        ("estimator.iae.window=20", |s| s.estimator.iae.window == 20),
-        ("estimator.iae.adapt_r=false", |s| !s.estimator.iae.adapt_r),
-        ("estimator.iae.adapt_q=false", |s| !s.estimator.iae.adapt_q),
+        ("estimator.arekf.rho=0.9", |s| tuned::<ArekfConfig>(s, "arekf").rho == 0.9),
+        ("estimator.arekf.alpha=0.8", |s| tuned::<ArekfConfig>(s, "arekf").alpha == 0.8),
+        ("estimator.arekf.lambda=0.5", |s| tuned::<ArekfConfig>(s, "arekf").lambda == 0.5),
+        ("estimator.arekf.gamma=0.01", |s| tuned::<ArekfConfig>(s, "arekf").gamma == 0.01),
+        ("estimator.arekf.variant=hinf", |s| tuned::<ArekfConfig>(s, "arekf").variant == ArekfVariant::Hinf),
+        ("estimator.arekf.variant=literal", |s| tuned::<ArekfConfig>(s, "arekf").variant == ArekfVariant::Literal),
+        ("estimator.arekf.test=eig", |s| tuned::<ArekfConfig>(s, "arekf").test == SwitchTest::Eig),
+        ("estimator.ukf.alpha=0.5", |s| tuned::<UkfConfig>(s, "ukf").alpha == 0.5),
+        ("estimator.ukf.beta=1", |s| tuned::<UkfConfig>(s, "ukf").beta == 1.0),
+        ("estimator.ukf.kappa=1", |s| tuned::<UkfConfig>(s, "ukf").kappa == 1.0),
+        ("estimator.huber.c=2", |s| tuned::<HuberConfig>(s, "huber").c == 2.0),
+        ("estimator.huber.iterations=3", |s| tuned::<HuberConfig>(s, "huber").iterations == 3),
+        ("estimator.sagehusa.b=0.9", |s| tuned::<SageHusaConfig>(s, "sagehusa").b == 0.9),
+        ("estimator.stf.rho=0.9", |s| tuned::<StfConfig>(s, "stf").rho == 0.9),
+        ("estimator.stf.beta=2", |s| tuned::<StfConfig>(s, "stf").beta == 2.0),
+        ("estimator.stf.lambda_max=100", |s| tuned::<StfConfig>(s, "stf").lambda_max == 100.0),
+        ("estimator.vbakf.tau=4", |s| tuned::<VbakfConfig>(s, "vbakf").tau == 4.0),
+        ("estimator.vbakf.rho=0.9", |s| tuned::<VbakfConfig>(s, "vbakf").rho == 0.9),
+        ("estimator.vbakf.iterations=5", |s| tuned::<VbakfConfig>(s, "vbakf").iterations == 5),
+        ("estimator.vbr.rho=0.9", |s| tuned::<VbrConfig>(s, "vbr").rho == 0.9),
+        ("estimator.vbr.iterations=5", |s| tuned::<VbrConfig>(s, "vbr").iterations == 5),
+        ("estimator.vbr.alpha0=2", |s| tuned::<VbrConfig>(s, "vbr").alpha0 == 2.0),
+        ("estimator.imm.m2=[1.0,3.0]", |s| tuned::<ImmConfig>(s, "imm").m2.as_slice() == [1.0, 3.0]),
+        ("estimator.imm.p_stay=0.9", |s| tuned::<ImmConfig>(s, "imm").p_stay == 0.9),
+        ("estimator.dekf.p_d0=2", |s| tuned::<DekfConfig>(s, "dekf").p_d0 == 2.0),
+        ("estimator.dekf.q_d=1e-3", |s| tuned::<DekfConfig>(s, "dekf").q_d == 1e-3),
+        ("estimator.dmekf.p_d0=2", |s| tuned::<DmekfConfig>(s, "dmekf").p_d0 == 2.0),
+        ("estimator.dmekf.q_d=1e-3", |s| tuned::<DmekfConfig>(s, "dmekf").q_d == 1e-3),
+        ("estimator.dmekf.m2_0=1.2", |s| tuned::<DmekfConfig>(s, "dmekf").m2_0 == 1.2),
+        ("estimator.dmekf.p_m0=0.5", |s| tuned::<DmekfConfig>(s, "dmekf").p_m0 == 0.5),
+        ("estimator.dmekf.q_m=1e-5", |s| tuned::<DmekfConfig>(s, "dmekf").q_m == 1e-5),
+        ("estimator.dmekf.m2_min=0.1", |s| tuned::<DmekfConfig>(s, "dmekf").m2_min == 0.1),
+        ("estimator.dmekf.m2_max=5", |s| tuned::<DmekfConfig>(s, "dmekf").m2_max == 5.0),
+        ("estimator.iae.window=20", |s| tuned::<IaeConfig>(s, "iae").window == 20),
+        ("estimator.iae.adapt_r=false", |s| !tuned::<IaeConfig>(s, "iae").adapt_r),
+        ("estimator.iae.adapt_q=false", |s| !tuned::<IaeConfig>(s, "iae").adapt_q),
         ("metrics.t_settle=1", |s| s.metrics.t_settle == 1.0),
         ("metrics.divergence_threshold=1", |s| s.metrics.divergence_threshold == 1.0),
     ];
@@ -240,8 +261,15 @@ fn every_documented_key_is_accepted_by_set_and_lands_in_its_field() {
         }
         // The whole plan (timing, model) accepts it too.
         let src = ScenarioSource::load("paper").expect("paper");
-        Plan::new(&src, &[assignment.to_string()], Grid::default(), vec!["ekf".into()], vec![0])
-            .unwrap_or_else(|e| panic!("plan with --set {assignment}: {e}"));
+        Plan::new(
+            &arekf_bench::estimator::Registry::new(),
+            &src,
+            &[assignment.to_string()],
+            Grid::default(),
+            vec!["ekf".into()],
+            vec![0],
+        )
+        .unwrap_or_else(|e| panic!("plan with --set {assignment}: {e}"));
     }
     assert_eq!(
         resolve("paper", &["plant.model=models/two_link.xml"]).expect("model").plant.model,
@@ -290,7 +318,15 @@ fn grid_values_in_brackets_keep_their_commas() {
     assert_eq!(grid.len(), 6);
     assert_eq!(grid.label(4), "disturbance.torque=[2,1];plant.m2=1.5");
     let src = ScenarioSource::load("paper").expect("paper");
-    let plan = Plan::new(&src, &["duration=1".into()], grid, vec!["ekf".into()], vec![0]).expect("plan");
+    let plan = Plan::new(
+        &arekf_bench::estimator::Registry::new(),
+        &src,
+        &["duration=1".into()],
+        grid,
+        vec!["ekf".into()],
+        vec![0],
+    )
+    .expect("plan");
     let cells: Vec<([f64; 2], Option<f64>)> =
         plan.cells.iter().map(|c| (c.scenario.disturbance.torque, c.scenario.plant.m2)).collect();
     assert_eq!(
@@ -308,4 +344,92 @@ fn grid_values_in_brackets_keep_their_commas() {
     for bad in ["plant.m2", "plant.m2=", "plant.m2=1,,2"] {
         assert!(GridAxis::parse(bad).is_err(), "`{bad}` should not parse");
     }
+}
+
+/// A Rust user's estimator reads its own `[estimator.<name>]` table through its own tuning type:
+/// defaults when the scenario has none, the given values otherwise (recorded in the resolved
+/// scenario, hence the manifest); an unknown key is one line naming it and the estimator's keys;
+/// a range error is the tuning type's. The suite's default list never holds it.
+#[test]
+fn registered_estimator_reads_its_own_tuning_table() {
+    use arekf_bench::estimator::{EstimatorConfig, Registry};
+    #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    struct Gains {
+        alpha: f64,
+        beta: f64,
+    }
+    impl Default for Gains {
+        fn default() -> Self {
+            Self { alpha: 0.5, beta: 0.1 }
+        }
+    }
+    impl Tuning for Gains {
+        fn validate(&self) -> arekf_bench::Result<()> {
+            if self.alpha > 0.0 {
+                Ok(())
+            } else {
+                Err(arekf_bench::Error::scenario(
+                    "estimator.gains.alpha",
+                    format!("{} is not > 0", self.alpha),
+                ))
+            }
+        }
+    }
+    let mut registry = Registry::new();
+    registry
+        .register::<Gains>("gains", "a test filter", |cfg: &EstimatorConfig, t: &Gains| {
+            assert!(t.alpha > 0.0);
+            Box::new(arekf_bench::estimator::Raw::new(cfg.process.ts))
+        })
+        .expect("a new name");
+    assert!(
+        registry
+            .register::<Gains>("ekf", "taken", |c, _| Box::new(arekf_bench::estimator::Raw::new(
+                c.process.ts
+            )))
+            .is_err()
+    );
+    assert!(
+        registry
+            .register::<Gains>("plugin", "a section key", |c, _| Box::new(arekf_bench::estimator::Raw::new(
+                c.process.ts
+            )))
+            .is_err()
+    );
+    let resolve = |sets: &[&str]| {
+        let mut src = ScenarioSource::load("paper").expect("paper");
+        for s in sets {
+            src.set(s).expect("set");
+        }
+        src.resolve(&registry)
+    };
+    let sc = resolve(&[]).expect("defaults");
+    assert_eq!(sc.estimator.tuning_of::<Gains>("gains").unwrap(), Gains::default());
+    let sc = resolve(&["estimator.gains.alpha=0.25"]).expect("given");
+    assert_eq!(sc.estimator.tuning_of::<Gains>("gains").unwrap(), Gains { alpha: 0.25, beta: 0.1 });
+    let json = serde_json::to_value(&sc).expect("serializes");
+    assert_eq!(json["estimator"]["gains"]["alpha"], serde_json::json!(0.25), "recorded resolved: {json}");
+    assert!(json["estimator"]["arekf"].is_object(), "built-in tunings are recorded beside it");
+    let e = resolve(&["estimator.gains.gamma=1"]).unwrap_err().to_string();
+    assert!(
+        e.contains("estimator.gains.gamma") && e.contains("alpha, beta") && !e.contains('\n'),
+        "unknown key: {e}"
+    );
+    let e = resolve(&["estimator.gains.alpha=-1"]).unwrap_err().to_string();
+    assert!(e.contains("estimator.gains.alpha") && e.contains("-1"), "range: {e}");
+    let e = resolve(&["estimator.nosuch.alpha=1"]).unwrap_err().to_string();
+    assert!(e.contains("no estimator is called `nosuch`") && e.contains("gains"), "{e}");
+    // The stock registry does not know the table.
+    let mut src = ScenarioSource::load("paper").unwrap();
+    src.set("estimator.gains.alpha=0.25").unwrap();
+    assert!(src.resolve(&Registry::new()).is_err());
+    assert!(!registry.suite_names().contains(&"gains".to_string()));
+    assert!(!registry.suite_names().contains(&"truth".to_string()));
+    assert!(registry.suite_names().contains(&"raw".to_string()));
+    let help = match arekf_bench::cli::parse_with(&registry, ["arekf-bench", "run", "--help"]) {
+        Err(e) => e.render().to_string(),
+        Ok(_) => panic!("--help is not a command"),
+    };
+    assert!(help.contains("gains") && help.contains("vbakf"), "run --help lists the registry: {help}");
 }

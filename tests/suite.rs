@@ -39,7 +39,7 @@ fn leaves(v: &Value, prefix: &str, out: &mut BTreeMap<String, Value>) {
 }
 
 fn resolved_leaves(name: &str) -> arekf_bench::Result<BTreeMap<String, Value>> {
-    let sc = ScenarioSource::load(name)?.resolve()?;
+    let sc = ScenarioSource::load(name)?.resolve(&arekf_bench::estimator::Registry::new())?;
     let mut out = BTreeMap::new();
     leaves(&serde_json::to_value(&sc).expect("a scenario serializes"), "", &mut out);
     Ok(out)
@@ -55,7 +55,7 @@ fn every_battery_scenario_loads_validates_and_describes_itself() {
     assert_eq!(BATTERY.len(), 16);
     let mut descriptions = Vec::new();
     for name in BATTERY {
-        let b = match suite::load(name) {
+        let b = match suite::load(&arekf_bench::estimator::Registry::new(), name) {
             Ok(b) => b,
             Err(e) if name == PENDING && pending_missing(&e) => {
                 eprintln!("note: battery scenario `{PENDING}` is not in this build yet: {e}");
@@ -64,7 +64,7 @@ fn every_battery_scenario_loads_validates_and_describes_itself() {
             Err(e) => panic!("battery scenario {name}: {e}"),
         };
         assert_eq!(b.name, name);
-        let sc = b.source.resolve().expect("resolves");
+        let sc = b.source.resolve(&arekf_bench::estimator::Registry::new()).expect("resolves");
         assert_eq!(sc.name, name, "{name} names itself (not its base)");
         assert!(!b.description.is_empty() && !b.description.contains('\n'), "{name}: one-line description");
         assert!(!descriptions.contains(&b.description), "{name}: description of its own");
@@ -73,11 +73,11 @@ fn every_battery_scenario_loads_validates_and_describes_itself() {
         sc.timing(dt).unwrap_or_else(|e| panic!("{name}: {e}"));
         let mut quick = b.source.clone();
         quick.set_value("duration", toml::Value::Float(suite::QUICK_DURATION)).expect("set");
-        let q = quick.resolve().expect("quick resolves");
+        let q = quick.resolve(&arekf_bench::estimator::Registry::new()).expect("quick resolves");
         assert_eq!(q.timing(dt).expect("quick timing").steps, 800, "{name}: 4 s of 5 ms periods");
     }
     // `--list` prints them all (or says which one is missing).
-    match suite::list_text() {
+    match suite::list_text(&arekf_bench::estimator::Registry::new()) {
         Ok(text) => {
             assert!(text.starts_with("battery v1: 16 scenarios\n"), "{text}");
             for name in BATTERY {
@@ -181,8 +181,12 @@ fn base_key_merges_over_its_base_and_rejects_cycles_and_unknown_names() {
     };
     let child = write("child.toml", "base = \"nominal\"\n[plant]\nm2 = 2.0\n");
     let grandchild = write("grand.toml", "base = \"child.toml\"\n[noise]\nprocess_filter = 1e-7\n");
-    let sc = ScenarioSource::load(&grandchild).and_then(|s| s.resolve()).expect("chain resolves");
-    let nominal = ScenarioSource::load("nominal").and_then(|s| s.resolve()).expect("nominal");
+    let sc = ScenarioSource::load(&grandchild)
+        .and_then(|s| s.resolve(&arekf_bench::estimator::Registry::new()))
+        .expect("chain resolves");
+    let nominal = ScenarioSource::load("nominal")
+        .and_then(|s| s.resolve(&arekf_bench::estimator::Registry::new()))
+        .expect("nominal");
     assert_eq!(sc.name, "grand");
     assert_eq!(sc.plant.m2, Some(2.0));
     assert_eq!(sc.noise.process_filter.diag()[0], 1e-7);

@@ -122,7 +122,7 @@ fn suite_quick_subset_writes_every_file_scenario_and_estimator() {
         a.extend(["--only", sc]);
     }
     let stdout = ok(&args(&a, &out));
-    let defaults = arekf_bench::suite::default_estimators();
+    let defaults = arekf_bench::suite::default_estimators(&arekf_bench::estimator::Registry::new());
     assert!(!defaults.iter().any(|e| e == "truth") && defaults.iter().any(|e| e == "raw"));
     assert!(defaults.len() >= 6, "every built-in filter: {defaults:?}");
     let est: Vec<&str> = defaults.iter().map(String::as_str).collect();
@@ -148,7 +148,7 @@ fn suite_quick_full_battery_with_the_default_estimators_and_three_seeds() {
     let tmp = TempDir::new("suite-full");
     let out = tmp.path("q");
     let stdout = ok(&args(&[], &out));
-    let defaults = arekf_bench::suite::default_estimators();
+    let defaults = arekf_bench::suite::default_estimators(&arekf_bench::estimator::Registry::new());
     let est: Vec<&str> = defaults.iter().map(String::as_str).collect();
     check_suite(&out, &stdout, &arekf_bench::suite::BATTERY, &est, 3);
 }

@@ -1,6 +1,6 @@
 //! Helpers shared by the test modules.
 
-use arekf_bench::estimator::{Estimator, EstimatorConfig, FilterError, Measurement};
+use arekf_bench::estimator::{Estimator, EstimatorConfig, FilterError, Measurement, Registry};
 use arekf_bench::math::{Mat4, Vec2};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -46,7 +46,12 @@ impl Drop for TempDir {
 /// Every built-in estimator, in the registry's order (the Kalman-type filters, `raw`, `truth`).
 #[allow(dead_code)]
 pub(crate) fn estimator_names() -> Vec<&'static str> {
-    arekf_bench::estimator::ESTIMATOR_NAMES.to_vec()
+    static NAMES: std::sync::OnceLock<Vec<&'static str>> = std::sync::OnceLock::new();
+    NAMES
+        .get_or_init(|| {
+            Registry::new().names().map(|n| &*Box::leak(n.to_string().into_boxed_str())).collect()
+        })
+        .clone()
 }
 
 /// The built-in Kalman-type filters, in the registry's order: the estimators that carry a
@@ -57,28 +62,70 @@ pub(crate) fn filter_names() -> Vec<&'static str> {
     estimator_names().into_iter().filter(|n| build(n, &cfg).covariance().is_some()).collect()
 }
 
-/// The configuration of estimator `name` with `tuning` as its `[estimator.<name>]` table
-/// (TOML, e.g. `variant = "hinf"`; empty for the defaults) and the shared settings (process
-/// model, Q, R, measurement mode) of `base`.
+/// What a test builds a filter from: the shared settings and the filter's own
+/// `[estimator.<name>]` table (None: its defaults).
 #[allow(dead_code)]
-pub(crate) fn filter_config(name: &str, tuning: &str, base: &EstimatorConfig) -> EstimatorConfig {
-    let text = format!("[estimator.{name}]\n{tuning}\n");
-    let scenario = arekf_bench::scenario::ScenarioSource::from_toml(&text, "test tuning")
-        .and_then(|s| s.resolve())
-        .unwrap_or_else(|e| panic!("tuning of {name} `{tuning}`: {e}"));
-    EstimatorConfig {
-        process: base.process,
-        q: base.q,
-        r: base.r,
-        mode: base.mode,
-        ..scenario.estimator_config()
+pub(crate) trait FilterSetup {
+    /// The shared settings (process model, Q, R, measurement mode).
+    fn shared(&self) -> &EstimatorConfig;
+    /// The filter's tuning table.
+    fn table(&self) -> Option<&toml::Table> {
+        None
     }
 }
 
-/// Builds the built-in estimator `name` (panics for an unknown name).
+impl FilterSetup for EstimatorConfig {
+    fn shared(&self) -> &EstimatorConfig {
+        self
+    }
+}
+
+/// The shared settings with one filter's tuning table, checked by the filter's tuning type.
 #[allow(dead_code)]
-pub(crate) fn build(name: &str, cfg: &EstimatorConfig) -> Box<dyn Estimator> {
-    arekf_bench::estimator::build(name, cfg).unwrap_or_else(|| panic!("no built-in estimator `{name}`"))
+#[derive(Debug, Clone)]
+pub(crate) struct Tuned {
+    pub(crate) shared: EstimatorConfig,
+    pub(crate) table: toml::Table,
+}
+
+impl FilterSetup for Tuned {
+    fn shared(&self) -> &EstimatorConfig {
+        &self.shared
+    }
+    fn table(&self) -> Option<&toml::Table> {
+        Some(&self.table)
+    }
+}
+
+/// The configuration of estimator `name` with `tuning` as its `[estimator.<name>]` table
+/// (TOML, e.g. `variant = "hinf"`; empty for the defaults) and the shared settings (process
+/// model, Q, R, measurement mode) of `base`. The table is resolved as a scenario's is (read and
+/// checked by the estimator's own tuning type).
+#[allow(dead_code)]
+pub(crate) fn filter_config(name: &str, tuning: &str, base: &EstimatorConfig) -> Tuned {
+    let text = format!("[estimator.{name}]\n{tuning}\n");
+    let scenario = arekf_bench::scenario::ScenarioSource::from_toml(&text, "test tuning")
+        .and_then(|s| s.resolve(&Registry::new()))
+        .unwrap_or_else(|e| panic!("tuning of {name} `{tuning}`: {e}"));
+    Tuned { shared: *base, table: scenario.estimator.tuning.get(name).cloned().unwrap_or_default() }
+}
+
+/// Builds the built-in estimator `name` from `cfg` through the registry (panics for an
+/// unknown name or a refused tuning).
+#[allow(dead_code)]
+pub(crate) fn build(name: &str, cfg: &impl FilterSetup) -> Box<dyn Estimator> {
+    Registry::new()
+        .build(name, cfg.shared(), cfg.table())
+        .unwrap_or_else(|e| panic!("no built-in estimator `{name}`: {e}"))
+}
+
+/// Builds estimator `name` as a run of scenario `sc` does: its shared settings and its
+/// resolved `[estimator.<name>]` table.
+#[allow(dead_code)]
+pub(crate) fn build_for(name: &str, sc: &arekf_bench::scenario::Scenario) -> Box<dyn Estimator> {
+    Registry::new()
+        .build(name, &sc.estimator_config(), sc.estimator.tuning.get(name))
+        .unwrap_or_else(|e| panic!("estimator `{name}`: {e}"))
 }
 
 /// One prediction over the default control period [`TS`] with torque `u`, N·m.

@@ -17,7 +17,7 @@
 
 use super::core::{KalmanCore, cholesky, diagnostics_of, innovation_cov, kalman_state_methods, symmetrize};
 use super::process::ProcessModel;
-use super::{Branch, Estimator, EstimatorConfig, Extras, FilterError};
+use super::{Branch, Estimator, EstimatorConfig, Extras, FilterError, Tuning};
 use crate::math::{Mat4, State, Vec2};
 use nalgebra::SMatrix;
 use serde::{Deserialize, Serialize};
@@ -82,13 +82,13 @@ impl Default for ArekfConfig {
     }
 }
 
-impl ArekfConfig {
+impl Tuning for ArekfConfig {
     /// Checks the ranges: ρ ∈ (0, 1], α > 0 finite, λ ∈ (0, 1] for `fading` and `literal`
     /// (λ > 0 finite for `hinf`), γ > 0 finite.
     ///
     /// # Errors
     /// A [`crate::Error::Scenario`] naming the key `estimator.arekf.<name>` and the range.
-    pub fn validate(&self) -> crate::Result<()> {
+    fn validate(&self) -> crate::Result<()> {
         let bad = |key: &str, v: f64, range: &str| {
             crate::Error::scenario(
                 format!("estimator.arekf.{key}"),
@@ -149,15 +149,15 @@ pub struct Arekf {
 
 impl Arekf {
     /// A filter with the configuration's process model, Q = diag(`cfg.q`), R = diag(first m
-    /// entries of `cfg.r`) and tuning `cfg.arekf`, started at x̂ = 0, P = 1e-2 I4 until
+    /// entries of `cfg.r`) and tuning `tuning`, started at x̂ = 0, P = 1e-2 I4 until
     /// [`Estimator::reset`] is called. The tuning is assumed validated
     /// ([`ArekfConfig::validate`]).
-    pub fn new(cfg: &EstimatorConfig) -> Self {
+    pub fn new(cfg: &EstimatorConfig, tuning: &ArekfConfig) -> Self {
         Self {
             model: cfg.process,
             q: Mat4::from_diagonal(&cfg.q),
             r: cfg.r,
-            cfg: cfg.arekf,
+            cfg: *tuning,
             core: KalmanCore::new(),
             pbar: Mat4::zeros(),
             pbar_m: 0,

@@ -44,7 +44,7 @@
 
 use super::core::{KalmanCore, kalman_state_methods};
 use super::process::{Discretization, ProcessModel};
-use super::{Estimator, EstimatorConfig, Extras, FilterError};
+use super::{Estimator, EstimatorConfig, Extras, FilterError, Tuning};
 use crate::arm::{ArmParams, Trig, solve2};
 use crate::math::{Mat2, State, Vec2};
 use nalgebra::{SMatrix, SVector};
@@ -112,22 +112,22 @@ fn check_d(prefix: &str, p_d0: f64, q_d: f64) -> crate::Result<()> {
     Ok(())
 }
 
-impl DekfConfig {
+impl Tuning for DekfConfig {
     /// Checks P_d0 > 0 and Q_d ≥ 0, finite.
     ///
     /// # Errors
     /// A [`crate::Error::Scenario`] naming the key `estimator.dekf.<name>`.
-    pub fn validate(&self) -> crate::Result<()> {
+    fn validate(&self) -> crate::Result<()> {
         check_d("dekf", self.p_d0, self.q_d)
     }
 }
 
-impl DmekfConfig {
+impl Tuning for DmekfConfig {
     /// Checks P_d0, P_m0 > 0; Q_d, Q_m ≥ 0; 0 < m2_min < m2_max finite; m̂2_0 within them.
     ///
     /// # Errors
     /// A [`crate::Error::Scenario`] naming the key `estimator.dmekf.<name>`.
-    pub fn validate(&self) -> crate::Result<()> {
+    fn validate(&self) -> crate::Result<()> {
         check_d("dmekf", self.p_d0, self.q_d)?;
         if !(self.p_m0 > 0.0 && self.p_m0.is_finite()) {
             return Err(bad("dmekf", "p_m0", self.p_m0, "a finite number > 0"));
@@ -294,19 +294,19 @@ impl<const N: usize> AugmentedEkf<N> {
 }
 
 impl Dekf {
-    /// A `dekf` with the configuration's process model, Q, R and `cfg.dekf` (assumed
+    /// A `dekf` with the configuration's process model, Q, R and `tuning` (assumed
     /// validated), started at x̂ = 0 until [`Estimator::reset`].
-    pub fn new(cfg: &EstimatorConfig) -> Self {
-        let c = cfg.dekf;
+    pub fn new(cfg: &EstimatorConfig, tuning: &DekfConfig) -> Self {
+        let c = *tuning;
         Self::with(cfg, c.q_d, [0.0; 3], [c.p_d0, c.p_d0, 0.0], 0.0, (0.0, 0.0))
     }
 }
 
 impl Dmekf {
-    /// A `dmekf` with the configuration's process model, Q, R and `cfg.dmekf` (assumed
+    /// A `dmekf` with the configuration's process model, Q, R and `tuning` (assumed
     /// validated), started at x̂ = 0 until [`Estimator::reset`].
-    pub fn new(cfg: &EstimatorConfig) -> Self {
-        let c = cfg.dmekf;
+    pub fn new(cfg: &EstimatorConfig, tuning: &DmekfConfig) -> Self {
+        let c = *tuning;
         Self::with(cfg, c.q_d, [0.0, 0.0, c.m2_0], [c.p_d0, c.p_d0, c.p_m0], c.q_m, (c.m2_min, c.m2_max))
     }
 }

@@ -50,7 +50,7 @@ use super::core::{
     KalmanCore, cholesky, diagnostics_of, innovation_cov, joseph_update, kalman_state_methods,
 };
 use super::process::ProcessModel;
-use super::{Estimator, EstimatorConfig, FilterError};
+use super::{Estimator, EstimatorConfig, FilterError, Tuning};
 use crate::math::{Mat4, State, Vec2};
 use serde::{Deserialize, Serialize};
 
@@ -75,12 +75,12 @@ impl Default for HuberConfig {
     }
 }
 
-impl HuberConfig {
+impl Tuning for HuberConfig {
     /// Checks c > 0 finite and 1 ≤ iterations ≤ 1000.
     ///
     /// # Errors
     /// A [`crate::Error::Scenario`] naming the key `estimator.huber.<name>` and the range.
-    pub fn validate(&self) -> crate::Result<()> {
+    fn validate(&self) -> crate::Result<()> {
         if !(self.c > 0.0 && self.c.is_finite()) {
             return Err(crate::Error::scenario(
                 "estimator.huber.c",
@@ -113,14 +113,14 @@ pub struct Huber {
 
 impl Huber {
     /// A filter with the configuration's process model, Q = diag(`cfg.q`), R = diag(first m
-    /// entries of `cfg.r`) and tuning `cfg.huber` (assumed validated), started at x̂ = 0,
+    /// entries of `cfg.r`) and tuning `tuning` (assumed validated), started at x̂ = 0,
     /// P = 1e-2 I4 until [`Estimator::reset`] is called.
-    pub fn new(cfg: &EstimatorConfig) -> Self {
+    pub fn new(cfg: &EstimatorConfig, tuning: &HuberConfig) -> Self {
         Self {
             model: cfg.process,
             q: Mat4::from_diagonal(&cfg.q),
             r: cfg.r,
-            cfg: cfg.huber,
+            cfg: *tuning,
             core: KalmanCore::new(),
             weights: State::repeat(1.0),
             iterations: 0,

@@ -26,7 +26,7 @@
 
 use super::core::{KalmanCore, diagnostics_of, kalman_state_methods, symmetrize};
 use super::process::ProcessModel;
-use super::{Estimator, EstimatorConfig, FilterError};
+use super::{Estimator, EstimatorConfig, FilterError, Tuning};
 use crate::math::{Mat4, State, Vec2};
 use nalgebra::SMatrix;
 use serde::{Deserialize, Serialize};
@@ -57,12 +57,12 @@ impl Default for IaeConfig {
     }
 }
 
-impl IaeConfig {
+impl Tuning for IaeConfig {
     /// Checks 2 ≤ window ≤ 500.
     ///
     /// # Errors
     /// A [`crate::Error::Scenario`] naming the key `estimator.iae.window`.
-    pub fn validate(&self) -> crate::Result<()> {
+    fn validate(&self) -> crate::Result<()> {
         if !(2..=IAE_MAX_WINDOW).contains(&self.window) {
             return Err(crate::Error::scenario(
                 "estimator.iae.window",
@@ -92,9 +92,9 @@ pub struct Iae {
 }
 
 impl Iae {
-    /// A filter with the configuration's process model, Q, R and `cfg.iae` (assumed
+    /// A filter with the configuration's process model, Q, R and `tuning` (assumed
     /// validated), started at x̂ = 0, P = 1e-2 I4 until [`Estimator::reset`].
-    pub fn new(cfg: &EstimatorConfig) -> Self {
+    pub fn new(cfg: &EstimatorConfig, tuning: &IaeConfig) -> Self {
         let q = Mat4::from_diagonal(&cfg.q);
         Self {
             model: cfg.process,
@@ -102,7 +102,7 @@ impl Iae {
             r0: cfg.r,
             q,
             r: cfg.r,
-            cfg: cfg.iae,
+            cfg: *tuning,
             core: KalmanCore::new(),
             window: [State::zeros(); IAE_MAX_WINDOW],
             count: 0,

@@ -33,7 +33,7 @@
 use super::core::{KalmanCore, cholesky, diagnostics_of, innovation, quadratic_form};
 use super::process::ProcessModel;
 use super::{
-    Diagnostics, Estimator, EstimatorConfig, Extras, FilterError, MAX_MODES, MeasureMode, Measurement,
+    Diagnostics, Estimator, EstimatorConfig, Extras, FilterError, MAX_MODES, MeasureMode, Measurement, Tuning,
 };
 use crate::math::{Mat4, State, Vec2};
 use serde::{Deserialize, Serialize};
@@ -90,12 +90,12 @@ impl Default for ImmConfig {
     }
 }
 
-impl ImmConfig {
+impl Tuning for ImmConfig {
     /// Checks 2…8 payload values, each finite and > 0, and p_stay ∈ (0, 1).
     ///
     /// # Errors
     /// A [`crate::Error::Scenario`] naming the key `estimator.imm.<name>`.
-    pub fn validate(&self) -> crate::Result<()> {
+    fn validate(&self) -> crate::Result<()> {
         if self.m2.n < 2 {
             return Err(crate::Error::scenario(
                 "estimator.imm.m2",
@@ -146,21 +146,21 @@ pub struct Imm {
 
 impl Imm {
     /// A bank with the configuration's process model (m2 replaced per mode), Q, R and
-    /// `cfg.imm` (assumed validated), started at x̂ = 0, P = 1e-2 I4 until
+    /// `tuning` (assumed validated), started at x̂ = 0, P = 1e-2 I4 until
     /// [`Estimator::reset`].
-    pub fn new(cfg: &EstimatorConfig) -> Self {
-        let n = cfg.imm.m2.n.clamp(1, MAX_MODES);
+    pub fn new(cfg: &EstimatorConfig, tuning: &ImmConfig) -> Self {
+        let n = tuning.m2.n.clamp(1, MAX_MODES);
         let mut models = [cfg.process; MAX_MODES];
         let mut m2 = [0.0; MAX_MODES];
-        for (j, v) in cfg.imm.m2.as_slice().iter().enumerate().take(n) {
+        for (j, v) in tuning.m2.as_slice().iter().enumerate().take(n) {
             models[j].params.m2 = *v;
             m2[j] = *v;
         }
         let mut trans = [[0.0; MAX_MODES]; MAX_MODES];
-        let off = if n > 1 { (1.0 - cfg.imm.p_stay) / (n - 1) as f64 } else { 0.0 };
+        let off = if n > 1 { (1.0 - tuning.p_stay) / (n - 1) as f64 } else { 0.0 };
         for (i, row) in trans.iter_mut().enumerate().take(n) {
             for (j, v) in row.iter_mut().enumerate().take(n) {
-                *v = if i == j { cfg.imm.p_stay } else { off };
+                *v = if i == j { tuning.p_stay } else { off };
             }
         }
         let mut f = Self {

@@ -15,6 +15,7 @@ mod huber;
 mod iae;
 mod imm;
 mod process;
+mod registry;
 mod sagehusa;
 mod stf;
 mod ukf;
@@ -31,6 +32,7 @@ pub use huber::{HUBER_WEIGHT_TOL, Huber, HuberConfig};
 pub use iae::{IAE_MAX_WINDOW, IAE_Q_MIN, IAE_R_MIN, Iae, IaeConfig};
 pub use imm::{Imm, ImmConfig, ModeList};
 pub use process::{Discretization, ProcessModel};
+pub use registry::{Entry, NoTuning, Registry, SHARED_KEYS, Tuning};
 pub use sagehusa::{SageHusa, SageHusaConfig};
 pub use stf::{Stf, StfConfig};
 pub use ukf::{Ukf, UkfConfig};
@@ -378,7 +380,10 @@ pub fn is_positive_definite(p: &Mat4) -> bool {
     core::cholesky(*p).is_some()
 }
 
-/// Everything the factory [`build`] needs to make an estimator.
+/// The settings every estimator shares, given to every factory of the [`Registry`]: the
+/// process model (nominal parameters, Ts, discretization), the assumed Q and R, and the
+/// measurement mode. Each estimator's own tuning is its [`Tuning`] type, read from
+/// `[estimator.<name>]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EstimatorConfig {
     /// The shared process model (nominal parameters, Ts, discretization).
@@ -393,63 +398,28 @@ pub struct EstimatorConfig {
     /// [`Measurement`] it is given (a reading says what it measures); this is the mode the
     /// loop is expected to feed.
     pub mode: MeasureMode,
-    /// AREKF tuning (ignored by the other estimators).
-    pub arekf: ArekfConfig,
-    /// UKF sigma-point parameters (ignored by the other estimators).
-    pub ukf: UkfConfig,
-    /// Huber-EKF tuning (ignored by the other estimators).
-    pub huber: HuberConfig,
-    /// Sage–Husa tuning (ignored by the other estimators).
-    pub sagehusa: SageHusaConfig,
-    /// Strong tracking filter tuning.
-    pub stf: StfConfig,
-    /// VB adaptive KF (Q and R) tuning.
-    pub vbakf: VbakfConfig,
-    /// VB adaptive KF (diagonal R) tuning.
-    pub vbr: VbrConfig,
-    /// IMM bank tuning.
-    pub imm: ImmConfig,
-    /// Disturbance-estimating EKF tuning.
-    pub dekf: DekfConfig,
-    /// Disturbance-and-payload EKF tuning.
-    pub dmekf: DmekfConfig,
-    /// IAE tuning.
-    pub iae: IaeConfig,
 }
 
 impl Default for EstimatorConfig {
     /// The paper's filter setup (docs/scenarios.md): Table I model, Ts = 5 ms, Euler, Q = 1e-9 I4,
-    /// R = 1e-1 I4, full measurements, Table II AREKF tuning, and the default UKF, Huber and
-    /// Sage–Husa tuning.
+    /// R = 1e-1 I4, full measurements.
     fn default() -> Self {
         Self {
             process: ProcessModel::default(),
             q: State::repeat(1e-9),
             r: State::repeat(1e-1),
             mode: MeasureMode::Full,
-            arekf: ArekfConfig::default(),
-            ukf: UkfConfig::default(),
-            huber: HuberConfig::default(),
-            sagehusa: SageHusaConfig::default(),
-            stf: StfConfig::default(),
-            vbakf: VbakfConfig::default(),
-            vbr: VbrConfig::default(),
-            imm: ImmConfig::default(),
-            dekf: DekfConfig::default(),
-            dmekf: DmekfConfig::default(),
-            iae: IaeConfig::default(),
         }
     }
 }
 
 impl EstimatorConfig {
-    /// Checks Ts > 0, every Q and R entry finite and > 0, and the AREKF, UKF, Huber and
-    /// Sage–Husa tuning.
+    /// Checks Ts > 0 and every Q and R entry finite and > 0 (each estimator's tuning is
+    /// checked by its [`Tuning`] type).
     ///
     /// # Errors
     /// A [`crate::Error::Scenario`] naming the key (`ts`, `noise.process_filter`,
-    /// `noise.measurement_filter`, `estimator.arekf.*`, `estimator.ukf.*`, `estimator.huber.*`,
-    /// `estimator.sagehusa.*`) and the allowed range.
+    /// `noise.measurement_filter`) and the allowed range.
     pub fn validate(&self) -> crate::Result<()> {
         let ts = self.process.ts;
         if !(ts > 0.0 && ts.is_finite()) {
@@ -469,44 +439,71 @@ impl EstimatorConfig {
                 ));
             }
         }
-        self.arekf.validate()?;
-        self.ukf.validate()?;
-        self.huber.validate()?;
-        self.sagehusa.validate()?;
-        self.stf.validate()?;
-        self.vbakf.validate()?;
-        self.vbr.validate()?;
-        self.imm.validate()?;
-        self.dekf.validate()?;
-        self.dmekf.validate()?;
-        self.iae.validate()
+        Ok(())
     }
 }
 
-/// Names [`build`] knows, in the order the command line lists them.
-pub const ESTIMATOR_NAMES: &[&str] = &[
-    "ekf", "arekf", "ukf", "huber", "sagehusa", "stf", "vbakf", "vbr", "imm", "dekf", "dmekf", "iae", "raw",
-    "truth",
-];
-
-/// Makes the estimator called `name` (one of [`ESTIMATOR_NAMES`]) from `cfg`; `None` for an
-/// unknown name. The loop calls [`Estimator::reset`] before a run.
-pub fn build(name: &str, cfg: &EstimatorConfig) -> Option<Box<dyn Estimator>> {
-    match name {
-        "ekf" => Some(Box::new(Ekf::new(cfg))),
-        "arekf" => Some(Box::new(Arekf::new(cfg))),
-        "ukf" => Some(Box::new(Ukf::new(cfg))),
-        "huber" => Some(Box::new(Huber::new(cfg))),
-        "sagehusa" => Some(Box::new(SageHusa::new(cfg))),
-        "stf" => Some(Box::new(Stf::new(cfg))),
-        "vbakf" => Some(Box::new(Vbakf::new(cfg))),
-        "vbr" => Some(Box::new(Vbr::new(cfg))),
-        "imm" => Some(Box::new(Imm::new(cfg))),
-        "dekf" => Some(Box::new(Dekf::new(cfg))),
-        "dmekf" => Some(Box::new(Dmekf::new(cfg))),
-        "iae" => Some(Box::new(Iae::new(cfg))),
-        "raw" => Some(Box::new(Raw::new(cfg.process.ts))),
-        "truth" => Some(Box::new(Truth::new())),
-        _ => None,
-    }
+/// The built-in rows of the [`Registry`]: the one list of the built-in estimators (name,
+/// one-line summary, in the suite's default list, factory from the shared settings and the
+/// estimator's own [`Tuning`]), in the order the command line lists them. A new filter is one
+/// module and one row here.
+pub(crate) fn builtins(r: &mut Registry) {
+    r.builtin("ekf", "extended Kalman filter (the paper's eqs. 8–12)", true, |c, _: &NoTuning| {
+        Box::new(Ekf::new(c))
+    });
+    r.builtin("arekf", "the paper's adaptive robust EKF (eqs. 13–16)", true, |c, t| {
+        Box::new(Arekf::new(c, t))
+    });
+    r.builtin("ukf", "unscented Kalman filter, scaled sigma points", true, |c, t| Box::new(Ukf::new(c, t)));
+    r.builtin("huber", "Huber-robust EKF (iterated M-estimate of the update)", true, |c, t| {
+        Box::new(Huber::new(c, t))
+    });
+    r.builtin("sagehusa", "Sage–Husa EKF adapting R with a fading factor", true, |c, t| {
+        Box::new(SageHusa::new(c, t))
+    });
+    r.builtin(
+        "stf",
+        "strong tracking filter: one fading factor on F P Fᵀ (Zhou & Frank 1996)",
+        true,
+        |c, t| Box::new(Stf::new(c, t)),
+    );
+    r.builtin(
+        "vbakf",
+        "variational-Bayes filter for inaccurate Q and R (Huang et al. 2018)",
+        true,
+        |c, t| Box::new(Vbakf::new(c, t)),
+    );
+    r.builtin(
+        "vbr",
+        "variational-Bayes filter for a diagonal R (Särkkä & Nummenmaa 2009)",
+        true,
+        |c, t| Box::new(Vbr::new(c, t)),
+    );
+    r.builtin("imm", "a bank of EKFs over payloads m2, mixed as FilterPy's `IMMEstimator`", true, |c, t| {
+        Box::new(Imm::new(c, t))
+    });
+    r.builtin("dekf", "EKF with a random-walk disturbance-torque state (6 states)", true, |c, t| {
+        Box::new(Dekf::new(c, t))
+    });
+    r.builtin("dmekf", "EKF with the disturbance and the payload m2 as states (7 states)", true, |c, t| {
+        Box::new(Dmekf::new(c, t))
+    });
+    r.builtin(
+        "iae",
+        "innovation-based adaptive estimation of R and Q over a window (Mohamed & Schwarz 1999)",
+        true,
+        |c, t| Box::new(Iae::new(c, t)),
+    );
+    r.builtin(
+        "raw",
+        "the reading itself where the sensor measures it (no filter)",
+        true,
+        |c, _: &NoTuning| Box::new(Raw::new(c.process.ts)),
+    );
+    r.builtin(
+        "truth",
+        "an oracle returning the true state (a bound, not an estimator)",
+        false,
+        |_, _: &NoTuning| Box::new(Truth::new()),
+    );
 }

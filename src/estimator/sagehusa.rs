@@ -34,7 +34,7 @@
 
 use super::core::{KalmanCore, cholesky, diagnostics_of, innovation_cov, kalman_state_methods};
 use super::process::ProcessModel;
-use super::{Estimator, EstimatorConfig, FilterError};
+use super::{Estimator, EstimatorConfig, FilterError, Tuning};
 use crate::math::{Mat4, State, Vec2};
 use serde::{Deserialize, Serialize};
 
@@ -53,12 +53,12 @@ impl Default for SageHusaConfig {
     }
 }
 
-impl SageHusaConfig {
+impl Tuning for SageHusaConfig {
     /// Checks b ∈ (0, 1].
     ///
     /// # Errors
     /// A [`crate::Error::Scenario`] naming the key `estimator.sagehusa.b` and the range.
-    pub fn validate(&self) -> crate::Result<()> {
+    fn validate(&self) -> crate::Result<()> {
         if !(self.b > 0.0 && self.b <= 1.0) {
             return Err(crate::Error::scenario(
                 "estimator.sagehusa.b",
@@ -88,17 +88,17 @@ pub struct SageHusa {
 
 impl SageHusa {
     /// A filter with the configuration's process model, Q = diag(`cfg.q`), initial R̂ =
-    /// diag(first m entries of `cfg.r`) and tuning `cfg.sagehusa` (assumed validated), started
+    /// diag(first m entries of `cfg.r`) and tuning `tuning` (assumed validated), started
     /// at x̂ = 0, P = 1e-2 I4 until [`Estimator::reset`] is called.
-    pub fn new(cfg: &EstimatorConfig) -> Self {
+    pub fn new(cfg: &EstimatorConfig, tuning: &SageHusaConfig) -> Self {
         Self {
             model: cfg.process,
             q: Mat4::from_diagonal(&cfg.q),
             r0: cfg.r,
             r: cfg.r,
-            cfg: cfg.sagehusa,
+            cfg: *tuning,
             k: 0,
-            b_pow: cfg.sagehusa.b,
+            b_pow: tuning.b,
             core: KalmanCore::new(),
         }
     }

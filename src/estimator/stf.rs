@@ -29,7 +29,7 @@
 
 use super::core::{KalmanCore, cholesky, diagnostics_of, innovation_cov, kalman_state_methods};
 use super::process::ProcessModel;
-use super::{Estimator, EstimatorConfig, Extras, FilterError};
+use super::{Estimator, EstimatorConfig, Extras, FilterError, Tuning};
 use crate::math::{Mat4, State, Vec2};
 use nalgebra::SMatrix;
 use serde::{Deserialize, Serialize};
@@ -53,12 +53,12 @@ impl Default for StfConfig {
     }
 }
 
-impl StfConfig {
+impl Tuning for StfConfig {
     /// Checks ρ ∈ (0, 1], β > 0 finite, λ_max ≥ 1 finite.
     ///
     /// # Errors
     /// A [`crate::Error::Scenario`] naming the key `estimator.stf.<name>` and the range.
-    pub fn validate(&self) -> crate::Result<()> {
+    fn validate(&self) -> crate::Result<()> {
         let bad = |key: &str, v: f64, range: &str| {
             crate::Error::scenario(
                 format!("estimator.stf.{key}"),
@@ -97,14 +97,14 @@ pub struct Stf {
 }
 
 impl Stf {
-    /// A filter with the configuration's process model, Q, R and `cfg.stf` (assumed
+    /// A filter with the configuration's process model, Q, R and `tuning` (assumed
     /// validated), started at x̂ = 0, P = 1e-2 I4 until [`Estimator::reset`].
-    pub fn new(cfg: &EstimatorConfig) -> Self {
+    pub fn new(cfg: &EstimatorConfig, tuning: &StfConfig) -> Self {
         Self {
             model: cfg.process,
             q: Mat4::from_diagonal(&cfg.q),
             r: cfg.r,
-            cfg: cfg.stf,
+            cfg: *tuning,
             core: KalmanCore::new(),
             a: Mat4::zeros(),
             v: Mat4::zeros(),

@@ -49,7 +49,7 @@
 
 use super::core::{Factor, KalmanCore, cholesky, kalman_state_methods};
 use super::process::ProcessModel;
-use super::{Estimator, EstimatorConfig, FilterError};
+use super::{Estimator, EstimatorConfig, FilterError, Tuning};
 use crate::math::{Mat4, State, Vec2};
 use serde::{Deserialize, Serialize};
 
@@ -77,12 +77,12 @@ impl Default for UkfConfig {
     }
 }
 
-impl UkfConfig {
+impl Tuning for UkfConfig {
     /// Checks α ∈ (0, 1], β ≥ 0 finite, κ > −4 finite.
     ///
     /// # Errors
     /// A [`crate::Error::Scenario`] naming the key `estimator.ukf.<name>` and the range.
-    pub fn validate(&self) -> crate::Result<()> {
+    fn validate(&self) -> crate::Result<()> {
         let bad = |key: &str, v: f64, range: &str| {
             crate::Error::scenario(
                 format!("estimator.ukf.{key}"),
@@ -100,7 +100,9 @@ impl UkfConfig {
         }
         Ok(())
     }
+}
 
+impl UkfConfig {
     /// s² = n + λ = α²(n + κ).
     fn spread_sq(&self) -> f64 {
         self.alpha * self.alpha * (N + self.kappa)
@@ -161,14 +163,14 @@ pub struct Ukf {
 
 impl Ukf {
     /// A filter with the configuration's process model, Q = diag(`cfg.q`), R = diag(first m
-    /// entries of `cfg.r`) and tuning `cfg.ukf` (assumed validated), started at x̂ = 0,
+    /// entries of `cfg.r`) and tuning `tuning` (assumed validated), started at x̂ = 0,
     /// P = 1e-2 I4 until [`Estimator::reset`] is called.
-    pub fn new(cfg: &EstimatorConfig) -> Self {
+    pub fn new(cfg: &EstimatorConfig, tuning: &UkfConfig) -> Self {
         Self {
             model: cfg.process,
             q: Mat4::from_diagonal(&cfg.q),
             r: cfg.r,
-            cfg: cfg.ukf,
+            cfg: *tuning,
             core: KalmanCore::new(),
         }
     }

@@ -52,7 +52,7 @@ use super::core::{
     kalman_state_methods, symmetrize,
 };
 use super::process::ProcessModel;
-use super::{Estimator, EstimatorConfig, FilterError};
+use super::{Estimator, EstimatorConfig, FilterError, Tuning};
 use crate::math::{Mat4, State, Vec2};
 use nalgebra::SMatrix;
 use serde::{Deserialize, Serialize};
@@ -114,12 +114,12 @@ fn check(prefix: &str, rho: f64, iterations: u32) -> crate::Result<()> {
     Ok(())
 }
 
-impl VbakfConfig {
+impl Tuning for VbakfConfig {
     /// Checks τ > 0 finite, ρ ∈ (0, 1], 1 ≤ iterations ≤ 100.
     ///
     /// # Errors
     /// A [`crate::Error::Scenario`] naming the key `estimator.vbakf.<name>`.
-    pub fn validate(&self) -> crate::Result<()> {
+    fn validate(&self) -> crate::Result<()> {
         if !(self.tau > 0.0 && self.tau.is_finite()) {
             return Err(crate::Error::scenario(
                 "estimator.vbakf.tau",
@@ -130,12 +130,12 @@ impl VbakfConfig {
     }
 }
 
-impl VbrConfig {
+impl Tuning for VbrConfig {
     /// Checks ρ ∈ (0, 1], 1 ≤ iterations ≤ 100, α0 > 0 finite.
     ///
     /// # Errors
     /// A [`crate::Error::Scenario`] naming the key `estimator.vbr.<name>`.
-    pub fn validate(&self) -> crate::Result<()> {
+    fn validate(&self) -> crate::Result<()> {
         if !(self.alpha0 > 0.0 && self.alpha0.is_finite()) {
             return Err(crate::Error::scenario(
                 "estimator.vbr.alpha0",
@@ -162,15 +162,15 @@ pub struct Vbakf {
 }
 
 impl Vbakf {
-    /// A filter with the configuration's process model, Q̃, R̃ and `cfg.vbakf` (assumed
+    /// A filter with the configuration's process model, Q̃, R̃ and `tuning` (assumed
     /// validated), started at x̂ = 0, P = 1e-2 I4 until [`Estimator::reset`].
-    pub fn new(cfg: &EstimatorConfig) -> Self {
+    pub fn new(cfg: &EstimatorConfig, tuning: &VbakfConfig) -> Self {
         let mut f = Self {
             model: cfg.process,
             q: Mat4::from_diagonal(&cfg.q),
             r0: cfg.r,
             m: cfg.mode.dim(),
-            cfg: cfg.vbakf,
+            cfg: *tuning,
             core: KalmanCore::new(),
             u_hat: 0.0,
             u_mat: Mat4::zeros(),
@@ -278,15 +278,15 @@ pub struct Vbr {
 }
 
 impl Vbr {
-    /// A filter with the configuration's process model, Q, R̃ and `cfg.vbr` (assumed
+    /// A filter with the configuration's process model, Q, R̃ and `tuning` (assumed
     /// validated), started at x̂ = 0, P = 1e-2 I4 until [`Estimator::reset`].
-    pub fn new(cfg: &EstimatorConfig) -> Self {
-        let a0 = cfg.vbr.alpha0;
+    pub fn new(cfg: &EstimatorConfig, tuning: &VbrConfig) -> Self {
+        let a0 = tuning.alpha0;
         Self {
             model: cfg.process,
             q: Mat4::from_diagonal(&cfg.q),
             r0: cfg.r,
-            cfg: cfg.vbr,
+            cfg: *tuning,
             core: KalmanCore::new(),
             alpha: State::repeat(a0),
             beta: cfg.r * a0,

@@ -5,7 +5,7 @@ use super::{
     KIND_END, KIND_STEP, PROTOCOL_VERSION, REPLY_BASE_LEN, REQUEST_LEN, STATUS_FAIL_COVARIANCE,
     STATUS_FAIL_NUMERIC, STATUS_NO_COVARIANCE, STATUS_OK,
 };
-use crate::estimator::{Branch, Estimator, FilterError, MeasureMode, Measurement};
+use crate::estimator::{Branch, Estimator, FilterError, MeasureMode, Measurement, Registry};
 use crate::math::{Mat4, State, Vec2};
 use crate::scenario::{NominalConfig, Scenario, Variance};
 use crate::{Error, Result};
@@ -66,20 +66,21 @@ fn extra_values(est: &dyn Estimator) -> Vec<(String, f64)> {
     v
 }
 
-/// Serves estimator `name` on `input`/`output` until EOF: the child side of the protocol.
+/// Serves estimator `name` of `registry` on `input`/`output` until EOF: the child side of the
+/// protocol.
 ///
 /// # Errors
 /// An unknown estimator, an init the estimator cannot be built from, or I/O on the pipes.
-pub fn serve(name: &str, input: &mut dyn BufRead, output: &mut dyn Write) -> Result<()> {
+pub fn serve(registry: &Registry, name: &str, input: &mut dyn BufRead, output: &mut dyn Write) -> Result<()> {
     if name == "truth" {
         return Err(bad("`truth` is an oracle fed the true state: it cannot run outside the harness"));
     }
-    if !crate::registry::knows(name) {
+    let Some(entry) = registry.get(name) else {
         return Err(bad(format!(
             "unknown estimator `{name}`: expected one of {}",
-            crate::registry::names().join(", ")
+            registry.names().collect::<Vec<_>>().join(", ")
         )));
-    }
+    };
     let io = |e: std::io::Error| bad(format!("pipe: {e}"));
     let hello = json!({"protocol": [PROTOCOL_VERSION], "name": format!("plugin-{name}")});
     writeln!(output, "{hello}").and_then(|()| output.flush()).map_err(io)?;
@@ -96,8 +97,7 @@ pub fn serve(name: &str, input: &mut dyn BufRead, output: &mut dyn Write) -> Res
         let built = scenario_of(&init).and_then(|(sc, x0, p0)| {
             let cfg = sc.estimator_config();
             cfg.validate()?;
-            let est = crate::registry::build_named(name, &cfg)
-                .ok_or_else(|| bad(format!("unknown estimator `{name}`")))?;
+            let est = entry.build(&cfg, sc.estimator.tuning.get(name))?;
             Ok((est, x0, p0, cfg.process.ts))
         });
         let (mut est, x0, p0, ts) = match built {

@@ -10,10 +10,7 @@ pub use grid::{Grid, GridAxis, MAX_CELLS};
 use crate::arm::ArmParams;
 use crate::control::{ControllerConfig, ReferenceConfig};
 use crate::error::one_line;
-use crate::estimator::{
-    ArekfConfig, DekfConfig, Discretization, DmekfConfig, EstimatorConfig, HuberConfig, IaeConfig, ImmConfig,
-    ProcessModel, SageHusaConfig, StfConfig, UkfConfig, VbakfConfig, VbrConfig,
-};
+use crate::estimator::{Discretization, EstimatorConfig, ProcessModel, Registry, Tuning};
 use crate::math::State;
 use crate::plant::{ActuatorPolicy, Integrator, PerJoint, PlantOverrides, builtin_model};
 use crate::sensor::{Disturbance, DisturbanceConfig, SensorConfig};
@@ -348,9 +345,14 @@ impl Default for NoiseConfig {
     }
 }
 
-/// `[estimator]`: settings shared by all estimators.
+/// `[estimator]`: the settings shared by all estimators, and each estimator's own table.
+///
+/// `[estimator.<name>]` is estimator `<name>`'s tuning, read and checked by its own
+/// [`Tuning`] type (the [`Registry`] row says which); [`ScenarioSource::resolve`] fills in
+/// every tuned estimator's table with its defaults, so a resolved scenario (and the manifest)
+/// records every resolved tuning.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(default)]
 pub struct EstimatorSection {
     /// Discretization of the process model: `euler` (default) or `rk4`.
     pub discretization: Discretization,
@@ -358,32 +360,14 @@ pub struct EstimatorSection {
     pub x0_error: [f64; 4],
     /// Initial covariance P_0.
     pub p0: Variance,
-    /// AREKF tuning (Table II).
-    pub arekf: ArekfConfig,
-    /// UKF sigma-point parameters.
-    pub ukf: UkfConfig,
-    /// Huber-EKF tuning.
-    pub huber: HuberConfig,
-    /// Sage–Husa tuning.
-    pub sagehusa: SageHusaConfig,
-    /// Strong tracking filter tuning.
-    pub stf: StfConfig,
-    /// VB adaptive KF (Q and R) tuning.
-    pub vbakf: VbakfConfig,
-    /// VB adaptive KF (diagonal R) tuning.
-    pub vbr: VbrConfig,
-    /// IMM bank tuning.
-    pub imm: ImmConfig,
-    /// Disturbance-estimating EKF tuning.
-    pub dekf: DekfConfig,
-    /// Disturbance-and-payload EKF tuning.
-    pub dmekf: DmekfConfig,
-    /// IAE tuning.
-    pub iae: IaeConfig,
     /// Plug-in tuning: `[estimator.plugin.<name>]` is passed verbatim (as JSON) to the
     /// plug-in called `<name>` in every run's init message.
     #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
     pub plugin: std::collections::BTreeMap<String, toml::Table>,
+    /// Each registered estimator's `[estimator.<name>]` table, by name (resolved: checked and
+    /// completed with the defaults; an estimator without tuning has none).
+    #[serde(flatten)]
+    pub tuning: std::collections::BTreeMap<String, toml::Table>,
 }
 
 impl Default for EstimatorSection {
@@ -392,19 +376,23 @@ impl Default for EstimatorSection {
             discretization: Discretization::default(),
             x0_error: [0.0; 4],
             p0: Variance::Scalar(1e-2),
-            arekf: ArekfConfig::default(),
-            ukf: UkfConfig::default(),
-            huber: HuberConfig::default(),
-            sagehusa: SageHusaConfig::default(),
-            stf: StfConfig::default(),
-            vbakf: VbakfConfig::default(),
-            vbr: VbrConfig::default(),
-            imm: ImmConfig::default(),
-            dekf: DekfConfig::default(),
-            dmekf: DmekfConfig::default(),
-            iae: IaeConfig::default(),
             plugin: std::collections::BTreeMap::new(),
+            tuning: std::collections::BTreeMap::new(),
         }
+    }
+}
+
+impl EstimatorSection {
+    /// Estimator `name`'s tuning as its type `T` (the defaults when the section has no table
+    /// for it).
+    ///
+    /// # Errors
+    /// [`Error::Scenario`] when the table does not read as `T`.
+    pub fn tuning_of<T: Tuning>(&self, name: &str) -> Result<T> {
+        let table = self.tuning.get(name).cloned().unwrap_or_default();
+        serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+            Error::scenario(format!("estimator.{name}.{}", e.path()), one_line(&e.inner().to_string()))
+        })
     }
 }
 
@@ -702,11 +690,13 @@ impl ScenarioSource {
         Ok(())
     }
 
-    /// Deserializes and validates.
+    /// Deserializes and validates; each `[estimator.<name>]` table is read by the tuning type
+    /// of `registry`'s row `<name>`, and every tuned estimator of `registry` gets its resolved
+    /// table.
     ///
     /// # Errors
     /// [`Error::Scenario`] naming the first unknown key, wrong type or out-of-range value.
-    pub fn resolve(&self) -> Result<Scenario> {
+    pub fn resolve(&self, registry: &Registry) -> Result<Scenario> {
         for (section, old, new) in RENAMED {
             if self.table.get(*section).and_then(|t| t.as_table()).is_some_and(|t| t.contains_key(*old)) {
                 return Err(Error::scenario(
@@ -724,7 +714,7 @@ impl ScenarioSource {
             }
             model_given = plant.contains_key("model");
         }
-        check_estimator_tables(&mut table)?;
+        check_estimator_tables(&mut table, registry)?;
         let value = toml::Value::Table(table.clone());
         let mut sc: Scenario = serde_path_to_error::deserialize(value).map_err(|e| {
             let path = e.path().to_string();
@@ -872,42 +862,16 @@ fn layer_name(name_or_file: &str, is_file: bool) -> String {
     if is_file { name_or_file.to_string() } else { format!("scenario `{name_or_file}`") }
 }
 
-/// `[estimator.X]` tables: the shared settings and each tunable estimator's own table are
-/// the schema's; a table named after a known estimator that has no tuning is accepted when
-/// empty (a scenario may carry one for an estimator the run does not use) and removed here;
-/// a table named after no estimator is an error naming it and the known names.
+/// `[estimator.X]` tables: each estimator's table is read, checked and completed by its own
+/// tuning type (`registry`'s row); a table named after no estimator is an error naming it and
+/// the known names.
 ///
 /// # Errors
-/// [`Error::Scenario`] for a table of an unknown estimator, or keys for an estimator without
-/// tuning.
-fn check_estimator_tables(table: &mut toml::Table) -> Result<()> {
-    let Some(toml::Value::Table(est)) = table.get_mut("estimator") else { return Ok(()) };
-    let fields: Vec<String> = match toml::Value::try_from(EstimatorSection::default()) {
-        Ok(toml::Value::Table(t)) => t.keys().cloned().chain(["plugin".to_string()]).collect(),
-        _ => Vec::new(),
-    };
-    let extra: Vec<String> =
-        est.iter().filter(|(k, v)| v.is_table() && !fields.contains(k)).map(|(k, _)| k.clone()).collect();
-    for k in extra {
-        if crate::registry::knows(&k) {
-            if let Some(first) = est.get(&k).and_then(toml::Value::as_table).and_then(|t| t.keys().next()) {
-                return Err(Error::scenario(
-                    format!("estimator.{k}.{first}"),
-                    format!("`{k}` has no tuning keys"),
-                ));
-            }
-            est.remove(&k);
-        } else {
-            return Err(Error::scenario(
-                format!("estimator.{k}"),
-                format!(
-                    "no estimator is called `{k}`; the estimators are {} (a plug-in's tuning goes in [estimator.plugin.NAME])",
-                    crate::registry::names().join(", ")
-                ),
-            ));
-        }
-    }
-    Ok(())
+/// [`Error::Scenario`] for a table of an unknown estimator, or one its estimator refuses.
+fn check_estimator_tables(table: &mut toml::Table, registry: &Registry) -> Result<()> {
+    let est = table.entry("estimator").or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    let Some(est) = est.as_table_mut() else { return Ok(()) };
+    registry.resolve_tunings(est)
 }
 
 /// Merges `over` into `base`: tables key by key (recursively), anything else replaced.
@@ -1056,8 +1020,9 @@ impl Scenario {
             return Err(Error::scenario("reference", "values must be finite numbers"));
         }
         self.controller.validate()?;
-        // The filters' own checks (Ts, the assumed Q and R > 0, every filter's tuning): one
-        // validator, shared with anyone who builds an estimator configuration directly.
+        // The filters' shared checks (Ts, the assumed Q and R > 0): one validator, shared with
+        // anyone who builds an estimator configuration directly (each filter's tuning is
+        // checked by its own type when the scenario is resolved).
         self.estimator_config().validate()?;
         // t_settle beyond the duration is allowed (short smoke runs keep the default 2 s);
         // track_rmse is then empty (NaN), as no step is settled.
@@ -1212,7 +1177,8 @@ impl Scenario {
         Ok(Timing { steps: steps as usize, substeps: substeps as usize, timestep })
     }
 
-    /// The estimators' configuration: nominal model, Ts, the assumed Q and R.
+    /// The settings every estimator shares: nominal model, Ts, the assumed Q and R, the
+    /// measurement mode (each estimator's tuning is in [`EstimatorSection::tuning`]).
     pub fn estimator_config(&self) -> EstimatorConfig {
         EstimatorConfig {
             process: ProcessModel {
@@ -1223,17 +1189,6 @@ impl Scenario {
             q: self.noise.process_filter.diag(),
             r: self.noise.measurement_filter.diag(),
             mode: self.sensor.measure,
-            arekf: self.estimator.arekf,
-            ukf: self.estimator.ukf,
-            huber: self.estimator.huber,
-            sagehusa: self.estimator.sagehusa,
-            stf: self.estimator.stf,
-            vbakf: self.estimator.vbakf,
-            vbr: self.estimator.vbr,
-            imm: self.estimator.imm,
-            dekf: self.estimator.dekf,
-            dmekf: self.estimator.dmekf,
-            iae: self.estimator.iae,
         }
     }
 }

@@ -29,6 +29,7 @@ pub use score::{
     score,
 };
 
+use crate::registry::Registry;
 use crate::scenario::{PRESETS, ScenarioSource};
 use crate::{Error, Result};
 
@@ -98,13 +99,13 @@ pub struct BatteryScenario {
 /// # Errors
 /// [`Error::Usage`] for a name outside the battery; a load or validation error of the preset
 /// (a bug: the tests load every one).
-pub fn load(name: &str) -> Result<BatteryScenario> {
+pub fn load(registry: &Registry, name: &str) -> Result<BatteryScenario> {
     let Some(&name) = BATTERY.iter().find(|n| **n == name) else {
         return Err(unknown(name));
     };
     let source =
         ScenarioSource::load(name).map_err(|e| Error::Usage(format!("battery scenario `{name}`: {e}")))?;
-    let sc = source.resolve().map_err(|e| Error::Usage(format!("battery scenario `{name}`: {e}")))?;
+    let sc = source.resolve(registry).map_err(|e| Error::Usage(format!("battery scenario `{name}`: {e}")))?;
     Ok(BatteryScenario { name, description: sc.description, source })
 }
 
@@ -114,11 +115,15 @@ pub fn load(name: &str) -> Result<BatteryScenario> {
 /// # Errors
 /// [`Error::Usage`] naming the first name that is not in the battery, and what
 /// [`load`] returns.
-pub fn select(only: &[String]) -> Result<Vec<BatteryScenario>> {
+pub fn select(registry: &Registry, only: &[String]) -> Result<Vec<BatteryScenario>> {
     if let Some(bad) = only.iter().find(|n| !BATTERY.contains(&n.as_str())) {
         return Err(unknown(bad));
     }
-    BATTERY.iter().filter(|n| only.is_empty() || only.iter().any(|o| o == *n)).map(|n| load(n)).collect()
+    BATTERY
+        .iter()
+        .filter(|n| only.is_empty() || only.iter().any(|o| o == *n))
+        .map(|n| load(registry, n))
+        .collect()
 }
 
 /// The text of `suite --list`: the battery version, then one line per scenario (name and
@@ -126,8 +131,8 @@ pub fn select(only: &[String]) -> Result<Vec<BatteryScenario>> {
 ///
 /// # Errors
 /// What [`select`] returns.
-pub fn list_text() -> Result<String> {
-    Ok(list_of(&select(&[])?))
+pub fn list_text(registry: &Registry) -> Result<String> {
+    Ok(list_of(&select(registry, &[])?))
 }
 
 /// The text of `suite --list` for `shown`, some of the battery's scenarios (`--only`): the

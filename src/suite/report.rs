@@ -234,8 +234,14 @@ fn cell_num(v: f64, digits: usize) -> String {
     }
 }
 
+/// The battery scenario's one-line description (its `description` key after the base chain;
+/// empty when it gives none); None for a name outside the battery.
 fn description(name: &str) -> Option<String> {
-    super::load(name).ok().map(|b| b.description)
+    if !super::BATTERY.contains(&name) {
+        return None;
+    }
+    let source = crate::scenario::ScenarioSource::load(name).ok()?;
+    Some(source.table.get("description").and_then(toml::Value::as_str).unwrap_or_default().to_string())
 }
 
 /// `report.html`: one self-contained page (inline CSS and SVG; no scripts, fonts or images to

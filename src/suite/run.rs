@@ -22,16 +22,18 @@ use crate::cli::SuiteArgs;
 use crate::longrun::{self, JobKey, Jobs, Options, Outcome, OutputLock};
 use crate::output::manifest::{self, ManifestHead, Shard, SuiteScenario};
 use crate::output::{self, Publisher, SuiteManifest, SummaryRow, TimingRow};
+use crate::registry::Registry;
 use crate::runner::{MAX_JOBS, MAX_THREADS, Plan};
 use crate::scenario::Grid;
 use crate::{Error, Result};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-/// The estimators of a suite without `--estimator`: every built-in filter and `raw` — every
-/// name the estimator factory knows but the oracle `truth`.
-pub fn default_estimators() -> Vec<String> {
-    crate::estimator::ESTIMATOR_NAMES.iter().filter(|n| **n != ORACLE).map(|n| (*n).to_string()).collect()
+/// The estimators of a suite without `--estimator`: the registry's rows flagged for the
+/// suite (every built-in filter and `raw`; not the oracle `truth`, a registered estimator or
+/// a plug-in).
+pub fn default_estimators(registry: &Registry) -> Vec<String> {
+    registry.suite_names()
 }
 
 /// How a suite ended.
@@ -59,17 +61,17 @@ struct SuitePlan {
 
 /// The battery scenarios to run: `only` (checked: each name once, every one in the battery),
 /// or the whole battery.
-fn battery(only: &[String]) -> Result<Vec<super::BatteryScenario>> {
+fn battery(registry: &Registry, only: &[String]) -> Result<Vec<super::BatteryScenario>> {
     for (k, o) in only.iter().enumerate() {
         if only[..k].contains(o) {
             return Err(Error::Usage(format!("--only {o} is given twice")));
         }
     }
-    super::select(only)
+    super::select(registry, only)
 }
 
 impl SuitePlan {
-    fn build(args: &SuiteArgs) -> Result<Self> {
+    fn build(registry: &Registry, args: &SuiteArgs) -> Result<Self> {
         let n = args.seeds.unwrap_or(if args.quick { QUICK_SEEDS } else { DEFAULT_SEEDS } as u64);
         if n == 0 {
             return Err(Error::Usage("--seeds must be at least 1".into()));
@@ -81,14 +83,14 @@ impl SuitePlan {
             return Err(Error::Usage(format!("--jobs {} is more than {MAX_THREADS}", args.jobs)));
         }
         let estimators =
-            if args.estimators.is_empty() { default_estimators() } else { args.estimators.clone() };
+            if args.estimators.is_empty() { default_estimators(registry) } else { args.estimators.clone() };
         if estimators.iter().all(|e| e == ORACLE) {
             return Err(Error::Usage(format!(
                 "--estimator {ORACLE} alone: `{ORACLE}` is an oracle and is not scored; add an estimator"
             )));
         }
         let timeouts = crate::plugin::Timeouts::parse(&args.plugin_timeout)?;
-        let battery = battery(&args.only)?;
+        let battery = battery(registry, &args.only)?;
         let seeds: Vec<u64> = (0..n).collect();
         let per = (seeds.len() as u128) * (estimators.len() as u128);
         if per * battery.len() as u128 > MAX_JOBS as u128 {
@@ -103,6 +105,7 @@ impl SuitePlan {
         let mut plans = Vec::with_capacity(battery.len());
         for b in &battery {
             plans.push(Plan::new_with(
+                registry,
                 &b.source,
                 &sets,
                 Grid::default(),
@@ -240,9 +243,9 @@ fn aggregate_text(runs: &[SuiteRun], estimators: &[String]) -> String {
 /// # Errors
 /// Bad input, a folder in use, a plan that differs when resuming, or I/O, named; a diverging
 /// run is a result, not an error.
-pub fn run(args: &SuiteArgs) -> Result<SuiteOutcome> {
+pub fn run(registry: &Registry, args: &SuiteArgs) -> Result<SuiteOutcome> {
     let shard = args.shard.as_deref().map(longrun::parse_shard).transpose()?;
-    let plan = SuitePlan::build(args)?;
+    let plan = SuitePlan::build(registry, args)?;
     let out = args.out.as_path();
     output::prepare_dir(out)?;
     let lock = OutputLock::acquire(out, args.force_lock)?;
@@ -272,12 +275,12 @@ pub fn run(args: &SuiteArgs) -> Result<SuiteOutcome> {
 ///
 /// # Errors
 /// What [`run`] returns.
-pub fn command(args: &SuiteArgs, say: &dyn Fn(&str)) -> Result<ExitCode> {
+pub fn command(registry: &Registry, args: &SuiteArgs, say: &dyn Fn(&str)) -> Result<ExitCode> {
     if args.list {
-        say(&super::list_of(&battery(&args.only)?));
+        say(&super::list_of(&battery(registry, &args.only)?));
         return Ok(ExitCode::SUCCESS);
     }
-    match run(args)? {
+    match run(registry, args)? {
         SuiteOutcome::Done(text) => {
             say(&text);
             Ok(ExitCode::SUCCESS)

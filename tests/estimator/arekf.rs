@@ -1,9 +1,11 @@
 use super::common::{config, is_spd, normal_state, reading, tuning};
 use crate::support::Arm2;
+use crate::support::build;
 use arekf_bench::arm::ArmParams;
+use arekf_bench::estimator::Tuning;
 use arekf_bench::estimator::{
     Arekf, ArekfConfig, ArekfVariant, Branch, Ekf, Estimator, EstimatorConfig, HINF_GAMMA_RAISE, MeasureMode,
-    SwitchTest, build,
+    SwitchTest,
 };
 use arekf_bench::math::{Mat4, State, Vec2};
 use arekf_bench::plant::{AnalyticPlant, Plant};
@@ -44,7 +46,7 @@ fn paper_like_run(
     }
 }
 
-fn paper_cfg(mode: MeasureMode, arekf: ArekfConfig) -> EstimatorConfig {
+fn paper_cfg(mode: MeasureMode, arekf: ArekfConfig) -> super::common::Paper {
     config(1e-9, 1e-1, mode, arekf)
 }
 
@@ -59,7 +61,7 @@ fn arekf_that_never_switches_equals_ekf_bit_for_bit() {
             for variant in [ArekfVariant::Fading, ArekfVariant::Literal, ArekfVariant::Hinf] {
                 let cfg = paper_cfg(mode, tuning(variant, test, ALPHA_NEVER_ROBUST));
                 let mut ekf = Ekf::new(&cfg);
-                let mut arekf = Arekf::new(&cfg);
+                let mut arekf = Arekf::new(&cfg, &cfg.arekf);
                 let p0 = Mat4::identity() * 1e-2;
                 ekf.reset4(&State::zeros(), &p0);
                 arekf.reset4(&State::zeros(), &p0);
@@ -86,7 +88,7 @@ fn table_ii_arekf_uses_both_branches_on_a_mismatched_run() {
     for test in [SwitchTest::Trace, SwitchTest::Eig] {
         let cfg = paper_cfg(MeasureMode::Full, tuning(ArekfVariant::Fading, test, 0.9));
         let mut ekf = Ekf::new(&cfg);
-        let mut arekf = Arekf::new(&cfg);
+        let mut arekf = Arekf::new(&cfg, &cfg.arekf);
         ekf.reset4(&State::zeros(), &(Mat4::identity() * 1e-2));
         arekf.reset4(&State::zeros(), &(Mat4::identity() * 1e-2));
         let (mut robust, mut steps) = (0, 0);
@@ -115,7 +117,7 @@ fn fading_and_literal_with_lambda_one_equal_ekf_bit_for_bit() {
                 ArekfConfig { lambda: 1.0, ..tuning(variant, SwitchTest::Trace, ALPHA_ALWAYS_ROBUST) };
             let cfg = paper_cfg(mode, arekf_cfg);
             let mut ekf = Ekf::new(&cfg);
-            let mut arekf = Arekf::new(&cfg);
+            let mut arekf = Arekf::new(&cfg, &cfg.arekf);
             ekf.reset4(&State::zeros(), &(Mat4::identity() * 1e-2));
             arekf.reset4(&State::zeros(), &(Mat4::identity() * 1e-2));
             paper_like_run(mode, 1000, 33, |u, _truth, z| {
@@ -140,7 +142,7 @@ fn robust_step_is_an_ekf_update_with_the_variants_prior() {
         for variant in [ArekfVariant::Fading, ArekfVariant::Literal] {
             let cfg = paper_cfg(mode, tuning(variant, SwitchTest::Trace, ALPHA_ALWAYS_ROBUST));
             let lambda = cfg.arekf.lambda;
-            let mut arekf = Arekf::new(&cfg);
+            let mut arekf = Arekf::new(&cfg, &cfg.arekf);
             arekf.reset4(&State::new(0.1, 0.2, 0.0, 0.0), &(Mat4::identity() * 1e-2));
             paper_like_run(mode, 300, 34, |u, _truth, z| {
                 arekf.predict4(u).unwrap();
@@ -171,7 +173,7 @@ fn hinf_raises_infeasible_gamma_and_keeps_p_positive_definite() {
         let cfg = paper_cfg(mode, tuning(ArekfVariant::Hinf, SwitchTest::Trace, ALPHA_ALWAYS_ROBUST));
         assert_eq!(cfg.arekf.gamma.to_bits(), 0.001_f64.to_bits());
         let r = cfg.r;
-        let mut arekf = Arekf::new(&cfg);
+        let mut arekf = Arekf::new(&cfg, &cfg.arekf);
         arekf.reset4(&State::zeros(), &(Mat4::identity() * 1e-2));
         let m = mode.dim();
         paper_like_run(mode, 2000, 35, |u, _truth, z| {
@@ -204,7 +206,7 @@ fn hinf_keeps_feasible_gamma() {
         MeasureMode::Full,
         ArekfConfig { gamma: 1.0, ..tuning(ArekfVariant::Hinf, SwitchTest::Trace, ALPHA_ALWAYS_ROBUST) },
     );
-    let mut arekf = Arekf::new(&cfg);
+    let mut arekf = Arekf::new(&cfg, &cfg.arekf);
     arekf.reset4(&State::zeros(), &(Mat4::identity() * 1e-2));
     paper_like_run(MeasureMode::Full, 200, 36, |u, _truth, z| {
         arekf.predict4(u).unwrap();
@@ -227,7 +229,7 @@ fn hinf_keeps_feasible_gamma() {
 fn innovation_estimate_follows_the_spec_recursion() {
     let cfg = paper_cfg(MeasureMode::Full, ArekfConfig::default());
     let rho = cfg.arekf.rho;
-    let mut arekf = Arekf::new(&cfg);
+    let mut arekf = Arekf::new(&cfg, &cfg.arekf);
     for _ in 0..2 {
         arekf.reset4(&State::zeros(), &(Mat4::identity() * 1e-2));
         let mut want = Mat4::zeros();
@@ -250,7 +252,7 @@ fn innovation_estimate_follows_the_spec_recursion() {
 #[test]
 fn trace_test_switches_on_a_large_innovation() {
     let cfg = paper_cfg(MeasureMode::Full, ArekfConfig::default());
-    let mut arekf = Arekf::new(&cfg);
+    let mut arekf = Arekf::new(&cfg, &cfg.arekf);
     arekf.reset4(&State::zeros(), &(Mat4::identity() * 1e-2));
     arekf.predict4(&Vec2::new(0.0, 0.0)).unwrap();
     let x = arekf.x4();
@@ -310,7 +312,7 @@ fn arekf_config_deserializes_with_defaults_and_rejects_unknown_keys() {
 fn nonfinite_reading_is_an_error_and_changes_nothing() {
     let cfg = EstimatorConfig::default();
     for name in crate::support::estimator_names() {
-        let mut e = build(name, &cfg).unwrap();
+        let mut e = build(name, &cfg);
         e.reset4(&State::new(0.1, 0.2, 0.3, 0.4), &(Mat4::identity() * 1e-2));
         e.predict4(&Vec2::new(1.0, 0.0)).unwrap();
         let (x, p) = (e.x4(), e.covariance().map(arekf_bench::estimator::mat4_of));
@@ -325,7 +327,7 @@ fn nonfinite_reading_is_an_error_and_changes_nothing() {
         assert_eq!(e.covariance().map(arekf_bench::estimator::mat4_of), p, "{name}");
         assert!(e.predict4(&Vec2::new(f64::INFINITY, 0.0)).is_err() || e.covariance().is_none(), "{name}");
     }
-    assert!(build("no-such-estimator", &cfg).is_none());
+    assert!(arekf_bench::estimator::Registry::new().build("no-such-estimator", &cfg, None).is_err());
 }
 
 /// The baselines: `raw` returns the reading (full mode) or the reading with backward-difference
@@ -335,7 +337,7 @@ fn nonfinite_reading_is_an_error_and_changes_nothing() {
 fn baselines_return_reading_or_truth() {
     let cfg = EstimatorConfig::default();
     let ts = cfg.process.ts;
-    let mut raw = build("raw", &cfg).unwrap();
+    let mut raw = build("raw", &cfg);
     let x0 = State::new(0.1, 0.2, 0.0, 0.0);
     raw.reset4(&x0, &Mat4::identity());
     raw.predict4(&Vec2::zeros()).unwrap();
@@ -353,7 +355,7 @@ fn baselines_return_reading_or_truth() {
     assert_eq!(raw.x4(), full);
     assert!(raw.covariance().is_none() && raw.nis4().is_nan());
 
-    let mut truth = build("truth", &cfg).unwrap();
+    let mut truth = build("truth", &cfg);
     truth.reset4(&x0, &Mat4::identity());
     truth.predict4(&Vec2::zeros()).unwrap();
     let x = State::new(-1.0, 0.5, 0.25, 2.0);
@@ -365,6 +367,6 @@ fn baselines_return_reading_or_truth() {
     truth.oracle().expect("truth is an oracle").observe_truth(full.as_slice());
     assert_eq!(truth.x4(), x);
     // Only the oracle has the truth path.
-    assert!(raw.oracle().is_none() && build("ekf", &cfg).unwrap().oracle().is_none());
+    assert!(raw.oracle().is_none() && build("ekf", &cfg).oracle().is_none());
     assert!(truth.covariance().is_none() && truth.nis4().is_nan());
 }

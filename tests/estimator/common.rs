@@ -22,9 +22,38 @@ pub(crate) fn normal_state(rng: &mut ChaCha8Rng, sd: &State) -> State {
     State::from_fn(|i, _| sd[i] * rng.sample::<f64, _>(StandardNormal))
 }
 
+/// The shared settings of a test and the AREKF tuning it runs with (the shared settings are
+/// what every filter's constructor takes; `arekf` is [`arekf_bench::estimator::Arekf`]'s own).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Paper {
+    pub(crate) shared: EstimatorConfig,
+    pub(crate) arekf: ArekfConfig,
+}
+
+impl std::ops::Deref for Paper {
+    type Target = EstimatorConfig;
+    fn deref(&self) -> &EstimatorConfig {
+        &self.shared
+    }
+}
+
+impl std::ops::DerefMut for Paper {
+    fn deref_mut(&mut self) -> &mut EstimatorConfig {
+        &mut self.shared
+    }
+}
+
 /// The paper's filter setup with the given noise diagonals, mode and AREKF tuning.
-pub(crate) fn config(q: f64, r: f64, mode: MeasureMode, arekf: ArekfConfig) -> EstimatorConfig {
-    EstimatorConfig { q: State::repeat(q), r: State::repeat(r), mode, arekf, ..EstimatorConfig::default() }
+pub(crate) fn config(q: f64, r: f64, mode: MeasureMode, arekf: ArekfConfig) -> Paper {
+    Paper {
+        shared: EstimatorConfig {
+            q: State::repeat(q),
+            r: State::repeat(r),
+            mode,
+            ..EstimatorConfig::default()
+        },
+        arekf,
+    }
 }
 
 /// Table II tuning with another variant, switch test and α.

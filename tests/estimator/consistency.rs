@@ -47,7 +47,6 @@ fn monte_carlo(
         q: State::repeat(q),
         r: State::repeat(1e-3),
         mode,
-        ..EstimatorConfig::default()
     };
     let p0 = Mat4::identity() * 1e-2;
     let mut sum_nees = vec![0.0; steps];

@@ -68,9 +68,9 @@ fn ukf_equals_kalman_filter_on_linear_arm() {
             let (q, r) = (1e-4, 1e-2);
             let mut cfg = config(q, r, mode, ArekfConfig::default());
             cfg.process.params = linear_params();
-            cfg.ukf = UkfConfig { alpha, ..UkfConfig::default() };
+            let ukf_cfg = UkfConfig { alpha, ..UkfConfig::default() };
             let mut ekf = Ekf::new(&cfg);
-            let mut ukf = Ukf::new(&cfg);
+            let mut ukf = Ukf::new(&cfg, &ukf_cfg);
             let mut rng = ChaCha8Rng::seed_from_u64(51);
             let p0 = correlated_p0(&mut rng);
             let x0 = State::new(0.3, -0.2, 0.5, -1.0);
@@ -112,7 +112,7 @@ fn ukf_differs_from_ekf_on_nonlinear_arm_but_is_as_accurate() {
     for mode in [MeasureMode::Full, MeasureMode::Position] {
         let cfg = config(1e-5, 1e-3, mode, ArekfConfig::default());
         let mut ekf = Ekf::new(&cfg);
-        let mut ukf = Ukf::new(&cfg);
+        let mut ukf = Ukf::new(&cfg, &UkfConfig::default());
         let p0 = Mat4::identity() * 1e-2;
         ekf.reset4(&State::zeros(), &p0);
         ukf.reset4(&State::zeros(), &p0);
@@ -139,7 +139,7 @@ fn ukf_differs_from_ekf_on_nonlinear_arm_but_is_as_accurate() {
 /// filter is left as it was.
 #[test]
 fn ukf_without_cholesky_factor_is_a_typed_error() {
-    let mut ukf = Ukf::new(&EstimatorConfig::default());
+    let mut ukf = Ukf::new(&EstimatorConfig::default(), &UkfConfig::default());
     let mut p = Mat4::identity() * 1e-2;
     p[(3, 3)] = -1e-3;
     ukf.reset4(&State::new(0.1, 0.2, 0.0, 0.0), &p);
@@ -158,9 +158,9 @@ fn ukf_without_cholesky_factor_is_a_typed_error() {
 fn huber_equals_ekf_bit_for_bit_on_small_innovations() {
     for mode in [MeasureMode::Full, MeasureMode::Position] {
         let cfg = config(1e-5, 1e-1, mode, ArekfConfig::default());
-        let c = cfg.huber.c;
+        let c = HuberConfig::default().c;
         let mut ekf = Ekf::new(&cfg);
-        let mut huber = Huber::new(&cfg);
+        let mut huber = Huber::new(&cfg, &HuberConfig::default());
         let p0 = Mat4::identity() * 1e-2;
         ekf.reset4(&State::zeros(), &p0);
         huber.reset4(&State::zeros(), &p0);
@@ -194,11 +194,11 @@ fn huber_equals_ekf_bit_for_bit_on_small_innovations() {
 #[test]
 fn huber_moves_much_less_than_ekf_on_an_outlier() {
     let cfg = config(1e-5, 1e-3, MeasureMode::Full, ArekfConfig::default());
-    let c = cfg.huber.c;
+    let c = HuberConfig::default().c;
     let x0 = State::new(0.3, -0.2, 0.1, 0.0);
     let p0 = Mat4::identity() * 1e-3;
     let mut ekf = Ekf::new(&cfg);
-    let mut huber = Huber::new(&cfg);
+    let mut huber = Huber::new(&cfg, &HuberConfig::default());
     ekf.reset4(&x0, &p0);
     huber.reset4(&x0, &p0);
     let u = Vec2::new(2.0, 0.5);
@@ -224,7 +224,7 @@ fn huber_moves_much_less_than_ekf_on_an_outlier() {
     assert!(
         huber.weights()[0] < 0.1 && huber.weights().iter().skip(1).all(|w| w.to_bits() == 1.0_f64.to_bits())
     );
-    assert!(huber.iterations() < cfg.huber.iterations, "IRLS did not converge");
+    assert!(huber.iterations() < HuberConfig::default().iterations, "IRLS did not converge");
     assert!(is_spd(&huber.p4()));
     let grad = |x: &State| {
         let mut g = p_prior.try_inverse().unwrap() * (x - x_prior);
@@ -253,7 +253,7 @@ fn sagehusa_r_estimate_converges_to_true_r() {
     for mode in [MeasureMode::Full, MeasureMode::Position] {
         for seed in 0..4 {
             let cfg = config(1e-5, 1e-1, mode, ArekfConfig::default());
-            let mut sh = SageHusa::new(&cfg);
+            let mut sh = SageHusa::new(&cfg, &SageHusaConfig::default());
             sh.reset4(&State::zeros(), &(Mat4::identity() * 1e-2));
             let (mut sum, mut sum_sq, mut n, mut k) = (State::zeros(), State::zeros(), 0.0, 0);
             plant_run(ArmParams::table_i(), Vec2::zeros(), r_true, mode, 6000, 54 + seed, |u, _truth, z| {
@@ -292,12 +292,10 @@ fn sagehusa_r_estimate_converges_to_true_r() {
 /// starts the recursion over.
 #[test]
 fn sagehusa_follows_its_recursion_and_falls_back_on_nonpositive_r() {
-    let cfg = EstimatorConfig {
-        sagehusa: SageHusaConfig { b: 0.5 },
-        ..config(1e-2, 1e-2, MeasureMode::Full, ArekfConfig::default())
-    };
-    let b = cfg.sagehusa.b;
-    let mut sh = SageHusa::new(&cfg);
+    let cfg = config(1e-2, 1e-2, MeasureMode::Full, ArekfConfig::default());
+    let tuning = SageHusaConfig { b: 0.5 };
+    let b = tuning.b;
+    let mut sh = SageHusa::new(&cfg, &tuning);
     let mut fallbacks = 0;
     for _ in 0..2 {
         sh.reset4(&State::zeros(), &(Mat4::identity() * 1e-2));
@@ -339,26 +337,35 @@ fn extra_estimator_tuning_reads_from_scenario_and_is_validated() {
         for s in sets {
             src.set(s).unwrap();
         }
-        src.resolve()
+        src.resolve(&arekf_bench::estimator::Registry::new())
     };
-    let cfg = resolve(&[]).unwrap().estimator_config();
-    assert_eq!(cfg.ukf, UkfConfig::default());
-    assert_eq!(cfg.huber, HuberConfig::default());
-    assert_eq!(cfg.sagehusa, SageHusaConfig::default());
-    assert_eq!((cfg.ukf.alpha, cfg.ukf.beta, cfg.ukf.kappa), (1e-3, 2.0, 0.0));
-    assert_eq!((cfg.huber.c, cfg.huber.iterations, cfg.sagehusa.b), (1.345, 10, 0.97));
-    let cfg = resolve(&[
-        "estimator.ukf.alpha=0.5",
-        "estimator.ukf.kappa=-1",
-        "estimator.huber.c=2",
-        "estimator.huber.iterations=3",
-        "estimator.sagehusa.b=1",
-    ])
-    .unwrap()
-    .estimator_config();
-    assert_eq!(cfg.ukf, UkfConfig { alpha: 0.5, kappa: -1.0, ..UkfConfig::default() });
-    assert_eq!(cfg.huber, HuberConfig { c: 2.0, iterations: 3 });
-    assert_eq!(cfg.sagehusa, SageHusaConfig { b: 1.0 });
+    let tunings = |sc: arekf_bench::scenario::Scenario| {
+        let e = &sc.estimator;
+        (
+            e.tuning_of::<UkfConfig>("ukf").unwrap(),
+            e.tuning_of::<HuberConfig>("huber").unwrap(),
+            e.tuning_of::<SageHusaConfig>("sagehusa").unwrap(),
+        )
+    };
+    let (ukf, huber, sagehusa) = tunings(resolve(&[]).unwrap());
+    assert_eq!(ukf, UkfConfig::default());
+    assert_eq!(huber, HuberConfig::default());
+    assert_eq!(sagehusa, SageHusaConfig::default());
+    assert_eq!((ukf.alpha, ukf.beta, ukf.kappa), (1e-3, 2.0, 0.0));
+    assert_eq!((huber.c, huber.iterations, sagehusa.b), (1.345, 10, 0.97));
+    let (ukf, huber, sagehusa) = tunings(
+        resolve(&[
+            "estimator.ukf.alpha=0.5",
+            "estimator.ukf.kappa=-1",
+            "estimator.huber.c=2",
+            "estimator.huber.iterations=3",
+            "estimator.sagehusa.b=1",
+        ])
+        .unwrap(),
+    );
+    assert_eq!(ukf, UkfConfig { alpha: 0.5, kappa: -1.0, ..UkfConfig::default() });
+    assert_eq!(huber, HuberConfig { c: 2.0, iterations: 3 });
+    assert_eq!(sagehusa, SageHusaConfig { b: 1.0 });
     for (set, key) in [
         ("estimator.ukf.alpha=0", "estimator.ukf.alpha"),
         ("estimator.ukf.alpha=1.5", "estimator.ukf.alpha"),

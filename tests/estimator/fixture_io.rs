@@ -46,7 +46,7 @@ pub(crate) fn labels() -> Vec<(String, &'static str, &'static str)> {
 }
 
 /// The configuration of filter `name` with `tuning` in `mode` (the paper's setup otherwise).
-pub(crate) fn config(name: &str, tuning: &str, mode: MeasureMode) -> EstimatorConfig {
+pub(crate) fn config(name: &str, tuning: &str, mode: MeasureMode) -> crate::support::Tuned {
     filter_config(name, tuning, &EstimatorConfig { mode, ..EstimatorConfig::default() })
 }
 

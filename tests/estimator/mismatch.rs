@@ -7,8 +7,8 @@ use crate::support::Arm2;
 use arekf_bench::arm::ArmParams;
 use arekf_bench::estimator::{
     Dekf, DekfConfig, Dmekf, DmekfConfig, Ekf, Estimator, EstimatorConfig, Iae, IaeConfig, Imm, ImmConfig,
-    MeasureMode, Measurement, ModeList, ProcessModel, Stf, StfConfig, Vbr, VbrConfig, augmented_derivative,
-    augmented_propagate, build, lumped_disturbance,
+    MeasureMode, Measurement, ModeList, ProcessModel, Stf, StfConfig, Tuning, Vbr, VbrConfig,
+    augmented_derivative, augmented_propagate, lumped_disturbance,
 };
 use arekf_bench::math::{Mat4, State, Vec2};
 use arekf_bench::plant::{AnalyticPlant, Plant};
@@ -44,12 +44,9 @@ fn start(f: &mut dyn Estimator) {
 #[test]
 fn stf_without_fading_is_the_ekf_bit_for_bit() {
     for mode in [MeasureMode::Full, MeasureMode::Position] {
-        let cfg = EstimatorConfig {
-            mode,
-            stf: StfConfig { beta: 1e12, ..StfConfig::default() },
-            ..Default::default()
-        };
-        let (mut ekf, mut stf) = (Ekf::new(&cfg), Stf::new(&cfg));
+        let cfg = EstimatorConfig { mode, ..Default::default() };
+        let tuning = StfConfig { beta: 1e12, ..StfConfig::default() };
+        let (mut ekf, mut stf) = (Ekf::new(&cfg), Stf::new(&cfg, &tuning));
         start(&mut ekf);
         start(&mut stf);
         mismatch_run(mode, 600, 1, |u, z| {
@@ -62,7 +59,7 @@ fn stf_without_fading_is_the_ekf_bit_for_bit() {
             assert_eq!(ekf.p4(), stf.p4(), "{mode:?}");
         });
         // With the default β the filter does fade on this run, and then differs.
-        let mut stf = Stf::new(&EstimatorConfig { mode, ..Default::default() });
+        let mut stf = Stf::new(&EstimatorConfig { mode, ..Default::default() }, &StfConfig::default());
         start(&mut stf);
         let mut faded = 0;
         mismatch_run(mode, 600, 1, |u, z| {
@@ -84,8 +81,8 @@ fn stf_without_fading_is_the_ekf_bit_for_bit() {
 fn imm_of_identical_ekfs_is_the_ekf() {
     for mode in [MeasureMode::Full, MeasureMode::Position] {
         let m2 = ModeList::try_from(vec![1.0, 1.0, 1.0]).unwrap();
-        let cfg = EstimatorConfig { mode, imm: ImmConfig { m2, p_stay: 0.9 }, ..Default::default() };
-        let (mut ekf, mut imm) = (Ekf::new(&cfg), Imm::new(&cfg));
+        let cfg = EstimatorConfig { mode, ..Default::default() };
+        let (mut ekf, mut imm) = (Ekf::new(&cfg), Imm::new(&cfg, &ImmConfig { m2, p_stay: 0.9 }));
         start(&mut ekf);
         start(&mut imm);
         let mut worst = 0.0_f64;
@@ -109,7 +106,7 @@ fn imm_of_identical_ekfs_is_the_ekf() {
 #[test]
 fn imm_favours_the_true_payload_and_reports_the_weighted_mean() {
     let cfg = EstimatorConfig { q: State::repeat(1e-5), r: State::repeat(1e-3), ..Default::default() };
-    let mut imm = Imm::new(&cfg);
+    let mut imm = Imm::new(&cfg, &ImmConfig::default());
     start(&mut imm);
     mismatch_run(MeasureMode::Full, 1000, 3, |u, z| {
         imm.predict4(u).unwrap();
@@ -130,7 +127,7 @@ fn imm_mode_probabilities_survive_underflowing_likelihoods() {
     let q = State::new(3.394457021454e-4, 7.746696630490e-4, 1.964418496666e-4, 1.017851494381e-5);
     let r = State::new(2.326037715267e-5, 3.020622288716e-3, 7.426240319527e-2, 3.967670377555e-3);
     let cfg = EstimatorConfig { q, r, ..Default::default() };
-    let mut imm = Imm::new(&cfg);
+    let mut imm = Imm::new(&cfg, &ImmConfig::default());
     let mut p0 = Mat4::from_diagonal(&State::new(
         3.376582232087e-3,
         7.862849401071e-4,
@@ -159,13 +156,12 @@ fn imm_mode_probabilities_survive_underflowing_likelihoods() {
 #[test]
 fn augmented_ekf_with_a_frozen_disturbance_is_the_ekf() {
     for mode in [MeasureMode::Full, MeasureMode::Position] {
-        let cfg = EstimatorConfig {
-            mode,
-            dekf: DekfConfig { p_d0: 1e-20, q_d: 0.0 },
-            dmekf: DmekfConfig { p_d0: 1e-20, q_d: 0.0, p_m0: 1e-20, q_m: 0.0, ..DmekfConfig::default() },
-            ..Default::default()
-        };
-        let (mut ekf, mut dekf, mut dmekf) = (Ekf::new(&cfg), Dekf::new(&cfg), Dmekf::new(&cfg));
+        let cfg = EstimatorConfig { mode, ..Default::default() };
+        let dekf_cfg = DekfConfig { p_d0: 1e-20, q_d: 0.0 };
+        let dmekf_cfg =
+            DmekfConfig { p_d0: 1e-20, q_d: 0.0, p_m0: 1e-20, q_m: 0.0, ..DmekfConfig::default() };
+        let (mut ekf, mut dekf, mut dmekf) =
+            (Ekf::new(&cfg), Dekf::new(&cfg, &dekf_cfg), Dmekf::new(&cfg, &dmekf_cfg));
         for f in [&mut ekf as &mut dyn Estimator, &mut dekf, &mut dmekf] {
             start(f);
         }
@@ -235,12 +231,9 @@ fn augmented_jacobians_match_central_differences() {
 #[test]
 fn iae_is_the_ekf_until_the_window_fills() {
     for mode in [MeasureMode::Full, MeasureMode::Position] {
-        let cfg = EstimatorConfig {
-            mode,
-            iae: IaeConfig { window: 20, ..IaeConfig::default() },
-            ..Default::default()
-        };
-        let (mut ekf, mut iae) = (Ekf::new(&cfg), Iae::new(&cfg));
+        let cfg = EstimatorConfig { mode, ..Default::default() };
+        let tuning = IaeConfig { window: 20, ..IaeConfig::default() };
+        let (mut ekf, mut iae) = (Ekf::new(&cfg), Iae::new(&cfg, &tuning));
         start(&mut ekf);
         start(&mut iae);
         let mut k = 0;
@@ -269,12 +262,9 @@ fn iae_is_the_ekf_until_the_window_fills() {
 #[test]
 fn vbr_with_a_strong_prior_is_the_ekf() {
     for mode in [MeasureMode::Full, MeasureMode::Position] {
-        let cfg = EstimatorConfig {
-            mode,
-            vbr: VbrConfig { rho: 1.0, alpha0: 1e12, iterations: 3 },
-            ..Default::default()
-        };
-        let (mut ekf, mut vbr) = (Ekf::new(&cfg), Vbr::new(&cfg));
+        let cfg = EstimatorConfig { mode, ..Default::default() };
+        let tuning = VbrConfig { rho: 1.0, alpha0: 1e12, iterations: 3 };
+        let (mut ekf, mut vbr) = (Ekf::new(&cfg), Vbr::new(&cfg, &tuning));
         start(&mut ekf);
         start(&mut vbr);
         mismatch_run(mode, 600, 6, |u, z| {
@@ -294,11 +284,9 @@ fn vbr_with_a_strong_prior_is_the_ekf() {
 /// the prior (x⁽⁰⁾ = x⁻, P⁽⁰⁾ = P̃⁻), and R̂ stays symmetric positive definite.
 #[test]
 fn vbakf_first_r_estimate_and_positive_definiteness() {
-    let cfg = EstimatorConfig {
-        vbakf: arekf_bench::estimator::VbakfConfig { rho: 1.0, iterations: 1, tau: 3.0 },
-        ..Default::default()
-    };
-    let mut f = arekf_bench::estimator::Vbakf::new(&cfg);
+    let cfg = EstimatorConfig::default();
+    let tuning = arekf_bench::estimator::VbakfConfig { rho: 1.0, iterations: 1, tau: 3.0 };
+    let mut f = arekf_bench::estimator::Vbakf::new(&cfg, &tuning);
     start(&mut f);
     let mut first = true;
     mismatch_run(MeasureMode::Full, 300, 7, |u, z| {
@@ -319,47 +307,20 @@ fn vbakf_first_r_estimate_and_positive_definiteness() {
 /// Invalid tuning is a one-line scenario error naming the key.
 #[test]
 fn bad_tuning_names_the_key() {
-    let bad = [
+    let bad: [(arekf_bench::Result<()>, &str); 7] = [
+        (StfConfig { rho: 0.0, ..StfConfig::default() }.validate(), "estimator.stf.rho"),
+        (ImmConfig { p_stay: 1.0, ..ImmConfig::default() }.validate(), "estimator.imm.p_stay"),
         (
-            EstimatorConfig { stf: StfConfig { rho: 0.0, ..StfConfig::default() }, ..Default::default() },
-            "estimator.stf.rho",
-        ),
-        (
-            EstimatorConfig { imm: ImmConfig { p_stay: 1.0, ..ImmConfig::default() }, ..Default::default() },
-            "estimator.imm.p_stay",
-        ),
-        (
-            EstimatorConfig {
-                imm: ImmConfig { m2: ModeList::try_from(vec![1.0]).unwrap(), ..ImmConfig::default() },
-                ..Default::default()
-            },
+            ImmConfig { m2: ModeList::try_from(vec![1.0]).unwrap(), ..ImmConfig::default() }.validate(),
             "estimator.imm.m2",
         ),
-        (
-            EstimatorConfig { dekf: DekfConfig { p_d0: 0.0, q_d: 0.0 }, ..Default::default() },
-            "estimator.dekf.p_d0",
-        ),
-        (
-            EstimatorConfig {
-                dmekf: DmekfConfig { m2_min: 2.0, ..DmekfConfig::default() },
-                ..Default::default()
-            },
-            "estimator.dmekf.m2_0",
-        ),
-        (
-            EstimatorConfig { iae: IaeConfig { window: 1, ..IaeConfig::default() }, ..Default::default() },
-            "estimator.iae.window",
-        ),
-        (
-            EstimatorConfig {
-                vbr: VbrConfig { iterations: 0, ..VbrConfig::default() },
-                ..Default::default()
-            },
-            "estimator.vbr.iterations",
-        ),
+        (DekfConfig { p_d0: 0.0, q_d: 0.0 }.validate(), "estimator.dekf.p_d0"),
+        (DmekfConfig { m2_min: 2.0, ..DmekfConfig::default() }.validate(), "estimator.dmekf.m2_0"),
+        (IaeConfig { window: 1, ..IaeConfig::default() }.validate(), "estimator.iae.window"),
+        (VbrConfig { iterations: 0, ..VbrConfig::default() }.validate(), "estimator.vbr.iterations"),
     ];
-    for (cfg, key) in bad {
-        let e = cfg.validate().unwrap_err().to_string();
+    for (result, key) in bad {
+        let e = result.unwrap_err().to_string();
         assert!(e.contains(key) && !e.contains('\n'), "{key}: {e}");
     }
 }
@@ -391,13 +352,20 @@ fn dmekf_learns_the_payload_and_dekf_tracks_the_lumped_disturbance() {
         }
     }
     let src = ScenarioSource::load("matched").unwrap();
-    let plan = Plan::new(&src, &[], Grid::default(), vec!["dekf".into(), "dmekf".into()], vec![0]).unwrap();
+    let plan = Plan::new(
+        &arekf_bench::estimator::Registry::new(),
+        &src,
+        &[],
+        Grid::default(),
+        vec!["dekf".into(), "dmekf".into()],
+        vec![0],
+    )
+    .unwrap();
     let cell = &plan.cells[0];
     let sc = &cell.scenario;
-    let cfg = sc.estimator_config();
     let mut plant = make_plant(sc, &cell.timing).unwrap();
     let mut run = |name: &str| {
-        let mut est = build(name, &cfg).unwrap();
+        let mut est = crate::support::build_for(name, sc);
         let mut rec = Rec { nominal: sc.nominal.params(), rows: Vec::new() };
         let m = run_episode(sc, &cell.timing, plant.as_mut(), est.as_mut(), None, 0, &mut rec);
         assert!(!m.diverged, "{name}");
@@ -444,12 +412,20 @@ fn vb_runaway_on_paper_is_a_flagged_divergence() {
     use arekf_bench::runner::{Plan, make_plant};
     use arekf_bench::scenario::{Grid, ScenarioSource};
     let src = ScenarioSource::load("paper").unwrap();
-    let plan = Plan::new(&src, &[], Grid::default(), vec!["vbakf".into(), "vbr".into()], vec![0]).unwrap();
+    let plan = Plan::new(
+        &arekf_bench::estimator::Registry::new(),
+        &src,
+        &[],
+        Grid::default(),
+        vec!["vbakf".into(), "vbr".into()],
+        vec![0],
+    )
+    .unwrap();
     let cell = &plan.cells[0];
     let sc = &cell.scenario;
     let mut plant = make_plant(sc, &cell.timing).unwrap();
     for name in ["vbakf", "vbr"] {
-        let mut est = build(name, &sc.estimator_config()).unwrap();
+        let mut est = crate::support::build_for(name, sc);
         let m = run_episode(sc, &cell.timing, plant.as_mut(), est.as_mut(), None, 0, &mut NoRecord);
         assert!(m.diverged && m.diverged_reason.is_some(), "{name}: {m:?}");
         assert!(m.est_rmse.iter().all(|v| v.is_finite()), "{name}: {m:?}");

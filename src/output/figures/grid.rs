@@ -696,7 +696,15 @@ mod tests {
             axes: axes.iter().map(|a| crate::scenario::GridAxis::parse(a).unwrap()).collect(),
         };
         let source = crate::scenario::ScenarioSource::load("paper").unwrap();
-        Plan::new(&source, &[], grid, vec!["ekf".into(), "arekf".into()], vec![1, 2, 3, 4]).unwrap()
+        Plan::new(
+            &crate::estimator::Registry::new(),
+            &source,
+            &[],
+            grid,
+            vec!["ekf".into(), "arekf".into()],
+            vec![1, 2, 3, 4],
+        )
+        .unwrap()
     }
 
     /// Synthetic grid statistics of 4 seeds: value `value(cell, estimator index)` with an

@@ -96,3 +96,34 @@ fn the_outputs_the_docs_show_are_what_the_binary_prints() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// docs/estimators.md's table is the registry: one row per built-in estimator, in the
+/// registry's order, with its name and its one-line summary; docs/plugin-protocol.md's list of
+/// the names a plug-in may not take is the registry's names, in order. A new registry row (or
+/// a changed summary) fails here until the docs say it.
+#[test]
+fn estimator_docs_list_exactly_the_registry() {
+    let registry = arekf_bench::estimator::Registry::new();
+    let want: Vec<(String, String)> =
+        registry.entries().iter().map(|e| (e.name().to_string(), e.summary().to_string())).collect();
+    let text = std::fs::read_to_string(root().join("docs/estimators.md")).expect("docs/estimators.md");
+    let rows: Vec<(String, String)> = text
+        .lines()
+        .skip_while(|l| !l.starts_with("| name | what |"))
+        .skip(2)
+        .take_while(|l| l.starts_with('|'))
+        .map(|l| {
+            let cells: Vec<&str> = l.trim_matches('|').split(" | ").map(str::trim).collect();
+            (cells[0].trim_matches('`').to_string(), cells.get(1).copied().unwrap_or_default().to_string())
+        })
+        .collect();
+    assert_eq!(rows, want, "docs/estimators.md's table (name | what) is not the registry's rows");
+
+    let text =
+        std::fs::read_to_string(root().join("docs/plugin-protocol.md")).expect("docs/plugin-protocol.md");
+    let flat = text.split_whitespace().collect::<Vec<_>>().join(" ");
+    let start = flat.find("built-in estimator's (").expect("plugin-protocol.md names the built-ins") + 22;
+    let list = &flat[start..start + flat[start..].find(';').expect("the list ends with ;")];
+    let names: Vec<&str> = list.split(", ").map(|n| n.trim_matches('`')).collect();
+    assert_eq!(names, registry.names().collect::<Vec<_>>(), "docs/plugin-protocol.md's list of built-ins");
+}

@@ -99,15 +99,20 @@
 //!
 //! ## A scenario
 //!
-//! Presets load by name, and `--set` overrides are [`scenario::ScenarioSource::set`]:
+//! Presets load by name, and `--set` overrides are [`scenario::ScenarioSource::set`]; resolving
+//! reads each `[estimator.<name>]` table with the registry's tuning type of `<name>`:
 //!
 //! ```
+//! use arekf_bench::estimator::ArekfConfig;
+//! use arekf_bench::registry::Registry;
 //! use arekf_bench::scenario::ScenarioSource;
 //!
 //! let mut source = ScenarioSource::load("nominal").unwrap();
 //! source.set("plant.m2=2.0").unwrap();
-//! let scenario = source.resolve().unwrap();
+//! source.set("estimator.arekf.alpha=0.8").unwrap();
+//! let scenario = source.resolve(&Registry::new()).unwrap();
 //! assert_eq!(scenario.plant.m2, Some(2.0));
+//! assert_eq!(scenario.estimator.tuning_of::<ArekfConfig>("arekf").unwrap().alpha, 0.8);
 //! ```
 
 pub mod aggregate;

@@ -50,7 +50,7 @@ pub struct BenchOptions {
 ///
 /// # Errors
 /// Steps or repeats out of range, bad input in the scenario or estimators, and [`bench()`]'s.
-pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
+pub fn run(opts: &BenchOptions, registry: &crate::registry::Registry) -> Result<BenchReport> {
     if !STEPS.contains(&opts.steps) {
         return Err(Error::Usage(format!(
             "--steps {}: allowed {} to {}",
@@ -73,7 +73,8 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport> {
         opts.estimators.clone()
     };
     let source = ScenarioSource::load(&opts.scenario)?;
-    let plan = Plan::new_with(&source, &opts.sets, Grid::default(), estimators, vec![0], opts.timeouts)?;
+    let plan =
+        Plan::new_with(registry, &source, &opts.sets, Grid::default(), estimators, vec![0], opts.timeouts)?;
     bench(&plan, opts.steps, opts.repeats)
 }
 

@@ -17,7 +17,7 @@
 
 use super::core::{FadingCovariance, Innovation, KalmanCore, cholesky, symmetrize};
 use super::kalman::{Kalman, UpdateRule};
-use super::{Branch, EstimatorConfig, Extras, FilterError};
+use super::{Branch, EstimatorConfig, Extras, FilterError, Tuning};
 use crate::math::{Mat4, State};
 use serde::{Deserialize, Serialize};
 
@@ -81,13 +81,13 @@ impl Default for ArekfConfig {
     }
 }
 
-impl ArekfConfig {
+impl Tuning for ArekfConfig {
     /// Checks the ranges: ρ ∈ (0, 1], α > 0 finite, λ ∈ (0, 1] for `fading` and `literal`
     /// (λ > 0 finite for `hinf`), γ > 0 finite.
     ///
     /// # Errors
     /// A [`crate::Error::Scenario`] naming the key `estimator.arekf.<name>` and the range.
-    pub fn validate(&self) -> crate::Result<()> {
+    fn validate(&self) -> crate::Result<()> {
         let bad = |key: &str, v: f64, range: &str| {
             crate::Error::scenario(
                 format!("estimator.arekf.{key}"),
@@ -146,11 +146,11 @@ pub type Arekf = Kalman<ArekfRule>;
 
 impl Arekf {
     /// A filter with the configuration's process model, Q = diag(`cfg.q`), R = diag(first m
-    /// entries of `cfg.r`) and tuning `cfg.arekf`, started at x̂ = 0, P = 1e-2 I4 until
+    /// entries of `cfg.r`) and tuning `tuning`, started at x̂ = 0, P = 1e-2 I4 until
     /// [`Estimator::reset`](super::Estimator::reset) is called. The tuning is assumed
     /// validated ([`ArekfConfig::validate`]).
-    pub fn new(cfg: &EstimatorConfig) -> Self {
-        Self::with_rule(cfg, ArekfRule::new(cfg.arekf))
+    pub fn new(cfg: &EstimatorConfig, tuning: &ArekfConfig) -> Self {
+        Self::with_rule(cfg, ArekfRule::new(*tuning))
     }
 
     /// The tuning in force.

@@ -48,7 +48,7 @@
 
 use super::core::{Innovation, KalmanCore, joseph_update, joseph_update_with};
 use super::kalman::{Kalman, UpdateRule};
-use super::{EstimatorConfig, FilterError};
+use super::{EstimatorConfig, FilterError, Tuning};
 use crate::math::State;
 use serde::{Deserialize, Serialize};
 
@@ -73,12 +73,12 @@ impl Default for HuberConfig {
     }
 }
 
-impl HuberConfig {
+impl Tuning for HuberConfig {
     /// Checks c > 0 finite and 1 ≤ iterations ≤ 1000.
     ///
     /// # Errors
     /// A [`crate::Error::Scenario`] naming the key `estimator.huber.<name>` and the range.
-    pub fn validate(&self) -> crate::Result<()> {
+    fn validate(&self) -> crate::Result<()> {
         if !(self.c > 0.0 && self.c.is_finite()) {
             return Err(crate::Error::scenario(
                 "estimator.huber.c",
@@ -110,10 +110,10 @@ pub type Huber = Kalman<HuberRule>;
 
 impl Huber {
     /// A filter with the configuration's process model, Q = diag(`cfg.q`), R = diag(first m
-    /// entries of `cfg.r`) and tuning `cfg.huber` (assumed validated), started at x̂ = 0,
+    /// entries of `cfg.r`) and tuning `tuning` (assumed validated), started at x̂ = 0,
     /// P = 1e-2 I4 until [`Estimator::reset`](super::Estimator::reset) is called.
-    pub fn new(cfg: &EstimatorConfig) -> Self {
-        Self::with_rule(cfg, HuberRule::new(cfg.huber))
+    pub fn new(cfg: &EstimatorConfig, tuning: &HuberConfig) -> Self {
+        Self::with_rule(cfg, HuberRule::new(*tuning))
     }
 
     /// The tuning in force.

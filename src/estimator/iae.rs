@@ -26,7 +26,7 @@
 
 use super::core::{Innovation, KalmanCore, symmetrize};
 use super::kalman::{Kalman, UpdateRule};
-use super::{EstimatorConfig, FilterError};
+use super::{EstimatorConfig, FilterError, Tuning};
 use crate::math::{Mat4, State};
 use nalgebra::SMatrix;
 use serde::{Deserialize, Serialize};
@@ -57,12 +57,12 @@ impl Default for IaeConfig {
     }
 }
 
-impl IaeConfig {
+impl Tuning for IaeConfig {
     /// Checks 2 ≤ window ≤ 500.
     ///
     /// # Errors
     /// A [`crate::Error::Scenario`] naming the key `estimator.iae.window`.
-    pub fn validate(&self) -> crate::Result<()> {
+    fn validate(&self) -> crate::Result<()> {
         if !(2..=IAE_MAX_WINDOW).contains(&self.window) {
             return Err(crate::Error::scenario(
                 "estimator.iae.window",
@@ -92,11 +92,11 @@ pub struct IaeRule {
 pub type Iae = Kalman<IaeRule>;
 
 impl Iae {
-    /// A filter with the configuration's process model, Q, R and `cfg.iae` (assumed
+    /// A filter with the configuration's process model, Q, R and `tuning` (assumed
     /// validated), started at x̂ = 0, P = 1e-2 I4 until
     /// [`Estimator::reset`](super::Estimator::reset).
-    pub fn new(cfg: &EstimatorConfig) -> Self {
-        Self::with_rule(cfg, IaeRule::new(cfg.iae, Mat4::from_diagonal(&cfg.q), cfg.r))
+    pub fn new(cfg: &EstimatorConfig, tuning: &IaeConfig) -> Self {
+        Self::with_rule(cfg, IaeRule::new(*tuning, Mat4::from_diagonal(&cfg.q), cfg.r))
     }
 
     /// The R in force (diagonal).

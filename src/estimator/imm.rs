@@ -34,7 +34,7 @@ use super::core::{cholesky, diagnostics_of, innovation, quadratic_form};
 use super::kalman::{Kalman, UpdateRule};
 use super::{
     Diagnostics, Ekf, Estimator, EstimatorConfig, Extras, FilterError, MAX_MODES, MeasureMode, Measurement,
-    Ukf,
+    Tuning, Ukf,
 };
 use crate::math::{Mat4, State, Vec2};
 use serde::{Deserialize, Serialize};
@@ -104,12 +104,12 @@ impl Default for ImmConfig {
     }
 }
 
-impl ImmConfig {
+impl Tuning for ImmConfig {
     /// Checks 2…8 payload values, each finite and > 0, and p_stay ∈ (0, 1).
     ///
     /// # Errors
     /// A [`crate::Error::Scenario`] naming the key `estimator.imm.<name>`.
-    pub fn validate(&self) -> crate::Result<()> {
+    fn validate(&self) -> crate::Result<()> {
         if self.m2.n < 2 {
             return Err(crate::Error::scenario(
                 "estimator.imm.m2",
@@ -159,42 +159,49 @@ pub struct Imm<M = Ekf> {
 
 impl Imm {
     /// A bank of EKFs ([`Imm::with_modes`] with [`Ekf::new`]) with the configuration's process
-    /// model (m2 replaced per mode), Q, R and `cfg.imm` (assumed validated), started at
-    /// x̂ = 0, P = 1e-2 I4 until [`Estimator::reset`]. `cfg.imm.mode` is not read: [`imm`]
+    /// model (m2 replaced per mode), Q, R and `tuning` (assumed validated), started at
+    /// x̂ = 0, P = 1e-2 I4 until [`Estimator::reset`]. `tuning.mode` is not read: [`imm`]
     /// builds the bank it names.
-    pub fn new(cfg: &EstimatorConfig) -> Self {
-        Self::with_modes(cfg, Ekf::new)
+    pub fn new(cfg: &EstimatorConfig, tuning: &ImmConfig) -> Self {
+        Self::with_modes(cfg, tuning, Ekf::new)
     }
 }
 
-/// The IMM bank `cfg.imm.mode` names: EKF modes ([`Imm`]) or UKF modes (`Imm<Ukf>`).
-pub fn imm(cfg: &EstimatorConfig) -> Box<dyn Estimator> {
-    match cfg.imm.mode {
-        ImmModeKind::Ekf => Box::new(Imm::new(cfg)),
-        ImmModeKind::Ukf => Box::new(Imm::<Ukf>::with_modes(cfg, Ukf::new)),
+/// The IMM bank `tuning.mode` names: EKF modes ([`Imm`]) or UKF modes (`Imm<Ukf>`, each at
+/// the UKF's default tuning).
+pub fn imm(cfg: &EstimatorConfig, tuning: &ImmConfig) -> Box<dyn Estimator> {
+    match tuning.mode {
+        ImmModeKind::Ekf => Box::new(Imm::new(cfg, tuning)),
+        ImmModeKind::Ukf => {
+            Box::new(Imm::<Ukf>::with_modes(cfg, tuning, |c| Ukf::new(c, &super::UkfConfig::default())))
+        }
     }
 }
 
 impl<U: UpdateRule<4>> Imm<Kalman<U>> {
     /// A bank whose mode j is `mode(cfg_j)`, with `cfg_j` the configuration with the process
-    /// model's m2 replaced by `cfg.imm.m2[j]` (`cfg.imm` assumed validated), started at
+    /// model's m2 replaced by `tuning.m2[j]` (`tuning` assumed validated), started at
     /// x̂ = 0, P = 1e-2 I4 until [`Estimator::reset`].
-    pub fn with_modes(cfg: &EstimatorConfig, mode: impl Fn(&EstimatorConfig) -> Kalman<U>) -> Self {
-        let n = cfg.imm.m2.n.clamp(1, MAX_MODES);
+    pub fn with_modes(
+        cfg: &EstimatorConfig,
+        tuning: &ImmConfig,
+        mode: impl Fn(&EstimatorConfig) -> Kalman<U>,
+    ) -> Self {
+        let n = tuning.m2.n.clamp(1, MAX_MODES);
         let mut m2 = [0.0; MAX_MODES];
         let modes = std::array::from_fn(|j| {
             let mut c = *cfg;
-            if let Some(v) = cfg.imm.m2.as_slice().get(j).filter(|_| j < n) {
+            if let Some(v) = tuning.m2.as_slice().get(j).filter(|_| j < n) {
                 c.process.params.m2 = *v;
                 m2[j] = *v;
             }
             mode(&c)
         });
         let mut trans = [[0.0; MAX_MODES]; MAX_MODES];
-        let off = if n > 1 { (1.0 - cfg.imm.p_stay) / (n - 1) as f64 } else { 0.0 };
+        let off = if n > 1 { (1.0 - tuning.p_stay) / (n - 1) as f64 } else { 0.0 };
         for (i, row) in trans.iter_mut().enumerate().take(n) {
             for (j, v) in row.iter_mut().enumerate().take(n) {
-                *v = if i == j { cfg.imm.p_stay } else { off };
+                *v = if i == j { tuning.p_stay } else { off };
             }
         }
         let mut f = Self {

@@ -34,7 +34,7 @@
 
 use super::core::{Innovation, KalmanCore};
 use super::kalman::{Kalman, UpdateRule};
-use super::{EstimatorConfig, FilterError};
+use super::{EstimatorConfig, FilterError, Tuning};
 use crate::math::State;
 use serde::{Deserialize, Serialize};
 
@@ -53,12 +53,12 @@ impl Default for SageHusaConfig {
     }
 }
 
-impl SageHusaConfig {
+impl Tuning for SageHusaConfig {
     /// Checks b ∈ (0, 1].
     ///
     /// # Errors
     /// A [`crate::Error::Scenario`] naming the key `estimator.sagehusa.b` and the range.
-    pub fn validate(&self) -> crate::Result<()> {
+    fn validate(&self) -> crate::Result<()> {
         if !(self.b > 0.0 && self.b <= 1.0) {
             return Err(crate::Error::scenario(
                 "estimator.sagehusa.b",
@@ -86,10 +86,10 @@ pub type SageHusa = Kalman<SageHusaRule>;
 
 impl SageHusa {
     /// A filter with the configuration's process model, Q = diag(`cfg.q`), initial R̂ =
-    /// diag(first m entries of `cfg.r`) and tuning `cfg.sagehusa` (assumed validated), started
+    /// diag(first m entries of `cfg.r`) and tuning `tuning` (assumed validated), started
     /// at x̂ = 0, P = 1e-2 I4 until [`Estimator::reset`](super::Estimator::reset) is called.
-    pub fn new(cfg: &EstimatorConfig) -> Self {
-        Self::with_rule(cfg, SageHusaRule::new(cfg.sagehusa, cfg.r))
+    pub fn new(cfg: &EstimatorConfig, tuning: &SageHusaConfig) -> Self {
+        Self::with_rule(cfg, SageHusaRule::new(*tuning, cfg.r))
     }
 
     /// The tuning in force.

@@ -29,7 +29,7 @@
 
 use super::core::{FadingCovariance, Innovation, KalmanCore};
 use super::kalman::{Kalman, UpdateRule};
-use super::{EstimatorConfig, Extras, FilterError};
+use super::{EstimatorConfig, Extras, FilterError, Tuning};
 use crate::math::{Mat4, State, Vec2};
 use serde::{Deserialize, Serialize};
 
@@ -52,12 +52,12 @@ impl Default for StfConfig {
     }
 }
 
-impl StfConfig {
+impl Tuning for StfConfig {
     /// Checks ρ ∈ (0, 1], β > 0 finite, λ_max ≥ 1 finite.
     ///
     /// # Errors
     /// A [`crate::Error::Scenario`] naming the key `estimator.stf.<name>` and the range.
-    pub fn validate(&self) -> crate::Result<()> {
+    fn validate(&self) -> crate::Result<()> {
         let bad = |key: &str, v: f64, range: &str| {
             crate::Error::scenario(
                 format!("estimator.stf.{key}"),
@@ -93,11 +93,11 @@ pub struct StfRule {
 pub type Stf = Kalman<StfRule>;
 
 impl Stf {
-    /// A filter with the configuration's process model, Q, R and `cfg.stf` (assumed
+    /// A filter with the configuration's process model, Q, R and `tuning` (assumed
     /// validated), started at x̂ = 0, P = 1e-2 I4 until
     /// [`Estimator::reset`](super::Estimator::reset).
-    pub fn new(cfg: &EstimatorConfig) -> Self {
-        Self::with_rule(cfg, StfRule::new(cfg.stf))
+    pub fn new(cfg: &EstimatorConfig, tuning: &StfConfig) -> Self {
+        Self::with_rule(cfg, StfRule::new(*tuning))
     }
 
     /// The fading factor λ of the last update.

@@ -50,7 +50,7 @@
 use super::core::{Factor, Innovation, KalmanCore, cholesky};
 use super::kalman::{Kalman, UpdateRule};
 use super::process::ProcessModel;
-use super::{EstimatorConfig, FilterError};
+use super::{EstimatorConfig, FilterError, Tuning};
 use crate::math::{Mat4, State, Vec2};
 use serde::{Deserialize, Serialize};
 
@@ -78,12 +78,12 @@ impl Default for UkfConfig {
     }
 }
 
-impl UkfConfig {
+impl Tuning for UkfConfig {
     /// Checks α ∈ (0, 1], β ≥ 0 finite, κ > −4 finite.
     ///
     /// # Errors
     /// A [`crate::Error::Scenario`] naming the key `estimator.ukf.<name>` and the range.
-    pub fn validate(&self) -> crate::Result<()> {
+    fn validate(&self) -> crate::Result<()> {
         let bad = |key: &str, v: f64, range: &str| {
             crate::Error::scenario(
                 format!("estimator.ukf.{key}"),
@@ -101,7 +101,9 @@ impl UkfConfig {
         }
         Ok(())
     }
+}
 
+impl UkfConfig {
     /// s² = n + λ = α²(n + κ).
     fn spread_sq(&self) -> f64 {
         self.alpha * self.alpha * (N + self.kappa)
@@ -161,10 +163,10 @@ pub type Ukf = Kalman<UkfRule>;
 
 impl Ukf {
     /// A filter with the configuration's process model, Q = diag(`cfg.q`), R = diag(first m
-    /// entries of `cfg.r`) and tuning `cfg.ukf` (assumed validated), started at x̂ = 0,
+    /// entries of `cfg.r`) and tuning `tuning` (assumed validated), started at x̂ = 0,
     /// P = 1e-2 I4 until [`Estimator::reset`](super::Estimator::reset) is called.
-    pub fn new(cfg: &EstimatorConfig) -> Self {
-        Self::with_rule(cfg, UkfRule::new(cfg.ukf))
+    pub fn new(cfg: &EstimatorConfig, tuning: &UkfConfig) -> Self {
+        Self::with_rule(cfg, UkfRule::new(*tuning))
     }
 
     /// The tuning in force.

@@ -51,7 +51,7 @@ use super::core::{
     Innovation, KalmanCore, all_finite, cholesky, innovation, joseph_update_with, quadratic_form, symmetrize,
 };
 use super::kalman::{Kalman, UpdateRule};
-use super::{EstimatorConfig, FilterError};
+use super::{EstimatorConfig, FilterError, Tuning};
 use crate::math::{Mat4, State, Vec2};
 use nalgebra::SMatrix;
 use serde::{Deserialize, Serialize};
@@ -113,12 +113,12 @@ fn check(prefix: &str, rho: f64, iterations: u32) -> crate::Result<()> {
     Ok(())
 }
 
-impl VbakfConfig {
+impl Tuning for VbakfConfig {
     /// Checks τ > 0 finite, ρ ∈ (0, 1], 1 ≤ iterations ≤ 100.
     ///
     /// # Errors
     /// A [`crate::Error::Scenario`] naming the key `estimator.vbakf.<name>`.
-    pub fn validate(&self) -> crate::Result<()> {
+    fn validate(&self) -> crate::Result<()> {
         if !(self.tau > 0.0 && self.tau.is_finite()) {
             return Err(crate::Error::scenario(
                 "estimator.vbakf.tau",
@@ -129,12 +129,12 @@ impl VbakfConfig {
     }
 }
 
-impl VbrConfig {
+impl Tuning for VbrConfig {
     /// Checks ρ ∈ (0, 1], 1 ≤ iterations ≤ 100, α0 > 0 finite.
     ///
     /// # Errors
     /// A [`crate::Error::Scenario`] naming the key `estimator.vbr.<name>`.
-    pub fn validate(&self) -> crate::Result<()> {
+    fn validate(&self) -> crate::Result<()> {
         if !(self.alpha0 > 0.0 && self.alpha0.is_finite()) {
             return Err(crate::Error::scenario(
                 "estimator.vbr.alpha0",
@@ -162,11 +162,11 @@ pub struct VbakfRule {
 pub type Vbakf = Kalman<VbakfRule>;
 
 impl Vbakf {
-    /// A filter with the configuration's process model, Q̃, R̃ and `cfg.vbakf` (assumed
+    /// A filter with the configuration's process model, Q̃, R̃ and `tuning` (assumed
     /// validated), started at x̂ = 0, P = 1e-2 I4 until
     /// [`Estimator::reset`](super::Estimator::reset).
-    pub fn new(cfg: &EstimatorConfig) -> Self {
-        Self::with_rule(cfg, VbakfRule::new(cfg.vbakf, cfg.r, cfg.mode.dim()))
+    pub fn new(cfg: &EstimatorConfig, tuning: &VbakfConfig) -> Self {
+        Self::with_rule(cfg, VbakfRule::new(*tuning, cfg.r, cfg.mode.dim()))
     }
 
     /// The current estimate E[R⁻¹]⁻¹ = Û/(û − m − 1) (top-left m×m block meaningful).
@@ -278,11 +278,11 @@ pub struct VbrRule {
 pub type Vbr = Kalman<VbrRule>;
 
 impl Vbr {
-    /// A filter with the configuration's process model, Q, R̃ and `cfg.vbr` (assumed
+    /// A filter with the configuration's process model, Q, R̃ and `tuning` (assumed
     /// validated), started at x̂ = 0, P = 1e-2 I4 until
     /// [`Estimator::reset`](super::Estimator::reset).
-    pub fn new(cfg: &EstimatorConfig) -> Self {
-        Self::with_rule(cfg, VbrRule::new(cfg.vbr, cfg.r))
+    pub fn new(cfg: &EstimatorConfig, tuning: &VbrConfig) -> Self {
+        Self::with_rule(cfg, VbrRule::new(*tuning, cfg.r))
     }
 
     /// The current estimate R̂ᵢᵢ = βᵢ/αᵢ.

@@ -4,6 +4,7 @@
 
 use super::{PLANT_OVERRIDE_KEYS, Scenario, check_estimator_tables, presets};
 use crate::error::one_line;
+use crate::estimator::Registry;
 use crate::plant::{PerJoint, builtin_model};
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -230,11 +231,13 @@ impl ScenarioSource {
         Ok(())
     }
 
-    /// Deserializes and validates.
+    /// Deserializes and validates; each `[estimator.<name>]` table is read by the tuning type
+    /// of `registry`'s row `<name>`, and every tuned estimator of `registry` gets its resolved
+    /// table.
     ///
     /// # Errors
     /// [`Error::Scenario`] naming the first unknown key, wrong type or out-of-range value.
-    pub fn resolve(&self) -> Result<Scenario> {
+    pub fn resolve(&self, registry: &Registry) -> Result<Scenario> {
         for (section, old, new) in RENAMED {
             if self.table.get(*section).and_then(|t| t.as_table()).is_some_and(|t| t.contains_key(*old)) {
                 return Err(Error::scenario(
@@ -252,7 +255,7 @@ impl ScenarioSource {
             }
             model_given = plant.contains_key("model");
         }
-        check_estimator_tables(&mut table)?;
+        check_estimator_tables(&mut table, registry)?;
         let value = toml::Value::Table(table.clone());
         let mut sc: Scenario = serde_path_to_error::deserialize(value).map_err(|e| {
             let path = e.path().to_string();

@@ -107,8 +107,9 @@ impl Scenario {
             return Err(Error::scenario("reference", "values must be finite numbers"));
         }
         self.controller.validate()?;
-        // The filters' own checks (Ts, the assumed Q and R > 0, every filter's tuning): one
-        // validator, shared with anyone who builds an estimator configuration directly.
+        // The filters' shared checks (Ts, the assumed Q and R > 0): one validator, shared with
+        // anyone who builds an estimator configuration directly (each filter's tuning is
+        // checked by its own type when the scenario is resolved).
         self.estimator_config().validate()?;
         // t_settle beyond the duration is allowed (short smoke runs keep the default 2 s);
         // track_rmse is then empty (NaN), as no step is settled.

@@ -7,7 +7,7 @@
 
 use arekf_bench::Error;
 use arekf_bench::control::{Feedback, ReferenceKind, Switching};
-use arekf_bench::estimator::{ArekfVariant, Discretization, MeasureMode, SwitchTest};
+use arekf_bench::estimator::{ArekfVariant, Discretization, ImmModeKind, MeasureMode, SwitchTest};
 use arekf_bench::plant::{ActuatorPolicy, Integrator};
 use arekf_bench::runner::Plan;
 use arekf_bench::scenario::{Engine, Grid, GridAxis, Scenario, ScenarioSource, Variance};
@@ -203,6 +203,7 @@ fn every_documented_key_is_accepted_by_set_and_lands_in_its_field() {
         ("estimator.vbr.alpha0=2", |s| s.estimator.vbr.alpha0 == 2.0),
         ("estimator.imm.m2=[1.0,3.0]", |s| s.estimator.imm.m2.as_slice() == [1.0, 3.0]),
         ("estimator.imm.p_stay=0.9", |s| s.estimator.imm.p_stay == 0.9),
+        ("estimator.imm.mode=ukf", |s| s.estimator.imm.mode == ImmModeKind::Ukf),
         ("estimator.dekf.p_d0=2", |s| s.estimator.dekf.p_d0 == 2.0),
         ("estimator.dekf.q_d=1e-3", |s| s.estimator.dekf.q_d == 1e-3),
         ("estimator.dmekf.p_d0=2", |s| s.estimator.dmekf.p_d0 == 2.0),

@@ -20,20 +20,6 @@ const KNOWN_CYCLE_EDGES: &[(&str, &str)] = &[
     // `app::run` and `app::plan` take the clap structs `RunArgs`, `CommonArgs` (item 6's
     // run/sweep/suite/merge mapping, engineer C) removes it.
     ("app", "cli"),
-    // `plugin::serve` builds its estimator through the registry, which starts `exec:` plug-ins:
-    // the registry passed down, not a global (item 1, engineer A) removes it.
-    ("plugin", "registry"),
-    // The scenario's `[estimator.X]` tables are checked against the registry's names
-    // (`check_estimator_tables`): each estimator owning its tuning table (item 1, engineer A)
-    // removes it.
-    ("scenario", "registry"),
-    // `crate::scenario::number` in the filters' config checks (src/estimator/): the function
-    // is `crate::format::number` now; the integrator changes the paths once A's and B's
-    // rewrites of src/estimator/ have landed (left alone here to spare them a conflict).
-    ("estimator", "scenario"),
-    // `crate::output::count` in src/estimator/imm.rs: likewise `crate::format::count`, changed
-    // by the integrator after B's rewrite.
-    ("estimator", "output"),
 ];
 
 /// Top-level module names: `src/NAME.rs` and `src/NAME/`, but not the roots.

@@ -10,7 +10,7 @@ use arekf_bench::Error;
 use arekf_bench::control::{Feedback, ReferenceKind, Switching};
 use arekf_bench::estimator::{
     ArekfConfig, ArekfVariant, DekfConfig, Discretization, DmekfConfig, HuberConfig, IaeConfig, ImmConfig,
-    MeasureMode, SageHusaConfig, StfConfig, SwitchTest, Tuning, UkfConfig, VbakfConfig, VbrConfig,
+    ImmModeKind, MeasureMode, SageHusaConfig, StfConfig, SwitchTest, Tuning, UkfConfig, VbakfConfig, VbrConfig,
 };
 use arekf_bench::plant::{ActuatorPolicy, Integrator};
 use arekf_bench::runner::Plan;
@@ -220,6 +220,7 @@ fn every_documented_key_is_accepted_by_set_and_lands_in_its_field() {
         ("estimator.vbr.alpha0=2", |s| tuned::<VbrConfig>(s, "vbr").alpha0 == 2.0),
         ("estimator.imm.m2=[1.0,3.0]", |s| tuned::<ImmConfig>(s, "imm").m2.as_slice() == [1.0, 3.0]),
         ("estimator.imm.p_stay=0.9", |s| tuned::<ImmConfig>(s, "imm").p_stay == 0.9),
+        ("estimator.imm.mode=ukf", |s| tuned::<ImmConfig>(s, "imm").mode == ImmModeKind::Ukf),
         ("estimator.dekf.p_d0=2", |s| tuned::<DekfConfig>(s, "dekf").p_d0 == 2.0),
         ("estimator.dekf.q_d=1e-3", |s| tuned::<DekfConfig>(s, "dekf").q_d == 1e-3),
         ("estimator.dmekf.p_d0=2", |s| tuned::<DmekfConfig>(s, "dmekf").p_d0 == 2.0),

@@ -91,7 +91,7 @@ impl Tuning for ArekfConfig {
         let bad = |key: &str, v: f64, range: &str| {
             crate::Error::scenario(
                 format!("estimator.arekf.{key}"),
-                format!("{} is not allowed: {key} must be {range}", crate::scenario::number(v)),
+                format!("{} is not allowed: {key} must be {range}", crate::format::number(v)),
             )
         };
         if !(self.rho > 0.0 && self.rho <= 1.0) {

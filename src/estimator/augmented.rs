@@ -99,7 +99,7 @@ impl Default for DmekfConfig {
 fn bad(prefix: &str, key: &str, v: f64, range: &str) -> crate::Error {
     crate::Error::scenario(
         format!("estimator.{prefix}.{key}"),
-        format!("{} is not allowed: {key} must be {range}", crate::scenario::number(v)),
+        format!("{} is not allowed: {key} must be {range}", crate::format::number(v)),
     )
 }
 

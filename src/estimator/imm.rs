@@ -115,7 +115,7 @@ impl Tuning for ImmConfig {
                 "estimator.imm.m2",
                 format!(
                     "{} is not allowed: the bank needs 2 to {MAX_MODES} payload values",
-                    crate::output::count(self.m2.n, "value")
+                    crate::format::count(self.m2.n, "value")
                 ),
             ));
         }
@@ -124,7 +124,7 @@ impl Tuning for ImmConfig {
                 "estimator.imm.m2",
                 format!(
                     "{} is not allowed: every payload must be a finite number > 0 kg",
-                    crate::scenario::number(*v)
+                    crate::format::number(*v)
                 ),
             ));
         }

@@ -37,8 +37,8 @@ pub use huber::{HUBER_WEIGHT_TOL, Huber, HuberConfig, HuberRule};
 pub use iae::{IAE_MAX_WINDOW, IAE_Q_MIN, IAE_R_MIN, Iae, IaeConfig, IaeRule};
 pub use imm::{Imm, ImmConfig, ImmModeKind, ModeList, imm};
 pub use kalman::{Kalman, UpdateRule};
-pub use registry::{Entry, NoTuning, Registry, SHARED_KEYS, Tuning};
 pub use process::{Discretization, ProcessModel, Propagate, discretize};
+pub use registry::{Entry, NoTuning, Registry, SHARED_KEYS, Tuning};
 pub use sagehusa::{SageHusa, SageHusaConfig, SageHusaRule};
 pub use stf::{Stf, StfConfig, StfRule};
 pub use ukf::{Ukf, UkfConfig, UkfRule};
@@ -433,7 +433,7 @@ impl EstimatorConfig {
         if !(ts > 0.0 && ts.is_finite()) {
             return Err(crate::Error::scenario(
                 "ts",
-                format!("{} is not allowed: must be a finite number > 0", crate::scenario::number(ts)),
+                format!("{} is not allowed: must be a finite number > 0", crate::format::number(ts)),
             ));
         }
         for (key, d) in [("noise.process_filter", &self.q), ("noise.measurement_filter", &self.r)] {
@@ -442,7 +442,7 @@ impl EstimatorConfig {
                     key,
                     format!(
                         "{} is not allowed: every variance must be a finite number > 0",
-                        crate::scenario::number(*v)
+                        crate::format::number(*v)
                     ),
                 ));
             }
@@ -487,7 +487,9 @@ pub(crate) fn builtins(r: &mut Registry) {
         true,
         |c, t| Box::new(Vbr::new(c, t)),
     );
-    r.builtin("imm", "a bank of EKFs over payloads m2, mixed as FilterPy's `IMMEstimator`", true, |c, t| imm(c, t));
+    r.builtin("imm", "a bank of EKFs over payloads m2, mixed as FilterPy's `IMMEstimator`", true, |c, t| {
+        imm(c, t)
+    });
     r.builtin("dekf", "EKF with a random-walk disturbance-torque state (6 states)", true, |c, t| {
         Box::new(Dekf::new(c, t))
     });

@@ -61,7 +61,7 @@ impl Tuning for StfConfig {
         let bad = |key: &str, v: f64, range: &str| {
             crate::Error::scenario(
                 format!("estimator.stf.{key}"),
-                format!("{} is not allowed: {key} must be {range}", crate::scenario::number(v)),
+                format!("{} is not allowed: {key} must be {range}", crate::format::number(v)),
             )
         };
         if !(self.rho > 0.0 && self.rho <= 1.0) {

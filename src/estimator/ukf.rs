@@ -87,7 +87,7 @@ impl Tuning for UkfConfig {
         let bad = |key: &str, v: f64, range: &str| {
             crate::Error::scenario(
                 format!("estimator.ukf.{key}"),
-                format!("{} is not allowed: {key} must be {range}", crate::scenario::number(v)),
+                format!("{} is not allowed: {key} must be {range}", crate::format::number(v)),
             )
         };
         if !(self.alpha > 0.0 && self.alpha <= 1.0) {

@@ -29,8 +29,8 @@ pub use score::{
     score,
 };
 
-pub use crate::scenario::SUITE_PRESETS;
 use crate::registry::Registry;
+pub use crate::scenario::SUITE_PRESETS;
 use crate::scenario::{PRESETS, ScenarioSource};
 use crate::{Error, Result};
 

@@ -7,8 +7,8 @@ use crate::support::Arm2;
 use arekf_bench::arm::ArmParams;
 use arekf_bench::estimator::{
     Dekf, DekfConfig, Dmekf, DmekfConfig, Ekf, Estimator, EstimatorConfig, Iae, IaeConfig, Imm, ImmConfig,
-    ImmModeKind, MeasureMode, Measurement, ModeList, ProcessModel, Stf, StfConfig, Tuning, Ukf, UkfConfig, Vbr, VbrConfig,
-    augmented_derivative, augmented_propagate, lumped_disturbance,
+    ImmModeKind, MeasureMode, Measurement, ModeList, ProcessModel, Stf, StfConfig, Tuning, Ukf, UkfConfig,
+    Vbr, VbrConfig, augmented_derivative, augmented_propagate, lumped_disturbance,
 };
 use arekf_bench::math::{Mat4, State, Vec2};
 use arekf_bench::plant::{AnalyticPlant, Plant};

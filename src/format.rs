@@ -71,6 +71,14 @@ pub fn count(n: usize, noun: &str) -> String {
     if n == 1 { format!("1 {noun}") } else { format!("{n} {noun}s") }
 }
 
+/// A plain name: a lowercase letter, then lowercase letters, digits, `-` or `_`; at most 40.
+pub fn is_plain_name(s: &str) -> bool {
+    let mut c = s.chars();
+    c.next().is_some_and(|f| f.is_ascii_lowercase())
+        && s.len() <= 40
+        && c.all(|ch| ch.is_ascii_lowercase() || ch.is_ascii_digit() || ch == '-' || ch == '_')
+}
+
 #[cfg(test)]
 mod tests {
     use super::NumberStyle;

@@ -10,7 +10,8 @@ use arekf_bench::Error;
 use arekf_bench::control::{Feedback, ReferenceKind, Switching};
 use arekf_bench::estimator::{
     ArekfConfig, ArekfVariant, DekfConfig, Discretization, DmekfConfig, HuberConfig, IaeConfig, ImmConfig,
-    ImmModeKind, MeasureMode, SageHusaConfig, StfConfig, SwitchTest, Tuning, UkfConfig, VbakfConfig, VbrConfig,
+    ImmModeKind, MeasureMode, SageHusaConfig, StfConfig, SwitchTest, Tuning, UkfConfig, VbakfConfig,
+    VbrConfig,
 };
 use arekf_bench::plant::{ActuatorPolicy, Integrator};
 use arekf_bench::runner::Plan;

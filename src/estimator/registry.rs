@@ -214,7 +214,7 @@ impl Registry {
         summary: &str,
         factory: impl Fn(&EstimatorConfig, &T) -> Box<dyn Estimator> + Send + Sync + 'static,
     ) -> Result<&mut Self> {
-        if !crate::plugin::is_plain_name(name) {
+        if !crate::format::is_plain_name(name) {
             return Err(Error::Usage(format!(
                 "estimator name `{name}` is not a plain name (a lowercase letter, then lowercase letters, digits, - or _)"
             )));

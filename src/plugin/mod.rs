@@ -22,10 +22,11 @@ mod process;
 #[allow(clippy::float_cmp)]
 mod serve;
 
+pub use crate::format::is_plain_name;
 pub use estimator::{
     EXTRA_NAMES, FaultSlot, PluginEstimator, SYMMETRY_TOLERANCE, covariance_is_valid, init_message,
 };
-pub use process::{PluginProcess, clip, is_plain_name, pin_current_thread};
+pub use process::{PluginProcess, clip, pin_current_thread};
 pub use serve::serve;
 
 use std::cell::RefCell;

@@ -117,14 +117,6 @@ pub struct PluginProcess {
     line: String,
 }
 
-/// A plain name: a lowercase letter, then lowercase letters, digits, `-` or `_`; at most 40.
-pub fn is_plain_name(s: &str) -> bool {
-    let mut c = s.chars();
-    c.next().is_some_and(|f| f.is_ascii_lowercase())
-        && s.len() <= 40
-        && c.all(|ch| ch.is_ascii_lowercase() || ch.is_ascii_digit() || ch == '-' || ch == '_')
-}
-
 impl PluginProcess {
     /// Starts the child of `spec` and reads its hello.
     ///
@@ -195,7 +187,7 @@ impl PluginProcess {
                 hello.protocol
             )));
         }
-        if !is_plain_name(&hello.name) {
+        if !crate::format::is_plain_name(&hello.name) {
             return Err(p.fault(format!(
                 "name `{}` is not a plain name (a lowercase letter, then lowercase letters, digits, - or _; at most 40)",
                 clip(&hello.name)

@@ -487,9 +487,12 @@ pub(crate) fn builtins(r: &mut Registry) {
         true,
         |c, t| Box::new(Vbr::new(c, t)),
     );
-    r.builtin("imm", "a bank of EKFs over payloads m2, mixed as FilterPy's `IMMEstimator`", true, |c, t| {
-        imm(c, t)
-    });
+    r.builtin(
+        "imm",
+        "a bank of EKFs (or UKFs) over payloads m2, mixed as FilterPy's `IMMEstimator`",
+        true,
+        |c, t| imm(c, t),
+    );
     r.builtin("dekf", "EKF with a random-walk disturbance-torque state (6 states)", true, |c, t| {
         Box::new(Dekf::new(c, t))
     });

@@ -3,10 +3,11 @@
 //! beyond tolerance or a run failed by a plug-in, 2 bad input (bare `arekf-bench` included),
 //! 130 a `run`, `sweep` or `suite` stopped by Ctrl-C or SIGTERM.
 
-use crate::cli::{Cli, Command, CommonArgs};
+use crate::cli::{Cli, Command, CommonArgs, SuiteArgs, SweepArgs};
 use crate::registry::Registry;
+use crate::runner::{Plan, PlanOptions};
 use crate::scenario::{Grid, GridAxis};
-use crate::{app, bench, check, longrun, output, suite, sweep};
+use crate::{app, bench, check, longrun, output, suite};
 use clap::Parser;
 use std::process::ExitCode;
 
@@ -101,22 +102,97 @@ fn say(text: &str) {
     let _ = out.write_all(text.as_bytes()).and_then(|()| out.flush());
 }
 
+/// The scenario, estimator, seed and plug-in options of `run` and `sweep` as the plan's.
+fn plan_options(c: &CommonArgs) -> crate::Result<PlanOptions> {
+    Ok(PlanOptions {
+        scenario: c.scenario.clone(),
+        estimators: c.estimators.clone(),
+        seed: c.seed,
+        seeds: c.seeds,
+        sets: c.sets.clone(),
+        timeouts: crate::plugin::Timeouts::parse(&c.plugin_timeout)?,
+    })
+}
+
+/// `sweep`'s arguments as its options.
+fn sweep_options(args: &SweepArgs) -> crate::Result<app::SweepOptions> {
+    let mut grid = Grid::default();
+    for g in &args.grids {
+        grid.axes.push(GridAxis::parse(g)?);
+    }
+    let shard = args.shard.as_deref().map(longrun::parse_shard).transpose()?;
+    Ok(app::SweepOptions {
+        threads: args.common.jobs,
+        shard,
+        metric: args.metric,
+        resume: args.resume,
+        force_lock: args.force_lock,
+        traces: args.traces,
+        ..app::SweepOptions::new(plan_options(&args.common)?, grid, args.out.clone())
+    })
+}
+
+/// `suite`'s arguments as its options.
+fn suite_options(args: &SuiteArgs) -> crate::Result<app::SuiteOptions> {
+    Ok(app::SuiteOptions {
+        estimators: args.estimators.clone(),
+        timeouts: crate::plugin::Timeouts::parse(&args.plugin_timeout)?,
+        seeds: args.seeds,
+        threads: args.jobs,
+        out: args.out.clone(),
+        quick: args.quick,
+        only: args.only.clone(),
+        resume: args.resume,
+        shard: args.shard.as_deref().map(longrun::parse_shard).transpose()?,
+        force_lock: args.force_lock,
+    })
+}
+
+/// The terminal lines and exit status of a finished or stopped `run`, `sweep` or `suite`
+/// (`what`): `run` and `sweep` end with the folder (`suite`'s text names it), and only `run`
+/// keeps nothing when stopped.
+fn outcome(o: app::Outcome, what: &str) -> ExitCode {
+    match o {
+        app::Outcome::Done { text, .. } if what == "suite" => {
+            say(&text);
+            ExitCode::SUCCESS
+        }
+        app::Outcome::Done { text, out } => {
+            say(&format!("{text}results in {}\n", out.display()));
+            ExitCode::SUCCESS
+        }
+        app::Outcome::Stopped { done, total, out } if what == "run" => {
+            eprintln!(
+                "stopped: {done} of {} finished, none kept: {} is unchanged (run does not resume; start it again)",
+                output::count(total, "run"),
+                out.display()
+            );
+            ExitCode::from(longrun::STOPPED_EXIT)
+        }
+        app::Outcome::Stopped { done, total, out } => {
+            eprintln!(
+                "stopped: {done} of {} are kept in {}; resume with: {}",
+                output::count(total, "run"),
+                out.join(longrun::JOURNAL_FILE).display(),
+                longrun::resume_hint()
+            );
+            ExitCode::from(longrun::STOPPED_EXIT)
+        }
+    }
+}
+
 fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
     match cli.command {
-        Command::Run(args) => match app::run(&args)? {
-            app::RunOutcome::Done { table, out } => {
-                say(&format!("{table}results in {}\n", out.display()));
-                Ok(ExitCode::SUCCESS)
-            }
-            app::RunOutcome::Stopped { done, total, out } => {
-                eprintln!(
-                    "stopped: {done} of {} finished, none kept: {} is unchanged (run does not resume; start it again)",
-                    output::count(total, "run"),
-                    out.display()
-                );
-                Ok(ExitCode::from(longrun::STOPPED_EXIT))
-            }
-        },
+        Command::Run(args) => {
+            let opts = app::RunOptions {
+                plan: plan_options(&args.common)?,
+                threads: args.common.jobs,
+                traces: args.traces,
+                out: args.out,
+                force_lock: args.force_lock,
+            };
+            Ok(outcome(app::run(&opts)?, "run"))
+        }
         Command::Check(args) => {
             let (stdout, ok) = check::run(&args)?;
             say(&stdout);
@@ -140,70 +216,32 @@ fn dispatch(cli: Cli) -> crate::Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Sweep(args) => {
-            let mut grid = Grid::default();
-            for g in &args.grids {
-                grid.axes.push(GridAxis::parse(g)?);
-            }
-            let shard = args.shard.as_deref().map(sweep::parse_shard).transpose()?;
-            let plan = app::plan(&args.common, grid)?;
-            let opts = sweep::SweepOptions {
-                threads: args.common.jobs,
-                shard,
-                metric: args.metric,
-                resume: args.resume,
-                force_lock: args.force_lock,
-                traces: args.traces,
-            };
-            match sweep::sweep(&plan, &args.out, &opts)? {
-                sweep::SweepOutcome::Done(report) => {
-                    say(&format!("{report}results in {}\n", args.out.display()));
-                    Ok(ExitCode::SUCCESS)
-                }
-                sweep::SweepOutcome::Stopped { done, total } => {
-                    eprintln!(
-                        "stopped: {done} of {} are kept in {}; resume with: {}",
-                        output::count(total, "run"),
-                        args.out.join(longrun::JOURNAL_FILE).display(),
-                        longrun::resume_hint()
-                    );
-                    Ok(ExitCode::from(longrun::STOPPED_EXIT))
-                }
-            }
+        Command::Sweep(args) => Ok(outcome(app::sweep(&sweep_options(&args)?)?, "sweep")),
+        Command::Suite(args) if args.list => {
+            say(&suite::list(&args.only)?);
+            Ok(ExitCode::SUCCESS)
         }
-        Command::Suite(args) => suite::command(&args, &say),
+        Command::Suite(args) => Ok(outcome(app::suite(&suite_options(&args)?)?, "suite")),
         Command::Merge { out, dirs, metric, force_lock } => {
-            longrun::check_merge_folders(&dirs, &out)?;
-            let text = match suite::merge(&dirs, &out, force_lock)? {
-                Some(text) => text,
-                None => sweep::merge(&dirs, &out, metric, force_lock)?,
-            };
-            say(&text);
+            say(&app::merge(&app::MergeOptions { dirs, out, metric, force_lock })?);
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench(args) => {
-            let common = CommonArgs {
-                scenario: args.scenario.clone(),
-                estimators: vec!["ekf".into()],
-                seeds: 1,
-                seed: 0,
-                sets: args.sets.clone(),
-                jobs: 1,
-                plugin_timeout: args.plugin_timeout.clone(),
-            };
             if !(10..=10_000_000).contains(&args.steps) {
                 return Err(crate::Error::Usage(format!("--steps {}: allowed 10 to 10000000", args.steps)));
             }
             if !(1..=1000).contains(&args.repeats) {
                 return Err(crate::Error::Usage(format!("--repeats {}: allowed 1 to 1000", args.repeats)));
             }
-            let mut common = common;
-            common.estimators = if args.estimators.is_empty() {
-                vec!["ekf".into(), "arekf".into()]
-            } else {
-                args.estimators.clone()
+            let opts = PlanOptions {
+                scenario: args.scenario.clone(),
+                estimators: args.estimators.clone(),
+                seed: 0,
+                seeds: 1,
+                sets: args.sets.clone(),
+                timeouts: crate::plugin::Timeouts::parse(&args.plugin_timeout)?,
             };
-            let plan = app::plan(&common, Grid::default())?;
+            let plan = Plan::from_options(&opts, Grid::default())?;
             say(&format!("{}\n", bench::bench(&plan, args.steps, args.repeats)?));
             Ok(ExitCode::SUCCESS)
         }

@@ -1,12 +1,16 @@
-//! Plans and executes runs: grid cells × seeds × estimators, in parallel on a rayon pool,
-//! results in a fixed order whatever the thread count.
+//! The one plan of `run`, `sweep` and `suite`, and how a job of it runs. A plan is cells ×
+//! seeds × estimators; a cell is a grid cell (`run` has one, `sweep` the grid's) or a battery
+//! scenario (`suite`). Every check of the command's input is made here, before any work,
+//! with the limits ([`MAX_SEEDS`], [`MAX_JOBS`], [`MAX_THREADS`]) in one place. The jobs run
+//! on the long-run engine's worker pool ([`crate::longrun::execute`]), results in a fixed
+//! order whatever the thread count.
 
 use crate::aggregate::RunRecord;
 use crate::episode::{NoRecord, run_episode};
 use crate::estimator::{self, Estimator};
-use crate::output::TraceWriter;
-use crate::plant::ModelParams;
-use crate::plant::{AnalyticPlant, MujocoPlant, Plant};
+use crate::output::manifest::{CellTiming, Manifest, Shard, SuiteManifest, SuiteScenario, Versions};
+use crate::output::{SummaryRow, TimingRow, TraceWriter};
+use crate::plant::{DEFAULT_TIMESTEP, ModelParams, MujocoPlant, PlantSpec, with_plant};
 use crate::plugin::Timeouts;
 use crate::registry::{self, EstimatorSpec, RunContext};
 use crate::scenario::{
@@ -14,19 +18,91 @@ use crate::scenario::{
     plant_changes,
 };
 use crate::{Error, Result};
-use rayon::prelude::*;
-use std::cell::RefCell;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
-/// Plant timestep of the analytic engine when the scenario gives none, s.
-pub const DEFAULT_TIMESTEP: f64 = 0.001;
+/// Most worker threads `--jobs` may ask for.
+pub const MAX_THREADS: usize = 1024;
 
-/// One grid cell: its label and resolved, validated scenario.
+/// Most seeds one command may ask for.
+pub const MAX_SEEDS: u64 = 10_000_000;
+
+/// Most runs (cells × seeds × estimators) one plan may have.
+pub const MAX_JOBS: usize = 100_000_000;
+
+/// Estimators `run`, `sweep` and `bench` run when none is given.
+pub const DEFAULT_ESTIMATORS: [&str; 2] = ["ekf", "arekf"];
+
+/// What `run`, `sweep` and `bench` are asked to plan (the command line's scenario, estimator,
+/// seed and plug-in options, mapped once by the CLI layer).
+#[derive(Debug, Clone)]
+pub struct PlanOptions {
+    /// Preset name or scenario TOML file.
+    pub scenario: String,
+    /// Estimators (built-in, registered, or `exec:COMMAND`); empty: [`DEFAULT_ESTIMATORS`].
+    pub estimators: Vec<String>,
+    /// The first seed.
+    pub seed: u64,
+    /// Number of seeds (1 to [`MAX_SEEDS`]).
+    pub seeds: u64,
+    /// `KEY=VALUE` overrides of the scenario.
+    pub sets: Vec<String>,
+    /// The plug-ins' time limits.
+    pub timeouts: Timeouts,
+}
+
+impl Default for PlanOptions {
+    /// The paper benchmark: scenario `paper`, ekf and arekf, seeds 0–9.
+    fn default() -> Self {
+        Self {
+            scenario: "paper".into(),
+            estimators: Vec::new(),
+            seed: 0,
+            seeds: 10,
+            sets: Vec::new(),
+            timeouts: Timeouts::default(),
+        }
+    }
+}
+
+/// Checks `--jobs` against [`MAX_THREADS`].
+///
+/// # Errors
+/// [`Error::Usage`] above it.
+pub fn check_threads(threads: usize) -> Result<()> {
+    if threads > MAX_THREADS {
+        return Err(Error::Usage(format!("--jobs {threads} is more than {MAX_THREADS}")));
+    }
+    Ok(())
+}
+
+/// The seeds `first`, `first` + 1, …, `first` + `count` − 1, checked (1 to [`MAX_SEEDS`] of
+/// them, the last one a u64).
+///
+/// # Errors
+/// [`Error::Usage`] naming the limit.
+pub fn seeds(first: u64, count: u64) -> Result<Vec<u64>> {
+    if count == 0 {
+        return Err(Error::Usage("--seeds must be at least 1".into()));
+    }
+    let last = first
+        .checked_add(count - 1)
+        .ok_or_else(|| Error::Usage("--seed + --seeds − 1 exceeds the largest seed".into()))?;
+    if count > MAX_SEEDS {
+        return Err(Error::Usage(format!("--seeds {count} is more than {MAX_SEEDS}")));
+    }
+    Ok((first..=last).collect())
+}
+
+/// One cell of a plan: a grid cell (`run`'s one, `sweep`'s) or a battery scenario (`suite`),
+/// with its resolved, validated scenario.
 #[derive(Debug, Clone)]
 pub struct Cell {
-    /// `key=value;…` (empty for a plain run).
+    /// The scenario's name (`summary.csv`'s `scenario` column): the plan's for a grid cell,
+    /// the battery scenario's in a suite.
+    pub name: String,
+    /// `key=value;…` (empty for a plain run and a battery scenario).
     pub label: String,
     /// The scenario of this cell.
     pub scenario: Scenario,
@@ -37,16 +113,58 @@ pub struct Cell {
     pub model: Option<ModelParams>,
 }
 
-/// Everything a run or sweep will do, checked before anything runs.
+impl Cell {
+    /// The true plant of this cell's runs.
+    pub fn plant_spec(&self) -> PlantSpec {
+        plant_spec(&self.scenario, &self.timing)
+    }
+}
+
+/// The true plant of scenario `sc` run with timing `tm`: its engine, model, overrides,
+/// timestep, integrator and substeps.
+pub fn plant_spec(sc: &Scenario, tm: &Timing) -> PlantSpec {
+    match sc.plant.engine {
+        Engine::Mujoco => PlantSpec::Mujoco {
+            model: sc.plant.model.clone(),
+            actuators: sc.plant.actuators,
+            overrides: sc.plant.overrides(),
+            timestep: tm.timestep,
+            integrator: sc.plant.integrator,
+            substeps: tm.substeps,
+        },
+        Engine::Analytic => PlantSpec::Analytic {
+            params: sc.plant.overrides().apply_to(&crate::arm::ArmParams::table_i()),
+            timestep: tm.timestep,
+            substeps: tm.substeps,
+        },
+    }
+}
+
+/// What a plan's cells are.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlanKind {
+    /// The cells of a grid (one cell without axes): `run` and `sweep`.
+    Grid,
+    /// The battery's scenarios, one cell each: `suite` (`quick`: its `--quick` form).
+    Battery {
+        /// A `--quick` suite.
+        quick: bool,
+    },
+}
+
+/// Everything a run, sweep or suite will do, checked before anything runs.
 #[derive(Debug, Clone)]
 pub struct Plan {
-    /// Scenario name (summary's `scenario` column).
+    /// Scenario name (summary's `scenario` column of a grid plan; the first battery
+    /// scenario's in a suite, where each cell has its own).
     pub scenario_name: String,
-    /// The base scenario (after `--set`, before the grid).
+    /// The base scenario (after `--set`, before the grid; the first battery scenario).
     pub base: Scenario,
-    /// The grid.
+    /// The grid (no axes in a suite).
     pub grid: Grid,
-    /// Cells, in grid order.
+    /// Whether the cells are a grid's or the battery's.
+    pub kind: PlanKind,
+    /// Cells, in grid (or battery) order.
     pub cells: Vec<Cell>,
     /// Estimators' names as shown in the outputs (a plug-in's from its hello), in
     /// command-line order.
@@ -71,11 +189,28 @@ pub struct Job {
     pub seed: usize,
 }
 
+/// What [`Plan::build`] makes a plan of.
+struct Build<'a> {
+    /// The scenario sources with their names (a grid plan: one, named by its scenario).
+    sources: &'a [(Option<String>, ScenarioSource)],
+    sets: &'a [String],
+    grid: Grid,
+    estimators: Vec<String>,
+    seeds: Vec<u64>,
+    /// The cells' timing, from a manifest (no model file needed).
+    timings: Option<&'a [Timing]>,
+    timeouts: Timeouts,
+    /// The estimators' names as shown, from a manifest (no plug-in is started).
+    names: Option<Vec<String>>,
+    kind: PlanKind,
+}
+
 impl Plan {
     /// Resolves `source` with `sets` and every grid cell, validates everything (scenario
     /// values, timing, model file and its conventions, estimator names), so that bad input
     /// fails before any work. Prints one warning line per `[plant]` override the override rule
-    /// drops and per unused `[estimator.plugin.NAME]` table.
+    /// drops and per unused `[estimator.plugin.NAME]` table. Plug-ins get the default time
+    /// limits ([`Plan::from_options`] takes others).
     ///
     /// # Errors
     /// The first problem found, naming it.
@@ -86,41 +221,83 @@ impl Plan {
         estimators: Vec<String>,
         seeds: Vec<u64>,
     ) -> Result<Self> {
-        Self::build(source, sets, grid, estimators, seeds, None, Timeouts::default(), None)
+        Self::build(Build {
+            sources: &[(None, source.clone())],
+            sets,
+            grid,
+            estimators,
+            seeds,
+            timings: None,
+            timeouts: Timeouts::default(),
+            names: None,
+            kind: PlanKind::Grid,
+        })
     }
 
-    /// [`Plan::new`] with the plug-ins' time limits. Every `exec:` estimator is started once
-    /// here to learn its name.
+    /// The plan of `run`, `sweep` or `bench`: `opts` over `grid` (no axes: one cell). Every
+    /// `exec:` estimator is started once here to learn its name.
     ///
     /// # Errors
     /// The first problem found, naming it.
-    pub fn new_with(
-        source: &ScenarioSource,
-        sets: &[String],
-        grid: Grid,
-        estimators: Vec<String>,
-        seeds: Vec<u64>,
-        timeouts: Timeouts,
-    ) -> Result<Self> {
-        Self::build(source, sets, grid, estimators, seeds, None, timeouts, None)
+    pub fn from_options(opts: &PlanOptions, grid: Grid) -> Result<Self> {
+        let source = ScenarioSource::load(&opts.scenario)?;
+        let estimators = if opts.estimators.is_empty() {
+            DEFAULT_ESTIMATORS.iter().map(|s| s.to_string()).collect()
+        } else {
+            opts.estimators.clone()
+        };
+        Self::build(Build {
+            sources: &[(None, source)],
+            sets: &opts.sets,
+            grid,
+            estimators,
+            seeds: seeds(opts.seed, opts.seeds)?,
+            timings: None,
+            timeouts: opts.timeouts,
+            names: None,
+            kind: PlanKind::Grid,
+        })
     }
 
-    /// [`Plan::new`], with the cells' timing given (from a manifest: no model file needed),
-    /// and the plug-ins' names when known (from a manifest: no child is started).
-    #[allow(clippy::too_many_arguments)]
-    fn build(
-        source: &ScenarioSource,
+    /// The plan of a suite: one cell per battery scenario (`battery`: names and sources, in
+    /// order), each with `sets` applied and built exactly as `run` builds its one cell, so the
+    /// suite accepts every estimator that `run` accepts.
+    ///
+    /// # Errors
+    /// The first problem found, naming it.
+    pub fn battery(
+        battery: &[(String, ScenarioSource)],
         sets: &[String],
-        grid: Grid,
         estimators: Vec<String>,
         seeds: Vec<u64>,
-        timings: Option<&[Timing]>,
         timeouts: Timeouts,
-        names: Option<Vec<String>>,
+        quick: bool,
     ) -> Result<Self> {
-        let mut src = source.clone();
-        for s in sets {
-            src.set(s)?;
+        let sources: Vec<(Option<String>, ScenarioSource)> =
+            battery.iter().map(|(n, s)| (Some(n.clone()), s.clone())).collect();
+        Self::build(Build {
+            sources: &sources,
+            sets,
+            grid: Grid::default(),
+            estimators,
+            seeds,
+            timings: None,
+            timeouts,
+            names: None,
+            kind: PlanKind::Battery { quick },
+        })
+    }
+
+    /// The one constructor: sources × grid cells, every check of the plan's input.
+    fn build(b: Build<'_>) -> Result<Self> {
+        let Build { sources, sets, grid, estimators, seeds, timings, timeouts, names, kind } = b;
+        let mut srcs = Vec::with_capacity(sources.len());
+        for (name, source) in sources {
+            let mut src = source.clone();
+            for s in sets {
+                src.set(s)?;
+            }
+            srcs.push((name, src));
         }
         for axis in &grid.axes {
             let under = |a: &str, b: &str| a == b || a.starts_with(&format!("{b}."));
@@ -134,7 +311,10 @@ impl Plan {
                 )));
             }
         }
-        let base = src.resolve()?;
+        let Some((_, first)) = srcs.first() else {
+            return Err(Error::Usage("no scenario to run".into()));
+        };
+        let base = first.resolve()?;
         for (k, e) in estimators.iter().enumerate() {
             if estimators[..k].contains(e) {
                 return Err(Error::Usage(format!("--estimator {e} is given twice")));
@@ -147,12 +327,13 @@ impl Plan {
             return Err(Error::Usage("--seeds must be at least 1".into()));
         }
         grid.validate()?;
-        let n_cells = grid.len();
+        let n_cells = grid.len().saturating_mul(srcs.len());
         let n_jobs = n_cells.checked_mul(seeds.len()).and_then(|n| n.checked_mul(estimators.len()));
         if n_jobs.is_none_or(|n| n > MAX_JOBS) {
+            let noun = if kind == PlanKind::Grid { "cell" } else { "scenario" };
             return Err(Error::Usage(format!(
                 "{} × {} × {} is more than {MAX_JOBS} runs",
-                crate::output::count(n_cells, "cell"),
+                crate::output::count(n_cells, noun),
                 crate::output::count(seeds.len(), "seed"),
                 crate::output::count(estimators.len(), "estimator")
             )));
@@ -162,37 +343,40 @@ impl Plan {
         }
         let mut cells = Vec::with_capacity(n_cells);
         let (mut warnings, mut plant_overrides, mut models) = (Vec::new(), Vec::new(), Vec::new());
-        for i in 0..n_cells {
-            let mut cs = src.clone();
-            for (k, v) in grid.cell(i) {
-                cs.set_value_as(&k, parse_value(&v), Origin::Grid)?;
-            }
-            let scenario = cs.resolve().map_err(|e| in_cell(e, &grid, i))?;
-            let label = grid.label(i);
-            let (timing, model) = match timings {
-                Some(t) => (t[i], None),
-                None => {
-                    let model = model_params(&scenario, &mut models).map_err(|e| in_cell(e, &grid, i))?;
-                    let timestep = match (scenario.plant.timestep, model) {
-                        (Some(dt), _) => dt,
-                        (None, Some((dt, _))) => dt,
-                        (None, None) => DEFAULT_TIMESTEP,
-                    };
-                    let timing = scenario.timing(timestep).map_err(|e| in_cell(e, &grid, i))?;
-                    for d in cs.dropped_plant_overrides() {
-                        let line = format!("warning: {d}");
-                        if !warnings.contains(&line) {
-                            warnings.push(line);
-                        }
-                    }
-                    let file =
-                        model.map_or_else(|| ModelParams::of_arm(&crate::arm::ArmParams::table_i()), |m| m.1);
-                    let cell = (!grid.axes.is_empty()).then_some(label.as_str());
-                    plant_overrides.extend(plant_changes(&scenario, &file, &cs.plant_sources(), cell));
-                    (timing, model.map(|m| m.1))
+        for (name, src) in &srcs {
+            for i in 0..grid.len() {
+                let mut cs = src.clone();
+                for (k, v) in grid.cell(i) {
+                    cs.set_value_as(&k, parse_value(&v), Origin::Grid)?;
                 }
-            };
-            cells.push(Cell { label, scenario, timing, model });
+                let scenario = cs.resolve().map_err(|e| in_cell(e, &grid, i))?;
+                let label = grid.label(i);
+                let (timing, model) = match timings {
+                    Some(t) => (t[cells.len()], None),
+                    None => {
+                        let model = model_params(&scenario, &mut models).map_err(|e| in_cell(e, &grid, i))?;
+                        let timestep = match (scenario.plant.timestep, model) {
+                            (Some(dt), _) => dt,
+                            (None, Some((dt, _))) => dt,
+                            (None, None) => DEFAULT_TIMESTEP,
+                        };
+                        let timing = scenario.timing(timestep).map_err(|e| in_cell(e, &grid, i))?;
+                        for d in cs.dropped_plant_overrides() {
+                            let line = format!("warning: {d}");
+                            if !warnings.contains(&line) {
+                                warnings.push(line);
+                            }
+                        }
+                        let file = model
+                            .map_or_else(|| ModelParams::of_arm(&crate::arm::ArmParams::table_i()), |m| m.1);
+                        let cell = (!grid.axes.is_empty()).then_some(label.as_str());
+                        plant_overrides.extend(plant_changes(&scenario, &file, &cs.plant_sources(), cell));
+                        (timing, model.map(|m| m.1))
+                    }
+                };
+                let name = name.as_ref().map_or_else(|| base.name.clone(), String::clone);
+                cells.push(Cell { name, label, scenario, timing, model });
+            }
         }
         let (estimators, specs) = match names {
             Some(names) => registry::resolve_named(&estimators, names, timeouts)?,
@@ -205,11 +389,19 @@ impl Plan {
                 .filter(|(_, s)| matches!(s, EstimatorSpec::Plugin(_)))
                 .map(|(n, _)| n.as_str())
                 .collect();
-            for k in base.estimator.plugin.keys().filter(|k| !plugins.contains(&k.as_str())) {
-                warnings.push(format!(
+            let tables = cells.iter().flat_map(|c| c.scenario.estimator.plugin.keys());
+            for k in tables.filter(|k| !plugins.contains(&k.as_str())) {
+                let line = format!(
                     "warning: [estimator.plugin.{k}] is not used: no plug-in of this run is called `{k}` ({})",
-                    if plugins.is_empty() { "it has none".to_string() } else { format!("its plug-ins: {}", plugins.join(", ")) }
-                ));
+                    if plugins.is_empty() {
+                        "it has none".to_string()
+                    } else {
+                        format!("its plug-ins: {}", plugins.join(", "))
+                    }
+                );
+                if !warnings.contains(&line) {
+                    warnings.push(line);
+                }
             }
             for w in &warnings {
                 eprintln!("{w}");
@@ -219,6 +411,7 @@ impl Plan {
             scenario_name: base.name.clone(),
             base,
             grid,
+            kind,
             cells,
             estimators,
             specs,
@@ -227,40 +420,124 @@ impl Plan {
         })
     }
 
-    /// Rebuilds a plan from a `manifest.json` (for `merge`).
+    /// Rebuilds the plan of a `run` or `sweep` from its `manifest.json` (for `merge`).
     ///
     /// # Errors
     /// A manifest that does not describe a valid plan.
-    pub fn from_manifest(m: &crate::output::Manifest) -> Result<Self> {
-        let bad = |e: String| Error::Usage(format!("manifest.json: {e}"));
-        let table = match toml::Value::try_from(&m.scenario).map_err(|e| bad(e.to_string()))? {
-            toml::Value::Table(t) => t,
-            _ => return Err(bad("scenario is not a table".into())),
-        };
-        let grid = Grid { axes: m.grid.clone() };
-        // Plug-ins are recorded by command (`exec:…`) beside their names.
-        let estimators = m.estimator_specs.clone().unwrap_or_else(|| m.estimators.clone());
+    pub fn from_manifest(m: &Manifest) -> Result<Self> {
+        let source = source_of(&m.scenario)?;
         let timings: Vec<Timing> = m
             .cell_timing
             .iter()
             .map(|t| Timing { steps: t.steps, substeps: t.substeps, timestep: t.plant_timestep })
             .collect();
-        let mut plan = Self::build(
-            &ScenarioSource { table, ..ScenarioSource::default() },
-            &[],
-            grid,
-            estimators,
-            m.seeds.clone(),
-            Some(&timings),
-            Timeouts::default(),
-            Some(m.estimators.clone()),
-        )?;
+        let mut plan = Self::build(Build {
+            sources: &[(None, source)],
+            sets: &[],
+            grid: Grid { axes: m.grid.clone() },
+            // Plug-ins are recorded by command (`exec:…`) beside their names.
+            estimators: m.estimator_specs.clone().unwrap_or_else(|| m.estimators.clone()),
+            seeds: m.seeds.clone(),
+            timings: Some(&timings),
+            timeouts: Timeouts::default(),
+            names: Some(m.estimators.clone()),
+            kind: PlanKind::Grid,
+        })?;
         // Recorded when the sweep ran, from the model file the merge does not need.
         plan.plant_overrides = m.plant_overrides.clone();
         Ok(plan)
     }
 
-    /// Number of jobs (cells × seeds × estimators; bounded by [`MAX_JOBS`] in [`Plan::new`]).
+    /// Rebuilds the plan of a suite from its `manifest.json` (for `merge`).
+    ///
+    /// # Errors
+    /// A manifest that does not describe a valid plan.
+    pub fn from_suite_manifest(m: &SuiteManifest) -> Result<Self> {
+        let mut sources = Vec::with_capacity(m.scenarios.len());
+        for s in &m.scenarios {
+            sources.push((Some(s.name.clone()), source_of(&s.scenario)?));
+        }
+        let timings: Vec<Timing> = m
+            .scenarios
+            .iter()
+            .map(|s| Timing { steps: s.steps, substeps: s.substeps, timestep: s.plant_timestep })
+            .collect();
+        Self::build(Build {
+            sources: &sources,
+            sets: &[],
+            grid: Grid::default(),
+            estimators: m.estimator_specs.clone().unwrap_or_else(|| m.estimators.clone()),
+            seeds: m.seeds.clone(),
+            timings: Some(&timings),
+            timeouts: Timeouts::default(),
+            names: Some(m.estimators.clone()),
+            kind: PlanKind::Battery { quick: m.quick },
+        })
+    }
+
+    /// The manifest of a grid plan (`run`, `sweep`): resolved scenario, grid, cells, seeds,
+    /// versions, git revision (and the shard); the publish adds the list of files.
+    pub fn manifest(&self, shard: Option<(usize, usize)>) -> Manifest {
+        Manifest {
+            versions: Versions::current(),
+            command: None,
+            scenario: self.base.clone(),
+            grid: self.grid.axes.clone(),
+            cells: self.labels(),
+            cell_timing: self
+                .cells
+                .iter()
+                .map(|c| CellTiming {
+                    steps: c.timing.steps,
+                    substeps: c.timing.substeps,
+                    plant_timestep: c.timing.timestep,
+                })
+                .collect(),
+            estimators: self.estimators.clone(),
+            estimator_specs: self.estimator_specs(),
+            seeds: self.seeds.clone(),
+            plant_overrides: self.plant_overrides.clone(),
+            shard: shard.map(Shard::new),
+            metric: None,
+            traces: false,
+            files: None,
+        }
+    }
+
+    /// The manifest of a suite (and, with the shard, the plan that `--resume` compares):
+    /// versions, battery version, every resolved scenario with its timing, estimators, seeds.
+    pub fn suite_manifest(&self, shard: Option<(usize, usize)>) -> SuiteManifest {
+        SuiteManifest {
+            versions: Versions::current(),
+            command: "suite".into(),
+            suite_version: crate::suite::SUITE_VERSION,
+            quick: matches!(self.kind, PlanKind::Battery { quick: true }),
+            scenarios: self
+                .cells
+                .iter()
+                .map(|c| SuiteScenario {
+                    name: c.name.clone(),
+                    scenario: c.scenario.clone(),
+                    steps: c.timing.steps,
+                    substeps: c.timing.substeps,
+                    plant_timestep: c.timing.timestep,
+                })
+                .collect(),
+            estimators: self.estimators.clone(),
+            estimator_specs: self.estimator_specs(),
+            seeds: self.seeds.clone(),
+            shard: shard.map(Shard::new),
+            files: None,
+        }
+    }
+
+    /// Every estimator's command-line argument, when a plug-in runs (else None).
+    fn estimator_specs(&self) -> Option<Vec<String>> {
+        let plugin = self.specs.iter().any(|s| matches!(s, EstimatorSpec::Plugin(_)));
+        plugin.then(|| self.specs.iter().map(EstimatorSpec::argument).collect())
+    }
+
+    /// Number of jobs (cells × seeds × estimators; bounded by [`MAX_JOBS`]).
     pub fn job_count(&self) -> usize {
         self.cells.len() * self.seeds.len() * self.estimators.len()
     }
@@ -273,15 +550,20 @@ impl Plan {
 
     /// All jobs in output order: cell, then seed, then estimator.
     pub fn jobs(&self) -> Vec<Job> {
-        let mut v = Vec::with_capacity(self.cells.len() * self.seeds.len() * self.estimators.len());
-        for cell in 0..self.cells.len() {
-            for seed in 0..self.seeds.len() {
-                for estimator in 0..self.estimators.len() {
-                    v.push(Job { cell, estimator, seed });
-                }
-            }
+        (0..self.job_count()).map(|i| self.job(i)).collect()
+    }
+
+    /// The identity of job `i`: the first fields of its `summary.csv` row.
+    pub fn key(&self, i: usize) -> crate::longrun::JobKey {
+        let j = self.job(i);
+        let cell = &self.cells[j.cell];
+        crate::longrun::JobKey {
+            scenario: cell.name.clone(),
+            cell: cell.label.clone(),
+            cell_index: j.cell,
+            estimator: self.estimators[j.estimator].clone(),
+            seed: self.seeds[j.seed],
         }
-        v
     }
 
     /// Cell labels in order.
@@ -289,11 +571,28 @@ impl Plan {
         self.cells.iter().map(|c| c.label.clone()).collect()
     }
 
-    /// The trace file of a job: `traces/{cell{N}_}{estimator}_seed{seed}.csv`.
-    pub fn trace_path(&self, dir: &Path, job: &Job) -> PathBuf {
+    /// The trace file name of a job: `{cell{N}_}{estimator}_seed{seed}.csv` (the cell prefix
+    /// when the grid has axes).
+    pub fn trace_name(&self, job: &Job) -> String {
         let prefix = if self.grid.axes.is_empty() { String::new() } else { format!("cell{}_", job.cell) };
-        dir.join("traces")
-            .join(format!("{prefix}{}_seed{}.csv", self.estimators[job.estimator], self.seeds[job.seed]))
+        format!("{prefix}{}_seed{}.csv", self.estimators[job.estimator], self.seeds[job.seed])
+    }
+
+    /// The `summary.csv` text of `records` (in job order).
+    pub fn summary_csv(&self, records: &[RunRecord]) -> String {
+        let rows: Vec<SummaryRow> = records
+            .iter()
+            .map(|r| SummaryRow::new(&self.cells[r.cell].name, &self.cells[r.cell].label, r))
+            .collect();
+        crate::output::csv_file(&rows)
+    }
+
+    /// The `timing.csv` rows of `records` (in job order).
+    pub fn timing_rows(&self, records: &[RunRecord]) -> Vec<TimingRow> {
+        records
+            .iter()
+            .map(|r| TimingRow::new(&self.cells[r.cell].name, &self.cells[r.cell].label, r))
+            .collect()
     }
 
     /// Runs one job; with `trace` the trace CSV is written to that path.
@@ -307,7 +606,7 @@ impl Plan {
         let seed = self.seeds[job.seed];
         let cfg = sc.estimator_config();
         let ctx = RunContext {
-            scenario_name: &self.scenario_name,
+            scenario_name: &cell.name,
             cell: &cell.label,
             scenario: sc,
             seed,
@@ -318,7 +617,7 @@ impl Plan {
             crate::control::Feedback::Raw => Some(build("raw", &cfg)?),
             _ => None,
         };
-        let (metrics, wall_s) = with_plant(sc, &cell.timing, |plant| {
+        let (metrics, wall_s) = with_plant(&cell.plant_spec(), |plant| {
             let start = Instant::now();
             let raw = raw.as_mut().map(|r| r.as_mut() as &mut dyn Estimator);
             let metrics = match trace {
@@ -350,52 +649,62 @@ impl Plan {
         Ok(RunRecord { cell: job.cell, estimator: name.clone(), seed, metrics, wall_s })
     }
 
-    /// Runs `jobs` on a pool of `threads` threads; results in the order of `jobs`.
+    /// Runs `jobs` on the worker pool ([`crate::longrun::pool`]) of `threads` threads (0: all
+    /// cores), with neither journal nor stop; with `traces`, each job writes its trace file
+    /// ([`Plan::trace_name`]) into that folder. Results in the order of `jobs`.
     ///
     /// # Errors
-    /// The first job error (in job order).
+    /// More than [`MAX_THREADS`] threads, or the first job error.
     pub fn run_jobs(&self, jobs: &[Job], threads: usize, traces: Option<&Path>) -> Result<Vec<RunRecord>> {
+        check_threads(threads)?;
+        let todo: Vec<usize> = (0..jobs.len()).collect();
+        let mut slots: Vec<Option<RunRecord>> = Vec::new();
+        slots.resize_with(jobs.len(), || None);
         let never = AtomicBool::new(false);
-        let records = self.run_jobs_until(jobs, threads, traces, &never, &|_| {})?;
-        records.ok_or_else(|| Error::Usage("internal: runs stopped without a stop".into()))
-    }
-
-    /// [`Plan::run_jobs`] that takes no new job once `stop` is set (the jobs in flight
-    /// finish) and calls `done(k)` after each finished job, `k` the number finished so far.
-    /// `None` when stopped before every job finished.
-    ///
-    /// # Errors
-    /// The first job error (in job order).
-    pub fn run_jobs_until(
-        &self,
-        jobs: &[Job],
-        threads: usize,
-        traces: Option<&Path>,
-        stop: &AtomicBool,
-        done: &(dyn Fn(usize) + Sync),
-    ) -> Result<Option<Vec<RunRecord>>> {
-        let threads = if threads == 0 { 0 } else { threads.min(jobs.len().max(1)) };
-        let pool = pool(threads)?;
-        let finished = AtomicUsize::new(0);
-        let records: Vec<Option<RunRecord>> = pool.install(|| {
-            jobs.par_iter()
-                .map(|j| {
-                    if stop.load(Ordering::Relaxed) {
-                        return Ok(None);
-                    }
-                    let path = traces.map(|d| self.trace_path(d, j));
-                    let r = self.run_job(j, path.as_deref())?;
-                    done(finished.fetch_add(1, Ordering::Relaxed) + 1);
-                    Ok(Some(r))
-                })
-                .collect::<Result<_>>()
+        let run = |k: usize| {
+            let path = traces.map(|d| d.join(self.trace_name(&jobs[k])));
+            self.run_job(&jobs[k], path.as_deref())
+        };
+        crate::longrun::pool(&todo, threads, &never, &run, &mut |k, r| {
+            slots[k] = Some(r);
+            Ok(())
         })?;
-        Ok(records.into_iter().collect())
+        Ok(slots.into_iter().flatten().collect())
     }
 }
 
-/// Most runs (cells × seeds × estimators) one plan may have.
-pub const MAX_JOBS: usize = 100_000_000;
+/// The jobs of a plan as the long-run engine runs them: job `i` of the plan, writing its
+/// trace file ([`Plan::trace_name`]) into `traces` when given.
+#[derive(Debug, Clone, Copy)]
+pub struct PlanJobs<'a> {
+    /// The plan.
+    pub plan: &'a Plan,
+    /// The folder the trace files go in; None: no traces.
+    pub traces: Option<&'a Path>,
+}
+
+impl crate::longrun::Jobs for PlanJobs<'_> {
+    fn len(&self) -> usize {
+        self.plan.job_count()
+    }
+    fn key(&self, i: usize) -> crate::longrun::JobKey {
+        self.plan.key(i)
+    }
+    fn run(&self, i: usize) -> Result<RunRecord> {
+        let job = self.plan.job(i);
+        let path: Option<PathBuf> = self.traces.map(|d| d.join(self.plan.trace_name(&job)));
+        self.plan.run_job(&job, path.as_deref())
+    }
+}
+
+/// A resolved scenario (from a manifest) as a source to build a plan from.
+fn source_of(sc: &Scenario) -> Result<ScenarioSource> {
+    let bad = |e: String| Error::Usage(format!("manifest.json: {e}"));
+    match toml::Value::try_from(sc).map_err(|e| bad(e.to_string()))? {
+        toml::Value::Table(table) => Ok(ScenarioSource { table, ..ScenarioSource::default() }),
+        _ => Err(bad("scenario is not a table".into())),
+    }
+}
 
 /// Names the grid cell of an error in a sweep.
 fn in_cell(e: Error, grid: &Grid, i: usize) -> Error {
@@ -408,42 +717,6 @@ fn in_cell(e: Error, grid: &Grid, i: usize) -> Error {
         }
         e => e,
     }
-}
-
-impl crate::longrun::Jobs for Plan {
-    fn len(&self) -> usize {
-        self.job_count()
-    }
-    fn key(&self, i: usize) -> crate::longrun::JobKey {
-        let j = self.job(i);
-        crate::longrun::JobKey {
-            scenario: self.scenario_name.clone(),
-            cell: self.cells[j.cell].label.clone(),
-            cell_index: j.cell,
-            estimator: self.estimators[j.estimator].clone(),
-            seed: self.seeds[j.seed],
-        }
-    }
-    fn run(&self, i: usize) -> Result<RunRecord> {
-        self.run_job(&self.job(i), None)
-    }
-}
-
-/// Most worker threads `--jobs` may ask for.
-pub const MAX_THREADS: usize = 1024;
-
-/// A rayon pool of `threads` threads (0: all cores).
-///
-/// # Errors
-/// When the pool cannot be built.
-pub fn pool(threads: usize) -> Result<rayon::ThreadPool> {
-    if threads > MAX_THREADS {
-        return Err(Error::Usage(format!("--jobs {threads} is more than {MAX_THREADS}")));
-    }
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| Error::Usage(format!("cannot start {threads} worker threads: {e}")))
 }
 
 fn build(name: &str, cfg: &estimator::EstimatorConfig) -> Result<Box<dyn Estimator>> {
@@ -489,74 +762,4 @@ fn model_params(
     let found = (model.opt().timestep, ModelParams::read(&model));
     seen.push((sc.plant.clone(), found.0, found.1));
     Ok(Some(found))
-}
-
-/// The plant timestep of a scenario: `plant.timestep`, else the model's (MuJoCo), else 1 ms.
-///
-/// # Errors
-/// A model file that fails to load.
-pub fn plant_timestep(sc: &Scenario) -> Result<f64> {
-    if let Some(dt) = sc.plant.timestep {
-        return Ok(dt);
-    }
-    match sc.plant.engine {
-        Engine::Analytic => Ok(DEFAULT_TIMESTEP),
-        Engine::Mujoco => {
-            Ok(MujocoPlant::load_model_with(sc.plant.model.as_deref(), sc.plant.actuators)?.opt().timestep)
-        }
-    }
-}
-
-thread_local! {
-    /// This worker's MuJoCo plant and the plant settings it was built for: one model and data
-    /// per worker, reused (after `mj_resetData`) by every run of a cell with the same plant.
-    static WORKER_PLANT: RefCell<Option<(PlantConfig, Timing, MujocoPlant)>> = const { RefCell::new(None) };
-}
-
-/// Runs `f` on the true plant of a scenario. A MuJoCo plant is the worker's own, rebuilt only
-/// when the plant settings change and reset to MuJoCo's initial data before every run (which
-/// leaves the run bit-identical to one on a freshly built plant); an analytic plant is cheap
-/// and built anew.
-///
-/// # Errors
-/// A model that fails to load, an override out of range, or an error of `f`.
-pub fn with_plant<T>(sc: &Scenario, tm: &Timing, f: impl FnOnce(&mut dyn Plant) -> Result<T>) -> Result<T> {
-    if sc.plant.engine != Engine::Mujoco {
-        return f(make_plant(sc, tm)?.as_mut());
-    }
-    // One construction of a MuJoCo plant: `mujoco_plant`, shared with `make_plant`.
-    WORKER_PLANT.with(|cache| {
-        let mut cache = cache.borrow_mut();
-        let hit = matches!(&*cache, Some((pc, t, _)) if pc == &sc.plant && t == tm);
-        if !hit {
-            *cache = None;
-            *cache = Some((sc.plant.clone(), *tm, mujoco_plant(sc, tm)?));
-        }
-        let Some((_, _, plant)) = cache.as_mut() else {
-            return Err(Error::Usage("internal: worker plant missing".into()));
-        };
-        plant.reset();
-        f(plant)
-    })
-}
-
-/// Builds the true plant of a scenario.
-///
-/// # Errors
-/// A model that fails to load or an override out of range.
-pub fn make_plant(sc: &Scenario, tm: &Timing) -> Result<Box<dyn Plant + Send>> {
-    Ok(match sc.plant.engine {
-        Engine::Mujoco => Box::new(mujoco_plant(sc, tm)?),
-        Engine::Analytic => {
-            let params = sc.plant.overrides().apply_to(&crate::arm::ArmParams::table_i());
-            Box::new(AnalyticPlant::new(params, tm.timestep, tm.substeps))
-        }
-    })
-}
-
-/// The MuJoCo true plant of a scenario: its model with the overrides, timestep, integrator
-/// and substeps.
-fn mujoco_plant(sc: &Scenario, tm: &Timing) -> Result<MujocoPlant> {
-    let model = MujocoPlant::load_model_with(sc.plant.model.as_deref(), sc.plant.actuators)?;
-    MujocoPlant::new(model, &sc.plant.overrides(), Some(tm.timestep), sc.plant.integrator, tm.substeps)
 }

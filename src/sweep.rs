@@ -1,25 +1,29 @@
-//! `sweep`: every cell of a grid × estimators × seeds, in parallel, on the long-run engine
-//! ([`crate::longrun`]): a lock on the output folder, a journal of finished runs, stop and
-//! `--resume`, `--shard I/N`, and one publish of every result file at the end (the output
-//! does not depend on `--jobs`, on stops and resumes, or on sharding + `merge`).
+//! `sweep`'s pieces: its options ([`SweepOptions`]), its report (`report.md`, the grid
+//! table and figures of one metric), and the traces and rows of journaled runs and shards.
+//! The command itself is [`crate::app::sweep`]: the one plan and executor of `run`, `sweep`
+//! and `suite` on the long-run engine ([`crate::longrun`]: a lock on the output folder, a
+//! journal of finished runs, stop and `--resume`, `--shard I/N`, and one publish of every
+//! result file at the end; the output does not depend on `--jobs`, on stops and resumes, or
+//! on sharding + `merge`).
 
-use crate::aggregate::{
-    AggregateRow, GridStat, PairedRow, RunRecord, aggregate_cell, grid_metrics, grid_stats,
-};
-use crate::app::manifest;
-use crate::longrun::{self, Jobs, Options, Outcome, OutputLock};
+use crate::aggregate::{AggregateRow, GridStat, PairedRow, RunRecord, aggregate_cell, grid_metrics};
+use crate::longrun;
 use crate::metrics::Metric;
-use crate::output::Manifest;
 use crate::output::{self, Publisher};
-use crate::runner::Plan;
+use crate::runner::{Plan, PlanOptions};
+use crate::scenario::Grid;
 use crate::{Error, Result};
 use std::path::{Path, PathBuf};
-
-pub use crate::longrun::parse_shard;
 
 /// How to run a sweep.
 #[derive(Debug, Clone)]
 pub struct SweepOptions {
+    /// Scenario, estimators, seeds, overrides, plug-in limits.
+    pub plan: PlanOptions,
+    /// The grid.
+    pub grid: Grid,
+    /// Output folder.
+    pub out: PathBuf,
     /// Worker threads (0: all cores).
     pub threads: usize,
     /// Run only shard `(i, n)` of the jobs.
@@ -35,10 +39,14 @@ pub struct SweepOptions {
     pub traces: bool,
 }
 
-impl Default for SweepOptions {
-    /// All cores, no shard, [`DEFAULT_METRIC`], a new sweep, no traces.
-    fn default() -> Self {
+impl SweepOptions {
+    /// A sweep of `plan` over `grid` into `out`: all cores, no shard, [`DEFAULT_METRIC`], a
+    /// new sweep, no traces.
+    pub fn new(plan: PlanOptions, grid: Grid, out: PathBuf) -> Self {
         Self {
+            plan,
+            grid,
+            out,
             threads: 0,
             shard: None,
             metric: DEFAULT_METRIC,
@@ -56,116 +64,15 @@ pub const TRACES_WORK: &str = ".arekf-traces";
 /// The default `--metric`, also assumed for a manifest that records none.
 pub const DEFAULT_METRIC: Metric = Metric::EstRmseQ1;
 
-/// A sweep's jobs for the engine: the plan's runs, each writing its trace into `traces`
-/// when given.
-struct SweepJobs<'a> {
-    plan: &'a Plan,
-    traces: Option<PathBuf>,
-}
-
-/// The trace file name of job `i` (`cell{N}_{estimator}_seed{S}.csv`).
-fn trace_name(plan: &Plan, i: usize) -> std::ffi::OsString {
-    plan.trace_path(Path::new(""), &plan.job(i))
-        .file_name()
-        .map(std::ffi::OsStr::to_os_string)
-        .unwrap_or_default()
-}
-
-impl longrun::Jobs for SweepJobs<'_> {
-    fn len(&self) -> usize {
-        self.plan.job_count()
-    }
-    fn key(&self, i: usize) -> longrun::JobKey {
-        longrun::Jobs::key(self.plan, i)
-    }
-    fn run(&self, i: usize) -> Result<RunRecord> {
-        let path = self.traces.as_ref().map(|d| d.join(trace_name(self.plan, i)));
-        self.plan.run_job(&self.plan.job(i), path.as_deref())
-    }
-}
-
-/// The manifest a sweep (or shard, or merge) publishes: the plan's, with the report's
-/// metric and, for a sweep with traces, `traces: true`.
-fn sweep_manifest(plan: &Plan, shard: Option<(usize, usize)>, metric: Metric, traces: bool) -> Manifest {
-    Manifest { metric: Some(metric.name().to_string()), traces, ..manifest(plan, shard) }
-}
-
-/// How a sweep ended.
-#[derive(Debug)]
-pub enum SweepOutcome {
-    /// Published; the text for the terminal.
-    Done(String),
-    /// Stopped by a signal; `done` of `total` runs are in the journal.
-    Stopped {
-        /// Runs in the journal.
-        done: usize,
-        /// Runs of the sweep (or shard).
-        total: usize,
-    },
-}
-
 /// The grid metric named `name` ([`crate::aggregate::grid_metrics`]).
-fn grid_metric(name: &str) -> Result<Metric> {
+///
+/// # Errors
+/// [`Error::Usage`] naming the metrics a grid report can show.
+pub(crate) fn grid_metric(name: &str) -> Result<Metric> {
     Metric::parse(name).filter(|m| grid_metrics().any(|g| g == *m)).ok_or_else(|| {
         let names: Vec<&str> = grid_metrics().map(Metric::name).collect();
         Error::Usage(format!("--metric `{name}`: expected one of {}", names.join(", ")))
     })
-}
-
-/// Runs a sweep (or one shard of it) into `out`.
-///
-/// # Errors
-/// Bad input, a folder in use, a plan that differs when resuming, or I/O, named; a diverging
-/// run is a flagged row, not an error.
-pub fn sweep(plan: &Plan, out: &Path, opts: &SweepOptions) -> Result<SweepOutcome> {
-    grid_metric(opts.metric.name())?;
-    output::prepare_dir(out)?;
-    let lock = OutputLock::acquire(out, opts.force_lock)?;
-    // The report's metric is not part of the plan (a resume may change it); traces are.
-    let plan_json =
-        Manifest { command: Some("sweep".into()), traces: opts.traces, ..manifest(plan, opts.shard) };
-    let work = out.join(TRACES_WORK);
-    let traces = if opts.traces {
-        // Traces of an unfinished sweep are kept for its resume; otherwise start empty.
-        let unfinished = out.join(longrun::PLAN_FILE).exists() && out.join(longrun::JOURNAL_FILE).exists();
-        if !unfinished {
-            let _ = std::fs::remove_dir_all(&work);
-        }
-        if unfinished && !opts.resume {
-            None // the engine refuses the folder below
-        } else {
-            std::fs::create_dir_all(&work).map_err(|e| Error::io(&work, e))?;
-            Some(work.clone())
-        }
-    } else {
-        None
-    };
-    let jobs = SweepJobs { plan, traces };
-    let run = Options { out, threads: opts.threads, shard: opts.shard, resume: opts.resume, what: "sweep" };
-    let records = match longrun::execute(&jobs, &plan_json, &lock, &run)? {
-        Outcome::Done(records) => records,
-        Outcome::Stopped { done, total } => return Ok(SweepOutcome::Stopped { done, total }),
-    };
-    let publisher = Publisher::new(out)?;
-    stage_runs(&publisher, plan, &records)?;
-    if opts.traces {
-        let range = longrun::shard_range(plan.job_count(), opts.shard);
-        gather_traces(&publisher, plan, range, &work, true)?;
-        output::figures::plot_traces(publisher.dir())?;
-    }
-    let text = if let Some((i, n)) = opts.shard {
-        format!("shard {i}/{n}: {} written to {}\n", output::count(records.len(), "run"), out.display())
-    } else {
-        let (rows, paired) = aggregate_in_order(plan, &records);
-        let stats = grid_stats(&records, plan.cells.len(), &plan.estimators, opts.metric);
-        stage_reports(&publisher, plan, &rows, &paired, &stats, opts.metric)?;
-        report_text(plan, &rows, &paired)
-    };
-    publisher.publish(sweep_manifest(plan, opts.shard, opts.metric, opts.traces))?;
-    longrun::clear(out);
-    let _ = std::fs::remove_dir_all(&work);
-    drop(lock);
-    Ok(SweepOutcome::Done(text))
 }
 
 /// Stages the traces of jobs `range` from folder `from` into `traces/`: by a rename when
@@ -173,7 +80,7 @@ pub fn sweep(plan: &Plan, out: &Path, opts: &SweepOptions) -> Result<SweepOutcom
 ///
 /// # Errors
 /// A trace that is missing, named, or I/O.
-fn gather_traces(
+pub(crate) fn gather_traces(
     publisher: &Publisher,
     plan: &Plan,
     range: std::ops::Range<usize>,
@@ -183,7 +90,7 @@ fn gather_traces(
     let to = publisher.dir().join("traces");
     std::fs::create_dir_all(&to).map_err(|e| Error::io(&to, e))?;
     for i in range {
-        let name = trace_name(plan, i);
+        let name = plan.trace_name(&plan.job(i));
         let (src, dst) = (from.join(&name), to.join(&name));
         if !src.is_file() {
             return Err(Error::Usage(format!("{}: missing (the trace of a finished run)", src.display())));
@@ -199,7 +106,7 @@ fn gather_traces(
 }
 
 /// Aggregates records in job order (cell-major), one cell at a time.
-fn aggregate_in_order(plan: &Plan, records: &[RunRecord]) -> (Vec<AggregateRow>, Vec<PairedRow>) {
+pub(crate) fn aggregate_in_order(plan: &Plan, records: &[RunRecord]) -> (Vec<AggregateRow>, Vec<PairedRow>) {
     let (mut rows, mut paired) = (Vec::new(), Vec::new());
     let mut start = 0;
     while start < records.len() {
@@ -214,16 +121,8 @@ fn aggregate_in_order(plan: &Plan, records: &[RunRecord]) -> (Vec<AggregateRow>,
     (rows, paired)
 }
 
-/// Stages `summary.csv` and `timing.csv` of `records` (in job order).
-fn stage_runs(publisher: &Publisher, plan: &Plan, records: &[RunRecord]) -> Result<()> {
-    let labels = plan.labels();
-    let name = &plan.scenario_name;
-    publisher.add("summary.csv", output::summary_csv(name, &labels, records).as_bytes())?;
-    publisher.add("timing.csv", output::timing_csv(name, &labels, records).as_bytes())
-}
-
 /// Stages aggregate, paired, report.md and the grid figures.
-fn stage_reports(
+pub(crate) fn stage_reports(
     publisher: &Publisher,
     plan: &Plan,
     rows: &[AggregateRow],
@@ -240,7 +139,8 @@ fn stage_reports(
     Ok(())
 }
 
-fn report_text(plan: &Plan, rows: &[AggregateRow], paired: &[PairedRow]) -> String {
+/// The text `sweep` prints: each cell's tables.
+pub(crate) fn report_text(plan: &Plan, rows: &[AggregateRow], paired: &[PairedRow]) -> String {
     let lookup = crate::table::Lookup::new(rows, paired);
     let mut s = String::new();
     for c in 0..plan.cells.len() {
@@ -333,89 +233,8 @@ pub fn read_summary(path: &Path, keys: &[longrun::JobKey]) -> Result<Vec<RunReco
 }
 
 /// Reads a shard folder's `timing.csv` rows.
-fn read_timing(dir: &Path) -> Result<Vec<output::TimingRow>> {
+pub(crate) fn read_timing(dir: &Path) -> Result<Vec<output::TimingRow>> {
     let path = dir.join("timing.csv");
     let t = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
     output::read_csv(&t, "timing.csv").map_err(|m| Error::Usage(format!("{}: {m}", path.display())))
-}
-
-/// `merge`: joins shard folders (any order) into `out`, identical to the unsharded sweep
-/// (summary, aggregate, paired, report, figures, traces, manifest; timing.csv concatenated).
-/// Each shard must hold exactly its slice of the job list. The model file is not needed.
-/// The report and figures are of `metric`, or without it of the `--metric` the shards were
-/// run with (recorded in their manifests).
-///
-/// # Errors
-/// Missing, incomplete or inconsistent shards, named.
-pub fn merge(dirs: &[PathBuf], out: &Path, metric: Option<Metric>, force_lock: bool) -> Result<String> {
-    if let Some(m) = metric {
-        grid_metric(m.name())?;
-    }
-    let mut shards = Vec::new();
-    let mut metrics = Vec::new();
-    for d in dirs {
-        let path = d.join(output::MANIFEST);
-        let mut m: Manifest = output::manifest::read(&path)?;
-        let shard = m
-            .shard
-            .take()
-            .ok_or_else(|| Error::Usage(format!("{}: not a shard (no `shard` entry)", path.display())))?;
-        m.files = None;
-        // Shards of one sweep may have been run with different --metric (it does not
-        // change their runs); checked below.
-        metrics.push(m.metric.take().unwrap_or(DEFAULT_METRIC.name().into()));
-        shards.push((shard.index as u64, shard.count as u64, m, d.clone()));
-    }
-    let order: Vec<PathBuf> = shards.iter().map(|s| s.3.clone()).collect();
-    let n = crate::longrun::check_shards(&mut shards, "sweep")?;
-    let metric = match metric {
-        Some(m) => m,
-        None => {
-            if let Some(k) = (1..metrics.len()).find(|&k| metrics[k] != metrics[0]) {
-                return Err(Error::Usage(format!(
-                    "the shards were run with different --metric: `{}` in {}, `{}` in {}; choose one with merge --metric",
-                    metrics[0],
-                    order[0].display(),
-                    metrics[k],
-                    order[k].display()
-                )));
-            }
-            let recorded = metrics.first().map_or(DEFAULT_METRIC.name(), String::as_str);
-            grid_metric(recorded)
-                .map_err(|e| Error::Usage(format!("{} (recorded in the shards' manifests)", e)))?
-        }
-    };
-    let traces = shards[0].2.traces;
-    let plan = Plan::from_manifest(&shards[0].2)?;
-    output::prepare_dir(out)?;
-    let lock = OutputLock::acquire(out, force_lock)?;
-    let mut records = Vec::with_capacity(plan.job_count());
-    let mut timing = Vec::new();
-    for s in &shards {
-        let range = longrun::shard_range(plan.job_count(), Some((s.0 as usize, n as usize)));
-        let keys: Vec<longrun::JobKey> = range.map(|i| plan.key(i)).collect();
-        records.extend(read_summary(&s.3.join("summary.csv"), &keys)?);
-        timing.extend(read_timing(&s.3)?);
-    }
-    let (rows, paired) = aggregate_in_order(&plan, &records);
-    let stats = grid_stats(&records, plan.cells.len(), &plan.estimators, metric);
-    let publisher = Publisher::new(out)?;
-    stage_runs(&publisher, &plan, &records)?;
-    publisher.add("timing.csv", output::csv_file(&timing).as_bytes())?;
-    if traces {
-        for s in &shards {
-            let range = longrun::shard_range(plan.job_count(), Some((s.0 as usize, n as usize)));
-            gather_traces(&publisher, &plan, range, &s.3.join("traces"), false)?;
-        }
-        output::figures::plot_traces(publisher.dir())?;
-    }
-    stage_reports(&publisher, &plan, &rows, &paired, &stats, metric)?;
-    publisher.publish(sweep_manifest(&plan, None, metric, traces))?;
-    drop(lock);
-    Ok(format!(
-        "merged {} ({}) into {}\n",
-        output::count(shards.len(), "shard"),
-        output::count(records.len(), "run"),
-        out.display()
-    ))
 }

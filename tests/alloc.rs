@@ -127,7 +127,8 @@ fn predict_and_update_do_not_allocate() {
 #[test]
 fn closed_loop_steps_do_not_allocate() {
     use arekf_bench::episode::{NoRecord, run_episode};
-    use arekf_bench::runner::{Plan, make_plant};
+    use arekf_bench::plant::make_plant;
+    use arekf_bench::runner::Plan;
     use arekf_bench::scenario::{Grid, ScenarioSource};
     for scenario in ["paper", "nominal"] {
         let src = ScenarioSource::load(scenario).unwrap();
@@ -137,7 +138,7 @@ fn closed_loop_steps_do_not_allocate() {
         let cell = &plan.cells[0];
         let cfg = cell.scenario.estimator_config();
         for name in &names {
-            let mut plant = make_plant(&cell.scenario, &cell.timing).unwrap();
+            let mut plant = make_plant(&cell.plant_spec()).unwrap();
             let mut est = build(name, &cfg).unwrap();
             let mut metrics = None;
             let n = allocations_in(|| {

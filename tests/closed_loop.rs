@@ -11,7 +11,8 @@ use arekf_bench::episode::{Recorder, StepRecord, run_episode};
 use arekf_bench::estimator::{self, Estimator};
 use arekf_bench::math::{State, Vec2, positions, velocities};
 use arekf_bench::metrics::{Metric, RunMetrics};
-use arekf_bench::runner::{Plan, make_plant};
+use arekf_bench::plant::make_plant;
+use arekf_bench::runner::{Plan, plant_spec};
 use arekf_bench::scenario::{Grid, ScenarioSource};
 
 /// What one step of the loop looked like, as far as these tests care.
@@ -60,7 +61,7 @@ fn episode<R: Recorder>(plan: &Plan, estimator: &str, seed: u64, rec: &mut R) ->
     let cfg = sc.estimator_config();
     let mut est = estimator::build(estimator, &cfg).expect("known estimator");
     let mut raw = estimator::build("raw", &cfg).expect("raw baseline");
-    let mut plant = make_plant(sc, &cell.timing).expect("plant builds");
+    let mut plant = make_plant(&plant_spec(sc, &cell.timing)).expect("plant builds");
     run_episode(
         sc,
         &cell.timing,

@@ -21,7 +21,8 @@ use arekf_bench::episode::{Recorder, StepRecord, run_episode};
 use arekf_bench::estimator::{self, Branch, Estimator};
 use arekf_bench::math::{Mat4, State, Vec2, positions};
 use arekf_bench::metrics::RunMetrics;
-use arekf_bench::runner::{Plan, make_plant};
+use arekf_bench::plant::make_plant;
+use arekf_bench::runner::{Plan, plant_spec};
 use arekf_bench::scenario::{Grid, ScenarioSource};
 use arekf_bench::sensor::{Disturbance, DisturbanceConfig, DisturbanceKind};
 
@@ -99,7 +100,7 @@ fn episode(plan: &Plan, estimator: &str, seed: u64) -> (RunMetrics, Vec<Step>) {
     let cfg = sc.estimator_config();
     let mut est = estimator::build(estimator, &cfg).expect("known estimator");
     let mut raw = estimator::build("raw", &cfg).expect("raw baseline");
-    let mut plant = make_plant(sc, &cell.timing).expect("plant builds");
+    let mut plant = make_plant(&plant_spec(sc, &cell.timing)).expect("plant builds");
     let mut rec = Steps::default();
     let m = run_episode(
         sc,
@@ -319,7 +320,7 @@ fn quantization_rounds_positions_to_the_step_after_noise_and_outliers() {
 /// from x_k with (u_k, 0) a different state wherever d_k ≠ 0 (the plant feels d).
 fn assert_plant_feels_d(pl: &Plan, steps: &[Step], exact: f64) {
     let cell = &pl.cells[0];
-    let mut plant = make_plant(&cell.scenario, &cell.timing).expect("plant");
+    let mut plant = make_plant(&cell.plant_spec()).expect("plant");
     let mut x = State::from(cell.scenario.plant.initial_state);
     let mut felt = 0;
     for s in steps {

@@ -65,16 +65,29 @@ pub trait Jobs: Sync {
 /// How to execute.
 #[derive(Debug, Clone, Copy)]
 pub struct Options<'a> {
-    /// The output folder (locked by the caller).
-    pub out: &'a Path,
     /// Worker threads (0: all cores).
     pub threads: usize,
     /// Run only shard `(i, n)`: jobs `i·len/n .. (i+1)·len/n`.
     pub shard: Option<(usize, usize)>,
+    /// Name of the command in progress lines (`run`, `sweep`, `suite`).
+    pub what: &'a str,
+    /// Where to journal the finished runs; None for a command without a journal (`run`: a
+    /// stop keeps nothing).
+    pub journal: Option<Journaling<'a>>,
+}
+
+/// The journal of an [`execute`]: the folder, the plan that `--resume` compares, and the
+/// folder's lock.
+#[derive(Debug, Clone, Copy)]
+pub struct Journaling<'a> {
+    /// The output folder (`plan.json` and `journal.csv` go there).
+    pub out: &'a Path,
+    /// The plan (the manifest the command will publish, with its `command`), as JSON.
+    pub plan: &'a serde_json::Value,
     /// Continue the journal in `out` (else start afresh; an unfinished journal is refused).
     pub resume: bool,
-    /// Name of the command in progress lines (`sweep`).
-    pub what: &'a str,
+    /// Proves the caller holds the folder.
+    pub lock: &'a OutputLock,
 }
 
 /// How [`execute`] ended.
@@ -273,9 +286,8 @@ pub fn refuse_unfinished(out: &Path) -> Result<()> {
 }
 
 /// Writes `plan.json` for a fresh run, or checks it against the folder's when resuming.
-fn check_plan(out: &Path, plan: &impl serde::Serialize, resume: bool) -> Result<bool> {
+fn check_plan(out: &Path, plan: &serde_json::Value, resume: bool) -> Result<bool> {
     let text = crate::output::manifest::to_text(plan);
-    let plan: serde_json::Value = serde_json::to_value(plan).unwrap_or_default();
     let path = out.join(PLAN_FILE);
     let journal = out.join(JOURNAL_FILE);
     let existing = match std::fs::read_to_string(&path) {
@@ -295,7 +307,7 @@ fn check_plan(out: &Path, plan: &impl serde::Serialize, resume: bool) -> Result<
             let old: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
                 Error::Usage(format!("{}: {}", path.display(), crate::error::one_line(&e.to_string())))
             })?;
-            if let Some(d) = first_difference(&old, &plan, "") {
+            if let Some(d) = first_difference(&old, plan, "") {
                 return Err(Error::Usage(format!(
                     "--resume: {} was started with a different plan: {d}",
                     out.display()
@@ -401,97 +413,129 @@ pub fn clear(out: &Path) {
     let _ = std::fs::remove_file(out.join(PLAN_FILE));
 }
 
-/// Runs the jobs of `opts.shard` (all without a shard) of `jobs`, journaling each finished run
-/// in `opts.out`; see the module documentation. `_lock` proves the caller holds the folder.
+/// Runs the jobs of `opts.shard` (all without a shard) of `jobs` on the worker [`pool`],
+/// journaling each finished run when `opts.journal` says where; see the module
+/// documentation. Takes no new job after SIGINT/SIGTERM ([`stop_flag`]); the runs in flight
+/// finish (and are journaled).
 ///
 /// # Errors
 /// A plan that differs from the folder's when resuming, a damaged journal, I/O, or the
 /// first error of a job.
-pub fn execute(
-    jobs: &dyn Jobs,
-    plan: &impl serde::Serialize,
-    _lock: &OutputLock,
-    opts: &Options<'_>,
-) -> Result<Outcome> {
+pub fn execute(jobs: &dyn Jobs, opts: &Options<'_>) -> Result<Outcome> {
     let stop = stop_flag();
     let range = shard_range(jobs.len(), opts.shard);
     let total = range.len();
-    let resuming = check_plan(opts.out, plan, opts.resume)?;
     let mut slots: Vec<Option<RunRecord>> = Vec::new();
     slots.try_reserve_exact(total).map_err(|_| Error::Usage(format!("{total} runs do not fit in memory")))?;
     slots.resize_with(total, || None);
-    let mut journal = if resuming {
-        let key = |i: usize| range.contains(&i).then(|| jobs.key(i));
-        let loaded = Journal::load(opts.out, &key)?;
-        if loaded.dropped_torn {
-            eprintln!("note: dropped a torn last row of {}", opts.out.join(JOURNAL_FILE).display());
+    let mut journal = match &opts.journal {
+        None => None,
+        Some(j) => {
+            let resuming = check_plan(j.out, j.plan, j.resume)?;
+            Some(if resuming {
+                let key = |i: usize| range.contains(&i).then(|| jobs.key(i));
+                let loaded = Journal::load(j.out, &key)?;
+                if loaded.dropped_torn {
+                    eprintln!("note: dropped a torn last row of {}", j.out.join(JOURNAL_FILE).display());
+                }
+                for (i, r) in loaded.rows {
+                    slots[i - range.start] = Some(r);
+                }
+                let journal = Journal::reopen(j.out, loaded.good_len)?;
+                let already = slots.iter().filter(|s| s.is_some()).count();
+                eprintln!(
+                    "resuming: {already} of {} already in the journal",
+                    crate::output::count(total, "run")
+                );
+                journal
+            } else {
+                Journal::create(j.out)?
+            })
         }
-        for (i, r) in loaded.rows {
-            slots[i - range.start] = Some(r);
-        }
-        Journal::reopen(opts.out, loaded.good_len)?
-    } else {
-        Journal::create(opts.out)?
     };
     let todo: Vec<usize> = range.clone().filter(|i| slots[i - range.start].is_none()).collect();
     let already = total - todo.len();
-    if resuming {
-        eprintln!("resuming: {already} of {} already in the journal", crate::output::count(total, "run"));
+    let progress = Progress::new(opts.what, total, already);
+    let mut done = already;
+    let mut last_sync = Instant::now();
+    let result = pool(&todo, opts.threads, stop, &|i| jobs.run(i), &mut |i, r| {
+        if let Some(journal) = journal.as_mut() {
+            journal.append(&journal::row(i, &jobs.key(i), &r))?;
+            if last_sync.elapsed() >= SYNC_EVERY {
+                journal.sync()?;
+                last_sync = Instant::now();
+            }
+        }
+        slots[i - range.start] = Some(r);
+        done += 1;
+        progress.tick(done);
+        Ok(())
+    });
+    let synced = journal.as_mut().map_or(Ok(()), Journal::sync);
+    progress.finish();
+    result?;
+    synced?;
+    if done < total {
+        return Ok(Outcome::Stopped { done, total });
     }
-    let workers = match opts.threads {
+    Ok(Outcome::Done(slots.into_iter().flatten().collect()))
+}
+
+/// The worker pool, the one of every command: runs `run(i)` for each `i` of `todo` on
+/// `threads` scoped worker threads (0: all cores; never more than the jobs), each taking the
+/// next job from a shared counter, and hands every result to `sink` on the calling thread in
+/// completion order (the caller puts it in its slot, so the outputs do not depend on the
+/// thread count). No new job starts once `stop` is set or a job or `sink` failed; the jobs
+/// in flight finish.
+///
+/// # Errors
+/// The first error of a job or of `sink`, in completion order.
+pub fn pool<R: Send>(
+    todo: &[usize],
+    threads: usize,
+    stop: &AtomicBool,
+    run: &(dyn Fn(usize) -> Result<R> + Sync),
+    sink: &mut dyn FnMut(usize, R) -> Result<()>,
+) -> Result<()> {
+    let workers = match threads {
         0 => std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get),
         n => n,
     }
     .min(todo.len().max(1));
-    let progress = Progress::new(opts.what, total, already);
     let next = AtomicUsize::new(0);
     let failed = AtomicBool::new(false);
-    let mut done = already;
-    let result = std::thread::scope(|scope| -> Result<()> {
-        let (tx, rx) = mpsc::channel::<(usize, Result<RunRecord>)>();
+    std::thread::scope(|scope| -> Result<()> {
+        let (tx, rx) = mpsc::channel::<(usize, Result<R>)>();
         for _ in 0..workers {
             let tx = tx.clone();
-            let (next, todo, failed) = (&next, &todo, &failed);
+            let (next, failed) = (&next, &failed);
             scope.spawn(move || {
                 while !stop.load(Ordering::Relaxed) && !failed.load(Ordering::Relaxed) {
                     let k = next.fetch_add(1, Ordering::Relaxed);
                     let Some(&i) = todo.get(k) else { break };
-                    if tx.send((i, jobs.run(i))).is_err() {
+                    if tx.send((i, run(i))).is_err() {
                         break;
                     }
                 }
             });
         }
         drop(tx);
-        let mut last_sync = Instant::now();
-        let mut first_error = None;
+        // After a job's error the runs in flight are still handed over (a journal keeps
+        // them); after an error of `sink` nothing more is.
+        let (mut first_error, mut sinking) = (None, true);
         for (i, r) in rx.iter() {
-            match r {
-                Ok(r) => {
-                    journal.append(&journal::row(i, &jobs.key(i), &r))?;
-                    slots[i - range.start] = Some(r);
-                    done += 1;
-                    progress.tick(done);
-                    if last_sync.elapsed() >= SYNC_EVERY {
-                        journal.sync()?;
-                        last_sync = Instant::now();
-                    }
-                }
-                Err(e) => {
-                    failed.store(true, Ordering::Relaxed);
-                    first_error.get_or_insert(e);
-                }
+            let e = match r {
+                Ok(r) if sinking => sink(i, r).err().inspect(|_| sinking = false),
+                Ok(_) => None,
+                Err(e) => Some(e),
+            };
+            if let Some(e) = e {
+                failed.store(true, Ordering::Relaxed);
+                first_error.get_or_insert(e);
             }
         }
-        journal.sync()?;
         first_error.map_or(Ok(()), Err)
-    });
-    progress.finish();
-    result?;
-    if done < total {
-        return Ok(Outcome::Stopped { done, total });
-    }
-    Ok(Outcome::Done(slots.into_iter().flatten().collect()))
+    })
 }
 
 /// A progress bar on a terminal; otherwise a line on stderr at most every few seconds

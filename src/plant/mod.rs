@@ -1,13 +1,16 @@
 //! The true plant: the arm that the estimators observe but do not own. Two engines behind one
 //! trait: [`MujocoPlant`] (an independent physics engine, the default) and [`AnalyticPlant`]
 //! (the estimators' own model integrated with RK4, to show how much rosier a filter looks
-//! when tested against itself).
+//! when tested against itself). A run's plant is described by a [`PlantSpec`] and built by
+//! [`make_plant`]; [`with_plant`] keeps one MuJoCo plant per worker thread across runs.
 
 mod analytic;
+mod factory;
 mod frames;
 pub(crate) mod mujoco;
 
 pub use analytic::{AnalyticPlant, Scheme};
+pub use factory::{DEFAULT_TIMESTEP, PlantSpec, make_plant, with_plant};
 pub use frames::{ModelParams, conventions};
 pub use mujoco::{
     BUILTIN_MODEL, BUILTIN_MODELS, Integrator, MujocoPlant, REALISTIC_MODEL, builtin_model, unneeded_stages,

@@ -1,32 +1,29 @@
-//! `suite`: the battery × estimators × seeds as one plan of jobs on the long-run engine
-//! ([`crate::longrun`]: lock, journal, stop and `--resume`, `--shard I/N`), then one publish of
-//! `summary.csv`, `aggregate.csv`, `timing.csv`, `leaderboard.md`, `report.html` and
-//! `manifest.json`; and the `merge` of suite shards.
+//! `suite`'s plan and scoring: the battery × estimators × seeds as one [`Plan`] (a cell per
+//! battery scenario, see [`crate::runner`]), run by [`crate::app::suite`] on the long-run
+//! engine ([`crate::longrun`]: lock, journal, stop and `--resume`, `--shard I/N`), then one
+//! publish of `summary.csv`, `aggregate.csv`, `timing.csv`, `leaderboard.md`, `report.html`
+//! and `manifest.json` ([`stage_results`]).
 //!
-//! Each battery scenario becomes a one-cell [`Plan`] built exactly as `run` builds one (the
-//! same estimator-name resolution and validation), so the suite accepts every estimator that
-//! `run` and `sweep` accept. Job `i` of the suite is job `i mod J` of scenario `i div J`'s plan
-//! (`J` = seeds × estimators): scenario-major, then seed, then estimator. That order is the
-//! order of `summary.csv`, whatever `--jobs`, stops, resumes or shards.
+//! Each battery scenario becomes a cell built exactly as `run` builds its one (the same
+//! estimator-name resolution and validation), so the suite accepts every estimator that
+//! `run` and `sweep` accept. Job order is the plan's: scenario-major, then seed, then
+//! estimator. That order is the order of `summary.csv`, whatever `--jobs`, stops, resumes or
+//! shards.
 //!
 //! The result files are made from the text of `summary.csv` and `timing.csv` (parsed back:
 //! floats are written in shortest round-trip form), by the one function that `merge` uses
 //! too, so a merged suite is the same as one made by a single process.
 
 use super::{
-    DEFAULT_SEEDS, ORACLE, QUICK_DURATION, QUICK_SEEDS, ReportMeta, SUITE_VERSION, SuiteRun, attach_timing,
-    leaderboard_md, parse_summary, report_html, score,
+    DEFAULT_SEEDS, ORACLE, QUICK_DURATION, QUICK_SEEDS, ReportMeta, SuiteRun, attach_timing, leaderboard_md,
+    parse_summary, report_html, score,
 };
 use crate::aggregate::{RunRecord, aggregate};
-use crate::cli::SuiteArgs;
-use crate::longrun::{self, JobKey, Jobs, Options, Outcome, OutputLock};
-use crate::output::manifest::{self, ManifestHead, Shard, SuiteScenario};
-use crate::output::{self, Publisher, SuiteManifest, SummaryRow, TimingRow};
-use crate::runner::{MAX_JOBS, MAX_THREADS, Plan};
-use crate::scenario::Grid;
+use crate::output::{self, Publisher};
+use crate::plugin::Timeouts;
+use crate::runner::{Plan, check_threads, seeds};
 use crate::{Error, Result};
-use std::path::{Path, PathBuf};
-use std::process::ExitCode;
+use std::path::PathBuf;
 
 /// The estimators of a suite without `--estimator`: every built-in filter and `raw` — every
 /// name the estimator factory knows but the oracle `truth`.
@@ -34,27 +31,48 @@ pub fn default_estimators() -> Vec<String> {
     crate::estimator::ESTIMATOR_NAMES.iter().filter(|n| **n != ORACLE).map(|n| (*n).to_string()).collect()
 }
 
-/// How a suite ended.
-#[derive(Debug)]
-pub enum SuiteOutcome {
-    /// Published; the text for the terminal (the leaderboard, or a shard's line).
-    Done(String),
-    /// Stopped by a signal; `done` of `total` runs are in the journal.
-    Stopped {
-        /// Runs in the journal.
-        done: usize,
-        /// Runs of the suite (or shard).
-        total: usize,
-    },
+/// How to run a suite.
+#[derive(Debug, Clone)]
+pub struct SuiteOptions {
+    /// Estimators (empty: [`default_estimators`]).
+    pub estimators: Vec<String>,
+    /// The plug-ins' time limits.
+    pub timeouts: Timeouts,
+    /// Seeds per (scenario, estimator), 0 to N−1 (None: [`DEFAULT_SEEDS`], or
+    /// [`QUICK_SEEDS`] with `quick`).
+    pub seeds: Option<u64>,
+    /// Worker threads (0: all cores).
+    pub threads: usize,
+    /// Output folder.
+    pub out: PathBuf,
+    /// A smoke test: [`QUICK_SEEDS`] seeds and [`QUICK_DURATION`] s runs.
+    pub quick: bool,
+    /// Only these battery scenarios (empty: all).
+    pub only: Vec<String>,
+    /// Continue the journal in the folder.
+    pub resume: bool,
+    /// Run only shard `(i, n)` of the jobs.
+    pub shard: Option<(usize, usize)>,
+    /// Take over a lock that names another host.
+    pub force_lock: bool,
 }
 
-/// The suite's plan: one single-cell plan per battery scenario, same estimators and seeds.
-struct SuitePlan {
-    names: Vec<&'static str>,
-    plans: Vec<Plan>,
-    estimators: Vec<String>,
-    seeds: Vec<u64>,
-    quick: bool,
+impl Default for SuiteOptions {
+    /// The whole battery with the default estimators and seeds into `results/suite`.
+    fn default() -> Self {
+        Self {
+            estimators: Vec::new(),
+            timeouts: Timeouts::default(),
+            seeds: None,
+            threads: 0,
+            out: PathBuf::from("results/suite"),
+            quick: false,
+            only: Vec::new(),
+            resume: false,
+            shard: None,
+            force_lock: false,
+        }
+    }
 }
 
 /// The battery scenarios to run: `only` (checked: each name once, every one in the battery),
@@ -68,125 +86,40 @@ fn battery(only: &[String]) -> Result<Vec<super::BatteryScenario>> {
     super::select(only)
 }
 
-impl SuitePlan {
-    fn build(args: &SuiteArgs) -> Result<Self> {
-        let n = args.seeds.unwrap_or(if args.quick { QUICK_SEEDS } else { DEFAULT_SEEDS } as u64);
-        if n == 0 {
-            return Err(Error::Usage("--seeds must be at least 1".into()));
-        }
-        if n > crate::app::MAX_SEEDS {
-            return Err(Error::Usage(format!("--seeds {n} is more than {}", crate::app::MAX_SEEDS)));
-        }
-        if args.jobs > MAX_THREADS {
-            return Err(Error::Usage(format!("--jobs {} is more than {MAX_THREADS}", args.jobs)));
-        }
-        let estimators =
-            if args.estimators.is_empty() { default_estimators() } else { args.estimators.clone() };
-        if estimators.iter().all(|e| e == ORACLE) {
-            return Err(Error::Usage(format!(
-                "--estimator {ORACLE} alone: `{ORACLE}` is an oracle and is not scored; add an estimator"
-            )));
-        }
-        let timeouts = crate::plugin::Timeouts::parse(&args.plugin_timeout)?;
-        let battery = battery(&args.only)?;
-        let seeds: Vec<u64> = (0..n).collect();
-        let per = (seeds.len() as u128) * (estimators.len() as u128);
-        if per * battery.len() as u128 > MAX_JOBS as u128 {
-            return Err(Error::Usage(format!(
-                "{} × {} × {} is more than {MAX_JOBS} runs",
-                output::count(battery.len(), "scenario"),
-                output::count(n as usize, "seed"),
-                output::count(estimators.len(), "estimator")
-            )));
-        }
-        let sets = if args.quick { vec![format!("duration={QUICK_DURATION:?}")] } else { vec![] };
-        let mut plans = Vec::with_capacity(battery.len());
-        for b in &battery {
-            plans.push(Plan::new_with(
-                &b.source,
-                &sets,
-                Grid::default(),
-                estimators.clone(),
-                seeds.clone(),
-                timeouts,
-            )?);
-        }
-        // A plug-in's name comes from the plan (its hello), the same in every scenario.
-        let estimators = plans.first().map_or(estimators, |p| p.estimators.clone());
-        Ok(Self {
-            names: battery.iter().map(|b| b.name).collect(),
-            plans,
-            estimators,
-            seeds,
-            quick: args.quick,
-        })
-    }
-
-    fn per(&self) -> usize {
-        self.estimators.len() * self.seeds.len()
-    }
-
-    /// The manifest (and, with the shard, the plan that `--resume` compares): versions,
-    /// battery version, every resolved scenario with its timing, estimators, seeds.
-    fn manifest(&self, shard: Option<(usize, usize)>) -> SuiteManifest {
-        let base = crate::app::manifest(&self.plans[0], None);
-        let scenarios = self
-            .names
-            .iter()
-            .zip(&self.plans)
-            .map(|(name, p)| {
-                let t = &p.cells[0].timing;
-                SuiteScenario {
-                    name: (*name).to_string(),
-                    scenario: p.cells[0].scenario.clone(),
-                    steps: t.steps,
-                    substeps: t.substeps,
-                    plant_timestep: t.timestep,
-                }
-            })
-            .collect();
-        SuiteManifest {
-            versions: base.versions,
-            command: "suite".into(),
-            suite_version: SUITE_VERSION,
-            quick: self.quick,
-            scenarios,
-            estimators: self.estimators.clone(),
-            estimator_specs: base.estimator_specs,
-            seeds: self.seeds.clone(),
-            shard: shard.map(Shard::new),
-            files: None,
-        }
-    }
+/// The text of `suite --list` for `only` (all of the battery when empty).
+///
+/// # Errors
+/// A name given twice or not in the battery.
+pub fn list(only: &[String]) -> Result<String> {
+    Ok(super::list_of(&battery(only)?))
 }
 
-impl Jobs for SuitePlan {
-    fn len(&self) -> usize {
-        self.plans.len() * self.per()
+/// The suite's plan: one cell per battery scenario, every estimator and seed.
+///
+/// # Errors
+/// Bad input, named.
+pub fn plan(opts: &SuiteOptions) -> Result<Plan> {
+    let n = opts.seeds.unwrap_or(if opts.quick { QUICK_SEEDS } else { DEFAULT_SEEDS } as u64);
+    let seeds = seeds(0, n)?;
+    check_threads(opts.threads)?;
+    let estimators = if opts.estimators.is_empty() { default_estimators() } else { opts.estimators.clone() };
+    if estimators.iter().all(|e| e == ORACLE) {
+        return Err(Error::Usage(format!(
+            "--estimator {ORACLE} alone: `{ORACLE}` is an oracle and is not scored; add an estimator"
+        )));
     }
-    fn key(&self, i: usize) -> JobKey {
-        let (s, j) = (i / self.per(), i % self.per());
-        let k = Jobs::key(&self.plans[s], j);
-        JobKey { scenario: self.names[s].to_string(), cell: String::new(), cell_index: s, ..k }
-    }
-    fn run(&self, i: usize) -> Result<RunRecord> {
-        let (s, j) = (i / self.per(), i % self.per());
-        let mut r = Jobs::run(&self.plans[s], j)?;
-        r.cell = s;
-        Ok(r)
-    }
-}
-
-/// `summary.csv` and `timing.csv` text of `records` (in job order; `cell` = scenario index).
-fn runs_text(names: &[&str], records: &[RunRecord]) -> (String, String) {
-    let summary: Vec<SummaryRow> = records.iter().map(|r| SummaryRow::new(names[r.cell], "", r)).collect();
-    let timing: Vec<TimingRow> = records.iter().map(|r| TimingRow::new(names[r.cell], "", r)).collect();
-    (output::csv_file(&summary), output::csv_file(&timing))
+    let battery: Vec<(String, crate::scenario::ScenarioSource)> =
+        battery(&opts.only)?.into_iter().map(|b| (b.name.to_string(), b.source)).collect();
+    let sets = if opts.quick { vec![format!("duration={QUICK_DURATION:?}")] } else { vec![] };
+    Plan::battery(&battery, &sets, estimators, seeds, opts.timeouts, opts.quick)
 }
 
 /// Stages every result file of a whole suite from its `summary.csv` and `timing.csv` text;
 /// returns `leaderboard.md`. The one path of both a suite and `merge`.
-fn stage_results(
+///
+/// # Errors
+/// Rows that cannot be scored, or I/O.
+pub(crate) fn stage_results(
     publisher: &Publisher,
     summary: &str,
     timing: &str,
@@ -233,163 +166,4 @@ fn aggregate_text(runs: &[SuiteRun], estimators: &[String]) -> String {
         start = end;
     }
     text
-}
-
-/// Runs the suite (or one shard of it) into `args.out`.
-///
-/// # Errors
-/// Bad input, a folder in use, a plan that differs when resuming, or I/O, named; a diverging
-/// run is a result, not an error.
-pub fn run(args: &SuiteArgs) -> Result<SuiteOutcome> {
-    let shard = args.shard.as_deref().map(longrun::parse_shard).transpose()?;
-    let plan = SuitePlan::build(args)?;
-    let out = args.out.as_path();
-    output::prepare_dir(out)?;
-    let lock = OutputLock::acquire(out, args.force_lock)?;
-    let opts = Options { out, threads: args.jobs, shard, resume: args.resume, what: "suite" };
-    let records = match longrun::execute(&plan, &plan.manifest(shard), &lock, &opts)? {
-        Outcome::Done(records) => records,
-        Outcome::Stopped { done, total } => return Ok(SuiteOutcome::Stopped { done, total }),
-    };
-    let publisher = Publisher::new(out)?;
-    let (summary, timing) = runs_text(&plan.names, &records);
-    let text = if let Some((i, n)) = shard {
-        publisher.add("summary.csv", summary.as_bytes())?;
-        publisher.add("timing.csv", timing.as_bytes())?;
-        format!("suite shard {i}/{n}: {} written to {}\n", output::count(records.len(), "run"), out.display())
-    } else {
-        let md = stage_results(&publisher, &summary, &timing, &plan.estimators, plan.quick)?;
-        format!("{md}\nresults in {} (report.html, leaderboard.md, summary.csv)\n", out.display())
-    };
-    publisher.publish(plan.manifest(shard))?;
-    longrun::clear(out);
-    drop(lock);
-    Ok(SuiteOutcome::Done(text))
-}
-
-/// The `suite` subcommand: `--list`, or [`run`] with its terminal output (`say` prints to
-/// stdout); the exit status.
-///
-/// # Errors
-/// What [`run`] returns.
-pub fn command(args: &SuiteArgs, say: &dyn Fn(&str)) -> Result<ExitCode> {
-    if args.list {
-        say(&super::list_of(&battery(&args.only)?));
-        return Ok(ExitCode::SUCCESS);
-    }
-    match run(args)? {
-        SuiteOutcome::Done(text) => {
-            say(&text);
-            Ok(ExitCode::SUCCESS)
-        }
-        SuiteOutcome::Stopped { done, total } => {
-            eprintln!(
-                "stopped: {done} of {} are kept in {}; resume with: {}",
-                crate::output::count(total, "run"),
-                args.out.join(longrun::JOURNAL_FILE).display(),
-                longrun::resume_hint()
-            );
-            Ok(ExitCode::from(longrun::STOPPED_EXIT))
-        }
-    }
-}
-
-fn read(path: &Path) -> Result<String> {
-    std::fs::read_to_string(path).map_err(|e| Error::io(path, e))
-}
-
-fn read_head(dir: &Path) -> Result<ManifestHead> {
-    manifest::read(&dir.join(output::MANIFEST))
-}
-
-/// The rows of CSV file `path` (a shard's `summary.csv` or `timing.csv`).
-fn read_rows<T: for<'de> serde::Deserialize<'de> + serde::Serialize + Default>(
-    path: &Path,
-    what: &str,
-) -> Result<Vec<T>> {
-    output::read_csv(&read(path)?, what).map_err(|m| Error::Usage(format!("{}: {m}", path.display())))
-}
-
-/// `merge` of suite shards: `None` when `dirs[0]` is not a suite shard (a sweep's then).
-/// Joins the shards (any order) into `out` with the same files as one process would have
-/// written; each shard must hold exactly its slice of the jobs.
-///
-/// # Errors
-/// Missing, incomplete or inconsistent shards, named; I/O.
-pub fn merge(dirs: &[PathBuf], out: &Path, force_lock: bool) -> Result<Option<String>> {
-    let Some(first) = dirs.first() else { return Ok(None) };
-    if read_head(first)?.command.as_deref() != Some("suite") {
-        return Ok(None);
-    }
-    let mut shards = Vec::with_capacity(dirs.len());
-    for d in dirs {
-        let path = d.join(output::MANIFEST);
-        if read_head(d)?.command.as_deref() != Some("suite") {
-            return Err(Error::Usage(format!(
-                "{}: not a suite shard (merge joins one suite)",
-                path.display()
-            )));
-        }
-        let mut m: SuiteManifest = manifest::read(&path)?;
-        let shard = m
-            .shard
-            .take()
-            .ok_or_else(|| Error::Usage(format!("{}: not a shard (no `shard` entry)", path.display())))?;
-        m.files = None;
-        shards.push((shard.index as u64, shard.count as u64, m, d.clone()));
-    }
-    let n = crate::longrun::check_shards(&mut shards, "suite")?;
-    let m = shards[0].2.clone();
-    let bad = |what: &str| Error::Usage(format!("{}: {what}", shards[0].3.join(output::MANIFEST).display()));
-    let names: Vec<&str> = m.scenarios.iter().map(|s| s.name.as_str()).collect();
-    let (estimators, seeds, quick) = (&m.estimators, &m.seeds, m.quick);
-    let (ne, per) = (estimators.len(), estimators.len() * seeds.len());
-    let total = names.len() * per;
-    if total == 0 {
-        return Err(bad("a suite without runs"));
-    }
-    let key = |i: usize| (names[i / per], estimators[i % ne].as_str(), seeds[i % per / ne]);
-    output::prepare_dir(out)?;
-    let lock = OutputLock::acquire(out, force_lock)?;
-    let (mut summary, mut timing) = (Vec::new(), Vec::new());
-    for s in &shards {
-        let range = longrun::shard_range(total, Some((s.0 as usize, n as usize)));
-        let path = s.3.join("summary.csv");
-        let runs: Vec<SummaryRow> = read_rows(&path, "summary.csv")?;
-        if runs.len() != range.len() {
-            return Err(Error::Usage(format!(
-                "{}: {}, shard {}/{n} of this suite has {}",
-                path.display(),
-                output::count(runs.len(), "run"),
-                s.0,
-                range.len()
-            )));
-        }
-        for (r, i) in runs.iter().zip(range) {
-            let (sc, e, seed) = key(i);
-            if (r.scenario.as_str(), r.estimator.as_str(), r.seed) != (sc, e, seed) {
-                return Err(Error::Usage(format!(
-                    "{}: run {} is ({}, {}, seed {}), expected ({sc}, {e}, seed {seed})",
-                    path.display(),
-                    i,
-                    r.scenario,
-                    r.estimator,
-                    r.seed
-                )));
-            }
-        }
-        summary.extend(runs);
-        timing.extend(read_rows::<TimingRow>(&s.3.join("timing.csv"), "timing.csv")?);
-    }
-    let (summary, timing) = (output::csv_file(&summary), output::csv_file(&timing));
-    let publisher = Publisher::new(out)?;
-    stage_results(&publisher, &summary, &timing, estimators, quick)?;
-    publisher.publish(m)?;
-    drop(lock);
-    Ok(Some(format!(
-        "merged {} ({}) into {}\n",
-        output::count(shards.len(), "suite shard"),
-        output::count(total, "run"),
-        out.display()
-    )))
 }

@@ -377,7 +377,8 @@ fn bad_tuning_names_the_key() {
 #[test]
 fn dmekf_learns_the_payload_and_dekf_tracks_the_lumped_disturbance() {
     use arekf_bench::episode::{Recorder, StepRecord, run_episode};
-    use arekf_bench::runner::{Plan, make_plant};
+    use arekf_bench::plant::make_plant;
+    use arekf_bench::runner::{Plan, plant_spec};
     use arekf_bench::scenario::{Grid, ScenarioSource};
     struct Rec {
         nominal: ArmParams,
@@ -395,7 +396,7 @@ fn dmekf_learns_the_payload_and_dekf_tracks_the_lumped_disturbance() {
     let cell = &plan.cells[0];
     let sc = &cell.scenario;
     let cfg = sc.estimator_config();
-    let mut plant = make_plant(sc, &cell.timing).unwrap();
+    let mut plant = make_plant(&plant_spec(sc, &cell.timing)).unwrap();
     let mut run = |name: &str| {
         let mut est = build(name, &cfg).unwrap();
         let mut rec = Rec { nominal: sc.nominal.params(), rows: Vec::new() };
@@ -441,13 +442,14 @@ fn dmekf_learns_the_payload_and_dekf_tracks_the_lumped_disturbance() {
 #[test]
 fn vb_runaway_on_paper_is_a_flagged_divergence() {
     use arekf_bench::episode::{NoRecord, run_episode};
-    use arekf_bench::runner::{Plan, make_plant};
+    use arekf_bench::plant::make_plant;
+    use arekf_bench::runner::{Plan, plant_spec};
     use arekf_bench::scenario::{Grid, ScenarioSource};
     let src = ScenarioSource::load("paper").unwrap();
     let plan = Plan::new(&src, &[], Grid::default(), vec!["vbakf".into(), "vbr".into()], vec![0]).unwrap();
     let cell = &plan.cells[0];
     let sc = &cell.scenario;
-    let mut plant = make_plant(sc, &cell.timing).unwrap();
+    let mut plant = make_plant(&plant_spec(sc, &cell.timing)).unwrap();
     for name in ["vbakf", "vbr"] {
         let mut est = build(name, &sc.estimator_config()).unwrap();
         let m = run_episode(sc, &cell.timing, plant.as_mut(), est.as_mut(), None, 0, &mut NoRecord);

@@ -194,6 +194,36 @@ fn suite_is_identical_for_any_jobs_and_after_shard_and_merge() {
     assert_eq!(r.status.code(), Some(2));
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(err.contains("merge needs") && err.lines().count() == 1, "{err}");
+    // One merge for both kinds: a sweep's shard among a suite's (or the other way round) is
+    // named, and nothing is written.
+    let sweep = tmp.path("sweep0");
+    let r = run(&[
+        "sweep",
+        "--grid",
+        "plant.m2=1.0,1.5",
+        "--estimator",
+        "ekf",
+        "--seeds",
+        "1",
+        "--set",
+        "duration=0.2",
+        "--shard",
+        "0/2",
+        "--out",
+        s(&sweep),
+    ]
+    .map(String::from));
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    for (dirs, what) in
+        [([shards[0].as_str(), s(&sweep)], "suite"), ([s(&sweep), shards[0].as_str()], "sweep")]
+    {
+        let bad = tmp.path("mixed");
+        let r = run(&["merge", "--out", s(&bad), dirs[0], dirs[1]].map(String::from));
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{err}");
+        assert!(err.contains(&format!("not a {what} shard (merge joins one {what})")), "{err}");
+        assert!(!bad.exists(), "nothing written");
+    }
 }
 
 /// SIGINT stops a suite (exit 130, one line how to resume); `--resume` finishes it with the

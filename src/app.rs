@@ -176,7 +176,7 @@ fn execute(plan: &Plan, e: &Exec<'_>, what: Publish) -> Result<Outcome> {
         Publish::Sweep { traces, .. } => {
             Some(json(Manifest { command: Some("sweep".into()), traces, ..plan.manifest(e.shard) }))
         }
-        Publish::Suite => Some(json(plan.suite_manifest(e.shard))),
+        Publish::Suite => Some(json(crate::suite::manifest(plan, e.shard))),
     };
     // `run` keeps no journal: its traces go straight into the staging folder, published
     // with the rest (those of an earlier command are removed only if its manifest lists
@@ -237,7 +237,7 @@ fn execute(plan: &Plan, e: &Exec<'_>, what: Publish) -> Result<Outcome> {
             traces,
             ..plan.manifest(e.shard)
         })?,
-        Publish::Suite => publisher.publish(plan.suite_manifest(e.shard))?,
+        Publish::Suite => publisher.publish(crate::suite::manifest(plan, e.shard))?,
     };
     if plan_json.is_some() {
         longrun::clear(out);

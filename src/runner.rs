@@ -8,7 +8,7 @@
 use crate::aggregate::RunRecord;
 use crate::episode::{NoRecord, run_episode};
 use crate::estimator::{self, Estimator};
-use crate::output::manifest::{CellTiming, Manifest, Shard, SuiteManifest, SuiteScenario, Versions};
+use crate::output::manifest::{CellTiming, Manifest, Shard, SuiteManifest, Versions};
 use crate::output::{SummaryRow, TimingRow, TraceWriter};
 use crate::plant::{DEFAULT_TIMESTEP, ModelParams, MujocoPlant, PlantSpec, with_plant};
 use crate::plugin::Timeouts;
@@ -504,35 +504,8 @@ impl Plan {
         }
     }
 
-    /// The manifest of a suite (and, with the shard, the plan that `--resume` compares):
-    /// versions, battery version, every resolved scenario with its timing, estimators, seeds.
-    pub fn suite_manifest(&self, shard: Option<(usize, usize)>) -> SuiteManifest {
-        SuiteManifest {
-            versions: Versions::current(),
-            command: "suite".into(),
-            suite_version: crate::suite::SUITE_VERSION,
-            quick: matches!(self.kind, PlanKind::Battery { quick: true }),
-            scenarios: self
-                .cells
-                .iter()
-                .map(|c| SuiteScenario {
-                    name: c.name.clone(),
-                    scenario: c.scenario.clone(),
-                    steps: c.timing.steps,
-                    substeps: c.timing.substeps,
-                    plant_timestep: c.timing.timestep,
-                })
-                .collect(),
-            estimators: self.estimators.clone(),
-            estimator_specs: self.estimator_specs(),
-            seeds: self.seeds.clone(),
-            shard: shard.map(Shard::new),
-            files: None,
-        }
-    }
-
     /// Every estimator's command-line argument, when a plug-in runs (else None).
-    fn estimator_specs(&self) -> Option<Vec<String>> {
+    pub fn estimator_specs(&self) -> Option<Vec<String>> {
         let plugin = self.specs.iter().any(|s| matches!(s, EstimatorSpec::Plugin(_)));
         plugin.then(|| self.specs.iter().map(EstimatorSpec::argument).collect())
     }

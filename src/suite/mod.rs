@@ -24,7 +24,7 @@ mod score;
 pub use crate::stats::{median, median_ci95};
 pub use report::{ReportMeta, leaderboard_md, report_html};
 pub(crate) use run::stage_results;
-pub use run::{SuiteOptions, default_estimators, list, plan};
+pub use run::{SuiteOptions, default_estimators, list, manifest, plan};
 pub use score::{
     Leaderboard, LeaderboardRow, ORACLE, RAW, ScenarioScores, Score, SuiteRun, attach_timing, parse_summary,
     score,

@@ -19,9 +19,10 @@ use super::{
     parse_summary, report_html, score,
 };
 use crate::aggregate::{RunRecord, aggregate};
+use crate::output::manifest::{Shard, SuiteManifest, SuiteScenario, Versions};
 use crate::output::{self, Publisher};
 use crate::plugin::Timeouts;
-use crate::runner::{Plan, check_threads, seeds};
+use crate::runner::{Plan, PlanKind, check_threads, seeds};
 use crate::{Error, Result};
 use std::path::PathBuf;
 
@@ -112,6 +113,33 @@ pub fn plan(opts: &SuiteOptions) -> Result<Plan> {
         battery(&opts.only)?.into_iter().map(|b| (b.name.to_string(), b.source)).collect();
     let sets = if opts.quick { vec![format!("duration={QUICK_DURATION:?}")] } else { vec![] };
     Plan::battery(&battery, &sets, estimators, seeds, opts.timeouts, opts.quick)
+}
+
+/// The manifest of a suite's plan (and, with the shard, the plan that `--resume` compares):
+/// versions, battery version, every resolved scenario with its timing, estimators, seeds.
+pub fn manifest(plan: &Plan, shard: Option<(usize, usize)>) -> SuiteManifest {
+    SuiteManifest {
+        versions: Versions::current(),
+        command: "suite".into(),
+        suite_version: super::SUITE_VERSION,
+        quick: matches!(plan.kind, PlanKind::Battery { quick: true }),
+        scenarios: plan
+            .cells
+            .iter()
+            .map(|c| SuiteScenario {
+                name: c.name.clone(),
+                scenario: c.scenario.clone(),
+                steps: c.timing.steps,
+                substeps: c.timing.substeps,
+                plant_timestep: c.timing.timestep,
+            })
+            .collect(),
+        estimators: plan.estimators.clone(),
+        estimator_specs: plan.estimator_specs(),
+        seeds: plan.seeds.clone(),
+        shard: shard.map(Shard::new),
+        files: None,
+    }
 }
 
 /// Stages every result file of a whole suite from its `summary.csv` and `timing.csv` text;

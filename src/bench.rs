@@ -9,7 +9,7 @@ use crate::plant::{MujocoPlant, Plant};
 use crate::plugin::Timeouts;
 use crate::registry::{self, RunContext};
 use crate::runner::Plan;
-use crate::scenario::{Grid, ScenarioSource};
+use crate::scenario::Grid;
 use crate::stats::median;
 use crate::{Error, Result};
 use std::fmt::Write as _;
@@ -67,14 +67,15 @@ pub fn run(opts: &BenchOptions, registry: &crate::registry::Registry) -> Result<
             REPEATS.end()
         )));
     }
-    let estimators = if opts.estimators.is_empty() {
-        crate::app::DEFAULT_ESTIMATORS.iter().map(|s| s.to_string()).collect()
-    } else {
-        opts.estimators.clone()
+    let plan_options = crate::runner::PlanOptions {
+        scenario: opts.scenario.clone(),
+        estimators: opts.estimators.clone(),
+        seed: 0,
+        seeds: 1,
+        sets: opts.sets.clone(),
+        timeouts: opts.timeouts,
     };
-    let source = ScenarioSource::load(&opts.scenario)?;
-    let plan =
-        Plan::new_with(registry, &source, &opts.sets, Grid::default(), estimators, vec![0], opts.timeouts)?;
+    let plan = Plan::from_options(registry, &plan_options, Grid::default())?;
     bench(&plan, opts.steps, opts.repeats)
 }
 

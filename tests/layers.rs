@@ -13,14 +13,7 @@ use std::path::{Path, PathBuf};
 /// Edges of cycles that other parts of issue 16 remove, each `(from, to)` with the part that
 /// removes it. The test ignores these edges and fails on any other cycle, and also on an entry
 /// here that no longer closes a cycle: delete it when its branch lands.
-const KNOWN_CYCLE_EDGES: &[(&str, &str)] = &[
-    // The figures take the runner's `Plan` (output/figures/grid.rs): one plan and one executor
-    // (item 5, engineer C) removes it.
-    ("output", "runner"),
-    // `app::run` and `app::plan` take the clap structs `RunArgs`, `CommonArgs` (item 6's
-    // run/sweep/suite/merge mapping, engineer C) removes it.
-    ("app", "cli"),
-];
+const KNOWN_CYCLE_EDGES: &[(&str, &str)] = &[];
 
 /// Top-level module names: `src/NAME.rs` and `src/NAME/`, but not the roots.
 fn modules(src: &Path) -> BTreeSet<String> {

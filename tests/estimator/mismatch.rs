@@ -375,7 +375,8 @@ fn bad_tuning_names_the_key() {
 #[test]
 fn dmekf_learns_the_payload_and_dekf_tracks_the_lumped_disturbance() {
     use arekf_bench::episode::{Recorder, StepRecord, run_episode};
-    use arekf_bench::runner::{Plan, make_plant};
+    use arekf_bench::plant::make_plant;
+    use arekf_bench::runner::{Plan, plant_spec};
     use arekf_bench::scenario::{Grid, ScenarioSource};
     struct Rec {
         nominal: ArmParams,
@@ -400,7 +401,7 @@ fn dmekf_learns_the_payload_and_dekf_tracks_the_lumped_disturbance() {
     .unwrap();
     let cell = &plan.cells[0];
     let sc = &cell.scenario;
-    let mut plant = make_plant(sc, &cell.timing).unwrap();
+    let mut plant = make_plant(&plant_spec(sc, &cell.timing)).unwrap();
     let mut run = |name: &str| {
         let mut est = crate::support::build_for(name, sc);
         let mut rec = Rec { nominal: sc.nominal.params(), rows: Vec::new() };
@@ -446,7 +447,8 @@ fn dmekf_learns_the_payload_and_dekf_tracks_the_lumped_disturbance() {
 #[test]
 fn vb_runaway_on_paper_is_a_flagged_divergence() {
     use arekf_bench::episode::{NoRecord, run_episode};
-    use arekf_bench::runner::{Plan, make_plant};
+    use arekf_bench::plant::make_plant;
+    use arekf_bench::runner::{Plan, plant_spec};
     use arekf_bench::scenario::{Grid, ScenarioSource};
     let src = ScenarioSource::load("paper").unwrap();
     let plan = Plan::new(
@@ -460,7 +462,7 @@ fn vb_runaway_on_paper_is_a_flagged_divergence() {
     .unwrap();
     let cell = &plan.cells[0];
     let sc = &cell.scenario;
-    let mut plant = make_plant(sc, &cell.timing).unwrap();
+    let mut plant = make_plant(&plant_spec(sc, &cell.timing)).unwrap();
     for name in ["vbakf", "vbr"] {
         let mut est = crate::support::build_for(name, sc);
         let m = run_episode(sc, &cell.timing, plant.as_mut(), est.as_mut(), None, 0, &mut NoRecord);

@@ -18,7 +18,7 @@ use super::{drawing_error, file_safe, plural, write_atomically};
 use crate::aggregate::GridStat;
 use crate::format::NumberStyle;
 use crate::metrics::Metric;
-use crate::runner::Plan;
+use crate::scenario::Grid;
 use crate::{Error, Result};
 
 /// Size of a line figure over the grid, in SVG pixels.
@@ -66,15 +66,15 @@ const COLOUR_BAR_WIDTH: u32 = 130;
 /// # Errors
 /// [`Error::Usage`] if the plan's cells do not match its grid; [`Error::Io`] if
 /// `DIR/figures/` or a figure cannot be written or drawing fails.
-pub fn plot_grid(dir: &Path, plan: &Plan, rows: &[GridStat], metric: Metric) -> Result<Vec<PathBuf>> {
+pub fn plot_grid(dir: &Path, plan: &GridFigure, rows: &[GridStat], metric: Metric) -> Result<Vec<PathBuf>> {
     let grid = &plan.grid;
     if grid.axes.is_empty() {
         return Ok(Vec::new());
     }
-    if plan.cells.len() != grid.len() {
+    if plan.cells != grid.len() {
         return Err(Error::Usage(format!(
             "grid figures: the plan has {} cells but its grid has {}",
-            plan.cells.len(),
+            plan.cells,
             grid.len()
         )));
     }
@@ -87,7 +87,7 @@ pub fn plot_grid(dir: &Path, plan: &Plan, rows: &[GridStat], metric: Metric) -> 
         let index = sorted.iter().position(|e| *e == estimator).unwrap_or(0);
         PALETTE[index % PALETTE.len()]
     };
-    let seeds = plan.seeds.len();
+    let seeds = plan.seeds;
     let figures_dir = dir.join("figures");
     let metric_file = file_safe(metric.name());
     let mut figures: Vec<(PathBuf, String)> = Vec::new();
@@ -95,7 +95,7 @@ pub fn plot_grid(dir: &Path, plan: &Plan, rows: &[GridStat], metric: Metric) -> 
     if let [rows_axis, columns_axis] = grid.axes.as_slice() {
         let columns = columns_axis.values.len();
         // One colour scale for all estimators, so their heatmaps compare at a glance.
-        let (lo, hi) = (0..plan.cells.len())
+        let (lo, hi) = (0..plan.cells)
             .flat_map(|cell| plan.estimators.iter().map(move |e| (cell, e)))
             .map(|(cell, e)| table.point(cell, e).mean)
             .filter(|m| m.is_finite())
@@ -307,6 +307,22 @@ struct Heatmap {
     cells: Vec<Vec<GridPoint>>,
     /// The means at the two ends of the colour scale (low < high).
     scale: (f64, f64),
+}
+
+/// What the grid figures need of a sweep's plan (built by the sweep from its plan, so this
+/// layer does not depend on the runner).
+#[derive(Debug, Clone)]
+pub struct GridFigure {
+    /// The sweep's grid.
+    pub grid: Grid,
+    /// Number of cells of the plan (must be the grid's).
+    pub cells: usize,
+    /// The estimators, in the plan's order.
+    pub estimators: Vec<String>,
+    /// Number of seeds per cell.
+    pub seeds: usize,
+    /// The scenario's name, for the titles.
+    pub scenario_name: String,
 }
 
 /// Draws a line figure over one grid axis into an SVG string.
@@ -691,32 +707,29 @@ mod tests {
     use super::*;
 
     /// A plan of the `paper` preset over `axes` (each `KEY=V1,V2,…`), for ekf and arekf.
-    fn grid_plan(axes: &[&str]) -> Plan {
+    fn grid_plan(axes: &[&str]) -> GridFigure {
         let grid = crate::scenario::Grid {
             axes: axes.iter().map(|a| crate::scenario::GridAxis::parse(a).unwrap()).collect(),
         };
-        let source = crate::scenario::ScenarioSource::load("paper").unwrap();
-        Plan::new(
-            &crate::estimator::Registry::new(),
-            &source,
-            &[],
+        GridFigure {
+            cells: grid.len(),
             grid,
-            vec!["ekf".into(), "arekf".into()],
-            vec![1, 2, 3, 4],
-        )
-        .unwrap()
+            estimators: vec!["ekf".into(), "arekf".into()],
+            seeds: 4,
+            scenario_name: "paper".into(),
+        }
     }
 
     /// Synthetic grid statistics of 4 seeds: value `value(cell, estimator index)` with an
     /// interval of ±5%, and the divergence rate `diverged(cell, estimator index)`.
     fn grid_rows(
-        plan: &Plan,
+        plan: &GridFigure,
         _metric: Metric,
         value: impl Fn(usize, usize) -> f64,
         diverged: impl Fn(usize, usize) -> f64,
     ) -> Vec<GridStat> {
         let mut rows = Vec::new();
-        for cell in 0..plan.cells.len() {
+        for cell in 0..plan.cells {
             for (k, estimator) in plan.estimators.iter().enumerate() {
                 let value = value(cell, k);
                 let (low, high) = (value - 0.05 * value.abs(), value + 0.05 * value.abs());
@@ -796,7 +809,7 @@ mod tests {
     fn two_axis_grid_is_one_heatmap_per_estimator() {
         let dir = temp_dir("grid2");
         let plan = grid_plan(&["plant.m2=1.0,1.5,2.0", "controller.kd=5,9"]);
-        assert_eq!(plan.cells.len(), 6);
+        assert_eq!(plan.cells, 6);
         let rows = grid_rows(
             &plan,
             Metric::EstRmseDq1,

@@ -17,7 +17,7 @@ mod style;
 pub mod suite;
 mod traces;
 
-pub use grid::plot_grid;
+pub use grid::{GridFigure, plot_grid};
 pub use traces::plot_traces;
 
 use std::error::Error as StdError;

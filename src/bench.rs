@@ -36,7 +36,7 @@ pub struct BenchOptions {
     pub scenario: String,
     /// `KEY=VALUE` overrides of the scenario.
     pub sets: Vec<String>,
-    /// Estimators timed in the full loop (empty: [`crate::app::DEFAULT_ESTIMATORS`]).
+    /// Estimators timed in the full loop (empty: [`crate::runner::DEFAULT_ESTIMATORS`]).
     pub estimators: Vec<String>,
     /// Plug-in time limits.
     pub timeouts: Timeouts,

@@ -2,7 +2,7 @@
 //! that `--help`, the suite's default list, the `[estimator.<name>]` tables of a scenario,
 //! docs/estimators.md and the tests read. The built-in rows are [`super::builtins`]; a user's
 //! binary adds its own with [`Registry::register`] and hands the registry to
-//! [`crate::cli::main_with`], which passes it down to every command.
+//! [`crate::main_with`], which passes it down to every command.
 //!
 //! Each estimator owns its tuning: a [`Tuning`] type (serde, `deny_unknown_fields`, `default`)
 //! that reads the scenario's `[estimator.<name>]` table and checks its ranges. The shared

@@ -2,34 +2,13 @@
 //! estimators in one cell, and what `sweep` does per finished cell (aggregate that cell
 //! alone) over 4 000 cells × 2 estimators × 10 seeds: `cargo bench --bench aggregate`.
 
-use arekf_bench::aggregate::{RunRecord, aggregate, aggregate_cell};
-use arekf_bench::metrics::{DivergedReason, Learned, RunMetrics};
-use criterion::{Criterion, criterion_group, criterion_main};
-use std::hint::black_box;
+#[path = "../tests/records.rs"]
+mod records;
 
-/// A run of `estimator` on `seed` in `cell` with every error metric `rmse`.
-fn run(cell: usize, estimator: &str, seed: u64, rmse: f64, diverged: bool) -> RunRecord {
-    RunRecord {
-        cell,
-        estimator: estimator.into(),
-        seed,
-        metrics: RunMetrics {
-            est_rmse: [rmse; 4],
-            track_rmse: [rmse; 2],
-            anees: 4.0 * rmse,
-            anis: 1.0,
-            robust_fraction: f64::NAN,
-            u_rms: 1.0 + rmse,
-            max_abs_u: 2.0,
-            diverged,
-            diverged_step: diverged.then_some(10),
-            diverged_reason: diverged.then_some(DivergedReason::Threshold),
-            learned: Learned::default(),
-            steps: if diverged { 9 } else { 100 },
-        },
-        wall_s: 0.0,
-    }
-}
+use arekf_bench::testing::aggregate::{RunRecord, aggregate, aggregate_cell};
+use criterion::{Criterion, criterion_group, criterion_main};
+use records::run;
+use std::hint::black_box;
 
 /// Synthetic records: `seeds` seeds × two estimators in one cell, in job order.
 fn many_seeds(seeds: u64) -> Vec<RunRecord> {

@@ -10,7 +10,7 @@ use arekf_bench::estimator::{
     DekfConfig, DmekfConfig, HuberConfig, IaeConfig, ImmConfig, SageHusaConfig, StfConfig, UkfConfig,
     VbakfConfig, VbrConfig,
 };
-use arekf_bench::math::{Mat4, State, Vec2};
+use arekf_bench::{Mat4, State, Vec2};
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 

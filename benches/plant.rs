@@ -7,9 +7,9 @@
 //!
 //! Run: `cargo bench --bench plant -- --warm-up-time 1 --measurement-time 3`.
 
-use arekf_bench::arm::ArmParams;
-use arekf_bench::math::{State, Vec2};
+use arekf_bench::ArmParams;
 use arekf_bench::plant::{AnalyticPlant, Integrator, MujocoPlant, Plant, PlantOverrides};
+use arekf_bench::{State, Vec2};
 use criterion::{Criterion, criterion_group, criterion_main};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};

@@ -2,13 +2,14 @@
 //! metrics accumulator (with its NEES Cholesky solve), the sensor read and the disturbance:
 //! `cargo bench --bench step`.
 
-use arekf_bench::arm::ArmParams;
-use arekf_bench::control::ControllerConfig;
-use arekf_bench::control::ReferenceConfig;
+use arekf_bench::ArmParams;
 use arekf_bench::estimator::Branch;
-use arekf_bench::math::{Mat4, State, Vec2};
-use arekf_bench::metrics::MetricsAccumulator;
-use arekf_bench::sensor::{Disturbance, DisturbanceConfig, DisturbanceKind, Sensor, SensorConfig};
+use arekf_bench::scenario::ControllerConfig;
+use arekf_bench::scenario::ReferenceConfig;
+use arekf_bench::scenario::{DisturbanceConfig, DisturbanceKind, SensorConfig};
+use arekf_bench::testing::metrics::MetricsAccumulator;
+use arekf_bench::testing::sensor::{Disturbance, Sensor};
+use arekf_bench::{Mat4, State, Vec2};
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 

@@ -14,7 +14,7 @@
 //! computed for it, like the `raw` baseline.
 
 use arekf_bench::estimator::{Diagnostics, Estimator, EstimatorConfig, FilterError, Measurement};
-use arekf_bench::registry::{Registry, Tuning};
+use arekf_bench::{Registry, Tuning};
 use nalgebra::DMatrixView;
 use serde::{Deserialize, Serialize};
 use std::process::ExitCode;

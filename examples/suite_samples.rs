@@ -6,11 +6,11 @@
 //! cargo run --example suite_samples -- /tmp/samples
 //! ```
 
-use arekf_bench::output::figures::suite::{
+use arekf_bench::testing::output::{
     CiChart, CiPoint, ConsistencyChart, ConsistencySeries, HeatCell, ScoreHeatmap, ci_chart_svg,
     consistency_svg, score_heatmap_svg,
 };
-use arekf_bench::stats::anees_band;
+use arekf_bench::testing::stats::anees_band;
 
 fn main() {
     let Some(dir) = std::env::args_os().nth(1).map(std::path::PathBuf::from) else {
@@ -106,6 +106,7 @@ fn main() {
             values: (0..scenarios.len())
                 .map(|c| 10f64.powf(((i * 5 + c * 2) % 9) as f64 / 2.0 + 0.3))
                 .collect(),
+            seeds: (0..scenarios.len()).map(|c| if (i + c) % 4 == 3 { 7 } else { 20 }).collect(),
         })
         .collect();
     let chart = ConsistencyChart {
@@ -113,6 +114,7 @@ fn main() {
         scenarios,
         series,
         band: anees_band(4, 20).unwrap(),
+        seeds: 20,
         expected: 4.0,
     };
     std::fs::write(dir.join("consistency.svg"), consistency_svg(&chart).unwrap()).unwrap();

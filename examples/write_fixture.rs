@@ -21,10 +21,10 @@ mod fixture_io;
 #[path = "../tests/support.rs"]
 mod support;
 
-use arekf_bench::arm::ArmParams;
+use arekf_bench::ArmParams;
 use arekf_bench::estimator::MeasureMode;
-use arekf_bench::math::{State, Vec2};
 use arekf_bench::plant::{AnalyticPlant, Plant};
+use arekf_bench::{State, Vec2};
 use common::{normal_state, reading};
 use fixture_io::{
     DIR, Input, MODES, OUTPUTS_HEADER, STEPS, labels, mode_name, output_lines, parse_inputs, parse_outputs,

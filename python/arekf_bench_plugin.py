@@ -5,14 +5,17 @@
     class MyFilter:
         def __init__(self, config): ...          # config: the run's init message, a dict
         def reset(self, x0, P0): ...             # lists: x0[4], P0[4][4]
-        def predict(self, u): ...                # u: [u1, u2] N m, held over one period
+        def predict(self, u, dt): ...            # u: [u1, u2] N m, held over dt s (or predict(self, u): dt = Ts)
         def update(self, y): ...                 # y: the reading (len m); not called on a dropout
         def estimate(self): return x, P          # x: 4 numbers; P: 4x4 or None (no covariance)
 
     abp.serve(MyFilter, name="myfilter")
 
-Run it as ``arekf-bench run --estimator "exec:python3 myfilter.py"``. ``serve`` speaks the
-protocol of docs/plugin-protocol.md: it keeps the protocol on private copies of stdin/stdout
+Run it as ``arekf-bench run --estimator "exec:python3 myfilter.py"``. ``serve`` speaks
+versions 1 and 2 of the protocol of docs/plugin-protocol.md (the harness picks 2; version 2
+carries each step's period, which ``replay`` of a log with irregular time needs). A
+``predict(self, u, dt)`` gets each step's period dt in seconds; a ``predict(self, u)`` predicts
+over Ts, and a step of another period is then a ``PluginError`` naming it. It keeps the protocol on private copies of stdin/stdout
 and points file descriptor 1 at stderr, so a stray ``print`` lands on the terminal (prefixed
 with the plug-in's name) instead of corrupting the stream. Raise ``FilterFailure`` (or let a
 ``LinAlgError``/``ArithmeticError`` escape) to report a numerical failure: the harness flags
@@ -26,6 +29,7 @@ after ``reset`` fix the layout for the run) and ``diagnostics() -> dict`` with `
 update's normalized innovation squared) and ``branch`` (0 none, 1 plain, 2 robust).
 """
 
+import inspect
 import json
 import math
 import numbers
@@ -34,10 +38,21 @@ import random
 import struct
 import sys
 
-__all__ = ["serve", "FilterFailure", "PluginError", "FilterPyEKF", "FilterPyUKF", "PROTOCOL_VERSION"]
+__all__ = [
+    "serve",
+    "FilterFailure",
+    "PluginError",
+    "FilterPyEKF",
+    "FilterPyUKF",
+    "PROTOCOL_VERSION",
+    "PROTOCOL_VERSIONS",
+]
 
-PROTOCOL_VERSION = 1
-_REQUEST = struct.Struct("<9d")
+PROTOCOL_VERSIONS = (1, 2)
+PROTOCOL_VERSION = PROTOCOL_VERSIONS[-1]
+JOINTS = 2
+# Step requests: version 1 kind, k, u1, u2, m, y1..y4; version 2 kind, k, dt, u1, u2, m, y1..y4.
+_REQUESTS = {1: struct.Struct("<9d"), 2: struct.Struct("<10d")}
 _STEP, _END = 1.0, 0.0
 _OK, _NO_COV, _FAIL_COV, _FAIL_NUM = 0.0, 1.0, 2.0, 3.0
 
@@ -119,22 +134,42 @@ def _flatten(v):
         yield v
 
 
-def serve(factory, name, stdin=None, stdout=None):
-    """Serves filters made by ``factory(config)`` until the harness closes stdin."""
+def _takes_period(predict):
+    """Whether ``predict`` accepts ``(u, dt)`` (else it is ``predict(u)``, over Ts)."""
+    try:
+        inspect.signature(predict).bind([0.0, 0.0], 0.0)
+    except TypeError:
+        return False
+    except ValueError:  # no signature (a builtin): call it as documented, with dt
+        return True
+    return True
+
+
+def serve(factory, name, stdin=None, stdout=None, versions=PROTOCOL_VERSIONS):
+    """Serves filters made by ``factory(config)`` until the harness closes stdin, offering
+    protocol ``versions`` in the hello (default both; ``(1,)`` to test as a version 1 plug-in)."""
     if stdin is None:
         stdin, stdout = _protocol_streams()
-    stdout.write((json.dumps({"protocol": [PROTOCOL_VERSION], "name": name}) + "\n").encode())
+    stdout.write((json.dumps({"protocol": list(versions), "name": name}) + "\n").encode())
     stdout.flush()
-    req = bytearray(_REQUEST.size)
-    view = memoryview(req)
     while True:
         line = stdin.readline()
         if not line:
             return
         config = json.loads(line)
         _reseed(int(config.get("seed", 0)))
+        version = int(config.get("protocol", 1))
+        if version not in versions:
+            raise PluginError(f"init for protocol version {version}; this plug-in offered {list(versions)}")
+        if version >= 2 and int(config.get("joints", JOINTS)) != JOINTS:
+            raise PluginError(f"init for an arm of {config['joints']} joints; this helper serves {JOINTS}")
+        request = _REQUESTS[version]
+        req = bytearray(request.size)
+        view = memoryview(req)
+        ts = float(config["ts"])
         try:
             filt = factory(config)
+            with_dt = _takes_period(filt.predict)
             filt.reset(list(config["x0"]), [list(r) for r in config["p0"]])
             extras = dict(filt.extras()) if hasattr(filt, "extras") else {}
         except Exception as exc:  # a configuration the filter refuses
@@ -155,7 +190,11 @@ def serve(factory, name, stdin=None, stdout=None):
                 if not more:
                     return
                 got += more
-            kind, _k, u1, u2, m, y1, y2, y3, y4 = _REQUEST.unpack(req)
+            if version >= 2:
+                kind, k, dt, u1, u2, m, y1, y2, y3, y4 = request.unpack(req)
+            else:
+                kind, k, u1, u2, m, y1, y2, y3, y4 = request.unpack(req)
+                dt = ts
             if kind == _END:
                 break
             m = int(m)
@@ -163,7 +202,15 @@ def serve(factory, name, stdin=None, stdout=None):
             vals = [math.nan] * len(names)
             if not failed:
                 try:
-                    filt.predict([u1, u2])
+                    if with_dt:
+                        filt.predict([u1, u2], dt)
+                    elif dt == ts:
+                        filt.predict([u1, u2])
+                    else:
+                        raise PluginError(
+                            f"step {int(k)}: a period of {dt!r} s, but predict(self, u) predicts over "
+                            f"Ts = {ts!r} s only: define predict(self, u, dt) to take each step's period"
+                        )
                     if m > 0:
                         filt.update([y1, y2, y3, y4][:m])
                     xe, pe = filt.estimate()
@@ -218,13 +265,12 @@ class FilterPyEKF:
         self.kf.x = np.array(x0, dtype=float).reshape(4, 1)
         self.kf.P = np.array(P0, dtype=float)
 
-    def predict(self, u):
-        np = self.np
+    def predict(self, u, dt=None):
         x = self.kf.x[:, 0]
-        xn, F = self.arm.propagate(x, u)
+        xn, F = self.arm.propagate(x, u, dt)
         self.kf.F = F
         self.kf.x = xn.reshape(4, 1)
-        self.kf.P = F @ self.kf.P @ F.T + self.kf.Q
+        self.kf.P = F @ self.kf.P @ F.T + self.arm.process_noise(self.kf.Q, dt)
         # FilterPy's own predict_x would call f without u; this is its predict() with our f.
         self.kf.x_prior = self.kf.x.copy()
         self.kf.P_prior = self.kf.P.copy()
@@ -257,9 +303,10 @@ class FilterPyUKF:
         pts = MerweScaledSigmaPoints(4, alpha=t.get("alpha", alpha), beta=t.get("beta", beta), kappa=t.get("kappa", kappa))
         arm = self.arm
         self.kf = UnscentedKalmanFilter(
-            dim_x=4, dim_z=m, dt=config["ts"], fx=lambda x, dt, u: arm.step(x, u), hx=lambda x: x[:m], points=pts
+            dim_x=4, dim_z=m, dt=config["ts"], fx=lambda x, dt, u: arm.step(x, u, dt), hx=lambda x: x[:m], points=pts
         )
-        self.kf.Q = np.diag(config["q"])
+        self.q = np.diag(config["q"])
+        self.kf.Q = self.q
         self.kf.R = np.diag(config["r"][:m])
 
     def reset(self, x0, P0):
@@ -267,8 +314,10 @@ class FilterPyUKF:
         self.kf.x = np.array(x0, dtype=float)
         self.kf.P = np.array(P0, dtype=float)
 
-    def predict(self, u):
-        self.kf.predict(u=self.np.array(u))
+    def predict(self, u, dt=None):
+        dt = self.arm.ts if dt is None else dt
+        self.kf.Q = self.arm.process_noise(self.q, dt)
+        self.kf.predict(dt=dt, u=self.np.array(u))
 
     def update(self, y):
         self.kf.update(self.np.array(y, dtype=float))

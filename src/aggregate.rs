@@ -13,17 +13,29 @@ pub use crate::stats::Stats;
 use crate::stats::{median, median_ci95};
 
 /// Metrics aggregated and compared: every metric but the bookkeeping ones (`diverged`,
-/// `diverged_step`, `steps`), which close [`Metric::ALL`].
-pub const AGGREGATED: &[Metric] = Metric::ALL.split_at(Metric::ALL.len() - 3).0;
+/// `diverged_step`, `steps`, [`Metric::BOOKKEEPING`]), in [`Metric::ALL`] order.
+pub const AGGREGATED: &[Metric] = &{
+    let mut out = [Metric::EstRmseQ1; Metric::ALL.len() - Metric::BOOKKEEPING.len()];
+    let (mut i, mut k) = (0, 0);
+    while i < Metric::ALL.len() {
+        let m = Metric::ALL[i];
+        if !matches!(m, Metric::Diverged | Metric::DivergedStep | Metric::Steps) {
+            out[k] = m;
+            k += 1;
+        }
+        i += 1;
+    }
+    out
+};
 
 /// The metrics a sweep's grid report and figures can show ([`grid_stats`]): the
 /// [`AGGREGATED`] ones, then `diverged` for the divergence rate.
-pub fn grid_metrics() -> impl Iterator<Item = Metric> {
+pub(crate) fn grid_metrics() -> impl Iterator<Item = Metric> {
     AGGREGATED.iter().copied().chain([Metric::Diverged])
 }
 
 /// Metrics where lower is better, used for paired ratios and win rates.
-pub const PAIRED: [Metric; 8] = [
+pub(crate) const PAIRED: [Metric; 8] = [
     Metric::EstRmseQ1,
     Metric::EstRmseQ2,
     Metric::EstRmseDq1,
@@ -47,6 +59,8 @@ pub struct RunRecord {
     pub metrics: RunMetrics,
     /// Wall time of the run, s (for timing.csv only).
     pub wall_s: f64,
+    /// Wall time the estimator spent in its own predict and update, s (for timing.csv only).
+    pub filter_s: f64,
 }
 
 /// Statistics of one metric of one (cell, estimator).
@@ -81,8 +95,9 @@ pub struct PairedRow {
     /// Statistics of the per-seed ratio estimator/baseline, over the seeds where both
     /// completed with finite values and a non-zero baseline (`ratio.n` says how many).
     pub ratio: Stats,
-    /// Share of the `completed` seeds where the estimator had the lower value; ties count
-    /// one half. NaN if no seed completed in both.
+    /// Share of the `completed` seeds where the estimator had the lower value; ties (values
+    /// within 1% of each other, [`WIN_TIE_TOLERANCE`]) count one half. NaN if no seed
+    /// completed in both.
     pub win_rate: f64,
     /// Seeds both estimators ran.
     pub seeds: usize,
@@ -168,13 +183,7 @@ pub fn aggregate_cell<'a>(
                         continue;
                     }
                     completed += 1;
-                    wins += if va < vb {
-                        1.0
-                    } else if va > vb {
-                        0.0
-                    } else {
-                        0.5
-                    };
+                    wins += win(va, vb);
                     if vb != 0.0 {
                         ratios.push(va / vb);
                     }
@@ -196,6 +205,22 @@ pub fn aggregate_cell<'a>(
         }
     }
     (rows, paired)
+}
+
+/// Relative tolerance of a paired win: two values within it of each other are a tie (the
+/// suite's equivalence margin, [`crate::stats::EQUIVALENCE_MARGIN`]).
+pub(crate) const WIN_TIE_TOLERANCE: f64 = crate::stats::EQUIVALENCE_MARGIN;
+
+/// A's share of a win over b on one seed (lower is better): 1, 0, or ½ for a tie, values
+/// within [`WIN_TIE_TOLERANCE`] relative of each other (|a − b| ≤ tol · max(|a|, |b|)).
+fn win(a: f64, b: f64) -> f64 {
+    if (a - b).abs() <= WIN_TIE_TOLERANCE * a.abs().max(b.abs()) {
+        0.5
+    } else if a < b {
+        1.0
+    } else {
+        0.0
+    }
 }
 
 /// The (a, b) pairs of runs on the same seed, from two lists sorted by seed (a merge).
@@ -221,7 +246,7 @@ fn common_seeds<'a>(a: &[&'a RunRecord], b: &[&'a RunRecord]) -> Vec<(&'a RunRec
 /// benchmark suite's headline rule), so a cell where half the seeds or more diverged has an
 /// infinite value; for `diverged`, the divergence rate.
 #[derive(Debug, Clone, PartialEq)]
-pub struct GridStat {
+pub(crate) struct GridStat {
     /// Grid cell.
     pub cell: usize,
     /// Estimator.
@@ -242,7 +267,7 @@ pub struct GridStat {
 
 impl GridStat {
     /// The divergence rate (NaN without runs).
-    pub fn rate(&self) -> f64 {
+    pub(crate) fn rate(&self) -> f64 {
         if self.runs == 0 { f64::NAN } else { self.diverged as f64 / self.runs as f64 }
     }
 }
@@ -250,7 +275,7 @@ impl GridStat {
 /// [`GridStat`]s of `metric` for every cell `0..cells` and estimator (cell-major, estimators
 /// in order). A completed run whose value is NaN (e.g. `anees` of `raw`) is left out; a
 /// diverged run counts +∞ whatever its value.
-pub fn grid_stats(
+pub(crate) fn grid_stats(
     records: &[RunRecord],
     cells: usize,
     estimators: &[String],

@@ -22,12 +22,12 @@ use crate::sweep::{self, DEFAULT_METRIC, TRACES_WORK};
 use crate::{Error, Result};
 use std::path::{Path, PathBuf};
 
-pub use crate::suite::SuiteOptions;
-pub use crate::sweep::SweepOptions;
+pub(crate) use crate::suite::SuiteOptions;
+pub(crate) use crate::sweep::SweepOptions;
 
 /// `run`'s options.
 #[derive(Debug, Clone, Default)]
-pub struct RunOptions {
+pub(crate) struct RunOptions {
     /// Scenario, estimators, seeds, overrides, plug-in limits.
     pub plan: PlanOptions,
     /// Worker threads (0: all cores).
@@ -40,9 +40,36 @@ pub struct RunOptions {
     pub force_lock: bool,
 }
 
+/// `replay`'s options.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct ReplayOptions {
+    /// Scenario, estimators, overrides, plug-in limits (one seed: `plan.seed`).
+    pub plan: PlanOptions,
+    /// The log files, in order.
+    pub logs: Vec<PathBuf>,
+    /// The longest period a log may have, s.
+    pub max_gap: f64,
+    /// `--map`: the logs' columns for the format's quantities, with scales.
+    pub map: Vec<String>,
+    /// `--truth-from`: the precise encoder's columns `q1=COLUMN[*SCALE],q2=…` (empty: none).
+    pub truth_from: Vec<String>,
+    /// `--decimate`: a reading made from the precise encoder every this many rows.
+    pub decimate: u64,
+    /// `--reading-noise`: the standard deviation of the noise added to those readings, rad.
+    pub reading_noise: f64,
+    /// Worker threads (0: all cores).
+    pub threads: usize,
+    /// Also write each run's estimates (`traces/log{N}_{estimator}.csv`).
+    pub traces: bool,
+    /// Output folder (None: `results/replay`).
+    pub out: Option<PathBuf>,
+    /// Take over a lock that names another host.
+    pub force_lock: bool,
+}
+
 /// `merge`'s options.
 #[derive(Debug, Clone)]
-pub struct MergeOptions {
+pub(crate) struct MergeOptions {
     /// The shard folders, in any order.
     pub dirs: Vec<PathBuf>,
     /// The output folder.
@@ -55,7 +82,7 @@ pub struct MergeOptions {
 
 /// How `run`, `sweep` or `suite` ended.
 #[derive(Debug)]
-pub enum Outcome {
+pub(crate) enum Outcome {
     /// Published: the text for the terminal and the folder.
     Done {
         /// The comparison table (`run`), the report (`sweep`), the leaderboard (`suite`), or a
@@ -79,7 +106,7 @@ pub enum Outcome {
 
 /// What a command publishes after its runs.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Publish {
+pub(crate) enum Publish {
     /// `run`: summary, aggregate, paired, timing (traces and their figures).
     Run {
         /// Traces were written.
@@ -95,6 +122,12 @@ pub enum Publish {
     },
     /// `suite`: summary, timing; unsharded also aggregate, leaderboard and report.
     Suite,
+    /// `replay`: summary and aggregate with a `log` column, timing, leaderboard (and the
+    /// estimates with their figures).
+    Replay {
+        /// Each run's estimates were written (and their figures drawn).
+        traces: bool,
+    },
 }
 
 /// `run`: runs the plan, publishes the outputs (under the folder's lock, all files at once),
@@ -104,13 +137,30 @@ pub enum Publish {
 ///
 /// # Errors
 /// Bad input, a folder in use, or an output folder that cannot be written.
-pub fn run(registry: &Registry, opts: &RunOptions) -> Result<Outcome> {
+pub(crate) fn run(registry: &Registry, opts: &RunOptions) -> Result<Outcome> {
     check_threads(opts.threads)?;
     let plan = Plan::from_options(registry, &opts.plan, Grid::default())?;
     let out = opts.out.clone().unwrap_or_else(|| Path::new("results").join(&plan.scenario_name));
     let exec =
         Exec { out: &out, threads: opts.threads, shard: None, resume: false, force_lock: opts.force_lock };
     execute(&plan, &exec, Publish::Run { traces: opts.traces })
+}
+
+/// `replay`: every log × estimator, open loop, on the same executor as `run` (no journal; all
+/// files published at once, nothing on bad input or a stop).
+///
+/// # Errors
+/// Bad input (a log's problem names its file, line and column), a folder in use, or I/O.
+pub(crate) fn replay(registry: &Registry, opts: &ReplayOptions) -> Result<Outcome> {
+    check_threads(opts.threads)?;
+    let map = crate::replay::ColumnMap::parse(&opts.map)?;
+    let truth_from =
+        crate::replay::TruthFrom::parse(&opts.truth_from, opts.decimate, opts.reading_noise, opts.plan.seed)?;
+    let plan = Plan::replay(registry, &opts.plan, &opts.logs, opts.max_gap, &map, truth_from.as_ref())?;
+    let out = opts.out.clone().unwrap_or_else(|| Path::new("results").join("replay"));
+    let exec =
+        Exec { out: &out, threads: opts.threads, shard: None, resume: false, force_lock: opts.force_lock };
+    execute(&plan, &exec, Publish::Replay { traces: opts.traces })
 }
 
 /// `sweep`: every cell of the grid × estimators × seeds (or one shard of them) into
@@ -121,7 +171,7 @@ pub fn run(registry: &Registry, opts: &RunOptions) -> Result<Outcome> {
 /// # Errors
 /// Bad input, a folder in use, a plan that differs when resuming, or I/O, named; a diverging
 /// run is a flagged row, not an error.
-pub fn sweep(registry: &Registry, opts: &SweepOptions) -> Result<Outcome> {
+pub(crate) fn sweep(registry: &Registry, opts: &SweepOptions) -> Result<Outcome> {
     check_threads(opts.threads)?;
     let plan = Plan::from_options(registry, &opts.plan, opts.grid.clone())?;
     sweep::grid_metric(opts.metric.name())?;
@@ -141,7 +191,7 @@ pub fn sweep(registry: &Registry, opts: &SweepOptions) -> Result<Outcome> {
 /// # Errors
 /// Bad input, a folder in use, a plan that differs when resuming, or I/O, named; a diverging
 /// run is a result, not an error.
-pub fn suite(registry: &Registry, opts: &SuiteOptions) -> Result<Outcome> {
+pub(crate) fn suite(registry: &Registry, opts: &SuiteOptions) -> Result<Outcome> {
     let plan = crate::suite::plan(registry, opts)?;
     let exec = Exec {
         out: &opts.out,
@@ -165,7 +215,7 @@ struct Exec<'a> {
 /// The one executor of `run`, `sweep` and `suite`: lock, (journal,) runs, publish.
 fn execute(plan: &Plan, e: &Exec<'_>, what: Publish) -> Result<Outcome> {
     let out = e.out;
-    output::prepare_dir(out)?;
+    let _prepared = output::prepare_dir(out)?;
     // The handlers are in place before the lock and the staging folder exist, so a stop
     // always removes both (the publisher and the lock are dropped on the way out).
     let _ = longrun::stop_flag();
@@ -173,7 +223,7 @@ fn execute(plan: &Plan, e: &Exec<'_>, what: Publish) -> Result<Outcome> {
     // The plan that `plan.json` holds and `--resume` compares (the report's metric is not
     // part of it: a resume may change it; traces are).
     let plan_json = match what {
-        Publish::Run { .. } => None,
+        Publish::Run { .. } | Publish::Replay { .. } => None,
         Publish::Sweep { traces, .. } => {
             Some(json(Manifest { command: Some("sweep".into()), traces, ..plan.manifest(e.shard) }))
         }
@@ -183,7 +233,7 @@ fn execute(plan: &Plan, e: &Exec<'_>, what: Publish) -> Result<Outcome> {
     // with the rest (those of an earlier command are removed only if its manifest lists
     // them); a stop drops it.
     let early = match what {
-        Publish::Run { .. } => {
+        Publish::Run { .. } | Publish::Replay { .. } => {
             longrun::refuse_unfinished(out)?;
             Some(Publisher::new(out)?)
         }
@@ -191,7 +241,9 @@ fn execute(plan: &Plan, e: &Exec<'_>, what: Publish) -> Result<Outcome> {
     };
     let work = out.join(TRACES_WORK);
     let traces = match (what, &early) {
-        (Publish::Run { traces: true }, Some(p)) => Some(p.dir().join("traces")),
+        (Publish::Run { traces: true } | Publish::Replay { traces: true }, Some(p)) => {
+            Some(p.dir().join("traces"))
+        }
         (Publish::Sweep { traces: true, .. }, _) => {
             // Traces of an unfinished sweep are kept for its resume; otherwise start empty.
             let unfinished =
@@ -213,6 +265,7 @@ fn execute(plan: &Plan, e: &Exec<'_>, what: Publish) -> Result<Outcome> {
         Publish::Run { .. } => "run",
         Publish::Sweep { .. } => "sweep",
         Publish::Suite => "suite",
+        Publish::Replay { .. } => "replay",
     };
     let opts = longrun::Options { threads: e.threads, shard: e.shard, what: name, journal };
     let records = match longrun::execute(&jobs, &opts)? {
@@ -233,6 +286,9 @@ fn execute(plan: &Plan, e: &Exec<'_>, what: Publish) -> Result<Outcome> {
     let text = stage(&publisher, plan, &records, &timing, what, e.shard, out)?;
     match what {
         Publish::Run { .. } => publisher.publish(plan.manifest(None))?,
+        Publish::Replay { .. } => {
+            publisher.publish(Manifest { command: Some("replay".into()), ..plan.manifest(None) })?
+        }
         Publish::Sweep { metric, traces } => publisher.publish(Manifest {
             metric: Some(metric.name().to_string()),
             traces,
@@ -280,6 +336,20 @@ fn stage(
             }
             Ok(crate::table::cell_text(plan, &crate::table::Lookup::new(&rows, &paired), 0))
         }
+        Publish::Replay { traces } => {
+            if traces {
+                output::figures::plot_replay(publisher.dir())?;
+            }
+            let (rows, _) = aggregate(records, plan.cells.len(), &plan.estimators);
+            let labels = plan.labels();
+            publisher.add("summary.csv", crate::replay_report::summary_csv(plan, records).as_bytes())?;
+            let agg = output::aggregate_csv(&plan.scenario_name, &labels, &rows);
+            publisher.add("aggregate.csv", crate::replay::log_header(&agg).as_bytes())?;
+            publisher.add("timing.csv", crate::replay::log_header(&timing).as_bytes())?;
+            let board = crate::replay_report::Board::new(plan, records);
+            publisher.add("leaderboard.md", board.markdown().as_bytes())?;
+            Ok(crate::replay_report::text(plan, records, &board))
+        }
         Publish::Sweep { metric, traces } => {
             publisher.add("summary.csv", summary.as_bytes())?;
             publisher.add("timing.csv", timing.as_bytes())?;
@@ -301,7 +371,15 @@ fn stage(
                 return Ok(format!("suite shard {i}/{n}: {runs} written to {}\n", out.display()));
             }
             let quick = matches!(plan.kind, crate::runner::PlanKind::Battery { quick: true });
-            let md = crate::suite::stage_results(publisher, &summary, &timing, &plan.estimators, quick)?;
+            let md = crate::suite::stage_results(
+                publisher,
+                &summary,
+                &timing,
+                &plan.estimators,
+                &plan.seeds,
+                quick,
+                plan.arm.as_deref(),
+            )?;
             Ok(format!("{md}\nresults in {} (report.html, leaderboard.md, summary.csv)\n", out.display()))
         }
     }
@@ -330,7 +408,7 @@ impl serde::Serialize for ShardManifest {
 ///
 /// # Errors
 /// Missing, incomplete or inconsistent shards, named; I/O.
-pub fn merge(registry: &Registry, opts: &MergeOptions) -> Result<String> {
+pub(crate) fn merge(registry: &Registry, opts: &MergeOptions) -> Result<String> {
     let (dirs, out) = (&opts.dirs, opts.out.as_path());
     longrun::check_merge_folders(dirs, out)?;
     if let Some(m) = opts.metric {
@@ -394,7 +472,7 @@ pub fn merge(registry: &Registry, opts: &MergeOptions) -> Result<String> {
             (Plan::from_manifest(registry, m)?, Publish::Sweep { metric, traces: m.traces })
         }
     };
-    output::prepare_dir(out)?;
+    let _prepared = output::prepare_dir(out)?;
     let lock = OutputLock::acquire(out, opts.force_lock)?;
     let mut records = Vec::with_capacity(plan.job_count());
     let mut timing = Vec::new();

@@ -18,20 +18,20 @@ use std::ops::RangeInclusive;
 use std::time::Instant;
 
 /// Control periods per measurement that [`run`] accepts.
-pub const STEPS: RangeInclusive<usize> = 10..=10_000_000;
+pub(crate) const STEPS: RangeInclusive<usize> = 10..=10_000_000;
 
 /// Measurements (of which the median is reported) that [`run`] accepts.
-pub const REPEATS: RangeInclusive<usize> = 1..=1000;
+pub(crate) const REPEATS: RangeInclusive<usize> = 1..=1000;
 
 /// Control periods per measurement unless told otherwise.
-pub const DEFAULT_STEPS: usize = 2000;
+pub(crate) const DEFAULT_STEPS: usize = 2000;
 
 /// Measurements unless told otherwise.
-pub const DEFAULT_REPEATS: usize = 15;
+pub(crate) const DEFAULT_REPEATS: usize = 15;
 
 /// What `arekf-bench bench` measures: the command's options in domain terms.
 #[derive(Debug, Clone, PartialEq)]
-pub struct BenchOptions {
+pub(crate) struct BenchOptions {
     /// Scenario to time (preset name or TOML file): its integrator, timestep and Ts.
     pub scenario: String,
     /// `KEY=VALUE` overrides of the scenario.
@@ -50,7 +50,7 @@ pub struct BenchOptions {
 ///
 /// # Errors
 /// Steps or repeats out of range, bad input in the scenario or estimators, and [`bench()`]'s.
-pub fn run(opts: &BenchOptions, registry: &crate::registry::Registry) -> Result<BenchReport> {
+pub(crate) fn run(opts: &BenchOptions, registry: &crate::registry::Registry) -> Result<BenchReport> {
     if !STEPS.contains(&opts.steps) {
         return Err(Error::Usage(format!(
             "--steps {}: allowed {} to {}",
@@ -74,6 +74,7 @@ pub fn run(opts: &BenchOptions, registry: &crate::registry::Registry) -> Result<
         seeds: 1,
         sets: opts.sets.clone(),
         timeouts: opts.timeouts,
+        bound: crate::bound::BoundMode::default(),
     };
     let plan = Plan::from_options(registry, &plan_options, Grid::default())?;
     bench(&plan, opts.steps, opts.repeats)
@@ -81,7 +82,7 @@ pub fn run(opts: &BenchOptions, registry: &crate::registry::Registry) -> Result<
 
 /// Median of measured per-period costs, µs.
 #[derive(Debug, Clone)]
-pub struct BenchReport {
+pub(crate) struct BenchReport {
     /// Plant integrator and steps per period, for the header.
     pub header: String,
     /// Bare MuJoCo calls per control period, µs.
@@ -109,7 +110,7 @@ impl std::fmt::Display for BenchReport {
 ///
 /// # Errors
 /// A scenario that is not on the MuJoCo engine, or a model that fails to load.
-pub fn bench(plan: &Plan, steps: usize, repeats: usize) -> Result<BenchReport> {
+pub(crate) fn bench(plan: &Plan, steps: usize, repeats: usize) -> Result<BenchReport> {
     let cell = &plan.cells[0];
     let estimators = &plan.estimators;
     let sc = &cell.scenario;
@@ -119,9 +120,11 @@ pub fn bench(plan: &Plan, steps: usize, repeats: usize) -> Result<BenchReport> {
     let (steps, repeats) = (steps.max(10), repeats.max(1));
     let mut timing = cell.timing;
     timing.steps = steps;
-    let model = || MujocoPlant::load_model_with(sc.plant.model.as_deref(), sc.plant.actuators);
-    let mut plant = MujocoPlant::new(
+    let choice = sc.plant.joint_choice();
+    let model = || MujocoPlant::load_model_for(sc.plant.model.as_deref(), sc.plant.actuators, &choice);
+    let mut plant = MujocoPlant::new_for(
         model()?,
+        &choice,
         &sc.plant.overrides(),
         Some(timing.timestep),
         sc.plant.integrator,

@@ -34,7 +34,9 @@ where
     );
     let plugin = format!("The estimator to serve: {names}");
     let mut cmd = Cli::command();
-    for (sub, help) in [("run", &run), ("sweep", &run), ("suite", &suite), ("bench", &bench)] {
+    for (sub, help) in
+        [("run", &run), ("sweep", &run), ("replay", &run), ("suite", &suite), ("bench", &bench)]
+    {
         cmd = cmd.mut_subcommand(sub, |c| c.mut_arg("estimators", |a| a.help(help.clone())));
     }
     cmd = cmd.mut_subcommand("plugin", |c| c.mut_arg("name", |a| a.help(plugin)));
@@ -70,6 +72,9 @@ pub enum Command {
     Run(RunArgs),
     /// Run every cell of a parameter grid (Monte Carlo robustness map).
     Sweep(SweepArgs),
+    /// Run the estimators open loop over recorded logs (CSV: t, u1, u2, y1…, optionally the
+    /// true state; or a `run --traces` trace) and print their metrics (docs/replay.md).
+    Replay(ReplayArgs),
     /// Plant-vs-model consistency report: a model's conventions, MuJoCo's mass matrix, bias
     /// force, acceleration and a 1 s trajectory vs the analytic model of the scenario's
     /// `[nominal]` section (default Table I). Exits 0 within tolerance, 1 beyond, 2 on bad input.
@@ -86,6 +91,10 @@ pub enum Command {
     Plugin {
         /// A built-in (or registered) estimator (`--help` lists them).
         name: String,
+        /// The protocol versions to offer in the hello, comma-separated (default: all this
+        /// build speaks, 1,2; `--protocol 1` serves as a version 1 plug-in would).
+        #[arg(long = "protocol", value_name = "V,…", value_delimiter = ',')]
+        protocols: Vec<u32>,
     },
     /// The benchmark suite: every battery scenario × estimator × seed, scored into a
     /// leaderboard (leaderboard.md, report.html).
@@ -134,6 +143,11 @@ pub struct CommonArgs {
     /// Worker threads (0, the default: all cores; at most 1024). Results do not depend on it.
     #[arg(long, default_value_t = 0)]
     pub jobs: usize,
+    /// The Cramér–Rao bound's one-period Jacobian (docs/metrics.md): `analytic` (the true
+    /// parameters' analytic RK4 Jacobian, where the plant is that map), `fd` (central
+    /// differences of the MuJoCo plant's own period, 8 plant periods per period), `off`.
+    #[arg(long, value_enum, default_value_t = crate::bound::BoundMode::Analytic)]
+    pub bound: crate::bound::BoundMode,
 }
 
 /// `run` options.
@@ -146,6 +160,64 @@ pub struct RunArgs {
     #[arg(long)]
     pub traces: bool,
     /// Output folder (default: `results/<scenario name>`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Take over the output folder's lock even if it names another host.
+    #[arg(long)]
+    pub force_lock: bool,
+}
+
+/// `replay` options.
+#[derive(Debug, Clone, Args)]
+pub struct ReplayArgs {
+    /// Log files (CSV, docs/replay.md), or traces written by `run --traces`.
+    #[arg(required = true, value_name = "LOG")]
+    pub logs: Vec<PathBuf>,
+    /// Preset name or scenario TOML file: the arm's nominal model, Ts, the sensor mode, Q, R,
+    /// x̂0's error and P0, the estimators' tuning.
+    #[arg(long, default_value = "paper")]
+    pub scenario: String,
+    /// Estimator to run (repeatable): a name of the registry, or exec:COMMAND for a plug-in.
+    #[arg(long = "estimator", value_name = "E")]
+    pub estimators: Vec<String>,
+    /// Override a scenario value (repeatable): KEY=VALUE, KEY a dotted path such as ts.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// The longest period between two rows, s; a log with a longer one is refused.
+    #[arg(long, value_name = "S", default_value_t = crate::replay::DEFAULT_MAX_GAP)]
+    pub max_gap: f64,
+    /// Read a quantity of the log format from a column of the file's own, times a scale
+    /// (repeatable, comma-separated): NAME=COLUMN or NAME=COLUMN*SCALE, e.g.
+    /// y1=joint1_pos*0.001534 (encoder counts to rad), t=stamp*1e-9. The file's other columns
+    /// are then ignored.
+    #[arg(long = "map", value_name = "NAME=COLUMN[*SCALE],…")]
+    pub map: Vec<String>,
+    /// The log's more precise position encoder, the truth of the position errors:
+    /// q1=COLUMN[*SCALE],q2=COLUMN[*SCALE]. The filters get readings made from it
+    /// (--decimate, --reading-noise); position mode only.
+    #[arg(long = "truth-from", value_name = "q1=COLUMN[*SCALE],q2=…")]
+    pub truth_from: Vec<String>,
+    /// With --truth-from: the filters get a reading every N rows (the first row's among them).
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub decimate: u64,
+    /// With --truth-from: the standard deviation of the Gaussian noise added to each reading,
+    /// rad (seeded by --seed).
+    #[arg(long, value_name = "SIGMA", default_value_t = 0.0)]
+    pub reading_noise: f64,
+    /// The seed handed to plug-ins and of --reading-noise (the replay draws nothing else).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Plug-in time limits, s: START,STEP or one value for both.
+    #[arg(long, value_name = "START,STEP", default_value = "60,10")]
+    pub plugin_timeout: String,
+    /// Worker threads (0, the default: all cores). Results do not depend on it.
+    #[arg(long, default_value_t = 0)]
+    pub jobs: usize,
+    /// Also write each run's estimates, one row per step (traces/log{N}_{estimator}.csv), and
+    /// their figures (figures/log{N}_fig2_q1.svg …).
+    #[arg(long)]
+    pub traces: bool,
+    /// Output folder (default: `results/replay`).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Take over the output folder's lock even if it names another host.
@@ -226,6 +298,11 @@ pub struct CheckArgs {
     /// Also write a JUnit XML report (one test case per quantity) to this file.
     #[arg(long, value_name = "FILE")]
     pub junit: Option<PathBuf>,
+    /// Compare the forward acceleration and the open-loop path with what the analytic model
+    /// cannot hold (dry friction, joint limits and springs, actuator dynamics and limits)
+    /// switched off in MuJoCo; they are reported apart.
+    #[arg(long)]
+    pub allow_unmodelled: bool,
 }
 
 /// `check --format`: the report on stdout, `text` (the text report) or `json` (the same cases
@@ -264,10 +341,15 @@ pub struct SuiteArgs {
     /// Run only this battery scenario (repeatable).
     #[arg(long, value_name = "NAME")]
     pub only: Vec<String>,
+    /// Run the battery on your arm (repeatable): plant.model, plant.joints, plant.actuators,
+    /// plant.timestep, plant.integrator and nominal.from_model only. The numbers are then not
+    /// comparable with the battery on Table I.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
     /// Print the battery (the --only scenarios, if given) and exit; no other option goes
     /// with it.
     #[arg(long, conflicts_with_all = [
-        "estimators", "plugin_timeout", "seeds", "jobs", "out", "quick", "resume", "shard", "force_lock",
+        "estimators", "plugin_timeout", "seeds", "jobs", "out", "quick", "resume", "shard", "force_lock", "bound", "sets",
     ])]
     pub list: bool,
     /// Continue an interrupted suite in --out (the command must be the same).
@@ -280,6 +362,11 @@ pub struct SuiteArgs {
     /// Take over the output folder's lock even if it names another host.
     #[arg(long)]
     pub force_lock: bool,
+    /// The Cramér–Rao bound's one-period Jacobian (docs/metrics.md): `analytic` (the true
+    /// parameters' analytic RK4 Jacobian, where the plant is that map), `fd` (central
+    /// differences of the MuJoCo plant's own period, 8 plant periods per period), `off`.
+    #[arg(long, value_enum, default_value_t = crate::bound::BoundMode::Analytic)]
+    pub bound: crate::bound::BoundMode,
 }
 
 /// `bench` options.

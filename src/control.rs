@@ -1,6 +1,6 @@
 //! Reference trajectories and the Lyapunov-based sliding controller of eq. (26).
 
-use crate::arm::{ArmParams, Trig};
+use crate::arm::ArmParams;
 use crate::math::{State, Vec2, positions, velocities};
 use serde::{Deserialize, Serialize};
 
@@ -161,7 +161,7 @@ impl ControllerConfig {
             Switching::Sign => Vec2::zeros(),
             Switching::Sat => sigma / norm.max(self.boundary),
         };
-        let trig = Trig::new(&q);
+        let trig = model.trig(&q);
         let mut u = model.mass_matrix_at(&trig) * ddzeta
             + model.coriolis_matrix_at(&trig, &dq) * dzeta
             + model.gravity_torque_at(&trig)

@@ -16,7 +16,7 @@ use std::process::ExitCode;
 /// `run`, `sweep`, `suite`, `check`, `merge`, `bench` and `plugin`; `--help` lists its names:
 ///
 /// ```no_run
-/// use arekf_bench::registry::Registry;
+/// use arekf_bench::Registry;
 /// fn main() -> std::process::ExitCode {
 ///     let registry = Registry::new();
 ///     // registry.register::<MyConfig>("myfilter", "what it is", |cfg, t| Box::new(MyFilter::new(cfg, t)))?;
@@ -110,6 +110,7 @@ fn plan_options(c: &CommonArgs) -> crate::Result<PlanOptions> {
         seeds: c.seeds,
         sets: c.sets.clone(),
         timeouts: crate::plugin::Timeouts::parse(&c.plugin_timeout)?,
+        bound: c.bound,
     })
 }
 
@@ -141,9 +142,11 @@ fn suite_options(args: &SuiteArgs) -> crate::Result<app::SuiteOptions> {
         out: args.out.clone(),
         quick: args.quick,
         only: args.only.clone(),
+        sets: args.sets.clone(),
         resume: args.resume,
         shard: args.shard.as_deref().map(longrun::parse_shard).transpose()?,
         force_lock: args.force_lock,
+        bound: args.bound,
     })
 }
 
@@ -160,9 +163,9 @@ fn outcome(o: app::Outcome, what: &str) -> ExitCode {
             say(&format!("{text}results in {}\n", out.display()));
             ExitCode::SUCCESS
         }
-        app::Outcome::Stopped { done, total, out } if what == "run" => {
+        app::Outcome::Stopped { done, total, out } if what == "run" || what == "replay" => {
             eprintln!(
-                "stopped: {done} of {} finished, none kept: {} is unchanged (run does not resume; start it again)",
+                "stopped: {done} of {} finished, none kept: {} is unchanged ({what} does not resume; start it again)",
                 output::count(total, "run"),
                 out.display()
             );
@@ -191,6 +194,30 @@ fn dispatch(cli: Cli, registry: &Registry) -> crate::Result<ExitCode> {
                 force_lock: args.force_lock,
             };
             Ok(outcome(app::run(registry, &opts)?, "run"))
+        }
+        Command::Replay(args) => {
+            let opts = app::ReplayOptions {
+                plan: PlanOptions {
+                    scenario: args.scenario.clone(),
+                    estimators: args.estimators.clone(),
+                    seed: args.seed,
+                    seeds: 1,
+                    sets: args.sets.clone(),
+                    timeouts: crate::plugin::Timeouts::parse(&args.plugin_timeout)?,
+                    bound: crate::bound::BoundMode::default(),
+                },
+                logs: args.logs,
+                max_gap: args.max_gap,
+                map: args.map,
+                truth_from: args.truth_from,
+                decimate: args.decimate,
+                reading_noise: args.reading_noise,
+                threads: args.jobs,
+                traces: args.traces,
+                out: args.out,
+                force_lock: args.force_lock,
+            };
+            Ok(outcome(app::replay(registry, &opts)?, "replay"))
         }
         Command::Check(args) => {
             let (stdout, ok) = check::run(&check_request(args), registry)?;
@@ -229,7 +256,8 @@ fn dispatch(cli: Cli, registry: &Registry) -> crate::Result<ExitCode> {
             say(&format!("{}\n", bench::run(&bench_options(args)?, registry)?));
             Ok(ExitCode::SUCCESS)
         }
-        Command::Plugin { name } => {
+        Command::Plugin { name, protocols } => {
+            let offered = crate::plugin::offered_versions(&protocols)?;
             // Raw copies of fd 0 and 1: Rust's stdout is line-buffered, which would split a
             // binary frame holding a 0x0A byte into two writes (two wake-ups of the harness).
             use std::os::fd::AsFd;
@@ -238,7 +266,7 @@ fn dispatch(cli: Cli, registry: &Registry) -> crate::Result<ExitCode> {
             };
             let mut input = std::io::BufReader::new(fd(std::io::stdin().as_fd().try_clone_to_owned())?);
             let mut output = std::io::BufWriter::new(fd(std::io::stdout().as_fd().try_clone_to_owned())?);
-            crate::plugin::serve(registry, &name, &mut input, &mut output)?;
+            crate::plugin::serve(registry, &name, &offered, &mut input, &mut output)?;
             Ok(ExitCode::SUCCESS)
         }
     }
@@ -262,6 +290,7 @@ fn check_request(args: CheckArgs) -> check::CheckRequest {
             CheckFormat::Json => check::ReportFormat::Json,
         },
         junit: args.junit,
+        allow_unmodelled: args.allow_unmodelled,
     }
 }
 

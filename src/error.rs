@@ -48,7 +48,7 @@ impl Error {
 }
 
 /// `s` on one line: every run of whitespace (newlines included) becomes one space.
-pub fn one_line(s: &str) -> String {
+pub(crate) fn one_line(s: &str) -> String {
     s.split_whitespace().collect::<Vec<_>>().join(" ")
 }
 

@@ -9,18 +9,32 @@
 //!
 //! ## The public API
 //!
-//! - [`estimator::Estimator`]: the trait every filter implements (predict with the torque held
-//!   over a control period, update with the reading at its end, the estimate and its
-//!   covariance), with [`estimator::FilterError`] for a numerical failure (a divergence, never a
-//!   panic) and the built-in filters in [`estimator`].
-//! - [`registry::Registry`]: the one list of estimators (name, one-line summary, factory, each
-//!   with its own [`registry::Tuning`] read from `[estimator.<name>]`); [`main_with`] runs
+//! Three public modules, and the items a user needs most re-exported flat at the root:
+//!
+//! - [`estimator`]: the [`Estimator`] trait every filter implements (predict with the torque
+//!   held over a control period, update with the reading at its end, the estimate and its
+//!   covariance) with its [`Measurement`], [`MeasureMode`], [`Diagnostics`] and [`Extras`],
+//!   [`FilterError`] for a numerical failure (a divergence, never a panic), the shared
+//!   [`EstimatorConfig`], the built-in filters and the Kalman building blocks
+//!   ([`estimator::Kalman`], [`estimator::KalmanCore`], [`estimator::UpdateRule`], …).
+//! - The [`Registry`]: the one list of estimators (name, one-line summary, factory, each with
+//!   its own [`Tuning`] read from `[estimator.<name>]`, or [`NoTuning`]); [`main_with`] runs
 //!   the whole command line (`run`, `sweep`, `suite`, `check`, …) with a registry, so a user's
 //!   binary gets every command with its own filters beside the built-ins.
-//! - [`arm::ArmParams`]: the analytic model (D, C, G, forward dynamics and its Jacobian), and
-//!   [`scenario`]: the scenario file, its presets and `--set` overrides.
-//! - [`plant`], [`episode`], [`metrics`]: the true plant, the closed loop of one run and its
-//!   metrics, for users who drive the loop themselves.
+//! - [`ArmParams`]: the analytic model (D, C, G, forward dynamics and its Jacobian), with the
+//!   nalgebra aliases of its signatures ([`State`], [`Vec2`], [`Mat2`], [`Mat4`]).
+//! - [`scenario`]: the scenario file ([`ScenarioSource`]: presets, files, `--set` overrides),
+//!   the resolved [`Scenario`] and its sections' types, its [`Timing`] and `--grid`.
+//! - [`plant`]: the true plant ([`Plant`], [`MujocoPlant`], [`AnalyticPlant`],
+//!   [`PlantOverrides`]); [`run_episode`] the closed loop of one run (with a [`Recorder`] of
+//!   each [`StepRecord`], or [`NoRecord`]); [`RunMetrics`] its metrics ([`Metric`],
+//!   [`DivergedReason`], [`Learned`]): for users who drive the loop themselves.
+//! - [`Error`] and [`Result`].
+//!
+//! Everything else (the commands, the plan and its executor, the output files, the suite's
+//! scoring, plug-ins) is private, reached through [`main_with`]. The crate's own tests, benches
+//! and tool examples reach a few internals through a hidden `testing` module, which is not part
+//! of the API.
 //!
 //! ## Your own estimator
 //!
@@ -30,7 +44,7 @@
 //!
 //! ```
 //! use arekf_bench::estimator::{Diagnostics, Estimator, FilterError, MeasureMode, Measurement};
-//! use arekf_bench::registry::{NoTuning, Registry};
+//! use arekf_bench::{NoTuning, Registry};
 //! use nalgebra::DMatrixView;
 //!
 //! /// Any number of joints: the state is (q, q̇), 2n entries.
@@ -86,8 +100,8 @@
 //! against, by `arekf-bench check`):
 //!
 //! ```
-//! use arekf_bench::arm::ArmParams;
-//! use arekf_bench::math::Vec2;
+//! use arekf_bench::ArmParams;
+//! use arekf_bench::Vec2;
 //!
 //! let arm = ArmParams::table_i();
 //! let d = arm.mass_matrix(&Vec2::new(0.3, -1.2));
@@ -104,7 +118,7 @@
 //!
 //! ```
 //! use arekf_bench::estimator::ArekfConfig;
-//! use arekf_bench::registry::Registry;
+//! use arekf_bench::Registry;
 //! use arekf_bench::scenario::ScenarioSource;
 //!
 //! let mut source = ScenarioSource::load("nominal").unwrap();
@@ -115,32 +129,48 @@
 //! assert_eq!(scenario.estimator.tuning_of::<ArekfConfig>("arekf").unwrap().alpha, 0.8);
 //! ```
 
-pub mod aggregate;
-pub mod app;
-pub mod arm;
-pub mod bench;
-pub mod check;
-pub mod cli;
-pub mod control;
+mod aggregate;
+mod app;
+mod arm;
+mod bench;
+mod bound;
+mod check;
+mod cli;
+mod control;
 mod entry;
-pub mod episode;
-pub mod error;
+mod episode;
+mod error;
 pub mod estimator;
-pub mod format;
-pub mod longrun;
-pub mod math;
-pub mod metrics;
-pub mod output;
+mod format;
+mod longrun;
+mod math;
+mod metrics;
+mod output;
 pub mod plant;
-pub mod plugin;
-pub mod registry;
-pub mod runner;
+mod plugin;
+mod registry;
+mod replay;
+mod replay_report;
+mod runner;
 pub mod scenario;
-pub mod sensor;
-pub mod stats;
-pub mod suite;
-pub mod sweep;
-pub mod table;
+mod sensor;
+mod stats;
+mod suite;
+mod sweep;
+mod table;
+#[doc(hidden)]
+pub mod testing;
 
+pub use arm::ArmParams;
+pub use bound::{BoundMode, FD_EPSILON};
 pub use entry::main_with;
+pub use episode::{NoRecord, Recorder, StepRecord, run_episode, run_episode_with_bound};
 pub use error::{Error, Result};
+pub use estimator::{
+    Diagnostics, Estimator, EstimatorConfig, Extras, FilterError, MeasureMode, Measurement, NoTuning,
+    Registry, Tuning,
+};
+pub use math::{Mat2, Mat4, State, Vec2};
+pub use metrics::{BoundFlag, DivergedReason, Learned, Metric, Prediction, RunMetrics};
+pub use plant::{AnalyticPlant, MujocoPlant, Plant, PlantOverrides};
+pub use scenario::{Scenario, ScenarioSource, Timing};

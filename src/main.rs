@@ -2,5 +2,5 @@
 //! built-in estimators only.
 
 fn main() -> std::process::ExitCode {
-    arekf_bench::main_with(arekf_bench::registry::Registry::new())
+    arekf_bench::main_with(arekf_bench::Registry::new())
 }

@@ -12,12 +12,6 @@ pub type State = SVector<f64, 4>;
 /// 4×4 state covariance or state Jacobian.
 pub type Mat4 = SMatrix<f64, 4, 4>;
 
-/// Builds a state from its position and velocity halves.
-#[inline]
-pub fn state_from(q: &Vec2, dq: &Vec2) -> State {
-    State::new(q[0], q[1], dq[0], dq[1])
-}
-
 /// The position half (q1, q2) of a state.
 #[inline]
 pub fn positions(x: &State) -> Vec2 {

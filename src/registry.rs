@@ -3,7 +3,7 @@
 //! command) and plug-ins (`exec:COMMAND`) — what every command (`run`, `sweep`, `suite`,
 //! `bench`, `plugin`) builds its estimators from.
 
-pub use crate::estimator::{Entry, NoTuning, Registry, Tuning};
+pub(crate) use crate::estimator::{Entry, Registry};
 
 use crate::estimator::Estimator;
 use crate::plugin::{self, FaultSlot, PluginEstimator, PluginSpec, Timeouts};
@@ -48,7 +48,7 @@ impl PartialEq for EstimatorSpec {
 ///
 /// # Errors
 /// [`Error::Usage`] naming the problem.
-pub fn resolve(
+pub(crate) fn resolve(
     registry: &Registry,
     args: &[String],
     timeouts: Timeouts,
@@ -92,7 +92,7 @@ pub fn resolve(
 ///
 /// # Errors
 /// [`Error::Usage`] when the lists differ in length or an argument is not valid.
-pub fn resolve_named(
+pub(crate) fn resolve_named(
     registry: &Registry,
     args: &[String],
     names: Vec<String>,
@@ -116,7 +116,7 @@ pub fn resolve_named(
 
 /// Where one run's estimator is used: for a plug-in's init message.
 #[derive(Debug, Clone, Copy)]
-pub struct RunContext<'a> {
+pub(crate) struct RunContext<'a> {
     /// Scenario name (summary's `scenario` column).
     pub scenario_name: &'a str,
     /// Cell label.
@@ -134,7 +134,7 @@ pub struct RunContext<'a> {
 /// # Errors
 /// [`Error::Scenario`] for a tuning table the estimator refuses (resolved earlier, so only on
 /// misuse).
-pub fn build(
+pub(crate) fn build(
     name: &str,
     spec: &EstimatorSpec,
     ctx: &RunContext<'_>,

@@ -6,13 +6,14 @@
 //! order whatever the thread count.
 
 use crate::aggregate::RunRecord;
-use crate::episode::{NoRecord, run_episode};
+use crate::episode::{NoRecord, timed_episode};
 use crate::estimator::{self, Estimator};
 use crate::output::manifest::{CellTiming, Manifest, Shard, SuiteManifest, Versions};
 use crate::output::{SummaryRow, TimingRow, TraceWriter};
 use crate::plant::{DEFAULT_TIMESTEP, ModelParams, MujocoPlant, PlantSpec, with_plant};
 use crate::plugin::Timeouts;
 use crate::registry::{self, EstimatorSpec, Registry, RunContext};
+use crate::replay::{self, LogHead};
 use crate::scenario::{
     Engine, Grid, Origin, PlantChange, PlantConfig, Scenario, ScenarioSource, Timing, parse_value,
     plant_changes,
@@ -23,16 +24,16 @@ use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 /// Most worker threads `--jobs` may ask for.
-pub const MAX_THREADS: usize = 1024;
+pub(crate) const MAX_THREADS: usize = 1024;
 
 /// Most seeds one command may ask for.
-pub const MAX_SEEDS: u64 = 10_000_000;
+pub(crate) const MAX_SEEDS: u64 = 10_000_000;
 
 /// Most runs (cells × seeds × estimators) one plan may have.
-pub const MAX_JOBS: usize = 100_000_000;
+pub(crate) const MAX_JOBS: usize = 100_000_000;
 
 /// Estimators `run`, `sweep` and `bench` run when none is given.
-pub const DEFAULT_ESTIMATORS: [&str; 2] = ["ekf", "arekf"];
+pub(crate) const DEFAULT_ESTIMATORS: [&str; 2] = ["ekf", "arekf"];
 
 /// What `run`, `sweep` and `bench` are asked to plan (the command line's scenario, estimator,
 /// seed and plug-in options, mapped once by the CLI layer).
@@ -50,6 +51,8 @@ pub struct PlanOptions {
     pub sets: Vec<String>,
     /// The plug-ins' time limits.
     pub timeouts: Timeouts,
+    /// Where the bound's Jacobian comes from (`--bound`).
+    pub bound: crate::bound::BoundMode,
 }
 
 impl Default for PlanOptions {
@@ -62,6 +65,7 @@ impl Default for PlanOptions {
             seeds: 10,
             sets: Vec::new(),
             timeouts: Timeouts::default(),
+            bound: crate::bound::BoundMode::default(),
         }
     }
 }
@@ -70,7 +74,7 @@ impl Default for PlanOptions {
 ///
 /// # Errors
 /// [`Error::Usage`] above it.
-pub fn check_threads(threads: usize) -> Result<()> {
+pub(crate) fn check_threads(threads: usize) -> Result<()> {
     if threads > MAX_THREADS {
         return Err(Error::Usage(format!("--jobs {threads} is more than {MAX_THREADS}")));
     }
@@ -82,7 +86,7 @@ pub fn check_threads(threads: usize) -> Result<()> {
 ///
 /// # Errors
 /// [`Error::Usage`] naming the limit.
-pub fn seeds(first: u64, count: u64) -> Result<Vec<u64>> {
+pub(crate) fn seeds(first: u64, count: u64) -> Result<Vec<u64>> {
     if count == 0 {
         return Err(Error::Usage("--seeds must be at least 1".into()));
     }
@@ -111,6 +115,8 @@ pub struct Cell {
     /// The parameters of its MuJoCo model file as loaded, before the overrides (None for the
     /// analytic engine and for a plan rebuilt from a manifest).
     pub model: Option<ModelParams>,
+    /// The log this cell replays (`replay`: one cell per log; None for the closed loop).
+    pub(crate) log: Option<LogHead>,
 }
 
 impl Cell {
@@ -127,6 +133,7 @@ pub fn plant_spec(sc: &Scenario, tm: &Timing) -> PlantSpec {
         Engine::Mujoco => PlantSpec::Mujoco {
             model: sc.plant.model.clone(),
             actuators: sc.plant.actuators,
+            joints: sc.plant.joint_choice(),
             overrides: sc.plant.overrides(),
             timestep: tm.timestep,
             integrator: sc.plant.integrator,
@@ -141,7 +148,7 @@ pub fn plant_spec(sc: &Scenario, tm: &Timing) -> PlantSpec {
 }
 
 /// What a plan's cells are.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum PlanKind {
     /// The cells of a grid (one cell without axes): `run` and `sweep`.
     Grid,
@@ -149,6 +156,11 @@ pub enum PlanKind {
     Battery {
         /// A `--quick` suite.
         quick: bool,
+    },
+    /// One cell per recorded log, the scenario's settings in each: `replay`.
+    Replay {
+        /// The longest period a log may have, s.
+        max_gap: f64,
     },
 }
 
@@ -176,6 +188,11 @@ pub struct Plan {
     /// Every `[plant]` override that changed a value of the model file, cell by cell (the
     /// manifest's `plant_overrides`).
     pub plant_overrides: Vec<PlantChange>,
+    /// Where the Cramér–Rao bound's Jacobian comes from (`--bound`; default analytic).
+    pub bound: crate::bound::BoundMode,
+    /// The arm a suite's battery runs on when `suite --set plant.model=…` gives one (None: the
+    /// battery's own arms, Table I and the realistic arm).
+    pub arm: Option<String>,
 }
 
 /// One run of the plan.
@@ -250,7 +267,7 @@ impl Plan {
         } else {
             opts.estimators.clone()
         };
-        Self::build(Build {
+        let mut plan = Self::build(Build {
             registry,
             sources: &[(None, source)],
             sets: &opts.sets,
@@ -261,7 +278,9 @@ impl Plan {
             timeouts: opts.timeouts,
             names: None,
             kind: PlanKind::Grid,
-        })
+        })?;
+        plan.bound = opts.bound;
+        Ok(plan)
     }
 
     /// The plan of a suite: one cell per battery scenario (`battery`: names and sources, in
@@ -293,6 +312,66 @@ impl Plan {
             names: None,
             kind: PlanKind::Battery { quick },
         })
+    }
+
+    /// The plan of `replay`: the scenario of `opts` with its overrides, one cell per log of
+    /// `logs` (each read through once here, so a bad row fails before any work), one seed.
+    ///
+    /// # Errors
+    /// The first problem found, naming it (a log's: its file, line and column).
+    pub(crate) fn replay(
+        registry: &Registry,
+        opts: &PlanOptions,
+        logs: &[PathBuf],
+        max_gap: f64,
+        map: &replay::ColumnMap,
+        truth_from: Option<&replay::TruthFrom>,
+    ) -> Result<Self> {
+        if logs.is_empty() {
+            return Err(Error::Usage("replay needs at least one log file".into()));
+        }
+        if !(max_gap > 0.0 && max_gap.is_finite()) {
+            return Err(Error::Usage(format!(
+                "--max-gap {} is not allowed: must be a finite number of seconds > 0",
+                crate::format::number(max_gap)
+            )));
+        }
+        for (k, l) in logs.iter().enumerate() {
+            if logs[..k].contains(l) {
+                return Err(Error::Usage(format!("log {} is given twice", l.display())));
+            }
+        }
+        let mut plan = Self::from_options(registry, opts, Grid::default())?;
+        plan.kind = PlanKind::Replay { max_gap };
+        let Some(cell) = plan.cells.pop() else {
+            return Err(Error::Usage("no scenario to replay with".into()));
+        };
+        let settings = replay::settings(&cell.scenario, max_gap);
+        let map = map.over(&cell.scenario.replay.columns);
+        for path in logs {
+            let head = LogHead::scan(path, &map, truth_from, settings)?;
+            plan.cells.push(Cell {
+                label: head.file.name.clone(),
+                timing: Timing { steps: head.steps, ..cell.timing },
+                log: Some(head),
+                ..cell.clone()
+            });
+        }
+        let oracle = plan
+            .specs
+            .iter()
+            .zip(&plan.estimators)
+            .find(|(s, _)| matches!(s, EstimatorSpec::Named(e) if e.name() == "truth"));
+        if let (Some((_, name)), Some(c)) =
+            (oracle, plan.cells.iter().find(|c| c.log.as_ref().is_some_and(|l| !l.has_truth)))
+        {
+            return Err(Error::Usage(format!(
+                "--estimator {name} hands over the true state, which {} does not have (q1, q2, dq1, dq2)",
+                c.label
+            )));
+        }
+        plan.seeds = vec![opts.seed];
+        Ok(plan)
     }
 
     /// The one constructor: sources × grid cells, every check of the plan's input.
@@ -361,7 +440,8 @@ impl Plan {
                 let (timing, model) = match timings {
                     Some(t) => (t[cells.len()], None),
                     None => {
-                        let model = model_params(&scenario, &mut models).map_err(|e| in_cell(e, &grid, i))?;
+                        let model = model_params(&scenario, &mut models, &mut warnings)
+                            .map_err(|e| in_cell(e, &grid, i))?;
                         let timestep = match (scenario.plant.timestep, model) {
                             (Some(dt), _) => dt,
                             (None, Some((dt, _))) => dt,
@@ -382,7 +462,7 @@ impl Plan {
                     }
                 };
                 let name = name.as_ref().map_or_else(|| base.name.clone(), String::clone);
-                cells.push(Cell { name, label, scenario, timing, model });
+                cells.push(Cell { name, label, scenario, timing, model, log: None });
             }
         }
         let (estimators, specs) = match names {
@@ -424,6 +504,8 @@ impl Plan {
             specs,
             seeds,
             plant_overrides,
+            bound: crate::bound::BoundMode::default(),
+            arm: None,
         })
     }
 
@@ -453,6 +535,7 @@ impl Plan {
         })?;
         // Recorded when the sweep ran, from the model file the merge does not need.
         plan.plant_overrides = m.plant_overrides.clone();
+        plan.bound = m.bound;
         Ok(plan)
     }
 
@@ -470,7 +553,7 @@ impl Plan {
             .iter()
             .map(|s| Timing { steps: s.steps, substeps: s.substeps, timestep: s.plant_timestep })
             .collect();
-        Self::build(Build {
+        let mut plan = Self::build(Build {
             registry,
             sources: &sources,
             sets: &[],
@@ -481,7 +564,10 @@ impl Plan {
             timeouts: Timeouts::default(),
             names: Some(m.estimators.clone()),
             kind: PlanKind::Battery { quick: m.quick },
-        })
+        })?;
+        plan.bound = m.bound;
+        plan.arm = m.arm.clone();
+        Ok(plan)
     }
 
     /// The manifest of a grid plan (`run`, `sweep`): resolved scenario, grid, cells, seeds,
@@ -509,6 +595,7 @@ impl Plan {
             shard: shard.map(Shard::new),
             metric: None,
             traces: false,
+            bound: self.bound,
             files: None,
         }
     }
@@ -556,6 +643,9 @@ impl Plan {
     /// The trace file name of a job: `{cell{N}_}{estimator}_seed{seed}.csv` (the cell prefix
     /// when the grid has axes).
     pub fn trace_name(&self, job: &Job) -> String {
+        if matches!(self.kind, PlanKind::Replay { .. }) {
+            return format!("log{}_{}.csv", job.cell, self.estimators[job.estimator]);
+        }
         let prefix = if self.grid.axes.is_empty() { String::new() } else { format!("cell{}_", job.cell) };
         format!("{prefix}{}_seed{}.csv", self.estimators[job.estimator], self.seeds[job.seed])
     }
@@ -595,19 +685,42 @@ impl Plan {
             steps: cell.timing.steps,
         };
         let (mut est, fault) = registry::build(name, &self.specs[job.estimator], &ctx)?;
+        if let (Some(log), PlanKind::Replay { max_gap }) = (&cell.log, self.kind) {
+            let start = Instant::now();
+            let (mut metrics, filter_s) = match trace {
+                Some(path) => {
+                    let mut w = crate::output::ReplayTraceWriter::create(path)?;
+                    let m = replay::replay_log(sc, log, max_gap, est.as_mut(), Some(&mut w))?;
+                    w.finish()?;
+                    m
+                }
+                None => replay::replay_log(sc, log, max_gap, est.as_mut(), None)?,
+            };
+            let wall_s = start.elapsed().as_secs_f64();
+            drop(est);
+            plugin_fault(fault, &cell.label, seed, &mut metrics);
+            return Ok(RunRecord {
+                cell: job.cell,
+                estimator: name.clone(),
+                seed,
+                metrics,
+                wall_s,
+                filter_s,
+            });
+        }
         let mut raw = match sc.controller.feedback {
             crate::control::Feedback::Raw => {
                 Some(Box::new(estimator::Raw::new(cfg.process.ts)) as Box<dyn Estimator>)
             }
             _ => None,
         };
-        let (metrics, wall_s) = with_plant(&cell.plant_spec(), |plant| {
+        let ((metrics, filter_s), wall_s) = with_plant(&cell.plant_spec(), |plant| {
             let start = Instant::now();
             let raw = raw.as_mut().map(|r| r.as_mut() as &mut dyn Estimator);
             let metrics = match trace {
                 Some(path) => {
                     let file_m2 = cell.model.map_or(crate::arm::ArmParams::table_i().m2, |m| m.m[1]);
-                    let m2_true = sc.plant.m2.unwrap_or(file_m2);
+                    let m2_true = sc.plant.m2.unwrap_or(file_m2) + sc.plant.payload.unwrap_or(0.0);
                     let mut w = TraceWriter::create_for(
                         path,
                         sc.sensor.measure,
@@ -615,22 +728,21 @@ impl Plan {
                         &sc.nominal.params(),
                         m2_true,
                     )?;
-                    let m = run_episode(sc, &cell.timing, plant, est.as_mut(), raw, seed, &mut w);
+                    let m =
+                        timed_episode(sc, &cell.timing, plant, est.as_mut(), raw, seed, self.bound, &mut w);
                     w.finish()?;
                     m
                 }
-                None => run_episode(sc, &cell.timing, plant, est.as_mut(), raw, seed, &mut NoRecord),
+                None => {
+                    timed_episode(sc, &cell.timing, plant, est.as_mut(), raw, seed, self.bound, &mut NoRecord)
+                }
             };
             Ok((metrics, start.elapsed().as_secs_f64()))
         })?;
         drop(est);
         let mut metrics = metrics;
-        if let Some(f) = fault.and_then(|slot| slot.lock().ok().and_then(|mut f| f.take())) {
-            crate::plugin::record_failure(&f, &cell.label, seed);
-            metrics.diverged = true;
-            metrics.diverged_reason = Some(crate::metrics::DivergedReason::Plugin);
-        }
-        Ok(RunRecord { cell: job.cell, estimator: name.clone(), seed, metrics, wall_s })
+        plugin_fault(fault, &cell.label, seed, &mut metrics);
+        Ok(RunRecord { cell: job.cell, estimator: name.clone(), seed, metrics, wall_s, filter_s })
     }
 
     /// Runs `jobs` on the worker pool ([`crate::longrun::pool`]) of `threads` threads (0: all
@@ -660,7 +772,7 @@ impl Plan {
 /// The jobs of a plan as the long-run engine runs them: job `i` of the plan, writing its
 /// trace file ([`Plan::trace_name`]) into `traces` when given.
 #[derive(Debug, Clone, Copy)]
-pub struct PlanJobs<'a> {
+pub(crate) struct PlanJobs<'a> {
     /// The plan.
     pub plan: &'a Plan,
     /// The folder the trace files go in; None: no traces.
@@ -678,6 +790,20 @@ impl crate::longrun::Jobs for PlanJobs<'_> {
         let job = self.plan.job(i);
         let path: Option<PathBuf> = self.traces.map(|d| d.join(self.plan.trace_name(&job)));
         self.plan.run_job(&job, path.as_deref())
+    }
+}
+
+/// A plug-in's failure during a run (in its fault slot) reported and the run flagged.
+fn plugin_fault(
+    fault: Option<crate::plugin::FaultSlot>,
+    label: &str,
+    seed: u64,
+    metrics: &mut crate::metrics::RunMetrics,
+) {
+    if let Some(f) = fault.and_then(|slot| slot.lock().ok().and_then(|mut f| f.take())) {
+        crate::plugin::record_failure(&f, label, seed);
+        metrics.diverged = true;
+        metrics.diverged_reason = Some(crate::metrics::DivergedReason::Plugin);
     }
 }
 
@@ -712,17 +838,28 @@ fn in_cell(e: Error, grid: &Grid, i: usize) -> Error {
 /// A model file that fails to load, or breaks a convention (named).
 fn model_params(
     sc: &Scenario,
-    seen: &mut Vec<(PlantConfig, f64, ModelParams)>,
+    seen: &mut Vec<(PlantConfig, f64, ModelParams, JointRanges)>,
+    warnings: &mut Vec<String>,
 ) -> Result<Option<(f64, ModelParams)>> {
     if sc.plant.engine != Engine::Mujoco {
         return Ok(None);
     }
-    let same = |p: &PlantConfig| p.model == sc.plant.model && p.actuators == sc.plant.actuators;
-    if let Some((_, dt, m)) = seen.iter().find(|(p, ..)| same(p)) {
+    let same = |p: &PlantConfig| {
+        p.model == sc.plant.model && p.actuators == sc.plant.actuators && p.joints == sc.plant.joints
+    };
+    if let Some((_, dt, m, ranges)) = seen.iter().find(|(p, ..)| same(p)) {
+        reference_warnings(sc, ranges, warnings);
+        torque_warnings(sc, ranges, warnings);
         return Ok(Some((*dt, *m)));
     }
-    let model = MujocoPlant::load_model_with(sc.plant.model.as_deref(), sc.plant.actuators)?;
-    let broken = crate::plant::conventions(&model, sc.nominal.params().g);
+    let choice = sc.plant.joint_choice();
+    let model = MujocoPlant::load_model_for(sc.plant.model.as_deref(), sc.plant.actuators, &choice)?;
+    // With the nominal model read from the file, it is in the file's frames already.
+    let broken = if sc.nominal.from_model {
+        Vec::new()
+    } else {
+        crate::plant::conventions(&model, sc.nominal.params().g)
+    };
     if let Some(first) = broken.first() {
         let more = match broken.len() {
             1 => String::new(),
@@ -739,7 +876,109 @@ fn model_params(
             ),
         });
     }
-    let found = (model.opt().timestep, ModelParams::read(&model));
-    seen.push((sc.plant.clone(), found.0, found.1));
+    // The file's values in the analytic model's terms: read in Table I's frames when it keeps
+    // them (as before arms in other frames existed), else from its extracted arm.
+    let conventional = crate::plant::conventions(&model, sc.nominal.params().g).is_empty();
+    let params = match crate::plant::ArmExtract::from_model(&model, &choice) {
+        Ok(e) if !conventional => ModelParams::of_extract(&e, &model),
+        _ => ModelParams::read(&model),
+    };
+    let found = (model.opt().timestep, params);
+    let ranges = joint_ranges(&model, &choice);
+    reference_warnings(sc, &ranges, warnings);
+    torque_warnings(sc, &ranges, warnings);
+    seen.push((sc.plant.clone(), found.0, found.1, ranges));
     Ok(Some(found))
+}
+
+/// The arm's joints by name with their ranges, rad, and the torque range the model's
+/// actuators can apply at each, N·m (None: not limited).
+type JointRanges = [(String, Option<[f64; 2]>, Option<[f64; 2]>); 2];
+
+/// The ranges of the arm's joints in `model` and their actuators' torque limits (none when the
+/// arm cannot be found: the plant itself then refuses the model). The torque limit is the
+/// tightest of gear × ctrlrange (a gain-1 actuator without bias), gear × forcerange and the
+/// joint's actuatorfrcrange, for the actuators on that joint.
+fn joint_ranges(model: &mujoco_rs::prelude::MjModel, choice: &crate::plant::JointChoice) -> JointRanges {
+    let none = || (String::new(), None, None);
+    let Ok(arm) = crate::plant::ArmExtract::from_model(model, choice) else {
+        return [none(), none()];
+    };
+    let scaled = |g: f64, r: [f64; 2]| [(g * r[0]).min(g * r[1]), (g * r[0]).max(g * r[1])];
+    let tighter = |a: Option<[f64; 2]>, b: [f64; 2]| Some(a.map_or(b, |a| [a[0].max(b[0]), a[1].min(b[1])]));
+    let range = |k: usize| {
+        let j = arm.joints[k];
+        let mut torque = model.jnt_actfrclimited()[j].then(|| model.jnt_actfrcrange()[j]);
+        for &a in &arm.actuators[k] {
+            let gear = model.actuator_gear()[a][0];
+            #[allow(clippy::float_cmp)] // a gain of exactly 1 maps ctrl to force one to one
+            let plain = model.actuator_gainprm()[a][0] == 1.0
+                && model.actuator_biastype()[a] == mujoco_rs::mujoco_c::mjtBias::mjBIAS_NONE;
+            if model.actuator_ctrllimited()[a] && plain {
+                torque = tighter(torque, scaled(gear, model.actuator_ctrlrange()[a]));
+            }
+            if model.actuator_forcelimited()[a] {
+                torque = tighter(torque, scaled(gear, model.actuator_forcerange()[a]));
+            }
+        }
+        (arm.joint_names[k].clone(), model.jnt_limited()[j].then(|| model.jnt_range()[j]), torque)
+    };
+    [range(0), range(1)]
+}
+
+/// One warning per arm joint whose actuators, taken as modelled, clip the controller's torque:
+/// `controller.torque_limit` unset, or beyond the torque range the model applies at that joint.
+fn torque_warnings(sc: &Scenario, ranges: &JointRanges, warnings: &mut Vec<String>) {
+    if sc.plant.actuators != crate::plant::ActuatorPolicy::AsModelled {
+        return;
+    }
+    for (k, (name, _, torque)) in ranges.iter().enumerate() {
+        let Some([lo, hi]) = *torque else { continue };
+        let limit = sc.controller.torque_limit;
+        if limit.is_some_and(|t| -t >= lo && t <= hi) {
+            continue;
+        }
+        let asked = limit.map_or_else(
+            || "controller.torque_limit is not set".to_string(),
+            |t| format!("controller.torque_limit is {} N m", crate::format::number(t)),
+        );
+        let line = format!(
+            "warning: the model's actuators apply at most [{}, {}] N m at joint {} (joint {name}) and {asked}: larger torques are clipped by the plant, which the controller does not know",
+            crate::format::number(lo),
+            crate::format::number(hi),
+            k + 1
+        );
+        if !warnings.contains(&line) {
+            warnings.push(line);
+        }
+    }
+}
+
+/// One warning per arm joint whose range the reference leaves (it would drive the arm into its
+/// limit, which MuJoCo enforces and the analytic model does not know): the reference's extent is
+/// ±amplitude for `sincos` and the set-point for `constant`.
+fn reference_warnings(sc: &Scenario, ranges: &JointRanges, warnings: &mut Vec<String>) {
+    use crate::control::ReferenceKind;
+    let r = &sc.reference;
+    for (k, (name, range, _)) in ranges.iter().enumerate() {
+        let Some([lo, hi]) = *range else { continue };
+        let (a, b) = match r.kind {
+            ReferenceKind::Sincos => (-r.amplitude[k].abs(), r.amplitude[k].abs()),
+            ReferenceKind::Constant => (r.setpoint[k], r.setpoint[k]),
+        };
+        if a < lo || b > hi {
+            let line = format!(
+                "warning: the reference for joint {} spans [{}, {}] rad, beyond the model's joint range [{}, {}] rad: the arm will meet its limit, which the analytic model does not know",
+                k + 1,
+                crate::format::number(a),
+                crate::format::number(b),
+                crate::format::number(lo),
+                crate::format::number(hi)
+            );
+            let line = format!("{line} (joint {name})");
+            if !warnings.contains(&line) {
+                warnings.push(line);
+            }
+        }
+    }
 }

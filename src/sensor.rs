@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 
 /// A ChaCha8 stream for `(seed, name)`: the seed picks the key, the name's FNV-1a hash the
 /// stream number.
-pub fn stream(seed: u64, name: &str) -> ChaCha8Rng {
+pub(crate) fn stream(seed: u64, name: &str) -> ChaCha8Rng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for b in name.bytes() {
@@ -25,7 +25,7 @@ pub fn stream(seed: u64, name: &str) -> ChaCha8Rng {
 
 /// A zero-mean Gaussian vector with diagonal covariance `var` (entries ≥ 0).
 #[inline]
-pub fn gaussian(rng: &mut ChaCha8Rng, var: &State) -> State {
+pub(crate) fn gaussian(rng: &mut ChaCha8Rng, var: &State) -> State {
     State::from_fn(|i, _| {
         let z: f64 = rng.sample(StandardNormal);
         var[i].sqrt() * z
@@ -60,6 +60,9 @@ impl Default for SensorConfig {
     }
 }
 
+/// The largest `sensor.outlier_size`, rad or rad/s (the bound of the other magnitudes).
+pub(crate) const MAX_OUTLIER: f64 = 1e6;
+
 impl SensorConfig {
     /// Range checks, naming the key.
     ///
@@ -77,13 +80,23 @@ impl SensorConfig {
                 ));
             }
         }
-        for (k, v) in [("outlier_size", self.outlier_size), ("quantization", self.quantization)] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(crate::Error::scenario(
-                    format!("sensor.{k}"),
-                    format!("{} is not allowed: must be a finite number >= 0", crate::format::number(v)),
-                ));
-            }
+        // An outlier beyond MAX_OUTLIER could make a reading's square overflow to +inf: the
+        // raw reading's RMSE would be inf, which the aggregates drop as not a number.
+        if !(0.0..=MAX_OUTLIER).contains(&self.outlier_size) {
+            return Err(crate::Error::scenario(
+                "sensor.outlier_size",
+                format!(
+                    "{} is not allowed: must be between 0 and 1e6 rad or rad/s",
+                    crate::format::number(self.outlier_size)
+                ),
+            ));
+        }
+        let q = self.quantization;
+        if !(q.is_finite() && q >= 0.0) {
+            return Err(crate::Error::scenario(
+                "sensor.quantization",
+                format!("{} is not allowed: must be a finite number >= 0", crate::format::number(q)),
+            ));
         }
         Ok(())
     }

@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 
 /// How to run a sweep.
 #[derive(Debug, Clone)]
-pub struct SweepOptions {
+pub(crate) struct SweepOptions {
     /// Scenario, estimators, seeds, overrides, plug-in limits.
     pub plan: PlanOptions,
     /// The grid.
@@ -42,7 +42,7 @@ pub struct SweepOptions {
 impl SweepOptions {
     /// A sweep of `plan` over `grid` into `out`: all cores, no shard, [`DEFAULT_METRIC`], a
     /// new sweep, no traces.
-    pub fn new(plan: PlanOptions, grid: Grid, out: PathBuf) -> Self {
+    pub(crate) fn new(plan: PlanOptions, grid: Grid, out: PathBuf) -> Self {
         Self {
             plan,
             grid,
@@ -59,10 +59,10 @@ impl SweepOptions {
 
 /// The hidden folder inside a sweep's output folder that collects the traces of journaled
 /// runs (kept across stops and `--resume`, moved into `traces/` at the publish).
-pub const TRACES_WORK: &str = ".arekf-traces";
+pub(crate) const TRACES_WORK: &str = ".arekf-traces";
 
 /// The default `--metric`, also assumed for a manifest that records none.
-pub const DEFAULT_METRIC: Metric = Metric::EstRmseQ1;
+pub(crate) const DEFAULT_METRIC: Metric = Metric::EstRmseQ1;
 
 /// The grid metric named `name` ([`crate::aggregate::grid_metrics`]).
 ///
@@ -161,7 +161,7 @@ pub(crate) fn report_text(plan: &Plan, rows: &[AggregateRow], paired: &[PairedRo
 /// over seeds with a diverged seed as +∞, with its interval, and the divergence rate per
 /// estimator; paired ratio to the first estimator), then each cell's tables — the same
 /// tables `sweep` prints (mean ± CI), formatted by [`crate::table`].
-pub fn report_markdown(
+pub(crate) fn report_markdown(
     plan: &Plan,
     rows: &[AggregateRow],
     paired: &[PairedRow],
@@ -174,7 +174,7 @@ pub fn report_markdown(
     let _ = writeln!(s, "# Sweep report: scenario `{}`\n", plan.scenario_name);
     let _ = writeln!(
         s,
-        "{} × {} × {} (seeds {}–{}). Over the grid, as in the figures: the median over seeds with a diverged seed counted as ∞ (so ∞ when half the seeds or more diverged) and its 95% interval [low, high] (order statistics; the range below 6 seeds); diverged = share of seeds with its 95% Wilson interval; ratio = mean of per-seed ratios to `{}` over the [n] seeds where both completed; win = share of those seeds with the lower value, ties half. Each cell's tables give the mean ± 95% CI over seeds instead, in which a diverged run counts the steps before it.\n",
+        "{} × {} × {} (seeds {}–{}). Over the grid, as in the figures: the median over seeds with a diverged seed counted as ∞ (so ∞ when half the seeds or more diverged) and its 95% interval [low, high] (order statistics; the range below 6 seeds); diverged = share of seeds with its 95% Wilson interval; ratio = mean of per-seed ratios to `{}` over the [n] seeds where both completed; win = share of those seeds with the lower value, ties (within 1%) half. Each cell's tables give the mean ± 95% CI over seeds instead, in which a diverged run counts the steps before it.\n",
         output::count(plan.cells.len(), "cell"),
         output::count(plan.estimators.len(), "estimator"),
         output::count(plan.seeds.len(), "seed"),
@@ -202,7 +202,7 @@ pub fn report_markdown(
 ///
 /// # Errors
 /// A malformed file, or rows that are not exactly the expected ones, named.
-pub fn read_summary(path: &Path, keys: &[longrun::JobKey]) -> Result<Vec<RunRecord>> {
+pub(crate) fn read_summary(path: &Path, keys: &[longrun::JobKey]) -> Result<Vec<RunRecord>> {
     let bad = |m: String| Error::Usage(format!("{}: {m}", path.display()));
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let rows: Vec<output::SummaryRow> = output::read_csv(&text, "summary.csv").map_err(bad)?;
@@ -223,7 +223,7 @@ pub fn read_summary(path: &Path, keys: &[longrun::JobKey]) -> Result<Vec<RunReco
                 key.cell, key.estimator, key.seed
             )));
         }
-        out.push(row.record(key.cell_index, 0.0));
+        out.push(row.record(key.cell_index, 0.0, 0.0));
     }
     if out.len() < keys.len() {
         let key = &keys[out.len()];

@@ -16,11 +16,11 @@ use crate::metrics::Metric;
 use crate::runner::Plan;
 
 /// Widest terminal table, in characters.
-pub const TEXT_WIDTH: usize = 100;
+pub(crate) const TEXT_WIDTH: usize = 100;
 
 /// A table of strings: a header and rows; the first column is the row key.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
-pub struct Table {
+pub(crate) struct Table {
     /// Column names.
     pub header: Vec<String>,
     /// Rows, each as long as the header.
@@ -32,7 +32,7 @@ impl Table {
     /// blocks of columns no wider than `width` where possible (a single column wider than
     /// that gets a block of its own); blocks are separated by a blank line and each
     /// repeats the key column.
-    pub fn text(&self, width: usize) -> String {
+    pub(crate) fn text(&self, width: usize) -> String {
         let columns = self.header.len();
         if columns == 0 {
             return String::new();
@@ -80,7 +80,7 @@ impl Table {
     }
 
     /// A Markdown table (`|` in cells escaped).
-    pub fn markdown(&self) -> String {
+    pub(crate) fn markdown(&self) -> String {
         let cell = |s: &str| s.replace('|', "\\|");
         let mut out = String::new();
         let _ = writeln!(out, "| {} |", self.header.iter().map(|h| cell(h)).collect::<Vec<_>>().join(" | "));
@@ -95,14 +95,14 @@ impl Table {
 /// Aggregated and paired rows looked up by key (built once: lookups are constant time,
 /// so a report over thousands of cells stays linear).
 #[derive(Debug)]
-pub struct Lookup<'a> {
+pub(crate) struct Lookup<'a> {
     rows: HashMap<(usize, &'a str, Metric), &'a Stats>,
     paired: HashMap<(usize, &'a str, &'a str, Metric), &'a PairedRow>,
 }
 
 impl<'a> Lookup<'a> {
     /// Indexes `rows` and `paired`.
-    pub fn new(rows: &'a [AggregateRow], paired: &'a [PairedRow]) -> Self {
+    pub(crate) fn new(rows: &'a [AggregateRow], paired: &'a [PairedRow]) -> Self {
         Self {
             rows: rows.iter().map(|r| ((r.cell, r.estimator.as_str(), r.metric), &r.stats)).collect(),
             paired: paired
@@ -113,12 +113,12 @@ impl<'a> Lookup<'a> {
     }
 
     /// The statistics of (cell, estimator, metric).
-    pub fn stats(&self, cell: usize, estimator: &str, metric: Metric) -> Option<&'a Stats> {
+    pub(crate) fn stats(&self, cell: usize, estimator: &str, metric: Metric) -> Option<&'a Stats> {
         self.rows.get(&(cell, estimator, metric)).copied()
     }
 
     /// The paired comparison of (cell, estimator, baseline, metric).
-    pub fn paired(
+    pub(crate) fn paired(
         &self,
         cell: usize,
         estimator: &str,
@@ -130,12 +130,12 @@ impl<'a> Lookup<'a> {
 }
 
 /// Four significant digits, compact (`0.1465`, `19.01`, `5.075e5`); `-` when not finite.
-pub fn sig(v: f64) -> String {
+pub(crate) fn sig(v: f64) -> String {
     NumberStyle::TABLE.significant(v, 4)
 }
 
 /// `mean ± ci`, the mean alone without a CI, `-` without a value.
-pub fn mean_ci(s: Option<&Stats>) -> String {
+pub(crate) fn mean_ci(s: Option<&Stats>) -> String {
     match s {
         Some(s) if s.n > 0 && s.mean.is_finite() => {
             if s.ci95.is_finite() {
@@ -149,7 +149,7 @@ pub fn mean_ci(s: Option<&Stats>) -> String {
 }
 
 /// A divergence rate with its 95% interval: `50% of 2 [9–91%]`, `0% of 10 [0–28%]`.
-pub fn rate(s: Option<&Stats>) -> String {
+pub(crate) fn rate(s: Option<&Stats>) -> String {
     match s {
         Some(s) if s.n > 0 => {
             let pct = |v: f64| {
@@ -163,7 +163,7 @@ pub fn rate(s: Option<&Stats>) -> String {
 }
 
 /// `ratio [n] win%` of a paired comparison (`-` for what is missing).
-pub fn paired_cell(p: Option<&PairedRow>) -> String {
+pub(crate) fn paired_cell(p: Option<&PairedRow>) -> String {
     let Some(p) = p else { return "-".into() };
     let ratio = if p.ratio.n > 0 { format!("{:.3}", p.ratio.mean) } else { "-".into() };
     let win = if p.win_rate.is_finite() { format!("{:.0}%", 100.0 * p.win_rate) } else { "-".into() };
@@ -180,7 +180,7 @@ fn with_unit(metric: Metric) -> String {
 
 /// The tables of one cell.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct CellTables {
+pub(crate) struct CellTables {
     /// Rows = estimators; columns = the metrics any estimator has a value of, then the
     /// divergence rate.
     pub stats: Table,
@@ -193,7 +193,7 @@ pub struct CellTables {
 }
 
 /// Builds the tables of `cell`.
-pub fn cell_tables(plan: &Plan, lookup: &Lookup<'_>, cell: usize) -> CellTables {
+pub(crate) fn cell_tables(plan: &Plan, lookup: &Lookup<'_>, cell: usize) -> CellTables {
     let estimators = &plan.estimators;
     let metrics: Vec<Metric> = AGGREGATED
         .iter()
@@ -254,12 +254,12 @@ fn cell_heading(plan: &Plan, cell: usize) -> String {
 fn paired_note(base: &str) -> String {
     format!(
         "paired with {base} on the seeds where both completed: ratio = mean of per-seed ratios to {base} [seeds], \
-         win = share of those seeds with the lower value (ties half)"
+         win = share of those seeds with the lower value (ties, within 1%, half)"
     )
 }
 
 /// The terminal table of one cell (≤ [`TEXT_WIDTH`] columns wide where the values allow).
-pub fn cell_text(plan: &Plan, lookup: &Lookup<'_>, cell: usize) -> String {
+pub(crate) fn cell_text(plan: &Plan, lookup: &Lookup<'_>, cell: usize) -> String {
     let tables = cell_tables(plan, lookup, cell);
     let mut s = String::new();
     let _ = writeln!(s, "{}", cell_heading(plan, cell));
@@ -279,7 +279,7 @@ pub fn cell_text(plan: &Plan, lookup: &Lookup<'_>, cell: usize) -> String {
 }
 
 /// The Markdown tables of one cell, under a level-3 heading.
-pub fn cell_markdown(plan: &Plan, lookup: &Lookup<'_>, cell: usize) -> String {
+pub(crate) fn cell_markdown(plan: &Plan, lookup: &Lookup<'_>, cell: usize) -> String {
     let tables = cell_tables(plan, lookup, cell);
     let mut s = String::new();
     let _ = writeln!(s, "### {}\n", cell_heading(plan, cell));
@@ -297,7 +297,7 @@ pub fn cell_markdown(plan: &Plan, lookup: &Lookup<'_>, cell: usize) -> String {
 /// diverged seed counted as +∞ and its 95% interval (the [`GridStat`] the grid figures
 /// draw), and its divergence rate; per later estimator the paired comparison with the first
 /// one. For `diverged`, the rate alone per estimator.
-pub fn grid_table(plan: &Plan, lookup: &Lookup<'_>, stats: &[GridStat], metric: Metric) -> Table {
+pub(crate) fn grid_table(plan: &Plan, lookup: &Lookup<'_>, stats: &[GridStat], metric: Metric) -> Table {
     let estimators = &plan.estimators;
     let rate_map = metric == Metric::Diverged;
     let by_key: HashMap<(usize, &str), &GridStat> =
@@ -336,7 +336,7 @@ pub fn grid_table(plan: &Plan, lookup: &Lookup<'_>, stats: &[GridStat], metric: 
 
 /// `median [low, high]` of a [`GridStat`], `∞` for a median that diverged, `-` without a
 /// value.
-pub fn median_interval(g: Option<&GridStat>) -> String {
+pub(crate) fn median_interval(g: Option<&GridStat>) -> String {
     let end = |v: f64| if v == f64::INFINITY { "∞".to_owned() } else { sig(v) };
     match g {
         Some(g) if g.value == f64::INFINITY => "∞".into(),

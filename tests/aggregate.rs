@@ -2,32 +2,9 @@
 //! pairing of seeds (the timing of aggregating very many seeds and cells is
 //! `benches/aggregate.rs`).
 
-use arekf_bench::aggregate::{RunRecord, aggregate};
-use arekf_bench::metrics::{Metric, RunMetrics};
-
-/// A run of `estimator` on `seed` in `cell` with every error metric `rmse`.
-fn run(cell: usize, estimator: &str, seed: u64, rmse: f64, diverged: bool) -> RunRecord {
-    RunRecord {
-        cell,
-        estimator: estimator.into(),
-        seed,
-        metrics: RunMetrics {
-            est_rmse: [rmse; 4],
-            track_rmse: [rmse; 2],
-            anees: 4.0 * rmse,
-            anis: 1.0,
-            robust_fraction: f64::NAN,
-            u_rms: 1.0 + rmse,
-            max_abs_u: 2.0,
-            diverged,
-            diverged_step: diverged.then_some(10),
-            diverged_reason: diverged.then_some(arekf_bench::metrics::DivergedReason::Threshold),
-            learned: arekf_bench::metrics::Learned::default(),
-            steps: if diverged { 9 } else { 100 },
-        },
-        wall_s: 0.0,
-    }
-}
+use crate::records::run;
+use arekf_bench::Metric;
+use arekf_bench::testing::aggregate::aggregate;
 
 fn close(a: f64, b: f64, tol: f64) -> bool {
     (a - b).abs() <= tol
@@ -38,7 +15,7 @@ fn close(a: f64, b: f64, tol: f64) -> bool {
 /// t(7; 0.975) = 2.364624, so the half-width is 1.78750 (the 0.95 quantile would give 1.4322).
 #[test]
 fn stats_of_match_known_mean_sd_and_t_interval() {
-    use arekf_bench::aggregate::Stats;
+    use arekf_bench::testing::aggregate::Stats;
     let s = Stats::of([2.0, 4.0, 4.0, 4.0, 5.0, 5.0, 7.0, 9.0, f64::NAN, f64::INFINITY]);
     assert_eq!(s.n, 8, "non-finite values are skipped");
     assert!(close(s.mean, 5.0, 1e-15), "{s:?}");
@@ -63,7 +40,7 @@ fn stats_of_match_known_mean_sd_and_t_interval() {
 /// 1 of 2).
 #[test]
 fn divergence_rate_has_a_wilson_interval() {
-    use arekf_bench::aggregate::Stats;
+    use arekf_bench::testing::aggregate::Stats;
     let cases = [
         (1, 2, 0.5, 0.094_531, 0.905_469),
         (0, 10, 0.0, 0.0, 0.277_533),
@@ -103,7 +80,7 @@ fn pairing_is_by_seed_and_divergence_is_reported_apart() {
         }
     }
     let (rows, paired) = aggregate(&records, 2, &estimators);
-    assert_eq!(rows.len(), 2 * 2 * (arekf_bench::aggregate::AGGREGATED.len() + 1));
+    assert_eq!(rows.len(), 2 * 2 * (arekf_bench::testing::aggregate::AGGREGATED.len() + 1));
     for cell in 0..2 {
         let p = paired.iter().find(|p| p.cell == cell && p.metric == Metric::EstRmseQ1).unwrap();
         assert_eq!((p.estimator.as_str(), p.baseline.as_str()), ("b", "a"));
@@ -117,9 +94,30 @@ fn pairing_is_by_seed_and_divergence_is_reported_apart() {
         assert!(close(p.win_rate, 2.0 / 3.0, 1e-15), "{p:?}");
     }
     // One cell at a time (as a sweep does) gives the same rows.
-    let (rows1, paired1) = arekf_bench::aggregate::aggregate_cell(&records, 1, &estimators);
+    let (rows1, paired1) = arekf_bench::testing::aggregate::aggregate_cell(&records, 1, &estimators);
     // (Compared as text: NaN, the mean of `robust_fraction` here, is not equal to itself.)
     let text = |x: &dyn std::fmt::Debug| format!("{x:?}");
     assert_eq!(text(&rows1), text(&rows.iter().filter(|r| r.cell == 1).collect::<Vec<_>>()));
     assert_eq!(text(&paired1), text(&paired.iter().filter(|p| p.cell == 1).collect::<Vec<_>>()));
+}
+
+/// A paired win needs a difference beyond the 1% tie tolerance: values 1e-6 apart tie (one
+/// half each), a halving wins.
+#[test]
+fn paired_wins_count_differences_below_one_percent_as_ties() {
+    let mut records = Vec::new();
+    for seed in 0..4 {
+        records.push(run(0, "a", seed, 0.01, false));
+        let b = if seed == 0 { 0.005 } else { 0.01 * (1.0 + 1e-6) };
+        records.push(run(0, "b", seed, b, false));
+    }
+    let (_, paired) = aggregate(&records, 1, &["a".to_string(), "b".to_string()]);
+    let p = paired.iter().find(|p| p.metric == Metric::EstRmseQ1).expect("b against a");
+    assert!(close(p.win_rate, (1.0 + 3.0 * 0.5) / 4.0, 1e-15), "{p:?}");
+    // A 2% difference is beyond the tolerance: b (worse) wins none.
+    let records: Vec<_> =
+        (0..4).flat_map(|s| [run(0, "a", s, 0.01, false), run(0, "b", s, 0.0102, false)]).collect();
+    let (_, paired) = aggregate(&records, 1, &["a".to_string(), "b".to_string()]);
+    let p = paired.iter().find(|p| p.metric == Metric::EstRmseQ1).expect("b against a");
+    assert!(close(p.win_rate, 0.0, 0.0), "{p:?}");
 }

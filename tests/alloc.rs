@@ -7,7 +7,7 @@ use arekf_bench::estimator::{
     Arekf, ArekfConfig, ArekfVariant, Ekf, Estimator, EstimatorConfig, MeasureMode, Measurement, Registry,
     SwitchTest, state_of, view4,
 };
-use arekf_bench::math::{Mat4, State, Vec2};
+use arekf_bench::{Mat4, State, Vec2};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
@@ -123,10 +123,10 @@ fn predict_and_update_do_not_allocate() {
 /// (MuJoCo's own stepping works in its preallocated arena.)
 #[test]
 fn closed_loop_steps_do_not_allocate() {
-    use arekf_bench::episode::{NoRecord, run_episode};
     use arekf_bench::plant::make_plant;
-    use arekf_bench::runner::Plan;
     use arekf_bench::scenario::{Grid, ScenarioSource};
+    use arekf_bench::testing::runner::Plan;
+    use arekf_bench::{NoRecord, run_episode};
     for scenario in ["paper", "nominal"] {
         let src = ScenarioSource::load(scenario).unwrap();
         let registry = Registry::new();
@@ -156,4 +156,42 @@ fn closed_loop_steps_do_not_allocate() {
             assert_eq!(n, 0, "{scenario}/{name}: {n} heap allocations in {} closed-loop steps", m.steps);
         }
     }
+}
+
+/// With the finite-difference bound (`--bound fd`) the closed loop's steps still make no Rust
+/// heap allocation: its scratch copy of the plant's data is made once, by `prepare_fd` (as at
+/// the start of a worker's first run), and each period's eight perturbed periods step it in
+/// MuJoCo's preallocated arena.
+#[test]
+fn closed_loop_steps_with_the_finite_difference_bound_do_not_allocate() {
+    use arekf_bench::plant::make_plant;
+    use arekf_bench::scenario::{Grid, ScenarioSource};
+    use arekf_bench::testing::runner::Plan;
+    use arekf_bench::{BoundMode, NoRecord, run_episode_with_bound};
+    let src = ScenarioSource::load("nominal").unwrap();
+    let registry = Registry::new();
+    let plan =
+        Plan::new(&registry, &src, &["duration=2".into()], Grid::default(), vec!["ekf".into()], vec![0])
+            .unwrap();
+    let cell = &plan.cells[0];
+    let (sc, cfg) = (&cell.scenario, cell.scenario.estimator_config());
+    let mut plant = make_plant(&cell.plant_spec()).unwrap();
+    assert!(plant.prepare_fd(), "the nominal MuJoCo plant takes the finite-difference bound");
+    let mut est = registry.build("ekf", &cfg, sc.estimator.tuning.get("ekf")).unwrap();
+    let mut metrics = None;
+    let n = allocations_in(|| {
+        metrics = Some(run_episode_with_bound(
+            sc,
+            &cell.timing,
+            plant.as_mut(),
+            est.as_mut(),
+            None,
+            7,
+            BoundMode::Fd,
+            &mut NoRecord,
+        ));
+    });
+    let m = metrics.unwrap();
+    assert!(m.steps > 100 && m.bound.iter().all(|v| v.is_finite()), "{m:?}");
+    assert_eq!(n, 0, "{n} heap allocations in {} closed-loop steps with the fd bound", m.steps);
 }

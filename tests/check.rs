@@ -57,7 +57,7 @@ fn team_model_passes_against_its_parameters_and_fails_against_table_i() {
     }
     assert_eq!(code(&args).0, Some(0), "--set nominal.* states the same parameters");
 
-    let (c, out, _) = code(&["check", "--model", &model, "--states", "300"]);
+    let (c, out, _) = code(&["check", "--model", &model, "--scenario", "nominal", "--states", "300"]);
     assert_eq!(c, Some(1), "{out}");
     for needle in ["OUT OF TOLERANCE", "m2 [kg]", "l1 [m]", "lc2 [m]", "damping q1"] {
         assert!(out.contains(needle), "{needle}: {out}");
@@ -132,6 +132,8 @@ fn junit_and_json_reports_of_a_failing_check_parse_with_the_expected_cases() {
         "check",
         "--model",
         &model,
+        "--scenario",
+        "nominal",
         "--states",
         "200",
         "--tol-bias",
@@ -242,7 +244,17 @@ fn broken_conventions_are_named() {
     ];
     for (tag, xml, needle) in cases {
         let model = tmp.file(&format!("{tag}.xml"), &xml);
-        let (c, out, err) = code(&["check", "--model", &model, "--states", "50", "--format", "json"]);
+        let (c, out, err) = code(&[
+            "check",
+            "--model",
+            &model,
+            "--scenario",
+            "nominal",
+            "--states",
+            "50",
+            "--format",
+            "json",
+        ]);
         assert_eq!(c, Some(1), "{tag}: {out}{err}");
         let json: serde_json::Value = serde_json::from_str(&out).unwrap();
         let broken = json["cases"][0]["broken"].as_array().unwrap();
@@ -255,11 +267,16 @@ fn broken_conventions_are_named() {
 
 /// Actuators that make ctrl differ from the applied torque: a position servo, a gain-2
 /// general actuator, a force-limited motor (the three that once fooled `run` and `sweep`),
-/// and activation dynamics, a control range, a gear, a bias and a joint-level force limit.
+/// and activation dynamics, a control range, a bias and a joint-level force limit (a plain
+/// motor with a gear is a torque source: ctrl = τ / gear).
 fn fooling_models() -> Vec<(&'static str, String, &'static str)> {
     let m2 = "<motor name=\"u2\" joint=\"q2\" gear=\"1\"/>";
     vec![
-        ("position", BUILTIN.replacen(m2, "<position name=\"u2\" joint=\"q2\" kp=\"50\"/>", 1), "gain 50"),
+        (
+            "position",
+            BUILTIN.replacen(m2, "<position name=\"u2\" joint=\"q2\" kp=\"50\"/>", 1),
+            "position servo",
+        ),
         ("gain2", BUILTIN.replacen(m2, "<general name=\"u2\" joint=\"q2\" gainprm=\"2\"/>", 1), "gain 2"),
         (
             "forcerange",
@@ -276,7 +293,6 @@ fn fooling_models() -> Vec<(&'static str, String, &'static str)> {
             BUILTIN.replacen(m2, "<motor name=\"u2\" joint=\"q2\" ctrlrange=\"-5 5\"/>", 1),
             "ctrlrange",
         ),
-        ("gear", BUILTIN.replacen(m2, "<motor name=\"u2\" joint=\"q2\" gear=\"2\"/>", 1), "gear 2"),
         (
             "bias",
             BUILTIN.replacen(
@@ -284,7 +300,7 @@ fn fooling_models() -> Vec<(&'static str, String, &'static str)> {
                 "<general name=\"u2\" joint=\"q2\" biastype=\"affine\" biasprm=\"0 0 -1\"/>",
                 1,
             ),
-            "bias",
+            "velocity servo",
         ),
         (
             "jointlimit",
@@ -300,7 +316,8 @@ fn fooling_models() -> Vec<(&'static str, String, &'static str)> {
 
 /// Every fooling actuator is refused by `run` (one line naming actuator `u2` and the problem,
 /// exit 2, no output folder), by `sweep` and by `check`; with `plant.actuators = "as-modelled"`
-/// `run` accepts it.
+/// `run` accepts it, except a position or velocity servo (it takes positions, not torques),
+/// which is refused even then, naming `bypass`, and runs with `plant.actuators = "bypass"`.
 #[test]
 fn fooling_actuators_are_refused_unless_the_scenario_opts_in() {
     let tmp = TempDir::new("fool");
@@ -323,10 +340,17 @@ fn fooling_actuators_are_refused_unless_the_scenario_opts_in() {
             "--out",
             out,
         ];
-        expect_bad_input(&run, &["actuator `u2`", needle, "as-modelled"]);
+        let servo = needle.ends_with("servo");
+        let way_out = if servo { "bypass" } else { "as-modelled" };
+        expect_bad_input(&run, &["actuator `u2`", needle, way_out]);
         assert!(!Path::new(out).exists(), "{tag}: refused run left {out}");
         let mut opted = run.to_vec();
         opted.extend(["--set", "plant.actuators=as-modelled"]);
+        if servo {
+            expect_bad_input(&opted, &["actuator `u2`", needle, "bypass"]);
+            opted.pop();
+            opted.push("plant.actuators=bypass");
+        }
         let (c, stdout, err) = code(&opted);
         assert_eq!(c, Some(0), "{tag}: opt-in refused: {err}");
         // Accepted: it runs (a position servo fed torques may well diverge: a result, not an error).

@@ -85,6 +85,8 @@ fn run_prints_table_and_writes_summary_aggregate_paired_timing_and_manifest() {
         .into_iter()
         .chain(METRICS)
         .chain(["diverged_reason", "m2_hat_final", "d1_hat_final", "d2_hat_final"])
+        .chain(["bound_q1", "bound_q2", "bound_dq1", "bound_dq2", "efficiency_q", "bound_flag"])
+        .chain(["ljung_box_q", "ljung_box_p"])
         .collect();
     assert_eq!(lines.next(), Some(header.join(",").as_str()));
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
@@ -97,7 +99,11 @@ fn run_prints_table_and_writes_summary_aggregate_paired_timing_and_manifest() {
         assert_eq!(r[0], "paper");
         assert_eq!(r[4 + METRICS.len() - 1], "200", "1 s / 5 ms steps");
         assert_eq!(r[4 + METRICS.len()], "", "no divergence reason for a completed run");
-        assert_eq!(&r[4 + METRICS.len() + 1..], ["", "", ""], "ekf and arekf learn no d̂ or m̂2");
+        assert_eq!(
+            &r[4 + METRICS.len() + 1..4 + METRICS.len() + 4],
+            ["", "", ""],
+            "ekf and arekf learn no d̂ or m̂2"
+        );
     }
 
     for (file, head) in [
@@ -125,14 +131,14 @@ fn traces_have_spec_columns_and_figures_are_drawn() {
     let out = tmp.path("out");
     ok(&["run", "--set", "duration=0.5", "--seeds", "1", "--traces", "--out", s(&out)]);
     let header = "t,q1,q2,dq1,dq2,y1,y2,y3,y4,q1_hat,q2_hat,dq1_hat,dq2_hat,p11,p22,p33,p44,\
-                  q1_d,q2_d,u1,u2,d1,d2,robust,sigma1,sigma2,u1_applied,u2_applied";
+                  q1_d,q2_d,u1,u2,d1,d2,robust,sigma1,sigma2,u1_applied,u2_applied,b11,b22,b33,b44,nees,nis,w1,w2,w3,w4";
     for e in ["ekf", "arekf"] {
         let text = read(out.join(format!("traces/{e}_seed0.csv")));
         let mut lines = text.lines();
         assert_eq!(lines.next(), Some(header), "{e}");
         let rows: Vec<&str> = lines.collect();
         assert_eq!(rows.len(), 100, "{e}: 0.5 s / 5 ms");
-        assert!(rows.iter().all(|r| r.split(',').count() == 28));
+        assert!(rows.iter().all(|r| r.split(',').count() == 38));
         // Plain torque sources: the applied torque is the commanded one, bit for bit.
         for r in &rows {
             let f: Vec<&str> = r.split(',').collect();
@@ -145,6 +151,24 @@ fn traces_have_spec_columns_and_figures_are_drawn() {
     assert!(!svgs.is_empty(), "no figures: {:?}", files_below(&out));
     for f in &svgs {
         assert!(read(out.join("figures").join(f)).contains("<svg"), "{f} is not an SVG");
+    }
+    // The consistency figure of each run (both filters have a covariance): the error with its
+    // ±2σ and ±3σ of P per state, NEES and NIS with their χ² intervals, the whitened
+    // innovation's autocorrelation with its white-noise band.
+    for e in ["ekf", "arekf"] {
+        let svg = read(out.join(format!("figures/seed0_{e}_consistency.svg")));
+        for text in [
+            format!("Consistency of {e} (seed 0)"),
+            "q1_hat − q1 [rad]".into(),
+            "dq2_hat − dq2 [rad/s]".into(),
+            "95% of χ²(4): 0.4844–11.14".into(),
+            "95% of χ²(4)/4: 0.1211–2.786".into(),
+            "lag [periods]".into(),
+            "component 4 of L⁻¹ν".into(),
+            "±1.96/√n = ±0.196".into(),
+        ] {
+            assert!(svg.contains(&text), "{e}: `{text}` missing");
+        }
     }
 }
 
@@ -327,7 +351,7 @@ fn check_exits_1_on_an_edited_model_and_2_on_a_missing_file() {
     let path = tmp.path("edited.xml");
     std::fs::write(&path, edited).expect("write model");
 
-    let out = bench(&["check", "--model", s(&path), "--states", "200"]);
+    let out = bench(&["check", "--model", s(&path), "--scenario", "nominal", "--states", "200"]);
     assert_eq!(out.status.code(), Some(1), "edited model: {}", String::from_utf8_lossy(&out.stdout));
 
     expect_bad_input(&["check", "--model", s(&tmp.path("missing.xml")), "--states", "200"], &["missing.xml"]);
@@ -437,17 +461,21 @@ fn closed_stdout_is_not_a_crash() {
     assert!(out.join("summary.csv").is_file());
 }
 
-/// A model whose actuators are not plain joint torques (gear 2, or control limits) is
-/// rejected with one line, since ctrl would no longer be the torque the controller computed.
+/// A model whose actuators are not plain joint torques (control limits) is rejected with one
+/// line, since ctrl would no longer be the torque the controller computed; a plain motor with
+/// gear 2 is a torque source (ctrl = τ / gear) and passes `check`.
 #[test]
 fn model_with_geared_or_limited_actuators_is_rejected() {
     let tmp = TempDir::new("gear");
     let base = include_str!("../models/two_link.xml");
     for (name, edited) in [
-        ("gear.xml", base.replace("joint=\"q2\" gear=\"1\"", "joint=\"q2\" gear=\"2\"")),
         (
             "limited.xml",
             base.replace("joint=\"q1\" gear=\"1\"", "joint=\"q1\" gear=\"1\" ctrlrange=\"-5 5\""),
+        ),
+        (
+            "forcelimited.xml",
+            base.replace("joint=\"q2\" gear=\"1\"", "joint=\"q2\" gear=\"2\" forcerange=\"-5 5\""),
         ),
     ] {
         assert_ne!(edited, base, "{name}: the edit must apply");
@@ -459,6 +487,10 @@ fn model_with_geared_or_limited_actuators_is_rejected() {
         assert_eq!(err.lines().count(), 1, "{err}");
         assert!(err.contains("actuator"), "{err}");
     }
+    let geared = tmp.path("gear.xml");
+    std::fs::write(&geared, base.replace("joint=\"q2\" gear=\"1\"", "joint=\"q2\" gear=\"2\"")).unwrap();
+    let r = bench(&["check", "--model", s(&geared), "--states", "200"]);
+    assert_eq!(r.status.code(), Some(0), "{}", String::from_utf8_lossy(&r.stdout));
 }
 
 /// `run --traces` twice into one folder: the second run's figures and traces are its own

@@ -6,14 +6,15 @@
 //! keeps what each test needs. Numbers quoted in comments were measured with the code as it was
 //! when the tests were written (MuJoCo 3.17.0, RK4, timestep 1 ms, Ts = 5 ms).
 
-use arekf_bench::arm::ArmParams;
-use arekf_bench::episode::{Recorder, StepRecord, run_episode};
+use arekf_bench::ArmParams;
 use arekf_bench::estimator::Estimator;
-use arekf_bench::math::{State, Vec2, positions, velocities};
-use arekf_bench::metrics::{Metric, RunMetrics};
 use arekf_bench::plant::make_plant;
-use arekf_bench::runner::{Plan, plant_spec};
 use arekf_bench::scenario::{Grid, ScenarioSource};
+use arekf_bench::testing::math::{positions, velocities};
+use arekf_bench::testing::runner::{Plan, plant_spec};
+use arekf_bench::{Metric, RunMetrics};
+use arekf_bench::{Recorder, StepRecord, run_episode};
+use arekf_bench::{State, Vec2};
 
 /// What one step of the loop looked like, as far as these tests care.
 #[derive(Debug, Clone, Copy)]
@@ -194,7 +195,7 @@ fn ekf_is_chi_square_consistent_in_the_nominal_mujoco_loop() {
     assert_eq!(p.cells[0].timing.steps, 2000);
     let (mut anees, mut anis) = (Vec::new(), Vec::new());
     for seed in 0..SEEDS {
-        let m = episode(&p, "ekf", seed, &mut arekf_bench::episode::NoRecord);
+        let m = episode(&p, "ekf", seed, &mut arekf_bench::NoRecord);
         assert!(!m.diverged, "seed {seed} diverged");
         anees.push(m.anees);
         anis.push(m.anis);
@@ -242,8 +243,8 @@ fn analytic_engine_gives_the_same_ekf_rmse_as_mujoco_on_the_nominal_scenario() {
     let an = plan("nominal", &["plant.engine=analytic"], &["ekf"], 0..2);
     assert_eq!(an.cells[0].timing, mj.cells[0].timing);
     for seed in 0..2 {
-        let a = episode(&mj, "ekf", seed, &mut arekf_bench::episode::NoRecord);
-        let b = episode(&an, "ekf", seed, &mut arekf_bench::episode::NoRecord);
+        let a = episode(&mj, "ekf", seed, &mut arekf_bench::NoRecord);
+        let b = episode(&an, "ekf", seed, &mut arekf_bench::NoRecord);
         assert!(!a.diverged && !b.diverged);
         assert_eq!(a.steps, b.steps);
         for i in 0..4 {
@@ -305,7 +306,7 @@ fn huge_initial_estimate_error_diverges_at_step_one_without_panicking() {
         0..1,
     );
     for e in ["ekf", "arekf"] {
-        let m = episode(&p, e, 0, &mut arekf_bench::episode::NoRecord);
+        let m = episode(&p, e, 0, &mut arekf_bench::NoRecord);
         assert!(m.diverged, "{e}: {m:?}");
         assert_eq!(m.diverged_step, Some(1), "{e}");
         assert_eq!(m.steps, 0, "{e}");
@@ -317,8 +318,8 @@ fn huge_initial_estimate_error_diverges_at_step_one_without_panicking() {
 /// backward-difference velocity is noisy (√(2·1e-3)/0.005 ≈ 9 rad/s) but never "diverged".
 #[test]
 fn raw_baseline_with_position_sensing_is_not_flagged_diverged() {
-    use arekf_bench::runner::Plan;
     use arekf_bench::scenario::{Grid, ScenarioSource};
+    use arekf_bench::testing::runner::Plan;
     let src = ScenarioSource::load("paper").unwrap();
     let sets = ["duration=2".to_string(), "sensor.measure=position".to_string()];
     let plan = Plan::new(
@@ -341,8 +342,8 @@ fn raw_baseline_with_position_sensing_is_not_flagged_diverged() {
 /// win rate use only seeds where both completed; divergence of one side is counted apart.
 #[test]
 fn paired_ratios_skip_diverged_seeds_and_count_them_apart() {
-    use arekf_bench::aggregate::{RunRecord, aggregate};
-    use arekf_bench::metrics::RunMetrics;
+    use arekf_bench::RunMetrics;
+    use arekf_bench::testing::aggregate::{RunRecord, aggregate};
     let run = |estimator: &str, seed: u64, rmse: f64, diverged: bool| RunRecord {
         cell: 0,
         estimator: estimator.into(),
@@ -357,11 +358,16 @@ fn paired_ratios_skip_diverged_seeds_and_count_them_apart() {
             max_abs_u: 1.0,
             diverged,
             diverged_step: diverged.then_some(10),
-            diverged_reason: diverged.then_some(arekf_bench::metrics::DivergedReason::Threshold),
+            diverged_reason: diverged.then_some(arekf_bench::DivergedReason::Threshold),
             steps: if diverged { 9 } else { 100 },
-            learned: arekf_bench::metrics::Learned::default(),
+            learned: arekf_bench::Learned::default(),
+            bound: [f64::NAN; 4],
+            bound_flag: arekf_bench::BoundFlag::NotApplicable,
+            ljung_box: [f64::NAN; 2],
+            prediction: arekf_bench::Prediction::NONE,
         },
         wall_s: 0.0,
+        filter_s: 0.0,
     };
     // Seed 0: both complete, b better. Seed 1: a diverged early with a small (truncated) RMSE.
     let records = vec![

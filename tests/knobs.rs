@@ -17,15 +17,18 @@
 
 use crate::support::Arm2;
 use crate::support::crate_file;
-use arekf_bench::control::{ControllerConfig, RefSample};
-use arekf_bench::episode::{Recorder, StepRecord, run_episode};
+use arekf_bench::RunMetrics;
 use arekf_bench::estimator::{Branch, Estimator};
-use arekf_bench::math::{Mat4, State, Vec2, positions};
-use arekf_bench::metrics::RunMetrics;
 use arekf_bench::plant::make_plant;
-use arekf_bench::runner::{Plan, plant_spec};
+use arekf_bench::scenario::ControllerConfig;
+use arekf_bench::scenario::{DisturbanceConfig, DisturbanceKind};
 use arekf_bench::scenario::{Grid, ScenarioSource};
-use arekf_bench::sensor::{Disturbance, DisturbanceConfig, DisturbanceKind};
+use arekf_bench::testing::control::RefSample;
+use arekf_bench::testing::math::positions;
+use arekf_bench::testing::runner::{Plan, plant_spec};
+use arekf_bench::testing::sensor::Disturbance;
+use arekf_bench::{Mat4, State, Vec2};
+use arekf_bench::{Recorder, StepRecord, run_episode};
 
 /// One recorded step of the loop.
 #[derive(Debug, Clone, Copy)]

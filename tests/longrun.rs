@@ -189,7 +189,7 @@ fn second_writer_into_a_folder_in_use_is_refused() {
 /// unless forced.
 #[test]
 fn lock_takes_over_a_dead_local_process_and_respects_another_host() {
-    use arekf_bench::longrun::{LOCK_FILE, OutputLock, host_name};
+    use arekf_bench::testing::longrun::{LOCK_FILE, OutputLock, host_name};
     let tmp = TempDir::new("stale");
     let dir = tmp.path("d");
     std::fs::create_dir_all(&dir).unwrap();
@@ -368,7 +368,7 @@ fn gnu_parallel_shards_merge_to_the_unsharded_sweep_and_merge_checks_each_slice(
 /// its previous manifest listed and leaves a user's own files there alone.
 #[test]
 fn unpublished_files_never_reach_the_folder_and_traces_keep_user_files() {
-    use arekf_bench::output::Publisher;
+    use arekf_bench::testing::output::Publisher;
     let tmp = TempDir::new("unpublished");
     let out = tmp.path("out");
     let args: Vec<String> = ["run", "--set", "duration=0.2", "--seeds", "2", "--traces", "--out", s(&out)]

@@ -2,7 +2,9 @@
 //! Each test is named after the physics or interface fact it checks.
 
 mod aggregate;
+mod arms;
 mod badinput;
+mod bound;
 mod check;
 mod cli;
 mod closed_loop;
@@ -14,6 +16,8 @@ mod layers;
 mod longrun;
 mod plant;
 mod plugin;
+mod records;
+mod replay;
 mod scenario;
 mod shard_auto;
 mod silent_check;

@@ -12,13 +12,14 @@
 //! three orders of magnitude above what is measured (noted in each test) and many orders below
 //! what any parameter error produces (a 1 g change in m2 moves D by ≈ 6e-5 kg·m²).
 
+use arekf_bench::ArmParams;
 use arekf_bench::Error;
-use arekf_bench::arm::ArmParams;
-use arekf_bench::check::{CheckOptions, check_model, random_state};
-use arekf_bench::math::{Mat2, State, Vec2, positions, velocities};
 use arekf_bench::plant::{
     AnalyticPlant, BUILTIN_MODEL, Integrator, MujocoPlant, PerJoint, Plant, PlantOverrides,
 };
+use arekf_bench::testing::check::{CheckOptions, check_model, random_state};
+use arekf_bench::testing::math::{positions, velocities};
+use arekf_bench::{Mat2, State, Vec2};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
@@ -188,7 +189,8 @@ fn mujoco_qacc_equals_analytic_forward_dynamics_under_torques_and_disturbances()
 /// as the analytic model with the same parameter predicts: mass matrix, bias and `qacc` agree
 /// with `overrides.apply_to(Table I)` to round-off, while they differ from Table I by far more,
 /// so the override really took effect. Checked for each of m1, m2, I1, I2, lc1, lc2 alone and
-/// for all of them together (m2 = 1.5 kg is the `paper` scenario's payload).
+/// for all of them together (m2 = 1.5 kg was the `paper` scenario's payload, now
+/// `payload = 0.5`), and for a payload at link 2's centre of mass and one off it.
 ///
 /// Tolerances as for Table I (1e-10; measured D ≤ 8.9e-16, bias ≤ 7.1e-15, qacc ≤ 1.4e-13 over
 /// all seven cases). The "differs" bound, 1e-3, is far below
@@ -204,6 +206,16 @@ fn mass_and_geometry_overrides_change_mujoco_as_the_analytic_model_predicts() {
         ("m1 = 1.3", PlantOverrides { m1: Some(1.3), ..Default::default() }),
         ("lc1 = 0.2", PlantOverrides { lc1: Some(0.2), ..Default::default() }),
         ("I1 = 0.4", PlantOverrides { i1: Some(0.4), ..Default::default() }),
+        ("payload 0.5", PlantOverrides { payload: Some(0.5), ..Default::default() }),
+        (
+            "payload 0.8 at (0.1, -0.05) on lc2 = 0.3",
+            PlantOverrides {
+                payload: Some(0.8),
+                payload_offset: Some([0.1, -0.05]),
+                lc2: Some(0.3),
+                ..Default::default()
+            },
+        ),
         (
             "all six",
             PlantOverrides {
@@ -650,7 +662,7 @@ fn bad_models_are_one_line_model_errors_not_panics() {
 /// dotted key; valid overrides pass; `MujocoPlant::new` refuses the same overrides.
 #[test]
 fn plant_overrides_validate_rejects_bad_values_naming_the_key() {
-    let bad: [(&str, PlantOverrides); 12] = [
+    let bad: [(&str, PlantOverrides); 15] = [
         ("plant.m1", PlantOverrides { m1: Some(-1.0), ..Default::default() }),
         ("plant.m2", PlantOverrides { m2: Some(f64::NAN), ..Default::default() }),
         ("plant.m2", PlantOverrides { m2: Some(-0.5), ..Default::default() }),
@@ -666,6 +678,16 @@ fn plant_overrides_validate_rejects_bad_values_naming_the_key() {
             PlantOverrides { frictionloss: Some(PerJoint::from(f64::NAN)), ..Default::default() },
         ),
         ("plant.armature", PlantOverrides { armature: Some(PerJoint::from(-0.01)), ..Default::default() }),
+        ("plant.payload", PlantOverrides { payload: Some(-0.5), ..Default::default() }),
+        ("plant.payload", PlantOverrides { payload: Some(f64::NAN), ..Default::default() }),
+        (
+            "plant.payload_offset",
+            PlantOverrides {
+                payload: Some(0.5),
+                payload_offset: Some([0.1, f64::NAN]),
+                ..Default::default()
+            },
+        ),
     ];
     for (key, o) in bad {
         match o.validate("plant") {
@@ -697,6 +719,8 @@ fn plant_overrides_validate_rejects_bad_values_naming_the_key() {
         damping: Some(PerJoint::from(0.0)),
         frictionloss: Some(PerJoint::from(0.1)),
         armature: Some(PerJoint::from(0.0)),
+        payload: Some(0.0),
+        payload_offset: Some([0.1, -0.2]),
     };
     assert!(good.validate("plant").is_ok());
     assert!(PlantOverrides::default().validate("plant").is_ok());

@@ -7,7 +7,7 @@
 
 use crate::support::{BIN, bench, read, s};
 use arekf_bench::estimator::{Discretization, ProcessModel};
-use arekf_bench::math::{State, Vec2};
+use arekf_bench::{State, Vec2};
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -16,12 +16,21 @@ use crate::support::{Gate, TempDir, estimator_names, gate};
 
 /// The summary rows of `estimator`, without the estimator column.
 fn rows_of(summary: &str, estimator: &str) -> Vec<String> {
+    // The last two columns, ljung_box_q and ljung_box_p, need the innovation and its
+    // covariance, which the protocol does not carry (a plug-in sends its NIS): empty for
+    // plug-ins (docs/plugin-protocol.md), so left out of the comparison.
+    let whiteness = summary.lines().next().map_or(0, |h| h.split(',').count() - 2);
     summary
         .lines()
         .skip(1)
         .filter(|l| l.split(',').nth(2) == Some(estimator))
         .map(|l| {
-            l.split(',').enumerate().filter(|(i, _)| *i != 2).map(|(_, f)| f).collect::<Vec<_>>().join(",")
+            l.split(',')
+                .enumerate()
+                .filter(|(i, _)| *i != 2 && *i < whiteness)
+                .map(|(_, f)| f)
+                .collect::<Vec<_>>()
+                .join(",")
         })
         .collect()
 }
@@ -93,7 +102,8 @@ fn served_builtins_give_byte_identical_metrics_and_jobs_do_not_matter() {
         assert_eq!(inproc.len(), 2);
         assert_eq!(inproc, served, "{b} served over the protocol differs from in-process");
     }
-    // Position-only readings (m = 2) too.
+    // Position-only readings (m = 2) too, over protocol version 1 (a frame without the period).
+    let v1 = format!("exec:{BIN} plugin ekf --protocol 1");
     let out = tmp.path("pos");
     let o = bench(&[
         "run",
@@ -108,7 +118,7 @@ fn served_builtins_give_byte_identical_metrics_and_jobs_do_not_matter() {
         "--estimator",
         "ekf",
         "--estimator",
-        &specs[0],
+        &v1,
         "--out",
         s(&out),
     ]);
@@ -327,28 +337,39 @@ fn python_arm_model_matches_the_rust_model_to_round_off() {
             )
         })
         .collect();
+    // Table I's form, and an arm in its own frames (the additive init keys).
+    let frames = [
+        ("", (0.0, 0.0, -std::f64::consts::FRAC_PI_2, [0.0, 0.0], [1.0, 1.0])),
+        (
+            r#", "lc1_perp": 0.02, "lc2_perp": -0.03, "gravity_angle": -1.2, "offset": [0.1, -0.4], "sign": [1.0, -1.0]"#,
+            (0.02, -0.03, -1.2, [0.1, -0.4], [1.0, -1.0]),
+        ),
+    ];
     for (disc, name) in [(Discretization::Euler, "euler"), (Discretization::Rk4, "rk4")] {
-        let mut params = arekf_bench::arm::ArmParams::table_i();
-        params.m2 = 1.5;
-        params.damping = [0.1, 0.05];
-        params.armature = [0.01, 0.02];
-        let model = ProcessModel { params, ts: 0.005, discretization: disc };
-        let cfg = format!(
-            r#"{{"ts": 0.005, "discretization": "{name}", "m": 4, "nominal": {{"m1": 1.0, "m2": 1.5, "I1": 0.25, "I2": 0.25, "l1": 0.5, "lc1": 0.25, "lc2": 0.25, "g": 9.81, "damping": [0.1, 0.05], "armature": [0.01, 0.02]}}}}"#
-        );
-        for ((x, u), (xn_py, f_py)) in cases.iter().zip(python_model(&cfg, &cases)) {
-            let (xn, f) = model.propagate(x, u);
-            for i in 0..4 {
-                assert!(
-                    (xn[i] - xn_py[i]).abs() <= 1e-13 * (1.0 + xn[i].abs()),
-                    "{name} x {x:?}: {xn} vs {xn_py}"
-                );
-                for j in 0..4 {
-                    let (a, b) = (f[(i, j)], f_py[4 * i + j]);
+        for (keys, (lc1_perp, lc2_perp, gravity_angle, offset, sign)) in frames {
+            let mut params = arekf_bench::ArmParams::table_i();
+            params.m2 = 1.5;
+            params.damping = [0.1, 0.05];
+            params.armature = [0.01, 0.02];
+            params = arekf_bench::ArmParams { lc1_perp, lc2_perp, gravity_angle, offset, sign, ..params };
+            let model = ProcessModel { params, ts: 0.005, discretization: disc };
+            let cfg = format!(
+                r#"{{"ts": 0.005, "discretization": "{name}", "m": 4, "nominal": {{"m1": 1.0, "m2": 1.5, "I1": 0.25, "I2": 0.25, "l1": 0.5, "lc1": 0.25, "lc2": 0.25, "g": 9.81, "damping": [0.1, 0.05], "armature": [0.01, 0.02]{keys}}}}}"#
+            );
+            for ((x, u), (xn_py, f_py)) in cases.iter().zip(python_model(&cfg, &cases)) {
+                let (xn, f) = model.propagate(x, u);
+                for i in 0..4 {
                     assert!(
-                        (a - b).abs() <= 1e-12 * (1.0 + a.abs()),
-                        "{name} F[{i},{j}] at {x:?}: {a} vs {b}"
+                        (xn[i] - xn_py[i]).abs() <= 1e-13 * (1.0 + xn[i].abs()),
+                        "{name} x {x:?}: {xn} vs {xn_py}"
                     );
+                    for j in 0..4 {
+                        let (a, b) = (f[(i, j)], f_py[4 * i + j]);
+                        assert!(
+                            (a - b).abs() <= 1e-12 * (1.0 + a.abs()),
+                            "{name} F[{i},{j}] at {x:?}: {a} vs {b}"
+                        );
+                    }
                 }
             }
         }

@@ -7,16 +7,16 @@
 
 use crate::support::crate_file;
 use arekf_bench::Error;
-use arekf_bench::control::{Feedback, ReferenceKind, Switching};
 use arekf_bench::estimator::{
     ArekfConfig, ArekfVariant, DekfConfig, Discretization, DmekfConfig, HuberConfig, IaeConfig, ImmConfig,
     ImmModeKind, MeasureMode, SageHusaConfig, StfConfig, SwitchTest, Tuning, UkfConfig, VbakfConfig,
     VbrConfig,
 };
 use arekf_bench::plant::{ActuatorPolicy, Integrator};
-use arekf_bench::runner::Plan;
+use arekf_bench::scenario::DisturbanceKind;
 use arekf_bench::scenario::{Engine, Grid, GridAxis, Scenario, ScenarioSource, Variance};
-use arekf_bench::sensor::DisturbanceKind;
+use arekf_bench::scenario::{Feedback, ReferenceKind, Switching};
+use arekf_bench::testing::runner::Plan;
 
 /// Resolves preset or file `name` with `sets` applied.
 fn resolve(name: &str, sets: &[&str]) -> arekf_bench::Result<Scenario> {
@@ -58,7 +58,7 @@ fn paper_preset_resolves_to_the_default_scenario() {
     });
     // And the default is the paper's setup.
     let d = Scenario::default();
-    assert_eq!(d.plant.m2, Some(1.5));
+    assert_eq!((d.plant.m2, d.plant.payload), (None, Some(0.5)));
     assert_eq!(d.nominal.m2, 1.0);
     assert_eq!(d.disturbance.kind, DisturbanceKind::Constant);
     assert_eq!(d.disturbance.torque, [1.0, 0.5]);
@@ -74,7 +74,7 @@ fn paper_preset_resolves_to_the_default_scenario() {
 fn nominal_preset_has_table_i_plant_no_disturbance_and_true_filter_noise() {
     let sc = resolve("nominal", &[]).expect("nominal resolves");
     assert_eq!(sc.name, "nominal");
-    assert_eq!(sc.plant.m2, Some(1.0));
+    assert_eq!((sc.plant.m2, sc.plant.payload), (None, Some(0.0)));
     assert_eq!(sc.nominal.m2, 1.0);
     assert_eq!(sc.disturbance.kind, DisturbanceKind::None);
     assert_eq!(sc.noise.process_filter.diag(), sc.noise.process_true.diag());
@@ -163,6 +163,14 @@ fn every_documented_key_is_accepted_by_set_and_lands_in_its_field() {
         // The analytic model has no dry friction: 0 is the only value it accepts.
         ("nominal.frictionloss=0", |s| s.nominal.frictionloss == 0.0),
         ("nominal.armature=0.01", |s| s.nominal.armature == 0.01),
+        ("nominal.lc1_perp=0.01", |s| s.nominal.lc1_perp == 0.01),
+        ("nominal.lc2_perp=-0.02", |s| s.nominal.lc2_perp == -0.02),
+        ("nominal.g=0", |s| s.nominal.g == 0.0),
+        ("nominal.gravity_angle=-1.2", |s| s.nominal.gravity_angle == -1.2),
+        ("nominal.offset=[0.1,-0.4]", |s| s.nominal.offset == [0.1, -0.4]),
+        ("nominal.sign=[1,-1]", |s| s.nominal.sign == [1.0, -1.0]),
+        // The built-in model's extracted arm is Table I: the nominal stays Table I's.
+        ("nominal.from_model=true", |s| s.nominal.from_model && s.nominal.params() == arekf_bench::ArmParams::table_i()),
         ("noise.process_true=2e-5", |s| s.noise.process_true.diag() == Variance::Scalar(2e-5).diag()),
         ("noise.measurement_true=[1e-3, 1e-3, 2e-3, 2e-3]", |s| {
             s.noise.measurement_true == Variance::Diagonal([1e-3, 1e-3, 2e-3, 2e-3])
@@ -236,6 +244,9 @@ fn every_documented_key_is_accepted_by_set_and_lands_in_its_field() {
         ("estimator.iae.adapt_q=false", |s| !tuned::<IaeConfig>(s, "iae").adapt_q),
         ("metrics.t_settle=1", |s| s.metrics.t_settle == 1.0),
         ("metrics.divergence_threshold=1", |s| s.metrics.divergence_threshold == 1.0),
+        ("replay.columns={ y1 = { column = \"enc1\", scale = 0.5 } }", |s| {
+            s.replay.columns.get("y1").is_some_and(|c| c.column == "enc1" && c.scale == 0.5)
+        }),
     ];
     // Keys only a scenario file can give.
     let file_only = ["base"];
@@ -257,17 +268,24 @@ fn every_documented_key_is_accepted_by_set_and_lands_in_its_field() {
         if *assignment != "nominal.frictionloss=0" {
             assert_ne!(sc, paper, "--set {assignment} changed nothing");
         }
-        // The whole plan (timing, model) accepts it too.
+        // The whole plan (timing, model) accepts it too, but for a nominal g other than the
+        // model's gravity, which `run` refuses naming the gravity convention (the nominal model
+        // would not be the file's arm in Table I's frames; `nominal.from_model` takes the file's).
         let src = ScenarioSource::load("paper").expect("paper");
-        Plan::new(
+        let plan = Plan::new(
             &arekf_bench::estimator::Registry::new(),
             &src,
             &[assignment.to_string()],
             Grid::default(),
             vec!["ekf".into()],
             vec![0],
-        )
-        .unwrap_or_else(|e| panic!("plan with --set {assignment}: {e}"));
+        );
+        if *assignment == "nominal.g=0" {
+            let e = plan.expect_err("nominal.g = 0 against the built-in model's gravity").to_string();
+            assert!(e.contains("gravity"), "{e}");
+        } else {
+            plan.unwrap_or_else(|e| panic!("plan with --set {assignment}: {e}"));
+        }
     }
     assert_eq!(
         resolve("paper", &["plant.model=models/two_link.xml"]).expect("model").plant.model,
@@ -425,7 +443,7 @@ fn registered_estimator_reads_its_own_tuning_table() {
     assert!(!registry.suite_names().contains(&"gains".to_string()));
     assert!(!registry.suite_names().contains(&"truth".to_string()));
     assert!(registry.suite_names().contains(&"raw".to_string()));
-    let help = match arekf_bench::cli::parse_with(&registry, ["arekf-bench", "run", "--help"]) {
+    let help = match arekf_bench::testing::cli::parse_with(&registry, ["arekf-bench", "run", "--help"]) {
         Err(e) => e.render().to_string(),
         Ok(_) => panic!("--help is not a command"),
     };

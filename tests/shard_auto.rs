@@ -1,6 +1,6 @@
 //! `--shard auto`: the shard of a batch scheduler's task, from its environment (docs/long-runs.md).
 
-use arekf_bench::longrun::parse_shard_in;
+use arekf_bench::testing::longrun::parse_shard_in;
 use std::collections::HashMap;
 use std::process::Command;
 

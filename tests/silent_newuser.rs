@@ -93,3 +93,76 @@ fn unusable_out_and_plot_folders_are_named() {
     let tmp = TempDir::new("plot-empty");
     expect_bad_input(&["plot", tmp.0.to_str().unwrap()], &["plot", "traces/"]);
 }
+
+/// A command that fails or is stopped before it publishes leaves no new `--out` behind: a
+/// `merge` whose shard lacks its `summary.csv` (refused before anything is written), and the
+/// parents it would have created with it.
+#[test]
+fn a_refused_merge_leaves_no_new_out_folder() {
+    let tmp = TempDir::new("merge-no-out");
+    let shard = |i: usize| {
+        let dir = tmp.path(&format!("s{i}"));
+        let r = bench(&[
+            "sweep",
+            "--scenario",
+            "nominal",
+            "--grid",
+            "plant.m2=1,2",
+            "--estimator",
+            "ekf",
+            "--seeds",
+            "1",
+            "--set",
+            "duration=0.05",
+            "--shard",
+            &format!("{i}/2"),
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        dir
+    };
+    let (s0, s1) = (shard(0), shard(1));
+    std::fs::remove_file(s1.join("summary.csv")).unwrap();
+    let out = tmp.path("new/merged");
+    expect_bad_input(
+        &["merge", "--out", out.to_str().unwrap(), s0.to_str().unwrap(), s1.to_str().unwrap()],
+        &["summary.csv"],
+    );
+    assert!(!tmp.path("new").exists(), "a refused merge left its --out (or a parent) behind");
+}
+
+/// `--scenario` reads any existing path that is not a folder: a pipe such as `<(…)` or
+/// /dev/stdin, not only a regular file (it was "no such file").
+#[test]
+fn a_scenario_can_come_from_a_pipe() {
+    use std::io::Write;
+    let tmp = TempDir::new("scenario-pipe");
+    let out = tmp.path("out");
+    let mut child = std::process::Command::new(crate::support::BIN)
+        .args(["run", "--scenario", "/dev/stdin", "--estimator", "raw", "--seeds", "1", "--out"])
+        .arg(&out)
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    child.stdin.take().unwrap().write_all(b"base = \"nominal\"\nduration = 0.05\n").unwrap();
+    let r = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&r.stdout);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(stdout.starts_with("scenario stdin (1 seed, T = 0.05 s"), "{stdout}");
+}
+
+/// An outlier so large that a reading's square overflows made the raw reading's RMSE +inf,
+/// which the aggregates (means of the finite values) silently dropped: `--seeds 8` printed a
+/// mean over 7. `sensor.outlier_size` is now bounded like the other magnitudes (1e6).
+#[test]
+fn an_outlier_size_beyond_1e6_is_refused() {
+    for v in ["1e300", "1e7", "nan", "-1"] {
+        expect_bad_input(
+            &["run", "--seeds", "1", "--set", "duration=0.05", "--set", &format!("sensor.outlier_size={v}")],
+            &["sensor.outlier_size"],
+        );
+    }
+}

@@ -9,8 +9,9 @@
 
 use crate::support::TempDir;
 use crate::support::{bench, read, s};
-use arekf_bench::metrics::{DivergedReason, RunMetrics};
-use arekf_bench::suite::{self, ReportMeta, SuiteRun};
+use arekf_bench::testing::suite;
+use arekf_bench::testing::suite::{ReportMeta, SuiteRun};
+use arekf_bench::{DivergedReason, RunMetrics};
 use std::path::Path;
 use std::process::Output;
 use std::time::{Duration, Instant};
@@ -197,10 +198,15 @@ fn suite_run(scenario: &str, estimator: &str, seed: u64, q: f64, reason: Option<
             diverged: reason.is_some(),
             diverged_step: reason.map(|_| 10),
             diverged_reason: reason,
-            learned: arekf_bench::metrics::Learned::default(),
+            learned: arekf_bench::Learned::default(),
+            bound: [f64::NAN; 4],
+            bound_flag: arekf_bench::BoundFlag::NotApplicable,
+            ljung_box: [f64::NAN; 2],
+            prediction: arekf_bench::Prediction::NONE,
             steps: 100,
         },
         us_per_step: 1.0,
+        filter_us_per_step: 0.5,
     }
 }
 
@@ -221,9 +227,10 @@ fn a_plugin_with_failed_runs_is_left_out_of_ranks_and_ratios_and_marked_failed()
     let s1 = |e: &str| lb.score(0, e).expect("scored").clone();
     assert_eq!(s1("plug").failed, 1);
     assert!(s1("plug").rank.is_nan() && s1("plug").ratio_to_raw.is_none());
-    assert_eq!((s1("ekf").rank, s1("raw").rank), (1.0, 2.0), "ranked as if plug were not there");
-    // In s2, where it did not fail, it is ranked as usual.
-    assert_eq!(lb.score(1, "plug").expect("scored").rank, 1.0);
+    // With 3 seeds no pair can differ: the two ranked share (1 + 2)/2, as if plug were not there.
+    assert_eq!((s1("ekf").rank, s1("raw").rank), (1.5, 1.5), "ranked as if plug were not there");
+    // In s2, where it did not fail, it is ranked as usual: three in one group.
+    assert_eq!(lb.score(1, "plug").expect("scored").rank, 2.0);
     let last = lb.rows.last().expect("rows");
     assert_eq!((last.estimator.as_str(), last.failed_runs, last.runs), ("plug", 1, 6));
     assert_eq!(lb.failed_rows(), 1);

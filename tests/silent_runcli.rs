@@ -147,7 +147,8 @@ fn run_shows_progress_and_on_sigint_exits_130_with_one_line_leaving_the_folder_u
     assert_eq!(snapshot(&out), before, "the folder is exactly as before the interrupted run");
 }
 
-/// SIGTERM stops `run` like Ctrl-C: status 130, one line, the (new) folder left empty.
+/// SIGTERM stops `run` like Ctrl-C: status 130, one line, and the new folder it created is
+/// removed again (the folder is as it was: absent).
 #[test]
 fn run_on_sigterm_exits_130_with_one_line_and_leaves_no_stage_folder_or_lock() {
     let tmp = TempDir::new("run-sigterm");
@@ -163,7 +164,7 @@ fn run_on_sigterm_exits_130_with_one_line_and_leaves_no_stage_folder_or_lock() {
     assert_eq!(r.status.code(), Some(130), "{err}");
     let lines: Vec<&str> = err.lines().filter(|l| !l.starts_with("run: ")).collect();
     assert!(lines.len() == 1 && lines[0].starts_with("stopped: ") && lines[0].contains("unchanged"), "{err}");
-    assert_eq!(snapshot(&out).len(), 0, "{:?}", snapshot(&out).keys().collect::<Vec<_>>());
+    assert!(!out.exists(), "the new folder is left behind: {:?}", snapshot(&out).keys().collect::<Vec<_>>());
 }
 
 /// After a SIGKILL, `run` leaves its staging folder and lock file behind; the next command
@@ -229,12 +230,18 @@ fn suite_list_with_only_lists_only_those_scenarios() {
     let r = bench(&strings(&["suite", "--list", "--only", "outliers", "--only", "nominal"]));
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let text = String::from_utf8(r.stdout).unwrap();
-    let n = arekf_bench::suite::BATTERY.len();
+    let n = arekf_bench::testing::suite::BATTERY.len();
     let lines: Vec<&str> = text.lines().collect();
-    assert_eq!(lines[0], format!("battery v{}: 2 of {n} scenarios", arekf_bench::suite::SUITE_VERSION));
+    assert_eq!(
+        lines[0],
+        format!("battery v{}: 2 of {n} scenarios", arekf_bench::testing::suite::SUITE_VERSION)
+    );
     let names: Vec<&str> = lines[1..].iter().map(|l| l.split_whitespace().next().unwrap()).collect();
-    let order: Vec<&str> =
-        arekf_bench::suite::BATTERY.iter().copied().filter(|b| ["outliers", "nominal"].contains(b)).collect();
+    let order: Vec<&str> = arekf_bench::testing::suite::BATTERY
+        .iter()
+        .copied()
+        .filter(|b| ["outliers", "nominal"].contains(b))
+        .collect();
     assert_eq!(names, order, "{text}");
     expect_bad_input(&["suite", "--list", "--only", "nominal", "--only", "nominal"], &["nominal"]);
     expect_bad_input(&["suite", "--list", "--only", "nosuch"], &["nosuch"]);

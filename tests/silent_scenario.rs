@@ -97,7 +97,7 @@ impl Arm {
 /// The `[plant]` parameter overrides a built-in scenario sets itself or inherits through its
 /// `base` chain, read from the scenario texts (not from the code under test).
 fn chain_overrides(name: &str) -> Vec<String> {
-    let all = arekf_bench::scenario::PRESETS.iter().chain(arekf_bench::suite::SUITE_PRESETS);
+    let all = arekf_bench::scenario::PRESETS.iter().chain(arekf_bench::testing::suite::SUITE_PRESETS);
     let text = all.clone().find(|(n, _)| *n == name).map(|(_, t)| *t).expect("a built-in scenario");
     let table: toml::Table = text.parse().expect("preset TOML");
     let mut keys: Vec<String> = table
@@ -141,7 +141,7 @@ fn a_scenario_naming_a_model_keeps_the_files_values_under_every_built_in_base() 
     tmp.file("robot/arm.xml", &arm.xml());
     let bases: Vec<&str> = arekf_bench::scenario::PRESETS
         .iter()
-        .chain(arekf_bench::suite::SUITE_PRESETS)
+        .chain(arekf_bench::testing::suite::SUITE_PRESETS)
         .map(|(n, _)| *n)
         .collect();
     assert!(bases.len() >= 16, "4 presets and 12 battery scenarios, got {bases:?}");
@@ -172,11 +172,24 @@ fn a_scenario_naming_a_model_keeps_the_files_values_under_every_built_in_base() 
             assert!(plant[k].is_null(), "base {base}: plant.{k} = {} written over the file's", plant[k]);
         }
         let changes = m["plant_overrides"].as_array().unwrap_or_else(|| panic!("{base}: no plant_overrides"));
-        let expected = serde_json::json!([
-            {"key": "plant.lc1", "file": 0.27, "value": 0.28, "source": cfg},
-            {"key": "plant.armature", "file": [0.01, 0.02], "value": [0.03, 0.03], "source": "--set"},
-        ]);
-        assert_eq!(&serde_json::Value::Array(changes.clone()), &expected, "base {base}");
+        let mut expected = vec![
+            serde_json::json!({"key": "plant.lc1", "file": 0.27, "value": 0.28, "source": cfg}),
+            serde_json::json!({"key": "plant.armature", "file": [0.01, 0.02], "value": [0.03, 0.03], "source": "--set"}),
+        ];
+        // The payload is relative (kg added to link 2), so the base's applies to this arm too:
+        // the paper's 0.5 kg (from `paper`, or the default under `matched`), or the battery's.
+        let payload = match base {
+            "paper" | "payload-1.5" => Some((0.5, format!("scenario `{base}`"))),
+            "matched" => Some((0.5, "default".to_string())),
+            "payload-3.0" => Some((2.0, format!("scenario `{base}`"))),
+            _ => None,
+        };
+        if let Some((value, source)) = payload {
+            expected.push(
+                serde_json::json!({"key": "plant.payload", "file": 0.0, "value": value, "source": source}),
+            );
+        }
+        assert_eq!(changes, &expected, "base {base}");
         let dropped: Vec<String> =
             chain_overrides(base).into_iter().filter(|k| k != "lc1" && k != "armature").collect();
         let warnings: Vec<&str> = err.lines().filter(|l| l.starts_with("warning: plant.")).collect();
@@ -230,14 +243,15 @@ fn a_team_arm_scenario_runs_the_team_arm_and_its_ekf_is_consistent() {
     eprintln!("team arm: est_rmse_q1 ekf {ekf:.5}, raw {raw:.5}; ekf ANEES {anees:.3}");
     assert!(ekf < 0.6 * raw, "EKF {ekf} should beat the raw encoder {raw}");
     assert!((0.7..1.4).contains(&anees), "ANEES {anees} should be near 1");
-    assert!(err.contains("warning: plant.m2 = 1.0 from scenario `nominal`"), "{err}");
+    // `nominal`'s payload of 0 kg is relative and applies to the team's arm, changing nothing.
+    assert!(!err.contains("warning:"), "{err}");
     assert_eq!(manifest(&out)["plant_overrides"], serde_json::json!([]));
 }
 
 /// Without `plant.model`, a scenario's overrides apply to the built-in Table I arm and the
-/// manifest says where each came from (the paper's payload as `default`); with the model given
-/// by `--set`, only `--set` overrides apply and the battery scenario's m2 is dropped, in one
-/// warning line.
+/// manifest says where each came from; with the model given by `--set`, only `--set` overrides
+/// apply and a scenario file's m2 is dropped, in one warning line, while the battery
+/// scenario's payload, relative, applies to that arm too.
 #[test]
 fn overrides_follow_the_model_they_were_written_for() {
     let tmp = TempDir::new("follow");
@@ -257,20 +271,22 @@ fn overrides_follow_the_model_they_were_written_for() {
     ]);
     assert_eq!(
         manifest(&out)["plant_overrides"],
-        serde_json::json!([{"key": "plant.m2", "file": 1.0, "value": 3.0, "source": "scenario `payload-3.0`"}])
+        serde_json::json!([{"key": "plant.payload", "file": 0.0, "value": 2.0, "source": "scenario `payload-3.0`"}])
     );
     let out = tmp.path("b");
     ok(&["run", "--estimator", "raw", "--seeds", "1", "--set", "duration=0.005", "--out", s(&out)]);
     assert_eq!(
         manifest(&out)["plant_overrides"],
-        serde_json::json!([{"key": "plant.m2", "file": 1.0, "value": 1.5, "source": "scenario `paper`"}])
+        serde_json::json!([{"key": "plant.payload", "file": 0.0, "value": 0.5, "source": "scenario `paper`"}])
     );
     let model = tmp.file("arm.xml", &Arm { m: [1.0, 2.0], ..Arm::TABLE_I }.xml());
+    // A scenario written for the built-in arm: its m2 is not the arm file's to take.
+    let heavy = tmp.file("heavy.toml", "base = \"payload-3.0\"\n[plant]\nm2 = 1.2\n");
     let out = tmp.path("c");
     let err = ok(&[
         "run",
         "--scenario",
-        "payload-3.0",
+        &heavy,
         "--estimator",
         "raw",
         "--seeds",
@@ -286,11 +302,14 @@ fn overrides_follow_the_model_they_were_written_for() {
     ]);
     let warnings: Vec<&str> = err.lines().filter(|l| l.starts_with("warning:")).collect();
     assert_eq!(warnings.len(), 1, "{err}");
-    assert!(warnings[0].starts_with("warning: plant.m2 = 3.0 from scenario `payload-3.0`"), "{err}");
+    assert!(warnings[0].starts_with(&format!("warning: plant.m2 = 1.2 from {heavy}")), "{err}");
     assert!(warnings[0].contains("--set"), "{err}");
     assert_eq!(
         manifest(&out)["plant_overrides"],
-        serde_json::json!([{"key": "plant.lc2", "file": 0.25, "value": 0.3, "source": "--set"}])
+        serde_json::json!([
+            {"key": "plant.lc2", "file": 0.25, "value": 0.3, "source": "--set"},
+            {"key": "plant.payload", "file": 0.0, "value": 2.0, "source": "scenario `payload-3.0`"}
+        ])
     );
     // A sweep over the model: each cell's file keeps its m2; the grid's own overrides apply.
     let out = tmp.path("d");
@@ -298,7 +317,7 @@ fn overrides_follow_the_model_they_were_written_for() {
     let err = ok(&[
         "sweep",
         "--scenario",
-        "payload-3.0",
+        &heavy,
         "--estimator",
         "raw",
         "--seeds",
@@ -321,7 +340,8 @@ fn overrides_follow_the_model_they_were_written_for() {
         .iter()
         .map(|c| (c["key"].as_str().unwrap_or(""), c["source"].as_str().unwrap_or("")))
         .collect();
-    assert_eq!(cells, [("plant.m1", "--grid"), ("plant.m1", "--grid")], "{changes}");
+    let payload = ("plant.payload", "scenario `payload-3.0`");
+    assert_eq!(cells, [("plant.m1", "--grid"), payload, ("plant.m1", "--grid"), payload], "{changes}");
 }
 
 /// Per-joint damping, dry friction and armature: each takes one value per joint, which reaches
@@ -343,7 +363,7 @@ fn damping_armature_and_friction_take_one_value_per_joint() {
     assert_eq!(plant.model().dof_damping(), [0.0, 0.3]);
     assert_eq!(plant.model().dof_frictionloss(), [0.1, 0.0]);
     assert_eq!(plant.model().dof_armature(), [0.01, 0.02]);
-    let truth = o.apply_to(&arekf_bench::arm::ArmParams::table_i());
+    let truth = o.apply_to(&arekf_bench::ArmParams::table_i());
     assert_eq!((truth.damping, truth.armature), ([0.0, 0.3], [0.01, 0.02]));
 
     let tmp = TempDir::new("per-joint");
@@ -409,7 +429,7 @@ fn damping_armature_and_friction_take_one_value_per_joint() {
 fn run_and_sweep_refuse_an_arm_that_breaks_checks_conventions() {
     let tmp = TempDir::new("horizontal");
     let model = tmp.file("flat.xml", &Arm { axis: "0 0 1", ..Arm::TABLE_I }.xml());
-    let out = bench(&["check", "--model", &model, "--states", "100"]);
+    let out = bench(&["check", "--model", &model, "--scenario", "nominal", "--states", "100"]);
     assert_eq!(out.status.code(), Some(1), "check must fail the conventions case");
     let set = format!("plant.model={model}");
     let dir = tmp.path("out");
@@ -434,9 +454,13 @@ fn run_and_sweep_refuse_an_arm_that_breaks_checks_conventions() {
         ],
         &["hinge axes"],
     );
-    for key in ["plant.lc2=0.3", "plant.I1=0.2"] {
-        let k = key.split('=').next().unwrap_or_default();
-        expect_bad_input(&["check", "--model", &model, "--set", key], &[k, "hinge axes"]);
+    // The lc and I overrides act in the arm's own plane (along the link line, about the hinge
+    // axis): `check` on the file alone compares with its extracted set, which then holds them.
+    for (key, line) in [("plant.lc2=0.3", "lc2 = 0.3 "), ("plant.I1=0.2", "I1 = 0.2 ")] {
+        let out = bench(&["check", "--model", &model, "--set", key, "--states", "100"]);
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert_eq!(out.status.code(), Some(0), "{key}: {text}");
+        assert!(text.contains(line), "{key}: {text}");
     }
 }
 

@@ -21,6 +21,9 @@ fn diverging_grid(out: &Path, extra: &[&str]) -> Vec<String> {
         "sweep",
         "--set",
         "duration=2",
+        // The paper's payload comes on top of plant.m2: without it the grid is link 2's mass.
+        "--set",
+        "plant.payload=0",
         "--grid",
         "plant.m2=1.0,2.0",
         "--grid",

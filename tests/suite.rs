@@ -6,12 +6,13 @@
 #![allow(clippy::float_cmp)]
 
 use approx::assert_relative_eq;
-use arekf_bench::aggregate::RunRecord;
-use arekf_bench::metrics::{DivergedReason, RunMetrics};
 use arekf_bench::scenario::{PRESETS, ScenarioSource};
-use arekf_bench::suite::{
-    self, BATTERY, Leaderboard, ReportMeta, SUITE_PRESETS, SUITE_VERSION, SuiteRun, median, median_ci95,
+use arekf_bench::testing::aggregate::RunRecord;
+use arekf_bench::testing::suite;
+use arekf_bench::testing::suite::{
+    BATTERY, Leaderboard, Provenance, ReportMeta, SUITE_PRESETS, SUITE_VERSION, SuiteRun, median, median_ci95,
 };
+use arekf_bench::{DivergedReason, RunMetrics};
 use serde_json::{Value, json};
 use std::collections::BTreeMap;
 
@@ -115,8 +116,8 @@ fn battery_scenarios_change_from_nominal_only_what_they_say() {
         "disturbance.frequency"
     };
     let expected: &[(&str, &[(&str, Value)])] = &[
-        ("payload-1.5", &[("plant.m2", json!(1.5))]),
-        ("payload-3.0", &[("plant.m2", json!(3.0))]),
+        ("payload-1.5", &[("plant.payload", json!(0.5))]),
+        ("payload-3.0", &[("plant.payload", json!(2.0))]),
         (
             "load-constant",
             &[("disturbance.kind", json!("constant")), ("disturbance.torque", json!([1.0, 0.5]))],
@@ -223,10 +224,15 @@ fn run(scenario: &str, estimator: &str, seed: u64, q: Option<f64>, anees: f64) -
             diverged: q.is_none(),
             diverged_step: q.map_or(Some(10), |_| None),
             diverged_reason: q.map_or(Some(DivergedReason::Threshold), |_| None),
-            learned: arekf_bench::metrics::Learned::default(),
+            learned: arekf_bench::Learned::default(),
+            bound: [f64::NAN; 4],
+            bound_flag: arekf_bench::BoundFlag::NotApplicable,
+            ljung_box: [f64::NAN; 2],
+            prediction: arekf_bench::Prediction::NONE,
             steps: 100,
         },
         us_per_step: seed as f64,
+        filter_us_per_step: seed as f64 / 4.0,
     }
 }
 
@@ -263,11 +269,13 @@ fn hand_runs() -> Vec<SuiteRun> {
 
 /// The leaderboard of [`hand_runs`], worked out by hand:
 /// - s1 headlines (median of 4 = mean of the middle two): raw 0.25, a 0.075, b ∞ (0.02 and ∞
-///   in the middle), c 0.075 → ranks a 1.5, c 1.5, raw 3, b 4; ratios a 0.3, c 0.3.
-/// - s2: raw 0.2, a 0.1, b ∞, c 0.4 → a 1, raw 2, c 3, b 4; ratios a 0.5, c 2.
-/// - s3: raw 0.3, a 0.6, b ∞, c ∞ → raw 1, a 2, b 3.5, c 3.5; ratio a 2.
-/// - mean ranks: a 4.5/3 = 1.5, raw 6/3 = 2, c 8/3, b 11.5/3; geometric means: a
-///   (0.3·0.5·2)^(1/3) over 3, raw 1 over 3, c (0.3·2)^(1/2) over 2 (1 ∞), b none (3 ∞);
+///   in the middle), c 0.075; ratios a 0.3, c 0.3, b at the cap max(10 · 0.25, 0.25) → 10.
+/// - s2: raw 0.2, a 0.1, b ∞, c 0.4; ratios a 0.5, c 2, b at the cap 10 · 0.2 → 10.
+/// - s3: raw 0.3, a 0.6, b ∞, c ∞; ratios a 2, b and c at the cap 10 · 0.3 → 10.
+/// - with 4 seeds no pair is significant (smallest p 2/2⁴ = 0.125): one group per scenario,
+///   every rank (1 + 4)/2 = 2.5, everyone in the top group of all 3 scenarios; the board then
+///   orders by the geometric means over all three scenarios: a 0.3^(1/3), raw 1,
+///   c 6^(1/3) (1 capped), b 10 (3 capped);
 ///   diverged in more than half of the seeds: b 2 (s2, s3; s1 is exactly half), c 1 (s3).
 #[test]
 fn leaderboard_by_hand_with_divergence_ties_and_raw() {
@@ -283,34 +291,75 @@ fn leaderboard_by_hand_with_divergence_ties_and_raw() {
     assert_relative_eq!(s1("a").err_dq, 0.15, max_relative = 1e-12);
     assert!(s1("b").headline.is_infinite());
     assert_eq!(s1("b").divergence_rate, 0.5);
-    assert_eq!((s1("a").rank, s1("c").rank, s1("raw").rank, s1("b").rank), (1.5, 1.5, 3.0, 4.0));
+    assert!(lb.scenarios.iter().all(|sc| sc.scores.iter().all(|x| x.rank == 2.5 && x.group == 0)));
+    assert_relative_eq!(s1("b").capped_headline, 2.5, max_relative = 1e-12);
     assert_relative_eq!(s1("c").ratio_to_raw.expect("raw ran"), 0.3, max_relative = 1e-12);
     // ANEES over completed seeds only (b's diverged seeds carry 1e4).
     assert_eq!((s1("b").anees, s1("b").anees_n), (1.5, 2));
     assert_eq!(s1("a").anees, 2.5);
-    assert_eq!(s1("a").us_per_step, 2.5);
+    assert_eq!((s1("a").us_per_step, s1("a").filter_us_per_step), (2.5, 0.625));
     let s3 = |e: &str| lb.score(2, e).expect("s3");
-    assert_eq!((s3("raw").rank, s3("a").rank, s3("b").rank, s3("c").rank), (1.0, 2.0, 3.5, 3.5));
+    assert_relative_eq!(s3("c").ratio_to_raw.expect("raw ran"), 10.0, max_relative = 1e-12);
 
-    assert_eq!(row("a").mean_rank, 1.5);
-    assert_eq!(row("raw").mean_rank, 2.0);
-    assert_relative_eq!(row("c").mean_rank, 8.0 / 3.0, max_relative = 1e-12);
-    assert_relative_eq!(row("b").mean_rank, 11.5 / 3.0, max_relative = 1e-12);
+    assert!(lb.rows.iter().all(|r| r.mean_rank == 2.5 && r.top_group == 3));
     assert_relative_eq!(row("a").geo_ratio.expect("raw ran"), 0.3f64.cbrt(), max_relative = 1e-12);
     assert_relative_eq!(row("raw").geo_ratio.expect("raw ran"), 1.0, max_relative = 1e-12);
-    assert_relative_eq!(row("c").geo_ratio.expect("raw ran"), 0.6f64.sqrt(), max_relative = 1e-12);
-    assert!(row("b").geo_ratio.expect("raw ran").is_nan());
+    assert_relative_eq!(row("c").geo_ratio.expect("raw ran"), 6f64.cbrt(), max_relative = 1e-12);
+    assert_relative_eq!(row("b").geo_ratio.expect("raw ran"), 10.0, max_relative = 1e-12);
     let counts = |e: &str| (row(e).finite_scenarios, row(e).infinite_scenarios, row(e).majority_diverged);
     assert_eq!(counts("a"), (3, 0, 0));
     assert_eq!(counts("raw"), (3, 0, 0));
     assert_eq!(counts("c"), (2, 1, 1));
     assert_eq!(counts("b"), (0, 3, 2));
+    // No bound anywhere (the runs carry none).
+    assert!(lb.rows.iter().all(|r| r.geo_bound.is_nan() && r.bound_scenarios == 0));
 
-    // Without raw there are no ratios, and the ranks close up.
+    // Without raw there are no ratios; the cap is then the worst finite headline.
     let no_raw: Vec<SuiteRun> = hand_runs().into_iter().filter(|r| r.estimator != "raw").collect();
     let lb = suite::score(&no_raw).expect("scores");
     assert!(lb.rows.iter().all(|r| r.geo_ratio.is_none()));
-    assert_eq!(lb.score(0, "b").expect("b").rank, 3.0);
+    assert_relative_eq!(lb.score(1, "b").expect("b").capped_headline, 0.4, max_relative = 1e-12);
+    assert_eq!(lb.score(0, "b").expect("b").rank, 2.0, "three estimators, one group");
+}
+
+/// With enough seeds real differences separate and noise does not: 12 seeds, `a` and `b`
+/// within the equivalence margin of each other (1e-6 relative), `c` 5% worse than `a` and
+/// `raw` 10% on every seed, `d` diverging on 3 of 12 seeds and 20% worse than `a` on the
+/// others (a finite headline). In every pair the difference has one sign on all 12 seeds (p ≈
+/// 0.0024 by the normal approximation, the magnitudes repeating), significant after Holm over
+/// the 10 pairs; (a, b) is significant too but inside the margin: groups {a, b}, {c}, {raw},
+/// {d} with ranks 1.5, 3, 4, 5. A diverging filter can no longer look good in the ratio: in
+/// a second scenario where `d` diverges on every seed its ratio enters at the cap (10).
+#[test]
+fn ranks_separate_real_differences_and_tie_noise_with_enough_seeds() {
+    let mut runs = Vec::new();
+    for seed in 0..12u64 {
+        let base = 0.01 + 0.001 * (seed % 5) as f64;
+        let d = if seed % 4 == 0 { None } else { Some(base * 1.2) };
+        for (e, q) in [
+            ("raw", Some(base * 1.1)),
+            ("a", Some(base)),
+            ("b", Some(base * (1.0 + 1e-6))),
+            ("c", Some(base * 1.05)),
+            ("d", d),
+        ] {
+            runs.push(run("s1", e, seed, q, 1.0));
+            runs.push(run("s2", e, seed, if e == "d" { None } else { q }, 1.0));
+        }
+    }
+    let lb = suite::score(&runs).expect("scores");
+    let ranks: Vec<(usize, f64)> = ["a", "b", "c", "d", "raw"]
+        .iter()
+        .map(|e| lb.score(0, e).map(|x| (x.group, x.rank)).expect("scored"))
+        .collect();
+    assert_eq!(ranks, [(0, 1.5), (0, 1.5), (1, 3.0), (3, 5.0), (2, 4.0)]);
+    let row = |e: &str| lb.rows.iter().find(|r| r.estimator == e).expect("row");
+    assert_eq!((row("a").top_group, row("b").top_group, row("c").top_group), (2, 2, 0));
+    let order: Vec<&str> = lb.rows.iter().map(|r| r.estimator.as_str()).collect();
+    assert_eq!(order, ["a", "b", "c", "raw", "d"]);
+    assert_relative_eq!(lb.score(1, "d").expect("d").ratio_to_raw.expect("raw"), 10.0, max_relative = 1e-12);
+    assert_eq!(row("d").infinite_scenarios, 1);
+    assert!(row("d").geo_ratio.expect("raw") > row("c").geo_ratio.expect("raw"));
 }
 
 /// The median of an even count is the mean of the middle two (∞ if either is); the median's
@@ -357,8 +406,8 @@ fn unscorable_results_are_refused_with_one_line() {
 #[test]
 fn summary_and_timing_csv_read_back_the_runs_the_harness_wrote() {
     let runs = hand_runs();
-    let mut summary = arekf_bench::output::summary_header();
-    let mut timing = String::from(arekf_bench::output::TIMING_HEADER);
+    let mut summary = arekf_bench::testing::output::summary_header();
+    let mut timing = String::from(arekf_bench::testing::output::TIMING_HEADER);
     for r in &runs {
         let rec = RunRecord {
             cell: 0,
@@ -366,9 +415,10 @@ fn summary_and_timing_csv_read_back_the_runs_the_harness_wrote() {
             seed: r.seed,
             metrics: r.metrics,
             wall_s: r.us_per_step * 1e-6 * r.metrics.steps as f64,
+            filter_s: r.filter_us_per_step * 1e-6 * r.metrics.steps as f64,
         };
-        summary.push_str(&arekf_bench::output::summary_row(&r.scenario, "", &rec));
-        timing.push_str(&arekf_bench::output::timing_row(&r.scenario, "", &rec));
+        summary.push_str(&arekf_bench::testing::output::summary_row(&r.scenario, "", &rec));
+        timing.push_str(&arekf_bench::testing::output::timing_row(&r.scenario, "", &rec));
         assert_relative_eq!(
             SuiteRun::from_record(&r.scenario, &rec).us_per_step,
             r.us_per_step,
@@ -387,6 +437,7 @@ fn summary_and_timing_csv_read_back_the_runs_the_harness_wrote() {
     }
     suite::attach_timing(&mut back, &timing).expect("timing");
     assert_eq!(back[1].us_per_step, runs[1].us_per_step);
+    assert_eq!(back[1].filter_us_per_step, runs[1].filter_us_per_step);
     // (Debug text, as NaN != NaN.)
     let rows = |r: &[SuiteRun]| format!("{:?}", suite::score(r).expect("scores").rows);
     assert_eq!(rows(&back), rows(&runs));
@@ -445,7 +496,7 @@ fn report_is_valid_self_contained_html_and_the_markdown_lines_up() {
     let md = suite::leaderboard_md(&lb, &meta);
     let table: Vec<&str> = md
         .lines()
-        .skip_while(|l| !(l.starts_with('|') && l.contains("mean rank")))
+        .skip_while(|l| !(l.starts_with('|') && l.contains("mean group rank")))
         .take_while(|l| l.starts_with('|'))
         .collect();
     assert_eq!(table.len(), 2 + 4, "header, rule, four estimators");
@@ -455,12 +506,80 @@ fn report_is_valid_self_contained_html_and_the_markdown_lines_up() {
     assert_eq!(names[..3], ["a", "raw", "exec:./my<filter>&\"x\""]);
 }
 
+/// Provenance in leaderboard.md's and report.html's headers and in every row of
+/// leaderboard.csv, whose rows are the board's in order with its numbers in full.
+#[test]
+fn reports_carry_provenance_and_leaderboard_csv_is_the_board() {
+    let lb = suite::score(&hand_runs()).expect("scores");
+    let provenance = Provenance {
+        crate_version: "0.1.0".into(),
+        git_revision: "0123abc".into(),
+        git_dirty: "yes".into(),
+        mujoco: "3.17.0".into(),
+        seeds: "0–3".into(),
+        command: "arekf-bench suite --out 'a b'".into(),
+        date: "2026-12-22T06:00:00Z".into(),
+    };
+    let meta = ReportMeta { provenance, ..ReportMeta::new(false) };
+    let line = "Provenance: arekf-bench 0.1.0, git 0123abc (dirty tree), MuJoCo 3.17.0, seeds 0–3; \
+                command `arekf-bench suite --out 'a b'`; 2026-12-22T06:00:00Z.";
+    let md = suite::leaderboard_md(&lb, &meta);
+    assert!(md.lines().any(|l| l == line), "{md}");
+    let html = suite::report_html(&lb, &meta);
+    assert!(
+        html.contains("git 0123abc (dirty tree)") && html.contains("--out &apos;a b&apos;"),
+        "report.html"
+    );
+    let csv = suite::leaderboard_csv(&lb, &meta);
+    let mut reader = csv::Reader::from_reader(csv.as_bytes());
+    let head: Vec<String> = reader.headers().expect("header").iter().map(String::from).collect();
+    assert_eq!(
+        head,
+        [
+            "position",
+            "estimator",
+            "mean_group_rank",
+            "top_group",
+            "scenarios",
+            "err_q_over_raw",
+            "capped",
+            "err_q_over_bound",
+            "bound_scenarios",
+            "majority_diverged",
+            "filter_us_per_step",
+            "us_per_step",
+            "failed_runs",
+            "runs",
+            "suite_version",
+            "quick",
+            "crate_version",
+            "git_revision",
+            "git_dirty",
+            "mujoco",
+            "seeds",
+            "command",
+            "date"
+        ]
+    );
+    let rows: Vec<csv::StringRecord> = reader.records().map(|r| r.expect("row")).collect();
+    let names: Vec<&str> = rows.iter().map(|r| &r[1]).collect();
+    let board: Vec<&str> = lb.rows.iter().map(|r| r.estimator.as_str()).collect();
+    assert_eq!(names, board);
+    let a = &rows[0];
+    assert_eq!((&a[0], &a[1], &a[2], &a[3], &a[4]), ("1", "a", "2.5", "3", "3"));
+    assert_eq!(a[5].parse::<f64>().expect("ratio"), lb.rows[0].geo_ratio.expect("raw ran"));
+    assert_eq!(&a[7], "", "no bound: empty");
+    assert_eq!((&a[21], &a[22], &a[18]), ("arekf-bench suite --out 'a b'", "2026-12-22T06:00:00Z", "yes"));
+    let b = rows.iter().find(|r| &r[1] == "b").expect("b");
+    assert_eq!((&b[6], &b[9]), ("3", "2"), "b: capped in 3 scenarios, diverged > half in 2");
+}
+
 /// The per-scenario chart draws a median of +∞ as `∞` at the top, an interval reaching +∞ as a
 /// bar ending in an arrow, and the divergence share under the name; no non-finite number
 /// reaches the SVG.
 #[test]
 fn interval_chart_marks_infinite_medians_and_open_intervals() {
-    use arekf_bench::output::figures::suite::{IntervalChart, IntervalPoint, interval_chart_svg};
+    use arekf_bench::testing::output::{IntervalChart, IntervalPoint, interval_chart_svg};
     let p = |label: &str, value, low, high, diverged| IntervalPoint {
         label: label.into(),
         colour: 0,
@@ -476,8 +595,10 @@ fn interval_chart_marks_infinite_medians_and_open_intervals() {
         y_label: "err_q [rad]".into(),
         points: vec![p("a", 0.1, 0.05, 0.2, 0.0), p("b", inf, 0.3, inf, 0.75), p("c", 0.2, 0.1, inf, 0.25)],
         reference: Some((String::new(), 0.15)),
+        bound: Some(("bound".into(), 0.04)),
     };
     let svg = interval_chart_svg(&chart).expect("draws");
+    assert!(svg.contains(">bound 0.0400</text>"), "the bound's line is labelled: {svg}");
     assert_eq!(svg.matches("∞</text>").count(), 1, "b's median");
     assert_eq!(svg.matches("<path d=\"M").count(), 2, "arrows of b and c");
     assert!(svg.contains("div 75%") && svg.contains("div 25%"));

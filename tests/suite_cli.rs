@@ -12,13 +12,14 @@ fn args(list: &[&str], out: &Path) -> Vec<String> {
     v
 }
 
-/// The leaderboard without its wall-time column (µs/step, the one number that differs
-/// between processes): the text before the board, the board's other columns, and the
-/// per-scenario table after it.
+/// The leaderboard without what differs between processes: its wall-time column (µs/step)
+/// and the provenance line (command line and date); the text before the board, the board's
+/// other columns, and the per-scenario table after it.
 fn without_timing(md: &str) -> String {
     md.lines()
+        .filter(|l| !l.starts_with("Provenance: "))
         .map(|l| {
-            if l.starts_with('|') && md.contains("µs/step") && l.matches('|').count() == 8 {
+            if l.starts_with('|') && md.contains("µs/step") && l.matches('|').count() == 11 {
                 l.rsplitn(3, '|').nth(2).unwrap_or(l).to_string()
             } else {
                 l.to_string()
@@ -55,7 +56,15 @@ fn check_suite(dir: &Path, stdout: &str, scenarios: &[&str], estimators: &[&str]
     files.sort();
     assert_eq!(
         files,
-        ["aggregate.csv", "leaderboard.md", "manifest.json", "report.html", "summary.csv", "timing.csv"]
+        [
+            "aggregate.csv",
+            "leaderboard.csv",
+            "leaderboard.md",
+            "manifest.json",
+            "report.html",
+            "summary.csv",
+            "timing.csv"
+        ]
     );
     let summary = read(dir.join("summary.csv"));
     let mut lines = summary.lines();
@@ -91,6 +100,14 @@ fn check_suite(dir: &Path, stdout: &str, scenarios: &[&str], estimators: &[&str]
     assert!(m["scenarios"].as_array().unwrap().iter().all(|s| s["steps"] == 800), "4 s of 5 ms periods");
     let md = read(dir.join("leaderboard.md"));
     assert!(stdout.starts_with(&md), "the leaderboard is printed");
+    let seed_text = if seeds == 1 { "0".to_string() } else { format!("0–{}", seeds - 1) };
+    let provenance = md.lines().find(|l| l.starts_with("Provenance: arekf-bench ")).expect("provenance");
+    for part in [", git ", ", MuJoCo 3.", &format!(", seeds {seed_text}; command `"), " --out "] {
+        assert!(provenance.contains(part), "`{part}` in {provenance}");
+    }
+    let csv = read(dir.join("leaderboard.csv"));
+    assert!(csv.starts_with("position,estimator,mean_group_rank,top_group,"), "{csv}");
+    assert_eq!(csv.lines().count(), 1 + estimators.iter().filter(|e| **e != "truth").count());
     for e in estimators.iter().filter(|e| **e != "truth") {
         assert!(md.contains(&format!("| {e} ")), "{e} on the leaderboard");
     }
@@ -121,7 +138,7 @@ fn suite_quick_subset_writes_every_file_scenario_and_estimator() {
         a.extend(["--only", sc]);
     }
     let stdout = ok(&args(&a, &out));
-    let defaults = arekf_bench::suite::default_estimators(&arekf_bench::estimator::Registry::new());
+    let defaults = arekf_bench::testing::suite::default_estimators(&arekf_bench::estimator::Registry::new());
     assert!(!defaults.iter().any(|e| e == "truth") && defaults.iter().any(|e| e == "raw"));
     assert!(defaults.len() >= 6, "every built-in filter: {defaults:?}");
     let est: Vec<&str> = defaults.iter().map(String::as_str).collect();
@@ -135,7 +152,7 @@ fn suite_quick_runs_every_battery_scenario() {
     let tmp = TempDir::new("suite-every");
     let out = tmp.path("q");
     let stdout = ok(&args(&["--estimator", "ekf", "--seeds", "1"], &out));
-    check_suite(&out, &stdout, &arekf_bench::suite::BATTERY, &["ekf"], 1);
+    check_suite(&out, &stdout, &arekf_bench::testing::suite::BATTERY, &["ekf"], 1);
 }
 
 /// The whole quick battery with the default estimators (every built-in filter and raw) and
@@ -147,9 +164,9 @@ fn suite_quick_full_battery_with_the_default_estimators_and_three_seeds() {
     let tmp = TempDir::new("suite-full");
     let out = tmp.path("q");
     let stdout = ok(&args(&[], &out));
-    let defaults = arekf_bench::suite::default_estimators(&arekf_bench::estimator::Registry::new());
+    let defaults = arekf_bench::testing::suite::default_estimators(&arekf_bench::estimator::Registry::new());
     let est: Vec<&str> = defaults.iter().map(String::as_str).collect();
-    check_suite(&out, &stdout, &arekf_bench::suite::BATTERY, &est, 3);
+    check_suite(&out, &stdout, &arekf_bench::testing::suite::BATTERY, &est, 3);
 }
 
 fn small(extra: &[&str], out: &Path) -> Vec<String> {
@@ -290,7 +307,7 @@ fn suite_list_prints_the_battery() {
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let text = String::from_utf8(r.stdout).unwrap();
     assert!(text.starts_with("battery v1: "), "{text}");
-    for name in arekf_bench::suite::BATTERY {
+    for name in arekf_bench::testing::suite::BATTERY {
         assert!(
             text.lines().any(|l| l.trim_start().starts_with(&format!("{name} "))),
             "{name} listed:\n{text}"
@@ -311,12 +328,68 @@ fn suite_accepts_a_plugin_estimator_like_run() {
     let stdout = ok(&args(&a, &out));
     check_suite(&out, &stdout, &["nominal", "outliers"], &["ekf", "plugin-ekf", "raw"], 1);
     let summary = read(out.join("summary.csv"));
+    // All but the whiteness columns (the last two), which a plug-in cannot fill: the protocol
+    // carries its NIS, not its innovation.
     let metrics = |e: &str| -> Vec<String> {
         summary
             .lines()
             .filter(|l| l.split(',').nth(2) == Some(e))
-            .map(|l| l.split(',').skip(4).collect::<Vec<_>>().join(","))
+            .map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                f[4..f.len() - 2].join(",")
+            })
             .collect()
     };
     assert_eq!(metrics("ekf"), metrics("plugin-ekf"), "served over the protocol = in process");
+}
+
+/// `suite --set plant.model=… --set nominal.from_model=true` runs the battery on that arm: every
+/// scenario's plant is the arm (the payload, relative, adds to it: `payload-3.0` tracks worse
+/// than `nominal`), and the manifest, leaderboard.md and report.html name the arm and say the
+/// numbers are not comparable with the battery on Table I, after `--shard` + `merge` too. A
+/// key that is not the arm's is refused in one line, nothing written.
+#[test]
+fn suite_runs_the_battery_on_a_users_arm_and_says_so() {
+    let tmp = TempDir::new("suite-arm");
+    let arm = format!("{}/tests/arms/rotated.xml", env!("CARGO_MANIFEST_DIR"));
+    let model = format!("plant.model={arm}");
+    let list = ["--only", "nominal", "--only", "payload-3.0", "--estimator", "ekf", "--seeds", "1"];
+    let sets = ["--set", model.as_str(), "--set", "nominal.from_model=true"];
+    let out = tmp.path("one");
+    let all: Vec<&str> = list.iter().chain(&sets).copied().collect();
+    ok(&args(&all, &out));
+    let m: serde_json::Value = serde_json::from_str(&read(out.join("manifest.json"))).unwrap();
+    assert_eq!(m["arm"], serde_json::json!(arm), "{m}");
+    assert!(m["arm_note"].as_str().is_some_and(|n| n.contains("not comparable with the battery on Table I")));
+    for sc in m["scenarios"].as_array().unwrap() {
+        assert_eq!(sc["scenario"]["plant"]["model"], serde_json::json!(arm));
+    }
+    for f in ["leaderboard.md", "report.html"] {
+        let text = read(out.join(f));
+        assert!(text.contains(&arm) && text.contains("not comparable with the battery on Table I"), "{f}");
+    }
+    let summary = read(out.join("summary.csv"));
+    let header: Vec<&str> = summary.lines().next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == "est_rmse_q1").expect("est_rmse_q1");
+    let value = |scenario: &str| -> f64 {
+        let row = summary.lines().find(|l| l.starts_with(&format!("{scenario},"))).expect(scenario);
+        row.split(',').nth(col).unwrap().parse().unwrap()
+    };
+    assert!(value("payload-3.0") > 2.0 * value("nominal"), "{summary}");
+    // Sharded and merged: the same note.
+    for i in 0..2 {
+        let shard = format!("{i}/2");
+        let all: Vec<&str> = list.iter().chain(&sets).copied().chain(["--shard", shard.as_str()]).collect();
+        ok(&args(&all, &tmp.path(&format!("shard{i}"))));
+    }
+    let merged = tmp.path("merged");
+    ok(&["merge", "--out", s(&merged), s(&tmp.path("shard0")), s(&tmp.path("shard1"))]);
+    assert!(read(merged.join("leaderboard.md")).contains("not comparable with the battery on Table I"));
+    // Only the arm's keys.
+    let bad = tmp.path("bad");
+    let o = bench(&args(&["--only", "nominal", "--set", "duration=1"], &bad));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("duration") && err.contains("plant.model") && err.lines().count() == 1, "{err}");
+    assert!(!bad.exists());
 }

@@ -1,7 +1,7 @@
 //! Helpers shared by the test modules.
 
 use arekf_bench::estimator::{Estimator, EstimatorConfig, FilterError, Measurement, Registry};
-use arekf_bench::math::{Mat4, Vec2};
+use arekf_bench::{Mat4, Vec2};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
@@ -215,13 +215,13 @@ pub(crate) fn proptest_config(cases: u32) -> proptest::test_runner::Config {
 /// drive a filter by hand at the default period Ts = 5 ms.
 pub(crate) trait Arm2 {
     /// `reset` from static types.
-    fn reset4(&mut self, x0: &arekf_bench::math::State, p0: &arekf_bench::math::Mat4);
+    fn reset4(&mut self, x0: &arekf_bench::State, p0: &arekf_bench::Mat4);
     /// `predict` over Ts = 5 ms.
-    fn predict4(&mut self, u: &arekf_bench::math::Vec2) -> Result<(), arekf_bench::estimator::FilterError>;
+    fn predict4(&mut self, u: &arekf_bench::Vec2) -> Result<(), arekf_bench::estimator::FilterError>;
     /// The estimate as a static vector.
-    fn x4(&self) -> arekf_bench::math::State;
+    fn x4(&self) -> arekf_bench::State;
     /// The covariance as a static matrix (panics for an estimator without one).
-    fn p4(&self) -> arekf_bench::math::Mat4;
+    fn p4(&self) -> arekf_bench::Mat4;
     /// The NIS of the last update (NaN without one).
     fn nis4(&self) -> f64;
 }
@@ -230,16 +230,16 @@ pub(crate) trait Arm2 {
 pub(crate) const TS: f64 = 0.005;
 
 impl<T: arekf_bench::estimator::Estimator + ?Sized> Arm2 for T {
-    fn reset4(&mut self, x0: &arekf_bench::math::State, p0: &arekf_bench::math::Mat4) {
+    fn reset4(&mut self, x0: &arekf_bench::State, p0: &arekf_bench::Mat4) {
         self.reset(x0.as_slice(), arekf_bench::estimator::view4(p0));
     }
-    fn predict4(&mut self, u: &arekf_bench::math::Vec2) -> Result<(), arekf_bench::estimator::FilterError> {
+    fn predict4(&mut self, u: &arekf_bench::Vec2) -> Result<(), arekf_bench::estimator::FilterError> {
         self.predict(u.as_slice(), TS)
     }
-    fn x4(&self) -> arekf_bench::math::State {
+    fn x4(&self) -> arekf_bench::State {
         arekf_bench::estimator::state_of(self.estimate())
     }
-    fn p4(&self) -> arekf_bench::math::Mat4 {
+    fn p4(&self) -> arekf_bench::Mat4 {
         arekf_bench::estimator::mat4_of(self.covariance().expect("the filter has a covariance"))
     }
     fn nis4(&self) -> f64 {
@@ -248,8 +248,8 @@ impl<T: arekf_bench::estimator::Estimator + ?Sized> Arm2 for T {
 }
 
 /// A reading padded with zeros to the arm's 4 entries.
-pub(crate) fn y4(z: &arekf_bench::estimator::Measurement) -> arekf_bench::math::State {
-    let mut y = arekf_bench::math::State::zeros();
+pub(crate) fn y4(z: &arekf_bench::estimator::Measurement) -> arekf_bench::State {
+    let mut y = arekf_bench::State::zeros();
     y.as_mut_slice()[..z.y().len()].copy_from_slice(z.y());
     y
 }

@@ -4,8 +4,8 @@
 use crate::arm::ArmParams;
 use crate::math::{State, Vec2, positions, velocities};
 use crate::plant::{
-    AnalyticPlant, Integrator, ModelParams, MujocoPlant, Plant, PlantOverrides, Scheme, conventions,
-    unmodelled,
+    AnalyticPlant, ArmExtract, Integrator, JointChoice, ModelParams, MujocoPlant, Plant, PlantOverrides,
+    Scheme, conventions, unmodelled_for,
 };
 use crate::{Error, Result};
 use mujoco_rs::mujoco_c::mjtIntegrator;
@@ -15,10 +15,10 @@ use rand_chacha::ChaCha8Rng;
 use std::f64::consts::PI;
 
 /// Most random states one check may ask for.
-pub const MAX_STATES: usize = 1_000_000;
+pub(crate) const MAX_STATES: usize = 1_000_000;
 
 /// Random states a check compares at unless told otherwise.
-pub const DEFAULT_STATES: usize = 10_000;
+pub(crate) const DEFAULT_STATES: usize = 10_000;
 
 /// Tolerances of [`check_model`], each in the unit of its quantity. The dynamic quantities are
 /// O(1–10), so 1e-9 leaves five orders of magnitude above the ≈1e-14 round-off observed
@@ -91,6 +91,14 @@ pub struct CheckReport {
     pub analytic: ArmParams,
     /// What the model has that the analytic model lacks.
     pub notes: Vec<String>,
+    /// The model's planar two-link set as extracted (after the overrides), if it has one.
+    pub extracted: Option<ArmExtract>,
+    /// The `qacc` and `trajectory` cases were compared with the unmodelled effects (`notes`)
+    /// switched off in MuJoCo ([`CheckOptions::allow_unmodelled`]).
+    pub unmodelled_off: bool,
+    /// Print the extracted set as a `[nominal]` block and the extraction's notes (`check
+    /// --model FILE`).
+    pub pin_block: bool,
 }
 
 impl CheckReport {
@@ -123,6 +131,14 @@ pub struct CheckOptions {
     pub states: usize,
     /// Tolerances.
     pub tol: Tolerances,
+    /// The analytic parameters are the model's own extracted set, in the model's frames: the
+    /// frame conventions of Table I do not apply (the `conventions` case is the extraction).
+    pub from_model: bool,
+    /// Compare the forward acceleration and the open-loop path with what the analytic model
+    /// lacks switched off in MuJoCo (dry friction, joint limits and springs: their pipeline
+    /// stages disabled; actuator dynamics and limits: the actuators bypassed, the torque
+    /// applied through `qfrc_applied`). The mass matrix and bias are unaffected by them.
+    pub allow_unmodelled: bool,
 }
 
 impl Default for CheckOptions {
@@ -133,6 +149,8 @@ impl Default for CheckOptions {
             integrator: None,
             states: DEFAULT_STATES,
             tol: Tolerances::default(),
+            from_model: false,
+            allow_unmodelled: false,
         }
     }
 }
@@ -148,8 +166,21 @@ impl Default for CheckOptions {
 /// # Errors
 /// When the plant cannot be built from the model, or the timestep makes 1 s more than 10⁷ steps.
 pub fn check_model(model: MjModel, params: &ArmParams, opts: &CheckOptions) -> Result<CheckReport> {
-    let CheckOptions { overrides, timestep, integrator, states, tol } = *opts;
-    let mut plant = MujocoPlant::new(model, &overrides, timestep, integrator, 1)?;
+    check_model_for(model, &JointChoice::Auto, params, opts)
+}
+
+/// [`check_model`] with the arm's joints chosen by `choice` (`plant.joints`).
+///
+/// # Errors
+/// As [`check_model`].
+pub(crate) fn check_model_for(
+    model: MjModel,
+    choice: &JointChoice,
+    params: &ArmParams,
+    opts: &CheckOptions,
+) -> Result<CheckReport> {
+    let CheckOptions { overrides, timestep, integrator, states, tol, from_model, allow_unmodelled } = *opts;
+    let mut plant = MujocoPlant::new_for(model, choice, &overrides, timestep, integrator, 1)?;
     let dt = plant.timestep();
     let steps = (1.0 / dt).round();
     if !(1.0..=1e7).contains(&steps) {
@@ -166,9 +197,29 @@ pub fn check_model(model: MjModel, params: &ArmParams, opts: &CheckOptions) -> R
         )
     })?;
     let model = plant.model();
-    let conventions = conventions(model, params.g);
-    let model_params = ModelParams::read(model);
-    let notes = unmodelled(model);
+    let extracted = ArmExtract::from_model(model, choice).ok();
+    let conventions = match &extracted {
+        _ if from_model => Vec::new(),
+        Some(e) if !params.is_table_form() => frame_differences(&e.params, params),
+        _ => conventions(model, params.g),
+    };
+    let model_params =
+        extracted.as_ref().map_or_else(|| ModelParams::read(model), |e| ModelParams::of_extract(e, model));
+    let notes = unmodelled_for(model, choice);
+    // With --allow-unmodelled, q̈ and the open-loop path come from a copy of the model with
+    // what the notes list switched off.
+    let mut free = if allow_unmodelled && !notes.is_empty() {
+        Some(MujocoPlant::new_for(
+            without_unmodelled(model),
+            choice,
+            &PlantOverrides::default(),
+            None,
+            None,
+            1,
+        )?)
+    } else {
+        None
+    };
     let mut rng = ChaCha8Rng::seed_from_u64(0x636865636b);
     let (mut dm, mut db, mut da) = (Worst::default(), Worst::default(), Worst::default());
     for _ in 0..states {
@@ -184,7 +235,15 @@ pub fn check_model(model: MjModel, params: &ArmParams, opts: &CheckOptions) -> R
         dm.see(&mj, &an, |(i, j)| format!("in D[{}][{}] at {}", i + 1, j + 1, at()));
         let (mj, an) = (plant.bias_force(), params.bias_force(&q, &dq));
         db.see(&mj, &an, |(i, _)| format!("in joint {} at {}", i + 1, at()));
-        let (mj, an) = (plant.acceleration(), params.forward_dynamics(&q, &dq, &(u + d)));
+        let qacc = match free.as_mut() {
+            Some(f) => {
+                f.set_torques(&u, &d);
+                f.set_state(&x);
+                f.acceleration()
+            }
+            None => plant.acceleration(),
+        };
+        let (mj, an) = (qacc, params.forward_dynamics(&q, &dq, &(u + d)));
         da.see(&mj, &an, |(i, _)| {
             format!("in joint {} at {}, u + d = ({:.4}, {:.4}) N m", i + 1, at(), u[0] + d[0], u[1] + d[1])
         });
@@ -192,6 +251,8 @@ pub fn check_model(model: MjModel, params: &ArmParams, opts: &CheckOptions) -> R
     let x0 = State::new(0.3, -0.5, 0.0, 0.0);
     let (u, d) = (Vec2::new(2.0, -1.0), Vec2::new(0.5, 0.25));
     let mut twin = AnalyticPlant::new(*params, dt, 1).with_scheme(scheme);
+    let unmodelled_off = free.is_some();
+    let plant = free.as_mut().unwrap_or(&mut plant);
     plant.reset(); // activations (if any) back to 0: the path starts with the motors at rest
     plant.set_state(&x0);
     twin.set_state(&x0);
@@ -249,7 +310,44 @@ pub fn check_model(model: MjModel, params: &ArmParams, opts: &CheckOptions) -> R
         model_params,
         analytic: *params,
         notes,
+        extracted,
+        unmodelled_off,
+        pin_block: false,
     })
+}
+
+/// A copy of `model` without what the analytic model lacks: the dry-friction, joint-limit and
+/// spring stages disabled, and the actuators too (the plant then applies the torque through
+/// `qfrc_applied`, see [`crate::plant::ActuatorPolicy::Bypass`]).
+fn without_unmodelled(model: &MjModel) -> MjModel {
+    use mujoco_rs::mujoco_c::mjtDisableBit as D;
+    let mut m = model.clone();
+    m.opt_mut().disableflags |= D::mjDSBL_FRICTIONLOSS as i32
+        | D::mjDSBL_LIMIT as i32
+        | D::mjDSBL_SPRING as i32
+        | D::mjDSBL_ACTUATION as i32;
+    m
+}
+
+/// The frame parameters in which the model's extracted set `model` differs from the analytic
+/// `params` (the `conventions` case when the analytic model states frames other than Table I's),
+/// one message each.
+fn frame_differences(model: &ArmParams, params: &ArmParams) -> Vec<String> {
+    let near = |a: f64, b: f64| (a - b).abs() <= 1e-9 * (1.0 + b.abs());
+    let rows = [
+        ("sign q1", model.sign[0], params.sign[0], ""),
+        ("sign q2", model.sign[1], params.sign[1], ""),
+        ("offset q1", model.offset[0], params.offset[0], " rad"),
+        ("offset q2", model.offset[1], params.offset[1], " rad"),
+        ("lc1_perp", model.lc1_perp, params.lc1_perp, " m"),
+        ("lc2_perp", model.lc2_perp, params.lc2_perp, " m"),
+        ("gravity_angle", model.gravity_angle, params.gravity_angle, " rad"),
+        ("g (in the plane)", model.g, params.g, " m/s^2"),
+    ];
+    rows.iter()
+        .filter(|(_, m, a, _)| !near(*m, *a))
+        .map(|(k, m, a, u)| format!("frames: {k} is {m}{u} in the model, {a}{u} in the analytic model"))
+        .collect()
 }
 
 /// The largest deviation seen so far and where it occurred; NaN (a non-finite result) is

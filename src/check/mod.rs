@@ -19,11 +19,9 @@
 mod compare;
 mod report;
 
-pub use crate::plant::{ModelParams, conventions, unmodelled};
-pub use compare::{
-    CheckLine, CheckOptions, CheckReport, DEFAULT_STATES, MAX_STATES, Tolerances, check_model, random_state,
-};
-pub use report::{Exporter, Json, Junit, Text};
+pub use compare::{CheckOptions, check_model, random_state};
+pub(crate) use compare::{CheckReport, DEFAULT_STATES, MAX_STATES, Tolerances};
+pub(crate) use report::{Exporter, Json, Junit, Text};
 
 use crate::plant::{MujocoPlant, PerJoint, PlantOverrides};
 use crate::scenario::{Engine, PLANT_OVERRIDE_KEYS, ScenarioSource};
@@ -32,7 +30,7 @@ use std::path::{Path, PathBuf};
 
 /// The format of the report `check` prints on stdout.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub enum ReportFormat {
+pub(crate) enum ReportFormat {
     /// [`Text`] (the default).
     #[default]
     Text,
@@ -42,7 +40,7 @@ pub enum ReportFormat {
 
 impl ReportFormat {
     /// The exporter of this format.
-    pub fn exporter(self) -> &'static dyn Exporter {
+    pub(crate) fn exporter(self) -> &'static dyn Exporter {
         match self {
             Self::Text => &Text,
             Self::Json => &Json,
@@ -53,7 +51,7 @@ impl ReportFormat {
 /// What `arekf-bench check` is asked to do: the command's options in domain terms (the command
 /// line maps its flags to this once; a program calls [`run`] with it).
 #[derive(Debug, Clone, PartialEq)]
-pub struct CheckRequest {
+pub(crate) struct CheckRequest {
     /// MJCF model file or built-in model name; default: the scenario's `plant.model`, else the
     /// built-in two_link.
     pub model: Option<PathBuf>,
@@ -78,6 +76,9 @@ pub struct CheckRequest {
     pub format: ReportFormat,
     /// Also write the [`Junit`] report to this file (atomically).
     pub junit: Option<PathBuf>,
+    /// Compare q̈ and the open-loop path with the unmodelled effects switched off in MuJoCo
+    /// ([`CheckOptions::allow_unmodelled`]).
+    pub allow_unmodelled: bool,
 }
 
 impl Default for CheckRequest {
@@ -94,6 +95,7 @@ impl Default for CheckRequest {
             tol_traj: None,
             format: ReportFormat::Text,
             junit: None,
+            allow_unmodelled: false,
         }
     }
 }
@@ -112,6 +114,8 @@ fn only(all: &PlantOverrides, keys: &[&str]) -> PlantOverrides {
         damping: pick_joints("damping", all.damping),
         frictionloss: pick_joints("frictionloss", all.frictionloss),
         armature: pick_joints("armature", all.armature),
+        payload: pick("payload", all.payload),
+        payload_offset: if keys.contains(&"payload_offset") { all.payload_offset } else { None },
     }
 }
 
@@ -133,7 +137,7 @@ fn tolerance(flag: &str, given: Option<f64>, all: Option<f64>, default: f64) -> 
 /// # Errors
 /// Bad input (exit 2): a bad flag, scenario, override or model, or a `--junit` path that is a
 /// folder or cannot be written (then no file is written).
-pub fn run(args: &CheckRequest, registry: &crate::estimator::Registry) -> Result<(String, bool)> {
+pub(crate) fn run(args: &CheckRequest, registry: &crate::estimator::Registry) -> Result<(String, bool)> {
     if let Some(path) = &args.junit {
         let mut inputs: Vec<&Path> = args.model.iter().map(|p| p.as_path()).collect();
         inputs.extend(args.scenario.iter().map(Path::new));
@@ -163,7 +167,7 @@ pub fn run(args: &CheckRequest, registry: &crate::estimator::Registry) -> Result
 /// # Errors
 /// When the `junit` path is a folder, an input file, or cannot be written (the message names
 /// `--junit`).
-pub fn report_bad_input(junit: &Path, inputs: &[&Path], message: &str) -> Result<()> {
+pub(crate) fn report_bad_input(junit: &Path, inputs: &[&Path], message: &str) -> Result<()> {
     junit_target(junit, inputs)?;
     write_junit(junit, &report::error_junit(None, message))
 }
@@ -254,12 +258,19 @@ fn report_for(args: &CheckRequest, registry: &crate::estimator::Registry) -> Res
         source.set(s)?;
         if let Some((key, _)) = s.split_once('=')
             && let Some(k) = key.trim().strip_prefix("plant.")
-            && let Some(k) = PLANT_OVERRIDE_KEYS.iter().find(|o| **o == k)
+            && let Some(k) =
+                PLANT_OVERRIDE_KEYS.iter().chain(&crate::scenario::RELATIVE_PLANT_KEYS).find(|o| **o == k)
         {
             plant_keys.push(*k);
         }
     }
     let sc = source.resolve(registry)?;
+    if sc.nominal.from_model && args.model.is_some() {
+        return Err(Error::scenario(
+            "nominal.from_model",
+            "leave it out with --model: check compares a model file alone with its own extracted parameters (give a scenario's [nominal] to compare with other numbers)",
+        ));
+    }
     if sc.plant.engine == Engine::Analytic {
         return Err(Error::scenario(
             "plant.engine",
@@ -276,18 +287,40 @@ fn report_for(args: &CheckRequest, registry: &crate::estimator::Registry) -> Res
         ));
     }
     let model_path = args.model.clone().or_else(|| sc.plant.model.clone());
-    let model = MujocoPlant::load_model_with(model_path.as_deref(), sc.plant.actuators)?;
-    let params = overrides.apply_to(&sc.nominal.params());
+    let choice = sc.plant.joint_choice();
+    let model = MujocoPlant::load_model_for(model_path.as_deref(), sc.plant.actuators, &choice)?;
+    // A model file alone is checked against its own extracted parameters (what a team pins);
+    // a scenario or a nominal value given says what the analytic model is instead.
+    let from_model = args.model.is_some()
+        && args.scenario.is_none()
+        && !args.sets.iter().any(|s| s.trim_start().starts_with("nominal."));
+    let nominal = if from_model {
+        crate::plant::ArmExtract::from_model(&model, &choice)
+            .map_err(|message| Error::Model {
+                source_name: model_path
+                    .as_deref()
+                    .map_or_else(|| "built-in".into(), |p| p.display().to_string()),
+                message,
+            })?
+            .params
+    } else {
+        sc.nominal.params()
+    };
+    let params = overrides.apply_to(&nominal);
     let opts = CheckOptions {
         overrides,
         timestep: sc.plant.timestep,
         integrator: sc.plant.integrator,
         states: args.states,
         tol,
+        from_model,
+        allow_unmodelled: args.allow_unmodelled,
     };
-    let mut report = check_model(model, &params, &opts)?;
+    let mut report = compare::check_model_for(model, &choice, &params, &opts)?;
+    report.pin_block = args.model.is_some();
     report.model_name = model_path.map_or_else(|| "two_link (built-in)".into(), |p| p.display().to_string());
     report.against = match &args.scenario {
+        _ if from_model => "parameters extracted from the model".into(),
         Some(_) => format!("nominal of scenario {}", sc.name),
         None if args.sets.iter().any(|s| s.starts_with("nominal.")) => {
             "Table I with --set nominal values".into()

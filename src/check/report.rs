@@ -4,11 +4,12 @@
 
 use super::CheckReport;
 use crate::arm::ArmParams;
+use crate::format::{Controls, escape_markup};
 use crate::plant::ModelParams;
 use std::fmt::{self, Write as _};
 
 /// One format of the consistency report.
-pub trait Exporter {
+pub(crate) trait Exporter {
     /// The whole report in this format, ending in a line break.
     fn export(&self, report: &CheckReport) -> String;
 }
@@ -16,7 +17,7 @@ pub trait Exporter {
 /// The text report (`check`'s stdout by default): one line per quantity, the parameters that
 /// differ, what the analytic model lacks, and the verdict.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct Text;
+pub(crate) struct Text;
 
 impl Exporter for Text {
     fn export(&self, report: &CheckReport) -> String {
@@ -27,7 +28,7 @@ impl Exporter for Text {
 /// The JSON report (`--format json`): the same cases, the parameters and the unmodelled
 /// features, pretty-printed.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct Json;
+pub(crate) struct Json;
 
 impl Exporter for Json {
     fn export(&self, report: &CheckReport) -> String {
@@ -40,7 +41,7 @@ impl Exporter for Json {
 /// The JUnit XML report (`--junit FILE`): one test suite, one test case per quantity
 /// (conventions first), a failing case carrying the deviation, tolerance and unit in its message.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct Junit;
+pub(crate) struct Junit;
 
 impl Exporter for Junit {
     fn export(&self, report: &CheckReport) -> String {
@@ -69,11 +70,109 @@ impl ModelParams {
     }
 }
 
+impl CheckReport {
+    /// (label, model value, analytic value) rows: the parameters of [`ModelParams`], and with an
+    /// extracted set its frame parameters and the base parameters the dynamics identify (the
+    /// individual m2, lc2 and I2 are not identifiable, only such combinations).
+    fn param_rows(&self) -> Vec<(&'static str, f64, f64)> {
+        let mut rows = self.model_params.rows(&self.analytic);
+        if let Some(e) = &self.extracted {
+            let (p, a) = (&e.params, &self.analytic);
+            let base = |q: &ArmParams| {
+                [
+                    q.m2 * (q.lc2 * q.lc2 + q.lc2_perp * q.lc2_perp) + q.i2,
+                    q.m2 * q.l1 * q.lc2,
+                    q.m2 * q.l1 * q.lc2_perp,
+                    q.m1 * (q.lc1 * q.lc1 + q.lc1_perp * q.lc1_perp) + q.i1 + q.m2 * q.l1 * q.l1,
+                    (q.m1 * q.lc1 + q.m2 * q.l1) * q.g,
+                    q.m2 * q.lc2 * q.g,
+                ]
+            };
+            let (bp, ba) = (base(p), base(a));
+            rows.extend([
+                ("lc1_perp [m]", p.lc1_perp, a.lc1_perp),
+                ("lc2_perp [m]", p.lc2_perp, a.lc2_perp),
+                ("g [m/s^2] (in the plane)", p.g, a.g),
+                ("gravity_angle [rad]", p.gravity_angle, a.gravity_angle),
+                ("offset q1 [rad]", p.offset[0], a.offset[0]),
+                ("offset q2 [rad]", p.offset[1], a.offset[1]),
+                ("sign q1", p.sign[0], a.sign[0]),
+                ("sign q2", p.sign[1], a.sign[1]),
+                ("base: m2 (lc2^2 + lc2_perp^2) + I2 [kg m^2]", bp[0], ba[0]),
+                ("base: m2 l1 lc2 [kg m^2]", bp[1], ba[1]),
+                ("base: m2 l1 lc2_perp [kg m^2]", bp[2], ba[2]),
+                ("base: m1 (lc1^2 + lc1_perp^2) + I1 + m2 l1^2 [kg m^2]", bp[3], ba[3]),
+                ("base: (m1 lc1 + m2 l1) g [N m]", bp[4], ba[4]),
+                ("base: m2 lc2 g [N m]", bp[5], ba[5]),
+            ]);
+        }
+        rows
+    }
+
+    /// The parameters in which the model and the analytic model differ (beyond round-off),
+    /// each as "name: model M, analytic A (by M − A)".
+    fn drifted(&self) -> Vec<String> {
+        self.param_rows()
+            .into_iter()
+            .filter(|(_, m, a)| (m - a).abs() > 1e-12 * (1.0 + a.abs()))
+            .map(|(k, m, a)| {
+                format!("{k}: model {}, analytic {} (by {:+})", shown(m), shown(a), shown(m - a))
+            })
+            .collect()
+    }
+}
+
+/// `v` to 14 significant digits: a value read from a file without the round-off of the frame
+/// arithmetic (0.3 rather than 0.29999999999999993), far inside every tolerance of the check
+/// (relative change ≤ 5e-15). Angles and signs are shown exactly.
+pub(super) fn shown(v: f64) -> f64 {
+    if v == 0.0 || !v.is_finite() { v } else { format!("{v:.13e}").parse().unwrap_or(v) }
+}
+
+/// The extracted set as a ready-to-paste `[nominal]` section, units in comments.
+pub(super) fn nominal_toml(e: &crate::plant::ArmExtract) -> String {
+    let p = &e.params;
+    let n = |v: f64| {
+        let s =
+            if v != 0.0 && (v.abs() < 1e-4 || v.abs() >= 1e6) { format!("{v:e}") } else { format!("{v}") };
+        if s.contains(['.', 'e', 'i', 'N']) { s } else { format!("{s}.0") }
+    };
+    let pair = |v: [f64; 2]| format!("[{}, {}]", n(v[0]), n(v[1]));
+    let mut s = String::from("[nominal]\n");
+    let r = |v: f64| n(shown(v));
+    for (k, v, unit) in [
+        ("m1", r(p.m1), "kg"),
+        ("m2", r(p.m2), "kg"),
+        ("I1", r(p.i1), "kg m^2, about the hinge-parallel axis through the centre of mass"),
+        ("I2", r(p.i2), "kg m^2"),
+        ("l1", r(p.l1), "m, in-plane distance between the joint axes"),
+        ("lc1", r(p.lc1), "m, along link 1's line"),
+        ("lc1_perp", r(p.lc1_perp), "m, across it"),
+        ("lc2", r(p.lc2), "m, along link 2's line"),
+        ("lc2_perp", r(p.lc2_perp), "m, across it"),
+        ("g", r(p.g), "m/s^2, in the plane"),
+        ("gravity_angle", n(p.gravity_angle), "rad, from link 1's line at q1 = offset"),
+        ("offset", pair(p.offset), "rad, joint readings at zero link angle (qpos0)"),
+        ("sign", pair(p.sign), "each joint's sense"),
+        ("damping", pair(p.damping), "N m s/rad"),
+        ("armature", pair(p.armature), "kg m^2"),
+    ] {
+        let _ = writeln!(s, "{:<30} # {unit}", format!("{k} = {v}"));
+    }
+    if e.frictionloss.iter().any(|f| *f != 0.0) {
+        let _ = writeln!(
+            s,
+            "# frictionloss {} N m: dry friction, not in the analytic model",
+            pair(e.frictionloss)
+        );
+    }
+    s
+}
+
 /// The report as a JSON value.
 fn json(report: &CheckReport) -> serde_json::Value {
     let params: Vec<serde_json::Value> = report
-        .model_params
-        .rows(&report.analytic)
+        .param_rows()
         .into_iter()
         .map(|(k, m, a)| serde_json::json!({"parameter": k, "model": m, "analytic": a}))
         .collect();
@@ -102,6 +201,14 @@ fn json(report: &CheckReport) -> serde_json::Value {
         .collect::<Vec<_>>(),
         "parameters": params,
         "unmodelled": report.notes,
+        "unmodelled_switched_off": report.unmodelled_off,
+        "drifted": report.drifted(),
+        "extracted": report.extracted.as_ref().map(|e| serde_json::json!({
+            "nominal_toml": nominal_toml(e),
+            "notes": e.notes(),
+            "qpos_adr": e.qpos_adr,
+            "dof_adr": e.dof_adr,
+        })),
     })
 }
 
@@ -150,7 +257,8 @@ fn junit(report: &CheckReport) -> String {
         } else {
             let _ = writeln!(s, "  <testcase classname=\"{class}\" name=\"{}\">", l.key);
             let (title, formula) = l.name.split_once("  ").unwrap_or((l.name, ""));
-            let message = format!(
+            let drifted = report.drifted();
+            let mut message = format!(
                 "{title}: max |{}| = {:.3e} {} exceeds the tolerance {:.1e} {}",
                 formula.trim(),
                 l.max_abs,
@@ -158,6 +266,9 @@ fn junit(report: &CheckReport) -> String {
                 l.tolerance,
                 l.unit
             );
+            if !drifted.is_empty() {
+                let _ = write!(message, "; parameters that differ: {}", drifted.join("; "));
+            }
             let mut body = format!(
                 "quantity: {}\nmax |deviation| = {:.3e} {}, tolerance {:.1e} {}\n",
                 l.name.split_whitespace().collect::<Vec<_>>().join(" "),
@@ -172,13 +283,13 @@ fn junit(report: &CheckReport) -> String {
             if l.key == "trajectory" {
                 let _ = writeln!(body, "{}", report.scheme_line());
             }
-            for (k, m, a) in report.model_params.rows(&report.analytic) {
-                if (m - a).abs() > 1e-12 * (1.0 + a.abs()) {
-                    let _ = writeln!(body, "{k}: model {m}, analytic {a}");
-                }
+            for d in &drifted {
+                let _ = writeln!(body, "{d}");
             }
+            let off =
+                if report.unmodelled_off { " (switched off in MuJoCo for qacc and trajectory)" } else { "" };
             for n in &report.notes {
-                let _ = writeln!(body, "unmodelled: {n}");
+                let _ = writeln!(body, "unmodelled{off}: {n}");
             }
             let _ = writeln!(
                 s,
@@ -200,20 +311,7 @@ fn xml_text(s: &str) -> String {
 
 /// Escapes text for an XML attribute (line breaks as character references).
 fn xml(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&apos;"),
-            '\n' => out.push_str("&#10;"),
-            c if (c as u32) < 0x20 && c != '\t' => {}
-            c => out.push(c),
-        }
-    }
-    out
+    escape_markup(s, Controls::XmlAttribute)
 }
 
 impl CheckReport {
@@ -254,17 +352,29 @@ impl fmt::Display for CheckReport {
             }
         }
         writeln!(f, "{}", self.scheme_line())?;
-        let rows = self.model_params.rows(&self.analytic);
+        let rows = self.param_rows();
         let differ: Vec<_> =
             rows.iter().filter(|(_, m, a)| (m - a).abs() > 1e-12 * (1.0 + a.abs())).collect();
         if !differ.is_empty() {
             writeln!(f, "{:<52} {:>10} {:>10}", "parameter that differs", "model", "analytic")?;
             for (k, m, a) in differ {
-                writeln!(f, "{k:<52} {m:>10} {a:>10}")?;
+                writeln!(f, "{k:<52} {:>10} {:>10}", shown(*m), shown(*a))?;
             }
         }
+        let off = if self.unmodelled_off {
+            " (switched off in MuJoCo for qacc and the open loop: --allow-unmodelled)"
+        } else {
+            ""
+        };
         for n in &self.notes {
-            writeln!(f, "not in the analytic model: {n}")?;
+            writeln!(f, "not in the analytic model{off}: {n}")?;
+        }
+        if let Some(e) = self.extracted.as_ref().filter(|_| self.pin_block) {
+            for n in e.notes() {
+                writeln!(f, "extraction: {n}")?;
+            }
+            writeln!(f, "the model's parameters, to pin them in a scenario file:")?;
+            write!(f, "{}", nominal_toml(e))?;
         }
         write!(f, "{}", if self.ok() { "all within tolerance" } else { "OUT OF TOLERANCE" })
     }

@@ -46,7 +46,7 @@ use super::core::{Innovation, KalmanCore};
 use super::kalman::{Kalman, UpdateRule};
 use super::process::{ProcessModel, Propagate, discretize};
 use super::{EstimatorConfig, Extras, FilterError, Tuning};
-use crate::arm::{ArmParams, Trig, solve2};
+use crate::arm::{ArmParams, solve2};
 use crate::math::{Mat2, State, Vec2};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
@@ -167,7 +167,7 @@ pub fn augmented_derivative<const N: usize>(
     f.fixed_rows_mut::<4>(0).copy_from(&xdot);
     let mut j = SMatrix::<f64, N, N>::zeros();
     j.fixed_view_mut::<4, 4>(0, 0).copy_from(&a);
-    let t = Trig::new(&Vec2::new(x[0], x[1]));
+    let t = p.trig(&Vec2::new(x[0], x[1]));
     let d = p.mass_matrix_at(&t);
     // ∂q̈/∂d = D⁻¹ (columns by 2×2 solves).
     let c1 = solve2(&d, &Vec2::new(1.0, 0.0));
@@ -176,7 +176,19 @@ pub fn augmented_derivative<const N: usize>(
     j[(3, 4)] = c1[1];
     j[(2, 5)] = c2[0];
     j[(3, 5)] = c2[1];
-    if N >= 7 {
+    if N >= 7 && !p.is_table_form() {
+        // D, C q̇ and G are affine in m2: their m2 derivative is the difference at m2 = 1 and 0.
+        let ddq = Vec2::new(xdot[2], xdot[3]);
+        let dq = Vec2::new(x[2], x[3]);
+        let (one, zero) = (ArmParams { m2: 1.0, ..p }, ArmParams { m2: 0.0, ..p });
+        let (t1, t0) = (one.trig(&Vec2::new(x[0], x[1])), zero.trig(&Vec2::new(x[0], x[1])));
+        let dd = one.mass_matrix_at(&t1) - zero.mass_matrix_at(&t0);
+        let dcq = one.coriolis_matrix_at(&t1, &dq) * dq - zero.coriolis_matrix_at(&t0, &dq) * dq;
+        let dg = one.gravity_torque_at(&t1) - zero.gravity_torque_at(&t0);
+        let cm = solve2(&d, &(-(dd * ddq) - dcq - dg));
+        j[(2, 6)] = cm[0];
+        j[(3, 6)] = cm[1];
+    } else if N >= 7 {
         let (l1, lc2, g) = (p.l1, p.lc2, p.g);
         let ddq = Vec2::new(xdot[2], xdot[3]);
         let (w1, w2) = (x[2], x[3]);

@@ -24,7 +24,7 @@
 use super::process::{ProcessModel, Propagate};
 use super::{Diagnostics, FilterError};
 use crate::math::{Mat4, State, Vec2};
-use nalgebra::{Cholesky, Const, SMatrix, SVector};
+use nalgebra::{Cholesky, Const, DMatrixView, Dyn, SMatrix, SVector, U1};
 
 /// Cholesky factor of an N×N covariance.
 pub type Factor<const N: usize> = Cholesky<f64, Const<N>>;
@@ -255,8 +255,9 @@ impl FadingCovariance {
 
 /// The Kalman state of an N-dimensional filter (N ≥ 4, the first four entries the arm's) and
 /// what it is propagated and updated with: the process model, Q (N×N) and R (diagonal, its
-/// first m entries used); x̂, P, P's Cholesky factor when known, the diagnostics of the last
-/// update, and copies of the (q, q̇) marginal that the harness reads.
+/// first m entries used); x̂, P, P's Cholesky factor when known, and the diagnostics of the
+/// last update. The harness reads the (q, q̇) marginal in place: x̂'s first four entries and
+/// P's top-left block.
 ///
 /// An [`UpdateRule`](super::UpdateRule) is handed the core; the rules that adapt Q or R
 /// (Sage–Husa, IAE) write `q` and `r`, the others read them.
@@ -264,7 +265,8 @@ impl FadingCovariance {
 pub struct KalmanCore<const N: usize> {
     /// The process model the filter propagates with (nominal parameters, Ts, discretization).
     pub model: ProcessModel,
-    /// Process-noise covariance Q per period.
+    /// Process-noise covariance Q per period Ts (a predict over dt uses Q·dt/Ts:
+    /// [`KalmanCore::process_noise`]).
     pub q: SMatrix<f64, N, N>,
     /// Diagonal of the measurement-noise covariance R (its first m entries are used).
     pub r: State,
@@ -276,17 +278,13 @@ pub struct KalmanCore<const N: usize> {
     pub(crate) factor: Option<Factor<N>>,
     /// Diagnostics of the last update.
     pub(crate) diag: Diagnostics,
-    /// x̂'s first four entries.
-    xs: State,
-    /// P's top-left 4×4 block.
-    ps: Mat4,
 }
 
 impl<const N: usize> KalmanCore<N> {
     /// A core with process model `model`, process noise `q` and R = diag(`r`), at x̂ = 0,
     /// P = 1e-2 I (the default start, until [`KalmanCore::reset`]).
     pub fn new(model: ProcessModel, q: SMatrix<f64, N, N>, r: State) -> Self {
-        let mut c = Self {
+        Self {
             model,
             q,
             r,
@@ -294,11 +292,7 @@ impl<const N: usize> KalmanCore<N> {
             p: SMatrix::identity() * 1e-2,
             factor: None,
             diag: Diagnostics::NONE,
-            xs: State::zeros(),
-            ps: Mat4::zeros(),
-        };
-        c.sync();
-        c
+        }
     }
 
     /// Restarts from x̂ = `x0` and P = `p0` (symmetrized); the factor is unknown until the
@@ -308,7 +302,6 @@ impl<const N: usize> KalmanCore<N> {
         self.p = symmetrize(p0);
         self.factor = None;
         self.diag = Diagnostics::NONE;
-        self.sync();
     }
 
     /// Restarts from the arm's (x̂0, P0) in the first four entries and, for an augmented
@@ -324,13 +317,6 @@ impl<const N: usize> KalmanCore<N> {
             p[(4 + i, 4 + i)] = *s;
         }
         self.reset(&x, &p);
-    }
-
-    /// Refreshes the (q, q̇) marginal copies after x̂ or P changed.
-    #[inline(always)]
-    fn sync(&mut self) {
-        self.xs = self.x.fixed_rows::<4>(0).into_owned();
-        self.ps = self.p.fixed_view::<4, 4>(0, 0).into_owned();
     }
 
     /// The estimate x̂ (all N entries).
@@ -364,7 +350,6 @@ impl<const N: usize> KalmanCore<N> {
         self.x = x;
         self.p = p;
         self.factor = Some(factor);
-        self.sync();
     }
 
     /// Checks and factors a state and covariance computed elsewhere (a prior (x⁻, P⁻), or a
@@ -384,18 +369,34 @@ impl<const N: usize> KalmanCore<N> {
         Ok(())
     }
 
-    /// Time update with a propagated state `xp` = f(x̂, u) and Jacobian `f` = ∂f/∂x at x̂:
-    /// x⁻ = xp, P⁻ = F P Fᵀ + Q, symmetrized and factored.
+    /// The process-noise covariance of a predict over `dt` seconds: Q itself when dt is the
+    /// model's period Ts (the same bits as before periods were passed), else Q·dt/Ts — Q is
+    /// the covariance over one period of a noise whose variance grows linearly with time
+    /// (docs/estimators.md).
+    #[inline(always)]
+    pub fn process_noise(&self, dt: f64) -> SMatrix<f64, N, N> {
+        if dt.to_bits() == self.model.ts.to_bits() { self.q } else { self.q * (dt / self.model.ts) }
+    }
+
+    /// Time update over `dt` seconds with a propagated state `xp` = f(x̂, u) and Jacobian
+    /// `f` = ∂f/∂x at x̂: x⁻ = xp, P⁻ = F P Fᵀ + Q_dt ([`KalmanCore::process_noise`]),
+    /// symmetrized and factored.
     ///
     /// # Errors
     /// [`FilterError::NonFinite`] on a non-finite input or result,
     /// [`FilterError::CovarianceNotPositiveDefinite`] when P⁻ is not positive definite.
     #[inline(always)]
-    pub fn time_update(&mut self, xp: SVector<f64, N>, f: &SMatrix<f64, N, N>) -> Result<(), FilterError> {
+    pub fn time_update(
+        &mut self,
+        xp: SVector<f64, N>,
+        f: &SMatrix<f64, N, N>,
+        dt: f64,
+    ) -> Result<(), FilterError> {
         if !all_finite(&xp) || !all_finite(f) {
             return Err(FilterError::NonFinite);
         }
-        self.set_prior(xp, &(f * self.p * f.transpose() + self.q))
+        let q = self.process_noise(dt);
+        self.set_prior(xp, &(f * self.p * f.transpose() + q))
     }
 
     /// The propagation of x̂ over `dt` with torque `u` held: x⁻ = f(x̂, u) and F = ∂f/∂x at x̂
@@ -414,8 +415,8 @@ impl<const N: usize> KalmanCore<N> {
         Ok(self.model.propagate_n(&self.x, u, dt))
     }
 
-    /// The EKF time update over `dt` with torque `u`: x⁻ = f(x̂, u), P⁻ = F P Fᵀ + Q with
-    /// F = ∂f/∂x at x̂ (the paper's eqs. 8–9).
+    /// The EKF time update over `dt` with torque `u`: x⁻ = f(x̂, u), P⁻ = F P Fᵀ + Q_dt with
+    /// F = ∂f/∂x at x̂ (the paper's eqs. 8–9; Q_dt = Q·dt/Ts, Q itself at dt = Ts).
     ///
     /// # Errors
     /// [`FilterError::NonFinite`] on a non-finite input or result,
@@ -430,7 +431,7 @@ impl<const N: usize> KalmanCore<N> {
             return Err(FilterError::NonFinite);
         }
         let (xp, f) = self.model.propagate_n(&self.x, u, dt);
-        self.time_update(xp, &f)
+        self.time_update(xp, &f, dt)
     }
 
     /// The innovation of reading `y` (padded to 4 entries, the first M used) against the
@@ -494,16 +495,16 @@ impl<const N: usize> KalmanCore<N> {
         Ok(inn)
     }
 
-    /// x̂'s (q, q̇) entries.
+    /// x̂'s (q, q̇) entries, the first four.
     #[inline]
-    pub fn state(&self) -> &State {
-        &self.xs
+    pub fn state(&self) -> &[f64] {
+        &self.x.as_slice()[..4]
     }
 
-    /// The (q, q̇) marginal of P.
+    /// The (q, q̇) marginal of P, its top-left 4×4 block, as a view into P (no copy).
     #[inline]
-    pub fn covariance(&self) -> &Mat4 {
-        &self.ps
+    pub fn covariance(&self) -> DMatrixView<'_, f64> {
+        DMatrixView::from_slice_with_strides_generic(self.p.as_slice(), Dyn(4), Dyn(4), U1, Dyn(N))
     }
 
     /// eᵀ P₄⁻¹ e for an error `e` of the (q, q̇) entries, P₄ the (q, q̇) marginal, from the
@@ -515,7 +516,9 @@ impl<const N: usize> KalmanCore<N> {
                 let l: Mat4 = f.l_dirty().fixed_view::<4, 4>(0, 0).into_owned();
                 Some(quadratic_form(&l, e))
             }
-            None => cholesky(self.ps).map(|f| quadratic_form(f.l_dirty(), e)),
+            None => {
+                cholesky(self.p.fixed_view::<4, 4>(0, 0).into_owned()).map(|f| quadratic_form(f.l_dirty(), e))
+            }
         }
     }
 }

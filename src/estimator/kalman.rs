@@ -21,7 +21,7 @@ use nalgebra::{DMatrixView, SMatrix};
 ///
 /// ```
 /// use arekf_bench::estimator::{Estimator, EstimatorConfig, FilterError, Innovation, Kalman, KalmanCore, UpdateRule};
-/// use arekf_bench::math::State;
+/// use arekf_bench::State;
 ///
 /// /// The EKF with R inflated by a constant factor.
 /// #[derive(Debug, Clone, Copy)]
@@ -134,7 +134,7 @@ where
     ///
     /// # Errors
     /// As the rule's [`UpdateRule::predict`].
-    #[inline]
+    #[inline(always)]
     pub fn predict_arm(&mut self, u: &Vec2, dt: f64) -> Result<(), FilterError> {
         self.rule.predict(&mut self.core, u, dt)
     }
@@ -164,6 +164,14 @@ where
     }
 
     #[inline(always)]
+    fn update_any(&mut self, z: &Measurement) -> Result<(), FilterError> {
+        match z.mode {
+            MeasureMode::Full => self.update_m::<4>(&z.y),
+            MeasureMode::Position => self.update_m::<2>(&z.y),
+        }
+    }
+
+    #[inline(always)]
     fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
         let inn = self.rule.update::<M>(&mut self.core, y)?;
         self.core.diag = diagnostics_of(&inn);
@@ -180,22 +188,19 @@ where
     }
 
     fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
-        self.predict_arm(&Vec2::from_column_slice(&u[..2]), dt)
+        self.predict_arm(&Vec2::new(u[0], u[1]), dt)
     }
 
     fn update(&mut self, z: &Measurement) -> Result<(), FilterError> {
-        match z.mode {
-            MeasureMode::Full => self.update_m::<4>(&z.y),
-            MeasureMode::Position => self.update_m::<2>(&z.y),
-        }
+        self.update_any(z)
     }
 
     fn estimate(&self) -> &[f64] {
-        self.core.state().as_slice()
+        self.core.state()
     }
 
     fn covariance(&self) -> Option<DMatrixView<'_, f64>> {
-        Some(super::view4(self.core.covariance()))
+        Some(self.core.covariance())
     }
 
     fn diagnostics(&self) -> &Diagnostics {

@@ -115,6 +115,9 @@ pub enum Branch {
     Robust,
 }
 
+/// The name of the oracle estimator, which reads the true state: a bound, not scored.
+pub(crate) const ORACLE: &str = "truth";
+
 /// Per-step diagnostics of the last update: what every filter with an innovation reports
 /// alike. Filter-specific data (the AREKF's branch and γ, STF's fading factor) is in the
 /// filter's [`Extras`].
@@ -512,7 +515,7 @@ pub(crate) fn builtins(r: &mut Registry) {
         |c, _: &NoTuning| Box::new(Raw::new(c.process.ts)),
     );
     r.builtin(
-        "truth",
+        ORACLE,
         "an oracle returning the true state (a bound, not an estimator)",
         false,
         |_, _: &NoTuning| Box::new(Truth::new()),

@@ -73,7 +73,7 @@ impl ProcessModel {
 
     /// [`ProcessModel::propagate`] over a period of `h` seconds instead of Ts (the same bits
     /// for h = Ts): what a filter's `predict(u, dt)` runs.
-    #[inline]
+    #[inline(always)]
     pub fn propagate_over(&self, x: &State, u: &Vec2, h: f64) -> (State, Mat4) {
         let p = &self.params;
         discretize(self.discretization, x, h, |x| p.derivative_and_jacobian(x, u))
@@ -86,7 +86,7 @@ impl ProcessModel {
 /// classical four stages, F by the chain rule through them, `Kᵢ = A(xᵢ) (I + cᵢ h Kᵢ₋₁)`,
 /// `F = I + h/6 (K₁ + 2K₂ + 2K₃ + K₄)`; the state is computed exactly as
 /// [`ArmParams::rk4_step`](crate::arm::ArmParams::rk4_step) does. No heap.
-#[inline]
+#[inline(always)]
 pub fn discretize<const N: usize>(
     how: Discretization,
     x: &SVector<f64, N>,
@@ -127,7 +127,7 @@ pub trait Propagate<const N: usize> {
 }
 
 impl Propagate<4> for ProcessModel {
-    #[inline]
+    #[inline(always)]
     fn propagate_n(&self, x: &State, u: &Vec2, h: f64) -> (State, Mat4) {
         self.propagate_over(x, u, h)
     }

@@ -87,6 +87,8 @@ pub struct StfRule {
     v: FadingCovariance,
     /// λ of the last update (1 before any).
     lambda: f64,
+    /// The period of the last predict, s (None before any: Q itself).
+    dt: Option<f64>,
 }
 
 /// The strong tracking filter.
@@ -109,7 +111,7 @@ impl Stf {
 impl StfRule {
     /// The rule with tuning `cfg` (assumed validated), before any update.
     pub fn new(cfg: StfConfig) -> Self {
-        Self { cfg, a: Mat4::zeros(), v: FadingCovariance::new(), lambda: 1.0 }
+        Self { cfg, a: Mat4::zeros(), v: FadingCovariance::new(), lambda: 1.0, dt: None }
     }
 }
 
@@ -122,7 +124,8 @@ impl UpdateRule for StfRule {
         }
         // The same product as the EKF's time update, so P⁻ = A + Q is its prior bit for bit.
         self.a = f * core.p * f.transpose();
-        let q = core.q;
+        self.dt = Some(dt);
+        let q = core.process_noise(dt);
         core.set_prior(xp, &(self.a + q))
     }
 
@@ -134,8 +137,9 @@ impl UpdateRule for StfRule {
     ) -> Result<Innovation<M>, FilterError> {
         let inn = core.innovation::<M>(y)?;
         let v = self.v.next(&inn.nu, self.cfg.rho);
+        let q = self.dt.map_or(core.q, |dt| core.process_noise(dt));
         let tr_n = v.trace()
-            - (0..M).map(|i| core.q[(i, i)]).sum::<f64>()
+            - (0..M).map(|i| q[(i, i)]).sum::<f64>()
             - self.cfg.beta * (0..M).map(|i| core.r[i]).sum::<f64>();
         let tr_m = (0..M).map(|i| self.a[(i, i)]).sum::<f64>();
         let lambda = if tr_m > 1e-300 { (tr_n / tr_m).max(1.0).min(self.cfg.lambda_max) } else { 1.0 };
@@ -145,7 +149,7 @@ impl UpdateRule for StfRule {
         let r = core.r;
         if lambda > 1.0 {
             let x = core.x;
-            core.set_prior(x, &(self.a * lambda + core.q))?;
+            core.set_prior(x, &(self.a * lambda + q))?;
             let p = core.p;
             core.update_with::<M, State>(&p, &r, &inn.nu)?;
         } else {

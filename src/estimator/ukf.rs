@@ -194,7 +194,8 @@ impl UpdateRule for UkfRule {
                 cholesky(core.p).ok_or(FilterError::CovarianceNotPositiveDefinite)?
             }
         };
-        let (x, p) = unscented_predict(&core.model, &self.cfg, &core.x, &factor, &core.q, u, dt)?;
+        let q = core.process_noise(dt);
+        let (x, p) = unscented_predict(&core.model, &self.cfg, &core.x, &factor, &q, u, dt)?;
         core.set_prior(x, &p)
     }
 

@@ -15,7 +15,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// The journal's file name in the output folder.
-pub const JOURNAL_FILE: &str = "journal.csv";
+pub(crate) const JOURNAL_FILE: &str = "journal.csv";
 
 /// The identity of one job: the first `summary.csv` fields and the cell (or scenario) index
 /// that [`RunRecord::cell`] holds.
@@ -38,9 +38,9 @@ fn fnv1a(bytes: &[u8]) -> u64 {
 }
 
 /// One journal row before its checksum: the job's index, its `summary.csv` row and its wall
-/// time (shortest round-trip form, so a resumed run's `timing.csv` is the same).
+/// times (shortest round-trip form, so a resumed run's `timing.csv` is the same).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct JournalRow {
+pub(crate) struct JournalRow {
     /// Index of the job in the plan.
     pub job: usize,
     /// The run's `summary.csv` row.
@@ -48,14 +48,18 @@ pub struct JournalRow {
     /// Wall time of the run, s.
     #[serde(with = "spelling::shortest")]
     pub wall_s: f64,
+    /// Wall time of the estimator's own predict and update, s.
+    #[serde(with = "spelling::shortest")]
+    pub filter_s: f64,
 }
 
-/// The columns of a journal row: `job`, the `summary.csv` columns, `wall_s`, `check`.
+/// The columns of a journal row: `job`, the `summary.csv` columns, `wall_s`, `filter_s`,
+/// `check`.
 fn columns() -> Vec<String> {
     let summary = csv_header::<SummaryRow>();
     std::iter::once("job")
         .chain(summary.trim_end().split(','))
-        .chain(["wall_s", "check"])
+        .chain(["wall_s", "filter_s", "check"])
         .map(String::from)
         .collect()
 }
@@ -66,8 +70,12 @@ fn header() -> String {
 
 /// One journal line for job `index`.
 pub(super) fn row(index: usize, key: &JobKey, r: &RunRecord) -> String {
-    let row =
-        JournalRow { job: index, summary: SummaryRow::new(&key.scenario, &key.cell, r), wall_s: r.wall_s };
+    let row = JournalRow {
+        job: index,
+        summary: SummaryRow::new(&key.scenario, &key.cell, r),
+        wall_s: r.wall_s,
+        filter_s: r.filter_s,
+    };
     let body = csv_record(&row);
     let body = body.trim_end_matches('\n');
     format!("{body},{:016x}\n", fnv1a(body.as_bytes()))
@@ -75,14 +83,14 @@ pub(super) fn row(index: usize, key: &JobKey, r: &RunRecord) -> String {
 
 /// An open journal, appending.
 #[derive(Debug)]
-pub struct Journal {
+pub(crate) struct Journal {
     file: File,
     path: PathBuf,
 }
 
 /// What reading a journal found.
 #[derive(Debug, Default)]
-pub struct Loaded {
+pub(crate) struct Loaded {
     /// (job index, record), in file order.
     pub rows: Vec<(usize, RunRecord)>,
     /// Whether a torn last row was dropped.
@@ -96,7 +104,7 @@ impl Journal {
     ///
     /// # Errors
     /// [`Error::Io`] naming the file.
-    pub fn create(dir: &Path) -> Result<Self> {
+    pub(crate) fn create(dir: &Path) -> Result<Self> {
         let path = dir.join(JOURNAL_FILE);
         let mut file = File::create(&path).map_err(|e| Error::io(&path, e))?;
         file.write_all(header().as_bytes())
@@ -109,7 +117,7 @@ impl Journal {
     ///
     /// # Errors
     /// [`Error::Io`] naming the file.
-    pub fn reopen(dir: &Path, good_len: u64) -> Result<Self> {
+    pub(crate) fn reopen(dir: &Path, good_len: u64) -> Result<Self> {
         let path = dir.join(JOURNAL_FILE);
         let file = OpenOptions::new().write(true).open(&path).map_err(|e| Error::io(&path, e))?;
         file.set_len(good_len).map_err(|e| Error::io(&path, e))?;
@@ -121,7 +129,7 @@ impl Journal {
     ///
     /// # Errors
     /// [`Error::Io`] naming the file.
-    pub fn append(&mut self, line: &str) -> Result<()> {
+    pub(crate) fn append(&mut self, line: &str) -> Result<()> {
         self.file.write_all(line.as_bytes()).map_err(|e| Error::io(&self.path, e))
     }
 
@@ -129,7 +137,7 @@ impl Journal {
     ///
     /// # Errors
     /// [`Error::Io`] naming the file.
-    pub fn sync(&mut self) -> Result<()> {
+    pub(crate) fn sync(&mut self) -> Result<()> {
         self.file.sync_data().map_err(|e| Error::io(&self.path, e))
     }
 
@@ -138,7 +146,7 @@ impl Journal {
     ///
     /// # Errors
     /// A missing or damaged journal, naming the line.
-    pub fn load(dir: &Path, key: &dyn Fn(usize) -> Option<JobKey>) -> Result<Loaded> {
+    pub(crate) fn load(dir: &Path, key: &dyn Fn(usize) -> Option<JobKey>) -> Result<Loaded> {
         let path = dir.join(JOURNAL_FILE);
         let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
         let bad = |line: usize, m: &str| Error::Usage(format!("{} line {line}: {m}", path.display()));
@@ -206,5 +214,5 @@ fn parse_row(
     {
         return Err(format!("job {i} does not match the plan (scenario, cell, estimator or seed differ)"));
     }
-    Ok((i, s.record(k.cell_index, row.wall_s)))
+    Ok((i, s.record(k.cell_index, row.wall_s, row.filter_s)))
 }

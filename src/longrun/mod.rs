@@ -22,7 +22,7 @@
 mod journal;
 mod lock;
 
-pub use journal::{JOURNAL_FILE, JobKey, Journal, JournalRow};
+pub(crate) use journal::{JOURNAL_FILE, JobKey, Journal};
 pub use lock::{LOCK_FILE, OutputLock, host_name};
 
 use crate::aggregate::RunRecord;
@@ -34,10 +34,10 @@ use std::sync::{OnceLock, mpsc};
 use std::time::{Duration, Instant};
 
 /// The plan's file name in the output folder.
-pub const PLAN_FILE: &str = "plan.json";
+pub(crate) const PLAN_FILE: &str = "plan.json";
 
 /// Exit status after a stop by SIGINT/SIGTERM.
-pub const STOPPED_EXIT: u8 = 130;
+pub(crate) const STOPPED_EXIT: u8 = 130;
 
 /// Seconds between fsyncs of the journal while running.
 const SYNC_EVERY: Duration = Duration::from_secs(2);
@@ -46,13 +46,9 @@ const SYNC_EVERY: Duration = Duration::from_secs(2);
 const PROGRESS_EVERY: Duration = Duration::from_secs(5);
 
 /// A plan's jobs, as the engine sees them.
-pub trait Jobs: Sync {
+pub(crate) trait Jobs: Sync {
     /// Number of jobs of the whole plan (every shard).
     fn len(&self) -> usize;
-    /// Whether the plan has no job.
-    fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
     /// The identity of job `i` (`i < len()`).
     fn key(&self, i: usize) -> JobKey;
     /// Runs job `i`. A diverging filter is a record, not an error.
@@ -64,7 +60,7 @@ pub trait Jobs: Sync {
 
 /// How to execute.
 #[derive(Debug, Clone, Copy)]
-pub struct Options<'a> {
+pub(crate) struct Options<'a> {
     /// Worker threads (0: all cores).
     pub threads: usize,
     /// Run only shard `(i, n)`: jobs `i·len/n .. (i+1)·len/n`.
@@ -79,20 +75,21 @@ pub struct Options<'a> {
 /// The journal of an [`execute`]: the folder, the plan that `--resume` compares, and the
 /// folder's lock.
 #[derive(Debug, Clone, Copy)]
-pub struct Journaling<'a> {
+pub(crate) struct Journaling<'a> {
     /// The output folder (`plan.json` and `journal.csv` go there).
     pub out: &'a Path,
     /// The plan (the manifest the command will publish, with its `command`), as JSON.
     pub plan: &'a serde_json::Value,
     /// Continue the journal in `out` (else start afresh; an unfinished journal is refused).
     pub resume: bool,
-    /// Proves the caller holds the folder.
+    /// Proves the caller holds the folder (a witness: taking it is the point, it is never read).
+    #[allow(dead_code)]
     pub lock: &'a OutputLock,
 }
 
 /// How [`execute`] ended.
 #[derive(Debug)]
-pub enum Outcome {
+pub(crate) enum Outcome {
     /// Every job of the shard has a record; in job order.
     Done(Vec<RunRecord>),
     /// Stopped by a signal; the journal holds `done` of `total` runs.
@@ -106,7 +103,7 @@ pub enum Outcome {
 
 /// The job indices of shard `(i, n)` of `len` jobs: a contiguous slice, so shards in order
 /// are the whole plan.
-pub fn shard_range(len: usize, shard: Option<(usize, usize)>) -> std::ops::Range<usize> {
+pub(crate) fn shard_range(len: usize, shard: Option<(usize, usize)>) -> std::ops::Range<usize> {
     match shard {
         None => 0..len,
         // u128: len · (i + 1) cannot overflow.
@@ -122,11 +119,11 @@ pub fn shard_range(len: usize, shard: Option<(usize, usize)>) -> std::ops::Range
 ///
 /// # Errors
 /// [`Error::Usage`] for anything else, in one line.
-pub fn parse_shard(s: &str) -> Result<(usize, usize)> {
+pub(crate) fn parse_shard(s: &str) -> Result<(usize, usize)> {
     parse_shard_in(s, &|k| std::env::var(k).ok())
 }
 
-/// [`parse_shard`] with the environment given as a lookup (`env("NAME")`), for tests.
+/// `parse_shard` with the environment given as a lookup (`env("NAME")`), for tests.
 ///
 /// # Errors
 /// [`Error::Usage`] in one line.
@@ -155,7 +152,7 @@ pub fn parse_shard_in(s: &str, env: &dyn Fn(&str) -> Option<String>) -> Result<(
 }
 
 /// Most shards of one command.
-pub const MAX_SHARDS: usize = 1_000_000;
+pub(crate) const MAX_SHARDS: usize = 1_000_000;
 
 /// The shard `(I, N)` of this task of a batch scheduler, from its environment (`env`):
 ///
@@ -171,7 +168,7 @@ pub const MAX_SHARDS: usize = 1_000_000;
 /// # Errors
 /// A one-line message: neither scheduler's variables set, both set, a value that is not a
 /// number, or values that do not make a shard.
-pub fn shard_from_env(
+pub(crate) fn shard_from_env(
     stated: Option<usize>,
     env: &dyn Fn(&str) -> Option<String>,
 ) -> std::result::Result<(usize, usize), String> {
@@ -237,7 +234,7 @@ pub fn shard_from_env(
 
 /// The process-wide stop flag, set by SIGINT or SIGTERM (handlers installed on first call).
 /// A second signal while stopping ends the process at once with status 130.
-pub fn stop_flag() -> &'static AtomicBool {
+pub(crate) fn stop_flag() -> &'static AtomicBool {
     static FLAG: OnceLock<std::sync::Arc<AtomicBool>> = OnceLock::new();
     FLAG.get_or_init(|| {
         let flag = std::sync::Arc::new(AtomicBool::new(false));
@@ -252,7 +249,7 @@ pub fn stop_flag() -> &'static AtomicBool {
 }
 
 /// The command line that resumes this process's command: its arguments plus `--resume`.
-pub fn resume_hint() -> String {
+pub(crate) fn resume_hint() -> String {
     let mut args: Vec<String> = std::env::args().collect();
     if let Some(first) = args.first_mut() {
         *first = "arekf-bench".into();
@@ -274,7 +271,7 @@ fn shell_quote(s: &str) -> String {
 ///
 /// # Errors
 /// [`Error::Usage`] naming the folder and the ways out.
-pub fn refuse_unfinished(out: &Path) -> Result<()> {
+pub(crate) fn refuse_unfinished(out: &Path) -> Result<()> {
     if out.join(PLAN_FILE).exists() && out.join(JOURNAL_FILE).exists() {
         return Err(Error::Usage(format!(
             "{} holds an unfinished sweep or suite (plan.json, journal.csv): resume it with its own \
@@ -408,7 +405,7 @@ fn windows(a: &str, b: &str) -> (String, String, Option<usize>) {
 }
 
 /// Removes the plan and journal after a publish.
-pub fn clear(out: &Path) {
+pub(crate) fn clear(out: &Path) {
     let _ = std::fs::remove_file(out.join(JOURNAL_FILE));
     let _ = std::fs::remove_file(out.join(PLAN_FILE));
 }
@@ -421,7 +418,7 @@ pub fn clear(out: &Path) {
 /// # Errors
 /// A plan that differs from the folder's when resuming, a damaged journal, I/O, or the
 /// first error of a job.
-pub fn execute(jobs: &dyn Jobs, opts: &Options<'_>) -> Result<Outcome> {
+pub(crate) fn execute(jobs: &dyn Jobs, opts: &Options<'_>) -> Result<Outcome> {
     let stop = stop_flag();
     let range = shard_range(jobs.len(), opts.shard);
     let total = range.len();
@@ -490,7 +487,7 @@ pub fn execute(jobs: &dyn Jobs, opts: &Options<'_>) -> Result<Outcome> {
 ///
 /// # Errors
 /// The first error of a job or of `sink`, in completion order.
-pub fn pool<R: Send>(
+pub(crate) fn pool<R: Send>(
     todo: &[usize],
     threads: usize,
     stop: &AtomicBool,
@@ -603,7 +600,7 @@ impl Progress {
 ///
 /// # Errors
 /// [`Error::Usage`] naming the folder.
-pub fn check_merge_folders(dirs: &[std::path::PathBuf], out: &Path) -> Result<()> {
+pub(crate) fn check_merge_folders(dirs: &[std::path::PathBuf], out: &Path) -> Result<()> {
     refuse_unfinished(out)?;
     let mut seen: Vec<(std::path::PathBuf, &std::path::PathBuf)> = Vec::new();
     let target = resolve(out);
@@ -706,7 +703,7 @@ fn resolve(p: &Path) -> Option<std::path::PathBuf> {
 ///
 /// # Errors
 /// [`Error::Usage`] naming the shard that is missing, repeated or from another plan.
-pub fn check_shards<M: serde::Serialize>(
+pub(crate) fn check_shards<M: serde::Serialize>(
     shards: &mut [(u64, u64, M, std::path::PathBuf)],
     what: &str,
 ) -> Result<u64> {

@@ -99,6 +99,9 @@ pub struct Manifest {
     /// Whether traces were written (a sweep's manifest and plan; absent when not).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub traces: bool,
+    /// Where the bound's Jacobian came from (`--bound`); absent for the default, analytic.
+    #[serde(default, skip_serializing_if = "crate::bound::BoundMode::is_analytic")]
+    pub bound: crate::bound::BoundMode,
     /// The published files (added by the publish).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub files: Option<Vec<String>>,
@@ -143,6 +146,15 @@ pub struct SuiteManifest {
     /// The shard, for a `--shard` run.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shard: Option<Shard>,
+    /// Where the bound's Jacobian came from (`--bound`); absent for the default, analytic.
+    #[serde(default, skip_serializing_if = "crate::bound::BoundMode::is_analytic")]
+    pub bound: crate::bound::BoundMode,
+    /// The arm the battery ran on, for `suite --set plant.model=…` (absent: the battery's own).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arm: Option<String>,
+    /// With `arm`: that these numbers are not comparable with the battery on Table I.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arm_note: Option<String>,
     /// The published files (added by the publish).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub files: Option<Vec<String>>,
@@ -169,7 +181,7 @@ impl Published for SuiteManifest {
 /// What every manifest and plan says about itself, whatever its command: enough to tell a
 /// suite from a sweep, a shard from a whole run, and which files a publish wrote.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Deserialize)]
-pub struct ManifestHead {
+pub(crate) struct ManifestHead {
     /// `sweep` or `suite` (in a plan; a suite's manifest too).
     #[serde(default)]
     pub command: Option<String>,
@@ -182,7 +194,7 @@ pub struct ManifestHead {
 }
 
 /// A manifest's text: pretty JSON with its keys sorted, and a final newline.
-pub fn to_text<M: Serialize>(m: &M) -> String {
+pub(crate) fn to_text<M: Serialize>(m: &M) -> String {
     let mut text = serde_json::to_value(m).and_then(|v| serde_json::to_string_pretty(&v)).unwrap_or_default();
     text.push('\n');
     text
@@ -193,7 +205,7 @@ pub fn to_text<M: Serialize>(m: &M) -> String {
 /// # Errors
 /// [`crate::Error::Io`] when it cannot be read, [`crate::Error::Usage`] naming the file and
 /// what does not fit.
-pub fn read<M: for<'de> Deserialize<'de>>(path: &std::path::Path) -> crate::Result<M> {
+pub(crate) fn read<M: for<'de> Deserialize<'de>>(path: &std::path::Path) -> crate::Result<M> {
     let text = std::fs::read_to_string(path).map_err(|e| crate::Error::io(path, e))?;
     parse(&text).map_err(|m| crate::Error::Usage(format!("{}: {m}", path.display())))
 }
@@ -202,6 +214,6 @@ pub fn read<M: for<'de> Deserialize<'de>>(path: &std::path::Path) -> crate::Resu
 ///
 /// # Errors
 /// What does not fit, in one line.
-pub fn parse<M: for<'de> Deserialize<'de>>(text: &str) -> std::result::Result<M, String> {
+pub(crate) fn parse<M: for<'de> Deserialize<'de>>(text: &str) -> std::result::Result<M, String> {
     serde_json::from_str(text).map_err(|e| crate::error::one_line(&e.to_string()))
 }

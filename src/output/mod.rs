@@ -4,16 +4,18 @@
 //! writer), so a failure never leaves a half-written file; the files of one command are
 //! staged and published together ([`Publisher`]).
 
-pub mod figures;
-pub mod manifest;
+pub(crate) mod figures;
+pub(crate) mod manifest;
 mod publish;
-pub mod rows;
+pub(crate) mod rows;
 mod trace;
 
-pub use manifest::{Manifest, SuiteManifest};
-pub use publish::{MANIFEST, Publisher};
-pub use rows::{SummaryRow, TimingRow, csv_file, csv_header, csv_record, read_csv};
-pub use trace::TraceWriter;
+pub(crate) use publish::MANIFEST;
+pub use publish::Publisher;
+pub(crate) use rows::{
+    SummaryRow, TimingRow, csv_file, csv_header, csv_record, per_step_us, read_csv, spelling,
+};
+pub(crate) use trace::{ReplayTraceWriter, TraceWriter};
 
 use crate::aggregate::{AggregateRow, PairedRow, RunRecord};
 use crate::{Error, Result};
@@ -21,17 +23,17 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Formats a float for CSV: Rust's shortest round-trip form (deterministic), `NaN` as empty.
-pub fn num(v: f64) -> String {
+pub(crate) fn num(v: f64) -> String {
     if v.is_nan() { String::new() } else { format!("{v}") }
 }
 
 /// [`crate::format::count`], where it is defined (kept here for the callers of this path).
-pub use crate::format::count;
+pub(crate) use crate::format::count;
 
 /// A file being written under a temporary name; [`PendingFile::commit`] renames it into place,
 /// dropping it uncommitted removes it.
 #[derive(Debug)]
-pub struct PendingFile {
+pub(crate) struct PendingFile {
     tmp: PathBuf,
     dest: PathBuf,
     done: bool,
@@ -42,7 +44,7 @@ impl PendingFile {
     ///
     /// # Errors
     /// [`Error::Io`] naming `dest` (the file the user asked for, not the temporary name).
-    pub fn write(dest: &Path, bytes: &[u8]) -> Result<Self> {
+    pub(crate) fn write(dest: &Path, bytes: &[u8]) -> Result<Self> {
         let tmp = tmp_name(dest);
         let mut f = std::fs::File::create(&tmp).map_err(|e| Error::io(dest, e))?;
         let pending = Self { tmp, dest: dest.to_path_buf(), done: false };
@@ -52,7 +54,7 @@ impl PendingFile {
     }
 
     /// An already written temporary file `tmp` that becomes `dest` on commit.
-    pub fn adopt(tmp: PathBuf, dest: PathBuf) -> Self {
+    pub(crate) fn adopt(tmp: PathBuf, dest: PathBuf) -> Self {
         Self { tmp, dest, done: false }
     }
 
@@ -60,7 +62,7 @@ impl PendingFile {
     ///
     /// # Errors
     /// [`Error::Io`] naming the file.
-    pub fn commit(mut self) -> Result<()> {
+    pub(crate) fn commit(mut self) -> Result<()> {
         std::fs::rename(&self.tmp, &self.dest).map_err(|e| Error::io(&self.dest, e))?;
         self.done = true;
         Ok(())
@@ -77,7 +79,7 @@ impl Drop for PendingFile {
 
 /// `dir/.name.PID-N.partial`: hidden, so a crash never leaves something that looks like a
 /// result, and unique (process id and a per-process counter), so two writers never share one.
-pub fn tmp_name(dest: &Path) -> PathBuf {
+pub(crate) fn tmp_name(dest: &Path) -> PathBuf {
     static COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
     let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let name = dest.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
@@ -88,13 +90,13 @@ pub fn tmp_name(dest: &Path) -> PathBuf {
 ///
 /// # Errors
 /// [`Error::Io`] naming the file; `dest` is then untouched.
-pub fn write_atomically(dest: &Path, bytes: &[u8]) -> Result<()> {
+pub(crate) fn write_atomically(dest: &Path, bytes: &[u8]) -> Result<()> {
     PendingFile::write(dest, bytes)?.commit()
 }
 
 /// One CSV record (RFC 4180 quoting where needed, `\n` terminated), written with the `csv`
 /// crate.
-pub fn csv_line<I, T>(fields: I) -> String
+pub(crate) fn csv_line<I, T>(fields: I) -> String
 where
     I: IntoIterator<Item = T>,
     T: AsRef<[u8]>,
@@ -108,9 +110,14 @@ where
 
 /// Creates `dir` (and parents) and proves it is writable, before any work is done.
 ///
+/// The returned [`PreparedDir`] removes again the folders this call created if they are
+/// still empty when it is dropped, so a command that fails or is stopped before it
+/// publishes leaves no empty `--out` behind (it is declared before the folder's lock, so it
+/// is dropped after it).
+///
 /// # Errors
 /// [`Error::Usage`] when `dir` is a file; [`Error::Io`] naming the folder otherwise.
-pub fn prepare_dir(dir: &Path) -> Result<()> {
+pub(crate) fn prepare_dir(dir: &Path) -> Result<PreparedDir> {
     if dir.exists() && !dir.is_dir() {
         return Err(Error::Usage(format!(
             "--out {}: is a file, not a folder: choose another --out",
@@ -119,14 +126,39 @@ pub fn prepare_dir(dir: &Path) -> Result<()> {
     }
     let named =
         |e: std::io::Error| Error::Usage(format!("--out {}: cannot be written there: {e}", dir.display()));
+    // The folders that do not exist yet, innermost first.
+    let created: Vec<PathBuf> = dir
+        .ancestors()
+        .take_while(|a| !a.as_os_str().is_empty() && !a.exists())
+        .map(Path::to_path_buf)
+        .collect();
     std::fs::create_dir_all(dir).map_err(named)?;
+    let prepared = PreparedDir { created };
     let probe = dir.join(".arekf-bench-write-probe");
     std::fs::write(&probe, b"").map_err(named)?;
     let _ = std::fs::remove_file(&probe);
-    Ok(())
+    Ok(prepared)
 }
 
-/// The header of `summary.csv` (the fields of [`SummaryRow`]).
+/// The folders [`prepare_dir`] created; dropping it removes those still empty.
+#[derive(Debug)]
+#[must_use = "dropping it at once removes the folder it created"]
+pub(crate) struct PreparedDir {
+    created: Vec<PathBuf>,
+}
+
+impl Drop for PreparedDir {
+    fn drop(&mut self) {
+        // `remove_dir` removes only an empty folder: a published one stays.
+        for d in &self.created {
+            if std::fs::remove_dir(d).is_err() {
+                break;
+            }
+        }
+    }
+}
+
+/// The header of `summary.csv` (the fields of `SummaryRow`).
 pub fn summary_header() -> String {
     csv_header::<SummaryRow>()
 }
@@ -136,16 +168,8 @@ pub fn summary_row(scenario: &str, cell_label: &str, r: &RunRecord) -> String {
     csv_record(&SummaryRow::new(scenario, cell_label, r))
 }
 
-/// `summary.csv` text of `records` (in their order) of scenario `scenario` with cell labels
-/// `labels`.
-pub fn summary_csv(scenario: &str, labels: &[String], records: &[RunRecord]) -> String {
-    let rows: Vec<SummaryRow> =
-        records.iter().map(|r| SummaryRow::new(scenario, &labels[r.cell], r)).collect();
-    csv_file(&rows)
-}
-
 /// `aggregate.csv` text.
-pub fn aggregate_csv(scenario: &str, labels: &[String], rows: &[AggregateRow]) -> String {
+pub(crate) fn aggregate_csv(scenario: &str, labels: &[String], rows: &[AggregateRow]) -> String {
     let mut s =
         csv_line(["scenario", "cell", "estimator", "metric", "n", "mean", "std", "ci95_low", "ci95_high"]);
     for r in rows {
@@ -166,7 +190,7 @@ pub fn aggregate_csv(scenario: &str, labels: &[String], rows: &[AggregateRow]) -
 }
 
 /// `paired.csv` text.
-pub fn paired_csv(scenario: &str, labels: &[String], rows: &[PairedRow]) -> String {
+pub(crate) fn paired_csv(scenario: &str, labels: &[String], rows: &[PairedRow]) -> String {
     let mut s = csv_line([
         "scenario",
         "cell",
@@ -205,16 +229,11 @@ pub fn paired_csv(scenario: &str, labels: &[String], rows: &[PairedRow]) -> Stri
     s
 }
 
-/// Header of `timing.csv` (the fields of [`TimingRow`]).
-pub const TIMING_HEADER: &str = "scenario,cell,estimator,seed,steps,wall_s,us_per_step\n";
+/// Header of `timing.csv` (the fields of `TimingRow`).
+pub const TIMING_HEADER: &str =
+    "scenario,cell,estimator,seed,steps,wall_s,us_per_step,filter_s,filter_us_per_step\n";
 
 /// One `timing.csv` row: wall time of the run and per control step.
 pub fn timing_row(scenario: &str, cell_label: &str, r: &RunRecord) -> String {
     csv_record(&TimingRow::new(scenario, cell_label, r))
-}
-
-/// `timing.csv` text.
-pub fn timing_csv(scenario: &str, labels: &[String], records: &[RunRecord]) -> String {
-    let rows: Vec<TimingRow> = records.iter().map(|r| TimingRow::new(scenario, &labels[r.cell], r)).collect();
-    csv_file(&rows)
 }

@@ -12,7 +12,7 @@ use std::collections::BTreeSet;
 use std::path::{Component, Path, PathBuf};
 
 /// The manifest's file name; it lists the files of the command that wrote it (`files`).
-pub const MANIFEST: &str = "manifest.json";
+pub(crate) const MANIFEST: &str = "manifest.json";
 
 /// Prefix of the staging folders.
 const STAGE_PREFIX: &str = ".arekf-stage-";

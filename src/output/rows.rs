@@ -4,11 +4,11 @@
 //! spelling of each file is kept by the adapters in [`spelling`].
 
 use crate::aggregate::RunRecord;
-use crate::metrics::{DivergedReason, Learned, RunMetrics};
+use crate::metrics::{BoundFlag, DivergedReason, Learned, RunMetrics};
 use serde::{Deserialize, Serialize};
 
 /// How each file spells its numbers, as serde adapters (`#[serde(with = "…")]`).
-pub mod spelling {
+pub(crate) mod spelling {
     use serde::{Deserialize, Deserializer, Serializer};
 
     /// A number, or NaN for an empty field (the reader's own number parsing, so that its error
@@ -19,59 +19,59 @@ pub mod spelling {
 
     /// Shortest round-trip form (`summary.csv`), NaN as an empty field: the value read back is
     /// bit-identical to the one written.
-    pub mod shortest {
+    pub(crate) mod shortest {
         use super::{Deserializer, Serializer};
         /// Writes `v`.
         ///
         /// # Errors
         /// The serializer's.
-        pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+        pub(crate) fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
             s.serialize_str(&crate::output::num(*v))
         }
         /// Reads a value (empty: NaN).
         ///
         /// # Errors
         /// A field that is not a number.
-        pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        pub(crate) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
             super::parse(d)
         }
     }
 
     /// [`shortest`] for a value that may be absent: `None` and NaN are written empty, an empty
     /// field reads as `None`.
-    pub mod shortest_opt {
+    pub(crate) mod shortest_opt {
         use super::{Deserializer, Serializer};
         /// Writes `v`.
         ///
         /// # Errors
         /// The serializer's.
-        pub fn serialize<S: Serializer>(v: &Option<f64>, s: S) -> Result<S::Ok, S::Error> {
+        pub(crate) fn serialize<S: Serializer>(v: &Option<f64>, s: S) -> Result<S::Ok, S::Error> {
             s.serialize_str(&v.map(crate::output::num).unwrap_or_default())
         }
         /// Reads a value (empty: `None`).
         ///
         /// # Errors
         /// A field that is not a number.
-        pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+        pub(crate) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
             super::parse(d).map(|v| (!v.is_nan()).then_some(v))
         }
     }
 
     /// A flag as `0` or `1`.
-    pub mod flag {
+    pub(crate) mod flag {
         use super::{Deserialize, Deserializer, Serializer};
         /// Writes `0` or `1`.
         ///
         /// # Errors
         /// The serializer's.
-        pub fn serialize<S: Serializer>(v: &bool, s: S) -> Result<S::Ok, S::Error> {
+        pub(crate) fn serialize<S: Serializer>(v: &bool, s: S) -> Result<S::Ok, S::Error> {
             s.serialize_str(if *v { "1" } else { "0" })
         }
         /// Reads `0` or `1`.
         ///
         /// # Errors
         /// Anything else.
-        pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<bool, D::Error> {
+        pub(crate) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<bool, D::Error> {
             match u8::deserialize(d)? {
                 0 => Ok(false),
                 1 => Ok(true),
@@ -85,20 +85,20 @@ pub mod spelling {
     macro_rules! fixed {
         ($name:ident, $digits:literal) => {
             #[doc = concat!("Fixed, ", stringify!($digits), " decimals.")]
-            pub mod $name {
+            pub(crate) mod $name {
                 use super::{Deserializer, Serializer};
                 /// Writes `v`.
                 ///
                 /// # Errors
                 /// The serializer's.
-                pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+                pub(crate) fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
                     s.serialize_str(&format!("{v:.*}", $digits))
                 }
                 /// Reads a value.
                 ///
                 /// # Errors
                 /// A field that is not a number.
-                pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+                pub(crate) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
                     super::parse(d)
                 }
             }
@@ -112,7 +112,7 @@ pub mod spelling {
 /// (docs/metrics.md), why it diverged, and the last values of what the filter learned.
 #[allow(missing_docs)] // each field is the column of the same name, documented in docs/metrics.md
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct SummaryRow {
+pub(crate) struct SummaryRow {
     pub scenario: String,
     /// Grid cell label (empty outside a sweep).
     pub cell: String,
@@ -151,11 +151,27 @@ pub struct SummaryRow {
     pub d1_hat_final: Option<f64>,
     #[serde(with = "spelling::shortest_opt")]
     pub d2_hat_final: Option<f64>,
+    #[serde(with = "spelling::shortest")]
+    pub bound_q1: f64,
+    #[serde(with = "spelling::shortest")]
+    pub bound_q2: f64,
+    #[serde(with = "spelling::shortest")]
+    pub bound_dq1: f64,
+    #[serde(with = "spelling::shortest")]
+    pub bound_dq2: f64,
+    /// Derived from the bound and est_rmse columns (not read back).
+    #[serde(with = "spelling::shortest")]
+    pub efficiency_q: f64,
+    pub bound_flag: BoundFlag,
+    #[serde(with = "spelling::shortest")]
+    pub ljung_box_q: f64,
+    #[serde(with = "spelling::shortest")]
+    pub ljung_box_p: f64,
 }
 
 impl SummaryRow {
     /// The row of run `r` in scenario `scenario`, grid cell `cell`.
-    pub fn new(scenario: &str, cell: &str, r: &RunRecord) -> Self {
+    pub(crate) fn new(scenario: &str, cell: &str, r: &RunRecord) -> Self {
         let m = &r.metrics;
         let [e1, e2, e3, e4] = m.est_rmse;
         let [t1, t2] = m.track_rmse;
@@ -182,12 +198,20 @@ impl SummaryRow {
             m2_hat_final: m.learned.m2_hat.filter(|v| !v.is_nan()),
             d1_hat_final: m.learned.d_hat.map(|d| d[0]).filter(|v| !v.is_nan()),
             d2_hat_final: m.learned.d_hat.map(|d| d[1]).filter(|v| !v.is_nan()),
+            bound_q1: m.bound[0],
+            bound_q2: m.bound[1],
+            bound_dq1: m.bound[2],
+            bound_dq2: m.bound[3],
+            efficiency_q: m.efficiency_q(),
+            bound_flag: m.bound_flag,
+            ljung_box_q: m.ljung_box[0],
+            ljung_box_p: m.ljung_box[1],
         }
     }
 
     /// The run's metrics (bit-identical to those written: floats are in shortest round-trip
     /// form). d̂ is known when both of its columns are.
-    pub fn metrics(&self) -> RunMetrics {
+    pub(crate) fn metrics(&self) -> RunMetrics {
         RunMetrics {
             est_rmse: [self.est_rmse_q1, self.est_rmse_q2, self.est_rmse_dq1, self.est_rmse_dq2],
             track_rmse: [self.track_rmse_q1, self.track_rmse_q2],
@@ -204,23 +228,29 @@ impl SummaryRow {
                 m2_hat: self.m2_hat_final,
                 d_hat: self.d1_hat_final.zip(self.d2_hat_final).map(|(a, b)| [a, b]),
             },
+            bound: [self.bound_q1, self.bound_q2, self.bound_dq1, self.bound_dq2],
+            bound_flag: self.bound_flag,
+            ljung_box: [self.ljung_box_q, self.ljung_box_p],
+            prediction: crate::metrics::Prediction::NONE,
         }
     }
 
-    /// The record of this run (`cell` is the index [`RunRecord::cell`] holds; the wall time is
-    /// not in `summary.csv`).
-    pub fn record(&self, cell: usize, wall_s: f64) -> RunRecord {
+    /// The record of this run (`cell` is the index [`RunRecord::cell`] holds; the wall times,
+    /// of the run and of its estimator, are not in `summary.csv`).
+    pub(crate) fn record(&self, cell: usize, wall_s: f64, filter_s: f64) -> RunRecord {
         RunRecord {
             cell,
             estimator: self.estimator.clone(),
             seed: self.seed,
             metrics: self.metrics(),
             wall_s,
+            filter_s,
         }
     }
 }
 
-/// One row of `timing.csv`: the wall time of a run and per control step.
+/// One row of `timing.csv`: the wall time of a run and per control step, of the whole period
+/// (plant included) and of the estimator's own predict and update.
 #[allow(missing_docs)] // each field is the column of the same name (docs/outputs.md)
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct TimingRow {
@@ -235,6 +265,12 @@ pub struct TimingRow {
     /// Wall time per control step, µs (NaN for a run without steps).
     #[serde(with = "spelling::fixed3")]
     pub us_per_step: f64,
+    /// Wall time the estimator spent in its predict and update, s.
+    #[serde(with = "spelling::fixed6")]
+    pub filter_s: f64,
+    /// The estimator's own wall time per control step, µs (NaN for a run without steps).
+    #[serde(with = "spelling::fixed3")]
+    pub filter_us_per_step: f64,
 }
 
 impl TimingRow {
@@ -248,9 +284,16 @@ impl TimingRow {
             seed: r.seed,
             steps,
             wall_s: r.wall_s,
-            us_per_step: if steps > 0 { r.wall_s * 1e6 / steps as f64 } else { f64::NAN },
+            us_per_step: per_step_us(r.wall_s, steps),
+            filter_s: r.filter_s,
+            filter_us_per_step: per_step_us(r.filter_s, steps),
         }
     }
+}
+
+/// `seconds` over `steps` control steps, in µs per step (NaN without steps).
+pub(crate) fn per_step_us(seconds: f64, steps: usize) -> f64 {
+    if steps > 0 { seconds * 1e6 / steps as f64 } else { f64::NAN }
 }
 
 fn writer(headers: bool) -> csv::Writer<Vec<u8>> {
@@ -266,14 +309,14 @@ fn finish(w: csv::Writer<Vec<u8>>) -> String {
 
 /// The CSV record of `row` (`\n` terminated, no header). Rows of this module always serialize
 /// (writing into memory cannot fail).
-pub fn csv_record<T: Serialize>(row: &T) -> String {
+pub(crate) fn csv_record<T: Serialize>(row: &T) -> String {
     let mut w = writer(false);
     let _ = w.serialize(row);
     finish(w)
 }
 
 /// The header line of a CSV file of rows `T`: the field names, in order.
-pub fn csv_header<T: Serialize + Default>() -> String {
+pub(crate) fn csv_header<T: Serialize + Default>() -> String {
     let mut w = writer(true);
     let _ = w.serialize(T::default());
     let text = finish(w);
@@ -281,7 +324,7 @@ pub fn csv_header<T: Serialize + Default>() -> String {
 }
 
 /// A whole CSV file of `rows`: the header (also when there is no row), then one line each.
-pub fn csv_file<'a, T: Serialize + Default + 'a>(rows: impl IntoIterator<Item = &'a T>) -> String {
+pub(crate) fn csv_file<'a, T: Serialize + Default + 'a>(rows: impl IntoIterator<Item = &'a T>) -> String {
     let mut text = csv_header::<T>();
     let mut w = writer(false);
     for r in rows {
@@ -296,7 +339,7 @@ pub fn csv_file<'a, T: Serialize + Default + 'a>(rows: impl IntoIterator<Item = 
 ///
 /// # Errors
 /// A one-line message: the header differs, or `line N, column NAME: what is wrong`.
-pub fn read_csv<T: for<'de> Deserialize<'de> + Serialize + Default>(
+pub(crate) fn read_csv<T: for<'de> Deserialize<'de> + Serialize + Default>(
     text: &str,
     what: &str,
 ) -> std::result::Result<Vec<T>, String> {
@@ -343,7 +386,10 @@ mod tests {
         let summary = csv_header::<SummaryRow>();
         let names: Vec<&str> = summary.trim_end().split(',').collect();
         assert_eq!(names[..4], ["scenario", "cell", "estimator", "seed"]);
-        assert_eq!(names[4..18], crate::metrics::METRIC_NAMES);
-        assert_eq!(names[18..], ["diverged_reason", "m2_hat_final", "d1_hat_final", "d2_hat_final"]);
+        let metrics: Vec<&str> = crate::metrics::Metric::ALL.iter().map(|m| m.name()).collect();
+        assert_eq!(names[4..18], metrics[..14]);
+        assert_eq!(names[18..22], ["diverged_reason", "m2_hat_final", "d1_hat_final", "d2_hat_final"]);
+        assert_eq!(names[22..27], metrics[14..]);
+        assert_eq!(names[27..], ["bound_flag", "ljung_box_q", "ljung_box_p"]);
     }
 }

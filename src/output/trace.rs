@@ -5,7 +5,10 @@
 //! [`TraceWriter::create_for`]): `d1_hat,d2_hat,d1_lump,d2_lump` for a disturbance estimate
 //! (d_lump = D_nom(q) q̈ + C_nom(q, q̇) q̇ + G_nom(q) − u from the true state and MuJoCo's q̈:
 //! what d̂ can converge to without a payload state), `m2_hat,m2_true` for a payload estimate,
-//! `mu1…muM` for mode probabilities.
+//! `mu1…muM` for mode probabilities. Every trace ends with `b11,b22,b33,b44` (the diagonal of
+//! the run's Cramér–Rao bound, NaN where it does not apply), `nees` and `nis` (per reading
+//! component; NaN without a covariance or a reading), then `w1…wm`, the whitened innovation L⁻¹ν
+//! of the update (NaN likewise).
 
 use super::{PendingFile, tmp_name};
 use crate::arm::ArmParams;
@@ -16,44 +19,79 @@ use std::fmt::Write as _;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-/// Writes one run's trace to a temporary file; [`TraceWriter::finish`] renames it into place.
+/// A CSV file written to a temporary name and renamed into place by
+/// [`TraceFile::finish`]; the first I/O error is kept and reported there.
 #[derive(Debug)]
-pub struct TraceWriter {
+struct TraceFile {
     out: Option<BufWriter<std::fs::File>>,
     tmp: PathBuf,
     dest: PathBuf,
+    error: Option<std::io::Error>,
+}
+
+impl TraceFile {
+    /// Starts `dest` with the line `header` (its newline included).
+    fn create(dest: &Path, header: &str) -> Result<Self> {
+        let tmp = tmp_name(dest);
+        let f = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+        let mut out = BufWriter::new(f);
+        let error = out.write_all(header.as_bytes()).err();
+        Ok(Self { out: Some(out), tmp, dest: dest.to_path_buf(), error })
+    }
+
+    /// Whether a write failed (the rest is skipped).
+    fn failed(&self) -> bool {
+        self.error.is_some()
+    }
+
+    /// Appends `line` (its newline included).
+    fn write(&mut self, line: &str) {
+        if let Some(out) = self.out.as_mut()
+            && let Err(e) = out.write_all(line.as_bytes())
+        {
+            self.error = Some(e);
+        }
+    }
+
+    /// Flushes and renames the file into place.
+    fn finish(mut self) -> Result<()> {
+        let pending = PendingFile::adopt(self.tmp.clone(), self.dest.clone());
+        if let Some(mut out) = self.out.take()
+            && let Err(e) = out.flush()
+        {
+            self.error.get_or_insert(e);
+        }
+        if let Some(e) = self.error.take() {
+            return Err(Error::io(&self.dest, e));
+        }
+        pending.commit()
+    }
+}
+
+/// Writes one run's trace to a temporary file; [`TraceWriter::finish`] renames it into place.
+#[derive(Debug)]
+pub(crate) struct TraceWriter {
+    file: TraceFile,
     m: usize,
     line: String,
-    error: Option<std::io::Error>,
     /// Extras layout and the nominal model (for d_lump) and true payload.
     learned: Option<(Extras, ArmParams, f64)>,
 }
 
 impl TraceWriter {
-    /// Starts `dest` for a sensor measuring `mode`.
-    ///
-    /// # Errors
-    /// [`Error::Io`] when the file cannot be created.
-    pub fn create(dest: &Path, mode: MeasureMode) -> Result<Self> {
-        Self::create_for(dest, mode, &Extras::default(), &ArmParams::table_i(), f64::NAN)
-    }
-
     /// Starts `dest` for a sensor measuring `mode` and an estimator whose [`Extras`] have the
     /// layout of `layout`; `nominal` is the model the filters believe (for d_lump) and
     /// `m2_true` the plant's payload, kg.
     ///
     /// # Errors
     /// [`Error::Io`] when the file cannot be created.
-    pub fn create_for(
+    pub(crate) fn create_for(
         dest: &Path,
         mode: MeasureMode,
         layout: &Extras,
         nominal: &ArmParams,
         m2_true: f64,
     ) -> Result<Self> {
-        let tmp = tmp_name(dest);
-        let f = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
-        let mut out = BufWriter::new(f);
         let m = mode.dim();
         let mut header = String::from("t,q1,q2,dq1,dq2");
         for i in 1..=m {
@@ -71,33 +109,28 @@ impl TraceWriter {
         for i in 1..=layout.modes().len() {
             let _ = write!(header, ",mu{i}");
         }
+        header.push_str(",b11,b22,b33,b44,nees,nis");
+        for i in 1..=m {
+            let _ = write!(header, ",w{i}");
+        }
         header.push('\n');
-        let error = out.write_all(header.as_bytes()).err();
+        let file = TraceFile::create(dest, &header)?;
         let learned = layout.has_columns().then_some((*layout, *nominal, m2_true));
-        Ok(Self { out: Some(out), tmp, dest: dest.to_path_buf(), m, line: String::new(), error, learned })
+        Ok(Self { file, m, line: String::new(), learned })
     }
 
     /// Flushes and renames the file into place.
     ///
     /// # Errors
     /// The first I/O error met while writing.
-    pub fn finish(mut self) -> Result<()> {
-        let pending = PendingFile::adopt(self.tmp.clone(), self.dest.clone());
-        if let Some(mut out) = self.out.take()
-            && let Err(e) = out.flush()
-        {
-            self.error.get_or_insert(e);
-        }
-        if let Some(e) = self.error.take() {
-            return Err(Error::io(&self.dest, e));
-        }
-        pending.commit()
+    pub(crate) fn finish(self) -> Result<()> {
+        self.file.finish()
     }
 }
 
 impl Recorder for TraceWriter {
     fn record(&mut self, r: &StepRecord<'_>) {
-        if self.error.is_some() {
+        if self.file.failed() {
             return;
         }
         let l = &mut self.line;
@@ -138,11 +171,78 @@ impl Recorder for TraceWriter {
                 let _ = write!(l, ",{}", r.extras.modes().get(i).copied().unwrap_or(f64::NAN));
             }
         }
-        l.push('\n');
-        if let Some(out) = self.out.as_mut()
-            && let Err(e) = out.write_all(l.as_bytes())
-        {
-            self.error = Some(e);
+        for i in 0..4 {
+            let _ = write!(l, ",{}", r.bound.map_or(f64::NAN, |b| b[(i, i)]));
         }
+        let _ = write!(l, ",{},{}", r.nees.unwrap_or(f64::NAN), r.nis.unwrap_or(f64::NAN));
+        for i in 0..self.m {
+            let _ = write!(l, ",{}", r.whitened.map_or(f64::NAN, |w| w[i]));
+        }
+        l.push('\n');
+        self.file.write(l);
+    }
+}
+
+/// The estimates of one `replay` run, one row per step of the log (docs/replay.md):
+/// `t,q1_hat,q2_hat,dq1_hat,dq2_hat,p11,p22,p33,p44,nis,robust,q1,q2,dq1,dq2` — the estimate
+/// columns spelt as a `run` trace spells them, so the two compare as text, then the log's true
+/// state (`NaN` where it has none; the positions only with `--truth-from`) for the figures.
+#[derive(Debug)]
+pub(crate) struct ReplayTraceWriter {
+    file: TraceFile,
+    line: String,
+}
+
+/// The header of a `replay` trace.
+const REPLAY_TRACE_HEADER: &str =
+    "t,q1_hat,q2_hat,dq1_hat,dq2_hat,p11,p22,p33,p44,nis,robust,q1,q2,dq1,dq2\n";
+
+impl ReplayTraceWriter {
+    /// Starts `dest`.
+    ///
+    /// # Errors
+    /// [`Error::Io`] when the file cannot be created.
+    pub(crate) fn create(dest: &Path) -> Result<Self> {
+        Ok(Self { file: TraceFile::create(dest, REPLAY_TRACE_HEADER)?, line: String::new() })
+    }
+
+    /// Appends the row of time `t`: estimate `xhat`, the diagonal of `p` (NaN without one),
+    /// the step's NIS (NaN without an update or a covariance), whether the robust branch ran,
+    /// and the true state `truth` (NaN where unknown).
+    pub(crate) fn record(
+        &mut self,
+        t: f64,
+        xhat: &crate::math::State,
+        p: Option<[f64; 4]>,
+        nis: Option<f64>,
+        robust: bool,
+        truth: [f64; 4],
+    ) {
+        if self.file.failed() {
+            return;
+        }
+        let l = &mut self.line;
+        l.clear();
+        let _ = write!(l, "{t}");
+        for v in xhat.iter() {
+            let _ = write!(l, ",{v}");
+        }
+        for v in p.unwrap_or([f64::NAN; 4]) {
+            let _ = write!(l, ",{v}");
+        }
+        let _ = write!(l, ",{},{}", nis.unwrap_or(f64::NAN), u8::from(robust));
+        for v in truth {
+            let _ = write!(l, ",{v}");
+        }
+        l.push('\n');
+        self.file.write(l);
+    }
+
+    /// Flushes and renames the file into place.
+    ///
+    /// # Errors
+    /// The first I/O error met while writing.
+    pub(crate) fn finish(self) -> Result<()> {
+        self.file.finish()
     }
 }

@@ -7,7 +7,7 @@
 //! scheme at the same timestep.
 
 use super::Plant;
-use crate::arm::{ArmParams, Trig, solve2};
+use crate::arm::{ArmParams, solve2};
 use crate::math::{Mat2, State, Vec2, positions, velocities};
 use std::fmt;
 
@@ -42,6 +42,11 @@ impl Scheme {
             Self::Rk4 => return p.rk4_step(x, tau, h),
             Self::Euler => None,
             Self::EulerDamp | Self::Implicitfast => Some(Mat2::from_diagonal(&Vec2::from(p.damping))),
+            Self::Implicit if !p.is_table_form() => {
+                let (q, w) = (positions(x), velocities(x));
+                let dcdw = p.coriolis_velocity_jacobian_at(&p.trig(&q), &w);
+                Some(Mat2::from_diagonal(&Vec2::from(p.damping)) + dcdw)
+            }
             Self::Implicit => {
                 let (q, w) = (positions(x), velocities(x));
                 let hc = -p.m2 * p.l1 * p.lc2 * q[1].sin();
@@ -51,7 +56,7 @@ impl Scheme {
             }
         };
         let (q, w) = (positions(x), velocities(x));
-        let t = Trig::new(&q);
+        let t = p.trig(&q);
         let a = match implicit_part {
             None => p.forward_dynamics_at(&t, &w, tau),
             Some(k) => {
@@ -147,5 +152,25 @@ impl Plant for AnalyticPlant {
 
     fn time(&self) -> f64 {
         self.time
+    }
+
+    fn prepare_fd(&mut self) -> bool {
+        true
+    }
+
+    fn fd_jacobian(&mut self, x: &State, u: &Vec2, d: &Vec2) -> Option<crate::math::Mat4> {
+        let tau = u + d;
+        let (p, scheme, h, n) = (&self.params, self.scheme, self.timestep, self.substeps);
+        Some(crate::bound::central_difference_jacobian(x, |x0| {
+            (0..n).fold(*x0, |x, _| scheme.step(p, &x, &tau, h))
+        }))
+    }
+
+    fn smooth(&self) -> Option<super::SmoothPlant> {
+        (self.scheme == Scheme::Rk4).then_some(super::SmoothPlant {
+            params: self.params,
+            timestep: self.timestep,
+            substeps: self.substeps,
+        })
     }
 }

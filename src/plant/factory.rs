@@ -2,7 +2,7 @@
 //! ([`make_plant`]), and the per-worker MuJoCo plant that every run of a worker reuses
 //! ([`with_plant`]).
 
-use super::{ActuatorPolicy, AnalyticPlant, Integrator, MujocoPlant, Plant, PlantOverrides};
+use super::{ActuatorPolicy, AnalyticPlant, Integrator, JointChoice, MujocoPlant, Plant, PlantOverrides};
 use crate::Result;
 use crate::arm::ArmParams;
 use std::cell::RefCell;
@@ -30,6 +30,8 @@ pub enum PlantSpec {
         model: Option<PathBuf>,
         /// How the model's actuators are used.
         actuators: ActuatorPolicy,
+        /// The arm's joints (`plant.joints`).
+        joints: JointChoice,
         /// The true-plant overrides applied to the model.
         overrides: PlantOverrides,
         /// Plant timestep, s.
@@ -57,11 +59,12 @@ pub fn make_plant(spec: &PlantSpec) -> Result<Box<dyn Plant + Send>> {
 /// The MuJoCo true plant of `spec` (a `Mujoco` spec): its model with the overrides, timestep,
 /// integrator and substeps.
 fn mujoco_plant(spec: &PlantSpec) -> Result<MujocoPlant> {
-    let PlantSpec::Mujoco { model, actuators, overrides, timestep, integrator, substeps } = spec else {
+    let PlantSpec::Mujoco { model, actuators, joints, overrides, timestep, integrator, substeps } = spec
+    else {
         return Err(crate::Error::Usage("internal: a MuJoCo plant of an analytic spec".into()));
     };
-    let loaded = MujocoPlant::load_model_with(model.as_deref(), *actuators)?;
-    MujocoPlant::new(loaded, overrides, Some(*timestep), *integrator, *substeps)
+    let loaded = MujocoPlant::load_model_for(model.as_deref(), *actuators, joints)?;
+    MujocoPlant::new_for(loaded, joints, overrides, Some(*timestep), *integrator, *substeps)
 }
 
 thread_local! {

@@ -62,6 +62,22 @@ impl ModelParams {
         }
     }
 
+    /// The parameters of an extracted arm ([`super::ArmExtract`]) in these terms, with the
+    /// model's gravity vector.
+    pub fn of_extract(e: &super::ArmExtract, model: &MjModel) -> Self {
+        let p = &e.params;
+        Self {
+            m: [p.m1, p.m2],
+            inertia: [p.i1, p.i2],
+            lc: [p.lc1, p.lc2],
+            l1: p.l1,
+            damping: p.damping,
+            armature: p.armature,
+            frictionloss: e.frictionloss,
+            gravity: model.opt().gravity,
+        }
+    }
+
     /// Reads the parameters of a model that passed the shape validation (two hinges in a chain).
     pub fn read(model: &MjModel) -> Self {
         let b = [model.jnt_bodyid()[0] as usize, model.jnt_bodyid()[1] as usize];
@@ -200,13 +216,19 @@ pub fn conventions(model: &MjModel, g: f64) -> Vec<String> {
 /// policy too) those an `as-modelled` plant keeps: activation dynamics, force and control
 /// limits.
 pub fn unmodelled(model: &MjModel) -> Vec<String> {
+    unmodelled_for(model, &super::JointChoice::Auto)
+}
+
+/// [`unmodelled`] with the arm's joints chosen by `choice` (`plant.joints`).
+pub fn unmodelled_for(model: &MjModel, choice: &super::JointChoice) -> Vec<String> {
     let mut notes = Vec::new();
-    for j in 0..2 {
+    let Ok(arm) = super::mujoco::ArmMap::of(model, choice) else { return notes };
+    for (j, dof) in arm.joint.into_iter().zip(arm.dof) {
         let joint = object_name(model, mjtObj::mjOBJ_JOINT, j);
-        if model.dof_frictionloss()[j] > 0.0 {
+        if model.dof_frictionloss()[dof] > 0.0 {
             notes.push(format!(
                 "joint {joint}: dry friction {} N m (frictionloss)",
-                model.dof_frictionloss()[j]
+                model.dof_frictionloss()[dof]
             ));
         }
         if model.jnt_limited()[j] {
@@ -217,7 +239,7 @@ pub fn unmodelled(model: &MjModel) -> Vec<String> {
             notes.push(format!("joint {joint}: spring stiffness {} N m/rad", model.jnt_stiffness()[j]));
         }
     }
-    for i in 0..2 {
+    for i in arm.actuators() {
         let act = object_name(model, mjtObj::mjOBJ_ACTUATOR, i);
         let sources = torque_sources(model, i);
         for s in &sources {

@@ -1,11 +1,11 @@
 //! The MuJoCo plant: the shipped MJCF model (or a user's file) stepped by MuJoCo 3.17.0.
 
-use super::{ActuatorPolicy, Plant, PlantOverrides, Scheme};
+use super::{ActuatorPolicy, JointChoice, Plant, PlantOverrides, Scheme};
+use crate::format::number;
 use crate::math::{Mat2, State, Vec2};
 use crate::{Error, Result};
 use mujoco_rs::mujoco_c::{
-    _mjtObjBase as mjtObj, mjtBias, mjtDisableBit, mjtDyn, mjtGain, mjtIntegrator, mjtJoint, mjtTrn,
-    mjtWarning,
+    _mjtObjBase as mjtObj, mjtBias, mjtDisableBit, mjtDyn, mjtGain, mjtIntegrator, mjtState, mjtWarning,
 };
 use mujoco_rs::prelude::{MjData, MjModel};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
@@ -62,6 +62,71 @@ impl Integrator {
 pub struct MujocoPlant {
     data: MjData<Box<MjModel>>,
     substeps: usize,
+    arm: ArmMap,
+    /// The plant as a smooth RK4 map of the analytic model, when it is one ([`smooth_plant`]).
+    smooth: Option<super::SmoothPlant>,
+    /// Whether the finite-difference Jacobian applies ([`fd_applies`]).
+    fd: bool,
+    /// The scratch data the finite-difference Jacobian steps (a copy of `data` with its own
+    /// copy of the model), made by the first [`Plant::prepare_fd`]: the true plant's data is
+    /// never stepped for it.
+    scratch: Option<Box<MjData<Box<MjModel>>>>,
+}
+
+/// Where the arm is in a model's arrays ([`super::ArmExtract`]): its joints, their `qpos` and
+/// `qvel` addresses, and the one actuator acting on each joint with its gear (ctrl = τ / gear),
+/// or none when the model's actuation is switched off (`plant.actuators = "bypass"`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct ArmMap {
+    /// Joint ids, joint 1 first.
+    pub(crate) joint: [usize; 2],
+    /// `qpos` addresses.
+    pub(crate) qpos: [usize; 2],
+    /// `qvel` (dof) addresses.
+    pub(crate) dof: [usize; 2],
+    /// The actuator of each joint and its gear (the first entry; the others are 0); `None`
+    /// when actuation is disabled and the torques enter through `qfrc_applied`.
+    pub(crate) drive: Option<([usize; 2], [f64; 2])>,
+}
+
+/// True when the model's actuators are switched off (`mjDSBL_ACTUATION`).
+fn actuation_disabled(model: &MjModel) -> bool {
+    model.opt().disableflags & mjtDisableBit::mjDSBL_ACTUATION as i32 != 0
+}
+
+impl ArmMap {
+    /// The map of a model that passed [`validate_shape`].
+    ///
+    /// # Errors
+    /// The one-line reason when the model is not a two-link arm with one actuator per joint
+    /// (any number of actuators when actuation is disabled).
+    pub(crate) fn of(model: &MjModel, choice: &JointChoice) -> std::result::Result<Self, String> {
+        let arm = super::ArmExtract::from_model(model, choice)?;
+        let (joint, qpos, dof) = (arm.joints, arm.qpos_adr, arm.dof_adr);
+        if actuation_disabled(model) {
+            return Ok(Self { joint, qpos, dof, drive: None });
+        }
+        let mut actuator = [0; 2];
+        for (k, slot) in actuator.iter_mut().enumerate() {
+            match arm.actuators[k].as_slice() {
+                [one] => *slot = *one,
+                found => {
+                    return Err(format!(
+                        "expected two actuators, one on each arm joint: joint {} has {}",
+                        arm.joint_names[k],
+                        found.len()
+                    ));
+                }
+            }
+        }
+        let gear = [model.actuator_gear()[actuator[0]][0], model.actuator_gear()[actuator[1]][0]];
+        Ok(Self { joint, qpos, dof, drive: Some((actuator, gear)) })
+    }
+
+    /// The actuator of each arm joint (none when actuation is disabled).
+    pub(crate) fn actuators(&self) -> impl Iterator<Item = usize> {
+        self.drive.into_iter().flat_map(|(a, _)| a)
+    }
 }
 
 impl MujocoPlant {
@@ -77,17 +142,32 @@ impl MujocoPlant {
     /// Loads an MJCF model: `None` is the built-in `models/two_link.xml`; a built-in model
     /// name (`two_link`, `two_link_realistic`) is the embedded model, from any folder; anything
     /// else is a file. Checks it is the arm this harness drives: a serial chain of two hinge
-    /// joints about parallel axes (nq = nv = 2), actuator i on joint i, and — under
-    /// [`ActuatorPolicy::Torque`] — actuators that are plain torque sources.
+    /// joints about parallel axes ([`super::ArmExtract`]) with one actuator on each (mapped by
+    /// joint, in any order), position and velocity servos refused, and — under
+    /// [`ActuatorPolicy::Torque`] — actuators that are plain torque sources. Under
+    /// [`ActuatorPolicy::Bypass`] the model's actuation is switched off (`mjDSBL_ACTUATION`)
+    /// and its actuators are not checked.
     ///
     /// # Errors
     /// [`Error::Model`] naming the file and, in one line, the joint or actuator and the problem.
     pub fn load_model_with(path: Option<&Path>, policy: ActuatorPolicy) -> Result<MjModel> {
+        Self::load_model_for(path, policy, &JointChoice::Auto)
+    }
+
+    /// [`Self::load_model_with`] with the arm's joints chosen by `choice` (`plant.joints`).
+    ///
+    /// # Errors
+    /// [`Error::Model`] naming the file and, in one line, the joint or actuator and the problem.
+    pub fn load_model_for(
+        path: Option<&Path>,
+        policy: ActuatorPolicy,
+        choice: &JointChoice,
+    ) -> Result<MjModel> {
         silence_mujoco_warnings();
         let name = path.map_or_else(|| "built-in".to_string(), |p| p.display().to_string());
         let err = |message: String| Error::Model { source_name: name.clone(), message };
         let builtin = path.and_then(|p| builtin_model(p.as_os_str()));
-        let model = match (path, builtin) {
+        let mut model = match (path, builtin) {
             (None, _) => MjModel::from_xml_string(BUILTIN_MODEL),
             (Some(_), Some(text)) => MjModel::from_xml_string(text),
             (Some(p), None) => {
@@ -104,9 +184,19 @@ impl MujocoPlant {
             }
         }
         .map_err(|e| err(crate::error::one_line(&e.to_string())))?;
-        validate_shape(&model).map_err(err)?;
-        if policy == ActuatorPolicy::Torque {
-            validate_torque_sources(&model).map_err(err)?;
+        if policy == ActuatorPolicy::Bypass {
+            model.opt_mut().disableflags |= mjtDisableBit::mjDSBL_ACTUATION as i32;
+        } else if actuation_disabled(&model) {
+            return Err(err(
+                "switches its actuators off (<flag actuation=\"disable\"/>), so ctrl would move nothing: set plant.actuators = \"bypass\" to apply the controller's torque through qfrc_applied"
+                    .into(),
+            ));
+        }
+        validate_shape(&model, choice).map_err(err)?;
+        match policy {
+            ActuatorPolicy::Torque => validate_torque_sources(&model, choice).map_err(err)?,
+            ActuatorPolicy::AsModelled => refuse_servos(&model, choice).map_err(err)?,
+            ActuatorPolicy::Bypass => {}
         }
         Ok(model)
     }
@@ -118,14 +208,28 @@ impl MujocoPlant {
     /// # Errors
     /// [`Error::Scenario`] for an override that is not finite or out of range.
     pub fn new(
+        model: MjModel,
+        overrides: &PlantOverrides,
+        timestep: Option<f64>,
+        integrator: Option<Integrator>,
+        substeps: usize,
+    ) -> Result<Self> {
+        Self::new_for(model, &JointChoice::Auto, overrides, timestep, integrator, substeps)
+    }
+
+    /// [`Self::new`] with the arm's joints chosen by `choice` (`plant.joints`).
+    ///
+    /// # Errors
+    /// [`Error::Scenario`] for an override that is not finite or out of range.
+    pub fn new_for(
         mut model: MjModel,
+        choice: &JointChoice,
         overrides: &PlantOverrides,
         timestep: Option<f64>,
         integrator: Option<Integrator>,
         substeps: usize,
     ) -> Result<Self> {
         overrides.validate("plant")?;
-        refuse_frame_overrides(&model, overrides)?;
         if let Some(dt) = timestep {
             if !(dt.is_finite() && dt > 0.0) {
                 return Err(Error::scenario("plant.timestep", format!("{dt} is not allowed: must be > 0")));
@@ -135,38 +239,53 @@ impl MujocoPlant {
         if let Some(i) = integrator {
             model.opt_mut().integrator = i.to_mujoco() as i32;
         }
-        let body = [model.jnt_bodyid()[0] as usize, model.jnt_bodyid()[1] as usize];
+        let arm = ArmMap::of(&model, choice)
+            .map_err(|message| Error::Model { source_name: "model".into(), message })?;
         let per_link =
             [(overrides.m1, overrides.i1, overrides.lc1), (overrides.m2, overrides.i2, overrides.lc2)];
-        for (b, (m, i, lc)) in body.into_iter().zip(per_link) {
-            if let Some(m) = m {
-                model.body_mass_mut()[b] = m;
-            }
-            if let Some(i) = i {
-                // Planar motion about the hinge axis (body y) sees only the y component;
-                // all three are set so the inertia stays valid (triangle inequality).
-                model.body_inertia_mut()[b] = [i; 3];
-            }
-            if let Some(lc) = lc {
-                model.body_ipos_mut()[b][0] = lc;
+        if per_link.iter().any(|(m, i, lc)| m.is_some() || i.is_some() || lc.is_some()) {
+            if in_table_i_frames(&model) {
+                let body =
+                    [model.jnt_bodyid()[arm.joint[0]] as usize, model.jnt_bodyid()[arm.joint[1]] as usize];
+                for (b, (m, i, lc)) in body.into_iter().zip(per_link) {
+                    if let Some(m) = m {
+                        model.body_mass_mut()[b] = m;
+                    }
+                    if let Some(i) = i {
+                        // Planar motion about the hinge axis (body y) sees only the y component;
+                        // all three are set so the inertia stays valid (triangle inequality).
+                        model.body_inertia_mut()[b] = [i; 3];
+                    }
+                    if let Some(lc) = lc {
+                        model.body_ipos_mut()[b][0] = lc;
+                    }
+                }
+            } else {
+                override_links_in_own_frames(&mut model, choice, &per_link)?;
             }
         }
-        for j in 0..2 {
+        if let Some((payload, offset)) = overrides.payload_at() {
+            add_payload_to_model(&mut model, choice, payload, offset)?;
+        }
+        for (j, dof) in arm.dof.into_iter().enumerate() {
             if let Some(v) = overrides.damping {
-                model.dof_damping_mut()[j] = v.joints()[j];
+                model.dof_damping_mut()[dof] = v.joints()[j];
             }
             if let Some(v) = overrides.frictionloss {
-                model.dof_frictionloss_mut()[j] = v.joints()[j];
+                model.dof_frictionloss_mut()[dof] = v.joints()[j];
             }
             if let Some(v) = overrides.armature {
-                model.dof_armature_mut()[j] = v.joints()[j];
+                model.dof_armature_mut()[dof] = v.joints()[j];
             }
         }
         model.opt_mut().disableflags |= unneeded_stages(&model);
         let mut data = MjData::new(Box::new(model));
         data.set_const();
         data.forward();
-        Ok(Self { data, substeps: substeps.max(1) })
+        let substeps = substeps.max(1);
+        let smooth = smooth_plant(data.model(), substeps, &arm, choice);
+        let fd = fd_applies(data.model(), &arm);
+        Ok(Self { data, substeps, arm, smooth, fd, scratch: None })
     }
 
     /// The built-in model with no overrides, `substeps` steps per period.
@@ -235,10 +354,16 @@ impl MujocoPlant {
         self.data.forward();
     }
 
-    /// Writes `ctrl` (u) and `qfrc_applied` (d), N·m, without stepping.
+    /// Writes the joint torques u (to each joint's actuator, ctrl = u / gear) and d (to
+    /// `qfrc_applied` at the joint's dof), N·m, without stepping. With actuation switched off
+    /// (`plant.actuators = "bypass"`), u + d goes to `qfrc_applied`.
     pub fn set_torques(&mut self, u: &Vec2, d: &Vec2) {
-        self.data.ctrl_mut().copy_from_slice(u.as_slice());
-        self.data.qfrc_applied_mut().copy_from_slice(d.as_slice());
+        write_torques(&self.arm, &mut self.data, u, d);
+    }
+
+    /// The arm's two entries of a dof-sized array.
+    fn at_dofs(&self, v: &[f64]) -> Vec2 {
+        Vec2::new(v[self.arm.dof[0]], v[self.arm.dof[1]])
     }
 
     /// Sets each first-order (filter) actuator's activation to its steady state for the current
@@ -246,7 +371,7 @@ impl MujocoPlant {
     /// through the actuator's gain, bias and limits without its lag. Actuators of other kinds
     /// keep their activation.
     pub fn settle_activations(&mut self) {
-        for i in 0..2 {
+        for i in self.arm.actuators() {
             let adr = self.data.model().actuator_actadr()[i];
             let dynamic = self.data.model().actuator_dyntype()[i];
             if adr >= 0 && matches!(dynamic, mjtDyn::mjDYN_FILTER | mjtDyn::mjDYN_FILTEREXACT) {
@@ -258,25 +383,32 @@ impl MujocoPlant {
 
     /// MuJoCo's dense joint-space mass matrix (`mj_fullM`), kg·m², valid after [`Self::forward`].
     pub fn mass_matrix(&self) -> Mat2 {
-        let mut m = [0.0; 4];
-        // Sizes are right by construction (nv = 2, checked at load), so this cannot fail.
+        let nv = self.data.qvel().len();
+        let [a, b] = self.arm.dof;
+        if nv == 2 {
+            let mut m = [0.0; 4];
+            // Sizes are right by construction (nv = 2), so this cannot fail.
+            let _ = self.data.full_m(&mut m);
+            return Mat2::new(m[2 * a + a], m[2 * a + b], m[2 * b + a], m[2 * b + b]);
+        }
+        let mut m = vec![0.0; nv * nv];
         let _ = self.data.full_m(&mut m);
-        Mat2::from_row_slice(&m)
+        Mat2::new(m[a * nv + a], m[a * nv + b], m[b * nv + a], m[b * nv + b])
     }
 
     /// MuJoCo's `qfrc_bias` (Coriolis, centrifugal and gravity: C q̇ + G), N·m.
     pub fn bias_force(&self) -> Vec2 {
-        Vec2::from_column_slice(self.data.qfrc_bias())
+        self.at_dofs(self.data.qfrc_bias())
     }
 
     /// MuJoCo's `qfrc_passive` (damping and springs), N·m.
     pub fn passive_force(&self) -> Vec2 {
-        Vec2::from_column_slice(self.data.qfrc_passive())
+        self.at_dofs(self.data.qfrc_passive())
     }
 
     /// MuJoCo's `qacc`, rad/s², valid after [`Self::forward`].
     pub fn acceleration(&self) -> Vec2 {
-        Vec2::from_column_slice(self.data.qacc())
+        self.at_dofs(self.data.qacc())
     }
 
     /// One bare MuJoCo step (`mj_step`), for benchmarks and tests.
@@ -287,8 +419,11 @@ impl MujocoPlant {
 
 impl Plant for MujocoPlant {
     fn set_state(&mut self, x: &State) {
-        self.data.qpos_mut().copy_from_slice(&x.as_slice()[..2]);
-        self.data.qvel_mut().copy_from_slice(&x.as_slice()[2..]);
+        let arm = self.arm;
+        for k in 0..2 {
+            self.data.qpos_mut()[arm.qpos[k]] = x[k];
+            self.data.qvel_mut()[arm.dof[k]] = x[2 + k];
+        }
         self.data.forward();
     }
 
@@ -297,8 +432,8 @@ impl Plant for MujocoPlant {
     }
 
     fn state(&self) -> State {
-        let (q, v) = (self.data.qpos(), self.data.qvel());
-        State::new(q[0], q[1], v[0], v[1])
+        let (q, v, arm) = (self.data.qpos(), self.data.qvel(), &self.arm);
+        State::new(q[arm.qpos[0]], q[arm.qpos[1]], v[arm.dof[0]], v[arm.dof[1]])
     }
 
     fn step_period(&mut self, u: &Vec2, d: &Vec2) {
@@ -326,34 +461,306 @@ impl Plant for MujocoPlant {
         .any(|k| w[*k as usize].number > 0)
     }
 
-    fn applied_torque(&self, _commanded: &Vec2) -> Vec2 {
+    fn smooth(&self) -> Option<super::SmoothPlant> {
+        self.smooth
+    }
+
+    fn prepare_fd(&mut self) -> bool {
+        if self.fd && self.scratch.is_none() {
+            let mut scratch = Box::new(self.data.clone());
+            // The first state copy builds both models' layout records (which the copy compares):
+            // here, once, not in the first period.
+            if scratch.copy_state_from_data(&self.data, mjtState::mjSTATE_INTEGRATION as u32).is_err() {
+                return false;
+            }
+            self.scratch = Some(scratch);
+        }
+        self.fd
+    }
+
+    fn fd_jacobian(&mut self, x: &State, u: &Vec2, d: &Vec2) -> Option<crate::math::Mat4> {
+        if !self.fd {
+            return None;
+        }
+        let scratch = self.scratch.as_deref_mut()?;
+        let (arm, data, substeps) = (self.arm, &self.data, self.substeps);
+        let mut bad = false;
+        let f = crate::bound::central_difference_jacobian(x, |x0| {
+            // The true plant's whole integration state (time, torques, applied forces), then
+            // the perturbed arm state and the period's torques; then its own period.
+            if scratch.copy_state_from_data(data, mjtState::mjSTATE_INTEGRATION as u32).is_err() {
+                bad = true;
+            }
+            write_torques(&arm, scratch, u, d);
+            for k in 0..2 {
+                scratch.qpos_mut()[arm.qpos[k]] = x0[k];
+                scratch.qvel_mut()[arm.dof[k]] = x0[2 + k];
+            }
+            let warnings = warning_count(scratch);
+            for _ in 0..substeps {
+                scratch.step();
+            }
+            // A state MuJoCo could not integrate resets the scratch data: no derivative.
+            bad |= warning_count(scratch) != warnings;
+            let (q, v) = (scratch.qpos(), scratch.qvel());
+            State::new(q[arm.qpos[0]], q[arm.qpos[1]], v[arm.dof[0]], v[arm.dof[1]])
+        });
+        Some(if bad { crate::math::Mat4::repeat(f64::NAN) } else { f })
+    }
+
+    fn applied_torque(&self, commanded: &Vec2) -> Vec2 {
+        if self.arm.drive.is_none() {
+            // Bypass: the commanded torque is applied as it is, through qfrc_applied.
+            return *commanded;
+        }
         // qfrc_actuator: the actuator forces mapped to the joints (after gear, gain, bias,
         // activation and any force limit), from the last `mj_forward` at the current state.
-        Vec2::from_column_slice(self.data.qfrc_actuator())
+        self.at_dofs(self.data.qfrc_actuator())
     }
 }
 
-/// The `plant.lc*` and `plant.I*` overrides write the centre of mass along body x and an
-/// isotropic inertia tensor, which is the link's l_ci and I_i only in the frames of
-/// [`super::conventions`]: on a model that breaks a frame convention they are refused, naming it.
-fn refuse_frame_overrides(model: &MjModel, o: &PlantOverrides) -> Result<()> {
-    let given = [("lc1", o.lc1), ("lc2", o.lc2), ("I1", o.i1), ("I2", o.i2)];
-    let Some((key, _)) = given.iter().find(|(_, v)| v.is_some()) else { return Ok(()) };
-    // Gravity is not a frame convention.
-    let broken = super::conventions(model, crate::arm::ArmParams::table_i().g);
-    if let Some(broken) = broken.iter().find(|b| !b.starts_with("gravity:")) {
-        return Err(Error::scenario(
-            format!("plant.{key}"),
-            format!(
-                "cannot be applied to this model, which breaks the convention {broken}: the override writes along body x and sets an isotropic inertia, right only in the conventional frames (docs/conventions.md)"
-            ),
-        ));
+/// Writes the joint torques u and d (N·m) into `data` as [`MujocoPlant::set_torques`] says.
+fn write_torques(arm: &ArmMap, data: &mut MjData<Box<MjModel>>, u: &Vec2, d: &Vec2) {
+    match arm.drive {
+        Some((actuator, gear)) => {
+            for k in 0..2 {
+                data.ctrl_mut()[actuator[k]] = u[k] / gear[k];
+                data.qfrc_applied_mut()[arm.dof[k]] = d[k];
+            }
+        }
+        None => {
+            for k in 0..2 {
+                data.qfrc_applied_mut()[arm.dof[k]] = u[k] + d[k];
+            }
+        }
+    }
+}
+
+/// The number of bad-state warnings (qpos, qvel, qacc, ctrl) `data` has counted.
+fn warning_count(data: &MjData<Box<MjModel>>) -> i64 {
+    let w = data.warning();
+    [
+        mjtWarning::mjWARN_BADQPOS,
+        mjtWarning::mjWARN_BADQVEL,
+        mjtWarning::mjWARN_BADQACC,
+        mjtWarning::mjWARN_BADCTRL,
+    ]
+    .iter()
+    .map(|k| i64::from(w[*k as usize].number))
+    .sum()
+}
+
+/// Whether the finite-difference bound ([`crate::bound::BoundMode::Fd`]) applies to the final
+/// `model`: its period is a smooth map of the arm's (q, q̇) alone — no constraint stage (so no
+/// dry friction, joint limits, contacts or equalities), no state but the arm's (nq = nv = 2,
+/// no activations), plain torque-source actuators (no dynamics, gains, biases, limits or
+/// delays). Any integrator, springs and the model's own frames are fine.
+fn fd_applies(model: &MjModel, arm: &ArmMap) -> bool {
+    let m = model.ffi();
+    let no_constraints = model.opt().disableflags & mjtDisableBit::mjDSBL_CONSTRAINT as i32 != 0;
+    let plain = arm.drive.is_none_or(|(a, _)| a.iter().all(|i| torque_sources(model, *i).is_empty()));
+    no_constraints && plain && m.nq == 2 && m.nv == 2 && m.na == 0
+}
+
+/// True when the model keeps the frame conventions of [`super::conventions`] (gravity aside,
+/// which is not a frame convention): the `plant.m*`, `plant.I*` and `plant.lc*` overrides then
+/// write the joint body's mass, an isotropic tensor and the centre of mass along body x, as
+/// they always have.
+fn in_table_i_frames(model: &MjModel) -> bool {
+    super::conventions(model, crate::arm::ArmParams::table_i().g).iter().all(|b| b.starts_with("gravity:"))
+}
+
+/// The `plant.m*`, `plant.I*` and `plant.lc*` overrides on an arm drawn in its own frames
+/// (docs/conventions.md), on the link's one body: a mass changes the mass only; `lc` moves the
+/// centre of mass along the link line in the plane of motion (its components across the line
+/// and along the axis stay); `I` changes only the tensor's component about the hinge-parallel
+/// axis through the centre of mass (the tensor is re-diagonalised into `body_inertia` and
+/// `body_iquat`). A link of several bodies with mass is refused, naming them: which body would
+/// take the change is not the file's to say.
+///
+/// # Errors
+/// [`Error::Scenario`] naming the key: a link of several massive bodies, or an `I` that leaves
+/// no valid tensor.
+fn override_links_in_own_frames(
+    model: &mut MjModel,
+    choice: &JointChoice,
+    per_link: &[(Option<f64>, Option<f64>, Option<f64>); 2],
+) -> Result<()> {
+    let arm = super::ArmExtract::from_model(model, choice)
+        .map_err(|message| Error::Model { source_name: "model".into(), message })?;
+    let n = Vector3::from(arm.normal);
+    let line = Vector3::from(arm.line);
+    for (k, (m, i, lc)) in per_link.iter().enumerate() {
+        let given = [("m", m.is_some()), ("I", i.is_some()), ("lc", lc.is_some())];
+        let Some((first, _)) = given.iter().find(|(_, g)| *g) else { continue };
+        let key = |name: &str| format!("plant.{name}{}", k + 1);
+        let b = model.jnt_bodyid()[arm.joints[k]] as usize;
+        let massive: Vec<&String> = arm.link_bodies[k]
+            .iter()
+            .zip(&arm.link_body_ids[k])
+            .filter(|(_, id)| **id != b && model.body_mass()[**id] > 0.0)
+            .map(|(name, _)| name)
+            .collect();
+        if !massive.is_empty() {
+            return Err(Error::scenario(
+                key(first),
+                format!(
+                    "link {} is the joint body {} and the massive bodies {}, welded to it: an override of the link's mass, inertia or centre of mass would have to choose a body to change; edit the file instead",
+                    k + 1,
+                    object_name(model, mjtObj::mjOBJ_BODY, b),
+                    massive.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", ")
+                ),
+            ));
+        }
+        // The body's frame in the world at the drawn pose, and the axis and line in it.
+        let r = body_rotation(model, b).to_rotation_matrix().into_inner();
+        let (n_b, line_b) = (r.transpose() * n, r.transpose() * line);
+        if let Some(m) = m {
+            model.body_mass_mut()[b] = *m;
+        }
+        if let Some(lc) = lc {
+            let old = if k == 0 { arm.params.lc1 } else { arm.params.lc2 };
+            let ipos = Vector3::from(model.body_ipos()[b]) + line_b * (lc - old);
+            model.body_ipos_mut()[b] = [ipos[0], ipos[1], ipos[2]];
+        }
+        if let Some(target) = i {
+            let tensor = super::frames::inertia_in_body(model, b);
+            let now = n_b.dot(&(tensor * n_b));
+            let changed = tensor + n_b * n_b.transpose() * (target - now);
+            let eig = nalgebra::SymmetricEigen::new(changed);
+            let d = eig.eigenvalues;
+            let valid = d.iter().all(|v| v.is_finite() && *v > 0.0)
+                && d[0] + d[1] >= d[2]
+                && d[1] + d[2] >= d[0]
+                && d[0] + d[2] >= d[1];
+            if !valid {
+                return Err(Error::scenario(
+                    key("I"),
+                    format!(
+                        "{} kg m^2 about the hinge-parallel axis leaves no valid inertia tensor with the file's other components (principal moments {}, {}, {})",
+                        number(*target),
+                        number(d[0]),
+                        number(d[1]),
+                        number(d[2])
+                    ),
+                ));
+            }
+            set_body_tensor(model, b, &eig);
+        }
     }
     Ok(())
 }
 
+/// Writes a body's inertia tensor (about its centre of mass, body frame), given as its
+/// eigen-decomposition, into `body_inertia` and `body_iquat`.
+fn set_body_tensor(model: &mut MjModel, b: usize, eig: &nalgebra::SymmetricEigen<f64, nalgebra::U3>) {
+    let d = eig.eigenvalues;
+    let mut axes = eig.eigenvectors;
+    if axes.determinant() < 0.0 {
+        axes.column_mut(2).neg_mut();
+    }
+    let q = UnitQuaternion::from_matrix(&axes);
+    model.body_inertia_mut()[b] = [d[0], d[1], d[2]];
+    model.body_iquat_mut()[b] = [q.w, q.i, q.j, q.k];
+}
+
+/// `plant.payload`: a point mass of `payload` kg at link 2's centre of mass (the lumped one of
+/// every body welded to it, at the drawn pose), moved by `offset` (m, along and across link 2's
+/// line in the plane), added to joint 2's body. That body's mass grows by it, its centre of mass
+/// moves to the mass-weighted mean and its tensor takes both parallel-axis terms. When the
+/// payload sits at that body's own centre of mass (link 2 is one massive body and there is no
+/// offset) only the mass changes, so on Table I 1.0 kg + 0.5 kg is exactly 1.5 kg.
+#[allow(clippy::float_cmp)] // an offset of exactly zero is the payload at the centre of mass
+fn add_payload_to_model(
+    model: &mut MjModel,
+    choice: &JointChoice,
+    payload: f64,
+    offset: [f64; 2],
+) -> Result<()> {
+    let arm = super::ArmExtract::from_model(model, choice)
+        .map_err(|message| Error::Model { source_name: "model".into(), message })?;
+    let b = model.jnt_bodyid()[arm.joints[1]] as usize;
+    let others_massive = arm.link_body_ids[1].iter().any(|&id| id != b && model.body_mass()[id] > 0.0);
+    if offset == [0.0; 2] && !others_massive {
+        model.body_mass_mut()[b] += payload;
+        return Ok(());
+    }
+    let v3 = |a: [f64; 3]| Vector3::new(a[0], a[1], a[2]);
+    let (at, frame) = {
+        let mut data = MjData::new(&*model);
+        data.reset(); // qpos = qpos0: the drawn pose, as the extraction reads it
+        data.kinematics();
+        let bodies = &arm.link_body_ids[1];
+        let mass: f64 = bodies.iter().map(|&id| model.body_mass()[id]).sum();
+        let com = bodies
+            .iter()
+            .fold(Vector3::zeros(), |acc, &id| acc + v3(data.xipos()[id]) * model.body_mass()[id])
+            / mass;
+        let (ex, n) = (Vector3::from(arm.line), Vector3::from(arm.normal));
+        let at = com + ex * offset[0] + n.cross(&ex) * offset[1];
+        let r = data.xmat()[b];
+        let rot = nalgebra::Matrix3::new(r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8]);
+        (at, (rot, v3(data.xpos()[b])))
+    };
+    let (rot, origin) = frame;
+    let p_b = rot.transpose() * (at - origin);
+    let mb = model.body_mass()[b];
+    let c = v3(model.body_ipos()[b]);
+    let total = mb + payload;
+    let c_new = (c * mb + p_b * payload) / total;
+    let shift = |d: Vector3<f64>| nalgebra::Matrix3::identity() * d.dot(&d) - d * d.transpose();
+    let tensor =
+        super::frames::inertia_in_body(model, b) + shift(c - c_new) * mb + shift(p_b - c_new) * payload;
+    let eig = nalgebra::SymmetricEigen::new(tensor);
+    model.body_mass_mut()[b] = total;
+    model.body_ipos_mut()[b] = [c_new[0], c_new[1], c_new[2]];
+    set_body_tensor(model, b, &eig);
+    Ok(())
+}
+
+/// The final `model` (after the overrides, with [`unneeded_stages`] applied) as the analytic
+/// model's RK4 map, when MuJoCo steps it exactly so (to round-off, as `check` shows for the
+/// built-in model): RK4, no constraint stage (so no dry friction, joint limits, contacts or
+/// equalities), nothing [`super::unmodelled`] lists (springs, actuator dynamics and limits), plain
+/// torque-source actuators and every frame convention kept. None otherwise.
+fn smooth_plant(
+    model: &MjModel,
+    substeps: usize,
+    arm: &ArmMap,
+    choice: &JointChoice,
+) -> Option<super::SmoothPlant> {
+    let rk4 = model.opt().integrator == mjtIntegrator::mjINT_RK4 as i32;
+    let no_constraints = model.opt().disableflags & mjtDisableBit::mjDSBL_CONSTRAINT as i32 != 0;
+    let g = -model.opt().gravity[2];
+    // Bypass (no actuation) applies the torque as commanded; else each joint's actuator must be
+    // a plain torque source (its gear is divided out of ctrl).
+    let plain = arm.drive.is_none_or(|(a, _)| a.iter().all(|i| torque_sources(model, *i).is_empty()));
+    let smooth = rk4
+        && no_constraints
+        && plain
+        && super::frames::unmodelled_for(model, choice).is_empty()
+        && super::conventions(model, g).is_empty();
+    smooth.then(|| {
+        let m = super::ModelParams::read(model);
+        let params = crate::arm::ArmParams {
+            m1: m.m[0],
+            m2: m.m[1],
+            i1: m.inertia[0],
+            i2: m.inertia[1],
+            l1: m.l1,
+            lc1: m.lc[0],
+            lc2: m.lc[1],
+            g,
+            damping: m.damping,
+            armature: m.armature,
+            ..crate::arm::ArmParams::table_i()
+        };
+        super::SmoothPlant { params, timestep: model.opt().timestep, substeps }
+    })
+}
+
 /// MuJoCo's disable flags by their MJCF names (`<option><flag NAME="disable"/>`).
-const STAGES: [(mjtDisableBit, &str); 13] = [
+const STAGES: [(mjtDisableBit, &str); 14] = [
     (mjtDisableBit::mjDSBL_CONSTRAINT, "constraint"),
     (mjtDisableBit::mjDSBL_EQUALITY, "equality"),
     (mjtDisableBit::mjDSBL_FRICTIONLOSS, "frictionloss"),
@@ -367,6 +774,7 @@ const STAGES: [(mjtDisableBit, &str); 13] = [
     (mjtDisableBit::mjDSBL_EULERDAMP, "eulerdamp"),
     (mjtDisableBit::mjDSBL_NATIVECCD, "nativeccd"),
     (mjtDisableBit::mjDSBL_ISLAND, "island"),
+    (mjtDisableBit::mjDSBL_ACTUATION, "actuation"),
 ];
 
 /// The disable flags of the MuJoCo pipeline stages that the final model (after the scenario's
@@ -495,50 +903,40 @@ pub(crate) fn joint_axis_world(model: &MjModel, joint: usize) -> Vector3<f64> {
     body_rotation(model, model.jnt_bodyid()[joint] as usize) * Vector3::new(x, y, z)
 }
 
-fn validate_shape(model: &MjModel) -> std::result::Result<(), String> {
-    let m = model.ffi();
-    if m.njnt != 2 || m.nq != 2 || m.nv != 2 {
-        return Err(format!(
-            "expected exactly two hinge joints (nq = nv = 2), found {} joints with nq = {}, nv = {}",
-            m.njnt, m.nq, m.nv
-        ));
-    }
-    for (j, t) in model.jnt_type().iter().enumerate() {
-        if *t != mjtJoint::mjJNT_HINGE {
+/// The arm this harness drives: two hinges in a serial chain about parallel axes, found by
+/// [`super::ArmExtract`] (other joints uncoupled from it), with one actuator on each joint
+/// acting through the joint with a non-zero gear.
+fn validate_shape(model: &MjModel, choice: &JointChoice) -> std::result::Result<(), String> {
+    let Some((actuator, first)) = ArmMap::of(model, choice)?.drive else { return Ok(()) };
+    for (k, a) in actuator.into_iter().enumerate() {
+        let gear = &model.actuator_gear()[a];
+        if first[k] == 0.0 || !first[k].is_finite() || gear[1..].iter().any(|g| *g != 0.0) {
             return Err(format!(
-                "joint {}: expected both joints to be hinges, found a {t:?}",
-                object_name(model, mjtObj::mjOBJ_JOINT, j)
+                "actuator {} has gear ({}), which is not a joint torque of its own: a joint actuator needs one non-zero gear",
+                object_name(model, mjtObj::mjOBJ_ACTUATOR, a),
+                gear.iter().map(|g| number(*g)).collect::<Vec<_>>().join(", ")
             ));
         }
     }
-    let (b1, b2) = (model.jnt_bodyid()[0] as usize, model.jnt_bodyid()[1] as usize);
-    if model.body_parentid()[b1] != 0 || b2 == b1 || model.body_parentid()[b2] as usize != b1 {
-        return Err(format!(
-            "joint {}: expected a serial chain, joint 1 on a body of the world and joint 2 on a child body of it",
-            object_name(model, mjtObj::mjOBJ_JOINT, 1)
-        ));
-    }
-    let (a1, a2) = (joint_axis_world(model, 0), joint_axis_world(model, 1));
-    if a1.cross(&a2).norm() > 1e-9 || a1.dot(&a2) < 0.0 {
-        return Err(format!(
-            "joint {}: axis ({:.4}, {:.4}, {:.4}) in the world is not parallel to joint {}'s ({:.4}, {:.4}, {:.4}); a planar arm needs parallel hinge axes of the same sense",
-            object_name(model, mjtObj::mjOBJ_JOINT, 1),
-            a2[0],
-            a2[1],
-            a2[2],
-            object_name(model, mjtObj::mjOBJ_JOINT, 0),
-            a1[0],
-            a1[1],
-            a1[2]
-        ));
-    }
-    if m.nu != 2 {
-        return Err(format!("expected two actuators, found {}", m.nu));
-    }
-    let on_joints = model.actuator_trntype().iter().all(|t| *t == mjtTrn::mjTRN_JOINT);
-    let ids: Vec<i32> = model.actuator_trnid().iter().map(|t| t[0]).collect();
-    if !on_joints || ids != [0, 1] {
-        return Err("expected actuator 0 on joint 0 and actuator 1 on joint 1".into());
+    Ok(())
+}
+
+/// Position and velocity servos (an affine bias force that depends on the joint's position or
+/// velocity) take positions or velocities, not torques: feeding them the controller's torque
+/// would be nonsense under any policy but [`ActuatorPolicy::Bypass`], which switches them off.
+fn refuse_servos(model: &MjModel, choice: &JointChoice) -> std::result::Result<(), String> {
+    for i in ArmMap::of(model, choice)?.actuators() {
+        let b = model.actuator_biasprm()[i];
+        if model.actuator_biastype()[i] == mjtBias::mjBIAS_AFFINE && (b[1] != 0.0 || b[2] != 0.0) {
+            let kind = if b[1] != 0.0 { "position" } else { "velocity" };
+            return Err(format!(
+                "actuator {} is a {kind} servo (biasprm {} {} {}): it takes a {kind}, not a torque, so the controller's torque cannot drive it; set plant.actuators = \"bypass\" to switch the model's actuators off and apply the torque through qfrc_applied",
+                object_name(model, mjtObj::mjOBJ_ACTUATOR, i),
+                number(b[0]),
+                number(b[1]),
+                number(b[2])
+            ));
+        }
     }
     Ok(())
 }
@@ -557,8 +955,6 @@ pub(crate) enum TorqueSource {
     Gain(f64),
     /// A bias force (biasprm), as a position or velocity servo has.
     Bias([f64; 3]),
-    /// A gear other than 1 (its first entry).
-    Gear(f64),
     /// A control range, ctrl units.
     CtrlLimit([f64; 2]),
     /// A force range, N·m.
@@ -591,10 +987,6 @@ pub(crate) fn torque_sources(model: &MjModel, i: usize) -> Vec<TorqueSource> {
     if model.actuator_biastype()[i] != mjtBias::mjBIAS_NONE && b.iter().any(|v| *v != 0.0) {
         found.push(TorqueSource::Bias([b[0], b[1], b[2]]));
     }
-    let gear = &model.actuator_gear()[i];
-    if gear[0] != 1.0 || gear[1..].iter().any(|g| *g != 0.0) {
-        found.push(TorqueSource::Gear(gear[0]));
-    }
     if model.actuator_ctrllimited()[i] {
         found.push(TorqueSource::CtrlLimit(model.actuator_ctrlrange()[i]));
     }
@@ -610,17 +1002,20 @@ pub(crate) fn torque_sources(model: &MjModel, i: usize) -> Vec<TorqueSource> {
     if model.actuator_damping()[i] != 0.0 {
         found.push(TorqueSource::Damping(model.actuator_damping()[i]));
     }
-    if model.jnt_actfrclimited()[i] {
-        found.push(TorqueSource::JointForceLimit(model.jnt_actfrcrange()[i]));
+    let joint = model.actuator_trnid()[i][0] as usize;
+    if model.jnt_actfrclimited()[joint] {
+        found.push(TorqueSource::JointForceLimit(model.jnt_actfrcrange()[joint]));
     }
     found
 }
 
 /// The default actuator policy: ctrl is the joint torque in N·m, exactly. Anything that makes
 /// the applied torque differ from ctrl is named, with the way to accept it.
-fn validate_torque_sources(model: &MjModel) -> std::result::Result<(), String> {
-    for i in 0..2 {
+fn validate_torque_sources(model: &MjModel, choice: &JointChoice) -> std::result::Result<(), String> {
+    refuse_servos(model, choice)?;
+    for i in ArmMap::of(model, choice)?.actuators() {
         let Some(first) = torque_sources(model, i).into_iter().next() else { continue };
+        let gear = model.actuator_gear()[i][0];
         let p = match first {
             TorqueSource::Activation(d, _) => format!("has activation dynamics ({d:?})"),
             TorqueSource::StateGain(g) => format!("has a state-dependent gain ({g:?})"),
@@ -631,8 +1026,17 @@ fn validate_torque_sources(model: &MjModel) -> std::result::Result<(), String> {
                     b[0], b[1], b[2]
                 )
             }
-            TorqueSource::Gear(g) => format!("has gear {g}, not 1"),
-            TorqueSource::CtrlLimit(r) => format!("limits the control to [{}, {}] (ctrlrange)", r[0], r[1]),
+            TorqueSource::CtrlLimit(r) => {
+                let (a, b) = (gear * r[0], gear * r[1]);
+                format!(
+                    "limits the control to [{}, {}] (ctrlrange; with gear {} the plant's torque limit would be [{}, {}] N m)",
+                    number(r[0]),
+                    number(r[1]),
+                    number(gear),
+                    number(a.min(b)),
+                    number(a.max(b))
+                )
+            }
             TorqueSource::ForceLimit(r) => format!("limits the force to [{}, {}] (forcerange)", r[0], r[1]),
             TorqueSource::ActLimit => "limits its activation (actrange)".to_string(),
             TorqueSource::Delay(t) => format!("delays the control by {t} s"),
@@ -643,7 +1047,7 @@ fn validate_torque_sources(model: &MjModel) -> std::result::Result<(), String> {
         };
         return Err(format!(
             "actuator {} {p}: ctrl would not be the joint torque the controller computed; use a plain \
-             <motor gear=\"1\"/> (torque limits belong in controller.torque_limit), or set \
+             <motor/> (any gear; torque limits belong in controller.torque_limit), or set \
              plant.actuators = \"as-modelled\" to make it part of the true plant",
             object_name(model, mjtObj::mjOBJ_ACTUATOR, i)
         ));

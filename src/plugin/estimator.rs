@@ -1,8 +1,9 @@
 //! [`PluginEstimator`]: an [`Estimator`] whose filter runs in a plug-in child.
 
 use super::{
-    Fault, KIND_END, KIND_STEP, PluginProcess, PluginSpec, REPLY_BASE_LEN, REQUEST_LEN,
+    Fault, JOINTS, KIND_END, KIND_STEP, PluginProcess, PluginSpec, REPLY_BASE_LEN, REQUEST_MAX,
     STATUS_FAIL_COVARIANCE, STATUS_FAIL_NUMERIC, STATUS_NO_COVARIANCE, STATUS_OK, checkin, checkout, clip,
+    request_len,
 };
 use crate::estimator::{Branch, Diagnostics, Estimator, Extras, FilterError, MAX_MODES, Measurement, view4};
 use crate::math::{Mat4, State, Vec2};
@@ -11,15 +12,16 @@ use serde_json::{Map, Value, json};
 use std::sync::{Arc, Mutex};
 
 /// Where a plug-in run's fault is left for the runner (which records the run failed).
-pub type FaultSlot = Arc<Mutex<Option<Fault>>>;
+pub(crate) type FaultSlot = Arc<Mutex<Option<Fault>>>;
 
 /// Names of the extras a plug-in may report, beside the built-ins' trace columns.
-pub const EXTRA_NAMES: &[&str] =
+pub(crate) const EXTRA_NAMES: &[&str] =
     &["d1_hat", "d2_hat", "m2_hat", "mu1", "mu2", "mu3", "mu4", "mu5", "mu6", "mu7", "mu8"];
 
-/// The configuration part of the init message of a run (everything but x̂0 and P0): what the
-/// filter may know, never the true plant.
-pub fn init_message(
+/// The configuration part of the init message of a run (everything but the protocol version,
+/// the joint count, x̂0 and P0, which depend on the child): what the filter may know, never the
+/// true plant.
+pub(crate) fn init_message(
     scenario_name: &str,
     cell: &str,
     sc: &Scenario,
@@ -37,7 +39,6 @@ pub fn init_message(
         .map_or(Value::Object(Map::new()), |t| serde_json::to_value(t).unwrap_or(Value::Null));
     let v = json!({
         "type": "init",
-        "protocol": super::PROTOCOL_VERSION,
         "scenario": scenario_name,
         "cell": cell,
         "seed": seed,
@@ -47,6 +48,8 @@ pub fn init_message(
         "nominal": {
             "m1": p.m1, "m2": p.m2, "I1": p.i1, "I2": p.i2, "l1": p.l1, "lc1": p.lc1, "lc2": p.lc2,
             "g": p.g, "damping": p.damping, "armature": p.armature,
+            "lc1_perp": p.lc1_perp, "lc2_perp": p.lc2_perp, "gravity_angle": p.gravity_angle,
+            "offset": p.offset, "sign": p.sign,
         },
         "q": cfg.q.as_slice(),
         "r": cfg.r.as_slice(),
@@ -63,11 +66,11 @@ pub fn init_message(
 
 /// Largest asymmetry |P_ij − P_ji| accepted in a plug-in's covariance, relative to its
 /// largest entry (a P computed as F P Fᵀ + Q without symmetrizing is off by a few ulps).
-pub const SYMMETRY_TOLERANCE: f64 = 1e-12;
+pub(crate) const SYMMETRY_TOLERANCE: f64 = 1e-12;
 
 /// Whether a plug-in's P is a covariance: finite, symmetric within [`SYMMETRY_TOLERANCE`]
 /// of its largest entry, and positive definite by the Cholesky test the built-in filters use.
-pub fn covariance_is_valid(p: &Mat4) -> bool {
+pub(crate) fn covariance_is_valid(p: &Mat4) -> bool {
     let scale = p.amax();
     if !scale.is_finite() {
         return false;
@@ -117,7 +120,7 @@ struct InitReply {
 
 /// An estimator served by a plug-in child (one per worker, reused across runs).
 #[derive(Debug)]
-pub struct PluginEstimator {
+pub(crate) struct PluginEstimator {
     spec: Arc<PluginSpec>,
     name: String,
     init: Map<String, Value>,
@@ -132,17 +135,27 @@ pub struct PluginEstimator {
     /// Extras of the last reply, in the order of `extra_names`.
     extras: Vec<f64>,
     extra_names: Vec<String>,
+    /// The torque and the period of the predict the next frame carries.
     u: Vec2,
+    dt: f64,
     k: usize,
-    req: [u8; REQUEST_LEN * 8],
+    /// The protocol version the child speaks (from its hello; 0 before the run is open).
+    version: u32,
+    req: [u8; REQUEST_MAX * 8],
     reply: Vec<u8>,
     failed: bool,
+    /// The control period of the configuration, s: the only period a version 1 step frame
+    /// can carry.
+    ts: f64,
+    /// A predict is waiting for its step frame (sent by `update`).
+    pending: bool,
 }
 
 impl PluginEstimator {
     /// A plug-in estimator for one run; `init` is [`init_message`]'s configuration, `fault`
     /// receives a protocol fault.
-    pub fn new(spec: Arc<PluginSpec>, name: &str, init: Map<String, Value>, fault: FaultSlot) -> Self {
+    pub(crate) fn new(spec: Arc<PluginSpec>, name: &str, init: Map<String, Value>, fault: FaultSlot) -> Self {
+        let ts = init.get("ts").and_then(Value::as_f64).unwrap_or(f64::NAN);
         Self {
             spec,
             name: name.to_string(),
@@ -157,16 +170,33 @@ impl PluginEstimator {
             extras: Vec::new(),
             extra_names: Vec::new(),
             u: Vec2::zeros(),
+            dt: ts,
             k: 0,
-            req: [0; REQUEST_LEN * 8],
+            version: 0,
+            req: [0; REQUEST_MAX * 8],
             reply: Vec::new(),
             failed: false,
+            ts,
+            pending: false,
         }
     }
 
     /// The extras the plug-in declared for this run, and their last values.
-    pub fn extra_values(&self) -> impl Iterator<Item = (&str, f64)> {
+    pub(crate) fn extra_values(&self) -> impl Iterator<Item = (&str, f64)> {
         self.extra_names.iter().map(String::as_str).zip(self.extras.iter().copied())
+    }
+
+    /// Fails the run: a version 1 step frame has no period, so `dt` (`what`) cannot be passed
+    /// on.
+    fn unsupported_period(&mut self, dt: f64, what: &str) -> FilterError {
+        let why = format!(
+            "step {}: {what} ({} s, Ts = {} s): the plug-in speaks protocol version 1, whose step frame carries no period, so it replays only logs sampled at Ts (version 2 carries the period: docs/plugin-protocol.md)",
+            self.k + 1,
+            crate::format::number(dt),
+            crate::format::number(self.ts)
+        );
+        let fault = Fault::new(&self.name, &self.spec.command, why, "");
+        self.fail(fault)
     }
 
     fn fail(&mut self, f: Fault) -> FilterError {
@@ -186,13 +216,19 @@ impl PluginEstimator {
             None => checkout(&self.spec)?,
         };
         let limit = self.spec.timeouts.start;
+        self.version = p.version;
+        let len = request_len(self.version) * 8;
         if p.in_run {
-            let mut end = [0u8; REQUEST_LEN * 8];
+            let mut end = [0u8; REQUEST_MAX * 8];
             end[..8].copy_from_slice(&KIND_END.to_le_bytes());
-            p.write(&end, "the end-of-run frame", limit)?;
+            p.write(&end[..len], "the end-of-run frame", limit)?;
             p.in_run = false;
         }
         let mut msg = self.init.clone();
+        msg.insert("protocol".into(), json!(self.version));
+        if self.version >= 2 {
+            msg.insert("joints".into(), json!(JOINTS));
+        }
         msg.insert("x0".into(), json!(x0.as_slice()));
         let rows: Vec<Vec<f64>> = (0..4).map(|i| (0..4).map(|j| p0[(i, j)]).collect()).collect();
         msg.insert("p0".into(), json!(rows));
@@ -228,7 +264,8 @@ impl PluginEstimator {
         Ok(())
     }
 
-    /// One round trip: the torque and the reading (or none) out, the reply in.
+    /// One round trip: the torque (and from version 2 the period) of the pending predict and
+    /// the reading (or none) out, the reply in.
     fn round_trip(&mut self, z: Option<&Measurement>) -> Result<(), FilterError> {
         if self.failed {
             return Err(FilterError::NonFinite);
@@ -239,13 +276,16 @@ impl PluginEstimator {
         self.k += 1;
         let m = z.map_or(0, |z| z.mode.dim());
         let y = z.map_or(State::zeros(), |z| z.y);
-        let vals = [KIND_STEP, self.k as f64, self.u[0], self.u[1], m as f64, y[0], y[1], y[2], y[3]];
+        let v2 = [KIND_STEP, self.k as f64, self.dt, self.u[0], self.u[1], m as f64, y[0], y[1], y[2], y[3]];
+        let v1 = [KIND_STEP, self.k as f64, self.u[0], self.u[1], m as f64, y[0], y[1], y[2], y[3]];
+        let vals: &[f64] = if self.version >= 2 { &v2 } else { &v1 };
         for (chunk, v) in self.req.chunks_exact_mut(8).zip(vals) {
             chunk.copy_from_slice(&v.to_le_bytes());
         }
+        let len = request_len(self.version) * 8;
         let limit = self.spec.timeouts.step;
         let r = p
-            .write(&self.req, "a step request", limit)
+            .write(&self.req[..len], "a step request", limit)
             .and_then(|()| p.read_exact(&mut self.reply, limit, "a step request"));
         if let Err(f) = r {
             return Err(self.fail(f));
@@ -320,7 +360,9 @@ impl Estimator for PluginEstimator {
         self.p = *p0;
         self.has_cov = true;
         self.k = 0;
+        self.dt = self.ts;
         self.failed = false;
+        self.pending = false;
         self.diag = Diagnostics::NONE;
         self.branch = Branch::None;
         if let Err(f) = self.open_run(x0, p0) {
@@ -328,17 +370,54 @@ impl Estimator for PluginEstimator {
         }
     }
 
-    fn predict(&mut self, u: &[f64], _dt: f64) -> Result<(), FilterError> {
-        self.u = Vec2::from_column_slice(&u[..2]);
-        if self.failed { Err(FilterError::NonFinite) } else { Ok(()) }
+    fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
+        if self.failed {
+            return Err(FilterError::NonFinite);
+        }
+        // One frame is one predict, then an update where it has a reading: a predict waits
+        // for the update (or the next predict) to be sent in one round trip.
+        if self.version >= 2 {
+            // Version 2 carries the period: a second predict before an update (a sub-step of
+            // a long gap) sends the first as a predict-only frame.
+            if std::mem::take(&mut self.pending) {
+                self.round_trip(None)?;
+            }
+            (self.u, self.dt, self.pending) = (Vec2::from_column_slice(&u[..JOINTS]), dt, true);
+            return Ok(());
+        }
+        self.u = Vec2::from_column_slice(&u[..JOINTS]);
+        // A version 1 frame carries no period: a plug-in predicts over Ts once per round trip.
+        // A period of another length, or a second predict before that round trip (a sub-step
+        // of a long gap), would be lost, so it fails the run, naming why.
+        if dt.to_bits() != self.ts.to_bits() {
+            return Err(self.unsupported_period(dt, "a period other than Ts"));
+        }
+        if std::mem::replace(&mut self.pending, true) {
+            return Err(self.unsupported_period(dt, "a second predict before the step frame"));
+        }
+        Ok(())
     }
 
     fn update(&mut self, z: &Measurement) -> Result<(), FilterError> {
+        self.pending = false;
         self.round_trip(Some(z))
     }
 
-    fn step(&mut self, u: &[f64], _dt: f64, z: Option<&Measurement>) -> Result<(), FilterError> {
-        self.u = Vec2::from_column_slice(&u[..2]);
+    fn step(&mut self, u: &[f64], dt: f64, z: Option<&Measurement>) -> Result<(), FilterError> {
+        if self.version >= 2 && !self.failed {
+            if std::mem::take(&mut self.pending) {
+                self.round_trip(None)?;
+            }
+            (self.u, self.dt) = (Vec2::from_column_slice(&u[..JOINTS]), dt);
+            return self.round_trip(z);
+        }
+        self.u = Vec2::from_column_slice(&u[..JOINTS]);
+        if !self.failed && dt.to_bits() != self.ts.to_bits() {
+            return Err(self.unsupported_period(dt, "a period other than Ts"));
+        }
+        if !self.failed && std::mem::take(&mut self.pending) {
+            return Err(self.unsupported_period(dt, "a predict before the step frame"));
+        }
         self.round_trip(z)
     }
 

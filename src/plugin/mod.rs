@@ -3,11 +3,13 @@
 //! `docs/plugin-protocol.md`); `arekf-bench plugin NAME` serves a built-in estimator over the
 //! same protocol.
 //!
-//! The protocol, in short: the child sends a JSON hello line; at every run's start the harness
+//! The protocol, in short: the child sends a JSON hello line listing the versions it speaks
+//! (the harness picks the newest it speaks too: 2, else 1); at every run's start the harness
 //! sends the whole configuration as one JSON `init` line and the child answers with one JSON
-//! line; then one fixed-size frame of little-endian f64 each way per control period (floats
-//! cross bit-exactly, and the round trip costs a few µs); an end-of-run frame closes the run,
-//! and EOF on stdin ends the child.
+//! line; then one fixed-size frame of little-endian f64 each way per step (floats cross
+//! bit-exactly, and the round trip costs a few µs); an end-of-run frame closes the run, and EOF
+//! on stdin ends the child. Version 2's step frame carries its period (a recorded log's steps
+//! need not be Ts) and its init the joint count; version 1's steps are all Ts.
 //!
 //! One child per worker thread, reused across runs and cells; a child that crashes, replies
 //! garbage or does not answer in time fails that run only (the run is recorded with
@@ -22,40 +24,53 @@ mod process;
 #[allow(clippy::float_cmp)]
 mod serve;
 
-pub use crate::format::is_plain_name;
-pub use estimator::{
-    EXTRA_NAMES, FaultSlot, PluginEstimator, SYMMETRY_TOLERANCE, covariance_is_valid, init_message,
-};
-pub use process::{PluginProcess, clip, pin_current_thread};
-pub use serve::serve;
+pub(crate) use estimator::{FaultSlot, PluginEstimator, init_message};
+pub(crate) use process::{PluginProcess, clip, pin_current_thread};
+pub(crate) use serve::{offered_versions, serve};
 
 use std::cell::RefCell;
 use std::sync::Arc;
 use std::time::Duration;
 
-/// The protocol version this harness speaks.
-pub const PROTOCOL_VERSION: u32 = 1;
-/// f64 values in a step request: kind, k, u1, u2, m, y1, y2, y3, y4.
-pub const REQUEST_LEN: usize = 9;
+/// The protocol versions this harness speaks, oldest first; a child gets the newest one its
+/// hello lists.
+pub(crate) const PROTOCOL_VERSIONS: [u32; 2] = [1, 2];
+/// The newest protocol version.
+pub(crate) const PROTOCOL_LATEST: u32 = PROTOCOL_VERSIONS[PROTOCOL_VERSIONS.len() - 1];
+/// The joints n of the arm the protocol describes (the init's `joints` from version 2; the
+/// two-link arm until the n-joint arms use it).
+pub(crate) const JOINTS: usize = 2;
+/// The longest step request, f64 values (version 2's).
+pub(crate) const REQUEST_MAX: usize = request_len(PROTOCOL_LATEST);
+/// f64 values in a step request of protocol `version`: version 1 kind, k, u1, u2, m, y1…y4
+/// (no period: every step is Ts); version 2 kind, k, dt, u1…un, m, y1…y2n.
+pub(crate) const fn request_len(version: u32) -> usize {
+    if version >= 2 { 4 + 3 * JOINTS } else { 3 + 3 * JOINTS }
+}
+/// Where the torque u1 starts in a step request of protocol `version` (after kind, k and,
+/// from version 2, dt).
+pub(crate) const fn torque_at(version: u32) -> usize {
+    if version >= 2 { 3 } else { 2 }
+}
 /// f64 values in a step reply before the extras: status, x̂ (4), P (16, row-major), NIS, branch.
-pub const REPLY_BASE_LEN: usize = 23;
+pub(crate) const REPLY_BASE_LEN: usize = 23;
 /// `kind` of a step request.
-pub const KIND_STEP: f64 = 1.0;
+pub(crate) const KIND_STEP: f64 = 1.0;
 /// `kind` of the end-of-run frame.
-pub const KIND_END: f64 = 0.0;
+pub(crate) const KIND_END: f64 = 0.0;
 /// Reply status: estimate and covariance.
-pub const STATUS_OK: f64 = 0.0;
+pub(crate) const STATUS_OK: f64 = 0.0;
 /// Reply status: estimate only (no covariance; NEES is not computed).
-pub const STATUS_NO_COVARIANCE: f64 = 1.0;
+pub(crate) const STATUS_NO_COVARIANCE: f64 = 1.0;
 /// Reply status: the filter failed because a covariance stopped being positive definite.
-pub const STATUS_FAIL_COVARIANCE: f64 = 2.0;
+pub(crate) const STATUS_FAIL_COVARIANCE: f64 = 2.0;
 /// Reply status: the filter failed numerically in another way (NaN, overflow, …).
-pub const STATUS_FAIL_NUMERIC: f64 = 3.0;
+pub(crate) const STATUS_FAIL_NUMERIC: f64 = 3.0;
 /// Prefix of a plug-in estimator on the command line.
-pub const EXEC_PREFIX: &str = "exec:";
+pub(crate) const EXEC_PREFIX: &str = "exec:";
 
 /// The longest time limit `--plugin-timeout` accepts, s (a hang is caught within 11.6 days).
-pub const MAX_TIMEOUT_S: f64 = 1e6;
+pub(crate) const MAX_TIMEOUT_S: f64 = 1e6;
 
 /// Time limits of a plug-in; they only detect hangs and never affect results.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -145,14 +160,14 @@ impl PluginSpec {
 /// A plug-in that broke the protocol (crash, exit, garbage, wrong size, timeout): the run it
 /// was in is recorded failed, with this one-line message.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Fault {
+pub(crate) struct Fault {
     /// One line naming the plug-in, its command, what went wrong and its stderr's tail.
     pub message: String,
 }
 
 impl Fault {
     /// Builds the one-line message.
-    pub fn new(name: &str, command: &str, what: String, stderr_tail: &str) -> Self {
+    pub(crate) fn new(name: &str, command: &str, what: String, stderr_tail: &str) -> Self {
         let mut message = format!("plug-in `{name}` (exec:{command}): {what}");
         if !stderr_tail.is_empty() {
             message.push_str("; its stderr ended: ");
@@ -178,7 +193,7 @@ thread_local! {
 ///
 /// # Errors
 /// A [`Fault`] when a new child cannot be started.
-pub fn checkout(spec: &Arc<PluginSpec>) -> Result<PluginProcess, Fault> {
+pub(crate) fn checkout(spec: &Arc<PluginSpec>) -> Result<PluginProcess, Fault> {
     let cached = WORKER_CHILDREN.with(|c| {
         let mut c = c.borrow_mut();
         c.iter().position(|p| *p.spec == **spec).map(|i| c.swap_remove(i))
@@ -191,12 +206,12 @@ pub fn checkout(spec: &Arc<PluginSpec>) -> Result<PluginProcess, Fault> {
 }
 
 /// Gives a healthy child back to this worker for its next run.
-pub fn checkin(p: PluginProcess) {
+pub(crate) fn checkin(p: PluginProcess) {
     WORKER_CHILDREN.with(|c| c.borrow_mut().push(p));
 }
 
 /// Ends this worker's children (closes their stdin, waits, kills what lingers, reaps).
-pub fn shutdown_worker() {
+pub(crate) fn shutdown_worker() {
     let children = WORKER_CHILDREN.with(|c| std::mem::take(&mut *c.borrow_mut()));
     drop(children);
 }
@@ -205,7 +220,7 @@ pub fn shutdown_worker() {
 ///
 /// # Errors
 /// [`crate::Error::Usage`] with the fault's message when it does not start or greet.
-pub fn probe_name(spec: &Arc<PluginSpec>) -> crate::Result<String> {
+pub(crate) fn probe_name(spec: &Arc<PluginSpec>) -> crate::Result<String> {
     let p = PluginProcess::spawn(spec, &spec.timeouts).map_err(|f| crate::Error::Usage(f.message))?;
     Ok(p.name.clone())
 }
@@ -214,13 +229,13 @@ static FAILED_RUNS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUs
 
 /// Reports a run a plug-in failed: one line on stderr naming the plug-in, the run and the tail
 /// of its stderr; counted for the exit status.
-pub fn record_failure(f: &Fault, cell: &str, seed: u64) {
+pub(crate) fn record_failure(f: &Fault, cell: &str, seed: u64) {
     FAILED_RUNS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let cell = if cell.is_empty() { String::new() } else { format!("cell {cell}, ") };
     eprintln!("error: run failed ({cell}seed {seed}): {}", f.message);
 }
 
 /// Runs failed by a plug-in so far in this process.
-pub fn failed_runs() -> usize {
+pub(crate) fn failed_runs() -> usize {
     FAILED_RUNS.load(std::sync::atomic::Ordering::Relaxed)
 }

@@ -2,7 +2,7 @@
 //! worker's core), handshake, JSON lines and binary frames with deadlines, stderr forwarding,
 //! and a shutdown that always reaps it.
 
-use super::{Fault, PROTOCOL_VERSION, PluginSpec, Timeouts};
+use super::{Fault, PROTOCOL_VERSIONS, PluginSpec, Timeouts};
 use nix::sys::signal::{Signal, killpg};
 use nix::unistd::Pid;
 use std::collections::VecDeque;
@@ -99,7 +99,7 @@ struct Hello {
 
 /// A running plug-in child.
 #[derive(Debug)]
-pub struct PluginProcess {
+pub(crate) struct PluginProcess {
     /// The plug-in's name (from its hello).
     pub name: String,
     /// The spec it was started from.
@@ -114,6 +114,8 @@ pub struct PluginProcess {
     /// Whether a run is open (frames are being exchanged): the next init is preceded by an
     /// end-of-run frame.
     pub(super) in_run: bool,
+    /// The protocol version agreed in the hello: the newest both sides speak.
+    pub version: u32,
     line: String,
 }
 
@@ -123,7 +125,7 @@ impl PluginProcess {
     /// # Errors
     /// A [`Fault`] when it cannot be started, says something other than a valid hello, or
     /// does not say it in time.
-    pub fn spawn(spec: &Arc<PluginSpec>, timeouts: &Timeouts) -> Result<Self, Fault> {
+    pub(crate) fn spawn(spec: &Arc<PluginSpec>, timeouts: &Timeouts) -> Result<Self, Fault> {
         use std::os::unix::process::CommandExt;
         let program = &spec.argv[0];
         let mut cmd = Command::new(program);
@@ -172,6 +174,7 @@ impl PluginProcess {
             stderr_thread,
             watchdog: Watchdog::start(pid),
             in_run: false,
+            version: 0,
             line: String::with_capacity(256),
         };
         let line = p.read_line(timeouts.start, "its hello")?;
@@ -181,12 +184,14 @@ impl PluginProcess {
                 clip(&line)
             ))
         })?;
-        if !hello.protocol.contains(&PROTOCOL_VERSION) {
+        let Some(version) = PROTOCOL_VERSIONS.iter().rev().copied().find(|v| hello.protocol.contains(v))
+        else {
             return Err(p.fault(format!(
-                "speaks protocol versions {:?}; this harness speaks {PROTOCOL_VERSION}",
-                hello.protocol
+                "speaks protocol versions {:?}; this harness speaks {:?}",
+                hello.protocol, PROTOCOL_VERSIONS
             )));
-        }
+        };
+        p.version = version;
         if !crate::format::is_plain_name(&hello.name) {
             return Err(p.fault(format!(
                 "name `{}` is not a plain name (a lowercase letter, then lowercase letters, digits, - or _; at most 40)",
@@ -201,7 +206,7 @@ impl PluginProcess {
     }
 
     /// A fault of this child, with the tail of its stderr.
-    pub fn fault(&mut self, what: String) -> Fault {
+    pub(crate) fn fault(&mut self, what: String) -> Fault {
         // Give the stderr thread a moment to drain what a dying child wrote last.
         let exited = matches!(self.child.try_wait(), Ok(Some(_)));
         if exited || self.watchdog.fired() {
@@ -228,7 +233,7 @@ impl PluginProcess {
     ///
     /// # Errors
     /// A [`Fault`] on EOF, timeout, an over-long line or invalid UTF-8.
-    pub fn read_line(&mut self, limit: Duration, what: &str) -> Result<String, Fault> {
+    pub(crate) fn read_line(&mut self, limit: Duration, what: &str) -> Result<String, Fault> {
         self.line.clear();
         self.watchdog.arm(limit);
         let r = (&mut self.stdout).take(MAX_LINE).read_line(&mut self.line);
@@ -251,7 +256,7 @@ impl PluginProcess {
     ///
     /// # Errors
     /// A [`Fault`] when the child's stdin is closed.
-    pub fn write(&mut self, bytes: &[u8], what: &str, limit: Duration) -> Result<(), Fault> {
+    pub(crate) fn write(&mut self, bytes: &[u8], what: &str, limit: Duration) -> Result<(), Fault> {
         let r = match self.stdin.as_mut() {
             Some(w) => w.write_all(bytes).and_then(|()| w.flush()),
             None => Err(std::io::Error::new(std::io::ErrorKind::BrokenPipe, "stdin closed")),
@@ -266,7 +271,7 @@ impl PluginProcess {
     /// # Errors
     /// A [`Fault`] on EOF, timeout or a short frame.
     #[inline]
-    pub fn read_exact(&mut self, buf: &mut [u8], limit: Duration, what: &str) -> Result<(), Fault> {
+    pub(crate) fn read_exact(&mut self, buf: &mut [u8], limit: Duration, what: &str) -> Result<(), Fault> {
         let deadline = Instant::now() + limit;
         self.watchdog.arm(limit);
         let mut got = 0;
@@ -319,13 +324,14 @@ impl PluginProcess {
     }
 
     /// Closes stdin, waits a little for the child to exit, then kills its group; always reaps.
-    pub fn shutdown(&mut self) {
+    pub(crate) fn shutdown(&mut self) {
         if self.in_run
             && let Some(w) = self.stdin.as_mut()
         {
-            let mut end = [0u8; super::REQUEST_LEN * 8];
+            let mut end = [0u8; super::REQUEST_MAX * 8];
             end[..8].copy_from_slice(&super::KIND_END.to_le_bytes());
-            let _ = w.write_all(&end).and_then(|()| w.flush());
+            let len = super::request_len(self.version) * 8;
+            let _ = w.write_all(&end[..len]).and_then(|()| w.flush());
         }
         self.stdin = None;
         let start = Instant::now();
@@ -352,17 +358,12 @@ impl PluginProcess {
     }
 
     /// Kills the child's process group (the child itself is reaped by [`Self::shutdown`]).
-    pub fn kill(&mut self) {
+    pub(crate) fn kill(&mut self) {
         if let Ok(pid) = i32::try_from(self.child.id()) {
             let _ = killpg(Pid::from_raw(pid), Signal::SIGKILL);
         }
         let _ = self.child.kill();
         let _ = self.child.wait();
-    }
-
-    /// The child's process id.
-    pub fn pid(&self) -> u32 {
-        self.child.id()
     }
 }
 
@@ -396,7 +397,7 @@ fn forward_stderr(s: std::process::ChildStderr, tail: &Mutex<VecDeque<String>>, 
 }
 
 /// At most 200 characters of `s`, for messages.
-pub fn clip(s: &str) -> String {
+pub(crate) fn clip(s: &str) -> String {
     let s = s.trim_end();
     if s.chars().count() <= 200 {
         s.to_string()
@@ -432,7 +433,7 @@ fn set_parent_death_signal(cmd: &mut Command) {
 ///
 /// A thread is pinned once: its later children join the same core. The environment variable
 /// `AREKF_BENCH_NO_PIN` (any value) turns pinning off.
-pub fn pin_current_thread() {
+pub(crate) fn pin_current_thread() {
     use nix::sched::{CpuSet, sched_getaffinity, sched_setaffinity};
     use std::sync::atomic::AtomicUsize;
     thread_local! {

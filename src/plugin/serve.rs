@@ -2,8 +2,8 @@
 //! protocol as `plugin-NAME` — the reference implementation of the child side.
 
 use super::{
-    KIND_END, KIND_STEP, PROTOCOL_VERSION, REPLY_BASE_LEN, REQUEST_LEN, STATUS_FAIL_COVARIANCE,
-    STATUS_FAIL_NUMERIC, STATUS_NO_COVARIANCE, STATUS_OK,
+    JOINTS, KIND_END, KIND_STEP, PROTOCOL_VERSIONS, REPLY_BASE_LEN, REQUEST_MAX, STATUS_FAIL_COVARIANCE,
+    STATUS_FAIL_NUMERIC, STATUS_NO_COVARIANCE, STATUS_OK, request_len, torque_at,
 };
 use crate::estimator::{Branch, Estimator, FilterError, MeasureMode, Measurement, Registry};
 use crate::math::{Mat4, State, Vec2};
@@ -28,6 +28,14 @@ fn scenario_of(init: &Value) -> Result<(Scenario, State, Mat4)> {
     let nominal: Value = field(init, "nominal")?;
     let damping: [f64; 2] = field(&nominal, "damping")?;
     let armature: [f64; 2] = field(&nominal, "armature")?;
+    // The keys of an arm in any frames are additive: absent, they are Table I's.
+    let table_i = NominalConfig::default();
+    let or = |key: &str, default: f64| -> Result<f64> {
+        if nominal.get(key).is_some() { field(&nominal, key) } else { Ok(default) }
+    };
+    let or_pair = |key: &str, default: [f64; 2]| -> Result<[f64; 2]> {
+        if nominal.get(key).is_some() { field(&nominal, key) } else { Ok(default) }
+    };
     sc.nominal = NominalConfig {
         m1: field(&nominal, "m1")?,
         m2: field(&nominal, "m2")?,
@@ -38,7 +46,13 @@ fn scenario_of(init: &Value) -> Result<(Scenario, State, Mat4)> {
         lc2: field(&nominal, "lc2")?,
         damping: damping.into(),
         armature: armature.into(),
-        ..NominalConfig::default()
+        g: or("g", table_i.g)?,
+        lc1_perp: or("lc1_perp", table_i.lc1_perp)?,
+        lc2_perp: or("lc2_perp", table_i.lc2_perp)?,
+        gravity_angle: or("gravity_angle", table_i.gravity_angle)?,
+        offset: or_pair("offset", table_i.offset)?,
+        sign: or_pair("sign", table_i.sign)?,
+        ..table_i
     };
     sc.noise.process_filter = Variance::Diagonal(field(init, "q")?);
     sc.noise.measurement_filter = Variance::Diagonal(field(init, "r")?);
@@ -66,12 +80,51 @@ fn extra_values(est: &dyn Estimator) -> Vec<(String, f64)> {
     v
 }
 
-/// Serves estimator `name` of `registry` on `input`/`output` until EOF: the child side of the
-/// protocol.
+/// The protocol version an init message asks for, if this child offered it (`offered`), and
+/// its joint count is the arm's.
+fn init_version(init: &Value, offered: &[u32]) -> Result<u32> {
+    let version: u32 = field(init, "protocol")?;
+    if !offered.contains(&version) {
+        return Err(bad(format!("init for protocol version {version}; this plug-in offered {offered:?}")));
+    }
+    if version >= 2 {
+        let joints: usize = field(init, "joints")?;
+        if joints != JOINTS {
+            return Err(bad(format!(
+                "init for an arm of {joints} joints; the built-in estimators model {JOINTS}"
+            )));
+        }
+    }
+    Ok(version)
+}
+
+/// The protocol versions `arekf-bench plugin --protocol` offers: `list` (default: all this
+/// build speaks).
+///
+/// # Errors
+/// A version this build does not speak.
+pub(crate) fn offered_versions(list: &[u32]) -> Result<Vec<u32>> {
+    if list.is_empty() {
+        return Ok(PROTOCOL_VERSIONS.to_vec());
+    }
+    match list.iter().find(|v| !PROTOCOL_VERSIONS.contains(v)) {
+        Some(v) => Err(bad(format!("--protocol {v}: this build speaks versions {PROTOCOL_VERSIONS:?}"))),
+        None => Ok(list.to_vec()),
+    }
+}
+
+/// Serves estimator `name` of `registry` on `input`/`output` until EOF, offering the protocol
+/// versions `offered` in its hello: the child side of the protocol.
 ///
 /// # Errors
 /// An unknown estimator, an init the estimator cannot be built from, or I/O on the pipes.
-pub fn serve(registry: &Registry, name: &str, input: &mut dyn BufRead, output: &mut dyn Write) -> Result<()> {
+pub(crate) fn serve(
+    registry: &Registry,
+    name: &str,
+    offered: &[u32],
+    input: &mut dyn BufRead,
+    output: &mut dyn Write,
+) -> Result<()> {
     if name == "truth" {
         return Err(bad("`truth` is an oracle fed the true state: it cannot run outside the harness"));
     }
@@ -82,10 +135,10 @@ pub fn serve(registry: &Registry, name: &str, input: &mut dyn BufRead, output: &
         )));
     };
     let io = |e: std::io::Error| bad(format!("pipe: {e}"));
-    let hello = json!({"protocol": [PROTOCOL_VERSION], "name": format!("plugin-{name}")});
+    let hello = json!({"protocol": offered, "name": format!("plugin-{name}")});
     writeln!(output, "{hello}").and_then(|()| output.flush()).map_err(io)?;
     let mut line = String::new();
-    let mut req = [0u8; REQUEST_LEN * 8];
+    let mut buf = [0u8; REQUEST_MAX * 8];
     let mut reply: Vec<u8> = Vec::new();
     loop {
         line.clear();
@@ -94,13 +147,14 @@ pub fn serve(registry: &Registry, name: &str, input: &mut dyn BufRead, output: &
         }
         let init: Value =
             serde_json::from_str(line.trim_end()).map_err(|e| bad(format!("init line: {e}")))?;
-        let built = scenario_of(&init).and_then(|(sc, x0, p0)| {
+        let built = init_version(&init, offered).and_then(|version| {
+            let (sc, x0, p0) = scenario_of(&init)?;
             let cfg = sc.estimator_config();
             cfg.validate()?;
             let est = entry.build(&cfg, sc.estimator.tuning.get(name))?;
-            Ok((est, x0, p0, cfg.process.ts))
+            Ok((est, x0, p0, cfg.process.ts, version))
         });
-        let (mut est, x0, p0, ts) = match built {
+        let (mut est, x0, p0, ts, version) = match built {
             Ok(b) => b,
             Err(e) => {
                 let r = json!({"ok": false, "error": e.to_string()});
@@ -113,13 +167,15 @@ pub fn serve(registry: &Registry, name: &str, input: &mut dyn BufRead, output: &
         let r = json!({"ok": true, "extras": extras});
         writeln!(output, "{r}").and_then(|()| output.flush()).map_err(io)?;
         reply.resize((REPLY_BASE_LEN + extras.len()) * 8, 0);
+        let req = &mut buf[..request_len(version) * 8];
+        let at = torque_at(version);
         let mut failed = false;
         loop {
             // EOF between frames: the harness is done with this child.
             if input.fill_buf().map_err(io)?.is_empty() {
                 return Ok(());
             }
-            input.read_exact(&mut req).map_err(io)?;
+            input.read_exact(req).map_err(io)?;
             let v = |i: usize| f64::from_le_bytes(req[i * 8..i * 8 + 8].try_into().unwrap_or([0; 8]));
             let kind = v(0);
             if kind == KIND_END {
@@ -128,16 +184,19 @@ pub fn serve(registry: &Registry, name: &str, input: &mut dyn BufRead, output: &
             if kind != KIND_STEP {
                 return Err(bad(format!("frame kind {kind} is neither 1 (step) nor 0 (end of run)")));
             }
-            let u = Vec2::new(v(2), v(3));
-            let m = v(4) as usize;
+            // Version 2 carries the period; every version 1 step is Ts.
+            let dt = if version >= 2 { v(2) } else { ts };
+            let u = Vec2::new(v(at), v(at + 1));
+            let m = v(at + JOINTS) as usize;
+            let y = at + JOINTS + 1;
             let z = (m > 0).then(|| {
                 Measurement::new(
                     if m == 2 { MeasureMode::Position } else { MeasureMode::Full },
-                    &[v(5), v(6), v(7), v(8)],
+                    &[v(y), v(y + 1), v(y + 2), v(y + 3)],
                 )
             });
             let result =
-                if failed { Err(FilterError::NonFinite) } else { est.step(u.as_slice(), ts, z.as_ref()) };
+                if failed { Err(FilterError::NonFinite) } else { est.step(u.as_slice(), dt, z.as_ref()) };
             let x = crate::estimator::state_of(est.estimate());
             let cov = est.covariance().map(crate::estimator::mat4_of);
             let p = cov.unwrap_or_else(Mat4::zeros);

@@ -69,8 +69,12 @@ impl std::fmt::Display for DroppedOverride {
     }
 }
 
+/// The `[plant]` keys that add to the model rather than replace a value of its file (the
+/// payload): they mean the same on any arm, so the override rule does not drop them.
+pub const RELATIVE_PLANT_KEYS: [&str; 2] = ["payload", "payload_offset"];
+
 fn tracked_plant_key(k: &str) -> bool {
-    k == "model" || PLANT_OVERRIDE_KEYS.contains(&k)
+    k == "model" || PLANT_OVERRIDE_KEYS.contains(&k) || RELATIVE_PLANT_KEYS.contains(&k)
 }
 
 impl ScenarioSource {
@@ -125,7 +129,9 @@ impl ScenarioSource {
 
     fn load_one(name_or_file: &str) -> Result<Self> {
         let path = Path::new(name_or_file);
-        if path.is_file() {
+        // Any existing path but a folder: a regular file, or a pipe such as `<(…)` or
+        // /dev/stdin (an empty one is the paper's setup, as an empty file is).
+        if path.metadata().is_ok_and(|m| !m.is_dir()) {
             let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
             let mut table = parse_toml(&text, name_or_file)?;
             // A relative `plant.model` in a file is relative to that file; one given later by
@@ -248,12 +254,10 @@ impl ScenarioSource {
         }
         let mut table = self.table.clone();
         let dropped = self.dropped_plant_overrides();
-        let mut model_given = false;
         if let Some(toml::Value::Table(plant)) = table.get_mut("plant") {
             for d in &dropped {
                 plant.remove(d.key.trim_start_matches("plant."));
             }
-            model_given = plant.contains_key("model");
         }
         check_estimator_tables(&mut table, registry)?;
         let value = toml::Value::Table(table.clone());
@@ -264,13 +268,6 @@ impl ScenarioSource {
                 one_line(&e.inner().to_string()),
             )
         })?;
-        // The paper's payload (m2 = 1.5 kg when no scenario gives m2) belongs to the built-in
-        // model: a model file keeps its own m2 unless an override that applies sets it.
-        if model_given
-            && !table.get("plant").and_then(toml::Value::as_table).is_some_and(|p| p.contains_key("m2"))
-        {
-            sc.plant.m2 = None;
-        }
         // Store the model path absolute, so the manifest (and `merge`) work from any folder.
         if let Some(model) = &sc.plant.model
             && model.is_relative()
@@ -278,6 +275,14 @@ impl ScenarioSource {
             && let Ok(abs) = std::path::absolute(model)
         {
             sc.plant.model = Some(abs);
+        }
+        if sc.nominal.from_model {
+            let given: Vec<String> = table
+                .get("nominal")
+                .and_then(toml::Value::as_table)
+                .map(|t| t.keys().cloned().collect())
+                .unwrap_or_default();
+            sc.nominal = nominal_from_model(&sc, &given)?;
         }
         sc.validate()?;
         Ok(sc)
@@ -319,6 +324,7 @@ impl ScenarioSource {
         let plant = self.table.get("plant").and_then(toml::Value::as_table);
         PLANT_OVERRIDE_KEYS
             .into_iter()
+            .chain(RELATIVE_PLANT_KEYS)
             .filter(|k| plant.is_some_and(|p| p.contains_key(*k)))
             .filter(|k| !dropped.iter().any(|d| d.key.strip_prefix("plant.") == Some(*k)))
             .map(|k| {
@@ -351,7 +357,7 @@ pub struct PlantChange {
     /// The true plant's value, in the same form.
     pub value: serde_json::Value,
     /// Where the override came from: `--set`, `--grid`, a scenario file's path, a built-in
-    /// scenario (``scenario `NAME` ``), or `default` (the paper's payload on the built-in model).
+    /// scenario (``scenario `NAME` ``), or `default` (the paper's payload).
     pub source: String,
     /// The grid cell (sweeps with a grid only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -381,6 +387,8 @@ pub fn plant_changes(
         ("damping", joints(o.damping), file.damping.to_vec()),
         ("frictionloss", joints(o.frictionloss), file.frictionloss.to_vec()),
         ("armature", joints(o.armature), file.armature.to_vec()),
+        // Relative: the file has none.
+        ("payload", one(o.payload), vec![0.0]),
     ];
     let json = |v: &[f64]| if v.len() == 1 { serde_json::json!(v[0]) } else { serde_json::json!(v) };
     rows.into_iter()
@@ -436,4 +444,52 @@ pub fn parse_value(text: &str) -> toml::Value {
         Ok(mut t) => t.remove("v").unwrap_or(toml::Value::String(text.into())),
         Err(_) => toml::Value::String(text.into()),
     }
+}
+
+/// `nominal.from_model = true`: the nominal parameters extracted from the scenario's MuJoCo
+/// model ([`crate::plant::ArmExtract`]); the `[nominal]` keys the scenario gives (`given`) keep
+/// their values, so `--set nominal.m2=…` perturbs from the model's set.
+///
+/// # Errors
+/// The analytic engine (no model to read), or a model that fails to load or to extract.
+fn nominal_from_model(sc: &Scenario, given: &[String]) -> Result<super::NominalConfig> {
+    if sc.plant.engine != super::Engine::Mujoco {
+        return Err(Error::scenario(
+            "nominal.from_model",
+            "reads the nominal parameters from plant.model, which the analytic engine does not have (plant.engine = \"mujoco\")",
+        ));
+    }
+    let choice = sc.plant.joint_choice();
+    let model =
+        crate::plant::MujocoPlant::load_model_for(sc.plant.model.as_deref(), sc.plant.actuators, &choice)?;
+    let arm = crate::plant::ArmExtract::from_model(&model, &choice).map_err(|message| Error::Model {
+        source_name: sc.plant.model.as_deref().map_or_else(|| "built-in".into(), |p| p.display().to_string()),
+        message,
+    })?;
+    let p = arm.params;
+    let mut n = sc.nominal;
+    let keep = |k: &str| given.iter().any(|g| g == k);
+    macro_rules! take {
+        ($key:literal, $field:ident, $value:expr) => {
+            if !keep($key) {
+                n.$field = $value;
+            }
+        };
+    }
+    take!("m1", m1, p.m1);
+    take!("m2", m2, p.m2);
+    take!("I1", i1, p.i1);
+    take!("I2", i2, p.i2);
+    take!("l1", l1, p.l1);
+    take!("lc1", lc1, p.lc1);
+    take!("lc2", lc2, p.lc2);
+    take!("lc1_perp", lc1_perp, p.lc1_perp);
+    take!("lc2_perp", lc2_perp, p.lc2_perp);
+    take!("g", g, p.g);
+    take!("gravity_angle", gravity_angle, p.gravity_angle);
+    take!("offset", offset, p.offset);
+    take!("sign", sign, p.sign);
+    take!("damping", damping, PerJoint::Each(p.damping));
+    take!("armature", armature, PerJoint::Each(p.armature));
+    Ok(n)
 }

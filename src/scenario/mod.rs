@@ -15,13 +15,17 @@ mod presets;
 mod schema;
 mod validate;
 
+pub use crate::control::{ControllerConfig, Feedback, ReferenceConfig, ReferenceKind, Switching};
 pub use crate::format::number;
+pub use crate::sensor::{DisturbanceConfig, DisturbanceKind, SensorConfig};
 pub use grid::{Grid, GridAxis, MAX_CELLS};
-pub use load::{DroppedOverride, Origin, PlantChange, ScenarioSource, parse_value, plant_changes};
+pub use load::{
+    DroppedOverride, Origin, PlantChange, RELATIVE_PLANT_KEYS, ScenarioSource, parse_value, plant_changes,
+};
 pub use presets::{PRESETS, SUITE_PRESETS, builtin, builtin_names};
 pub use schema::{
-    Engine, MAX_VARIANCE, MetricsConfig, NoiseConfig, NominalConfig, NumberOrList, PLANT_OVERRIDE_KEYS,
-    PlantConfig, Scenario, Timing, Variance,
+    Engine, LOG_COLUMNS, MAX_VARIANCE, MetricsConfig, NoiseConfig, NominalConfig, NumberOrList,
+    PLANT_OVERRIDE_KEYS, PlantConfig, ReplayColumn, ReplayConfig, Scenario, Timing, Variance,
 };
 pub use validate::{
     MAX_ANGLE, MAX_DAMPING, MAX_FREQUENCY, MAX_GAIN, MAX_INERTIA, MAX_LENGTH, MAX_MASS, MAX_STEPS,

@@ -4,7 +4,7 @@
 use crate::arm::ArmParams;
 use crate::control::{ControllerConfig, ReferenceConfig};
 use crate::math::State;
-use crate::plant::{ActuatorPolicy, Integrator, PerJoint, PlantOverrides};
+use crate::plant::{ActuatorPolicy, Integrator, PerJoint};
 use crate::sensor::{DisturbanceConfig, SensorConfig};
 
 use serde::{Deserialize, Serialize};
@@ -110,47 +110,44 @@ pub enum Engine {
     Analytic,
 }
 
-/// `[plant]`: the true plant.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct PlantConfig {
-    /// `mujoco` or `analytic`.
-    pub engine: Engine,
-    /// MJCF file (default: the built-in model). A relative path is relative to the scenario file.
-    /// A built-in model name (`two_link`, `two_link_realistic`) is the model embedded in the
-    /// binary and resolves from any folder.
-    pub model: Option<PathBuf>,
-    /// `torque` (default): the model's actuators must be plain torque sources, so that `ctrl`
-    /// is exactly the torque the controller computed. `as-modelled`: the model's actuator
-    /// dynamics and limits are part of the true plant (`u_rms` and `max_abs_u` then measure
-    /// the commanded torque; traces add the applied torque). MuJoCo engine only.
-    pub actuators: ActuatorPolicy,
-    /// Plant timestep, s (default: the model's; 0.001 for the built-in and analytic plants).
-    pub timestep: Option<f64>,
-    /// MuJoCo integrator (default: the model's; RK4 for the built-in model).
-    pub integrator: Option<Integrator>,
-    /// Initial true state x(0) = (q1, q2, q̇1, q̇2).
-    pub initial_state: [f64; 4],
-    /// True link-1 mass, kg.
-    pub m1: Option<f64>,
-    /// True link-2 mass, kg (the paper preset: 1.5, a payload).
-    pub m2: Option<f64>,
-    /// True link-1 inertia, kg·m².
-    #[serde(rename = "I1")]
-    pub i1: Option<f64>,
-    /// True link-2 inertia, kg·m².
-    #[serde(rename = "I2")]
-    pub i2: Option<f64>,
-    /// True link-1 COM distance, m.
-    pub lc1: Option<f64>,
-    /// True link-2 COM distance, m.
-    pub lc2: Option<f64>,
-    /// Joint damping, N·m·s/rad: a number for both joints or one per joint.
-    pub damping: Option<PerJoint>,
-    /// Joint dry friction, N·m (MuJoCo only): a number for both joints or one per joint.
-    pub frictionloss: Option<PerJoint>,
-    /// Joint armature, kg·m²: a number for both joints or one per joint.
-    pub armature: Option<PerJoint>,
+crate::plant::with_plant_overrides! {
+    /// `[plant]`: the true plant: the engine, the model and its settings, the initial state,
+    /// and the parameter overrides of [`PlantOverrides`](crate::plant::PlantOverrides) (by
+    /// default a payload of 0.5 kg, the paper's: on Table I, m2 = 1.0 + 0.5 = 1.5 kg).
+    #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    pub struct PlantConfig {
+        /// `mujoco` or `analytic`.
+        pub engine: Engine,
+        /// MJCF file (default: the built-in model). A relative path is relative to the scenario file.
+        /// A built-in model name (`two_link`, `two_link_realistic`) is the model embedded in the
+        /// binary and resolves from any folder.
+        pub model: Option<PathBuf>,
+        /// `torque` (default): the model's actuators must be plain torque sources, so that `ctrl`
+        /// is exactly the torque the controller computed. `as-modelled`: the model's actuator
+        /// dynamics and limits are part of the true plant (`u_rms` and `max_abs_u` then measure
+        /// the commanded torque; traces add the applied torque). `bypass`: the model's actuators
+        /// are switched off and the torque is applied through `qfrc_applied` (for a file that
+        /// ships servos). MuJoCo engine only.
+        pub actuators: ActuatorPolicy,
+        /// Plant timestep, s (default: the model's; 0.001 for the built-in and analytic plants).
+        pub timestep: Option<f64>,
+        /// MuJoCo integrator (default: the model's; RK4 for the built-in model).
+        pub integrator: Option<Integrator>,
+        /// Initial true state x(0) = (q1, q2, q̇1, q̇2).
+        pub initial_state: [f64; 4],
+        /// The arm's two joints by name, joint 1 (nearer the world) first (default: the one
+        /// serial chain of two hinges with an actuator on each joint; docs/conventions.md).
+        #[serde(skip_serializing_if = "Option::is_none")]
+        pub joints: Option<[String; 2]>,
+    } => overrides
+}
+
+impl PlantConfig {
+    /// The arm's joints as `joints` names them (or as found).
+    pub fn joint_choice(&self) -> crate::plant::JointChoice {
+        self.joints.clone().map_or(crate::plant::JointChoice::Auto, crate::plant::JointChoice::Named)
+    }
 }
 
 impl Default for PlantConfig {
@@ -162,8 +159,9 @@ impl Default for PlantConfig {
             timestep: None,
             integrator: None,
             initial_state: [0.0; 4],
+            joints: None,
             m1: None,
-            m2: Some(1.5),
+            m2: None,
             i1: None,
             i2: None,
             lc1: None,
@@ -171,23 +169,8 @@ impl Default for PlantConfig {
             damping: None,
             frictionloss: None,
             armature: None,
-        }
-    }
-}
-
-impl PlantConfig {
-    /// The true-plant overrides of this section.
-    pub fn overrides(&self) -> PlantOverrides {
-        PlantOverrides {
-            m1: self.m1,
-            m2: self.m2,
-            i1: self.i1,
-            i2: self.i2,
-            lc1: self.lc1,
-            lc2: self.lc2,
-            damping: self.damping,
-            frictionloss: self.frictionloss,
-            armature: self.armature,
+            payload: Some(0.5),
+            payload_offset: None,
         }
     }
 }
@@ -218,6 +201,52 @@ pub struct NominalConfig {
     pub frictionloss: f64,
     /// Modelled armature, kg·m²: a number for both joints or one per joint.
     pub armature: PerJoint,
+    /// Link-1 centre of mass across its link line, m (positive towards positive rotation).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub lc1_perp: f64,
+    /// Link-2 centre of mass across its link line, m.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub lc2_perp: f64,
+    /// In-plane gravity, m/s² (0 for a horizontal arm).
+    #[serde(skip_serializing_if = "is_table_i_gravity")]
+    pub g: f64,
+    /// Direction of the in-plane gravity, rad from link 1's line at zero link angle (−π/2:
+    /// straight down, Table I).
+    #[serde(skip_serializing_if = "is_table_i_gravity_angle")]
+    pub gravity_angle: f64,
+    /// Each joint's reading at zero link angle, rad (the model's qpos0, a joint's `ref`).
+    #[serde(skip_serializing_if = "is_zero_pair")]
+    pub offset: [f64; 2],
+    /// Each joint's sense against the plane's positive rotation, +1 or −1.
+    #[serde(skip_serializing_if = "is_plus_pair")]
+    pub sign: [f64; 2],
+    /// Take every nominal parameter not given in this section from the MuJoCo model's
+    /// extracted set (`plant.model`; docs/conventions.md).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub from_model: bool,
+}
+
+// The keys added for arms in any frames are left out of a manifest at their Table I values, so
+// a Table I run's manifest is what it was before they existed.
+#[allow(clippy::float_cmp, clippy::trivially_copy_pass_by_ref)] // exact defaults; serde passes &T
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+#[allow(clippy::float_cmp, clippy::trivially_copy_pass_by_ref)]
+fn is_table_i_gravity(v: &f64) -> bool {
+    *v == crate::arm::GRAVITY
+}
+#[allow(clippy::float_cmp, clippy::trivially_copy_pass_by_ref)]
+fn is_table_i_gravity_angle(v: &f64) -> bool {
+    *v == crate::arm::TABLE_I_GRAVITY_ANGLE
+}
+#[allow(clippy::float_cmp)]
+fn is_zero_pair(v: &[f64; 2]) -> bool {
+    *v == [0.0; 2]
+}
+#[allow(clippy::float_cmp)]
+fn is_plus_pair(v: &[f64; 2]) -> bool {
+    *v == [1.0; 2]
 }
 
 impl Default for NominalConfig {
@@ -234,6 +263,13 @@ impl Default for NominalConfig {
             damping: PerJoint::Both(0.0),
             frictionloss: 0.0,
             armature: PerJoint::Both(0.0),
+            lc1_perp: p.lc1_perp,
+            lc2_perp: p.lc2_perp,
+            g: p.g,
+            gravity_angle: p.gravity_angle,
+            offset: p.offset,
+            sign: p.sign,
+            from_model: false,
         }
     }
 }
@@ -251,6 +287,12 @@ impl NominalConfig {
             lc2: self.lc2,
             damping: self.damping.joints(),
             armature: self.armature.joints(),
+            lc1_perp: self.lc1_perp,
+            lc2_perp: self.lc2_perp,
+            g: self.g,
+            gravity_angle: self.gravity_angle,
+            offset: self.offset,
+            sign: self.sign,
             ..ArmParams::table_i()
         }
     }
@@ -327,6 +369,71 @@ pub struct Scenario {
     pub estimator: EstimatorSection,
     /// Metric settings.
     pub metrics: MetricsConfig,
+    /// How `replay` reads a log (no other command uses it; absent from the manifest when empty).
+    #[serde(skip_serializing_if = "ReplayConfig::is_empty")]
+    pub replay: ReplayConfig,
+}
+
+/// The quantities of `replay`'s log format (docs/replay.md), the names `[replay.columns]`
+/// and `--map` map.
+pub const LOG_COLUMNS: [&str; 13] =
+    ["t", "u1", "u2", "y1", "y2", "y3", "y4", "q1", "q2", "dq1", "dq2", "d1", "d2"];
+
+/// `[replay]`: how `replay` reads a log (docs/replay.md).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReplayConfig {
+    /// `[replay.columns]`: per quantity of the log format ([`LOG_COLUMNS`]), the file's column
+    /// that holds it and its scale, as `--map` (which wins for a quantity both name).
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub columns: std::collections::BTreeMap<String, ReplayColumn>,
+}
+
+impl ReplayConfig {
+    /// Whether nothing is set (the default).
+    pub fn is_empty(&self) -> bool {
+        self.columns.is_empty()
+    }
+}
+
+/// One `[replay.columns]` entry: `NAME = "COLUMN"` or `NAME = { column = "COLUMN", scale = S }`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ReplayColumn {
+    /// The file's column.
+    pub column: String,
+    /// What its values are multiplied by (1 when not given).
+    pub scale: f64,
+}
+
+impl<'de> Deserialize<'de> for ReplayColumn {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct Visit;
+        impl<'de> serde::de::Visitor<'de> for Visit {
+            type Value = ReplayColumn;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                write!(f, "a column name, or a table {{ column = \"NAME\", scale = NUMBER }}")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> std::result::Result<Self::Value, E> {
+                Ok(ReplayColumn { column: v.to_string(), scale: 1.0 })
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                mut map: A,
+            ) -> std::result::Result<Self::Value, A::Error> {
+                let (mut column, mut scale) = (None, None);
+                while let Some(key) = map.next_key::<String>()? {
+                    match key.as_str() {
+                        "column" => column = Some(map.next_value::<String>()?),
+                        "scale" => scale = Some(map.next_value::<f64>()?),
+                        other => return Err(serde::de::Error::unknown_field(other, &["column", "scale"])),
+                    }
+                }
+                let column = column.ok_or_else(|| serde::de::Error::missing_field("column"))?;
+                Ok(ReplayColumn { column, scale: scale.unwrap_or(1.0) })
+            }
+        }
+        d.deserialize_any(Visit)
+    }
 }
 
 impl Default for Scenario {
@@ -345,6 +452,7 @@ impl Default for Scenario {
             controller: ControllerConfig::default(),
             estimator: EstimatorSection::default(),
             metrics: MetricsConfig::default(),
+            replay: ReplayConfig::default(),
         }
     }
 }

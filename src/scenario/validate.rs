@@ -70,10 +70,14 @@ impl Scenario {
                     "the analytic plant has no dry friction: only 0 (use plant.engine = \"mujoco\")",
                 ));
             }
-            if self.plant.actuators == ActuatorPolicy::AsModelled {
+            if self.plant.actuators != ActuatorPolicy::Torque {
+                let name =
+                    if self.plant.actuators == ActuatorPolicy::Bypass { "bypass" } else { "as-modelled" };
                 return Err(Error::scenario(
                     "plant.actuators",
-                    "\"as-modelled\" needs the MuJoCo engine: the analytic plant applies the commanded torque exactly",
+                    format!(
+                        "\"{name}\" needs the MuJoCo engine: the analytic plant applies the commanded torque exactly"
+                    ),
                 ));
             }
             if let Some(model) = &self.plant.model {
@@ -117,6 +121,24 @@ impl Scenario {
             return Err(Error::scenario("metrics.t_settle", "must be a finite number >= 0"));
         }
         pos("metrics.divergence_threshold", self.metrics.divergence_threshold)?;
+        for (name, c) in &self.replay.columns {
+            let key = format!("replay.columns.{name}");
+            if !super::LOG_COLUMNS.contains(&name.as_str()) {
+                return Err(Error::scenario(
+                    key,
+                    format!("not a column of the log format: one of {}", super::LOG_COLUMNS.join(", ")),
+                ));
+            }
+            if c.column.is_empty() {
+                return Err(Error::scenario(key, "an empty column name"));
+            }
+            if !(c.scale.is_finite() && c.scale != 0.0) {
+                return Err(Error::scenario(
+                    format!("{key}.scale"),
+                    format!("{} is not allowed: a finite number other than 0", number(c.scale)),
+                ));
+            }
+        }
         Ok(())
     }
 
@@ -244,7 +266,12 @@ impl Scenario {
         if substeps < 1.0 || (ratio - substeps).abs() > 1e-9 * ratio.max(1.0) {
             return Err(Error::scenario(
                 "ts",
-                format!("{} s is not an integer multiple of the plant timestep {timestep} s", self.ts),
+                format!(
+                    "{} s is not an integer multiple of the plant timestep {timestep} s: set ts to one (e.g. --set ts={}) or the plant timestep to a divisor of it (e.g. --set plant.timestep={})",
+                    self.ts,
+                    crate::format::number((self.ts / timestep).ceil() * timestep),
+                    crate::format::number(self.ts / (self.ts / timestep).ceil())
+                ),
             ));
         }
         let n = self.duration / self.ts;
@@ -280,8 +307,37 @@ impl Variance {
 }
 
 impl NominalConfig {
+    #[allow(clippy::float_cmp)] // a sign is exactly 1 or -1
     /// Every parameter finite, positive where it must be, and no dry friction.
     pub(super) fn validate(&self) -> Result<()> {
+        for (k, v, lo, hi) in [
+            ("lc1_perp", self.lc1_perp, -MAX_LENGTH, MAX_LENGTH),
+            ("lc2_perp", self.lc2_perp, -MAX_LENGTH, MAX_LENGTH),
+            ("g", self.g, 0.0, 1e3),
+            ("gravity_angle", self.gravity_angle, -MAX_ANGLE, MAX_ANGLE),
+            ("offset[0]", self.offset[0], -MAX_ANGLE, MAX_ANGLE),
+            ("offset[1]", self.offset[1], -MAX_ANGLE, MAX_ANGLE),
+        ] {
+            if !(v.is_finite() && (lo..=hi).contains(&v)) {
+                return Err(Error::scenario(
+                    format!("nominal.{k}"),
+                    format!(
+                        "{} is not allowed: must be between {} and {}",
+                        number(v),
+                        number(lo),
+                        number(hi)
+                    ),
+                ));
+            }
+        }
+        for (j, v) in self.sign.iter().enumerate() {
+            if !(*v == 1.0 || *v == -1.0) {
+                return Err(Error::scenario(
+                    format!("nominal.sign[{j}]"),
+                    format!("{} is not allowed: a joint's sign is 1 or -1", number(*v)),
+                ));
+            }
+        }
         let positive = [("m1", self.m1), ("m2", self.m2), ("I1", self.i1), ("I2", self.i2), ("l1", self.l1)];
         for (k, v) in positive {
             if !(v.is_finite() && v > 0.0) {

@@ -22,17 +22,16 @@ mod run;
 mod score;
 
 pub use crate::stats::{median, median_ci95};
-pub use report::{ReportMeta, leaderboard_md, report_html};
+pub use report::{Provenance, ReportMeta, leaderboard_csv, leaderboard_md, report_html};
+pub use run::default_estimators;
 pub(crate) use run::stage_results;
-pub use run::{SuiteOptions, default_estimators, list, manifest, plan};
-pub use score::{
-    Leaderboard, LeaderboardRow, ORACLE, RAW, ScenarioScores, Score, SuiteRun, attach_timing, parse_summary,
-    score,
-};
+pub(crate) use run::{SuiteOptions, list, manifest, plan};
+pub(crate) use score::ORACLE;
+pub use score::{Leaderboard, SuiteRun, attach_timing, parse_summary, score};
 
 use crate::registry::Registry;
 pub use crate::scenario::SUITE_PRESETS;
-use crate::scenario::{PRESETS, ScenarioSource};
+use crate::scenario::ScenarioSource;
 use crate::{Error, Result};
 
 /// Version of the battery. Any change to a battery scenario (added, removed, or a value
@@ -40,13 +39,13 @@ use crate::{Error, Result};
 pub const SUITE_VERSION: u32 = 1;
 
 /// Seeds per (scenario, estimator) of the default suite.
-pub const DEFAULT_SEEDS: usize = 20;
+pub(crate) const DEFAULT_SEEDS: usize = 20;
 /// Seeds of `--quick`.
-pub const QUICK_SEEDS: usize = 3;
+pub(crate) const QUICK_SEEDS: usize = 3;
 /// Duration of every run under `--quick`, s.
 pub const QUICK_DURATION: f64 = 4.0;
 
-/// The battery, in report order: scenario names, each a preset of [`PRESETS`] or
+/// The battery, in report order: scenario names, each a preset of [`PRESETS`](crate::scenario::PRESETS) or
 /// [`SUITE_PRESETS`].
 pub const BATTERY: [&str; 16] = [
     "nominal",
@@ -100,7 +99,7 @@ pub fn load(registry: &Registry, name: &str) -> Result<BatteryScenario> {
 /// # Errors
 /// [`Error::Usage`] naming the first name that is not in the battery, and what
 /// [`load`] returns.
-pub fn select(registry: &Registry, only: &[String]) -> Result<Vec<BatteryScenario>> {
+pub(crate) fn select(registry: &Registry, only: &[String]) -> Result<Vec<BatteryScenario>> {
     if let Some(bad) = only.iter().find(|n| !BATTERY.contains(&n.as_str())) {
         return Err(unknown(bad));
     }
@@ -115,7 +114,7 @@ pub fn select(registry: &Registry, only: &[String]) -> Result<Vec<BatteryScenari
 /// description, aligned).
 ///
 /// # Errors
-/// What [`select`] returns.
+/// What `select` returns.
 pub fn list_text(registry: &Registry) -> Result<String> {
     Ok(list_of(&select(registry, &[])?))
 }
@@ -144,9 +143,4 @@ fn unknown(name: &str) -> Error {
         "`{name}` is not a battery scenario (battery v{SUITE_VERSION}: {})",
         BATTERY.join(", ")
     ))
-}
-
-/// Whether `name` is one of the ordinary presets ([`PRESETS`]) rather than a battery file.
-pub fn is_shared_preset(name: &str) -> bool {
-    PRESETS.iter().any(|(n, _)| *n == name)
 }

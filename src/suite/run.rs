@@ -15,8 +15,8 @@
 //! too, so a merged suite is the same as one made by a single process.
 
 use super::{
-    DEFAULT_SEEDS, ORACLE, QUICK_DURATION, QUICK_SEEDS, ReportMeta, SuiteRun, attach_timing, leaderboard_md,
-    parse_summary, report_html, score,
+    DEFAULT_SEEDS, ORACLE, Provenance, QUICK_DURATION, QUICK_SEEDS, ReportMeta, SuiteRun, attach_timing,
+    leaderboard_csv, leaderboard_md, parse_summary, report_html, score,
 };
 use crate::aggregate::{RunRecord, aggregate};
 use crate::output::manifest::{Shard, SuiteManifest, SuiteScenario, Versions};
@@ -36,7 +36,7 @@ pub fn default_estimators(registry: &Registry) -> Vec<String> {
 
 /// How to run a suite.
 #[derive(Debug, Clone)]
-pub struct SuiteOptions {
+pub(crate) struct SuiteOptions {
     /// Estimators (empty: [`default_estimators`]).
     pub estimators: Vec<String>,
     /// The plug-ins' time limits.
@@ -52,12 +52,16 @@ pub struct SuiteOptions {
     pub quick: bool,
     /// Only these battery scenarios (empty: all).
     pub only: Vec<String>,
+    /// `--set` assignments that put the battery on another arm ([`ARM_KEYS`] only).
+    pub sets: Vec<String>,
     /// Continue the journal in the folder.
     pub resume: bool,
     /// Run only shard `(i, n)` of the jobs.
     pub shard: Option<(usize, usize)>,
     /// Take over a lock that names another host.
     pub force_lock: bool,
+    /// Where the bound's Jacobian comes from (`--bound`).
+    pub bound: crate::bound::BoundMode,
 }
 
 impl Default for SuiteOptions {
@@ -71,9 +75,11 @@ impl Default for SuiteOptions {
             out: PathBuf::from("results/suite"),
             quick: false,
             only: Vec::new(),
+            sets: Vec::new(),
             resume: false,
             shard: None,
             force_lock: false,
+            bound: crate::bound::BoundMode::default(),
         }
     }
 }
@@ -93,7 +99,7 @@ fn battery(registry: &Registry, only: &[String]) -> Result<Vec<super::BatterySce
 ///
 /// # Errors
 /// A name given twice or not in the battery.
-pub fn list(registry: &Registry, only: &[String]) -> Result<String> {
+pub(crate) fn list(registry: &Registry, only: &[String]) -> Result<String> {
     Ok(super::list_of(&battery(registry, only)?))
 }
 
@@ -101,7 +107,7 @@ pub fn list(registry: &Registry, only: &[String]) -> Result<String> {
 ///
 /// # Errors
 /// Bad input, named.
-pub fn plan(registry: &Registry, opts: &SuiteOptions) -> Result<Plan> {
+pub(crate) fn plan(registry: &Registry, opts: &SuiteOptions) -> Result<Plan> {
     let n = opts.seeds.unwrap_or(if opts.quick { QUICK_SEEDS } else { DEFAULT_SEEDS } as u64);
     let seeds = seeds(0, n)?;
     check_threads(opts.threads)?;
@@ -114,13 +120,53 @@ pub fn plan(registry: &Registry, opts: &SuiteOptions) -> Result<Plan> {
     }
     let battery: Vec<(String, crate::scenario::ScenarioSource)> =
         battery(registry, &opts.only)?.into_iter().map(|b| (b.name.to_string(), b.source)).collect();
-    let sets = if opts.quick { vec![format!("duration={QUICK_DURATION:?}")] } else { vec![] };
-    Plan::battery(registry, &battery, &sets, estimators, seeds, opts.timeouts, opts.quick)
+    let mut sets = if opts.quick { vec![format!("duration={QUICK_DURATION:?}")] } else { vec![] };
+    let mut arm = None;
+    for s in &opts.sets {
+        let (key, value) = s.split_once('=').map_or((s.trim(), ""), |(k, v)| (k.trim(), v.trim()));
+        if !ARM_KEYS.contains(&key) {
+            return Err(Error::Usage(format!(
+                "suite --set {key}: the battery is fixed; --set takes only the arm's keys ({}) to run it on your arm",
+                ARM_KEYS.join(", ")
+            )));
+        }
+        if key == "plant.model" {
+            arm = Some(value.trim_matches('"').to_string());
+        }
+        sets.push(s.clone());
+    }
+    let mut plan = Plan::battery(registry, &battery, &sets, estimators, seeds, opts.timeouts, opts.quick)?;
+    plan.bound = opts.bound;
+    // The model as the manifest stores it (absolute), else as given.
+    plan.arm = arm.map(|given| {
+        plan.cells
+            .first()
+            .and_then(|c| c.scenario.plant.model.as_ref())
+            .map_or(given, |m| m.display().to_string())
+    });
+    Ok(plan)
+}
+
+/// The keys `suite --set` takes: those that say which arm the battery runs on.
+pub(crate) const ARM_KEYS: [&str; 6] = [
+    "plant.model",
+    "plant.joints",
+    "plant.actuators",
+    "plant.timestep",
+    "plant.integrator",
+    "nominal.from_model",
+];
+
+/// The note on every report of a battery run on another arm.
+pub(crate) fn arm_note(arm: &str) -> String {
+    format!(
+        "Arm: {arm} (suite --set plant.model). These numbers are not comparable with the battery on Table I."
+    )
 }
 
 /// The manifest of a suite's plan (and, with the shard, the plan that `--resume` compares):
 /// versions, battery version, every resolved scenario with its timing, estimators, seeds.
-pub fn manifest(plan: &Plan, shard: Option<(usize, usize)>) -> SuiteManifest {
+pub(crate) fn manifest(plan: &Plan, shard: Option<(usize, usize)>) -> SuiteManifest {
     SuiteManifest {
         versions: Versions::current(),
         command: "suite".into(),
@@ -141,6 +187,9 @@ pub fn manifest(plan: &Plan, shard: Option<(usize, usize)>) -> SuiteManifest {
         estimator_specs: plan.estimator_specs(),
         seeds: plan.seeds.clone(),
         shard: shard.map(Shard::new),
+        bound: plan.bound,
+        arm: plan.arm.clone(),
+        arm_note: plan.arm.as_deref().map(arm_note),
         files: None,
     }
 }
@@ -155,7 +204,9 @@ pub(crate) fn stage_results(
     summary: &str,
     timing: &str,
     estimators: &[String],
+    seeds: &[u64],
     quick: bool,
+    arm: Option<&str>,
 ) -> Result<String> {
     publisher.add("summary.csv", summary.as_bytes())?;
     publisher.add("timing.csv", timing.as_bytes())?;
@@ -163,9 +214,14 @@ pub(crate) fn stage_results(
     attach_timing(&mut runs, timing)?;
     publisher.add("aggregate.csv", aggregate_text(&runs, estimators).as_bytes())?;
     let lb = score(&runs)?;
-    let meta = ReportMeta::new(quick);
+    let meta = ReportMeta {
+        provenance: Provenance::current(seeds),
+        arm: arm.map(str::to_string),
+        ..ReportMeta::new(quick)
+    };
     let md = leaderboard_md(&lb, &meta);
     publisher.add("leaderboard.md", md.as_bytes())?;
+    publisher.add("leaderboard.csv", leaderboard_csv(&lb, &meta).as_bytes())?;
     publisher.add("report.html", report_html(&lb, &meta).as_bytes())?;
     Ok(md)
 }
@@ -185,6 +241,7 @@ fn aggregate_text(runs: &[SuiteRun], estimators: &[String]) -> String {
                 seed: r.seed,
                 metrics: r.metrics,
                 wall_s: f64::NAN,
+                filter_s: f64::NAN,
             })
             .collect();
         let (rows, _) = aggregate(&records, 1, estimators);

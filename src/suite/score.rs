@@ -2,16 +2,20 @@
 //! divergence as a loss, ranks per scenario, and a leaderboard over the battery.
 
 use crate::aggregate::RunRecord;
-use crate::metrics::{DivergedReason, RunMetrics};
+use crate::metrics::{BoundFlag, DivergedReason, RunMetrics};
 use crate::output::{SummaryRow, TimingRow, read_csv};
-use crate::stats::{median, median_ci95};
+use crate::stats::{median, median_ci95, paired_rank_groups};
 use crate::{Error, Result};
 use std::collections::{BTreeMap, BTreeSet};
 
 /// The estimator that is an oracle (it reads the true state) and is left out of the scoring.
-pub const ORACLE: &str = "truth";
+pub(crate) use crate::estimator::ORACLE;
 /// The estimator every other one is measured against: the encoder reading itself.
-pub const RAW: &str = "raw";
+pub(crate) const RAW: &str = "raw";
+
+/// A diverged headline (+∞) enters the geometric means as at least this many times raw's
+/// headline ([`headline_cap`]).
+pub(crate) const CAP_TIMES_RAW: f64 = 10.0;
 
 /// One finished run as the scoring sees it: a `summary.csv` row plus its cost.
 #[derive(Debug, Clone, PartialEq)]
@@ -26,18 +30,21 @@ pub struct SuiteRun {
     pub metrics: RunMetrics,
     /// Wall time per control step, µs (from `timing.csv`; NaN when unknown).
     pub us_per_step: f64,
+    /// The estimator's own wall time (predict and update) per control step, µs (from
+    /// `timing.csv`; NaN when unknown).
+    pub filter_us_per_step: f64,
 }
 
 impl SuiteRun {
     /// A run of the harness in scenario `scenario`.
     pub fn from_record(scenario: &str, r: &RunRecord) -> Self {
-        let per = if r.metrics.steps > 0 { r.wall_s * 1e6 / r.metrics.steps as f64 } else { f64::NAN };
         Self {
             scenario: scenario.to_string(),
             estimator: r.estimator.clone(),
             seed: r.seed,
             metrics: r.metrics,
-            us_per_step: per,
+            us_per_step: crate::output::per_step_us(r.wall_s, r.metrics.steps),
+            filter_us_per_step: crate::output::per_step_us(r.filter_s, r.metrics.steps),
         }
     }
 
@@ -52,10 +59,15 @@ impl SuiteRun {
         self.err(2)
     }
 
+    /// bound_q = √((bound_q1² + bound_q2²)/2) of the run's Cramér–Rao bound (NaN where it does
+    /// not apply).
+    pub fn bound_q(&self) -> f64 {
+        let b = &self.metrics.bound;
+        ((b[0] * b[0] + b[1] * b[1]) / 2.0).sqrt()
+    }
+
     fn err(&self, i: usize) -> f64 {
-        let e = &self.metrics.est_rmse;
-        let v = ((e[i] * e[i] + e[i + 1] * e[i + 1]) / 2.0).sqrt();
-        if self.metrics.diverged || !v.is_finite() { f64::INFINITY } else { v }
+        self.metrics.err_pair(i)
     }
 }
 
@@ -85,12 +97,28 @@ pub struct Score {
     pub anees_n: usize,
     /// Mean wall time per control step over the seeds, µs (NaN when unknown).
     pub us_per_step: f64,
-    /// headline / headline of `raw` (None when `raw` did not run or a plug-in failed here;
-    /// not finite when either diverged, or raw's headline is 0).
+    /// Mean over the seeds of the estimator's own wall time per control step, µs (NaN when
+    /// unknown).
+    pub filter_us_per_step: f64,
+    /// The headline as the geometric means take it: a +∞ headline at the scenario's
+    /// [`headline_cap`].
+    pub capped_headline: f64,
+    /// capped headline / headline of `raw` (None when `raw` did not run or a plug-in failed
+    /// here; NaN when raw's headline is not finite and positive).
     pub ratio_to_raw: Option<f64>,
-    /// Rank in the scenario by headline among the estimators without failed runs, 1 = best;
-    /// ties share the mean of their ranks; NaN for an estimator with failed runs.
+    /// Median over seeds of the runs' bound_q ([`SuiteRun::bound_q`]; NaN where the bound does
+    /// not apply).
+    pub bound_q: f64,
+    /// Whether the bound applies here (`n/a`: no bound), from the runs.
+    pub bound_flag: BoundFlag,
+    /// capped headline / bound_q (None where the bound does not apply or a plug-in failed).
+    pub ratio_to_bound: Option<f64>,
+    /// Rank in the scenario among the estimators without failed runs: the mean rank of its
+    /// rank group ([`paired_rank_groups`]), 1 = alone at the top; NaN for an estimator with
+    /// failed runs.
     pub rank: f64,
+    /// Its rank group in the scenario (0: the top group; `usize::MAX` when not ranked).
+    pub group: usize,
 }
 
 impl Score {
@@ -121,20 +149,30 @@ pub struct ScenarioScores {
 pub struct LeaderboardRow {
     /// Estimator name.
     pub estimator: String,
-    /// Mean over the scenarios where it is ranked of its rank there (NaN if none).
+    /// Mean over the scenarios where it is ranked of its group rank there (NaN if none).
     pub mean_rank: f64,
-    /// Geometric mean of err_q / err_q(raw) over the scenarios where that ratio is finite
-    /// (None without `raw`; NaN when no scenario has a finite ratio).
+    /// Scenarios in which it is in the top group.
+    pub top_group: usize,
+    /// Geometric mean of capped err_q / err_q(raw) over every scenario where it has a ratio
+    /// (None without `raw`; NaN when none has).
     pub geo_ratio: Option<f64>,
-    /// Scenarios where the ratio is finite (the geometric mean's count).
+    /// Scenarios entering the geometric mean with a finite headline.
     pub finite_scenarios: usize,
-    /// Scenarios where it is not (the estimator's headline, or raw's, is +∞); scenarios
-    /// where a plug-in failed are in neither count.
+    /// Scenarios entering it at the cap (the headline is +∞); scenarios where a plug-in
+    /// failed are in neither count.
     pub infinite_scenarios: usize,
+    /// Geometric mean of capped err_q / bound_q over the scenarios with a bound (NaN when
+    /// none has).
+    pub geo_bound: f64,
+    /// Scenarios entering `geo_bound`.
+    pub bound_scenarios: usize,
     /// Scenarios in which it diverged in more than half of the seeds.
     pub majority_diverged: usize,
     /// Mean wall time per control step over every run, µs (NaN when unknown).
     pub us_per_step: f64,
+    /// Mean over every run of the estimator's own wall time per control step, µs (NaN when
+    /// unknown): the leaderboard's cost column.
+    pub filter_us_per_step: f64,
     /// Its runs a plug-in failed by the protocol, over the suite.
     pub failed_runs: usize,
     /// Its runs, over the suite.
@@ -240,16 +278,24 @@ pub fn score(runs: &[SuiteRun]) -> Result<Leaderboard> {
             scores.push(score_one(e, runs.values().copied()));
         }
         // A failed run is no result: such an estimator is left out of the ranks and ratios.
-        if has_raw {
-            let raw = scores.iter().find(|s| s.estimator == RAW).map_or(f64::NAN, |s| s.headline);
-            for s in scores.iter_mut().filter(|s| !s.has_failures()) {
-                s.ratio_to_raw = Some(s.headline / raw);
+        let ranked: Vec<usize> = (0..scores.len()).filter(|&i| !scores[i].has_failures()).collect();
+        let raw = scores.iter().find(|s| s.estimator == RAW).map(|s| s.headline);
+        let cap = headline_cap(raw, ranked.iter().map(|&i| scores[i].headline));
+        for &i in &ranked {
+            let s = &mut scores[i];
+            s.capped_headline = if s.headline.is_infinite() { cap } else { s.headline };
+            if let Some(raw) = raw {
+                let ok = raw.is_finite() && raw > 0.0;
+                s.ratio_to_raw = Some(if ok { s.capped_headline / raw } else { f64::NAN });
+            }
+            if s.bound_q.is_finite() && s.bound_q > 0.0 {
+                s.ratio_to_bound = Some(s.capped_headline / s.bound_q);
             }
         }
-        let ranked: Vec<usize> = (0..scores.len()).filter(|&i| !scores[i].has_failures()).collect();
-        let heads: Vec<f64> = ranked.iter().map(|&i| scores[i].headline).collect();
-        for (&i, r) in ranked.iter().zip(mean_ranks(&heads)) {
-            scores[i].rank = r;
+        let errors: Vec<&[f64]> = ranked.iter().map(|&i| scores[i].err_q.as_slice()).collect();
+        for (&i, (group, rank)) in ranked.iter().zip(paired_rank_groups(&errors)) {
+            scores[i].rank = rank;
+            scores[i].group = group;
         }
         let seeds = seed_set.map_or(0, |(_, s)| s.len());
         scenarios.push(ScenarioScores { scenario: sc.to_string(), seeds, scores });
@@ -262,28 +308,33 @@ pub fn score(runs: &[SuiteRun]) -> Result<Leaderboard> {
             let mine: Vec<&Score> = scenarios.iter().map(|s| &s.scores[i]).collect();
             let ranks: Vec<f64> = mine.iter().filter(|s| !s.has_failures()).map(|s| s.rank).collect();
             let mean_rank = mean_or_nan(&ranks);
-            let ratios: Vec<f64> = mine.iter().filter_map(|s| s.ratio_to_raw).collect();
-            let finite: Vec<f64> = ratios.iter().copied().filter(|r| r.is_finite() && *r > 0.0).collect();
-            let geo_ratio = has_raw.then(|| {
-                if finite.is_empty() {
-                    f64::NAN
-                } else {
-                    (finite.iter().map(|r| r.ln()).sum::<f64>() / finite.len() as f64).exp()
-                }
-            });
-            let times: Vec<f64> = runs
+            let ratios: Vec<f64> =
+                mine.iter().filter_map(|s| s.ratio_to_raw).filter(|r| r.is_finite() && *r > 0.0).collect();
+            let capped = mine
                 .iter()
-                .filter(|r| r.estimator == *e && r.us_per_step.is_finite())
-                .map(|r| r.us_per_step)
-                .collect();
+                .filter(|s| {
+                    s.ratio_to_raw.is_some_and(|r| r.is_finite() && r > 0.0) && s.headline.is_infinite()
+                })
+                .count();
+            let geo_ratio = has_raw.then(|| geo_mean(&ratios));
+            let bounds: Vec<f64> =
+                mine.iter().filter_map(|s| s.ratio_to_bound).filter(|r| r.is_finite() && *r > 0.0).collect();
+            let mine_runs = || runs.iter().filter(|r| r.estimator == *e);
+            let times: Vec<f64> = mine_runs().map(|r| r.us_per_step).filter(|t| t.is_finite()).collect();
+            let filter_times: Vec<f64> =
+                mine_runs().map(|r| r.filter_us_per_step).filter(|t| t.is_finite()).collect();
             LeaderboardRow {
                 estimator: e.to_string(),
                 mean_rank,
+                top_group: mine.iter().filter(|s| s.group == 0).count(),
                 geo_ratio,
-                finite_scenarios: finite.len(),
-                infinite_scenarios: if has_raw { ratios.len() - finite.len() } else { 0 },
+                finite_scenarios: ratios.len() - capped,
+                infinite_scenarios: capped,
+                geo_bound: geo_mean(&bounds),
+                bound_scenarios: bounds.len(),
                 majority_diverged: mine.iter().filter(|s| s.divergence_rate > 0.5).count(),
                 us_per_step: mean_or_nan(&times),
+                filter_us_per_step: mean_or_nan(&filter_times),
                 failed_runs: mine.iter().map(|s| s.failed).sum(),
                 runs: mine.iter().map(|s| s.err_q.len()).sum(),
             }
@@ -303,6 +354,22 @@ fn nan_last(x: Option<f64>) -> f64 {
     x.filter(|v| !v.is_nan()).unwrap_or(f64::INFINITY)
 }
 
+/// The value a +∞ headline enters the geometric means as, in one scenario: the larger of
+/// [`CAP_TIMES_RAW`] × raw's headline (when raw ran and is finite) and the worst finite headline
+/// of the scenario's ranked estimators (`headlines`), so that diverging never scores better
+/// than the worst estimator that completed, nor better than 10× the raw reading. NaN when
+/// neither exists.
+pub(crate) fn headline_cap(raw: Option<f64>, headlines: impl Iterator<Item = f64>) -> f64 {
+    let worst = headlines.filter(|h| h.is_finite()).fold(f64::NAN, f64::max);
+    let raw = raw.filter(|r| r.is_finite()).map_or(f64::NAN, |r| CAP_TIMES_RAW * r);
+    raw.max(worst)
+}
+
+/// The geometric mean of positive finite `xs` (NaN for none).
+fn geo_mean(xs: &[f64]) -> f64 {
+    if xs.is_empty() { f64::NAN } else { (xs.iter().map(|r| r.ln()).sum::<f64>() / xs.len() as f64).exp() }
+}
+
 fn mean_or_nan(xs: &[f64]) -> f64 {
     if xs.is_empty() { f64::NAN } else { xs.iter().sum::<f64>() / xs.len() as f64 }
 }
@@ -319,6 +386,10 @@ fn score_one<'a>(estimator: &str, runs: impl Iterator<Item = &'a SuiteRun>) -> S
         .map(|r| r.metrics.anees)
         .collect();
     let times: Vec<f64> = runs.iter().map(|r| r.us_per_step).filter(|t| t.is_finite()).collect();
+    let filter_times: Vec<f64> =
+        runs.iter().map(|r| r.filter_us_per_step).filter(|t| t.is_finite()).collect();
+    let bounds: Vec<f64> = runs.iter().map(|r| r.bound_q()).filter(|b| !b.is_nan()).collect();
+    let bound_flag = runs.first().map_or(BoundFlag::NotApplicable, |r| r.metrics.bound_flag);
     Score {
         estimator: estimator.to_string(),
         headline: median(&err_q),
@@ -330,39 +401,19 @@ fn score_one<'a>(estimator: &str, runs: impl Iterator<Item = &'a SuiteRun>) -> S
         anees: mean_or_nan(&anees),
         anees_n: anees.len(),
         us_per_step: mean_or_nan(&times),
+        filter_us_per_step: mean_or_nan(&filter_times),
+        capped_headline: f64::NAN,
         ratio_to_raw: None,
+        bound_q: if bounds.is_empty() { f64::NAN } else { median(&bounds) },
+        bound_flag,
+        ratio_to_bound: None,
         rank: f64::NAN,
+        group: usize::MAX,
         err_q,
     }
 }
 
-/// Ranks of `xs` (lower is better, 1 = best); equal values share the mean of their ranks.
-fn mean_ranks(xs: &[f64]) -> Vec<f64> {
-    let mut order: Vec<usize> = (0..xs.len()).collect();
-    order.sort_by(|&a, &b| xs[a].total_cmp(&xs[b]));
-    let mut ranks = vec![0.0; xs.len()];
-    let mut i = 0;
-    while i < order.len() {
-        let mut j = i;
-        while j + 1 < order.len() && same(xs[order[j + 1]], xs[order[i]]) {
-            j += 1;
-        }
-        // positions i..=j (0-based) share rank mean(i+1 ..= j+1)
-        let r = (i + j) as f64 / 2.0 + 1.0;
-        for &k in &order[i..=j] {
-            ranks[k] = r;
-        }
-        i = j + 1;
-    }
-    ranks
-}
-
-#[allow(clippy::float_cmp)] // a tie is exact equality of two headlines (+∞ included)
-fn same(a: f64, b: f64) -> bool {
-    a == b || (a.is_nan() && b.is_nan())
-}
-
-/// Reads `summary.csv` text (rows of [`crate::output::SummaryRow`]).
+/// Reads `summary.csv` text (rows of `SummaryRow`).
 ///
 /// # Errors
 /// [`Error::Usage`] naming a header that is not `summary.csv`'s, or the line and column of a
@@ -378,12 +429,13 @@ pub fn parse_summary(text: &str) -> Result<Vec<SuiteRun>> {
             seed: r.seed,
             metrics: r.metrics(),
             us_per_step: f64::NAN,
+            filter_us_per_step: f64::NAN,
         })
         .collect())
 }
 
-/// Fills [`SuiteRun::us_per_step`] from `timing.csv` text (rows of
-/// [`crate::output::TimingRow`], matched by scenario, estimator and seed; runs without a
+/// Fills [`SuiteRun::us_per_step`] and [`SuiteRun::filter_us_per_step`] from `timing.csv` text (rows of
+/// `TimingRow`, matched by scenario, estimator and seed; runs without a
 /// timing row keep NaN).
 ///
 /// # Errors
@@ -391,11 +443,12 @@ pub fn parse_summary(text: &str) -> Result<Vec<SuiteRun>> {
 pub fn attach_timing(runs: &mut [SuiteRun], timing_csv: &str) -> Result<()> {
     let rows: Vec<TimingRow> =
         read_csv(timing_csv, "timing.csv").map_err(|e| Error::Usage(format!("timing.csv: {e}")))?;
-    let map: BTreeMap<(&str, &str, u64), f64> =
-        rows.iter().map(|t| ((t.scenario.as_str(), t.estimator.as_str(), t.seed), t.us_per_step)).collect();
+    let map: BTreeMap<(&str, &str, u64), &TimingRow> =
+        rows.iter().map(|t| ((t.scenario.as_str(), t.estimator.as_str(), t.seed), t)).collect();
     for r in runs {
-        if let Some(us) = map.get(&(r.scenario.as_str(), r.estimator.as_str(), r.seed)) {
-            r.us_per_step = *us;
+        if let Some(t) = map.get(&(r.scenario.as_str(), r.estimator.as_str(), r.seed)) {
+            r.us_per_step = t.us_per_step;
+            r.filter_us_per_step = t.filter_us_per_step;
         }
     }
     Ok(())

@@ -1,14 +1,14 @@
 use super::common::{config, is_spd, normal_state, reading, tuning};
 use crate::support::Arm2;
 use crate::support::build;
-use arekf_bench::arm::ArmParams;
+use arekf_bench::ArmParams;
 use arekf_bench::estimator::Tuning;
 use arekf_bench::estimator::{
     Arekf, ArekfConfig, ArekfVariant, Branch, Ekf, Estimator, EstimatorConfig, HINF_GAMMA_RAISE, MeasureMode,
     SwitchTest,
 };
-use arekf_bench::math::{Mat4, State, Vec2};
 use arekf_bench::plant::{AnalyticPlant, Plant};
+use arekf_bench::{Mat4, State, Vec2};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 

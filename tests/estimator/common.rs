@@ -1,7 +1,7 @@
 use arekf_bench::estimator::{
     ArekfConfig, ArekfVariant, EstimatorConfig, MeasureMode, Measurement, SwitchTest,
 };
-use arekf_bench::math::{Mat4, State};
+use arekf_bench::{Mat4, State};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;

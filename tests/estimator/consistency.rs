@@ -1,9 +1,9 @@
 use super::common::normal_state;
 use crate::support::Arm2;
-use arekf_bench::arm::ArmParams;
+use arekf_bench::ArmParams;
 use arekf_bench::estimator::{Discretization, Ekf, Estimator, EstimatorConfig, MeasureMode, Measurement};
-use arekf_bench::math::{Mat4, State, Vec2};
 use arekf_bench::plant::{AnalyticPlant, Plant};
+use arekf_bench::{Mat4, State, Vec2};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 

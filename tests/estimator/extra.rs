@@ -1,13 +1,13 @@
 use super::common::{config, is_spd, normal_state, reading};
 use crate::support::Arm2;
-use arekf_bench::arm::ArmParams;
+use arekf_bench::ArmParams;
 use arekf_bench::estimator::{
     ArekfConfig, Ekf, Estimator, EstimatorConfig, FilterError, Huber, HuberConfig, MeasureMode, Measurement,
     SageHusa, SageHusaConfig, Ukf, UkfConfig,
 };
-use arekf_bench::math::{Mat4, State, Vec2};
 use arekf_bench::plant::{AnalyticPlant, Plant};
 use arekf_bench::scenario::ScenarioSource;
+use arekf_bench::{Mat4, State, Vec2};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

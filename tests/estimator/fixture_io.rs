@@ -8,7 +8,7 @@
 
 use crate::support::{Arm2, build, covariance, filter_config, filter_names, predict, update};
 use arekf_bench::estimator::{EstimatorConfig, MeasureMode, Measurement};
-use arekf_bench::math::{Mat4, State, Vec2};
+use arekf_bench::{Mat4, State, Vec2};
 
 /// Periods per mode.
 pub(crate) const STEPS: usize = 200;

@@ -1,7 +1,7 @@
 use super::common::random_state;
-use arekf_bench::arm::ArmParams;
+use arekf_bench::ArmParams;
 use arekf_bench::estimator::{Discretization, ProcessModel};
-use arekf_bench::math::{Mat4, State, Vec2};
+use arekf_bench::{Mat4, State, Vec2};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

@@ -1,8 +1,8 @@
 use super::common::{config, normal_state, reading};
 use crate::support::Arm2;
-use arekf_bench::arm::ArmParams;
+use arekf_bench::ArmParams;
 use arekf_bench::estimator::{ArekfConfig, Ekf, Estimator, MeasureMode, ProcessModel};
-use arekf_bench::math::{Mat2, Mat4, State, Vec2};
+use arekf_bench::{Mat2, Mat4, State, Vec2};
 use nalgebra::{DMatrix, DVector};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -4,14 +4,14 @@
 
 use super::common::{normal_state, random_state, reading};
 use crate::support::Arm2;
-use arekf_bench::arm::ArmParams;
+use arekf_bench::ArmParams;
 use arekf_bench::estimator::{
     Dekf, DekfConfig, Dmekf, DmekfConfig, Ekf, Estimator, EstimatorConfig, Iae, IaeConfig, Imm, ImmConfig,
     ImmModeKind, MeasureMode, Measurement, ModeList, ProcessModel, Stf, StfConfig, Tuning, Ukf, UkfConfig,
     Vbr, VbrConfig, augmented_derivative, augmented_propagate, lumped_disturbance,
 };
-use arekf_bench::math::{Mat4, State, Vec2};
 use arekf_bench::plant::{AnalyticPlant, Plant};
+use arekf_bench::{Mat4, State, Vec2};
 use nalgebra::SVector;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -374,10 +374,10 @@ fn bad_tuning_names_the_key() {
 /// 0.4 N·m).
 #[test]
 fn dmekf_learns_the_payload_and_dekf_tracks_the_lumped_disturbance() {
-    use arekf_bench::episode::{Recorder, StepRecord, run_episode};
     use arekf_bench::plant::make_plant;
-    use arekf_bench::runner::{Plan, plant_spec};
     use arekf_bench::scenario::{Grid, ScenarioSource};
+    use arekf_bench::testing::runner::{Plan, plant_spec};
+    use arekf_bench::{Recorder, StepRecord, run_episode};
     struct Rec {
         nominal: ArmParams,
         rows: Vec<(f64, Vec2, Vec2, Option<f64>)>,
@@ -446,10 +446,10 @@ fn dmekf_learns_the_payload_and_dekf_tracks_the_lumped_disturbance() {
 /// metrics of the steps before.
 #[test]
 fn vb_runaway_on_paper_is_a_flagged_divergence() {
-    use arekf_bench::episode::{NoRecord, run_episode};
     use arekf_bench::plant::make_plant;
-    use arekf_bench::runner::{Plan, plant_spec};
     use arekf_bench::scenario::{Grid, ScenarioSource};
+    use arekf_bench::testing::runner::{Plan, plant_spec};
+    use arekf_bench::{NoRecord, run_episode};
     let src = ScenarioSource::load("paper").unwrap();
     let plan = Plan::new(
         &arekf_bench::estimator::Registry::new(),

@@ -5,7 +5,7 @@
 use super::common::{is_spd, random_state};
 use crate::support::{Arm2, build, covariance, filter_config, filter_names, predict, update};
 use arekf_bench::estimator::{EstimatorConfig, MeasureMode, Measurement};
-use arekf_bench::math::{Mat4, State, Vec2};
+use arekf_bench::{Mat4, State, Vec2};
 use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -16,19 +16,14 @@ STEP on (default 1), and only in the run of seed SEED if given, it replies by MO
   status9     a well-sized reply with status 9
 """
 
-import json
-import struct
 import sys
 import time
+
+from frameloop import REPLY, send, serve
 
 name, mode = sys.argv[1], sys.argv[2]
 at = int(sys.argv[3]) if len(sys.argv) > 3 else 1
 only_seed = int(sys.argv[4]) if len(sys.argv) > 4 else None
-out = sys.stdout.buffer
-inp = sys.stdin.buffer
-out.write((json.dumps({"protocol": [1], "name": name}) + "\n").encode())
-out.flush()
-reply = struct.Struct("<23d")
 
 
 def eye(v):
@@ -48,38 +43,24 @@ def bad_p():
     return p
 
 
-while True:
-    line = inp.readline()
-    if not line:
-        sys.exit(0)
-    cfg = json.loads(line)
-    armed = only_seed is None or int(cfg["seed"]) == only_seed
-    x = list(cfg["x0"])
-    out.write(b'{"ok": true, "extras": []}\n')
-    out.flush()
-    while True:
-        req = inp.read(72)
-        if len(req) < 72:
-            sys.exit(0)
-        kind, k, u1, u2, m, *y = struct.unpack("<9d", req)
-        if kind == 0.0:
-            break
-        if int(m) == 4:
-            x = y
-        p = eye(1e-3)
-        status = 0.0
-        if armed and int(k) >= at:
-            if mode == "crash":
-                print(f"{name}: crashed at step {int(k)}", file=sys.stderr, flush=True)
-                sys.exit(3)
-            if mode in ("short", "shortexit"):
-                out.write(reply.pack(0.0, *x, *sum(p, []), float("nan"), 0.0)[:-8])
-                out.flush()
-                if mode == "shortexit":
-                    sys.exit(0)
-                time.sleep(3600)
-            if mode == "status9":
-                status = 9.0
-            p = bad_p()
-        out.write(reply.pack(status, *x, *sum(p, []), float("nan"), 0.0))
-        out.flush()
+def step(run, k):
+    x = run["x"]
+    p = eye(1e-3)
+    status = 0.0
+    armed = only_seed is None or int(run["cfg"]["seed"]) == only_seed
+    if armed and k >= at:
+        if mode == "crash":
+            print(f"{name}: crashed at step {k}", file=sys.stderr, flush=True)
+            sys.exit(3)
+        if mode in ("short", "shortexit"):
+            send(REPLY.pack(0.0, *x, *sum(p, []), float("nan"), 0.0)[:-8])
+            if mode == "shortexit":
+                sys.exit(0)
+            time.sleep(3600)
+        if mode == "status9":
+            status = 9.0
+        p = bad_p()
+    return REPLY.pack(status, *x, *sum(p, []), float("nan"), 0.0)
+
+
+serve(name, step)

@@ -8,55 +8,35 @@ then exit), hang (sleep forever), fail (report a filter failure), print (a stray
 which the helper-free protocol here sends to stdout: garbage). Writes its pid to PIDFILE.
 """
 
-import json
 import os
 import struct
 import sys
 import time
 
+from frameloop import REPLY, send, serve
+
 name, mode, at = sys.argv[1], sys.argv[2], int(sys.argv[3])
 if len(sys.argv) > 4:
     with open(sys.argv[4], "a") as f:
         f.write(f"{os.getpid()}\n")
-out = sys.stdout.buffer
-inp = sys.stdin.buffer
-out.write((json.dumps({"protocol": [1], "name": name}) + "\n").encode())
-out.flush()
-reply = struct.Struct("<23d")
-while True:
-    line = inp.readline()
-    if not line:
-        sys.exit(0)
-    cfg = json.loads(line)
-    x = list(cfg["x0"])
-    out.write(b'{"ok": true, "extras": []}\n')
-    out.flush()
-    while True:
-        req = inp.read(72)
-        if len(req) < 72:
+
+
+def step(run, k):
+    if k >= at:
+        if mode == "crash":
+            print(f"{name}: something broke at step {k}", file=sys.stderr, flush=True)
+            sys.exit(3)
+        if mode == "garbage":
+            send(b"Welcome to my filter v0.1\n" * 20)
+            return None
+        if mode == "short":
+            send(struct.pack("<3d", 0, 0, 0))
             sys.exit(0)
-        kind, k, u1, u2, m, *y = struct.unpack("<9d", req)
-        if kind == 0.0:
-            break
-        if int(m) == 4:
-            x = y
-        if int(k) >= at:
-            if mode == "crash":
-                print(f"{name}: something broke at step {int(k)}", file=sys.stderr, flush=True)
-                sys.exit(3)
-            if mode == "garbage":
-                out.write(b"Welcome to my filter v0.1\n" * 20)
-                out.flush()
-                continue
-            if mode == "short":
-                out.write(struct.pack("<3d", 0, 0, 0))
-                out.flush()
-                sys.exit(0)
-            if mode == "hang":
-                time.sleep(3600)
-            if mode == "fail":
-                out.write(reply.pack(2.0, *([0.0] * 22)))
-                out.flush()
-                continue
-        out.write(reply.pack(1.0, *x, *([0.0] * 16), float("nan"), 0.0))
-        out.flush()
+        if mode == "hang":
+            time.sleep(3600)
+        if mode == "fail":
+            return REPLY.pack(2.0, *([0.0] * 22))
+    return REPLY.pack(1.0, *run["x"], *([0.0] * 16), float("nan"), 0.0)
+
+
+serve(name, step)

@@ -66,7 +66,12 @@ const COLOUR_BAR_WIDTH: u32 = 130;
 /// # Errors
 /// [`Error::Usage`] if the plan's cells do not match its grid; [`Error::Io`] if
 /// `DIR/figures/` or a figure cannot be written or drawing fails.
-pub fn plot_grid(dir: &Path, plan: &GridFigure, rows: &[GridStat], metric: Metric) -> Result<Vec<PathBuf>> {
+pub(crate) fn plot_grid(
+    dir: &Path,
+    plan: &GridFigure,
+    rows: &[GridStat],
+    metric: Metric,
+) -> Result<Vec<PathBuf>> {
     let grid = &plan.grid;
     if grid.axes.is_empty() {
         return Ok(Vec::new());
@@ -312,7 +317,7 @@ struct Heatmap {
 /// What the grid figures need of a sweep's plan (built by the sweep from its plan, so this
 /// layer does not depend on the runner).
 #[derive(Debug, Clone)]
-pub struct GridFigure {
+pub(crate) struct GridFigure {
     /// The sweep's grid.
     pub grid: Grid,
     /// Number of cells of the plan (must be the grid's).

@@ -14,11 +14,11 @@
 mod grid;
 mod learned;
 mod style;
-pub mod suite;
+pub(crate) mod suite;
 mod traces;
 
-pub use grid::{GridFigure, plot_grid};
-pub use traces::plot_traces;
+pub(crate) use grid::{GridFigure, plot_grid};
+pub(crate) use traces::{plot_replay, plot_traces};
 
 use std::error::Error as StdError;
 use std::io;

@@ -7,9 +7,12 @@ use plotters::prelude::*;
 
 use crate::format::NumberStyle;
 
-/// One colour per estimator (the "tab10" palette), assigned in sorted name order over
-/// all traces so an estimator keeps its colour across groups.
-pub(super) const PALETTE: [RGBColor; 9] = [
+/// One colour per estimator: the "tab10" palette (its first nine in the order the figures have
+/// always used, then its grey) and ten darker or lighter hues far from those, 20 in all. The
+/// suite's report picks an estimator's entry by its place in the registry ([`super::suite::
+/// style_index`]), the run and sweep figures by sorted name; past 20 the colours repeat, with
+/// another marker ([`MARKERS`]).
+pub(super) const PALETTE: [RGBColor; 20] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
@@ -19,6 +22,42 @@ pub(super) const PALETTE: [RGBColor; 9] = [
     RGBColor(227, 119, 194),
     RGBColor(188, 189, 34),
     RGBColor(23, 190, 207),
+    RGBColor(127, 127, 127),
+    RGBColor(57, 59, 121),
+    RGBColor(99, 121, 57),
+    RGBColor(140, 109, 49),
+    RGBColor(132, 60, 57),
+    RGBColor(123, 65, 115),
+    RGBColor(0, 0, 0),
+    RGBColor(231, 186, 82),
+    RGBColor(107, 174, 214),
+    RGBColor(116, 196, 118),
+    RGBColor(156, 158, 222),
+];
+
+/// The marker shapes of the suite's charts, so that estimators stay apart in grey-scale print:
+/// entry i % 7 for style index i (7 and 20 are coprime, so no two of the first 140 indices share
+/// both colour and marker).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Marker {
+    Circle,
+    Square,
+    TriangleUp,
+    Diamond,
+    TriangleDown,
+    Plus,
+    Cross,
+}
+
+/// [`Marker`]s in the order style indices take them.
+pub(super) const MARKERS: [Marker; 7] = [
+    Marker::Circle,
+    Marker::Square,
+    Marker::TriangleUp,
+    Marker::Diamond,
+    Marker::TriangleDown,
+    Marker::Plus,
+    Marker::Cross,
 ];
 
 /// Margin around each chart, in SVG pixels.

@@ -17,8 +17,8 @@
 
 use std::fmt::Write as _;
 
-use super::style::{PALETTE, format_tick};
-use crate::format::NumberStyle;
+use super::style::{MARKERS, Marker, PALETTE, format_tick};
+use crate::format::{Controls, NumberStyle, escape_markup};
 use crate::{Error, Result};
 use plotters::style::RGBColor;
 
@@ -92,6 +92,9 @@ pub struct ConsistencySeries {
     pub colour: usize,
     /// ANEES per scenario, in the chart's scenario order (NaN: not available).
     pub values: Vec<f64>,
+    /// The completed seeds each value averages, per scenario (fewer than the chart's `seeds`:
+    /// drawn hollow, the band being for `seeds`).
+    pub seeds: Vec<usize>,
 }
 
 /// ANEES per filter and scenario, with the band a consistent filter falls in.
@@ -105,13 +108,36 @@ pub struct ConsistencyChart {
     pub series: Vec<ConsistencySeries>,
     /// The 95% band (low, high) of a consistent filter's ANEES, e.g. from [`crate::stats::anees_band`].
     pub band: (f64, f64),
+    /// The seeds the band is for.
+    pub seeds: usize,
     /// The ANEES of a consistent filter: the state dimension.
     pub expected: f64,
 }
 
 /// `#RRGGBB` of palette entry `index` (wrapping), for legends in the surrounding page.
-pub fn palette_hex(index: usize) -> String {
+pub(crate) fn palette_hex(index: usize) -> String {
     hex(PALETTE[index % PALETTE.len()])
+}
+
+/// The style index (colour [`palette_hex`] and marker) of estimator `name` in a report of
+/// `estimators`: its place in `registered` (the registry's names, built-ins first) when it is
+/// there, so that a registered estimator has the same colour and marker in every report
+/// whatever the others; else (a plug-in) `registered.len()` plus its place among the
+/// report's unregistered names in sorted order.
+pub(crate) fn style_index(registered: &[&str], estimators: &[String], name: &str) -> usize {
+    if let Some(i) = registered.iter().position(|r| *r == name) {
+        return i;
+    }
+    let mut others: Vec<&str> =
+        estimators.iter().map(String::as_str).filter(|e| !registered.contains(e)).collect();
+    others.sort_unstable();
+    others.dedup();
+    registered.len() + others.iter().position(|e| *e == name).unwrap_or(others.len())
+}
+
+/// The marker of style index `index`.
+fn marker_of(index: usize) -> Marker {
+    MARKERS[index % MARKERS.len()]
 }
 
 fn hex(c: RGBColor) -> String {
@@ -121,18 +147,7 @@ fn hex(c: RGBColor) -> String {
 /// `s` with `&`, `<`, `>`, `"` and `'` escaped for SVG and HTML text and attributes (the
 /// suite's charts and its report page).
 pub(crate) fn esc(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&apos;"),
-            c => out.push(c),
-        }
-    }
-    out
+    escape_markup(s, Controls::Keep)
 }
 
 /// Approximate width of `text` at `font` px in a sans-serif face (plotters' estimate).
@@ -197,12 +212,92 @@ impl Svg {
         );
     }
 
-    fn circle(&mut self, x: f64, y: f64, r: f64, fill: &str, title: &str) {
-        let _ = writeln!(
-            self.out,
-            r##"<circle cx="{x:.1}" cy="{y:.1}" r="{r}" fill="{fill}" stroke="#FFFFFF" stroke-width="1"><title>{}</title></circle>"##,
-            esc(title)
-        );
+    /// A point of style index `style` (its palette colour and marker) of about radius `r`
+    /// centred at (x, y), with a tooltip; `hollow`: outlined in the colour on white instead of
+    /// filled (a value over fewer seeds than the chart's reference assumes).
+    #[allow(clippy::too_many_arguments)]
+    fn marker(&mut self, x: f64, y: f64, r: f64, style: usize, hollow: bool, title: &str) {
+        let colour = palette_hex(style);
+        let paint = if hollow {
+            format!(r##"fill="#FFFFFF" stroke="{colour}" stroke-width="2""##)
+        } else {
+            format!(r##"fill="{colour}" stroke="#FFFFFF" stroke-width="1""##)
+        };
+        let title = esc(title);
+        let polygon = |points: &[(f64, f64)]| -> String {
+            points
+                .iter()
+                .map(|(dx, dy)| format!("{:.1},{:.1}", x + dx * r, y + dy * r))
+                .collect::<Vec<_>>()
+                .join(" ")
+        };
+        let shape = match marker_of(style) {
+            Marker::Circle => format!(r#"<circle cx="{x:.1}" cy="{y:.1}" r="{r}" {paint}>"#),
+            Marker::Square => {
+                let h = 0.9 * r;
+                format!(
+                    r#"<rect x="{:.1}" y="{:.1}" width="{:.1}" height="{:.1}" {paint}>"#,
+                    x - h,
+                    y - h,
+                    2.0 * h,
+                    2.0 * h
+                )
+            }
+            Marker::TriangleUp => {
+                format!(r#"<polygon points="{}" {paint}>"#, polygon(&[(0.0, -1.2), (1.1, 0.8), (-1.1, 0.8)]))
+            }
+            Marker::Diamond => {
+                format!(
+                    r#"<polygon points="{}" {paint}>"#,
+                    polygon(&[(0.0, -1.25), (1.0, 0.0), (0.0, 1.25), (-1.0, 0.0)])
+                )
+            }
+            Marker::TriangleDown => {
+                format!(r#"<polygon points="{}" {paint}>"#, polygon(&[(0.0, 1.2), (1.1, -0.8), (-1.1, -0.8)]))
+            }
+            Marker::Plus => {
+                let (a, b) = (1.15, 0.4);
+                let pts = [
+                    (-b, -a),
+                    (b, -a),
+                    (b, -b),
+                    (a, -b),
+                    (a, b),
+                    (b, b),
+                    (b, a),
+                    (-b, a),
+                    (-b, b),
+                    (-a, b),
+                    (-a, -b),
+                    (-b, -b),
+                ];
+                format!(r#"<polygon points="{}" {paint}>"#, polygon(&pts))
+            }
+            Marker::Cross => {
+                let (a, b) = (0.95, 0.35);
+                let pts = [
+                    (-a, -a + b),
+                    (-a + b, -a),
+                    (0.0, -b),
+                    (a - b, -a),
+                    (a, -a + b),
+                    (b, 0.0),
+                    (a, a - b),
+                    (a - b, a),
+                    (0.0, b),
+                    (-a + b, a),
+                    (-a, a - b),
+                    (-b, 0.0),
+                ];
+                format!(r#"<polygon points="{}" {paint}>"#, polygon(&pts))
+            }
+        };
+        let close = match marker_of(style) {
+            Marker::Circle => "</circle>",
+            Marker::Square => "</rect>",
+            _ => "</polygon>",
+        };
+        let _ = writeln!(self.out, "{shape}<title>{title}</title>{close}");
     }
 
     fn finish(mut self) -> String {
@@ -524,10 +619,11 @@ impl YAxis {
 
     /// Grid lines and tick labels left of `x0`, across to `x1`, and the axis name.
     fn draw(&self, svg: &mut Svg, x0: f64, x1: f64, name: &str) {
-        for v in self.ticks() {
-            let y = self.px(v);
+        let ticks = self.ticks();
+        for (v, label) in ticks.iter().zip(tick_labels(&ticks)) {
+            let y = self.px(*v);
             svg.line((x0, y), (x1, y), "#E6E6E6", 1.0, "");
-            svg.text(x0 - 5.0, y, &format_tick(v), 12.0, "end", "#000000", 0.0);
+            svg.text(x0 - 5.0, y, &label, 12.0, "end", "#000000", 0.0);
         }
         svg.line((x0, self.top), (x0, self.bottom), "#000000", 1.0, "");
         svg.line((x0, self.bottom), (x1, self.bottom), "#000000", 1.0, "");
@@ -535,6 +631,26 @@ impl YAxis {
         svg.text(16.0, (self.top + self.bottom) / 2.0, &label, 13.0, "middle", "#000000", -90.0);
     }
 }
+/// The labels of one axis's ticks in one style: [`format_tick`]'s, unless one of them needs
+/// scientific notation, and then all of them are scientific (`1e2`, `1e4`, `1e6`, not `100`,
+/// `10000`, `1e6`), to three significant digits.
+fn tick_labels(ticks: &[f64]) -> Vec<String> {
+    let plain: Vec<String> = ticks.iter().map(|v| format_tick(*v)).collect();
+    if !plain.iter().any(|t| t.contains('e')) {
+        return plain;
+    }
+    ticks
+        .iter()
+        .map(|v| {
+            if *v == 0.0 {
+                return "0".into();
+            }
+            let rounded: f64 = format!("{v:.2e}").parse().unwrap_or(*v);
+            format!("{rounded:e}")
+        })
+        .collect()
+}
+
 /// The dashed reference line of a point chart across `x0..x1`, labelled with its value unless
 /// the label is empty; nothing when it lies off the axis.
 fn reference_line(svg: &mut Svg, axis: &YAxis, (x0, x1): (f64, f64), reference: Option<&(String, f64)>) {
@@ -551,11 +667,12 @@ fn reference_line(svg: &mut Svg, axis: &YAxis, (x0, x1): (f64, f64), reference: 
 }
 
 /// A point's label under the axis at `x` (slanted when the labels do not fit side by side)
-/// and, when some of its runs diverged, their share.
+/// and, when some of its runs diverged, their share (written upright when `div NN%` is wider
+/// than the point's `slot`).
 fn point_label(
     svg: &mut Svg,
     axis: &YAxis,
-    x: f64,
+    (x, slot): (f64, f64),
     (label, font): (&str, f64),
     diverged: f64,
     slanted: bool,
@@ -567,8 +684,15 @@ fn point_label(
         svg.text(x, label_y, label, font, "middle", "#000000", 0.0);
     }
     if diverged > 0.0 {
-        let y = if slanted { axis.bottom - 10.0 } else { label_y + 15.0 };
-        svg.text(x, y, &format!("div {:.0}%", 100.0 * diverged), 11.0, "middle", "#B2182B", 0.0);
+        let text = format!("div {:.0}%", 100.0 * diverged);
+        if text_width(&text, 11.0) + 4.0 > slot {
+            // Too narrow side by side: upright along the point's slot, from the bottom up, so
+            // that neighbouring labels never run into each other.
+            svg.text(x + 4.0, axis.bottom - 6.0, &text, 11.0, "start", "#B2182B", -90.0);
+        } else {
+            let y = if slanted { axis.bottom - 10.0 } else { label_y + 15.0 };
+            svg.text(x, y, &text, 11.0, "middle", "#B2182B", 0.0);
+        }
     }
 }
 
@@ -608,7 +732,7 @@ pub fn ci_chart_svg(chart: &CiChart) -> Result<String> {
     for (i, p) in chart.points.iter().enumerate() {
         let x = x0 + (i as f64 + 0.5) * slot;
         let colour = palette_hex(p.colour);
-        point_label(&mut svg, &axis, x, (&p.label, label_font), p.diverged, slanted);
+        point_label(&mut svg, &axis, (x, slot), (&p.label, label_font), p.diverged, slanted);
         if !axis.contains(p.mean) {
             svg.text(x, axis.bottom - 24.0, "n/a", 12.0, "middle", "#555555", 0.0);
             continue;
@@ -629,11 +753,12 @@ pub fn ci_chart_svg(chart: &CiChart) -> Result<String> {
         } else {
             String::new()
         };
-        svg.circle(
+        svg.marker(
             x,
             y,
             5.0,
-            &colour,
+            p.colour,
+            false,
             &format!("{}: {}{ci}", p.label, NumberStyle::FIGURE.significant(p.mean, 4)),
         );
     }
@@ -672,6 +797,9 @@ pub struct IntervalChart {
     pub points: Vec<IntervalPoint>,
     /// A horizontal dashed reference line: its label (empty: none written) and value.
     pub reference: Option<(String, f64)>,
+    /// A solid horizontal line for a lower bound (the Cramér–Rao bound of the scenario): its
+    /// label (written at the left with the value) and value.
+    pub bound: Option<(String, f64)>,
 }
 
 /// Draws [`IntervalChart`] on a log y axis: a point per estimator in its palette colour with
@@ -698,6 +826,9 @@ pub fn interval_chart_svg(chart: &IntervalChart) -> Result<String> {
     if let Some((_, v)) = &chart.reference {
         values.push(*v);
     }
+    if let Some((_, v)) = &chart.bound {
+        values.push(*v);
+    }
     let height = HEIGHT + bottom_area - 40.0;
     // Room at the top for the arrows and `∞` marks.
     let axis = YAxis::covering(values.into_iter(), true, 64.0, height - bottom_area);
@@ -707,17 +838,25 @@ pub fn interval_chart_svg(chart: &IntervalChart) -> Result<String> {
     // Arrowheads of intervals reaching +∞ point at `top`; an infinite value is written above.
     let top = axis.top - 12.0;
     reference_line(&mut svg, &axis, (x0, x1), chart.reference.as_ref());
+    if let Some((label, v)) = &chart.bound
+        && axis.contains(*v)
+    {
+        let y = axis.px(*v);
+        svg.line((x0, y), (x1, y), "#2a7f62", 1.5, "");
+        let text = format!("{label} {}", NumberStyle::FIGURE.significant(*v, 3));
+        svg.text(x0 + 4.0, y + 14.0, &text, 11.0, "start", "#2a7f62", 0.0);
+    }
     for (i, p) in chart.points.iter().enumerate() {
         let x = x0 + (i as f64 + 0.5) * slot;
         let colour = palette_hex(p.colour);
         if p.failed.0 > 0 {
             // No result to draw: the runs a plug-in failed, where the point would be.
-            point_label(&mut svg, &axis, x, (&p.label, label_font), 0.0, slanted);
+            point_label(&mut svg, &axis, (x, slot), (&p.label, label_font), 0.0, slanted);
             let text = format!("failed {}/{}", p.failed.0, p.failed.1);
             svg.text(x, axis.bottom - 24.0, &text, 12.0, "middle", "#B2182B", 0.0);
             continue;
         }
-        point_label(&mut svg, &axis, x, (&p.label, label_font), p.diverged, slanted);
+        point_label(&mut svg, &axis, (x, slot), (&p.label, label_font), p.diverged, slanted);
         if axis.contains(p.low) {
             let y_lo = axis.px(p.low).min(axis.bottom);
             let y_hi = if p.high == f64::INFINITY { top + 6.0 } else { axis.px(p.high).max(axis.top) };
@@ -743,7 +882,7 @@ pub fn interval_chart_svg(chart: &IntervalChart) -> Result<String> {
                 esc(&tip)
             );
         } else if axis.contains(p.value) {
-            svg.circle(x, axis.px(p.value), 5.0, &colour, &tip);
+            svg.marker(x, axis.px(p.value), 5.0, p.colour, false, &tip);
         } else {
             svg.text(x, axis.bottom - 24.0, "n/a", 12.0, "middle", "#555555", 0.0);
         }
@@ -827,7 +966,7 @@ pub fn consistency_svg(chart: &ConsistencyChart) -> Result<String> {
             lx = x0;
             ly += 18.0;
         }
-        svg.circle(lx + 8.0, ly, 5.0, &palette_hex(s.colour), &s.label);
+        svg.marker(lx + 8.0, ly, 5.0, s.colour, false, &s.label);
         svg.text(lx + 18.0, ly, &s.label, 12.0, "start", "#000000", 0.0);
         lx += w;
     }
@@ -849,9 +988,15 @@ pub fn consistency_svg(chart: &ConsistencyChart) -> Result<String> {
             let v = s.values[c];
             if axis.contains(v) {
                 let x = centre + (k as f64 - (count - 1.0) / 2.0) * step;
-                let tooltip =
-                    format!("{} on {scenario}: ANEES {}", s.label, NumberStyle::FIGURE.significant(v, 4));
-                svg.circle(x, axis.px(v), 4.5, &palette_hex(s.colour), &tooltip);
+                let seeds = s.seeds.get(c).copied().unwrap_or(chart.seeds);
+                let hollow = seeds < chart.seeds;
+                let tooltip = format!(
+                    "{} on {scenario}: ANEES {} over {seeds} of {}",
+                    s.label,
+                    NumberStyle::FIGURE.significant(v, 4),
+                    crate::output::count(chart.seeds, "seed")
+                );
+                svg.marker(x, axis.px(v), 4.5, s.colour, hollow, &tooltip);
             }
         }
     }
@@ -981,7 +1126,10 @@ mod tests {
             }
             assert!(svg.contains("<title>arekf: 0.01600 ± 0.020</title>"), "{svg}");
             assert!(svg.contains(&palette_hex(1)), "arekf in its palette colour");
-            assert_eq!(svg.matches("<circle").count(), 2, "no marker for the point without a mean");
+            // ekf's circle and arekf's square; no marker for the point without a mean.
+            assert_eq!(svg.matches("<circle").count(), 1);
+            assert!(svg.contains("<title>ekf: ") && svg.contains("<title>arekf: "));
+            assert!(!svg.contains("<title>huber"), "no marker for the point without a mean");
             assert!(svg.contains("stroke-dasharray"));
             assert_eq!(log_y, t.iter().any(|s| s.ends_with("(log scale)")));
         }
@@ -1001,23 +1149,115 @@ mod tests {
         assert_eq!(axis.ticks(), vec![0.0, 0.2, 0.4, 0.6000000000000001, 0.8, 1.0]);
     }
 
+    /// Every built-in estimator (and a few plug-ins after them) has its own colour and
+    /// marker pair, fixed by the registry whatever the report's other estimators; plug-ins
+    /// follow in name order.
+    #[test]
+    fn styles_are_distinct_and_fixed_by_the_registry() {
+        let registry = crate::registry::Registry::new();
+        let registered: Vec<&str> = registry.names().collect();
+        assert!(registered.len() >= 13, "{registered:?}");
+        let mut all: Vec<String> = registered.iter().map(|s| s.to_string()).collect();
+        all.extend(["exec:b".to_string(), "exec:a".to_string()]);
+        let styles: Vec<(String, Marker)> = all
+            .iter()
+            .map(|e| {
+                let i = style_index(&registered, &all, e);
+                (palette_hex(i), marker_of(i))
+            })
+            .collect();
+        for (i, a) in styles.iter().enumerate() {
+            for b in &styles[i + 1..] {
+                assert_ne!(a, b, "two estimators share a style");
+            }
+        }
+        // The same estimator, the same style, in a report with fewer others.
+        let few = vec!["vbr".to_string(), "ekf".to_string(), "exec:b".to_string()];
+        for e in ["vbr", "ekf"] {
+            assert_eq!(style_index(&registered, &few, e), style_index(&registered, &all, e));
+        }
+        assert_eq!(style_index(&registered, &all, "exec:a"), registered.len());
+        assert_eq!(style_index(&registered, &all, "exec:b"), registered.len() + 1);
+        assert_eq!(style_index(&registered, &few, "exec:b"), registered.len());
+        // 20 colours and 7 markers: 140 distinct pairs.
+        let pairs: std::collections::BTreeSet<(String, usize)> = (0..140)
+            .map(|i| (palette_hex(i), MARKERS.iter().position(|m| *m == marker_of(i)).unwrap_or(99)))
+            .collect();
+        assert_eq!(pairs.len(), 140);
+    }
+
+    /// One tick style per axis: all plain, or all scientific when one needs it.
+    #[test]
+    fn tick_labels_share_one_style() {
+        assert_eq!(tick_labels(&[0.01, 0.1, 1.0]), ["0.01", "0.1", "1"]);
+        assert_eq!(tick_labels(&[1.0, 100.0, 10000.0, 1e6]), ["1e0", "1e2", "1e4", "1e6"]);
+        assert_eq!(tick_labels(&[0.0, 2e5, 4e5]), ["0", "2e5", "4e5"]);
+    }
+
+    /// `div NN%` labels of narrow slots are written upright, so neighbours never overlap.
+    #[test]
+    fn divergence_labels_of_narrow_slots_are_upright() {
+        let p = |i: usize| IntervalPoint {
+            label: format!("filter{i}"),
+            colour: i,
+            value: f64::INFINITY,
+            low: 0.1,
+            high: f64::INFINITY,
+            diverged: 1.0,
+            failed: (0, 0),
+        };
+        let chart = IntervalChart {
+            title: "s".into(),
+            y_label: "err_q [rad]".into(),
+            points: (0..13).map(p).collect(),
+            reference: None,
+            bound: None,
+        };
+        let svg = interval_chart_svg(&chart).expect("draws");
+        let upright = svg.lines().filter(|l| l.contains(">div 100%<") && l.contains("rotate(-90")).count();
+        assert_eq!(upright, 13, "{svg}");
+        let chart = IntervalChart { points: (0..3).map(p).collect(), ..chart };
+        let svg = interval_chart_svg(&chart).expect("draws");
+        assert!(svg.lines().filter(|l| l.contains(">div 100%<")).all(|l| !l.contains("rotate")));
+    }
+
     #[test]
     fn consistency_chart_band_and_every_marker() {
         let chart = ConsistencyChart {
             title: "consistency".into(),
             scenarios: vec!["nominal".into(), "paper".into(), "realistic".into()],
             series: vec![
-                ConsistencySeries { label: "ekf".into(), colour: 0, values: vec![4.1, 5.1e5, 4000.0] },
-                ConsistencySeries { label: "arekf".into(), colour: 1, values: vec![3.9, 1.0e4, f64::NAN] },
+                ConsistencySeries {
+                    label: "ekf".into(),
+                    colour: 0,
+                    values: vec![4.1, 5.1e5, 4000.0],
+                    seeds: vec![20; 3],
+                },
+                ConsistencySeries {
+                    label: "arekf".into(),
+                    colour: 1,
+                    values: vec![3.9, 1.0e4, f64::NAN],
+                    seeds: vec![20, 1, 0],
+                },
             ],
             band: anees_band(4, 20).unwrap(),
+            seeds: 20,
             expected: 4.0,
         };
         let svg = consistency_svg(&chart).unwrap();
         assert_svg(&svg);
-        // 5 finite markers + 2 legend markers.
-        assert_eq!(svg.matches("<circle").count(), 7);
-        assert!(svg.contains("<title>ekf on paper: ANEES 5.100e5</title>"), "{svg}");
+        // ekf's circles (3 finite values + its legend entry), arekf's squares (2 + 1).
+        assert_eq!(svg.matches("<circle").count(), 4);
+        assert_eq!(
+            svg.matches(r#"<rect x="#).count() - svg.matches("<rect x=\"0\" y=\"0\"").count(),
+            4,
+            "3 squares and the band"
+        );
+        assert!(svg.contains("<title>ekf on paper: ANEES 5.100e5 over 20 of 20 seeds</title>"), "{svg}");
+        // arekf on paper averages 1 seed of the band's 20: hollow, in its colour.
+        let hollow = r##"fill="#FFFFFF" stroke="#D62728" stroke-width="2"><title>arekf on paper: ANEES 10000 over 1 of 20 seeds"##;
+        assert!(svg.contains(hollow), "{svg}");
+        assert_eq!(svg.matches(r##"fill="#FFFFFF" stroke="#D62728""##).count(), 1, "only that one is hollow");
         assert!(svg.contains(r#"fill-opacity="0.18""#), "the band is drawn");
         let t = texts(&svg);
         assert!(t.iter().any(|s| s.starts_with("consistent: 2.86–5.33 (95%)")), "{t:?}");

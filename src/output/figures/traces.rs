@@ -1,4 +1,5 @@
-//! The paper's Figs. 2–7, drawn from the per-run trace CSVs that `run --traces` writes.
+//! The paper's Figs. 2–7, and a consistency figure per run, drawn from the per-run trace CSVs
+//! that `run --traces` writes.
 //!
 //! Traces are grouped by (cell prefix, seed): every estimator of one seed sees the same
 //! noise, so one figure compares all estimators of that seed. Under feedback the true
@@ -17,7 +18,8 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::style::{MARGIN, PALETTE, X_LABEL_AREA, format_tick, widen};
-use super::write_atomically;
+use super::{file_safe, write_atomically};
+use crate::stats::{LJUNG_BOX_LAGS, Z_975, autocorrelation, chi_square95};
 use crate::{Error, Result};
 
 /// Columns the figures read from a trace CSV (located by header name; other columns,
@@ -27,6 +29,13 @@ const REQUIRED_COLUMNS: [&str; 15] = [
     "sigma1", "sigma2",
 ];
 
+/// Columns read when present, for the consistency figure (traces written before they existed
+/// have none of them, and get no consistency figure).
+const OPTIONAL_COLUMNS: [&str; 10] = ["p11", "p22", "p33", "p44", "nees", "nis", "w1", "w2", "w3", "w4"];
+
+/// Size of the consistency figure (seven panels), in SVG pixels.
+const CONSISTENCY_SIZE: (u32, u32) = (900, 2000);
+
 /// Colour of the reference trajectory.
 const REFERENCE_GREY: RGBColor = RGBColor(120, 120, 120);
 
@@ -35,11 +44,26 @@ const SINGLE_SIZE: (u32, u32) = (900, 560);
 /// Size of a two-panel figure (Figs. 6–7), in SVG pixels.
 const DOUBLE_SIZE: (u32, u32) = (900, 820);
 
+/// The `*.csv` files of a traces folder, sorted by name.
+fn trace_csvs(traces_dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    for entry in fs::read_dir(traces_dir).map_err(|e| Error::io(traces_dir, e))? {
+        let path = entry.map_err(|e| Error::io(traces_dir, e))?.path();
+        if path.extension().is_some_and(|ext| ext == "csv") && path.is_file() {
+            files.push(path);
+        }
+    }
+    files.sort();
+    Ok(files)
+}
+
 /// Reads every `DIR/traces/*.csv`, groups the traces by (cell prefix, seed) from the
 /// file name `{prefix}{estimator}_seed{seed}.csv` (the prefix is empty or `cell{N}_`),
 /// and writes six SVGs per group into `DIR/figures/`:
 /// `{prefix}seed{seed}_fig2_q1.svg`, `_fig3_dq1.svg`, `_fig4_q2.svg`, `_fig5_dq2.svg`,
-/// `_fig6_sigma.svg` and `_fig7_u.svg`. Returns the paths written, group by group.
+/// `_fig6_sigma.svg` and `_fig7_u.svg`; and per trace of an estimator with a covariance (and
+/// the `nees` column) `{prefix}seed{seed}_{estimator}_consistency.svg` ([`consistency_panels`]).
+/// Returns the paths written, group by group.
 ///
 /// Columns are found by header name, so position-only traces (without `y3`, `y4`) work
 /// too. Non-finite values (`NaN`, `inf`, or an empty field) are left out of the lines.
@@ -53,16 +77,9 @@ const DOUBLE_SIZE: (u32, u32) = (900, 820);
 /// written; [`Error::Usage`] naming the file if there are no traces, a file name does
 /// not follow the pattern, or a CSV is malformed (missing column, bad number, ragged
 /// row).
-pub fn plot_traces(dir: &Path) -> Result<Vec<PathBuf>> {
+pub(crate) fn plot_traces(dir: &Path) -> Result<Vec<PathBuf>> {
     let traces_dir = dir.join("traces");
-    let mut files = Vec::new();
-    for entry in fs::read_dir(&traces_dir).map_err(|e| Error::io(&traces_dir, e))? {
-        let path = entry.map_err(|e| Error::io(&traces_dir, e))?.path();
-        if path.extension().is_some_and(|ext| ext == "csv") && path.is_file() {
-            files.push(path);
-        }
-    }
-    files.sort();
+    let files = trace_csvs(&traces_dir)?;
     if files.is_empty() {
         return Err(Error::Usage(format!("{}: no trace CSVs (*.csv) found", traces_dir.display())));
     }
@@ -104,6 +121,20 @@ pub fn plot_traces(dir: &Path) -> Result<Vec<PathBuf>> {
             let panels = figure.panels(&traces, &colour_of);
             let size = if panels.len() == 1 { SINGLE_SIZE } else { DOUBLE_SIZE };
             let svg = render_svg(&title, &panels, size)
+                .map_err(|e| Error::io(&path, io::Error::other(format!("drawing failed: {e}"))))?;
+            write_atomically(&path, svg.as_bytes())?;
+            written.push(path);
+        }
+    }
+    // The consistency figure of every run whose estimator has a covariance.
+    for (key, traces) in &groups {
+        for trace in traces {
+            let Some(panels) = consistency_panels(trace, colour_of(&trace.estimator)) else { continue };
+            let file_name =
+                format!("{}seed{}_{}_consistency.svg", key.prefix, key.seed, file_safe(&trace.estimator));
+            let path = figures_dir.join(file_name);
+            let title = format!("Consistency of {} ({})", trace.estimator, key.describe());
+            let svg = render_svg(&title, &panels, CONSISTENCY_SIZE)
                 .map_err(|e| Error::io(&path, io::Error::other(format!("drawing failed: {e}"))))?;
             write_atomically(&path, svg.as_bytes())?;
             written.push(path);
@@ -235,22 +266,34 @@ fn mark_stops(traces: &mut [Trace]) {
     }
 }
 
-/// Reads the [`REQUIRED_COLUMNS`] of one trace CSV, by header name.
+/// Reads the [`REQUIRED_COLUMNS`] of one trace CSV, and those of [`OPTIONAL_COLUMNS`] it has,
+/// by header name.
 fn read_trace(path: &Path) -> Result<HashMap<&'static str, Vec<f64>>> {
+    read_columns(path, &REQUIRED_COLUMNS)
+}
+
+/// Reads the columns `required` of one trace CSV, and those of [`OPTIONAL_COLUMNS`] it has, by
+/// header name.
+fn read_columns(path: &Path, required: &[&'static str]) -> Result<HashMap<&'static str, Vec<f64>>> {
     let malformed = |message: String| Error::Usage(format!("{}: {message}", path.display()));
     let file = fs::File::open(path).map_err(|e| Error::io(path, e))?;
     let mut reader = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(file);
     let headers = reader.headers().map_err(|e| malformed(format!("bad CSV header: {e}")))?.clone();
-    let mut indices = Vec::with_capacity(REQUIRED_COLUMNS.len());
-    for name in REQUIRED_COLUMNS {
+    let mut indices = Vec::with_capacity(required.len());
+    for &name in required {
         let index = headers
             .iter()
             .position(|h| h == name)
             .ok_or_else(|| malformed(format!("missing column `{name}`")))?;
         indices.push((name, index));
     }
+    for name in OPTIONAL_COLUMNS {
+        if let Some(index) = headers.iter().position(|h| h == name) {
+            indices.push((name, index));
+        }
+    }
     let mut columns: HashMap<&'static str, Vec<f64>> =
-        REQUIRED_COLUMNS.iter().map(|name| (*name, Vec::new())).collect();
+        indices.iter().map(|(name, _)| (*name, Vec::new())).collect();
     for record in reader.records() {
         let record = record.map_err(|e| malformed(format!("bad CSV row: {e}")))?;
         let line = record.position().map_or(0, csv::Position::line);
@@ -392,7 +435,7 @@ impl Figure {
                         stopped: false,
                     });
                 }
-                vec![Panel { y_desc: y_desc.to_owned(), lines, legend }]
+                vec![Panel { x_desc: "t [s]", y_desc: y_desc.to_owned(), lines, legend }]
             }
             FigureKind::Pair { columns, y_descs } => columns
                 .iter()
@@ -427,6 +470,7 @@ impl Figure {
                     // Roughest first; a stable sort keeps name order among equals.
                     lines.sort_by(|a, b| b.0.total_cmp(&a.0));
                     Panel {
+                        x_desc: "t [s]",
                         y_desc: y_desc.to_owned(),
                         lines: lines.into_iter().map(|(_, line)| line).collect(),
                         legend,
@@ -437,9 +481,122 @@ impl Figure {
     }
 }
 
+/// The consistency figure of one run, or None when its estimator has no covariance (or the
+/// trace predates the columns): per state the error x̂ − x with ±2σ (dashed) and ±3σ (thin) of
+/// the filter's own P; NEES over time with the 95% interval of χ²(4); NIS per reading component
+/// with that of χ²(m)/m; and the autocorrelation of each component of the whitened innovation
+/// L⁻¹ν over lags 1…20 with the ±1.96/√n band of white noise (the Ljung–Box test of
+/// summary.csv sums these).
+fn consistency_panels(trace: &Trace, colour: RGBColor) -> Option<Vec<Panel>> {
+    let has = |c: &str| trace.columns.get(c).is_some_and(|v| v.iter().any(|x| x.is_finite()));
+    if !(has("p11") && has("nees")) {
+        return None;
+    }
+    let t = &trace.columns["t"];
+    let (t0, t1) = (t.first().copied().unwrap_or(0.0), trace.last_t().unwrap_or(0.0));
+    let grey = |level: u8| RGBColor(level, level, level).to_rgba();
+    let flat = |v: f64| vec![(t0, v), (t1, v)];
+    let line = |colour: RGBAColor, width: u32, dashed: bool, points: Vec<(f64, f64)>| Line {
+        colour,
+        width,
+        dashed,
+        points,
+        stopped: false,
+    };
+    let entry = |label: String, glyph: Glyph| LegendEntry { label, glyph };
+    let mut panels = Vec::new();
+    let states = [
+        ("q1", "q1_hat", "p11", "rad"),
+        ("q2", "q2_hat", "p22", "rad"),
+        ("dq1", "dq1_hat", "p33", "rad/s"),
+        ("dq2", "dq2_hat", "p44", "rad/s"),
+    ];
+    for (truth, estimate, var, unit) in states {
+        let (x, xhat, p) = (&trace.columns[truth], &trace.columns[estimate], &trace.columns[var]);
+        let at = |f: &dyn Fn(usize) -> f64| -> Vec<(f64, f64)> {
+            (0..t.len()).map(|k| (t[k], f(k))).filter(|(a, b)| a.is_finite() && b.is_finite()).collect()
+        };
+        let mut lines = Vec::new();
+        for (n, width, dashed) in [(3.0, 1, false), (2.0, 2, true)] {
+            for sign in [1.0, -1.0] {
+                lines.push(line(grey(150), width, dashed, at(&|k| sign * n * p[k].sqrt())));
+            }
+        }
+        lines.push(line(colour.to_rgba(), 1, false, at(&|k| xhat[k] - x[k])));
+        panels.push(Panel {
+            x_desc: "t [s]",
+            y_desc: format!("{estimate} − {truth} [{unit}]"),
+            lines,
+            legend: vec![
+                entry(format!("error {estimate} − {truth}"), Glyph::Line(colour)),
+                entry("±2σ (dashed), ±3σ (thin) of the filter's P".into(), Glyph::Dashed),
+            ],
+        });
+    }
+    let (lo, hi) = chi_square95(4.0);
+    panels.push(Panel {
+        x_desc: "t [s]",
+        y_desc: "NEES".into(),
+        lines: vec![
+            line(colour.to_rgba(), 1, false, trace.points("nees")),
+            line(grey(120), 2, true, flat(lo)),
+            line(grey(120), 2, true, flat(hi)),
+        ],
+        legend: vec![
+            entry("NEES (x̂ − x)ᵀ P⁻¹ (x̂ − x)".into(), Glyph::Line(colour)),
+            entry(format!("95% of χ²(4): {}–{}", format_tick(lo), format_tick(hi)), Glyph::Dashed),
+        ],
+    });
+    let m = (1..=4).filter(|i| trace.columns.contains_key(["w1", "w2", "w3", "w4"][i - 1])).count().max(1);
+    let (lo, hi) = chi_square95(m as f64);
+    let (lo, hi) = (lo / m as f64, hi / m as f64);
+    panels.push(Panel {
+        x_desc: "t [s]",
+        y_desc: "NIS / m".into(),
+        lines: vec![
+            line(colour.to_rgba(), 1, false, if has("nis") { trace.points("nis") } else { Vec::new() }),
+            line(grey(120), 2, true, flat(lo)),
+            line(grey(120), 2, true, flat(hi)),
+        ],
+        legend: vec![
+            entry(format!("NIS per component (m = {m})"), Glyph::Line(colour)),
+            entry(format!("95% of χ²({m})/{m}: {}–{}", format_tick(lo), format_tick(hi)), Glyph::Dashed),
+        ],
+    });
+    let mut lines = Vec::new();
+    let mut legend = Vec::new();
+    let mut n_min = usize::MAX;
+    for (j, name) in ["w1", "w2", "w3", "w4"].iter().enumerate().filter(|(_, c)| has(c)) {
+        let w: Vec<f64> = trace.columns[name].iter().copied().filter(|v| v.is_finite()).collect();
+        n_min = n_min.min(w.len());
+        let r = autocorrelation(&w, LJUNG_BOX_LAGS);
+        let c = PALETTE[j % PALETTE.len()];
+        lines.push(line(
+            c.to_rgba(),
+            2,
+            false,
+            r.iter().enumerate().map(|(k, r)| ((k + 1) as f64, *r)).collect(),
+        ));
+        legend.push(entry(format!("component {} of L⁻¹ν", j + 1), Glyph::Line(c)));
+    }
+    if n_min != usize::MAX && n_min > 0 {
+        let band = Z_975 / (n_min as f64).sqrt();
+        let edge = vec![(1.0, band), (LJUNG_BOX_LAGS as f64, band)];
+        let low = vec![(1.0, -band), (LJUNG_BOX_LAGS as f64, -band)];
+        lines.push(line(grey(120), 2, true, edge));
+        lines.push(line(grey(120), 2, true, low));
+        legend.push(entry(format!("±1.96/√n = ±{} (white noise, 95%)", format_tick(band)), Glyph::Dashed));
+    }
+    panels
+        .push(Panel { x_desc: "lag [periods]", y_desc: "autocorrelation of L⁻¹ν".into(), lines, legend });
+    Some(panels)
+}
+
 /// One chart of a figure.
 #[derive(Debug)]
 struct Panel {
+    /// Name of the x axis (`t [s]`, or `lag` for an autocorrelation).
+    x_desc: &'static str,
     y_desc: String,
     /// The lines, in drawing order.
     lines: Vec<Line>,
@@ -476,6 +633,115 @@ enum Glyph {
     Dashed,
     /// Text only.
     None,
+}
+
+/// The columns the figures of a `replay` trace read (docs/replay.md).
+const REPLAY_COLUMNS: [&str; 9] = ["t", "q1_hat", "q2_hat", "dq1_hat", "dq2_hat", "q1", "q2", "dq1", "dq2"];
+
+/// The most points a line of a `replay` figure has: a longer line is decimated
+/// ([`decimate`]), so a figure's size is bounded whatever the log's length.
+const MAX_LINE_POINTS: usize = 2000;
+
+/// Reads every `DIR/traces/log{N}_{estimator}.csv` that `replay --traces` wrote and writes,
+/// per log N, the state figures of `run` (Figs. 2–5: each estimator's estimate, bold, and the
+/// log's true state, thin, where it has one; no reference) into
+/// `DIR/figures/log{N}_fig2_q1.svg` … `_fig5_dq2.svg`, every line decimated to at most
+/// [`MAX_LINE_POINTS`] points. Returns the paths written.
+///
+/// # Errors
+/// As [`plot_traces`]: a folder or file that cannot be read or written, a file name that is
+/// not `log{N}_{estimator}.csv`, or a malformed CSV, named.
+pub(crate) fn plot_replay(dir: &Path) -> Result<Vec<PathBuf>> {
+    let traces_dir = dir.join("traces");
+    let files = trace_csvs(&traces_dir)?;
+    let mut groups: BTreeMap<u64, Vec<Trace>> = BTreeMap::new();
+    for path in &files {
+        let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or_default();
+        let parsed = stem.strip_prefix("log").and_then(|rest| {
+            let (n, estimator) = rest.split_once('_')?;
+            if n.is_empty() || !n.bytes().all(|b| b.is_ascii_digit()) || estimator.is_empty() {
+                return None;
+            }
+            Some((n.parse::<u64>().ok()?, estimator.to_owned()))
+        });
+        let Some((log, estimator)) = parsed else {
+            return Err(Error::Usage(format!(
+                "{}: file name does not match log{{N}}_{{estimator}}.csv",
+                path.display()
+            )));
+        };
+        let columns = read_columns(path, &REPLAY_COLUMNS)?;
+        groups.entry(log).or_default().push(Trace { estimator, columns, stop: None });
+    }
+    for traces in groups.values_mut() {
+        mark_stops(traces);
+    }
+    let estimators: BTreeSet<&str> =
+        groups.values().flatten().map(|trace| trace.estimator.as_str()).collect();
+    let colour_of = |estimator: &str| {
+        let index = estimators.iter().position(|e| *e == estimator).unwrap_or(0);
+        PALETTE[index % PALETTE.len()]
+    };
+    let figures_dir = dir.join("figures");
+    if !groups.is_empty() {
+        fs::create_dir_all(&figures_dir).map_err(|e| Error::io(&figures_dir, e))?;
+    }
+    let mut written = Vec::new();
+    for (log, traces) in &groups {
+        let mut traces: Vec<&Trace> = traces.iter().collect();
+        traces.sort_by(|a, b| a.estimator.cmp(&b.estimator));
+        for figure in FIGURES {
+            let FigureKind::State { truth, estimate, y_desc, .. } = figure.kind else { continue };
+            let figure =
+                Figure { kind: FigureKind::State { truth, estimate, reference: None, y_desc }, ..figure };
+            let path = figures_dir.join(format!("log{log}_{}.svg", figure.suffix));
+            let title = format!("{} (log{log})", figure.title);
+            let mut panels = figure.panels(&traces, &colour_of);
+            let no_truth = traces.iter().all(|t| t.points(truth).is_empty());
+            for panel in &mut panels {
+                for line in &mut panel.lines {
+                    line.points = decimate(&line.points, MAX_LINE_POINTS);
+                }
+                if no_truth && let Some(last) = panel.legend.last_mut() {
+                    last.label = format!("estimate {estimate} (the log has no true {truth})");
+                }
+            }
+            let svg = render_svg(&title, &panels, SINGLE_SIZE)
+                .map_err(|e| Error::io(&path, io::Error::other(format!("drawing failed: {e}"))))?;
+            write_atomically(&path, svg.as_bytes())?;
+            written.push(path);
+        }
+    }
+    Ok(written)
+}
+
+/// At most `max` (≥ 2) of `points`, in their order: a longer line is cut into
+/// ⌈n / (max/2)⌉-point buckets, each giving its lowest and its highest point (in the order they
+/// come), so the line keeps its envelope — a spike survives — with a bounded number of points.
+fn decimate(points: &[(f64, f64)], max: usize) -> Vec<(f64, f64)> {
+    let max = max.max(2);
+    if points.len() <= max {
+        return points.to_vec();
+    }
+    let bucket = points.len().div_ceil(max / 2);
+    let mut out = Vec::with_capacity(max);
+    for chunk in points.chunks(bucket) {
+        let (mut lo, mut hi) = (0, 0);
+        for (i, p) in chunk.iter().enumerate() {
+            if p.1 < chunk[lo].1 {
+                lo = i;
+            }
+            if p.1 > chunk[hi].1 {
+                hi = i;
+            }
+        }
+        let (a, b) = if lo <= hi { (lo, hi) } else { (hi, lo) };
+        out.push(chunk[a]);
+        if b != a {
+            out.push(chunk[b]);
+        }
+    }
+    out
 }
 
 /// Draws `panels` stacked under `title` into an SVG string.
@@ -516,7 +782,7 @@ fn draw_panel(
         .build_cartesian_2d(x_range.clone(), y_range.clone())?;
     chart
         .configure_mesh()
-        .x_desc("t [s]")
+        .x_desc(panel.x_desc)
         .y_desc(panel.y_desc.as_str())
         .axis_desc_style(("sans-serif", 18))
         .label_style(("sans-serif", 14))
@@ -855,5 +1121,76 @@ mod tests {
         for bad in ["ekf", "ekf_seed", "ekf_seedx", "_seed1", "cell2__seed1"] {
             assert!(parse_trace_name(bad).is_none(), "{bad}");
         }
+    }
+
+    /// A `replay` trace of `rows` rows (t = k·1 ms, a sine estimate, the truth beside it).
+    fn replay_trace_csv(rows: usize) -> String {
+        let mut s =
+            String::from("t,q1_hat,q2_hat,dq1_hat,dq2_hat,p11,p22,p33,p44,nis,robust,q1,q2,dq1,dq2\n");
+        for k in 1..=rows {
+            let t = k as f64 * 1e-3;
+            let (a, b) = ((t * 3.0).sin(), (t * 2.0).cos());
+            let _ = writeln!(
+                s,
+                "{t},{a},{b},{},{},1e-4,1e-4,1e-3,1e-3,0.9,0,{},{},{},{}",
+                3.0 * b,
+                -2.0 * a,
+                a + 0.01,
+                b,
+                3.0 * b,
+                -2.0 * a
+            );
+        }
+        s
+    }
+
+    /// The points of every `<polyline>` of an SVG.
+    fn polyline_points(svg: &str) -> Vec<usize> {
+        svg.split("<polyline")
+            .skip(1)
+            .map(|p| {
+                let points = p.split("points=\"").nth(1).and_then(|r| r.split('"').next()).unwrap_or("");
+                points.split_whitespace().count()
+            })
+            .collect()
+    }
+
+    /// A figure of a 10⁵-row log is bounded: each line at most [`MAX_LINE_POINTS`] points,
+    /// the file no larger than a figure of a log a tenth as long allows (within 10 %), where
+    /// the same lines undecimated would be 10⁵ points each.
+    #[test]
+    fn a_long_log_figure_has_a_bounded_size() {
+        let size_of = |rows: usize| {
+            let dir = temp_dir(&format!("replay-{rows}"));
+            fs::write(dir.join("traces/log0_ekf.csv"), replay_trace_csv(rows)).unwrap();
+            fs::write(dir.join("traces/log0_arekf.csv"), replay_trace_csv(rows)).unwrap();
+            let written = plot_replay(&dir).unwrap();
+            assert_eq!(svg_names(&dir).len(), 4, "{rows} rows: {written:?}");
+            let svg = fs::read_to_string(dir.join("figures/log0_fig2_q1.svg")).unwrap();
+            let lines = polyline_points(&svg);
+            assert!(lines.len() >= 4, "{rows} rows: {} polylines", lines.len());
+            assert!(lines.iter().all(|&n| n <= MAX_LINE_POINTS), "{rows} rows: {lines:?}");
+            let _ = fs::remove_dir_all(&dir);
+            (svg.len(), lines.into_iter().max().unwrap_or(0))
+        };
+        let (short, short_points) = size_of(10_000);
+        let (long, long_points) = size_of(100_000);
+        assert!(short_points > MAX_LINE_POINTS / 2, "the 10⁴-row line has only {short_points} points");
+        assert!(long_points <= MAX_LINE_POINTS, "{long_points}");
+        assert!(long as f64 <= 1.1 * short as f64, "10⁵ rows: {long} bytes, 10⁴ rows: {short} bytes");
+        assert!(long < 400_000, "10⁵ rows: {long} bytes");
+    }
+
+    /// Decimation keeps a line's envelope: a one-sample spike in a long flat line survives,
+    /// and the points stay in time order.
+    #[test]
+    fn decimation_keeps_a_spike_and_the_order() {
+        let mut points: Vec<(f64, f64)> = (0..50_000).map(|k| (k as f64, 0.0)).collect();
+        points[31_337].1 = 5.0;
+        let d = decimate(&points, 1000);
+        assert!(d.len() <= 1000, "{}", d.len());
+        assert!(d.contains(&(31_337.0, 5.0)), "the spike was lost");
+        assert!(d.windows(2).all(|w| w[0].0 < w[1].0), "out of order");
+        assert_eq!(decimate(&points[..10], 1000), points[..10].to_vec());
     }
 }

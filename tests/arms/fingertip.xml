@@ -1,0 +1,24 @@
+<!-- Table I with a welded end-effector body (0.1 kg) at the tip of link 2. -->
+<mujoco model="fingertip">
+  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
+  <option timestep="0.001" integrator="RK4" gravity="0 0 -9.81">
+    <flag contact="disable"/>
+  </option>
+  <worldbody>
+    <body name="link1">
+      <joint name="q1" type="hinge" axis="0 -1 0"/>
+      <inertial pos="0.25 0 0" mass="1.0" diaginertia="0.25 0.25 0.25"/>
+      <body name="link2" pos="0.5 0 0">
+        <joint name="q2" type="hinge" axis="0 -1 0"/>
+        <inertial pos="0.25 0 0" mass="1.0" diaginertia="0.25 0.25 0.25"/>
+        <body name="fingertip" pos="0.5 0 0">
+          <inertial pos="0 0 0" mass="0.1" diaginertia="0.001 0.001 0.001"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor name="u1" joint="q1"/>
+    <motor name="u2" joint="q2"/>
+  </actuator>
+</mujoco>

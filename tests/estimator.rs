@@ -52,6 +52,12 @@ mod jacobian;
 /// Jacobians, and what d̂ and m̂2 converge to.
 mod mismatch;
 
+/// MuJoCo as the nominal model (docs/nominal-model.md): one Euler step of the Table I file
+/// equals the analytic semi-implicit step to round-off, its forward-difference F the analytic
+/// semi-implicit F to the finite-difference error, and the EKF with it the analytic
+/// semi-implicit EKF over a recorded (u, y).
+mod nominal_model;
+
 /// The EKF on a model where it is a plain Kalman filter, against the textbook equations.
 ///
 /// With gravity off (g = 0) and link 2's COM on joint 2 (lc2 = 0) the analytic arm is linear:

@@ -17,6 +17,11 @@ pub enum Discretization {
     Euler,
     /// One classical RK4 step of length Ts; F by the chain rule through the four stages.
     Rk4,
+    /// Semi-implicit (symplectic) Euler, the velocity first and then the position with the new
+    /// velocity: q̇⁺ = q̇ + Ts·q̈(x, u), q⁺ = q + Ts·q̇⁺ (MuJoCo's `Euler` integrator on a
+    /// model without damping; docs/nominal-model.md). Scenario value `semi-implicit`.
+    #[serde(rename = "semi-implicit")]
+    SemiImplicit,
 }
 
 /// The filters' discrete-time process model x⁺ = f(x, u) (the paper's eq. 8 without noise).
@@ -54,6 +59,7 @@ impl ProcessModel {
         match self.discretization {
             Discretization::Euler => x + self.params.state_derivative(x, u) * h,
             Discretization::Rk4 => self.params.rk4_step(x, u, h),
+            Discretization::SemiImplicit => semi_implicit_state(x, &self.params.state_derivative(x, u), h),
         }
     }
 
@@ -62,7 +68,8 @@ impl ProcessModel {
     /// the q–q and q̇–q̇ blocks, s in the q–q̇ block, 1/s in the q̇–q block).
     ///
     /// The Jacobian is the hand-derived [`ArmParams::state_jacobian`] A(x) = ∂a/∂x, pushed
-    /// through the discretization: Euler `F = I + Ts·A(x)`; RK4 by the chain rule through the
+    /// through the discretization: Euler `F = I + Ts·A(x)`; semi-implicit Euler as
+    /// [`discretize`] says; RK4 by the chain rule through the
     /// stages, `Kᵢ = A(xᵢ) (I + cᵢ Ts Kᵢ₋₁)`, `F = I + Ts/6 (K₁ + 2K₂ + 2K₃ + K₄)`. No heap
     /// allocation. The RK4 state is computed exactly as [`ArmParams::rk4_step`] does, so it
     /// equals that function bit for bit.
@@ -85,7 +92,12 @@ impl ProcessModel {
 /// augmented filters' (N = 6, 7) share it. Euler: x⁺ = x + h a(x), F = I + h A(x). RK4: the
 /// classical four stages, F by the chain rule through them, `Kᵢ = A(xᵢ) (I + cᵢ h Kᵢ₋₁)`,
 /// `F = I + h/6 (K₁ + 2K₂ + 2K₃ + K₄)`; the state is computed exactly as
-/// [`ArmParams::rk4_step`](crate::arm::ArmParams::rk4_step) does. No heap.
+/// [`ArmParams::rk4_step`](crate::arm::ArmParams::rk4_step) does. Semi-implicit Euler (the
+/// state laid out as the arm's (q, q̇) first, entries 0–1 the positions whose derivative is
+/// entries 2–3, any appended entries stepped by explicit Euler): q̇⁺ = q̇ + h q̈, q⁺ = q + h q̇⁺,
+/// so F's velocity rows (and those of the appended entries) are explicit Euler's, I + h A, and
+/// its position rows are Eq + h (I + h A)_velocity rows; in blocks for the arm
+/// `F = [[I + h² ∂q̈/∂q, h (I + h ∂q̈/∂q̇)], [h ∂q̈/∂q, I + h ∂q̈/∂q̇]]`. No heap.
 #[inline(always)]
 pub fn discretize<const N: usize>(
     how: Discretization,
@@ -114,7 +126,35 @@ pub fn discretize<const N: usize>(
             let f = eye + (j1 + (j2 + j3) * 2.0 + j4) * (h / 6.0);
             (xn, f)
         }
+        Discretization::SemiImplicit => {
+            let (xdot, a) = a_and_jacobian(x);
+            let mut f = eye + a * h;
+            for i in 0..2 {
+                let velocity_row = f.row(2 + i) * h;
+                let mut row = f.row_mut(i);
+                row.copy_from(&velocity_row);
+                row[i] += 1.0;
+            }
+            (semi_implicit_state(x, &xdot, h), f)
+        }
     }
+}
+
+/// The semi-implicit Euler state x⁺ from x and its derivative `xdot` = a(x, u): every entry
+/// x + h·ẋ (the velocities q̇⁺ first), then the positions (entries 0–1) again as q + h·q̇⁺ with
+/// the new velocities (entries 2–3), in MuJoCo's operation order (`mj_Euler`: qvel += h qacc,
+/// then `mj_integratePos`: qpos += h qvel).
+#[inline(always)]
+fn semi_implicit_state<const N: usize>(
+    x: &SVector<f64, N>,
+    xdot: &SVector<f64, N>,
+    h: f64,
+) -> SVector<f64, N> {
+    let mut xn = x + xdot * h;
+    for i in 0..2 {
+        xn[i] = x[i] + xn[2 + i] * h;
+    }
+    xn
 }
 
 /// The discretized process model over N states with its Jacobian: what the EKF time update

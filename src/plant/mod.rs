@@ -9,6 +9,7 @@ mod extract;
 mod factory;
 mod frames;
 pub(crate) mod mujoco;
+mod nominal;
 
 pub use analytic::{AnalyticPlant, Scheme};
 pub use extract::{ArmExtract, JointChoice};
@@ -17,6 +18,7 @@ pub use frames::{ModelParams, conventions, unmodelled, unmodelled_for};
 pub use mujoco::{
     BUILTIN_MODEL, BUILTIN_MODELS, Integrator, MujocoPlant, REALISTIC_MODEL, builtin_model, unneeded_stages,
 };
+pub use nominal::{MujocoProcess, NOMINAL_FD_EPSILON};
 
 use crate::arm::ArmParams;
 use crate::math::{Mat4, State, Vec2};

@@ -47,7 +47,7 @@ pub enum Integrator {
 }
 
 impl Integrator {
-    fn to_mujoco(self) -> mjtIntegrator {
+    pub(super) fn to_mujoco(self) -> mjtIntegrator {
         match self {
             Self::Euler => mjtIntegrator::mjINT_EULER,
             Self::Rk4 => mjtIntegrator::mjINT_RK4,
@@ -222,63 +222,14 @@ impl MujocoPlant {
     /// # Errors
     /// [`Error::Scenario`] for an override that is not finite or out of range.
     pub fn new_for(
-        mut model: MjModel,
+        model: MjModel,
         choice: &JointChoice,
         overrides: &PlantOverrides,
         timestep: Option<f64>,
         integrator: Option<Integrator>,
         substeps: usize,
     ) -> Result<Self> {
-        overrides.validate("plant")?;
-        if let Some(dt) = timestep {
-            if !(dt.is_finite() && dt > 0.0) {
-                return Err(Error::scenario("plant.timestep", format!("{dt} is not allowed: must be > 0")));
-            }
-            model.opt_mut().timestep = dt;
-        }
-        if let Some(i) = integrator {
-            model.opt_mut().integrator = i.to_mujoco() as i32;
-        }
-        let arm = ArmMap::of(&model, choice)
-            .map_err(|message| Error::Model { source_name: "model".into(), message })?;
-        let per_link =
-            [(overrides.m1, overrides.i1, overrides.lc1), (overrides.m2, overrides.i2, overrides.lc2)];
-        if per_link.iter().any(|(m, i, lc)| m.is_some() || i.is_some() || lc.is_some()) {
-            if in_table_i_frames(&model) {
-                let body =
-                    [model.jnt_bodyid()[arm.joint[0]] as usize, model.jnt_bodyid()[arm.joint[1]] as usize];
-                for (b, (m, i, lc)) in body.into_iter().zip(per_link) {
-                    if let Some(m) = m {
-                        model.body_mass_mut()[b] = m;
-                    }
-                    if let Some(i) = i {
-                        // Planar motion about the hinge axis (body y) sees only the y component;
-                        // all three are set so the inertia stays valid (triangle inequality).
-                        model.body_inertia_mut()[b] = [i; 3];
-                    }
-                    if let Some(lc) = lc {
-                        model.body_ipos_mut()[b][0] = lc;
-                    }
-                }
-            } else {
-                override_links_in_own_frames(&mut model, choice, &per_link)?;
-            }
-        }
-        if let Some((payload, offset)) = overrides.payload_at() {
-            add_payload_to_model(&mut model, choice, payload, offset)?;
-        }
-        for (j, dof) in arm.dof.into_iter().enumerate() {
-            if let Some(v) = overrides.damping {
-                model.dof_damping_mut()[dof] = v.joints()[j];
-            }
-            if let Some(v) = overrides.frictionloss {
-                model.dof_frictionloss_mut()[dof] = v.joints()[j];
-            }
-            if let Some(v) = overrides.armature {
-                model.dof_armature_mut()[dof] = v.joints()[j];
-            }
-        }
-        model.opt_mut().disableflags |= unneeded_stages(&model);
+        let (model, arm) = configure_model(model, choice, overrides, timestep, integrator, "plant")?;
         let mut data = MjData::new(Box::new(model));
         data.set_const();
         data.forward();
@@ -417,6 +368,77 @@ impl MujocoPlant {
     }
 }
 
+/// The plant's preparation of a loaded model, shared by the true plant and the MuJoCo nominal
+/// model ([`super::MujocoProcess`]): checks and applies the parameter `overrides` (`prefix` in
+/// the error keys), sets the `timestep` (s) and `integrator` when given, and switches off the
+/// pipeline stages the model does not need ([`unneeded_stages`]). Returns the model and where
+/// the arm is in it.
+///
+/// # Errors
+/// [`Error::Scenario`] for an override that is not finite or out of range, [`Error::Model`]
+/// when the model is not the two-link arm.
+pub(crate) fn configure_model(
+    mut model: MjModel,
+    choice: &JointChoice,
+    overrides: &PlantOverrides,
+    timestep: Option<f64>,
+    integrator: Option<Integrator>,
+    prefix: &str,
+) -> Result<(MjModel, ArmMap)> {
+    overrides.validate(prefix)?;
+    if let Some(dt) = timestep {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(Error::scenario(
+                format!("{prefix}.timestep"),
+                format!("{dt} is not allowed: must be > 0"),
+            ));
+        }
+        model.opt_mut().timestep = dt;
+    }
+    if let Some(i) = integrator {
+        model.opt_mut().integrator = i.to_mujoco() as i32;
+    }
+    let arm = ArmMap::of(&model, choice)
+        .map_err(|message| Error::Model { source_name: "model".into(), message })?;
+    let per_link = [(overrides.m1, overrides.i1, overrides.lc1), (overrides.m2, overrides.i2, overrides.lc2)];
+    if per_link.iter().any(|(m, i, lc)| m.is_some() || i.is_some() || lc.is_some()) {
+        if in_table_i_frames(&model) {
+            let body = [model.jnt_bodyid()[arm.joint[0]] as usize, model.jnt_bodyid()[arm.joint[1]] as usize];
+            for (b, (m, i, lc)) in body.into_iter().zip(per_link) {
+                if let Some(m) = m {
+                    model.body_mass_mut()[b] = m;
+                }
+                if let Some(i) = i {
+                    // Planar motion about the hinge axis (body y) sees only the y component;
+                    // all three are set so the inertia stays valid (triangle inequality).
+                    model.body_inertia_mut()[b] = [i; 3];
+                }
+                if let Some(lc) = lc {
+                    model.body_ipos_mut()[b][0] = lc;
+                }
+            }
+        } else {
+            override_links_in_own_frames(&mut model, choice, &per_link)?;
+        }
+    }
+    if let Some((payload, offset)) = overrides.payload_at() {
+        add_payload_to_model(&mut model, choice, payload, offset)?;
+    }
+    for (j, dof) in arm.dof.into_iter().enumerate() {
+        if let Some(v) = overrides.damping {
+            model.dof_damping_mut()[dof] = v.joints()[j];
+        }
+        if let Some(v) = overrides.frictionloss {
+            model.dof_frictionloss_mut()[dof] = v.joints()[j];
+        }
+        if let Some(v) = overrides.armature {
+            model.dof_armature_mut()[dof] = v.joints()[j];
+        }
+    }
+    model.opt_mut().disableflags |= unneeded_stages(&model);
+    Ok((model, arm))
+}
+
 impl Plant for MujocoPlant {
     fn set_state(&mut self, x: &State) {
         let arm = self.arm;
@@ -520,7 +542,7 @@ impl Plant for MujocoPlant {
 }
 
 /// Writes the joint torques u and d (N·m) into `data` as [`MujocoPlant::set_torques`] says.
-fn write_torques(arm: &ArmMap, data: &mut MjData<Box<MjModel>>, u: &Vec2, d: &Vec2) {
+pub(super) fn write_torques(arm: &ArmMap, data: &mut MjData<Box<MjModel>>, u: &Vec2, d: &Vec2) {
     match arm.drive {
         Some((actuator, gear)) => {
             for k in 0..2 {
@@ -537,7 +559,7 @@ fn write_torques(arm: &ArmMap, data: &mut MjData<Box<MjModel>>, u: &Vec2, d: &Ve
 }
 
 /// The number of bad-state warnings (qpos, qvel, qacc, ctrl) `data` has counted.
-fn warning_count(data: &MjData<Box<MjModel>>) -> i64 {
+pub(super) fn warning_count(data: &MjData<Box<MjModel>>) -> i64 {
     let w = data.warning();
     [
         mjtWarning::mjWARN_BADQPOS,
@@ -555,7 +577,7 @@ fn warning_count(data: &MjData<Box<MjModel>>) -> i64 {
 /// dry friction, joint limits, contacts or equalities), no state but the arm's (nq = nv = 2,
 /// no activations), plain torque-source actuators (no dynamics, gains, biases, limits or
 /// delays). Any integrator, springs and the model's own frames are fine.
-fn fd_applies(model: &MjModel, arm: &ArmMap) -> bool {
+pub(super) fn fd_applies(model: &MjModel, arm: &ArmMap) -> bool {
     let m = model.ffi();
     let no_constraints = model.opt().disableflags & mjtDisableBit::mjDSBL_CONSTRAINT as i32 != 0;
     let plain = arm.drive.is_none_or(|(a, _)| a.iter().all(|i| torque_sources(model, *i).is_empty()));

@@ -386,13 +386,13 @@ fn extra_estimator_tuning_reads_from_scenario_and_is_validated() {
 }
 
 /// The Jacobian-free state map `ProcessModel::step` (used by the UKF's sigma points) is
-/// bit-identical to the state half of `propagate`, for both discretizations.
+/// bit-identical to the state half of `propagate`, for every discretization.
 #[test]
 #[allow(clippy::float_cmp)] // bit-for-bit equality is the claim
 fn process_step_equals_propagate_state_bit_for_bit() {
     use arekf_bench::estimator::{Discretization, ProcessModel};
     let mut rng = ChaCha8Rng::seed_from_u64(11);
-    for discretization in [Discretization::Euler, Discretization::Rk4] {
+    for discretization in [Discretization::Euler, Discretization::Rk4, Discretization::SemiImplicit] {
         let model = ProcessModel { discretization, ..ProcessModel::default() };
         for _ in 0..200 {
             let x = State::new(

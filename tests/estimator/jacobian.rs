@@ -66,6 +66,47 @@ fn rk4_jacobian_matches_central_differences() {
     assert!(scale > 1e-3, "the test states must exercise the dynamics: max |F − I| = {scale:e}");
 }
 
+/// The semi-implicit Euler process model's Jacobian (velocity rows I + Ts·A, position rows
+/// Eq + Ts·(velocity rows): the Ts² ∂q̈/∂q block included) equals central finite differences
+/// of q̇⁺ = q̇ + Ts q̈, q⁺ = q + Ts q̇⁺ to 1e-8 at 500 random states and torques. A missing Ts²
+/// term would be off by Ts²·|∂q̈/∂q| ≈ 1e-3 here, a wrong sign by twice that.
+#[test]
+fn semi_implicit_jacobian_matches_central_differences() {
+    let (worst, scale) = worst_error(Discretization::SemiImplicit, 14);
+    assert!(worst < TOL, "max |F − F_fd| = {worst:e} (max |F − I| = {scale:e})");
+    assert!(scale > 1e-3, "the test states must exercise the dynamics: max |F − I| = {scale:e}");
+}
+
+/// The semi-implicit state is the velocity first, then the position with the new velocity,
+/// written out from the arm's accelerations (bit for bit), and its Jacobian differs from
+/// explicit Euler's only in the position rows, by Ts times the velocity rows of F − I.
+#[test]
+#[allow(clippy::float_cmp)] // bit-for-bit equality is the fact under test
+fn semi_implicit_state_is_velocity_first_then_position() {
+    let model = ProcessModel { discretization: Discretization::SemiImplicit, ..ProcessModel::default() };
+    let euler = ProcessModel { discretization: Discretization::Euler, ..ProcessModel::default() };
+    let mut rng = ChaCha8Rng::seed_from_u64(15);
+    for _ in 0..200 {
+        let x = random_state(&mut rng);
+        let u = Vec2::new(rng.random_range(-20.0..20.0), rng.random_range(-20.0..20.0));
+        let h = model.ts;
+        let a = model.params.forward_dynamics(&Vec2::new(x[0], x[1]), &Vec2::new(x[2], x[3]), &u);
+        let (w1, w2) = (x[2] + a[0] * h, x[3] + a[1] * h);
+        let want = State::new(x[0] + w1 * h, x[1] + w2 * h, w1, w2);
+        let (xs, fs) = model.propagate(&x, &u);
+        assert_eq!(xs, want, "at {x:?}");
+        let (_, fe) = euler.propagate(&x, &u);
+        let mut expect = fe;
+        for i in 0..2 {
+            for j in 0..4 {
+                let velocity_row = fe[(2 + i, j)] - if j == 2 + i { 1.0 } else { 0.0 };
+                expect[(i, j)] = fe[(i, j)] + h * velocity_row;
+            }
+        }
+        assert!((fs - expect).abs().max() < 1e-15, "F at {x:?}: {fs} vs {expect}");
+    }
+}
+
 /// The RK4 process model's state is exactly `ArmParams::rk4_step` over Ts (bit for bit), and
 /// the Euler one is exactly x + Ts·ẋ.
 #[test]

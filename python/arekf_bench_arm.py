@@ -190,7 +190,11 @@ class ArmModel:
             k3 = self.derivative(x + k2 * (0.5 * h), u)
             k4 = self.derivative(x + k3 * h, u)
             return x + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0)
-        return x + self.derivative(x, u) * h
+        xn = x + self.derivative(x, u) * h
+        if self.discretization == "semi-implicit":
+            # The velocity first, then the position with the new velocity (MuJoCo's Euler).
+            xn[:2] = x[:2] + xn[2:] * h
+        return xn
 
     def propagate(self, x, u, dt=None):
         x = np.asarray(x, dtype=float).reshape(4)
@@ -206,4 +210,9 @@ class ArmModel:
             j4 = a4 @ (eye + j3 * h)
             return x + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0), eye + (j1 + (j2 + j3) * 2.0 + j4) * (h / 6.0)
         xdot, a = self.derivative_and_jacobian(x, u)
-        return x + xdot * h, eye + a * h
+        xn, f = x + xdot * h, eye + a * h
+        if self.discretization == "semi-implicit":
+            # q+ = q + h qdot+: the position rows are e_i + h (the velocity rows of F).
+            xn[:2] = x[:2] + xn[2:] * h
+            f[:2, :] = eye[:2, :] + f[2:, :] * h
+        return xn, f

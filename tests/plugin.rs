@@ -345,7 +345,11 @@ fn python_arm_model_matches_the_rust_model_to_round_off() {
             (0.02, -0.03, -1.2, [0.1, -0.4], [1.0, -1.0]),
         ),
     ];
-    for (disc, name) in [(Discretization::Euler, "euler"), (Discretization::Rk4, "rk4")] {
+    for (disc, name) in [
+        (Discretization::Euler, "euler"),
+        (Discretization::Rk4, "rk4"),
+        (Discretization::SemiImplicit, "semi-implicit"),
+    ] {
         for (keys, (lc1_perp, lc2_perp, gravity_angle, offset, sign)) in frames {
             let mut params = arekf_bench::ArmParams::table_i();
             params.m2 = 1.5;

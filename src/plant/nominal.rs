@@ -12,6 +12,7 @@ use super::{JointChoice, PlantOverrides};
 use crate::estimator::Propagate;
 use crate::math::{Mat4, State, Vec2};
 use crate::{Error, Result};
+use mujoco_rs::mujoco_c::mjtState;
 use mujoco_rs::prelude::{MjData, MjModel};
 use std::cell::RefCell;
 
@@ -19,23 +20,36 @@ use std::cell::RefCell;
 /// (rad, rad/s): ε = 1e-6, as the MuJoCo MPC estimators use.
 pub const NOMINAL_FD_EPSILON: f64 = 1e-6;
 
-/// The scratch data one propagation steps, and where the arm is in it.
+/// What a step reads of the data and the reset restores: MuJoCo's whole integration state
+/// (time, qpos, qvel, act, warm start, ctrl, applied forces, equality flags, mocap, user data,
+/// plugin state) except the actuator history, which a model the nominal model accepts has
+/// none (no delays) and whose `mj_setState` path would copy the buffer on the heap.
+const RESET_SPEC: u32 = mjtState::mjSTATE_INTEGRATION as u32 & !(mjtState::mjSTATE_HISTORY as u32);
+
+/// The scratch data one propagation steps, where the arm is in it, and the data's integration
+/// state just after `mj_resetData` (what every step starts from).
 #[derive(Debug, Clone)]
 struct Scratch {
     data: MjData<Box<MjModel>>,
     arm: ArmMap,
+    initial: Box<[f64]>,
 }
 
 impl Scratch {
-    /// One MuJoCo step from a fully reset data (`mj_resetData`: time 0, warm start, activations,
-    /// controls and applied forces cleared, warnings zeroed) at (q, q̇) = `x` with the torque `u`
-    /// written as the plant writes it (ctrl = u / gear, or `qfrc_applied` when actuation is
-    /// bypassed): x⁺, or None when MuJoCo could not integrate the state (it counted a bad-state
-    /// warning and reset its data).
+    /// One MuJoCo step from a reset data at (q, q̇) = `x` with the torque `u` written as the
+    /// plant writes it (ctrl = u / gear, or `qfrc_applied` when actuation is bypassed): x⁺, or
+    /// None when MuJoCo could not integrate the state (it counted a bad-state warning).
+    ///
+    /// The reset writes back the integration state `mj_resetData` leaves ([`RESET_SPEC`]:
+    /// time 0, zero warm start, activations, controls and applied forces) with `mj_setState`;
+    /// the warning counters stay 0 because a failed step resets the data fully. That is what
+    /// `mj_resetData` does for everything a step reads, without its memset of the whole arena
+    /// (95% of a propagation's instructions when it was used: docs/nominal-model.md).
     #[inline]
     fn step(&mut self, x: &State, u: &Vec2) -> Option<State> {
         let (data, arm) = (&mut self.data, self.arm);
-        data.reset();
+        // The length is the model's state size by construction, so this cannot fail.
+        let _ = data.set_state(&self.initial, RESET_SPEC);
         for k in 0..2 {
             data.qpos_mut()[arm.qpos[k]] = x[k];
             data.qvel_mut()[arm.dof[k]] = x[2 + k];
@@ -43,6 +57,7 @@ impl Scratch {
         write_torques(&arm, data, u, &Vec2::zeros());
         data.step();
         if warning_count(data) != 0 {
+            data.reset();
             return None;
         }
         let (q, v) = (data.qpos(), data.qvel());
@@ -73,8 +88,8 @@ impl Scratch {
 /// construction).
 ///
 /// Each value owns its scratch `MjData` (a copy of the model with it): the plant's data is
-/// never touched, and every step starts from a fully reset data, so x⁺ depends on (x, u)
-/// alone. [`Propagate::propagate_n`] takes `&self`; the scratch is behind a [`RefCell`]
+/// never touched, and every step starts from the integration state of a freshly reset data
+/// (time, warm start, activations, controls, applied forces), so x⁺ depends on (x, u) alone. [`Propagate::propagate_n`] takes `&self`; the scratch is behind a [`RefCell`]
 /// (the value is `Send`, not `Sync`, as an [`Estimator`](crate::estimator::Estimator) must be;
 /// the `&mut self` methods reach it without a run-time borrow).
 #[derive(Debug, Clone)]
@@ -125,7 +140,9 @@ impl MujocoProcess {
         }
         let mut data = MjData::new(Box::new(model));
         data.set_const();
-        Ok(Self { scratch: RefCell::new(Scratch { data, arm }), ts, integrator })
+        data.reset();
+        let initial = data.state(RESET_SPEC);
+        Ok(Self { scratch: RefCell::new(Scratch { data, arm, initial }), ts, integrator })
     }
 
     /// The period Ts one propagation covers, s (the model's timestep).

@@ -46,7 +46,7 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct EstimatorSection {
-    /// Discretization of the process model: `euler` (default) or `rk4`.
+    /// Discretization of the process model: `euler` (default), `rk4` or `semi-implicit`.
     pub discretization: Discretization,
     /// Initial estimate error: x̂_0 = x(0) + x0_error.
     pub x0_error: [f64; 4],

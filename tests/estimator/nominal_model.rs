@@ -148,6 +148,10 @@ fn mujoco_process_steps_depend_on_x_and_u_alone() {
     assert_eq!((State::from(xn), Mat4::from_column_slice(&f)), first);
     let err = mj.propagate_into(&[0.0; 3], &[0.0; 2], &mut xn, &mut f).unwrap_err().to_string();
     assert_eq!(err, "MujocoProcess::propagate_into: x has 3 entries, expected 4");
+    // A state MuJoCo cannot integrate gives NaN, and the next step is as if it never was.
+    let (x, f) = mj.propagate_arm(&State::new(f64::NAN, 0.0, 0.0, 0.0), &s[0].1);
+    assert!(x.iter().chain(f.iter()).all(|v| v.is_nan()), "a bad state must give NaN");
+    assert_eq!(mj.propagate_arm(&s[0].0, &s[0].1), first);
     let (x, f) = mj.propagate_n(&s[0].0, &s[0].1, 0.001);
     assert!(x.iter().chain(f.iter()).all(|v| v.is_nan()), "h ≠ Ts must be refused");
     fn send<T: Send>(_: &T) {}

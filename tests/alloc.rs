@@ -195,3 +195,36 @@ fn closed_loop_steps_with_the_finite_difference_bound_do_not_allocate() {
     assert!(m.steps > 100 && m.bound.iter().all(|v| v.is_finite()), "{m:?}");
     assert_eq!(n, 0, "{n} heap allocations in {} closed-loop steps with the fd bound", m.steps);
 }
+
+/// The MuJoCo nominal model's propagation (one `mj_step`, the forward-difference Jacobian's
+/// four more, through `&mut` and through `Propagate<4>`) allocates nothing once built, a failed
+/// step (a state MuJoCo cannot integrate, and the full reset after it) included.
+#[test]
+fn mujoco_nominal_propagation_does_not_allocate() {
+    use arekf_bench::estimator::Propagate;
+    use arekf_bench::plant::{Integrator, JointChoice, MujocoProcess};
+    let model = arekf_bench::MujocoPlant::load_model(None).unwrap();
+    let mut m = MujocoProcess::new(
+        model,
+        &JointChoice::Auto,
+        &arekf_bench::PlantOverrides::default(),
+        0.005,
+        Integrator::Euler,
+    )
+    .unwrap();
+    let u = Vec2::new(9.0, 3.0);
+    let _ = m.propagate_arm(&State::new(0.3, -0.4, 0.5, -0.2), &u);
+    let mut sum = 0.0;
+    let n = allocations_in(|| {
+        for k in 0..100 {
+            let x = State::new(0.3 + 0.01 * f64::from(k), -0.4, 0.5, -0.2);
+            let (xn, f) = m.propagate_arm(&x, &u);
+            let (yn, g) = m.propagate_n(&x, &u, 0.005);
+            sum += xn[0] + f[(0, 2)] + yn[1] + g[(1, 3)];
+        }
+        let (xn, _) = m.propagate_arm(&State::new(f64::NAN, 0.0, 0.0, 0.0), &u);
+        assert!(xn[0].is_nan());
+    });
+    assert!(sum.is_finite());
+    assert_eq!(n, 0, "{n} heap allocations in 201 nominal-model propagations");
+}

@@ -203,6 +203,9 @@ fn every_documented_key_is_accepted_by_set_and_lands_in_its_field() {
         ("controller.torque_limit=20", |s| s.controller.torque_limit == Some(20.0)),
         ("controller.feedback=truth", |s| s.controller.feedback == Feedback::Truth),
         ("estimator.discretization=rk4", |s| s.estimator.discretization == Discretization::Rk4),
+        ("estimator.discretization=semi-implicit", |s| {
+            s.estimator.discretization == Discretization::SemiImplicit
+        }),
         ("estimator.x0_error=[0.1, 0, 0, 0]", |s| s.estimator.x0_error == [0.1, 0.0, 0.0, 0.0]),
         ("estimator.p0=1e-3", |s| s.estimator.p0 == Variance::Scalar(1e-3)),
         ("estimator.arekf.rho=0.9", |s| tuned::<ArekfConfig>(s, "arekf").rho == 0.9),

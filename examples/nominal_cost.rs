@@ -32,7 +32,8 @@ fn propagate_analytic(model: &ProcessModel, x: &State, u: &Vec2) -> (State, Mat4
 
 fn main() -> arekf_bench::Result<()> {
     let args: Vec<String> = std::env::args().collect();
-    let usage = || arekf_bench::Error::Usage("usage: nominal_cost mujoco|rk4|euler|semi-implicit COUNT".into());
+    let usage =
+        || arekf_bench::Error::Usage("usage: nominal_cost mujoco|rk4|euler|semi-implicit COUNT".into());
     let kind = args.get(1).ok_or_else(usage)?.as_str();
     let count: usize = args.get(2).and_then(|s| s.parse().ok()).ok_or_else(usage)?;
     let analytic = |discretization| ProcessModel { discretization, ..ProcessModel::default() };
@@ -42,8 +43,13 @@ fn main() -> arekf_bench::Result<()> {
     match kind {
         "mujoco" => {
             let model = MujocoPlant::load_model(None)?;
-            let mut m =
-                MujocoProcess::new(model, &JointChoice::Auto, &PlantOverrides::default(), 0.005, Integrator::Euler)?;
+            let mut m = MujocoProcess::new(
+                model,
+                &JointChoice::Auto,
+                &PlantOverrides::default(),
+                0.005,
+                Integrator::Euler,
+            )?;
             for k in 0..count {
                 x[0] = 0.3 + 1e-4 * k as f64;
                 let (xn, f) = propagate_mujoco(&mut m, black_box(&x), black_box(&u));

@@ -20,9 +20,9 @@ pub mod cli {
     pub use crate::cli::parse_with;
 }
 
-/// The reference trajectory's samples.
+/// The reference trajectory's samples; eq. (26) for n joints on MuJoCo's dynamics.
 pub mod control {
-    pub use crate::control::RefSample;
+    pub use crate::control::{JointGains, JointReference, MujocoSliding, RefSample};
 }
 
 /// The output lock and the `--shard` parser of the long-run engine.
@@ -47,6 +47,11 @@ pub mod output {
         ScoreHeatmap, ci_chart_svg, consistency_svg, interval_chart_svg, score_heatmap_svg,
     };
     pub use crate::output::{Publisher, TIMING_HEADER, summary_header, summary_row, timing_row};
+}
+
+/// The controller's dynamics terms from MuJoCo (D x, C(q, a) b, G) for n hinge joints.
+pub mod plant {
+    pub use crate::plant::dynamics::MujocoDynamics;
 }
 
 /// The plan of a run, a sweep or a suite.

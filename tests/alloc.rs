@@ -195,3 +195,37 @@ fn closed_loop_steps_with_the_finite_difference_bound_do_not_allocate() {
     assert!(m.steps > 100 && m.bound.iter().all(|v| v.is_finite()), "{m:?}");
     assert_eq!(n, 0, "{n} heap allocations in {} closed-loop steps with the fd bound", m.steps);
 }
+
+/// Eq. (26) built from MuJoCo for n joints (`MujocoSliding`: its scratch data and every vector
+/// made at construction) allocates nothing per evaluation: 200 evaluations on Table I and on
+/// the realistic arm (actuator dynamics, friction, limits: all hinges), with `sat` and `sign`.
+#[test]
+fn the_mujoco_built_sliding_law_does_not_allocate() {
+    use arekf_bench::plant::{BUILTIN_MODEL, REALISTIC_MODEL};
+    use arekf_bench::scenario::{ControllerConfig, Switching};
+    use arekf_bench::testing::control::{JointGains, JointReference, MujocoSliding};
+    use arekf_bench::testing::plant::MujocoDynamics;
+    use mujoco_rs::prelude::MjModel;
+    for (name, text) in [("two_link", BUILTIN_MODEL), ("two_link_realistic", REALISTIC_MODEL)] {
+        for switching in [Switching::Sat, Switching::Sign] {
+            let model = MjModel::from_xml_string(text).unwrap();
+            let cfg = ControllerConfig { switching, torque_limit: Some(20.0), ..ControllerConfig::default() };
+            let dynamics = MujocoDynamics::new(&model).unwrap();
+            let mut law = MujocoSliding::new(dynamics, JointGains::uniform(&cfg, 2)).unwrap();
+            let mut u = [0.0; 2];
+            let mut total = 0.0;
+            let n = allocations_in(|| {
+                for k in 0..200 {
+                    let t = k as f64 * 0.005;
+                    let x = [0.3 * t.sin(), -0.2 + t, 1.0 - t, 0.5 * t.cos()];
+                    let (s, c) = t.sin_cos();
+                    let r = JointReference { q: &[s, c], dq: &[c, -s], ddq: &[-s, -c] };
+                    law.control(&x, &r, &mut u);
+                    total += u[0].abs() + u[1].abs();
+                }
+            });
+            assert!(total.is_finite() && total > 0.0, "{name}: the law computed {total}");
+            assert_eq!(n, 0, "{name} {switching:?}: {n} heap allocations in 200 evaluations");
+        }
+    }
+}

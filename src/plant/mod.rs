@@ -5,6 +5,7 @@
 //! [`make_plant`]; [`with_plant`] keeps one MuJoCo plant per worker thread across runs.
 
 mod analytic;
+pub(crate) mod dynamics;
 mod extract;
 mod factory;
 mod frames;

@@ -273,7 +273,7 @@ impl JointGains {
         if !(self.boundary.is_finite() && self.boundary > 0.0) {
             return bad("boundary", self.boundary, "a finite number > 0");
         }
-        if let Some(v) = self.torque_limit.iter().find(|v| !(**v > 0.0)) {
+        if let Some(v) = self.torque_limit.iter().find(|v| v.is_nan() || **v <= 0.0) {
             return bad("torque_limit", *v, "a number > 0 (infinite: no limit)");
         }
         Ok(())

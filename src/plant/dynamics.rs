@@ -14,7 +14,7 @@
 //! velocity passes that give c run with gravity switched off in the evaluator's copy of the
 //! model, so `qfrc_bias` is c itself: the same quantity, without the round-off of G
 //! (≈1e-16 |G| per pass, times |a| |b| / 2 after polarization; measured on Table I at 200
-//! states: 2.3e-14 N·m subtracting G, 1.8e-15 with gravity off).
+//! states: 2.3e-14 N·m subtracting G, 2.2e-15 with gravity off).
 //! Scaling a and b to unit norm first and multiplying back keeps the difference from cancelling
 //! when |b| ≪ |a| (the controller's ζ̇ ≪ q̂̇ near the reference); a = 0 or b = 0 gives exactly 0.
 //!

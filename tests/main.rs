@@ -14,6 +14,7 @@ mod gates;
 mod knobs;
 mod layers;
 mod longrun;
+mod panda;
 mod plant;
 mod plugin;
 mod records;

@@ -15,7 +15,8 @@ pub use extract::{ArmExtract, JointChoice};
 pub use factory::{DEFAULT_TIMESTEP, PlantSpec, make_plant, with_plant};
 pub use frames::{ModelParams, conventions, unmodelled, unmodelled_for};
 pub use mujoco::{
-    BUILTIN_MODEL, BUILTIN_MODELS, Integrator, MujocoPlant, REALISTIC_MODEL, builtin_model, unneeded_stages,
+    BUILTIN_MODEL, BUILTIN_MODELS, Integrator, MujocoPlant, PANDA_MODEL, REALISTIC_MODEL, builtin_model,
+    unneeded_stages,
 };
 
 use crate::arm::ArmParams;

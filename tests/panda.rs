@@ -123,6 +123,7 @@ fn a_changed_inertial_misses_the_fixture() {
 /// `home` keyframe equal, bit for bit, to robosuite's `init_qpos`; and what it removes: no
 /// geom, mesh, material or texture.
 #[test]
+#[allow(clippy::float_cmp)] // every number is read from the file's text: exact is the claim
 fn shipped_panda_keeps_joints_and_motors_and_adds_step_and_home() {
     let model = compile(PANDA_MODEL);
     let raw = model.ffi();

@@ -15,6 +15,7 @@ mod knobs;
 mod layers;
 mod longrun;
 mod mujoco_control;
+mod panda;
 mod plant;
 mod plugin;
 mod records;

@@ -20,23 +20,30 @@ fn main() {
         .filter(|o| o.status.success())
         .map_or("unknown", |o| if o.stdout.is_empty() { "no" } else { "yes" });
     println!("cargo::rustc-env=AREKF_GIT_DIRTY={dirty}");
-    // Re-run on a commit, a checkout or a staged change (the index), in a plain checkout and
-    // in a worktree (where .git is a file naming the real git folder), and on any change to
-    // the sources the binary is built from. The limit: an edit to another tracked file (docs/,
-    // tests/) is seen at the next re-run only.
-    for (arg, files) in [("--git-dir", &["HEAD", "index"][..]), ("--git-common-dir", &["refs/heads"][..])] {
-        let dir = std::process::Command::new("git")
-            .args(["rev-parse", arg])
+    // Re-run on a commit, a checkout or a staged change, in a plain checkout and in a worktree
+    // (where .git is a file naming the real git folder): HEAD and the index of this checkout,
+    // and the branch HEAD names (its loose ref and packed-refs) — not every branch's ref, so a
+    // commit on another branch or in another worktree rebuilds nothing here. Also on any change
+    // to the sources the binary is built from. The limit: an edit to another tracked file
+    // (docs/, tests/) is seen at the next re-run only.
+    let git = |args: &[&str]| {
+        std::process::Command::new("git")
+            .args(args)
             .output()
             .ok()
             .filter(|o| o.status.success())
-            .map(|o| PathBuf::from(String::from_utf8_lossy(&o.stdout).trim()));
-        for f in files {
-            println!(
-                "cargo::rerun-if-changed={}",
-                dir.as_deref().unwrap_or(".git".as_ref()).join(f).display()
-            );
-        }
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    let git_dir = git(&["rev-parse", "--git-dir"]).map_or_else(|| PathBuf::from(".git"), PathBuf::from);
+    let common = git(&["rev-parse", "--git-common-dir"]).map_or_else(|| git_dir.clone(), PathBuf::from);
+    let mut watched = vec![git_dir.join("HEAD"), git_dir.join("index"), common.join("packed-refs")];
+    if let Some(branch) = git(&["symbolic-ref", "-q", "HEAD"]) {
+        watched.push(common.join(branch));
+    }
+    // Only files that exist: Cargo re-runs on every build for a missing one (a packed ref has
+    // no loose file; a new loose ref or packed-refs appears next to a file that is watched).
+    for f in watched.iter().filter(|f| f.exists()) {
+        println!("cargo::rerun-if-changed={}", f.display());
     }
     for path in ["src", "Cargo.toml", "Cargo.lock"] {
         println!("cargo::rerun-if-changed={path}");

@@ -68,6 +68,23 @@ pub struct ArmParams {
     pub sign: [f64; 2],
 }
 
+/// Evaluates `$body` with `$form` a `const bool`: true when `$arm` has Table I's form
+/// ([`ArmParams::is_table_form`]). The public functions test the form once per call this way
+/// and pass it down to the private helpers as their `TABLE` parameter, so a call runs one
+/// form's expressions only (and, in Table I's, only the sines and cosines those use), each
+/// formula still written once.
+macro_rules! in_form {
+    ($arm:ident, $form:ident => $body:expr) => {
+        if $arm.is_table_form() {
+            const $form: bool = true;
+            $body
+        } else {
+            const $form: bool = false;
+            $body
+        }
+    };
+}
+
 impl Default for ArmParams {
     fn default() -> Self {
         Self::table_i()
@@ -117,7 +134,13 @@ impl ArmParams {
     /// from the in-plane horizontal), θ2 and ψ1 + θ2.
     #[inline]
     pub fn trig(&self, q: &Vec2) -> Trig {
-        if self.is_table_form() {
+        in_form!(self, T => self.trig_in::<T>(q))
+    }
+
+    /// [`ArmParams::trig`] in the form `TABLE` (the value of [`ArmParams::is_table_form`]).
+    #[inline(always)]
+    fn trig_in<const TABLE: bool>(&self, q: &Vec2) -> Trig {
+        if TABLE {
             return Trig::new(q);
         }
         let theta = self.link_angles(q);
@@ -158,27 +181,28 @@ impl ArmParams {
     /// ```
     #[inline]
     pub fn mass_matrix(&self, q: &Vec2) -> Mat2 {
-        self.mass_matrix_at(&self.trig(q))
+        in_form!(self, T => self.mass_matrix_in::<T>(&self.trig_in::<T>(q)))
     }
 
     /// [`ArmParams::mass_matrix`] from precomputed sines and cosines ([`ArmParams::trig`]).
     #[inline]
     pub fn mass_matrix_at(&self, t: &Trig) -> Mat2 {
-        if !self.is_table_form() {
-            return self.mass_matrix_general(t);
-        }
-        let c2 = t.c2;
-        let d11 = self.m1 * self.lc1 * self.lc1
-            + self.m2 * (self.l1 * self.l1 + self.lc2 * self.lc2 + 2.0 * self.l1 * self.lc2 * c2)
-            + self.i1
-            + self.i2
-            + self.armature[0];
-        let d12 = self.m2 * (self.lc2 * self.lc2 + self.l1 * self.lc2 * c2) + self.i2;
-        let d22 = self.m2 * self.lc2 * self.lc2 + self.i2 + self.armature[1];
-        Mat2::new(d11, d12, d12, d22)
+        in_form!(self, T => self.mass_matrix_in::<T>(t))
     }
 
-    fn mass_matrix_general(&self, t: &Trig) -> Mat2 {
+    #[inline(always)]
+    fn mass_matrix_in<const TABLE: bool>(&self, t: &Trig) -> Mat2 {
+        if TABLE {
+            let c2 = t.c2;
+            let d11 = self.m1 * self.lc1 * self.lc1
+                + self.m2 * (self.l1 * self.l1 + self.lc2 * self.lc2 + 2.0 * self.l1 * self.lc2 * c2)
+                + self.i1
+                + self.i2
+                + self.armature[0];
+            let d12 = self.m2 * (self.lc2 * self.lc2 + self.l1 * self.lc2 * c2) + self.i2;
+            let d22 = self.m2 * self.lc2 * self.lc2 + self.i2 + self.armature[1];
+            return Mat2::new(d11, d12, d12, d22);
+        }
         let r1 = self.lc1 * self.lc1 + self.lc1_perp * self.lc1_perp;
         let r2 = self.lc2 * self.lc2 + self.lc2_perp * self.lc2_perp;
         let k = self.lc2 * t.c2 - self.lc2_perp * t.s2;
@@ -194,9 +218,9 @@ impl ArmParams {
 
     /// `h = −m2 l1 lc2 sin q2` (in general `−m2 l1 (lc2 sin θ2 + lc2_perp cos θ2)` = ∂d12/∂θ2),
     /// the Coriolis coefficient, kg·m².
-    #[inline]
-    fn coriolis_coefficient(&self, t: &Trig) -> f64 {
-        if self.is_table_form() {
+    #[inline(always)]
+    fn coriolis_coefficient_in<const TABLE: bool>(&self, t: &Trig) -> f64 {
+        if TABLE {
             -self.m2 * self.l1 * self.lc2 * t.s2
         } else {
             -self.m2 * self.l1 * (self.lc2 * t.s2 + self.lc2_perp * t.c2)
@@ -204,9 +228,9 @@ impl ArmParams {
     }
 
     /// ∂h/∂θ2 = −m2 l1 (lc2 cos θ2 − lc2_perp sin θ2), kg·m².
-    #[inline]
-    fn coriolis_coefficient_rate(&self, t: &Trig) -> f64 {
-        if self.is_table_form() {
+    #[inline(always)]
+    fn coriolis_coefficient_rate_in<const TABLE: bool>(&self, t: &Trig) -> f64 {
+        if TABLE {
             -self.m2 * self.l1 * self.lc2 * t.c2
         } else {
             -self.m2 * self.l1 * (self.lc2 * t.c2 - self.lc2_perp * t.s2)
@@ -216,7 +240,12 @@ impl ArmParams {
     /// ∂(C(q, q̇) q̇)/∂q̇, kg·m²/s: with ω = S q̇, `S h [[2ω2, 2(ω1 + ω2)], [−2ω1, 0]] S`.
     #[inline]
     pub fn coriolis_velocity_jacobian_at(&self, t: &Trig, dq: &Vec2) -> Mat2 {
-        let h = self.coriolis_coefficient(t);
+        in_form!(self, T => self.coriolis_velocity_jacobian_in::<T>(t, dq))
+    }
+
+    #[inline(always)]
+    fn coriolis_velocity_jacobian_in<const TABLE: bool>(&self, t: &Trig, dq: &Vec2) -> Mat2 {
+        let h = self.coriolis_coefficient_in::<TABLE>(t);
         let w = Vec2::new(self.sign[0] * dq[0], self.sign[1] * dq[1]);
         let s12 = self.sign12();
         Mat2::new(2.0 * h * w[1], 2.0 * h * (w[0] + w[1]) * s12, -2.0 * h * w[0] * s12, 0.0)
@@ -226,7 +255,7 @@ impl ArmParams {
     /// Ḋ − 2C skew-symmetric: `[[h q̇2, h (q̇1 + q̇2)], [−h q̇1, 0]]`, `h = −m2 l1 lc2 sin q2`.
     #[inline]
     pub fn coriolis_matrix(&self, q: &Vec2, dq: &Vec2) -> Mat2 {
-        self.coriolis_matrix_at(&self.trig(q), dq)
+        in_form!(self, T => self.coriolis_matrix_in::<T>(&self.trig_in::<T>(q), dq))
     }
 
     /// [`ArmParams::coriolis_matrix`] from precomputed sines and cosines ([`ArmParams::trig`]).
@@ -234,8 +263,13 @@ impl ArmParams {
     /// s1 s2.
     #[inline]
     pub fn coriolis_matrix_at(&self, t: &Trig, dq: &Vec2) -> Mat2 {
-        let h = self.coriolis_coefficient(t);
-        if self.is_table_form() {
+        in_form!(self, T => self.coriolis_matrix_in::<T>(t, dq))
+    }
+
+    #[inline(always)]
+    fn coriolis_matrix_in<const TABLE: bool>(&self, t: &Trig, dq: &Vec2) -> Mat2 {
+        let h = self.coriolis_coefficient_in::<TABLE>(t);
+        if TABLE {
             return Mat2::new(h * dq[1], h * (dq[0] + dq[1]), -h * dq[0], 0.0);
         }
         let w = Vec2::new(self.sign[0] * dq[0], self.sign[1] * dq[1]);
@@ -251,27 +285,32 @@ impl ArmParams {
     /// `G_θ1 = (m1 lc1 + m2 l1) g cos ψ1 − m1 lc1_perp g sin ψ1 + G_θ2`, and G = S G_θ.
     #[inline]
     pub fn gravity_torque(&self, q: &Vec2) -> Vec2 {
-        self.gravity_torque_at(&self.trig(q))
+        in_form!(self, T => self.gravity_torque_in::<T>(&self.trig_in::<T>(q)))
     }
 
     /// [`ArmParams::gravity_torque`] from precomputed sines and cosines ([`ArmParams::trig`]).
     #[inline]
     pub fn gravity_torque_at(&self, t: &Trig) -> Vec2 {
-        if !self.is_table_form() {
-            let g2 = self.m2 * self.g * (self.lc2 * t.c12 - self.lc2_perp * t.s12);
-            let g1 = (self.m1 * self.lc1 + self.m2 * self.l1) * self.g * t.c1
-                - self.m1 * self.lc1_perp * self.g * t.s1
-                + g2;
-            return Vec2::new(self.sign[0] * g1, self.sign[1] * g2);
+        in_form!(self, T => self.gravity_torque_in::<T>(t))
+    }
+
+    #[inline(always)]
+    fn gravity_torque_in<const TABLE: bool>(&self, t: &Trig) -> Vec2 {
+        if TABLE {
+            let g2 = self.m2 * self.lc2 * self.g * t.c12;
+            return Vec2::new((self.m1 * self.lc1 + self.m2 * self.l1) * self.g * t.c1 + g2, g2);
         }
-        let g2 = self.m2 * self.lc2 * self.g * t.c12;
-        Vec2::new((self.m1 * self.lc1 + self.m2 * self.l1) * self.g * t.c1 + g2, g2)
+        let g2 = self.m2 * self.g * (self.lc2 * t.c12 - self.lc2_perp * t.s12);
+        let g1 = (self.m1 * self.lc1 + self.m2 * self.l1) * self.g * t.c1
+            - self.m1 * self.lc1_perp * self.g * t.s1
+            + g2;
+        Vec2::new(self.sign[0] * g1, self.sign[1] * g2)
     }
 
     /// −∂G/∂q1 and −∂G/∂q2 (N·m/rad), the gravity part of the Jacobian.
-    #[inline]
-    fn gravity_gradient(&self, t: &Trig) -> (Vec2, Vec2) {
-        if self.is_table_form() {
+    #[inline(always)]
+    fn gravity_gradient_in<const TABLE: bool>(&self, t: &Trig) -> (Vec2, Vec2) {
+        if TABLE {
             let gs = self.m2 * self.lc2 * self.g * t.s12;
             let db1 = Vec2::new((self.m1 * self.lc1 + self.m2 * self.l1) * self.g * t.s1 + gs, gs);
             return (db1, Vec2::new(gs, gs));
@@ -288,8 +327,10 @@ impl ArmParams {
     /// Bias force C(q, q̇) q̇ + G(q), N·m: what MuJoCo calls `qfrc_bias`.
     #[inline]
     pub fn bias_force(&self, q: &Vec2, dq: &Vec2) -> Vec2 {
-        let t = self.trig(q);
-        self.coriolis_matrix_at(&t, dq) * dq + self.gravity_torque_at(&t)
+        in_form!(self, T => {
+            let t = self.trig_in::<T>(q);
+            self.coriolis_matrix_in::<T>(&t, dq) * dq + self.gravity_torque_in::<T>(&t)
+        })
     }
 
     /// Passive joint torque −damping ⊙ q̇, N·m (MuJoCo's `qfrc_passive` for viscous damping).
@@ -301,20 +342,23 @@ impl ArmParams {
     /// Time derivative of the mass matrix along the motion, Ḋ(q, q̇), kg·m²/s.
     #[inline]
     pub fn mass_matrix_rate(&self, q: &Vec2, dq: &Vec2) -> Mat2 {
-        let h = self.coriolis_coefficient(&self.trig(q));
-        if self.is_table_form() {
-            return Mat2::new(2.0 * h * dq[1], h * dq[1], h * dq[1], 0.0);
-        }
-        // Ḋ = S Ḋ_θ S, Ḋ_θ = [[2h ω2, h ω2], [h ω2, 0]], ω2 = s2 q̇2.
-        let w2 = self.sign[1] * dq[1];
-        Mat2::new(2.0 * h * w2, h * w2 * self.sign12(), h * w2 * self.sign12(), 0.0)
+        in_form!(self, T => {
+            let h = self.coriolis_coefficient_in::<T>(&self.trig_in::<T>(q));
+            if T {
+                Mat2::new(2.0 * h * dq[1], h * dq[1], h * dq[1], 0.0)
+            } else {
+                // Ḋ = S Ḋ_θ S, Ḋ_θ = [[2h ω2, h ω2], [h ω2, 0]], ω2 = s2 q̇2.
+                let w2 = self.sign[1] * dq[1];
+                Mat2::new(2.0 * h * w2, h * w2 * self.sign12(), h * w2 * self.sign12(), 0.0)
+            }
+        })
     }
 
     /// ∂D/∂q2, kg·m²/rad (D depends on q2 only).
-    #[inline]
-    fn mass_matrix_slope(&self, t: &Trig) -> Mat2 {
-        let h = self.coriolis_coefficient(t);
-        if self.is_table_form() {
+    #[inline(always)]
+    fn mass_matrix_slope_in<const TABLE: bool>(&self, t: &Trig) -> Mat2 {
+        let h = self.coriolis_coefficient_in::<TABLE>(t);
+        if TABLE {
             return Mat2::new(2.0 * h, h, h, 0.0);
         }
         let s2 = self.sign[1];
@@ -326,14 +370,19 @@ impl ArmParams {
     /// (Property 1), so the closed-form solve is exact and cheap.
     #[inline]
     pub fn forward_dynamics(&self, q: &Vec2, dq: &Vec2, tau: &Vec2) -> Vec2 {
-        self.forward_dynamics_at(&self.trig(q), dq, tau)
+        in_form!(self, T => self.forward_dynamics_in::<T>(&self.trig_in::<T>(q), dq, tau))
     }
 
     /// [`ArmParams::forward_dynamics`] from precomputed sines and cosines.
     #[inline]
     pub fn forward_dynamics_at(&self, t: &Trig, dq: &Vec2, tau: &Vec2) -> Vec2 {
-        let d = self.mass_matrix_at(t);
-        let bias = self.coriolis_matrix_at(t, dq) * dq + self.gravity_torque_at(t);
+        in_form!(self, T => self.forward_dynamics_in::<T>(t, dq, tau))
+    }
+
+    #[inline(always)]
+    fn forward_dynamics_in<const TABLE: bool>(&self, t: &Trig, dq: &Vec2, tau: &Vec2) -> Vec2 {
+        let d = self.mass_matrix_in::<TABLE>(t);
+        let bias = self.coriolis_matrix_in::<TABLE>(t, dq) * dq + self.gravity_torque_in::<TABLE>(t);
         let rhs = tau - bias + self.passive_torque(dq);
         solve2(&d, &rhs)
     }
@@ -341,8 +390,17 @@ impl ArmParams {
     /// State derivative ẋ = (q̇, q̈) under total joint torque τ = u + d.
     #[inline]
     pub fn state_derivative(&self, x: &State, tau: &Vec2) -> State {
+        in_form!(self, T => self.state_derivative_in::<T>(x, tau))
+    }
+
+    /// [`ArmParams::state_derivative`] in the form `TABLE`, which must be the value of
+    /// [`ArmParams::is_table_form`]: for a caller that evaluates ẋ many times with the same
+    /// parameters (the UKF's sigma points) and tests the form once.
+    #[inline(always)]
+    pub(crate) fn state_derivative_in<const TABLE: bool>(&self, x: &State, tau: &Vec2) -> State {
+        debug_assert_eq!(TABLE, self.is_table_form());
         let (q, dq) = (positions(x), velocities(x));
-        let ddq = self.forward_dynamics_at(&self.trig(&q), &dq, tau);
+        let ddq = self.forward_dynamics_in::<TABLE>(&self.trig_in::<TABLE>(&q), &dq, tau);
         State::new(dq[0], dq[1], ddq[0], ddq[1])
     }
 
@@ -357,11 +415,16 @@ impl ArmParams {
     /// `∂q̈/∂q = D⁻¹ (∂b/∂q − ∂D/∂q q̈)`, `∂q̈/∂q̇ = D⁻¹ ∂b/∂q̇`, with `b = τ − C q̇ − G − B q̇`.
     /// Checked against central finite differences in the tests.
     pub fn derivative_and_jacobian(&self, x: &State, tau: &Vec2) -> (State, Mat4) {
+        in_form!(self, T => self.derivative_and_jacobian_in::<T>(x, tau))
+    }
+
+    #[inline(always)]
+    fn derivative_and_jacobian_in<const TABLE: bool>(&self, x: &State, tau: &Vec2) -> (State, Mat4) {
         let (q, dq) = (positions(x), velocities(x));
-        let t = self.trig(&q);
-        let d = self.mass_matrix_at(&t);
-        let ddq = self.forward_dynamics_at(&t, &dq, tau);
-        let (db_dq1, db_dq2, db_dw1, db_dw2) = if self.is_table_form() {
+        let t = self.trig_in::<TABLE>(&q);
+        let d = self.mass_matrix_in::<TABLE>(&t);
+        let ddq = self.forward_dynamics_in::<TABLE>(&t, &dq, tau);
+        let (db_dq1, db_dq2, db_dw1, db_dw2) = if TABLE {
             let h = -self.m2 * self.l1 * self.lc2 * t.s2;
             let dh = -self.m2 * self.l1 * self.lc2 * t.c2; // ∂h/∂q2
             let (w1, w2) = (dq[0], dq[1]);
@@ -377,14 +440,14 @@ impl ArmParams {
             (db_dq1, db_dq2, db_dw1, db_dw2)
         } else {
             // C q̇ = S h(θ2) (2ω1ω2 + ω2², −ω1²), ω = S q̇, so ∂(C q̇)/∂q2 = s2 S h'(θ2) (…).
-            let dh = self.coriolis_coefficient_rate(&t);
+            let dh = self.coriolis_coefficient_rate_in::<TABLE>(&t);
             let (s1, s2) = (self.sign[0], self.sign[1]);
             let (w1, w2) = (s1 * dq[0], s2 * dq[1]);
             let dc_dq2 = Vec2::new(s1 * dh * (2.0 * w1 * w2 + w2 * w2) * s2, -s2 * dh * w1 * w1 * s2);
-            let (dg1, dg2) = self.gravity_gradient(&t);
-            let db_dq2 = -dc_dq2 + dg2 - self.mass_matrix_slope(&t) * ddq;
+            let (dg1, dg2) = self.gravity_gradient_in::<TABLE>(&t);
+            let db_dq2 = -dc_dq2 + dg2 - self.mass_matrix_slope_in::<TABLE>(&t) * ddq;
             // ∂b/∂q̇ = −∂(C q̇)/∂q̇ − B
-            let dcdw = self.coriolis_velocity_jacobian_at(&t, &dq);
+            let dcdw = self.coriolis_velocity_jacobian_in::<TABLE>(&t, &dq);
             let db_dw1 = Vec2::new(-dcdw[(0, 0)] - self.damping[0], -dcdw[(1, 0)]);
             let db_dw2 = Vec2::new(-dcdw[(0, 1)], -dcdw[(1, 1)] - self.damping[1]);
             (dg1, db_dq2, db_dw1, db_dw2)
@@ -409,26 +472,36 @@ impl ArmParams {
     /// lc2_perp cos ψ12))` ([`ArmParams::trig`]).
     pub fn energy(&self, x: &State) -> f64 {
         let (q, dq) = (positions(x), velocities(x));
-        let kinetic = 0.5 * dq.dot(&(self.mass_matrix(&q) * dq));
-        if !self.is_table_form() {
-            let t = self.trig(&q);
-            let potential = self.g
-                * (self.m1 * (self.lc1 * t.s1 + self.lc1_perp * t.c1)
-                    + self.m2 * (self.l1 * t.s1 + self.lc2 * t.s12 + self.lc2_perp * t.c12));
-            return kinetic + potential;
-        }
-        let potential = self.m1 * self.g * self.lc1 * q[0].sin()
-            + self.m2 * self.g * (self.l1 * q[0].sin() + self.lc2 * (q[0] + q[1]).sin());
-        kinetic + potential
+        in_form!(self, T => {
+            let t = self.trig_in::<T>(&q);
+            let kinetic = 0.5 * dq.dot(&(self.mass_matrix_in::<T>(&t) * dq));
+            if T {
+                let potential = self.m1 * self.g * self.lc1 * q[0].sin()
+                    + self.m2 * self.g * (self.l1 * q[0].sin() + self.lc2 * (q[0] + q[1]).sin());
+                kinetic + potential
+            } else {
+                let potential = self.g
+                    * (self.m1 * (self.lc1 * t.s1 + self.lc1_perp * t.c1)
+                        + self.m2 * (self.l1 * t.s1 + self.lc2 * t.s12 + self.lc2_perp * t.c12));
+                kinetic + potential
+            }
+        })
     }
 
     /// One classical RK4 step of the continuous dynamics over `dt` seconds, τ held constant.
     #[inline]
     pub fn rk4_step(&self, x: &State, tau: &Vec2, dt: f64) -> State {
-        let k1 = self.state_derivative(x, tau);
-        let k2 = self.state_derivative(&(x + k1 * (0.5 * dt)), tau);
-        let k3 = self.state_derivative(&(x + k2 * (0.5 * dt)), tau);
-        let k4 = self.state_derivative(&(x + k3 * dt), tau);
+        in_form!(self, T => self.rk4_step_in::<T>(x, tau, dt))
+    }
+
+    /// [`ArmParams::rk4_step`] in the form `TABLE`, which must be the value of
+    /// [`ArmParams::is_table_form`] ([`ArmParams::state_derivative_in`]).
+    #[inline(always)]
+    pub(crate) fn rk4_step_in<const TABLE: bool>(&self, x: &State, tau: &Vec2, dt: f64) -> State {
+        let k1 = self.state_derivative_in::<TABLE>(x, tau);
+        let k2 = self.state_derivative_in::<TABLE>(&(x + k1 * (0.5 * dt)), tau);
+        let k3 = self.state_derivative_in::<TABLE>(&(x + k2 * (0.5 * dt)), tau);
+        let k4 = self.state_derivative_in::<TABLE>(&(x + k3 * dt), tau);
         x + (k1 + (k2 + k3) * 2.0 + k4) * (dt / 6.0)
     }
 }

@@ -51,9 +51,21 @@ impl ProcessModel {
     /// h = Ts).
     #[inline]
     pub fn step_over(&self, x: &State, u: &Vec2, h: f64) -> State {
+        if self.params.is_table_form() {
+            self.step_over_in::<true>(x, u, h)
+        } else {
+            self.step_over_in::<false>(x, u, h)
+        }
+    }
+
+    /// [`ProcessModel::step_over`] with the parameters' form decided by the caller: `TABLE`
+    /// must be `self.params.is_table_form()`. For a caller that steps many states with one
+    /// model (the UKF's sigma points) and tests the form once.
+    #[inline(always)]
+    pub(crate) fn step_over_in<const TABLE: bool>(&self, x: &State, u: &Vec2, h: f64) -> State {
         match self.discretization {
-            Discretization::Euler => x + self.params.state_derivative(x, u) * h,
-            Discretization::Rk4 => self.params.rk4_step(x, u, h),
+            Discretization::Euler => x + self.params.state_derivative_in::<TABLE>(x, u) * h,
+            Discretization::Rk4 => self.params.rk4_step_in::<TABLE>(x, u, h),
         }
     }
 

@@ -114,10 +114,12 @@ impl UkfConfig {
 /// x⁻ = Y₀ + δ, P⁻ = Σ_{i≥1} W_i d_i d_iᵀ + (β − α²) δδᵀ + Q (the core symmetrizes, checks
 /// and factors it).
 ///
+/// `TABLE` is `model.params.is_table_form()`, tested once by the caller for the nine images.
+///
 /// # Errors
 /// [`FilterError::NonFinite`] on a non-finite torque.
-#[inline]
-fn unscented_predict(
+#[inline(always)]
+fn unscented_predict<const TABLE: bool>(
     model: &ProcessModel,
     cfg: &UkfConfig,
     x: &State,
@@ -132,13 +134,13 @@ fn unscented_predict(
     let s2 = cfg.spread_sq();
     let s = s2.sqrt();
     let l = factor.l();
-    let y0 = model.step_over(x, u, dt);
+    let y0 = model.step_over_in::<TABLE>(x, u, dt);
     let mut sum_d = State::zeros();
     let mut sum_dd = Mat4::zeros();
     for j in 0..4 {
         let step = l.column(j) * s;
         for chi in [x + step, x - step] {
-            let d = model.step_over(&chi, u, dt) - y0;
+            let d = model.step_over_in::<TABLE>(&chi, u, dt) - y0;
             sum_d += d;
             sum_dd += d * d.transpose();
         }
@@ -195,7 +197,11 @@ impl UpdateRule for UkfRule {
             }
         };
         let q = core.process_noise(dt);
-        let (x, p) = unscented_predict(&core.model, &self.cfg, &core.x, &factor, &q, u, dt)?;
+        let (x, p) = if core.model.params.is_table_form() {
+            unscented_predict::<true>(&core.model, &self.cfg, &core.x, &factor, &q, u, dt)?
+        } else {
+            unscented_predict::<false>(&core.model, &self.cfg, &core.x, &factor, &q, u, dt)?
+        };
         core.set_prior(x, &p)
     }
 

@@ -395,8 +395,15 @@ impl<const N: usize> KalmanCore<N> {
         if !all_finite(&xp) || !all_finite(f) {
             return Err(FilterError::NonFinite);
         }
-        let q = self.process_noise(dt);
-        self.set_prior(xp, &(f * self.p * f.transpose() + q))
+        let prior = self.plus_process_noise(&(f * self.p * f.transpose()), dt);
+        self.set_prior(xp, &prior)
+    }
+
+    /// `a` + Q_dt, the same sum as `a + self.process_noise(dt)` without a copy of Q when
+    /// dt = Ts (the time update's F P Fᵀ + Q_dt).
+    #[inline(always)]
+    fn plus_process_noise(&self, a: &SMatrix<f64, N, N>, dt: f64) -> SMatrix<f64, N, N> {
+        if dt.to_bits() == self.model.ts.to_bits() { a + self.q } else { a + self.q * (dt / self.model.ts) }
     }
 
     /// The propagation of x̂ over `dt` with torque `u` held: x⁻ = f(x̂, u) and F = ∂f/∂x at x̂

@@ -155,9 +155,33 @@ pub fn joseph_update<const N: usize, const M: usize, R: MeasurementNoise<M>>(
     nu: &SVector<f64, M>,
     chol_py: &Cholesky<f64, Const<M>>,
 ) -> Result<Posterior<N>, FilterError> {
+    joseph_update_gain::<N, M, R>(x_prior, xi, r, nu, &optimal_gain_t::<N, M>(xi, chol_py))
+}
+
+/// Kᵀ = P_y⁻¹ H Ξ, the transposed optimal gain of [`joseph_update`] for the factor `chol_py`
+/// of P_y = H Ξ Hᵀ + R (Ξ and P_y symmetric; H Ξ is the first M rows of Ξ).
+#[inline(always)]
+pub(crate) fn optimal_gain_t<const N: usize, const M: usize>(
+    xi: &SMatrix<f64, N, N>,
+    chol_py: &Cholesky<f64, Const<M>>,
+) -> SMatrix<f64, M, N> {
+    chol_py.solve(&xi.fixed_view::<M, N>(0, 0).into_owned())
+}
+
+/// [`joseph_update`] with its gain already computed ([`optimal_gain_t`]): for a rule that
+/// needs K itself too (the IAE's Q̂), so the solve runs once.
+///
+/// # Errors
+/// As [`joseph_update`].
+#[inline(always)]
+pub(crate) fn joseph_update_gain<const N: usize, const M: usize, R: MeasurementNoise<M>>(
+    x_prior: &SVector<f64, N>,
+    xi: &SMatrix<f64, N, N>,
+    r: &R,
+    nu: &SVector<f64, M>,
+    kt: &SMatrix<f64, M, N>,
+) -> Result<Posterior<N>, FilterError> {
     let r = r.matrix();
-    // Kᵀ = P_y⁻¹ H Ξ (Ξ and P_y symmetric); H Ξ = the first M rows of Ξ.
-    let kt: SMatrix<f64, M, N> = chol_py.solve(&xi.fixed_view::<M, N>(0, 0).into_owned());
     let k: SMatrix<f64, N, M> = kt.transpose();
     let x = x_prior + k * nu;
     let mut ikh = SMatrix::<f64, N, N>::identity();

@@ -24,7 +24,7 @@
 //! A. H. Mohamed and K. P. Schwarz, "Adaptive Kalman filtering for INS/GPS", *Journal of
 //! Geodesy* 73(4), 1999, pp. 193–203.
 
-use super::core::{Innovation, KalmanCore, symmetrize};
+use super::core::{Innovation, KalmanCore, joseph_update_gain, optimal_gain_t, symmetrize};
 use super::kalman::{Kalman, UpdateRule};
 use super::{EstimatorConfig, FilterError, Tuning};
 use crate::math::{Mat4, State};
@@ -130,10 +130,11 @@ impl UpdateRule for IaeRule {
             self.m = M;
         }
         let inn = core.innovation::<M>(y)?;
-        let (p_prior, r) = (core.p, core.r);
-        // K (for Q̂), as the update's gain.
-        let kt: SMatrix<f64, M, 4> = inn.chol.solve(&p_prior.fixed_view::<M, 4>(0, 0).into_owned());
-        core.joseph::<M, State>(&p_prior, &r, &inn.nu, &inn.chol)?;
+        // K, the update's gain, solved once for the update and Q̂.
+        let kt: SMatrix<f64, M, 4> = optimal_gain_t::<4, M>(&core.p, &inn.chol);
+        let p_prior = core.p.diagonal();
+        let (x, p, factor) = joseph_update_gain::<4, M, State>(&core.x, &core.p, &core.r, &inn.nu, &kt)?;
+        core.set(x, p, factor);
         let n = self.cfg.window;
         let mut v = State::zeros();
         v.fixed_rows_mut::<M>(0).copy_from(&inn.nu);
@@ -149,7 +150,7 @@ impl UpdateRule for IaeRule {
             c /= n as f64;
             if self.cfg.adapt_r {
                 for i in 0..M {
-                    let r = c[(i, i)] - p_prior[(i, i)];
+                    let r = c[(i, i)] - p_prior[i];
                     core.r[i] = if r.is_finite() { r.max(IAE_R_MIN) } else { IAE_R_MIN };
                 }
             }

@@ -14,6 +14,8 @@ mod gates;
 mod knobs;
 mod layers;
 mod longrun;
+mod mujoco_control;
+mod panda;
 mod plant;
 mod plugin;
 mod records;

@@ -56,10 +56,26 @@ impl ProcessModel {
     /// h = Ts).
     #[inline]
     pub fn step_over(&self, x: &State, u: &Vec2, h: f64) -> State {
+        if self.params.is_table_form() {
+            self.step_over_in::<true>(x, u, h)
+        } else {
+            self.step_over_in::<false>(x, u, h)
+        }
+    }
+
+    /// [`ProcessModel::step_over`] with the parameters' form decided by the caller: `TABLE`
+    /// must be `self.params.is_table_form()`. For a caller that steps many states with one
+    /// model (the UKF's sigma points) and tests the form once.
+    #[inline(always)]
+    pub(crate) fn step_over_in<const TABLE: bool>(&self, x: &State, u: &Vec2, h: f64) -> State {
         match self.discretization {
-            Discretization::Euler => x + self.params.state_derivative(x, u) * h,
-            Discretization::Rk4 => self.params.rk4_step(x, u, h),
-            Discretization::SemiImplicit => semi_implicit_state(x, &self.params.state_derivative(x, u), h),
+            Discretization::Euler => x + self.params.state_derivative_in::<TABLE>(x, u) * h,
+            Discretization::Rk4 => self.params.rk4_step_in::<TABLE>(x, u, h),
+            Discretization::SemiImplicit => {
+                let mut xn = x + self.params.state_derivative_in::<TABLE>(x, u) * h;
+                semi_implicit_positions(x, &mut xn, h);
+                xn
+            }
         }
     }
 
@@ -97,7 +113,11 @@ impl ProcessModel {
 /// entries 2–3, any appended entries stepped by explicit Euler): q̇⁺ = q̇ + h q̈, q⁺ = q + h q̇⁺,
 /// so F's velocity rows (and those of the appended entries) are explicit Euler's, I + h A, and
 /// its position rows are Eq + h (I + h A)_velocity rows; in blocks for the arm
-/// `F = [[I + h² ∂q̈/∂q, h (I + h ∂q̈/∂q̇)], [h ∂q̈/∂q, I + h ∂q̈/∂q̇]]`. No heap.
+/// `F = [[I + h² ∂q̈/∂q, h (I + h ∂q̈/∂q̇)], [h ∂q̈/∂q, I + h ∂q̈/∂q̇]]`. It is computed as explicit
+/// Euler's step followed by that change of the position entries and rows, so the two share one
+/// evaluation of `a_and_jacobian` in the code (a third arm that called it again changed how the
+/// RK4 and Euler paths of every filter were compiled: up to +6% instructions per period,
+/// `scripts/callgrind-loop`). No heap.
 #[inline(always)]
 pub fn discretize<const N: usize>(
     how: Discretization,
@@ -107,9 +127,13 @@ pub fn discretize<const N: usize>(
 ) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
     let eye = SMatrix::<f64, N, N>::identity();
     match how {
-        Discretization::Euler => {
+        Discretization::Euler | Discretization::SemiImplicit => {
             let (xdot, a) = a_and_jacobian(x);
-            (x + xdot * h, eye + a * h)
+            let (mut xn, mut f) = (x + xdot * h, eye + a * h);
+            if how == Discretization::SemiImplicit {
+                semi_implicit_rows(x, &mut xn, &mut f, h);
+            }
+            (xn, f)
         }
         Discretization::Rk4 => {
             let (k1, j1) = a_and_jacobian(x);
@@ -126,35 +150,37 @@ pub fn discretize<const N: usize>(
             let f = eye + (j1 + (j2 + j3) * 2.0 + j4) * (h / 6.0);
             (xn, f)
         }
-        Discretization::SemiImplicit => {
-            let (xdot, a) = a_and_jacobian(x);
-            let mut f = eye + a * h;
-            for i in 0..2 {
-                let velocity_row = f.row(2 + i) * h;
-                let mut row = f.row_mut(i);
-                row.copy_from(&velocity_row);
-                row[i] += 1.0;
-            }
-            (semi_implicit_state(x, &xdot, h), f)
-        }
     }
 }
 
-/// The semi-implicit Euler state x⁺ from x and its derivative `xdot` = a(x, u): every entry
-/// x + h·ẋ (the velocities q̇⁺ first), then the positions (entries 0–1) again as q + h·q̇⁺ with
-/// the new velocities (entries 2–3), in MuJoCo's operation order (`mj_Euler`: qvel += h qacc,
-/// then `mj_integratePos`: qpos += h qvel).
+/// The semi-implicit Euler positions from explicit Euler's step `xn` = x + h·ẋ (whose
+/// velocity entries 2–3 are already q̇⁺ = q̇ + h·q̈): q⁺ = q + h·q̇⁺, in MuJoCo's operation order
+/// (`mj_Euler`: qvel += h qacc, then `mj_integratePos`: qpos += h qvel).
 #[inline(always)]
-fn semi_implicit_state<const N: usize>(
-    x: &SVector<f64, N>,
-    xdot: &SVector<f64, N>,
-    h: f64,
-) -> SVector<f64, N> {
-    let mut xn = x + xdot * h;
+fn semi_implicit_positions<const N: usize>(x: &SVector<f64, N>, xn: &mut SVector<f64, N>, h: f64) {
     for i in 0..2 {
         xn[i] = x[i] + xn[2 + i] * h;
     }
-    xn
+}
+
+/// Turns explicit Euler's step (`xn`, `f` = I + h A) into the semi-implicit one: the positions
+/// by [`semi_implicit_positions`], and F's position rows h × its velocity rows plus the unit
+/// entry. Kept out of line and cold: the default discretizations never run it.
+#[cold]
+#[inline(never)]
+fn semi_implicit_rows<const N: usize>(
+    x: &SVector<f64, N>,
+    xn: &mut SVector<f64, N>,
+    f: &mut SMatrix<f64, N, N>,
+    h: f64,
+) {
+    semi_implicit_positions(x, xn, h);
+    for i in 0..2 {
+        let velocity_row = f.row(2 + i) * h;
+        let mut row = f.row_mut(i);
+        row.copy_from(&velocity_row);
+        row[i] += 1.0;
+    }
 }
 
 /// The discretized process model over N states with its Jacobian: what the EKF time update

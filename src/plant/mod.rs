@@ -5,6 +5,7 @@
 //! [`make_plant`]; [`with_plant`] keeps one MuJoCo plant per worker thread across runs.
 
 mod analytic;
+pub(crate) mod dynamics;
 mod extract;
 mod factory;
 mod frames;
@@ -16,7 +17,8 @@ pub use extract::{ArmExtract, JointChoice};
 pub use factory::{DEFAULT_TIMESTEP, PlantSpec, make_plant, with_plant};
 pub use frames::{ModelParams, conventions, unmodelled, unmodelled_for};
 pub use mujoco::{
-    BUILTIN_MODEL, BUILTIN_MODELS, Integrator, MujocoPlant, REALISTIC_MODEL, builtin_model, unneeded_stages,
+    BUILTIN_MODEL, BUILTIN_MODELS, Integrator, MujocoPlant, PANDA_MODEL, REALISTIC_MODEL, builtin_model,
+    unneeded_stages,
 };
 pub use nominal::{MujocoProcess, NOMINAL_FD_EPSILON};
 

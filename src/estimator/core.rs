@@ -165,7 +165,42 @@ pub(crate) fn optimal_gain_t<const N: usize, const M: usize>(
     xi: &SMatrix<f64, N, N>,
     chol_py: &Cholesky<f64, Const<M>>,
 ) -> SMatrix<f64, M, N> {
-    chol_py.solve(&xi.fixed_view::<M, N>(0, 0).into_owned())
+    cholesky_solve(chol_py, &xi.fixed_view::<M, N>(0, 0).into_owned())
+}
+
+/// X = A⁻¹ B for A = L Lᵀ given by its factor: nalgebra's `Cholesky::solve`, operation for
+/// operation (so bit for bit: the forward substitution's `axpy` as (−c)·L_ki + x_k, the back
+/// substitution's dot products summed from +0 in index order, as nalgebra's unrolled `dot`
+/// does below eight entries), always inlined. Through nalgebra the filters' update inlined
+/// the solve or called it out of line depending on how many other places in the crate used the
+/// same monomorph — a few hundred instructions per period that moved with unrelated code
+/// (docs/performance.md); written here, the update's cost no longer depends on that.
+#[inline(always)]
+pub(crate) fn cholesky_solve<const M: usize, const C: usize>(
+    chol: &Cholesky<f64, Const<M>>,
+    b: &SMatrix<f64, M, C>,
+) -> SMatrix<f64, M, C> {
+    let l = chol.l_dirty();
+    let mut x = *b;
+    for c in 0..C {
+        for i in 0..M {
+            let coeff = x[(i, c)] / l[(i, i)];
+            x[(i, c)] = coeff;
+            for k in i + 1..M {
+                x[(k, c)] = -coeff * l[(k, i)] + x[(k, c)];
+            }
+        }
+    }
+    for c in 0..C {
+        for i in (0..M).rev() {
+            let mut dot = 0.0;
+            for k in i + 1..M {
+                dot += l[(k, i)] * x[(k, c)];
+            }
+            x[(i, c)] = (x[(i, c)] - dot) / l[(i, i)];
+        }
+    }
+    x
 }
 
 /// [`joseph_update`] with its gain already computed ([`optimal_gain_t`]): for a rule that

@@ -127,12 +127,14 @@ pub fn discretize<const N: usize>(
 ) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
     let eye = SMatrix::<f64, N, N>::identity();
     match how {
-        Discretization::Euler | Discretization::SemiImplicit => {
+        Discretization::Euler => {
+            let (xdot, a) = a_and_jacobian(x);
+            (x + xdot * h, eye + a * h)
+        }
+        Discretization::SemiImplicit => {
             let (xdot, a) = a_and_jacobian(x);
             let (mut xn, mut f) = (x + xdot * h, eye + a * h);
-            if how == Discretization::SemiImplicit {
-                semi_implicit_rows(x, &mut xn, &mut f, h);
-            }
+            semi_implicit_rows(x, &mut xn, &mut f, h);
             (xn, f)
         }
         Discretization::Rk4 => {

@@ -169,9 +169,9 @@ pub(crate) fn optimal_gain_t<const N: usize, const M: usize>(
 }
 
 /// X = A⁻¹ B for A = L Lᵀ given by its factor: nalgebra's `Cholesky::solve`, operation for
-/// operation (so bit for bit: the forward substitution's `axpy` as (−c)·L_ki + x_k, the back
-/// substitution's dot products summed from +0 in index order, as nalgebra's unrolled `dot`
-/// does below eight entries), always inlined. Through nalgebra the filters' update inlined
+/// operation (so bit for bit: the forward substitution's `axpy` as x_k + (−c)·L_ki, the same
+/// sum, the back substitution's dot products summed from +0 in index order, as nalgebra's
+/// unrolled `dot` does below eight entries), always inlined. Through nalgebra the filters' update inlined
 /// the solve or called it out of line depending on how many other places in the crate used the
 /// same monomorph — a few hundred instructions per period that moved with unrelated code
 /// (docs/performance.md); written here, the update's cost no longer depends on that.
@@ -187,7 +187,7 @@ pub(crate) fn cholesky_solve<const M: usize, const C: usize>(
             let coeff = x[(i, c)] / l[(i, i)];
             x[(i, c)] = coeff;
             for k in i + 1..M {
-                x[(k, c)] = -coeff * l[(k, i)] + x[(k, c)];
+                x[(k, c)] += -coeff * l[(k, i)];
             }
         }
     }

@@ -516,7 +516,7 @@ pub(crate) fn builtins(r: &mut Registry) {
     );
     r.builtin(
         ORACLE,
-        "an oracle returning the true state (a bound, not an estimator)",
+        "an oracle: the true state at each reading, held between readings (a bound, not an estimator)",
         false,
         |_, _: &NoTuning| Box::new(Truth::new()),
     );

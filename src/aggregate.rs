@@ -61,6 +61,8 @@ pub struct RunRecord {
     pub wall_s: f64,
     /// Wall time the estimator spent in its own predict and update, s (for timing.csv only).
     pub filter_s: f64,
+    /// The per-joint metrics of an arm with n joints (`joints.csv`; None for the two-link arm).
+    pub joints: Option<Box<crate::joints::JointMetrics>>,
 }
 
 /// Statistics of one metric of one (cell, estimator).

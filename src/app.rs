@@ -324,6 +324,26 @@ fn stage(
     let timing = output::csv_file(timing);
     let runs = output::count(records.len(), "run");
     match what {
+        Publish::Run { .. } if plan.has_joint_arm() => {
+            let (rows, paired) = aggregate(records, plan.cells.len(), &plan.estimators);
+            let (labels, name) = (plan.labels(), &plan.scenario_name);
+            publisher.add("summary.csv", summary.as_bytes())?;
+            publisher.add("joints.csv", plan.joints_csv(records).as_bytes())?;
+            publisher.add("aggregate.csv", output::aggregate_csv(name, &labels, &rows).as_bytes())?;
+            publisher.add("paired.csv", output::paired_csv(name, &labels, &paired).as_bytes())?;
+            publisher.add("timing.csv", timing.as_bytes())?;
+            let c = &plan.cells[0];
+            let n = c.joints.as_ref().map_or(2, |j| j.joints());
+            let title = format!(
+                "scenario {} ({}, {n} joints, T = {} s, Ts = {} ms, {} plant steps per period)",
+                name,
+                output::count(plan.seeds.len(), "seed"),
+                c.scenario.duration,
+                c.scenario.ts * 1e3,
+                c.timing.substeps
+            );
+            Ok(crate::joints::table_text(&title, &plan.estimators, records))
+        }
         Publish::Run { traces } => {
             let (rows, paired) = aggregate(records, plan.cells.len(), &plan.estimators);
             let (labels, name) = (plan.labels(), &plan.scenario_name);

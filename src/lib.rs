@@ -142,6 +142,7 @@ mod episode;
 mod error;
 pub mod estimator;
 mod format;
+mod joints;
 mod longrun;
 mod math;
 mod metrics;

@@ -153,3 +153,54 @@ pub(crate) fn build(
         }
     }
 }
+
+/// The estimators an arm with n ≠ 2 joints runs, on MuJoCo as their nominal model
+/// (docs/estimators.md).
+pub(crate) const JOINT_ESTIMATORS: [&str; 4] = ["ekf", "ukf", "raw", "truth"];
+
+/// Why a registered estimator is not available for an arm with n ≠ 2 joints (docs/estimators.md).
+fn joint_refusal(name: &str) -> &'static str {
+    match name {
+        "dekf" => "its disturbance state d̂ is the two-link arm's pair of load torques",
+        "dmekf" | "imm" => {
+            "its modes or its augmented state are link 2's mass m2, which an arm with n joints does not have"
+        }
+        "arekf" | "huber" | "sagehusa" | "stf" | "vbakf" | "vbr" | "iae" => {
+            "its update rule runs on the analytic two-link model only, not yet on MuJoCo's nominal model"
+        }
+        _ => "a registered estimator is built for the two-link arm's four states",
+    }
+}
+
+/// Checks at plan time that `name` (resolved as `spec`) runs on an arm with `n` joints.
+///
+/// # Errors
+/// [`Error::Usage`] with the reason for an estimator that does not.
+pub(crate) fn joint_estimator_available(name: &str, spec: &EstimatorSpec, n: usize) -> Result<()> {
+    match spec {
+        EstimatorSpec::Named(e) if JOINT_ESTIMATORS.contains(&e.name()) => Ok(()),
+        EstimatorSpec::Named(e) => Err(Error::Usage(format!(
+            "--estimator {name}: not available for an arm with {n} joints: {} (available: {})",
+            joint_refusal(e.name()),
+            JOINT_ESTIMATORS.join(", ")
+        ))),
+        EstimatorSpec::Plugin(_) => Err(Error::Usage(format!(
+            "--estimator {name}: plug-ins are not available for an arm with {n} joints yet: the protocol's init message does not carry the arm's model (available: {})",
+            JOINT_ESTIMATORS.join(", ")
+        ))),
+    }
+}
+
+/// Builds estimator `name` (checked by [`joint_estimator_available`]) for the arm of `setup`
+/// in scenario `sc`: on MuJoCo's nominal model with the filters' Q and R of the setup.
+///
+/// # Errors
+/// A nominal model MuJoCo cannot step as the filters need, named.
+pub(crate) fn joint_estimator(
+    name: &str,
+    sc: &Scenario,
+    setup: &crate::joints::JointSetup,
+) -> Result<Box<dyn Estimator>> {
+    let _ = (sc, setup);
+    Err(Error::Usage(format!("{name}: the estimators for arms with n joints are not wired yet")))
+}

@@ -117,6 +117,8 @@ pub struct Cell {
     pub model: Option<ModelParams>,
     /// The log this cell replays (`replay`: one cell per log; None for the closed loop).
     pub(crate) log: Option<LogHead>,
+    /// The resolved setup of an arm with n joints (None for the two-link arm).
+    pub joints: Option<Box<crate::joints::JointSetup>>,
 }
 
 impl Cell {
@@ -437,6 +439,32 @@ impl Plan {
                 }
                 let scenario = cs.resolve(registry).map_err(|e| in_cell(e, &grid, i))?;
                 let label = grid.label(i);
+                if let Some(arm) = crate::joints::joint_model(&scenario).map_err(|e| in_cell(e, &grid, i))? {
+                    let setup = crate::joints::JointSetup::resolve(&scenario, &arm)
+                        .map_err(|e| in_cell(e, &grid, i))?;
+                    if kind != PlanKind::Grid || !grid.axes.is_empty() {
+                        return Err(Error::Usage(format!(
+                            "{}: an arm with {} joints runs with `run` only for now (sweeps, suites and replays of it are not built yet)",
+                            scenario.name,
+                            setup.joints()
+                        )));
+                    }
+                    let timing = match timings {
+                        Some(t) => t[cells.len()],
+                        None => scenario.timing(setup.timestep).map_err(|e| in_cell(e, &grid, i))?,
+                    };
+                    let name = name.as_ref().map_or_else(|| base.name.clone(), String::clone);
+                    cells.push(Cell {
+                        name,
+                        label,
+                        scenario,
+                        timing,
+                        model: None,
+                        log: None,
+                        joints: Some(Box::new(setup)),
+                    });
+                    continue;
+                }
                 let (timing, model) = match timings {
                     Some(t) => (t[cells.len()], None),
                     None => {
@@ -462,13 +490,18 @@ impl Plan {
                     }
                 };
                 let name = name.as_ref().map_or_else(|| base.name.clone(), String::clone);
-                cells.push(Cell { name, label, scenario, timing, model, log: None });
+                cells.push(Cell { name, label, scenario, timing, model, log: None, joints: None });
             }
         }
         let (estimators, specs) = match names {
             Some(names) => registry::resolve_named(registry, &estimators, names, timeouts)?,
             None => registry::resolve(registry, &estimators, timeouts)?.into_iter().unzip(),
         };
+        if let Some(setup) = cells.iter().find_map(|c| c.joints.as_deref()) {
+            for (name, spec) in estimators.iter().zip(&specs) {
+                crate::registry::joint_estimator_available(name, spec, setup.joints())?;
+            }
+        }
         if timings.is_none() {
             let plugins: Vec<&str> = estimators
                 .iter()
@@ -656,7 +689,14 @@ impl Plan {
             .iter()
             .map(|r| SummaryRow::new(&self.cells[r.cell].name, &self.cells[r.cell].label, r))
             .collect();
-        crate::output::csv_file(&rows)
+        let text = crate::output::csv_file(&rows);
+        if self.has_joint_arm() { crate::joints::with_joint_columns(&text, records) } else { text }
+    }
+
+    /// The `joints.csv` text of `records`: the per-joint metrics of the runs of arms with n
+    /// joints, long format.
+    pub(crate) fn joints_csv(&self, records: &[RunRecord]) -> String {
+        crate::joints::joints_csv(records, |c| (self.cells[c].name.as_str(), self.cells[c].label.as_str()))
     }
 
     /// The `timing.csv` rows of `records` (in job order).
@@ -706,7 +746,12 @@ impl Plan {
                 metrics,
                 wall_s,
                 filter_s,
+                joints: None,
             });
+        }
+        if let Some(setup) = &cell.joints {
+            drop(est);
+            return self.run_joint_job(job, setup, trace);
         }
         let mut raw = match sc.controller.feedback {
             crate::control::Feedback::Raw => {
@@ -742,7 +787,68 @@ impl Plan {
         drop(est);
         let mut metrics = metrics;
         plugin_fault(fault, &cell.label, seed, &mut metrics);
-        Ok(RunRecord { cell: job.cell, estimator: name.clone(), seed, metrics, wall_s, filter_s })
+        Ok(RunRecord {
+            cell: job.cell,
+            estimator: name.clone(),
+            seed,
+            metrics,
+            wall_s,
+            filter_s,
+            joints: None,
+        })
+    }
+
+    /// Runs one job of an arm with n joints (`setup`): the plant, the MuJoCo-built controller and
+    /// the estimator on the MuJoCo nominal model, built for this run.
+    fn run_joint_job(
+        &self,
+        job: &Job,
+        setup: &crate::joints::JointSetup,
+        trace: Option<&Path>,
+    ) -> Result<RunRecord> {
+        if trace.is_some() {
+            return Err(Error::Usage(format!(
+                "--traces: the traces of an arm with {} joints are not built yet",
+                setup.joints()
+            )));
+        }
+        let cell = &self.cells[job.cell];
+        let sc = &cell.scenario;
+        let name = &self.estimators[job.estimator];
+        let seed = self.seeds[job.seed];
+        let model_error =
+            |message: String| Error::Model { source_name: setup.model.display().to_string(), message };
+        let mut plant =
+            crate::plant::JointPlant::new(setup.plant_model()?, setup.arm.clone(), cell.timing.substeps)?;
+        let dynamics =
+            crate::plant::dynamics::MujocoDynamics::new(&setup.nominal_model()?).map_err(model_error)?;
+        let mut ctrl = crate::control::MujocoSliding::new(dynamics, setup.gains.clone())?;
+        let mut est = crate::registry::joint_estimator(name, sc, setup)?;
+        let start = Instant::now();
+        let (metrics, joints, filter_s) = crate::joints::run_joint_episode(
+            sc,
+            setup,
+            &cell.timing,
+            &mut plant,
+            &mut ctrl,
+            est.as_mut(),
+            seed,
+        );
+        let wall_s = start.elapsed().as_secs_f64();
+        Ok(RunRecord {
+            cell: job.cell,
+            estimator: name.clone(),
+            seed,
+            metrics,
+            wall_s,
+            filter_s,
+            joints: Some(Box::new(joints)),
+        })
+    }
+
+    /// Whether a cell of the plan is an arm with n joints.
+    pub fn has_joint_arm(&self) -> bool {
+        self.cells.iter().any(|c| c.joints.is_some())
     }
 
     /// Runs `jobs` on the worker pool ([`crate::longrun::pool`]) of `threads` threads (0: all

@@ -368,6 +368,7 @@ fn paired_ratios_skip_diverged_seeds_and_count_them_apart() {
         },
         wall_s: 0.0,
         filter_s: 0.0,
+        joints: None,
     };
     // Seed 0: both complete, b better. Seed 1: a diverged early with a small (truncated) RMSE.
     let records = vec![

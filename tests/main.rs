@@ -11,6 +11,7 @@ mod closed_loop;
 mod docs;
 mod estimator;
 mod gates;
+mod joints;
 mod knobs;
 mod layers;
 mod longrun;

@@ -30,5 +30,6 @@ pub(crate) fn run(cell: usize, estimator: &str, seed: u64, rmse: f64, diverged: 
         },
         wall_s: 0.0,
         filter_s: 0.0,
+        joints: None,
     }
 }

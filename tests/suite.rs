@@ -416,6 +416,7 @@ fn summary_and_timing_csv_read_back_the_runs_the_harness_wrote() {
             metrics: r.metrics,
             wall_s: r.us_per_step * 1e-6 * r.metrics.steps as f64,
             filter_s: r.filter_us_per_step * 1e-6 * r.metrics.steps as f64,
+            joints: None,
         };
         summary.push_str(&arekf_bench::testing::output::summary_row(&r.scenario, "", &rec));
         timing.push_str(&arekf_bench::testing::output::timing_row(&r.scenario, "", &rec));

@@ -245,6 +245,7 @@ impl SummaryRow {
             metrics: self.metrics(),
             wall_s,
             filter_s,
+            joints: None,
         }
     }
 }

@@ -9,6 +9,7 @@ pub(crate) mod dynamics;
 mod extract;
 mod factory;
 mod frames;
+mod joints;
 pub(crate) mod mujoco;
 mod nominal;
 
@@ -16,6 +17,10 @@ pub use analytic::{AnalyticPlant, Scheme};
 pub use extract::{ArmExtract, JointChoice};
 pub use factory::{DEFAULT_TIMESTEP, PlantSpec, make_plant, with_plant};
 pub use frames::{ModelParams, conventions, unmodelled, unmodelled_for};
+pub use joints::{
+    JOINT_ARMS, JointArm, JointPlant, MAX_JOINTS, add_end_effector_payload, builtin_arm, is_joint_arm,
+    load_arm_model,
+};
 pub use mujoco::{
     BUILTIN_MODEL, BUILTIN_MODELS, Integrator, MujocoPlant, PANDA_MODEL, REALISTIC_MODEL, builtin_model,
     unneeded_stages,

@@ -53,7 +53,14 @@ pub enum Integrator {
 }
 
 impl Integrator {
-    pub(super) fn to_mujoco(self) -> mjtIntegrator {
+    /// The integrator of MuJoCo's code `i` (`mjOption.integrator`), if it is one.
+    pub(crate) fn from_mujoco(i: i32) -> Option<Self> {
+        [Self::Euler, Self::Rk4, Self::Implicit, Self::Implicitfast]
+            .into_iter()
+            .find(|k| k.to_mujoco() as i32 == i)
+    }
+
+    pub(crate) fn to_mujoco(self) -> mjtIntegrator {
         match self {
             Self::Euler => mjtIntegrator::mjINT_EULER,
             Self::Rk4 => mjtIntegrator::mjINT_RK4,

@@ -5,7 +5,7 @@
 use super::{PLANT_OVERRIDE_KEYS, Scenario, check_estimator_tables, presets};
 use crate::error::one_line;
 use crate::estimator::Registry;
-use crate::plant::{PerJoint, builtin_model};
+use crate::plant::{PerJoint, builtin_arm, builtin_model};
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -140,6 +140,7 @@ impl ScenarioSource {
                 && let Some(toml::Value::String(model)) = plant.get_mut("model")
                 && Path::new(model.as_str()).is_relative()
                 && builtin_model(std::ffi::OsStr::new(model.as_str())).is_none()
+                && builtin_arm(std::ffi::OsStr::new(model.as_str())).is_none()
             {
                 let joined = path.parent().unwrap_or(Path::new(".")).join(model.as_str());
                 *model = joined.to_string_lossy().into_owned();
@@ -272,6 +273,7 @@ impl ScenarioSource {
         if let Some(model) = &sc.plant.model
             && model.is_relative()
             && builtin_model(model.as_os_str()).is_none()
+            && builtin_arm(model.as_os_str()).is_none()
             && let Ok(abs) = std::path::absolute(model)
         {
             sc.plant.model = Some(abs);

@@ -24,8 +24,8 @@ pub use load::{
 };
 pub use presets::{PRESETS, SUITE_PRESETS, builtin, builtin_names};
 pub use schema::{
-    Engine, LOG_COLUMNS, MAX_VARIANCE, MetricsConfig, NoiseConfig, NominalConfig, NumberOrList,
-    PLANT_OVERRIDE_KEYS, PlantConfig, ReplayColumn, ReplayConfig, Scenario, Timing, Variance,
+    Engine, JointsConfig, LOG_COLUMNS, MAX_VARIANCE, MetricsConfig, NoiseConfig, NominalConfig, NumberOrList,
+    PLANT_OVERRIDE_KEYS, PerJointN, PlantConfig, ReplayColumn, ReplayConfig, Scenario, Timing, Variance,
 };
 pub use validate::{
     MAX_ANGLE, MAX_DAMPING, MAX_FREQUENCY, MAX_GAIN, MAX_INERTIA, MAX_LENGTH, MAX_MASS, MAX_STEPS,

@@ -8,6 +8,8 @@ pub const PRESETS: &[(&str, &str)] = &[
     ("nominal", include_str!("../../scenarios/nominal.toml")),
     ("matched", include_str!("../../scenarios/matched.toml")),
     ("realistic", include_str!("../../scenarios/realistic.toml")),
+    ("panda-nominal", include_str!("../../scenarios/panda-nominal.toml")),
+    ("panda-payload", include_str!("../../scenarios/panda-payload.toml")),
 ];
 
 /// The battery's own preset files (name, TOML text); found by name like the presets in

@@ -372,6 +372,88 @@ pub struct Scenario {
     /// How `replay` reads a log (no other command uses it; absent from the manifest when empty).
     #[serde(skip_serializing_if = "ReplayConfig::is_empty")]
     pub replay: ReplayConfig,
+    /// The per-joint settings of an arm with n joints (docs/arms.md; absent from the manifest
+    /// when empty).
+    #[serde(skip_serializing_if = "JointsConfig::is_empty")]
+    pub joints: JointsConfig,
+}
+
+/// A per-joint value of an arm with n joints: a number (every joint, or every state entry) or
+/// a list of one value per joint (per state entry: 2n).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum PerJointN {
+    /// The same value everywhere.
+    All(f64),
+    /// One value per joint (or per state entry).
+    Each(Vec<f64>),
+}
+
+impl PerJointN {
+    /// The `len` values, or the one-line reason the list has another length (`key`, `what`
+    /// naming its entries).
+    ///
+    /// # Errors
+    /// [`crate::Error::Scenario`] for a list whose length is not `len`.
+    pub fn values(&self, key: &str, len: usize, what: &str) -> crate::Result<Vec<f64>> {
+        match self {
+            Self::All(v) => Ok(vec![*v; len]),
+            Self::Each(v) if v.len() == len => Ok(v.clone()),
+            Self::Each(v) => Err(crate::Error::scenario(
+                format!("joints.{key}"),
+                format!(
+                    "has {} entries; the arm has {len} {what} (give a number for all, or a list of {len})",
+                    v.len()
+                ),
+            )),
+        }
+    }
+}
+
+/// `[joints]`: the settings of an arm with n joints that the two-link sections give as pairs
+/// (docs/arms.md). Each is a number or a list; unset ones take the arm's defaults.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct JointsConfig {
+    /// Reference sinusoid amplitude about the start pose per joint, rad.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub amplitude: Option<PerJointN>,
+    /// Its angular frequency per joint, rad/s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub frequency: Option<PerJointN>,
+    /// Its phase per joint, rad.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub phase: Option<PerJointN>,
+    /// Constant load torque per joint, N·m (the two-link `[disturbance]` does not apply).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub disturbance: Option<PerJointN>,
+    /// The controller's switching gain K_D per joint, N·m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kd: Option<PerJointN>,
+    /// The controller's sliding-surface slope Λ per joint, 1/s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lambda: Option<PerJointN>,
+    /// True process-noise variance per period per state entry (2n), replacing
+    /// `noise.process_true`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub process_true: Option<PerJointN>,
+    /// True measurement-noise variance per reading entry (2n), replacing
+    /// `noise.measurement_true`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub measurement_true: Option<PerJointN>,
+    /// The filters' Q per state entry (2n), replacing `noise.process_filter`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub process_filter: Option<PerJointN>,
+    /// The filters' R per reading entry (2n), replacing `noise.measurement_filter`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub measurement_filter: Option<PerJointN>,
+}
+
+impl JointsConfig {
+    /// Whether nothing is set (the default; a two-link scenario).
+    pub fn is_empty(&self) -> bool {
+        self == &Self::default()
+    }
 }
 
 /// The quantities of `replay`'s log format (docs/replay.md), the names `[replay.columns]`
@@ -453,6 +535,7 @@ impl Default for Scenario {
             estimator: EstimatorSection::default(),
             metrics: MetricsConfig::default(),
             replay: ReplayConfig::default(),
+            joints: JointsConfig::default(),
         }
     }
 }

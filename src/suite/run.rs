@@ -242,6 +242,7 @@ fn aggregate_text(runs: &[SuiteRun], estimators: &[String]) -> String {
                 metrics: r.metrics,
                 wall_s: f64::NAN,
                 filter_s: f64::NAN,
+                joints: None,
             })
             .collect();
         let (rows, _) = aggregate(&records, 1, estimators);

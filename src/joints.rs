@@ -1,0 +1,645 @@
+//! The closed loop of an arm with n joints (docs/arms.md): the loop of docs/loop.md — plant →
+//! process noise → sensor → estimator → controller → record — with vectors of n joints, MuJoCo
+//! as the true plant, the paper's controller built from MuJoCo alone ([`MujocoSliding`]) and
+//! the estimators on MuJoCo as their nominal model.
+//!
+//! [`JointSetup`] is a scenario resolved for such an arm at plan time (every per-joint vector
+//! checked against the arm); [`run_joint_episode`] runs one episode, allocating nothing per
+//! period; [`JointMetrics`] are its per-joint metrics (`joints.csv`) and the scalar ones of
+//! `summary.csv` (`err_q`, `err_dq`).
+
+use crate::control::{JointGains, JointReference, MujocoSliding};
+use crate::estimator::{Estimator, FilterError, MeasureMode, Measurement};
+use crate::metrics::{BoundFlag, DivergedReason, Learned, Prediction, RunMetrics};
+use crate::plant::{Integrator, JointArm, JointPlant, add_end_effector_payload, load_arm_model};
+use crate::scenario::{DisturbanceKind, Engine, Scenario, Timing, Variance};
+use crate::sensor::stream;
+use crate::{Error, Result};
+use mujoco_rs::prelude::MjModel;
+use nalgebra::DMatrix;
+use rand::Rng;
+use rand_distr::StandardNormal;
+use std::path::PathBuf;
+
+/// A scenario resolved for an arm with n joints: the model, its arm, and every per-joint vector.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointSetup {
+    /// `plant.model` as given (a built-in arm name or a file).
+    pub model: PathBuf,
+    /// The arm read from the model.
+    pub arm: JointArm,
+    /// The payload at the end-effector body, kg (`plant.payload`; the filters and the
+    /// controller do not know it).
+    pub payload: f64,
+    /// The plant's timestep, s (`plant.timestep`, or the model's own).
+    pub timestep: f64,
+    /// `plant.integrator`, when given (else the model's own).
+    pub integrator: Option<Integrator>,
+    /// The nominal model's integrator for its one step per period (the model's own when Euler
+    /// or implicitfast, else Euler).
+    pub nominal_integrator: Integrator,
+    /// Reference: q_d = home + amplitude ⊙ sin(frequency t + phase), rad, rad/s, rad.
+    pub amplitude: Vec<f64>,
+    /// Angular frequency per joint, rad/s.
+    pub frequency: Vec<f64>,
+    /// Phase per joint, rad.
+    pub phase: Vec<f64>,
+    /// Constant load torque per joint, N·m.
+    pub disturbance: Vec<f64>,
+    /// The controller's gains and limits.
+    pub gains: JointGains,
+    /// True process-noise variances per period (2n).
+    pub q_true: Vec<f64>,
+    /// True measurement-noise variances (2n; the first m read).
+    pub r_true: Vec<f64>,
+    /// The filters' Q (2n).
+    pub q_filter: Vec<f64>,
+    /// The filters' R (2n).
+    pub r_filter: Vec<f64>,
+    /// P₀'s diagonal (2n).
+    pub p0: Vec<f64>,
+}
+
+/// Whether scenario `sc` runs an arm with n ≠ 2 joints (its `plant.model` names one), and the
+/// loaded model if so.
+///
+/// # Errors
+/// A built-in arm that does not compile (a file that does not is left to the two-link loader).
+pub fn joint_model(sc: &Scenario) -> Result<Option<MjModel>> {
+    let Some(path) = &sc.plant.model else { return Ok(None) };
+    if sc.plant.engine != Engine::Mujoco {
+        return Ok(None);
+    }
+    let is_builtin = crate::plant::builtin_arm(path.as_os_str()).is_some();
+    if !is_builtin && crate::plant::builtin_model(path.as_os_str()).is_some() {
+        return Ok(None);
+    }
+    if !is_builtin && !path.is_file() {
+        return Ok(None); // the two-link loader names the missing file
+    }
+    // A file that does not compile is the two-link loader's to report, as it always was.
+    match load_arm_model(path) {
+        Ok(model) => Ok(crate::plant::is_joint_arm(&model).then_some(model)),
+        Err(e) if is_builtin => Err(e),
+        Err(_) => Ok(None),
+    }
+}
+
+fn variances(
+    given: &Option<crate::scenario::PerJointN>,
+    fallback: &Variance,
+    key: &str,
+    len: usize,
+) -> Result<Vec<f64>> {
+    let v = match given {
+        Some(g) => g.values(key, len, "state entries")?,
+        None => match fallback {
+            Variance::Scalar(v) => vec![*v; len],
+            Variance::Diagonal(_) => {
+                return Err(Error::scenario(
+                    format!("noise.{key}"),
+                    format!(
+                        "is a list of 4, for the two-link arm; this arm has {len} state entries: give a number, or joints.{key} = a list of {len}"
+                    ),
+                ));
+            }
+        },
+    };
+    if let Some(bad) =
+        v.iter().find(|x| !(x.is_finite() && **x >= 0.0 && **x <= crate::scenario::MAX_VARIANCE))
+    {
+        return Err(Error::scenario(
+            format!("joints.{key}"),
+            format!("{bad} is not allowed: must be in [0, {}]", crate::scenario::MAX_VARIANCE),
+        ));
+    }
+    Ok(v)
+}
+
+impl JointSetup {
+    /// Resolves scenario `sc` for the arm of `model` (what [`joint_model`] loaded).
+    ///
+    /// # Errors
+    /// [`Error::Scenario`] naming a per-joint value of the wrong length or out of range, a
+    /// reference outside a joint's range, or a two-link setting that does not apply to the arm
+    /// (the two-link `[reference]`, `[disturbance]`, `[nominal]`, initial state and x̂₀ error,
+    /// the sensor's outliers and quantization, the controller's torque limit); [`Error::Model`]
+    /// when the model is not an arm the loop drives.
+    pub fn resolve(sc: &Scenario, model: &MjModel) -> Result<Self> {
+        let path = sc.plant.model.clone().unwrap_or_default();
+        let source_name = path.display().to_string();
+        let arm = JointArm::of(model)
+            .map_err(|message| Error::Model { source_name: source_name.clone(), message })?;
+        let n = arm.joints();
+        let d = Scenario::default();
+        let two_link = |key: &str, what: &str| {
+            Err(Error::scenario(
+                key,
+                format!("is a two-link setting; this arm has {n} joints: {what} (docs/arms.md)"),
+            ))
+        };
+        if sc.reference != d.reference {
+            return two_link("reference", "set joints.amplitude, joints.frequency, joints.phase");
+        }
+        if sc.disturbance.kind != DisturbanceKind::None {
+            return two_link(
+                "disturbance.kind",
+                "set disturbance.kind = \"none\" and joints.disturbance (a constant load torque per joint)",
+            );
+        }
+        if sc.nominal != d.nominal {
+            return two_link(
+                "nominal",
+                "the estimators' and the controller's model is the arm's own file without the plant's overrides",
+            );
+        }
+        if sc.plant.initial_state != d.plant.initial_state {
+            return two_link("plant.initial_state", "the arm starts at rest at its `home` keyframe");
+        }
+        if sc.estimator.x0_error != d.estimator.x0_error {
+            return two_link("estimator.x0_error", "the filters start at the true state");
+        }
+        if sc.sensor.outlier_probability > 0.0 || sc.sensor.quantization > 0.0 {
+            return two_link(
+                "sensor",
+                "outliers and quantization come to arms with n joints later; readings are Gaussian, with dropouts",
+            );
+        }
+        if sc.controller.torque_limit.is_some() {
+            return two_link("controller.torque_limit", "each joint's limit is its motor's ctrlrange");
+        }
+        if sc.controller.feedback != crate::control::Feedback::Estimator {
+            return two_link("controller.feedback", "the controller feeds back the estimate");
+        }
+        let o = sc.plant.overrides();
+        if o != (crate::plant::PlantOverrides { payload: o.payload, ..Default::default() }) {
+            return two_link(
+                "plant",
+                "of the parameter overrides only plant.payload (kg at the end effector) applies",
+            );
+        }
+        if sc.plant.joints.is_some() || sc.plant.actuators != crate::plant::ActuatorPolicy::Torque {
+            return two_link(
+                "plant.joints/plant.actuators",
+                "every joint of the file is the arm's, driven by its torque motor",
+            );
+        }
+        let j = &sc.joints;
+        let per_joint =
+            |v: &Option<crate::scenario::PerJointN>, key: &str, default: f64| -> Result<Vec<f64>> {
+                let v = match v {
+                    Some(v) => v.values(key, n, "joints")?,
+                    None => vec![default; n],
+                };
+                if let Some(bad) = v.iter().find(|x| !x.is_finite()) {
+                    return Err(Error::scenario(
+                        format!("joints.{key}"),
+                        format!("{bad} is not allowed: must be finite"),
+                    ));
+                }
+                Ok(v)
+            };
+        let amplitude = per_joint(&j.amplitude, "amplitude", 0.1)?;
+        let frequency = per_joint(&j.frequency, "frequency", 1.0)?;
+        let phase = per_joint(&j.phase, "phase", 0.0)?;
+        let disturbance = per_joint(&j.disturbance, "disturbance", 0.0)?;
+        for (k, name) in arm.names.iter().enumerate() {
+            let [lo, hi] = arm.range[k];
+            let (a, h) = (amplitude[k].abs(), arm.home[k]);
+            if h - a < lo || h + a > hi {
+                return Err(Error::scenario(
+                    "joints.amplitude",
+                    format!(
+                        "joint {name}: the reference {h:.4} ± {a} rad leaves the joint's range [{lo}, {hi}] rad"
+                    ),
+                ));
+            }
+            if disturbance[k].abs() > crate::scenario::MAX_TORQUE {
+                return Err(Error::scenario(
+                    "joints.disturbance",
+                    format!("{} N m is beyond ±{} N m", disturbance[k], crate::scenario::MAX_TORQUE),
+                ));
+            }
+        }
+        if sc.controller.kd != d.controller.kd && j.kd.is_some()
+            || sc.controller.lambda != d.controller.lambda && j.lambda.is_some()
+        {
+            return Err(Error::scenario(
+                "controller",
+                "both controller.kd/lambda and joints.kd/lambda are given: give the per-joint ones only",
+            ));
+        }
+        let mut gains = JointGains::uniform(&sc.controller, n);
+        gains.kd = per_joint(&j.kd, "kd", sc.controller.kd)?.into();
+        gains.lambda = per_joint(&j.lambda, "lambda", sc.controller.lambda)?.into();
+        gains.torque_limit = arm.torque_limit.clone().into();
+        gains.validate(n)?;
+        let payload = sc.plant.payload.unwrap_or(0.0);
+        let timestep = sc.plant.timestep.unwrap_or(model.opt().timestep);
+        let integrator = sc.plant.integrator.or_else(|| Integrator::from_mujoco(model.opt().integrator));
+        let nominal_integrator = match integrator {
+            Some(i @ (Integrator::Euler | Integrator::Implicitfast)) => i,
+            _ => Integrator::Euler,
+        };
+        let len = 2 * n;
+        Ok(Self {
+            model: path,
+            amplitude,
+            frequency,
+            phase,
+            disturbance,
+            gains,
+            q_true: variances(&j.process_true, &sc.noise.process_true, "process_true", len)?,
+            r_true: variances(&j.measurement_true, &sc.noise.measurement_true, "measurement_true", len)?,
+            q_filter: variances(&j.process_filter, &sc.noise.process_filter, "process_filter", len)?,
+            r_filter: variances(
+                &j.measurement_filter,
+                &sc.noise.measurement_filter,
+                "measurement_filter",
+                len,
+            )?,
+            p0: match sc.estimator.p0 {
+                Variance::Scalar(v) => vec![v; len],
+                Variance::Diagonal(_) => {
+                    return two_link("estimator.p0", "give a number (P₀ = p0 I)");
+                }
+            },
+            arm,
+            payload,
+            timestep,
+            integrator: sc.plant.integrator,
+            nominal_integrator,
+        })
+    }
+
+    /// The number of joints n.
+    pub fn joints(&self) -> usize {
+        self.arm.joints()
+    }
+
+    /// The plant's model: the file with the payload at the end effector, and the scenario's
+    /// timestep and integrator where it gives them.
+    ///
+    /// # Errors
+    /// A model that no longer loads.
+    pub fn plant_model(&self) -> Result<MjModel> {
+        let mut model = load_arm_model(&self.model)?;
+        add_end_effector_payload(&mut model, &self.arm, self.payload);
+        model.opt_mut().timestep = self.timestep;
+        if let Some(i) = self.integrator {
+            model.opt_mut().integrator = i.to_mujoco() as i32;
+        }
+        Ok(model)
+    }
+
+    /// The nominal model (the estimators' and the controller's): the file as it is.
+    ///
+    /// # Errors
+    /// A model that no longer loads.
+    pub fn nominal_model(&self) -> Result<MjModel> {
+        load_arm_model(&self.model)
+    }
+
+    /// The start state (home pose, at rest), 2n entries.
+    pub fn x0(&self) -> Vec<f64> {
+        let mut x = self.arm.home.clone();
+        x.resize(2 * self.joints(), 0.0);
+        x
+    }
+}
+
+/// The per-joint metrics of one run of an arm with n joints (`joints.csv`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointMetrics {
+    /// The joints' names.
+    pub names: Vec<String>,
+    /// √mean (q̂ − q)² per joint over the covered steps, rad.
+    pub est_rmse_q: Vec<f64>,
+    /// √mean (q̂̇ − q̇)² per joint, rad/s.
+    pub est_rmse_dq: Vec<f64>,
+    /// √mean (q − q_d)² per joint over t ≥ t_settle, rad.
+    pub track_rmse_q: Vec<f64>,
+    /// √mean u² per joint, N·m.
+    pub u_rms: Vec<f64>,
+}
+
+impl JointMetrics {
+    /// RMS over joints of the position estimation errors, rad (`summary.csv`'s `err_q`).
+    pub fn err_q(&self) -> f64 {
+        rms(&self.est_rmse_q)
+    }
+
+    /// RMS over joints of the velocity estimation errors, rad/s (`err_dq`).
+    pub fn err_dq(&self) -> f64 {
+        rms(&self.est_rmse_dq)
+    }
+}
+
+fn rms(v: &[f64]) -> f64 {
+    (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
+}
+
+/// The preallocated vectors of one episode (nothing is allocated per period).
+struct Buffers {
+    x: Vec<f64>,
+    xhat: Vec<f64>,
+    e: Vec<f64>,
+    w: Vec<f64>,
+    y: Vec<f64>,
+    u: Vec<f64>,
+    qd: Vec<f64>,
+    dqd: Vec<f64>,
+    ddqd: Vec<f64>,
+}
+
+/// Runs one episode of `setup` with timing `tm` on `plant` (built from
+/// [`JointSetup::plant_model`]), controller `ctrl` and estimator `est` (reset here), noise from
+/// `seed`; returns the run's metrics (`summary.csv`'s scalar columns: the two-link per-joint ones
+/// NaN), the per-joint ones, and the seconds the estimator spent in its own steps. A diverging
+/// filter ends the run early and is flagged; it is never an error.
+#[allow(clippy::too_many_arguments)] // the loop's inputs
+pub fn run_joint_episode(
+    sc: &Scenario,
+    setup: &JointSetup,
+    tm: &Timing,
+    plant: &mut JointPlant,
+    ctrl: &mut MujocoSliding,
+    est: &mut dyn Estimator,
+    seed: u64,
+) -> (RunMetrics, JointMetrics, f64) {
+    let n = setup.joints();
+    let len = 2 * n;
+    let mode = sc.sensor.measure;
+    let m = if mode == MeasureMode::Full { len } else { n };
+    let mut process = stream(seed, "process");
+    let mut noise = stream(seed, "sensor");
+    let mut faults = stream(seed, "sensor-faults");
+    let threshold = sc.metrics.divergence_threshold;
+    let sd = |v: &[f64]| v.iter().map(|x| x.sqrt()).collect::<Vec<f64>>();
+    let (q_sd, r_sd) = (sd(&setup.q_true), sd(&setup.r_true));
+    let mut b = Buffers {
+        x: setup.x0(),
+        xhat: vec![0.0; len],
+        e: vec![0.0; len],
+        w: vec![0.0; len],
+        y: vec![0.0; m],
+        u: vec![0.0; n],
+        qd: vec![0.0; n],
+        dqd: vec![0.0; n],
+        ddqd: vec![0.0; n],
+    };
+    plant.set_state(&b.x);
+    let p0 = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&setup.p0));
+    est.reset(&b.x, p0.as_view());
+    reference(setup, 0.0, &mut b);
+    ctrl.control(&b.x, &JointReference { q: &b.qd, dq: &b.dqd, ddq: &b.ddqd }, &mut b.u);
+
+    let mut sse = vec![0.0; len];
+    let mut track_sse = vec![0.0; n];
+    let mut u_sq = vec![0.0; n];
+    let (mut nees_sum, mut nees_n, mut nis_sum, mut nis_n, mut track_n) = (0.0, 0usize, 0.0, 0usize, 0usize);
+    let (mut max_abs_u, mut steps) = (0.0_f64, 0usize);
+    let mut diverged = None;
+    let mut filter_time = std::time::Duration::ZERO;
+    for k in 0..tm.steps {
+        let t_next = (k + 1) as f64 * sc.ts;
+        // 1. Plant: hold u_k and the load torque over one period.
+        plant.step_period(&b.u, &setup.disturbance);
+        // 2. Process noise, then mj_forward.
+        for (w, s) in b.w.iter_mut().zip(&q_sd) {
+            *w = s * process.sample::<f64, _>(StandardNormal);
+        }
+        plant.perturb(&b.w);
+        plant.state_into(&mut b.x);
+        // 3. Sensor (the same draws every period, so a dropout never shifts the noise).
+        for (i, y) in b.y.iter_mut().enumerate() {
+            *y = b.x[i] + r_sd[i] * noise.sample::<f64, _>(StandardNormal);
+        }
+        let dropped = faults.random::<f64>() < sc.sensor.dropout_probability;
+        let z = (!dropped).then(|| Measurement::new(mode, &b.y));
+        // 4. Estimator.
+        if let Some(o) = est.oracle() {
+            o.observe_truth(&b.x);
+        }
+        let start = std::time::Instant::now();
+        let filter = est.step(&b.u, sc.ts, z.as_ref());
+        filter_time += start.elapsed();
+        b.xhat.copy_from_slice(est.estimate());
+        let has_cov = est.covariance().is_some();
+        let mut err = 0.0_f64;
+        for i in 0..len {
+            b.e[i] = b.xhat[i] - b.x[i];
+            err = err.max(b.e[i].abs());
+        }
+        let finite = b.x.iter().chain(&b.xhat).all(|v| v.is_finite());
+        let reason = if plant.unstable() {
+            Some(DivergedReason::MujocoWarning)
+        } else if let Err(e) = filter {
+            Some(match e {
+                FilterError::NonFinite => DivergedReason::NonFinite,
+                _ => DivergedReason::Covariance,
+            })
+        } else if !finite {
+            Some(DivergedReason::NonFinite)
+        } else if has_cov && !(err <= threshold) {
+            Some(DivergedReason::Threshold)
+        } else {
+            None
+        };
+        if let Some(reason) = reason {
+            diverged = Some((k + 1, reason));
+            break;
+        }
+        // 5. Controller on the estimate, reference at t_{k+1}.
+        reference(setup, t_next, &mut b);
+        ctrl.control(&b.xhat, &JointReference { q: &b.qd, dq: &b.dqd, ddq: &b.ddqd }, &mut b.u);
+        // 6. Metrics.
+        steps += 1;
+        for (s, e) in sse.iter_mut().zip(&b.e) {
+            *s += e * e;
+        }
+        if let Some(v) = est.nees(&b.e)
+            && v.is_finite()
+        {
+            nees_sum += v / len as f64;
+            nees_n += 1;
+        }
+        let diag = est.diagnostics();
+        if z.is_some()
+            && diag.m > 0
+            && let Some(v) = diag.nis
+            && v.is_finite()
+        {
+            nis_sum += v / diag.m as f64;
+            nis_n += 1;
+        }
+        if t_next >= sc.metrics.t_settle - 1e-12 {
+            for i in 0..n {
+                let e = b.x[i] - b.qd[i];
+                track_sse[i] += e * e;
+            }
+            track_n += 1;
+        }
+        for (s, u) in u_sq.iter_mut().zip(&b.u) {
+            *s += u * u;
+            max_abs_u = max_abs_u.max(u.abs());
+        }
+    }
+    let ratio = |s: f64, c: usize| if c == 0 { f64::NAN } else { s / c as f64 };
+    let u_all: f64 = u_sq.iter().sum();
+    let metrics = RunMetrics {
+        est_rmse: [f64::NAN; 4],
+        track_rmse: [f64::NAN; 2],
+        anees: ratio(nees_sum, nees_n),
+        anis: ratio(nis_sum, nis_n),
+        robust_fraction: f64::NAN,
+        u_rms: ratio(u_all, steps * n).sqrt(),
+        max_abs_u: if steps == 0 { f64::NAN } else { max_abs_u },
+        diverged: diverged.is_some(),
+        diverged_step: diverged.map(|d| d.0),
+        diverged_reason: diverged.map(|d| d.1),
+        steps,
+        learned: Learned::default(),
+        bound: [f64::NAN; 4],
+        bound_flag: BoundFlag::NotApplicable,
+        ljung_box: [f64::NAN; 2],
+        prediction: Prediction::NONE,
+    };
+    let joints = JointMetrics {
+        names: setup.arm.names.clone(),
+        est_rmse_q: (0..n).map(|i| ratio(sse[i], steps).sqrt()).collect(),
+        est_rmse_dq: (0..n).map(|i| ratio(sse[n + i], steps).sqrt()).collect(),
+        track_rmse_q: track_sse.iter().map(|s| ratio(*s, track_n).sqrt()).collect(),
+        u_rms: u_sq.iter().map(|s| ratio(*s, steps).sqrt()).collect(),
+    };
+    (metrics, joints, filter_time.as_secs_f64())
+}
+
+/// q_d, q̇_d, q̈_d at time `t` into the buffers.
+#[inline]
+fn reference(setup: &JointSetup, t: f64, b: &mut Buffers) {
+    for i in 0..setup.joints() {
+        let (a, w) = (setup.amplitude[i], setup.frequency[i]);
+        let (s, c) = (w * t + setup.phase[i]).sin_cos();
+        b.qd[i] = setup.arm.home[i] + a * s;
+        b.dqd[i] = a * w * c;
+        b.ddqd[i] = -a * w * w * s;
+    }
+}
+
+/// One row of `joints.csv`: one joint of one run (long format, so a plan mixing arms has one
+/// header).
+#[derive(Debug, Clone, Default, serde::Serialize)]
+struct JointRow<'a> {
+    scenario: &'a str,
+    cell: &'a str,
+    estimator: &'a str,
+    seed: u64,
+    joint: &'a str,
+    #[serde(serialize_with = "shortest")]
+    est_rmse_q: f64,
+    #[serde(serialize_with = "shortest")]
+    est_rmse_dq: f64,
+    #[serde(serialize_with = "shortest")]
+    track_rmse_q: f64,
+    #[serde(serialize_with = "shortest")]
+    u_rms: f64,
+}
+
+fn shortest<S: serde::Serializer>(v: &f64, s: S) -> std::result::Result<S::Ok, S::Error> {
+    s.serialize_str(&crate::output::num(*v))
+}
+
+/// `joints.csv` of `records` (the runs of arms with n joints; the others have no rows), the
+/// cells' scenario names and labels given by `cell`.
+pub(crate) fn joints_csv<'a>(
+    records: &'a [crate::aggregate::RunRecord],
+    cell: impl Fn(usize) -> (&'a str, &'a str),
+) -> String {
+    let mut rows = Vec::new();
+    for r in records {
+        let Some(j) = &r.joints else { continue };
+        let (scenario, label) = cell(r.cell);
+        for (k, joint) in j.names.iter().enumerate() {
+            rows.push(JointRow {
+                scenario,
+                cell: label,
+                estimator: &r.estimator,
+                seed: r.seed,
+                joint,
+                est_rmse_q: j.est_rmse_q[k],
+                est_rmse_dq: j.est_rmse_dq[k],
+                track_rmse_q: j.track_rmse_q[k],
+                u_rms: j.u_rms[k],
+            });
+        }
+    }
+    crate::output::csv_file(&rows)
+}
+
+/// `summary.csv` text `summary` (one line per record after the header, in the order of
+/// `records`) with the columns `err_q` and `err_dq` appended: RMS over the joints of an arm
+/// with n joints, empty for a two-link run.
+pub(crate) fn with_joint_columns(summary: &str, records: &[crate::aggregate::RunRecord]) -> String {
+    let mut out = String::with_capacity(summary.len() + 32 * (records.len() + 1));
+    let mut lines = summary.lines();
+    if let Some(header) = lines.next() {
+        out.push_str(header);
+        out.push_str(",err_q,err_dq\n");
+    }
+    for (line, r) in lines.zip(records) {
+        let (q, dq) = r.joints.as_ref().map_or((f64::NAN, f64::NAN), |j| (j.err_q(), j.err_dq()));
+        out.push_str(line);
+        out.push(',');
+        out.push_str(&crate::output::num(q));
+        out.push(',');
+        out.push_str(&crate::output::num(dq));
+        out.push('\n');
+    }
+    out
+}
+
+/// The terminal table of a run of an arm with n joints: per estimator, the mean ± 95% CI over
+/// seeds of err_q, err_dq, the ANEES, the ANIS and u_rms, and the share of seeds that diverged.
+pub(crate) fn table_text(
+    title: &str,
+    estimators: &[String],
+    records: &[crate::aggregate::RunRecord],
+) -> String {
+    use crate::stats::Stats;
+    let mut t = crate::table::Table {
+        header: [
+            "estimator",
+            "err_q [rad]",
+            "err_dq [rad/s]",
+            "anees",
+            "anis",
+            "u_rms [N m]",
+            "diverged [95% CI]",
+        ]
+        .map(String::from)
+        .to_vec(),
+        rows: Vec::new(),
+    };
+    for e in estimators {
+        let runs: Vec<&crate::aggregate::RunRecord> = records.iter().filter(|r| &r.estimator == e).collect();
+        let of = |f: &dyn Fn(&crate::aggregate::RunRecord) -> f64| Stats::of(runs.iter().map(|r| f(r)));
+        let joint = |f: fn(&JointMetrics) -> f64| {
+            move |r: &crate::aggregate::RunRecord| r.joints.as_deref().map_or(f64::NAN, f)
+        };
+        let diverged = Stats::proportion(runs.iter().filter(|r| r.metrics.diverged).count(), runs.len());
+        t.rows.push(vec![
+            e.clone(),
+            crate::table::mean_ci(Some(&of(&joint(JointMetrics::err_q)))),
+            crate::table::mean_ci(Some(&of(&joint(JointMetrics::err_dq)))),
+            crate::table::mean_ci(Some(&of(&|r| r.metrics.anees))),
+            crate::table::mean_ci(Some(&of(&|r| r.metrics.anis))),
+            crate::table::mean_ci(Some(&of(&|r| r.metrics.u_rms))),
+            crate::table::rate(Some(&diverged)),
+        ]);
+    }
+    format!(
+        "{title}\nmean ± 95% CI over seeds (a diverged run counts the steps before it); err_q, err_dq: RMS over\nthe joints of each joint's estimation RMSE (joints.csv has them per joint)\n\n{}",
+        t.text(crate::table::TEXT_WIDTH)
+    )
+}

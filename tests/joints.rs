@@ -1,0 +1,111 @@
+//! The closed loop of an arm with n joints (docs/arms.md) on the shipped Franka Panda: the
+//! MuJoCo-built controller fed the true state tracks its reference, a payload the controller
+//! does not know shows as a tracking error, and the loop is deterministic.
+
+use arekf_bench::estimator::{Diagnostics, Estimator, FilterError, Measurement, TruthOracle};
+use arekf_bench::scenario::ScenarioSource;
+use arekf_bench::testing::control::MujocoSliding;
+use arekf_bench::testing::joints::{JointSetup, joint_model, run_joint_episode};
+use arekf_bench::testing::plant::MujocoDynamics;
+use arekf_bench::{Registry, RunMetrics};
+use nalgebra::DMatrixView;
+
+/// A test oracle of 2n states: the estimate is the true state it is handed.
+#[derive(Debug)]
+struct Oracle {
+    x: Vec<f64>,
+    diag: Diagnostics,
+}
+
+impl TruthOracle for Oracle {
+    fn observe_truth(&mut self, x: &[f64]) {
+        self.x.copy_from_slice(x);
+    }
+}
+
+impl Estimator for Oracle {
+    fn reset(&mut self, x0: &[f64], _p0: DMatrixView<'_, f64>) {
+        self.x = x0.to_vec();
+    }
+    fn predict(&mut self, _u: &[f64], _dt: f64) -> Result<(), FilterError> {
+        Ok(())
+    }
+    fn update(&mut self, _z: &Measurement) -> Result<(), FilterError> {
+        Ok(())
+    }
+    fn estimate(&self) -> &[f64] {
+        &self.x
+    }
+    fn covariance(&self) -> Option<DMatrixView<'_, f64>> {
+        None
+    }
+    fn diagnostics(&self) -> &Diagnostics {
+        &self.diag
+    }
+    fn oracle(&mut self) -> Option<&mut dyn TruthOracle> {
+        Some(self)
+    }
+}
+
+fn setup(preset: &str, sets: &[&str]) -> (arekf_bench::Scenario, JointSetup, arekf_bench::Timing) {
+    let mut src = ScenarioSource::load(preset).unwrap();
+    for s in sets {
+        src.set(s).unwrap();
+    }
+    let sc = src.resolve(&Registry::new()).unwrap();
+    let model = joint_model(&sc).unwrap().expect("the Panda is an arm with n joints");
+    let setup = JointSetup::resolve(&sc, &model).unwrap();
+    let tm = sc.timing(setup.timestep).unwrap();
+    (sc, setup, tm)
+}
+
+fn run(preset: &str, sets: &[&str], seed: u64) -> (RunMetrics, arekf_bench::testing::joints::JointMetrics) {
+    let (sc, setup, tm) = setup(preset, sets);
+    let mut plant =
+        arekf_bench::plant::JointPlant::new(setup.plant_model().unwrap(), setup.arm.clone(), tm.substeps)
+            .unwrap();
+    let dynamics = MujocoDynamics::new(&setup.nominal_model().unwrap()).unwrap();
+    let mut ctrl = MujocoSliding::new(dynamics, setup.gains.clone()).unwrap();
+    let mut est = Oracle { x: Vec::new(), diag: Diagnostics::default() };
+    let (m, j, _) = run_joint_episode(&sc, &setup, &tm, &mut plant, &mut ctrl, &mut est, seed);
+    (m, j)
+}
+
+/// The Panda's setup: 7 joints named from the file, the `home` keyframe, the motors' limits.
+#[test]
+fn the_panda_setup_reads_the_arm_from_its_file() {
+    let (_, s, tm) = setup("panda-payload", &[]);
+    assert_eq!(s.joints(), 7);
+    assert_eq!(s.arm.names[0], "joint1");
+    assert_eq!(s.arm.end_effector_name, "right_hand");
+    assert_eq!(s.arm.torque_limit, vec![80.0, 80.0, 80.0, 80.0, 80.0, 12.0, 12.0]);
+    assert!((s.arm.home[3] + 2.617993877991494).abs() < 1e-15);
+    assert_eq!((tm.substeps, tm.steps), (2, 2500));
+    assert_eq!(s.payload, 2.0);
+}
+
+/// Fed the true state, the controller built from MuJoCo alone tracks the reference on the
+/// nominal Panda; the unknown 2 kg payload leaves a larger tracking error; nothing diverges.
+#[test]
+fn the_truth_fed_controller_tracks_and_the_payload_shows() {
+    let (nominal, jn) = run("panda-nominal", &["duration=4"], 1);
+    let (payload, jp) = run("panda-payload", &["duration=4"], 1);
+    assert!(!nominal.diverged && !payload.diverged);
+    let worst =
+        |j: &arekf_bench::testing::joints::JointMetrics| j.track_rmse_q.iter().cloned().fold(0.0, f64::max);
+    println!("track rmse nominal {:?}\npayload {:?}", jn.track_rmse_q, jp.track_rmse_q);
+    assert!(worst(&jn) < 0.01, "{:?}", jn.track_rmse_q);
+    assert!(worst(&jp) > worst(&jn), "{:?} vs {:?}", jp.track_rmse_q, jn.track_rmse_q);
+    assert!(jn.est_rmse_q.iter().all(|e| *e == 0.0), "the oracle's estimate is the truth");
+}
+
+/// The same scenario and seed give the same numbers; another seed other ones.
+#[test]
+fn the_loop_is_deterministic() {
+    let a = run("panda-payload", &["duration=3"], 7);
+    let b = run("panda-payload", &["duration=3"], 7);
+    let c = run("panda-payload", &["duration=3"], 8);
+    // Debug text, so the NaN of the two-link columns compares equal to itself.
+    assert_eq!(format!("{a:?}"), format!("{b:?}"));
+    assert_ne!(a.1.track_rmse_q, c.1.track_rmse_q);
+}

@@ -140,6 +140,9 @@ pub(crate) enum Publish {
 pub(crate) fn run(registry: &Registry, opts: &RunOptions) -> Result<Outcome> {
     check_threads(opts.threads)?;
     let plan = Plan::from_options(registry, &opts.plan, Grid::default())?;
+    if opts.traces && plan.has_joint_arm() {
+        return Err(Error::Usage("--traces: the traces of an arm with n joints are not built yet".into()));
+    }
     let out = opts.out.clone().unwrap_or_else(|| Path::new("results").join(&plan.scenario_name));
     let exec =
         Exec { out: &out, threads: opts.threads, shard: None, resume: false, force_lock: opts.force_lock };

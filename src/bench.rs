@@ -89,6 +89,9 @@ pub(crate) struct BenchReport {
     pub bare_us: f64,
     /// (estimator, full loop µs per period).
     pub full_us: Vec<(String, f64)>,
+    /// The estimators' own predict + update, µs per period (the n-joint loop's `filter_s`;
+    /// empty for the two-link arm), in the order of `full_us`.
+    pub filter_us: Vec<f64>,
 }
 
 impl std::fmt::Display for BenchReport {
@@ -99,6 +102,9 @@ impl std::fmt::Display for BenchReport {
         let _ = writeln!(s, "{:<34} {:>12.3} {:>10.3}", "bare MuJoCo calls", self.bare_us, 1.0);
         for (e, us) in &self.full_us {
             let _ = writeln!(s, "{:<34} {:>12.3} {:>10.3}", format!("full loop, {e}"), us, us / self.bare_us);
+        }
+        for ((e, _), us) in self.full_us.iter().zip(&self.filter_us) {
+            let _ = writeln!(s, "{:<34} {:>12.3} {:>10.3}", format!("{e}'s own step"), us, us / self.bare_us);
         }
         write!(f, "{}", s.trim_end())
     }
@@ -118,6 +124,9 @@ pub(crate) fn bench(plan: &Plan, steps: usize, repeats: usize) -> Result<BenchRe
         return Err(Error::Usage("bench measures the MuJoCo plant: set plant.engine=mujoco".into()));
     }
     let (steps, repeats) = (steps.max(10), repeats.max(1));
+    if let Some(setup) = &cell.joints {
+        return bench_joints(plan, setup, steps, repeats);
+    }
     let mut timing = cell.timing;
     timing.steps = steps;
     let choice = sc.plant.joint_choice();
@@ -180,5 +189,77 @@ pub(crate) fn bench(plan: &Plan, steps: usize, repeats: usize) -> Result<BenchRe
         return Err(Error::Usage(f.message));
     }
     let full_us = estimators.iter().zip(full).map(|(n, t)| (n.to_string(), median(&t))).collect();
-    Ok(BenchReport { header, bare_us: median(&bare), full_us })
+    Ok(BenchReport { header, bare_us: median(&bare), full_us, filter_us: Vec::new() })
+}
+
+/// [`bench`] for an arm with n joints (`setup`): the bare plant period (the torques and load
+/// torques written, the model steps, the noise added and `mj_forward`), the full n-joint loop
+/// per estimator, and each estimator's own predict + update per period.
+fn bench_joints(
+    plan: &Plan,
+    setup: &crate::joints::JointSetup,
+    steps: usize,
+    repeats: usize,
+) -> Result<BenchReport> {
+    let cell = &plan.cells[0];
+    let sc = &cell.scenario;
+    let mut timing = cell.timing;
+    timing.steps = steps;
+    let mut plant = crate::plant::JointPlant::new(setup.plant_model()?, setup.arm.clone(), timing.substeps)?;
+    let nominal = setup.nominal_model()?;
+    let model_error =
+        |message: String| Error::Model { source_name: setup.model.display().to_string(), message };
+    let mut ctrl = crate::control::MujocoSliding::new(
+        crate::plant::dynamics::MujocoDynamics::new(&nominal).map_err(model_error)?,
+        setup.gains.clone(),
+    )?;
+    let header = format!(
+        "scenario {}: {} joints, MuJoCo {}, timestep {} ms, {} per period; {} x {}, median",
+        sc.name,
+        setup.joints(),
+        mujoco_rs::mujoco_version(),
+        timing.timestep * 1e3,
+        crate::output::count(timing.substeps, "step"),
+        crate::output::count(steps, "period"),
+        crate::output::count(repeats, "repeat")
+    );
+    let n = setup.joints();
+    // The home pose held by the nominal gravity torque stays bounded; the torque values do not
+    // change MuJoCo's work per step.
+    let (u, d, w) = (vec![0.0; n], vec![0.0; n], vec![1e-9; 2 * n]);
+    let x0 = setup.x0();
+    let mut ests = Vec::with_capacity(plan.estimators.len());
+    for name in &plan.estimators {
+        ests.push(registry::joint_estimator(name, sc, setup)?);
+    }
+    let mut bare = Vec::with_capacity(repeats);
+    let mut full: Vec<Vec<f64>> = vec![Vec::with_capacity(repeats); ests.len()];
+    let mut own: Vec<Vec<f64>> = vec![Vec::with_capacity(repeats); ests.len()];
+    for r in 0..repeats {
+        plant.set_state(&x0);
+        let start = Instant::now();
+        for _ in 0..steps {
+            plant.step_period(black_box(&u), black_box(&d));
+            plant.perturb(black_box(&w));
+        }
+        bare.push(start.elapsed().as_secs_f64() * 1e6 / steps as f64);
+        for ((est, times), own) in ests.iter_mut().zip(&mut full).zip(&mut own) {
+            let start = Instant::now();
+            let (m, _, filter_s) = crate::joints::run_joint_episode(
+                sc,
+                setup,
+                &timing,
+                &mut plant,
+                &mut ctrl,
+                est.as_mut(),
+                r as u64,
+            );
+            let periods = m.steps.max(1) as f64;
+            times.push(start.elapsed().as_secs_f64() * 1e6 / periods);
+            own.push(filter_s * 1e6 / periods);
+        }
+    }
+    let full_us = plan.estimators.iter().zip(full).map(|(n, t)| (n.to_string(), median(&t))).collect();
+    let filter_us = own.iter().map(|t| median(t)).collect();
+    Ok(BenchReport { header, bare_us: median(&bare), full_us, filter_us })
 }

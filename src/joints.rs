@@ -172,10 +172,19 @@ impl JointSetup {
             return two_link("controller.feedback", "the controller feeds back the estimate");
         }
         let o = sc.plant.overrides();
-        if o != (crate::plant::PlantOverrides { payload: o.payload, ..Default::default() }) {
+        let others = crate::plant::PlantOverrides { payload: None, payload_offset: None, ..o };
+        if let Ok(toml::Value::Table(t)) = toml::Value::try_from(others)
+            && let Some(key) = t.keys().next()
+        {
             return two_link(
-                "plant",
+                &format!("plant.{key}"),
                 "of the parameter overrides only plant.payload (kg at the end effector) applies",
+            );
+        }
+        if o.payload_offset.is_some() {
+            return two_link(
+                "plant.payload_offset",
+                "the payload sits at the end-effector body's centre of mass",
             );
         }
         if sc.plant.joints.is_some() || sc.plant.actuators != crate::plant::ActuatorPolicy::Torque {
@@ -210,7 +219,7 @@ impl JointSetup {
                 return Err(Error::scenario(
                     "joints.amplitude",
                     format!(
-                        "joint {name}: the reference {h:.4} ± {a} rad leaves the joint's range [{lo}, {hi}] rad"
+                        "joint `{name}`: the reference {h:.4} ± {a} rad leaves the joint's range [{lo}, {hi}] rad"
                     ),
                 ));
             }

@@ -196,7 +196,7 @@ pub(crate) fn joint_estimator_available(name: &str, spec: &EstimatorSpec, n: usi
 ///
 /// # Errors
 /// A nominal model MuJoCo cannot step as the filters need, named.
-pub(crate) fn joint_estimator(
+pub fn joint_estimator(
     name: &str,
     sc: &Scenario,
     setup: &crate::joints::JointSetup,

@@ -28,6 +28,7 @@ pub mod control {
 /// The output lock and the `--shard` parser of the long-run engine.
 pub mod joints {
     pub use crate::joints::{JointMetrics, JointSetup, joint_model, run_joint_episode};
+    pub use crate::registry::joint_estimator;
 }
 pub mod longrun {
     pub use crate::longrun::{LOCK_FILE, OutputLock, host_name, parse_shard_in};

@@ -262,3 +262,42 @@ fn mujoco_nominal_propagation_does_not_allocate() {
     assert!(sum.is_finite());
     assert_eq!(n, 0, "{n} heap allocations in 201 nominal-model propagations");
 }
+
+/// The closed loop of an arm with n joints allocates nothing per period at n = 7 (the Panda):
+/// with each of `ekf`, `ukf` and `raw`, an episode of 2 s makes as many heap allocations as one
+/// of 1 s (those at its start: the loop's vectors), so its 250 extra periods make none. The
+/// plant, the controller and the estimator are built before counting, as a run builds them.
+#[test]
+fn the_n_joint_loop_does_not_allocate_per_period_at_seven_joints() {
+    use arekf_bench::scenario::ScenarioSource;
+    use arekf_bench::testing::control::MujocoSliding;
+    use arekf_bench::testing::joints::{JointSetup, joint_estimator, joint_model, run_joint_episode};
+    use arekf_bench::testing::plant::MujocoDynamics;
+    let count = |estimator: &str, duration: f64| {
+        let mut src = ScenarioSource::load("panda-payload").unwrap();
+        src.set(&format!("duration={duration}")).unwrap();
+        let sc = src.resolve(&Registry::new()).unwrap();
+        let setup = JointSetup::resolve(&sc, &joint_model(&sc).unwrap().unwrap()).unwrap();
+        assert_eq!(setup.joints(), 7);
+        let tm = sc.timing(setup.timestep).unwrap();
+        let mut plant =
+            arekf_bench::plant::JointPlant::new(setup.plant_model().unwrap(), setup.arm.clone(), tm.substeps)
+                .unwrap();
+        let dynamics = MujocoDynamics::new(&setup.nominal_model().unwrap()).unwrap();
+        let mut ctrl = MujocoSliding::new(dynamics, setup.gains.clone()).unwrap();
+        let mut est = joint_estimator(estimator, &sc, &setup).unwrap();
+        let mut steps = 0;
+        let n = allocations_in(|| {
+            let (m, _, _) = run_joint_episode(&sc, &setup, &tm, &mut plant, &mut ctrl, est.as_mut(), 3);
+            assert!(!m.diverged, "{estimator}: {m:?}");
+            steps = m.steps;
+        });
+        (n, steps)
+    };
+    for estimator in ["ekf", "ukf", "raw"] {
+        let (short, s1) = count(estimator, 1.0);
+        let (long, s2) = count(estimator, 2.0);
+        assert_eq!((s1, s2), (250, 500));
+        assert_eq!(long, short, "{estimator}: {short} allocations in {s1} periods, {long} in {s2}");
+    }
+}

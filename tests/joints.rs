@@ -109,3 +109,52 @@ fn the_loop_is_deterministic() {
     assert_eq!(format!("{a:?}"), format!("{b:?}"));
     assert_ne!(a.1.track_rmse_q, c.1.track_rmse_q);
 }
+
+/// Bad input on an arm with n joints: one line, exit 2, naming the problem, before any run.
+#[test]
+fn bad_joint_input_is_refused_when_planned() {
+    use crate::support::expect_bad_input;
+    let run = ["run", "--scenario", "panda-payload", "--seeds", "1"];
+    let with = |extra: &[&str]| [&run[..], extra].concat();
+    expect_bad_input(
+        &with(&["--estimator", "arekf"]),
+        &["arekf", "not available for an arm with 7 joints", "ekf, ukf, raw, truth"],
+    );
+    expect_bad_input(&with(&["--estimator", "dmekf"]), &["link 2's mass"]);
+    expect_bad_input(
+        &with(&["--estimator", "ekf", "--set", "joints.amplitude=[0.1, 0.2]"]),
+        &["joints.amplitude", "2 entries", "7 joints"],
+    );
+    expect_bad_input(
+        &with(&["--estimator", "ekf", "--set", "joints.amplitude=1.0"]),
+        &["joints.amplitude", "joint4", "range"],
+    );
+    expect_bad_input(
+        &with(&["--estimator", "ekf", "--set", "joints.process_true=[1e-8, 1e-8]"]),
+        &["joints.process_true", "14 state entries"],
+    );
+    expect_bad_input(
+        &with(&["--estimator", "ekf", "--set", "disturbance.kind=\"constant\""]),
+        &["disturbance.kind", "two-link", "joints.disturbance"],
+    );
+    expect_bad_input(&with(&["--estimator", "ekf", "--set", "plant.m2=2"]), &["plant.m2", "plant.payload"]);
+    expect_bad_input(
+        &with(&["--estimator", "ekf", "--set", "noise.process_true=[1, 1, 1, 1]"]),
+        &["noise.process_true", "list of 4"],
+    );
+    expect_bad_input(&with(&["--estimator", "ekf", "--traces"]), &["--traces", "n joints"]);
+    expect_bad_input(
+        &[
+            "sweep",
+            "--scenario",
+            "panda-payload",
+            "--estimator",
+            "ekf",
+            "--grid",
+            "plant.payload=1,2",
+            "--out",
+            "/nonexistent/x",
+        ],
+        &["panda-payload", "7 joints", "`run` only"],
+    );
+}

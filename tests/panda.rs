@@ -163,8 +163,8 @@ fn shipped_panda_keeps_joints_and_motors_and_adds_step_and_home() {
     assert_eq!(model.key_qpos(), home, "home keyframe");
 }
 
-/// The harness does not load the Panda yet: `check --model models/panda.xml` is refused with
-/// one line and exit 2 (the two-link loader finds 21 two-hinge chains), not a panic.
+/// `check` does not load arms with n joints yet: `check --model models/panda.xml` is refused
+/// with one line and exit 2 (the two-link loader finds 21 two-hinge chains), not a panic.
 #[test]
 fn check_refuses_the_panda_with_one_line() {
     let model = concat!(env!("CARGO_MANIFEST_DIR"), "/models/panda.xml");

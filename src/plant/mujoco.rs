@@ -24,7 +24,8 @@ pub const REALISTIC_MODEL: &str = include_str!("../../models/two_link_realistic.
 /// The shipped model `models/panda.xml`: the Franka Emika Panda (7 hinge joints, torque
 /// motors, the `home` keyframe) from robosuite 1.5.2 (MIT), stripped to its dynamics (no geoms,
 /// meshes or materials; contacts off). Its inertials are robosuite's approximate ones, not
-/// identified. Not a built-in name yet: the two-link loaders refuse it. docs/arms.md.
+/// identified. Built in by name as `plant.model = "panda"` for the n-joint loop (`JOINT_ARMS`); the
+/// two-link loaders refuse it. docs/arms.md.
 pub const PANDA_MODEL: &str = include_str!("../../models/panda.xml");
 
 /// The built-in models by name, as `plant.model` and `check --model` accept them from any

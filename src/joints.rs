@@ -31,6 +31,12 @@ pub struct JointSetup {
     /// The payload at the end-effector body, kg (`plant.payload`; the filters and the
     /// controller do not know it).
     pub payload: f64,
+    /// The nominal model's file (`nominal.model`, default `plant.model`).
+    pub nominal_file: PathBuf,
+    /// Its arm (the same joints, by name and order, as the plant's).
+    pub nominal_arm: JointArm,
+    /// The payload the nominal model carries at its end effector, kg (`nominal.payload`).
+    pub nominal_payload: f64,
     /// The plant's timestep, s (`plant.timestep`, or the model's own).
     pub timestep: f64,
     /// `plant.integrator`, when given (else the model's own).
@@ -147,7 +153,9 @@ impl JointSetup {
                 "set disturbance.kind = \"none\" and joints.disturbance (a constant load torque per joint)",
             );
         }
-        if sc.nominal != d.nominal {
+        let nominal_params =
+            crate::scenario::NominalConfig { model: None, payload: None, ..sc.nominal.clone() };
+        if nominal_params != d.nominal {
             return two_link(
                 "nominal",
                 "the estimators' and the controller's model is the arm's own file without the plant's overrides",
@@ -244,6 +252,35 @@ impl JointSetup {
         gains.torque_limit = arm.torque_limit.clone().into();
         gains.validate(n)?;
         let payload = sc.plant.payload.unwrap_or(0.0);
+        let nominal_file = sc.nominal.model.clone().unwrap_or_else(|| path.clone());
+        let nominal_arm = if nominal_file == path {
+            arm.clone()
+        } else {
+            let nominal_name = nominal_file.display().to_string();
+            let m = load_arm_model(&nominal_file)?;
+            let a = JointArm::of(&m)
+                .map_err(|message| Error::Model { source_name: nominal_name.clone(), message })?;
+            if a.names != arm.names {
+                return Err(Error::scenario(
+                    "nominal.model",
+                    format!(
+                        "{nominal_name} has the joints {}; the plant's are {}: the nominal model must have the plant's joints, by name and in order",
+                        a.names.join(", "),
+                        arm.names.join(", ")
+                    ),
+                ));
+            }
+            a
+        };
+        let nominal_payload = sc.nominal.payload.unwrap_or(0.0);
+        for (key, kg) in [("plant.payload", payload), ("nominal.payload", nominal_payload)] {
+            if !(kg.is_finite() && (0.0..=crate::scenario::MAX_MASS).contains(&kg)) {
+                return Err(Error::scenario(
+                    key,
+                    format!("{kg} kg is not allowed: must be in [0, {}]", crate::scenario::MAX_MASS),
+                ));
+            }
+        }
         let timestep = sc.plant.timestep.unwrap_or(model.opt().timestep);
         let integrator = sc.plant.integrator.or_else(|| Integrator::from_mujoco(model.opt().integrator));
         let nominal_integrator = match integrator {
@@ -275,6 +312,9 @@ impl JointSetup {
             },
             arm,
             payload,
+            nominal_file,
+            nominal_arm,
+            nominal_payload,
             timestep,
             integrator: sc.plant.integrator,
             nominal_integrator,
@@ -301,12 +341,15 @@ impl JointSetup {
         Ok(model)
     }
 
-    /// The nominal model (the estimators' and the controller's): the file as it is.
+    /// The nominal model (the estimators' and the controller's): `nominal.model` (default the
+    /// plant's file) with `nominal.payload` at its end effector, without the plant's overrides.
     ///
     /// # Errors
     /// A model that no longer loads.
     pub fn nominal_model(&self) -> Result<MjModel> {
-        load_arm_model(&self.model)
+        let mut model = load_arm_model(&self.nominal_file)?;
+        add_end_effector_payload(&mut model, &self.nominal_arm, self.nominal_payload);
+        Ok(model)
     }
 
     /// The start state (home pose, at rest), 2n entries.

@@ -465,6 +465,18 @@ impl Plan {
                     });
                     continue;
                 }
+                if scenario.nominal.model.is_some() || scenario.nominal.payload.is_some() {
+                    let key =
+                        if scenario.nominal.model.is_some() { "nominal.model" } else { "nominal.payload" };
+                    return Err(in_cell(
+                        Error::scenario(
+                            key,
+                            "applies to arms with n joints only; the two-link filters and controller believe the analytic [nominal] parameters",
+                        ),
+                        &grid,
+                        i,
+                    ));
+                }
                 let (timing, model) = match timings {
                     Some(t) => (t[cells.len()], None),
                     None => {

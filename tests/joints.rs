@@ -144,6 +144,18 @@ fn bad_joint_input_is_refused_when_planned() {
     );
     expect_bad_input(&with(&["--estimator", "ekf", "--traces"]), &["--traces", "n joints"]);
     expect_bad_input(
+        &with(&["--estimator", "ekf", "--set", "nominal.model=\"two_link\""]),
+        &["nominal.model", "joint1", "by name and in order"],
+    );
+    expect_bad_input(
+        &with(&["--estimator", "ekf", "--set", "nominal.payload=-1"]),
+        &["nominal.payload", "-1 kg"],
+    );
+    expect_bad_input(
+        &["run", "--scenario", "nominal", "--estimator", "ekf", "--set", "nominal.payload=1"],
+        &["nominal.payload", "n joints only"],
+    );
+    expect_bad_input(
         &[
             "sweep",
             "--scenario",

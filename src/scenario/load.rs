@@ -136,14 +136,16 @@ impl ScenarioSource {
             let mut table = parse_toml(&text, name_or_file)?;
             // A relative `plant.model` in a file is relative to that file; one given later by
             // `--set` or `--grid` is relative to the current folder (resolved in `resolve`).
-            if let Some(toml::Value::Table(plant)) = table.get_mut("plant")
-                && let Some(toml::Value::String(model)) = plant.get_mut("model")
-                && Path::new(model.as_str()).is_relative()
-                && builtin_model(std::ffi::OsStr::new(model.as_str())).is_none()
-                && builtin_arm(std::ffi::OsStr::new(model.as_str())).is_none()
-            {
-                let joined = path.parent().unwrap_or(Path::new(".")).join(model.as_str());
-                *model = joined.to_string_lossy().into_owned();
+            for section in ["plant", "nominal"] {
+                if let Some(toml::Value::Table(t)) = table.get_mut(section)
+                    && let Some(toml::Value::String(model)) = t.get_mut("model")
+                    && Path::new(model.as_str()).is_relative()
+                    && builtin_model(std::ffi::OsStr::new(model.as_str())).is_none()
+                    && builtin_arm(std::ffi::OsStr::new(model.as_str())).is_none()
+                {
+                    let joined = path.parent().unwrap_or(Path::new(".")).join(model.as_str());
+                    *model = joined.to_string_lossy().into_owned();
+                }
             }
             // A file without a `name` is named after itself, not after the default (`paper`).
             if !table.contains_key("name")
@@ -269,14 +271,16 @@ impl ScenarioSource {
                 one_line(&e.inner().to_string()),
             )
         })?;
-        // Store the model path absolute, so the manifest (and `merge`) work from any folder.
-        if let Some(model) = &sc.plant.model
-            && model.is_relative()
-            && builtin_model(model.as_os_str()).is_none()
-            && builtin_arm(model.as_os_str()).is_none()
-            && let Ok(abs) = std::path::absolute(model)
-        {
-            sc.plant.model = Some(abs);
+        // Store the model paths absolute, so the manifest (and `merge`) work from any folder.
+        for model in [&mut sc.plant.model, &mut sc.nominal.model] {
+            if let Some(m) = model.as_ref()
+                && m.is_relative()
+                && builtin_model(m.as_os_str()).is_none()
+                && builtin_arm(m.as_os_str()).is_none()
+                && let Ok(abs) = std::path::absolute(m)
+            {
+                *model = Some(abs);
+            }
         }
         if sc.nominal.from_model {
             let given: Vec<String> = table
@@ -469,7 +473,7 @@ fn nominal_from_model(sc: &Scenario, given: &[String]) -> Result<super::NominalC
         message,
     })?;
     let p = arm.params;
-    let mut n = sc.nominal;
+    let mut n = sc.nominal.clone();
     let keep = |k: &str| given.iter().any(|g| g == k);
     macro_rules! take {
         ($key:literal, $field:ident, $value:expr) => {

@@ -176,9 +176,17 @@ impl Default for PlantConfig {
 }
 
 /// `[nominal]`: the parameters the estimators and the controller believe (Table I by default).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NominalConfig {
+    /// Arms with n joints: the MJCF file (or built-in arm name) the estimators and the
+    /// controller step as their model (default: the plant's own file; docs/arms.md).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub model: Option<PathBuf>,
+    /// Arms with n joints: the payload the nominal model carries at its end effector, kg
+    /// (default none; the plant's is `plant.payload`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub payload: Option<f64>,
     /// Link-1 mass, kg.
     pub m1: f64,
     /// Link-2 mass, kg.
@@ -253,6 +261,8 @@ impl Default for NominalConfig {
     fn default() -> Self {
         let p = ArmParams::table_i();
         Self {
+            model: None,
+            payload: None,
             m1: p.m1,
             m2: p.m2,
             i1: p.i1,

@@ -34,7 +34,7 @@ fn step_from<E: Estimator + Copy>(
         y[2] = 0.0;
         y[3] = 0.0;
     }
-    let z = Measurement::new(mode, y.as_slice());
+    let z = Measurement::new(mode, &y.as_slice()[..mode.dim()]);
     c.bench_function(label, |b| {
         b.iter(|| {
             let mut f = filter;

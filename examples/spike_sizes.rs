@@ -46,9 +46,8 @@
 #![allow(unsafe_code)] // the counting allocator is an `unsafe impl GlobalAlloc` forwarding to System
 #![allow(unexpected_cfgs)] // `spike_sizes` is set by hand on the command line above
 
-use arekf_bench::State;
 use arekf_bench::estimator::{
-    FilterError, KalmanCore, ProcessModel, all_finite, cholesky, innovation_cov, joseph_update,
+    FilterError, KalmanCore, all_finite, cholesky, innovation_cov, joseph_update,
     quadratic_form,
 };
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
@@ -174,12 +173,27 @@ impl Problem {
 // ---------------------------------------------------------------------------------------
 // Candidate A: static sizes, the crate's core.
 
+/// The spike's process model: F is given (a linear chain), so the core is only asked for its
+/// period Ts; `propagate_n` is never called (the spike passes x⁻ = F x̂ and F itself).
+#[derive(Debug, Clone, Copy)]
+struct Given;
+
+impl<const N: usize> arekf_bench::estimator::Propagate<N> for Given {
+    fn propagate_n(&self, _x: &SVector<f64, N>, _u: &[f64], _h: f64) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
+        (SVector::repeat(f64::NAN), SMatrix::repeat(f64::NAN))
+    }
+
+    fn ts(&self) -> f64 {
+        TS
+    }
+}
+
 /// One EKF period on the crate's core: x⁻ = F x̂, P⁻ = F P Fᵀ + Q (symmetrized, checked,
 /// factored: `KalmanCore::time_update`), then the innovation of `y` (the first M entries),
 /// its factor and NIS, and the Joseph update (`joseph_update`). Returns the NIS.
 #[inline(never)]
 fn static_ekf_step<const N: usize, const M: usize>(
-    core: &mut KalmanCore<N>,
+    core: &mut KalmanCore<N, Given>,
     f: &SMatrix<f64, N, N>,
     r: &SMatrix<f64, M, M>,
     y: &[f64],
@@ -192,7 +206,7 @@ fn static_ekf_step<const N: usize, const M: usize>(
 /// The measurement update of the crate's core for any M (its `innovation` reads a 4-vector).
 #[inline(always)]
 fn static_update<const N: usize, const M: usize>(
-    core: &mut KalmanCore<N>,
+    core: &mut KalmanCore<N, Given>,
     r: &SMatrix<f64, M, M>,
     y: &[f64],
 ) -> Result<f64, FilterError> {
@@ -217,7 +231,7 @@ fn static_update<const N: usize, const M: usize>(
 /// the same measurement update.
 #[inline(never)]
 fn static_ukf_step<const N: usize, const M: usize>(
-    core: &mut KalmanCore<N>,
+    core: &mut KalmanCore<N, Given>,
     f: &SMatrix<f64, N, N>,
     r: &SMatrix<f64, M, M>,
     y: &[f64],
@@ -270,7 +284,7 @@ fn run_static<const N: usize, const M: usize>(
     let f = SMatrix::<f64, N, N>::from_column_slice(prob.f.as_slice());
     let r = SMatrix::<f64, M, M>::from_column_slice(prob.r.as_slice());
     let q = SMatrix::<f64, N, N>::from_column_slice(prob.q.as_slice());
-    let mut core = KalmanCore::<N>::new(ProcessModel::default(), q, State::zeros());
+    let mut core = KalmanCore::<N, Given>::new(Given, q, SVector::zeros());
     core.reset(
         &SVector::from_column_slice(prob.x0.as_slice()),
         &SMatrix::from_column_slice(prob.p0.as_slice()),
@@ -732,7 +746,7 @@ fn crate_ekf(m: usize, steps: usize) {
         let t = k as f64 * TS;
         let e = f.estimate();
         let y = [e[0] + 0.01 * t.cos(), e[1] - 0.02, e[2] + 0.05 * t.sin(), e[3] + 0.1];
-        let z = Measurement::new(mode, &y);
+        let z = Measurement::new(mode, &y[..mode.dim()]);
         if let Err(err) = black_box(&mut f).step(&[5.0 + t.sin(), 1.0], TS, Some(&z)) {
             eprintln!("spike_sizes: {err}");
             std::process::exit(1)

@@ -145,7 +145,7 @@ impl Sensor {
         if drop < self.cfg.dropout_probability {
             return None;
         }
-        Some(Measurement { y, mode: self.cfg.measure })
+        Some(Measurement::two_link(self.cfg.measure, &y))
     }
 }
 

@@ -109,7 +109,7 @@ fn predict_and_update_do_not_allocate() {
                     if let Some(o) = f.oracle() {
                         o.observe_truth(y.as_slice());
                     }
-                    f.update(&Measurement::new(mode, y.as_slice())).unwrap();
+                    f.update(&Measurement::new(mode, &y.as_slice()[..mode.dim()])).unwrap();
                 }
             });
             assert_eq!(n, 0, "{mode:?}: {n} heap allocations in 200 steps ({f:?})");
@@ -253,7 +253,7 @@ fn mujoco_nominal_propagation_does_not_allocate() {
         for k in 0..100 {
             let x = State::new(0.3 + 0.01 * f64::from(k), -0.4, 0.5, -0.2);
             let (xn, f) = m.propagate_arm(&x, &u);
-            let (yn, g) = m.propagate_n(&x, &u, 0.005);
+            let (yn, g) = m.propagate_n(&x, u.as_slice(), 0.005);
             sum += xn[0] + f[(0, 2)] + yn[1] + g[(1, 3)];
         }
         let (xn, _) = m.propagate_arm(&State::new(f64::NAN, 0.0, 0.0, 0.0), &u);

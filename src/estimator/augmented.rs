@@ -227,15 +227,35 @@ pub fn augmented_propagate_over<const N: usize>(
 
 impl Propagate<6> for ProcessModel {
     #[inline]
-    fn propagate_n(&self, x: &SVector<f64, 6>, u: &Vec2, h: f64) -> (SVector<f64, 6>, SMatrix<f64, 6, 6>) {
-        augmented_propagate_over(self, x, u, h)
+    fn propagate_n(&self, x: &SVector<f64, 6>, u: &[f64], h: f64) -> (SVector<f64, 6>, SMatrix<f64, 6, 6>) {
+        augmented_propagate_over(self, x, &super::process::vec2_of(u), h)
+    }
+
+    #[inline(always)]
+    fn ts(&self) -> f64 {
+        self.ts
+    }
+
+    #[inline(always)]
+    fn arm_states(&self) -> usize {
+        4
     }
 }
 
 impl Propagate<7> for ProcessModel {
     #[inline]
-    fn propagate_n(&self, x: &SVector<f64, 7>, u: &Vec2, h: f64) -> (SVector<f64, 7>, SMatrix<f64, 7, 7>) {
-        augmented_propagate_over(self, x, u, h)
+    fn propagate_n(&self, x: &SVector<f64, 7>, u: &[f64], h: f64) -> (SVector<f64, 7>, SMatrix<f64, 7, 7>) {
+        augmented_propagate_over(self, x, &super::process::vec2_of(u), h)
+    }
+
+    #[inline(always)]
+    fn ts(&self) -> f64 {
+        self.ts
+    }
+
+    #[inline(always)]
+    fn arm_states(&self) -> usize {
+        4
     }
 }
 
@@ -277,7 +297,7 @@ impl<const N: usize> AugmentedRule<N> {
         if N >= 7 {
             q[(6, 6)] = q_m;
         }
-        Kalman::from_parts(KalmanCore::new(cfg.process, q, cfg.r), Self { tail0, tail_var, m2_range })
+        Kalman::from_parts(KalmanCore::new(cfg.process, q, SVector::<f64, N>::from_fn(|i, _| if i < 4 { cfg.r[i] } else { 0.0 })), Self { tail0, tail_var, m2_range })
     }
 }
 
@@ -293,12 +313,15 @@ impl<const N: usize> AugmentedEkf<N> {
     }
 }
 
-impl<const N: usize> UpdateRule<N> for AugmentedRule<N> {
+impl<const N: usize> UpdateRule<N> for AugmentedRule<N>
+where
+    ProcessModel: Propagate<N>,
+{
     #[inline(always)]
     fn update<const M: usize>(
         &mut self,
         core: &mut KalmanCore<N>,
-        y: &State,
+        y: &SVector<f64, N>,
     ) -> Result<Innovation<M>, FilterError> {
         let inn = core.kalman_update::<M>(y)?;
         if N >= 7 {

@@ -8,13 +8,15 @@
 //! [`Kalman`](super::Kalman) wraps a core and an [`UpdateRule`](super::UpdateRule) into an
 //! [`Estimator`](super::Estimator).
 //!
-//! The state's first four entries are always the arm's (q1, q2, q̇1, q̇2); filters that
+//! The state's first 2n entries are always the arm's (q, q̇) — (q1, q2, q̇1, q̇2) for the
+//! two-link arm, whose analytic model says 2n = 4 ([`Propagate::arm_states`]); filters that
 //! augment it (a disturbance d̂, a payload m̂2) append their entries after those, and the
-//! harness scores the (q, q̇) marginal: the top-left 4×4 block of P, whose Cholesky factor is
+//! harness scores the (q, q̇) marginal: the top-left 2n×2n block of P, whose Cholesky factor is
 //! the top-left block of P's. The measurement is linear and reads the first m entries,
-//! g(x) = H x with H = [I_m 0] (m = 4 in [`MeasureMode::Full`](super::MeasureMode::Full), 2 in
+//! g(x) = H x with H = [I_m 0] (m = 2n in [`MeasureMode::Full`](super::MeasureMode::Full), n in
 //! position mode), whatever N is. Everything is sized by const generics (N, and m = `M`):
-//! nalgebra static matrices, no heap.
+//! nalgebra static matrices, no heap. The process model is a type parameter `P` (the analytic
+//! [`ProcessModel`] by default, or MuJoCo's nominal model for n joints).
 //!
 //! Numerics: P is kept exactly symmetric ((A + Aᵀ)/2 after every step), gains come from
 //! Cholesky solves (no explicit inverse), the update is in Joseph form
@@ -23,8 +25,9 @@
 
 use super::process::{ProcessModel, Propagate};
 use super::{Diagnostics, FilterError};
-use crate::math::{Mat4, State, Vec2};
+use crate::math::{Mat4, State};
 use nalgebra::{Cholesky, Const, DMatrixView, Dyn, SMatrix, SVector, U1};
+
 
 /// Cholesky factor of an N×N covariance.
 pub type Factor<const N: usize> = Cholesky<f64, Const<N>>;
@@ -45,17 +48,36 @@ pub struct Innovation<const M: usize> {
 }
 
 /// A measurement-noise covariance R of dimension `M`: diagonal, given by the first `M`
-/// entries of a [`State`] (how the filters hold R), or a full symmetric `M`×`M` matrix (the
-/// VB filter's estimate).
+/// entries of a vector (how the filters hold R: a [`State`] for the two-link arm, N entries
+/// for a filter over N states), or a full symmetric `M`×`M` matrix (the VB filter's estimate).
 pub trait MeasurementNoise<const M: usize> {
     /// R as an `M`×`M` matrix.
     fn matrix(&self) -> SMatrix<f64, M, M>;
 }
 
-impl<const M: usize> MeasurementNoise<M> for State {
+/// `MeasurementNoise` for the diagonal vectors of the state sizes in use (2…17 entries; one
+/// impl per size, since a generic one would overlap the matrix impl at 1×1).
+macro_rules! diagonal_noise {
+    ($($k:literal)*) => {$(
+        impl<const M: usize> MeasurementNoise<M> for SVector<f64, $k> {
+            #[inline]
+            fn matrix(&self) -> SMatrix<f64, M, M> {
+                SMatrix::<f64, M, M>::from_diagonal(&self.fixed_rows::<M>(0).into_owned())
+            }
+        }
+    )*};
+}
+diagonal_noise!(2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17);
+
+/// R = diag(the first `M` entries of a vector of any length N): how the core uses its `r`
+/// (generic over N and M, where the per-size vector impls are not).
+#[derive(Debug, Clone, Copy)]
+pub struct Diagonal<'a, const N: usize>(pub &'a SVector<f64, N>);
+
+impl<const M: usize, const N: usize> MeasurementNoise<M> for Diagonal<'_, N> {
     #[inline]
     fn matrix(&self) -> SMatrix<f64, M, M> {
-        diag_m::<M>(self)
+        SMatrix::<f64, M, M>::from_diagonal(&self.0.fixed_rows::<M>(0).into_owned())
     }
 }
 
@@ -110,7 +132,8 @@ pub fn innovation_cov<const N: usize, const M: usize, R: MeasurementNoise<M>>(
 }
 
 /// Innovation ν = y − H x⁻ and its predicted covariance P_y⁻ = H Ξ Hᵀ + R (R = diag(`r`)),
-/// factorized, with the normalized innovation squared νᵀ (P_y⁻)⁻¹ ν.
+/// factorized, with the normalized innovation squared νᵀ (P_y⁻)⁻¹ ν. `r` and `y` hold N
+/// entries, the first M of them used.
 ///
 /// # Errors
 /// [`FilterError::NonFinite`] for a non-finite reading,
@@ -119,14 +142,14 @@ pub fn innovation_cov<const N: usize, const M: usize, R: MeasurementNoise<M>>(
 pub fn innovation<const N: usize, const M: usize>(
     x_prior: &SVector<f64, N>,
     xi: &SMatrix<f64, N, N>,
-    r: &State,
-    y: &State,
+    r: &SVector<f64, N>,
+    y: &SVector<f64, N>,
 ) -> Result<Innovation<M>, FilterError> {
     let nu = y.fixed_rows::<M>(0) - x_prior.fixed_rows::<M>(0);
     if !all_finite(&nu) {
         return Err(FilterError::NonFinite);
     }
-    let py = innovation_cov::<N, M, _>(xi, r);
+    let py = innovation_cov::<N, M, _>(xi, &Diagonal(r));
     let chol = cholesky(py).ok_or(FilterError::InnovationNotPositiveDefinite)?;
     let nis = quadratic_form(chol.l_dirty(), &nu);
     if !nis.is_finite() {
@@ -250,15 +273,11 @@ pub fn joseph_update_with<const N: usize, const M: usize, R: MeasurementNoise<M>
     joseph_update::<N, M, R>(x_prior, xi, r, nu, &chol)
 }
 
-/// Diagnostics of an update with measurement dimension `M`: the innovation and its
-/// predicted covariance padded to 4 entries.
-#[inline]
-pub(crate) fn diagnostics_of<const M: usize>(inn: &Innovation<M>) -> Diagnostics {
-    let mut innovation = State::zeros();
-    innovation.fixed_rows_mut::<M>(0).copy_from(&inn.nu);
-    let mut innovation_cov = Mat4::zeros();
-    innovation_cov.fixed_view_mut::<M, M>(0, 0).copy_from(&inn.py);
-    Diagnostics { innovation, innovation_cov, nis: Some(inn.nis), m: M }
+/// Records the diagnostics of an update with measurement dimension `M` in place: the
+/// innovation, its predicted covariance and the NIS.
+#[inline(always)]
+pub(crate) fn record_diagnostics<const M: usize>(diag: &mut Diagnostics, inn: &Innovation<M>) {
+    diag.record(&inn.nu, &inn.py, inn.nis);
 }
 
 /// The forgetting-factor average of the innovations' outer products, the AREKF's P̄ and
@@ -312,23 +331,24 @@ impl FadingCovariance {
     }
 }
 
-/// The Kalman state of an N-dimensional filter (N ≥ 4, the first four entries the arm's) and
-/// what it is propagated and updated with: the process model, Q (N×N) and R (diagonal, its
-/// first m entries used); x̂, P, P's Cholesky factor when known, and the diagnostics of the
-/// last update. The harness reads the (q, q̇) marginal in place: x̂'s first four entries and
-/// P's top-left block.
+/// The Kalman state of an N-dimensional filter (the first 2n entries the arm's, 2n =
+/// [`Propagate::arm_states`] of the process model `P`: 4 for the analytic two-link model, N for
+/// MuJoCo's nominal model of n joints) and what it is propagated and updated with: the process
+/// model, Q (N×N) and R (diagonal, N entries, the first m used); x̂, P, P's Cholesky factor when
+/// known, and the diagnostics of the last update. The harness reads the (q, q̇) marginal in
+/// place: x̂'s first 2n entries and P's top-left block.
 ///
 /// An [`UpdateRule`](super::UpdateRule) is handed the core; the rules that adapt Q or R
 /// (Sage–Husa, IAE) write `q` and `r`, the others read them.
 #[derive(Debug, Clone, Copy)]
-pub struct KalmanCore<const N: usize> {
+pub struct KalmanCore<const N: usize, P = ProcessModel> {
     /// The process model the filter propagates with (nominal parameters, Ts, discretization).
-    pub model: ProcessModel,
+    pub model: P,
     /// Process-noise covariance Q per period Ts (a predict over dt uses Q·dt/Ts:
     /// [`KalmanCore::process_noise`]).
     pub q: SMatrix<f64, N, N>,
     /// Diagonal of the measurement-noise covariance R (its first m entries are used).
-    pub r: State,
+    pub r: SVector<f64, N>,
     /// The estimate x̂.
     pub(crate) x: SVector<f64, N>,
     /// Its covariance P (exactly symmetric).
@@ -339,10 +359,10 @@ pub struct KalmanCore<const N: usize> {
     pub(crate) diag: Diagnostics,
 }
 
-impl<const N: usize> KalmanCore<N> {
+impl<const N: usize, P> KalmanCore<N, P> {
     /// A core with process model `model`, process noise `q` and R = diag(`r`), at x̂ = 0,
     /// P = 1e-2 I (the default start, until [`KalmanCore::reset`]).
-    pub fn new(model: ProcessModel, q: SMatrix<f64, N, N>, r: State) -> Self {
+    pub fn new(model: P, q: SMatrix<f64, N, N>, r: SVector<f64, N>) -> Self {
         Self {
             model,
             q,
@@ -360,22 +380,7 @@ impl<const N: usize> KalmanCore<N> {
         self.x = *x0;
         self.p = symmetrize(p0);
         self.factor = None;
-        self.diag = Diagnostics::NONE;
-    }
-
-    /// Restarts from the arm's (x̂0, P0) in the first four entries and, for an augmented
-    /// state, `tail` and `tail_var` (a diagonal prior covariance, uncorrelated with the
-    /// arm's) in the rest (zeros where they are shorter).
-    pub fn reset_arm(&mut self, x0: &State, p0: &Mat4, tail: &[f64], tail_var: &[f64]) {
-        let mut x = SVector::<f64, N>::zeros();
-        let mut p = SMatrix::<f64, N, N>::zeros();
-        x.fixed_rows_mut::<4>(0).copy_from(x0);
-        p.fixed_view_mut::<4, 4>(0, 0).copy_from(p0);
-        for (i, (v, s)) in tail.iter().zip(tail_var).enumerate().take(N.saturating_sub(4)) {
-            x[4 + i] = *v;
-            p[(4 + i, 4 + i)] = *s;
-        }
-        self.reset(&x, &p);
+        self.diag.clear();
     }
 
     /// The estimate x̂ (all N entries).
@@ -428,13 +433,53 @@ impl<const N: usize> KalmanCore<N> {
         Ok(())
     }
 
+}
+
+impl<const N: usize, P: Propagate<N>> KalmanCore<N, P> {
+    /// The number 2n of the arm's entries, the first of x̂ (the process model's
+    /// [`Propagate::arm_states`]: 4 for the two-link analytic model, N for MuJoCo's).
+    #[inline(always)]
+    pub fn arm_states(&self) -> usize {
+        self.model.arm_states()
+    }
+
+    /// Restarts from the arm's (x̂0, P0) in the first four entries and, for an augmented
+    /// state, `tail` and `tail_var` (a diagonal prior covariance, uncorrelated with the
+    /// arm's) in the rest (zeros where they are shorter). The two-link form of
+    /// [`KalmanCore::reset_arm_from`].
+    pub fn reset_arm(&mut self, x0: &State, p0: &Mat4, tail: &[f64], tail_var: &[f64]) {
+        self.reset_arm_from(x0.as_slice(), DMatrixView::from_slice(p0.as_slice(), 4, 4), tail, tail_var);
+    }
+
+    /// Restarts from the arm's (x̂0, P0) in the first 2n entries (`x0`: 2n entries, `p0`:
+    /// 2n×2n; missing entries NaN, so the next step fails as non-finite) and, for an augmented
+    /// state, `tail` and `tail_var` (a diagonal prior covariance, uncorrelated with the arm's)
+    /// in the rest (zeros where they are shorter).
+    pub fn reset_arm_from(&mut self, x0: &[f64], p0: DMatrixView<'_, f64>, tail: &[f64], tail_var: &[f64]) {
+        let arm = self.arm_states().min(N);
+        let mut x = SVector::<f64, N>::zeros();
+        let mut p = SMatrix::<f64, N, N>::zeros();
+        for i in 0..arm {
+            x[i] = x0.get(i).copied().unwrap_or(f64::NAN);
+            for j in 0..arm {
+                p[(i, j)] = if i < p0.nrows() && j < p0.ncols() { p0[(i, j)] } else { f64::NAN };
+            }
+        }
+        for (i, (v, s)) in tail.iter().zip(tail_var).enumerate().take(N - arm) {
+            x[arm + i] = *v;
+            p[(arm + i, arm + i)] = *s;
+        }
+        self.reset(&x, &p);
+    }
+
     /// The process-noise covariance of a predict over `dt` seconds: Q itself when dt is the
     /// model's period Ts (the same bits as before periods were passed), else Q·dt/Ts — Q is
     /// the covariance over one period of a noise whose variance grows linearly with time
     /// (docs/estimators.md).
     #[inline(always)]
     pub fn process_noise(&self, dt: f64) -> SMatrix<f64, N, N> {
-        if dt.to_bits() == self.model.ts.to_bits() { self.q } else { self.q * (dt / self.model.ts) }
+        let ts = self.model.ts();
+        if dt.to_bits() == ts.to_bits() { self.q } else { self.q * (dt / ts) }
     }
 
     /// Time update over `dt` seconds with a propagated state `xp` = f(x̂, u) and Jacobian
@@ -462,19 +507,17 @@ impl<const N: usize> KalmanCore<N> {
     /// dt = Ts (the time update's F P Fᵀ + Q_dt).
     #[inline(always)]
     fn plus_process_noise(&self, a: &SMatrix<f64, N, N>, dt: f64) -> SMatrix<f64, N, N> {
-        if dt.to_bits() == self.model.ts.to_bits() { a + self.q } else { a + self.q * (dt / self.model.ts) }
+        let ts = self.model.ts();
+        if dt.to_bits() == ts.to_bits() { a + self.q } else { a + self.q * (dt / ts) }
     }
 
-    /// The propagation of x̂ over `dt` with torque `u` held: x⁻ = f(x̂, u) and F = ∂f/∂x at x̂
-    /// ([`Propagate`]), after checking that `u` is finite.
+    /// The propagation of x̂ over `dt` with torque `u` (n entries) held: x⁻ = f(x̂, u) and
+    /// F = ∂f/∂x at x̂ ([`Propagate`]), after checking that `u` is finite.
     ///
     /// # Errors
     /// [`FilterError::NonFinite`] on a non-finite torque.
     #[inline]
-    pub fn propagate(&self, u: &Vec2, dt: f64) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), FilterError>
-    where
-        ProcessModel: Propagate<N>,
-    {
+    pub fn propagate(&self, u: &[f64], dt: f64) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), FilterError> {
         if !u.iter().all(|v| v.is_finite()) {
             return Err(FilterError::NonFinite);
         }
@@ -488,10 +531,7 @@ impl<const N: usize> KalmanCore<N> {
     /// [`FilterError::NonFinite`] on a non-finite input or result,
     /// [`FilterError::CovarianceNotPositiveDefinite`] when P⁻ is not positive definite.
     #[inline(always)]
-    pub fn ekf_predict(&mut self, u: &Vec2, dt: f64) -> Result<(), FilterError>
-    where
-        ProcessModel: Propagate<N>,
-    {
+    pub fn ekf_predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
         // Not through `propagate`: its Result of (x⁻, F) costs a copy per period.
         if !u.iter().all(|v| v.is_finite()) {
             return Err(FilterError::NonFinite);
@@ -500,13 +540,13 @@ impl<const N: usize> KalmanCore<N> {
         self.time_update(xp, &f, dt)
     }
 
-    /// The innovation of reading `y` (padded to 4 entries, the first M used) against the
+    /// The innovation of reading `y` (padded to N entries, the first M used) against the
     /// current prior (Ξ = P⁻) with the core's R.
     ///
     /// # Errors
     /// As [`innovation`].
     #[inline(always)]
-    pub fn innovation<const M: usize>(&self, y: &State) -> Result<Innovation<M>, FilterError> {
+    pub fn innovation<const M: usize>(&self, y: &SVector<f64, N>) -> Result<Innovation<M>, FilterError> {
         innovation::<N, M>(&self.x, &self.p, &self.r, y)
     }
 
@@ -554,37 +594,55 @@ impl<const N: usize> KalmanCore<N> {
     /// # Errors
     /// As [`innovation`] and [`joseph_update`].
     #[inline(always)]
-    pub fn kalman_update<const M: usize>(&mut self, y: &State) -> Result<Innovation<M>, FilterError> {
+    pub fn kalman_update<const M: usize>(&mut self, y: &SVector<f64, N>) -> Result<Innovation<M>, FilterError> {
         let inn = self.innovation::<M>(y)?;
-        let (x, p, factor) = joseph_update::<N, M, State>(&self.x, &self.p, &self.r, &inn.nu, &inn.chol)?;
+        let (x, p, factor) =
+            joseph_update::<N, M, Diagonal<'_, N>>(&self.x, &self.p, &Diagonal(&self.r), &inn.nu, &inn.chol)?;
         self.set(x, p, factor);
         Ok(inn)
     }
 
-    /// x̂'s (q, q̇) entries, the first four.
+    /// x̂'s (q, q̇) entries, the first 2n.
     #[inline]
     pub fn state(&self) -> &[f64] {
-        &self.x.as_slice()[..4]
+        &self.x.as_slice()[..self.arm_states()]
     }
 
-    /// The (q, q̇) marginal of P, its top-left 4×4 block, as a view into P (no copy).
+    /// The (q, q̇) marginal of P, its top-left 2n×2n block, as a view into P (no copy).
     #[inline]
     pub fn covariance(&self) -> DMatrixView<'_, f64> {
-        DMatrixView::from_slice_with_strides_generic(self.p.as_slice(), Dyn(4), Dyn(4), U1, Dyn(N))
+        let arm = self.arm_states();
+        DMatrixView::from_slice_with_strides_generic(self.p.as_slice(), Dyn(arm), Dyn(arm), U1, Dyn(N))
     }
 
-    /// eᵀ P₄⁻¹ e for an error `e` of the (q, q̇) entries, P₄ the (q, q̇) marginal, from the
-    /// stored factor (its top-left block is P₄'s factor) or a fresh one.
+    /// eᵀ P₂ₙ⁻¹ e for an error `e` of the 2n (q, q̇) entries, P₂ₙ the (q, q̇) marginal, from the
+    /// stored factor (its top-left block is P₂ₙ's factor) or a fresh one. None when `e` has
+    /// another length or P₂ₙ has no factor. Static sizes: the marginal is either all of P or
+    /// its top-left 4×4 block (the analytic augmented filters); no heap.
     #[inline]
-    pub fn nees(&self, e: &State) -> Option<f64> {
+    pub fn nees(&self, e: &[f64]) -> Option<f64> {
+        let arm = self.arm_states();
+        if e.len() != arm {
+            return None;
+        }
+        if arm == 4 && N >= 4 {
+            let e = super::state_of(e);
+            return match &self.factor {
+                Some(f) => {
+                    let l: Mat4 = f.l_dirty().fixed_view::<4, 4>(0, 0).into_owned();
+                    Some(quadratic_form(&l, &e))
+                }
+                None => cholesky(self.p.fixed_view::<4, 4>(0, 0).into_owned())
+                    .map(|f| quadratic_form(f.l_dirty(), &e)),
+            };
+        }
+        if arm != N {
+            return None;
+        }
+        let e = SVector::<f64, N>::from_column_slice(e);
         match &self.factor {
-            Some(f) => {
-                let l: Mat4 = f.l_dirty().fixed_view::<4, 4>(0, 0).into_owned();
-                Some(quadratic_form(&l, e))
-            }
-            None => {
-                cholesky(self.p.fixed_view::<4, 4>(0, 0).into_owned()).map(|f| quadratic_form(f.l_dirty(), e))
-            }
+            Some(f) => Some(quadratic_form(f.l_dirty(), &e)),
+            None => cholesky(self.p).map(|f| quadratic_form(f.l_dirty(), &e)),
         }
     }
 }
@@ -602,11 +660,11 @@ mod tests {
         for _ in 0..100 {
             let b = SMatrix::<f64, 7, 7>::from_fn(|_, _| rng.random_range(-1.0..1.0));
             let p = b * b.transpose() + SMatrix::<f64, 7, 7>::identity() * 1e-2;
-            let mut core = KalmanCore::<7>::new(ProcessModel::default(), SMatrix::zeros(), State::zeros());
+            let mut core = KalmanCore::<7>::new(ProcessModel::default(), SMatrix::zeros(), SVector::zeros());
             core.set(SVector::zeros(), p, cholesky(p).unwrap());
             let e = State::from_fn(|_, _| rng.random_range(-1.0..1.0));
             let want = e.dot(&core.covariance().cholesky().unwrap().solve(&e));
-            let got = core.nees(&e).unwrap();
+            let got = core.nees(e.as_slice()).unwrap();
             assert!((got - want).abs() <= 1e-9 * want.max(1.0), "{got} vs {want}");
         }
     }

@@ -9,20 +9,21 @@
 
 use super::core::{Innovation, KalmanCore};
 use super::kalman::{Kalman, UpdateRule};
+use super::process::Propagate;
 use super::{EstimatorConfig, FilterError};
-use crate::math::State;
+use nalgebra::SVector;
 
 /// The EKF's measurement update: [`KalmanCore::kalman_update`] (the time update is the
 /// default one).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct EkfRule;
 
-impl<const N: usize> UpdateRule<N> for EkfRule {
+impl<const N: usize, P: Propagate<N>> UpdateRule<N, P> for EkfRule {
     #[inline(always)]
     fn update<const M: usize>(
         &mut self,
-        core: &mut KalmanCore<N>,
-        y: &State,
+        core: &mut KalmanCore<N, P>,
+        y: &SVector<f64, N>,
     ) -> Result<Innovation<M>, FilterError> {
         core.kalman_update::<M>(y)
     }

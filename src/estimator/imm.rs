@@ -30,10 +30,10 @@
 //! Markovian switching coefficients", *IEEE Trans. Automatic Control* 33(8), 1988,
 //! pp. 780–783. R. Labbe, FilterPy, `filterpy.kalman.IMMEstimator`.
 
-use super::core::{cholesky, diagnostics_of, innovation, quadratic_form};
+use super::core::{cholesky, innovation, quadratic_form, record_diagnostics};
 use super::kalman::{Kalman, UpdateRule};
 use super::{
-    Diagnostics, Ekf, Estimator, EstimatorConfig, Extras, FilterError, MAX_MODES, MeasureMode, Measurement,
+    Diagnostics, Ekf, Estimator, EstimatorConfig, Extras, FilterError, MAX_MODES, Measurement,
     Tuning, Ukf,
 };
 use crate::math::{Mat4, State, Vec2};
@@ -311,7 +311,7 @@ impl<U: UpdateRule<4>> Imm<Kalman<U>> {
         }
         self.mixing();
         self.combine()?;
-        self.diag = diagnostics_of(&inn0);
+        record_diagnostics(&mut self.diag, &inn0);
         Ok(())
     }
 }
@@ -363,9 +363,11 @@ impl<U: UpdateRule<4>> Estimator for Imm<Kalman<U>> {
     }
 
     fn update(&mut self, z: &Measurement) -> Result<(), FilterError> {
-        match z.mode {
-            MeasureMode::Full => self.update_m::<4>(&z.y),
-            MeasureMode::Position => self.update_m::<2>(&z.y),
+        let y = z.padded::<4>();
+        match z.dim_for_arm(4) {
+            Some(4) => self.update_m::<4>(&y),
+            Some(2) => self.update_m::<2>(&y),
+            _ => Err(FilterError::NonFinite),
         }
     }
 

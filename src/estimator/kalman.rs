@@ -5,15 +5,16 @@
 //! its tuning and its rule. The EKF is `Kalman<EkfRule>`; "the EKF with my twist" is a new
 //! rule (docs/library.md).
 
-use super::core::{Innovation, KalmanCore, diagnostics_of};
+use super::core::{Innovation, KalmanCore, record_diagnostics};
 use super::process::{ProcessModel, Propagate};
-use super::{Diagnostics, Estimator, EstimatorConfig, Extras, FilterError, MeasureMode, Measurement};
-use crate::math::{Mat4, State, Vec2};
-use nalgebra::{DMatrixView, SMatrix};
+use super::{Diagnostics, Estimator, EstimatorConfig, Extras, FilterError, Measurement};
+use crate::math::{Mat4, Vec2};
+use nalgebra::{DMatrixView, SMatrix, SVector};
 
-/// What a Kalman-type filter over N states does differently from the EKF: its measurement
-/// update (required), and optionally its time update, its own state (reset with the core),
-/// the prior of the appended states, and its extras.
+/// What a Kalman-type filter over N states with process model `P` does differently from the
+/// EKF: its measurement update (required), and optionally its time update, its own state
+/// (reset with the core), the prior of the appended states, and its extras. The defaults
+/// (N = 4, the analytic [`ProcessModel`]) are the two-link filters'.
 ///
 /// The hooks are handed the filter's [`KalmanCore`]: its shared steps
 /// ([`KalmanCore::ekf_predict`], [`KalmanCore::innovation`], [`KalmanCore::joseph`],
@@ -40,69 +41,67 @@ use nalgebra::{DMatrixView, SMatrix};
 /// filter.predict(&[0.0, 0.0], 0.005).unwrap();
 /// assert_eq!(filter.estimate().len(), 4);
 /// ```
-pub trait UpdateRule<const N: usize = 4>: Clone + std::fmt::Debug + Send {
-    /// The measurement update of the core's prior with reading `y` (the first `M` entries
-    /// meaningful, M = 4 or 2 by the reading's mode): replaces x̂ and P and returns the
-    /// innovation the diagnostics report (ν, P_y⁻, NIS; for the EKF the prior's own).
+pub trait UpdateRule<const N: usize = 4, P: Propagate<N> = ProcessModel>: Clone + std::fmt::Debug + Send {
+    /// The measurement update of the core's prior with reading `y` (padded to N entries, the
+    /// first `M` meaningful: M = 2n or n by the reading's mode): replaces x̂ and P and returns
+    /// the innovation the diagnostics report (ν, P_y⁻, NIS; for the EKF the prior's own).
     ///
     /// # Errors
     /// A [`FilterError`] on a non-finite value or a covariance that is not positive definite.
     fn update<const M: usize>(
         &mut self,
-        core: &mut KalmanCore<N>,
-        y: &State,
+        core: &mut KalmanCore<N, P>,
+        y: &SVector<f64, N>,
     ) -> Result<Innovation<M>, FilterError>;
 
-    /// The time update over `dt` seconds with torque `u` held; the EKF's
+    /// The time update over `dt` seconds with torque `u` (n entries) held; the EKF's
     /// ([`KalmanCore::ekf_predict`]) unless overridden.
     ///
     /// # Errors
     /// A [`FilterError`] on a non-finite value or a covariance that is not positive definite.
     #[inline(always)]
-    fn predict(&mut self, core: &mut KalmanCore<N>, u: &Vec2, dt: f64) -> Result<(), FilterError>
-    where
-        ProcessModel: Propagate<N>,
-    {
+    fn predict(&mut self, core: &mut KalmanCore<N, P>, u: &[f64], dt: f64) -> Result<(), FilterError> {
         core.ekf_predict(u, dt)
     }
 
     /// Restarts the rule's own state (adaptive statistics, counters, an adapted Q or R in the
     /// core), after the core was reset to (x̂0, P0). Nothing by default.
-    fn reset(&mut self, core: &mut KalmanCore<N>) {
+    fn reset(&mut self, core: &mut KalmanCore<N, P>) {
         let _ = core;
     }
 
-    /// Initial values and prior variances of the entries after the arm's four (an augmented
+    /// Initial values and prior variances of the entries after the arm's 2n (an augmented
     /// state); none by default.
     fn augmented_prior(&self) -> (&[f64], &[f64]) {
         (&[], &[])
     }
 
     /// The filter's extras; none by default.
-    fn extras(&self, core: &KalmanCore<N>) -> Extras {
+    fn extras(&self, core: &KalmanCore<N, P>) -> Extras {
         let _ = core;
         Extras::default()
     }
 }
 
-/// A Kalman-type filter: a [`KalmanCore`] over N states driven by an [`UpdateRule`]. It
-/// implements [`Estimator`]: the estimate and covariance it reports are the (q, q̇)
-/// marginal; the NEES reuses P's factor.
+/// A Kalman-type filter: a [`KalmanCore`] over N states with process model `P` driven by an
+/// [`UpdateRule`]. It implements [`Estimator`] (for N = 2, 4, 6, 7, 8, 10, 12, 14: the arm's
+/// 2n for n = 1…7 and the analytic augmented 6 and 7): the estimate and covariance it reports
+/// are the (q, q̇) marginal; the NEES reuses P's factor.
 #[derive(Debug, Clone, Copy)]
-pub struct Kalman<U, const N: usize = 4> {
-    core: KalmanCore<N>,
+pub struct Kalman<U, const N: usize = 4, P = ProcessModel> {
+    core: KalmanCore<N, P>,
     rule: U,
 }
 
-impl<U, const N: usize> Kalman<U, N> {
+impl<U, const N: usize, P> Kalman<U, N, P> {
     /// A filter from its core (model, Q, R; started at x̂ = 0, P = 1e-2 I until
     /// [`Estimator::reset`]) and its rule.
-    pub fn from_parts(core: KalmanCore<N>, rule: U) -> Self {
+    pub fn from_parts(core: KalmanCore<N, P>, rule: U) -> Self {
         Self { core, rule }
     }
 
     /// The Kalman core: x̂, P, Q, R, the process model.
-    pub fn core(&self) -> &KalmanCore<N> {
+    pub fn core(&self) -> &KalmanCore<N, P> {
         &self.core
     }
 
@@ -112,7 +111,7 @@ impl<U, const N: usize> Kalman<U, N> {
     }
 
     /// The process model the filter propagates with.
-    pub fn model(&self) -> &ProcessModel {
+    pub fn model(&self) -> &P {
         &self.core.model
     }
 }
@@ -125,18 +124,15 @@ impl<U> Kalman<U, 4> {
     }
 }
 
-impl<U: UpdateRule<N>, const N: usize> Kalman<U, N>
-where
-    ProcessModel: Propagate<N>,
-{
-    /// The time update with a static torque (what [`Estimator::predict`] runs after
-    /// converting the slice).
+impl<U: UpdateRule<N, P>, const N: usize, P: Propagate<N>> Kalman<U, N, P> {
+    /// The time update with a static two-link torque (what [`Estimator::predict`] runs with
+    /// the slice).
     ///
     /// # Errors
     /// As the rule's [`UpdateRule::predict`].
     #[inline(always)]
     pub fn predict_arm(&mut self, u: &Vec2, dt: f64) -> Result<(), FilterError> {
-        self.rule.predict(&mut self.core, u, dt)
+        self.rule.predict(&mut self.core, u.as_slice(), dt)
     }
 
     /// The measurement update of dimension `M` without recording the diagnostics: the
@@ -145,15 +141,15 @@ where
     /// # Errors
     /// As the rule's [`UpdateRule::update`].
     #[inline]
-    pub fn update_arm<const M: usize>(&mut self, y: &State) -> Result<Innovation<M>, FilterError> {
+    pub fn update_arm<const M: usize>(&mut self, y: &SVector<f64, N>) -> Result<Innovation<M>, FilterError> {
         self.rule.update::<M>(&mut self.core, y)
     }
 
     /// Restarts from the arm's (x̂0, P0) (and the rule's prior of any appended states).
     #[inline]
-    fn restart(&mut self, x0: &State, p0: &Mat4) {
+    fn restart(&mut self, x0: &[f64], p0: DMatrixView<'_, f64>) {
         let (tail, tail_var) = self.rule.augmented_prior();
-        self.core.reset_arm(x0, p0, tail, tail_var);
+        self.core.reset_arm_from(x0, p0, tail, tail_var);
         self.rule.reset(&mut self.core);
     }
 
@@ -164,54 +160,73 @@ where
     }
 
     #[inline(always)]
-    fn update_any(&mut self, z: &Measurement) -> Result<(), FilterError> {
-        match z.mode {
-            MeasureMode::Full => self.update_m::<4>(&z.y),
-            MeasureMode::Position => self.update_m::<2>(&z.y),
-        }
-    }
-
-    #[inline(always)]
-    fn update_m<const M: usize>(&mut self, y: &State) -> Result<(), FilterError> {
+    fn update_m<const M: usize>(&mut self, y: &SVector<f64, N>) -> Result<(), FilterError> {
         let inn = self.rule.update::<M>(&mut self.core, y)?;
-        self.core.diag = diagnostics_of(&inn);
+        record_diagnostics(&mut self.core.diag, &inn);
         Ok(())
     }
 }
 
-impl<U: UpdateRule<N>, const N: usize> Estimator for Kalman<U, N>
-where
-    ProcessModel: Propagate<N>,
-{
-    fn reset(&mut self, x0: &[f64], p0: DMatrixView<'_, f64>) {
-        self.restart(&super::state_of(x0), &super::mat4_of(p0));
-    }
+/// `Estimator` for `Kalman<U, N, P>` at each state size N in use, with the measurement sizes M
+/// a reading can have there (M = 2n in full mode, n in position mode, for the arm's 2n of the
+/// process model: 2n = N for MuJoCo's nominal model, 4 for the analytic model and its augmented
+/// 6 and 7). One impl per N because the dispatch from a reading's m to the const M must list
+/// the sizes; a size not listed is never instantiated (docs/architecture.md).
+macro_rules! kalman_estimator {
+    ($($n:literal => [$($m:literal),+];)+) => {$(
+        impl<U: UpdateRule<$n, P>, P: Propagate<$n> + Send + std::fmt::Debug> Estimator for Kalman<U, $n, P> {
+            fn reset(&mut self, x0: &[f64], p0: DMatrixView<'_, f64>) {
+                self.restart(x0, p0);
+            }
 
-    fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
-        self.predict_arm(&Vec2::new(u[0], u[1]), dt)
-    }
+            fn predict(&mut self, u: &[f64], dt: f64) -> Result<(), FilterError> {
+                self.rule.predict(&mut self.core, u, dt)
+            }
 
-    fn update(&mut self, z: &Measurement) -> Result<(), FilterError> {
-        self.update_any(z)
-    }
+            /// The rule's update with the reading's m (2n in full mode, n in position mode);
+            /// a reading of another size is [`FilterError::NonFinite`].
+            #[inline]
+            fn update(&mut self, z: &Measurement) -> Result<(), FilterError> {
+                let Some(m) = z.dim_for_arm(self.core.arm_states()) else {
+                    return Err(FilterError::NonFinite);
+                };
+                let y = z.padded::<$n>();
+                match m {
+                    $($m => self.update_m::<$m>(&y),)+
+                    _ => Err(FilterError::NonFinite),
+                }
+            }
 
-    fn estimate(&self) -> &[f64] {
-        self.core.state()
-    }
+            fn estimate(&self) -> &[f64] {
+                self.core.state()
+            }
 
-    fn covariance(&self) -> Option<DMatrixView<'_, f64>> {
-        Some(self.core.covariance())
-    }
+            fn covariance(&self) -> Option<DMatrixView<'_, f64>> {
+                Some(self.core.covariance())
+            }
 
-    fn diagnostics(&self) -> &Diagnostics {
-        &self.core.diag
-    }
+            fn diagnostics(&self) -> &Diagnostics {
+                &self.core.diag
+            }
 
-    fn nees(&self, e: &[f64]) -> Option<f64> {
-        self.core.nees(&super::state_of(e))
-    }
+            fn nees(&self, e: &[f64]) -> Option<f64> {
+                self.core.nees(e)
+            }
 
-    fn extras(&self) -> Extras {
-        self.rule.extras(&self.core)
-    }
+            fn extras(&self) -> Extras {
+                self.rule.extras(&self.core)
+            }
+        }
+    )+};
+}
+
+kalman_estimator! {
+    2 => [1, 2];
+    4 => [4, 2];
+    6 => [4, 2, 6, 3];
+    7 => [4, 2];
+    8 => [8, 4];
+    10 => [10, 5];
+    12 => [12, 6];
+    14 => [14, 7];
 }

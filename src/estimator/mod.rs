@@ -27,9 +27,9 @@ pub use augmented::{
     AugmentedEkf, AugmentedRule, Dekf, DekfConfig, Dmekf, DmekfConfig, augmented_derivative,
     augmented_propagate, augmented_propagate_over, lumped_disturbance,
 };
-pub use baseline::{Raw, Truth};
+pub use baseline::{JointRaw, JointTruth, Raw, Truth};
 pub use core::{
-    Factor, FadingCovariance, Innovation, KalmanCore, MeasurementNoise, Posterior, all_finite, cholesky,
+    Diagonal, Factor, FadingCovariance, Innovation, KalmanCore, MeasurementNoise, Posterior, all_finite, cholesky,
     diag_m, innovation, innovation_cov, joseph_update, joseph_update_with, quadratic_form, symmetrize,
 };
 pub use ekf::{Ekf, EkfRule};
@@ -45,60 +45,119 @@ pub use ukf::{Ukf, UkfConfig, UkfRule};
 pub use vb::{VB_RHO, Vbakf, VbakfConfig, VbakfRule, Vbr, VbrConfig, VbrRule};
 
 use crate::math::{Mat4, State, Vec2};
-use nalgebra::DMatrixView;
+use nalgebra::{DMatrixView, SMatrix, SVector};
 use serde::{Deserialize, Serialize};
+
+/// Most joints an arm may have (n ≤ 7: the state has at most 2n = 14 entries).
+pub const MAX_JOINTS: usize = 7;
+
+/// Most entries of a reading: 2n for n = [`MAX_JOINTS`] joints in [`MeasureMode::Full`].
+pub const MAX_READING: usize = 2 * MAX_JOINTS;
 
 /// What the sensor measures (docs/loop.md step 3).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum MeasureMode {
-    /// Encoders and tachometers: y = x + v, G = I4 (the paper's setup).
+    /// Encoders and tachometers: y = x + v, G = I_2n (the paper's setup).
     #[default]
     Full,
-    /// Encoders only: y = (q1, q2) + v, G = [I2 0].
+    /// Encoders only: y = q + v, G = [I_n 0].
     Position,
 }
 
 impl MeasureMode {
-    /// Measurement dimension m.
+    /// Measurement dimension m of the two-link arm (4 in full mode, 2 in position mode).
     pub const fn dim(self) -> usize {
+        self.dim_for(2)
+    }
+
+    /// Measurement dimension m for an arm of `n` joints: 2n in full mode, n in position mode.
+    pub const fn dim_for(self, n: usize) -> usize {
         match self {
-            Self::Full => 4,
-            Self::Position => 2,
+            Self::Full => 2 * n,
+            Self::Position => n,
         }
     }
 }
 
-/// One sensor reading: positions first (rad), then, in [`MeasureMode::Full`], velocities
-/// (rad/s). [`Measurement::y`] is the m = [`MeasureMode::dim`] meaningful entries.
+/// One sensor reading of an arm with n joints: the n positions (rad), then, in
+/// [`MeasureMode::Full`], the n velocities (rad/s). [`Measurement::y`] is its m entries (2n in
+/// full mode, n in position mode; the two-link arm's m = [`MeasureMode::dim`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Measurement {
-    /// The reading, padded with zeros to 4 entries (inside the crate; users read
+    /// The reading, padded with zeros to [`MAX_READING`] entries (inside the crate; users read
     /// [`Measurement::y`], which does not fix the length).
-    pub(crate) y: State,
+    pub(crate) y: SVector<f64, MAX_READING>,
+    /// Its meaningful entries m (n or 2n).
+    pub(crate) m: usize,
     /// What it measures.
     pub(crate) mode: MeasureMode,
 }
 
 impl Measurement {
-    /// A reading of `mode` with values `y` (its first m = `mode.dim()` entries are used; a
-    /// shorter `y` is padded with zeros).
+    /// A reading of `mode` with values `y`, all of them meaningful: y = (q1…qn) in position
+    /// mode (m = n entries), (q1…qn, q̇1…q̇n) in full mode (m = 2n); at most [`MAX_READING`]
+    /// entries are kept. A filter refuses a reading whose m does not fit its arm (full mode:
+    /// m = 2n, position mode: m = n) with [`FilterError::NonFinite`], so a two-link reading
+    /// is (q1, q2, q̇1, q̇2) in full mode and (q1, q2) in position mode (decision in
+    /// docs/estimators.md: the length says m, nothing is padded).
     pub fn new(mode: MeasureMode, y: &[f64]) -> Self {
-        let mut v = State::zeros();
-        for (d, s) in v.iter_mut().zip(y.iter().take(mode.dim())) {
-            *d = *s;
-        }
-        Self { y: v, mode }
+        let m = y.len().min(MAX_READING);
+        let mut v = SVector::<f64, MAX_READING>::zeros();
+        v.as_mut_slice()[..m].copy_from_slice(&y[..m]);
+        Self { y: v, m, mode }
     }
 
-    /// The m meaningful entries: (q1, q2[, q̇1, q̇2]), rad and rad/s.
+    /// The two-link reading of a 4-entry `y` (its first m = `mode.dim()` entries used).
+    #[inline]
+    pub(crate) fn two_link(mode: MeasureMode, y: &State) -> Self {
+        let mut v = SVector::<f64, MAX_READING>::zeros();
+        v.fixed_rows_mut::<4>(0).copy_from(y);
+        if mode == MeasureMode::Position {
+            v[2] = 0.0;
+            v[3] = 0.0;
+        }
+        Self { y: v, m: mode.dim(), mode }
+    }
+
+    /// The m meaningful entries: (q[, q̇]), rad and rad/s.
     pub fn y(&self) -> &[f64] {
-        &self.y.as_slice()[..self.mode.dim()]
+        &self.y.as_slice()[..self.m]
     }
 
     /// What the reading measures.
     pub fn mode(&self) -> MeasureMode {
         self.mode
+    }
+
+    /// The number of joints n it reads (m in position mode, m/2 in full mode).
+    pub fn joints(&self) -> usize {
+        match self.mode {
+            MeasureMode::Full => self.m / 2,
+            MeasureMode::Position => self.m,
+        }
+    }
+
+    /// The reading's m meaningful entries for a filter over `arm` = 2n arm states, or None
+    /// when m does not fit (full mode: m = 2n; position mode: m = n).
+    #[inline(always)]
+    pub(crate) fn dim_for_arm(&self, arm: usize) -> Option<usize> {
+        let want = match self.mode {
+            MeasureMode::Full => arm,
+            MeasureMode::Position => arm / 2,
+        };
+        (self.m == want).then_some(want)
+    }
+
+    /// The first `N` entries of the padded reading (zeros past m; N ≤ [`MAX_READING`] reads
+    /// the reading, larger N pads with zeros).
+    #[inline(always)]
+    pub(crate) fn padded<const N: usize>(&self) -> SVector<f64, N> {
+        if N <= MAX_READING {
+            SVector::<f64, N>::from_fn(|i, _| self.y[i])
+        } else {
+            SVector::<f64, N>::from_fn(|i, _| if i < MAX_READING { self.y[i] } else { 0.0 })
+        }
     }
 }
 
@@ -121,12 +180,16 @@ pub(crate) const ORACLE: &str = "truth";
 /// Per-step diagnostics of the last update: what every filter with an innovation reports
 /// alike. Filter-specific data (the AREKF's branch and γ, STF's fading factor) is in the
 /// filter's [`Extras`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+///
+/// Only the first m entries (m×m block) are meaningful; the rest of the storage is not
+/// cleared between updates (an update writes m + m² values, not the whole 14 + 14² block), and
+/// equality compares the meaningful part only.
+#[derive(Debug, Clone, Copy)]
 pub struct Diagnostics {
-    /// Innovation ỹ = y − g(x⁻), padded to 4 entries.
-    pub(crate) innovation: State,
-    /// Its predicted covariance P_y⁻ = G P⁻ Gᵀ + R, padded to 4×4.
-    pub(crate) innovation_cov: Mat4,
+    /// Innovation ỹ = y − g(x⁻), the first m entries meaningful.
+    pub(crate) innovation: SVector<f64, MAX_READING>,
+    /// Its predicted covariance P_y⁻ = G P⁻ Gᵀ + R, the top-left m×m block meaningful.
+    pub(crate) innovation_cov: SMatrix<f64, MAX_READING, MAX_READING>,
     /// ỹᵀ (P_y⁻)⁻¹ ỹ, where the estimator has a covariance.
     pub(crate) nis: Option<f64>,
     /// Measurement dimension m of the last update (0 before any update).
@@ -139,19 +202,29 @@ impl Default for Diagnostics {
     }
 }
 
+impl PartialEq for Diagnostics {
+    /// The same m, NIS, innovation and innovation covariance (the meaningful entries).
+    fn eq(&self, other: &Self) -> bool {
+        self.m == other.m
+            && self.nis == other.nis
+            && self.innovation() == other.innovation()
+            && self.innovation_cov() == other.innovation_cov()
+    }
+}
+
 impl Diagnostics {
     /// Before any update: m = 0, no innovation, no NIS.
     pub const NONE: Self = Self {
-        innovation: State::from_array_storage(nalgebra::ArrayStorage([[0.0; 4]; 1])),
-        innovation_cov: Mat4::from_array_storage(nalgebra::ArrayStorage([[0.0; 4]; 4])),
+        innovation: SVector::from_array_storage(nalgebra::ArrayStorage([[0.0; MAX_READING]; 1])),
+        innovation_cov: SMatrix::from_array_storage(nalgebra::ArrayStorage([[0.0; MAX_READING]; MAX_READING])),
         nis: None,
         m: 0,
     };
 
-    /// An update with innovation `innovation` (m = its length, at most 4 for the two-link
-    /// arm), its predicted covariance `innovation_cov` (m×m, column-major) and NIS `nis`.
+    /// An update with innovation `innovation` (m = its length, at most [`MAX_READING`]), its
+    /// predicted covariance `innovation_cov` (m×m, column-major) and NIS `nis`.
     pub fn new(innovation: &[f64], innovation_cov: DMatrixView<'_, f64>, nis: Option<f64>) -> Self {
-        let m = innovation.len().min(4);
+        let m = innovation.len().min(MAX_READING);
         let mut d = Self { m, nis, ..Self::NONE };
         d.innovation.as_mut_slice()[..m].copy_from_slice(&innovation[..m]);
         for i in 0..m.min(innovation_cov.nrows()) {
@@ -170,6 +243,30 @@ impl Diagnostics {
         d
     }
 
+    /// Records, in place, an update of dimension `M` with innovation `nu`, its predicted
+    /// covariance `py` and NIS `nis` (writes m + m² entries; what a filter's update calls).
+    #[inline(always)]
+    pub(crate) fn record<const M: usize>(&mut self, nu: &SVector<f64, M>, py: &SMatrix<f64, M, M>, nis: f64) {
+        self.innovation.fixed_rows_mut::<M>(0).copy_from(nu);
+        self.innovation_cov.fixed_view_mut::<M, M>(0, 0).copy_from(py);
+        self.nis = Some(nis);
+        self.m = M;
+    }
+
+    /// Records, in place, an update of dimension `m` without a covariance (a baseline's).
+    #[inline(always)]
+    pub(crate) fn record_without_covariance(&mut self, m: usize) {
+        self.nis = None;
+        self.m = m;
+    }
+
+    /// Back to [`Diagnostics::NONE`]'s meaning (m = 0, no NIS) without clearing the storage.
+    #[inline(always)]
+    pub(crate) fn clear(&mut self) {
+        self.nis = None;
+        self.m = 0;
+    }
+
     /// The innovation ỹ of the last update (m entries; empty before any).
     pub fn innovation(&self) -> &[f64] {
         &self.innovation.as_slice()[..self.m]
@@ -178,11 +275,11 @@ impl Diagnostics {
     /// Its predicted covariance P_y⁻ (m×m; zeros for an estimator without a covariance).
     pub fn innovation_cov(&self) -> DMatrixView<'_, f64> {
         DMatrixView::from_slice_with_strides_generic(
-            self.innovation_cov.as_slice(),
+            &self.innovation_cov.as_slice()[..self.m * MAX_READING],
             nalgebra::Dyn(self.m),
             nalgebra::Dyn(self.m),
             nalgebra::U1,
-            nalgebra::Dyn(4),
+            nalgebra::Dyn(MAX_READING),
         )
     }
 

@@ -186,17 +186,100 @@ fn semi_implicit_rows<const N: usize>(
 }
 
 /// The discretized process model over N states with its Jacobian: what the EKF time update
-/// of a [`KalmanCore`](super::KalmanCore)`<N>` propagates with. The process model implements
-/// it for the arm's state (N = 4, [`ProcessModel::propagate_over`]) and the augmented
-/// filters' (N = 6: d̂; N = 7: d̂ and m̂2, [`augmented_propagate_over`](super::augmented_propagate_over)).
+/// of a [`KalmanCore`](super::KalmanCore)`<N, P>` propagates with. The analytic process model
+/// implements it for the two-link arm's state (N = 4, [`ProcessModel::propagate_over`]) and the
+/// augmented filters' (N = 6: d̂; N = 7: d̂ and m̂2,
+/// [`augmented_propagate_over`](super::augmented_propagate_over)); MuJoCo's nominal model
+/// (`arekf_bench::plant::MujocoProcess`) for an arm of n joints at N = 2n.
 pub trait Propagate<const N: usize> {
-    /// x⁺ = f(x, u) over `h` seconds with torque `u` held, and F = ∂f/∂x at x.
-    fn propagate_n(&self, x: &SVector<f64, N>, u: &Vec2, h: f64) -> (SVector<f64, N>, SMatrix<f64, N, N>);
+    /// x⁺ = f(x, u) over `h` seconds with torque `u` (n entries, N·m) held, and F = ∂f/∂x at x.
+    fn propagate_n(&self, x: &SVector<f64, N>, u: &[f64], h: f64) -> (SVector<f64, N>, SMatrix<f64, N, N>);
+
+    /// The control period Ts the model is built for, s (Q is per Ts: a predict over dt uses
+    /// Q·dt/Ts).
+    fn ts(&self) -> f64;
+
+    /// The number 2n of the arm's entries, the first of the state (the rest are appended
+    /// states, such as the augmented filters' d̂ and m̂2); N unless the model says otherwise.
+    #[inline(always)]
+    fn arm_states(&self) -> usize {
+        N
+    }
+
+    /// x⁺ = f(x, u) alone (no Jacobian), what the UKF steps each sigma point with; by default
+    /// [`Propagate::propagate_n`]'s state.
+    #[inline]
+    fn step_n(&self, x: &SVector<f64, N>, u: &[f64], h: f64) -> SVector<f64, N> {
+        self.propagate_n(x, u, h).0
+    }
+
+    /// The UKF's unscented time update through this model: the sigma points of (x, P = L Lᵀ,
+    /// `factor`) stepped by [`Propagate::step_n`] ([`unscented_predict`](super::ukf) written
+    /// once, in `ukf.rs`); the analytic two-link model overrides it only to test its
+    /// parameters' form once for the 2N + 1 steps.
+    ///
+    /// # Errors
+    /// [`FilterError`](super::FilterError)`::NonFinite` on a non-finite torque.
+    #[inline(always)]
+    fn unscented(
+        &self,
+        cfg: &super::UkfConfig,
+        x: &SVector<f64, N>,
+        factor: &super::Factor<N>,
+        q: &SMatrix<f64, N, N>,
+        u: &[f64],
+        h: f64,
+    ) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), super::FilterError> {
+        super::ukf::unscented_predict(cfg, x, factor, q, u, |chi| self.step_n(chi, u, h))
+    }
+}
+
+/// The two-link torque of a torque slice (its first two entries; NaN where it is shorter, so
+/// the step is non-finite rather than a panic).
+#[inline(always)]
+pub(crate) fn vec2_of(u: &[f64]) -> Vec2 {
+    match u {
+        [a, b, ..] => Vec2::new(*a, *b),
+        _ => Vec2::repeat(f64::NAN),
+    }
 }
 
 impl Propagate<4> for ProcessModel {
     #[inline(always)]
-    fn propagate_n(&self, x: &State, u: &Vec2, h: f64) -> (State, Mat4) {
-        self.propagate_over(x, u, h)
+    fn propagate_n(&self, x: &State, u: &[f64], h: f64) -> (State, Mat4) {
+        self.propagate_over(x, &vec2_of(u), h)
+    }
+
+    #[inline(always)]
+    fn ts(&self) -> f64 {
+        self.ts
+    }
+
+    #[inline(always)]
+    fn arm_states(&self) -> usize {
+        4
+    }
+
+    #[inline]
+    fn step_n(&self, x: &State, u: &[f64], h: f64) -> State {
+        self.step_over(x, &vec2_of(u), h)
+    }
+
+    #[inline(always)]
+    fn unscented(
+        &self,
+        cfg: &super::UkfConfig,
+        x: &State,
+        factor: &super::Factor<4>,
+        q: &Mat4,
+        u: &[f64],
+        h: f64,
+    ) -> Result<(State, Mat4), super::FilterError> {
+        let u2 = vec2_of(u);
+        if self.params.is_table_form() {
+            super::ukf::unscented_predict(cfg, x, factor, q, u, |chi| self.step_over_in::<true>(chi, &u2, h))
+        } else {
+            super::ukf::unscented_predict(cfg, x, factor, q, u, |chi| self.step_over_in::<false>(chi, &u2, h))
+        }
     }
 }

@@ -30,7 +30,7 @@
 use super::core::{FadingCovariance, Innovation, KalmanCore};
 use super::kalman::{Kalman, UpdateRule};
 use super::{EstimatorConfig, Extras, FilterError, Tuning};
-use crate::math::{Mat4, State, Vec2};
+use crate::math::{Mat4, State};
 use serde::{Deserialize, Serialize};
 
 /// STF tuning (scenario keys `estimator.stf.*`).
@@ -117,7 +117,7 @@ impl StfRule {
 
 impl UpdateRule for StfRule {
     #[inline(always)]
-    fn predict(&mut self, core: &mut KalmanCore<4>, u: &Vec2, dt: f64) -> Result<(), FilterError> {
+    fn predict(&mut self, core: &mut KalmanCore<4>, u: &[f64], dt: f64) -> Result<(), FilterError> {
         let (xp, f) = core.propagate(u, dt)?;
         if !xp.iter().chain(f.iter()).all(|v| v.is_finite()) {
             return Err(FilterError::NonFinite);

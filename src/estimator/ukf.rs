@@ -1,5 +1,6 @@
 //! The unscented Kalman filter with Wan & van der Merwe's scaled sigma points, on the shared
-//! [`ProcessModel`] state map f(x, u) (its Jacobian is not used) with additive Q and R.
+//! [`ProcessModel`](super::ProcessModel) state map f(x, u) (or any [`Propagate`] model: MuJoCo's
+//! nominal model for n joints, 2N + 1 sigma points for N = 2n) (its Jacobian is not used) with additive Q and R.
 //!
 //! ```text
 //! sigma points (n = 4):  s² = n + λ = α²(n + κ);  L Lᵀ = P (Cholesky);
@@ -49,13 +50,13 @@
 
 use super::core::{Factor, Innovation, KalmanCore, cholesky};
 use super::kalman::{Kalman, UpdateRule};
-use super::process::ProcessModel;
+use super::process::Propagate;
 use super::{EstimatorConfig, FilterError, Tuning};
-use crate::math::{Mat4, State, Vec2};
+use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
 /// State dimension n.
-const N: f64 = 4.0;
+const TWO_LINK_N: f64 = 4.0;
 
 /// UKF tuning (scenario keys `estimator.ukf.*`). Defaults: Wan & van der Merwe's α = 1e-3,
 /// β = 2, κ = 0.
@@ -96,7 +97,7 @@ impl Tuning for UkfConfig {
         if !(self.beta >= 0.0 && self.beta.is_finite()) {
             return Err(bad("beta", self.beta, "a finite number >= 0"));
         }
-        if !(self.kappa > -N && self.kappa.is_finite()) {
+        if !(self.kappa > -TWO_LINK_N && self.kappa.is_finite()) {
             return Err(bad("kappa", self.kappa, "a finite number > -4 (n + kappa > 0)"));
         }
         Ok(())
@@ -104,43 +105,62 @@ impl Tuning for UkfConfig {
 }
 
 impl UkfConfig {
-    /// s² = n + λ = α²(n + κ).
-    fn spread_sq(&self) -> f64 {
-        self.alpha * self.alpha * (N + self.kappa)
+    /// s² = n + λ = α²(n + κ) for the state dimension n = `n`.
+    #[inline(always)]
+    fn spread_sq_n(&self, n: f64) -> f64 {
+        self.alpha * self.alpha * (n + self.kappa)
+    }
+
+    /// Checks κ > −n for a state of dimension `n` (what [`Tuning::validate`] checks at n = 4).
+    ///
+    /// # Errors
+    /// A [`crate::Error::Scenario`] naming `estimator.ukf.kappa`.
+    pub fn validate_for(&self, n: usize) -> crate::Result<()> {
+        self.validate()?;
+        if !(self.kappa > -(n as f64)) {
+            return Err(crate::Error::scenario(
+                "estimator.ukf.kappa",
+                format!(
+                    "{} is not allowed: kappa must be a finite number > -{n} (n + kappa > 0, n = {n} states)",
+                    crate::format::number(self.kappa)
+                ),
+            ));
+        }
+        Ok(())
     }
 }
 
-/// Unscented time update about the central image (see the module docs):
-/// x⁻ = Y₀ + δ, P⁻ = Σ_{i≥1} W_i d_i d_iᵀ + (β − α²) δδᵀ + Q (the core symmetrizes, checks
-/// and factors it).
-///
-/// `TABLE` is `model.params.is_table_form()`, tested once by the caller for the nine images.
+/// Unscented time update about the central image (see the module docs), for a state of any
+/// dimension N with 2N + 1 sigma points: x⁻ = Y₀ + δ, P⁻ = Σ_{i≥1} W_i d_i d_iᵀ + (β − α²) δδᵀ + Q
+/// (the core symmetrizes, checks and factors it), each point stepped by `step` (x⁺ = f(χ, u)
+/// over the period). Written once: the analytic two-link model steps its points with its
+/// parameters' form tested once, MuJoCo's nominal model with one `mj_step` each
+/// ([`Propagate::unscented`](super::Propagate::unscented)).
 ///
 /// # Errors
-/// [`FilterError::NonFinite`] on a non-finite torque.
+/// [`FilterError::NonFinite`] on a non-finite torque `u`.
 #[inline(always)]
-fn unscented_predict<const TABLE: bool>(
-    model: &ProcessModel,
+pub(crate) fn unscented_predict<const N: usize>(
     cfg: &UkfConfig,
-    x: &State,
-    factor: &Factor<4>,
-    q: &Mat4,
-    u: &Vec2,
-    dt: f64,
-) -> Result<(State, Mat4), FilterError> {
+    x: &SVector<f64, N>,
+    factor: &Factor<N>,
+    q: &SMatrix<f64, N, N>,
+    u: &[f64],
+    mut step: impl FnMut(&SVector<f64, N>) -> SVector<f64, N>,
+) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), FilterError> {
     if !u.iter().all(|v| v.is_finite()) {
         return Err(FilterError::NonFinite);
     }
-    let s2 = cfg.spread_sq();
+    let s2 = cfg.spread_sq_n(N as f64);
     let s = s2.sqrt();
     let l = factor.l();
-    let y0 = model.step_over_in::<TABLE>(x, u, dt);
-    let mut sum_d = State::zeros();
-    let mut sum_dd = Mat4::zeros();
-    for j in 0..4 {
-        let step = l.column(j) * s;
-        for chi in [x + step, x - step] {
-            let d = model.step_over_in::<TABLE>(&chi, u, dt) - y0;
+    let y0 = step(x);
+    let mut sum_d = SVector::<f64, N>::zeros();
+    let mut sum_dd = SMatrix::<f64, N, N>::zeros();
+    for j in 0..N {
+        let dx = l.column(j) * s;
+        for chi in [x + dx, x - dx] {
+            let d = step(&chi) - y0;
             sum_d += d;
             sum_dd += d * d.transpose();
         }
@@ -184,9 +204,9 @@ impl UkfRule {
     }
 }
 
-impl UpdateRule for UkfRule {
+impl<const N: usize, P: Propagate<N>> UpdateRule<N, P> for UkfRule {
     #[inline(always)]
-    fn predict(&mut self, core: &mut KalmanCore<4>, u: &Vec2, dt: f64) -> Result<(), FilterError> {
+    fn predict(&mut self, core: &mut KalmanCore<N, P>, u: &[f64], dt: f64) -> Result<(), FilterError> {
         let factor = match core.factor {
             Some(f) => f,
             None => {
@@ -197,19 +217,15 @@ impl UpdateRule for UkfRule {
             }
         };
         let q = core.process_noise(dt);
-        let (x, p) = if core.model.params.is_table_form() {
-            unscented_predict::<true>(&core.model, &self.cfg, &core.x, &factor, &q, u, dt)?
-        } else {
-            unscented_predict::<false>(&core.model, &self.cfg, &core.x, &factor, &q, u, dt)?
-        };
+        let (x, p) = core.model.unscented(&self.cfg, &core.x, &factor, &q, u, dt)?;
         core.set_prior(x, &p)
     }
 
     #[inline(always)]
     fn update<const M: usize>(
         &mut self,
-        core: &mut KalmanCore<4>,
-        y: &State,
+        core: &mut KalmanCore<N, P>,
+        y: &SVector<f64, N>,
     ) -> Result<Innovation<M>, FilterError> {
         core.kalman_update::<M>(y)
     }

@@ -52,7 +52,7 @@ use super::core::{
 };
 use super::kalman::{Kalman, UpdateRule};
 use super::{EstimatorConfig, FilterError, Tuning};
-use crate::math::{Mat4, State, Vec2};
+use crate::math::{Mat4, State};
 use nalgebra::SMatrix;
 use serde::{Deserialize, Serialize};
 
@@ -198,7 +198,7 @@ impl VbakfRule {
 
 impl UpdateRule for VbakfRule {
     #[inline(always)]
-    fn predict(&mut self, core: &mut KalmanCore<4>, u: &Vec2, dt: f64) -> Result<(), FilterError> {
+    fn predict(&mut self, core: &mut KalmanCore<4>, u: &[f64], dt: f64) -> Result<(), FilterError> {
         core.ekf_predict(u, dt)?;
         let (rho, mf) = (self.cfg.rho, self.m as f64);
         self.u_hat = rho * (self.u_hat - mf - 1.0) + mf + 1.0;
@@ -305,7 +305,7 @@ impl VbrRule {
 
 impl UpdateRule for VbrRule {
     #[inline(always)]
-    fn predict(&mut self, core: &mut KalmanCore<4>, u: &Vec2, dt: f64) -> Result<(), FilterError> {
+    fn predict(&mut self, core: &mut KalmanCore<4>, u: &[f64], dt: f64) -> Result<(), FilterError> {
         core.ekf_predict(u, dt)?;
         self.alpha *= self.cfg.rho;
         self.beta *= self.cfg.rho;

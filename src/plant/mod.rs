@@ -20,7 +20,7 @@ pub use mujoco::{
     BUILTIN_MODEL, BUILTIN_MODELS, Integrator, MujocoPlant, PANDA_MODEL, REALISTIC_MODEL, builtin_model,
     unneeded_stages,
 };
-pub use nominal::{MujocoProcess, NOMINAL_FD_EPSILON};
+pub use nominal::{JOINT_ESTIMATORS, JOINT_REFUSALS, MujocoProcess, NOMINAL_FD_EPSILON, joint_estimator};
 
 use crate::arm::ArmParams;
 use crate::math::{Mat4, State, Vec2};

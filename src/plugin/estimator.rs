@@ -275,7 +275,7 @@ impl PluginEstimator {
         };
         self.k += 1;
         let m = z.map_or(0, |z| z.mode.dim());
-        let y = z.map_or(State::zeros(), |z| z.y);
+        let y = z.map_or(State::zeros(), |z| z.padded::<4>());
         let v2 = [KIND_STEP, self.k as f64, self.dt, self.u[0], self.u[1], m as f64, y[0], y[1], y[2], y[3]];
         let v1 = [KIND_STEP, self.k as f64, self.u[0], self.u[1], m as f64, y[0], y[1], y[2], y[3]];
         let vals: &[f64] = if self.version >= 2 { &v2 } else { &v1 };

@@ -190,10 +190,8 @@ pub(crate) fn serve(
             let m = v(at + JOINTS) as usize;
             let y = at + JOINTS + 1;
             let z = (m > 0).then(|| {
-                Measurement::new(
-                    if m == 2 { MeasureMode::Position } else { MeasureMode::Full },
-                    &[v(y), v(y + 1), v(y + 2), v(y + 3)],
-                )
+                let mode = if m == 2 { MeasureMode::Position } else { MeasureMode::Full };
+                Measurement::new(mode, &[v(y), v(y + 1), v(y + 2), v(y + 3)][..mode.dim()])
             });
             let result =
                 if failed { Err(FilterError::NonFinite) } else { est.step(u.as_slice(), dt, z.as_ref()) };

@@ -91,7 +91,7 @@ pub(crate) fn replay_log(
     let mut whiteness = None;
     while let Some(s) = reader.next_step()? {
         k += 1;
-        let z = s.y.map(|y| Measurement::new(mode, y.as_slice()));
+        let z = s.y.map(|y| Measurement::new(mode, &y.as_slice()[..mode.dim()]));
         let (n, h) = substeps(s.dt, sc.ts);
         let u = s.u.as_slice();
         let mut predicted = prev;

@@ -342,13 +342,13 @@ fn baselines_return_reading_or_truth() {
     raw.reset4(&x0, &Mat4::identity());
     raw.predict4(&Vec2::zeros()).unwrap();
     let y = State::new(0.11, 0.18, 0.0, 0.0);
-    raw.update(&arekf_bench::estimator::Measurement::new(MeasureMode::Position, y.as_slice())).unwrap();
+    raw.update(&arekf_bench::estimator::Measurement::new(MeasureMode::Position, &y.as_slice()[..2])).unwrap();
     let want = State::new(0.11, 0.18, (0.11 - 0.1) / ts, (0.18 - 0.2) / ts);
     assert!((raw.x4() - want).abs().max() < 1e-12);
     raw.predict4(&Vec2::zeros()).unwrap();
     raw.predict4(&Vec2::zeros()).unwrap(); // a dropped reading in between
     let y2 = State::new(0.13, 0.18, 0.0, 0.0);
-    raw.update(&arekf_bench::estimator::Measurement::new(MeasureMode::Position, y2.as_slice())).unwrap();
+    raw.update(&arekf_bench::estimator::Measurement::new(MeasureMode::Position, &y2.as_slice()[..2])).unwrap();
     assert!((raw.x4()[2] - 0.02 / (2.0 * ts)).abs() < 1e-9);
     let full = State::new(1.0, 2.0, 3.0, 4.0);
     raw.update(&arekf_bench::estimator::Measurement::new(MeasureMode::Full, full.as_slice())).unwrap();

@@ -68,7 +68,7 @@ pub(crate) fn reading(x: &State, v: &State, mode: MeasureMode) -> Measurement {
         y[2] = 0.0;
         y[3] = 0.0;
     }
-    Measurement::new(mode, y.as_slice())
+    Measurement::new(mode, &y.as_slice()[..mode.dim()])
 }
 
 /// Whether `p` is exactly symmetric and has a Cholesky factor with a positive smallest

@@ -74,7 +74,7 @@ fn monte_carlo(
                 y[3] = 0.0;
             }
             ekf.predict4(&u).unwrap();
-            ekf.update(&Measurement::new(mode, y.as_slice())).unwrap();
+            ekf.update(&Measurement::new(mode, &y.as_slice()[..mode.dim()])).unwrap();
             let e = ekf.x4() - truth;
             let nees = e.dot(&ekf.p4().cholesky().unwrap().solve(&e));
             *sum += nees;

@@ -88,7 +88,7 @@ pub(crate) fn parse_inputs(text: &str, mode: MeasureMode) -> Vec<Input> {
         .filter(|r| r[0] == mode_name(mode))
         .map(|r| {
             let v = |i: usize| r[i].parse::<f64>().unwrap();
-            let z = (r[4] == "1").then(|| Measurement::new(mode, &[v(5), v(6), v(7), v(8)]));
+            let z = (r[4] == "1").then(|| Measurement::new(mode, &[v(5), v(6), v(7), v(8)][..mode.dim()]));
             (Vec2::new(v(2), v(3)), z)
         })
         .collect()

@@ -142,7 +142,7 @@ fn mujoco_process_steps_depend_on_x_and_u_alone() {
         let _ = mj.propagate_arm(x, u);
     }
     assert_eq!(mj.propagate_arm(&s[0].0, &s[0].1), first);
-    assert_eq!(mj.propagate_n(&s[0].0, &s[0].1, TS), first);
+    assert_eq!(mj.propagate_n(&s[0].0, s[0].1.as_slice(), TS), first);
     let (mut xn, mut f) = ([0.0; 4], [0.0; 16]);
     mj.propagate_into(s[0].0.as_slice(), s[0].1.as_slice(), &mut xn, &mut f).unwrap();
     assert_eq!((State::from(xn), Mat4::from_column_slice(&f)), first);
@@ -152,7 +152,7 @@ fn mujoco_process_steps_depend_on_x_and_u_alone() {
     let (x, f) = mj.propagate_arm(&State::new(f64::NAN, 0.0, 0.0, 0.0), &s[0].1);
     assert!(x.iter().chain(f.iter()).all(|v| v.is_nan()), "a bad state must give NaN");
     assert_eq!(mj.propagate_arm(&s[0].0, &s[0].1), first);
-    let (x, f) = mj.propagate_n(&s[0].0, &s[0].1, 0.001);
+    let (x, f) = mj.propagate_n(&s[0].0, s[0].1.as_slice(), 0.001);
     assert!(x.iter().chain(f.iter()).all(|v| v.is_nan()), "h ≠ Ts must be refused");
     fn send<T: Send>(_: &T) {}
     send(&mj);
@@ -222,7 +222,7 @@ impl UpdateRule<4> for MujocoPredict {
         UpdateRule::<4>::update::<M>(&mut EkfRule, core, y)
     }
 
-    fn predict(&mut self, core: &mut KalmanCore<4>, u: &Vec2, dt: f64) -> Result<(), FilterError> {
+    fn predict(&mut self, core: &mut KalmanCore<4>, u: &[f64], dt: f64) -> Result<(), FilterError> {
         let (xp, f) = self.0.propagate_n(core.x(), u, dt);
         core.time_update(xp, &f, dt)
     }
@@ -243,8 +243,9 @@ impl UpdateRule<4> for MujocoCentral {
         UpdateRule::<4>::update::<M>(&mut EkfRule, core, y)
     }
 
-    fn predict(&mut self, core: &mut KalmanCore<4>, u: &Vec2, dt: f64) -> Result<(), FilterError> {
+    fn predict(&mut self, core: &mut KalmanCore<4>, u: &[f64], dt: f64) -> Result<(), FilterError> {
         let x = *core.x();
+        let u = &Vec2::from_column_slice(u);
         let mut f = Mat4::zeros();
         for j in 0..4 {
             let (mut xp, mut xm) = (x, x);

@@ -68,7 +68,7 @@ fn reading(mut y: State, mode: MeasureMode) -> Measurement {
         y[2] = 0.0;
         y[3] = 0.0;
     }
-    Measurement::new(mode, y.as_slice())
+    Measurement::new(mode, &y.as_slice()[..mode.dim()])
 }
 
 /// From a random start, with readings anywhere in the state space (not near the estimate) and

@@ -47,8 +47,7 @@
 #![allow(unexpected_cfgs)] // `spike_sizes` is set by hand on the command line above
 
 use arekf_bench::estimator::{
-    FilterError, KalmanCore, all_finite, cholesky, innovation_cov, joseph_update,
-    quadratic_form,
+    FilterError, KalmanCore, all_finite, cholesky, innovation_cov, joseph_update, quadratic_form,
 };
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use rand::{Rng, SeedableRng};
@@ -179,7 +178,12 @@ impl Problem {
 struct Given;
 
 impl<const N: usize> arekf_bench::estimator::Propagate<N> for Given {
-    fn propagate_n(&self, _x: &SVector<f64, N>, _u: &[f64], _h: f64) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
+    fn propagate_n(
+        &self,
+        _x: &SVector<f64, N>,
+        _u: &[f64],
+        _h: f64,
+    ) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
         (SVector::repeat(f64::NAN), SMatrix::repeat(f64::NAN))
     }
 

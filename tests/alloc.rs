@@ -262,3 +262,50 @@ fn mujoco_nominal_propagation_does_not_allocate() {
     assert!(sum.is_finite());
     assert_eq!(n, 0, "{n} heap allocations in 201 nominal-model propagations");
 }
+
+/// The filters for an arm of n = 7 joints on MuJoCo's nominal model (the Panda, N = 14):
+/// the EKF (15 MuJoCo steps and the 14×14 core per predict), the UKF (29 sigma points) and
+/// `raw` make no heap allocation in 200 predict + update steps after construction and reset,
+/// in both measurement modes, NEES and diagnostics included.
+#[test]
+fn seven_joint_filters_do_not_allocate() {
+    use arekf_bench::estimator::UkfConfig;
+    use arekf_bench::plant::{Integrator, MujocoProcess, PANDA_MODEL, joint_estimator};
+    let home = [0.0, 0.196, 0.0, -2.618, 0.0, 2.942, 0.785];
+    let q: Vec<f64> = (0..14).map(|i| if i < 7 { 1e-10 } else { 1e-6 }).collect();
+    let r: Vec<f64> = (0..14).map(|i| if i < 7 { 1e-6 } else { 1e-4 }).collect();
+    for mode in [MeasureMode::Full, MeasureMode::Position] {
+        for name in ["ekf", "ukf", "raw"] {
+            let nominal = || {
+                let model = mujoco_rs::prelude::MjModel::from_xml_string(PANDA_MODEL).unwrap();
+                MujocoProcess::for_arm(model, 0.004, Integrator::Euler)
+            };
+            let mut f = joint_estimator(name, 7, 0.004, nominal, &q, &r, &UkfConfig::default()).unwrap();
+            let x0: Vec<f64> = (0..14).map(|i| if i < 7 { home[i] } else { 0.0 }).collect();
+            let p0 = nalgebra::DMatrix::<f64>::identity(14, 14) * 1e-4;
+            f.reset(&x0, p0.as_view());
+            let m = mode.dim_for(7);
+            let (mut y, mut u, mut e) = ([0.0; 14], [0.0; 7], [0.0; 14]);
+            let mut sum = 0.0;
+            let n = allocations_in(|| {
+                for k in 0..200 {
+                    let t = k as f64 * 0.004;
+                    for j in 0..7 {
+                        u[j] = 0.5 * (t + j as f64).sin();
+                    }
+                    for (i, yi) in y.iter_mut().enumerate().take(m) {
+                        *yi = x0[i] + 1e-3 * (t * (i + 1) as f64).cos();
+                    }
+                    f.predict(&u, 0.004).unwrap();
+                    f.update(&Measurement::new(mode, &y[..m])).unwrap();
+                    for (ei, (a, b)) in e.iter_mut().zip(f.estimate().iter().zip(&x0)) {
+                        *ei = a - b;
+                    }
+                    sum += f.nees(&e).unwrap_or(0.0) + f.diagnostics().nis().unwrap_or(0.0);
+                }
+            });
+            assert!(sum.is_finite());
+            assert_eq!(n, 0, "{name} {mode:?}: {n} heap allocations in 200 steps at n = 7");
+        }
+    }
+}

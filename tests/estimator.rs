@@ -48,6 +48,11 @@ mod fixture_io;
 /// The process model's Jacobian F = ∂f/∂x against central finite differences.
 mod jacobian;
 
+/// Filters for arms with n joints on MuJoCo as the nominal model: the n-joint EKF at n = 2
+/// against the two-link one bit for bit, the Panda's F, χ² consistency, UKF against EKF, the
+/// n-joint baselines and the refusals.
+mod joints;
+
 /// The seven estimators that answer model mismatch: identities with the EKF, augmented
 /// Jacobians, and what d̂ and m̂2 converge to.
 mod mismatch;

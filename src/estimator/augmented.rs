@@ -297,7 +297,14 @@ impl<const N: usize> AugmentedRule<N> {
         if N >= 7 {
             q[(6, 6)] = q_m;
         }
-        Kalman::from_parts(KalmanCore::new(cfg.process, q, SVector::<f64, N>::from_fn(|i, _| if i < 4 { cfg.r[i] } else { 0.0 })), Self { tail0, tail_var, m2_range })
+        Kalman::from_parts(
+            KalmanCore::new(
+                cfg.process,
+                q,
+                SVector::<f64, N>::from_fn(|i, _| if i < 4 { cfg.r[i] } else { 0.0 }),
+            ),
+            Self { tail0, tail_var, m2_range },
+        )
     }
 }
 

@@ -2,7 +2,9 @@
 //! filter) and `truth` (an oracle handing over the true state). Neither has a covariance:
 //! [`Estimator::covariance`] is None and [`Diagnostics::nis`] is None.
 
-use super::{Diagnostics, Estimator, FilterError, MAX_JOINTS, MAX_READING, MeasureMode, Measurement, TruthOracle};
+use super::{
+    Diagnostics, Estimator, FilterError, MAX_JOINTS, MAX_READING, MeasureMode, Measurement, TruthOracle,
+};
 use crate::math::{State, Vec2};
 
 /// Diagnostics of a covariance-free baseline after an update of dimension `m`.
@@ -313,7 +315,12 @@ pub struct JointTruth {
 impl JointTruth {
     /// A `truth` oracle for `n` joints (clamped to 1…[`MAX_JOINTS`]).
     pub fn new(n: usize) -> Self {
-        Self { n: n.clamp(1, MAX_JOINTS), x: [0.0; MAX_READING], seen: [f64::NAN; MAX_READING], diag: baseline_diagnostics(0) }
+        Self {
+            n: n.clamp(1, MAX_JOINTS),
+            x: [0.0; MAX_READING],
+            seen: [f64::NAN; MAX_READING],
+            diag: baseline_diagnostics(0),
+        }
     }
 }
 

@@ -28,7 +28,6 @@ use super::{Diagnostics, FilterError};
 use crate::math::{Mat4, State};
 use nalgebra::{Cholesky, Const, DMatrixView, Dyn, SMatrix, SVector, U1};
 
-
 /// Cholesky factor of an N×N covariance.
 pub type Factor<const N: usize> = Cholesky<f64, Const<N>>;
 
@@ -432,7 +431,6 @@ impl<const N: usize, P> KalmanCore<N, P> {
         self.set(x, p, factor);
         Ok(())
     }
-
 }
 
 impl<const N: usize, P: Propagate<N>> KalmanCore<N, P> {
@@ -517,7 +515,11 @@ impl<const N: usize, P: Propagate<N>> KalmanCore<N, P> {
     /// # Errors
     /// [`FilterError::NonFinite`] on a non-finite torque.
     #[inline]
-    pub fn propagate(&self, u: &[f64], dt: f64) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), FilterError> {
+    pub fn propagate(
+        &self,
+        u: &[f64],
+        dt: f64,
+    ) -> Result<(SVector<f64, N>, SMatrix<f64, N, N>), FilterError> {
         if !u.iter().all(|v| v.is_finite()) {
             return Err(FilterError::NonFinite);
         }
@@ -594,7 +596,10 @@ impl<const N: usize, P: Propagate<N>> KalmanCore<N, P> {
     /// # Errors
     /// As [`innovation`] and [`joseph_update`].
     #[inline(always)]
-    pub fn kalman_update<const M: usize>(&mut self, y: &SVector<f64, N>) -> Result<Innovation<M>, FilterError> {
+    pub fn kalman_update<const M: usize>(
+        &mut self,
+        y: &SVector<f64, N>,
+    ) -> Result<Innovation<M>, FilterError> {
         let inn = self.innovation::<M>(y)?;
         let (x, p, factor) =
             joseph_update::<N, M, Diagonal<'_, N>>(&self.x, &self.p, &Diagonal(&self.r), &inn.nu, &inn.chol)?;

@@ -33,8 +33,7 @@
 use super::core::{cholesky, innovation, quadratic_form, record_diagnostics};
 use super::kalman::{Kalman, UpdateRule};
 use super::{
-    Diagnostics, Ekf, Estimator, EstimatorConfig, Extras, FilterError, MAX_MODES, Measurement,
-    Tuning, Ukf,
+    Diagnostics, Ekf, Estimator, EstimatorConfig, Extras, FilterError, MAX_MODES, Measurement, Tuning, Ukf,
 };
 use crate::math::{Mat4, State, Vec2};
 use serde::{Deserialize, Serialize};

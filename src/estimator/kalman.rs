@@ -41,7 +41,9 @@ use nalgebra::{DMatrixView, SMatrix, SVector};
 /// filter.predict(&[0.0, 0.0], 0.005).unwrap();
 /// assert_eq!(filter.estimate().len(), 4);
 /// ```
-pub trait UpdateRule<const N: usize = 4, P: Propagate<N> = ProcessModel>: Clone + std::fmt::Debug + Send {
+pub trait UpdateRule<const N: usize = 4, P: Propagate<N> = ProcessModel>:
+    Clone + std::fmt::Debug + Send
+{
     /// The measurement update of the core's prior with reading `y` (padded to N entries, the
     /// first `M` meaningful: M = 2n or n by the reading's mode): replaces x̂ and P and returns
     /// the innovation the diagnostics report (ν, P_y⁻, NIS; for the EKF the prior's own).

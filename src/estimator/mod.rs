@@ -29,8 +29,9 @@ pub use augmented::{
 };
 pub use baseline::{JointRaw, JointTruth, Raw, Truth};
 pub use core::{
-    Diagonal, Factor, FadingCovariance, Innovation, KalmanCore, MeasurementNoise, Posterior, all_finite, cholesky,
-    diag_m, innovation, innovation_cov, joseph_update, joseph_update_with, quadratic_form, symmetrize,
+    Diagonal, Factor, FadingCovariance, Innovation, KalmanCore, MeasurementNoise, Posterior, all_finite,
+    cholesky, diag_m, innovation, innovation_cov, joseph_update, joseph_update_with, quadratic_form,
+    symmetrize,
 };
 pub use ekf::{Ekf, EkfRule};
 pub use huber::{HUBER_WEIGHT_TOL, Huber, HuberConfig, HuberRule};
@@ -216,7 +217,9 @@ impl Diagnostics {
     /// Before any update: m = 0, no innovation, no NIS.
     pub const NONE: Self = Self {
         innovation: SVector::from_array_storage(nalgebra::ArrayStorage([[0.0; MAX_READING]; 1])),
-        innovation_cov: SMatrix::from_array_storage(nalgebra::ArrayStorage([[0.0; MAX_READING]; MAX_READING])),
+        innovation_cov: SMatrix::from_array_storage(nalgebra::ArrayStorage(
+            [[0.0; MAX_READING]; MAX_READING],
+        )),
         nis: None,
         m: 0,
     };

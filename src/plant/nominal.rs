@@ -16,7 +16,9 @@ use crate::estimator::{
 };
 use crate::math::{Mat4, State, Vec2};
 use crate::{Error, Result};
-use mujoco_rs::mujoco_c::{_mjtObjBase as mjtObj, mjtBias, mjtDisableBit, mjtDyn, mjtGain, mjtJoint, mjtState, mjtTrn};
+use mujoco_rs::mujoco_c::{
+    _mjtObjBase as mjtObj, mjtBias, mjtDisableBit, mjtDyn, mjtGain, mjtJoint, mjtState, mjtTrn,
+};
 use mujoco_rs::prelude::{MjData, MjModel};
 use nalgebra::{SMatrix, SVector};
 use std::cell::RefCell;
@@ -59,7 +61,13 @@ struct Scratch {
 
 impl Scratch {
     /// A scratch data for `model` (already configured), reset, with its initial state.
-    fn new(model: MjModel, n: usize, qpos: [usize; MAX_JOINTS], dof: [usize; MAX_JOINTS], drive: Option<Drive>) -> Self {
+    fn new(
+        model: MjModel,
+        n: usize,
+        qpos: [usize; MAX_JOINTS],
+        dof: [usize; MAX_JOINTS],
+        drive: Option<Drive>,
+    ) -> Self {
         let mut data = MjData::new(Box::new(model));
         data.set_const();
         data.reset();
@@ -117,7 +125,11 @@ impl Scratch {
     /// x⁺ and F by forward differences: 2n + 1 steps, F's columns written in place. NaN
     /// entries when a step failed.
     #[inline]
-    fn propagate<const N: usize>(&mut self, x: &SVector<f64, N>, u: &[f64]) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
+    fn propagate<const N: usize>(
+        &mut self,
+        x: &SVector<f64, N>,
+        u: &[f64],
+    ) -> (SVector<f64, N>, SMatrix<f64, N, N>) {
         let nan = || (SVector::repeat(f64::NAN), SMatrix::repeat(f64::NAN));
         let Some(x1) = self.step(x, u) else { return nan() };
         let mut f = SMatrix::<f64, N, N>::zeros();
@@ -268,7 +280,9 @@ impl MujocoProcess {
         let m = model.ffi();
         let (njnt, nq, nv, na) = (m.njnt as usize, m.nq as usize, m.nv as usize, m.na as usize);
         if njnt == 0 {
-            return Err(model_error("has no joints: the nominal model needs an arm of 1 to 7 hinge joints".into()));
+            return Err(model_error(
+                "has no joints: the nominal model needs an arm of 1 to 7 hinge joints".into(),
+            ));
         }
         let others: Vec<String> = (0..njnt)
             .filter(|&j| model.jnt_type()[j] != mjtJoint::mjJNT_HINGE)
@@ -306,7 +320,8 @@ impl MujocoProcess {
             for j in 0..n {
                 let on: Vec<usize> = (0..m.nu as usize)
                     .filter(|&a| {
-                        model.actuator_trntype()[a] == mjtTrn::mjTRN_JOINT && model.actuator_trnid()[a][0] as usize == j
+                        model.actuator_trntype()[a] == mjtTrn::mjTRN_JOINT
+                            && model.actuator_trnid()[a][0] as usize == j
                     })
                     .collect();
                 let name = object_name(&model, mjtObj::mjOBJ_JOINT, j);
@@ -403,9 +418,12 @@ impl MujocoProcess {
     /// [`Error::Usage`] naming the slice whose length is wrong.
     pub fn propagate_into(&mut self, x: &[f64], u: &[f64], x_next: &mut [f64], f: &mut [f64]) -> Result<()> {
         let n = self.joints();
-        for (name, len, want) in
-            [("x", x.len(), 2 * n), ("u", u.len(), n), ("x_next", x_next.len(), 2 * n), ("f", f.len(), 4 * n * n)]
-        {
+        for (name, len, want) in [
+            ("x", x.len(), 2 * n),
+            ("u", u.len(), n),
+            ("x_next", x_next.len(), 2 * n),
+            ("f", f.len(), 4 * n * n),
+        ] {
             if len != want {
                 return Err(Error::Usage(format!(
                     "MujocoProcess::propagate_into: {name} has {len} entries, expected {want}"
@@ -482,7 +500,10 @@ pub const JOINT_ESTIMATORS: &[&str] = &["ekf", "ukf", "raw", "truth"];
 /// Why each other built-in estimator is not available for arms with n ≠ 2 joints yet (the list
 /// docs/estimators.md gives).
 pub const JOINT_REFUSALS: &[(&str, &str)] = &[
-    ("arekf", "its switch and robust branch are written for the two-link filter (4 states, its fading average P̄ of 2- or 4-entry innovations)"),
+    (
+        "arekf",
+        "its switch and robust branch are written for the two-link filter (4 states, its fading average P̄ of 2- or 4-entry innovations)",
+    ),
     ("huber", "its iterated M-estimate is written for the two-link filter (4 states)"),
     ("sagehusa", "its adapted R is written for the two-link filter (4 states)"),
     ("stf", "its fading factor is written for the two-link filter (4 states, its fading average V)"),
@@ -549,7 +570,10 @@ pub fn joint_estimator(
         if let Some(v) = d.iter().find(|v| !(**v > 0.0 && v.is_finite())) {
             return Err(Error::scenario(
                 key,
-                format!("{} is not allowed: every variance must be a finite number > 0", crate::format::number(*v)),
+                format!(
+                    "{} is not allowed: every variance must be a finite number > 0",
+                    crate::format::number(*v)
+                ),
             ));
         }
     }

@@ -348,7 +348,8 @@ fn baselines_return_reading_or_truth() {
     raw.predict4(&Vec2::zeros()).unwrap();
     raw.predict4(&Vec2::zeros()).unwrap(); // a dropped reading in between
     let y2 = State::new(0.13, 0.18, 0.0, 0.0);
-    raw.update(&arekf_bench::estimator::Measurement::new(MeasureMode::Position, &y2.as_slice()[..2])).unwrap();
+    raw.update(&arekf_bench::estimator::Measurement::new(MeasureMode::Position, &y2.as_slice()[..2]))
+        .unwrap();
     assert!((raw.x4()[2] - 0.02 / (2.0 * ts)).abs() < 1e-9);
     let full = State::new(1.0, 2.0, 3.0, 4.0);
     raw.update(&arekf_bench::estimator::Measurement::new(MeasureMode::Full, full.as_slice())).unwrap();

@@ -187,7 +187,6 @@ macro_rules! kalman_estimator {
 
             /// The rule's update with the reading's m (2n in full mode, n in position mode);
             /// a reading of another size is [`FilterError::NonFinite`].
-            #[inline]
             fn update(&mut self, z: &Measurement) -> Result<(), FilterError> {
                 let Some(m) = z.dim_for_arm(self.core.arm_states()) else {
                     return Err(FilterError::NonFinite);

@@ -154,53 +154,44 @@ pub(crate) fn build(
     }
 }
 
-/// The estimators an arm with n ≠ 2 joints runs, on MuJoCo as their nominal model
-/// (docs/estimators.md).
-pub(crate) const JOINT_ESTIMATORS: [&str; 4] = ["ekf", "ukf", "raw", "truth"];
-
-/// Why a registered estimator is not available for an arm with n ≠ 2 joints (docs/estimators.md).
-fn joint_refusal(name: &str) -> &'static str {
-    match name {
-        "dekf" => "its disturbance state d̂ is the two-link arm's pair of load torques",
-        "dmekf" | "imm" => {
-            "its modes or its augmented state are link 2's mass m2, which an arm with n joints does not have"
-        }
-        "arekf" | "huber" | "sagehusa" | "stf" | "vbakf" | "vbr" | "iae" => {
-            "its update rule runs on the analytic two-link model only, not yet on MuJoCo's nominal model"
-        }
-        _ => "a registered estimator is built for the two-link arm's four states",
-    }
-}
-
-/// Checks at plan time that `name` (resolved as `spec`) runs on an arm with `n` joints.
+/// Checks at plan time that `name` (resolved as `spec`) runs on an arm with `n` joints: the
+/// built-in [`crate::plant::JOINT_ESTIMATORS`], with the reason of
+/// [`crate::plant::JOINT_REFUSALS`] for the other built-ins.
 ///
 /// # Errors
 /// [`Error::Usage`] with the reason for an estimator that does not.
 pub(crate) fn joint_estimator_available(name: &str, spec: &EstimatorSpec, n: usize) -> Result<()> {
+    use crate::plant::{JOINT_ESTIMATORS, JOINT_REFUSALS};
+    let available = JOINT_ESTIMATORS.join(", ");
     match spec {
         EstimatorSpec::Named(e) if JOINT_ESTIMATORS.contains(&e.name()) => Ok(()),
-        EstimatorSpec::Named(e) => Err(Error::Usage(format!(
-            "--estimator {name}: not available for an arm with {n} joints: {} (available: {})",
-            joint_refusal(e.name()),
-            JOINT_ESTIMATORS.join(", ")
-        ))),
+        EstimatorSpec::Named(e) => {
+            let why = JOINT_REFUSALS.iter().find(|(k, _)| *k == e.name()).map_or(
+                "a registered estimator is built for the two-link arm's four states",
+                |(_, why)| *why,
+            );
+            Err(Error::Usage(format!(
+                "--estimator {name}: not available for an arm with {n} joints: {why} (available: {available})"
+            )))
+        }
         EstimatorSpec::Plugin(_) => Err(Error::Usage(format!(
-            "--estimator {name}: plug-ins are not available for an arm with {n} joints yet: the protocol's init message does not carry the arm's model (available: {})",
-            JOINT_ESTIMATORS.join(", ")
+            "--estimator {name}: plug-ins are not available for an arm with {n} joints yet: the protocol's init message does not carry the arm's model (available: {available})"
         ))),
     }
 }
 
 /// Builds estimator `name` (checked by [`joint_estimator_available`]) for the arm of `setup`
-/// in scenario `sc`: on MuJoCo's nominal model with the filters' Q and R of the setup.
+/// in scenario `sc`: on MuJoCo's nominal model stepped once per period
+/// ([`crate::plant::MujocoProcess::for_arm`]), with the setup's Q and R and the scenario's
+/// `[estimator.ukf]` tuning.
 ///
 /// # Errors
-/// A nominal model MuJoCo cannot step as the filters need, named.
-pub fn joint_estimator(
-    name: &str,
-    sc: &Scenario,
-    setup: &crate::joints::JointSetup,
-) -> Result<Box<dyn Estimator>> {
-    let _ = (sc, setup);
-    Err(Error::Usage(format!("{name}: the estimators for arms with n joints are not wired yet")))
+/// A nominal model MuJoCo cannot step as the filters need, or a bad tuning, named.
+pub fn joint_estimator(name: &str, sc: &Scenario, setup: &crate::joints::JointSetup) -> Result<Box<dyn Estimator>> {
+    let ukf: crate::estimator::UkfConfig = sc.estimator.tuning_of("ukf")?;
+    let nominal = || {
+        crate::plant::MujocoProcess::for_arm(setup.nominal_model()?, sc.ts, setup.nominal_integrator)
+    };
+    let est = crate::plant::joint_estimator(name, setup.joints(), sc.ts, nominal, &setup.q_filter, &setup.r_filter, &ukf)?;
+    Ok(est)
 }

@@ -109,7 +109,7 @@ fn predict_and_update_do_not_allocate() {
                     if let Some(o) = f.oracle() {
                         o.observe_truth(y.as_slice());
                     }
-                    f.update(&Measurement::new(mode, y.as_slice())).unwrap();
+                    f.update(&Measurement::new(mode, &y.as_slice()[..mode.dim()])).unwrap();
                 }
             });
             assert_eq!(n, 0, "{mode:?}: {n} heap allocations in 200 steps ({f:?})");
@@ -253,7 +253,7 @@ fn mujoco_nominal_propagation_does_not_allocate() {
         for k in 0..100 {
             let x = State::new(0.3 + 0.01 * f64::from(k), -0.4, 0.5, -0.2);
             let (xn, f) = m.propagate_arm(&x, &u);
-            let (yn, g) = m.propagate_n(&x, &u, 0.005);
+            let (yn, g) = m.propagate_n(&x, u.as_slice(), 0.005);
             sum += xn[0] + f[(0, 2)] + yn[1] + g[(1, 3)];
         }
         let (xn, _) = m.propagate_arm(&State::new(f64::NAN, 0.0, 0.0, 0.0), &u);
@@ -299,5 +299,52 @@ fn the_n_joint_loop_does_not_allocate_per_period_at_seven_joints() {
         let (long, s2) = count(estimator, 2.0);
         assert_eq!((s1, s2), (250, 500));
         assert_eq!(long, short, "{estimator}: {short} allocations in {s1} periods, {long} in {s2}");
+    }
+}
+
+/// The filters for an arm of n = 7 joints on MuJoCo's nominal model (the Panda, N = 14):
+/// the EKF (15 MuJoCo steps and the 14×14 core per predict), the UKF (29 sigma points) and
+/// `raw` make no heap allocation in 200 predict + update steps after construction and reset,
+/// in both measurement modes, NEES and diagnostics included.
+#[test]
+fn seven_joint_filters_do_not_allocate() {
+    use arekf_bench::estimator::UkfConfig;
+    use arekf_bench::plant::{Integrator, MujocoProcess, PANDA_MODEL, joint_estimator};
+    let home = [0.0, 0.196, 0.0, -2.618, 0.0, 2.942, 0.785];
+    let q: Vec<f64> = (0..14).map(|i| if i < 7 { 1e-10 } else { 1e-6 }).collect();
+    let r: Vec<f64> = (0..14).map(|i| if i < 7 { 1e-6 } else { 1e-4 }).collect();
+    for mode in [MeasureMode::Full, MeasureMode::Position] {
+        for name in ["ekf", "ukf", "raw"] {
+            let nominal = || {
+                let model = mujoco_rs::prelude::MjModel::from_xml_string(PANDA_MODEL).unwrap();
+                MujocoProcess::for_arm(model, 0.004, Integrator::Euler)
+            };
+            let mut f = joint_estimator(name, 7, 0.004, nominal, &q, &r, &UkfConfig::default()).unwrap();
+            let x0: Vec<f64> = (0..14).map(|i| if i < 7 { home[i] } else { 0.0 }).collect();
+            let p0 = nalgebra::DMatrix::<f64>::identity(14, 14) * 1e-4;
+            f.reset(&x0, p0.as_view());
+            let m = mode.dim_for(7);
+            let (mut y, mut u, mut e) = ([0.0; 14], [0.0; 7], [0.0; 14]);
+            let mut sum = 0.0;
+            let n = allocations_in(|| {
+                for k in 0..200 {
+                    let t = k as f64 * 0.004;
+                    for j in 0..7 {
+                        u[j] = 0.5 * (t + j as f64).sin();
+                    }
+                    for (i, yi) in y.iter_mut().enumerate().take(m) {
+                        *yi = x0[i] + 1e-3 * (t * (i + 1) as f64).cos();
+                    }
+                    f.predict(&u, 0.004).unwrap();
+                    f.update(&Measurement::new(mode, &y[..m])).unwrap();
+                    for (ei, (a, b)) in e.iter_mut().zip(f.estimate().iter().zip(&x0)) {
+                        *ei = a - b;
+                    }
+                    sum += f.nees(&e).unwrap_or(0.0) + f.diagnostics().nis().unwrap_or(0.0);
+                }
+            });
+            assert!(sum.is_finite());
+            assert_eq!(n, 0, "{name} {mode:?}: {n} heap allocations in 200 steps at n = 7");
+        }
     }
 }

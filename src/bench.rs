@@ -193,8 +193,9 @@ pub(crate) fn bench(plan: &Plan, steps: usize, repeats: usize) -> Result<BenchRe
 }
 
 /// [`bench`] for an arm with n joints (`setup`): the bare plant period (the torques and load
-/// torques written, the model steps, the noise added and `mj_forward`), the full n-joint loop
-/// per estimator, and each estimator's own predict + update per period.
+/// torques written, the model steps, the noise added and `mj_forward`, timed alone in a loop
+/// closed on the true state), the full n-joint loop per estimator, and each estimator's own
+/// predict + update per period.
 fn bench_joints(
     plan: &Plan,
     setup: &crate::joints::JointSetup,
@@ -224,9 +225,11 @@ fn bench_joints(
         crate::output::count(repeats, "repeat")
     );
     let n = setup.joints();
-    // The home pose held by the nominal gravity torque stays bounded; the torque values do not
-    // change MuJoCo's work per step.
-    let (u, d, w) = (vec![0.0; n], vec![0.0; n], vec![1e-9; 2 * n]);
+    // The bare period is timed inside a loop the controller closes on the true state, so the
+    // plant visits the states of a run (a passive swing would fall onto the joint limits, whose
+    // constraints cost MuJoCo more than a tracked arm does); only the plant's calls are timed.
+    let (mut u, w) = (vec![0.0; n], vec![1e-9; 2 * n]);
+    let (mut x, mut qd, mut dqd, mut ddqd) = (setup.x0(), vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     let x0 = setup.x0();
     let mut ests = Vec::with_capacity(plan.estimators.len());
     for name in &plan.estimators {
@@ -237,12 +240,18 @@ fn bench_joints(
     let mut own: Vec<Vec<f64>> = vec![Vec::with_capacity(repeats); ests.len()];
     for r in 0..repeats {
         plant.set_state(&x0);
-        let start = Instant::now();
-        for _ in 0..steps {
-            plant.step_period(black_box(&u), black_box(&d));
+        u.fill(0.0);
+        let mut plant_time = std::time::Duration::ZERO;
+        for k in 0..steps {
+            let start = Instant::now();
+            plant.step_period(black_box(&u), black_box(&setup.disturbance));
             plant.perturb(black_box(&w));
+            plant_time += start.elapsed();
+            plant.state_into(&mut x);
+            setup.reference_into((k + 1) as f64 * sc.ts, &mut qd, &mut dqd, &mut ddqd);
+            ctrl.control(&x, &crate::control::JointReference { q: &qd, dq: &dqd, ddq: &ddqd }, &mut u);
         }
-        bare.push(start.elapsed().as_secs_f64() * 1e6 / steps as f64);
+        bare.push(plant_time.as_secs_f64() * 1e6 / steps as f64);
         for ((est, times), own) in ests.iter_mut().zip(&mut full).zip(&mut own) {
             let start = Instant::now();
             let (m, _, filter_s) = crate::joints::run_joint_episode(

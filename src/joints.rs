@@ -570,12 +570,20 @@ pub fn run_joint_episode(
 /// q_d, q̇_d, q̈_d at time `t` into the buffers.
 #[inline]
 fn reference(setup: &JointSetup, t: f64, b: &mut Buffers) {
-    for i in 0..setup.joints() {
-        let (a, w) = (setup.amplitude[i], setup.frequency[i]);
-        let (s, c) = (w * t + setup.phase[i]).sin_cos();
-        b.qd[i] = setup.arm.home[i] + a * s;
-        b.dqd[i] = a * w * c;
-        b.ddqd[i] = -a * w * w * s;
+    setup.reference_into(t, &mut b.qd, &mut b.dqd, &mut b.ddqd);
+}
+
+impl JointSetup {
+    /// The reference at time `t`: q_d, q̇_d, q̈_d into `q`, `dq`, `ddq` (n entries each).
+    #[inline]
+    pub fn reference_into(&self, t: f64, q: &mut [f64], dq: &mut [f64], ddq: &mut [f64]) {
+        for i in 0..self.joints() {
+            let (a, w) = (self.amplitude[i], self.frequency[i]);
+            let (s, c) = (w * t + self.phase[i]).sin_cos();
+            q[i] = self.arm.home[i] + a * s;
+            dq[i] = a * w * c;
+            ddq[i] = -a * w * w * s;
+        }
     }
 }
 

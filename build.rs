@@ -1,6 +1,10 @@
 //! Embeds an rpath to the project's MuJoCo folder (see scripts/fetch-mujoco), so that the
 //! built binary, the tests and the benches run without LD_LIBRARY_PATH; records the git
 //! revision for the manifest and whether the tree was dirty for the suite's reports.
+//!
+//! Wheel mode (`AREKF_WHEEL=1`, set by scripts/wheel; docs/python.md): the binary ships in the
+//! Python package next to `libmujoco.so.3.17.0`, so its only search path is the relative
+//! RUNPATH `$ORIGIN`, and nothing points into the clone.
 use std::path::PathBuf;
 
 fn main() {
@@ -49,6 +53,7 @@ fn main() {
         println!("cargo::rerun-if-changed={path}");
     }
     println!("cargo::rerun-if-env-changed=MUJOCO_DYNAMIC_LINK_DIR");
+    println!("cargo::rerun-if-env-changed=AREKF_WHEEL");
     println!("cargo::rerun-if-changed=build.rs");
     let dir = std::env::var_os("MUJOCO_DYNAMIC_LINK_DIR").map(PathBuf::from).unwrap_or_else(|| {
         PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").unwrap_or_default()).join(".mujoco/lib")
@@ -60,5 +65,11 @@ fn main() {
         println!("cargo::error=MuJoCo 3.17.0 not found in {}: run scripts/fetch-mujoco", dir.display());
         return;
     }
-    println!("cargo::rustc-link-arg=-Wl,-rpath,{}", dir.display());
+    if std::env::var_os("AREKF_WHEEL").is_some_and(|v| v == "1") {
+        // `$ORIGIN` reaches the linker as written: rustc runs it without a shell. RUNPATH (the
+        // new tag), which LD_LIBRARY_PATH may override, as the clone's build gets.
+        println!("cargo::rustc-link-arg=-Wl,--enable-new-dtags,-rpath,$ORIGIN");
+    } else {
+        println!("cargo::rustc-link-arg=-Wl,-rpath,{}", dir.display());
+    }
 }

@@ -31,3 +31,4 @@ mod silent_sweepmerge;
 mod suite;
 mod suite_cli;
 mod support;
+mod wheel;

@@ -167,12 +167,15 @@ pub(crate) enum Gate {
     Python,
     /// Minutes of CPU (`AREKF_TEST_LONG=1`).
     Long,
+    /// The wheel `scripts/wheel` builds, and Python 3 with venv and pip (`AREKF_TEST_WHEEL=1`;
+    /// `scripts/test` runs it only when the caller sets it).
+    Wheel,
 }
 
 impl Gate {
     /// Every gate.
     #[allow(dead_code)]
-    pub(crate) const ALL: [Self; 3] = [Self::Parallel, Self::Python, Self::Long];
+    pub(crate) const ALL: [Self; 4] = [Self::Parallel, Self::Python, Self::Long, Self::Wheel];
 
     /// The environment variable that turns the gate on (set to `1`).
     pub(crate) fn var(self) -> &'static str {
@@ -180,6 +183,7 @@ impl Gate {
             Self::Parallel => "AREKF_TEST_PARALLEL",
             Self::Python => "AREKF_TEST_PYTHON",
             Self::Long => "AREKF_TEST_LONG",
+            Self::Wheel => "AREKF_TEST_WHEEL",
         }
     }
 }

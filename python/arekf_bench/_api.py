@@ -485,25 +485,47 @@ def _execute(args: List[str], path: List[str], echo: bool) -> Tuple[List[str], i
     finally:
         for t in threads:
             t.join()
+        for stream in (proc.stdout, proc.stderr):
+            if stream is not None:
+                stream.close()
     return command, rc, b"".join(out).decode("utf-8", "replace"), b"".join(err).decode("utf-8", "replace")
 
 
-def _result(args: List[str], path: List[str], out: Path, echo: bool) -> Result:
-    command, rc, stdout, stderr = _execute(args, path, echo)
+def _result(args: List[str], path: List[str], out: Optional[PathLike], echo: bool) -> Result:
+    """Runs the command ``args`` into ``out`` (None: a new temporary folder) and reads it back."""
+    temporary = out is None
+    folder = _out(out, args[0])
+    args = [*args, "--out", os.fspath(folder)]
+    try:
+        command, rc, stdout, stderr = _execute(args, path, echo)
+    except BaseException:
+        _remove_if_empty(folder, temporary)
+        raise
     if rc not in (0, 1):
+        _remove_if_empty(folder, temporary)
         raise HarnessError(_error_line(stderr), command, rc, stderr)
-    result = Result(out, command, rc, stdout, stderr)
+    result = Result(folder, command, rc, stdout, stderr)
     if rc == 1:
         failed = result.plugin_failures
         names = sorted({str(r.get("estimator")) for r in failed})
+        first = next((line for line in stderr.splitlines() if line.startswith("error: run failed")), None)
+        said = first[len("error: ") :] if first else _error_line(stderr)
         warnings.warn(
             f"{len(failed)} of {len(result.summary)} runs failed by a plug-in ({', '.join(names) or 'see stderr'}): "
-            f"their rows have diverged_reason = 'plugin' (result.plugin_failures); the harness said: "
-            f"{_error_line(stderr)}",
+            f"their rows have diverged_reason = 'plugin' (result.plugin_failures); the first: {said}",
             PluginFailureWarning,
             stacklevel=3,
         )
     return result
+
+
+def _remove_if_empty(folder: Path, temporary: bool) -> None:
+    """Removes the temporary folder made for ``out=None`` when the command wrote nothing."""
+    if temporary:
+        try:
+            folder.rmdir()
+        except OSError:
+            pass
 
 
 # ---- The commands -------------------------------------------------------------------------
@@ -549,12 +571,11 @@ def run(
         HarnessError: bad input (exit status 2), carrying the harness's one-line error.
     """
     path: List[str] = []
-    folder = _out(out, "run")
     args = ["run", *_opt("--scenario", scenario), *_estimators(estimators, path), *_timeout(plugin_timeout)]
     args += [*_opt("--seeds", seeds), *_opt("--seed", seed), *_pairs("--set", set), *_opt("--jobs", jobs)]
-    args += [*_opt("--bound", bound), *_flag("--traces", traces), "--out", os.fspath(folder)]
+    args += [*_opt("--bound", bound), *_flag("--traces", traces)]
     args += _flag("--force-lock", force_lock)
-    return _result(args, path, folder, echo)
+    return _result(args, path, out, echo)
 
 
 def sweep(
@@ -591,13 +612,12 @@ def sweep(
     if resume and out is None:
         raise ValueError("resume=True continues a sweep in out=: give the folder")
     path: List[str] = []
-    folder = _out(out, "sweep")
     args = ["sweep", *_opt("--scenario", scenario), *_estimators(estimators, path), *_timeout(plugin_timeout)]
     args += [*_opt("--seeds", seeds), *_opt("--seed", seed), *_pairs("--set", set), *_opt("--jobs", jobs)]
-    args += [*_opt("--bound", bound), *_grid(grid), "--out", os.fspath(folder), *_opt("--shard", shard)]
+    args += [*_opt("--bound", bound), *_grid(grid), *_opt("--shard", shard)]
     args += [*_opt("--metric", metric), *_flag("--traces", traces), *_flag("--resume", resume)]
     args += _flag("--force-lock", force_lock)
-    return _result(args, path, folder, echo)
+    return _result(args, path, out, echo)
 
 
 def suite(
@@ -631,12 +651,11 @@ def suite(
     if resume and out is None:
         raise ValueError("resume=True continues a suite in out=: give the folder")
     path: List[str] = []
-    folder = _out(out, "suite")
     args = ["suite", *_estimators(estimators, path), *_timeout(plugin_timeout), *_opt("--seeds", seeds)]
-    args += [*_opt("--jobs", jobs), "--out", os.fspath(folder), *_flag("--quick", quick), *_many("--only", only)]
+    args += [*_opt("--jobs", jobs), *_flag("--quick", quick), *_many("--only", only)]
     args += [*_pairs("--set", set), *_flag("--resume", resume), *_opt("--shard", shard)]
     args += [*_flag("--force-lock", force_lock), *_opt("--bound", bound)]
-    return _result(args, path, folder, echo)
+    return _result(args, path, out, echo)
 
 
 def replay(
@@ -674,7 +693,6 @@ def replay(
     if isinstance(logs, (str, os.PathLike)):
         logs = [logs]
     path: List[str] = []
-    folder = _out(out, "replay")
     args = ["replay", *[os.fspath(p) for p in logs], *_opt("--scenario", scenario)]
     args += [*_estimators(estimators, path), *_pairs("--set", set), *_opt("--max-gap", max_gap)]
     args += [a for k, v in (map or {}).items() for a in ("--map", f"{k}={v}")]
@@ -682,8 +700,8 @@ def replay(
         args += ["--truth-from", ",".join(f"{k}={v}" for k, v in truth_from.items())]
     args += [*_opt("--decimate", decimate), *_opt("--reading-noise", reading_noise), *_opt("--seed", seed)]
     args += [*_timeout(plugin_timeout), *_opt("--jobs", jobs), *_flag("--traces", traces)]
-    args += ["--out", os.fspath(folder), *_flag("--force-lock", force_lock)]
-    return _result(args, path, folder, echo)
+    args += [*_flag("--force-lock", force_lock)]
+    return _result(args, path, out, echo)
 
 
 def check(
@@ -731,3 +749,7 @@ def check(
     except ValueError as exc:
         raise HarnessError(f"check printed no JSON report: {stdout[:200]!r}", command, rc, stderr) from exc
     return CheckResult(report, command, rc, stderr)
+
+
+for _cls in (HarnessError, PluginFailureWarning, Rows, Result, CheckResult):
+    _cls.__module__ = "arekf_bench"

@@ -144,7 +144,7 @@ fn install_and_use(tmp: &TempDir, python: &Path, install: &[&str], bin: &Path, e
     assert!(!which.unwrap().status.success(), "cargo or rustc is on the user's PATH");
 
     let exe = bin.join("arekf-bench");
-    let version = success(&mut user(&exe, bin, &home, extra).arg("--version"), "arekf-bench --version");
+    let version = success(user(&exe, bin, &home, extra).arg("--version"), "arekf-bench --version");
     assert_eq!(version.trim(), format!("arekf-bench {VERSION}"));
 
     // The API, from a script next to the user's module.
@@ -165,7 +165,8 @@ fn install_and_use(tmp: &TempDir, python: &Path, install: &[&str], bin: &Path, e
     let package = Path::new(file).parent().unwrap();
     assert_eq!(v["binary"], s(&package.join("arekf-bench")), "the binary the API runs");
     assert_eq!(v["version"], VERSION, "arekf_bench.__version__");
-    let runs: Vec<String> = ["ekf", "mine", "raw"].iter().flat_map(|e| [0, 1].map(|s| format!("{e}/{s}"))).collect();
+    let runs: Vec<String> =
+        ["ekf", "mine", "raw"].iter().flat_map(|e| [0, 1].map(|s| format!("{e}/{s}"))).collect();
     assert_eq!(v["runs"], serde_json::json!(runs));
     assert_eq!(v["mine_differs_from_raw"], serde_json::json!([]), "the Python raw is raw, bit for bit");
     assert_eq!(v["ok"], true);

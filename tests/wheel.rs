@@ -42,12 +42,26 @@ class Mine:
 
     def estimate(self):
         return self.x, None
+
+
+class Broken(Mine):
+    """Mine with a bug: it raises in the 50th period of seed 1."""
+
+    def __init__(self, config):
+        super().__init__(config)
+        self.seed, self.k = config["seed"], 0
+
+    def predict(self, u, dt):
+        self.k += 1
+        if self.seed == 1 and self.k == 50:
+            raise RuntimeError("a bug")
+        super().predict(u, dt)
 "#;
 
 /// Next to `mine.py`, run as `python api.py OUT` from `/`: the API calls, their results as JSON
 /// on stdout.
 const API: &str = r#"
-import json, sys
+import json, math, sys, warnings
 import arekf_bench
 from mine import Mine
 
@@ -60,6 +74,17 @@ out["mine_differs_from_raw"] = sorted({c for c in r.summary.columns for s in (0,
                                       if c != "estimator" and repr(rows[("mine", s)][c]) != repr(rows[("raw", s)][c])})
 out["ok"] = r.ok
 out["revision"] = r.manifest["git_revision"]
+raw0 = rows[("raw", 0)]
+out["types"] = [type(raw0["seed"]).__name__, type(raw0["est_rmse_q1"]).__name__, math.isnan(raw0["anees"]),
+                raw0["diverged_reason"], raw0["cell"]]
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    rb = arekf_bench.run(scenario="nominal", estimators=["ekf", "mine:Broken"], seeds=2, echo=False)
+out["plugin"] = [rb.ok, [[x["estimator"], x["seed"], x["steps"]] for x in rb.plugin_failures],
+                 [w.category.__name__ for w in caught]]
+sw = arekf_bench.sweep(grid={"plant.m2": [1, 1.5]}, set={"sensor.measure": "position"}, scenario="nominal",
+                       estimators="raw", seeds=1, echo=False)
+out["sweep"] = sorted({x["cell"] for x in sw.summary})
 c = arekf_bench.check()
 out["check"] = [c.ok, [(x["name"], x["ok"]) for x in c.cases]]
 out["check_tight"] = arekf_bench.check(tolerance=1e-30, states=100, echo=False).ok
@@ -170,6 +195,13 @@ fn install_and_use(tmp: &TempDir, python: &Path, install: &[&str], bin: &Path, e
     assert_eq!(v["runs"], serde_json::json!(runs));
     assert_eq!(v["mine_differs_from_raw"], serde_json::json!([]), "the Python raw is raw, bit for bit");
     assert_eq!(v["ok"], true);
+    assert_eq!(v["types"], serde_json::json!(["int", "float", true, null, null]), "typed rows");
+    assert_eq!(
+        v["plugin"],
+        serde_json::json!([false, [["broken", 1, 49]], ["PluginFailureWarning"]]),
+        "a run failed by a plug-in is marked and warned about"
+    );
+    assert_eq!(v["sweep"], serde_json::json!(["plant.m2=1", "plant.m2=1.5"]), "grid= is --grid");
     assert_eq!(v["check"][0], true, "check(): {}", v["check"]);
     assert_eq!(v["check"][1].as_array().unwrap().len(), 5, "check's five cases: {}", v["check"]);
     assert_eq!(v["check_tight"], false, "check beyond tolerance is ok=False");

@@ -254,7 +254,9 @@ class CheckResult:
     @property
     def cases(self) -> Rows:
         """The report's cases, one dict each."""
-        return Rows(self.report.get("cases", []), ["name", "ok", "max_abs_deviation", "tolerance", "unit", "largest_at"])
+        cases = self.report.get("cases", [])
+        columns = list(dict.fromkeys(k for c in cases for k in c))
+        return Rows(cases, columns)
 
     @property
     def failures(self) -> List[Dict[str, Any]]:
@@ -341,7 +343,7 @@ def _import_root(module: Any) -> Optional[Path]:
     file = getattr(module, "__file__", None)
     if not file:
         return None
-    root = Path(file).resolve().parent
+    root = Path(os.path.abspath(file)).parent
     depth = module.__name__.count(".") + (1 if Path(file).name == "__init__.py" else 0)
     for _ in range(depth):
         root = root.parent
@@ -379,8 +381,12 @@ def _python_estimator(obj: Any, path: List[str]) -> str:
     root = _import_root(module)
     if root is None:
         raise ValueError(f"estimator {module_name}:{qualname}: module {module_name} has no file to import it from")
-    if root not in _site_dirs():
-        path.append(str(root))
+    # The child's interpreter finds its site-packages itself; any other folder (the user's
+    # module's, this package's in a clone) goes on its PYTHONPATH.
+    site_dirs = _site_dirs()
+    for folder in (root, _PACKAGE.parent):
+        if folder.resolve() not in site_dirs and str(folder) not in path:
+            path.append(str(folder))
     target = f"{module_name}:{qualname}"
     return "exec:" + " ".join(shlex.quote(w) for w in (sys.executable, "-m", "arekf_bench._serve", target))
 

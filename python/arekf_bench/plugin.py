@@ -11,7 +11,9 @@
 
     abp.serve(MyFilter, name="myfilter")
 
-Run it as ``arekf-bench run --estimator "exec:python3 myfilter.py"``. ``serve`` speaks
+Run it as ``arekf-bench run --estimator "exec:python3 myfilter.py"``, or pass the class itself to
+``arekf_bench.run(estimators=["ekf", MyFilter])``, which serves it without a script of yours
+(docs/python.md). ``serve`` speaks
 versions 1 and 2 of the protocol of docs/plugin-protocol.md (the harness picks 2; version 2
 carries each step's period, which ``replay`` of a log with irregular time needs). A
 ``predict(self, u, dt)`` gets each step's period dt in seconds; a ``predict(self, u)`` predicts

@@ -85,6 +85,16 @@ out["plugin"] = [rb.ok, [[x["estimator"], x["seed"], x["steps"]] for x in rb.plu
 sw = arekf_bench.sweep(grid={"plant.m2": [1, 1.5]}, set={"sensor.measure": "position"}, scenario="nominal",
                        estimators="raw", seeds=1, echo=False)
 out["sweep"] = sorted({x["cell"] for x in sw.summary})
+su = arekf_bench.suite(quick=True, only="nominal", estimators=["ekf", "raw"], echo=False)
+out["suite"] = [[x["position"], x["estimator"]] for x in su.leaderboard]
+tr = arekf_bench.run(scenario="nominal", estimators="ekf", seeds=1, traces=True, echo=False)
+rp = arekf_bench.replay(tr.out / "traces" / "ekf_seed0.csv", scenario="nominal", estimators=["ekf", Mine], echo=False)
+out["replay"] = [x["estimator"] for x in rp.summary]
+try:
+    r.summary.to_pandas()
+    out["no_pandas"] = None
+except ImportError as e:
+    out["no_pandas"] = str(e)
 c = arekf_bench.check()
 out["check"] = [c.ok, [(x["name"], x["ok"]) for x in c.cases]]
 out["check_tight"] = arekf_bench.check(tolerance=1e-30, states=100, echo=False).ok
@@ -202,6 +212,10 @@ fn install_and_use(tmp: &TempDir, python: &Path, install: &[&str], bin: &Path, e
         "a run failed by a plug-in is marked and warned about"
     );
     assert_eq!(v["sweep"], serde_json::json!(["plant.m2=1", "plant.m2=1.5"]), "grid= is --grid");
+    assert_eq!(v["suite"], serde_json::json!([[1, "ekf"], [2, "raw"]]), "suite's leaderboard.csv");
+    assert_eq!(v["replay"], serde_json::json!(["ekf", "mine"]), "replay of a trace, with the class");
+    let no_pandas = v["no_pandas"].as_str().unwrap_or_default();
+    assert!(no_pandas.contains("pip install 'arekf-bench[pandas]'"), "without pandas: {no_pandas}");
     assert_eq!(v["check"][0], true, "check(): {}", v["check"]);
     assert_eq!(v["check"][1].as_array().unwrap().len(), 5, "check's five cases: {}", v["check"]);
     assert_eq!(v["check_tight"], false, "check beyond tolerance is ok=False");

@@ -32,3 +32,4 @@ mod silent_sweepmerge;
 mod suite;
 mod suite_cli;
 mod support;
+mod wheel;

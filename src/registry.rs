@@ -166,10 +166,11 @@ pub(crate) fn joint_estimator_available(name: &str, spec: &EstimatorSpec, n: usi
     match spec {
         EstimatorSpec::Named(e) if JOINT_ESTIMATORS.contains(&e.name()) => Ok(()),
         EstimatorSpec::Named(e) => {
-            let why = JOINT_REFUSALS.iter().find(|(k, _)| *k == e.name()).map_or(
-                "a registered estimator is built for the two-link arm's four states",
-                |(_, why)| *why,
-            );
+            let why =
+                JOINT_REFUSALS.iter().find(|(k, _)| *k == e.name()).map_or(
+                    "a registered estimator is built for the two-link arm's four states",
+                    |(_, why)| *why,
+                );
             Err(Error::Usage(format!(
                 "--estimator {name}: not available for an arm with {n} joints: {why} (available: {available})"
             )))
@@ -187,11 +188,22 @@ pub(crate) fn joint_estimator_available(name: &str, spec: &EstimatorSpec, n: usi
 ///
 /// # Errors
 /// A nominal model MuJoCo cannot step as the filters need, or a bad tuning, named.
-pub fn joint_estimator(name: &str, sc: &Scenario, setup: &crate::joints::JointSetup) -> Result<Box<dyn Estimator>> {
+pub fn joint_estimator(
+    name: &str,
+    sc: &Scenario,
+    setup: &crate::joints::JointSetup,
+) -> Result<Box<dyn Estimator>> {
     let ukf: crate::estimator::UkfConfig = sc.estimator.tuning_of("ukf")?;
-    let nominal = || {
-        crate::plant::MujocoProcess::for_arm(setup.nominal_model()?, sc.ts, setup.nominal_integrator)
-    };
-    let est = crate::plant::joint_estimator(name, setup.joints(), sc.ts, nominal, &setup.q_filter, &setup.r_filter, &ukf)?;
+    let nominal =
+        || crate::plant::MujocoProcess::for_arm(setup.nominal_model()?, sc.ts, setup.nominal_integrator);
+    let est = crate::plant::joint_estimator(
+        name,
+        setup.joints(),
+        sc.ts,
+        nominal,
+        &setup.q_filter,
+        &setup.r_filter,
+        &ukf,
+    )?;
     Ok(est)
 }

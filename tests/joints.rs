@@ -170,3 +170,55 @@ fn bad_joint_input_is_refused_when_planned() {
         &["panda-payload", "7 joints", "`run` only"],
     );
 }
+
+/// The χ² consistency of a matched filter, on 7 joints: on `panda-nominal` (nominal model =
+/// the plant's file, Q and R the true ones) the EKF on MuJoCo's one-step nominal model has
+/// ANEES (per state entry) and ANIS (per reading entry) near 1 in both sensor modes, and
+/// beats the raw reading; the UKF agrees with it (the arm is near linear over one period).
+#[test]
+fn the_matched_panda_ekf_is_chi_square_consistent_and_beats_raw() {
+    use arekf_bench::testing::joints::joint_estimator;
+    for measure in ["full", "position"] {
+        let set = format!("sensor.measure=\"{measure}\"");
+        let sets = ["duration=4", set.as_str()];
+        let (sc, setup, tm) = setup("panda-nominal", &sets);
+        let run_with = |name: &str, seed: u64| {
+            let mut plant = arekf_bench::plant::JointPlant::new(
+                setup.plant_model().unwrap(),
+                setup.arm.clone(),
+                tm.substeps,
+            )
+            .unwrap();
+            let dynamics = MujocoDynamics::new(&setup.nominal_model().unwrap()).unwrap();
+            let mut ctrl = MujocoSliding::new(dynamics, setup.gains.clone()).unwrap();
+            let mut est = joint_estimator(name, &sc, &setup).unwrap();
+            let (m, j, _) = run_joint_episode(&sc, &setup, &tm, &mut plant, &mut ctrl, est.as_mut(), seed);
+            assert!(!m.diverged, "{name} {measure}: {m:?}");
+            (m, j)
+        };
+        let (mut anees, mut anis) = (0.0, 0.0);
+        for seed in 0..3 {
+            let (ekf, je) = run_with("ekf", seed);
+            let (_, jr) = run_with("raw", seed);
+            let (ukf, ju) = run_with("ukf", seed);
+            anees += ekf.anees / 3.0;
+            anis += ekf.anis / 3.0;
+            assert!(je.err_q() < 0.5 * jr.err_q(), "{measure}: ekf {} vs raw {}", je.err_q(), jr.err_q());
+            assert!(
+                (ju.err_q() - je.err_q()).abs() < 0.01 * je.err_q(),
+                "{measure}: ukf {} vs ekf {}",
+                ju.err_q(),
+                je.err_q()
+            );
+            assert!(
+                (ukf.anees - ekf.anees).abs() < 0.05 * ekf.anees,
+                "{measure}: {} vs {}",
+                ukf.anees,
+                ekf.anees
+            );
+        }
+        println!("{measure}: ANEES {anees:.4}, ANIS {anis:.4}");
+        assert!((0.85..1.2).contains(&anees), "{measure}: ANEES {anees}");
+        assert!((0.93..1.07).contains(&anis), "{measure}: ANIS {anis}");
+    }
+}

@@ -19,7 +19,7 @@ use crate::{Error, Result};
 use mujoco_rs::mujoco_c::{
     _mjtObjBase as mjtObj, mjtBias, mjtDisableBit, mjtDyn, mjtGain, mjtJoint, mjtState, mjtTrn,
 };
-use mujoco_rs::prelude::{MjData, MjModel};
+use mujoco_rs::prelude::{MjData, MjModel, MjtStage};
 use nalgebra::{SMatrix, SVector};
 use std::cell::RefCell;
 
@@ -57,6 +57,8 @@ struct Scratch {
     /// The actuators, or None when the torques enter as applied forces.
     drive: Option<Drive>,
     initial: Box<[f64]>,
+    /// The model's integrator (Euler or implicitfast), for a step that skips the position stage.
+    integrator: Integrator,
 }
 
 impl Scratch {
@@ -68,11 +70,12 @@ impl Scratch {
         dof: [usize; MAX_JOINTS],
         drive: Option<Drive>,
     ) -> Self {
+        let integrator = Integrator::from_mujoco(model.opt().integrator).unwrap_or(Integrator::Euler);
         let mut data = MjData::new(Box::new(model));
         data.set_const();
         data.reset();
         let initial = data.state(RESET_SPEC);
-        Self { data, n, qpos, dof, drive, initial }
+        Self { data, n, qpos, dof, drive, initial, integrator }
     }
 
     /// One MuJoCo step from a reset data at (q, q̇) = `x` (N = 2n entries) with the torque `u`
@@ -87,6 +90,24 @@ impl Scratch {
     /// (95% of a propagation's instructions when it was used: docs/nominal-model.md).
     #[inline]
     fn step<const N: usize>(&mut self, x: &SVector<f64, N>, u: &[f64]) -> Option<SVector<f64, N>> {
+        self.step_from::<N>(x, u, false)
+    }
+
+    /// [`Self::step`]; with `same_positions`, the caller promises that the data's last
+    /// position stage was computed at `x`'s positions (a step from a state with the same q
+    /// came just before), and the step skips it: `mj_step`'s own sequence — the position and
+    /// velocity checks, `mj_forwardSkip` from the velocity stage on, the acceleration check,
+    /// the integrator (Euler, or implicit for implicitfast) — which gives the same bits as a
+    /// full `mj_step`, because the position stage is a function of q alone (kinematics, mass
+    /// matrix and its factor, the constraints' rows). What a forward-difference column of a
+    /// velocity costs less than one of a position (docs/nominal-model.md).
+    #[inline]
+    fn step_from<const N: usize>(
+        &mut self,
+        x: &SVector<f64, N>,
+        u: &[f64],
+        same_positions: bool,
+    ) -> Option<SVector<f64, N>> {
         let n = self.n;
         let data = &mut self.data;
         // The length is the model's state size by construction, so this cannot fail.
@@ -108,7 +129,18 @@ impl Scratch {
                 }
             }
         }
-        data.step();
+        if same_positions {
+            data.check_pos();
+            data.check_vel();
+            data.forward_skip(MjtStage::mjSTAGE_POS, false);
+            data.check_acc();
+            match self.integrator {
+                Integrator::Euler => data.euler(),
+                _ => data.implicit(),
+            }
+        } else {
+            data.step();
+        }
         if warning_count(data) != 0 {
             data.reset();
             return None;
@@ -133,12 +165,15 @@ impl Scratch {
         let nan = || (SVector::repeat(f64::NAN), SMatrix::repeat(f64::NAN));
         let Some(x1) = self.step(x, u) else { return nan() };
         let mut f = SMatrix::<f64, N, N>::zeros();
-        for j in 0..N {
+        // The velocity columns first, while the data's position stage is x's (from the step
+        // just taken, and left so by each of them); then the position columns, in full.
+        let n = self.n;
+        for j in (n..N).chain(0..n) {
             let mut xj = *x;
             xj[j] += NOMINAL_FD_EPSILON;
             // The perturbation as represented, not ε itself: exact in the quotient.
             let dx = xj[j] - x[j];
-            let Some(yj) = self.step(&xj, u) else { return nan() };
+            let Some(yj) = self.step_from(&xj, u, j >= n) else { return nan() };
             for i in 0..N {
                 f[(i, j)] = (yj[i] - x1[i]) / dx;
             }

@@ -290,8 +290,8 @@ fn seven_joint_filters_do_not_allocate() {
             let n = allocations_in(|| {
                 for k in 0..200 {
                     let t = k as f64 * 0.004;
-                    for j in 0..7 {
-                        u[j] = 0.5 * (t + j as f64).sin();
+                    for (j, uj) in u.iter_mut().enumerate() {
+                        *uj = 0.5 * (t + j as f64).sin();
                     }
                     for (i, yi) in y.iter_mut().enumerate().take(m) {
                         *yi = x0[i] + 1e-3 * (t * (i + 1) as f64).cos();

@@ -214,7 +214,7 @@ pub trait Propagate<const N: usize> {
     }
 
     /// The UKF's unscented time update through this model: the sigma points of (x, P = L Lᵀ,
-    /// `factor`) stepped by [`Propagate::step_n`] ([`unscented_predict`](super::ukf) written
+    /// `factor`) stepped by [`Propagate::step_n`] (`unscented_predict`, written
     /// once, in `ukf.rs`); the analytic two-link model overrides it only to test its
     /// parameters' form once for the 2N + 1 steps.
     ///

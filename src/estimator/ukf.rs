@@ -117,7 +117,7 @@ impl UkfConfig {
     /// A [`crate::Error::Scenario`] naming `estimator.ukf.kappa`.
     pub fn validate_for(&self, n: usize) -> crate::Result<()> {
         self.validate()?;
-        if !(self.kappa > -(n as f64)) {
+        if self.kappa <= -(n as f64) {
             return Err(crate::Error::scenario(
                 "estimator.ukf.kappa",
                 format!(

@@ -97,14 +97,14 @@ impl Scratch {
         }
         match &self.drive {
             Some(d) => {
-                for k in 0..n {
-                    data.ctrl_mut()[d.actuator[k]] = u[k] / d.gear[k];
+                for (k, uk) in u.iter().enumerate().take(n) {
+                    data.ctrl_mut()[d.actuator[k]] = uk / d.gear[k];
                     data.qfrc_applied_mut()[self.dof[k]] = 0.0;
                 }
             }
             None => {
-                for k in 0..n {
-                    data.qfrc_applied_mut()[self.dof[k]] = u[k];
+                for (k, uk) in u.iter().enumerate().take(n) {
+                    data.qfrc_applied_mut()[self.dof[k]] = *uk;
                 }
             }
         }
@@ -192,6 +192,7 @@ fn model_error(message: String) -> Error {
 /// joint torque): activation dynamics, a gain other than a fixed 1, a bias (a position or
 /// velocity servo), actuator damping, a delay; None for a plain one. Control, force and joint
 /// actuator-force limits are accepted: they clamp the torque, a function of u alone.
+#[allow(clippy::float_cmp)] // a gain of exactly 1 is what "plain" means
 fn not_plain(model: &MjModel, i: usize) -> Option<String> {
     let b = &model.actuator_biasprm()[i];
     if model.actuator_biastype()[i] == mjtBias::mjBIAS_AFFINE && (b[1] != 0.0 || b[2] != 0.0) {

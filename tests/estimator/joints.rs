@@ -15,14 +15,14 @@ use nalgebra::{DMatrix, SVector};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
+use std::f64::consts::PI;
 
 /// The two-link arm's period, s.
 const TS: f64 = 0.005;
 /// The Panda's period here: its own 2 ms step.
 const PANDA_TS: f64 = 0.002;
 /// robosuite's start pose, the Panda's `home` keyframe (models/panda.xml).
-const HOME: [f64; 7] =
-    [0.0, 0.19634954084936207, 0.0, -2.617993877991494, 0.0, 2.941592653589793, 0.7853981633974483];
+const HOME: [f64; 7] = [0.0, PI / 16.0, 0.0, -PI / 2.0 - PI / 3.0, 0.0, PI - 0.2, PI / 4.0];
 
 fn panda_model() -> MjModel {
     MjModel::from_xml_string(PANDA_MODEL).expect("the shipped Panda compiles")
@@ -288,7 +288,7 @@ fn chi2_runs(mode: MeasureMode, runs: usize, steps: usize, q_scale: f64) -> Chi2
 fn panda_ekf_is_chi2_consistent_on_its_own_model() {
     for mode in MODES {
         let c = chi2_runs(mode, 50, 200, 1.0);
-        println!("Panda EKF {mode:?}: {c:?}");
+        println!("Panda EKF {mode:?}: {c:?}; {:.1} % of steps in the per-step band", 100.0 * c.inside);
         assert!((c.anees - 1.0).abs() <= c.anees_ci, "{mode:?}: {c:?}");
         assert!((c.nis_band.0..=c.nis_band.1).contains(&c.anis), "{mode:?}: {c:?}");
     }
@@ -348,8 +348,8 @@ fn joint_baselines_follow_the_two_link_rules_for_seven_joints() {
     raw.predict(&u, ts).unwrap();
     let y: Vec<f64> = (0..7).map(|i| x0[i] + 1e-3 * (i + 1) as f64).collect();
     raw.update(&Measurement::new(MeasureMode::Position, &y)).unwrap();
-    for i in 0..7 {
-        assert!((raw.estimate()[i] - y[i]).abs() == 0.0);
+    for (i, yi) in y.iter().enumerate() {
+        assert!((raw.estimate()[i] - yi).abs() == 0.0);
         assert!((raw.estimate()[7 + i] - 1e-3 * (i + 1) as f64 / ts).abs() < 1e-9);
     }
     raw.predict(&u, ts).unwrap();

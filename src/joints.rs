@@ -131,6 +131,7 @@ impl JointSetup {
     /// (the two-link `[reference]`, `[disturbance]`, `[nominal]`, initial state and x̂₀ error,
     /// the sensor's outliers and quantization, the controller's torque limit); [`Error::Model`]
     /// when the model is not an arm the loop drives.
+    #[allow(clippy::float_cmp)] // "not the default" is an exact comparison with the default's bits
     pub fn resolve(sc: &Scenario, model: &MjModel) -> Result<Self> {
         let path = sc.plant.model.clone().unwrap_or_default();
         let source_name = path.display().to_string();
@@ -493,7 +494,7 @@ pub fn run_joint_episode(
             })
         } else if !finite {
             Some(DivergedReason::NonFinite)
-        } else if has_cov && !(err <= threshold) {
+        } else if has_cov && (err.is_nan() || err > threshold) {
             Some(DivergedReason::Threshold)
         } else {
             None
@@ -526,9 +527,9 @@ pub fn run_joint_episode(
             nis_n += 1;
         }
         if t_next >= sc.metrics.t_settle - 1e-12 {
-            for i in 0..n {
-                let e = b.x[i] - b.qd[i];
-                track_sse[i] += e * e;
+            for ((s, x), qd) in track_sse.iter_mut().zip(&b.x).zip(&b.qd) {
+                let e = x - qd;
+                *s += e * e;
             }
             track_n += 1;
         }

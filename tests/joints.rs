@@ -73,6 +73,7 @@ fn run(preset: &str, sets: &[&str], seed: u64) -> (RunMetrics, arekf_bench::test
 
 /// The Panda's setup: 7 joints named from the file, the `home` keyframe, the motors' limits.
 #[test]
+#[allow(clippy::float_cmp)] // values read from the file and the preset, exactly
 fn the_panda_setup_reads_the_arm_from_its_file() {
     let (_, s, tm) = setup("panda-payload", &[]);
     assert_eq!(s.joints(), 7);
@@ -115,7 +116,7 @@ fn the_loop_is_deterministic() {
 fn bad_joint_input_is_refused_when_planned() {
     use crate::support::expect_bad_input;
     let run = ["run", "--scenario", "panda-payload", "--seeds", "1"];
-    let with = |extra: &[&str]| [&run[..], extra].concat();
+    let with = |extra: &[&'static str]| -> Vec<&'static str> { [&run[..], extra].concat() };
     expect_bad_input(
         &with(&["--estimator", "arekf"]),
         &["arekf", "not available for an arm with 7 joints", "ekf, ukf, raw, truth"],

@@ -345,7 +345,7 @@ fn stage(
                 c.scenario.ts * 1e3,
                 c.timing.substeps
             );
-            Ok(crate::joints::table_text(&title, &plan.estimators, records))
+            Ok(crate::table::joints_text(&title, &plan.estimators, records))
         }
         Publish::Run { traces } => {
             let (rows, paired) = aggregate(records, plan.cells.len(), &plan.estimators);

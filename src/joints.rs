@@ -73,7 +73,8 @@ pub struct JointSetup {
 /// A built-in arm that does not compile (a file that does not is left to the two-link loader).
 pub fn joint_model(sc: &Scenario) -> Result<Option<MjModel>> {
     let Some(path) = &sc.plant.model else { return Ok(None) };
-    if sc.plant.engine != Engine::Mujoco {
+    // `plant.joints` chooses two joints of a file for the two-link arm.
+    if sc.plant.engine != Engine::Mujoco || sc.plant.joints.is_some() {
         return Ok(None);
     }
     let is_builtin = crate::plant::builtin_arm(path.as_os_str()).is_some();
@@ -88,6 +89,24 @@ pub fn joint_model(sc: &Scenario) -> Result<Option<MjModel>> {
         Ok(model) => Ok(crate::plant::is_joint_arm(&model).then_some(model)),
         Err(e) if is_builtin => Err(e),
         Err(_) => Ok(None),
+    }
+}
+
+/// The first key of scenario `sc` that only an arm with n joints reads (`nominal.model`,
+/// `nominal.payload`, `[joints]`), if it sets one: the two-link plan refuses it.
+pub(crate) fn joint_only_key(sc: &Scenario) -> Option<String> {
+    if sc.nominal.model.is_some() {
+        return Some("nominal.model".into());
+    }
+    if sc.nominal.payload.is_some() {
+        return Some("nominal.payload".into());
+    }
+    if sc.joints.is_empty() {
+        return None;
+    }
+    match toml::Value::try_from(&sc.joints) {
+        Ok(toml::Value::Table(t)) => t.keys().next().map(|k| format!("joints.{k}")),
+        _ => Some("joints".into()),
     }
 }
 
@@ -139,10 +158,11 @@ impl JointSetup {
             .map_err(|message| Error::Model { source_name: source_name.clone(), message })?;
         let n = arm.joints();
         let d = Scenario::default();
+        let joints = crate::format::count(n, "joint");
         let two_link = |key: &str, what: &str| {
             Err(Error::scenario(
                 key,
-                format!("is a two-link setting; this arm has {n} joints: {what} (docs/arms.md)"),
+                format!("is a two-link setting; the arm {source_name} has {joints}: {what} (docs/arms.md)"),
             ))
         };
         if sc.reference != d.reference {
@@ -258,9 +278,10 @@ impl JointSetup {
             arm.clone()
         } else {
             let nominal_name = nominal_file.display().to_string();
-            let m = load_arm_model(&nominal_file)?;
+            let in_key = |e: Error| Error::scenario("nominal.model", crate::error::one_line(&e.to_string()));
+            let m = load_arm_model(&nominal_file).map_err(in_key)?;
             let a = JointArm::of(&m)
-                .map_err(|message| Error::Model { source_name: nominal_name.clone(), message })?;
+                .map_err(|message| in_key(Error::Model { source_name: nominal_name.clone(), message }))?;
             if a.names != arm.names {
                 return Err(Error::scenario(
                     "nominal.model",
@@ -586,121 +607,4 @@ impl JointSetup {
             ddq[i] = -a * w * w * s;
         }
     }
-}
-
-/// One row of `joints.csv`: one joint of one run (long format, so a plan mixing arms has one
-/// header).
-#[derive(Debug, Clone, Default, serde::Serialize)]
-struct JointRow<'a> {
-    scenario: &'a str,
-    cell: &'a str,
-    estimator: &'a str,
-    seed: u64,
-    joint: &'a str,
-    #[serde(serialize_with = "shortest")]
-    est_rmse_q: f64,
-    #[serde(serialize_with = "shortest")]
-    est_rmse_dq: f64,
-    #[serde(serialize_with = "shortest")]
-    track_rmse_q: f64,
-    #[serde(serialize_with = "shortest")]
-    u_rms: f64,
-}
-
-fn shortest<S: serde::Serializer>(v: &f64, s: S) -> std::result::Result<S::Ok, S::Error> {
-    s.serialize_str(&crate::output::num(*v))
-}
-
-/// `joints.csv` of `records` (the runs of arms with n joints; the others have no rows), the
-/// cells' scenario names and labels given by `cell`.
-pub(crate) fn joints_csv<'a>(
-    records: &'a [crate::aggregate::RunRecord],
-    cell: impl Fn(usize) -> (&'a str, &'a str),
-) -> String {
-    let mut rows = Vec::new();
-    for r in records {
-        let Some(j) = &r.joints else { continue };
-        let (scenario, label) = cell(r.cell);
-        for (k, joint) in j.names.iter().enumerate() {
-            rows.push(JointRow {
-                scenario,
-                cell: label,
-                estimator: &r.estimator,
-                seed: r.seed,
-                joint,
-                est_rmse_q: j.est_rmse_q[k],
-                est_rmse_dq: j.est_rmse_dq[k],
-                track_rmse_q: j.track_rmse_q[k],
-                u_rms: j.u_rms[k],
-            });
-        }
-    }
-    crate::output::csv_file(&rows)
-}
-
-/// `summary.csv` text `summary` (one line per record after the header, in the order of
-/// `records`) with the columns `err_q` and `err_dq` appended: RMS over the joints of an arm
-/// with n joints, empty for a two-link run.
-pub(crate) fn with_joint_columns(summary: &str, records: &[crate::aggregate::RunRecord]) -> String {
-    let mut out = String::with_capacity(summary.len() + 32 * (records.len() + 1));
-    let mut lines = summary.lines();
-    if let Some(header) = lines.next() {
-        out.push_str(header);
-        out.push_str(",err_q,err_dq\n");
-    }
-    for (line, r) in lines.zip(records) {
-        let (q, dq) = r.joints.as_ref().map_or((f64::NAN, f64::NAN), |j| (j.err_q(), j.err_dq()));
-        out.push_str(line);
-        out.push(',');
-        out.push_str(&crate::output::num(q));
-        out.push(',');
-        out.push_str(&crate::output::num(dq));
-        out.push('\n');
-    }
-    out
-}
-
-/// The terminal table of a run of an arm with n joints: per estimator, the mean ± 95% CI over
-/// seeds of err_q, err_dq, the ANEES, the ANIS and u_rms, and the share of seeds that diverged.
-pub(crate) fn table_text(
-    title: &str,
-    estimators: &[String],
-    records: &[crate::aggregate::RunRecord],
-) -> String {
-    use crate::stats::Stats;
-    let mut t = crate::table::Table {
-        header: [
-            "estimator",
-            "err_q [rad]",
-            "err_dq [rad/s]",
-            "anees",
-            "anis",
-            "u_rms [N m]",
-            "diverged [95% CI]",
-        ]
-        .map(String::from)
-        .to_vec(),
-        rows: Vec::new(),
-    };
-    for e in estimators {
-        let runs: Vec<&crate::aggregate::RunRecord> = records.iter().filter(|r| &r.estimator == e).collect();
-        let of = |f: &dyn Fn(&crate::aggregate::RunRecord) -> f64| Stats::of(runs.iter().map(|r| f(r)));
-        let joint = |f: fn(&JointMetrics) -> f64| {
-            move |r: &crate::aggregate::RunRecord| r.joints.as_deref().map_or(f64::NAN, f)
-        };
-        let diverged = Stats::proportion(runs.iter().filter(|r| r.metrics.diverged).count(), runs.len());
-        t.rows.push(vec![
-            e.clone(),
-            crate::table::mean_ci(Some(&of(&joint(JointMetrics::err_q)))),
-            crate::table::mean_ci(Some(&of(&joint(JointMetrics::err_dq)))),
-            crate::table::mean_ci(Some(&of(&|r| r.metrics.anees))),
-            crate::table::mean_ci(Some(&of(&|r| r.metrics.anis))),
-            crate::table::mean_ci(Some(&of(&|r| r.metrics.u_rms))),
-            crate::table::rate(Some(&diverged)),
-        ]);
-    }
-    format!(
-        "{title}\nmean ± 95% CI over seeds (a diverged run counts the steps before it); err_q, err_dq: RMS over\nthe joints of each joint's estimation RMSE (joints.csv has them per joint)\n\n{}",
-        t.text(crate::table::TEXT_WIDTH)
-    )
 }

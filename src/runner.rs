@@ -465,13 +465,11 @@ impl Plan {
                     });
                     continue;
                 }
-                if scenario.nominal.model.is_some() || scenario.nominal.payload.is_some() {
-                    let key =
-                        if scenario.nominal.model.is_some() { "nominal.model" } else { "nominal.payload" };
+                if let Some(key) = crate::joints::joint_only_key(&scenario) {
                     return Err(in_cell(
                         Error::scenario(
                             key,
-                            "applies to arms with n joints only; the two-link filters and controller believe the analytic [nominal] parameters",
+                            "applies to arms with n joints only (docs/arms.md); the two-link arm's filters and controller believe the [nominal] parameters, its per-joint values are pairs",
                         ),
                         &grid,
                         i,
@@ -702,13 +700,15 @@ impl Plan {
             .map(|r| SummaryRow::new(&self.cells[r.cell].name, &self.cells[r.cell].label, r))
             .collect();
         let text = crate::output::csv_file(&rows);
-        if self.has_joint_arm() { crate::joints::with_joint_columns(&text, records) } else { text }
+        if self.has_joint_arm() { crate::output::joints::with_joint_columns(&text, records) } else { text }
     }
 
     /// The `joints.csv` text of `records`: the per-joint metrics of the runs of arms with n
     /// joints, long format.
     pub(crate) fn joints_csv(&self, records: &[RunRecord]) -> String {
-        crate::joints::joints_csv(records, |c| (self.cells[c].name.as_str(), self.cells[c].label.as_str()))
+        crate::output::joints::joints_csv(records, |c| {
+            (self.cells[c].name.as_str(), self.cells[c].label.as_str())
+        })
     }
 
     /// The `timing.csv` rows of `records` (in job order).

@@ -369,3 +369,48 @@ fn wrap(text: &str, width: usize) -> String {
     out.push_str(&line);
     out
 }
+
+/// The terminal table of a run of an arm with n joints: per estimator, the mean ± 95% CI over
+/// seeds of err_q, err_dq, the ANEES, the ANIS and u_rms, and the share of seeds that diverged.
+pub(crate) fn joints_text(
+    title: &str,
+    estimators: &[String],
+    records: &[crate::aggregate::RunRecord],
+) -> String {
+    use crate::stats::Stats;
+    let mut t = Table {
+        header: [
+            "estimator",
+            "err_q [rad]",
+            "err_dq [rad/s]",
+            "anees",
+            "anis",
+            "u_rms [N m]",
+            "diverged [95% CI]",
+        ]
+        .map(String::from)
+        .to_vec(),
+        rows: Vec::new(),
+    };
+    for e in estimators {
+        let runs: Vec<&crate::aggregate::RunRecord> = records.iter().filter(|r| &r.estimator == e).collect();
+        let of = |f: &dyn Fn(&crate::aggregate::RunRecord) -> f64| Stats::of(runs.iter().map(|r| f(r)));
+        let joint = |f: fn(&crate::joints::JointMetrics) -> f64| {
+            move |r: &crate::aggregate::RunRecord| r.joints.as_deref().map_or(f64::NAN, f)
+        };
+        let diverged = Stats::proportion(runs.iter().filter(|r| r.metrics.diverged).count(), runs.len());
+        t.rows.push(vec![
+            e.clone(),
+            mean_ci(Some(&of(&joint(crate::joints::JointMetrics::err_q)))),
+            mean_ci(Some(&of(&joint(crate::joints::JointMetrics::err_dq)))),
+            mean_ci(Some(&of(&|r| r.metrics.anees))),
+            mean_ci(Some(&of(&|r| r.metrics.anis))),
+            mean_ci(Some(&of(&|r| r.metrics.u_rms))),
+            rate(Some(&diverged)),
+        ]);
+    }
+    format!(
+        "{title}\nmean ± 95% CI over seeds (a diverged run counts the steps before it); err_q, err_dq: RMS over\nthe joints of each joint's estimation RMSE (joints.csv has them per joint)\n\n{}",
+        t.text(TEXT_WIDTH)
+    )
+}

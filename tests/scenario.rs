@@ -14,7 +14,7 @@ use arekf_bench::estimator::{
 };
 use arekf_bench::plant::{ActuatorPolicy, Integrator};
 use arekf_bench::scenario::DisturbanceKind;
-use arekf_bench::scenario::{Engine, Grid, GridAxis, Scenario, ScenarioSource, Variance};
+use arekf_bench::scenario::{Engine, Grid, GridAxis, PerJointN, Scenario, ScenarioSource, Variance};
 use arekf_bench::scenario::{Feedback, ReferenceKind, Switching};
 use arekf_bench::testing::runner::Plan;
 
@@ -247,6 +247,18 @@ fn every_documented_key_is_accepted_by_set_and_lands_in_its_field() {
         ("estimator.iae.adapt_q=false", |s| !tuned::<IaeConfig>(s, "iae").adapt_q),
         ("metrics.t_settle=1", |s| s.metrics.t_settle == 1.0),
         ("metrics.divergence_threshold=1", |s| s.metrics.divergence_threshold == 1.0),
+        ("nominal.model=\"panda\"", |s| s.nominal.model.as_deref() == Some(std::path::Path::new("panda"))),
+        ("nominal.payload=1.5", |s| s.nominal.payload == Some(1.5)),
+        ("joints.amplitude=0.2", |s| s.joints.amplitude == Some(PerJointN::All(0.2))),
+        ("joints.frequency=[1.0,2.0]", |s| s.joints.frequency == Some(PerJointN::Each(vec![1.0, 2.0]))),
+        ("joints.phase=0.5", |s| s.joints.phase == Some(PerJointN::All(0.5))),
+        ("joints.disturbance=[0.5,0.0]", |s| s.joints.disturbance == Some(PerJointN::Each(vec![0.5, 0.0]))),
+        ("joints.kd=12", |s| s.joints.kd == Some(PerJointN::All(12.0))),
+        ("joints.lambda=4", |s| s.joints.lambda == Some(PerJointN::All(4.0))),
+        ("joints.process_true=1e-8", |s| s.joints.process_true == Some(PerJointN::All(1e-8))),
+        ("joints.measurement_true=1e-6", |s| s.joints.measurement_true == Some(PerJointN::All(1e-6))),
+        ("joints.process_filter=1e-7", |s| s.joints.process_filter == Some(PerJointN::All(1e-7))),
+        ("joints.measurement_filter=1e-5", |s| s.joints.measurement_filter == Some(PerJointN::All(1e-5))),
         ("replay.columns={ y1 = { column = \"enc1\", scale = 0.5 } }", |s| {
             s.replay.columns.get("y1").is_some_and(|c| c.column == "enc1" && c.scale == 0.5)
         }),
@@ -286,6 +298,10 @@ fn every_documented_key_is_accepted_by_set_and_lands_in_its_field() {
         if *assignment == "nominal.g=0" {
             let e = plan.expect_err("nominal.g = 0 against the built-in model's gravity").to_string();
             assert!(e.contains("gravity"), "{e}");
+        } else if ["nominal.model", "nominal.payload", "joints."].iter().any(|k| assignment.starts_with(k)) {
+            // Keys of arms with n joints: the two-link plan refuses them rather than ignore them.
+            let e = plan.expect_err("a key of arms with n joints on the two-link arm").to_string();
+            assert!(e.contains("n joints only"), "{e}");
         } else {
             plan.unwrap_or_else(|e| panic!("plan with --set {assignment}: {e}"));
         }

@@ -5,6 +5,7 @@
 //! staged and published together ([`Publisher`]).
 
 pub(crate) mod figures;
+pub(crate) mod joints;
 pub(crate) mod manifest;
 mod publish;
 pub(crate) mod rows;

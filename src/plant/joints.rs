@@ -31,7 +31,8 @@ pub fn builtin_arm(name: &std::ffi::OsStr) -> Option<&'static str> {
 /// [`Error::Model`] when the file cannot be read or compiled.
 pub fn load_arm_model(spec: &std::path::Path) -> Result<MjModel> {
     let name = spec.display().to_string();
-    let model = match builtin_arm(spec.as_os_str()) {
+    let builtin = builtin_arm(spec.as_os_str()).or_else(|| super::builtin_model(spec.as_os_str()));
+    let model = match builtin {
         Some(text) => MjModel::from_xml_string(text),
         None => {
             if !spec.is_file() {
@@ -44,10 +45,21 @@ pub fn load_arm_model(spec: &std::path::Path) -> Result<MjModel> {
 }
 
 /// Whether `model` is an arm for the n-joint loop rather than the two-link one: every joint a
-/// hinge and a number of them other than two.
+/// hinge, a number of them other than two, in one serial chain (a file of several arms is the
+/// two-link loader's, which chooses two joints by `plant.joints`).
 pub fn is_joint_arm(model: &MjModel) -> bool {
     let m = model.ffi();
-    m.njnt != 2 && m.njnt > 0 && model.jnt_type().iter().all(|t| *t == mjtJoint::mjJNT_HINGE)
+    let n = m.njnt as usize;
+    let body = |j: usize| model.jnt_bodyid()[j] as usize;
+    // One serial chain: each joint's body at or below the previous joint's.
+    let below = |j: usize| {
+        let mut b = body(j);
+        while b != 0 && b != body(j - 1) {
+            b = model.body_parentid()[b] as usize;
+        }
+        b == body(j - 1)
+    };
+    n != 2 && n > 0 && model.jnt_type().iter().all(|t| *t == mjtJoint::mjJNT_HINGE) && (1..n).all(below)
 }
 
 /// What the loop needs of an arm with n hinge joints.

@@ -181,7 +181,7 @@ pub(crate) fn joint_estimator_available(name: &str, spec: &EstimatorSpec, n: usi
     }
 }
 
-/// Builds estimator `name` (checked by [`joint_estimator_available`]) for the arm of `setup`
+/// Builds estimator `name` (checked at plan time) for the arm of `setup`
 /// in scenario `sc`: on MuJoCo's nominal model stepped once per period
 /// ([`crate::plant::MujocoProcess::for_arm`]), with the setup's Q and R and the scenario's
 /// `[estimator.ukf]` tuning.

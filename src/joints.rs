@@ -271,7 +271,16 @@ impl JointSetup {
         gains.kd = per_joint(&j.kd, "kd", sc.controller.kd)?.into();
         gains.lambda = per_joint(&j.lambda, "lambda", sc.controller.lambda)?.into();
         gains.torque_limit = arm.torque_limit.clone().into();
-        gains.validate(n)?;
+        // A bad per-joint gain is named by the key that gave it.
+        gains.validate(n).map_err(|e| match e {
+            Error::Scenario { key, message }
+                if key == "controller.kd" && j.kd.is_some()
+                    || key == "controller.lambda" && j.lambda.is_some() =>
+            {
+                Error::Scenario { key: key.replace("controller.", "joints."), message }
+            }
+            e => e,
+        })?;
         let payload = sc.plant.payload.unwrap_or(0.0);
         let nominal_file = sc.nominal.model.clone().unwrap_or_else(|| path.clone());
         let nominal_arm = if nominal_file == path {

@@ -144,6 +144,7 @@ fn bad_joint_input_is_refused_when_planned() {
         &["noise.process_true", "list of 4"],
     );
     expect_bad_input(&with(&["--estimator", "ekf", "--traces"]), &["--traces", "n joints"]);
+    expect_bad_input(&with(&["--estimator", "ekf", "--set", "joints.kd=-1"]), &["joints.kd", "-1"]);
     expect_bad_input(
         &with(&["--estimator", "ekf", "--set", "nominal.model=\"two_link\""]),
         &["nominal.model", "joint1", "by name and in order"],

@@ -206,14 +206,7 @@ fn bench_joints(
     let sc = &cell.scenario;
     let mut timing = cell.timing;
     timing.steps = steps;
-    let mut plant = crate::plant::JointPlant::new(setup.plant_model()?, setup.arm.clone(), timing.substeps)?;
-    let nominal = setup.nominal_model()?;
-    let model_error =
-        |message: String| Error::Model { source_name: setup.model.display().to_string(), message };
-    let mut ctrl = crate::control::MujocoSliding::new(
-        crate::plant::dynamics::MujocoDynamics::new(&nominal).map_err(model_error)?,
-        setup.gains.clone(),
-    )?;
+    let (mut plant, mut ctrl) = setup.plant_and_controller(timing.substeps)?;
     let header = format!(
         "scenario {}: {} joints, MuJoCo {}, timestep {} ms, {} per period; {} x {}, median",
         sc.name,

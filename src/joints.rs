@@ -383,6 +383,20 @@ impl JointSetup {
         Ok(model)
     }
 
+    /// The true plant of a run (stepping `substeps` model steps per period) and the controller
+    /// on the nominal model: what every run of the setup builds before its loop.
+    ///
+    /// # Errors
+    /// A model that no longer loads, or that the controller cannot evaluate.
+    pub fn plant_and_controller(&self, substeps: usize) -> Result<(JointPlant, MujocoSliding)> {
+        let plant = JointPlant::new(self.plant_model()?, self.arm.clone(), substeps)?;
+        let dynamics =
+            crate::plant::dynamics::MujocoDynamics::new(&self.nominal_model()?).map_err(|message| {
+                Error::Model { source_name: self.nominal_file.display().to_string(), message }
+            })?;
+        Ok((plant, MujocoSliding::new(dynamics, self.gains.clone())?))
+    }
+
     /// The start state (home pose, at rest), 2n entries.
     pub fn x0(&self) -> Vec<f64> {
         let mut x = self.arm.home.clone();

@@ -828,13 +828,7 @@ impl Plan {
         let sc = &cell.scenario;
         let name = &self.estimators[job.estimator];
         let seed = self.seeds[job.seed];
-        let model_error =
-            |message: String| Error::Model { source_name: setup.model.display().to_string(), message };
-        let mut plant =
-            crate::plant::JointPlant::new(setup.plant_model()?, setup.arm.clone(), cell.timing.substeps)?;
-        let dynamics =
-            crate::plant::dynamics::MujocoDynamics::new(&setup.nominal_model()?).map_err(model_error)?;
-        let mut ctrl = crate::control::MujocoSliding::new(dynamics, setup.gains.clone())?;
+        let (mut plant, mut ctrl) = setup.plant_and_controller(cell.timing.substeps)?;
         let mut est = crate::registry::joint_estimator(name, sc, setup)?;
         let start = Instant::now();
         let (metrics, joints, filter_s) = crate::joints::run_joint_episode(

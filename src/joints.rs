@@ -426,6 +426,15 @@ impl JointSetup {
         Ok(model)
     }
 
+    /// The nominal model's mass of its end-effector body, kg (the file's, plus
+    /// `nominal.payload`): the body `dmekf`'s m̂ and `imm`'s modes put a payload on.
+    ///
+    /// # Errors
+    /// A model that no longer loads.
+    pub fn nominal_end_effector_mass(&self) -> Result<f64> {
+        Ok(self.nominal_model()?.body_mass()[self.nominal_arm.end_effector])
+    }
+
     /// The MJCF text of the nominal model's file (`nominal.model`): a built-in arm's own text,
     /// or the file as read. It is what [`Self::nominal_model`] compiles before the nominal
     /// payload is added (a plug-in's init message carries it: docs/plugin-protocol.md).

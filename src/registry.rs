@@ -247,10 +247,16 @@ pub fn joint_estimator(
         || crate::plant::MujocoProcess::for_arm(setup.nominal_model()?, sc.ts, setup.nominal_integrator);
     if crate::plant::JOINT_AUGMENTED.contains(&name) {
         let mut tuning = crate::plant::JointAugmentedTuning::default();
+        // The mass keys not given follow the end-effector body's nominal mass (the plan has
+        // done it already for the manifest; doing it again gives the same values).
+        let mut section = sc.estimator.clone();
+        if name != "dekf" {
+            section.complete_payload_keys(setup.nominal_end_effector_mass()?)?;
+        }
         match name {
-            "dekf" => tuning.dekf = sc.estimator.tuning_of("dekf")?,
-            "dmekf" => tuning.dmekf = sc.estimator.tuning_of("dmekf")?,
-            _ => tuning.imm = sc.estimator.tuning_of("imm")?,
+            "dekf" => tuning.dekf = section.tuning_of("dekf")?,
+            "dmekf" => tuning.dmekf = section.tuning_of("dmekf")?,
+            _ => tuning.imm = section.tuning_of("imm")?,
         }
         let (n, q, r) = (setup.joints(), &setup.q_filter, &setup.r_filter);
         return Ok(crate::plant::joint_augmented_estimator(name, n, sc.ts, nominal, q, r, &tuning)?);

@@ -439,11 +439,14 @@ impl Plan {
                 for (k, v) in grid.cell(i) {
                     cs.set_value_as(&k, parse_value(&v), Origin::Grid)?;
                 }
-                let scenario = cs.resolve(registry).map_err(|e| in_cell(e, &grid, i))?;
+                let mut scenario = cs.resolve(registry).map_err(|e| in_cell(e, &grid, i))?;
                 let label = grid.label(i);
                 if let Some(arm) = crate::joints::joint_model(&scenario).map_err(|e| in_cell(e, &grid, i))? {
                     let setup = crate::joints::JointSetup::resolve(&scenario, &arm)
                         .map_err(|e| in_cell(e, &grid, i))?;
+                    // The payload keys not given follow the end-effector body's nominal mass.
+                    let mass = setup.nominal_end_effector_mass().map_err(|e| in_cell(e, &grid, i))?;
+                    scenario.estimator.complete_payload_keys(mass).map_err(|e| in_cell(e, &grid, i))?;
                     if matches!(kind, PlanKind::Replay { .. }) || !grid.axes.is_empty() {
                         return Err(Error::Usage(format!(
                             "{}: an arm with {} joints runs with `run` and `suite` only for now (sweeps and replays of it are not built yet)",
@@ -547,6 +550,12 @@ impl Plan {
                 eprintln!("{w}");
             }
         }
+        // An arm's payload keys are completed per cell, from its model: the manifest's base
+        // scenario of a run (one source, no grid for an arm) is that cell's.
+        let base = match cells.first() {
+            Some(c) if c.joints.is_some() && srcs.len() == 1 && grid.axes.is_empty() => c.scenario.clone(),
+            _ => base,
+        };
         Ok(Self {
             scenario_name: base.name.clone(),
             base,

@@ -342,6 +342,35 @@ fn unknown_key_error_names_the_key() {
     }
 }
 
+/// The payload keys of `dmekf` and `imm` not given follow the nominal model's link-2 mass
+/// (docs/estimators.md): at Table I's 1 kg they are the documented defaults; a nominal
+/// m2 = 2 kg moves m2_0, the clamp and the bank with it; a key the scenario gives is kept, and
+/// a given clamp that the followed m2_0 falls outside of is an error naming the key.
+#[test]
+fn payload_keys_not_given_follow_the_nominal_mass() {
+    let table_i = resolve("nominal", &[]).unwrap();
+    assert_eq!(tuned::<DmekfConfig>(&table_i, "dmekf"), DmekfConfig::default());
+    assert_eq!(tuned::<ImmConfig>(&table_i, "imm"), ImmConfig::default());
+    let d = DmekfConfig::default();
+    assert_eq!((d.m2_0, d.m2_min, d.m2_max), (1.0, 0.05, 10.0));
+    assert_eq!(ImmConfig::default().m2.as_slice(), [1.0, 1.5, 2.0]);
+
+    let heavy = resolve("nominal", &["nominal.m2=2.0"]).unwrap();
+    let d: DmekfConfig = tuned(&heavy, "dmekf");
+    assert_eq!((d.m2_0, d.m2_min, d.m2_max), (2.0, 0.1, 11.0));
+    assert_eq!(tuned::<ImmConfig>(&heavy, "imm").m2.as_slice(), [2.0, 2.5, 3.0]);
+
+    let given =
+        resolve("nominal", &["nominal.m2=2.0", "estimator.dmekf.m2_0=1.5", "estimator.imm.m2=[1.0, 3.0]"])
+            .unwrap();
+    let d: DmekfConfig = tuned(&given, "dmekf");
+    assert_eq!((d.m2_0, d.m2_min, d.m2_max), (1.5, 0.1, 11.0));
+    assert_eq!(tuned::<ImmConfig>(&given, "imm").m2.as_slice(), [1.0, 3.0]);
+
+    let err = resolve("nominal", &["nominal.m2=2.0", "estimator.dmekf.m2_max=1.5"]).unwrap_err();
+    assert!(err.to_string().contains("estimator.dmekf.m2_0"), "{err}");
+}
+
 /// `--grid` splits values on commas outside brackets, so list values survive
 /// (`disturbance.torque=[1,0.5],[2,1]` is two cells), and each cell resolves to its value.
 #[test]

@@ -23,14 +23,16 @@
 //! pushed through the discretization like the arm's own Jacobian (Euler F = I + Ts A_a; RK4 by
 //! the chain rule through the stages). The update is the Kalman core's Joseph form; the
 //! harness scores the (q, q̇) marginal. After each update m̂2 is clamped to
-//! [`m2_min`, `m2_max`] (default [0.05, 10] kg): a negative mass makes D indefinite.
+//! [`m2_min`, `m2_max`] (default [0.05, 10] kg at Table I's m2 = 1 kg): a negative mass makes D
+//! indefinite.
 //!
 //! **What d̂ converges to.** Without m̂2, d̂ estimates the *lumped* disturbance in the nominal
 //! model's coordinates, d_lump = D_nom(q) q̈ + C_nom q̇ + G_nom − u computed from the true
 //! motion — not the injected load torque: the payload's extra gravity and inertia land in it.
 //!
 //! Defaults (design choices, not from a paper): P_d0 = 1 (N·m)² (‖d‖ = 1.12 is about one σ),
-//! Q_d = 1e-4 (N·m)² per step, m̂2_0 = 1 kg, P_m0 = 0.25 kg², Q_m = 1e-6 kg² per step.
+//! Q_d = 1e-4 (N·m)² per step, m̂2_0 = the nominal m2 (no payload; 1 kg in Table I), P_m0 =
+//! 0.25 kg², Q_m = 1e-6 kg² per step ([`DmekfConfig::for_nominal_mass`]).
 //!
 //! ## References
 //! B. Friedland, "Treatment of bias in recursive filtering", *IEEE Trans. Automatic Control*
@@ -83,16 +85,26 @@ pub struct DmekfConfig {
     pub p_m0: f64,
     /// Random-walk variance of m̂2 per period, kg² (≥ 0).
     pub q_m: f64,
-    /// Lower clamp of m̂2, kg (> 0).
+    /// Lower clamp of m̂2, kg (≥ 0: a massless end-effector body's nominal 0 kg is allowed).
     pub m2_min: f64,
     /// Upper clamp of m̂2, kg.
     pub m2_max: f64,
 }
 
 impl Default for DmekfConfig {
-    /// P_d0 = 1, Q_d = 1e-4, m̂2_0 = 1, P_m0 = 0.25, Q_m = 1e-6, m̂2 ∈ [0.05, 10].
+    /// P_d0 = 1, Q_d = 1e-4, m̂2_0 = 1, P_m0 = 0.25, Q_m = 1e-6, m̂2 ∈ [0.05, 10]: the
+    /// defaults of [`DmekfConfig::for_nominal_mass`] at Table I's m2 = 1 kg.
     fn default() -> Self {
-        Self { p_d0: 1.0, q_d: 1e-4, m2_0: 1.0, p_m0: 0.25, q_m: 1e-6, m2_min: 0.05, m2_max: 10.0 }
+        Self::for_nominal_mass(1.0)
+    }
+}
+
+impl DmekfConfig {
+    /// The defaults for a nominal model whose payload body (link 2, or an arm's end-effector
+    /// body) weighs `m` kg: m̂2_0 = m (no payload), m̂2 ∈ [0.05 m, m + 9 kg]; P_d0 = 1,
+    /// Q_d = 1e-4, P_m0 = 0.25, Q_m = 1e-6 whatever m.
+    pub fn for_nominal_mass(m: f64) -> Self {
+        Self { p_d0: 1.0, q_d: 1e-4, m2_0: m, p_m0: 0.25, q_m: 1e-6, m2_min: 0.05 * m, m2_max: m + 9.0 }
     }
 }
 
@@ -124,7 +136,7 @@ impl Tuning for DekfConfig {
 }
 
 impl Tuning for DmekfConfig {
-    /// Checks P_d0, P_m0 > 0; Q_d, Q_m ≥ 0; 0 < m2_min < m2_max finite; m̂2_0 within them.
+    /// Checks P_d0, P_m0 > 0; Q_d, Q_m ≥ 0; 0 ≤ m2_min < m2_max finite; m̂2_0 within them.
     ///
     /// # Errors
     /// A [`crate::Error::Scenario`] naming the key `estimator.dmekf.<name>`.
@@ -136,8 +148,8 @@ impl Tuning for DmekfConfig {
         if !(self.q_m >= 0.0 && self.q_m.is_finite()) {
             return Err(bad("dmekf", "q_m", self.q_m, "a finite number >= 0"));
         }
-        if !(self.m2_min > 0.0 && self.m2_min.is_finite()) {
-            return Err(bad("dmekf", "m2_min", self.m2_min, "a finite number > 0"));
+        if !(self.m2_min >= 0.0 && self.m2_min.is_finite()) {
+            return Err(bad("dmekf", "m2_min", self.m2_min, "a finite number >= 0"));
         }
         if !(self.m2_max > self.m2_min && self.m2_max.is_finite()) {
             return Err(bad("dmekf", "m2_max", self.m2_max, "finite and > m2_min"));

@@ -95,16 +95,26 @@ pub struct ImmConfig {
 }
 
 impl Default for ImmConfig {
-    /// m2 ∈ {1.0, 1.5, 2.0}, p_stay = 0.98, EKF modes.
+    /// m2 ∈ {1.0, 1.5, 2.0}, p_stay = 0.98, EKF modes: [`ImmConfig::for_nominal_mass`] at
+    /// Table I's m2 = 1 kg.
     fn default() -> Self {
+        Self::for_nominal_mass(1.0)
+    }
+}
+
+impl ImmConfig {
+    /// The defaults for a nominal model whose payload body weighs `m` kg: the bank
+    /// {m, m + 0.5, m + 1} kg (no payload, half a kilogram, one), p_stay = 0.98, EKF modes.
+    pub fn for_nominal_mass(m: f64) -> Self {
         let mut vals = [0.0; MAX_MODES];
-        vals[..3].copy_from_slice(&[1.0, 1.5, 2.0]);
+        vals[..3].copy_from_slice(&[m, m + 0.5, m + 1.0]);
         Self { m2: ModeList { vals, n: 3 }, p_stay: 0.98, mode: ImmModeKind::Ekf }
     }
 }
 
 impl Tuning for ImmConfig {
-    /// Checks 2…8 payload values, each finite and > 0, and p_stay ∈ (0, 1).
+    /// Checks 2…8 payload values, each finite and ≥ 0 (0 kg: a massless end-effector body),
+    /// and p_stay ∈ (0, 1).
     ///
     /// # Errors
     /// A [`crate::Error::Scenario`] naming the key `estimator.imm.<name>`.
@@ -118,11 +128,11 @@ impl Tuning for ImmConfig {
                 ),
             ));
         }
-        if let Some(v) = self.m2.as_slice().iter().find(|v| !(**v > 0.0 && v.is_finite())) {
+        if let Some(v) = self.m2.as_slice().iter().find(|v| !(**v >= 0.0 && v.is_finite())) {
             return Err(crate::Error::scenario(
                 "estimator.imm.m2",
                 format!(
-                    "{} is not allowed: every payload must be a finite number > 0 kg",
+                    "{} is not allowed: every payload must be a finite number >= 0 kg",
                     crate::format::number(*v)
                 ),
             ));

@@ -39,6 +39,7 @@ pub use iae::{IAE_MAX_WINDOW, IAE_Q_MIN, IAE_R_MIN, Iae, IaeConfig, IaeRule};
 pub use imm::{Imm, ImmConfig, ImmModeKind, ModeList, imm};
 pub use kalman::{Kalman, UpdateRule};
 pub use process::{Discretization, ProcessModel, Propagate, discretize};
+pub(crate) use registry::resolved_table;
 pub use registry::{Entry, NoTuning, Registry, SHARED_KEYS, Tuning};
 pub use sagehusa::{SageHusa, SageHusaConfig, SageHusaRule};
 pub use stf::{Stf, StfConfig, StfRule};

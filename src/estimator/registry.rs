@@ -89,6 +89,18 @@ fn tuning_of<T: Tuning>(name: &str, keys: &[String], given: &toml::Table) -> Res
     Ok(t)
 }
 
+/// Tuning `t` of estimator `name` as the table a resolved scenario (and the manifest) records.
+///
+/// # Errors
+/// [`Error::Scenario`] naming `estimator.<name>` when `t` does not serialize to a table.
+pub(crate) fn resolved_table<T: Tuning>(name: &str, t: &T) -> Result<toml::Table> {
+    match toml::Value::try_from(t) {
+        Ok(toml::Value::Table(t)) => Ok(t),
+        Ok(_) => Err(Error::scenario(format!("estimator.{name}"), "the tuning is not a table")),
+        Err(e) => Err(Error::scenario(format!("estimator.{name}"), crate::error::one_line(&e.to_string()))),
+    }
+}
+
 impl Entry {
     /// A row for estimator `name` with tuning `T`, made by `factory`.
     fn new<T: Tuning>(
@@ -101,13 +113,7 @@ impl Entry {
         let k = keys.clone();
         let resolve = move |name: &str, given: &toml::Table| -> Result<toml::Table> {
             let t: T = tuning_of(name, &k, given)?;
-            match toml::Value::try_from(&t) {
-                Ok(toml::Value::Table(t)) => Ok(t),
-                Ok(_) => Err(Error::scenario(format!("estimator.{name}"), "the tuning is not a table")),
-                Err(e) => {
-                    Err(Error::scenario(format!("estimator.{name}"), crate::error::one_line(&e.to_string())))
-                }
-            }
+            resolved_table(name, &t)
         };
         let k = keys.clone();
         let make =

@@ -262,6 +262,7 @@ impl ScenarioSource {
                 plant.remove(d.key.trim_start_matches("plant."));
             }
         }
+        let mass_keys = super::MassKeysGiven::of(table.get("estimator").and_then(toml::Value::as_table));
         check_estimator_tables(&mut table, registry)?;
         let value = toml::Value::Table(table.clone());
         let mut sc: Scenario = serde_path_to_error::deserialize(value).map_err(|e| {
@@ -290,6 +291,10 @@ impl ScenarioSource {
                 .unwrap_or_default();
             sc.nominal = nominal_from_model(&sc, &given)?;
         }
+        // The payload keys not given follow link 2's nominal mass (an arm's end-effector body's,
+        // once its model is loaded: `Plan`).
+        sc.estimator.mass_keys = mass_keys;
+        sc.estimator.complete_payload_keys(sc.nominal.params().m2)?;
         sc.validate()?;
         Ok(sc)
     }

@@ -62,6 +62,46 @@ pub struct EstimatorSection {
     /// completed with the defaults; an estimator without tuning has none).
     #[serde(flatten)]
     pub tuning: std::collections::BTreeMap<String, toml::Table>,
+    /// Which of the keys that name a payload mass the scenario itself sets (the others follow
+    /// the nominal model's mass: [`EstimatorSection::complete_payload_keys`]).
+    #[serde(skip)]
+    pub(crate) mass_keys: MassKeysGiven,
+}
+
+/// The mass keys of `dmekf` and `imm` a scenario sets itself, by [`ScenarioSource::resolve`]
+/// from its layers (files, presets, `--set`, `--grid`). Bookkeeping of where a value came
+/// from, not part of what the scenario is: equal whatever it holds (a manifest's scenario,
+/// read back, sets every key, with the values these completed).
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct MassKeysGiven {
+    dmekf_m2_0: bool,
+    dmekf_m2_min: bool,
+    dmekf_m2_max: bool,
+    imm_m2: bool,
+}
+
+impl PartialEq for MassKeysGiven {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl MassKeysGiven {
+    /// The keys `estimator` (a scenario's layered `[estimator]` table) sets.
+    pub(crate) fn of(estimator: Option<&toml::Table>) -> Self {
+        let has = |name: &str, key: &str| {
+            estimator
+                .and_then(|e| e.get(name))
+                .and_then(toml::Value::as_table)
+                .is_some_and(|t| t.contains_key(key))
+        };
+        Self {
+            dmekf_m2_0: has("dmekf", "m2_0"),
+            dmekf_m2_min: has("dmekf", "m2_min"),
+            dmekf_m2_max: has("dmekf", "m2_max"),
+            imm_m2: has("imm", "m2"),
+        }
+    }
 }
 
 impl Default for EstimatorSection {
@@ -72,6 +112,7 @@ impl Default for EstimatorSection {
             p0: Variance::Scalar(1e-2),
             plugin: std::collections::BTreeMap::new(),
             tuning: std::collections::BTreeMap::new(),
+            mass_keys: MassKeysGiven::default(),
         }
     }
 }
@@ -87,6 +128,44 @@ impl EstimatorSection {
         serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
             Error::scenario(format!("estimator.{name}.{}", e.path()), one_line(&e.inner().to_string()))
         })
+    }
+
+    /// Completes the keys that name a payload mass — `dmekf.m2_0`, `m2_min`, `m2_max` and
+    /// `imm.m2` — that the scenario does not set, from the nominal model's mass `m` (kg) of the
+    /// body the payload sits on (link 2 of the two-link arm, an arm's end-effector body):
+    /// [`DmekfConfig::for_nominal_mass`](crate::estimator::DmekfConfig::for_nominal_mass),
+    /// [`ImmConfig::for_nominal_mass`](crate::estimator::ImmConfig::for_nominal_mass). A key
+    /// the scenario sets is kept. Tables this section has no entry for (an estimator the
+    /// registry does not hold) are left alone.
+    ///
+    /// # Errors
+    /// [`Error::Scenario`] when the completed tuning is out of range (a given `m2_max` below
+    /// the nominal mass, say), naming the key.
+    pub(crate) fn complete_payload_keys(&mut self, m: f64) -> Result<()> {
+        use crate::estimator::{DmekfConfig, ImmConfig, resolved_table};
+        let given = self.mass_keys;
+        if self.tuning.contains_key("dmekf") {
+            let mut c: DmekfConfig = self.tuning_of("dmekf")?;
+            let d = DmekfConfig::for_nominal_mass(m);
+            for (set, value, default) in [
+                (given.dmekf_m2_0, &mut c.m2_0, d.m2_0),
+                (given.dmekf_m2_min, &mut c.m2_min, d.m2_min),
+                (given.dmekf_m2_max, &mut c.m2_max, d.m2_max),
+            ] {
+                if !set {
+                    *value = default;
+                }
+            }
+            c.validate()?;
+            self.tuning.insert("dmekf".into(), resolved_table("dmekf", &c)?);
+        }
+        if self.tuning.contains_key("imm") && !given.imm_m2 {
+            let mut c: ImmConfig = self.tuning_of("imm")?;
+            c.m2 = ImmConfig::for_nominal_mass(m).m2;
+            c.validate()?;
+            self.tuning.insert("imm".into(), resolved_table("imm", &c)?);
+        }
+        Ok(())
     }
 
     /// The tunings of the filters for an arm with n joints (`ukf`, the adaptive and robust

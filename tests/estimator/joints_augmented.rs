@@ -363,3 +363,68 @@ fn joint_dmekf_learns_the_panda_payload() {
     assert!((payload - 2.0).abs() < 0.4, "{payload}");
     assert!(err_d < err_e, "{err_d} vs {err_e}");
 }
+
+/// On an arm whose end-effector body is not 1 kg — the UR5e's is a massless flange — the mass
+/// keys not given follow that body's nominal mass (docs/estimators.md): `dmekf` starts at no
+/// payload and `imm`'s first mode is the nominal model, so on `ur5e-nominal` (nothing wrong)
+/// both stay within 1.5× of the EKF's err_q over 2 seeds, m̂ ends within 0.1 kg of 0, and `run`
+/// records the completed values in its manifest. Measured (--nocapture): err_q ekf 3.001e-4,
+/// dmekf 3.122e-4, imm 3.001e-4 (seed 0). With the two-link values (1 kg, {1, 1.5, 2} kg) the
+/// default suite at b455c18 had dmekf at 66× the EKF's headline there and imm at 843×.
+#[test]
+fn arm_mass_keys_follow_the_end_effector_body() {
+    use arekf_bench::scenario::ScenarioSource;
+    use arekf_bench::testing::joints::{JointSetup, joint_model, run_joint_episode};
+    let mut src = ScenarioSource::load("ur5e-nominal").unwrap();
+    src.set("duration=4").unwrap();
+    let sc = src.resolve(&Registry::new()).unwrap();
+    let model = joint_model(&sc).unwrap().unwrap();
+    let setup = JointSetup::resolve(&sc, &model).unwrap();
+    let mass = setup.nominal_end_effector_mass().unwrap();
+    assert!((mass - 1.0).abs() > 0.5, "the UR5e's end-effector body: {mass} kg");
+    let tm = sc.timing(setup.timestep).unwrap();
+    let run = |name: &str, seed: u64| {
+        let (mut plant, mut ctrl) = setup.plant_and_controller(tm.substeps).unwrap();
+        let mut est = arekf_bench::testing::joints::joint_estimator(name, &sc, &setup).unwrap();
+        let (m, j, _) = run_joint_episode(&sc, &setup, &tm, &mut plant, &mut ctrl, est.as_mut(), seed);
+        assert!(!m.diverged, "{name} seed {seed}");
+        (j.err_q(), est.extras().m2_hat)
+    };
+    for seed in 0..2 {
+        let (ekf, _) = run("ekf", seed);
+        let (dmekf, m2) = run("dmekf", seed);
+        let (imm, _) = run("imm", seed);
+        let payload = m2.unwrap() - mass;
+        println!("seed {seed}: err_q ekf {ekf:.3e}, dmekf {dmekf:.3e}, imm {imm:.3e}; m̂ {payload:.4} kg");
+        assert!(dmekf < 1.5 * ekf && imm < 1.5 * ekf, "seed {seed}: {ekf} {dmekf} {imm}");
+        assert!(payload.abs() < 0.1, "seed {seed}: m̂ = {payload}");
+    }
+    let tmp = crate::support::TempDir::new("arm-mass-keys");
+    let out = tmp.0.join("out");
+    let o = crate::support::bench(&[
+        "run",
+        "--scenario",
+        "ur5e-nominal",
+        "--estimator",
+        "dmekf",
+        "--seeds",
+        "1",
+        "--set",
+        "duration=0.1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    let dm = &manifest["scenario"]["estimator"]["dmekf"];
+    assert_eq!(dm["m2_0"].as_f64(), Some(mass), "{dm}");
+    assert_eq!(dm["m2_max"].as_f64(), Some(mass + 9.0), "{dm}");
+    let bank: Vec<f64> = manifest["scenario"]["estimator"]["imm"]["m2"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(bank, [mass, mass + 0.5, mass + 1.0]);
+}

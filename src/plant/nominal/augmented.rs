@@ -15,7 +15,9 @@
 //! d̂ enters as `qfrc_applied`, where the plant's load torque enters, so a saturated motor
 //! (`ctrlrange`) clamps u and never d̂. m̂ is the payload above the nominal end-effector mass;
 //! the tuning keys named m2 (`m2_0`, `m2_min`, `m2_max`, `imm.m2`) are that body's absolute
-//! mass, as the two-link keys are link 2's (the body the two-link payload sits on). A payload
+//! mass, as the two-link keys are link 2's (the body the two-link payload sits on); those a
+//! scenario does not set follow the body's nominal mass (`DmekfConfig::for_nominal_mass`,
+//! `ImmConfig::for_nominal_mass`, completed by the plan). A payload
 //! at the body's centre of mass leaves its centre of mass and its inertia about it unchanged
 //! (`add_end_effector_payload`), so only `body_mass` changes; no `mj_setConst` is needed for
 //! the dynamics: the constants it recomputes from the masses (`body_subtreemass`, the

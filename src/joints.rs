@@ -9,7 +9,7 @@
 //! `summary.csv` (`err_q`, `err_dq`).
 
 use crate::control::{JointGains, JointReference, MujocoSliding};
-use crate::estimator::{Estimator, FilterError, MeasureMode, Measurement};
+use crate::estimator::{Branch, Estimator, FilterError, MeasureMode, Measurement};
 use crate::metrics::{BoundFlag, DivergedReason, Learned, Prediction, RunMetrics};
 use crate::plant::{Integrator, JointArm, JointPlant, add_end_effector_payload, load_arm_model};
 use crate::scenario::{DisturbanceKind, Engine, Scenario, Timing, Variance};
@@ -597,7 +597,7 @@ pub fn run_joint_episode(
     let mut track_sse = vec![0.0; n];
     let mut u_sq = vec![0.0; n];
     let (mut nees_sum, mut nees_n, mut nis_sum, mut nis_n, mut track_n) = (0.0, 0usize, 0.0, 0usize, 0usize);
-    let (mut max_abs_u, mut steps) = (0.0_f64, 0usize);
+    let (mut max_abs_u, mut steps, mut branch_n, mut robust_n) = (0.0_f64, 0usize, 0usize, 0usize);
     let mut diverged = None;
     let mut filter_time = std::time::Duration::ZERO;
     for k in 0..tm.steps {
@@ -672,6 +672,17 @@ pub fn run_joint_episode(
             nis_sum += v / diag.m as f64;
             nis_n += 1;
         }
+        // The branch of this step's update (the AREKF's robust share), as the two-link loop counts it.
+        if z.is_some() {
+            match est.extras().branch {
+                Branch::None => {}
+                Branch::Ekf => branch_n += 1,
+                Branch::Robust => {
+                    branch_n += 1;
+                    robust_n += 1;
+                }
+            }
+        }
         if t_next >= sc.metrics.t_settle - 1e-12 {
             for ((s, x), qd) in track_sse.iter_mut().zip(&b.x).zip(&b.qd) {
                 let e = x - qd;
@@ -691,14 +702,15 @@ pub fn run_joint_episode(
         track_rmse: [f64::NAN; 2],
         anees: ratio(nees_sum, nees_n),
         anis: ratio(nis_sum, nis_n),
-        robust_fraction: f64::NAN,
+        robust_fraction: ratio(robust_n as f64, branch_n),
         u_rms: ratio(u_all, steps * n).sqrt(),
         max_abs_u: if steps == 0 { f64::NAN } else { max_abs_u },
         diverged: diverged.is_some(),
         diverged_step: diverged.map(|d| d.0),
         diverged_reason: diverged.map(|d| d.1),
         steps,
-        learned: Learned::default(),
+        // m̂2 is the end-effector body's mass (d̂ has a column per joint only in the trace).
+        learned: Learned { m2_hat: est.extras().m2_hat, d_hat: None },
         bound: [f64::NAN; 4],
         bound_flag: BoundFlag::NotApplicable,
         ljung_box: [f64::NAN; 2],

@@ -226,3 +226,41 @@ fn the_matched_panda_ekf_is_chi_square_consistent_and_beats_raw() {
         assert!((0.93..1.07).contains(&anis), "{measure}: ANIS {anis}");
     }
 }
+
+/// An arm's summary.csv carries what the filters learn and how the AREKF switched, as the
+/// two-link one does (docs/outputs.md): `dmekf`'s `m2_hat_final` is the end-effector body's
+/// mass (the Panda's 0.5 kg plus what it learned of the 2 kg payload), `imm`'s its
+/// mode-weighted mass, the AREKF's `robust_fraction` a share in [0, 1] that is above 0 when a
+/// payload it does not know makes its test fire; the others leave both empty.
+#[test]
+fn an_arms_summary_records_the_learned_mass_and_the_robust_share() {
+    let tmp = crate::support::TempDir::new("arm-learned");
+    let out = tmp.0.join("out");
+    let mut args = vec!["run", "--scenario", "panda-payload", "--seeds", "1", "--set", "duration=3"];
+    for e in ["ekf", "arekf", "dmekf", "imm"] {
+        args.extend(["--estimator", e]);
+    }
+    args.extend(["--out", out.to_str().unwrap()]);
+    let o = crate::support::bench(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(out.join("summary.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (est, robust, m2) = (col("estimator"), col("robust_fraction"), col("m2_hat_final"));
+    for line in lines {
+        let f: Vec<&str> = line.split(',').collect();
+        let value = |i: usize| f[i].parse::<f64>().ok();
+        match f[est] {
+            "ekf" => assert_eq!((value(robust), value(m2)), (None, None), "{line}"),
+            "arekf" => {
+                let r = value(robust).unwrap();
+                assert!(r > 0.0 && r <= 1.0, "{line}");
+                assert_eq!(value(m2), None, "{line}");
+            }
+            "dmekf" => assert!((1.5..3.0).contains(&value(m2).unwrap()), "{line}"),
+            "imm" => assert!((0.5..1.5 + 1e-9).contains(&value(m2).unwrap()), "{line}"),
+            e => panic!("{e}"),
+        }
+    }
+}

@@ -480,6 +480,10 @@ impl Plan {
                         i,
                     ));
                 }
+                // A two-link file: the payload keys not given follow its link 2's nominal mass
+                // (`resolve` has done it already for every other two-link scenario).
+                let m2 = scenario.nominal.params().m2;
+                scenario.estimator.complete_payload_keys(m2).map_err(|e| in_cell(e, &grid, i))?;
                 let (timing, model) = match timings {
                     Some(t) => (t[cells.len()], None),
                     None => {

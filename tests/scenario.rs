@@ -368,7 +368,19 @@ fn payload_keys_not_given_follow_the_nominal_mass() {
     assert_eq!(tuned::<ImmConfig>(&given, "imm").m2.as_slice(), [1.0, 3.0]);
 
     let err = resolve("nominal", &["nominal.m2=2.0", "estimator.dmekf.m2_max=1.5"]).unwrap_err();
-    assert!(err.to_string().contains("estimator.dmekf.m2_0"), "{err}");
+    assert!(
+        err.to_string().contains("`estimator.dmekf.m2_max`: 1.5 kg leaves out the nominal mass 2 kg"),
+        "{err}"
+    );
+    // A clamp given without m2_0 is checked against the m2_0 that follows the nominal mass.
+    let d: DmekfConfig =
+        tuned(&resolve("nominal", &["nominal.m2=2.0", "estimator.dmekf.m2_min=1.5"]).unwrap(), "dmekf");
+    assert_eq!((d.m2_0, d.m2_min, d.m2_max), (2.0, 1.5, 11.0));
+    let err = resolve("nominal", &["estimator.dmekf.m2_min=1.5"]).unwrap_err();
+    assert!(
+        err.to_string().contains("`estimator.dmekf.m2_min`: 1.5 kg leaves out the nominal mass 1 kg"),
+        "{err}"
+    );
 }
 
 /// `--grid` splits values on commas outside brackets, so list values survive

@@ -54,6 +54,12 @@ class MujocoModel:
         ee = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, spec["end_effector"])
         if ee < 0:
             raise ValueError(f"the MJCF has no body {spec['end_effector']!r} (the end effector)")
+        if model.body_mass[ee] == 0.0:
+            # A massless end-effector body (a flange): its inertial frame at its origin, where
+            # a payload goes (arekf_bench::plant::add_end_effector_payload, line for line).
+            model.body_ipos[ee] = 0.0
+            model.body_iquat[ee] = [1.0, 0.0, 0.0, 0.0]
+            model.body_inertia[ee] = 0.0
         model.body_mass[ee] += float(spec.get("payload", 0.0))
         self.ts = float(config["ts"])
         model.opt.timestep = self.ts

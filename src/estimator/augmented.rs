@@ -136,11 +136,27 @@ impl Tuning for DekfConfig {
 }
 
 impl Tuning for DmekfConfig {
-    /// Checks P_d0, P_m0 > 0; Q_d, Q_m ≥ 0; 0 ≤ m2_min < m2_max finite; m̂2_0 within them.
+    /// Checks [`Tuning::validate_keys`], then m2_min < m2_max and m̂2_0 within them.
     ///
     /// # Errors
     /// A [`crate::Error::Scenario`] naming the key `estimator.dmekf.<name>`.
     fn validate(&self) -> crate::Result<()> {
+        self.validate_keys()?;
+        if !(self.m2_max > self.m2_min) {
+            return Err(bad("dmekf", "m2_max", self.m2_max, "> m2_min"));
+        }
+        if !(self.m2_0 >= self.m2_min && self.m2_0 <= self.m2_max) {
+            return Err(bad("dmekf", "m2_0", self.m2_0, "within [m2_min, m2_max]"));
+        }
+        Ok(())
+    }
+
+    /// Checks P_d0, P_m0 > 0; Q_d, Q_m ≥ 0; m2_0, m2_min, m2_max finite and ≥ 0 (how they
+    /// relate is checked once those not given follow the nominal mass).
+    ///
+    /// # Errors
+    /// A [`crate::Error::Scenario`] naming the key `estimator.dmekf.<name>`.
+    fn validate_keys(&self) -> crate::Result<()> {
         check_d("dmekf", self.p_d0, self.q_d)?;
         if !(self.p_m0 > 0.0 && self.p_m0.is_finite()) {
             return Err(bad("dmekf", "p_m0", self.p_m0, "a finite number > 0"));
@@ -148,14 +164,10 @@ impl Tuning for DmekfConfig {
         if !(self.q_m >= 0.0 && self.q_m.is_finite()) {
             return Err(bad("dmekf", "q_m", self.q_m, "a finite number >= 0"));
         }
-        if !(self.m2_min >= 0.0 && self.m2_min.is_finite()) {
-            return Err(bad("dmekf", "m2_min", self.m2_min, "a finite number >= 0"));
-        }
-        if !(self.m2_max > self.m2_min && self.m2_max.is_finite()) {
-            return Err(bad("dmekf", "m2_max", self.m2_max, "finite and > m2_min"));
-        }
-        if !(self.m2_0 >= self.m2_min && self.m2_0 <= self.m2_max) {
-            return Err(bad("dmekf", "m2_0", self.m2_0, "within [m2_min, m2_max]"));
+        for (key, v) in [("m2_0", self.m2_0), ("m2_min", self.m2_min), ("m2_max", self.m2_max)] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(bad("dmekf", key, v, "a finite number >= 0"));
+            }
         }
         Ok(())
     }

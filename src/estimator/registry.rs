@@ -29,6 +29,17 @@ pub trait Tuning: Serialize + DeserializeOwned + Default + 'static {
     fn validate(&self) -> Result<()> {
         Ok(())
     }
+
+    /// The checks of each key on its own, which a scenario's table passes when it is resolved,
+    /// before the keys that follow the nominal model are completed
+    /// ([`crate::scenario::EstimatorSection`]'s payload keys); [`Tuning::validate`] checks the
+    /// completed tuning. The default is all of `validate`.
+    ///
+    /// # Errors
+    /// As [`Tuning::validate`].
+    fn validate_keys(&self) -> Result<()> {
+        self.validate()
+    }
 }
 
 /// The tuning of an estimator that has none: its `[estimator.<name>]` table must be empty.
@@ -69,8 +80,8 @@ fn keys_of<T: Tuning>() -> Vec<String> {
     }
 }
 
-/// Reads `[estimator.<name>]` = `given` as `T` and checks it: an unknown key is one line
-/// naming it and the estimator's keys; a wrong type names its key; a range error is `T`'s.
+/// Reads `[estimator.<name>]` = `given` as `T` (checked by [`Tuning::validate`] after it): an
+/// unknown key is one line naming it and the estimator's keys; a wrong type names its key.
 fn tuning_of<T: Tuning>(name: &str, keys: &[String], given: &toml::Table) -> Result<T> {
     if let Some(k) = given.keys().find(|k| !keys.contains(k)) {
         let known = if keys.is_empty() {
@@ -85,7 +96,6 @@ fn tuning_of<T: Tuning>(name: &str, keys: &[String], given: &toml::Table) -> Res
         let key = if path == "." { format!("estimator.{name}") } else { format!("estimator.{name}.{path}") };
         Error::scenario(key, crate::error::one_line(&e.inner().to_string()))
     })?;
-    t.validate()?;
     Ok(t)
 }
 
@@ -113,12 +123,14 @@ impl Entry {
         let k = keys.clone();
         let resolve = move |name: &str, given: &toml::Table| -> Result<toml::Table> {
             let t: T = tuning_of(name, &k, given)?;
+            t.validate_keys()?;
             resolved_table(name, &t)
         };
         let k = keys.clone();
         let make =
             move |name: &str, cfg: &EstimatorConfig, given: &toml::Table| -> Result<Box<dyn Estimator>> {
                 let t: T = tuning_of(name, &k, given)?;
+                t.validate()?;
                 Ok(factory(cfg, &t))
             };
         Self {

@@ -273,11 +273,18 @@ impl JointArm {
 /// A massless end-effector body (a flange frame with no `<inertial>` and no geom, as robosuite's
 /// iiwa and UR5e have) has no centre of mass: MuJoCo's compiler leaves its inertial frame at
 /// the body's own offset from its parent, a point that carries nothing while the body is
-/// massless. The payload then goes at the body's origin, the flange (its inertial frame is
-/// moved there first, with a zero inertia tensor); a positive `kg` only.
+/// massless. The payload then goes at the body's origin, the flange: its inertial frame is
+/// moved there, with a zero inertia tensor, whatever `kg` — moving the frame of a body that
+/// weighs nothing changes no dynamics, and every model of the arm (the plant's, the nominal
+/// model, `dmekf`'s m̂ and each `imm` mode, which change `body_mass` alone, a plug-in's) then
+/// puts a payload at the same point.
 pub fn add_end_effector_payload(model: &mut MjModel, arm: &JointArm, kg: f64) {
-    let b = arm.end_effector;
-    if model.body_mass()[b] == 0.0 && kg > 0.0 {
+    add_body_payload(model, arm.end_effector, kg);
+}
+
+/// [`add_end_effector_payload`] on body `b`.
+fn add_body_payload(model: &mut MjModel, b: usize, kg: f64) {
+    if model.body_mass()[b] == 0.0 {
         model.body_ipos_mut()[b] = [0.0; 3];
         model.body_iquat_mut()[b] = [1.0, 0.0, 0.0, 0.0];
         model.body_inertia_mut()[b] = [0.0; 3];
@@ -286,8 +293,8 @@ pub fn add_end_effector_payload(model: &mut MjModel, arm: &JointArm, kg: f64) {
 }
 
 /// The nominal model a plug-in's init message describes (docs/plugin-protocol.md): the MJCF
-/// text `mjcf` compiled, with `payload` kg added to the mass of body `end_effector` (as
-/// [`add_end_effector_payload`] does).
+/// text `mjcf` compiled, with `payload` kg added at body `end_effector` as
+/// [`add_end_effector_payload`] adds it.
 ///
 /// # Errors
 /// [`Error::Model`] (source `nominal`) when the text does not compile or has no such body, or
@@ -304,7 +311,7 @@ pub fn nominal_from_mjcf(mjcf: &str, end_effector: &str, payload: f64) -> Result
     if !(payload.is_finite() && payload >= 0.0) {
         return Err(bad(format!("payload {payload} kg: must be a finite number >= 0")));
     }
-    model.body_mass_mut()[ee] += payload;
+    add_body_payload(&mut model, ee, payload);
     Ok(model)
 }
 

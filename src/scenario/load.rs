@@ -291,10 +291,12 @@ impl ScenarioSource {
                 .unwrap_or_default();
             sc.nominal = nominal_from_model(&sc, &given)?;
         }
-        // The payload keys not given follow link 2's nominal mass (an arm's end-effector body's,
-        // once its model is loaded: `Plan`).
+        // The payload keys not given follow link 2's nominal mass; on a model that may be an
+        // arm with n joints, its end-effector body's, once the plan has loaded it.
         sc.estimator.mass_keys = mass_keys;
-        sc.estimator.complete_payload_keys(sc.nominal.params().m2)?;
+        if crate::joints::joint_model_candidate(&sc).is_none() {
+            sc.estimator.complete_payload_keys(sc.nominal.params().m2)?;
+        }
         sc.validate()?;
         Ok(sc)
     }

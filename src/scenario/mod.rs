@@ -156,6 +156,20 @@ impl EstimatorSection {
                     *value = default;
                 }
             }
+            if !given.dmekf_m2_0 && c.m2_min < c.m2_max {
+                // m2_0 follows the nominal mass: a given clamp that excludes it is the error.
+                let (key, bound) = if c.m2_min > m { ("m2_min", c.m2_min) } else { ("m2_max", c.m2_max) };
+                if !(c.m2_min <= m && m <= c.m2_max) {
+                    return Err(Error::scenario(
+                        format!("estimator.dmekf.{key}"),
+                        format!(
+                            "{} kg leaves out the nominal mass {} kg of the payload body, where m̂2 starts when estimator.dmekf.m2_0 is not set",
+                            number(bound),
+                            number(m)
+                        ),
+                    ));
+                }
+            }
             c.validate()?;
             self.tuning.insert("dmekf".into(), resolved_table("dmekf", &c)?);
         }

@@ -428,3 +428,45 @@ fn arm_mass_keys_follow_the_end_effector_body() {
         .collect();
     assert_eq!(bank, [mass, mass + 0.5, mass + 1.0]);
 }
+
+/// A payload on a massless flange (the UR5e's and the iiwa 7's end-effector body) sits at the
+/// flange's origin in every model of the arm: the plant's (`plant.payload`), and the nominal
+/// model's, where `dmekf`'s m̂ and the `imm` modes change `body_mass` alone — so its inertial
+/// frame is there even with no nominal payload. Before, the nominal model kept the compiler's
+/// frame (98 mm beyond the UR5e's flange) and `dmekf` on `ur5e-payload` ran m̂ to its 9 kg
+/// clamp (err_q 1.8e-2 rad against dekf's 3.2e-4). Now it tracks as `dekf` does (measured,
+/// --nocapture: err_q 3.09e-4 and 3.11e-4 over 2 seeds, m̂ 1.33 and 1.31 kg after 10 s).
+#[test]
+fn a_payload_on_a_massless_flange_sits_at_the_flange_in_every_model() {
+    use arekf_bench::scenario::ScenarioSource;
+    use arekf_bench::testing::joints::{JointSetup, joint_model, run_joint_episode};
+    for preset in ["ur5e-payload", "iiwa7-payload"] {
+        let sc = ScenarioSource::load(preset).unwrap().resolve(&Registry::new()).unwrap();
+        let setup = JointSetup::resolve(&sc, &joint_model(&sc).unwrap().unwrap()).unwrap();
+        let ee = setup.arm.end_effector;
+        let (plant, nominal) = (setup.plant_model().unwrap(), setup.nominal_model().unwrap());
+        assert_eq!(nominal.body_mass()[ee], 0.0, "{preset}: a massless flange");
+        assert_eq!(plant.body_ipos()[ee], [0.0; 3], "{preset}");
+        assert_eq!(nominal.body_ipos()[ee], plant.body_ipos()[ee], "{preset}");
+    }
+    let mut src = ScenarioSource::load("ur5e-payload").unwrap();
+    src.set("duration=10").unwrap();
+    let sc = src.resolve(&Registry::new()).unwrap();
+    let setup = JointSetup::resolve(&sc, &joint_model(&sc).unwrap().unwrap()).unwrap();
+    let tm = sc.timing(setup.timestep).unwrap();
+    let run = |name: &str, seed: u64| {
+        let (mut plant, mut ctrl) = setup.plant_and_controller(tm.substeps).unwrap();
+        let mut est = arekf_bench::testing::joints::joint_estimator(name, &sc, &setup).unwrap();
+        let (m, j, _) = run_joint_episode(&sc, &setup, &tm, &mut plant, &mut ctrl, est.as_mut(), seed);
+        assert!(!m.diverged, "{name} seed {seed}");
+        (j.err_q(), est.extras().m2_hat)
+    };
+    for seed in 0..2 {
+        let (dmekf, m2) = run("dmekf", seed);
+        let (dekf, _) = run("dekf", seed);
+        let m2 = m2.unwrap();
+        println!("seed {seed}: err_q dmekf {dmekf:.3e}, dekf {dekf:.3e}; m̂ {m2:.3} kg");
+        assert!(dmekf < 1.5 * dekf, "seed {seed}: {dmekf} vs {dekf}");
+        assert!((0.5..3.0).contains(&m2), "seed {seed}: m̂ = {m2}");
+    }
+}

@@ -65,6 +65,65 @@ pub struct RunRecord {
     pub joints: Option<Box<crate::joints::JointMetrics>>,
 }
 
+impl RunRecord {
+    /// For an arm with n joints, the run's `err_q` and `err_dq` (RMS over the joints of each
+    /// joint's position and velocity estimation RMSE: [`crate::joints::JointMetrics::err_q`],
+    /// [`crate::joints::JointMetrics::err_dq`]); None for the two-link arm.
+    pub fn joint_err(&self) -> Option<[f64; 2]> {
+        self.joints.as_ref().map(|j| [j.err_q(), j.err_dq()])
+    }
+}
+
+/// The columns of `summary.csv` an arm with n joints adds, in the order of
+/// [`RunRecord::joint_err`]: aggregated over seeds too ([`aggregate_joint_errors`]).
+pub(crate) const JOINT_COLUMNS: [&str; 2] = ["err_q", "err_dq"];
+
+/// Statistics of `err_q` or `err_dq` ([`JOINT_COLUMNS`]) of one (cell, estimator) of an arm
+/// with n joints: rows of `aggregate.csv` beside the [`AggregateRow`]s, whose metrics are the
+/// two-link arm's.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct JointErrorRow {
+    /// Grid cell.
+    pub(crate) cell: usize,
+    /// Estimator.
+    pub(crate) estimator: String,
+    /// `err_q` or `err_dq`.
+    pub(crate) column: &'static str,
+    /// The statistics over seeds, as an [`AggregateRow`]'s (a diverged run counts with the
+    /// error of the steps before it).
+    pub(crate) stats: Stats,
+}
+
+/// [`JointErrorRow`]s of `runs` — (cell, estimator, seed, [`RunRecord::joint_err`]) in any
+/// order — for cells `0..cells` and `estimators` (in that order), `err_q` then `err_dq`:
+/// only for a (cell, estimator) with a run of an arm with n joints, so a two-link plan has
+/// none. Each group is taken in seed order, as [`aggregate_cell`] takes its records.
+pub(crate) fn aggregate_joint_errors<'a>(
+    runs: impl IntoIterator<Item = (usize, &'a str, u64, Option<[f64; 2]>)>,
+    cells: usize,
+    estimators: &[String],
+) -> Vec<JointErrorRow> {
+    let index: HashMap<&str, usize> = estimators.iter().enumerate().map(|(i, e)| (e.as_str(), i)).collect();
+    let mut groups: Vec<Vec<(u64, [f64; 2])>> = vec![Vec::new(); cells * estimators.len()];
+    for (cell, estimator, seed, err) in runs {
+        if let (Some(err), Some(&e)) = (err, index.get(estimator))
+            && cell < cells
+        {
+            groups[cell * estimators.len() + e].push((seed, err));
+        }
+    }
+    let mut rows = Vec::new();
+    for (k, group) in groups.iter_mut().enumerate().filter(|(_, g)| !g.is_empty()) {
+        group.sort_by_key(|(seed, _)| *seed);
+        let (cell, estimator) = (k / estimators.len(), &estimators[k % estimators.len()]);
+        for (i, column) in JOINT_COLUMNS.into_iter().enumerate() {
+            let stats = Stats::of(group.iter().map(|(_, e)| e[i]));
+            rows.push(JointErrorRow { cell, estimator: estimator.clone(), column, stats });
+        }
+    }
+    rows
+}
+
 /// Statistics of one metric of one (cell, estimator).
 #[derive(Debug, Clone, PartialEq)]
 pub struct AggregateRow {

@@ -332,7 +332,12 @@ fn stage(
             let (labels, name) = (plan.labels(), &plan.scenario_name);
             publisher.add("summary.csv", summary.as_bytes())?;
             publisher.add("joints.csv", plan.joints_csv(records).as_bytes())?;
-            publisher.add("aggregate.csv", output::aggregate_csv(name, &labels, &rows).as_bytes())?;
+            let joint = crate::aggregate::aggregate_joint_errors(
+                records.iter().map(|r| (r.cell, r.estimator.as_str(), r.seed, r.joint_err())),
+                plan.cells.len(),
+                &plan.estimators,
+            );
+            publisher.add("aggregate.csv", output::aggregate_csv(name, &labels, &rows, &joint).as_bytes())?;
             publisher.add("paired.csv", output::paired_csv(name, &labels, &paired).as_bytes())?;
             publisher.add("timing.csv", timing.as_bytes())?;
             let c = &plan.cells[0];
@@ -351,7 +356,7 @@ fn stage(
             let (rows, paired) = aggregate(records, plan.cells.len(), &plan.estimators);
             let (labels, name) = (plan.labels(), &plan.scenario_name);
             publisher.add("summary.csv", summary.as_bytes())?;
-            publisher.add("aggregate.csv", output::aggregate_csv(name, &labels, &rows).as_bytes())?;
+            publisher.add("aggregate.csv", output::aggregate_csv(name, &labels, &rows, &[]).as_bytes())?;
             publisher.add("paired.csv", output::paired_csv(name, &labels, &paired).as_bytes())?;
             publisher.add("timing.csv", timing.as_bytes())?;
             if traces {
@@ -366,7 +371,7 @@ fn stage(
             let (rows, _) = aggregate(records, plan.cells.len(), &plan.estimators);
             let labels = plan.labels();
             publisher.add("summary.csv", crate::replay_report::summary_csv(plan, records).as_bytes())?;
-            let agg = output::aggregate_csv(&plan.scenario_name, &labels, &rows);
+            let agg = output::aggregate_csv(&plan.scenario_name, &labels, &rows, &[]);
             publisher.add("aggregate.csv", crate::replay::log_header(&agg).as_bytes())?;
             publisher.add("timing.csv", crate::replay::log_header(&timing).as_bytes())?;
             let board = crate::replay_report::Board::new(plan, records);

@@ -132,7 +132,7 @@ pub(crate) fn stage_reports(
 ) -> Result<()> {
     let labels = plan.labels();
     let name = &plan.scenario_name;
-    publisher.add("aggregate.csv", output::aggregate_csv(name, &labels, rows).as_bytes())?;
+    publisher.add("aggregate.csv", output::aggregate_csv(name, &labels, rows, &[]).as_bytes())?;
     publisher.add("paired.csv", output::paired_csv(name, &labels, paired).as_bytes())?;
     publisher.add("report.md", report_markdown(plan, rows, paired, stats, metric).as_bytes())?;
     let figure = output::figures::GridFigure {

@@ -121,3 +121,80 @@ fn paired_wins_count_differences_below_one_percent_as_ties() {
     let p = paired.iter().find(|p| p.metric == Metric::EstRmseQ1).expect("b against a");
     assert!(close(p.win_rate, 0.0, 0.0), "{p:?}");
 }
+
+/// Checks `aggregate` (`aggregate.csv` text) against `summary` (`summary.csv` text) for the
+/// runs of `estimator` in `scenario`, an arm with n joints: after its `diverged` row come
+/// `err_q` and `err_dq`, each with n = the runs, the mean, the sample standard deviation and the
+/// Student-t 95% interval (t(n − 1; 0.975) from `t975`) of `summary.csv`'s column of that
+/// name, computed here by hand.
+pub(crate) fn assert_joint_errors_aggregated(
+    summary: &str,
+    aggregate: &str,
+    scenario: &str,
+    estimator: &str,
+    t975: f64,
+) {
+    let header: Vec<&str> = summary.lines().next().expect("a header").split(',').collect();
+    let rows: Vec<Vec<&str>> = summary
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|r| r[0] == scenario && r[2] == estimator)
+        .collect();
+    assert!(rows.len() >= 2, "{scenario} {estimator}: {} runs", rows.len());
+    let mine: Vec<&str> =
+        aggregate.lines().filter(|l| l.starts_with(&format!("{scenario},,{estimator},"))).collect();
+    let metric = |l: &str| l.split(',').nth(3).expect("a metric").to_string();
+    let at = mine.iter().position(|l| metric(l) == "diverged").expect("a diverged row");
+    assert_eq!(mine.len(), at + 3, "{scenario} {estimator}: err_q, err_dq end the rows: {mine:?}");
+    for (k, column) in ["err_q", "err_dq"].into_iter().enumerate() {
+        let i = header.iter().position(|h| *h == column).expect("the column");
+        let v: Vec<f64> = rows.iter().map(|r| r[i].parse().expect("a number")).collect();
+        let n = v.len() as f64;
+        let mean = v.iter().sum::<f64>() / n;
+        let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        let half = t975 * sd / n.sqrt();
+        let f: Vec<&str> = mine[at + 1 + k].split(',').collect();
+        assert_eq!(f[3], column);
+        assert_eq!(f[4], v.len().to_string(), "{column}: n");
+        let got: Vec<f64> = f[5..9].iter().map(|x| x.parse().expect("a number")).collect();
+        for (g, w) in got.iter().zip([mean, sd, mean - half, mean + half]) {
+            assert!((g - w).abs() <= 1e-12 * w.abs().max(mean), "{scenario} {estimator} {column}: {got:?}");
+        }
+        assert!(mean > 0.0 && sd > 0.0, "{column}: the seeds differ");
+    }
+}
+
+/// `run` on an arm with n joints (the Panda with its 2 kg payload, 3 seeds) aggregates
+/// summary.csv's `err_q` and `err_dq` over seeds for every estimator; a two-link run has no such
+/// rows (its file is the battery's, which `scripts/compare-outputs` keeps byte-identical).
+#[test]
+fn run_on_an_arm_aggregates_err_q_and_err_dq() {
+    use crate::support::{TempDir, ok, read, s};
+    let tmp = TempDir::new("arm-aggregate");
+    let out = tmp.path("out");
+    ok(&[
+        "run",
+        "--scenario",
+        "panda-payload",
+        "--seeds",
+        "3",
+        "--set",
+        "duration=0.3",
+        "--estimator",
+        "ekf",
+        "--estimator",
+        "raw",
+        "--out",
+        s(&out),
+    ]);
+    let (summary, agg) = (read(out.join("summary.csv")), read(out.join("aggregate.csv")));
+    // t(2; 0.975), from the tables.
+    for e in ["ekf", "raw"] {
+        assert_joint_errors_aggregated(&summary, &agg, "panda-payload", e, 4.302_652_729_749_464);
+    }
+    let two = tmp.path("two");
+    ok(&["run", "--scenario", "nominal", "--seeds", "2", "--set", "duration=0.1", "--out", s(&two)]);
+    let agg = read(two.join("aggregate.csv"));
+    assert!(agg.lines().all(|l| !l.contains(",err_q,") && !l.contains(",err_dq,")), "{agg}");
+}

@@ -333,7 +333,8 @@ fn suite_list_prints_the_battery() {
 }
 
 /// Battery v2's arm section in a suite: the arm rows are scored by their err_q (the RMS over
-/// the joints, as `summary.csv` has it), `joints.csv` is published, and `--shard` + `merge`
+/// the joints, as `summary.csv` has it) and aggregated over seeds in `aggregate.csv`,
+/// `joints.csv` is published, and `--shard` + `merge`
 /// and a SIGINT + `--resume` give the same files as one uninterrupted process (the joints'
 /// metrics travel through the shards' `joints.csv` and the journal).
 #[test]
@@ -361,6 +362,15 @@ fn suite_scores_the_arm_section_and_keeps_it_through_shards_and_resume() {
     let median = (q[0] + q[1]) / 2.0;
     assert!((ekf.headline - median).abs() <= 1e-15 * median, "median of the two seeds' err_q: {median}");
     assert!(ekf.headline > 0.0 && ekf.headline < 1e-2, "{}", ekf.headline);
+    // aggregate.csv has the arm's err_q and err_dq over seeds (t(1; 0.975) from the tables);
+    // the two-link scenario has none.
+    let agg = read(one.join("aggregate.csv"));
+    for sc in ["panda-nominal", "panda-positions-only"] {
+        for e in ["ekf", "raw"] {
+            crate::aggregate::assert_joint_errors_aggregated(&summary, &agg, sc, e, 12.706_204_736_174_7);
+        }
+    }
+    assert!(agg.lines().filter(|l| l.starts_with("nominal,")).all(|l| !l.contains(",err_q,")), "{agg}");
     // Shards and merge.
     let mut shards = Vec::new();
     for i in [1, 0] {

@@ -51,7 +51,7 @@ pub(crate) fn joints_csv<'a>(records: &'a [RunRecord], cell: impl Fn(usize) -> (
 }
 
 /// The columns `summary.csv` gains in a plan with an arm with n joints.
-pub(crate) const JOINT_COLUMNS: [&str; 2] = ["err_q", "err_dq"];
+pub(crate) use crate::aggregate::JOINT_COLUMNS;
 
 /// `summary.csv` text `summary` (one line per record after the header, in the order of
 /// `records`) with the columns `err_q` and `err_dq` appended: RMS over the joints of an arm
@@ -66,7 +66,7 @@ pub(crate) fn with_joint_columns(summary: &str, records: &[RunRecord]) -> String
         out.push('\n');
     }
     for (line, r) in lines.zip(records) {
-        let (q, dq) = r.joints.as_ref().map_or((f64::NAN, f64::NAN), |j| (j.err_q(), j.err_dq()));
+        let [q, dq] = r.joint_err().unwrap_or([f64::NAN; 2]);
         out.push_str(line);
         out.push(',');
         out.push_str(&super::num(q));

@@ -18,7 +18,7 @@ pub(crate) use rows::{
 };
 pub(crate) use trace::{ReplayTraceWriter, TraceWriter};
 
-use crate::aggregate::{AggregateRow, PairedRow, RunRecord};
+use crate::aggregate::{AggregateRow, JointErrorRow, PairedRow, RunRecord};
 use crate::{Error, Result};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -169,23 +169,39 @@ pub fn summary_row(scenario: &str, cell_label: &str, r: &RunRecord) -> String {
     csv_record(&SummaryRow::new(scenario, cell_label, r))
 }
 
-/// `aggregate.csv` text.
-pub(crate) fn aggregate_csv(scenario: &str, labels: &[String], rows: &[AggregateRow]) -> String {
+/// `aggregate.csv` text: `rows` (grouped by cell and estimator, each group's `diverged` row
+/// last, as [`crate::aggregate::aggregate`] gives them), each group followed by its rows of
+/// `joint` (an arm with n joints' `err_q`, `err_dq`: [`crate::aggregate::aggregate_joint_errors`],
+/// in the same cell and estimator order; empty for the two-link arm).
+pub(crate) fn aggregate_csv(
+    scenario: &str,
+    labels: &[String],
+    rows: &[AggregateRow],
+    joint: &[JointErrorRow],
+) -> String {
     let mut s =
         csv_line(["scenario", "cell", "estimator", "metric", "n", "mean", "std", "ci95_low", "ci95_high"]);
-    for r in rows {
-        let st = &r.stats;
-        s.push_str(&csv_line([
+    let line = |cell: usize, estimator: &str, metric: &str, st: &crate::aggregate::Stats| {
+        csv_line([
             scenario.to_string(),
-            labels[r.cell].clone(),
-            r.estimator.clone(),
-            r.metric.to_string(),
+            labels[cell].clone(),
+            estimator.to_string(),
+            metric.to_string(),
             st.n.to_string(),
             num(st.mean),
             num(st.std),
             num(st.low),
             num(st.high),
-        ]));
+        ])
+    };
+    let mut joint = joint.iter().peekable();
+    for r in rows {
+        s.push_str(&line(r.cell, &r.estimator, r.metric.name(), &r.stats));
+        if r.metric == crate::metrics::Metric::Diverged {
+            while let Some(j) = joint.next_if(|j| j.cell == r.cell && j.estimator == r.estimator) {
+                s.push_str(&line(j.cell, &j.estimator, j.column, &j.stats));
+            }
+        }
     }
     s
 }

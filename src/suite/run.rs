@@ -244,7 +244,8 @@ pub(crate) fn stage_results(
     Ok(md)
 }
 
-/// `aggregate.csv`: per scenario (in run order), mean ± 95% CI of every metric per estimator.
+/// `aggregate.csv`: per scenario (in run order), mean ± 95% CI of every metric per estimator
+/// (and of `err_q`, `err_dq` in a scenario of an arm with n joints).
 fn aggregate_text(runs: &[SuiteRun], estimators: &[String]) -> String {
     let mut text = String::new();
     let mut start = 0;
@@ -264,7 +265,12 @@ fn aggregate_text(runs: &[SuiteRun], estimators: &[String]) -> String {
             })
             .collect();
         let (rows, _) = aggregate(&records, 1, estimators);
-        let csv = output::aggregate_csv(name, &[String::new()], &rows);
+        let joint = crate::aggregate::aggregate_joint_errors(
+            runs[start..end].iter().map(|r| (0, r.estimator.as_str(), r.seed, r.joint_err)),
+            1,
+            estimators,
+        );
+        let csv = output::aggregate_csv(name, &[String::new()], &rows, &joint);
         if text.is_empty() {
             text = csv;
         } else {

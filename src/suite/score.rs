@@ -49,7 +49,7 @@ impl SuiteRun {
             metrics: r.metrics,
             us_per_step: crate::output::per_step_us(r.wall_s, r.metrics.steps),
             filter_us_per_step: crate::output::per_step_us(r.filter_s, r.metrics.steps),
-            joint_err: r.joints.as_ref().map(|j| [j.err_q(), j.err_dq()]),
+            joint_err: r.joint_err(),
         }
     }
 

@@ -580,10 +580,10 @@ fn python_mujoco_model(cfg: &Path, cases: &[(Vec<f64>, Vec<f64>)]) -> Vec<(Vec<f
 #[ignore = "needs the test venv .venv-test (AREKF_TEST_PYTHON=1)"]
 fn python_mujoco_model_steps_the_panda_as_the_rust_nominal_model() {
     gate(Gate::Python);
-    use arekf_bench::plant::{Integrator, MujocoProcess, PANDA_MODEL, load_arm_model};
+    use crate::support::{PANDA_HOME as home, panda_model};
+    use arekf_bench::plant::{Integrator, MujocoProcess, PANDA_MODEL};
     let tmp = TempDir::new("mujoco-model");
-    let panda = load_arm_model(Path::new("panda")).expect("the built-in Panda");
-    let home = arekf_bench::plant::JointArm::of(&panda).expect("an arm").home;
+    let panda = panda_model();
     let cases: Vec<(Vec<f64>, Vec<f64>)> = (0..12)
         .map(|i| {
             let t = f64::from(i);

@@ -379,3 +379,103 @@ pub(crate) fn assert_same(a: &Path, b: &Path) {
         assert!(v == &fb[k], "{k} differs between {} and {}", a.display(), b.display());
     }
 }
+
+// ---- The Panda: the n-joint tests' arm (n = 7) ---------------------------------------------
+//
+// The setup every test of the n-joint filters on the Panda shares (tests/estimator/joints.rs,
+// joints_augmented.rs, joint_rules.rs, properties.rs, tests/plugin.rs): its model, start pose,
+// nominal model, noise, a recorded run, and its filters built as a run builds them.
+
+/// robosuite's start pose, the Panda's `home` keyframe (models/panda.xml writes these values in
+/// shortest round-trip form).
+#[allow(dead_code)]
+pub(crate) const PANDA_HOME: [f64; 7] = {
+    use std::f64::consts::PI;
+    [0.0, PI / 16.0, 0.0, -PI / 2.0 - PI / 3.0, 0.0, PI - 0.2, PI / 4.0]
+};
+
+/// The shipped Panda (`arekf_bench::plant::PANDA_MODEL`), compiled.
+#[allow(dead_code)]
+pub(crate) fn panda_model() -> mujoco_rs::prelude::MjModel {
+    mujoco_rs::prelude::MjModel::from_xml_string(arekf_bench::plant::PANDA_MODEL)
+        .expect("the shipped Panda compiles")
+}
+
+/// The Panda as the filters' MuJoCo nominal model, stepped once per period `ts` with Euler.
+#[allow(dead_code)]
+pub(crate) fn panda_nominal(ts: f64) -> arekf_bench::plant::MujocoProcess {
+    arekf_bench::plant::MujocoProcess::for_arm(panda_model(), ts, arekf_bench::plant::Integrator::Euler)
+        .expect("the Panda is a nominal model")
+}
+
+/// The Panda's gravity torque at [`PANDA_HOME`] (`qfrc_bias` at zero velocity), N·m.
+#[allow(dead_code)]
+pub(crate) fn panda_gravity_at_home() -> [f64; 7] {
+    let model = panda_model();
+    let mut data = mujoco_rs::prelude::MjData::new(&model);
+    data.qpos_mut().copy_from_slice(&PANDA_HOME);
+    data.forward();
+    std::array::from_fn(|j| data.qfrc_bias()[j])
+}
+
+/// Q and R of the Panda tests (diagonals, 2n = 14 entries): per period, rad² then (rad/s)².
+#[allow(dead_code)]
+pub(crate) fn panda_noise() -> ([f64; 14], [f64; 14]) {
+    (
+        std::array::from_fn(|i| if i < 7 { 1e-10 } else { 1e-6 }),
+        std::array::from_fn(|i| if i < 7 { 1e-6 } else { 1e-4 }),
+    )
+}
+
+/// The Panda's filter `name` as a run of `panda-nominal` builds it (the registry's n-joint
+/// factory, `arekf_bench::testing::joints::joint_estimator`): with `tuning` (lines `key =
+/// value`, empty for the defaults) as its `[estimator.<name>]` table, reading in `mode`, told
+/// Q = diag(`q`) and R = diag(`r`) (14 entries each). It steps at [`PANDA_RUN_TS`]. The
+/// scenario is resolved once per (name, tuning, mode) and thread.
+#[allow(dead_code)]
+pub(crate) fn panda_filter(
+    name: &str,
+    tuning: &str,
+    q: &[f64],
+    r: &[f64],
+    mode: arekf_bench::estimator::MeasureMode,
+) -> Box<dyn Estimator> {
+    use arekf_bench::scenario::{Scenario, ScenarioSource};
+    use arekf_bench::testing::joints::{JointSetup, joint_estimator, joint_model};
+    type Resolved = (Scenario, JointSetup);
+    thread_local! {
+        static RESOLVED: std::cell::RefCell<BTreeMap<String, std::rc::Rc<Resolved>>> =
+            const { std::cell::RefCell::new(BTreeMap::new()) };
+    }
+    let key = format!("{name}\n{tuning}\n{mode:?}");
+    let resolved = RESOLVED.with_borrow_mut(|cache| {
+        cache
+            .entry(key)
+            .or_insert_with(|| {
+                let mut src = ScenarioSource::load("panda-nominal").expect("panda-nominal loads");
+                let measure = match mode {
+                    arekf_bench::estimator::MeasureMode::Full => "full",
+                    arekf_bench::estimator::MeasureMode::Position => "position",
+                };
+                src.set(&format!("sensor.measure=\"{measure}\"")).expect("a mode");
+                for line in tuning.lines().filter(|l| !l.trim().is_empty()) {
+                    src.set(&format!("estimator.{name}.{line}"))
+                        .unwrap_or_else(|e| panic!("tuning of {name} `{line}`: {e}"));
+                }
+                let sc = src.resolve(&Registry::new()).expect("panda-nominal resolves");
+                assert_eq!(sc.ts, PANDA_RUN_TS);
+                let model = joint_model(&sc).expect("the Panda loads").expect("an arm of n joints");
+                let setup = JointSetup::resolve(&sc, &model).expect("the Panda's setup");
+                std::rc::Rc::new((sc, setup))
+            })
+            .clone()
+    });
+    let (sc, setup) = &*resolved;
+    let mut setup = setup.clone();
+    (setup.q_filter, setup.r_filter) = (q.to_vec(), r.to_vec());
+    joint_estimator(name, sc, &setup).unwrap_or_else(|e| panic!("the Panda's `{name}` ({tuning}): {e}"))
+}
+
+/// The control period of `panda-nominal`, whose filters [`panda_filter`] builds, s.
+#[allow(dead_code)]
+pub(crate) const PANDA_RUN_TS: f64 = 0.004;

@@ -2,19 +2,21 @@ use arekf_bench::estimator::{
     ArekfConfig, ArekfVariant, EstimatorConfig, MeasureMode, Measurement, SwitchTest,
 };
 use arekf_bench::{Mat4, State};
+use nalgebra::DMatrix;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
 /// A state with angles uniform in [−π, π] rad and velocities uniform in [−5, 5] rad/s.
 pub(crate) fn random_state(rng: &mut ChaCha8Rng) -> State {
+    State::from_column_slice(&random_state_n(rng, 2))
+}
+
+/// A state of an arm of `n` joints (2n entries) with angles uniform in [−π, π] rad and
+/// velocities uniform in [−5, 5] rad/s, drawn in that order.
+pub(crate) fn random_state_n(rng: &mut ChaCha8Rng, n: usize) -> Vec<f64> {
     let pi = std::f64::consts::PI;
-    State::new(
-        rng.random_range(-pi..pi),
-        rng.random_range(-pi..pi),
-        rng.random_range(-5.0..5.0),
-        rng.random_range(-5.0..5.0),
-    )
+    (0..2 * n).map(|i| if i < n { rng.random_range(-pi..pi) } else { rng.random_range(-5.0..5.0) }).collect()
 }
 
 /// A vector of independent standard normal draws scaled entrywise by `sd`.
@@ -74,8 +76,13 @@ pub(crate) fn reading(x: &State, v: &State, mode: MeasureMode) -> Measurement {
 /// Whether `p` is exactly symmetric and has a Cholesky factor with a positive smallest
 /// eigenvalue.
 pub(crate) fn is_spd(p: &Mat4) -> bool {
+    is_spd_n(&DMatrix::from_column_slice(4, 4, p.as_slice()))
+}
+
+/// [`is_spd`] for a matrix of any size (an arm of n joints: 2n or more).
+pub(crate) fn is_spd_n(p: &DMatrix<f64>) -> bool {
     p.iter().all(|v| v.is_finite())
         && *p == p.transpose()
-        && p.cholesky().is_some()
-        && p.symmetric_eigenvalues().min() > 0.0
+        && p.clone().cholesky().is_some()
+        && p.clone().symmetric_eigenvalues().min() > 0.0
 }

@@ -5,23 +5,22 @@
 //! know), in both measurement modes; with their default tuning each one does adapt on that
 //! run, so the identities are not vacuous.
 
+use crate::support::{
+    PANDA_HOME as HOME, panda_gravity_at_home, panda_model, panda_noise as noise, panda_nominal,
+};
 use arekf_bench::estimator::{
     ArekfConfig, ArekfRule, ArekfVariant, Branch, EkfRule, Estimator, FilterError, HuberConfig, HuberRule,
     IaeConfig, IaeRule, Kalman, KalmanCore, MeasureMode, Measurement, SageHusaConfig, SageHusaRule,
     StfConfig, StfRule, SwitchTest, UpdateRule, VbakfConfig, VbakfRule, VbrConfig,
 };
-use arekf_bench::plant::{Integrator, JointTunings, MujocoProcess, PANDA_MODEL, joint_estimator};
-use mujoco_rs::prelude::MjModel;
+use arekf_bench::plant::{Integrator, JointTunings, MujocoProcess, joint_estimator};
 use nalgebra::{DMatrix, SMatrix, SVector};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
-use std::f64::consts::PI;
 
 /// The period, s: the shipped model's own 2 ms step.
 const TS: f64 = 0.002;
-/// The Panda's `home` keyframe.
-const HOME: [f64; 7] = [0.0, PI / 16.0, 0.0, -PI / 2.0 - PI / 3.0, 0.0, PI - 0.2, PI / 4.0];
 /// Periods of the recorded run.
 const STEPS: usize = 150;
 const MODES: [MeasureMode; 2] = [MeasureMode::Full, MeasureMode::Position];
@@ -29,20 +28,8 @@ const MODES: [MeasureMode; 2] = [MeasureMode::Full, MeasureMode::Position];
 type X = SVector<f64, 14>;
 type Core = KalmanCore<14, MujocoProcess>;
 
-fn model() -> MjModel {
-    MjModel::from_xml_string(PANDA_MODEL).expect("the shipped Panda compiles")
-}
-
 fn nominal() -> MujocoProcess {
-    MujocoProcess::for_arm(model(), TS, Integrator::Euler).expect("the Panda is a nominal model")
-}
-
-/// Told Q and R (diagonals of 2n = 14): per 2 ms period, rad² then (rad/s)².
-fn noise() -> ([f64; 14], [f64; 14]) {
-    (
-        std::array::from_fn(|i| if i < 7 { 1e-10 } else { 1e-6 }),
-        std::array::from_fn(|i| if i < 7 { 1e-6 } else { 1e-4 }),
-    )
+    panda_nominal(TS)
 }
 
 /// A filter of the factory with the given tunings.
@@ -69,14 +56,14 @@ fn start(f: &mut dyn Estimator) {
 /// w ~ N(0, Q) added, torques gravity at home plus a PD hold on the true state, readings
 /// y = x + v with v ~ N(0, R), the first m entries. Returns (u, y) per period.
 fn recorded(mode: MeasureMode, seed: u64) -> Vec<([f64; 7], Vec<f64>)> {
-    let mut m = model();
+    let mut m = panda_model();
     let hand = m.body_mass().len() - 1;
     m.body_mass_mut()[hand] += 2.0;
     let plant = MujocoProcess::for_arm(m, TS, Integrator::Euler).unwrap();
     let (q, r) = noise();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut normal = |var: f64| var.sqrt() * rng.sample::<f64, _>(StandardNormal);
-    let g = gravity_at_home();
+    let g = panda_gravity_at_home();
     let mut x = X::from_fn(|i, _| if i < 7 { HOME[i] } else { 0.0 });
     let n = mode.dim_for(7);
     (0..STEPS)
@@ -93,15 +80,6 @@ fn recorded(mode: MeasureMode, seed: u64) -> Vec<([f64; 7], Vec<f64>)> {
             (u, y)
         })
         .collect()
-}
-
-/// The nominal model's gravity torque at home (`qfrc_bias` at zero velocity).
-fn gravity_at_home() -> [f64; 7] {
-    let m = model();
-    let mut data = mujoco_rs::prelude::MjData::new(&m);
-    data.qpos_mut().copy_from_slice(&HOME);
-    data.forward();
-    std::array::from_fn(|j| data.qfrc_bias()[j])
 }
 
 /// Feeds the run to `a` and `b` in lockstep (both started at [`start`]) and calls `check` after

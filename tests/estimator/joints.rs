@@ -4,34 +4,28 @@
 //! on its own model, the UKF against the EKF, the n-joint baselines, and the refusals.
 
 use super::fixture_io::{DIR, MODES, parse_inputs};
+use crate::support::{
+    PANDA_HOME as HOME, panda_gravity_at_home as gravity_at_home, panda_model, panda_noise as noise,
+    panda_nominal,
+};
 use arekf_bench::estimator::{
     EkfRule, Estimator, EstimatorConfig, FilterError, Innovation, JointRaw, JointTruth, Kalman, KalmanCore,
     MeasureMode, Measurement, Propagate, UpdateRule,
 };
-use arekf_bench::plant::{
-    Integrator, JointChoice, JointTunings, MujocoProcess, PANDA_MODEL, joint_estimator,
-};
+use arekf_bench::plant::{Integrator, JointChoice, JointTunings, MujocoProcess, joint_estimator};
 use arekf_bench::{MujocoPlant, PlantOverrides, State};
-use mujoco_rs::prelude::{MjData, MjModel};
+use mujoco_rs::prelude::MjModel;
 use nalgebra::{DMatrix, SVector};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
-use std::f64::consts::PI;
 
 /// The two-link arm's period, s.
 const TS: f64 = 0.005;
 /// The Panda's period here: its own 2 ms step.
 const PANDA_TS: f64 = 0.002;
-/// robosuite's start pose, the Panda's `home` keyframe (models/panda.xml).
-const HOME: [f64; 7] = [0.0, PI / 16.0, 0.0, -PI / 2.0 - PI / 3.0, 0.0, PI - 0.2, PI / 4.0];
-
-fn panda_model() -> MjModel {
-    MjModel::from_xml_string(PANDA_MODEL).expect("the shipped Panda compiles")
-}
-
 fn panda(ts: f64) -> MujocoProcess {
-    MujocoProcess::for_arm(panda_model(), ts, Integrator::Euler).expect("the Panda is a nominal model")
+    panda_nominal(ts)
 }
 
 /// The two-link EKF whose time update propagates with the MuJoCo nominal model through
@@ -168,24 +162,6 @@ const Z975: f64 = 1.959_963_984_540_054;
 fn chi2_quantile(k: f64, z: f64) -> f64 {
     let c = 2.0 / (9.0 * k);
     k * (1.0 - c + z * c.sqrt()).powi(3)
-}
-
-/// The Panda's gravity torque at `home` (qfrc_bias at zero velocity), N·m.
-fn gravity_at_home() -> [f64; 7] {
-    let model = panda_model();
-    let mut data = MjData::new(&model);
-    data.qpos_mut().copy_from_slice(&HOME);
-    data.forward();
-    std::array::from_fn(|j| data.qfrc_bias()[j])
-}
-
-/// Q and R of the matched runs (diagonals, 2n = 14 entries): per period of 2 ms, rad², then
-/// (rad/s)².
-fn noise() -> ([f64; 14], [f64; 14]) {
-    (
-        std::array::from_fn(|i| if i < 7 { 1e-10 } else { 1e-6 }),
-        std::array::from_fn(|i| if i < 7 { 1e-6 } else { 1e-4 }),
-    )
 }
 
 /// One matched run's per-step NEES, NIS and m (`filter` over `steps` periods): the plant is the

@@ -4,59 +4,47 @@
 //! central differences, and `dmekf` learning the Panda's 2 kg payload in the closed loop.
 
 use super::fixture_io::{DIR, MODES, parse_inputs};
+use crate::support::{PANDA_HOME as HOME, panda_gravity_at_home, panda_model, panda_noise, panda_nominal};
 use arekf_bench::estimator::{
     DekfConfig, DmekfConfig, Estimator, EstimatorConfig, ImmModeKind, MeasureMode, Measurement,
 };
 use arekf_bench::plant::{
     Integrator, JointAugmentedTuning, JointTunings, MujocoAugmented, MujocoProcess, NOMINAL_FD_EPSILON,
-    PANDA_MODEL, joint_augmented_estimator, joint_estimator, joint_imm,
+    joint_augmented_estimator, joint_estimator, joint_imm,
 };
 use arekf_bench::{MujocoPlant, Registry};
-use mujoco_rs::prelude::MjModel;
 use nalgebra::{DMatrix, DVector, SVector};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
-use std::f64::consts::PI;
 
 /// The Panda's period here: its own 2 ms step.
 const PANDA_TS: f64 = 0.002;
 /// The two-link arm's period, s.
 const TS: f64 = 0.005;
-/// robosuite's start pose, the Panda's `home` keyframe (models/panda.xml).
-const HOME: [f64; 7] = [0.0, PI / 16.0, 0.0, -PI / 2.0 - PI / 3.0, 0.0, PI - 0.2, PI / 4.0];
 /// The mass of the Panda's end-effector body `right_hand` in models/panda.xml, kg.
 const PANDA_EE_MASS: f64 = 0.5;
 
 fn panda() -> MujocoProcess {
-    let model = MjModel::from_xml_string(PANDA_MODEL).expect("the shipped Panda compiles");
-    MujocoProcess::for_arm(model, PANDA_TS, Integrator::Euler).expect("the Panda is a nominal model")
+    panda_nominal(PANDA_TS)
 }
 
 fn two_link() -> MujocoProcess {
     MujocoProcess::for_arm(MujocoPlant::load_model(None).unwrap(), TS, Integrator::Euler).unwrap()
 }
 
-/// Q and R of the Panda runs (2n = 14 entries).
-fn panda_noise() -> (Vec<f64>, Vec<f64>) {
-    (
-        (0..14).map(|i| if i < 7 { 1e-10 } else { 1e-6 }).collect(),
-        (0..14).map(|i| if i < 7 { 1e-6 } else { 1e-4 }).collect(),
-    )
-}
-
 /// (u, reading) of `steps` periods of the Panda: the nominal model with a 1 kg payload (so the
 /// filters' model is wrong and their states move) stepped from (home, 0) under gravity at home
 /// plus a PD hold and a sinusoid, the readings y = x + v (R's noise), every 7th dropped.
 fn panda_inputs(mode: MeasureMode, seed: u64, steps: usize) -> Vec<(Vec<f64>, Option<Measurement>)> {
-    let mut model = MjModel::from_xml_string(PANDA_MODEL).unwrap();
+    let mut model = panda_model();
     let ee = model.body_mass().len() - 1;
     model.body_mass_mut()[ee] += 1.0;
     let mut plant = MujocoProcess::for_arm(model, PANDA_TS, Integrator::Euler).unwrap();
     let (_, r) = panda_noise();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut x = SVector::<f64, 14>::from_fn(|i, _| if i < 7 { HOME[i] } else { 0.0 });
-    let g = gravity_at_home();
+    let g = panda_gravity_at_home();
     (0..steps)
         .map(|k| {
             let t = k as f64 * PANDA_TS;
@@ -73,14 +61,6 @@ fn panda_inputs(mode: MeasureMode, seed: u64, steps: usize) -> Vec<(Vec<f64>, Op
             (u, (k % 7 != 6).then(|| Measurement::new(mode, &y)))
         })
         .collect()
-}
-
-fn gravity_at_home() -> [f64; 7] {
-    let model = MjModel::from_xml_string(PANDA_MODEL).unwrap();
-    let mut data = mujoco_rs::prelude::MjData::new(&model);
-    data.qpos_mut().copy_from_slice(&HOME);
-    data.forward();
-    std::array::from_fn(|j| data.qfrc_bias()[j])
 }
 
 /// The largest differences of `b` from the reference `a` after each period: estimate,

@@ -117,13 +117,8 @@ impl Scratch {
         same_positions: bool,
     ) -> Option<SVector<f64, N>> {
         let n = self.n;
+        self.load(x);
         let data = &mut self.data;
-        // The length is the model's state size by construction, so this cannot fail.
-        let _ = data.set_state(&self.initial, RESET_SPEC);
-        for k in 0..n {
-            data.qpos_mut()[self.qpos[k]] = x[k];
-            data.qvel_mut()[self.dof[k]] = x[n + k];
-        }
         match &self.drive {
             Some(d) => {
                 for (k, uk) in u.iter().enumerate().take(n) {
@@ -137,6 +132,32 @@ impl Scratch {
                 }
             }
         }
+        self.finish(same_positions)
+    }
+
+    /// The start of a step: the data reset to [`RESET_SPEC`]'s state and (q, q̇) = the first
+    /// 2n entries of `x` written; the torques are the caller's to write, then
+    /// [`Self::finish`].
+    #[inline(always)]
+    fn load<const N: usize>(&mut self, x: &SVector<f64, N>) {
+        let n = self.n;
+        let data = &mut self.data;
+        // The length is the model's state size by construction, so this cannot fail.
+        let _ = data.set_state(&self.initial, RESET_SPEC);
+        for k in 0..n {
+            data.qpos_mut()[self.qpos[k]] = x[k];
+            data.qvel_mut()[self.dof[k]] = x[n + k];
+        }
+    }
+
+    /// The rest of a step after [`Self::load`] and the torques: `mj_step` (or its sequence
+    /// without the position stage, `same_positions` as [`Self::step_from`]), then the first 2n
+    /// entries of x⁺ (zeros after them), or None — the data fully reset — when MuJoCo counted
+    /// a bad-state warning.
+    #[inline(always)]
+    fn finish<const N: usize>(&mut self, same_positions: bool) -> Option<SVector<f64, N>> {
+        let n = self.n;
+        let data = &mut self.data;
         if same_positions {
             data.check_pos();
             data.check_vel();

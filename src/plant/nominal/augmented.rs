@@ -32,7 +32,6 @@ use crate::estimator::{
 };
 use crate::plant::JointArm;
 use crate::{Error, Result};
-use mujoco_rs::prelude::MjtStage;
 use nalgebra::{DMatrixView, SMatrix, SVector};
 use std::cell::RefCell;
 
@@ -140,12 +139,8 @@ impl Scratch {
         same_positions: bool,
     ) -> Option<SVector<f64, N>> {
         let n = self.n;
+        self.load(x);
         let data = &mut self.data;
-        let _ = data.set_state(&self.initial, super::RESET_SPEC);
-        for k in 0..n {
-            data.qpos_mut()[self.qpos[k]] = x[k];
-            data.qvel_mut()[self.dof[k]] = x[n + k];
-        }
         match &self.drive {
             Some(drive) => {
                 for (k, uk) in u.iter().enumerate().take(n) {
@@ -159,29 +154,7 @@ impl Scratch {
                 }
             }
         }
-        if same_positions {
-            data.check_pos();
-            data.check_vel();
-            data.forward_skip(MjtStage::mjSTAGE_POS, false);
-            data.check_acc();
-            match self.integrator {
-                super::Integrator::Euler => data.euler(),
-                _ => data.implicit(),
-            }
-        } else {
-            data.step();
-        }
-        if super::warning_count(data) != 0 {
-            data.reset();
-            return None;
-        }
-        let (q, v) = (data.qpos(), data.qvel());
-        let mut out = SVector::<f64, N>::zeros();
-        for k in 0..n {
-            out[k] = q[self.qpos[k]];
-            out[n + k] = v[self.dof[k]];
-        }
-        Some(out)
+        self.finish(same_positions)
     }
 
     /// x⁺ and F of the augmented model ([`MujocoAugmented`]) with the payload body's mass

@@ -433,6 +433,7 @@ pub(crate) fn panda_noise() -> ([f64; 14], [f64; 14]) {
 /// Q = diag(`q`) and R = diag(`r`) (14 entries each). It steps at [`PANDA_RUN_TS`]. The
 /// scenario is resolved once per (name, tuning, mode) and thread.
 #[allow(dead_code)]
+#[allow(clippy::float_cmp)] // the scenario's period is the value its file writes
 pub(crate) fn panda_filter(
     name: &str,
     tuning: &str,

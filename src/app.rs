@@ -140,9 +140,6 @@ pub(crate) enum Publish {
 pub(crate) fn run(registry: &Registry, opts: &RunOptions) -> Result<Outcome> {
     check_threads(opts.threads)?;
     let plan = Plan::from_options(registry, &opts.plan, Grid::default())?;
-    if opts.traces && plan.has_joint_arm() {
-        return Err(Error::Usage("--traces: the traces of an arm with n joints are not built yet".into()));
-    }
     let out = opts.out.clone().unwrap_or_else(|| Path::new("results").join(&plan.scenario_name));
     let exec =
         Exec { out: &out, threads: opts.threads, shard: None, resume: false, force_lock: opts.force_lock };
@@ -327,7 +324,7 @@ fn stage(
     let timing = output::csv_file(timing);
     let runs = output::count(records.len(), "run");
     match what {
-        Publish::Run { .. } if plan.has_joint_arm() => {
+        Publish::Run { traces } if plan.has_joint_arm() => {
             let (rows, paired) = aggregate(records, plan.cells.len(), &plan.estimators);
             let (labels, name) = (plan.labels(), &plan.scenario_name);
             publisher.add("summary.csv", summary.as_bytes())?;
@@ -335,6 +332,9 @@ fn stage(
             publisher.add("aggregate.csv", output::aggregate_csv(name, &labels, &rows).as_bytes())?;
             publisher.add("paired.csv", output::paired_csv(name, &labels, &paired).as_bytes())?;
             publisher.add("timing.csv", timing.as_bytes())?;
+            if traces {
+                output::figures::plot_traces(publisher.dir())?;
+            }
             let c = &plan.cells[0];
             let n = c.joints.as_ref().map_or(2, |j| j.joints());
             let title = format!(

@@ -9,14 +9,14 @@
 //! `summary.csv` (`err_q`, `err_dq`).
 
 use crate::control::{JointGains, JointReference, MujocoSliding};
-use crate::estimator::{Branch, Estimator, FilterError, MeasureMode, Measurement};
+use crate::estimator::{Branch, Diagnostics, Estimator, Extras, FilterError, MeasureMode, Measurement};
 use crate::metrics::{BoundFlag, DivergedReason, Learned, Prediction, RunMetrics};
 use crate::plant::{Integrator, JointArm, JointPlant, add_end_effector_payload, load_arm_model};
 use crate::scenario::{DisturbanceKind, Engine, Scenario, Timing, Variance};
 use crate::sensor::stream;
 use crate::{Error, Result};
 use mujoco_rs::prelude::MjModel;
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DMatrixView};
 use rand::Rng;
 use rand_distr::StandardNormal;
 use std::path::PathBuf;
@@ -549,6 +549,9 @@ struct Buffers {
     qd: Vec<f64>,
     dqd: Vec<f64>,
     ddqd: Vec<f64>,
+    /// u_k and the applied torque, for a recorder (empty without one).
+    u_held: Vec<f64>,
+    u_applied: Vec<f64>,
 }
 
 /// Runs one episode of `setup` with timing `tm` on `plant` (built from
@@ -565,6 +568,79 @@ pub fn run_joint_episode(
     ctrl: &mut MujocoSliding,
     est: &mut dyn Estimator,
     seed: u64,
+) -> (RunMetrics, JointMetrics, f64) {
+    run_joint_episode_recorded(sc, setup, tm, plant, ctrl, est, seed, &mut NoJointRecord)
+}
+
+/// One period of an arm with n joints as a [`JointRecorder`] sees it (the trace's row): every
+/// slice has n entries (joints in model order) or 2n ((q, q̇)).
+#[derive(Debug)]
+pub(crate) struct JointStepRecord<'a> {
+    /// Time t_{k+1}, s.
+    pub t: f64,
+    /// True state x_{k+1} (2n).
+    pub x: &'a [f64],
+    /// The reading y_{k+1} (m entries; None on a dropout).
+    pub y: Option<&'a [f64]>,
+    /// Estimate x̂_{k+1} (2n).
+    pub xhat: &'a [f64],
+    /// Its covariance (2n×2n), if the estimator has one.
+    pub p: Option<DMatrixView<'a, f64>>,
+    /// The reference positions q_d(t_{k+1}) (n).
+    pub qd: &'a [f64],
+    /// The torque u_k held over the period ending at t_{k+1}, N·m (n).
+    pub u: &'a [f64],
+    /// The load torque held over it, N·m (n).
+    pub d: &'a [f64],
+    /// The torque the motors applied for u_k at t_{k+1} (MuJoCo's `qfrc_actuator`: u clamped
+    /// to the motor's range), N·m (n).
+    pub u_applied: &'a [f64],
+    /// The controller's sliding variable σ at t_{k+1} (n), rad/s.
+    pub sigma: &'a [f64],
+    /// The estimator's extras (m̂2, μ, the AREKF's branch).
+    pub extras: &'a Extras,
+    /// The per-joint disturbance estimate d̂ (n), N·m, of a filter that learns one.
+    pub d_hat: Option<&'a [f64]>,
+    /// NEES (x̂ − x)ᵀ P⁻¹ (x̂ − x), if the estimator has a covariance.
+    pub nees: Option<f64>,
+    /// NIS per reading component, if it has one and a reading arrived.
+    pub nis: Option<f64>,
+    /// The estimator's diagnostics of the last update (its innovation and covariance), when a
+    /// reading arrived.
+    pub diagnostics: Option<&'a Diagnostics>,
+}
+
+/// Observer of the n-joint loop: called once per recorded period, after the controller.
+pub(crate) trait JointRecorder {
+    /// Whether the loop should build records at all (false: [`NoJointRecord`], whose loop
+    /// does exactly what it did without recorders).
+    const ACTIVE: bool = true;
+    /// Records one period.
+    fn record(&mut self, r: &JointStepRecord<'_>);
+}
+
+/// The recorder that records nothing.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct NoJointRecord;
+
+impl JointRecorder for NoJointRecord {
+    const ACTIVE: bool = false;
+    fn record(&mut self, _r: &JointStepRecord<'_>) {}
+}
+
+/// [`run_joint_episode`] with every period handed to `rec` (a trace: `run --traces`). The
+/// recorder's buffers are allocated before the loop, so a recorder that allocates nothing per
+/// call keeps the loop allocation-free.
+#[allow(clippy::too_many_arguments)] // the loop's inputs
+pub(crate) fn run_joint_episode_recorded<R: JointRecorder>(
+    sc: &Scenario,
+    setup: &JointSetup,
+    tm: &Timing,
+    plant: &mut JointPlant,
+    ctrl: &mut MujocoSliding,
+    est: &mut dyn Estimator,
+    seed: u64,
+    rec: &mut R,
 ) -> (RunMetrics, JointMetrics, f64) {
     let n = setup.joints();
     let len = 2 * n;
@@ -586,6 +662,8 @@ pub fn run_joint_episode(
         qd: vec![0.0; n],
         dqd: vec![0.0; n],
         ddqd: vec![0.0; n],
+        u_held: if R::ACTIVE { vec![0.0; n] } else { Vec::new() },
+        u_applied: if R::ACTIVE { vec![0.0; n] } else { Vec::new() },
     };
     plant.set_state(&b.x);
     let p0 = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&setup.p0));
@@ -649,6 +727,10 @@ pub fn run_joint_episode(
             diverged = Some((k + 1, reason));
             break;
         }
+        if R::ACTIVE {
+            b.u_held.copy_from_slice(&b.u);
+            plant.applied_torque_into(&mut b.u_applied);
+        }
         // 5. Controller on the estimate, reference at t_{k+1}.
         reference(setup, t_next, &mut b);
         ctrl.control(&b.xhat, &JointReference { q: &b.qd, dq: &b.dqd, ddq: &b.ddqd }, &mut b.u);
@@ -657,7 +739,8 @@ pub fn run_joint_episode(
         for (s, e) in sse.iter_mut().zip(&b.e) {
             *s += e * e;
         }
-        if let Some(v) = est.nees(&b.e)
+        let nees = est.nees(&b.e);
+        if let Some(v) = nees
             && v.is_finite()
         {
             nees_sum += v / len as f64;
@@ -682,6 +765,26 @@ pub fn run_joint_episode(
                     robust_n += 1;
                 }
             }
+        }
+        if R::ACTIVE {
+            let nis = diag.nis.filter(|_| z.is_some() && diag.m > 0).map(|v| v / diag.m as f64);
+            rec.record(&JointStepRecord {
+                t: t_next,
+                x: &b.x,
+                y: z.as_ref().map(|_| b.y.as_slice()),
+                xhat: &b.xhat,
+                p: est.covariance(),
+                qd: &b.qd,
+                u: &b.u_held,
+                d: &setup.disturbance,
+                u_applied: &b.u_applied,
+                sigma: ctrl.sigma(),
+                extras: &est.extras(),
+                d_hat: est.joint_disturbance(),
+                nees,
+                nis,
+                diagnostics: z.is_some().then_some(diag),
+            });
         }
         if t_next >= sc.metrics.t_settle - 1e-12 {
             for ((s, x), qd) in track_sse.iter_mut().zip(&b.x).zip(&b.qd) {

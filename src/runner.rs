@@ -838,12 +838,6 @@ impl Plan {
         ctx: &RunContext<'_>,
         trace: Option<&Path>,
     ) -> Result<RunRecord> {
-        if trace.is_some() {
-            return Err(Error::Usage(format!(
-                "--traces: the traces of an arm with {} joints are not built yet",
-                setup.joints()
-            )));
-        }
         let cell = &self.cells[job.cell];
         let sc = &cell.scenario;
         let name = &self.estimators[job.estimator];
@@ -852,15 +846,42 @@ impl Plan {
         let (mut est, fault) =
             crate::registry::joint_run_estimator(name, &self.specs[job.estimator], ctx, setup)?;
         let start = Instant::now();
-        let (mut metrics, joints, filter_s) = crate::joints::run_joint_episode(
-            sc,
-            setup,
-            &cell.timing,
-            &mut plant,
-            &mut ctrl,
-            est.as_mut(),
-            seed,
-        );
+        let (mut metrics, joints, filter_s) = match trace {
+            Some(path) => {
+                let m = sc.sensor.measure.dim_for(setup.joints());
+                let extras = est.extras();
+                let d_hat = est.joint_disturbance().is_some();
+                let mut w = crate::output::JointTraceWriter::create(
+                    path,
+                    &setup.arm.names,
+                    m,
+                    &extras,
+                    d_hat,
+                    plant.end_effector_mass(),
+                )?;
+                let r = crate::joints::run_joint_episode_recorded(
+                    sc,
+                    setup,
+                    &cell.timing,
+                    &mut plant,
+                    &mut ctrl,
+                    est.as_mut(),
+                    seed,
+                    &mut w,
+                );
+                w.finish()?;
+                r
+            }
+            None => crate::joints::run_joint_episode(
+                sc,
+                setup,
+                &cell.timing,
+                &mut plant,
+                &mut ctrl,
+                est.as_mut(),
+                seed,
+            ),
+        };
         let wall_s = start.elapsed().as_secs_f64();
         drop(est);
         plugin_fault(fault, &cell.label, seed, &mut metrics);

@@ -145,7 +145,6 @@ fn bad_joint_input_is_refused_when_planned() {
         &with(&["--estimator", "ekf", "--set", "noise.process_true=[1, 1, 1, 1]"]),
         &["noise.process_true", "list of 4"],
     );
-    expect_bad_input(&with(&["--estimator", "ekf", "--traces"]), &["--traces", "n joints"]);
     expect_bad_input(&with(&["--estimator", "ekf", "--set", "joints.kd=-1"]), &["joints.kd", "-1"]);
     expect_bad_input(
         &with(&["--estimator", "ekf", "--set", "nominal.model=\"two_link\""]),

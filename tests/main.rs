@@ -13,6 +13,7 @@ mod closed_loop;
 mod docs;
 mod estimator;
 mod gates;
+mod joint_traces;
 mod joints;
 mod knobs;
 mod layers;

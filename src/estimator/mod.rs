@@ -453,6 +453,12 @@ pub trait Estimator: Send + std::fmt::Debug {
     fn extras(&self) -> Extras {
         Extras::default()
     }
+    /// The per-joint disturbance-torque estimate d̂ (n entries, N·m) of a filter that learns
+    /// one on an arm of n joints (`dekf`, `dmekf`), for its trace; None by default. Present or
+    /// not for the estimator's whole life, as [`Estimator::extras`]' layout is.
+    fn joint_disturbance(&self) -> Option<&[f64]> {
+        None
+    }
     /// The oracle path: `Some` only for a baseline that is handed the true state (`truth`).
     /// Estimators proper keep the default `None`.
     fn oracle(&mut self) -> Option<&mut dyn TruthOracle> {

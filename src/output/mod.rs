@@ -16,7 +16,7 @@ pub use publish::Publisher;
 pub(crate) use rows::{
     SummaryRow, TimingRow, csv_file, csv_header, csv_record, per_step_us, read_csv, read_csv_with, spelling,
 };
-pub(crate) use trace::{ReplayTraceWriter, TraceWriter};
+pub(crate) use trace::{JointTraceWriter, ReplayTraceWriter, TraceWriter};
 
 use crate::aggregate::{AggregateRow, PairedRow, RunRecord};
 use crate::{Error, Result};

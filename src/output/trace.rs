@@ -13,8 +13,10 @@
 use super::{PendingFile, tmp_name};
 use crate::arm::ArmParams;
 use crate::episode::{Recorder, StepRecord};
-use crate::estimator::{Branch, Extras, MeasureMode};
+use crate::estimator::{Branch, Diagnostics, Extras, MAX_READING, MeasureMode};
+use crate::joints::{JointRecorder, JointStepRecord};
 use crate::{Error, Result};
+use nalgebra::{SMatrix, SVector};
 use std::fmt::Write as _;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -177,6 +179,178 @@ impl Recorder for TraceWriter {
         let _ = write!(l, ",{},{}", r.nees.unwrap_or(f64::NAN), r.nis.unwrap_or(f64::NAN));
         for i in 0..self.m {
             let _ = write!(l, ",{}", r.whitened.map_or(f64::NAN, |w| w[i]));
+        }
+        l.push('\n');
+        self.file.write(l);
+    }
+}
+
+/// A joint's name as it goes into a column name: every character other than an ASCII letter,
+/// digit, `_`, `-` or `.` becomes `_` (so a name never breaks the CSV header).
+pub(crate) fn joint_column(name: &str) -> String {
+    name.chars()
+        .map(|c| if c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.') { c } else { '_' })
+        .collect()
+}
+
+/// The header of the trace of an arm with the joints `names`, a reading of `m` components and
+/// an estimator with `layout`'s extras (`d_hat`: it learns a per-joint disturbance): see
+/// [`JointTraceWriter`].
+pub(crate) fn joint_trace_header(names: &[String], m: usize, layout: &Extras, d_hat: bool) -> String {
+    let cols: Vec<String> = names.iter().map(|n| joint_column(n)).collect();
+    let mut h = String::from("t");
+    let per_joint = |h: &mut String, prefix: &str| {
+        for c in &cols {
+            let _ = write!(h, ",{prefix}{c}");
+        }
+    };
+    per_joint(&mut h, "q_");
+    per_joint(&mut h, "dq_");
+    for i in 1..=m {
+        let _ = write!(h, ",y{i}");
+    }
+    for prefix in ["q_hat_", "dq_hat_", "p_q_", "p_dq_", "q_d_", "u_", "d_"] {
+        per_joint(&mut h, prefix);
+    }
+    h.push_str(",robust");
+    per_joint(&mut h, "sigma_");
+    per_joint(&mut h, "u_applied_");
+    if d_hat {
+        per_joint(&mut h, "d_hat_");
+    }
+    if layout.m2_hat.is_some() {
+        h.push_str(",m2_hat,m2_true");
+    }
+    for i in 1..=layout.modes().len() {
+        let _ = write!(h, ",mu{i}");
+    }
+    h.push_str(",nees,nis");
+    for i in 1..=m {
+        let _ = write!(h, ",w{i}");
+    }
+    h.push('\n');
+    h
+}
+
+/// Writes one run's trace of an arm with n joints (docs/outputs.md): the two-link trace's
+/// columns with one column per joint named from the model file (`q_<joint>`, `q_hat_<joint>`,
+/// `p_q_<joint>` …), the learned extras (`d_hat_<joint>`, `m2_hat,m2_true`, `mu1…muM`), NEES,
+/// NIS and the whitened innovation `w1…wm`; no bound columns (the bound has no n-joint form).
+/// Allocates nothing per row once its line has grown to a row's length.
+#[derive(Debug)]
+pub(crate) struct JointTraceWriter {
+    file: TraceFile,
+    n: usize,
+    m: usize,
+    line: String,
+    /// The extras' layout and whether d̂ has columns, fixed at the start.
+    layout: Extras,
+    d_hat: bool,
+    /// The plant's end-effector mass, kg (`m2_true`).
+    m2_true: f64,
+}
+
+impl JointTraceWriter {
+    /// Starts `dest` for the arm with the joints `names`, a reading of `m` components, an
+    /// estimator with `layout`'s extras (`d_hat`: it has a per-joint disturbance estimate) and
+    /// a plant whose end-effector body weighs `m2_true` kg.
+    ///
+    /// # Errors
+    /// [`Error::Io`] when the file cannot be created.
+    pub(crate) fn create(
+        dest: &Path,
+        names: &[String],
+        m: usize,
+        layout: &Extras,
+        d_hat: bool,
+        m2_true: f64,
+    ) -> Result<Self> {
+        let header = joint_trace_header(names, m, layout, d_hat);
+        let file = TraceFile::create(dest, &header)?;
+        let line = String::with_capacity(64 * header.len().max(1) / 8);
+        Ok(Self { file, n: names.len(), m, line, layout: *layout, d_hat, m2_true })
+    }
+
+    /// Flushes and renames the file into place.
+    ///
+    /// # Errors
+    /// The first I/O error met while writing.
+    pub(crate) fn finish(self) -> Result<()> {
+        self.file.finish()
+    }
+}
+
+/// The whitened innovation L⁻¹ν of `d` into `out` (m entries), L the Cholesky factor of the
+/// predicted innovation covariance; false when it has none. Fixed-size: allocates nothing.
+fn whiten_joint(d: &Diagnostics, out: &mut SVector<f64, MAX_READING>) -> bool {
+    let m = d.m().min(MAX_READING);
+    if m == 0 || d.nis().is_none() {
+        return false;
+    }
+    let mut s = SMatrix::<f64, MAX_READING, MAX_READING>::identity();
+    out.fill(0.0);
+    let (nu, py) = (d.innovation(), d.innovation_cov());
+    for i in 0..m {
+        out[i] = nu[i];
+        for j in 0..m {
+            s[(i, j)] = py[(i, j)];
+        }
+    }
+    match s.cholesky() {
+        Some(f) => f.l().solve_lower_triangular_mut(out),
+        None => false,
+    }
+}
+
+impl JointRecorder for JointTraceWriter {
+    fn record(&mut self, r: &JointStepRecord<'_>) {
+        if self.file.failed() {
+            return;
+        }
+        let (n, m) = (self.n, self.m);
+        let l = &mut self.line;
+        l.clear();
+        let _ = write!(l, "{}", r.t);
+        let put = |l: &mut String, v: f64| {
+            let _ = write!(l, ",{v}");
+        };
+        for &v in r.x {
+            put(l, v);
+        }
+        for i in 0..m {
+            put(l, r.y.map_or(f64::NAN, |y| y[i]));
+        }
+        for &v in r.xhat {
+            put(l, v);
+        }
+        for i in 0..2 * n {
+            put(l, r.p.as_ref().map_or(f64::NAN, |p| p[(i, i)]));
+        }
+        for v in r.qd.iter().chain(r.u).chain(r.d) {
+            put(l, *v);
+        }
+        put(l, f64::from(u8::from(r.diagnostics.is_some() && r.extras.branch == Branch::Robust)));
+        for v in r.sigma.iter().chain(r.u_applied) {
+            put(l, *v);
+        }
+        if self.d_hat {
+            for i in 0..n {
+                put(l, r.d_hat.map_or(f64::NAN, |d| d[i]));
+            }
+        }
+        if self.layout.m2_hat.is_some() {
+            put(l, r.extras.m2_hat.unwrap_or(f64::NAN));
+            put(l, self.m2_true);
+        }
+        for i in 0..self.layout.modes().len() {
+            put(l, r.extras.modes().get(i).copied().unwrap_or(f64::NAN));
+        }
+        put(l, r.nees.unwrap_or(f64::NAN));
+        put(l, r.nis.unwrap_or(f64::NAN));
+        let mut w = SVector::<f64, MAX_READING>::zeros();
+        let white = r.diagnostics.is_some_and(|d| whiten_joint(d, &mut w));
+        for i in 0..m {
+            put(l, if white { w[i] } else { f64::NAN });
         }
         l.push('\n');
         self.file.write(l);

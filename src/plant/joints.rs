@@ -379,6 +379,20 @@ impl JointPlant {
         }
     }
 
+    /// Writes the joint torque the motors applied at the current state into `out` (n entries,
+    /// N·m): MuJoCo's `qfrc_actuator` from the last `mj_forward`, the command clamped to the
+    /// motor's `ctrlrange` × gear.
+    pub fn applied_torque_into(&self, out: &mut [f64]) {
+        for (o, &dof) in out.iter_mut().zip(&self.arm.dof) {
+            *o = self.data.qfrc_actuator()[dof];
+        }
+    }
+
+    /// The true mass of the arm's end-effector body, kg (the model's, its payload included).
+    pub fn end_effector_mass(&self) -> f64 {
+        self.data.model().body_mass()[self.arm.end_effector]
+    }
+
     /// Whether MuJoCo flagged the state as bad (it then resets the data itself).
     pub fn unstable(&self) -> bool {
         let w = self.data.warning();

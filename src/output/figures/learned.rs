@@ -52,9 +52,14 @@ pub(super) fn plot_learned(dir: &Path) -> Result<Vec<PathBuf>> {
         let headers = reader.headers().map_err(|e| malformed(e.to_string()))?.clone();
         let col = |name: &str| headers.iter().position(|h| h == name);
         let Some(t_col) = col("t") else { continue };
-        let table = if col("m2_hat").is_some() { &PANELS_WITH_M2 } else { &PANELS };
+        let table: Vec<(String, String, String)> = if headers.iter().any(|h| h.starts_with("d_hat_")) {
+            joint_panels(&headers)
+        } else {
+            let table = if col("m2_hat").is_some() { &PANELS_WITH_M2 } else { &PANELS };
+            table.iter().map(|(e, t, l)| ((*e).to_owned(), (*t).to_owned(), (*l).to_owned())).collect()
+        };
         let panels: Vec<(usize, usize, &str)> =
-            table.iter().filter_map(|(e, t, label)| Some((col(e)?, col(t)?, *label))).collect();
+            table.iter().filter_map(|(e, t, label)| Some((col(e)?, col(t)?, label.as_str()))).collect();
         if panels.is_empty() {
             continue;
         }
@@ -83,6 +88,19 @@ pub(super) fn plot_learned(dir: &Path) -> Result<Vec<PathBuf>> {
         written.push(out);
     }
     Ok(written)
+}
+
+/// The panels of the trace of an arm with n joints whose header is `headers`: per joint d̂
+/// against the injected load torque (`d_hat_<joint>`, `d_<joint>`), then the end-effector mass
+/// m̂2 against the plant's (`m2_hat`, `m2_true`) where the trace has them.
+fn joint_panels(headers: &csv::StringRecord) -> Vec<(String, String, String)> {
+    let mut panels: Vec<(String, String, String)> = headers
+        .iter()
+        .filter_map(|h| h.strip_prefix("d_hat_"))
+        .map(|j| (format!("d_hat_{j}"), format!("d_{j}"), format!("{j} torque [N m]: d̂ vs injected d")))
+        .collect();
+    panels.push(("m2_hat".into(), "m2_true".into(), "end-effector mass [kg]: m̂2 vs true".into()));
+    panels
 }
 
 type Series = (Vec<(f64, f64)>, Vec<(f64, f64)>);

@@ -65,6 +65,11 @@ fn trace_csvs(traces_dir: &Path) -> Result<Vec<PathBuf>> {
 /// the `nees` column) `{prefix}seed{seed}_{estimator}_consistency.svg` ([`consistency_panels`]).
 /// Returns the paths written, group by group.
 ///
+/// The traces of an arm with n joints (a header whose second column is `q_<joint>`) get four
+/// figures of small multiples instead, one panel per joint ([`joint_figures`]):
+/// `{prefix}seed{seed}_q.svg`, `_dq.svg`, `_sigma.svg` and `_u.svg`, and their consistency
+/// figure has an error panel per state. A group mixing arms is an error.
+///
 /// Columns are found by header name, so position-only traces (without `y3`, `y4`) work
 /// too. Non-finite values (`NaN`, `inf`, or an empty field) are left out of the lines.
 ///
@@ -93,12 +98,29 @@ pub(crate) fn plot_traces(dir: &Path) -> Result<Vec<PathBuf>> {
                 path.display()
             ))
         })?;
-        let columns = read_trace(path)?;
-        groups.entry(name.key).or_default().push(Trace { estimator: name.estimator, columns, stop: None });
+        let (columns, joints) = read_trace(path)?;
+        groups.entry(name.key).or_default().push(Trace {
+            estimator: name.estimator,
+            columns,
+            stop: None,
+            joints,
+        });
     }
 
-    for traces in groups.values_mut() {
+    for (key, traces) in groups.iter_mut() {
         mark_stops(traces);
+        if let Some(other) = traces.iter().find(|t| t.joints != traces[0].joints) {
+            let arm = |t: &Trace| t.joints.as_ref().map_or("the two-link arm".to_owned(), |j| j.join(", "));
+            return Err(Error::Usage(format!(
+                "{}: the traces of {} ({}) and {} ({}) of {} are of different arms",
+                traces_dir.display(),
+                traces[0].estimator,
+                arm(&traces[0]),
+                other.estimator,
+                arm(other),
+                key.describe()
+            )));
+        }
     }
     let estimators: BTreeSet<&str> =
         groups.values().flatten().map(|trace| trace.estimator.as_str()).collect();
@@ -114,6 +136,18 @@ pub(crate) fn plot_traces(dir: &Path) -> Result<Vec<PathBuf>> {
     for (key, traces) in &groups {
         let mut traces: Vec<&Trace> = traces.iter().collect();
         traces.sort_by(|a, b| a.estimator.cmp(&b.estimator));
+        if let Some(joints) = traces.first().and_then(|t| t.joints.as_ref()) {
+            for (suffix, title, panels) in joint_figures(&traces, &colour_of, joints) {
+                let path = figures_dir.join(format!("{}seed{}_{suffix}.svg", key.prefix, key.seed));
+                let title = format!("{title} ({})", key.describe());
+                let size = joint_size(panels.len().div_ceil(JOINT_COLUMNS));
+                let svg = render_grid(&title, &[(panels.as_slice(), JOINT_COLUMNS)], size)
+                    .map_err(|e| Error::io(&path, io::Error::other(format!("drawing failed: {e}"))))?;
+                write_atomically(&path, svg.as_bytes())?;
+                written.push(path);
+            }
+            continue;
+        }
         for figure in FIGURES {
             let file_name = format!("{}seed{}_{}.svg", key.prefix, key.seed, figure.suffix);
             let path = figures_dir.join(file_name);
@@ -134,8 +168,14 @@ pub(crate) fn plot_traces(dir: &Path) -> Result<Vec<PathBuf>> {
                 format!("{}seed{}_{}_consistency.svg", key.prefix, key.seed, file_safe(&trace.estimator));
             let path = figures_dir.join(file_name);
             let title = format!("Consistency of {} ({})", trace.estimator, key.describe());
-            let svg = render_svg(&title, &panels, CONSISTENCY_SIZE)
-                .map_err(|e| Error::io(&path, io::Error::other(format!("drawing failed: {e}"))))?;
+            let svg = match &trace.joints {
+                None => render_svg(&title, &panels, CONSISTENCY_SIZE),
+                Some(joints) => {
+                    let (errors, rest) = panels.split_at(panels.len().saturating_sub(3));
+                    render_grid(&title, &[(errors, 2), (rest, 1)], joint_size(joints.len() + rest.len()))
+                }
+            }
+            .map_err(|e| Error::io(&path, io::Error::other(format!("drawing failed: {e}"))))?;
             write_atomically(&path, svg.as_bytes())?;
             written.push(path);
         }
@@ -211,8 +251,10 @@ fn split_cell_prefix(head: &str) -> Option<(u64, &str, &str)> {
 #[derive(Debug)]
 struct Trace {
     estimator: String,
-    columns: HashMap<&'static str, Vec<f64>>,
+    columns: HashMap<String, Vec<f64>>,
     stop: Option<Stop>,
+    /// The joints' column names of an arm with n joints (None: the two-link arm).
+    joints: Option<Vec<String>>,
 }
 
 /// Where a run stopped at divergence. A diverged run's trace ends with the last step
@@ -268,13 +310,56 @@ fn mark_stops(traces: &mut [Trace]) {
 
 /// Reads the [`REQUIRED_COLUMNS`] of one trace CSV, and those of [`OPTIONAL_COLUMNS`] it has,
 /// by header name.
-fn read_trace(path: &Path) -> Result<HashMap<&'static str, Vec<f64>>> {
-    read_columns(path, &REQUIRED_COLUMNS)
+fn read_trace(path: &Path) -> Result<(HashMap<String, Vec<f64>>, Option<Vec<String>>)> {
+    let joints = trace_joints(path)?;
+    let columns = match &joints {
+        None => read_columns(path, &REQUIRED_COLUMNS, &OPTIONAL_COLUMNS)?,
+        Some(names) => {
+            let per_joint = |prefixes: &[&str]| -> Vec<String> {
+                prefixes.iter().flat_map(|p| names.iter().map(move |j| format!("{p}{j}"))).collect()
+            };
+            let mut required = vec!["t".to_owned()];
+            required.extend(per_joint(&["q_", "dq_", "q_hat_", "dq_hat_", "q_d_", "u_", "sigma_"]));
+            let mut optional = per_joint(&["p_q_", "p_dq_"]);
+            optional.extend(["nees", "nis"].map(str::to_owned));
+            optional.extend((1..=2 * names.len()).map(|i| format!("w{i}")));
+            fn as_str(v: &[String]) -> Vec<&str> {
+                v.iter().map(String::as_str).collect()
+            }
+            read_columns(path, &as_str(&required), &as_str(&optional))?
+        }
+    };
+    Ok((columns, joints))
 }
 
-/// Reads the columns `required` of one trace CSV, and those of [`OPTIONAL_COLUMNS`] it has, by
-/// header name.
-fn read_columns(path: &Path, required: &[&'static str]) -> Result<HashMap<&'static str, Vec<f64>>> {
+/// The joints of the trace of an arm with n joints (its header's `q_<joint>` columns, those
+/// between `t` and the first `dq_` column), or None for a two-link trace (`q1` after `t`).
+fn trace_joints(path: &Path) -> Result<Option<Vec<String>>> {
+    let malformed = |message: String| Error::Usage(format!("{}: {message}", path.display()));
+    let file = fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut reader = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(file);
+    let headers = reader.headers().map_err(|e| malformed(format!("bad CSV header: {e}")))?;
+    if headers.get(1).is_some_and(|h| h.starts_with("q_")) {
+        let names: Vec<String> = headers
+            .iter()
+            .skip(1)
+            .take_while(|h| !h.starts_with("dq_"))
+            .map(|h| {
+                h.strip_prefix("q_").map(str::to_owned).ok_or_else(|| {
+                    malformed(format!(
+                        "column `{h}` between `t` and the first `dq_` column is not a joint's `q_` column"
+                    ))
+                })
+            })
+            .collect::<Result<_>>()?;
+        return Ok(Some(names));
+    }
+    Ok(None)
+}
+
+/// Reads the columns `required` of one trace CSV, and those of `optional` it has, by header
+/// name.
+fn read_columns(path: &Path, required: &[&str], optional: &[&str]) -> Result<HashMap<String, Vec<f64>>> {
     let malformed = |message: String| Error::Usage(format!("{}: {message}", path.display()));
     let file = fs::File::open(path).map_err(|e| Error::io(path, e))?;
     let mut reader = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(file);
@@ -287,13 +372,13 @@ fn read_columns(path: &Path, required: &[&'static str]) -> Result<HashMap<&'stat
             .ok_or_else(|| malformed(format!("missing column `{name}`")))?;
         indices.push((name, index));
     }
-    for name in OPTIONAL_COLUMNS {
+    for &name in optional {
         if let Some(index) = headers.iter().position(|h| h == name) {
             indices.push((name, index));
         }
     }
-    let mut columns: HashMap<&'static str, Vec<f64>> =
-        indices.iter().map(|(name, _)| (*name, Vec::new())).collect();
+    let mut columns: HashMap<String, Vec<f64>> =
+        indices.iter().map(|(name, _)| ((*name).to_owned(), Vec::new())).collect();
     for record in reader.records() {
         let record = record.map_err(|e| malformed(format!("bad CSV row: {e}")))?;
         let line = record.position().map_or(0, csv::Position::line);
@@ -307,7 +392,7 @@ fn read_columns(path: &Path, required: &[&'static str]) -> Result<HashMap<&'stat
                     .parse()
                     .map_err(|_| malformed(format!("line {line}, column `{name}`: bad number `{field}`")))?
             };
-            columns.get_mut(name).expect("column map holds every required column").push(value);
+            columns.get_mut(name).expect("column map holds every column read").push(value);
         }
     }
     Ok(columns)
@@ -390,95 +475,186 @@ impl Figure {
     /// so a smooth line is not buried under a chattering one. The legend keeps name order.
     /// A trace that stopped at divergence ends in a cross, and its legend entry says when.
     fn panels(&self, traces: &[&Trace], colour_of: &dyn Fn(&str) -> RGBColor) -> Vec<Panel> {
-        let legend_label = |trace: &Trace| match trace.stop {
-            Some(stop) => format!("{} – {}", trace.estimator, stop.describe()),
-            None => trace.estimator.clone(),
-        };
         match self.kind {
             FigureKind::State { truth, estimate, reference, y_desc } => {
-                let mut lines = Vec::new();
-                let mut legend = Vec::new();
-                for trace in traces {
-                    let colour = colour_of(&trace.estimator);
-                    legend.push(LegendEntry { label: legend_label(trace), glyph: Glyph::Pair(colour) });
-                    lines.push(Line {
-                        colour: colour.mix(0.55),
-                        width: 3,
-                        dashed: false,
-                        points: trace.points(estimate),
-                        stopped: trace.stop.is_some(),
-                    });
-                }
-                for trace in traces {
-                    lines.push(Line {
-                        colour: colour_of(&trace.estimator).mix(0.9),
-                        width: 1,
-                        dashed: false,
-                        points: trace.points(truth),
-                        stopped: trace.stop.is_some(),
-                    });
-                }
-                legend.push(LegendEntry {
-                    label: format!("bold: estimate {estimate}, thin: true {truth}"),
-                    glyph: Glyph::None,
-                });
-                if let (Some(reference), Some(first)) = (reference, traces.first()) {
-                    // The reference of a run that completed (it is the same in every run).
-                    let source = traces.iter().find(|t| t.stop.is_none()).unwrap_or(first);
-                    legend
-                        .push(LegendEntry { label: format!("reference {reference}"), glyph: Glyph::Dashed });
-                    lines.push(Line {
-                        colour: REFERENCE_GREY.to_rgba(),
-                        width: 2,
-                        dashed: true,
-                        points: source.points(reference),
-                        stopped: false,
-                    });
-                }
-                vec![Panel { x_desc: "t [s]", y_desc: y_desc.to_owned(), lines, legend }]
+                vec![state_panel(traces, colour_of, truth, estimate, reference, y_desc.to_owned())]
             }
             FigureKind::Pair { columns, y_descs } => columns
                 .iter()
                 .zip(y_descs)
-                .map(|(column, y_desc)| {
-                    let legend = traces
-                        .iter()
-                        .map(|trace| LegendEntry {
-                            label: legend_label(trace),
-                            glyph: Glyph::Line(colour_of(&trace.estimator)),
-                        })
-                        .collect();
-                    let mut lines: Vec<(f64, Line)> = traces
-                        .iter()
-                        .map(|trace| {
-                            let points = trace.points(column);
-                            // Mean change per step (not the total: a run cut short by
-                            // divergence is not smoother for being shorter).
-                            let steps = points.len().saturating_sub(1).max(1) as f64;
-                            let variation: f64 =
-                                points.windows(2).map(|w| (w[1].1 - w[0].1).abs()).sum::<f64>() / steps;
-                            let line = Line {
-                                colour: colour_of(&trace.estimator).mix(0.6),
-                                width: 1,
-                                dashed: false,
-                                points,
-                                stopped: trace.stop.is_some(),
-                            };
-                            (variation, line)
-                        })
-                        .collect();
-                    // Roughest first; a stable sort keeps name order among equals.
-                    lines.sort_by(|a, b| b.0.total_cmp(&a.0));
-                    Panel {
-                        x_desc: "t [s]",
-                        y_desc: y_desc.to_owned(),
-                        lines: lines.into_iter().map(|(_, line)| line).collect(),
-                        legend,
-                    }
-                })
+                .map(|(column, y_desc)| line_panel(traces, colour_of, column, y_desc.to_owned()))
                 .collect(),
         }
     }
+}
+
+/// The legend label of a trace: its estimator, and when it stopped at divergence.
+fn legend_label(trace: &Trace) -> String {
+    match trace.stop {
+        Some(stop) => format!("{} – {}", trace.estimator, stop.describe()),
+        None => trace.estimator.clone(),
+    }
+}
+
+/// A state panel: per estimator its estimate (bold, translucent) and its truth (thin, on top),
+/// and the reference (dashed grey) of a run that completed, if `reference` names one.
+fn state_panel(
+    traces: &[&Trace],
+    colour_of: &dyn Fn(&str) -> RGBColor,
+    truth: &str,
+    estimate: &str,
+    reference: Option<&str>,
+    y_desc: String,
+) -> Panel {
+    let mut lines = Vec::new();
+    let mut legend = Vec::new();
+    for trace in traces {
+        let colour = colour_of(&trace.estimator);
+        legend.push(LegendEntry { label: legend_label(trace), glyph: Glyph::Pair(colour) });
+        lines.push(Line {
+            colour: colour.mix(0.55),
+            width: 3,
+            dashed: false,
+            points: trace.points(estimate),
+            stopped: trace.stop.is_some(),
+        });
+    }
+    for trace in traces {
+        lines.push(Line {
+            colour: colour_of(&trace.estimator).mix(0.9),
+            width: 1,
+            dashed: false,
+            points: trace.points(truth),
+            stopped: trace.stop.is_some(),
+        });
+    }
+    legend.push(LegendEntry {
+        label: format!("bold: estimate {estimate}, thin: true {truth}"),
+        glyph: Glyph::None,
+    });
+    if let (Some(reference), Some(first)) = (reference, traces.first()) {
+        // The reference of a run that completed (it is the same in every run).
+        let source = traces.iter().find(|t| t.stop.is_none()).unwrap_or(first);
+        legend.push(LegendEntry { label: format!("reference {reference}"), glyph: Glyph::Dashed });
+        lines.push(Line {
+            colour: REFERENCE_GREY.to_rgba(),
+            width: 2,
+            dashed: true,
+            points: source.points(reference),
+            stopped: false,
+        });
+    }
+    Panel { x_desc: "t [s]", y_desc, lines, legend, legend_box: true }
+}
+
+/// A panel of one column, one thin translucent line per estimator, the roughest drawn first.
+fn line_panel(
+    traces: &[&Trace],
+    colour_of: &dyn Fn(&str) -> RGBColor,
+    column: &str,
+    y_desc: String,
+) -> Panel {
+    let legend = traces
+        .iter()
+        .map(|trace| LegendEntry {
+            label: legend_label(trace),
+            glyph: Glyph::Line(colour_of(&trace.estimator)),
+        })
+        .collect();
+    let mut lines: Vec<(f64, Line)> = traces
+        .iter()
+        .map(|trace| {
+            let points = trace.points(column);
+            // Mean change per step (not the total: a run cut short by
+            // divergence is not smoother for being shorter).
+            let steps = points.len().saturating_sub(1).max(1) as f64;
+            let variation: f64 = points.windows(2).map(|w| (w[1].1 - w[0].1).abs()).sum::<f64>() / steps;
+            let line = Line {
+                colour: colour_of(&trace.estimator).mix(0.6),
+                width: 1,
+                dashed: false,
+                points,
+                stopped: trace.stop.is_some(),
+            };
+            (variation, line)
+        })
+        .collect();
+    // Roughest first; a stable sort keeps name order among equals.
+    lines.sort_by(|a, b| b.0.total_cmp(&a.0));
+    Panel {
+        x_desc: "t [s]",
+        y_desc,
+        lines: lines.into_iter().map(|(_, line)| line).collect(),
+        legend,
+        legend_box: true,
+    }
+}
+
+/// The figures of a group of traces of an arm with the joints `joints` (column names), as
+/// small multiples: one panel per joint, in two columns, the legend in the first panel only.
+/// (file suffix, title, panels) of the positions (as Figs. 2 and 4), the velocities (Figs. 3
+/// and 5), σ (Fig. 6) and u (Fig. 7).
+fn joint_figures(
+    traces: &[&Trace],
+    colour_of: &dyn Fn(&str) -> RGBColor,
+    joints: &[String],
+) -> Vec<(&'static str, &'static str, Vec<Panel>)> {
+    let state = |truth: &str, reference: bool, unit: &str| -> Vec<Panel> {
+        let panels = joints
+            .iter()
+            .map(|j| {
+                let (t, e, r) = (format!("{truth}_{j}"), format!("{truth}_hat_{j}"), format!("q_d_{j}"));
+                let mut p = state_panel(
+                    traces,
+                    colour_of,
+                    &t,
+                    &e,
+                    reference.then_some(r.as_str()),
+                    format!("{t} [{unit}]"),
+                );
+                if let Some(entry) = p.legend.iter_mut().find(|e| matches!(e.glyph, Glyph::None)) {
+                    entry.label = format!("bold: estimate {truth}_hat, thin: true {truth}");
+                }
+                if let Some(entry) = p.legend.iter_mut().find(|e| matches!(e.glyph, Glyph::Dashed)) {
+                    entry.label = "reference q_d".into();
+                }
+                p
+            })
+            .collect();
+        legend_once(panels)
+    };
+    let lines = |column: &str, y: &str, unit: &str| -> Vec<Panel> {
+        legend_once(
+            joints
+                .iter()
+                .map(|j| line_panel(traces, colour_of, &format!("{column}_{j}"), format!("{y} {j} [{unit}]")))
+                .collect(),
+        )
+    };
+    vec![
+        ("q", "Joint positions (as Figs. 2 and 4)", state("q", true, "rad")),
+        ("dq", "Joint velocities (as Figs. 3 and 5)", state("dq", false, "rad/s")),
+        ("sigma", "σ of each joint (as Fig. 6)", lines("sigma", "σ", "rad/s")),
+        ("u", "Control input of each joint (as Fig. 7)", lines("u", "u", "N·m")),
+    ]
+}
+
+/// `panels` with the legend of the first only (small multiples share one).
+fn legend_once(mut panels: Vec<Panel>) -> Vec<Panel> {
+    for p in panels.iter_mut().skip(1) {
+        p.legend.clear();
+        p.legend_box = false;
+    }
+    panels
+}
+
+/// Panels per row of an n-joint figure's small multiples.
+const JOINT_COLUMNS: usize = 2;
+
+/// The size of a figure of `rows` rows of small multiples (1200 px wide, 280 px a row and the
+/// title's 60), in SVG pixels.
+fn joint_size(rows: usize) -> (u32, u32) {
+    (1200, u32::try_from(60 + 280 * rows).unwrap_or(u32::MAX))
 }
 
 /// The consistency figure of one run, or None when its estimator has no covariance (or the
@@ -487,9 +663,36 @@ impl Figure {
 /// with that of χ²(m)/m; and the autocorrelation of each component of the whitened innovation
 /// L⁻¹ν over lags 1…20 with the ±1.96/√n band of white noise (the Ljung–Box test of
 /// summary.csv sums these).
+///
+/// For an arm with n joints the same with 2n error panels (q of each joint, then its q̇: n rows
+/// of two, the legend in the first), NEES against χ²(2n) and the autocorrelation of the m
+/// components under one legend entry when m > 4.
 fn consistency_panels(trace: &Trace, colour: RGBColor) -> Option<Vec<Panel>> {
     let has = |c: &str| trace.columns.get(c).is_some_and(|v| v.iter().any(|x| x.is_finite()));
-    if !(has("p11") && has("nees")) {
+    let (states, w_columns): (Vec<[String; 3]>, Vec<String>) = match &trace.joints {
+        None => (
+            [
+                ("q1", "q1_hat", "p11"),
+                ("q2", "q2_hat", "p22"),
+                ("dq1", "dq1_hat", "p33"),
+                ("dq2", "dq2_hat", "p44"),
+            ]
+            .iter()
+            .map(|(a, b, c)| [(*a).to_owned(), (*b).to_owned(), (*c).to_owned()])
+            .collect(),
+            (1..=4).map(|i| format!("w{i}")).collect(),
+        ),
+        Some(joints) => (
+            joints
+                .iter()
+                .flat_map(|j| {
+                    ["q", "dq"].map(|x| [format!("{x}_{j}"), format!("{x}_hat_{j}"), format!("p_{x}_{j}")])
+                })
+                .collect(),
+            (1..=2 * joints.len()).map(|i| format!("w{i}")).collect(),
+        ),
+    };
+    if !(has(&states[0][2]) && has("nees")) {
         return None;
     }
     let t = &trace.columns["t"];
@@ -505,14 +708,10 @@ fn consistency_panels(trace: &Trace, colour: RGBColor) -> Option<Vec<Panel>> {
     };
     let entry = |label: String, glyph: Glyph| LegendEntry { label, glyph };
     let mut panels = Vec::new();
-    let states = [
-        ("q1", "q1_hat", "p11", "rad"),
-        ("q2", "q2_hat", "p22", "rad"),
-        ("dq1", "dq1_hat", "p33", "rad/s"),
-        ("dq2", "dq2_hat", "p44", "rad/s"),
-    ];
-    for (truth, estimate, var, unit) in states {
-        let (x, xhat, p) = (&trace.columns[truth], &trace.columns[estimate], &trace.columns[var]);
+    for (k, [truth, estimate, var]) in states.iter().enumerate() {
+        let unit = if truth.starts_with("dq") { "rad/s" } else { "rad" };
+        let Some(p) = trace.columns.get(var) else { continue };
+        let (x, xhat) = (&trace.columns[truth], &trace.columns[estimate]);
         let at = |f: &dyn Fn(usize) -> f64| -> Vec<(f64, f64)> {
             (0..t.len()).map(|k| (t[k], f(k))).filter(|(a, b)| a.is_finite() && b.is_finite()).collect()
         };
@@ -523,17 +722,30 @@ fn consistency_panels(trace: &Trace, colour: RGBColor) -> Option<Vec<Panel>> {
             }
         }
         lines.push(line(colour.to_rgba(), 1, false, at(&|k| xhat[k] - x[k])));
+        let legend_empty = trace.joints.is_some() && k > 0;
+        let legend = if legend_empty {
+            Vec::new()
+        } else if trace.joints.is_some() {
+            vec![
+                entry("error x̂ − x".into(), Glyph::Line(colour)),
+                entry("±2σ (dashed), ±3σ (thin) of the filter's P".into(), Glyph::Dashed),
+            ]
+        } else {
+            vec![
+                entry(format!("error {estimate} − {truth}"), Glyph::Line(colour)),
+                entry("±2σ (dashed), ±3σ (thin) of the filter's P".into(), Glyph::Dashed),
+            ]
+        };
         panels.push(Panel {
             x_desc: "t [s]",
             y_desc: format!("{estimate} − {truth} [{unit}]"),
             lines,
-            legend: vec![
-                entry(format!("error {estimate} − {truth}"), Glyph::Line(colour)),
-                entry("±2σ (dashed), ±3σ (thin) of the filter's P".into(), Glyph::Dashed),
-            ],
+            legend,
+            legend_box: !legend_empty,
         });
     }
-    let (lo, hi) = chi_square95(4.0);
+    let dof = states.len();
+    let (lo, hi) = chi_square95(dof as f64);
     panels.push(Panel {
         x_desc: "t [s]",
         y_desc: "NEES".into(),
@@ -544,10 +756,11 @@ fn consistency_panels(trace: &Trace, colour: RGBColor) -> Option<Vec<Panel>> {
         ],
         legend: vec![
             entry("NEES (x̂ − x)ᵀ P⁻¹ (x̂ − x)".into(), Glyph::Line(colour)),
-            entry(format!("95% of χ²(4): {}–{}", format_tick(lo), format_tick(hi)), Glyph::Dashed),
+            entry(format!("95% of χ²({dof}): {}–{}", format_tick(lo), format_tick(hi)), Glyph::Dashed),
         ],
+        legend_box: true,
     });
-    let m = (1..=4).filter(|i| trace.columns.contains_key(["w1", "w2", "w3", "w4"][i - 1])).count().max(1);
+    let m = w_columns.iter().filter(|w| trace.columns.contains_key(w.as_str())).count().max(1);
     let (lo, hi) = chi_square95(m as f64);
     let (lo, hi) = (lo / m as f64, hi / m as f64);
     panels.push(Panel {
@@ -562,12 +775,14 @@ fn consistency_panels(trace: &Trace, colour: RGBColor) -> Option<Vec<Panel>> {
             entry(format!("NIS per component (m = {m})"), Glyph::Line(colour)),
             entry(format!("95% of χ²({m})/{m}: {}–{}", format_tick(lo), format_tick(hi)), Glyph::Dashed),
         ],
+        legend_box: true,
     });
     let mut lines = Vec::new();
     let mut legend = Vec::new();
     let mut n_min = usize::MAX;
-    for (j, name) in ["w1", "w2", "w3", "w4"].iter().enumerate().filter(|(_, c)| has(c)) {
-        let w: Vec<f64> = trace.columns[name].iter().copied().filter(|v| v.is_finite()).collect();
+    let one_entry = w_columns.len() > 4;
+    for (j, name) in w_columns.iter().enumerate().filter(|(_, c)| has(c)) {
+        let w: Vec<f64> = trace.columns[name.as_str()].iter().copied().filter(|v| v.is_finite()).collect();
         n_min = n_min.min(w.len());
         let r = autocorrelation(&w, LJUNG_BOX_LAGS);
         let c = PALETTE[j % PALETTE.len()];
@@ -577,7 +792,11 @@ fn consistency_panels(trace: &Trace, colour: RGBColor) -> Option<Vec<Panel>> {
             false,
             r.iter().enumerate().map(|(k, r)| ((k + 1) as f64, *r)).collect(),
         ));
-        legend.push(entry(format!("component {} of L⁻¹ν", j + 1), Glyph::Line(c)));
+        if !one_entry {
+            legend.push(entry(format!("component {} of L⁻¹ν", j + 1), Glyph::Line(c)));
+        } else if legend.is_empty() {
+            legend.push(entry(format!("components 1…{m} of L⁻¹ν, one colour each"), Glyph::Line(c)));
+        }
     }
     if n_min != usize::MAX && n_min > 0 {
         let band = Z_975 / (n_min as f64).sqrt();
@@ -587,8 +806,13 @@ fn consistency_panels(trace: &Trace, colour: RGBColor) -> Option<Vec<Panel>> {
         lines.push(line(grey(120), 2, true, low));
         legend.push(entry(format!("±1.96/√n = ±{} (white noise, 95%)", format_tick(band)), Glyph::Dashed));
     }
-    panels
-        .push(Panel { x_desc: "lag [periods]", y_desc: "autocorrelation of L⁻¹ν".into(), lines, legend });
+    panels.push(Panel {
+        x_desc: "lag [periods]",
+        y_desc: "autocorrelation of L⁻¹ν".into(),
+        lines,
+        legend,
+        legend_box: true,
+    });
     Some(panels)
 }
 
@@ -602,6 +826,9 @@ struct Panel {
     lines: Vec<Line>,
     /// The legend, in display order.
     legend: Vec<LegendEntry>,
+    /// Whether the legend is drawn with its room above the data (false: a small multiple after
+    /// the first, whose legend the first panel shows).
+    legend_box: bool,
 }
 
 /// One line of a chart.
@@ -670,8 +897,8 @@ pub(crate) fn plot_replay(dir: &Path) -> Result<Vec<PathBuf>> {
                 path.display()
             )));
         };
-        let columns = read_columns(path, &REPLAY_COLUMNS)?;
-        groups.entry(log).or_default().push(Trace { estimator, columns, stop: None });
+        let columns = read_columns(path, &REPLAY_COLUMNS, &OPTIONAL_COLUMNS)?;
+        groups.entry(log).or_default().push(Trace { estimator, columns, stop: None, joints: None });
     }
     for traces in groups.values_mut() {
         mark_stops(traces);
@@ -750,14 +977,41 @@ fn render_svg(
     panels: &[Panel],
     size: (u32, u32),
 ) -> std::result::Result<String, Box<dyn StdError>> {
+    render_grid(title, &[(panels, 1)], size)
+}
+
+/// Draws `sections` under `title` into an SVG string, one under the other: each section's
+/// panels (row by row) in a grid of its number of columns, the height shared in proportion to
+/// the sections' rows. One section of one column is [`render_svg`]'s stack.
+fn render_grid(
+    title: &str,
+    sections: &[(&[Panel], usize)],
+    size: (u32, u32),
+) -> std::result::Result<String, Box<dyn StdError>> {
+    let rows = |(panels, cols): &(&[Panel], usize)| panels.len().div_ceil((*cols).max(1)).max(1);
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
         root.fill(&WHITE)?;
         let body = root.titled(title, ("sans-serif", 24))?;
-        let areas = body.split_evenly((panels.len().max(1), 1));
-        for (panel, area) in panels.iter().zip(&areas) {
-            draw_panel(area, panel)?;
+        let mut rest = body;
+        for (i, section) in sections.iter().enumerate() {
+            let (panels, cols) = *section;
+            let area = if i + 1 == sections.len() {
+                rest.clone()
+            } else {
+                let height = rest.dim_in_pixel().1;
+                let remaining: usize = sections[i..].iter().map(rows).sum();
+                let share =
+                    u32::try_from(rows(section) * height as usize / remaining.max(1)).unwrap_or(height);
+                let (top, bottom) = rest.split_vertically(share);
+                rest = bottom;
+                top
+            };
+            let areas = area.split_evenly((rows(section), cols.max(1)));
+            for (panel, area) in panels.iter().zip(&areas) {
+                draw_panel(area, panel)?;
+            }
         }
         root.present()?;
     }
@@ -772,7 +1026,8 @@ fn draw_panel(
 ) -> std::result::Result<(), Box<dyn StdError>> {
     // Leave room above the data for the legend (about 19 px per entry).
     let plot_height = f64::from(area.dim_in_pixel().1.saturating_sub(2 * MARGIN + X_LABEL_AREA));
-    let legend_height = 14.0 + 19.0 * panel.legend.len() as f64;
+    // (None for a panel without a legend: a small multiple after the first.)
+    let legend_height = if panel.legend_box { 14.0 + 19.0 * panel.legend.len() as f64 } else { 0.0 };
     let legend_fraction = (legend_height / plot_height.max(1.0)).min(0.6);
     let (x_range, y_range) = ranges(panel, legend_fraction);
     let mut chart = ChartBuilder::on(area)
@@ -846,13 +1101,15 @@ fn draw_panel(
         };
         chart.draw_series(std::iter::once(Text::new(text, centre, style)))?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(160, 160, 160))
-        .label_font(("sans-serif", 14))
-        .draw()?;
+    if panel.legend_box {
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(160, 160, 160))
+            .label_font(("sans-serif", 14))
+            .draw()?;
+    }
     Ok(())
 }
 

@@ -441,6 +441,11 @@ macro_rules! augmented_estimator {
                     ..Extras::default()
                 }
             }
+
+            fn joint_disturbance(&self) -> Option<&[f64]> {
+                let n = self.core.model.joints();
+                Some(&self.core.x.as_slice()[2 * n..3 * n])
+            }
         }
     )+};
 }

@@ -115,10 +115,16 @@ fn panda_traces_have_named_columns_agree_with_the_summary_and_draw() {
     let anees = nees / steps as f64;
     let want = summary_value(&a, "ekf", "anees");
     assert!((anees - want).abs() <= 1e-12 * want, "trace ANEES {anees} vs summary {want}");
-    // The whitened innovation has unit variance for this matched-noise filter, about.
-    let w: Vec<f64> = (1..=14).flat_map(|i| ekf[&format!("w{i}")].clone()).collect();
-    let var = w.iter().map(|v| v * v).sum::<f64>() / w.len() as f64;
-    assert!((0.5..2.0).contains(&var), "var of L⁻¹ν {var}");
+    // |L⁻¹ν|² = νᵀ S⁻¹ ν = m · NIS per component, row by row, and the ANIS is the NIS's mean.
+    let mut nis_sum = 0.0;
+    for k in 0..steps {
+        let w2: f64 = (1..=14).map(|i| ekf[&format!("w{i}")][k].powi(2)).sum();
+        let nis = ekf["nis"][k];
+        assert!((w2 - 14.0 * nis).abs() <= 1e-9 * w2, "row {k}: |w|² {w2} vs 14 NIS {}", 14.0 * nis);
+        nis_sum += nis;
+    }
+    let want = summary_value(&a, "ekf", "anis");
+    assert!((nis_sum / steps as f64 - want).abs() <= 1e-12 * want, "trace ANIS vs summary {want}");
     // The applied torque is u within the motors' limits (12 N·m on the wrist).
     for (u, applied) in ekf["u_joint7"].iter().zip(&ekf["u_applied_joint7"]) {
         assert!((applied - u.clamp(-12.0, 12.0)).abs() < 1e-9, "{u} → {applied}");
@@ -137,7 +143,7 @@ fn panda_traces_have_named_columns_agree_with_the_summary_and_draw() {
     println!("dmekf: m2_hat {} → {m_hat}, m2_true {m_true}", dmekf["m2_hat"][0]);
     // The plant's end-effector mass is the file's plus the 2 kg payload; m̂2 starts at the
     // tuning's m2_0 and ends within 0.1 kg of it.
-    assert!((dmekf["m2_true"][0] - m_true).abs() == 0.0 && m_true > 2.0, "{m_true}");
+    assert!(dmekf["m2_true"].iter().all(|m| m.to_bits() == m_true.to_bits()) && m_true > 2.0, "{m_true}");
     assert!((m_hat - m_true).abs() < 0.1, "m̂2 = {m_hat} vs {m_true}");
     assert!((m_hat - m_true).abs() < 0.5 * (dmekf["m2_hat"][0] - m_true).abs(), "m̂2 does not converge");
     let (h, imm) = columns(&a.join("traces/imm_seed0.csv"));

@@ -99,7 +99,7 @@ fn panda_traces_have_named_columns_agree_with_the_summary_and_draw() {
     // err_q = √(mean over joints of each joint's mean squared error) = the RMS of every
     // q error of the trace (one row per step, every step of the run).
     let steps = ekf["t"].len();
-    assert_eq!(steps as f64, summary_value(&a, "ekf", "steps"));
+    assert_eq!(steps.to_string(), summary_value(&a, "ekf", "steps").to_string());
     let (mut sse_q, mut nees) = (0.0, 0.0);
     for j in PANDA_JOINTS {
         for (x, xhat) in ekf[&format!("q_{j}")].iter().zip(&ekf[&format!("q_hat_{j}")]) {
@@ -117,9 +117,8 @@ fn panda_traces_have_named_columns_agree_with_the_summary_and_draw() {
     assert!((anees - want).abs() <= 1e-12 * want, "trace ANEES {anees} vs summary {want}");
     // |L⁻¹ν|² = νᵀ S⁻¹ ν = m · NIS per component, row by row, and the ANIS is the NIS's mean.
     let mut nis_sum = 0.0;
-    for k in 0..steps {
+    for (k, &nis) in ekf["nis"].iter().enumerate() {
         let w2: f64 = (1..=14).map(|i| ekf[&format!("w{i}")][k].powi(2)).sum();
-        let nis = ekf["nis"][k];
         assert!((w2 - 14.0 * nis).abs() <= 1e-9 * w2, "row {k}: |w|² {w2} vs 14 NIS {}", 14.0 * nis);
         nis_sum += nis;
     }
@@ -149,7 +148,7 @@ fn panda_traces_have_named_columns_agree_with_the_summary_and_draw() {
     let (h, imm) = columns(&a.join("traces/imm_seed0.csv"));
     assert!(h.iter().any(|c| c == "mu1") && h.contains(&"m2_hat".to_owned()));
     let modes = h.iter().filter(|c| c.starts_with("mu")).count();
-    for k in 0..imm["t"].len() {
+    for (k, _) in imm["t"].iter().enumerate() {
         let sum: f64 = (1..=modes).map(|i| imm[&format!("mu{i}")][k]).sum();
         assert!((sum - 1.0).abs() < 1e-9, "row {k}: Σμ = {sum}");
     }

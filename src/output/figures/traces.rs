@@ -308,9 +308,12 @@ fn mark_stops(traces: &mut [Trace]) {
     }
 }
 
+/// A trace's columns by header name.
+type Columns = HashMap<String, Vec<f64>>;
+
 /// Reads the [`REQUIRED_COLUMNS`] of one trace CSV, and those of [`OPTIONAL_COLUMNS`] it has,
 /// by header name.
-fn read_trace(path: &Path) -> Result<(HashMap<String, Vec<f64>>, Option<Vec<String>>)> {
+fn read_trace(path: &Path) -> Result<(Columns, Option<Vec<String>>)> {
     let joints = trace_joints(path)?;
     let columns = match &joints {
         None => read_columns(path, &REQUIRED_COLUMNS, &OPTIONAL_COLUMNS)?,

@@ -142,7 +142,7 @@ impl Tuning for DmekfConfig {
     /// A [`crate::Error::Scenario`] naming the key `estimator.dmekf.<name>`.
     fn validate(&self) -> crate::Result<()> {
         self.validate_keys()?;
-        if !(self.m2_max > self.m2_min) {
+        if self.m2_max <= self.m2_min {
             return Err(bad("dmekf", "m2_max", self.m2_max, "> m2_min"));
         }
         if !(self.m2_0 >= self.m2_min && self.m2_0 <= self.m2_max) {

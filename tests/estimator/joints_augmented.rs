@@ -417,6 +417,7 @@ fn arm_mass_keys_follow_the_end_effector_body() {
 /// clamp (err_q 1.8e-2 rad against dekf's 3.2e-4). Now it tracks as `dekf` does (measured,
 /// --nocapture: err_q 3.09e-4 and 3.11e-4 over 2 seeds, m̂ 1.33 and 1.31 kg after 10 s).
 #[test]
+#[allow(clippy::float_cmp)] // exact: the frames are set, not computed
 fn a_payload_on_a_massless_flange_sits_at_the_flange_in_every_model() {
     use arekf_bench::scenario::ScenarioSource;
     use arekf_bench::testing::joints::{JointSetup, joint_model, run_joint_episode};

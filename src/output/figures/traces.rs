@@ -741,7 +741,12 @@ fn consistency_panels(trace: &Trace, colour: RGBColor) -> Option<Vec<Panel>> {
         };
         panels.push(Panel {
             x_desc: "t [s]",
-            y_desc: format!("{estimate} − {truth} [{unit}]"),
+            // An arm's joint names are long: its panels name the state, the legend says x̂ − x.
+            y_desc: if trace.joints.is_some() {
+                format!("{truth} [{unit}]")
+            } else {
+                format!("{estimate} − {truth} [{unit}]")
+            },
             lines,
             legend,
             legend_box: !legend_empty,

@@ -12,7 +12,7 @@ use crate::control::{JointGains, JointReference, MujocoSliding};
 use crate::estimator::{Branch, Diagnostics, Estimator, Extras, FilterError, MeasureMode, Measurement};
 use crate::metrics::{BoundFlag, DivergedReason, Learned, Prediction, RunMetrics};
 use crate::plant::{Integrator, JointArm, JointPlant, add_end_effector_payload, load_arm_model};
-use crate::scenario::{DisturbanceKind, Engine, Scenario, Timing, Variance};
+use crate::scenario::{DisturbanceKind, Scenario, Timing, Variance};
 use crate::sensor::stream;
 use crate::{Error, Result};
 use mujoco_rs::prelude::MjModel;
@@ -77,7 +77,7 @@ pub struct JointSetup {
 /// # Errors
 /// A built-in arm that does not compile (a file that does not is left to the two-link loader).
 pub fn joint_model(sc: &Scenario) -> Result<Option<MjModel>> {
-    let Some(path) = joint_model_candidate(sc) else { return Ok(None) };
+    let Some(path) = sc.arm_model_candidate() else { return Ok(None) };
     let is_builtin = crate::plant::builtin_arm(path.as_os_str()).is_some();
     // A file that does not compile is the two-link loader's to report, as it always was.
     match load_arm_model(path) {
@@ -85,22 +85,6 @@ pub fn joint_model(sc: &Scenario) -> Result<Option<MjModel>> {
         Err(e) if is_builtin => Err(e),
         Err(_) => Ok(None),
     }
-}
-
-/// The model file of scenario `sc` when it may be an arm with n joints (it is one when its
-/// model is; [`joint_model`] loads it to see): a built-in arm or an existing MJCF file
-/// stepped by MuJoCo, with no `plant.joints` (which chooses two joints of a file for the
-/// two-link arm). `None`: certainly the two-link arm.
-pub(crate) fn joint_model_candidate(sc: &Scenario) -> Option<&std::path::Path> {
-    let path = sc.plant.model.as_deref()?;
-    if sc.plant.engine != Engine::Mujoco || sc.plant.joints.is_some() {
-        return None;
-    }
-    let is_builtin = crate::plant::builtin_arm(path.as_os_str()).is_some();
-    if !is_builtin && (crate::plant::builtin_model(path.as_os_str()).is_some() || !path.is_file()) {
-        return None; // a built-in two-link model; the two-link loader names a missing file
-    }
-    Some(path)
 }
 
 /// The first key of scenario `sc` that only an arm with n joints reads (`nominal.model`,

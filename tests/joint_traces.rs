@@ -168,7 +168,7 @@ fn panda_traces_have_named_columns_agree_with_the_summary_and_draw() {
         assert!(q.contains(&format!("q_{j} [rad]")), "no panel of {j}");
     }
     let consistency = read(a.join("figures/seed0_ekf_consistency.svg"));
-    assert!(consistency.contains("χ²(14)") && consistency.contains("dq_hat_joint7 − dq_joint7"));
+    assert!(consistency.contains("χ²(14)") && consistency.contains("dq_joint7 [rad/s]"));
     assert!(!a.join("figures/seed0_raw_consistency.svg").exists());
     assert!(read(a.join("figures/dekf_seed0_learned.svg")).contains("joint2 torque"));
     // `plot` redraws the same figures from the traces.

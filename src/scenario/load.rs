@@ -294,7 +294,7 @@ impl ScenarioSource {
         // The payload keys not given follow link 2's nominal mass; on a model that may be an
         // arm with n joints, its end-effector body's, once the plan has loaded it.
         sc.estimator.mass_keys = mass_keys;
-        if crate::joints::joint_model_candidate(&sc).is_none() {
+        if sc.arm_model_candidate().is_none() {
             sc.estimator.complete_payload_keys(sc.nominal.params().m2)?;
         }
         sc.validate()?;

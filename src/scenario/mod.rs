@@ -218,6 +218,22 @@ fn check_estimator_tables(table: &mut toml::Table, registry: &Registry) -> Resul
 }
 
 impl Scenario {
+    /// The model file of this scenario when it may be an arm with n joints (it is one when its
+    /// model is, which `joints::joint_model` loads it to see): a built-in arm or an existing
+    /// MJCF file stepped by MuJoCo, with no `plant.joints` (which chooses two joints of a file
+    /// for the two-link arm). `None`: certainly the two-link arm.
+    pub(crate) fn arm_model_candidate(&self) -> Option<&std::path::Path> {
+        let path = self.plant.model.as_deref()?;
+        if self.plant.engine != Engine::Mujoco || self.plant.joints.is_some() {
+            return None;
+        }
+        let is_builtin = crate::plant::builtin_arm(path.as_os_str()).is_some();
+        if !is_builtin && (crate::plant::builtin_model(path.as_os_str()).is_some() || !path.is_file()) {
+            return None; // a built-in two-link model; the two-link loader names a missing file
+        }
+        Some(path)
+    }
+
     /// The settings every estimator shares: nominal model, Ts, the assumed Q and R, the
     /// measurement mode (each estimator's tuning is in [`EstimatorSection::tuning`]).
     pub fn estimator_config(&self) -> EstimatorConfig {

@@ -42,6 +42,8 @@ pub struct JointSetup {
     pub nominal_arm: JointArm,
     /// The payload the nominal model carries at its end effector, kg (`nominal.payload`).
     pub nominal_payload: f64,
+    /// The nominal model's end-effector body mass, kg ([`Self::nominal_end_effector_mass`]).
+    nominal_end_effector_mass: f64,
     /// The plant's timestep, s (`plant.timestep`, or the model's own).
     pub timestep: f64,
     /// `plant.integrator`, when given (else the model's own).
@@ -309,8 +311,8 @@ impl JointSetup {
                 ),
             ));
         }
-        let nominal_arm = if nominal_file == path {
-            arm.clone()
+        let (nominal_arm, nominal_file_mass) = if nominal_file == path {
+            (arm.clone(), model.body_mass()[arm.end_effector])
         } else {
             let nominal_name = nominal_file.display().to_string();
             let in_key = |e: Error| Error::scenario("nominal.model", crate::error::one_line(&e.to_string()));
@@ -327,7 +329,8 @@ impl JointSetup {
                     ),
                 ));
             }
-            a
+            let mass = m.body_mass()[a.end_effector];
+            (a, mass)
         };
         let nominal_payload = sc.nominal.payload.unwrap_or(0.0);
         for (key, kg) in [("plant.payload", payload), ("nominal.payload", nominal_payload)] {
@@ -374,6 +377,7 @@ impl JointSetup {
             nominal_file,
             nominal_arm,
             nominal_payload,
+            nominal_end_effector_mass: nominal_file_mass + nominal_payload,
             timestep,
             integrator: sc.plant.integrator,
             nominal_integrator,
@@ -417,12 +421,10 @@ impl JointSetup {
     }
 
     /// The nominal model's mass of its end-effector body, kg (the file's, plus
-    /// `nominal.payload`): the body `dmekf`'s m̂ and `imm`'s modes put a payload on.
-    ///
-    /// # Errors
-    /// A model that no longer loads.
-    pub fn nominal_end_effector_mass(&self) -> Result<f64> {
-        Ok(self.nominal_model()?.body_mass()[self.nominal_arm.end_effector])
+    /// `nominal.payload`, as [`Self::nominal_model`] has it): the body `dmekf`'s m̂ and `imm`'s
+    /// modes put a payload on.
+    pub fn nominal_end_effector_mass(&self) -> f64 {
+        self.nominal_end_effector_mass
     }
 
     /// The MJCF text of the nominal model's file (`nominal.model`): a built-in arm's own text,

@@ -251,7 +251,7 @@ pub fn joint_estimator(
         // done it already for the manifest; doing it again gives the same values).
         let mut section = sc.estimator.clone();
         if name != "dekf" {
-            section.complete_payload_keys(setup.nominal_end_effector_mass()?)?;
+            section.complete_payload_keys(setup.nominal_end_effector_mass())?;
         }
         match name {
             "dekf" => tuning.dekf = section.tuning_of("dekf")?,

@@ -445,7 +445,7 @@ impl Plan {
                     let setup = crate::joints::JointSetup::resolve(&scenario, &arm)
                         .map_err(|e| in_cell(e, &grid, i))?;
                     // The payload keys not given follow the end-effector body's nominal mass.
-                    let mass = setup.nominal_end_effector_mass().map_err(|e| in_cell(e, &grid, i))?;
+                    let mass = setup.nominal_end_effector_mass();
                     scenario.estimator.complete_payload_keys(mass).map_err(|e| in_cell(e, &grid, i))?;
                     if matches!(kind, PlanKind::Replay { .. }) || !grid.axes.is_empty() {
                         return Err(Error::Usage(format!(

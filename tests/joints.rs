@@ -60,6 +60,20 @@ pub(crate) fn setup(preset: &str, sets: &[&str]) -> (arekf_bench::Scenario, Join
     (sc, setup, tm)
 }
 
+/// One closed-loop episode of the registry's estimator `name` on an arm set up by [`setup`]:
+/// its err_q and its last m̂2 (the end-effector body's mass), the run required not to diverge.
+pub(crate) fn episode(
+    (sc, setup, tm): &(arekf_bench::Scenario, JointSetup, arekf_bench::Timing),
+    name: &str,
+    seed: u64,
+) -> (f64, Option<f64>) {
+    let (mut plant, mut ctrl) = setup.plant_and_controller(tm.substeps).unwrap();
+    let mut est = arekf_bench::testing::joints::joint_estimator(name, sc, setup).unwrap();
+    let (m, j, _) = run_joint_episode(sc, setup, tm, &mut plant, &mut ctrl, est.as_mut(), seed);
+    assert!(!m.diverged, "{name} seed {seed}");
+    (j.err_q(), est.extras().m2_hat)
+}
+
 /// One episode of a preset with the controller fed the true state (the oracle).
 pub(crate) fn run(
     preset: &str,

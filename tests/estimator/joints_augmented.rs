@@ -5,6 +5,7 @@
 
 use super::fixture_io::{DIR, MODES, parse_inputs};
 use crate::support::{PANDA_HOME as HOME, panda_gravity_at_home, panda_model, panda_noise, panda_nominal};
+use arekf_bench::MujocoPlant;
 use arekf_bench::estimator::{
     DekfConfig, DmekfConfig, Estimator, EstimatorConfig, ImmModeKind, MeasureMode, Measurement,
 };
@@ -12,7 +13,6 @@ use arekf_bench::plant::{
     Integrator, JointAugmentedTuning, JointTunings, MujocoAugmented, MujocoProcess, NOMINAL_FD_EPSILON,
     joint_augmented_estimator, joint_estimator, joint_imm,
 };
-use arekf_bench::{MujocoPlant, Registry};
 use nalgebra::{DMatrix, DVector, SVector};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -314,21 +314,8 @@ fn payload_and_disturbance_columns_match_central_differences() {
 /// 3.1e-4 rad against the EKF's 6.9e-3.
 #[test]
 fn joint_dmekf_learns_the_panda_payload() {
-    use arekf_bench::scenario::ScenarioSource;
-    use arekf_bench::testing::joints::{JointSetup, joint_model, run_joint_episode};
-    let mut src = ScenarioSource::load("panda-payload").unwrap();
-    src.set("duration=10").unwrap();
-    let sc = src.resolve(&Registry::new()).unwrap();
-    let model = joint_model(&sc).unwrap().unwrap();
-    let setup = JointSetup::resolve(&sc, &model).unwrap();
-    let tm = sc.timing(setup.timestep).unwrap();
-    let run = |name: &str, seed: u64| {
-        let (mut plant, mut ctrl) = setup.plant_and_controller(tm.substeps).unwrap();
-        let mut est = arekf_bench::testing::joints::joint_estimator(name, &sc, &setup).unwrap();
-        let (m, j, _) = run_joint_episode(&sc, &setup, &tm, &mut plant, &mut ctrl, est.as_mut(), seed);
-        assert!(!m.diverged, "{name} seed {seed}");
-        (j.err_q(), est.extras().m2_hat)
-    };
+    let arm = crate::joints::setup("panda-payload", &["duration=10"]);
+    let run = |name: &str, seed: u64| crate::joints::episode(&arm, name, seed);
     let (mut payload, mut err_d, mut err_e) = (0.0, 0.0, 0.0);
     for seed in 0..3 {
         let (e, m2) = run("dmekf", seed);
@@ -353,23 +340,10 @@ fn joint_dmekf_learns_the_panda_payload() {
 /// default suite at b455c18 had dmekf at 66× the EKF's headline there and imm at 843×.
 #[test]
 fn arm_mass_keys_follow_the_end_effector_body() {
-    use arekf_bench::scenario::ScenarioSource;
-    use arekf_bench::testing::joints::{JointSetup, joint_model, run_joint_episode};
-    let mut src = ScenarioSource::load("ur5e-nominal").unwrap();
-    src.set("duration=4").unwrap();
-    let sc = src.resolve(&Registry::new()).unwrap();
-    let model = joint_model(&sc).unwrap().unwrap();
-    let setup = JointSetup::resolve(&sc, &model).unwrap();
-    let mass = setup.nominal_end_effector_mass().unwrap();
+    let arm = crate::joints::setup("ur5e-nominal", &["duration=4"]);
+    let mass = arm.1.nominal_end_effector_mass();
     assert!((mass - 1.0).abs() > 0.5, "the UR5e's end-effector body: {mass} kg");
-    let tm = sc.timing(setup.timestep).unwrap();
-    let run = |name: &str, seed: u64| {
-        let (mut plant, mut ctrl) = setup.plant_and_controller(tm.substeps).unwrap();
-        let mut est = arekf_bench::testing::joints::joint_estimator(name, &sc, &setup).unwrap();
-        let (m, j, _) = run_joint_episode(&sc, &setup, &tm, &mut plant, &mut ctrl, est.as_mut(), seed);
-        assert!(!m.diverged, "{name} seed {seed}");
-        (j.err_q(), est.extras().m2_hat)
-    };
+    let run = |name: &str, seed: u64| crate::joints::episode(&arm, name, seed);
     for seed in 0..2 {
         let (ekf, _) = run("ekf", seed);
         let (dmekf, m2) = run("dmekf", seed);
@@ -419,29 +393,16 @@ fn arm_mass_keys_follow_the_end_effector_body() {
 #[test]
 #[allow(clippy::float_cmp)] // exact: the frames are set, not computed
 fn a_payload_on_a_massless_flange_sits_at_the_flange_in_every_model() {
-    use arekf_bench::scenario::ScenarioSource;
-    use arekf_bench::testing::joints::{JointSetup, joint_model, run_joint_episode};
     for preset in ["ur5e-payload", "iiwa7-payload"] {
-        let sc = ScenarioSource::load(preset).unwrap().resolve(&Registry::new()).unwrap();
-        let setup = JointSetup::resolve(&sc, &joint_model(&sc).unwrap().unwrap()).unwrap();
+        let (_, setup, _) = crate::joints::setup(preset, &[]);
         let ee = setup.arm.end_effector;
         let (plant, nominal) = (setup.plant_model().unwrap(), setup.nominal_model().unwrap());
         assert_eq!(nominal.body_mass()[ee], 0.0, "{preset}: a massless flange");
         assert_eq!(plant.body_ipos()[ee], [0.0; 3], "{preset}");
         assert_eq!(nominal.body_ipos()[ee], plant.body_ipos()[ee], "{preset}");
     }
-    let mut src = ScenarioSource::load("ur5e-payload").unwrap();
-    src.set("duration=10").unwrap();
-    let sc = src.resolve(&Registry::new()).unwrap();
-    let setup = JointSetup::resolve(&sc, &joint_model(&sc).unwrap().unwrap()).unwrap();
-    let tm = sc.timing(setup.timestep).unwrap();
-    let run = |name: &str, seed: u64| {
-        let (mut plant, mut ctrl) = setup.plant_and_controller(tm.substeps).unwrap();
-        let mut est = arekf_bench::testing::joints::joint_estimator(name, &sc, &setup).unwrap();
-        let (m, j, _) = run_joint_episode(&sc, &setup, &tm, &mut plant, &mut ctrl, est.as_mut(), seed);
-        assert!(!m.diverged, "{name} seed {seed}");
-        (j.err_q(), est.extras().m2_hat)
-    };
+    let arm = crate::joints::setup("ur5e-payload", &["duration=10"]);
+    let run = |name: &str, seed: u64| crate::joints::episode(&arm, name, seed);
     for seed in 0..2 {
         let (dmekf, m2) = run("dmekf", seed);
         let (dekf, _) = run("dekf", seed);
